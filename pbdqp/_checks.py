@@ -1,0 +1,30 @@
+"""Input validation shared by the public API: clear ``ValueError`` messages, never a deep traceback."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def finite_array(name: str, value, ndim: int | tuple[int, ...] | None = None, dtype=float) -> np.ndarray:
+    """Return ``value`` as a new float array after checking its number of dimensions and finiteness.
+
+    The caller's object is never modified: a copy is returned.
+    """
+    try:
+        arr = np.array(value, dtype=dtype, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array ({exc})") from None
+    if ndim is not None:
+        allowed = (ndim,) if isinstance(ndim, int) else ndim
+        if arr.ndim not in allowed:
+            raise ValueError(f"{name} must have {' or '.join(map(str, allowed))} dimensions, got shape {arr.shape}")
+    if arr.size and not np.all(np.isfinite(arr)):
+        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
+        raise ValueError(f"{name} contains {bad} NaN or infinite value(s)")
+    return arr
+
+
+def check_last_dim(name: str, arr: np.ndarray, size: int) -> None:
+    """Raise a ValueError unless ``arr.shape[-1] == size``."""
+    if arr.shape[-1:] != (size,):
+        raise ValueError(f"{name} must end with a dimension of {size}, got shape {arr.shape}")

@@ -1,0 +1,72 @@
+"""Task-level outcome of a reproduction: did the hands reach the object, where did the object end up."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def closed_interval(h: np.ndarray) -> tuple[int, int] | None:
+    """(first closed step, first open step after it or T − 1) of one hand's command h (T,), or None."""
+    closed = np.flatnonzero(h > 0.5)
+    if closed.size == 0:
+        return None
+    start = int(closed[0])
+    after = np.flatnonzero(h[start:] <= 0.5)
+    stop = start + int(after[0]) if after.size else len(h) - 1
+    return start, stop
+
+
+def object_path(rep, hand: int) -> np.ndarray:
+    """Position (T, 3) of the object grasped by ``hand``: at rest until the hand closes, then moving
+    with the hand until it opens, then at rest again."""
+    o = rep.object_position[3 * hand: 3 * hand + 3]
+    T = len(rep.t)
+    path = np.tile(o, (T, 1))
+    interval = closed_interval(rep.h[:, hand])
+    if interval is None:
+        return path
+    start, stop = interval
+    xh = rep.x[:, 3 * hand: 3 * hand + 3]
+    moved = xh[start:stop + 1] - xh[start]
+    path[start:stop + 1] = o + moved
+    path[stop + 1:] = o + moved[-1]
+    return path
+
+
+def outcome(rep, scene: dict, robot) -> dict:
+    """The per-position results of a reproduction (plain floats and lists, JSON-ready).
+
+    Keys: object_position, H_mean, grasp_distance (per active hand, metres, at the step the hand
+    closes), object_final, goal_distance (metres), goal_reached, grasp_reached, limits_respected.
+    """
+    active = [robot.hand_names.index(h) for h in scene.get("active_hands", robot.hand_names)]
+    goal = scene["goal"]
+    tol = float(goal.get("tolerance", 0.01))
+    grasp, finals, goal_d = {}, {}, {}
+    for k in active:
+        name = robot.hand_names[k]
+        o = rep.object_position[3 * k: 3 * k + 3]
+        interval = closed_interval(rep.h[:, k])
+        if interval is None:
+            grasp[name] = None
+        else:
+            grasp[name] = float(np.linalg.norm(rep.x[interval[0], 3 * k: 3 * k + 3] - o))
+        final = object_path(rep, k)[-1]
+        finals[name] = final.tolist()
+        target = np.array(goal["position"], float)
+        if goal.get("frame", "world") == "object":
+            target = o + target
+        else:
+            target = target + np.array(scene["object"].get("offsets", {}).get(name, [0, 0, 0]), float)
+        goal_d[name] = float(np.linalg.norm(final - target))
+    inside = bool(np.all(rep.theta >= robot.lower - 1e-9) and np.all(rep.theta <= robot.upper + 1e-9))
+    return {
+        "object_position": rep.object_position[:3].tolist() if np.allclose(rep.object_position, np.tile(rep.object_position[:3], robot.n_hands)) else rep.object_position.tolist(),
+        "H_mean": rep.H_mean,
+        "grasp_distance": grasp,
+        "grasp_reached": all(d is not None and d <= tol for d in grasp.values()),
+        "object_final": finals,
+        "goal_distance": goal_d,
+        "goal_reached": all(d <= tol for d in goal_d.values()),
+        "limits_respected": inside,
+    }

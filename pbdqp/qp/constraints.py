@@ -1,0 +1,129 @@
+"""Constraints on the step unknown u: each gives (G, h) meaning G u ≤ h, and/or (A, b) meaning A u = b."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._checks import finite_array
+
+
+class Constraint:
+    """Base class: override :meth:`inequalities` and/or :meth:`equalities`."""
+
+    name = "constraint"
+
+    def inequalities(self, state):
+        """(G, h) with G u ≤ h, or None."""
+        return None
+
+    def equalities(self, state):
+        """(A, b) with A u = b, or None."""
+        return None
+
+    def __repr__(self):
+        return self.name
+
+
+class JointLimits(Constraint):
+    """lower + margin ≤ θ_{j−1} + S u ≤ upper − margin (radians).
+
+    Parameters
+    ----------
+    robot : Robot, optional; its limits (default: the robot being controlled)
+    lower, upper : (n_joints,) explicit limits, radians (override the robot's)
+    margin : float ≥ 0, radians kept clear of each limit
+    """
+
+    def __init__(self, robot=None, lower=None, upper=None, margin: float = 0.0):
+        self.robot = robot
+        self.lower = None if lower is None else finite_array("lower", lower, ndim=1)
+        self.upper = None if upper is None else finite_array("upper", upper, ndim=1)
+        if self.lower is not None and self.upper is not None and np.any(self.lower > self.upper):
+            raise ValueError("joint limits: lower must not exceed upper")
+        if not margin >= 0:
+            raise ValueError(f"margin must be ≥ 0, got {margin}")
+        self.margin = float(margin)
+        self.name = "JointLimits"
+
+    def bounds(self, robot):
+        robot = self.robot or robot
+        lower = robot.lower if self.lower is None else self.lower
+        upper = robot.upper if self.upper is None else self.upper
+        if lower.shape != (robot.n_joints,) or upper.shape != (robot.n_joints,):
+            raise ValueError(f"joint limits must have {robot.n_joints} values, got {lower.shape} and {upper.shape}")
+        return lower + self.margin, upper - self.margin
+
+    def inequalities(self, state):
+        lower, upper = self.bounds(state.robot)
+        return np.vstack([state.S, -state.S]), np.concatenate([upper - state.theta, state.theta - lower])
+
+
+class VelocityLimits(Constraint):
+    """|θ̇_i| ≤ max_velocity_i, i.e. |S u| ≤ max_velocity · dt per step.
+
+    Parameters
+    ----------
+    max_velocity : float or (n_joints,), rad/s
+    """
+
+    def __init__(self, max_velocity):
+        self.max_velocity = finite_array("max_velocity", max_velocity, ndim=(0, 1))
+        if np.any(self.max_velocity <= 0):
+            raise ValueError("max_velocity must be > 0")
+        self.name = "VelocityLimits"
+
+    def inequalities(self, state):
+        bound = np.broadcast_to(self.max_velocity * state.dt, (state.S.shape[0],))
+        return np.vstack([state.S, -state.S]), np.concatenate([bound, bound])
+
+
+class HalfSpace(Constraint):
+    """normalᵀ x_hand(θ_j) ≥ offset, linearised at θ_{j−1}: e.g. a hand stays above the table.
+
+    Parameters
+    ----------
+    hand : int or str, the hand (index or frame name)
+    normal : (3,) direction, pointing into the allowed side
+    offset : float, metres
+    """
+
+    def __init__(self, hand, normal, offset: float):
+        self.hand = hand
+        normal = finite_array("normal", normal, ndim=1)
+        if normal.shape != (3,) or not np.linalg.norm(normal) > 0:
+            raise ValueError(f"normal must be a non-zero 3-vector, got {normal}")
+        self.normal = normal
+        self.offset = float(offset)
+        self.name = f"HalfSpace({hand})"
+
+    def _index(self, robot) -> int:
+        if isinstance(self.hand, str):
+            if self.hand not in robot.hand_names:
+                raise ValueError(f"unknown hand {self.hand!r}; the robot's hands are {robot.hand_names}")
+            return robot.hand_names.index(self.hand)
+        if not 0 <= int(self.hand) < robot.n_hands:
+            raise ValueError(f"hand index {self.hand} out of range 0..{robot.n_hands - 1}")
+        return int(self.hand)
+
+    def inequalities(self, state):
+        k = self._index(state.robot)
+        rows = slice(3 * k, 3 * k + 3)
+        G = -(self.normal @ state.JS[rows])[None, :]
+        h = np.array([self.normal @ state.x[rows] - self.offset])
+        return G, h
+
+
+class LinearInequality(Constraint):
+    """Any G u ≤ h given directly in the step unknown u."""
+
+    def __init__(self, G, h, name: str = "LinearInequality"):
+        self.G = finite_array("G", G, ndim=2)
+        self.h = finite_array("h", h, ndim=1)
+        if self.G.shape[0] != self.h.shape[0]:
+            raise ValueError(f"G {self.G.shape} and h {self.h.shape} must have the same number of rows")
+        self.name = name
+
+    def inequalities(self, state):
+        if self.G.shape[1] != state.n_u:
+            raise ValueError(f"{self.name}: G has {self.G.shape[1]} columns but the unknown u has {state.n_u}")
+        return self.G, self.h

@@ -1,0 +1,109 @@
+"""The step problem: tasks and constraints stacked into one QP in the step unknown u (DESIGN.md §2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import qpsolvers
+
+from .tasks import imitation_tasks
+
+
+class StepProblem:
+    """min_u Σ_tasks (M u − c)ᵀ W (M u − c) subject to every constraint's G u ≤ h and A u = b.
+
+    As a QP: ½ uᵀ P u + qᵀ u with P = 2 Σ MᵀWM and q = −2 Σ MᵀWc.
+
+    Parameters
+    ----------
+    tasks : sequence of Task (default: the three tasks of eq. 13)
+    constraints : sequence of Constraint
+    """
+
+    def __init__(self, tasks=None, constraints=()):
+        self.tasks = list(imitation_tasks() if tasks is None else tasks)
+        self.constraints = list(constraints)
+        if not self.tasks:
+            raise ValueError("a step problem needs at least one task")
+
+    def residuals(self, state):
+        """[(M, c, W)] of every task."""
+        return [task.residual(state) for task in self.tasks]
+
+    def cost(self, state):
+        """(P, q) of ½ uᵀPu + qᵀu."""
+        n = state.n_u
+        P = np.zeros((n, n))
+        q = np.zeros(n)
+        for M, c, W in self.residuals(state):
+            MW = M.T @ W
+            P += MW @ M
+            q -= MW @ c
+        return 2.0 * (P + P.T) / 2.0, 2.0 * q
+
+    def _stack(self, state, kind: str):
+        blocks, rhs, rows = [], [], []
+        start = 0
+        for con in self.constraints:
+            out = getattr(con, kind)(state)
+            if out is None:
+                continue
+            G, h = out
+            G = np.atleast_2d(np.asarray(G, dtype=float))
+            h = np.atleast_1d(np.asarray(h, dtype=float))
+            blocks.append(G)
+            rhs.append(h)
+            rows.append((con.name, start, start + len(h)))
+            start += len(h)
+        if not blocks:
+            return None, None, []
+        return np.vstack(blocks), np.concatenate(rhs), rows
+
+    def inequalities(self, state):
+        """(G, h, rows): stacked G u ≤ h and which rows belong to which constraint (name, start, stop)."""
+        return self._stack(state, "inequalities")
+
+    def equalities(self, state):
+        """(A, b, rows): stacked A u = b."""
+        return self._stack(state, "equalities")
+
+    def qp(self, state, explicit: bool = False) -> qpsolvers.Problem:
+        """The step as a ``qpsolvers.Problem``.
+
+        With ``explicit=True`` the task velocities are kept as unknowns with equality constraints
+        (the Lagrangian form of VI-C): z = (u, v_1, …, v_m), v_i = M_i u, cost Σ (v_i − c_i)ᵀW_i(v_i − c_i);
+        the first ``state.n_u`` entries of its solution are u.
+
+        The returned problem carries ``constraint_rows``: a list of (name, start, stop) of its G rows.
+        """
+        G, h, rows = self.inequalities(state)
+        A, b, eq_rows = self.equalities(state)
+        if not explicit:
+            P, q = self.cost(state)
+            problem = qpsolvers.Problem(P, q, G, h, A, b)
+        else:
+            res = self.residuals(state)
+            n = state.n_u
+            sizes = [len(c) for _, c, _ in res]
+            N = n + sum(sizes)
+            P = np.zeros((N, N))
+            q = np.zeros(N)
+            A_rows, b_rows = [], []
+            off = n
+            for (M, c, W), m in zip(res, sizes):
+                P[off:off + m, off:off + m] = 2.0 * W
+                q[off:off + m] = -2.0 * W @ c
+                row = np.zeros((m, N))
+                row[:, :n] = M
+                row[:, off:off + m] = -np.eye(m)
+                A_rows.append(row)
+                b_rows.append(np.zeros(m))
+                off += m
+            if A is not None:
+                A_rows.append(np.hstack([A, np.zeros((A.shape[0], N - n))]))
+                b_rows.append(b)
+            if G is not None:
+                G = np.hstack([G, np.zeros((G.shape[0], N - n))])
+            problem = qpsolvers.Problem(P, q, G, h, np.vstack(A_rows), np.concatenate(b_rows))
+        problem.constraint_rows = rows
+        problem.equality_rows = eq_rows
+        return problem

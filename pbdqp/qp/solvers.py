@@ -1,0 +1,173 @@
+"""QP backends for the step problem: the analytic Cholesky solve, proxsuite kept across steps, and
+every solver that qpsolvers finds installed (DESIGN.md §2)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import qpsolvers
+from scipy.linalg import cho_factor, cho_solve
+
+#: Settings under which each qpsolvers backend returns the analytic solution to 1e-6 relative.
+DEFAULT_SETTINGS = {
+    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_iter": 100000, "verbose": False},
+    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0},
+    "piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10},
+    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "proxsuite": {"eps_abs": 1e-10, "eps_rel": 0.0},
+}
+
+
+class SolverError(ValueError):
+    """A QP could not be solved (infeasible, or the solver failed); the message names why."""
+
+
+class InfeasibleStepError(SolverError):
+    """The constraint set of a controller step is infeasible (or the solver failed at that step)."""
+
+
+def available_solvers() -> list[str]:
+    """"analytic", "proxsuite" and every name in ``qpsolvers.available_solvers``."""
+    return ["analytic", "proxsuite"] + sorted(qpsolvers.available_solvers)
+
+
+@dataclass
+class StepSolution:
+    """What a backend returns for one step.
+
+    Attributes
+    ----------
+    u : (n_u,) solution; status : str; found : bool; iterations : int (0 when not reported)
+    solve_time : float, seconds (wall time of the backend call)
+    active : list of str, names of the constraints with an active row (|G u − h| ≤ tol)
+    z : (n_in,) inequality multipliers, when the backend gives them
+    primal_residual, dual_residual : float (nan when not computed)
+    """
+
+    u: np.ndarray
+    status: str
+    found: bool
+    iterations: int = 0
+    solve_time: float = 0.0
+    active: list = field(default_factory=list)
+    z: np.ndarray | None = None
+    primal_residual: float = float("nan")
+    dual_residual: float = float("nan")
+    solver: str = ""
+
+
+def _active(problem, u, tol=1e-7) -> list[str]:
+    if problem.G is None:
+        return []
+    slack = problem.h - problem.G @ u
+    names = []
+    for name, start, stop in getattr(problem, "constraint_rows", [("G", 0, len(problem.h))]):
+        if np.any(slack[start:stop] <= tol * (1 + np.abs(problem.h[start:stop]))):
+            names.append(name)
+    return names
+
+
+class Solver:
+    """A QP backend used step after step (it may keep state, e.g. proxsuite's warm-started QP object).
+
+    Parameters
+    ----------
+    name : "analytic", "proxsuite", or a name in ``qpsolvers.available_solvers``
+    fallback : optional backend name tried when this one fails (the switch is reported in the status)
+    **settings : passed to the backend (defaults in :data:`DEFAULT_SETTINGS`)
+    """
+
+    def __init__(self, name: str = "analytic", fallback: str | None = None, **settings):
+        if name not in available_solvers():
+            raise ValueError(f"unknown or uninstalled solver {name!r}; available: {', '.join(available_solvers())}")
+        self.name = name
+        self.settings = {**DEFAULT_SETTINGS.get(name, {}), **settings}
+        self.fallback = None if fallback is None else Solver(fallback)
+        self._qp = None
+        self._dims = None
+
+    def solve(self, problem: qpsolvers.Problem) -> StepSolution:
+        """Solve one ``qpsolvers.Problem``; raise :class:`SolverError` if no solution is found."""
+        start = time.perf_counter()
+        if self.name == "analytic":
+            sol = self._analytic(problem)
+        elif self.name == "proxsuite":
+            sol = self._proxsuite(problem)
+        else:
+            sol = self._qpsolvers(problem)
+        sol.solve_time = time.perf_counter() - start
+        sol.solver = self.name
+        if not sol.found or not np.all(np.isfinite(sol.u)):
+            if self.fallback is not None:
+                alt = self.fallback.solve(problem)
+                alt.status = f"{self.name} failed ({sol.status}); fallback {alt.solver}: {alt.status}"
+                return alt
+            raise SolverError(f"solver {self.name!r} found no solution (status: {sol.status})")
+        sol.active = _active(problem, sol.u)
+        return sol
+
+    # -------------------------------------------------------------- backends
+    def _analytic(self, problem) -> StepSolution:
+        if problem.G is not None or problem.A is not None or problem.lb is not None or problem.ub is not None:
+            raise ValueError("the analytic solver handles no constraints (it is the paper's closed form); "
+                             "use a QP solver such as 'proxsuite' or one of qpsolvers.available_solvers")
+        try:
+            u = cho_solve(cho_factor(problem.P, check_finite=False), -problem.q, check_finite=False)
+        except np.linalg.LinAlgError:
+            return StepSolution(np.full(len(problem.q), np.nan), "P is not positive definite", False)
+        return StepSolution(u, "solved", True, iterations=1)
+
+    def _qpsolvers(self, problem) -> StepSolution:
+        try:
+            sol = qpsolvers.solve_problem(problem, solver=self.name, **self.settings)
+        except Exception as exc:  # a backend may raise on infeasible or ill-posed input
+            return StepSolution(np.full(len(problem.q), np.nan), f"{type(exc).__name__}: {exc}", False)
+        found = bool(sol.found) and sol.x is not None
+        u = np.asarray(sol.x, dtype=float) if sol.x is not None else np.full(len(problem.q), np.nan)
+        iters = 0
+        extras = sol.extras or {}
+        info = extras.get("info")
+        for key in ("iter", "iterations", "iter_count"):
+            if info is not None and hasattr(info, key):
+                iters = int(getattr(info, key))
+        out = StepSolution(u, "solved" if found else "not found", found, iterations=iters,
+                           z=None if sol.z is None else np.asarray(sol.z))
+        if found:
+            out.primal_residual = float(sol.primal_residual())
+            out.dual_residual = float(sol.dual_residual())
+        return out
+
+    def _proxsuite(self, problem) -> StepSolution:
+        import proxsuite
+
+        n = len(problem.q)
+        n_eq = 0 if problem.A is None else problem.A.shape[0]
+        n_in = 0 if problem.G is None else problem.G.shape[0]
+        l = None if problem.G is None else np.full(n_in, -1e20)
+        dims = (n, n_eq, n_in)
+        if self._qp is None or self._dims != dims:
+            self._qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in)
+            self._qp.settings.eps_abs = self.settings["eps_abs"]
+            self._qp.settings.eps_rel = self.settings["eps_rel"]
+            self._qp.settings.verbose = False
+            self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            self._qp.init(problem.P, problem.q, problem.A, problem.b, problem.G, l, problem.h)
+            self._dims = dims
+        else:
+            self._qp.update(H=problem.P, g=problem.q, A=problem.A, b=problem.b, C=problem.G, l=l, u=problem.h)
+        self._qp.solve()
+        res = self._qp.results
+        status = str(res.info.status).split(".")[-1]
+        found = status == "PROXQP_SOLVED"
+        out = StepSolution(np.array(res.x), status, found, iterations=int(res.info.iter),
+                           z=None if n_in == 0 else np.array(res.z))
+        out.primal_residual = float(res.info.pri_res)
+        out.dual_residual = float(res.info.dua_res)
+        return out
+
+
+def solve(problem: qpsolvers.Problem, solver: str = "analytic", **settings) -> StepSolution:
+    """Solve one step problem with a named backend (a fresh :class:`Solver`; use a Solver to keep state)."""
+    return Solver(solver, **settings).solve(problem)

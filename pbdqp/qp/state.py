@@ -1,0 +1,57 @@
+"""The state a controller step is built from: where the last step left the robot, and the skill's targets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(eq=False)
+class StepState:
+    """Everything a task or constraint needs at step j (computing θ_j from θ_{j−1}).
+
+    Attributes
+    ----------
+    j : int, the step being computed, 1 ≤ j < T
+    theta : (n_joints,) θ_{j−1}, radians
+    x : (3 n_hands,) hand positions FK(θ_{j−1}), metres
+    J_tilde : (3 n_hands, n_joints) hand Jacobian J̃(θ_{j−1})
+    S : (n_joints, n_u) input map, θ̇ = S u (latent space: S = A^θ; joint space: S = I)
+    xi : dict name → ξ_{j−1}, the current latent coordinates of θ, x, y
+    targets : metric.Targets of the skill
+    robot : Robot
+    dt : float, t_j − t_{j−1}, seconds
+    object_velocity : (3 n_hands,) ȯ, metres per step (zero in the paper)
+    """
+
+    j: int
+    theta: np.ndarray
+    x: np.ndarray
+    J_tilde: np.ndarray
+    S: np.ndarray
+    xi: dict
+    targets: object
+    robot: object
+    dt: float
+    object_velocity: np.ndarray
+    _cache: dict = field(default_factory=dict)
+
+    @property
+    def n_u(self) -> int:
+        """Size of the unknown u."""
+        return self.S.shape[1]
+
+    @property
+    def JS(self) -> np.ndarray:
+        """J̃ S: hand velocity per unit u, (3 n_hands, n_u)."""
+        if "JS" not in self._cache:
+            self._cache["JS"] = self.J_tilde @ self.S
+        return self._cache["JS"]
+
+    @property
+    def hand_map(self) -> np.ndarray:
+        """A^xᵀ J̃ S: latent hand velocity ξ̇^x per unit u (= J of eq. 6 in the latent space)."""
+        if "hand" not in self._cache:
+            self._cache["hand"] = self.targets.A["x"].T @ self.JS
+        return self._cache["hand"]

@@ -1,0 +1,88 @@
+"""Tasks: each gives (M, c, W) for the current state, with cost (M u − c)ᵀ W (M u − c).
+
+The three tasks of eq. 13 (the paper's imitation metric) and a damping task. A new task is a
+class with a ``name`` and a ``residual(state)`` method returning (M (m, n_u), c (m,), W (m, m)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Task:
+    """Base class: subclasses implement :meth:`residual`."""
+
+    name = "task"
+
+    def residual(self, state):
+        """Return (M, c, W): the residual M u − c and its symmetric positive semidefinite weight."""
+        raise NotImplementedError
+
+
+class JointTask(Task):
+    """r_θ = ξ̇^θ − c1, c1 = ξ̂^θ_j − ξ^θ_{j−1}, W = W^θ_j (first term of eq. 13)."""
+
+    name = "joint"
+
+    def residual(self, state):
+        tg = state.targets
+        M = tg.A["theta"].T @ state.S
+        return M, tg.xi_hat["theta"][state.j] - state.xi["theta"], tg.W["theta"][state.j]
+
+
+class HandTask(Task):
+    """r_x = ξ̇^x − c2 with ξ̇^x = J u (eq. 6), c2 = ξ̂^x_j − ξ^x_{j−1}, W = W^x_j."""
+
+    name = "hand"
+
+    def residual(self, state):
+        tg = state.targets
+        return state.hand_map, tg.xi_hat["x"][state.j] - state.xi["x"], tg.W["x"][state.j]
+
+
+class HandObjectTask(Task):
+    """r_y = A^z J u − c4 (eq. 7), c4 = ξ̂^y_j − ξ^y_{j−1} + A^y⁺ ȯ, W = W^y_j."""
+
+    name = "hand_object"
+
+    def residual(self, state):
+        tg = state.targets
+        c4 = tg.xi_hat["y"][state.j] - state.xi["y"] + tg.A["y"].T @ state.object_velocity
+        return tg.Az @ state.hand_map, c4, tg.W["y"][state.j]
+
+
+class DampingTask(Task):
+    """w_j ‖(I − A^θ A^θᵀ) θ̇‖²: damps joint motion in the directions the demonstrations never used.
+
+    Zero in the latent space (there θ̇ = A^θ u has no such component).
+
+    Parameters
+    ----------
+    weight : float ≥ 0
+    relative : bool
+        False (default): w_j = weight, in rad⁻². True: w_j = weight × the mean eigenvalue of W^θ_j,
+        so the damping follows the scale of the learned joint weights (dimensionless ``weight``).
+    """
+
+    name = "damping"
+
+    def __init__(self, weight: float = 1e4, relative: bool = False):
+        if not weight >= 0:
+            raise ValueError(f"damping weight must be ≥ 0, got {weight}")
+        self.weight = float(weight)
+        self.relative = bool(relative)
+
+    def residual(self, state):
+        A = state.targets.A["theta"]
+        N = np.eye(A.shape[0]) - A @ A.T
+        M = N @ state.S
+        w = self.weight
+        if self.relative:
+            W = state.targets.W["theta"][state.j]
+            w *= float(np.trace(W)) / max(W.shape[0], 1) if W.shape[0] else 1.0
+        return M, np.zeros(M.shape[0]), w * np.eye(M.shape[0])
+
+
+def imitation_tasks():
+    """The three tasks of eq. 13: joint angles, hand paths, hand–object vectors."""
+    return [JointTask(), HandTask(), HandObjectTask()]

@@ -1,0 +1,159 @@
+"""Reproduction of a skill for a new object position (paper VI-C, VII): the greedy step controller."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._checks import finite_array
+from .metric import MAX_PRECISION, targets
+from .qp.problem import StepProblem
+from .qp.solvers import InfeasibleStepError, Solver, SolverError
+from .qp.state import StepState
+from .qp.tasks import DampingTask, imitation_tasks
+
+SPACES = ("latent", "joint")
+
+
+@dataclass(eq=False)
+class Reproduction:
+    """A reproduced motion.
+
+    Attributes
+    ----------
+    t : (T,) seconds
+    theta : (T, n_joints) radians; x : (T, 3 n_hands) metres; y : (T, 3 n_hands) metres (x − o)
+    h : (T, n_hands) hand commands in {0, 1} (P(h = 1 | t) > 0.5 from the BMM); h_proba : (T, n_hands)
+    H : (T,) imitation metric at every step (eq. 12)
+    object_position : (3 n_hands,) metres
+    stats : dict of per-step solver statistics, arrays of length T − 1: "iterations", "solve_time" (s),
+        "n_active" and lists "status", "active"
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    h: np.ndarray
+    h_proba: np.ndarray
+    H: np.ndarray
+    object_position: np.ndarray
+    solver: str
+    space: str
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def H_mean(self) -> float:
+        """The mean of H over the T steps."""
+        return float(np.mean(self.H))
+
+
+def object_vector(object_position, n_hands: int) -> np.ndarray:
+    """o of eq. 1 as (3 n_hands,): a (3,) point is used for every hand, a (3 n_hands,) is taken as is."""
+    o = finite_array("object_position", object_position, ndim=1)
+    if o.shape == (3,):
+        return np.tile(o, n_hands)
+    if o.shape != (3 * n_hands,):
+        raise ValueError(f"object_position must have 3 values (one point for every hand) or {3 * n_hands} (one per hand), got {o.shape}")
+    return o
+
+
+def _check_robot(skill, robot):
+    d_theta = skill.models["theta"].d
+    d_x = skill.models["x"].d
+    if robot.n_joints != d_theta or 3 * robot.n_hands != d_x:
+        raise ValueError(f"the skill was learned for {d_theta} joints and {d_x // 3} hands; the robot has {robot.n_joints} joints and {robot.n_hands} hands")
+
+
+def start_posture(skill, robot, theta0, space):
+    """θ at t_0: the generalised θ̂_0 by default; in the latent space θ0 is projected on it."""
+    tg = targets(skill)
+    A, mean = tg.A["theta"], tg.mean["theta"]
+    if theta0 is None:
+        return A @ tg.xi_hat["theta"][0] + mean
+    theta0 = finite_array("theta0", theta0, ndim=1)
+    if theta0.shape != (robot.n_joints,):
+        raise ValueError(f"theta0 must have {robot.n_joints} values, got {theta0.shape}")
+    if space == "latent":
+        return A @ (A.T @ (theta0 - mean)) + mean
+    return theta0
+
+
+def reproduce(skill, robot, object_position, solver: str = "analytic", space: str = "latent", constraints=(),
+              theta0=None, tasks=None, damping: float = 1e4, object_velocity=None, fallback: str | None = None,
+              max_precision: float = MAX_PRECISION, **solver_settings) -> Reproduction:
+    """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
+
+    At every step j the unknown u minimises the step cost of eq. 13 (tasks from
+    :func:`pbdqp.qp.imitation_tasks`) subject to ``constraints``; θ_j = θ_{j−1} + S u.
+
+    Parameters
+    ----------
+    skill : Skill
+    robot : Robot
+    object_position : (3,) one point for every hand (eq. 1), or (3 n_hands,) one per hand, metres
+    solver : "analytic" (no constraints), "proxsuite", or a name in ``qpsolvers.available_solvers``
+    space : "latent" (the paper: u = ξ̇^θ) or "joint" (u = θ̇ in all joints, plus a damping of the
+        directions never demonstrated, weight ``damping`` in rad⁻², see DampingTask)
+    constraints : sequence of :mod:`pbdqp.qp` constraints
+    theta0 : (n_joints,) start posture (default: the generalised θ̂ at t_0)
+    tasks : list of tasks replacing the three of eq. 13
+    object_velocity : (3 n_hands,) ȯ in metres per step (default 0, as in the paper)
+    fallback : backend tried when ``solver`` fails at a step (reported in ``stats["status"]``)
+
+    Returns
+    -------
+    Reproduction
+
+    Raises
+    ------
+    InfeasibleStepError
+        A step's constraint set is infeasible or the solver failed; the message names the step and
+        the constraints.
+    """
+    if space not in SPACES:
+        raise ValueError(f"space must be one of {SPACES}, got {space!r}")
+    _check_robot(skill, robot)
+    constraints = list(constraints)
+    runner = Solver(solver, fallback=fallback, **solver_settings)
+    if solver == "analytic" and constraints:
+        raise ValueError("the analytic solver handles no constraints; choose a QP solver ('proxsuite', 'daqp', ...)")
+    tg = targets(skill, max_precision)
+    o = object_vector(object_position, robot.n_hands)
+    odot = np.zeros_like(o) if object_velocity is None else object_vector(object_velocity, robot.n_hands)
+    A_th, m_th = tg.A["theta"], tg.mean["theta"]
+    S = A_th if space == "latent" else np.eye(robot.n_joints)
+    task_list = list(imitation_tasks() if tasks is None else tasks)
+    if space == "joint" and tasks is None and damping > 0:
+        task_list.append(DampingTask(damping, relative=False))
+    problem = StepProblem(task_list, constraints)
+    T = skill.T
+    theta = np.empty((T, robot.n_joints))
+    X = np.empty((T, 3 * robot.n_hands))
+    theta[0] = start_posture(skill, robot, theta0, space)
+    iters, times, n_active, status, active = (np.zeros(T - 1, int), np.zeros(T - 1), np.zeros(T - 1, int), [], [])
+    for j in range(1, T):
+        x, J_tilde = robot.hands_and_jacobian_unchecked(theta[j - 1])
+        X[j - 1] = x
+        xi = {"theta": A_th.T @ (theta[j - 1] - m_th), "x": tg.A["x"].T @ (x - tg.mean["x"]),
+              "y": tg.A["y"].T @ (x - o - tg.mean["y"])}
+        state = StepState(j, theta[j - 1], x, J_tilde, S, xi, tg, robot, float(skill.t[j] - skill.t[j - 1]), odot)
+        qp = problem.qp(state)
+        try:
+            sol = runner.solve(qp)
+        except SolverError as exc:
+            names = ", ".join(c.name for c in constraints) or "no constraints"
+            raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}; constraints: {names}") from None
+        theta[j] = theta[j - 1] + S @ sol.u
+        iters[j - 1], times[j - 1], n_active[j - 1] = sol.iterations, sol.solve_time, len(sol.active)
+        status.append(sol.status)
+        active.append(sol.active)
+    X[T - 1] = robot.hands(theta[T - 1])
+    from .metric import imitation_cost
+
+    Y = X - o
+    H, _ = imitation_cost(skill, theta, X, Y, max_precision)
+    proba = skill.hands()
+    stats = {"iterations": iters, "solve_time": times, "n_active": n_active, "status": status, "active": active}
+    return Reproduction(skill.t.copy(), theta, X, Y, (proba > 0.5).astype(float), proba, H, o, solver, space, stats)
