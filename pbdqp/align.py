@@ -117,12 +117,24 @@ def dtw(a, b, window=0.1, slope: int = 1):
     return np.array(path[::-1], dtype=int), cost
 
 
-def warp_to_reference(path: np.ndarray, T_ref: int) -> np.ndarray:
-    """For each reference step j, the (fractional) demonstration index matched to it: the mean of
-    the demonstration indices that the path pairs with j. Returns (T_ref,) floats."""
+def warp_to_reference(path: np.ndarray, T_ref: int, smooth: int = 7) -> np.ndarray:
+    """For each reference step j, the (fractional) demonstration index matched to it.
+
+    The raw warp is the mean of the demonstration indices that the path pairs with j; a DTW path is
+    a staircase, so the warp is then smoothed by a centred moving average of ``smooth`` steps
+    (shrinking at the ends, which stay fixed), which keeps it monotone. Returns (T_ref,) floats.
+    """
     sums = np.bincount(path[:, 1], weights=path[:, 0], minlength=T_ref)
     counts = np.bincount(path[:, 1], minlength=T_ref)
-    return sums / np.maximum(counts, 1)
+    raw = sums / np.maximum(counts, 1)
+    if smooth <= 1 or T_ref < 3:
+        return raw
+    half = smooth // 2
+    out = raw.copy()
+    for j in range(1, T_ref - 1):
+        r = min(half, j, T_ref - 1 - j)
+        out[j] = raw[j - r: j + r + 1].mean()
+    return out
 
 
 def _interp_rows(values: np.ndarray, s: np.ndarray) -> np.ndarray:

@@ -34,20 +34,28 @@ def logsumexp(a: np.ndarray, axis: int = -1, keepdims: bool = False) -> np.ndarr
 
 
 # ---------------------------------------------------------------------------- k-means
-def kmeans(X: np.ndarray, K: int, rng: np.random.Generator, n_init: int = 1, max_iter: int = 100):
-    """Lloyd's k-means with k-means++ seeding; the best of ``n_init`` seedings. Returns labels (N,)."""
+def kmeans(X: np.ndarray, K: int, rng: np.random.Generator, n_init: int = 1, max_iter: int = 300):
+    """Lloyd's k-means from greedy k-means++ seedings (2 + ⌊ln K⌋ candidates per centre); the best
+    (lowest inertia) of ``n_init`` seedings. Returns labels (N,)."""
     best_labels, best_inertia = None, np.inf
+    sq = (X ** 2).sum(1)
+    trials = 2 + int(np.log(K))
     for _ in range(n_init):
-        centers = [X[rng.integers(len(X))]]
-        d2 = ((X - centers[0]) ** 2).sum(1)
+        first = rng.integers(len(X))
+        C = [X[first]]
+        d2 = ((X - X[first]) ** 2).sum(1)
         for _ in range(1, K):
             total = d2.sum()
-            idx = rng.choice(len(X), p=d2 / total) if total > 0 else rng.integers(len(X))
-            centers.append(X[idx])
-            d2 = np.minimum(d2, ((X - X[idx]) ** 2).sum(1))
-        C = np.array(centers)
+            if total > 0:
+                cand = rng.choice(len(X), size=trials, p=d2 / total)
+            else:
+                cand = rng.integers(len(X), size=trials)
+            cd2 = np.minimum(d2[None, :], ((X[None, :, :] - X[cand][:, None, :]) ** 2).sum(2))
+            pick = int(np.argmin(cd2.sum(1)))
+            C.append(X[cand[pick]])
+            d2 = cd2[pick]
+        C = np.array(C)
         labels = None
-        sq = (X ** 2).sum(1)
         for _ in range(max_iter):
             D2 = sq[:, None] - 2 * X @ C.T + (C ** 2).sum(1)[None]
             new = D2.argmin(1)
@@ -197,7 +205,7 @@ class GMM:
 
     @classmethod
     def fit(cls, X, n_components: int, seed: int = 0, reg: float = 1e-6, max_iter: int = 500,
-            tol: float = 1e-5, n_init: int = 1) -> "GMM":
+            tol: float = 1e-5, n_init: int = 1, init_labels=None) -> "GMM":
         """Maximum-likelihood GMM by EM from a k-means initialisation (V-A).
 
         Parameters
@@ -209,6 +217,7 @@ class GMM:
             absolute, as scikit-learn's ``reg_covar``)
         max_iter, tol : EM stops when the mean log-likelihood per point changes by less than ``tol``
         n_init : int, number of EM restarts (different k-means initialisations); the best is kept
+        init_labels : (N,) ints in 0..K−1, optional: start from this hard assignment instead of k-means
         """
         X = finite_array("X", X, ndim=2)
         N = X.shape[0]
@@ -219,8 +228,13 @@ class GMM:
         rng = np.random.default_rng(seed)
         family = _GaussianFamily(reg)
         best = None
-        for _ in range(int(n_init)):
-            resp0 = _labels_to_resp(kmeans(X, K, rng), K)
+        if init_labels is not None:
+            init_labels = np.asarray(init_labels)
+            if init_labels.shape != (N,) or init_labels.min() < 0 or init_labels.max() >= K:
+                raise ValueError(f"init_labels must be {N} integers in 0..{K - 1}")
+        for _ in range(1 if init_labels is not None else int(n_init)):
+            labels = init_labels if init_labels is not None else kmeans(X, K, rng)
+            resp0 = _labels_to_resp(labels, K)
             try:
                 result = expectation_maximization(family, (X,), resp0, max_iter, tol)
             except np.linalg.LinAlgError:

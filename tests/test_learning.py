@@ -1,0 +1,151 @@
+"""Demonstrations, PCA and the learned skill (paper IV-A, IV-B, Table II)."""
+
+import numpy as np
+import pytest
+
+from pbdqp import PCA, DemoSet, Skill, align, learn
+from pbdqp.tasks import load
+
+
+@pytest.fixture(scope="module")
+def chess():
+    return load("chess").demos
+
+
+@pytest.fixture(scope="module")
+def chess_skill(chess):
+    return learn(chess)
+
+
+def test_pca_matches_eigendecomposition(rng):
+    Z = rng.normal(size=(500, 3)) * [3.0, 1.0, 0.1]
+    R = np.linalg.qr(rng.normal(size=(5, 5)))[0][:, :3]
+    X = Z @ R.T + rng.normal(size=5)
+    pca = PCA.fit(X, variance=0.98)
+    w = np.sort(np.linalg.eigvalsh(np.cov(X.T)))[::-1]
+    np.testing.assert_allclose(pca.eigenvalues, np.clip(w, 0, None), atol=1e-10)
+    expected_D = int(np.argmax(np.cumsum(w) / w.sum() >= 0.98)) + 1
+    assert pca.n_components == expected_D == 2
+    np.testing.assert_allclose(pca.A.T @ pca.A, np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(pca.explained[-1], 1.0)
+    # projection and reconstruction are each other's inverse on the subspace
+    Zp = pca.project(X)
+    np.testing.assert_allclose(pca.project(pca.reconstruct(Zp)), Zp, atol=1e-10)
+    full = PCA.fit(X, variance=1.0)
+    np.testing.assert_allclose(full.reconstruct(full.project(X)), X, atol=1e-9)
+
+
+def test_pca_of_constant_data_has_no_components():
+    pca = PCA.fit(np.full((50, 4), 2.5))
+    assert pca.n_components == 0 and pca.A.shape == (4, 0)
+    assert pca.project(np.ones((3, 4))).shape == (3, 0)
+    np.testing.assert_allclose(pca.reconstruct(np.zeros((3, 0))), np.full((3, 4), 2.5))
+
+
+def test_from_recordings_resamples_and_computes_forward_kinematics(hoap2, rng):
+    recs, objects = [], []
+    for k, L in enumerate((1200, 2500, 1800)):
+        t = np.concatenate([[0.0], np.sort(rng.uniform(0.01, 1.99 + k, L - 2)), [2.0 + k]])
+        theta = hoap2.rest + 0.2 * np.sin(np.outer(t, np.arange(1, 10)) * 0.5)
+        h = np.column_stack([(t > t[-1] / 2), np.zeros(L)]).astype(float)
+        recs.append((t, theta, h))
+        objects.append([0.1, -0.05, -0.05])
+    demos = DemoSet.from_recordings(recs, np.array(objects), hoap2, T=50)
+    assert demos.theta.shape == (3, 50, 9) and demos.x.shape == (3, 50, 6) and demos.h.shape == (3, 50, 2)
+    np.testing.assert_allclose(demos.t[[0, -1]], [0.0, 3.0])
+    np.testing.assert_allclose(demos.x, hoap2.hands(demos.theta.reshape(-1, 9)).reshape(3, 50, 6), atol=1e-14)
+    np.testing.assert_allclose(demos.theta[:, 0], np.array([r[1][0] for r in recs]), atol=1e-12)
+    np.testing.assert_allclose(demos.theta[:, -1], np.array([r[1][-1] for r in recs]), atol=1e-12)
+    assert set(np.unique(demos.h)) <= {0.0, 1.0}
+    assert np.all(demos.h[:, :20, 0] == 0) and np.all(demos.h[:, -20:, 0] == 1)
+    np.testing.assert_allclose(demos.y, demos.x - demos.objects[:, None, :])
+    np.testing.assert_allclose(demos.objects, np.tile([0.1, -0.05, -0.05], (3, 2)))
+
+
+def test_demoset_save_load_roundtrip(chess, tmp_path):
+    path = chess.save(tmp_path / "d.npz")
+    back = DemoSet.load(path)
+    for k in ("t", "theta", "x", "h", "objects"):
+        np.testing.assert_array_equal(getattr(back, k), getattr(chess, k))
+    assert back.meta == chess.meta
+
+
+def test_align_keeps_input_and_shapes(chess):
+    before = chess.theta.copy()
+    aligned = align(chess)
+    np.testing.assert_array_equal(chess.theta, before)
+    assert aligned.theta.shape == chess.theta.shape and aligned is not chess
+    assert set(np.unique(aligned.h)) <= {0.0, 1.0}
+    # the grasp moments (hand closing) are closer together after alignment
+    close = lambda d: np.array([np.argmax(h[:, 0]) for h in d.h])
+    assert close(aligned).std() <= close(chess).std() + 0.5
+
+
+def test_skill_table_and_roundtrip(chess_skill, tmp_path):
+    rows = chess_skill.table()
+    assert [r[0] for r in rows] == ["theta", "x", "y", "h"]
+    assert [r[1:4] for r in rows] == [(7, 100, 9), (7, 100, 6), (7, 100, 6), (7, 100, 2)]
+    for name, n, T, d, D, K in rows[:3]:
+        assert 1 <= D <= d and 1 <= K <= 10
+        assert chess_skill.models[name].pca.explained[D - 1] >= 0.98
+        assert D == 1 or chess_skill.models[name].pca.explained[D - 2] < 0.98
+        assert K == min(chess_skill.models[name].bic_scores, key=chess_skill.models[name].bic_scores.get)
+    path = chess_skill.save(tmp_path / "skill.npz")
+    back = Skill.load(path)
+    assert back.table() == rows
+    for name in ("theta", "x", "y"):
+        a, b = chess_skill.reference(name), back.reference(name)
+        np.testing.assert_array_equal(a.latent_mean, b.latent_mean)
+        np.testing.assert_array_equal(a.latent_cov, b.latent_cov)
+    np.testing.assert_array_equal(chess_skill.hands(), back.hands())
+    with np.load(path, allow_pickle=False) as f:  # plain arrays, no pickle needed
+        assert "__meta__" in f.files
+
+
+def test_hand_regression_closes_at_the_grasp(chess_skill):
+    p = chess_skill.hands()
+    closing = np.array([np.argmax(h[:, 0]) for h in chess_skill.demos.h])
+    assert p[closing.min() - 5, 0] < 0.5 < p[int(np.median(closing)) + 2, 0]
+    assert np.all(p[:, 1] < 0.5)  # the left hand never closes in the chess task
+
+
+def test_learned_covariances_are_spd(chess_skill):
+    for name in ("theta", "x", "y"):
+        cov = chess_skill.reference(name).latent_cov
+        assert np.all(np.linalg.eigvalsh(cov) > 0)
+        np.testing.assert_allclose(cov, np.swapaxes(cov, 1, 2))
+
+
+def test_constant_variable_gets_no_latent_dimension(chess):
+    theta = chess.theta.copy()
+    theta[:] = theta[0, 0]  # the robot never moved
+    x = np.broadcast_to(chess.x[0, 0], chess.x.shape)
+    demos = chess.replace(theta=theta, x=x)
+    skill = learn(demos, align=False)
+    assert skill.theta.n_latent == 0 and skill.theta.n_components == 0
+    assert skill.reference("theta").latent_mean.shape == (100, 0)
+    np.testing.assert_allclose(skill.reference("theta").mean, np.broadcast_to(chess.theta[0, 0], (100, 9)))
+
+
+@pytest.mark.parametrize("change, words", [
+    (dict(theta=lambda d: np.where(np.arange(9) == 3, np.nan, d.theta)), "NaN"),
+    (dict(theta=lambda d: d.theta[:1], x=lambda d: d.x[:1], h=lambda d: d.h[:1], objects=lambda d: d.objects[:1]), "at least 2 demonstrations"),
+    (dict(h=lambda d: d.h * 2), "only 0 .open. and 1"),
+    (dict(x=lambda d: d.x[:, :, :4]), "x must have shape"),
+    (dict(t=lambda d: d.t[::-1]), "increasing"),
+    (dict(objects=lambda d: d.objects[:, :3]), "objects must have shape"),
+])
+def test_bad_demonstrations(chess, change, words):
+    fields = {k: f(chess) for k, f in change.items()}
+    with pytest.raises(ValueError, match=words):
+        chess.replace(**fields)
+
+
+def test_one_time_step_rejected(chess):
+    with pytest.raises(ValueError, match="at least 2 time steps"):
+        chess.replace(t=chess.t[:1], theta=chess.theta[:, :1], x=chess.x[:, :1], h=chess.h[:, :1])
+
+
+def test_learn_rejects_non_demoset():
+    with pytest.raises(ValueError, match="DemoSet"):
+        learn(np.zeros((3, 10, 9)))
