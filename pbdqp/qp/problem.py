@@ -70,8 +70,10 @@ class StepProblem:
         """The step as a ``qpsolvers.Problem``.
 
         With ``explicit=True`` the task velocities are kept as unknowns with equality constraints
-        (the Lagrangian form of VI-C): z = (u, v_1, …, v_m), v_i = M_i u, cost Σ (v_i − c_i)ᵀW_i(v_i − c_i);
-        the first ``state.n_u`` entries of its solution are u.
+        (the Lagrangian form of VI-C): the first task's residual stays in u (ξ̇^θ in the paper), and
+        every further task i gets its own unknown v_i with v_i = M_i u (ξ̇^x = J ξ̇^θ and
+        ξ̇^y = A^z ξ̇^x for the tasks of eq. 13): z = (u, v_2, …, v_m). The first ``state.n_u``
+        entries of its solution are u.
 
         The returned problem carries ``constraint_rows``: a list of (name, start, stop) of its G rows.
         """
@@ -83,13 +85,17 @@ class StepProblem:
         else:
             res = self.residuals(state)
             n = state.n_u
-            sizes = [len(c) for _, c, _ in res]
+            first, rest = res[0], res[1:]
+            sizes = [len(c) for _, c, _ in rest]
             N = n + sum(sizes)
             P = np.zeros((N, N))
             q = np.zeros(N)
+            M0, c0, W0 = first
+            P[:n, :n] = 2.0 * M0.T @ W0 @ M0
+            q[:n] = -2.0 * M0.T @ W0 @ c0
             A_rows, b_rows = [], []
             off = n
-            for (M, c, W), m in zip(res, sizes):
+            for (M, c, W), m in zip(rest, sizes):
                 P[off:off + m, off:off + m] = 2.0 * W
                 q[off:off + m] = -2.0 * W @ c
                 row = np.zeros((m, N))
@@ -103,7 +109,9 @@ class StepProblem:
                 b_rows.append(b)
             if G is not None:
                 G = np.hstack([G, np.zeros((G.shape[0], N - n))])
-            problem = qpsolvers.Problem(P, q, G, h, np.vstack(A_rows), np.concatenate(b_rows))
+            A_all = np.vstack(A_rows) if A_rows else None
+            b_all = np.concatenate(b_rows) if b_rows else None
+            problem = qpsolvers.Problem(P, q, G, h, A_all, b_all)
         problem.constraint_rows = rows
         problem.equality_rows = eq_rows
         return problem

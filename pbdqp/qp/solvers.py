@@ -4,20 +4,29 @@ every solver that qpsolvers finds installed (DESIGN.md §2)."""
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import qpsolvers
+from qpsolvers.warnings import SparseConversionWarning
 from scipy.linalg import cho_factor, cho_solve
 
 #: Settings under which each qpsolvers backend returns the analytic solution to 1e-6 relative.
 DEFAULT_SETTINGS = {
-    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_iter": 100000, "verbose": False},
-    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0},
-    "piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10},
+    "osqp": {"eps_abs": 1e-12, "eps_rel": 1e-12, "polishing": True, "max_iter": 100000, "verbose": False},
+    "proxqp": {"eps_abs": 1e-12, "eps_rel": 0.0},
+    "piqp": {"eps_abs": 1e-12, "eps_rel": 1e-12},
     "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
-    "proxsuite": {"eps_abs": 1e-10, "eps_rel": 0.0},
+    "proxsuite": {"eps_abs": 1e-12, "eps_rel": 0.0},
 }
+
+
+#: qpsolvers hands unconstrained problems of these backends to SciPy's LSQR instead of the solver
+#: (qpsolvers.solve_unconstrained); pbdqp gives them a vacuous box |u| ≤ VACUOUS_BOUND so that the
+#: named solver really solves the problem.
+LSQR_SHORTCUT = {"clarabel", "scs", "mosek", "qtqp", "jaxopt_osqp"}
+VACUOUS_BOUND = 1e6
 
 
 class SolverError(ValueError):
@@ -93,10 +102,16 @@ class Solver:
         start = time.perf_counter()
         if self.name == "analytic":
             sol = self._analytic(problem)
-        elif self.name == "proxsuite":
-            sol = self._proxsuite(problem)
         else:
-            sol = self._qpsolvers(problem)
+            # The learned weights span many orders of magnitude; dividing the cost by its largest
+            # diagonal entry leaves the minimiser unchanged and puts the backends' tolerances on a
+            # common scale. Multipliers are scaled back.
+            scale = float(np.max(np.abs(np.diag(problem.P)))) or 1.0
+            scaled = qpsolvers.Problem(problem.P / scale, problem.q / scale, problem.G, problem.h,
+                                       problem.A, problem.b, problem.lb, problem.ub)
+            sol = self._proxsuite(scaled) if self.name == "proxsuite" else self._qpsolvers(scaled)
+            if sol.z is not None:
+                sol.z = sol.z * scale
         sol.solve_time = time.perf_counter() - start
         sol.solver = self.name
         if not sol.found or not np.all(np.isfinite(sol.u)):
@@ -120,8 +135,17 @@ class Solver:
         return StepSolution(u, "solved", True, iterations=1)
 
     def _qpsolvers(self, problem) -> StepSolution:
+        if self.name in LSQR_SHORTCUT and problem.is_unconstrained:
+            n = len(problem.q)
+            problem = qpsolvers.Problem(problem.P, problem.q, lb=np.full(n, -VACUOUS_BOUND), ub=np.full(n, VACUOUS_BOUND))
         try:
-            sol = qpsolvers.solve_problem(problem, solver=self.name, **self.settings)
+            with warnings.catch_warnings():
+                # qpsolvers converts dense matrices for sparse backends, and osqp announces a change
+                # of default; neither is the user's concern, one warning per step would be a storm
+                warnings.simplefilter("ignore", category=SparseConversionWarning)
+                warnings.simplefilter("ignore", category=PendingDeprecationWarning)
+                warnings.filterwarnings("ignore", message="Clarabel.rs terminated")
+                sol = qpsolvers.solve_problem(problem, solver=self.name, **self.settings)
         except Exception as exc:  # a backend may raise on infeasible or ill-posed input
             return StepSolution(np.full(len(problem.q), np.nan), f"{type(exc).__name__}: {exc}", False)
         found = bool(sol.found) and sol.x is not None
