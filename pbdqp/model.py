@@ -82,8 +82,11 @@ class TrajectoryModel:
         """K, the number of Gaussians (0 when D − 1 = 0)."""
         return 0 if self.gmm is None else self.gmm.n_components
 
-    def reference(self, t=None, covariance: str = "beta2") -> Reference:
-        """GMR at times t (default: the T demonstrated steps) → :class:`Reference`."""
+    def reference(self, t=None, covariance: str = "total") -> Reference:
+        """GMR at times t (default: the T demonstrated steps) → :class:`Reference`.
+
+        ``covariance`` is "total" (moment matching, default) or "beta2" (the paper's rule), see :func:`learn`.
+        """
         t = np.linspace(*self.t_range, self.T) if t is None else finite_array("t", t, ndim=1)
         D = self.n_latent
         if self.gmm is None:
@@ -149,7 +152,7 @@ class Skill:
     def reference(self, name: str) -> Reference:
         """The generalised trajectory of ``name`` ("theta", "x" or "y") at the skill's T steps (cached)."""
         if name not in self._references:
-            self._references[name] = self.models[name].reference(self.t, covariance=self.settings.get("covariance", "beta2"))
+            self._references[name] = self.models[name].reference(self.t, covariance=self.settings.get("covariance", "total"))
         return self._references[name]
 
     def hands(self, t=None) -> np.ndarray:
@@ -207,7 +210,7 @@ class Skill:
 
 
 def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, align: bool = True, seed: int = 0,
-          reg: float = 1e-6, covariance: str = "beta2", window=0.1, slope: int = 1) -> Skill:
+          reg: float = 1e-6, covariance: str = "total", window=0.1, slope: int = 1) -> Skill:
     """Learn a skill from demonstrations: (DTW alignment), PCA, GMM by BIC per variable, BMM for h.
 
     Parameters
@@ -219,7 +222,10 @@ def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, alig
     seed : seeds every k-means initialisation
     reg : covariance floor, relative: reg × the variance of each column of [t, ξ] is added to the
         diagonal of each Gaussian
-    covariance : GMR output covariance, "beta2" (the paper) or "total"
+    covariance : GMR output covariance: "total" (default; the law of total variance, Σ β_k(Σ̂_k +
+        ξ̂_kξ̂_kᵀ) − ξ̂ξ̂ᵀ) or "beta2" (the paper's Σ β_k² Σ̂_k). See README, "Decisions": on
+        demonstrations where BIC picks many components the β² rule underestimates the spread of the
+        demonstrations by orders of magnitude (the demonstrations' own H is 10³× its expectation D).
     window, slope : DTW adjustment window and slope constraint
 
     Returns

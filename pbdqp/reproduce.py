@@ -66,12 +66,20 @@ def _check_robot(skill, robot):
         raise ValueError(f"the skill was learned for {d_theta} joints and {d_x // 3} hands; the robot has {robot.n_joints} joints and {robot.n_hands} hands")
 
 
-def start_posture(skill, robot, theta0, space):
-    """θ at t_0: the generalised θ̂_0 by default; in the latent space θ0 is projected on it."""
+def start_posture(skill, robot, theta0, space, constraints=()):
+    """θ at t_0: the generalised θ̂_0 by default (clipped into any JointLimits among ``constraints``,
+    since the generalised posture may sit just outside a limit the demonstrations touched); a given
+    θ0 is used as is, and in the latent space it is projected on the latent subspace."""
+    from .qp.constraints import JointLimits
+
     tg = targets(skill)
     A, mean = tg.A["theta"], tg.mean["theta"]
     if theta0 is None:
-        return A @ tg.xi_hat["theta"][0] + mean
+        theta = A @ tg.xi_hat["theta"][0] + mean
+        for c in constraints:
+            if isinstance(c, JointLimits):
+                theta = np.clip(theta, *c.bounds(robot))
+        return theta
     theta0 = finite_array("theta0", theta0, ndim=1)
     if theta0.shape != (robot.n_joints,):
         raise ValueError(f"theta0 must have {robot.n_joints} values, got {theta0.shape}")
@@ -97,7 +105,7 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     space : "latent" (the paper: u = ξ̇^θ) or "joint" (u = θ̇ in all joints, plus a damping of the
         directions never demonstrated, weight ``damping`` in rad⁻², see DampingTask)
     constraints : sequence of :mod:`pbdqp.qp` constraints
-    theta0 : (n_joints,) start posture (default: the generalised θ̂ at t_0)
+    theta0 : (n_joints,) start posture (default: the generalised θ̂ at t_0, clipped into JointLimits)
     tasks : list of tasks replacing the three of eq. 13
     object_velocity : (3 n_hands,) ȯ in metres per step (default 0, as in the paper)
     fallback : backend tried when ``solver`` fails at a step (reported in ``stats["status"]``)
@@ -131,7 +139,7 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     T = skill.T
     theta = np.empty((T, robot.n_joints))
     X = np.empty((T, 3 * robot.n_hands))
-    theta[0] = start_posture(skill, robot, theta0, space)
+    theta[0] = start_posture(skill, robot, theta0, space, constraints)
     iters, times, n_active, status, active = (np.zeros(T - 1, int), np.zeros(T - 1), np.zeros(T - 1, int), [], [])
     for j in range(1, T):
         x, J_tilde = robot.hands_and_jacobian_unchecked(theta[j - 1])

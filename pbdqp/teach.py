@@ -92,7 +92,24 @@ def _warp(rng, strength: float):
     return lambda tau: tau + a * np.sin(2 * np.pi * tau) / (2 * np.pi)
 
 
-def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=None, rate: float = RATE):
+def object_design(n: int, rng: np.random.Generator) -> np.ndarray:
+    """Where an expert teacher puts the object in n demonstrations, in units of the scene's spread.
+
+    The paper notes that an expert teacher "explores as much as possible the variations allowed by
+    the task": the positions cover the spread evenly, one at the centre when n is odd and the others
+    on a circle of radius 0.9 at equal angles (random phase), each with a small jitter. (n, 3), the
+    third coordinate (height) uniform in [−1, 1].
+    """
+    k = n - (n % 2)
+    phase = rng.uniform(0, 2 * np.pi)
+    angles = phase + 2 * np.pi * np.arange(k) / max(k, 1)
+    ring = 0.9 * np.column_stack([np.cos(angles), np.sin(angles)])
+    points = ring if n % 2 == 0 else np.vstack([np.zeros((1, 2)), ring])
+    points = points + rng.uniform(-0.1, 0.1, points.shape)
+    return np.column_stack([points[rng.permutation(n)], rng.uniform(-1, 1, n)])
+
+
+def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=None, rate: float = RATE, object_offset=None):
     """One demonstration of ``scene``.
 
     Returns (t (L,), theta (L, n_joints), h (L, n_hands), o (3 n_hands,), target (L, 3 n_hands)):
@@ -103,7 +120,8 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
     obj = scene["object"]
     centre = np.array(obj["position"], float)
     if object_position is None:
-        centre = centre + rng.uniform(-1, 1, 3) * np.array(obj.get("spread", [0, 0, 0]), float)
+        unit = rng.uniform(-1, 1, 3) if object_offset is None else np.asarray(object_offset, float)
+        centre = centre + unit * np.array(obj.get("spread", [0, 0, 0]), float)
     else:
         centre = np.asarray(object_position, float)
     from .tasks import grasp_points
@@ -159,12 +177,13 @@ def teach(scene: dict, robot, n: int | None = None, seed: int | None = None, T: 
     seed = int(scene.get("seed", 0) if seed is None else seed)
     rng = np.random.default_rng(seed)
     recordings, objects = [], []
+    design = object_design(n, rng)
     iterator = range(n)
     if progress:
         from tqdm import tqdm
         iterator = tqdm(iterator, desc=f"teaching {scene.get('name', 'task')}", unit="demo")
-    for _ in iterator:
-        t, theta, h, o, _ = demonstrate(scene, robot, rng)
+    for k in iterator:
+        t, theta, h, o, _ = demonstrate(scene, robot, rng, object_offset=design[k])
         recordings.append((t, theta, h))
         objects.append(o)
     meta = {"task": scene.get("name", ""), "teacher": "pbdqp.teach", "seed": seed, "rate_hz": RATE}

@@ -76,9 +76,24 @@ def test_align_keeps_input_and_shapes(chess):
     np.testing.assert_array_equal(chess.theta, before)
     assert aligned.theta.shape == chess.theta.shape and aligned is not chess
     assert set(np.unique(aligned.h)) <= {0.0, 1.0}
-    # the grasp moments (hand closing) are closer together after alignment
-    close = lambda d: np.array([np.argmax(h[:, 0]) for h in d.h])
-    assert close(aligned).std() <= close(chess).std() + 0.5
+    # every demonstration is closer to the reference after alignment, pointwise, in the space the
+    # alignment works in (each variable set's PCA scores scaled to unit total variance)
+    ref = aligned.meta["aligned_to"]
+    np.testing.assert_array_equal(aligned.x[ref], chess.x[ref])
+
+    def features(d):
+        out = []
+        for X, X0 in ((d.theta, chess.theta), (d.x, chess.x), (d.y, chess.y)):
+            pca = PCA.fit(X0.reshape(-1, X0.shape[2]))
+            out.append(pca.project(X) / np.sqrt(pca.eigenvalues.sum()))
+        return np.concatenate(out, axis=2)
+
+    F0, F1 = features(chess), features(aligned)
+    for k in range(chess.n):
+        if k != ref:
+            before = np.linalg.norm(F0[k] - F0[ref], axis=1).mean()
+            after = np.linalg.norm(F1[k] - F1[ref], axis=1).mean()
+            assert after < before
 
 
 def test_skill_table_and_roundtrip(chess_skill, tmp_path):

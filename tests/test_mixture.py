@@ -137,7 +137,7 @@ def test_learned_covariance_smallest_at_via_point(rng):
     model = TrajectoryModel.fit(t, X)
     # The moment-matching covariance shows the via-point; the paper's β² rule does not reliably when
     # BIC picks many components that each follow one demonstration (see README, "Decisions").
-    ref = model.reference(covariance="total")
+    ref = model.reference(covariance="total")  # (the default)
     size = np.trace(ref.cov, axis1=1, axis2=2)
     assert abs(t[np.argmin(size)] - 0.5) <= 0.05
     assert size[50] < 0.15 * size[[5, 95]].min()

@@ -1,0 +1,234 @@
+"""The `pbdqp` command line: teach, run, map, view (also `python -m pbdqp`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+class CLIError(Exception):
+    """An error reported to the user as one line, exit code 2."""
+
+
+def _robot():
+    from .robot import Robot
+    return Robot.hoap2()
+
+
+def _load_task(name):
+    from . import tasks
+    task = tasks.load(name)
+    if task.demos is None:
+        raise CLIError(f"task {name!r} has no demonstrations yet; run `pbdqp teach {name}`")
+    return task
+
+
+def _out_dir(base, task_name: str, force: bool) -> Path:
+    out = Path(base) / task_name
+    marker = out / "results.json"
+    if marker.is_file() and not force:
+        try:
+            previous = json.loads(marker.read_text()).get("task")
+        except (OSError, json.JSONDecodeError):
+            previous = None
+        if previous not in (None, task_name):
+            raise CLIError(f"{out} holds results of task {previous!r}; choose another --out or pass --force")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise CLIError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
+    return out
+
+
+def _constraints(args, robot):
+    from .qp import JointLimits
+    return [JointLimits(robot)] if getattr(args, "limits", False) else []
+
+
+def cmd_teach(args):
+    from . import tasks
+    robot = _robot()
+    t0 = time.perf_counter()
+    demos = tasks.teach_task(args.task, robot, progress=True)
+    print(f"taught {args.task}: n = {demos.n} demonstrations × T = {demos.T} steps in {time.perf_counter() - t0:.1f} s "
+          f"→ {tasks.load(args.task).demos_path}")
+
+
+def _reproduce_all(skill, robot, task, positions, args):
+    from . import reproduce
+    from .evaluate import outcome
+    from .tasks import grasp_points
+
+    results, reps = [], []
+    for p in positions:
+        rep = reproduce(skill, robot, grasp_points(task.scene, p, robot), solver=args.solver, space=args.space,
+                        constraints=_constraints(args, robot))
+        res = outcome(rep, task.scene, robot)
+        res["object_position"] = [float(v) for v in p]
+        results.append(res)
+        reps.append(rep)
+    return results, reps
+
+
+def cmd_run(args):
+    from . import learn, plots
+    from .report import (RESULT_HEADERS, TABLE2_HEADERS, constraint_ratios, format_table, markdown, result_rows,
+                         table2_rows)
+    from .tasks import load
+
+    t_start = time.perf_counter()
+    task = _load_task(args.task)
+    if args.solver == "analytic" and args.limits:
+        raise CLIError("joint limits need a QP solver (e.g. --solver daqp); use --no-limits with --solver analytic")
+    out = _out_dir(args.out, args.task, args.force)
+    robot = _robot()
+    skill = learn(task.demos)
+    print(f"Table II, {args.task}:")
+    print(format_table(table2_rows(skill), TABLE2_HEADERS))
+    demonstrated = list(task.scene["object"]["position"])
+    positions = [np.array(args.object, float)] if args.object else [np.array(p, float) for p in task.scene["test"]["positions"]]
+    if not args.object and not any(np.allclose(p, demonstrated) for p in positions):
+        positions.insert(0, np.array(demonstrated, float))
+    results, reps = _reproduce_all(skill, robot, task, positions, args)
+    active = [robot.hand_names.index(h) for h in task.scene.get("active_hands", robot.hand_names)]
+    spread = np.array(task.scene["object"].get("spread", [0, 0, 0]), float)
+    for r in results:
+        r["inside_demonstrated_range"] = bool(np.all(np.abs(np.array(r["object_position"]) - demonstrated) <= spread + 1e-9))
+    pair = task.scene.get("pair")
+    if pair:
+        other = _load_task(pair)
+        other_skill = learn(other.demos)
+        other_results, _ = _reproduce_all(other_skill, robot, other, positions, args)
+        own_arm, other_arm = task.scene.get("arm", args.task), other.scene.get("arm", pair)
+        for r, o in zip(results, other_results):
+            r["H_mean_" + other_arm] = o["H_mean"]
+            r["selected_arm"] = own_arm if r["H_mean"] <= o["H_mean"] else other_arm
+    ratios = constraint_ratios(skill, robot, active)
+    print(f"\nReproductions ({args.space} space, solver {args.solver}):")
+    print(format_table(result_rows(results), RESULT_HEADERS))
+    figures = []
+    for name, fig in (("hand_paths.png", plots.hand_paths(skill, robot, reps)), ("latent_y.png", plots.latent_trajectories(skill, "y")),
+                      ("pca.png", plots.pca_eigenvalues(skill)), ("bic.png", plots.bic_curves(skill))):
+        fig.savefig(out / name, dpi=110)
+        plots.plt.close(fig)
+        figures.append(name)
+    skill.save(out / "skill.npz")
+    playback = None
+    try:
+        from .viz import Playback
+    except ImportError:
+        Playback = None
+    if Playback is not None:
+        with Playback(robot) as pb:
+            pb.add_scene(task.scene)
+            pb.add(reps[0], demos=skill.demos, skill=skill)
+            playback = pb.save_html(out / "playback.html")
+    payload = {"task": args.task, "solver": args.solver, "space": args.space, "limits": bool(args.limits),
+               "table2": [dict(zip(("variable", "n", "T", "d-1", "D-1", "K"), r)) for r in table2_rows(skill)],
+               "constraint_ratios": ratios, "results": results, "figures": figures,
+               "playback": None if playback is None else playback.name}
+    (out / "results.json").write_text(json.dumps(payload, indent=2))
+    (out / "report.md").write_text(markdown(args.task, skill, results, ratios, figures))
+    print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and {len(figures)} figures in {time.perf_counter() - t_start:.1f} s")
+
+
+def cmd_map(args):
+    from . import learn, plots
+    from .maps import boundary_y, cost_map, selection
+
+    task = _load_task(args.task)
+    out = _out_dir(args.out, args.task, args.force)
+    robot = _robot()
+    t0 = time.perf_counter()
+    cmap = cost_map(learn(task.demos), robot, task.scene, n=args.grid, space=args.space)
+    extra = {}
+    fig = plots.cost_map(cmap.xs, cmap.ys, cmap.H, title=f"{args.task}: mean H", positions=[task.scene["object"]["position"]])
+    fig.savefig(out / "cost_map.png", dpi=110)
+    plots.plt.close(fig)
+    pair = task.scene.get("pair")
+    if pair:
+        other = _load_task(pair)
+        omap = cost_map(learn(other.demos), robot, other.scene | {"map": task.scene["map"]}, n=args.grid, space=args.space)
+        own_left = task.scene.get("arm") == "left"
+        left, right = (cmap, omap) if own_left else (omap, cmap)
+        left_better = selection(left, right)
+        fig = plots.selection_map(cmap.xs, cmap.ys, left_better)
+        fig.savefig(out / "selection_map.png", dpi=110)
+        plots.plt.close(fig)
+        extra = {"H_left": left.H, "H_right": right.H, "left_better": left_better}
+        b = boundary_y(cmap.xs, cmap.ys, left_better)
+        print(f"left/right boundary: y = {np.nanmean(b) * 1000:+.1f} mm on average (max |y| {np.nanmax(np.abs(b)) * 1000:.1f} mm)")
+    path = cmap.save(out / "cost_map.npz", **extra)
+    print(f"{args.grid} × {args.grid} cost map of {args.task} in {time.perf_counter() - t0:.1f} s: "
+          f"mean H from {cmap.H.min():.3g} to {cmap.H.max():.3g} → {path}")
+
+
+def cmd_view(args):
+    from . import learn, reproduce
+    from .tasks import grasp_points
+    from .viz import Playback
+
+    task = _load_task(args.task)
+    robot = _robot()
+    skill = learn(task.demos)
+    rep = reproduce(skill, robot, grasp_points(task.scene, task.scene["object"]["position"], robot), space=args.space)
+    with Playback(robot) as pb:
+        pb.add_scene(task.scene)
+        pb.add(rep, demos=skill.demos, skill=skill)
+        print(f"meshcat playback of {args.task}: {pb.url}  (Ctrl-C to stop)", flush=True)
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .qp.solvers import available_solvers
+
+    parser = argparse.ArgumentParser(prog="pbdqp", description="Robot programming by demonstration with a QP controller weighted by learned inverse covariances (Calinon, Guenter & Billard 2007).")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("teach", help="regenerate a task's demonstrations with the synthetic kinesthetic teacher")
+    p.add_argument("task")
+    p.set_defaults(func=cmd_teach)
+    for name, func, helptext in (("run", cmd_run, "learn a task, reproduce it at test positions, write results"),
+                                 ("map", cmd_map, "the cost map of mean H over object positions"),
+                                 ("view", cmd_view, "serve a meshcat playback of a reproduction")):
+        p = sub.add_parser(name, help=helptext, description=helptext)
+        p.add_argument("task")
+        p.add_argument("--space", choices=("latent", "joint"), default="joint", help="controller decision space (default: joint)")
+        if name == "run":
+            p.add_argument("--object", nargs=3, type=float, metavar=("X", "Y", "Z"), help="one object position, metres")
+            p.add_argument("--solver", default="daqp", choices=available_solvers(), help="controller backend (default daqp)")
+            p.add_argument("--no-limits", dest="limits", action="store_false",
+                           help="do not enforce the robot's joint limits (the paper's unconstrained controller; allows --solver analytic)")
+        if name == "map":
+            p.add_argument("--grid", type=int, default=40, help="grid points per side (default 40)")
+        if name in ("run", "map"):
+            p.add_argument("--out", default="out", help="output folder (default ./out); results go to OUT/TASK/")
+            p.add_argument("--force", action="store_true", help="overwrite OUT/TASK even if it holds another task's results")
+        p.set_defaults(func=func)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.func(args)
+    except (CLIError, ValueError, FileNotFoundError, OSError) as exc:
+        print(f"pbdqp: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

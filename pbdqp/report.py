@@ -1,0 +1,76 @@
+"""What `pbdqp run` reports: Table II, per-position outcomes, learned-constraint ratios, report.md."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .evaluate import closed_interval
+
+
+def constraint_ratios(skill, robot, active_hands) -> dict:
+    """How strongly the learned covariances constrain the task (DESIGN.md §4, paper Fig. 4).
+
+    - ``hand_object_at_grasp``: trace of the hand–object covariance Σ̂^y of the active hands at the
+      grasp step, divided by its time average (small: a relative constraint at the grasp);
+    - ``hand_at_end``: trace of the hand-path covariance Σ̂^x of the active hands at the last step,
+      divided by its time average (small: an absolute constraint at the goal).
+    """
+    idx = np.concatenate([np.arange(3 * k, 3 * k + 3) for k in active_hands])
+    grasp = [closed_interval(skill.hands()[:, k]) for k in active_hands]
+    steps = [g[0] for g in grasp if g is not None]
+    out = {}
+    cy = np.trace(skill.reference("y").cov[:, idx][:, :, idx], axis1=1, axis2=2)
+    cx = np.trace(skill.reference("x").cov[:, idx][:, :, idx], axis1=1, axis2=2)
+    if steps:
+        out["hand_object_at_grasp"] = float(cy[steps[0]] / cy.mean())
+        out["grasp_step"] = int(steps[0])
+    out["hand_at_end"] = float(cx[-1] / cx.mean())
+    return out
+
+
+def format_table(rows, headers) -> str:
+    """A plain-text table."""
+    cells = [[str(h) for h in headers]] + [[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r] for r in rows]
+    widths = [max(len(c[i]) for c in cells) for i in range(len(headers))]
+    lines = ["  ".join(c[i].rjust(widths[i]) for i in range(len(headers))) for c in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def table2_rows(skill):
+    return [(name, n, T, d, D, K) for name, n, T, d, D, K in skill.table()]
+
+
+TABLE2_HEADERS = ("variable", "n", "T", "d-1", "D-1", "K")
+RESULT_HEADERS = ("object x", "y", "z", "mean H", "grasp err [mm]", "goal err [mm]", "limits ok", "arm")
+
+
+def result_rows(results):
+    rows = []
+    for r in results:
+        p = r["object_position"][:3]
+        g = [v for v in r["grasp_distance"].values() if v is not None]
+        rows.append((round(p[0], 4), round(p[1], 4), round(p[2], 4), r["H_mean"],
+                     "-" if not g else round(1000 * max(g), 1), round(1000 * max(r["goal_distance"].values()), 1),
+                     "yes" if r["limits_respected"] else "no", r.get("selected_arm", "-")))
+    return rows
+
+
+def markdown(task_name: str, skill, results, ratios, figures) -> str:
+    """report.md: the task's Table II, per-position results and the figures."""
+    lines = [f"# pbdqp run {task_name}", "", "## Table II (automatic model selection)", "",
+             "| variable | n | T | d−1 | D−1 | K |", "|---|---|---|---|---|---|"]
+    lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} |" for r in table2_rows(skill)]
+    lines += ["", "## Learned constraints", ""]
+    lines += [f"- {k}: {v:.3g}" for k, v in ratios.items()]
+    lines += ["", "## Reproductions", "", "| object (x, y, z) [m] | mean H | grasp error [mm] | goal error [mm] | grasp ok | goal ok | limits ok | arm |",
+              "|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        g = [v for v in r["grasp_distance"].values() if v is not None]
+        lines.append(f"| {tuple(round(v, 4) for v in r['object_position'][:3])} | {r['H_mean']:.4g} | "
+                     f"{'-' if not g else f'{1000 * max(g):.1f}'} | {1000 * max(r['goal_distance'].values()):.1f} | "
+                     f"{'yes' if r['grasp_reached'] else 'no'} | {'yes' if r['goal_reached'] else 'no'} | "
+                     f"{'yes' if r['limits_respected'] else 'no'} | {r.get('selected_arm', '-')} |")
+    if figures:
+        lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
+    return "\n".join(lines) + "\n"

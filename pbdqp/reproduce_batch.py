@@ -1,0 +1,182 @@
+"""Batched rollout: many contexts (object positions) advanced together, one vectorised step at a time.
+
+Every quantity that depends only on t is computed once per skill (W's, ξ̂'s, the merged hand weight
+W^x + A^zᵀ W^y A^z); each step then needs one batched forward-kinematics pass, a few batched
+matrix products and a batched Cholesky solve. Contexts where a hard constraint would be violated
+are re-solved one by one with a dense QP, so results equal :func:`pbdqp.reproduce` context by context.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._checks import finite_array
+from .metric import MAX_PRECISION, targets
+from .reproduce import SPACES, _check_robot, start_posture
+from .qp.problem import StepProblem
+from .qp.solvers import InfeasibleStepError, Solver, SolverError
+from .qp.state import StepState
+from .qp.tasks import DampingTask, imitation_tasks
+
+
+@dataclass(eq=False)
+class BatchReproduction:
+    """Reproductions of B contexts: the fields of :class:`Reproduction` with a leading batch axis.
+
+    theta (B, T, n_joints), x (B, T, 3 n_hands), y (B, T, 3 n_hands), H (B, T), object_positions
+    (B, 3 n_hands); h and h_proba (T, n_hands) are shared (they depend on t only);
+    ``n_constrained`` (T − 1,) counts the contexts re-solved as a QP at each step.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    h: np.ndarray
+    h_proba: np.ndarray
+    H: np.ndarray
+    object_positions: np.ndarray
+    solver: str
+    space: str
+    n_constrained: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+
+    @property
+    def H_mean(self) -> np.ndarray:
+        """(B,) mean H per context."""
+        return self.H.mean(axis=1)
+
+
+def batched_cholesky_solve(P: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve P u = b for a batch of symmetric positive definite P (B, n, n), b (B, n).
+
+    Cholesky P = L Lᵀ column by column, vectorised over the batch, then forward and back
+    substitution; for the small n of a controller step this beats B separate LAPACK calls.
+    """
+    B, n, _ = P.shape
+    L = np.zeros_like(P)
+    for j in range(n):
+        s = P[:, j, j] - np.einsum("bk,bk->b", L[:, j, :j], L[:, j, :j])
+        if np.any(s <= 0):
+            raise np.linalg.LinAlgError("matrix is not positive definite")
+        d = np.sqrt(s)
+        L[:, j, j] = d
+        if j + 1 < n:
+            L[:, j + 1:, j] = (P[:, j + 1:, j] - np.einsum("bik,bk->bi", L[:, j + 1:, :j], L[:, j, :j])) / d[:, None]
+    z = np.empty_like(b)
+    for i in range(n):
+        z[:, i] = (b[:, i] - np.einsum("bk,bk->b", L[:, i, :i], z[:, :i])) / L[:, i, i]
+    u = np.empty_like(b)
+    for i in range(n - 1, -1, -1):
+        u[:, i] = (z[:, i] - np.einsum("bk,bk->b", L[:, i + 1:, i], u[:, i + 1:])) / L[:, i, i]
+    return u
+
+
+def _objects(object_positions, n_hands: int) -> np.ndarray:
+    o = finite_array("object_positions", object_positions, ndim=2)
+    if o.shape[1] == 3:
+        return np.tile(o, (1, n_hands))
+    if o.shape[1] != 3 * n_hands:
+        raise ValueError(f"object_positions must be (B, 3) or (B, {3 * n_hands}), got {o.shape}")
+    return o
+
+
+def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", space: str = "latent", constraints=(),
+                    theta0=None, damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
+                    **solver_settings) -> BatchReproduction:
+    """:func:`pbdqp.reproduce` for B object positions at once.
+
+    Parameters
+    ----------
+    object_positions : (B, 3) one point per context for every hand, or (B, 3 n_hands), metres
+    solver : the QP backend for the contexts where a constraint is active ("analytic" refuses
+        constraints, as in :func:`reproduce`)
+    constraints : the same constraints as :func:`reproduce`; each step is first solved without them
+        for the whole batch, and only the contexts whose unconstrained step violates one are re-solved
+        with the QP backend (the QP's optimum is the unconstrained one whenever that is feasible)
+    progress : show a tqdm progress bar over the steps
+
+    Returns
+    -------
+    BatchReproduction
+    """
+    if space not in SPACES:
+        raise ValueError(f"space must be one of {SPACES}, got {space!r}")
+    _check_robot(skill, robot)
+    constraints = list(constraints)
+    if solver == "analytic" and constraints:
+        raise ValueError("the analytic solver handles no constraints; choose a QP solver ('proxsuite', 'daqp', ...)")
+    qp_solver = Solver(solver, **solver_settings) if constraints else None
+    tg = targets(skill, max_precision)
+    O = _objects(object_positions, robot.n_hands)
+    B, T, n = len(O), skill.T, robot.n_joints
+    A_th, m_th = tg.A["theta"], tg.mean["theta"]
+    A_x, m_x, A_y, m_y = tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"]
+    S = A_th if space == "latent" else np.eye(n)
+    M_theta = A_th.T @ S  # joint task map (identity in the latent space)
+    damping_task = DampingTask(damping, relative=False) if space == "joint" and damping > 0 else None
+    N_damp = (np.eye(n) - A_th @ A_th.T) @ S if damping_task else None
+    # constant per step: joint part of P, merged hand weight W^x + A^zᵀ W^y A^z
+    P_const = np.einsum("ia,tij,jb->tab", M_theta, tg.W["theta"], M_theta)
+    if damping_task:
+        P_const = P_const + damping * (N_damp.T @ N_damp)[None]
+    W_hand = tg.W["x"] + np.einsum("ia,tij,jb->tab", tg.Az, tg.W["y"], tg.Az)
+    AzW_y = np.einsum("ia,tij->taj", tg.Az, tg.W["y"])  # A^zᵀ W^y, (T, D_x, D_y)
+    problem = StepProblem(imitation_tasks() + ([damping_task] if damping_task else []), constraints) if constraints else None
+
+    theta = np.empty((B, T, n))
+    X = np.empty((B, T, 3 * robot.n_hands))
+    theta[:, 0] = start_posture(skill, robot, theta0, space, constraints)
+    n_constrained = np.zeros(T - 1, int)
+    steps = range(1, T)
+    if progress:
+        from tqdm import tqdm
+        steps = tqdm(steps, desc=f"rolling out {B} contexts", unit="step")
+    for j in steps:
+        th = theta[:, j - 1]
+        x, Jt = robot.chain.forward(th, jacobian=True)
+        X[:, j - 1] = x
+        xi_th = (th - m_th) @ A_th
+        xi_x = (x - m_x) @ A_x
+        xi_y = (x - O - m_y) @ A_y
+        c1 = tg.xi_hat["theta"][j] - xi_th
+        c2 = tg.xi_hat["x"][j] - xi_x
+        c4 = tg.xi_hat["y"][j] - xi_y
+        Mx = A_x.T @ Jt if space == "joint" else A_x.T @ Jt @ S  # (B, D_x, n_u), J of eq. 6
+        MxT = np.swapaxes(Mx, 1, 2)
+        P = P_const[j] + MxT @ (W_hand[j] @ Mx)
+        g = c2 @ tg.W["x"][j] + c4 @ AzW_y[j].T  # (B, D_x)
+        q = c1 @ (tg.W["theta"][j] @ M_theta) + (MxT @ g[:, :, None])[:, :, 0]
+        u = batched_cholesky_solve(P, q)
+        if constraints:
+            u = _resolve_constrained(u, th, x, Jt, xi_th, xi_x, xi_y, O, j, S, tg, robot, skill, problem, qp_solver, n_constrained)
+        theta[:, j] = th + u @ S.T
+    X[:, T - 1] = robot.chain.forward(theta[:, T - 1])[0]
+    Y = X - O[:, None, :]
+    H = np.zeros((B, T))
+    for name, V in (("theta", theta), ("x", X), ("y", Y)):
+        r = np.swapaxes((V - tg.mean[name]) @ tg.A[name] - tg.xi_hat[name][None], 0, 1)  # (T, B, D)
+        H += np.swapaxes(((r @ tg.W[name]) * r).sum(axis=2), 0, 1)
+    proba = skill.hands()
+    return BatchReproduction(skill.t.copy(), theta, X, Y, (proba > 0.5).astype(float), proba, H, O, solver, space, n_constrained)
+
+
+def _resolve_constrained(u, th, x, Jt, xi_th, xi_x, xi_y, O, j, S, tg, robot, skill, problem, solver, counter):
+    """Re-solve, as a QP, the contexts whose unconstrained step violates a constraint."""
+    dt = float(skill.t[j] - skill.t[j - 1])
+    zero = np.zeros(O.shape[1])
+    for b in range(len(u)):
+        state = StepState(j, th[b], x[b], Jt[b], S, {"theta": xi_th[b], "x": xi_x[b], "y": xi_y[b]}, tg, robot, dt, zero)
+        G, h, _ = problem.inequalities(state)
+        A, beq, _ = problem.equalities(state)
+        feasible = (G is None or np.all(G @ u[b] <= h + 1e-12)) and (A is None or np.allclose(A @ u[b], beq))
+        if feasible:
+            continue
+        counter[j - 1] += 1
+        try:
+            u[b] = solver.solve(problem.qp(state)).u
+        except SolverError as exc:
+            names = ", ".join(c.name for c in problem.constraints)
+            raise InfeasibleStepError(f"context {b}, step {j} of {skill.T - 1}: {exc}; constraints: {names}") from None
+    return u
