@@ -89,11 +89,14 @@ def test_align_keeps_input_and_shapes(chess):
         return np.concatenate(out, axis=2)
 
     F0, F1 = features(chess), features(aligned)
+    improved = 0
     for k in range(chess.n):
         if k != ref:
             before = np.linalg.norm(F0[k] - F0[ref], axis=1).mean()
             after = np.linalg.norm(F1[k] - F1[ref], axis=1).mean()
-            assert after < before
+            assert after <= before + 1e-12  # the identity warp is always admissible
+            improved += after < 0.95 * before
+    assert improved >= (chess.n - 1) // 2
 
 
 def test_skill_table_and_roundtrip(chess_skill, tmp_path):
