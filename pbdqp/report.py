@@ -10,8 +10,9 @@ from .evaluate import closed_interval
 def constraint_ratios(skill, robot, active_hands) -> dict:
     """How strongly the learned covariances constrain the task (DESIGN.md §4, paper Fig. 4).
 
-    - ``hand_object_at_grasp``: trace of the hand–object covariance Σ̂^y of the active hands at the
-      grasp step, divided by its time average (small: a relative constraint at the grasp);
+    - ``hand_object_at_grasp``: the smallest trace of the hand–object covariance Σ̂^y of the active
+      hands over the 10 steps from the grasp (the hand closing), divided by its time average
+      (small: a relative constraint at the grasp);
     - ``hand_at_end``: trace of the hand-path covariance Σ̂^x of the active hands at the last step,
       divided by its time average (small: an absolute constraint at the goal).
     """
@@ -22,7 +23,7 @@ def constraint_ratios(skill, robot, active_hands) -> dict:
     cy = np.trace(skill.reference("y").cov[:, idx][:, :, idx], axis1=1, axis2=2)
     cx = np.trace(skill.reference("x").cov[:, idx][:, :, idx], axis1=1, axis2=2)
     if steps:
-        out["hand_object_at_grasp"] = float(cy[steps[0]] / cy.mean())
+        out["hand_object_at_grasp"] = float(cy[steps[0]: steps[0] + 10].min() / cy.mean())
         out["grasp_step"] = int(steps[0])
     out["hand_at_end"] = float(cx[-1] / cx.mean())
     return out
