@@ -58,6 +58,7 @@ class Robot:
         self.n_hands = len(hands)
         self._q_index = np.array([model.joints[model.getJointId(j)].idx_q for j in joints], dtype=int)
         self._q_full = pin.neutral(model)
+        self._q_buffer = self._q_full.copy()
         self._frame_ids = [model.getFrameId(h) for h in hands]
         self.lower = model.lowerPositionLimit[self._q_index].copy()
         self.upper = model.upperPositionLimit[self._q_index].copy()
@@ -139,22 +140,20 @@ class Robot:
             raise ValueError(f"theta must have {self.n_joints} joint values ({', '.join(self.joint_names)}) per configuration, got shape {theta.shape}")
         return theta
 
-    def _forward(self, theta: np.ndarray) -> None:
-        q = self._q_full.copy()
-        q[self._q_index] = theta
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-
     def _single(self, theta: np.ndarray, jacobian: bool):
-        self._forward(theta)
-        x = np.empty(3 * self.n_hands)
-        J = np.empty((3 * self.n_hands, self.n_joints)) if jacobian else None
-        for k, fid in enumerate(self._frame_ids):
-            x[3 * k: 3 * k + 3] = self.data.oMf[fid].translation
-            if jacobian:
-                Jf = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
-                J[3 * k: 3 * k + 3] = Jf[:3, self._q_index]
-        return x, J
+        model, data, q = self.model, self.data, self._q_buffer
+        q[self._q_index] = theta
+        if jacobian:
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+        else:
+            pin.framesForwardKinematics(model, data, q)
+        oMf = data.oMf
+        x = np.concatenate([oMf[f].translation for f in self._frame_ids])
+        if not jacobian:
+            return x, None
+        J = np.concatenate([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3] for f in self._frame_ids])
+        return x, J[:, self._q_index]
 
     def hands(self, theta) -> np.ndarray:
         """Hand positions by forward kinematics.

@@ -1,0 +1,36 @@
+"""Shared helpers of the benchmark scripts: timing medians and a plain table."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def timeit(fn, repeat: int = 7, number: int = 1):
+    """Median and 90th percentile (seconds per call) of ``repeat`` runs of ``number`` calls."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        times.append((time.perf_counter() - t0) / number)
+    return float(np.median(times)), float(np.percentile(times, 90))
+
+
+def per_call_times(fn, calls):
+    """Per-call wall times (seconds) of fn(arg) for each arg."""
+    out = []
+    for arg in calls:
+        t0 = time.perf_counter()
+        fn(arg)
+        out.append(time.perf_counter() - t0)
+    return np.array(out)
+
+
+def table(headers, rows):
+    cells = [[str(h) for h in headers]] + [[f"{v:.3g}" if isinstance(v, float) else str(v) for v in r] for r in rows]
+    w = [max(len(c[i]) for c in cells) for i in range(len(headers))]
+    lines = ["| " + " | ".join(c[i].ljust(w[i]) for i in range(len(headers))) + " |" for c in cells]
+    lines.insert(1, "|" + "|".join("-" * (x + 2) for x in w) + "|")
+    return "\n".join(lines)
