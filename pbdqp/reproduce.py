@@ -5,13 +5,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import qpsolvers
 
 from ._checks import finite_array
-from .metric import MAX_PRECISION, targets
+from .metric import MAX_PRECISION, imitation_cost, targets
 from .qp.problem import StepProblem
 from .qp.solvers import InfeasibleStepError, Solver, SolverError
 from .qp.state import StepState
 from .qp.tasks import DampingTask, imitation_tasks
+from .rollout import RolloutConstants, cholesky_solve
 
 SPACES = ("latent", "joint")
 
@@ -136,29 +138,54 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     if space == "joint" and tasks is None and damping > 0:
         task_list.append(DampingTask(damping, relative=False))
     problem = StepProblem(task_list, constraints)
+    fast = tasks is None  # the tasks of eq. 13: use the hoisted normal equations
+    consts = RolloutConstants(tg, robot.n_joints, space, damping) if fast else None
     T = skill.T
     theta = np.empty((T, robot.n_joints))
     X = np.empty((T, 3 * robot.n_hands))
     theta[0] = start_posture(skill, robot, theta0, space, constraints)
     iters, times, n_active, status, active = (np.zeros(T - 1, int), np.zeros(T - 1), np.zeros(T - 1, int), [], [])
+    A_x, m_x, A_y, m_y = tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"]
+    xi_hat_th, xi_hat_x, xi_hat_y = tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"]
     for j in range(1, T):
-        x, J_tilde = robot.hands_and_jacobian_unchecked(theta[j - 1])
+        th = theta[j - 1]
+        x, J_tilde = robot.hands_and_jacobian_unchecked(th)
         X[j - 1] = x
-        xi = {"theta": A_th.T @ (theta[j - 1] - m_th), "x": tg.A["x"].T @ (x - tg.mean["x"]),
-              "y": tg.A["y"].T @ (x - o - tg.mean["y"])}
-        state = StepState(j, theta[j - 1], x, J_tilde, S, xi, tg, robot, float(skill.t[j] - skill.t[j - 1]), odot)
-        qp = problem.qp(state)
+        xi = {"theta": (th - m_th) @ A_th, "x": (x - m_x) @ A_x, "y": (x - o - m_y) @ A_y}
+        if fast and solver == "analytic":
+            Mx = consts.hand_map(J_tilde)
+            c4 = xi_hat_y[j] - xi["y"] + odot @ A_y
+            P, b = consts.normal_equations(j, Mx, xi_hat_th[j] - xi["theta"], xi_hat_x[j] - xi["x"], c4)
+            try:
+                u = cholesky_solve(P, b)
+            except ValueError as exc:
+                raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
+            theta[j] = th + S @ u
+            iters[j - 1] = 1
+            status.append("solved")
+            active.append([])
+            continue
+        state = StepState(j, th, x, J_tilde, S, xi, tg, robot, float(skill.t[j] - skill.t[j - 1]), odot)
+        if fast:
+            Mx = consts.hand_map(J_tilde)
+            c4 = xi_hat_y[j] - xi["y"] + odot @ A_y
+            P, b = consts.normal_equations(j, Mx, xi_hat_th[j] - xi["theta"], xi_hat_x[j] - xi["x"], c4)
+            G, h, rows = problem.inequalities(state)
+            Aeq, beq, eq_rows = problem.equalities(state)
+            qp = qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, Aeq, beq)
+            qp.constraint_rows, qp.equality_rows = rows, eq_rows
+        else:
+            qp = problem.qp(state)
         try:
             sol = runner.solve(qp)
         except SolverError as exc:
             names = ", ".join(c.name for c in constraints) or "no constraints"
             raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}; constraints: {names}") from None
-        theta[j] = theta[j - 1] + S @ sol.u
+        theta[j] = th + S @ sol.u
         iters[j - 1], times[j - 1], n_active[j - 1] = sol.iterations, sol.solve_time, len(sol.active)
         status.append(sol.status)
         active.append(sol.active)
     X[T - 1] = robot.hands(theta[T - 1])
-    from .metric import imitation_cost
 
     Y = X - o
     H, _ = imitation_cost(skill, theta, X, Y, max_precision)

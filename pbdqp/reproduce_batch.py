@@ -19,6 +19,7 @@ from .qp.problem import StepProblem
 from .qp.solvers import InfeasibleStepError, Solver, SolverError
 from .qp.state import StepState
 from .qp.tasks import DampingTask, imitation_tasks
+from .rollout import RolloutConstants
 
 
 @dataclass(eq=False)
@@ -113,16 +114,9 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
     B, T, n = len(O), skill.T, robot.n_joints
     A_th, m_th = tg.A["theta"], tg.mean["theta"]
     A_x, m_x, A_y, m_y = tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"]
-    S = A_th if space == "latent" else np.eye(n)
-    M_theta = A_th.T @ S  # joint task map (identity in the latent space)
+    consts = RolloutConstants(tg, n, space, damping)
+    S = consts.S
     damping_task = DampingTask(damping, relative=False) if space == "joint" and damping > 0 else None
-    N_damp = (np.eye(n) - A_th @ A_th.T) @ S if damping_task else None
-    # constant per step: joint part of P, merged hand weight W^x + A^zᵀ W^y A^z
-    P_const = np.einsum("ia,tij,jb->tab", M_theta, tg.W["theta"], M_theta)
-    if damping_task:
-        P_const = P_const + damping * (N_damp.T @ N_damp)[None]
-    W_hand = tg.W["x"] + np.einsum("ia,tij,jb->tab", tg.Az, tg.W["y"], tg.Az)
-    AzW_y = np.einsum("ia,tij->taj", tg.Az, tg.W["y"])  # A^zᵀ W^y, (T, D_x, D_y)
     problem = StepProblem(imitation_tasks() + ([damping_task] if damping_task else []), constraints) if constraints else None
 
     theta = np.empty((B, T, n))
@@ -143,11 +137,11 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
         c1 = tg.xi_hat["theta"][j] - xi_th
         c2 = tg.xi_hat["x"][j] - xi_x
         c4 = tg.xi_hat["y"][j] - xi_y
-        Mx = A_x.T @ Jt if space == "joint" else A_x.T @ Jt @ S  # (B, D_x, n_u), J of eq. 6
+        Mx = consts.hand_map(Jt)  # (B, D_x, n_u), J of eq. 6
         MxT = np.swapaxes(Mx, 1, 2)
-        P = P_const[j] + MxT @ (W_hand[j] @ Mx)
-        g = c2 @ tg.W["x"][j] + c4 @ AzW_y[j].T  # (B, D_x)
-        q = c1 @ (tg.W["theta"][j] @ M_theta) + (MxT @ g[:, :, None])[:, :, 0]
+        P = consts.P_const[j] + MxT @ (consts.W_hand[j] @ Mx)
+        g = c2 @ consts.W_x[j] + c4 @ consts.AzW_y[j].T  # (B, D_x)
+        q = c1 @ consts.WM_theta[j] + (MxT @ g[:, :, None])[:, :, 0]
         u = batched_cholesky_solve(P, q)
         if constraints:
             u = _resolve_constrained(u, th, x, Jt, xi_th, xi_x, xi_y, O, j, S, tg, robot, skill, problem, qp_solver, n_constrained)

@@ -248,3 +248,17 @@ def test_half_space_keeps_hand_above_table(chess, hoap2):
 def test_available_solvers_include_analytic_and_proxsuite():
     names = available_solvers()
     assert names[:2] == ["analytic", "proxsuite"] and set(qpsolvers.available_solvers) <= set(names)
+
+
+@pytest.mark.parametrize("space", ["latent", "joint"])
+def test_hoisted_step_equals_generic_task_stack(chess, hoap2, space):
+    """The hot path (t-only products hoisted) and the generic StepProblem of Task objects agree."""
+    from pbdqp.qp import DampingTask, imitation_tasks
+
+    task, skill = chess
+    o = grasp_points(task.scene, task.scene["test"]["positions"][2], hoap2)
+    fast = reproduce(skill, hoap2, o, space=space)
+    tasks = imitation_tasks() + ([DampingTask(1e4)] if space == "joint" else [])
+    generic = reproduce(skill, hoap2, o, space=space, tasks=tasks)
+    np.testing.assert_allclose(fast.theta, generic.theta, atol=1e-10)
+    np.testing.assert_allclose(fast.H, generic.H, rtol=1e-8)

@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import numpy as np
-from scipy.linalg import solve_triangular
+from ..rollout import cholesky_solve
 
 
 def lagrange_step(J, Az, c1, c2, c4, W_theta, W_x, W_y) -> np.ndarray:
@@ -25,8 +24,4 @@ def lagrange_step(J, Az, c1, c2, c4, W_theta, W_x, W_y) -> np.ndarray:
     AzJ = Az @ J
     P = W_theta + J.T @ W_x @ J + AzJ.T @ W_y @ AzJ
     b = W_theta @ c1 + J.T @ (W_x @ c2) + AzJ.T @ (W_y @ c4)
-    try:
-        L = np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
-        raise ValueError("the controller's matrix W^θ + JᵀW^xJ + (A^zJ)ᵀW^y(A^zJ) is not positive definite") from None
-    return solve_triangular(L.T, solve_triangular(L, b, lower=True, check_finite=False), lower=False, check_finite=False)
+    return cholesky_solve(P, b)

@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import qpsolvers
 from qpsolvers.warnings import SparseConversionWarning
-from scipy.linalg import cho_factor, cho_solve
+
+from ..rollout import cholesky_solve
 
 #: Settings under which each qpsolvers backend returns the analytic solution to 1e-6 relative.
 DEFAULT_SETTINGS = {
@@ -129,8 +130,8 @@ class Solver:
             raise ValueError("the analytic solver handles no constraints (it is the paper's closed form); "
                              "use a QP solver such as 'proxsuite' or one of qpsolvers.available_solvers")
         try:
-            u = cho_solve(cho_factor(problem.P, check_finite=False), -problem.q, check_finite=False)
-        except np.linalg.LinAlgError:
+            u = cholesky_solve(problem.P, -problem.q)
+        except ValueError:
             return StepSolution(np.full(len(problem.q), np.nan), "P is not positive definite", False)
         return StepSolution(u, "solved", True, iterations=1)
 
