@@ -12,13 +12,13 @@ The public API follows Calinon, Guenter & Billard (IEEE TSMC-B 2007):
 """
 
 from . import qp
-from .align import align, dtw
+from .alignment import align, dtw
 from .demos import DemoSet
 from .latent import PCA, environment_matrix, latent_jacobian
 from .metric import imitation_cost, precision, targets
 from .mixture import GMM, TimedBMM, select_by_bic
 from .model import Reference, Skill, TrajectoryModel, learn
-from .reproduce import Reproduction, reproduce
+from .reproduction import Reproduction, reproduce
 from .robot import Robot
 
 __version__ = "0.1.0"

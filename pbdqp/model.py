@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import finite_array
-from .align import align as align_demos
+from .alignment import align as align_demos
 from .demos import DemoSet
 from .latent import PCA
 from .mixture import GMM, TimedBMM, select_by_bic

@@ -14,7 +14,7 @@ import numpy as np
 
 from ._checks import finite_array
 from .metric import MAX_PRECISION, targets
-from .reproduce import SPACES, _check_robot, start_posture
+from .reproduction import SPACES, _check_robot, start_posture
 from .qp.problem import StepProblem
 from .qp.solvers import InfeasibleStepError, Solver, SolverError
 from .qp.state import StepState

@@ -93,7 +93,7 @@ def test_identical_signals_give_diagonal_and_zero_cost():
 
 
 def test_time_warped_copy_is_aligned_back():
-    from pbdqp.align import _interp_rows, warp_to_reference
+    from pbdqp.alignment import _interp_rows, warp_to_reference
 
     T = 100
     s = np.linspace(0, 1, T)
