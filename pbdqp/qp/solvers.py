@@ -15,7 +15,7 @@ from ..rollout import cholesky_solve
 
 #: Settings under which each qpsolvers backend returns the analytic solution to 1e-6 relative.
 DEFAULT_SETTINGS = {
-    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": True, "max_iter": 100000, "verbose": False},
+    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False, "max_iter": 100000, "verbose": False},
     "proxqp": {"eps_abs": 1e-12, "eps_rel": 0.0},
     "piqp": {"eps_abs": 1e-12, "eps_rel": 1e-12},
     "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
