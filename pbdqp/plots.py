@@ -128,7 +128,7 @@ def cost_map(xs, ys, H, title="mean H", positions=None):
     """Figs. 9, 11, 13: the mean H over object positions (grid xs × ys, metres) in the paper's view."""
     fig, ax = plt.subplots(figsize=(5, 4.5))
     X1, X2 = -np.asarray(ys) * 1000, np.asarray(xs) * 1000
-    mesh = ax.pcolormesh(X1, X2, np.log10(np.asarray(H)).T, shading="auto", cmap="viridis_r")
+    mesh = ax.pcolormesh(X1, X2, np.log10(np.asarray(H)), shading="auto", cmap="viridis_r")  # rows: x (vertical)
     fig.colorbar(mesh, ax=ax, label="log10 mean H")
     if positions is not None:
         p = np.asarray(positions)
@@ -144,7 +144,7 @@ def cost_map(xs, ys, H, title="mean H", positions=None):
 def selection_map(xs, ys, left_better):
     """Fig. 13 (bottom right): where the left-arm skill gives the lower H (black)."""
     fig, ax = plt.subplots(figsize=(5, 4.5))
-    ax.pcolormesh(-np.asarray(ys) * 1000, np.asarray(xs) * 1000, np.asarray(left_better, float).T, shading="auto", cmap="gray_r", vmin=0, vmax=1)
+    ax.pcolormesh(-np.asarray(ys) * 1000, np.asarray(xs) * 1000, np.asarray(left_better, float), shading="auto", cmap="gray_r", vmin=0, vmax=1)
     ax.axvline(0.0, color="tab:red", lw=0.8)
     ax.set_xlabel("x1 = −y [mm]")
     ax.set_ylabel("x2 = x [mm]")
