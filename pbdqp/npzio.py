@@ -58,6 +58,10 @@ def load_npz(path, kind: str, version: int) -> tuple[dict[str, np.ndarray], dict
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no such file: {path}")
+    with open(path, "rb") as fh:
+        head = fh.read(4)
+    if head[:2] != b"PK":
+        raise ValueError(f"{path} is not an .npz file (no zip header): truncated, corrupted or of another format")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}

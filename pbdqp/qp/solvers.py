@@ -140,15 +140,15 @@ class Solver:
             n = len(problem.q)
             problem = qpsolvers.Problem(problem.P, problem.q, lb=np.full(n, -VACUOUS_BOUND), ub=np.full(n, VACUOUS_BOUND))
         try:
-            with warnings.catch_warnings():
-                # qpsolvers converts dense matrices for sparse backends, and osqp announces a change
-                # of default; neither is the user's concern, one warning per step would be a storm
-                warnings.simplefilter("ignore", category=SparseConversionWarning)
-                warnings.simplefilter("ignore", category=PendingDeprecationWarning)
-                warnings.filterwarnings("ignore", message="Clarabel.rs terminated")
+            with warnings.catch_warnings(record=True) as caught:
+                # qpsolvers converts dense matrices for sparse backends, osqp announces a change of
+                # default, backends warn on non-convergence: one warning per step would be a storm,
+                # so they go into the step's status instead
+                warnings.simplefilter("always")
                 sol = qpsolvers.solve_problem(problem, solver=self.name, **self.settings)
         except Exception as exc:  # a backend may raise on infeasible or ill-posed input
             return StepSolution(np.full(len(problem.q), np.nan), f"{type(exc).__name__}: {exc}", False)
+        notes = sorted({str(w.message) for w in caught if not issubclass(w.category, (SparseConversionWarning, PendingDeprecationWarning))})
         found = bool(sol.found) and sol.x is not None
         u = np.asarray(sol.x, dtype=float) if sol.x is not None else np.full(len(problem.q), np.nan)
         iters = 0
@@ -157,7 +157,8 @@ class Solver:
         for key in ("iter", "iterations", "iter_count"):
             if info is not None and hasattr(info, key):
                 iters = int(getattr(info, key))
-        out = StepSolution(u, "solved" if found else "not found", found, iterations=iters,
+        status = ("solved" if found else "not found") + ("" if not notes else " (" + "; ".join(notes) + ")")
+        out = StepSolution(u, status, found, iterations=iters,
                            z=None if sol.z is None else np.asarray(sol.z))
         if found:
             out.primal_residual = float(sol.primal_residual())

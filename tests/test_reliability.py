@@ -1,0 +1,252 @@
+"""Reliability: bad demonstrations, degenerate statistics, stressed controller, damaged files."""
+
+import os
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from pbdqp import GMM, DemoSet, Skill, learn, precision, reproduce
+from pbdqp.metric import MAX_PRECISION
+from pbdqp.qp import JointLimits, LinearInequality
+from pbdqp.tasks import grasp_points, load
+
+# ---------------------------------------------------------------- property-based: learn on random data
+
+
+@st.composite
+def demo_sets(draw):
+    """Random, often broken, demonstration sets of small size."""
+    n = draw(st.integers(1, 4))
+    T = draw(st.integers(1, 12))
+    d_theta = draw(st.integers(1, 4))
+    n_hands = draw(st.integers(1, 2))
+    seed = draw(st.integers(0, 2 ** 16))
+    rng = np.random.default_rng(seed)
+    scale = draw(st.sampled_from([1e-3, 1.0, 1e3]))  # mm vs m vs km
+    t = np.linspace(0, draw(st.floats(0.1, 5.0)), T)
+    theta = np.cumsum(rng.normal(size=(n, T, d_theta)), axis=1) * 0.1
+    x = np.cumsum(rng.normal(size=(n, T, 3 * n_hands)), axis=1) * 0.01 * scale
+    h = (rng.random((n, T, n_hands)) > 0.5).astype(float)
+    objects = rng.normal(size=(n, 3 * n_hands)) * scale
+    defect = draw(st.sampled_from(["none", "nan", "inf", "constant_theta", "constant_x", "duplicate", "h_never_changes",
+                                   "rank_deficient", "h_outside", "ragged"]))
+    if defect == "nan":
+        theta[rng.integers(n), rng.integers(T), 0] = np.nan
+    elif defect == "inf":
+        x[0, 0, 0] = np.inf
+    elif defect == "constant_theta":
+        theta[:] = 0.3
+    elif defect == "constant_x":
+        x[:] = x[0, 0]
+    elif defect == "duplicate" and n >= 2:
+        theta[1], x[1], h[1], objects[1] = theta[0], x[0], h[0], objects[0]
+    elif defect == "h_never_changes":
+        h[:] = 1.0
+    elif defect == "rank_deficient":
+        theta[:, :, :] = theta[:, :, :1]
+    elif defect == "h_outside":
+        h[0, 0, 0] = 0.5
+    elif defect == "ragged":
+        x = x[:, :-1] if T > 1 else x[:, :, :2]
+    return t, theta, x, h, objects
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(demo_sets())
+def test_learn_succeeds_or_names_the_problem(data):
+    t, theta, x, h, objects = data
+    originals = [a.copy() for a in data]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning storms
+        try:
+            demos = DemoSet(t=t, theta=theta, x=x, h=h, objects=objects)
+            skill = learn(demos, max_components=3)
+        except ValueError as exc:
+            message = str(exc)
+            assert any(word in message for word in (
+                "NaN", "infinite", "at least 2", "shape", "only 0", "increasing", "more than the data supports",
+                "dimensions")), message
+            return
+        finally:
+            for a, b in zip(originals, data):  # nothing the user gave is modified
+                np.testing.assert_array_equal(a, b)
+    for name in ("theta", "x", "y"):
+        ref = skill.reference(name)
+        assert np.all(np.isfinite(ref.mean)) and np.all(np.isfinite(ref.cov))
+        if ref.latent_cov.shape[1]:
+            assert np.all(np.linalg.eigvalsh(ref.latent_cov) > 0)
+    assert np.all(np.isfinite(skill.hands())) and np.all((skill.hands() >= 0) & (skill.hands() <= 1))
+
+
+# ---------------------------------------------------------------- degenerate statistics
+
+
+def test_collapsing_component_is_reseeded(rng):
+    X = np.vstack([rng.normal(size=(200, 2)), [[50.0, 50.0]]])  # one far outlier
+    g = GMM.fit(X, 4, reg=1e-9)
+    assert np.all(np.isfinite(g.covariances)) and np.all(np.linalg.eigvalsh(g.covariances) > 0)
+    assert np.all(g.priors > 0)
+
+
+def test_gmr_outside_the_demonstrated_times(rng):
+    skill = learn(load("chess").demos)
+    t = np.array([-10.0, -1.0, skill.t[-1] + 1.0, skill.t[-1] + 100.0])
+    for name in ("theta", "x", "y"):
+        ref = skill.models[name].reference(t)
+        assert np.all(np.isfinite(ref.latent_mean)) and np.all(np.linalg.eigvalsh(ref.latent_cov) > 0)
+    assert np.all(np.isfinite(skill.hands(t)))
+
+
+def test_precision_is_bounded():
+    cov = np.diag([1.0, 1e-14, 0.0])
+    W = precision(cov)
+    assert np.all(np.isfinite(W))
+    assert np.linalg.eigvalsh(W).max() <= MAX_PRECISION * (1 + 1e-12)
+    np.testing.assert_allclose(W[0, 0], 1.0)
+
+
+# ---------------------------------------------------------------- controller under stress
+
+
+@pytest.fixture(scope="module")
+def chess():
+    task = load("chess")
+    return task, learn(task.demos)
+
+
+def test_unreachable_object_is_reported_not_crashed(chess, hoap2):
+    task, skill = chess
+    rep = reproduce(skill, hoap2, grasp_points(task.scene, [0.6, -0.5, 0.3], hoap2), space="joint")
+    assert np.all(np.isfinite(rep.theta)) and np.all(np.isfinite(rep.H))
+    from pbdqp.evaluate import outcome
+
+    res = outcome(rep, task.scene, hoap2)
+    assert not res["grasp_reached"] and res["grasp_distance"]["r_hand"] > 0.1
+
+
+def test_start_posture_at_the_limits(chess, hoap2):
+    task, skill = chess
+    theta0 = hoap2.upper.copy()
+    rep = reproduce(skill, hoap2, grasp_points(task.scene, task.scene["object"]["position"], hoap2),
+                    solver="daqp", space="joint", constraints=[JointLimits(hoap2)], theta0=theta0)
+    assert np.all(rep.theta <= hoap2.upper + 1e-9) and np.all(rep.theta >= hoap2.lower - 1e-9)
+
+
+def test_solver_failure_uses_the_configured_fallback(chess, hoap2):
+    task, skill = chess
+    o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
+    rep = reproduce(skill, hoap2, o, solver="osqp", space="joint", constraints=[JointLimits(hoap2)],
+                    fallback="daqp", max_iter=1)
+    assert any("fallback daqp" in s for s in rep.stats["status"])
+    ref = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)])
+    np.testing.assert_allclose(rep.theta, ref.theta, atol=1e-5)
+    with pytest.raises(ValueError, match="step 1 of 99.*osqp"):
+        reproduce(skill, hoap2, o, solver="osqp", space="joint", constraints=[JointLimits(hoap2)], max_iter=1)
+
+
+def test_infeasible_step_names_step_and_constraints(chess, hoap2):
+    task, skill = chess
+    o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
+    G = np.zeros((1, 9))
+    never = LinearInequality(G, np.array([-1.0]), name="0 ≤ −1")
+    with pytest.raises(ValueError, match=r"step 1 of 99: .*constraints: JointLimits, 0 ≤ −1"):
+        reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=[JointLimits(hoap2), never])
+
+
+def test_wrong_object_and_robot_shapes(chess, hoap2, tmp_path):
+    task, skill = chess
+    with pytest.raises(ValueError, match="object_position must have 3 values"):
+        reproduce(skill, hoap2, [0.1, 0.2])
+    with pytest.raises(ValueError, match="NaN"):
+        reproduce(skill, hoap2, [0.1, np.nan, 0.0])
+    with pytest.raises(ValueError, match="space must be one of"):
+        reproduce(skill, hoap2, [0.1, 0.0, 0.0], space="cartesian")
+    with pytest.raises(ValueError, match="unknown or uninstalled solver"):
+        reproduce(skill, hoap2, [0.1, 0.0, 0.0], solver="cplex")
+
+
+# ---------------------------------------------------------------- files
+
+
+def test_roundtrips_are_bit_for_bit(chess, tmp_path):
+    task, skill = chess
+    skill.save(tmp_path / "s.npz")
+    again = Skill.load(tmp_path / "s.npz")
+    again.save(tmp_path / "s2.npz")
+    a, b = np.load(tmp_path / "s.npz"), np.load(tmp_path / "s2.npz")
+    assert a.files == b.files
+    for k in a.files:
+        assert a[k].tobytes() == b[k].tobytes() and a[k].dtype == b[k].dtype
+    demos = task.demos
+    demos.save(tmp_path / "d.npz")
+    back = DemoSet.load(tmp_path / "d.npz")
+    for k in ("t", "theta", "x", "h", "objects"):
+        assert getattr(back, k).tobytes() == getattr(demos, k).tobytes()
+
+
+def test_damaged_files_give_clear_errors(chess, tmp_path):
+    task, skill = chess
+    path = skill.save(tmp_path / "s.npz")
+    data = path.read_bytes()
+    (tmp_path / "trunc.npz").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="truncated or corrupted"):
+        Skill.load(tmp_path / "trunc.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip file at all")
+    with pytest.raises(ValueError, match="no zip header"):
+        Skill.load(tmp_path / "junk.npz")
+    with pytest.raises(FileNotFoundError):
+        Skill.load(tmp_path / "missing.npz")
+    with pytest.raises(ValueError, match="holds a 'DemoSet', not a 'Skill'"):
+        Skill.load(task.demos.save(tmp_path / "d.npz"))
+
+
+def test_newer_format_version_is_refused(chess, tmp_path):
+    import json
+
+    task, skill = chess
+    path = skill.save(tmp_path / "s.npz")
+    with np.load(path) as f:
+        arrays = {k: f[k] for k in f.files}
+    meta = json.loads(str(arrays["__meta__"]))
+    meta["version"] = 99
+    arrays["__meta__"] = np.array(json.dumps(meta))
+    np.savez(tmp_path / "new.npz", **arrays)
+    with pytest.raises(ValueError, match="format version 99"):
+        Skill.load(tmp_path / "new.npz")
+
+
+class Boom:
+    def __reduce__(self):
+        return (os.system, ("echo pwned > pwned.txt",))
+
+
+def test_pickled_objects_are_never_loaded(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    np.savez(tmp_path / "evil.npz", t=np.arange(3.0), theta=np.array([Boom()], dtype=object),
+             __meta__=np.array('{"kind": "DemoSet", "version": 1}'))
+    with pytest.raises(ValueError, match="pickle"):
+        DemoSet.load(tmp_path / "evil.npz")
+    assert not (tmp_path / "pwned.txt").exists()
+    (tmp_path / "raw.pkl").write_bytes(pickle.dumps({"a": 1}))
+    with pytest.raises(ValueError):
+        DemoSet.load(tmp_path / "raw.pkl")
+
+
+def test_interrupted_save_keeps_the_previous_file(chess, tmp_path, monkeypatch):
+    task, skill = chess
+    path = skill.save(tmp_path / "s.npz")
+    before = path.read_bytes()
+
+    def broken_savez(fh, **arrays):
+        fh.write(b"half a file")
+        raise KeyboardInterrupt("power cut")
+
+    monkeypatch.setattr(np, "savez", broken_savez)
+    with pytest.raises(KeyboardInterrupt):
+        skill.save(path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["s.npz"]  # no temporary file left behind
