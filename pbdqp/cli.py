@@ -172,6 +172,8 @@ def cmd_map(args):
 
 
 def cmd_view(args):
+    import signal
+
     from . import learn, reproduce
     from .tasks import grasp_points
     from .viz import Playback
@@ -180,6 +182,8 @@ def cmd_view(args):
     robot = _robot()
     skill = learn(task.demos)
     rep = reproduce(skill, robot, grasp_points(task.scene, task.scene["object"]["position"], robot), space=args.space)
+    # a terminated `pbdqp view` still closes the meshcat server (it runs in a session of its own)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     with Playback(robot) as pb:
         pb.add_scene(task.scene)
         pb.add(rep, demos=skill.demos, skill=skill)

@@ -129,3 +129,22 @@ def test_figures_draw_the_expected_artists(chess, hoap2, tmp_path):
     fig.savefig(tmp_path / "sel.png")
     for name in ("fig4.png", "sel.png"):
         assert (tmp_path / name).stat().st_size > 5000
+
+
+def test_view_serves_live_and_stops_cleanly():
+    import time
+    import urllib.request
+
+    proc = subprocess.Popen([sys.executable, "-m", "pbdqp", "view", "chess"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        url = line.split(": ", 1)[1].split()[0]
+        assert url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=10) as response:
+            assert response.status == 200
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+    time.sleep(0.5)
+    with pytest.raises(OSError):
+        urllib.request.urlopen(url, timeout=2)  # the meshcat server went away with the command
