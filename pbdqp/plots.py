@@ -56,6 +56,14 @@ def latent_trajectories(skill, name: str = "y", dims=(0, 1)):
     return fig
 
 
+def _finish(fig, ax, xlabel, ylabel):
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def pca_eigenvalues(skill, variance: float | None = None):
     """Fig. 5: cumulative PCA eigenvalues per variable set, with the point of the retained dimension."""
     variance = skill.settings.get("variance", 0.98) if variance is None else variance
@@ -68,11 +76,7 @@ def pca_eigenvalues(skill, variance: float | None = None):
         if D:
             ax.plot([D], [pca.explained[D - 1]], "o", color="k")
     ax.axhline(variance, color="0.5", lw=0.8)
-    ax.set_xlabel("number of components")
-    ax.set_ylabel("cumulative variance")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, "number of components", "cumulative variance")
 
 
 def bic_curves(skill):
@@ -87,11 +91,7 @@ def bic_curves(skill):
         ax.plot(K, [scores[k] for k in K], style, marker=".", label=NAMES.get(name, "h (hands)"))
         best = min(scores, key=scores.get)
         ax.plot([best], [scores[best]], "o", color="k")
-    ax.set_xlabel("K")
-    ax.set_ylabel("S_BIC")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, "K", "S_BIC")
 
 
 def paper_view(points):
