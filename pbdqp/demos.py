@@ -76,6 +76,7 @@ class DemoSet:
 
     @property
     def n_hands(self) -> int:
+        """Number of hands."""
         return self.x.shape[2] // 3
 
     @property

@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .metric import MAX_PRECISION, imitation_cost, targets
+from .metric import MAX_PRECISION, imitation_cost, step_costs, targets
 from .qp.constraints import HalfSpace, JointLimits, VelocityLimits
 from .reproduction import Reproduction, object_vector, reproduce
 
@@ -94,9 +94,11 @@ class _Horizon:
         self.damping = damping
 
     def theta(self, z):
+        """Postures θ_1..θ_{T−1} (T − 1, n_joints) of the decision vector z."""
         return z.reshape(self.T - 1, self.nu) @ self.S.T + self.offset
 
     def z_of(self, theta):
+        """The decision vector of postures θ (T, n_joints) (θ_0 is fixed and left out)."""
         if self.space == "latent":
             return ((theta[1:] - self.offset) @ self.S).ravel()
         return theta[1:].ravel().copy()
@@ -105,21 +107,12 @@ class _Horizon:
         """(total H over steps 1..T−1, damping term) with the exact kinematics."""
         th = np.vstack([self.theta0, self.theta(z)])
         x = self.robot.hands(th)
-        H, _ = imitation_cost_steps(self, th, x)
+        H = step_costs(self.tg, th, x, x - self.o)
         damp = 0.0
         if self.N is not None:
             d = np.diff(th, axis=0) @ self.N.T
             damp = self.damping * float((d ** 2).sum())
         return float(H[1:].sum()), damp
-
-
-def imitation_cost_steps(h, theta, x):
-    tg = h.tg
-    Hs = np.zeros(len(theta))
-    for name, V in (("theta", theta), ("x", x), ("y", x - h.o)):
-        r = (V - tg.mean[name]) @ tg.A[name] - tg.xi_hat[name]
-        Hs += np.einsum("ti,tij,tj->t", r, tg.W[name], r)
-    return Hs, float(Hs.mean())
 
 
 def optimize_trajectory(skill, robot, object_position, constraints=(), method: str = "qp", space: str = "latent",

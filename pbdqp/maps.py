@@ -19,6 +19,7 @@ class CostMap:
     H: np.ndarray  # (len(xs), len(ys))
 
     def save(self, path, **extra):
+        """Save as ``.npz`` (xs, ys, H and any extra arrays), atomically."""
         arrays = {"xs": self.xs, "ys": self.ys, "H": self.H}
         arrays.update(extra)
         return save_npz(path, arrays, {"kind": "CostMap", "version": 1, "z": self.z})

@@ -53,6 +53,7 @@ class Targets:
 
     @property
     def T(self) -> int:
+        """Number of time steps."""
         return self.xi_hat["theta"].shape[0]
 
 
@@ -69,6 +70,16 @@ def targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
             mean[name] = skill.models[name].pca.mean
         cache[max_precision] = Targets(xi_hat, W, A, mean, environment_matrix(A["y"], A["x"]), max_precision)
     return cache[max_precision]
+
+
+def step_costs(tg: Targets, theta: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """H_j of eq. 12 for trajectories θ (..., T, n_joints), x and y (..., T, 3 n_hands) against the
+    targets ``tg``; leading batch axes are kept: returns (..., T)."""
+    H = 0.0
+    for name, value in (("theta", theta), ("x", x), ("y", y)):
+        r = (value - tg.mean[name]) @ tg.A[name] - tg.xi_hat[name]
+        H = H + np.einsum("...ti,tij,...tj->...t", r, tg.W[name], r)
+    return H
 
 
 def imitation_cost(skill, theta, x, y, max_precision: float = MAX_PRECISION):
@@ -88,11 +99,11 @@ def imitation_cost(skill, theta, x, y, max_precision: float = MAX_PRECISION):
     mean : float, the mean of H over the T steps
     """
     tg = targets(skill, max_precision)
-    H = np.zeros(tg.T)
+    checked = []
     for name, value in (("theta", theta), ("x", x), ("y", y)):
         value = finite_array(name, value, ndim=2)
         if value.shape != (tg.T, tg.A[name].shape[0]):
             raise ValueError(f"{name} must have shape ({tg.T}, {tg.A[name].shape[0]}), got {value.shape}")
-        r = (value - tg.mean[name]) @ tg.A[name] - tg.xi_hat[name]
-        H += np.einsum("ti,tij,tj->t", r, tg.W[name], r)
+        checked.append(value)
+    H = step_costs(tg, *checked)
     return H, float(H.mean())

@@ -197,10 +197,12 @@ class GMM:
 
     @property
     def n_components(self) -> int:
+        """K."""
         return self.means.shape[0]
 
     @property
     def n_dims(self) -> int:
+        """D, including the time dimension for trajectory data."""
         return self.means.shape[1]
 
     @classmethod
@@ -308,6 +310,7 @@ class GMM:
         return mean, cov
 
     def arrays(self, prefix: str = "") -> dict:
+        """The parameters as named arrays (for saving)."""
         return {prefix + "priors": self.priors, prefix + "means": self.means, prefix + "covariances": self.covariances}
 
 
@@ -361,6 +364,7 @@ class TimedBMM:
 
     @property
     def n_components(self) -> int:
+        """K."""
         return len(self.priors)
 
     @staticmethod
@@ -397,6 +401,7 @@ class TimedBMM:
         return {"priors": self.priors, "t_means": self.t_means, "t_vars": self.t_vars, "p": self.p}
 
     def log_likelihood(self, t, H) -> float:
+        """L = Σ_n log p(t_n, h_n), natural log."""
         t, H = self._check(t, H)
         return float(logsumexp(_TimedBernoulliFamily(0).log_joint((t, H), self._params()), axis=1).sum())
 
@@ -418,6 +423,7 @@ class TimedBMM:
         return beta @ self.p
 
     def arrays(self, prefix: str = "") -> dict:
+        """The parameters as named arrays (for saving)."""
         return {prefix + k: v for k, v in self._params().items()}
 
 

@@ -147,6 +147,7 @@ class Skill:
 
     @property
     def T(self) -> int:
+        """Number of time steps."""
         return len(self.t)
 
     def reference(self, name: str) -> Reference:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._checks import finite_array
-from .metric import MAX_PRECISION, targets
+from .metric import MAX_PRECISION, step_costs, targets
 from .reproduction import SPACES, _check_robot, start_posture
 from .qp.problem import StepProblem
 from .qp.solvers import InfeasibleStepError, Solver, SolverError
@@ -148,10 +148,7 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
         theta[:, j] = th + u @ S.T
     X[:, T - 1] = robot.chain.forward(theta[:, T - 1])[0]
     Y = X - O[:, None, :]
-    H = np.zeros((B, T))
-    for name, V in (("theta", theta), ("x", X), ("y", Y)):
-        r = np.swapaxes((V - tg.mean[name]) @ tg.A[name] - tg.xi_hat[name][None], 0, 1)  # (T, B, D)
-        H += np.swapaxes(((r @ tg.W[name]) * r).sum(axis=2), 0, 1)
+    H = step_costs(tg, theta, X, Y)
     proba = skill.hands()
     return BatchReproduction(skill.t.copy(), theta, X, Y, (proba > 0.5).astype(float), proba, H, O, solver, space, n_constrained)
 

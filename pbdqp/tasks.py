@@ -27,6 +27,7 @@ class Task:
 
     @property
     def demos_path(self) -> Path:
+        """Where the task's demonstrations are saved."""
         return self.path / "demos.npz"
 
 
@@ -41,6 +42,7 @@ def grasp_points(scene: dict, position, robot) -> np.ndarray:
 
 
 def tasks_root(root=None) -> Path:
+    """The folder of task folders: ``root`` if given, else the shipped ``tasks/``."""
     return Path(root) if root is not None else data_dir("tasks")
 
 
