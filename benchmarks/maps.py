@@ -14,7 +14,7 @@ import numpy as np
 from _common import table
 from pbdqp import Robot, learn, reproduce
 from pbdqp.maps import grid
-from pbdqp.reproduce_batch import reproduce_batch
+from pbdqp.batch import reproduce_batch
 from pbdqp.tasks import grasp_points, load
 
 

@@ -20,7 +20,7 @@ from .latent import PCA, environment_matrix, latent_jacobian
 from .metric import imitation_cost, precision, targets
 from .mixture import GMM, TimedBMM, select_by_bic
 from .model import Reference, Skill, TrajectoryModel, learn
-from .reproduce_batch import BatchReproduction, reproduce_batch
+from .batch import BatchReproduction, reproduce_batch
 from .reproduction import Reproduction, reproduce
 from .robot import Robot
 

@@ -41,7 +41,7 @@ def grid(scene: dict, n: int):
 
 def cost_map(skill, robot, scene: dict, n: int = 40, progress: bool = True, **reproduce_kwargs) -> CostMap:
     """Mean H for an n × n grid of object positions over the scene's map region."""
-    from .reproduce_batch import reproduce_batch
+    from .batch import reproduce_batch
     from .tasks import grasp_points
 
     xs, ys, positions = grid(scene, n)

@@ -5,7 +5,7 @@ import pytest
 
 from pbdqp import learn, reproduce
 from pbdqp.qp import JointLimits
-from pbdqp.reproduce_batch import batched_cholesky_solve, reproduce_batch
+from pbdqp.batch import batched_cholesky_solve, reproduce_batch
 from pbdqp.tasks import grasp_points, load
 
 

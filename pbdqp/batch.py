@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._checks import finite_array
-from .metric import MAX_PRECISION, step_costs, targets
+from .metric import MAX_PRECISION, targets
 from .reproduction import SPACES, _check_robot, start_posture
 from .qp.problem import StepProblem
 from .qp.solvers import InfeasibleStepError, Solver, SolverError
@@ -119,6 +119,7 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
     damping_task = DampingTask(damping, relative=False) if space == "joint" and damping > 0 else None
     problem = StepProblem(imitation_tasks() + ([damping_task] if damping_task else []), constraints) if constraints else None
 
+    H = np.empty((B, T))
     theta = np.empty((B, T, n))
     X = np.empty((B, T, 3 * robot.n_hands))
     theta[:, 0] = start_posture(skill, robot, theta0, space, constraints)
@@ -134,6 +135,7 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
         xi_th = (th - m_th) @ A_th
         xi_x = (x - m_x) @ A_x
         xi_y = (x - O - m_y) @ A_y
+        H[:, j - 1] = _step_cost(tg, j - 1, xi_th, xi_x, xi_y)  # eq. 12 at the state reached
         c1 = tg.xi_hat["theta"][j] - xi_th
         c2 = tg.xi_hat["x"][j] - xi_x
         c4 = tg.xi_hat["y"][j] - xi_y
@@ -146,11 +148,20 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
         if constraints:
             u = _resolve_constrained(u, th, x, Jt, xi_th, xi_x, xi_y, O, j, S, tg, robot, skill, problem, qp_solver, n_constrained)
         theta[:, j] = th + u @ S.T
-    X[:, T - 1] = robot.chain.forward(theta[:, T - 1])[0]
+    X[:, T - 1] = x = robot.chain.forward(theta[:, T - 1])[0]
+    H[:, T - 1] = _step_cost(tg, T - 1, (theta[:, T - 1] - m_th) @ A_th, (x - m_x) @ A_x, (x - O - m_y) @ A_y)
     Y = X - O[:, None, :]
-    H = step_costs(tg, theta, X, Y)
     proba = skill.hands()
     return BatchReproduction(skill.t.copy(), theta, X, Y, (proba > 0.5).astype(float), proba, H, O, solver, space, n_constrained)
+
+
+def _step_cost(tg, j, xi_th, xi_x, xi_y):
+    """H_j (eq. 12) of B contexts from their latent coordinates (B, D) at step j."""
+    total = 0.0
+    for name, xi in (("theta", xi_th), ("x", xi_x), ("y", xi_y)):
+        r = xi - tg.xi_hat[name][j]
+        total = total + ((r @ tg.W[name][j]) * r).sum(axis=1)
+    return total
 
 
 def _resolve_constrained(u, th, x, Jt, xi_th, xi_x, xi_y, O, j, S, tg, robot, skill, problem, solver, counter):
