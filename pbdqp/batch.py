@@ -14,7 +14,7 @@ import numpy as np
 
 from ._checks import finite_array
 from .metric import MAX_PRECISION, targets
-from .reproduction import SPACES, _check_robot, start_posture
+from .reproduction import SPACES, Rollout, _check_robot, start_posture
 from .qp.problem import StepProblem
 from .qp.solvers import InfeasibleStepError, Solver, SolverError
 from .qp.state import StepState
@@ -23,7 +23,7 @@ from .rollout import RolloutConstants
 
 
 @dataclass(eq=False)
-class BatchReproduction:
+class BatchReproduction(Rollout):
     """Reproductions of B contexts: the fields of :class:`Reproduction` with a leading batch axis.
 
     theta (B, T, n_joints), x (B, T, 3 n_hands), y (B, T, 3 n_hands), H (B, T), object_positions
@@ -31,13 +31,6 @@ class BatchReproduction:
     ``n_constrained`` (T − 1,) counts the contexts re-solved as a QP at each step.
     """
 
-    t: np.ndarray
-    theta: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    h: np.ndarray
-    h_proba: np.ndarray
-    H: np.ndarray
     object_positions: np.ndarray
     solver: str
     space: str

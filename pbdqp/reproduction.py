@@ -19,7 +19,20 @@ SPACES = ("latent", "joint")
 
 
 @dataclass(eq=False)
-class Reproduction:
+class Rollout:
+    """Fields shared by one reproduction and a batch of them (a batch adds a leading axis)."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    h: np.ndarray
+    h_proba: np.ndarray
+    H: np.ndarray
+
+
+@dataclass(eq=False)
+class Reproduction(Rollout):
     """A reproduced motion.
 
     Attributes
@@ -33,13 +46,6 @@ class Reproduction:
         "n_active" and lists "status", "active"
     """
 
-    t: np.ndarray
-    theta: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    h: np.ndarray
-    h_proba: np.ndarray
-    H: np.ndarray
     object_position: np.ndarray
     solver: str
     space: str
