@@ -110,16 +110,17 @@ def hand_paths(skill, robot, reproductions, hands=None):
     theta_hat = robot.hands(skill.reference("theta").mean)
     for k in hands:
         sl = slice(3 * k, 3 * k + 3)
-        for rep in reproductions:
-            ax.plot(*paper_view(rep.x[:, sl]), "-", color="k", lw=1.5, label="reproduced" if k == 0 else None)
-            ax.plot(*paper_view(rep.object_position[sl]), "o", color="tab:orange", ms=8, label="object" if k == 0 else None)
-            ax.plot(*paper_view(rep.x[0, sl]), "x", color="k", ms=8)
+        for i, rep in enumerate(reproductions):
+            first = k == 0 and i == 0
+            ax.plot(*paper_view(rep.x[:, sl]), "-", color="k", lw=1.5, label="reproduced" if first else None)
+            ax.plot(*paper_view(rep.object_position[sl]), "o", color="tab:orange", ms=8, label="object o" if first else None)
+            ax.plot(*paper_view(rep.x[0, sl]), "x", color="k", ms=8, label="start" if first else None)
         ax.plot(*paper_view(xhat[:, sl]), "--", color="tab:blue", label="generalised x̂" if k == 0 else None)
         ax.plot(*paper_view(theta_hat[:, sl]), ":", color="tab:green", label="from θ̂" if k == 0 else None)
     ax.set_xlabel("x1 = −y [mm]")
     ax.set_ylabel("x2 = x [mm]")
     ax.set_aspect("equal")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="best", framealpha=0.6)
     fig.tight_layout()
     return fig
 
