@@ -55,7 +55,7 @@ def demo_sets(draw):
     return t, theta, x, h, objects
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True, database=None)
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True, database=None)
 @given(demo_sets())
 def test_learn_succeeds_or_names_the_problem(data):
     t, theta, x, h, objects = data
