@@ -13,6 +13,16 @@ import numpy as np
 META_KEY = "__meta__"
 
 
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
+
+
 def save_npz(path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
     """Write ``arrays`` and ``meta`` (JSON) to ``path`` atomically: a temporary file, then a rename.
 
@@ -26,7 +36,10 @@ def save_npz(path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
     for k, v in payload.items():
         if v.dtype == object:
             raise ValueError(f"array {k!r} has dtype object and cannot be saved without pickle")
-    payload[META_KEY] = np.array(json.dumps(meta, sort_keys=True))
+    try:
+        payload[META_KEY] = np.array(json.dumps(meta, sort_keys=True, default=_json_default))
+    except TypeError as exc:
+        raise ValueError(f"metadata must be JSON-serialisable: {exc}") from None
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:

@@ -167,3 +167,15 @@ def test_one_time_step_rejected(chess):
 def test_learn_rejects_non_demoset():
     with pytest.raises(ValueError, match="DemoSet"):
         learn(np.zeros((3, 10, 9)))
+
+
+def test_skill_with_a_constant_variable_roundtrips(chess, tmp_path):
+    theta = np.broadcast_to(chess.theta[0, 0], chess.theta.shape)
+    demos = chess.replace(theta=theta, meta={"seed": np.int64(3), "note": "robot never moved"})
+    skill = learn(demos, align=False)
+    back = Skill.load(skill.save(tmp_path / "s.npz"))
+    assert back.theta.gmm is None and back.table() == skill.table()
+    np.testing.assert_array_equal(back.reference("x").latent_cov, skill.reference("x").latent_cov)
+    assert DemoSet.load(demos.save(tmp_path / "d.npz")).meta == {"seed": 3, "note": "robot never moved"}
+    with pytest.raises(ValueError, match="JSON-serialisable"):
+        chess.replace(meta={"bad": object()}).save(tmp_path / "bad.npz")
