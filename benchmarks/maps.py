@@ -7,6 +7,7 @@ loop (pbdqp.reproduce) on a subset scaled to 2500 contexts, and a pink solve_ik 
 two-hand position task per context) on a subset scaled up likewise.
 """
 
+import os
 import time
 
 import numpy as np
@@ -61,31 +62,37 @@ def main():
     objects = np.array([grasp_points(task.scene, p, robot) for p in positions])
     B, T = len(objects), skill.T
     rows = []
+    reference = None
     for space in ("latent", "joint"):
-        reproduce_batch(skill, robot, objects[:50], space=space)  # warm-up
-        times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            reproduce_batch(skill, robot, objects, space=space)
-            times.append(time.perf_counter() - t0)
-        batch = float(np.median(times))
+        flops = flops_per_context_step(skill, robot, space)
+        batch = {}
+        for engine in ("numba", "numpy"):
+            reproduce_batch(skill, robot, objects[:50], space=space, engine=engine)  # warm-up (and compile)
+            times = []
+            for _ in range(3):
+                t0 = time.perf_counter()
+                reproduce_batch(skill, robot, objects, space=space, engine=engine)
+                times.append(time.perf_counter() - t0)
+            batch[engine] = float(np.median(times))
+        reference = reference or batch["numba"]
         subset = objects[:: B // 50][:50]
         t0 = time.perf_counter()
         for o in subset:
             reproduce(skill, robot, o, space=space)
         loop = (time.perf_counter() - t0) / len(subset) * B
-        flops = flops_per_context_step(skill, robot, space)
-        rows.append((f"batched rollout ({space})", batch, batch / (B * (T - 1)) * 1e9, 1.0, flops))
-        rows.append((f"per-context loop ({space}), 50 contexts scaled to {B}", loop, loop / (B * (T - 1)) * 1e9, loop / batch, flops))
+        for engine in ("numba", "numpy"):
+            rows.append((f"batched rollout ({space}, {engine})", batch[engine], batch[engine] / (B * (T - 1)) * 1e9,
+                         batch[engine] / reference, flops))
+        rows.append((f"per-context loop ({space}), 50 contexts scaled to {B}", loop, loop / (B * (T - 1)) * 1e9, loop / reference, flops))
     try:
         pink_one = pink_rollout_time(robot)
         pink_total = pink_one * B
-        rows.append((f"pink solve_ik loop, 5 contexts scaled to {B}", pink_total, pink_one / (T - 1) * 1e9, pink_total / rows[0][1], float("nan")))
+        rows.append((f"pink solve_ik loop, 5 contexts scaled to {B}", pink_total, pink_one / (T - 1) * 1e9, pink_total / reference, float("nan")))
     except ImportError as exc:
         rows.append((f"pink unavailable ({exc})", float("nan"), float("nan"), float("nan"), float("nan")))
-    print(table(("50 × 50 chess map, 100 steps", "seconds", "ns / context-step", "× batched latent", "flops / context-step"), rows))
-    print("\nflops: multiply-adds ×2 of the step arithmetic counted from the shapes; at ~1–2 GFLOP/s of")
-    print("small-array numpy on one core, a context-step needs ≥ 1 µs.  Rerun: python benchmarks/maps.py")
+    print(table(("50 × 50 chess map, 100 steps", "seconds", "ns / context-step", "time ÷ numba latent", "flops / context-step"), rows))
+    print("\nflops: multiply-adds ×2 of the step arithmetic counted from the shapes. The numba kernel runs the")
+    print(f"contexts on {os.cpu_count()} cores; numpy runs one vectorised step at a time.  Rerun: python benchmarks/maps.py")
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from .qp.problem import StepProblem
 from .qp.solvers import InfeasibleStepError, Solver, SolverError
 from .qp.state import StepState
 from .qp.tasks import DampingTask, imitation_tasks
+from . import kernels
 from .rollout import RolloutConstants
 
 
@@ -78,7 +79,7 @@ def _objects(object_positions, n_hands: int) -> np.ndarray:
 
 def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", space: str = "latent", constraints=(),
                     theta0=None, damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
-                    **solver_settings) -> BatchReproduction:
+                    engine: str = "auto", **solver_settings) -> BatchReproduction:
     """:func:`pbdqp.reproduce` for B object positions at once.
 
     Parameters
@@ -89,7 +90,11 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
     constraints : the same constraints as :func:`reproduce`; each step is first solved without them
         for the whole batch, and only the contexts whose unconstrained step violates one are re-solved
         with the QP backend (the QP's optimum is the unconstrained one whenever that is feasible)
-    progress : show a tqdm progress bar over the steps
+    progress : show a tqdm progress bar over the steps (numpy engine)
+    engine : "numba" (the compiled kernel of :mod:`pbdqp.kernels`, contexts spread over the CPU cores;
+        unconstrained rollouts only), "numpy" (vectorised over the batch, one step at a time), or
+        "auto" (numba when it applies and imports, else numpy). The first numba call of a Python
+        installation compiles the kernel (about 10 s) and caches it.
 
     Returns
     -------
@@ -101,6 +106,10 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
     constraints = list(constraints)
     if solver == "analytic" and constraints:
         raise ValueError("the analytic solver handles no constraints; choose a QP solver ('proxsuite', 'daqp', ...)")
+    if engine not in ("auto", "numba", "numpy"):
+        raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
+    if engine == "numba" and (constraints or not kernels.available()):
+        raise ValueError("the numba engine runs unconstrained rollouts only, and needs numba installed")
     qp_solver = Solver(solver, **solver_settings) if constraints else None
     tg = targets(skill, max_precision)
     O = _objects(object_positions, robot.n_hands)
@@ -111,6 +120,15 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
     S = consts.S
     damping_task = DampingTask(damping, relative=False) if space == "joint" and damping > 0 else None
     problem = StepProblem(imitation_tasks() + ([damping_task] if damping_task else []), constraints) if constraints else None
+    if engine == "numba" or (engine == "auto" and not constraints and kernels.available()):
+        start = start_posture(skill, robot, theta0, space, constraints)
+        theta, X, H = kernels.rollout(
+            start, np.ascontiguousarray(O), kernels.chain_arrays(robot.chain), A_th, m_th, A_x, m_x, A_y, m_y,
+            np.ascontiguousarray(S), tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
+            consts.P_const, consts.WM_theta, consts.W_hand, consts.AzW_y)
+        proba = skill.hands()
+        return BatchReproduction(skill.t.copy(), theta, X, X - O[:, None, :], (proba > 0.5).astype(float), proba, H, O,
+                                 solver, space, np.zeros(T - 1, int))
 
     H = np.empty((B, T))
     theta = np.empty((B, T, n))

@@ -67,3 +67,34 @@ def test_batch_bad_shapes(bucket, hoap2):
         reproduce_batch(skill, hoap2, np.zeros((4, 5)))
     with pytest.raises(ValueError, match="analytic solver handles no constraints"):
         reproduce_batch(skill, hoap2, np.zeros((4, 3)), constraints=[JointLimits()])
+
+
+@pytest.mark.parametrize("space", ["latent", "joint"])
+def test_numba_engine_equals_numpy_engine(bucket, hoap2, rng, space):
+    task, skill = bucket
+    O = contexts(task, hoap2, 40, rng)
+    a = reproduce_batch(skill, hoap2, O, space=space, engine="numba")
+    b = reproduce_batch(skill, hoap2, O, space=space, engine="numpy")
+    np.testing.assert_allclose(a.theta, b.theta, atol=1e-9)
+    np.testing.assert_allclose(a.H, b.H, rtol=1e-7, atol=1e-9)
+    with pytest.raises(ValueError, match="unconstrained rollouts only"):
+        reproduce_batch(skill, hoap2, O, solver="daqp", constraints=[JointLimits()], engine="numba")
+    with pytest.raises(ValueError, match="engine must be"):
+        reproduce_batch(skill, hoap2, O, engine="cuda")
+
+
+def test_kernel_kinematics_of_a_general_chain(tmp_path, rng):
+    from pbdqp import Robot, kernels
+    from test_robot import GENERIC
+
+    path = tmp_path / "generic.urdf"
+    path.write_text(GENERIC)
+    robot = Robot.from_urdf(path, joints=["c", "a", "b"], hands=("tip", "l2"))
+    arrays = kernels.chain_arrays(robot.chain)
+    nj = len(arrays[0])
+    buffers = [np.empty((nj, 3, 3)), np.empty((nj, 3)), np.empty(6), np.empty((6, 3)), np.empty((3, 3)), np.empty((3, 3))]
+    for theta in rng.uniform(robot.lower, robot.upper, size=(20, 3)):
+        kernels._kinematics(theta, *arrays, *buffers)
+        x, J = robot.hands_and_jacobian(theta)
+        np.testing.assert_allclose(buffers[2], x, atol=1e-13)
+        np.testing.assert_allclose(buffers[3], J, atol=1e-13)
