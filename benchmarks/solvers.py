@@ -151,8 +151,17 @@ def main():
         rows.append((name, "joint, limits", m2 * 1e6, p902 * 1e6, err2, f"{act}/{len(limited)} steps active"))
     full = analytic_step_time(skill, robot, o, "latent")
     full_joint = analytic_step_time(skill, robot, o, "joint")
-    rows.append(("analytic + kinematics (whole step)", "latent", full * 1e6, float("nan"), 0.0, "-"))
-    rows.append(("analytic + kinematics (whole step)", "joint", full_joint * 1e6, float("nan"), 0.0, "-"))
+    rows.append(("analytic + kinematics, one Python step (pinocchio)", "latent", full * 1e6, float("nan"), 0.0, "-"))
+    rows.append(("analytic + kinematics, one Python step (pinocchio)", "joint", full_joint * 1e6, float("nan"), 0.0, "-"))
+    for space in ("latent", "joint"):
+        reproduce(skill, robot, o, space=space)  # compile / load the kernel
+        ts = []
+        for _ in range(20):
+            t0 = time.perf_counter()
+            reproduce(skill, robot, o, space=space)
+            ts.append((time.perf_counter() - t0) / (skill.T - 1))
+        rows.append(("analytic + kinematics, reproduce() in the compiled kernel, per step", space, float(np.median(ts)) * 1e6,
+                     float(np.percentile(ts, 90)) * 1e6, 0.0, "whole call ÷ 99"))
     try:
         pm, pp = pink_step_time(robot)
         rows.append(("pink solve_ik (proxqp), 2 hand positions + posture", "joint", pm * 1e6, pp * 1e6, float("nan"), "peer"))

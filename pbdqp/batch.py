@@ -122,10 +122,7 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
     problem = StepProblem(imitation_tasks() + ([damping_task] if damping_task else []), constraints) if constraints else None
     if engine == "numba" or (engine == "auto" and not constraints and kernels.available()):
         start = start_posture(skill, robot, theta0, space, constraints)
-        theta, X, H = kernels.rollout(
-            start, np.ascontiguousarray(O), kernels.chain_arrays(robot.chain), A_th, m_th, A_x, m_x, A_y, m_y,
-            np.ascontiguousarray(S), tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
-            consts.P_const, consts.WM_theta, consts.W_hand, consts.AzW_y)
+        theta, X, H = kernels.rollout_contexts(tg, consts, robot.chain, start, O)
         proba = skill.hands()
         return BatchReproduction(skill.t.copy(), theta, X, X - O[:, None, :], (proba > 0.5).astype(float), proba, H, O,
                                  solver, space, np.zeros(T - 1, int))

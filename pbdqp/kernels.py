@@ -264,3 +264,12 @@ if numba is not None:
                         s += S[i, a] * u[a]
                     th[i] = s
         return theta, X, H
+
+
+def rollout_contexts(tg, consts, chain, start, O):
+    """θ (B, T, n), x (B, T, 3h), H (B, T) of the analytic rollout from posture ``start`` for the
+    contexts O (B, 3h), with the skill's targets ``tg`` and hoisted products ``consts``."""
+    return rollout(np.ascontiguousarray(start, dtype=float), np.ascontiguousarray(O, dtype=float), chain_arrays(chain),
+                   tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"],
+                   np.ascontiguousarray(consts.S), tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"],
+                   tg.W["theta"], tg.W["x"], tg.W["y"], consts.P_const, consts.WM_theta, consts.W_hand, consts.AzW_y)

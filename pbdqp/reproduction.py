@@ -13,6 +13,7 @@ from .qp.problem import StepProblem
 from .qp.solvers import InfeasibleStepError, Solver, SolverError
 from .qp.state import StepState
 from .qp.tasks import DampingTask, imitation_tasks
+from . import kernels
 from .rollout import RolloutConstants, cholesky_solve
 
 SPACES = ("latent", "joint")
@@ -98,7 +99,7 @@ def start_posture(skill, robot, theta0, space, constraints=()):
 
 def reproduce(skill, robot, object_position, solver: str = "analytic", space: str = "latent", constraints=(),
               theta0=None, tasks=None, damping: float = 1e4, object_velocity=None, fallback: str | None = None,
-              max_precision: float = MAX_PRECISION, **solver_settings) -> Reproduction:
+              max_precision: float = MAX_PRECISION, engine: str = "auto", **solver_settings) -> Reproduction:
     """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
 
     At every step j the unknown u minimises the step cost of eq. 13 (tasks from
@@ -117,6 +118,9 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     tasks : list of tasks replacing the three of eq. 13
     object_velocity : (3 n_hands,) ȯ in metres per step (default 0, as in the paper)
     fallback : backend tried when ``solver`` fails at a step (reported in ``stats["status"]``)
+    engine : for the analytic solver with the tasks of eq. 13 and ȯ = 0, "auto" runs the whole
+        rollout in the compiled kernel of :mod:`pbdqp.kernels` (when numba imports); "python"
+        steps in Python with pinocchio's kinematics (the path every other solver takes)
 
     Returns
     -------
@@ -147,6 +151,15 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     fast = tasks is None  # the tasks of eq. 13: use the hoisted normal equations
     consts = RolloutConstants(tg, robot.n_joints, space, damping) if fast else None
     T = skill.T
+    if engine not in ("auto", "python"):
+        raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
+    if fast and solver == "analytic" and engine == "auto" and not np.any(odot) and kernels.available():
+        theta, X, H = (a[0] for a in kernels.rollout_contexts(tg, consts, robot.chain,
+                                                             start_posture(skill, robot, theta0, space), o[None]))
+        proba = skill.hands()
+        stats = {"iterations": np.ones(T - 1, int), "solve_time": np.zeros(T - 1), "n_active": np.zeros(T - 1, int),
+                 "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
+        return Reproduction(skill.t.copy(), theta, X, X - o, (proba > 0.5).astype(float), proba, H, o, solver, space, stats)
     theta = np.empty((T, robot.n_joints))
     X = np.empty((T, 3 * robot.n_hands))
     theta[0] = start_posture(skill, robot, theta0, space, constraints)

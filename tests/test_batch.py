@@ -37,7 +37,7 @@ def test_batch_equals_per_context(bucket, hoap2, rng, space):
     batch = reproduce_batch(skill, hoap2, O, space=space)
     assert batch.theta.shape == (12, 100, 9) and batch.H.shape == (12, 100)
     for b, o in enumerate(O):
-        one = reproduce(skill, hoap2, o, space=space)
+        one = reproduce(skill, hoap2, o, space=space, engine="python")  # pinocchio, step by step
         np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-9)
         np.testing.assert_allclose(batch.x[b], one.x, atol=1e-9)
         np.testing.assert_allclose(batch.H[b], one.H, rtol=1e-7, atol=1e-9)
@@ -98,3 +98,15 @@ def test_kernel_kinematics_of_a_general_chain(tmp_path, rng):
         x, J = robot.hands_and_jacobian(theta)
         np.testing.assert_allclose(buffers[2], x, atol=1e-13)
         np.testing.assert_allclose(buffers[3], J, atol=1e-13)
+
+
+@pytest.mark.parametrize("space", ["latent", "joint"])
+def test_reproduce_kernel_equals_python_steps(bucket, hoap2, rng, space):
+    task, skill = bucket
+    for o in contexts(task, hoap2, 5, rng):
+        fast = reproduce(skill, hoap2, o, space=space)
+        assert fast.stats.get("engine") == "numba"
+        slow = reproduce(skill, hoap2, o, space=space, engine="python")
+        np.testing.assert_allclose(fast.theta, slow.theta, atol=1e-9)
+        np.testing.assert_allclose(fast.x, slow.x, atol=1e-9)
+        np.testing.assert_allclose(fast.H, slow.H, rtol=1e-7, atol=1e-9)
