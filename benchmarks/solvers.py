@@ -162,6 +162,16 @@ def main():
             ts.append((time.perf_counter() - t0) / (skill.T - 1))
         rows.append(("analytic + kinematics, reproduce() in the compiled kernel, per step", space, float(np.median(ts)) * 1e6,
                      float(np.percentile(ts, 90)) * 1e6, 0.0, "whole call ÷ 99"))
+    for name in ("proxsuite", "daqp"):
+        for label, kwargs in (("latent, no limits", dict(space="latent")),
+                              ("joint, limits", dict(space="joint", constraints=limits, theta0=np.clip(rep_joint.theta[0], lower, upper)))):
+            ts = []
+            for _ in range(5):
+                t0 = time.perf_counter()
+                reproduce(skill, robot, o, solver=name, **kwargs)
+                ts.append((time.perf_counter() - t0) / (skill.T - 1))
+            rows.append((f"{name}: whole QP step in reproduce() (kinematics, build, solve)", label, float(np.median(ts)) * 1e6,
+                         float(np.percentile(ts, 90)) * 1e6, float("nan"), "whole call ÷ 99"))
     try:
         pm, pp = pink_step_time(robot)
         rows.append(("pink solve_ik (proxqp), 2 hand positions + posture", "joint", pm * 1e6, pp * 1e6, float("nan"), "peer"))

@@ -184,16 +184,20 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
             status.append("solved")
             active.append([])
             continue
-        state = StepState(j, th, x, J_tilde, S, xi, tg, robot, float(skill.t[j] - skill.t[j - 1]), odot)
         if fast:
             Mx = consts.hand_map(J_tilde)
             c4 = xi_hat_y[j] - xi["y"] + odot @ A_y
             P, b = consts.normal_equations(j, Mx, xi_hat_th[j] - xi["theta"], xi_hat_x[j] - xi["x"], c4)
-            G, h, rows = problem.inequalities(state)
-            Aeq, beq, eq_rows = problem.equalities(state)
+            G = h = Aeq = beq = None
+            rows = eq_rows = []
+            if constraints:
+                state = StepState(j, th, x, J_tilde, S, xi, tg, robot, float(skill.t[j] - skill.t[j - 1]), odot)
+                G, h, rows = problem.inequalities(state)
+                Aeq, beq, eq_rows = problem.equalities(state)
             qp = qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, Aeq, beq)
             qp.constraint_rows, qp.equality_rows = rows, eq_rows
         else:
+            state = StepState(j, th, x, J_tilde, S, xi, tg, robot, float(skill.t[j] - skill.t[j - 1]), odot)
             qp = problem.qp(state)
         try:
             sol = runner.solve(qp)

@@ -107,15 +107,18 @@ class Solver:
             # The learned weights span many orders of magnitude; dividing the cost by its largest
             # diagonal entry leaves the minimiser unchanged and puts the backends' tolerances on a
             # common scale. Multipliers are scaled back.
-            scale = float(np.max(np.abs(np.diag(problem.P)))) or 1.0
-            scaled = qpsolvers.Problem(problem.P / scale, problem.q / scale, problem.G, problem.h,
-                                       problem.A, problem.b, problem.lb, problem.ub)
-            sol = self._proxsuite(scaled) if self.name == "proxsuite" else self._qpsolvers(scaled)
+            scale = float(np.abs(problem.P.diagonal()).max()) or 1.0
+            if self.name == "proxsuite":
+                sol = self._proxsuite(problem.P / scale, problem.q / scale, problem.G, problem.h, problem.A, problem.b,
+                                      problem.lb, problem.ub)
+            else:
+                sol = self._qpsolvers(qpsolvers.Problem(problem.P / scale, problem.q / scale, problem.G, problem.h,
+                                                        problem.A, problem.b, problem.lb, problem.ub))
             if sol.z is not None:
                 sol.z = sol.z * scale
         sol.solve_time = time.perf_counter() - start
         sol.solver = self.name
-        if not sol.found or not np.all(np.isfinite(sol.u)):
+        if not sol.found or not np.isfinite(sol.u).all():
             if self.fallback is not None:
                 alt = self.fallback.solve(problem)
                 alt.status = f"{self.name} failed ({sol.status}); fallback {alt.solver}: {alt.status}"
@@ -165,13 +168,23 @@ class Solver:
             out.dual_residual = float(sol.dual_residual())
         return out
 
-    def _proxsuite(self, problem) -> StepSolution:
+    def _proxsuite(self, P, q, G, h, A, b, lb=None, ub=None) -> StepSolution:
         import proxsuite
 
-        n = len(problem.q)
-        n_eq = 0 if problem.A is None else problem.A.shape[0]
-        n_in = 0 if problem.G is None else problem.G.shape[0]
-        l = None if problem.G is None else np.full(n_in, -1e20)
+        if lb is not None or ub is not None:  # bounds as rows of G u ≤ h
+            n = len(q)
+            rows, rhs = ([G] if G is not None else []), ([h] if h is not None else [])
+            if ub is not None:
+                rows.append(np.eye(n))
+                rhs.append(ub)
+            if lb is not None:
+                rows.append(-np.eye(n))
+                rhs.append(-lb)
+            G, h = np.vstack(rows), np.concatenate(rhs)
+        n = len(q)
+        n_eq = 0 if A is None else A.shape[0]
+        n_in = 0 if G is None else G.shape[0]
+        l = None if G is None else np.full(n_in, -1e20)
         dims = (n, n_eq, n_in)
         if self._qp is None or self._dims != dims:
             self._qp = proxsuite.proxqp.dense.QP(n, n_eq, n_in)
@@ -179,14 +192,15 @@ class Solver:
             self._qp.settings.eps_rel = self.settings["eps_rel"]
             self._qp.settings.verbose = False
             self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            self._qp.init(problem.P, problem.q, problem.A, problem.b, problem.G, l, problem.h)
+            self._qp.init(P, q, A, b, G, l, h)
             self._dims = dims
+            self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         else:
-            self._qp.update(H=problem.P, g=problem.q, A=problem.A, b=problem.b, C=problem.G, l=l, u=problem.h)
+            self._qp.update(H=P, g=q, A=A, b=b, C=G, l=l, u=h)
         self._qp.solve()
         res = self._qp.results
-        status = str(res.info.status).split(".")[-1]
-        found = status == "PROXQP_SOLVED"
+        found = res.info.status == self._solved
+        status = res.info.status.name
         out = StepSolution(np.array(res.x), status, found, iterations=int(res.info.iter),
                            z=None if n_in == 0 else np.array(res.z))
         out.primal_residual = float(res.info.pri_res)
