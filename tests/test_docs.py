@@ -1,0 +1,44 @@
+"""README stays true: its tour runs as written; the shipped demonstrations are what the teacher records."""
+
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from pbdqp import Robot
+from pbdqp.tasks import load, teach_task
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_readme_tour_runs(tmp_path, monkeypatch):
+    code = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
+    assert code, "README has a python tour"
+    monkeypatch.chdir(tmp_path)
+    namespace = {}
+    exec(compile(code[0], "README.md", "exec"), namespace)
+    assert (tmp_path / "playback.html").stat().st_size > 100_000
+    assert namespace["batch"].theta.shape[0] == 50
+    assert namespace["best"].stats["H_total"] <= namespace["best"].stats["H_greedy"] * (1 + 1e-9)
+
+
+def test_readme_commands_are_the_ci_commands():
+    text = README.read_text()
+    assert 'pip install . && pbdqp run chess' in text
+    assert 'pip install ".[test]" && python -m pytest -q' in text
+    ci = (README.parent / ".ci" / "run").read_text()
+    assert 'pip install ".[test]" && python -m pytest -q' in ci
+
+
+def test_shipped_demonstrations_are_reproduced_by_the_teacher(tmp_path):
+    """`pbdqp teach chess` regenerates tasks/chess/demos.npz exactly (a user's task folder works the same)."""
+    shipped = load("chess")
+    root = tmp_path / "tasks"
+    shutil.copytree(shipped.path, root / "chess")
+    (root / "chess" / "demos.npz").unlink()
+    demos = teach_task("chess", Robot.hoap2(), root=root)
+    again = load("chess", root=root).demos
+    for k in ("t", "theta", "x", "h", "objects"):
+        np.testing.assert_array_equal(getattr(demos, k), getattr(shipped.demos, k))
+        np.testing.assert_array_equal(getattr(again, k), getattr(shipped.demos, k))
