@@ -20,9 +20,9 @@ def _robot():
     return Robot.hoap2()
 
 
-def _load_task(name):
+def _load_task(name, root=None):
     from . import tasks
-    task = tasks.load(name)
+    task = tasks.load(name, root)
     if task.demos is None:
         raise CLIError(f"task {name!r} has no demonstrations yet; run `pbdqp teach {name}`")
     return task
@@ -57,9 +57,9 @@ def cmd_teach(args):
     from . import tasks
     robot = _robot()
     t0 = time.perf_counter()
-    demos = tasks.teach_task(args.task, robot, progress=True)
+    demos = tasks.teach_task(args.task, robot, root=args.tasks, progress=True)
     print(f"taught {args.task}: n = {demos.n} demonstrations × T = {demos.T} steps in {time.perf_counter() - t0:.1f} s "
-          f"→ {tasks.load(args.task).demos_path}")
+          f"→ {tasks.load(args.task, args.tasks).demos_path}")
 
 
 def _reproduce_all(skill, robot, task, positions, args):
@@ -85,7 +85,7 @@ def cmd_run(args):
     from .tasks import load
 
     t_start = time.perf_counter()
-    task = _load_task(args.task)
+    task = _load_task(args.task, args.tasks)
     if args.solver == "analytic" and args.limits:
         raise CLIError("joint limits need a QP solver (e.g. --solver daqp); use --no-limits with --solver analytic")
     out = _out_dir(args.out, args.task, args.force)
@@ -104,7 +104,7 @@ def cmd_run(args):
         r["inside_demonstrated_range"] = bool(np.all(np.abs(np.array(r["object_position"]) - demonstrated) <= spread + 1e-9))
     pair = task.scene.get("pair")
     if pair:
-        other = _load_task(pair)
+        other = _load_task(pair, args.tasks)
         other_skill = learn(other.demos)
         other_results, _ = _reproduce_all(other_skill, robot, other, positions, args)
         own_arm, other_arm = task.scene.get("arm", args.task), other.scene.get("arm", pair)
@@ -144,7 +144,7 @@ def cmd_map(args):
     from . import learn, plots
     from .maps import boundary_y, cost_map, selection
 
-    task = _load_task(args.task)
+    task = _load_task(args.task, args.tasks)
     out = _out_dir(args.out, args.task, args.force)
     robot = _robot()
     t0 = time.perf_counter()
@@ -155,7 +155,7 @@ def cmd_map(args):
     plots.plt.close(fig)
     pair = task.scene.get("pair")
     if pair:
-        other = _load_task(pair)
+        other = _load_task(pair, args.tasks)
         omap = cost_map(learn(other.demos), robot, other.scene | {"map": task.scene["map"]}, n=args.grid, space=args.space)
         own_left = task.scene.get("arm") == "left"
         left, right = (cmap, omap) if own_left else (omap, cmap)
@@ -178,7 +178,7 @@ def cmd_view(args):
     from .tasks import grasp_points
     from .viz import Playback
 
-    task = _load_task(args.task)
+    task = _load_task(args.task, args.tasks)
     robot = _robot()
     skill = learn(task.demos)
     rep = reproduce(skill, robot, grasp_points(task.scene, task.scene["object"]["position"], robot), space=args.space)
@@ -202,12 +202,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("teach", help="regenerate a task's demonstrations with the synthetic kinesthetic teacher")
     p.add_argument("task")
+    p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
     p.set_defaults(func=cmd_teach)
     for name, func, helptext in (("run", cmd_run, "learn a task, reproduce it at test positions, write results"),
                                  ("map", cmd_map, "the cost map of mean H over object positions"),
                                  ("view", cmd_view, "serve a meshcat playback of a reproduction")):
         p = sub.add_parser(name, help=helptext, description=helptext)
         p.add_argument("task")
+        p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
         p.add_argument("--space", choices=("latent", "joint"), default="joint", help="controller decision space (default: joint)")
         if name == "run":
             p.add_argument("--object", nargs=3, type=float, metavar=("X", "Y", "Z"), help="one object position, metres")

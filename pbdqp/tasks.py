@@ -94,6 +94,8 @@ def load(name: str, root=None) -> Task:
         Unknown task (the message lists the known ones) or a malformed scene file.
     """
     base = tasks_root(root)
+    if not base.is_dir():
+        raise ValueError(f"task folder {base} does not exist")
     folder = base / name
     if not (folder / "scene.toml").is_file():
         raise ValueError(f"unknown task {name!r}; known tasks: {', '.join(available(root))}")

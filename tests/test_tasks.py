@@ -174,3 +174,21 @@ def test_cli_help_for_every_subcommand():
     for sub in ("teach", "run", "map", "view"):
         proc = run_cli(sub, "--help")
         assert proc.returncode == 0 and "usage" in proc.stdout
+
+
+def test_cli_with_a_users_own_task_folder(tmp_path):
+    import shutil
+
+    root = tmp_path / "mytasks"
+    shutil.copytree(load("sugar_right").path, root / "reach")
+    scene = (root / "reach" / "scene.toml").read_text()
+    scene = scene.replace('name = "sugar_right"', 'name = "reach"').replace('pair = "sugar_left"', "").replace("n_demos = 4", "n_demos = 3")
+    (root / "reach" / "scene.toml").write_text(scene)
+    (root / "reach" / "demos.npz").unlink()
+    proc = run_cli("run", "reach", "--tasks", str(root), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2 and "pbdqp teach reach" in proc.stderr
+    assert run_cli("teach", "reach", "--tasks", str(root)).returncode == 0
+    assert load("reach", root=root).demos.n == 3
+    proc = run_cli("run", "reach", "--tasks", str(root), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((tmp_path / "out" / "reach" / "results.json").read_text())["task"] == "reach"
