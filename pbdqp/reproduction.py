@@ -75,6 +75,23 @@ def _check_robot(skill, robot):
         raise ValueError(f"the skill was learned for {d_theta} joints and {d_x // 3} hands; the robot has {robot.n_joints} joints and {robot.n_hands} hands")
 
 
+def with_slack(qp: qpsolvers.Problem, weight: float) -> qpsolvers.Problem:
+    """The problem with one slack s_i ≥ 0 per inequality row: G u − s ≤ h, cost + weight·‖s‖²."""
+    if not weight > 0:
+        raise ValueError(f"the slack weight must be > 0, got {weight}")
+    n, m = len(qp.q), qp.G.shape[0]
+    P = np.zeros((n + m, n + m))
+    P[:n, :n] = qp.P
+    P[n:, n:] = 2.0 * weight * np.eye(m)
+    G = np.block([[qp.G, -np.eye(m)], [np.zeros((m, n)), -np.eye(m)]])
+    h = np.concatenate([qp.h, np.zeros(m)])
+    A = None if qp.A is None else np.hstack([qp.A, np.zeros((qp.A.shape[0], m))])
+    out = qpsolvers.Problem(P, np.concatenate([qp.q, np.zeros(m)]), G, h, A, qp.b)
+    out.constraint_rows = getattr(qp, "constraint_rows", [])
+    out.equality_rows = getattr(qp, "equality_rows", [])
+    return out
+
+
 def start_posture(skill, robot, theta0, space, constraints=()):
     """θ at t_0: the generalised θ̂_0 by default (clipped into any JointLimits among ``constraints``,
     since the generalised posture may sit just outside a limit the demonstrations touched); a given
@@ -99,7 +116,8 @@ def start_posture(skill, robot, theta0, space, constraints=()):
 
 def reproduce(skill, robot, object_position, solver: str = "analytic", space: str = "latent", constraints=(),
               theta0=None, tasks=None, damping: float = 1e4, object_velocity=None, fallback: str | None = None,
-              max_precision: float = MAX_PRECISION, engine: str = "auto", **solver_settings) -> Reproduction:
+              max_precision: float = MAX_PRECISION, engine: str = "auto", slack: float | None = None,
+              **solver_settings) -> Reproduction:
     """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
 
     At every step j the unknown u minimises the step cost of eq. 13 (tasks from
@@ -118,6 +136,9 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     tasks : list of tasks replacing the three of eq. 13
     object_velocity : (3 n_hands,) ȯ in metres per step (default 0, as in the paper)
     fallback : backend tried when ``solver`` fails at a step (reported in ``stats["status"]``)
+    slack : None (default: an infeasible step raises InfeasibleStepError), or a weight w > 0 for
+        the slack mode: every inequality row may be violated by s ≥ 0 at the cost w·‖s‖², and the
+        largest violation of each step is reported in ``stats["violation"]`` (in the rows' units)
     engine : for the analytic solver with the tasks of eq. 13 and ȯ = 0, "auto" runs the whole
         rollout in the compiled kernel of :mod:`pbdqp.kernels` (when numba imports); "python"
         steps in Python with pinocchio's kinematics (the path every other solver takes)
@@ -164,6 +185,7 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     X = np.empty((T, 3 * robot.n_hands))
     theta[0] = start_posture(skill, robot, theta0, space, constraints)
     iters, times, n_active, status, active = (np.zeros(T - 1, int), np.zeros(T - 1), np.zeros(T - 1, int), [], [])
+    violation = np.zeros(T - 1)
     A_x, m_x, A_y, m_y = tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"]
     xi_hat_th, xi_hat_x, xi_hat_y = tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"]
     for j in range(1, T):
@@ -199,11 +221,17 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
         else:
             state = StepState(j, th, x, J_tilde, S, xi, tg, robot, float(skill.t[j] - skill.t[j - 1]), odot)
             qp = problem.qp(state)
+        if slack is not None and qp.G is not None:
+            qp = with_slack(qp, slack)
         try:
             sol = runner.solve(qp)
         except SolverError as exc:
             names = ", ".join(c.name for c in constraints) or "no constraints"
             raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}; constraints: {names}") from None
+        if slack is not None and qp.G is not None:
+            n_u = S.shape[1]
+            violation[j - 1] = float(np.max(sol.u[n_u:], initial=0.0))
+            sol.u = sol.u[:n_u]
         theta[j] = th + S @ sol.u
         iters[j - 1], times[j - 1], n_active[j - 1] = sol.iterations, sol.solve_time, len(sol.active)
         status.append(sol.status)
@@ -214,4 +242,6 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     H, _ = imitation_cost(skill, theta, X, Y, max_precision)
     proba = skill.hands()
     stats = {"iterations": iters, "solve_time": times, "n_active": n_active, "status": status, "active": active}
+    if slack is not None:
+        stats["violation"] = violation
     return Reproduction(skill.t.copy(), theta, X, Y, (proba > 0.5).astype(float), proba, H, o, solver, space, stats)
