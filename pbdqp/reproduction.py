@@ -76,17 +76,23 @@ def _check_robot(skill, robot):
 
 
 def with_slack(qp: qpsolvers.Problem, weight: float) -> qpsolvers.Problem:
-    """The problem with one slack s_i ≥ 0 per inequality row: G u − s ≤ h, cost + weight·‖s‖²."""
+    """The problem with one slack s_i ≥ 0 per inequality row: G u − s ≤ h.
+
+    The slacks cost c·(weight·Σ s_i + ½ Σ s_i²) with c the largest diagonal entry of P: an exact
+    (linear) penalty, so a feasible step keeps s = 0 whenever ``weight`` exceeds its multipliers
+    (relative to c), plus a small quadratic term that keeps the problem strictly convex.
+    """
     if not weight > 0:
         raise ValueError(f"the slack weight must be > 0, got {weight}")
     n, m = len(qp.q), qp.G.shape[0]
+    c = float(np.abs(qp.P.diagonal()).max()) or 1.0
     P = np.zeros((n + m, n + m))
     P[:n, :n] = qp.P
-    P[n:, n:] = 2.0 * weight * np.eye(m)
+    P[n:, n:] = c * np.eye(m)
     G = np.block([[qp.G, -np.eye(m)], [np.zeros((m, n)), -np.eye(m)]])
     h = np.concatenate([qp.h, np.zeros(m)])
     A = None if qp.A is None else np.hstack([qp.A, np.zeros((qp.A.shape[0], m))])
-    out = qpsolvers.Problem(P, np.concatenate([qp.q, np.zeros(m)]), G, h, A, qp.b)
+    out = qpsolvers.Problem(P, np.concatenate([qp.q, np.full(m, c * weight)]), G, h, A, qp.b)
     out.constraint_rows = getattr(qp, "constraint_rows", [])
     out.equality_rows = getattr(qp, "equality_rows", [])
     return out
@@ -137,8 +143,9 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     object_velocity : (3 n_hands,) ȯ in metres per step (default 0, as in the paper)
     fallback : backend tried when ``solver`` fails at a step (reported in ``stats["status"]``)
     slack : None (default: an infeasible step raises InfeasibleStepError), or a weight w > 0 for
-        the slack mode: every inequality row may be violated by s ≥ 0 at the cost w·‖s‖², and the
-        largest violation of each step is reported in ``stats["violation"]`` (in the rows' units)
+        the slack mode: every inequality row may be violated by s ≥ 0 at an exact penalty (see
+        :func:`with_slack`; w = 10 is plenty for the tasks here), and the largest violation of each
+        step is reported in ``stats["violation"]`` (in the rows' units)
     engine : for the analytic solver with the tasks of eq. 13 and ȯ = 0, "auto" runs the whole
         rollout in the compiled kernel of :mod:`pbdqp.kernels` (when numba imports); "python"
         steps in Python with pinocchio's kinematics (the path every other solver takes)

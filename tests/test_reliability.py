@@ -260,11 +260,11 @@ def test_slack_mode_reports_the_violation_instead_of_failing(chess, hoap2):
     contradiction = LinearInequality(G, np.array([-0.01, -0.01]), name="contradiction")
     with pytest.raises(ValueError, match="contradiction"):
         reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[contradiction])
-    rep = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[contradiction], slack=1e6)
+    rep = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[contradiction], slack=10.0)
     assert np.all(np.isfinite(rep.theta))
     v = rep.stats["violation"]  # the two rows share the 0.02 conflict: the larger slack is in [0.01, 0.02]
     assert np.all(v >= 0.01 - 1e-6) and np.all(v <= 0.02 + 1e-6)
-    feasible = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)], slack=1e6)
+    feasible = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)], slack=10.0)
     plain = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)])
     assert feasible.stats["violation"].max() < 1e-9  # nothing to relax: same result as without slack
     np.testing.assert_allclose(feasible.theta, plain.theta, atol=1e-6)
