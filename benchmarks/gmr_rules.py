@@ -11,7 +11,7 @@ Run: python benchmarks/gmr_rules.py
 import numpy as np
 
 from _common import table
-from pbdqp import TrajectoryModel, imitation_cost, learn, targets
+from pbdqp import TrajectoryModel, learn, targets
 from pbdqp.tasks import load
 
 

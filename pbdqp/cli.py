@@ -82,7 +82,6 @@ def cmd_run(args):
     from . import learn, plots
     from .report import (RESULT_HEADERS, TABLE2_HEADERS, constraint_ratios, format_table, markdown, result_rows,
                          table2_rows)
-    from .tasks import load
 
     t_start = time.perf_counter()
     task = _load_task(args.task, args.tasks)

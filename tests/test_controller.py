@@ -159,7 +159,6 @@ def test_limits_respected_and_kkt_hold(limited, hoap2, solver):
     assert rep.stats["n_active"].sum() > 0
     # KKT at every step, from an independent check: re-solve each step's QP and test stationarity,
     # primal feasibility and complementary slackness with the returned multipliers
-    from pbdqp.qp.problem import StepProblem as SP
     worst = 0.0
     for j in range(1, rep.theta.shape[0], 7):
         problem = _step_qp(skill, hoap2, o, rep.theta[j - 1], j, [limits])
