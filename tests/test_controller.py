@@ -261,3 +261,14 @@ def test_hoisted_step_equals_generic_task_stack(chess, hoap2, space):
     generic = reproduce(skill, hoap2, o, space=space, tasks=tasks)
     np.testing.assert_allclose(fast.theta, generic.theta, atol=1e-10)
     np.testing.assert_allclose(fast.H, generic.H, rtol=1e-8)
+
+
+def test_lagrange_step_shape_errors():
+    J, Az = np.ones((3, 2)), np.ones((4, 3))
+    W = lambda d: np.eye(d)
+    with pytest.raises(ValueError, match="c2 must have shape"):
+        lagrange_step(J, Az, np.zeros(2), np.zeros(2), np.zeros(4), W(2), W(3), W(4))
+    with pytest.raises(ValueError, match="Az"):
+        lagrange_step(J, np.ones((4, 2)), np.zeros(2), np.zeros(3), np.zeros(4), W(2), W(3), W(4))
+    with pytest.raises(ValueError, match="not positive definite"):
+        lagrange_step(J, Az, np.zeros(2), np.zeros(3), np.zeros(4), -W(2), W(3) * 0, W(4) * 0)
