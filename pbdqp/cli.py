@@ -147,6 +147,9 @@ def cmd_map(args):
     out = _out_dir(args.out, args.task, args.force)
     robot = _robot()
     t0 = time.perf_counter()
+    from . import kernels
+    if kernels.available() and not kernels.rollout.signatures:
+        print("loading the compiled rollout kernel (the first run of an installation compiles it, ~10 s)", file=sys.stderr, flush=True)
     cmap = cost_map(learn(task.demos), robot, task.scene, n=args.grid, space=args.space)
     extra = {}
     fig = plots.cost_map(cmap.xs, cmap.ys, cmap.H, title=f"{args.task}: mean H", positions=[task.scene["object"]["position"]])
