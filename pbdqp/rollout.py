@@ -31,7 +31,7 @@ class RolloutConstants:
         self.S = A_th if space == "latent" else np.eye(n_joints)
         self.M_theta = A_th.T @ self.S
         self.WM_theta = tg.W["theta"] @ self.M_theta
-        self.P_const = np.swapaxes(self.M_theta.T @ self.WM_theta, 0, 0)
+        self.P_const = self.M_theta.T @ self.WM_theta  # (T, n_u, n_u)
         self.damping = float(damping) if space == "joint" else 0.0
         if self.damping > 0:
             N = (np.eye(n_joints) - A_th @ A_th.T) @ self.S
