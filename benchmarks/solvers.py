@@ -18,7 +18,8 @@ import qpsolvers
 from _common import table
 from pbdqp import Robot, learn, reproduce
 from pbdqp.metric import targets
-from pbdqp.qp import JointLimits, Solver, StepProblem, StepState, imitation_tasks, DampingTask
+from pbdqp.qp import JointLimits, Solver, StepProblem, StepState
+from pbdqp.qp.tasks import controller_tasks
 from pbdqp.rollout import RolloutConstants, cholesky_solve
 from pbdqp.tasks import grasp_points, load
 
@@ -26,8 +27,7 @@ from pbdqp.tasks import grasp_points, load
 def step_problems(skill, robot, rep, space, constraints):
     tg = targets(skill)
     S = tg.A["theta"] if space == "latent" else np.eye(robot.n_joints)
-    tasks = imitation_tasks() + ([DampingTask(1e4)] if space == "joint" else [])
-    problem = StepProblem(tasks, constraints)
+    problem = StepProblem(controller_tasks(space, 1e4), constraints)
     out = []
     o = rep.object_position
     for j in range(1, skill.T):

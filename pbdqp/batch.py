@@ -18,7 +18,7 @@ from .reproduction import SPACES, Rollout, _check_robot, start_posture
 from .qp.problem import StepProblem
 from .qp.solvers import InfeasibleStepError, Solver, SolverError
 from .qp.state import StepState
-from .qp.tasks import DampingTask, imitation_tasks
+from .qp.tasks import controller_tasks
 from . import kernels
 from .rollout import RolloutConstants
 
@@ -114,23 +114,22 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
     tg = targets(skill, max_precision)
     O = _objects(object_positions, robot.n_hands)
     B, T, n = len(O), skill.T, robot.n_joints
-    A_th, m_th = tg.A["theta"], tg.mean["theta"]
-    A_x, m_x, A_y, m_y = tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"]
     consts = RolloutConstants(tg, n, space, damping)
-    S = consts.S
-    damping_task = DampingTask(damping, relative=False) if space == "joint" and damping > 0 else None
-    problem = StepProblem(imitation_tasks() + ([damping_task] if damping_task else []), constraints) if constraints else None
+    start = start_posture(skill, robot, theta0, space, constraints)
+    proba = skill.hands()
     if engine == "numba" or (engine == "auto" and not constraints and kernels.available()):
-        start = start_posture(skill, robot, theta0, space, constraints)
         theta, X, H = kernels.rollout_contexts(tg, consts, robot.chain, start, O)
-        proba = skill.hands()
         return BatchReproduction(skill.t.copy(), theta, X, X - O[:, None, :], (proba > 0.5).astype(float), proba, H, O,
                                  solver, space, np.zeros(T - 1, int))
 
+    A_th, m_th = tg.A["theta"], tg.mean["theta"]
+    A_x, m_x, A_y, m_y = tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"]
+    S = consts.S
+    problem = StepProblem(controller_tasks(space, damping), constraints) if constraints else None
     H = np.empty((B, T))
     theta = np.empty((B, T, n))
     X = np.empty((B, T, 3 * robot.n_hands))
-    theta[:, 0] = start_posture(skill, robot, theta0, space, constraints)
+    theta[:, 0] = start
     n_constrained = np.zeros(T - 1, int)
     steps = range(1, T)
     if progress:
@@ -159,7 +158,6 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
     X[:, T - 1] = x = robot.chain.forward(theta[:, T - 1])[0]
     H[:, T - 1] = _step_cost(tg, T - 1, (theta[:, T - 1] - m_th) @ A_th, (x - m_x) @ A_x, (x - O - m_y) @ A_y)
     Y = X - O[:, None, :]
-    proba = skill.hands()
     return BatchReproduction(skill.t.copy(), theta, X, Y, (proba > 0.5).astype(float), proba, H, O, solver, space, n_constrained)
 
 

@@ -12,7 +12,7 @@ from .metric import MAX_PRECISION, imitation_cost, targets
 from .qp.problem import StepProblem
 from .qp.solvers import InfeasibleStepError, Solver, SolverError
 from .qp.state import StepState
-from .qp.tasks import DampingTask, imitation_tasks
+from .qp.tasks import controller_tasks
 from . import kernels
 from .rollout import RolloutConstants, cholesky_solve
 
@@ -172,10 +172,7 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     odot = np.zeros_like(o) if object_velocity is None else object_vector(object_velocity, robot.n_hands)
     A_th, m_th = tg.A["theta"], tg.mean["theta"]
     S = A_th if space == "latent" else np.eye(robot.n_joints)
-    task_list = list(imitation_tasks() if tasks is None else tasks)
-    if space == "joint" and tasks is None and damping > 0:
-        task_list.append(DampingTask(damping, relative=False))
-    problem = StepProblem(task_list, constraints)
+    problem = StepProblem(controller_tasks(space, damping) if tasks is None else list(tasks), constraints)
     fast = tasks is None  # the tasks of eq. 13: use the hoisted normal equations
     consts = RolloutConstants(tg, robot.n_joints, space, damping) if fast else None
     T = skill.T

@@ -12,11 +12,11 @@ from .problem import StepProblem
 from .solvers import (DEFAULT_SETTINGS, InfeasibleStepError, Solver, SolverError, StepSolution,
                       available_solvers, solve)
 from .state import StepState
-from .tasks import DampingTask, HandObjectTask, HandTask, JointTask, Task, imitation_tasks
+from .tasks import DampingTask, HandObjectTask, HandTask, JointTask, Task, controller_tasks, imitation_tasks
 
 __all__ = [
     "Constraint", "HalfSpace", "JointLimits", "LinearInequality", "VelocityLimits", "lagrange_step",
     "StepProblem", "DEFAULT_SETTINGS", "InfeasibleStepError", "Solver", "SolverError", "StepSolution",
     "available_solvers", "solve", "StepState", "DampingTask", "HandObjectTask", "HandTask", "JointTask",
-    "Task", "imitation_tasks",
+    "Task", "imitation_tasks", "controller_tasks",
 ]

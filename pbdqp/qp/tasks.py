@@ -86,3 +86,12 @@ class DampingTask(Task):
 def imitation_tasks():
     """The three tasks of eq. 13: joint angles, hand paths, hand–object vectors."""
     return [JointTask(), HandTask(), HandObjectTask()]
+
+
+def controller_tasks(space: str, damping: float):
+    """The tasks the controller uses in a decision space: eq. 13, plus in the joint space the
+    damping (rad⁻²) of never-demonstrated directions when ``damping`` > 0."""
+    tasks = imitation_tasks()
+    if space == "joint" and damping > 0:
+        tasks.append(DampingTask(damping, relative=False))
+    return tasks
