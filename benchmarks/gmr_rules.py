@@ -12,7 +12,7 @@ import numpy as np
 
 from _common import table
 from pbdqp import TrajectoryModel, learn, targets
-from pbdqp.tasks import load
+from pbdqp.scenes import load
 
 
 def via_point_ratios():

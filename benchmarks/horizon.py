@@ -10,7 +10,7 @@ import numpy as np
 from _common import table
 from pbdqp import Robot, learn, optimize_trajectory, reproduce
 from pbdqp.qp import JointLimits, VelocityLimits
-from pbdqp.tasks import grasp_points, load
+from pbdqp.scenes import grasp_points, load
 
 
 def main():

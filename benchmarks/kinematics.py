@@ -17,10 +17,9 @@ def main():
     batch = rng.uniform(robot.lower, robot.upper, (10000, 9))
     model, data = robot.model, robot.model.createData()
     fids = [model.getFrameId(h) for h in robot.hand_names]
-    q = pin.neutral(model)
 
     def raw_pinocchio(th):
-        q[robot._q_index] = th
+        q = robot.configuration(th)
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         return [(data.oMf[f].translation, pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)) for f in fids]

@@ -8,7 +8,7 @@ from sklearn.mixture import GaussianMixture
 
 from _common import table, timeit
 from pbdqp import GMM, PCA, learn
-from pbdqp.tasks import load
+from pbdqp.scenes import load
 
 
 def main():

@@ -14,9 +14,9 @@ import numpy as np
 
 from _common import table
 from pbdqp import Robot, learn, reproduce
-from pbdqp.maps import grid
-from pbdqp.batch import reproduce_batch
-from pbdqp.tasks import grasp_points, load
+from pbdqp.scenes.maps import grid
+from pbdqp.control.batch import reproduce_batch
+from pbdqp.scenes import grasp_points, load
 
 
 def flops_per_context_step(skill, robot, space):
@@ -39,8 +39,7 @@ def pink_rollout_time(robot, n_contexts=5, steps=100):
 
     t0 = time.perf_counter()
     for c in range(n_contexts):
-        q = robot._q_full.copy()
-        q[robot._q_index] = robot.rest
+        q = robot.configuration(robot.rest)
         configuration = pink.Configuration(robot.model, robot.model.createData(), q)
         tasks = [FrameTask(h, position_cost=1.0, orientation_cost=0.0) for h in robot.hand_names] + [PostureTask(cost=1e-3)]
         for task, h in zip(tasks, robot.hand_names):

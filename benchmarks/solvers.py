@@ -17,17 +17,17 @@ import qpsolvers
 
 from _common import table
 from pbdqp import Robot, learn, reproduce
-from pbdqp.metric import targets
-from pbdqp.qp import JointLimits, Solver, StepProblem, StepState
+from pbdqp.control.metric import targets
+from pbdqp.qp import DecisionSpace, JointLimits, Solver, StepProblem, StepState
 from pbdqp.qp.tasks import controller_tasks
-from pbdqp.rollout import RolloutConstants, cholesky_solve
-from pbdqp.tasks import grasp_points, load
+from pbdqp.qp.lagrange import StepWeights, cholesky_solve
+from pbdqp.scenes import grasp_points, load
 
 
 def step_problems(skill, robot, rep, space, constraints):
     tg = targets(skill)
-    S = tg.A["theta"] if space == "latent" else np.eye(robot.n_joints)
-    problem = StepProblem(controller_tasks(space, 1e4), constraints)
+    decision = DecisionSpace(space, tg.A["theta"], 1e4)
+    problem = StepProblem(controller_tasks(decision), constraints)
     out = []
     o = rep.object_position
     for j in range(1, skill.T):
@@ -35,7 +35,7 @@ def step_problems(skill, robot, rep, space, constraints):
         x, Jt = robot.hands_and_jacobian(th)
         xi = {"theta": tg.A["theta"].T @ (th - tg.mean["theta"]), "x": tg.A["x"].T @ (x - tg.mean["x"]),
               "y": tg.A["y"].T @ (x - o - tg.mean["y"])}
-        out.append(problem.qp(StepState(j, th, x, Jt, S, xi, tg, robot, 0.04, np.zeros(6))))
+        out.append(problem.qp(StepState(j, th, x, Jt, decision, xi, tg, robot, 0.04, np.zeros(6))))
     return out
 
 
@@ -56,7 +56,7 @@ def time_backend(name, problems, reference):
 def analytic_step_time(skill, robot, o, space):
     """One full controller step: kinematics, the hoisted normal equations, the Cholesky solve."""
     tg = targets(skill)
-    consts = RolloutConstants(tg, robot.n_joints, space, 1e4)
+    consts = StepWeights(tg, DecisionSpace(space, tg.A["theta"], 1e4))
     th = reproduce(skill, robot, o, space=space).theta[40]
     A_th, A_x, A_y = tg.A["theta"], tg.A["x"], tg.A["y"]
 
@@ -82,8 +82,7 @@ def pink_step_time(robot):
     import pink
     from pink.tasks import FrameTask, PostureTask
 
-    q = robot._q_full.copy()
-    q[robot._q_index] = robot.rest
+    q = robot.configuration(robot.rest)
     configuration = pink.Configuration(robot.model, robot.model.createData(), q)
     tasks = [FrameTask(h, position_cost=1.0, orientation_cost=0.0) for h in robot.hand_names] + [PostureTask(cost=1e-3)]
     targets_ = {h: configuration.get_transform_frame_to_world(h).copy() for h in robot.hand_names}

@@ -10,19 +10,26 @@ The public API follows Calinon, Guenter & Billard (IEEE TSMC-B 2007):
 - V     skills: :class:`TrajectoryModel`, :class:`Skill`, :func:`learn`
 - VI    metric and controller: :func:`imitation_cost`, :func:`reproduce`, :mod:`pbdqp.qp`
 - beyond: :func:`reproduce_batch` (many contexts at once), :func:`optimize_trajectory` (whole horizon)
+
+The package is grouped by role: :mod:`pbdqp.learning` (IV–V), :mod:`pbdqp.kinematics` (the robot),
+:mod:`pbdqp.qp` (one controller step as a QP), :mod:`pbdqp.control` (rollouts, VI),
+:mod:`pbdqp.scenes` (task folders, teacher, evaluation, maps; VII), :mod:`pbdqp.viz` (playback,
+figures), :mod:`pbdqp.util` (checks, files, data folders).
 """
 
-from . import qp
-from .alignment import align, dtw
-from .demos import DemoSet
-from .horizon import casadi_kinematics, optimize_trajectory
-from .latent import PCA, environment_matrix, latent_jacobian
-from .metric import imitation_cost, precision, targets
-from .mixture import GMM, TimedBMM, select_by_bic
-from .model import Reference, Skill, TrajectoryModel, learn
-from .batch import BatchReproduction, reproduce_batch
-from .reproduction import Reproduction, reproduce
-from .robot import Robot
+from . import qp, scenes
+from .control.batch import BatchReproduction, reproduce_batch
+from .control.horizon import optimize_trajectory
+from .control.metric import imitation_cost, precision, targets
+from .control.reproduction import Reproduction, reproduce
+from .errors import InfeasibleStepError, PbdqpError, SolverError
+from .kinematics.robot import Robot
+from .kinematics.symbolic import casadi_kinematics
+from .learning.alignment import align, dtw
+from .learning.demos import DemoSet
+from .learning.latent import PCA, environment_matrix, latent_jacobian
+from .learning.mixture import GMM, TimedBMM, select_by_bic
+from .learning.model import Reference, Skill, TrajectoryModel, learn
 
 __version__ = "0.1.0"
 
@@ -30,5 +37,14 @@ __all__ = [
     "DemoSet", "PCA", "latent_jacobian", "environment_matrix", "dtw", "align", "GMM", "TimedBMM",
     "select_by_bic", "TrajectoryModel", "Reference", "Skill", "learn", "imitation_cost", "precision",
     "targets", "reproduce", "Reproduction", "reproduce_batch", "BatchReproduction", "optimize_trajectory",
-    "casadi_kinematics", "Robot", "qp", "__version__",
+    "casadi_kinematics", "Robot", "qp", "scenes", "PbdqpError", "SolverError", "InfeasibleStepError", "__version__",
 ]
+
+
+def __getattr__(name):
+    if name == "tasks":  # the name of pbdqp.scenes before 0.2
+        import warnings
+
+        warnings.warn("pbdqp.tasks is now pbdqp.scenes", DeprecationWarning, stacklevel=2)
+        return scenes
+    raise AttributeError(f"module 'pbdqp' has no attribute {name!r}")

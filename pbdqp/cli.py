@@ -16,13 +16,13 @@ class CLIError(Exception):
 
 
 def _robot():
-    from .robot import Robot
+    from .kinematics.robot import Robot
     return Robot.hoap2()
 
 
 def _load_task(name, root=None):
-    from . import tasks
-    task = tasks.load(name, root)
+    from . import scenes
+    task = scenes.load(name, root)
     if task.demos is None:
         raise CLIError(f"task {name!r} has no demonstrations yet; run `pbdqp teach {name}`")
     return task
@@ -54,18 +54,18 @@ def _constraints(args, robot):
 
 
 def cmd_teach(args):
-    from . import tasks
+    from . import scenes
     robot = _robot()
     t0 = time.perf_counter()
-    demos = tasks.teach_task(args.task, robot, root=args.tasks, progress=True)
+    demos = scenes.teach_task(args.task, robot, root=args.tasks, progress=True)
     print(f"taught {args.task}: n = {demos.n} demonstrations × T = {demos.T} steps in {time.perf_counter() - t0:.1f} s "
-          f"→ {tasks.load(args.task, args.tasks).demos_path}")
+          f"→ {scenes.load(args.task, args.tasks).demos_path}")
 
 
 def _reproduce_all(skill, robot, task, positions, args):
     from . import reproduce
-    from .evaluate import outcome
-    from .tasks import grasp_points
+    from .scenes.evaluate import outcome
+    from .scenes.folders import grasp_points
 
     results, reps = [], []
     for p in positions:
@@ -79,8 +79,9 @@ def _reproduce_all(skill, robot, task, positions, args):
 
 
 def cmd_run(args):
-    from . import learn, plots
-    from .report import (RESULT_HEADERS, TABLE2_HEADERS, constraint_ratios, format_table, markdown, result_rows,
+    from . import learn
+    from .viz import figures
+    from .scenes.report import (RESULT_HEADERS, TABLE2_HEADERS, constraint_ratios, format_table, markdown, result_rows,
                          table2_rows)
 
     t_start = time.perf_counter()
@@ -113,16 +114,16 @@ def cmd_run(args):
     ratios = constraint_ratios(skill, robot, active)
     print(f"\nReproductions ({args.space} space, solver {args.solver}):")
     print(format_table(result_rows(results), RESULT_HEADERS))
-    figures = []
-    for name, fig in (("hand_paths.png", plots.hand_paths(skill, robot, reps)), ("latent_y.png", plots.latent_trajectories(skill, "y")),
-                      ("pca.png", plots.pca_eigenvalues(skill)), ("bic.png", plots.bic_curves(skill))):
+    written = []
+    for name, fig in (("hand_paths.png", figures.hand_paths(skill, robot, reps)), ("latent_y.png", figures.latent_trajectories(skill, "y")),
+                      ("pca.png", figures.pca_eigenvalues(skill)), ("bic.png", figures.bic_curves(skill))):
         fig.savefig(out / name, dpi=110)
-        plots.plt.close(fig)
-        figures.append(name)
+        figures.plt.close(fig)
+        written.append(name)
     skill.save(out / "skill.npz")
     playback = None
     try:
-        from .viz import Playback
+        from .viz.playback import Playback
     except ImportError:
         Playback = None
     if Playback is not None:
@@ -132,29 +133,30 @@ def cmd_run(args):
             playback = pb.save_html(out / "playback.html")
     payload = {"task": args.task, "solver": args.solver, "space": args.space, "limits": bool(args.limits),
                "table2": [dict(zip(("variable", "n", "T", "d-1", "D-1", "K"), r)) for r in table2_rows(skill)],
-               "constraint_ratios": ratios, "results": results, "figures": figures,
+               "constraint_ratios": ratios, "results": results, "figures": written,
                "playback": None if playback is None else playback.name}
     (out / "results.json").write_text(json.dumps(payload, indent=2))
-    (out / "report.md").write_text(markdown(args.task, skill, results, ratios, figures))
-    print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and {len(figures)} figures in {time.perf_counter() - t_start:.1f} s")
+    (out / "report.md").write_text(markdown(args.task, skill, results, ratios, written))
+    print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and {len(written)} figures in {time.perf_counter() - t_start:.1f} s")
 
 
 def cmd_map(args):
-    from . import learn, plots
-    from .maps import boundary_y, cost_map, selection
+    from . import learn
+    from .viz import figures
+    from .scenes.maps import boundary_y, cost_map, selection
 
     task = _load_task(args.task, args.tasks)
     out = _out_dir(args.out, args.task, args.force)
     robot = _robot()
     t0 = time.perf_counter()
-    from . import kernels
-    if kernels.available() and not kernels.rollout.signatures:
+    from .control import kernels
+    if kernels.available() and not kernels.compiled_yet():
         print("loading the compiled rollout kernel (the first run of an installation compiles it, ~10 s)", file=sys.stderr, flush=True)
     cmap = cost_map(learn(task.demos), robot, task.scene, n=args.grid, space=args.space)
     extra = {}
-    fig = plots.cost_map(cmap.xs, cmap.ys, cmap.H, title=f"{args.task}: mean H", positions=[task.scene["object"]["position"]])
+    fig = figures.plot_cost_map(cmap.xs, cmap.ys, cmap.H, title=f"{args.task}: mean H", positions=[task.scene["object"]["position"]])
     fig.savefig(out / "cost_map.png", dpi=110)
-    plots.plt.close(fig)
+    figures.plt.close(fig)
     pair = task.scene.get("pair")
     if pair:
         other = _load_task(pair, args.tasks)
@@ -162,9 +164,9 @@ def cmd_map(args):
         own_left = task.scene.get("arm") == "left"
         left, right = (cmap, omap) if own_left else (omap, cmap)
         left_better = selection(left, right)
-        fig = plots.selection_map(cmap.xs, cmap.ys, left_better)
+        fig = figures.plot_selection_map(cmap.xs, cmap.ys, left_better)
         fig.savefig(out / "selection_map.png", dpi=110)
-        plots.plt.close(fig)
+        figures.plt.close(fig)
         extra = {"H_left": left.H, "H_right": right.H, "left_better": left_better}
         b = boundary_y(cmap.xs, cmap.ys, left_better)
         print(f"left/right boundary: y = {np.nanmean(b) * 1000:+.1f} mm on average (max |y| {np.nanmax(np.abs(b)) * 1000:.1f} mm)")
@@ -176,9 +178,10 @@ def cmd_map(args):
 def cmd_view(args):
     import signal
 
-    from . import learn, reproduce
-    from .tasks import grasp_points
-    from .viz import Playback
+    from . import learn
+    from . import reproduce
+    from .scenes.folders import grasp_points
+    from .viz.playback import Playback
 
     task = _load_task(args.task, args.tasks)
     robot = _robot()

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from pbdqp import Robot
-from pbdqp.tasks import load, teach_task
+from pbdqp.scenes import load, teach_task
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 

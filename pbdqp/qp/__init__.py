@@ -1,22 +1,27 @@
-"""How to imitate (paper VI-C) as a generic task-QP framework.
+"""One controller step (paper VI-C) as a generic task-QP framework.
 
-A task gives (M, c, W) for the current state, a constraint gives (G, h) and/or (A, b); a
-:class:`StepProblem` stacks them into one QP in the step unknown u, which any backend solves:
-``"analytic"`` (the paper's Lagrange closed form, :func:`lagrange_step`), ``"proxsuite"`` (warm-started
-dense QP kept across steps) or any of ``qpsolvers.available_solvers``.
+A task gives (M, c, W) for the current state (:mod:`.tasks`), a constraint gives (G, h) and/or
+(A, b) (:mod:`.constraints`); a :class:`StepProblem` stacks them into one QP in the step unknown u of
+a :class:`DecisionSpace` (:mod:`.space`), which any backend solves (:mod:`.solvers`: ``"analytic"``,
+the paper's Lagrange closed form :func:`lagrange_step`; ``"proxsuite"``, a warm-started dense QP
+kept across steps; or any of ``qpsolvers.available_solvers``). The step's normal equations are
+written once in :mod:`.lagrange`.
 """
 
+from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from .constraints import Constraint, HalfSpace, JointLimits, LinearInequality, VelocityLimits
-from .lagrange import lagrange_step
-from .problem import StepProblem
-from .solvers import (DEFAULT_SETTINGS, InfeasibleStepError, Solver, SolverError, StepSolution,
-                      available_solvers, solve)
+from .lagrange import StepWeights, cholesky_solve, lagrange_step, normal_equations
+from .problem import StepProblem, stack_constraints
+from .slack import with_slack
+from .solvers import DEFAULT_SETTINGS, Solver, StepSolution, available_solvers, solve
+from .space import SPACES, DecisionSpace
 from .state import StepState
 from .tasks import DampingTask, HandObjectTask, HandTask, JointTask, Task, controller_tasks, imitation_tasks
 
 __all__ = [
     "Constraint", "HalfSpace", "JointLimits", "LinearInequality", "VelocityLimits", "lagrange_step",
-    "StepProblem", "DEFAULT_SETTINGS", "InfeasibleStepError", "Solver", "SolverError", "StepSolution",
-    "available_solvers", "solve", "StepState", "DampingTask", "HandObjectTask", "HandTask", "JointTask",
-    "Task", "imitation_tasks", "controller_tasks",
+    "normal_equations", "cholesky_solve", "StepWeights", "StepProblem", "stack_constraints", "with_slack",
+    "DEFAULT_SETTINGS", "InfeasibleStepError", "NotPositiveDefiniteError", "Solver", "SolverError", "StepSolution",
+    "available_solvers", "solve", "SPACES", "DecisionSpace", "StepState", "DampingTask", "HandObjectTask",
+    "HandTask", "JointTask", "Task", "imitation_tasks", "controller_tasks",
 ]

@@ -4,13 +4,31 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._checks import finite_array
+from ..util.checks import finite_array
 
 
 class Constraint:
-    """Base class: override :meth:`inequalities` and/or :meth:`equalities`."""
+    """Base class: override :meth:`inequalities` and/or :meth:`equalities`.
+
+    The rows are linear in the step unknown u, built at ``state`` (θ_{j−1}, its hands and
+    Jacobian); θ after the step is ``state.theta + state.S @ u``. ``rate`` says what the rows bound:
+    False (default) — the posture reached (a position limit, a half-space: at a linearisation
+    point θ̄ the rows bound θ = θ̄ + S u); True — the step θ_j − θ_{j−1} = S u itself (a velocity
+    limit). The whole-horizon optimiser uses exactly this protocol, so a user's constraint works
+    there as in the greedy controller.
+    """
 
     name = "constraint"
+    rate = False
+
+    def posture_bounds(self, robot):
+        """(lower, upper) joint bounds (n_joints,) this constraint puts on every posture, or None."""
+        return None
+
+    def hand_rows(self, robot):
+        """(C, d) when the constraint is C x ≤ d on the stacked hand positions x (3 n_hands,), metres —
+        exact in any kinematics evaluator (the horizon's casadi NLP uses it) — or None."""
+        return None
 
     def inequalities(self, state):
         """(G, h) with G u ≤ h, or None."""
@@ -45,6 +63,10 @@ class JointLimits(Constraint):
         self.margin = float(margin)
         self.name = "JointLimits"
 
+    def posture_bounds(self, robot):
+        """(lower + margin, upper − margin), radians (:meth:`bounds`)."""
+        return self.bounds(robot)
+
     def bounds(self, robot):
         robot = self.robot or robot
         lower = robot.lower if self.lower is None else self.lower
@@ -72,6 +94,8 @@ class VelocityLimits(Constraint):
             raise ValueError("max_velocity must be > 0")
         self.name = "VelocityLimits"
 
+    rate = True
+
     def inequalities(self, state):
         bound = np.broadcast_to(self.max_velocity * state.dt, (state.S.shape[0],))
         return np.vstack([state.S, -state.S]), np.concatenate([bound, bound])
@@ -96,7 +120,8 @@ class HalfSpace(Constraint):
         self.offset = float(offset)
         self.name = f"HalfSpace({hand})"
 
-    def _index(self, robot) -> int:
+    def hand_index(self, robot) -> int:
+        """The index of the constrained hand among the robot's hands."""
         if isinstance(self.hand, str):
             if self.hand not in robot.hand_names:
                 raise ValueError(f"unknown hand {self.hand!r}; the robot's hands are {robot.hand_names}")
@@ -105,16 +130,22 @@ class HalfSpace(Constraint):
             raise ValueError(f"hand index {self.hand} out of range 0..{robot.n_hands - 1}")
         return int(self.hand)
 
+    def hand_rows(self, robot):
+        """C x ≤ d with C = −normalᵀ on the hand's rows, d = −offset."""
+        k = self.hand_index(robot)
+        C = np.zeros((1, 3 * robot.n_hands))
+        C[0, 3 * k: 3 * k + 3] = -self.normal
+        return C, np.array([-self.offset])
+
     def inequalities(self, state):
-        k = self._index(state.robot)
-        rows = slice(3 * k, 3 * k + 3)
-        G = -(self.normal @ state.JS[rows])[None, :]
-        h = np.array([self.normal @ state.x[rows] - self.offset])
-        return G, h
+        C, d = self.hand_rows(state.robot)  # linearised at θ_{j−1}: C (x + J̃ S u) ≤ d
+        return C @ state.JS, d - C @ state.x
 
 
 class LinearInequality(Constraint):
-    """Any G u ≤ h given directly in the step unknown u."""
+    """Any G u ≤ h given directly in the step unknown u (a bound on the step: ``rate = True``)."""
+
+    rate = True
 
     def __init__(self, G, h, name: str = "LinearInequality"):
         self.G = finite_array("G", G, ndim=2)

@@ -1,17 +1,132 @@
-"""The paper's closed-form optimal controller (VI-C): the reference every QP backend must match."""
+"""The step's normal equations, written once (paper VI-C), and their Cholesky solve.
+
+For the tasks of eq. 13 (and the joint-space damping) a step's cost is
+Σ (M_i u − c_i)ᵀ W_i (M_i u − c_i) with M_θ = A^θᵀS, Mₓ = A^xᵀJ̃S (eq. 6) and A^zMₓ (eq. 7), so its
+minimiser solves P u = b with
+
+    P = M_θᵀW^θM_θ + w NᵀN + Mₓᵀ(W^x + A^zᵀW^yA^z)Mₓ,
+    b = M_θᵀW^θc1 + Mₓᵀ(W^x c2 + A^zᵀW^y c4).
+
+Everything but Mₓ and the c's depends on t only: :class:`StepWeights` computes it once per skill.
+:func:`normal_equations` takes an optional leading batch axis; every path (the paper's
+:func:`lagrange_step`, the greedy controller, the batched rollout; the compiled kernel is tested
+equal) builds its step from it.
+"""
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
-from ..rollout import cholesky_solve
+from ..errors import NotPositiveDefiniteError
+from .space import DecisionSpace
+
+
+def normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4):
+    """(P, b) of a step's normal equations P u = b (module docstring).
+
+    Parameters
+    ----------
+    P_const : (n_u, n_u) M_θᵀW^θM_θ (+ damping); WM_theta : (D_θ, n_u) W^θM_θ
+    W_x : (D_x, D_x); W_hand : (D_x, D_x) W^x + A^zᵀW^yA^z; AzW_y : (D_x, D_y) A^zᵀW^y
+    Mx : (..., D_x, n_u) latent hand map; c1 : (..., D_θ); c2 : (..., D_x); c4 : (..., D_y)
+
+    Returns
+    -------
+    P : (..., n_u, n_u), b : (..., n_u)
+    """
+    MxT = np.swapaxes(Mx, -1, -2)
+    P = P_const + MxT @ (W_hand @ Mx)
+    g = c2 @ W_x + c4 @ AzW_y.T  # W^x c2 + A^zᵀW^y c4 (W^x symmetric)
+    b = c1 @ WM_theta + (MxT @ g[..., None])[..., 0]
+    return P, b
+
+
+class StepWeights:
+    """The t-only products of a skill's targets for one decision space (computed once per skill).
+
+    Parameters
+    ----------
+    tg : pbdqp.control.metric.Targets
+    space : DecisionSpace
+
+    Attributes
+    ----------
+    space : DecisionSpace
+    P_const : (T, n_u, n_u) M_θᵀW^θM_θ + w NᵀN
+    WM_theta : (T, D_θ, n_u) W^θM_θ (so that c1 @ WM_theta[j] = M_θᵀW^θc1)
+    W_x : (T, D_x, D_x); W_hand : (T, D_x, D_x) W^x + A^zᵀW^yA^z; AzW_y : (T, D_x, D_y) A^zᵀW^y
+    """
+
+    def __init__(self, tg, space: DecisionSpace):
+        self.space = space
+        self.A_x = tg.A["x"]
+        M_theta = tg.A["theta"].T @ space.S
+        self.WM_theta = tg.W["theta"] @ M_theta
+        self.P_const = M_theta.T @ self.WM_theta
+        if space.damping > 0:
+            N = space.null_projector
+            self.P_const = self.P_const + space.damping * (N.T @ N)[None]
+        self.AzW_y = np.swapaxes(tg.W["y"] @ tg.Az, 1, 2)  # (A^zᵀ W^y) = (W^y A^z)ᵀ
+        self.W_x = tg.W["x"]
+        self.W_hand = tg.W["x"] + self.AzW_y @ tg.Az
+
+    @property
+    def S(self) -> np.ndarray:
+        """The input map θ̇ = S u of the decision space."""
+        return self.space.S
+
+    def hand_map(self, J_tilde: np.ndarray) -> np.ndarray:
+        """Mₓ = A^xᵀ J̃ S for one (3h, n) or a batch (B, 3h, n) of hand Jacobians."""
+        return self.space.hand_map(self.A_x, J_tilde)
+
+    def normal_equations(self, j: int, Mx, c1, c2, c4):
+        """(P, b) of step j (:func:`normal_equations` with this skill's weights at t_j)."""
+        return normal_equations(self.P_const[j], self.WM_theta[j], self.W_x[j], self.W_hand[j], self.AzW_y[j],
+                                Mx, c1, c2, c4)
+
+
+def cholesky_solve(P: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve P u = b for symmetric positive definite P (..., n, n), b (..., n) by Cholesky.
+
+    One matrix goes to LAPACK (``dposv``); a batch is factorised column by column, vectorised over
+    the batch (for the small n of a step this beats B LAPACK calls).
+
+    Raises
+    ------
+    NotPositiveDefiniteError
+        A pivot is not positive (for a batch, the message names the first such entry).
+    """
+    if P.ndim == 2:
+        _, u, info = lapack.dposv(P, b)
+        if info != 0:
+            raise NotPositiveDefiniteError("the step matrix W^θ + JᵀW^xJ + (A^zJ)ᵀW^y(A^zJ) is not positive definite")
+        return u
+    n = P.shape[-1]
+    L = np.zeros_like(P)
+    for j in range(n):
+        s = P[..., j, j] - np.einsum("...k,...k->...", L[..., j, :j], L[..., j, :j])
+        if not np.all(s > 0):
+            bad = np.argwhere(~(s > 0))[0]
+            raise NotPositiveDefiniteError(f"the step matrix of batch entry {tuple(int(i) for i in bad)} is not positive definite")
+        d = np.sqrt(s)
+        L[..., j, j] = d
+        if j + 1 < n:
+            L[..., j + 1:, j] = (P[..., j + 1:, j] - np.einsum("...ik,...k->...i", L[..., j + 1:, :j], L[..., j, :j])) / d[..., None]
+    z = np.empty_like(b)
+    for i in range(n):
+        z[..., i] = (b[..., i] - np.einsum("...k,...k->...", L[..., i, :i], z[..., :i])) / L[..., i, i]
+    u = np.empty_like(b)
+    for i in range(n - 1, -1, -1):
+        u[..., i] = (z[..., i] - np.einsum("...k,...k->...", L[..., i + 1:, i], u[..., i + 1:])) / L[..., i, i]
+    return u
 
 
 def lagrange_step(J, Az, c1, c2, c4, W_theta, W_x, W_y) -> np.ndarray:
     """ξ̇^θ = (W^θ + JᵀW^xJ + (A^zJ)ᵀW^y(A^zJ))⁻¹ (W^θc1 + JᵀW^xc2 + (A^zJ)ᵀW^yc4)  (VI-C).
 
-    Solved by a Cholesky factorisation of the (symmetric positive definite) left-hand matrix, never
-    by an explicit inverse.
+    The paper's closed form: :func:`normal_equations` with M_θ = I and Mₓ = J, solved by a Cholesky
+    factorisation, never by an explicit inverse.
 
     Parameters
     ----------
@@ -34,7 +149,8 @@ def lagrange_step(J, Az, c1, c2, c4, W_theta, W_x, W_y) -> np.ndarray:
     for name, W, d in (("W_theta", W_theta, D_t), ("W_x", W_x, D_x), ("W_y", W_y, D_y)):
         if np.shape(W) != (d, d):
             raise ValueError(f"{name} must have shape ({d}, {d}), got {np.shape(W)}")
-    AzJ = Az @ J
-    P = W_theta + J.T @ W_x @ J + AzJ.T @ W_y @ AzJ
-    b = W_theta @ c1 + J.T @ (W_x @ c2) + AzJ.T @ (W_y @ c4)
+    W_theta, W_x, W_y = (np.asarray(W, float) for W in (W_theta, W_x, W_y))
+    AzW_y = Az.T @ W_y
+    P, b = normal_equations(W_theta, W_theta, W_x, W_x + AzW_y @ Az, AzW_y, J,
+                            np.asarray(c1, float), np.asarray(c2, float), np.asarray(c4, float))
     return cholesky_solve(P, b)

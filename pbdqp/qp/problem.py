@@ -8,6 +8,28 @@ import qpsolvers
 from .tasks import imitation_tasks
 
 
+def stack_constraints(constraints, state, kind: str):
+    """Stack the rows of ``constraints`` at ``state``: (G, h, rows) for ``kind="inequalities"``
+    (G u ≤ h) or (A, b, rows) for ``"equalities"`` (A u = b); rows lists (name, start, stop) of each
+    constraint's rows; (None, None, []) when no constraint gives any."""
+    blocks, rhs, rows = [], [], []
+    start = 0
+    for con in constraints:
+        out = getattr(con, kind)(state)
+        if out is None:
+            continue
+        G, h = out
+        G = np.atleast_2d(np.asarray(G, dtype=float))
+        h = np.atleast_1d(np.asarray(h, dtype=float))
+        blocks.append(G)
+        rhs.append(h)
+        rows.append((con.name, start, start + len(h)))
+        start += len(h)
+    if not blocks:
+        return None, None, []
+    return np.vstack(blocks), np.concatenate(rhs), rows
+
+
 class StepProblem:
     """min_u Σ_tasks (M u − c)ᵀ W (M u − c) subject to every constraint's G u ≤ h and A u = b.
 
@@ -40,31 +62,13 @@ class StepProblem:
             q -= MW @ c
         return 2.0 * (P + P.T) / 2.0, 2.0 * q
 
-    def _stack(self, state, kind: str):
-        blocks, rhs, rows = [], [], []
-        start = 0
-        for con in self.constraints:
-            out = getattr(con, kind)(state)
-            if out is None:
-                continue
-            G, h = out
-            G = np.atleast_2d(np.asarray(G, dtype=float))
-            h = np.atleast_1d(np.asarray(h, dtype=float))
-            blocks.append(G)
-            rhs.append(h)
-            rows.append((con.name, start, start + len(h)))
-            start += len(h)
-        if not blocks:
-            return None, None, []
-        return np.vstack(blocks), np.concatenate(rhs), rows
-
     def inequalities(self, state):
         """(G, h, rows): stacked G u ≤ h and which rows belong to which constraint (name, start, stop)."""
-        return self._stack(state, "inequalities")
+        return stack_constraints(self.constraints, state, "inequalities")
 
     def equalities(self, state):
         """(A, b, rows): stacked A u = b."""
-        return self._stack(state, "equalities")
+        return stack_constraints(self.constraints, state, "equalities")
 
     def qp(self, state, explicit: bool = False) -> qpsolvers.Problem:
         """The step as a ``qpsolvers.Problem``.

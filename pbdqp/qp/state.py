@@ -17,7 +17,7 @@ class StepState:
     theta : (n_joints,) θ_{j−1}, radians
     x : (3 n_hands,) hand positions FK(θ_{j−1}), metres
     J_tilde : (3 n_hands, n_joints) hand Jacobian J̃(θ_{j−1})
-    S : (n_joints, n_u) input map, θ̇ = S u (latent space: S = A^θ; joint space: S = I)
+    space : DecisionSpace, the unknown u and its input map θ̇ = S u (latent: S = A^θ; joint: S = I)
     xi : dict name → ξ_{j−1}, the current latent coordinates of θ, x, y
     targets : metric.Targets of the skill
     robot : Robot
@@ -29,7 +29,7 @@ class StepState:
     theta: np.ndarray
     x: np.ndarray
     J_tilde: np.ndarray
-    S: np.ndarray
+    space: object
     xi: dict
     targets: object
     robot: object
@@ -38,9 +38,14 @@ class StepState:
     _cache: dict = field(default_factory=dict)
 
     @property
+    def S(self) -> np.ndarray:
+        """(n_joints, n_u) input map θ̇ = S u of the decision space."""
+        return self.space.S
+
+    @property
     def n_u(self) -> int:
         """Size of the unknown u."""
-        return self.S.shape[1]
+        return self.space.n_u
 
     @property
     def JS(self) -> np.ndarray:
@@ -53,5 +58,5 @@ class StepState:
     def hand_map(self) -> np.ndarray:
         """A^xᵀ J̃ S: latent hand velocity ξ̇^x per unit u (= J of eq. 6 in the latent space)."""
         if "hand" not in self._cache:
-            self._cache["hand"] = self.targets.A["x"].T @ self.JS
+            self._cache["hand"] = self.space.hand_map(self.targets.A["x"], self.J_tilde)
         return self._cache["hand"]

@@ -52,35 +52,25 @@ class HandObjectTask(Task):
 
 
 class DampingTask(Task):
-    """w_j ‖(I − A^θ A^θᵀ) θ̇‖²: damps joint motion in the directions the demonstrations never used.
+    """w ‖(I − A^θ A^θᵀ) θ̇‖²: damps joint motion in the directions the demonstrations never used.
 
     Zero in the latent space (there θ̇ = A^θ u has no such component).
 
     Parameters
     ----------
-    weight : float ≥ 0
-    relative : bool
-        False (default): w_j = weight, in rad⁻². True: w_j = weight × the mean eigenvalue of W^θ_j,
-        so the damping follows the scale of the learned joint weights (dimensionless ``weight``).
+    weight : float ≥ 0, rad⁻²
     """
 
     name = "damping"
 
-    def __init__(self, weight: float = 1e4, relative: bool = False):
+    def __init__(self, weight: float = 1e4):
         if not weight >= 0:
             raise ValueError(f"damping weight must be ≥ 0, got {weight}")
         self.weight = float(weight)
-        self.relative = bool(relative)
 
     def residual(self, state):
-        A = state.targets.A["theta"]
-        N = np.eye(A.shape[0]) - A @ A.T
-        M = N @ state.S
-        w = self.weight
-        if self.relative:
-            W = state.targets.W["theta"][state.j]
-            w *= float(np.trace(W)) / max(W.shape[0], 1) if W.shape[0] else 1.0
-        return M, np.zeros(M.shape[0]), w * np.eye(M.shape[0])
+        M = state.space.null_projector
+        return M, np.zeros(M.shape[0]), self.weight * np.eye(M.shape[0])
 
 
 def imitation_tasks():
@@ -88,10 +78,10 @@ def imitation_tasks():
     return [JointTask(), HandTask(), HandObjectTask()]
 
 
-def controller_tasks(space: str, damping: float):
-    """The tasks the controller uses in a decision space: eq. 13, plus in the joint space the
-    damping (rad⁻²) of never-demonstrated directions when ``damping`` > 0."""
+def controller_tasks(space):
+    """The tasks the controller uses in a :class:`~pbdqp.qp.space.DecisionSpace`: eq. 13, plus the
+    damping (rad⁻²) of never-demonstrated directions when the space has one (joint space)."""
     tasks = imitation_tasks()
-    if space == "joint" and damping > 0:
-        tasks.append(DampingTask(damping, relative=False))
+    if space.damping > 0:
+        tasks.append(DampingTask(space.damping))
     return tasks

@@ -1,0 +1,156 @@
+"""Batched rollout: many contexts (object positions) advanced together, one vectorised step at a time.
+
+Every quantity that depends only on t is computed once per skill (W's, ξ̂'s, the merged hand weight
+W^x + A^zᵀ W^y A^z); each step then needs one batched forward-kinematics pass, a few batched
+matrix products and a batched Cholesky solve. Contexts where a hard constraint would be violated
+are re-solved one by one with a dense QP, so results equal :func:`pbdqp.reproduce` context by context.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
+from ..kinematics import batch as batch_kinematics
+from ..qp.lagrange import StepWeights, cholesky_solve
+from ..qp.problem import StepProblem
+from ..qp.solvers import Solver
+from ..qp.space import DecisionSpace
+from ..qp.state import StepState
+from ..qp.tasks import controller_tasks
+from ..util.checks import finite_array
+from . import kernels
+from .metric import MAX_PRECISION, step_costs, targets
+from .reproduction import Motion, start_posture
+
+
+@dataclass(eq=False)
+class BatchReproduction(Motion):
+    """Reproductions of B contexts: the fields of :class:`Reproduction` with a leading batch axis.
+
+    theta (B, T, n_joints), x (B, T, 3 n_hands), y (B, T, 3 n_hands), H (B, T), object_positions
+    (B, 3 n_hands); h and h_proba (T, n_hands) are shared (they depend on t only);
+    ``n_constrained`` (T − 1,) counts the contexts re-solved as a QP at each step.
+    """
+
+    object_positions: np.ndarray
+    solver: str
+    space: str
+    n_constrained: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+
+    @property
+    def H_mean(self) -> np.ndarray:
+        """(B,) mean H per context."""
+        return self.H.mean(axis=1)
+
+
+def _objects(object_positions, n_hands: int) -> np.ndarray:
+    o = finite_array("object_positions", object_positions, ndim=2)
+    if o.shape[1] == 3:
+        return np.tile(o, (1, n_hands))
+    if o.shape[1] != 3 * n_hands:
+        raise ValueError(f"object_positions must be (B, 3) or (B, {3 * n_hands}), got {o.shape}")
+    return o
+
+
+def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", space: str = "latent", constraints=(),
+                    theta0=None, damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
+                    engine: str = "auto", **solver_settings) -> BatchReproduction:
+    """:func:`pbdqp.reproduce` for B object positions at once.
+
+    Parameters
+    ----------
+    object_positions : (B, 3) one point per context for every hand, or (B, 3 n_hands), metres
+    solver : the QP backend for the contexts where a constraint is active ("analytic" refuses
+        constraints, as in :func:`reproduce`)
+    constraints : the same constraints as :func:`reproduce`; each step is first solved without them
+        for the whole batch, and only the contexts whose unconstrained step violates one are re-solved
+        with the QP backend (the QP's optimum is the unconstrained one whenever that is feasible)
+    progress : show a tqdm progress bar over the steps (numpy engine)
+    engine : "numba" (the compiled kernel of :mod:`pbdqp.kernels`, contexts spread over the CPU cores;
+        unconstrained rollouts only), "numpy" (vectorised over the batch, one step at a time), or
+        "auto" (numba when it applies and imports, else numpy). The first numba call of a Python
+        installation compiles the kernel (about 10 s) and caches it.
+
+    Returns
+    -------
+    BatchReproduction
+    """
+    skill.check_robot(robot)
+    constraints = list(constraints)
+    if solver == "analytic" and constraints:
+        raise ValueError("the analytic solver handles no constraints; choose a QP solver ('proxsuite', 'daqp', ...)")
+    if engine not in ("auto", "numba", "numpy"):
+        raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
+    if engine == "numba" and (constraints or not kernels.available()):
+        raise ValueError("the numba engine runs unconstrained rollouts only, and needs numba installed")
+    qp_solver = Solver(solver, **solver_settings) if constraints else None
+    tg = targets(skill, max_precision)
+    decision = DecisionSpace(space, tg.A["theta"], damping)
+    O = _objects(object_positions, robot.n_hands)
+    B, T, n = len(O), skill.T, robot.n_joints
+    weights = StepWeights(tg, decision)
+    start = start_posture(skill, robot, theta0, space, constraints)
+    proba = skill.hands()
+    h = (proba > 0.5).astype(float)
+    if engine == "numba" or (engine == "auto" and not constraints and kernels.available()):
+        try:
+            theta, X, H = kernels.rollout_contexts(tg, weights, robot.tree, start, O)
+        except NotPositiveDefiniteError as exc:
+            raise InfeasibleStepError(str(exc)) from None
+        return BatchReproduction(skill.t.copy(), theta, X, X - O[:, None, :], h, proba, H, O, solver, space, np.zeros(T - 1, int))
+
+    A_th, m_th = tg.A["theta"], tg.mean["theta"]
+    A_x, m_x, A_y, m_y = tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"]
+    S = decision.S
+    problem = StepProblem(controller_tasks(decision), constraints) if constraints else None
+    theta = np.empty((B, T, n))
+    X = np.empty((B, T, 3 * robot.n_hands))
+    theta[:, 0] = start
+    n_constrained = np.zeros(T - 1, int)
+    steps = range(1, T)
+    if progress:
+        from tqdm import tqdm
+        steps = tqdm(steps, desc=f"rolling out {B} contexts", unit="step")
+    for j in steps:
+        th = theta[:, j - 1]
+        x, Jt = batch_kinematics.forward(robot.tree, th, jacobian=True)
+        X[:, j - 1] = x
+        xi_th = (th - m_th) @ A_th
+        xi_x = (x - m_x) @ A_x
+        xi_y = (x - O - m_y) @ A_y
+        P, b = weights.normal_equations(j, weights.hand_map(Jt), tg.xi_hat["theta"][j] - xi_th,
+                                        tg.xi_hat["x"][j] - xi_x, tg.xi_hat["y"][j] - xi_y)
+        try:
+            u = cholesky_solve(P, b)
+        except NotPositiveDefiniteError as exc:
+            raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
+        if constraints:
+            u = _resolve_constrained(u, th, x, Jt, xi_th, xi_x, xi_y, O, j, decision, tg, robot, skill, problem, qp_solver, n_constrained)
+        theta[:, j] = th + u @ S.T
+    X[:, T - 1] = batch_kinematics.forward(robot.tree, theta[:, T - 1])[0]
+    Y = X - O[:, None, :]
+    H = step_costs(tg, theta, X, Y)
+    return BatchReproduction(skill.t.copy(), theta, X, Y, h, proba, H, O, solver, space, n_constrained)
+
+
+def _resolve_constrained(u, th, x, Jt, xi_th, xi_x, xi_y, O, j, decision, tg, robot, skill, problem, solver, counter):
+    """Re-solve, as a QP, the contexts whose unconstrained step violates a constraint."""
+    dt = float(skill.t[j] - skill.t[j - 1])
+    zero = np.zeros(O.shape[1])
+    for b in range(len(u)):
+        state = StepState(j, th[b], x[b], Jt[b], decision, {"theta": xi_th[b], "x": xi_x[b], "y": xi_y[b]}, tg, robot, dt, zero)
+        G, h, _ = problem.inequalities(state)
+        A, beq, _ = problem.equalities(state)
+        feasible = (G is None or np.all(G @ u[b] <= h + 1e-12)) and (A is None or np.allclose(A @ u[b], beq))
+        if feasible:
+            continue
+        counter[j - 1] += 1
+        try:
+            u[b] = solver.solve(problem.qp(state)).u
+        except SolverError as exc:
+            names = ", ".join(c.name for c in problem.constraints)
+            raise InfeasibleStepError(f"context {b}, step {j} of {skill.T - 1}: {exc}; constraints: {names}") from None
+    return u

@@ -1,0 +1,310 @@
+"""Whole-horizon optimisation of the imitation metric (beyond the paper's greedy step), with casadi.
+
+The greedy controller of VI-C minimises each step's H given where the previous step left the robot.
+Here all T − 1 postures are optimised at once for the total Σ_j H_j (eq. 12 at every step, with the
+exact forward kinematics), subject to the same constraints as the greedy controller at every step,
+taken through their public protocol (:class:`pbdqp.qp.Constraint`: rows linear in the step unknown,
+built at a linearisation point; ``rate`` constraints bound θ_j − θ_{j−1}), so a user's own
+constraint works here too:
+
+- ``method="qp"``: sequential QP. The kinematics are linearised around the current trajectory
+  (starting from the greedy rollout), which makes the total H a quadratic whose Hessian is block
+  diagonal (H_j depends on θ_j alone) plus the banded coupling of the velocity terms; one sparse QP
+  over all steps is solved by casadi's ``conic`` (osqp by default, hpipm or qpOASES on request), the
+  step is accepted by a backtracking line search on the exact objective, and this is repeated.
+- ``method="nlp"``: the exact objective, the forward kinematics as a casadi expression graph built
+  from the robot's kinematic tree (:func:`pbdqp.kinematics.symbolic.casadi_kinematics`), solved by
+  ipopt from the greedy rollout. The constraints enter linearised at the current trajectory, and
+  ipopt is re-run from its solution, re-linearised there, until every constraint holds at the
+  solution itself (linear constraints such as joint and velocity limits hold after the first run).
+
+The decision variables are the latent joint coordinates ξ^θ_j (``space="latent"``) or all joint
+angles θ_j (``space="joint"``, with the same damping of never-demonstrated directions as the greedy
+controller, on θ_j − θ_{j−1}).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..kinematics.symbolic import casadi_kinematics
+from ..qp.problem import stack_constraints
+from ..qp.space import DecisionSpace
+from ..qp.state import StepState
+from .metric import MAX_PRECISION, imitation_cost, step_costs, targets
+from .reproduction import Reproduction, object_vector, reproduce
+
+METHODS = ("qp", "nlp")
+
+
+class _Horizon:
+    """Objective pieces of the whole trajectory, in the decision variables z = (u_1 … u_{T−1})."""
+
+    def __init__(self, skill, robot, o, space, damping, theta0, max_precision):
+        self.tg = tg = targets(skill, max_precision)
+        self.robot, self.o, self.space, self.T, self.t = robot, o, space, skill.T, skill.t
+        self.decision = DecisionSpace(space, tg.A["theta"], damping)
+        self.S = self.decision.S
+        self.offset = tg.mean["theta"] if space == "latent" else np.zeros(robot.n_joints)
+        self.nu = self.decision.n_u
+        self.theta0 = theta0
+        self.damping = self.decision.damping
+        self.N = self.decision.null_projector if self.damping > 0 else None
+
+    def theta(self, z):
+        """Postures θ_1..θ_{T−1} (T − 1, n_joints) of the decision vector z."""
+        return z.reshape(self.T - 1, self.nu) @ self.S.T + self.offset
+
+    def coordinates(self, theta):
+        """The decision coordinates (..., n_u) of postures θ (..., n_joints)."""
+        if self.space == "latent":
+            return (theta - self.offset) @ self.S
+        return np.array(theta, dtype=float)
+
+    def z_of(self, theta):
+        """The decision vector of postures θ (T, n_joints) (θ_0 is fixed and left out)."""
+        return self.coordinates(theta[1:]).ravel()
+
+    def objective(self, z):
+        """(total H over steps 1..T−1, damping term) with the exact kinematics."""
+        th = np.vstack([self.theta0, self.theta(z)])
+        x = self.robot.hands(th)
+        H = step_costs(self.tg, th, x, x - self.o)
+        damp = 0.0
+        if self.N is not None:
+            d = np.diff(th, axis=0) @ self.N.T
+            damp = self.damping * float((d ** 2).sum())
+        return float(H[1:].sum()), damp
+
+
+def optimize_trajectory(skill, robot, object_position, constraints=(), method: str = "qp", space: str = "latent",
+                        theta0=None, damping: float = 1e4, iterations: int = 30, qp_solver: str = "osqp",
+                        max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False) -> Reproduction:
+    """Optimise all T − 1 steps at once for the total imitation metric (see module docstring).
+
+    Parameters
+    ----------
+    skill, robot, object_position, space, theta0, damping : as :func:`pbdqp.reproduce`
+    constraints : any :class:`pbdqp.qp.Constraint` (JointLimits, VelocityLimits, HalfSpace,
+        LinearInequality, your own), enforced at every step
+    method : "qp" (sequential sparse QP through casadi's conic) or "nlp" (ipopt, exact kinematics)
+    iterations : sequential-QP iterations (re-linearisations) for ``method="qp"``
+    qp_solver : casadi conic plugin for ``method="qp"`` ("osqp", "hpipm", "qpoases", ...)
+
+    Returns
+    -------
+    Reproduction whose ``stats`` hold the greedy start's total H ("H_greedy"), the final total
+    ("H_total"), the objective history and the solver's status.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    constraints = list(constraints)
+    o = object_vector(object_position, robot.n_hands)
+    solver = "daqp" if constraints else "analytic"
+    greedy = reproduce(skill, robot, o, solver=solver, space=space, constraints=constraints, theta0=theta0, damping=damping,
+                       max_precision=max_precision)
+    hz = _Horizon(skill, robot, o, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision)
+    z = hz.z_of(greedy.theta)
+    H0, D0 = hz.objective(z)
+    history = [H0 + D0]
+    if method == "qp":
+        z, status = _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose)
+    else:
+        z, status = _nlp(hz, z, constraints, verbose)
+    theta = np.vstack([hz.theta0, hz.theta(z)])
+    x = robot.hands(theta)
+    y = x - o
+    H, _ = imitation_cost(skill, theta, x, y, max_precision)
+    H_total, D_total = hz.objective(z)
+    stats = {"method": method, "status": status, "H_greedy": H0, "objective_greedy": H0 + D0, "H_total": H_total,
+             "objective": H_total + D_total, "history": history}
+    proba = skill.hands()
+    return Reproduction(skill.t.copy(), theta, x, y, (proba > 0.5).astype(float), proba, H, o, f"horizon-{method}", space, stats)
+
+
+def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
+    """Sparse rows C Δ ∈ [lo, hi] in the increment Δ of the decision vector around z_lin.
+
+    Every constraint is asked, through its public protocol, for its rows at each step: a posture
+    constraint at step j is built at θ̄ = θ_j(z_lin) and bounds Δ_j; a ``rate`` constraint is built
+    at θ_{j−1}(z_lin) and bounds the step u_j = z_j − z_{j−1} (+ Δ_j − Δ_{j−1}), z_0 fixed at θ_0.
+    Returns (None, None, None) without constraints.
+    """
+    if not constraints:
+        return None, None, None
+    T1, nu = hz.T - 1, hz.nu
+    tg, zero = hz.tg, np.zeros(len(hz.o))
+    Z = np.vstack([hz.coordinates(hz.theta0)[None], z_lin.reshape(T1, nu)])  # z_0..z_{T−1}
+    th_all = np.vstack([hz.theta0, theta_lin])
+    x0, J0 = hz.robot.hands_and_jacobian(hz.theta0)
+    x_all, J_all = np.vstack([x0, x_lin]), np.concatenate([J0[None], J_lin])
+    blocks, lo, hi = [], [], []
+    for j in range(1, T1 + 1):
+        for rate, group in ((False, [c for c in constraints if not c.rate]), (True, [c for c in constraints if c.rate])):
+            if not group:
+                continue
+            k = j - 1 if rate else j  # the linearisation point: θ_{j−1} for a step bound, θ_j for a posture bound
+            xi = {"theta": (th_all[k] - tg.mean["theta"]) @ tg.A["theta"], "x": (x_all[k] - tg.mean["x"]) @ tg.A["x"],
+                  "y": (x_all[k] - hz.o - tg.mean["y"]) @ tg.A["y"]}
+            state = StepState(j, th_all[k], x_all[k], J_all[k], hz.decision, xi, tg, hz.robot,
+                              float(hz.t[j] - hz.t[j - 1]), zero)
+            for (G, h, _), kind in ((stack_constraints(group, state, "inequalities"), "in"),
+                                    (stack_constraints(group, state, "equalities"), "eq")):
+                if G is None:
+                    continue
+                m = G.shape[0]
+                row = sp.lil_matrix((m, T1 * nu))
+                row[:, (j - 1) * nu: j * nu] = G
+                bound = h.copy()
+                if rate:
+                    if j >= 2:
+                        row[:, (j - 2) * nu:(j - 1) * nu] = -G
+                    bound = bound - G @ (Z[j] - Z[j - 1])
+                blocks.append(row.tocsr())
+                hi.append(bound)
+                lo.append(bound.copy() if kind == "eq" else np.full(m, -np.inf))
+    if not blocks:
+        return None, None, None
+    return sp.vstack(blocks).tocsc(), np.concatenate(lo), np.concatenate(hi)
+
+
+def _quadratic_model(hz, z):
+    """Gauss–Newton model ½ Δᵀ P Δ + qᵀ Δ of the objective at z (P block diagonal + banded damping)."""
+    tg, robot, T1, nu = hz.tg, hz.robot, hz.T - 1, hz.nu
+    theta = hz.theta(z)
+    x, J = robot.hands_and_jacobian(theta)
+    P_blocks, q = [], np.zeros(T1 * nu)
+    A_th, A_x, A_y = tg.A["theta"], tg.A["x"], tg.A["y"]
+    for j in range(T1):
+        s = j + 1
+        Mt = A_th.T @ hz.S
+        rt = (theta[j] - tg.mean["theta"]) @ A_th - tg.xi_hat["theta"][s]
+        Mx = hz.decision.hand_map(A_x, J[j])
+        rx = (x[j] - tg.mean["x"]) @ A_x - tg.xi_hat["x"][s]
+        My = hz.decision.hand_map(A_y, J[j])  # the exact ∂ξ^y/∂u (the greedy step uses A^z Mx)
+        ry = (x[j] - hz.o - tg.mean["y"]) @ A_y - tg.xi_hat["y"][s]
+        P = 2 * (Mt.T @ tg.W["theta"][s] @ Mt + Mx.T @ tg.W["x"][s] @ Mx + My.T @ tg.W["y"][s] @ My)
+        q[j * nu:(j + 1) * nu] = 2 * (Mt.T @ tg.W["theta"][s] @ rt + Mx.T @ tg.W["x"][s] @ rx + My.T @ tg.W["y"][s] @ ry)
+        P_blocks.append(0.5 * (P + P.T))
+    P = sp.block_diag(P_blocks, format="csc")
+    if hz.N is not None:
+        D = sp.kron(sp.eye(T1) - sp.eye(T1, k=-1), sp.csr_matrix(hz.N))
+        P = P + 2 * hz.damping * (D.T @ D)
+        th_all = np.vstack([hz.theta0, theta])
+        d = np.diff(th_all, axis=0) @ hz.N.T
+        q = q + 2 * hz.damping * (D.T @ d.ravel())
+    return P.tocsc(), q, theta, x, J
+
+
+def _to_casadi(M):
+    M = sp.csc_matrix(M)
+    return ca.DM(ca.Sparsity(M.shape[0], M.shape[1], M.indptr.tolist(), M.indices.tolist()), M.data.tolist())
+
+
+def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose):
+    status = "iteration limit"
+    for it in range(iterations):
+        P, q, theta, x, J = _quadratic_model(hz, z)
+        A, lba, uba = _linear_constraints(hz, constraints, z, theta, x, J)
+        if A is None:
+            # no constraints: the step is the sparse (banded) Newton system P Δ = −q
+            delta = spla.spsolve(P, -q)
+        else:
+            opts = {"verbose": False, "error_on_fail": False}
+            if qp_solver == "osqp":
+                opts["osqp"] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 20000, "polishing": False, "verbose": False}
+            elif qp_solver == "qpoases":
+                opts["printLevel"] = "none"
+            scale = float(np.abs(P.diagonal()).max()) or 1.0
+            conic = ca.conic("horizon", qp_solver, {"h": _to_casadi(P).sparsity(), "a": _to_casadi(A).sparsity()}, opts)
+            sol = conic(h=_to_casadi(P / scale), g=ca.DM(q / scale), a=_to_casadi(A), lba=ca.DM(np.maximum(lba, -1e20)),
+                        uba=ca.DM(np.minimum(uba, 1e20)))
+            if not conic.stats().get("success", True):
+                status = f"QP failed at iteration {it}: {conic.stats().get('return_status')}"
+                break
+            delta = np.array(sol["x"]).ravel()
+        current = history[-1]
+        alpha, accepted = 1.0, False
+        while alpha > 1e-4:
+            trial = z + alpha * delta
+            value = sum(hz.objective(trial))
+            if value <= current - 1e-12 * abs(current) or (value <= current and alpha == 1.0):
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            status = f"converged (no descent at iteration {it})"
+            break
+        z = trial
+        history.append(value)
+        if verbose:
+            print(f"SQP {it}: objective {value:.6g} (step {alpha:g})")
+        if current - value <= tol * max(abs(current), 1.0):
+            status = f"converged at iteration {it}"
+            break
+    return z, status
+
+
+def _nlp(hz, z0, constraints, verbose, rounds: int = 6, tol: float = 1e-9):
+    tg, robot, T1, nu = hz.tg, hz.robot, hz.T - 1, hz.nu
+    fk = casadi_kinematics(robot).map(T1)
+    Z = ca.MX.sym("z", nu * T1)
+    U = ca.reshape(Z, nu, T1)  # column j: u_{j+1}
+    TH = ca.mtimes(ca.DM(hz.S), U) + ca.repmat(ca.DM(hz.offset), 1, T1)
+    X, _ = fk(TH)
+    cost = 0
+    for name, V in (("theta", TH), ("x", X), ("y", X - ca.repmat(ca.DM(hz.o), 1, T1))):
+        A = ca.DM(tg.A[name])
+        R = ca.mtimes(A.T, V - ca.repmat(ca.DM(tg.mean[name]), 1, T1)) - ca.DM(tg.xi_hat[name][1:].T)
+        for j in range(T1):
+            cost += ca.bilin(ca.DM(tg.W[name][j + 1]), R[:, j], R[:, j])
+    if hz.N is not None:
+        TH_all = ca.horzcat(ca.DM(hz.theta0), TH)
+        cost += hz.damping * ca.sumsqr(ca.mtimes(ca.DM(hz.N), TH_all[:, 1:] - TH_all[:, :-1]))
+    opts = {"ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": 1e-10,
+            "ipopt.max_iter": 300, "ipopt.warm_start_init_point": "yes", "ipopt.mu_strategy": "adaptive"}
+    # constraints on the hand positions (C x ≤ d) are exact in the casadi kinematics; the others enter
+    # linearised at z_ref (rows C (Z − z_ref) ∈ [lo, hi]) and are re-linearised at each solution
+    exact = [c for c in constraints if c.hand_rows(robot) is not None]
+    linearised = [c for c in constraints if c.hand_rows(robot) is None]
+    g_exact, ub_exact = [], []
+    for c in exact:
+        C, d = c.hand_rows(robot)
+        g_exact.append(ca.vec(ca.mtimes(ca.DM(C), X)))  # step-major after vec: rows of step 1, step 2, ...
+        ub_exact.append(np.tile(d, T1))
+    z_ref, status = z0, "not run"
+    for r in range(rounds):
+        g, lo, hi = list(g_exact), [np.full(len(u), -np.inf) for u in ub_exact], list(ub_exact)
+        if linearised:
+            theta, x, J = _linearisation(hz, z_ref)
+            C, lo_lin, hi_lin = _linear_constraints(hz, linearised, z_ref, theta, x, J)
+            if r > 0 and max(float(np.max(lo_lin, initial=-np.inf)), float(np.max(-hi_lin, initial=-np.inf)), 0.0) <= tol:
+                break
+            g.append(ca.mtimes(_to_casadi(C), Z - ca.DM(z_ref)))
+            lo.append(lo_lin)
+            hi.append(hi_lin)
+        elif r > 0:
+            break
+        nlp = {"x": Z, "f": cost}
+        args = {"x0": z_ref}
+        if g:
+            nlp["g"] = ca.vertcat(*g)
+            args.update(lbg=np.maximum(np.concatenate(lo), -1e20), ubg=np.minimum(np.concatenate(hi), 1e20))
+        solver = ca.nlpsol("horizon", "ipopt", nlp, opts)
+        sol = solver(**args)
+        status = solver.stats()["return_status"]
+        z_ref = np.array(sol["x"]).ravel()
+    z = z_ref
+    if sum(hz.objective(z)) > sum(hz.objective(z0)):  # never worse than the greedy start
+        return z0, f"{status} (no improvement; greedy kept)"
+    return z, status
+
+
+def _linearisation(hz, z):
+    """Postures θ_1..θ_{T−1}, their hands and Jacobians at the decision vector z."""
+    theta = hz.theta(z)
+    x, J = hz.robot.hands_and_jacobian(theta)
+    return theta, x, J

@@ -1,0 +1,220 @@
+"""Compiled rollout (numba): the analytic controller for B contexts × T steps in one call.
+
+The same arithmetic as the numpy paths, written as scalar loops and compiled: the tree's compiled
+evaluator (:func:`pbdqp.kinematics.compiled.hand_kinematics`), the step's normal equations of
+:func:`pbdqp.qp.lagrange.normal_equations` (:func:`step_normal_equations`, tested equal to it), a
+Cholesky solve that reports a non-positive pivot instead of taking its square root, and the metric
+H of eq. 12. One context runs serially (:func:`rollout_serial`, no parallel launch: no waiting for
+a second core under load); a batch spreads its contexts over the cores (:func:`rollout_parallel`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import NotPositiveDefiniteError
+from ..kinematics import compiled
+
+if compiled.available():
+    from numba import njit, prange
+    from ..kinematics.compiled import hand_kinematics
+
+    @njit(cache=True)
+    def quad_diff(v, ref, W):
+        """(v − ref)ᵀ W (v − ref) without temporaries (one term of eq. 12)."""
+        s = 0.0
+        for a in range(v.shape[0]):
+            t = 0.0
+            for b in range(v.shape[0]):
+                t += W[a, b] * (v[b] - ref[b])
+            s += (v[a] - ref[a]) * t
+        return s
+
+    @njit(cache=True)
+    def _project(v, mean, A, out):
+        for a in range(A.shape[1]):
+            s = 0.0
+            for i in range(A.shape[0]):
+                s += A[i, a] * (v[i] - mean[i])
+            out[a] = s
+
+    @njit(cache=True)
+    def step_normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, g, WMx, P, q):
+        """P, q (written in place) of :func:`pbdqp.qp.lagrange.normal_equations` for one step;
+        g (D_x,) and WMx (D_x, n_u) are work arrays."""
+        Dt, Dx, Dy, nu = c1.shape[0], c2.shape[0], c4.shape[0], Mx.shape[1]
+        for d in range(Dx):  # g = W^x c2 + A^zᵀW^y c4
+            s = 0.0
+            for e in range(Dx):
+                s += W_x[e, d] * c2[e]
+            for e in range(Dy):
+                s += AzW_y[d, e] * c4[e]
+            g[d] = s
+        for d in range(Dx):  # W_hand Mx
+            for a in range(nu):
+                s = 0.0
+                for e in range(Dx):
+                    s += W_hand[d, e] * Mx[e, a]
+                WMx[d, a] = s
+        for a in range(nu):
+            s = 0.0
+            for d in range(Dt):
+                s += WM_theta[d, a] * c1[d]
+            for d in range(Dx):
+                s += Mx[d, a] * g[d]
+            q[a] = s
+            for bb in range(a, nu):
+                s = P_const[a, bb]
+                for d in range(Dx):
+                    s += Mx[d, a] * WMx[d, bb]
+                P[a, bb] = s
+                P[bb, a] = s
+
+    @njit(cache=True)
+    def cholesky_solve(P, q, L, z, u):
+        """Solve P u = q by Cholesky into u; False (u untouched) when a pivot is not positive."""
+        nu = q.shape[0]
+        for a in range(nu):
+            s = P[a, a]
+            for c in range(a):
+                s -= L[a, c] * L[a, c]
+            if not s > 0.0:  # also catches NaN
+                return False
+            d = np.sqrt(s)
+            L[a, a] = d
+            for r_ in range(a + 1, nu):
+                s = P[r_, a]
+                for c in range(a):
+                    s -= L[r_, c] * L[a, c]
+                L[r_, a] = s / d
+        for a in range(nu):
+            s = q[a]
+            for c in range(a):
+                s -= L[a, c] * z[c]
+            z[a] = s / L[a, a]
+        for a in range(nu - 1, -1, -1):
+            s = z[a]
+            for c in range(a + 1, nu):
+                s -= L[c, a] * u[c]
+            u[a] = s / L[a, a]
+        return True
+
+    @njit(cache=True)
+    def _rollout_context(b, theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+                         W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, theta, X, H, failed):
+        parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors = tree
+        T, n, nh3, nj = xi_hat_th.shape[0], theta0.shape[0], O.shape[1], parent.shape[0]
+        Dt, Dx, Dy, nu = A_th.shape[1], A_x.shape[1], A_y.shape[1], S.shape[1]
+        R, p = np.empty((nj, 3, 3)), np.empty((nj, 3))
+        x, J, y = np.empty(nh3), np.empty((nh3, n)), np.empty(nh3)
+        xt, xx, xy = np.empty(Dt), np.empty(Dx), np.empty(Dy)
+        Mx, WMx, JS = np.empty((Dx, nu)), np.empty((Dx, nu)), np.empty((nh3, nu))
+        P, L, q, g = np.empty((nu, nu)), np.empty((nu, nu)), np.empty(nu), np.empty(Dx)
+        z, u = np.empty(nu), np.empty(nu)
+        c1, c2, c4 = np.empty(Dt), np.empty(Dx), np.empty(Dy)
+        M, Rj = np.empty((3, 3)), np.empty((3, 3))
+        th = theta0.copy()
+        for j in range(T):
+            theta[b, j] = th
+            hand_kinematics(th, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
+                            ancestors, R, p, x, J, M, Rj)
+            X[b, j] = x
+            for i in range(nh3):
+                y[i] = x[i] - O[b, i]
+            _project(th, m_th, A_th, xt)
+            _project(x, m_x, A_x, xx)
+            _project(y, m_y, A_y, xy)
+            H[b, j] = quad_diff(xt, xi_hat_th[j], W_th[j]) + quad_diff(xx, xi_hat_x[j], W_x[j]) + quad_diff(xy, xi_hat_y[j], W_y[j])
+            if j == T - 1:
+                break
+            k = j + 1
+            for i in range(Dt):
+                c1[i] = xi_hat_th[k, i] - xt[i]
+            for i in range(Dx):
+                c2[i] = xi_hat_x[k, i] - xx[i]
+            for i in range(Dy):
+                c4[i] = xi_hat_y[k, i] - xy[i]
+            for i in range(nh3):  # J̃ S
+                for a in range(nu):
+                    s = 0.0
+                    for c in range(n):
+                        s += J[i, c] * S[c, a]
+                    JS[i, a] = s
+            for d in range(Dx):  # Mx = A^xᵀ J̃ S (eq. 6)
+                for a in range(nu):
+                    s = 0.0
+                    for i in range(nh3):
+                        s += A_x[i, d] * JS[i, a]
+                    Mx[d, a] = s
+            step_normal_equations(P_const[k], WM_theta[k], W_x[k], W_hand[k], AzW_y[k], Mx, c1, c2, c4, g, WMx, P, q)
+            if not cholesky_solve(P, q, L, z, u):
+                failed[b] = k
+                for jj in range(k, T):
+                    theta[b, jj] = np.nan
+                    X[b, jj] = np.nan
+                    H[b, jj] = np.nan
+                return
+            for i in range(n):
+                s = th[i]
+                for a in range(nu):
+                    s += S[i, a] * u[a]
+                th[i] = s
+
+    @njit(cache=True)
+    def rollout_serial(theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+                       W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, theta, X, H, failed):
+        """The rollout of every context, one after the other on the calling thread."""
+        for b in range(O.shape[0]):
+            _rollout_context(b, theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+                             W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, theta, X, H, failed)
+
+    @njit(cache=True, parallel=True)
+    def rollout_parallel(theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+                         W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, theta, X, H, failed):
+        """The rollout of every context, the contexts spread over the CPU cores."""
+        for b in prange(O.shape[0]):
+            _rollout_context(b, theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+                             W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, theta, X, H, failed)
+
+
+def available() -> bool:
+    """Whether the compiled kernel can be used (numba imports)."""
+    return compiled.available()
+
+
+def compiled_yet() -> bool:
+    """Whether the rollout kernel is compiled or loaded in this process (False: the next call
+    loads it from numba's cache or, on an installation's first run, compiles it)."""
+    return available() and bool(rollout_serial.signatures) and bool(rollout_parallel.signatures)
+
+
+def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None):
+    """θ (B, T, n), x (B, T, 3h), H (B, T) of the analytic rollout of the contexts O (B, 3h).
+
+    Parameters
+    ----------
+    tg : Targets of the skill; weights : StepWeights (its decision space gives S)
+    tree : KinematicTree of the robot; start : (n,) posture at t_0, radians
+    O : (B, 3 n_hands) object position per hand, metres
+    parallel : spread the contexts over the cores (default: when B > 1)
+
+    Raises
+    ------
+    NotPositiveDefiniteError
+        A step matrix was not positive definite; the message names the context and the step.
+    """
+    O = np.ascontiguousarray(O, dtype=float)
+    B, T, n = O.shape[0], tg.T, len(start)
+    theta, X, H = np.empty((B, T, n)), np.empty((B, T, O.shape[1])), np.empty((B, T))
+    failed = np.full(B, -1, dtype=np.int64)
+    run = rollout_parallel if (B > 1 if parallel is None else parallel) else rollout_serial
+    run(np.ascontiguousarray(start, dtype=float), O, tree.arrays(),
+        tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"],
+        np.ascontiguousarray(weights.S), tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"],
+        tg.W["theta"], tg.W["x"], tg.W["y"], weights.P_const, weights.WM_theta, weights.W_hand, weights.AzW_y,
+        theta, X, H, failed)
+    if np.any(failed >= 0):
+        b = int(np.argmax(failed >= 0))
+        raise NotPositiveDefiniteError(f"context {b}, step {int(failed[b])} of {T - 1}: the step matrix "
+                                       "W^θ + JᵀW^xJ + (A^zJ)ᵀW^y(A^zJ) is not positive definite")
+    return theta, X, H

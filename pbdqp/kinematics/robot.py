@@ -1,0 +1,214 @@
+"""Robot kinematics: a thin, fast wrapper over pinocchio (paper IV-C, the Jacobian of eq. 6).
+
+The wrapper fixes the joint order of the decision vector θ (the order the URDF lists its movable
+joints, or the order given by ``joints``), maps it to pinocchio's own ordering, and returns the
+translational positions and world-frame Jacobians of the hand frames stacked hand after hand:
+``hands(θ) = (x_r, y_r, z_r, x_l, y_l, z_l)`` for HOAP-2.
+
+Single configurations go through pinocchio. Batches go through the numpy evaluator of the robot's
+:class:`~pbdqp.kinematics.tree.KinematicTree` (``robot.tree``, read once from the pinocchio model),
+which is what makes cost maps over thousands of contexts cheap; the compiled and casadi evaluators
+are built from the same tree.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..util.checks import finite_array
+from . import batch
+from .tree import KinematicTree
+from ..util.resources import robot_path
+
+
+def _urdf_movable_joints(path: Path) -> list[str]:
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ValueError(f"cannot read URDF {path}: {exc}") from None
+    if root.tag != "robot":
+        raise ValueError(f"cannot read URDF {path}: root element is <{root.tag}>, expected <robot>")
+    return [j.get("name") for j in root.iter("joint") if j.get("type") in ("revolute", "prismatic")]
+
+
+class Robot:
+    """Kinematics of a fixed-base robot with position-controlled hand frames.
+
+    Use :meth:`from_urdf` or :meth:`hoap2` to build one.
+
+    Attributes
+    ----------
+    urdf_path : pathlib.Path
+    joint_names : list of str, length ``n_joints`` (the order of θ)
+    hand_names : list of str, length ``n_hands``
+    lower, upper : (n_joints,) joint limits in radians (metres for prismatic joints)
+    neutral : (n_joints,) zero configuration (HOAP-2: both arms straight forward)
+    rest : (n_joints,) a relaxed posture (HOAP-2: arms hanging, small roll and elbow bend)
+    """
+
+    def __init__(self, model: pin.Model, urdf_path: Path, joints: list[str], hands: list[str]):
+        self.model = model
+        self.data = model.createData()
+        self.urdf_path = Path(urdf_path)
+        self.joint_names = list(joints)
+        self.hand_names = list(hands)
+        self.n_joints = len(joints)
+        self.n_hands = len(hands)
+        self._q_index = np.array([model.joints[model.getJointId(j)].idx_q for j in joints], dtype=int)
+        self._q_full = pin.neutral(model)
+        self._q_buffer = self._q_full.copy()
+        self._frame_ids = [model.getFrameId(h) for h in hands]
+        self.lower = model.lowerPositionLimit[self._q_index].copy()
+        self.upper = model.upperPositionLimit[self._q_index].copy()
+        self.neutral = np.zeros(self.n_joints)
+        self.rest = self._default_rest()
+        self.tree = KinematicTree.from_pinocchio(model, self._q_index, self._frame_ids, self._q_full)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_urdf(cls, path, joints=None, hands=("r_hand", "l_hand")) -> "Robot":
+        """Load a robot from a URDF file.
+
+        Parameters
+        ----------
+        path : str or Path
+            The URDF file.
+        joints : sequence of str, optional
+            The joints that make up θ, in order. Default: every revolute or prismatic joint in the
+            order the URDF lists them. Joints left out are held at zero.
+        hands : sequence of str
+            Frames (links) whose positions are the hand positions x.
+
+        Raises
+        ------
+        FileNotFoundError
+            The file does not exist.
+        ValueError
+            The file is not a readable URDF, a joint is not a one-degree-of-freedom joint of the
+            model, or a hand frame is unknown.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"URDF file not found: {path}")
+        movable = _urdf_movable_joints(path)
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as exc:
+            raise ValueError(f"cannot read URDF {path}: {exc}") from None
+        joints = list(movable if joints is None else joints)
+        if not joints:
+            raise ValueError(f"URDF {path} has no revolute or prismatic joint")
+        for j in joints:
+            if not model.existJointName(j):
+                raise ValueError(f"unknown joint {j!r}; the URDF has {list(model.names)[1:]}")
+            if model.joints[model.getJointId(j)].nq != 1:
+                raise ValueError(f"joint {j!r} has {model.joints[model.getJointId(j)].nq} coordinates; only 1-DoF joints are supported")
+        if len(set(joints)) != len(joints):
+            raise ValueError(f"joints listed more than once: {joints}")
+        hands = list(hands)
+        if not hands:
+            raise ValueError("at least one hand frame is needed")
+        frames = [f.name for f in model.frames]
+        for h in hands:
+            if h not in frames:
+                raise ValueError(f"unknown hand frame {h!r}; the URDF has frames {frames[1:]}")
+        return cls(model, path, joints, hands)
+
+    @classmethod
+    def hoap2(cls) -> "Robot":
+        """The HOAP-2 upper body of ``robots/hoap2.urdf``: θ = (torso, right arm ×4, left arm ×4)."""
+        return cls.from_urdf(robot_path("hoap2.urdf"))
+
+    def _default_rest(self) -> np.ndarray:
+        rest = np.zeros(self.n_joints)
+        named = {"shoulder_pitch": np.pi / 2, "elbow": -0.3}
+        for i, name in enumerate(self.joint_names):
+            for key, value in named.items():
+                if name.endswith(key):
+                    rest[i] = value
+            if name.endswith("shoulder_roll"):
+                rest[i] = -0.15 if name.startswith("r") else 0.15
+        return np.clip(rest, self.lower, self.upper)
+
+    # ------------------------------------------------------------------ kinematics
+    def _check_theta(self, theta) -> np.ndarray:
+        theta = finite_array("theta", theta, ndim=(1, 2))
+        if theta.shape[-1] != self.n_joints:
+            raise ValueError(f"theta must have {self.n_joints} joint values ({', '.join(self.joint_names)}) per configuration, got shape {theta.shape}")
+        return theta
+
+    def _single(self, theta: np.ndarray, jacobian: bool):
+        model, data, q = self.model, self.data, self._q_buffer
+        q[self._q_index] = theta
+        if jacobian:
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+        else:
+            pin.framesForwardKinematics(model, data, q)
+        oMf = data.oMf
+        x = np.concatenate([oMf[f].translation for f in self._frame_ids])
+        if not jacobian:
+            return x, None
+        J = np.concatenate([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3] for f in self._frame_ids])
+        return x, J[:, self._q_index]
+
+    def hands(self, theta) -> np.ndarray:
+        """Hand positions by forward kinematics.
+
+        Parameters
+        ----------
+        theta : (n_joints,) or (N, n_joints) array, radians
+
+        Returns
+        -------
+        (3 n_hands,) or (N, 3 n_hands) array, metres, world frame, hands stacked in order.
+        """
+        theta = self._check_theta(theta)
+        if theta.ndim == 2:
+            return batch.forward(self.tree, theta)[0]
+        return self._single(theta, jacobian=False)[0]
+
+    def jacobian(self, theta) -> np.ndarray:
+        """Translational Jacobian ∂x/∂θ of the stacked hand positions in the world frame.
+
+        Parameters
+        ----------
+        theta : (n_joints,) or (N, n_joints) array, radians
+
+        Returns
+        -------
+        (3 n_hands, n_joints) or (N, 3 n_hands, n_joints) array, metres per radian.
+        """
+        return self.hands_and_jacobian(theta)[1]
+
+    def hands_and_jacobian(self, theta):
+        """Both :meth:`hands` and :meth:`jacobian` from one forward-kinematics pass."""
+        theta = self._check_theta(theta)
+        if theta.ndim == 2:
+            return batch.forward(self.tree, theta, jacobian=True)
+        return self._single(theta, jacobian=True)
+
+    def hands_and_jacobian_unchecked(self, theta: np.ndarray):
+        """:meth:`hands_and_jacobian` for one finite (n_joints,) float array, without validation (hot loops)."""
+        return self._single(theta, jacobian=True)
+
+    def configuration(self, theta) -> np.ndarray:
+        """pinocchio's configuration vector q (model.nq,) for θ (n_joints,): the joints outside θ
+        at their neutral values."""
+        theta = self._check_theta(theta)
+        if theta.ndim != 1:
+            raise ValueError(f"configuration takes one θ of shape ({self.n_joints},), got {theta.shape}")
+        q = self._q_full.copy()
+        q[self._q_index] = theta
+        return q
+
+    def clip(self, theta) -> np.ndarray:
+        """θ clipped to the joint limits (a new array)."""
+        return np.clip(theta, self.lower, self.upper)
+
+    def __repr__(self) -> str:
+        return f"Robot({self.urdf_path.name!r}, joints={self.n_joints}, hands={self.hand_names})"

@@ -1,0 +1,143 @@
+"""The one description of a robot's kinematic tree, read once from a pinocchio model.
+
+Every kinematics evaluator of pbdqp is built from a :class:`KinematicTree`: pinocchio itself for one
+θ (:class:`pbdqp.Robot`), numpy for a batch (:func:`pbdqp.kinematics.batch.forward`), the compiled
+kernel (:func:`pbdqp.kinematics.compiled.hand_kinematics`) and casadi
+(:func:`pbdqp.kinematics.symbolic.casadi_kinematics`). Axes are taken exactly as the model gives
+them (any sign, any direction); the tree is a set of plain arrays so that compiled code can read it.
+
+Conventions: joint k's frame is ``R_k = R_parent · R_place[k] · Rot(axis[k], q_k)`` and
+``p_k = p_parent + R_parent · t_place[k]`` (plus ``R_parent R_place[k] axis[k] q_k`` for a prismatic
+joint); a hand frame sits at ``p_j + R_j · hand_offset`` of its parent joint j. Positions in metres,
+angles in radians, world frame = the model's root frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+
+@dataclass(frozen=True, eq=False)
+class KinematicTree:
+    """Joint placements, axes and types of a fixed-base tree, and the hand frames on it.
+
+    Attributes
+    ----------
+    parent : (n_tree,) int, index of the parent joint (−1 for a child of the root)
+    R_place : (n_tree, 3, 3) placement rotation of each joint in its parent joint's frame
+    t_place : (n_tree, 3) placement translation, metres
+    axis : (n_tree, 3) unit axis in the joint's own frame, exactly as the model gives it
+    revolute : (n_tree,) bool (False: prismatic)
+    column : (n_tree,) int, the entry of θ that drives the joint, −1 for a joint held fixed
+    fixed : (n_tree,) value of a joint held fixed (radians or metres)
+    hand_joint : (n_hands,) int, the parent joint of each hand frame
+    hand_offset : (n_hands, 3) hand frame position in its parent joint's frame, metres
+    ancestors : (n_hands, depth) int, the joints from the root to each hand's joint, padded with −1
+    n_joints : int, the length of θ
+    """
+
+    parent: np.ndarray
+    R_place: np.ndarray
+    t_place: np.ndarray
+    axis: np.ndarray
+    revolute: np.ndarray
+    column: np.ndarray
+    fixed: np.ndarray
+    hand_joint: np.ndarray
+    hand_offset: np.ndarray
+    ancestors: np.ndarray
+    n_joints: int
+
+    @classmethod
+    def from_pinocchio(cls, model: pin.Model, q_index, frame_ids, q_default) -> "KinematicTree":
+        """Read the tree of a pinocchio model.
+
+        Parameters
+        ----------
+        model : pinocchio.Model, every joint with one coordinate
+        q_index : (n_joints,) int, pinocchio ``idx_q`` of each entry of θ
+        frame_ids : sequence of int, pinocchio frame ids of the hands
+        q_default : (model.nq,) configuration of the joints that are not in θ
+        """
+        column_of = {int(q): c for c, q in enumerate(q_index)}
+        rows = []
+        for jid in range(1, model.njoints):
+            jm = model.joints[jid]
+            if jm.nq != 1:
+                raise ValueError(f"joint {model.names[jid]!r} has {jm.nq} coordinates; only 1-DoF joints are supported")
+            jd = jm.createData()
+            jm.calc(jd, np.zeros(model.nq))
+            S = np.array(jd.S).reshape(6)  # motion subspace: (linear, angular)
+            revolute = bool(np.linalg.norm(S[3:]) > 0.5)
+            axis = S[3:] if revolute else S[:3]
+            placement = model.jointPlacements[jid]
+            rows.append((int(model.parents[jid]) - 1, np.array(placement.rotation), np.array(placement.translation),
+                         axis / np.linalg.norm(axis), revolute, column_of.get(jm.idx_q, -1), float(q_default[jm.idx_q])))
+        hand_joint, hand_offset, chains = [], [], []
+        for fid in frame_ids:
+            frame = model.frames[fid]
+            j = int(frame.parentJoint) - 1
+            chain = []
+            k = j
+            while k >= 0:
+                chain.append(k)
+                k = rows[k][0]
+            hand_joint.append(j)
+            hand_offset.append(np.array(frame.placement.translation))
+            chains.append(chain[::-1])
+        depth = max([len(c) for c in chains] + [1])
+        ancestors = np.full((len(chains), depth), -1, dtype=np.int64)
+        for h, c in enumerate(chains):
+            ancestors[h, : len(c)] = c
+        nt = len(rows)
+        return cls(
+            parent=np.array([r[0] for r in rows], dtype=np.int64),
+            R_place=np.array([r[1] for r in rows], dtype=np.float64).reshape(nt, 3, 3),
+            t_place=np.array([r[2] for r in rows], dtype=np.float64).reshape(nt, 3),
+            axis=np.array([r[3] for r in rows], dtype=np.float64).reshape(nt, 3),
+            revolute=np.array([r[4] for r in rows], dtype=np.bool_),
+            column=np.array([r[5] for r in rows], dtype=np.int64),
+            fixed=np.array([r[6] for r in rows], dtype=np.float64),
+            hand_joint=np.array(hand_joint, dtype=np.int64),
+            hand_offset=np.array(hand_offset, dtype=np.float64).reshape(len(chains), 3),
+            ancestors=ancestors,
+            n_joints=len(q_index),
+        )
+
+    @property
+    def n_hands(self) -> int:
+        """Number of hand frames."""
+        return len(self.hand_joint)
+
+    def arrays(self) -> tuple:
+        """The tree as the tuple of contiguous arrays the compiled evaluator takes (order of the fields)."""
+        return tuple(np.ascontiguousarray(a) for a in (self.parent, self.R_place, self.t_place, self.axis, self.revolute,
+                                                       self.column, self.fixed, self.hand_joint, self.hand_offset,
+                                                       self.ancestors))
+
+    def aligned_axis(self, k: int) -> tuple[int, float]:
+        """(i, σ) when joint k's axis is σ e_i exactly (σ = ±1, to 1e-12), else (−1, 0.0).
+
+        A fast path may rotate about e_i by σ q instead of using the general axis; the sign is part
+        of the answer, so negative axes are exact.
+        """
+        a = self.axis[k]
+        i = int(np.argmax(np.abs(a)))
+        if abs(abs(a[i]) - 1.0) <= 1e-12 and np.all(np.abs(np.delete(a, i)) <= 1e-12):
+            return i, float(np.sign(a[i]))
+        return -1, 0.0
+
+    def rotation(self, k: int, q) -> np.ndarray:
+        """Rot(axis_k, q) by Rodrigues' formula for q of any shape: (..., 3, 3)."""
+        q = np.asarray(q, dtype=float)
+        K = skew(self.axis[k])
+        s, c = np.sin(q)[..., None, None], np.cos(q)[..., None, None]
+        return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
+def skew(a) -> np.ndarray:
+    """The (3, 3) matrix [a]ₓ with [a]ₓ b = a × b."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])

@@ -1,0 +1,259 @@
+"""What to imitate: a trajectory model per variable set and the learned skill (paper IV–V, Table II)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..util.checks import finite_array
+from .alignment import align as align_demos
+from .demos import DemoSet
+from .latent import PCA
+from .mixture import GMM, TimedBMM, select_by_bic
+from ..util.npzio import load_npz, save_npz
+
+FORMAT_VERSION = 1
+VARIABLES = ("theta", "x", "y")
+
+
+@dataclass(frozen=True, eq=False)
+class Reference:
+    """The generalised trajectory of one variable set (GMR at every time step).
+
+    Attributes
+    ----------
+    t : (T,) seconds
+    latent_mean : (T, D) ξ̂_s; latent_cov : (T, D, D) Σ̂_s
+    mean : (T, d) A ξ̂ + X̄; cov : (T, d, d) A Σ̂ Aᵀ (rank D)
+    """
+
+    t: np.ndarray
+    latent_mean: np.ndarray
+    latent_cov: np.ndarray
+    mean: np.ndarray
+    cov: np.ndarray
+
+
+class TrajectoryModel:
+    """PCA (IV-B) then a time-augmented GMM on [t, ξ] chosen by BIC (V-A, V-C), for one variable set.
+
+    Attributes
+    ----------
+    pca : PCA
+    gmm : GMM or None (None when the variable never changes: D = 0)
+    bic_scores : dict K → S_BIC
+    n, T, d : data shape
+    """
+
+    def __init__(self, pca: PCA, gmm: GMM | None, bic_scores: dict, shape: tuple[int, int, int], t_range=(0.0, 1.0)):
+        self.pca, self.gmm, self.bic_scores = pca, gmm, dict(bic_scores)
+        self.n, self.T, self.d = (int(v) for v in shape)
+        self.t_range = (float(t_range[0]), float(t_range[1]))
+
+    @classmethod
+    def fit(cls, t, X, variance: float = 0.98, max_components: int = 10, seed: int = 0, reg: float = 1e-6) -> "TrajectoryModel":
+        """Fit on demonstrations X (n, T, d) sampled at times t (T,) seconds."""
+        t = finite_array("t", t, ndim=1)
+        X = finite_array("X", X, ndim=3)
+        n, T, d = X.shape
+        if t.shape != (T,):
+            raise ValueError(f"t must have shape ({T},) to match X {X.shape}, got {t.shape}")
+        if n < 2:
+            raise ValueError(f"at least 2 demonstrations are needed, got {n}")
+        if T < 2:
+            raise ValueError(f"at least 2 time steps are needed, got {T}")
+        pca = PCA.fit(X.reshape(-1, d), variance=variance)
+        if pca.n_components == 0:
+            return cls(pca, None, {}, X.shape, (t[0], t[-1]))
+        xi = pca.project(X)  # (n, T, D)
+        data = np.column_stack([np.tile(t, n), xi.reshape(-1, pca.n_components)])
+        floor = reg * data.var(axis=0)  # relative covariance floor: reg × the variance of each column
+        gmm, scores = select_by_bic(GMM.fit, data, max_components=max_components, seed=seed, reg=floor)
+        return cls(pca, gmm, scores, X.shape, (t[0], t[-1]))
+
+    @property
+    def n_latent(self) -> int:
+        """D − 1 of Table II: the latent spatial dimension."""
+        return self.pca.n_components
+
+    @property
+    def n_components(self) -> int:
+        """K, the number of Gaussians (0 when D − 1 = 0)."""
+        return 0 if self.gmm is None else self.gmm.n_components
+
+    def reference(self, t=None, covariance: str = "total") -> Reference:
+        """GMR at times t (default: the T demonstrated steps) → :class:`Reference`.
+
+        ``covariance`` is "total" (moment matching, default) or "beta2" (the paper's rule), see :func:`learn`.
+        """
+        t = np.linspace(*self.t_range, self.T) if t is None else finite_array("t", t, ndim=1)
+        D = self.n_latent
+        if self.gmm is None:
+            latent_mean, latent_cov = np.zeros((len(t), 0)), np.zeros((len(t), 0, 0))
+        else:
+            latent_mean, latent_cov = self.gmm.regress(t, in_dims=(0,), covariance=covariance)
+        A = self.pca.A
+        mean = self.pca.reconstruct(latent_mean) if D else np.tile(self.pca.mean, (len(t), 1))
+        cov = A @ latent_cov @ A.T
+        return Reference(t, latent_mean, latent_cov, mean, cov)
+
+    # -------------------------------------------------------------- arrays for saving
+    def arrays(self, prefix: str) -> dict:
+        out = {prefix + "pca_mean": self.pca.mean, prefix + "pca_A": self.pca.A,
+               prefix + "pca_eigenvalues": self.pca.eigenvalues, prefix + "pca_explained": self.pca.explained}
+        if self.gmm is not None:
+            out.update(self.gmm.arrays(prefix + "gmm_"))
+        return out
+
+    def meta(self) -> dict:
+        return {"shape": [self.n, self.T, self.d], "t_range": list(self.t_range),
+                "bic_scores": {str(k): v for k, v in self.bic_scores.items()}, "has_gmm": self.gmm is not None}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict, prefix: str, meta: dict) -> "TrajectoryModel":
+        pca = PCA(arrays[prefix + "pca_mean"], arrays[prefix + "pca_A"], arrays[prefix + "pca_eigenvalues"], arrays[prefix + "pca_explained"])
+        gmm = None
+        if meta["has_gmm"]:
+            gmm = GMM(arrays[prefix + "gmm_priors"], arrays[prefix + "gmm_means"], arrays[prefix + "gmm_covariances"])
+        return cls(pca, gmm, {int(k): v for k, v in meta["bic_scores"].items()}, meta["shape"], meta["t_range"])
+
+
+class Skill:
+    """A learned skill: one TrajectoryModel for θ, x and y, and a TimedBMM for the hands h.
+
+    Attributes
+    ----------
+    t : (T,) seconds
+    theta, x, y : TrajectoryModel
+    h : TimedBMM or None (None when no hand ever changes state; ``h_constant`` then holds it)
+    h_bic_scores : dict K → S_BIC
+    demos : DemoSet the skill was learned from (aligned)
+    """
+
+    def __init__(self, t, models: dict, h_model, h_bic_scores: dict, h_constant, demos: DemoSet | None, settings: dict):
+        self.t = np.asarray(t, dtype=float)
+        self.models = dict(models)
+        self.h = h_model
+        self.h_bic_scores = dict(h_bic_scores)
+        self.h_constant = None if h_constant is None else np.asarray(h_constant, dtype=float)
+        self.demos = demos
+        self.settings = dict(settings)
+        self._references = {}
+
+    theta = property(lambda self: self.models["theta"])
+    x = property(lambda self: self.models["x"])
+    y = property(lambda self: self.models["y"])
+
+    @property
+    def T(self) -> int:
+        """Number of time steps."""
+        return len(self.t)
+
+    def check_robot(self, robot) -> None:
+        """Raise a ValueError unless ``robot`` has the joint and hand counts the skill was learned for."""
+        d_theta, d_x = self.models["theta"].d, self.models["x"].d
+        if robot.n_joints != d_theta or 3 * robot.n_hands != d_x:
+            raise ValueError(f"the skill was learned for {d_theta} joints and {d_x // 3} hands; "
+                             f"the robot has {robot.n_joints} joints and {robot.n_hands} hands")
+
+    def reference(self, name: str) -> Reference:
+        """The generalised trajectory of ``name`` ("theta", "x" or "y") at the skill's T steps (cached)."""
+        if name not in self._references:
+            self._references[name] = self.models[name].reference(self.t, covariance=self.settings.get("covariance", "total"))
+        return self._references[name]
+
+    def hands(self, t=None) -> np.ndarray:
+        """P(h = 1 | t) per hand, (T, n_hands)."""
+        t = self.t if t is None else np.asarray(t, dtype=float)
+        if self.h is None:
+            return np.tile(self.h_constant, (len(t), 1))
+        return self.h.predict_proba(t)
+
+    def table(self) -> list[tuple]:
+        """The paper's Table II: rows (variable, n, T, d − 1, D − 1, K)."""
+        rows = [(name, m.n, m.T, m.d, m.n_latent, m.n_components) for name, m in self.models.items()]
+        n_hands = len(self.h_constant) if self.h is None else self.h.p.shape[1]
+        K = 0 if self.h is None else self.h.n_components
+        n = rows[0][1]
+        rows.append(("h", n, self.T, n_hands, n_hands, K))
+        return rows
+
+    # -------------------------------------------------------------- files
+    def save(self, path):
+        """Save as one ``.npz`` (arrays and a JSON metadata string; no pickle), atomically."""
+        arrays = {"t": self.t}
+        meta = {"kind": "Skill", "version": FORMAT_VERSION, "settings": self.settings, "models": {}}
+        for name, m in self.models.items():
+            arrays.update(m.arrays(name + "/"))
+            meta["models"][name] = m.meta()
+        if self.h is not None:
+            arrays.update(self.h.arrays("h/"))
+        else:
+            arrays["h/constant"] = self.h_constant
+        meta["h_bic_scores"] = {str(k): v for k, v in self.h_bic_scores.items()}
+        if self.demos is not None:
+            for k in ("t", "theta", "x", "h", "objects"):
+                arrays["demos/" + k] = getattr(self.demos, k)
+            meta["demos_meta"] = self.demos.meta
+        return save_npz(path, arrays, meta)
+
+    @classmethod
+    def load(cls, path) -> "Skill":
+        """Load a skill written by :meth:`save`."""
+        arrays, meta = load_npz(path, "Skill", FORMAT_VERSION)
+        try:
+            models = {name: TrajectoryModel.from_arrays(arrays, name + "/", m) for name, m in meta["models"].items()}
+            if "h/constant" in arrays:
+                h_model, h_constant = None, arrays["h/constant"]
+            else:
+                h_model = TimedBMM(arrays["h/priors"], arrays["h/t_means"], arrays["h/t_vars"], arrays["h/p"])
+                h_constant = None
+            demos = None
+            if "demos/t" in arrays:
+                demos = DemoSet(**{k: arrays["demos/" + k] for k in ("t", "theta", "x", "h", "objects")}, meta=meta.get("demos_meta", {}))
+        except KeyError as exc:
+            raise ValueError(f"{path} is missing the entry {exc} of a Skill file") from None
+        return cls(arrays["t"], models, h_model, {int(k): v for k, v in meta["h_bic_scores"].items()}, h_constant, demos, meta["settings"])
+
+
+def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, align: bool = True, seed: int = 0,
+          reg: float = 1e-6, covariance: str = "total", window=0.1, slope: int = 1) -> Skill:
+    """Learn a skill from demonstrations: (DTW alignment), PCA, GMM by BIC per variable, BMM for h.
+
+    Parameters
+    ----------
+    demos : DemoSet
+    variance : PCA variance fraction kept (0.98 in the paper)
+    max_components : largest K tried by BIC (10 in the paper)
+    align : align the demonstrations with DTW first (IV-D)
+    seed : seeds every k-means initialisation
+    reg : covariance floor, relative: reg × the variance of each column of [t, ξ] is added to the
+        diagonal of each Gaussian
+    covariance : GMR output covariance: "total" (default; the law of total variance, Σ β_k(Σ̂_k +
+        ξ̂_kξ̂_kᵀ) − ξ̂ξ̂ᵀ) or "beta2" (the paper's Σ β_k² Σ̂_k). See README, "Decisions": on
+        demonstrations where BIC picks many components the β² rule underestimates the spread of the
+        demonstrations by orders of magnitude (the demonstrations' own H is 10³× its expectation D).
+    window, slope : DTW adjustment window and slope constraint
+
+    Returns
+    -------
+    Skill
+    """
+    if not isinstance(demos, DemoSet):
+        raise ValueError(f"learn needs a DemoSet, got {type(demos).__name__}")
+    if align:
+        demos = align_demos(demos, window=window, slope=slope, variance=variance)
+    t = demos.t
+    models = {name: TrajectoryModel.fit(t, X, variance=variance, max_components=max_components, seed=seed, reg=reg)
+              for name, X in demos.variables().items()}
+    tt = np.tile(t, demos.n)
+    H = demos.h.reshape(-1, demos.n_hands)
+    h_model, h_scores, h_constant = None, {}, None
+    if np.all(H == H[0]):
+        h_constant = H[0].copy()
+    else:
+        h_model, h_scores = select_by_bic(TimedBMM.fit, (tt, H), max_components=max_components, seed=seed)
+    settings = {"variance": variance, "max_components": max_components, "align": align, "seed": seed,
+                "reg": reg, "covariance": covariance}
+    return Skill(t, models, h_model, h_scores, h_constant, demos, settings)

@@ -1,0 +1,98 @@
+"""QP backends for the step problem, one file each behind one signature (:class:`base.Backend`),
+and the registry that names them: ``"analytic"`` (the paper's closed form), ``"proxsuite"``
+(dense proxQP kept across steps) and every solver in ``qpsolvers.available_solvers``.
+
+:class:`Solver` is what the controller holds: a backend by name, its settings, an optional
+fallback, the common cost scaling, timing and the active set.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import qpsolvers
+
+from ...errors import InfeasibleStepError, SolverError
+from .analytic import AnalyticBackend
+from .base import Backend, StepSolution
+from .proxsuite_ import ProxsuiteBackend
+from .qpsolvers_ import QpsolversBackend
+
+#: name → a function that makes a fresh backend (a backend may keep state, so each Solver has its own)
+REGISTRY = {"analytic": AnalyticBackend, "proxsuite": ProxsuiteBackend}
+for _name in sorted(qpsolvers.available_solvers):
+    REGISTRY.setdefault(_name, lambda _n=_name: QpsolversBackend(_n))
+
+#: The default settings of every registered backend.
+DEFAULT_SETTINGS = {name: dict(make().defaults) for name, make in REGISTRY.items() if make().defaults}
+
+
+def available_solvers() -> list[str]:
+    """"analytic", "proxsuite" and every name in ``qpsolvers.available_solvers``."""
+    return list(REGISTRY)
+
+
+def active_constraints(problem, u, tol=1e-7) -> list[str]:
+    """Names of the constraints (``problem.constraint_rows``) with a row active at u."""
+    if problem.G is None:
+        return []
+    slack = problem.h - problem.G @ u
+    names = []
+    for name, start, stop in getattr(problem, "constraint_rows", [("G", 0, len(problem.h))]):
+        if np.any(slack[start:stop] <= tol * (1 + np.abs(problem.h[start:stop]))):
+            names.append(name)
+    return names
+
+
+class Solver:
+    """A QP backend used step after step (it may keep state, e.g. proxsuite's warm-started QP object).
+
+    Parameters
+    ----------
+    name : "analytic", "proxsuite", or a name in ``qpsolvers.available_solvers``
+    fallback : optional backend name tried when this one fails (the switch is reported in the status)
+    **settings : passed to the backend (defaults in :data:`DEFAULT_SETTINGS`)
+    """
+
+    def __init__(self, name: str = "analytic", fallback: str | None = None, **settings):
+        if name not in REGISTRY:
+            raise ValueError(f"unknown or uninstalled solver {name!r}; available: {', '.join(available_solvers())}")
+        self.name = name
+        self.backend: Backend = REGISTRY[name]()
+        self.settings = {**self.backend.defaults, **settings}
+        self.fallback = None if fallback is None else Solver(fallback)
+
+    def solve(self, problem: qpsolvers.Problem) -> StepSolution:
+        """Solve one ``qpsolvers.Problem``; raise :class:`SolverError` if no solution is found."""
+        start = time.perf_counter()
+        scale = 1.0
+        if self.backend.scaled:
+            # The learned weights span many orders of magnitude; dividing the cost by its largest
+            # diagonal entry leaves the minimiser unchanged and puts the backends' tolerances on a
+            # common scale. Multipliers are scaled back.
+            scale = float(np.abs(problem.P.diagonal()).max()) or 1.0
+        scaled = problem if scale == 1.0 else qpsolvers.Problem(problem.P / scale, problem.q / scale, problem.G, problem.h,
+                                                                problem.A, problem.b, problem.lb, problem.ub)
+        sol = self.backend.solve(scaled, self.settings)
+        if sol.z is not None:
+            sol.z = sol.z * scale
+        sol.solve_time = time.perf_counter() - start
+        sol.solver = self.name
+        if not sol.found or not np.isfinite(sol.u).all():
+            if self.fallback is not None:
+                alt = self.fallback.solve(problem)
+                alt.status = f"{self.name} failed ({sol.status}); fallback {alt.solver}: {alt.status}"
+                return alt
+            raise SolverError(f"solver {self.name!r} found no solution (status: {sol.status})")
+        sol.active = active_constraints(problem, sol.u)
+        return sol
+
+
+def solve(problem: qpsolvers.Problem, solver: str = "analytic", **settings) -> StepSolution:
+    """Solve one step problem with a named backend (a fresh :class:`Solver`; use a Solver to keep state)."""
+    return Solver(solver, **settings).solve(problem)
+
+
+__all__ = ["Backend", "StepSolution", "Solver", "SolverError", "InfeasibleStepError", "REGISTRY", "DEFAULT_SETTINGS",
+           "available_solvers", "active_constraints", "solve"]

@@ -1,0 +1,63 @@
+"""The contract every QP backend follows: one signature, one result type."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class StepSolution:
+    """What a backend returns for one step.
+
+    Attributes
+    ----------
+    u : (n_u,) solution; status : str; found : bool; iterations : int (0 when not reported)
+    solve_time : float, seconds (wall time of the backend call)
+    active : list of str, names of the constraints with an active row (|G u − h| ≤ tol)
+    z : (n_in,) inequality multipliers, when the backend gives them
+    primal_residual, dual_residual : float (nan when not computed)
+    """
+
+    u: np.ndarray
+    status: str
+    found: bool
+    iterations: int = 0
+    solve_time: float = 0.0
+    active: list = field(default_factory=list)
+    z: np.ndarray | None = None
+    primal_residual: float = float("nan")
+    dual_residual: float = float("nan")
+    solver: str = ""
+
+
+def not_found(n: int, status: str) -> StepSolution:
+    """The result of a backend that found no solution."""
+    return StepSolution(np.full(n, np.nan), status, False)
+
+
+class Backend:
+    """A QP backend: ``solve(problem, settings)`` for min ½uᵀPu + qᵀu s.t. Gu ≤ h, Au = b, lb ≤ u ≤ ub.
+
+    A backend may keep state between calls of one :class:`~pbdqp.qp.solvers.Solver` (a warm start).
+    It returns a :class:`StepSolution` (``found=False`` with a status when the problem has no
+    solution) and raises only for programming errors. ``defaults`` are its settings; ``accepts``
+    (a set of names, or None when the backend cannot tell) checks a user's settings.
+
+    Attributes
+    ----------
+    name : str
+    scaled : bool, whether :class:`Solver` divides the cost by its largest diagonal entry first
+    """
+
+    name = "backend"
+    scaled = True
+    defaults: dict = {}
+
+    def accepts(self):
+        """The setting names this backend takes, or None when it cannot tell."""
+        return None
+
+    def solve(self, problem, settings: dict) -> StepSolution:  # pragma: no cover - abstract
+        raise NotImplementedError

@@ -1,0 +1,66 @@
+"""Every solver that qpsolvers finds installed (osqp, proxqp, daqp, clarabel, piqp, quadprog, ...),
+through ``qpsolvers.solve_problem``: one backend class, one instance per solver name."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import qpsolvers
+from qpsolvers.warnings import SparseConversionWarning
+
+from .base import Backend, StepSolution, not_found
+
+#: Settings under which each qpsolvers backend returns the analytic solution to 1e-6 relative.
+SETTINGS = {
+    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False, "max_iter": 100000, "verbose": False},
+    "proxqp": {"eps_abs": 1e-12, "eps_rel": 0.0},
+    "piqp": {"eps_abs": 1e-12, "eps_rel": 1e-12},
+    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+}
+
+#: qpsolvers hands unconstrained problems of these backends to SciPy's LSQR instead of the solver
+#: (qpsolvers.solve_unconstrained); pbdqp gives them a vacuous box |u| ≤ VACUOUS_BOUND so that the
+#: named solver really solves the problem.
+LSQR_SHORTCUT = {"clarabel", "scs", "mosek", "qtqp", "jaxopt_osqp"}
+VACUOUS_BOUND = 1e6
+
+
+class QpsolversBackend(Backend):
+    """One solver of ``qpsolvers.available_solvers``, called through ``qpsolvers.solve_problem``.
+
+    Errors: qpsolvers re-raises every backend failure as ``qpsolvers.QPError``; that (and only
+    that) becomes a step without solution. Anything else is a bug and propagates.
+    """
+
+    def __init__(self, name: str):
+        self.name = name
+        self.defaults = dict(SETTINGS.get(name, {}))
+
+    def solve(self, problem, settings: dict) -> StepSolution:
+        if self.name in LSQR_SHORTCUT and problem.is_unconstrained:
+            n = len(problem.q)
+            problem = qpsolvers.Problem(problem.P, problem.q, lb=np.full(n, -VACUOUS_BOUND), ub=np.full(n, VACUOUS_BOUND))
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                # qpsolvers converts dense matrices for sparse backends, osqp announces a change of
+                # default, backends warn on non-convergence: one warning per step would be a storm,
+                # so they go into the step's status instead
+                warnings.simplefilter("always")
+                sol = qpsolvers.solve_problem(problem, solver=self.name, **settings)
+        except qpsolvers.QPError as exc:
+            return not_found(len(problem.q), f"{type(exc).__name__}: {exc}")
+        notes = sorted({str(w.message) for w in caught if not issubclass(w.category, (SparseConversionWarning, PendingDeprecationWarning))})
+        found = bool(sol.found) and sol.x is not None
+        u = np.asarray(sol.x, dtype=float) if sol.x is not None else np.full(len(problem.q), np.nan)
+        iters = 0
+        info = (sol.extras or {}).get("info")
+        for key in ("iter", "iterations", "iter_count"):
+            if info is not None and hasattr(info, key):
+                iters = int(getattr(info, key))
+        status = ("solved" if found else "not found") + ("" if not notes else " (" + "; ".join(notes) + ")")
+        out = StepSolution(u, status, found, iterations=iters, z=None if sol.z is None else np.asarray(sol.z))
+        if found:
+            out.primal_residual = float(sol.primal_residual())
+            out.dual_residual = float(sol.dual_residual())
+        return out

@@ -1,0 +1,238 @@
+"""A synthetic kinesthetic teacher that stands in for the human demonstrator (DESIGN.md §4).
+
+The teacher moves the robot's hands through scripted keyframes, relative to the object (approach,
+grasp) or absolute (goal), along minimum-jerk segments, and records the joint angles that a
+redundancy-resolving inverse kinematics produces, at 1 kHz, with encoder noise. Each demonstration
+varies the object position, the start posture, the redundancy resolution (a preferred posture that
+the null space is drawn to, so joint trajectories differ while the constrained hand paths do not),
+the duration, the keyframe timing, and a smooth non-linear time warp. The recordings are resampled
+to T steps by :meth:`DemoSet.from_recordings`, exactly as a user's own recordings would be.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..learning.demos import DemoSet
+from .folders import grasp_points, load
+
+RATE = 1000.0  # Hz
+ENCODER_NOISE = 1e-4  # rad, standard deviation
+
+
+def minimum_jerk(s: np.ndarray) -> np.ndarray:
+    """The minimum-jerk profile 10s³ − 15s⁴ + 6s⁵ on s ∈ [0, 1]."""
+    s = np.clip(s, 0.0, 1.0)
+    return s ** 3 * (10 - 15 * s + 6 * s ** 2)
+
+
+def hand_targets(keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (L, 3) and closed state (L,) of one hand at normalised ``times`` from keyframes.
+
+    keyframes : list of (time in [0, 1], position (3,), closed) sorted by time, the first at 0.
+    Between two keyframes the hand follows a minimum-jerk segment; the closed state switches when
+    a keyframe is reached.
+    """
+    kt = np.array([k[0] for k in keyframes])
+    kp = np.array([k[1] for k in keyframes])
+    kc = np.array([k[2] for k in keyframes], dtype=float)
+    seg = np.clip(np.searchsorted(kt, times, side="right") - 1, 0, len(kt) - 1)
+    nxt = np.clip(seg + 1, 0, len(kt) - 1)
+    span = np.where(nxt > seg, kt[nxt] - kt[seg], 1.0)
+    s = minimum_jerk((times - kt[seg]) / span)
+    pos = kp[seg] + s[:, None] * (kp[nxt] - kp[seg])
+    return pos, kc[seg]
+
+
+class InverseKinematics:
+    """Damped least-squares differential IK of all hands with a null-space pull to a preferred posture."""
+
+    def __init__(self, robot, damping: float = 1e-4, posture_gain: float = 0.05):
+        self.robot = robot
+        self.damping = damping
+        self.posture_gain = posture_gain
+
+    def step(self, theta, target, preferred, gain: float = 1.0):
+        """One damped least-squares step toward ``target`` with the null space pulled to ``preferred``.
+
+        Joints that would cross a limit are clamped there and removed from the step, which is then
+        recomputed for the others (a clamping IK), so the hands keep tracking along the limits.
+        """
+        x, J = self.robot.hands_and_jacobian_unchecked(theta)
+        err = gain * (target - x)
+        free = np.ones(len(theta), dtype=bool)
+        lo, hi = self.robot.lower, self.robot.upper
+        for _ in range(len(theta)):
+            Jf = J[:, free]
+            Jpinv = Jf.T @ np.linalg.inv(Jf @ Jf.T + self.damping * np.eye(len(x)))
+            null = np.eye(Jf.shape[1]) - Jpinv @ Jf
+            dq = np.zeros(len(theta))
+            dq[free] = Jpinv @ err + null @ (self.posture_gain * (preferred - theta)[free])
+            new = theta + dq
+            over = free & ((new < lo) | (new > hi))
+            if not over.any():
+                break
+            free &= ~over
+            clamped = np.clip(new, lo, hi)
+            err = err - J[:, over] @ (clamped[over] - theta[over])
+            theta = np.where(over, clamped, theta)
+        return np.clip(theta + np.where(free, dq, 0.0), lo, hi), x
+
+    def solve(self, theta, target, preferred, iterations: int = 300, tol: float = 1e-5):
+        """Converge to ``target`` from ``theta``; returns (θ, residual norm in metres)."""
+        for _ in range(iterations):
+            theta, x = self.step(theta, target, preferred)
+            if np.linalg.norm(target - x) < tol:
+                break
+        x = self.robot.hands(theta)
+        return theta, float(np.linalg.norm(target - x))
+
+
+def _warp(rng, strength: float):
+    a = rng.uniform(-strength, strength)
+    return lambda tau: tau + a * np.sin(2 * np.pi * tau) / (2 * np.pi)
+
+
+def object_design(n: int, rng: np.random.Generator) -> np.ndarray:
+    """Where an expert teacher puts the object in n demonstrations, in units of the scene's spread.
+
+    The paper notes that an expert teacher "explores as much as possible the variations allowed by
+    the task": the positions cover the spread evenly, one at the centre when n is odd and the others
+    on a circle of radius 0.9 at equal angles (random phase), each with a small jitter. (n, 3), the
+    third coordinate (height) uniform in [−1, 1].
+    """
+    k = n - (n % 2)
+    phase = rng.uniform(0, 2 * np.pi)
+    angles = phase + 2 * np.pi * np.arange(k) / max(k, 1)
+    ring = 0.9 * np.column_stack([np.cos(angles), np.sin(angles)])
+    points = ring if n % 2 == 0 else np.vstack([np.zeros((1, 2)), ring])
+    points = points + rng.uniform(-0.1, 0.1, points.shape)
+    return np.column_stack([points[rng.permutation(n)], rng.uniform(-1, 1, n)])
+
+
+def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=None, rate: float = RATE, object_offset=None):
+    """One demonstration of ``scene``.
+
+    Returns (t (L,), theta (L, n_joints), h (L, n_hands), o (3 n_hands,), target (L, 3 n_hands)):
+    the recording and the hand positions the teacher aimed at.
+
+    The scene is the parsed task file (see ``tasks/*/scene.toml``).
+    """
+    obj = scene["object"]
+    centre = np.array(obj["position"], float)
+    if object_position is None:
+        unit = rng.uniform(-1, 1, 3) if object_offset is None else np.asarray(object_offset, float)
+        centre = centre + unit * np.array(obj.get("spread", [0, 0, 0]), float)
+    else:
+        centre = np.asarray(object_position, float)
+
+    hands = robot.hand_names
+    o = grasp_points(scene, centre, robot)
+    teacher = scene.get("teacher", {})
+    duration = float(scene.get("duration", 4.0)) * (1 + rng.uniform(-1, 1) * teacher.get("duration_spread", 0.15))
+    L = int(round(duration * rate)) + 1
+    t = np.arange(L) / rate
+    warp = _warp(rng, teacher.get("warp", 0.5))
+    tau = warp(t / t[-1])
+    start_spread = np.array(scene["start"].get("spread", [0.0, 0.0, 0.0]), float)
+    jitter = teacher.get("time_jitter", 0.03)
+    targets, closed = [], []
+    for k, hand in enumerate(hands):
+        start = np.array(scene["start"][hand], float) + rng.uniform(-1, 1, 3) * start_spread
+        frames = [(0.0, start, False)]
+        for kf in scene.get("keyframes", []):
+            if kf["hand"] != hand:
+                continue
+            base = o[3 * k: 3 * k + 3] if kf.get("frame", "object") == "object" else np.zeros(3)
+            time = float(kf["time"]) + rng.uniform(-jitter, jitter)
+            frames.append((min(max(time, frames[-1][0] + 0.02), 1.0), base + np.array(kf["position"], float), bool(kf.get("closed", False))))
+        if frames[-1][0] < 1.0:
+            frames.append((1.0, frames[-1][1], frames[-1][2]))
+        pos, cl = hand_targets(frames, tau)
+        targets.append(pos)
+        closed.append(cl)
+    target = np.concatenate(targets, axis=1)
+    h = np.column_stack(closed)
+    # redundancy resolution: a preferred posture per demonstration
+    preferred = robot.rest.copy()
+    pref = teacher.get("posture", {})
+    for i, name in enumerate(robot.joint_names):
+        if name in pref:
+            lo, hi = pref[name]
+            preferred[i] = rng.uniform(lo, hi)
+    ik = InverseKinematics(robot)
+    theta, _ = ik.solve(np.clip(preferred, robot.lower, robot.upper), target[0], preferred)
+    thetas = np.empty((L, robot.n_joints))
+    for i in range(L):
+        for _ in range(2):
+            theta, _ = ik.step(theta, target[i], preferred)
+        thetas[i] = theta
+    thetas += rng.normal(0.0, teacher.get("encoder_noise", ENCODER_NOISE), thetas.shape)
+    return t, thetas, h, o, target
+
+
+def teach(scene: dict, robot, n: int | None = None, seed: int | None = None, T: int = 100, progress: bool = False) -> DemoSet:
+    """n synthetic kinesthetic demonstrations of a scene, resampled to T steps (deterministic for a seed)."""
+    n = int(scene.get("n_demos", 4) if n is None else n)
+    seed = int(scene.get("seed", 0) if seed is None else seed)
+    rng = np.random.default_rng(seed)
+    recordings, objects = [], []
+    design = object_design(n, rng)
+    iterator = range(n)
+    if progress:
+        from tqdm import tqdm
+        iterator = tqdm(iterator, desc=f"teaching {scene.get('name', 'task')}", unit="demo")
+    for k in iterator:
+        t, theta, h, o, _ = demonstrate(scene, robot, rng, object_offset=design[k])
+        recordings.append((t, theta, h))
+        objects.append(o)
+    meta = {"task": scene.get("name", ""), "teacher": "pbdqp.teach", "seed": seed, "rate_hz": RATE}
+    return DemoSet.from_recordings(recordings, np.array(objects), robot, T=T, meta=meta)
+
+
+def mirror_map(robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The left/right mirror y → −y of a robot whose joints and hands are named ``r_*`` / ``l_*``.
+
+    Returns (joint permutation, joint signs, hand permutation): mirrored θ = signs × θ[perm]; roll
+    and yaw joints (about z and x) change sign, pitch joints (about y) keep it.
+    """
+    def swap(name):
+        return "l_" + name[2:] if name.startswith("r_") else "r_" + name[2:] if name.startswith("l_") else name
+
+    try:
+        perm = np.array([robot.joint_names.index(swap(n)) for n in robot.joint_names])
+        hands = np.array([robot.hand_names.index(swap(n)) for n in robot.hand_names])
+    except ValueError:
+        raise ValueError("mirroring needs joints and hands named r_* / l_* in pairs") from None
+    signs = np.array([-1.0 if ("roll" in n or "yaw" in n) else 1.0 for n in robot.joint_names])
+    return perm, signs, hands
+
+
+def mirror_demos(demos: DemoSet, robot) -> DemoSet:
+    """The mirror image (y → −y, right ↔ left) of a DemoSet."""
+    perm, signs, hands = mirror_map(robot)
+    cols = np.concatenate([np.arange(3 * k, 3 * k + 3) for k in hands])
+    flip = np.tile([1.0, -1.0, 1.0], robot.n_hands)
+    theta = demos.theta[:, :, perm] * signs
+    x = demos.x[:, :, cols] * flip
+    return demos.replace(theta=theta, x=x, h=demos.h[:, :, hands], objects=demos.objects[:, cols] * flip,
+                         meta=dict(demos.meta, mirrored=True))
+
+
+def teach_task(name: str, robot, root=None, progress: bool = False, save: bool = True) -> DemoSet:
+    """Generate a task's demonstrations with the synthetic teacher and (by default) save them.
+
+    A scene with ``mirror_of = "other"`` records the mirror image of the other task's demonstrations.
+    """
+    from .teacher import mirror_demos, teach
+
+    task = load(name, root)
+    source = task.scene.get("mirror_of")
+    if source:
+        demos = mirror_demos(teach(load(source, root).scene, robot, progress=progress), robot)
+        demos = demos.replace(meta=dict(demos.meta, task=name, mirror_of=source))
+    else:
+        demos = teach(task.scene, robot, progress=progress)
+    if save:
+        demos.save(task.demos_path)
+    return demos

@@ -1,0 +1,1 @@
+"""Shared plumbing: input checks, ``.npz`` + JSON files, the shipped data folders."""

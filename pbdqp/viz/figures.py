@@ -1,0 +1,155 @@
+"""Figures in the spirit of the paper (Figs. 4–6, 8–13); each function returns a matplotlib Figure.
+
+All functions work headless (the Agg backend is selected when no display is set).
+"""
+
+from __future__ import annotations
+
+import os
+
+import matplotlib
+
+if not os.environ.get("DISPLAY"):
+    matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Ellipse  # noqa: E402
+
+NAMES = {"theta": "θ (joint angles)", "x": "x (hand paths)", "y": "y (hand–object vectors)"}
+
+
+def _ellipse(mean, cov, **kw):
+    w, V = np.linalg.eigh(cov)
+    w = np.sqrt(np.maximum(w, 0))
+    angle = np.degrees(np.arctan2(V[1, 1], V[0, 1]))
+    return Ellipse(mean, 2 * w[1], 2 * w[0], angle=angle, **kw)
+
+
+def latent_trajectories(skill, name: str = "y", dims=(0, 1)):
+    """Fig. 4: demonstrations in the latent space over time, the GMM components as ellipses in the
+    (t, ξ_i) planes and the GMR mean ± one standard deviation."""
+    model = skill.models[name]
+    D = model.n_latent
+    fig, axes = plt.subplots(1, max(1, min(len(dims), D)), figsize=(5 * max(1, min(len(dims), D)), 3.5), squeeze=False)
+    if D == 0:
+        axes[0, 0].set_title(f"{NAMES[name]}: constant, no latent dimension")
+        return fig
+    demos = getattr(skill.demos, name)
+    xi = model.pca.project(demos)
+    ref = skill.reference(name)
+    for ax, d in zip(axes[0], [d for d in dims if d < D]):
+        for k in range(xi.shape[0]):
+            ax.plot(skill.t, xi[k, :, d], color="0.6", lw=0.8)
+        g = model.gmm
+        for k in range(g.n_components):
+            idx = [0, d + 1]
+            ax.add_patch(_ellipse(g.means[k, idx], g.covariances[k][np.ix_(idx, idx)], facecolor="tab:blue", alpha=0.25, edgecolor="tab:blue"))
+        m = ref.latent_mean[:, d]
+        s = np.sqrt(ref.latent_cov[:, d, d])
+        ax.fill_between(skill.t, m - s, m + s, color="tab:red", alpha=0.3, label="GMR ± σ")
+        ax.plot(skill.t, m, color="tab:red", lw=2, label="GMR mean")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(f"ξ_{d + 1}")
+        ax.set_title(f"{NAMES[name]}, K = {g.n_components}")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _finish(fig, ax, xlabel, ylabel):
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def pca_eigenvalues(skill, variance: float | None = None):
+    """Fig. 5: cumulative PCA eigenvalues per variable set, with the point of the retained dimension."""
+    variance = skill.settings.get("variance", 0.98) if variance is None else variance
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for name, style in zip(("theta", "x", "y"), ("-", "--", "-.")):
+        pca = skill.models[name].pca
+        k = np.arange(1, len(pca.explained) + 1)
+        ax.plot(k, pca.explained, style, marker=".", label=NAMES[name])
+        D = pca.n_components
+        if D:
+            ax.plot([D], [pca.explained[D - 1]], "o", color="k")
+    ax.axhline(variance, color="0.5", lw=0.8)
+    return _finish(fig, ax, "number of components", "cumulative variance")
+
+
+def bic_curves(skill):
+    """Fig. 6: the BIC score against K for each variable set (and h), the minimum marked."""
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    curves = {name: skill.models[name].bic_scores for name in ("theta", "x", "y")}
+    curves["h"] = skill.h_bic_scores
+    for (name, scores), style in zip(curves.items(), ("-", "--", "-.", ":")):
+        if not scores:
+            continue
+        K = sorted(scores)
+        ax.plot(K, [scores[k] for k in K], style, marker=".", label=NAMES.get(name, "h (hands)"))
+        best = min(scores, key=scores.get)
+        ax.plot([best], [scores[best]], "o", color="k")
+    return _finish(fig, ax, "K", "S_BIC")
+
+
+def paper_view(points):
+    """(x1, x2) = (−y, x) in mm, the paper's top view, for points (..., 3) in metres."""
+    points = np.asarray(points)
+    return -points[..., 1] * 1000, points[..., 0] * 1000
+
+
+def hand_paths(skill, robot, reproductions, hands=None):
+    """Figs. 8, 10, 12: reproduced vs generalised hand paths in the paper's top view, with the object
+    and start positions (legend of Fig. 7)."""
+    reproductions = list(reproductions if isinstance(reproductions, (list, tuple)) else [reproductions])
+    hands = range(robot.n_hands) if hands is None else hands
+    fig, ax = plt.subplots(figsize=(5, 5))
+    xhat = skill.reference("x").mean
+    theta_hat = robot.hands(skill.reference("theta").mean)
+    for k in hands:
+        sl = slice(3 * k, 3 * k + 3)
+        for i, rep in enumerate(reproductions):
+            first = k == 0 and i == 0
+            ax.plot(*paper_view(rep.x[:, sl]), "-", color="k", lw=1.5, label="reproduced" if first else None)
+            ax.plot(*paper_view(rep.object_position[sl]), "o", color="tab:orange", ms=8, label="object o" if first else None)
+            ax.plot(*paper_view(rep.x[0, sl]), "x", color="k", ms=8, label="start" if first else None)
+        ax.plot(*paper_view(xhat[:, sl]), "--", color="tab:blue", label="generalised x̂" if k == 0 else None)
+        ax.plot(*paper_view(theta_hat[:, sl]), ":", color="tab:green", label="from θ̂" if k == 0 else None)
+    ax.set_xlabel("x1 = −y [mm]")
+    ax.set_ylabel("x2 = x [mm]")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="best", framealpha=0.6)
+    fig.tight_layout()
+    return fig
+
+
+def plot_cost_map(xs, ys, H, title="mean H", positions=None):
+    """Figs. 9, 11, 13: the mean H over object positions (grid xs × ys, metres) in the paper's view."""
+    fig, ax = plt.subplots(figsize=(5, 4.5))
+    X1, X2 = -np.asarray(ys) * 1000, np.asarray(xs) * 1000
+    mesh = ax.pcolormesh(X1, X2, np.log10(np.asarray(H)), shading="auto", cmap="viridis_r")  # rows: x (vertical)
+    fig.colorbar(mesh, ax=ax, label="log10 mean H")
+    if positions is not None:
+        p = np.asarray(positions)
+        ax.plot(-p[:, 1] * 1000, p[:, 0] * 1000, "w+", ms=10)
+    ax.set_xlabel("x1 = −y [mm]")
+    ax.set_ylabel("x2 = x [mm]")
+    ax.set_title(title)
+    ax.set_aspect("equal")
+    fig.tight_layout()
+    return fig
+
+
+def plot_selection_map(xs, ys, left_better):
+    """Fig. 13 (bottom right): where the left-arm skill gives the lower H (black)."""
+    fig, ax = plt.subplots(figsize=(5, 4.5))
+    ax.pcolormesh(-np.asarray(ys) * 1000, np.asarray(xs) * 1000, np.asarray(left_better, float), shading="auto", cmap="gray_r", vmin=0, vmax=1)
+    ax.axvline(0.0, color="tab:red", lw=0.8)
+    ax.set_xlabel("x1 = −y [mm]")
+    ax.set_ylabel("x2 = x [mm]")
+    ax.set_title("black: H_left < H_right")
+    ax.set_aspect("equal")
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,74 @@
+"""The batched rollout equals per-context reproductions (with and without active limits)."""
+
+import numpy as np
+import pytest
+
+from pbdqp import learn, reproduce
+from pbdqp.qp import JointLimits
+from pbdqp.control.batch import reproduce_batch
+from pbdqp.scenes import grasp_points, load
+
+
+@pytest.fixture(scope="module")
+def bucket():
+    task = load("bucket")
+    return task, learn(task.demos)
+
+
+def contexts(task, robot, n, rng):
+    centre = np.array(task.scene["object"]["position"])
+    positions = centre + rng.uniform(-1, 1, (n, 3)) * [0.04, 0.04, 0.0]
+    return np.array([grasp_points(task.scene, p, robot) for p in positions])
+
+
+@pytest.mark.parametrize("space", ["latent", "joint"])
+def test_batch_equals_per_context(bucket, hoap2, rng, space):
+    task, skill = bucket
+    O = contexts(task, hoap2, 12, rng)
+    batch = reproduce_batch(skill, hoap2, O, space=space)
+    assert batch.theta.shape == (12, 100, 9) and batch.H.shape == (12, 100)
+    for b, o in enumerate(O):
+        one = reproduce(skill, hoap2, o, space=space, engine="python")  # pinocchio, step by step
+        np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-9)
+        np.testing.assert_allclose(batch.x[b], one.x, atol=1e-9)
+        np.testing.assert_allclose(batch.H[b], one.H, rtol=1e-7, atol=1e-9)
+    np.testing.assert_array_equal(batch.h, one.h)
+
+
+@pytest.mark.parametrize("space", ["latent", "joint"])
+def test_batch_with_active_limits_equals_per_context_qp(bucket, hoap2, rng, space):
+    task, skill = bucket
+    O = contexts(task, hoap2, 8, rng)
+    free = reproduce_batch(skill, hoap2, O, space=space)
+    lower, upper = hoap2.lower.copy(), hoap2.upper.copy()
+    j = int(np.argmax(free.theta.max(axis=(0, 1)) - free.theta.min(axis=(0, 1))))  # the most used joint
+    upper[j] = np.percentile(free.theta[:, :, j], 70)
+    limits = [JointLimits(lower=lower, upper=upper)]
+    batch = reproduce_batch(skill, hoap2, O, solver="daqp", space=space, constraints=limits)
+    assert batch.n_constrained.sum() > 0
+    assert np.all(batch.theta[:, :, j] <= upper[j] + 1e-7)
+    for b, o in enumerate(O):
+        one = reproduce(skill, hoap2, o, solver="daqp", space=space, constraints=limits)
+        np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-6)
+
+
+def test_batch_bad_shapes(bucket, hoap2):
+    task, skill = bucket
+    with pytest.raises(ValueError, match="object_positions must be"):
+        reproduce_batch(skill, hoap2, np.zeros((4, 5)))
+    with pytest.raises(ValueError, match="analytic solver handles no constraints"):
+        reproduce_batch(skill, hoap2, np.zeros((4, 3)), constraints=[JointLimits()])
+
+
+@pytest.mark.parametrize("space", ["latent", "joint"])
+def test_numba_engine_equals_numpy_engine(bucket, hoap2, rng, space):
+    task, skill = bucket
+    O = contexts(task, hoap2, 40, rng)
+    a = reproduce_batch(skill, hoap2, O, space=space, engine="numba")
+    b = reproduce_batch(skill, hoap2, O, space=space, engine="numpy")
+    np.testing.assert_allclose(a.theta, b.theta, atol=1e-9)
+    np.testing.assert_allclose(a.H, b.H, rtol=1e-7, atol=1e-9)
+    with pytest.raises(ValueError, match="unconstrained rollouts only"):
+        reproduce_batch(skill, hoap2, O, solver="daqp", constraints=[JointLimits()], engine="numba")
+    with pytest.raises(ValueError, match="engine must be"):
+        reproduce_batch(skill, hoap2, O, engine="cuda")

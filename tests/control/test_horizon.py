@@ -1,0 +1,89 @@
+"""Whole-horizon optimisation: casadi kinematics against pinocchio, and never worse than greedy."""
+
+import numpy as np
+import pytest
+
+from pbdqp import casadi_kinematics, learn, optimize_trajectory, reproduce
+from pbdqp.qp import Constraint, HalfSpace, JointLimits, LinearInequality, VelocityLimits
+from pbdqp.scenes import grasp_points, load
+
+
+@pytest.fixture(scope="module")
+def skills():
+    return {name: (load(name), learn(load(name).demos)) for name in ("chess", "bucket", "sugar_right")}
+
+
+@pytest.mark.parametrize("name", ["chess", "bucket", "sugar_right"])
+def test_horizon_never_worse_than_greedy(skills, hoap2, name):
+    task, skill = skills[name]
+    for k, p in enumerate(task.scene["test"]["positions"]):
+        o = grasp_points(task.scene, p, hoap2)
+        methods = ("qp", "nlp") if k == 0 else ("qp",)
+        for method in methods:
+            rep = optimize_trajectory(skill, hoap2, o, method=method, space="joint")
+            greedy = reproduce(skill, hoap2, o, space="joint")
+            H_greedy = greedy.H[1:].sum()
+            assert rep.stats["H_greedy"] == pytest.approx(H_greedy, rel=1e-9)
+            assert rep.stats["objective"] <= rep.stats["objective_greedy"] * (1 + 1e-9)
+            assert rep.H[1:].sum() <= H_greedy * (1 + 1e-6) + 1e-9, (name, p, method)
+            assert rep.theta.shape == greedy.theta.shape and np.all(np.isfinite(rep.H))
+
+
+@pytest.mark.parametrize("method", ["qp", "nlp"])
+def test_horizon_with_active_limits_is_strictly_better(skills, hoap2, method):
+    task, skill = skills["chess"]
+    o = grasp_points(task.scene, task.scene["test"]["positions"][1], hoap2)
+    free = reproduce(skill, hoap2, o, space="joint")
+    lower, upper = hoap2.lower.copy(), hoap2.upper.copy()
+    upper[4] = np.percentile(free.theta[:, 4], 60)  # the right elbow may not bend as demonstrated
+    constraints = [JointLimits(lower=lower, upper=upper), VelocityLimits(2.0)]
+    greedy = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=constraints)
+    rep = optimize_trajectory(skill, hoap2, o, method=method, space="joint", constraints=constraints)
+    assert np.all(rep.theta <= upper + 1e-7) and np.all(rep.theta >= lower - 1e-7)
+    assert np.all(np.abs(np.diff(rep.theta, axis=0)) <= 2.0 * (skill.t[1] - skill.t[0]) + 1e-7)
+    assert rep.H[1:].sum() < 0.95 * greedy.H[1:].sum()
+
+
+def test_horizon_half_space(skills, hoap2):
+    task, skill = skills["chess"]
+    o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
+    free = reproduce(skill, hoap2, o, space="joint")
+    height = free.x[:, 2].min() + 0.003
+    table = [HalfSpace("r_hand", [0, 0, 1], height), VelocityLimits(1.0)]
+    rep = optimize_trajectory(skill, hoap2, o, method="nlp", space="joint", constraints=table)
+    assert rep.x[1:, 2].min() >= height - 1e-5  # exact kinematics: the plane holds at every step (ipopt tolerance)
+    greedy = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=table)
+    assert rep.H[1:].sum() < greedy.H[1:].sum()
+
+
+class TorsoCap(Constraint):
+    """A user's own posture constraint: torso pitch ≤ cap (rows in u at the state's θ)."""
+
+    name = "TorsoCap"
+
+    def __init__(self, cap):
+        self.cap = cap
+
+    def inequalities(self, state):
+        return state.S[:1], np.array([self.cap - state.theta[0]])
+
+
+@pytest.mark.parametrize("method", ["qp", "nlp"])
+def test_a_users_own_constraints_reach_the_horizon(skills, hoap2, method):
+    task, skill = skills["chess"]
+    o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
+    free = reproduce(skill, hoap2, o, space="joint")
+    cap = free.theta[:, 0].max() - 0.05  # below the torso bend the free motion uses
+    step = 0.004  # |Δθ_elbow| per step, as a LinearInequality on u (a bound on the step)
+    G = np.zeros((2, 9))
+    G[0, 4], G[1, 4] = 1.0, -1.0
+    constraints = [TorsoCap(cap), LinearInequality(G, [step, step])]
+    rep = optimize_trajectory(skill, hoap2, o, method=method, space="joint", constraints=constraints)
+    assert rep.theta[1:, 0].max() <= cap + 1e-6
+    assert np.abs(np.diff(rep.theta[:, 4])).max() <= step + 1e-6
+
+
+def test_bad_method(skills, hoap2):
+    task, skill = skills["chess"]
+    with pytest.raises(ValueError, match="method must be one of"):
+        optimize_trajectory(skill, hoap2, [0.1, -0.08, -0.05], method="magic")

@@ -1,0 +1,63 @@
+"""Every path that computes hand positions — demonstrations (x by FK), reproduce (compiled and Python
+steps), reproduce_batch (both engines), optimize_trajectory — gives x = pinocchio's FK of its θ to
+1e-10, on robots with negative and unaligned axes, prismatic and locked joints, and two hands."""
+
+import numpy as np
+import pytest
+
+import urdfs
+from pbdqp import DemoSet, Robot, learn, optimize_trajectory, reproduce, reproduce_batch
+
+
+def pinocchio_hands(robot, thetas):
+    return np.array([robot.hands(th) for th in np.asarray(thetas).reshape(-1, robot.n_joints)]).reshape(
+        np.shape(thetas)[:-1] + (3 * robot.n_hands,))
+
+
+def synthetic_demos(robot, rng, n=5, samples=200, T=30):
+    """Smooth joint trajectories inside the limits around the middle of the range; a hand closes mid-way."""
+    mid, span = (robot.lower + robot.upper) / 2, (robot.upper - robot.lower)
+    recordings, objects = [], []
+    for _ in range(n):
+        t = np.linspace(0.0, 1.0, samples)
+        amp = rng.uniform(0.05, 0.15, robot.n_joints) * span
+        phase = rng.uniform(0, np.pi, robot.n_joints)
+        theta = mid + amp * np.sin(np.pi * t[:, None] + phase) * t[:, None]
+        h = np.zeros((samples, robot.n_hands))
+        h[samples // 3: 2 * samples // 3] = 1.0
+        recordings.append((t, theta, h))
+        objects.append(robot.hands(theta[samples // 2]) + rng.normal(0, 0.005, 3 * robot.n_hands))
+    return DemoSet.from_recordings(recordings, np.array(objects), robot, T=T)
+
+
+@pytest.fixture(scope="module", params=list(urdfs.ROBOTS))
+def case(request, tmp_path_factory):
+    path, joints, hands = urdfs.write(request.param, tmp_path_factory.mktemp("robots"))
+    robot = Robot.from_urdf(path, joints=joints, hands=hands)
+    rng = np.random.default_rng(3)
+    demos = synthetic_demos(robot, rng)
+    return robot, demos, learn(demos)
+
+
+def test_demonstrations_x_is_pinocchio_fk(case):
+    robot, demos, _ = case
+    np.testing.assert_allclose(demos.x, pinocchio_hands(robot, demos.theta), atol=1e-10)
+
+
+@pytest.mark.parametrize("space", ["latent", "joint"])
+def test_reproductions_x_is_pinocchio_fk(case, space):
+    robot, demos, skill = case
+    o = demos.objects[0]
+    for engine in ("auto", "python"):
+        rep = reproduce(skill, robot, o, space=space, engine=engine)
+        np.testing.assert_allclose(rep.x, pinocchio_hands(robot, rep.theta), atol=1e-10)
+    O = demos.objects[:3]
+    for engine in ("numba", "numpy"):
+        batch = reproduce_batch(skill, robot, O, space=space, engine=engine)
+        np.testing.assert_allclose(batch.x, pinocchio_hands(robot, batch.theta), atol=1e-10)
+
+
+def test_horizon_x_is_pinocchio_fk(case):
+    robot, demos, skill = case
+    rep = optimize_trajectory(skill, robot, demos.objects[1], method="qp", iterations=3)
+    np.testing.assert_allclose(rep.x, pinocchio_hands(robot, rep.theta), atol=1e-10)

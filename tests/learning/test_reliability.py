@@ -1,0 +1,117 @@
+"""Reliability: bad demonstrations, degenerate statistics, stressed controller, damaged files."""
+
+import os
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from pbdqp import GMM, DemoSet, Skill, learn, precision, reproduce
+from pbdqp.control.metric import MAX_PRECISION
+from pbdqp.qp import JointLimits, LinearInequality
+from pbdqp.scenes import grasp_points, load
+
+# ---------------------------------------------------------------- property-based: learn on random data
+
+
+@st.composite
+def demo_sets(draw):
+    """Random, often broken, demonstration sets of small size."""
+    n = draw(st.integers(1, 4))
+    T = draw(st.integers(1, 12))
+    d_theta = draw(st.integers(1, 4))
+    n_hands = draw(st.integers(1, 2))
+    seed = draw(st.integers(0, 2 ** 16))
+    rng = np.random.default_rng(seed)
+    scale = draw(st.sampled_from([1e-3, 1.0, 1e3]))  # mm vs m vs km
+    t = np.linspace(0, draw(st.floats(0.1, 5.0)), T)
+    theta = np.cumsum(rng.normal(size=(n, T, d_theta)), axis=1) * 0.1
+    x = np.cumsum(rng.normal(size=(n, T, 3 * n_hands)), axis=1) * 0.01 * scale
+    h = (rng.random((n, T, n_hands)) > 0.5).astype(float)
+    objects = rng.normal(size=(n, 3 * n_hands)) * scale
+    defect = draw(st.sampled_from(["none", "nan", "inf", "constant_theta", "constant_x", "duplicate", "h_never_changes",
+                                   "rank_deficient", "h_outside", "ragged"]))
+    if defect == "nan":
+        theta[rng.integers(n), rng.integers(T), 0] = np.nan
+    elif defect == "inf":
+        x[0, 0, 0] = np.inf
+    elif defect == "constant_theta":
+        theta[:] = 0.3
+    elif defect == "constant_x":
+        x[:] = x[0, 0]
+    elif defect == "duplicate" and n >= 2:
+        theta[1], x[1], h[1], objects[1] = theta[0], x[0], h[0], objects[0]
+    elif defect == "h_never_changes":
+        h[:] = 1.0
+    elif defect == "rank_deficient":
+        theta[:, :, :] = theta[:, :, :1]
+    elif defect == "h_outside":
+        h[0, 0, 0] = 0.5
+    elif defect == "ragged":
+        x = x[:, :-1] if T > 1 else x[:, :, :2]
+    return t, theta, x, h, objects
+
+
+@pytest.fixture(scope="module")
+def chess():
+    task = load("chess")
+    return task, learn(task.demos)
+
+
+class Boom:
+    def __reduce__(self):
+        return (os.system, ("echo pwned > pwned.txt",))
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True, database=None)
+@given(demo_sets())
+def test_learn_succeeds_or_names_the_problem(data):
+    t, theta, x, h, objects = data
+    originals = [a.copy() for a in data]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning storms
+        try:
+            demos = DemoSet(t=t, theta=theta, x=x, h=h, objects=objects)
+            skill = learn(demos, max_components=3)
+        except ValueError as exc:
+            message = str(exc)
+            assert any(word in message for word in (
+                "NaN", "infinite", "at least 2", "shape", "only 0", "increasing", "more than the data supports",
+                "dimensions")), message
+            return
+        finally:
+            for a, b in zip(originals, data):  # nothing the user gave is modified
+                np.testing.assert_array_equal(a, b)
+    for name in ("theta", "x", "y"):
+        ref = skill.reference(name)
+        assert np.all(np.isfinite(ref.mean)) and np.all(np.isfinite(ref.cov))
+        if ref.latent_cov.shape[1]:
+            assert np.all(np.linalg.eigvalsh(ref.latent_cov) > 0)
+    assert np.all(np.isfinite(skill.hands())) and np.all((skill.hands() >= 0) & (skill.hands() <= 1))
+
+
+def test_collapsing_component_is_reseeded(rng):
+    X = np.vstack([rng.normal(size=(200, 2)), [[50.0, 50.0]]])  # one far outlier
+    g = GMM.fit(X, 4, reg=1e-9)
+    assert np.all(np.isfinite(g.covariances)) and np.all(np.linalg.eigvalsh(g.covariances) > 0)
+    assert np.all(g.priors > 0)
+
+
+def test_gmr_outside_the_demonstrated_times(rng):
+    skill = learn(load("chess").demos)
+    t = np.array([-10.0, -1.0, skill.t[-1] + 1.0, skill.t[-1] + 100.0])
+    for name in ("theta", "x", "y"):
+        ref = skill.models[name].reference(t)
+        assert np.all(np.isfinite(ref.latent_mean)) and np.all(np.linalg.eigvalsh(ref.latent_cov) > 0)
+    assert np.all(np.isfinite(skill.hands(t)))
+
+
+def test_precision_is_bounded():
+    cov = np.diag([1.0, 1e-14, 0.0])
+    W = precision(cov)
+    assert np.all(np.isfinite(W))
+    assert np.linalg.eigvalsh(W).max() <= MAX_PRECISION * (1 + 1e-12)
+    np.testing.assert_allclose(W[0, 0], 1.0)

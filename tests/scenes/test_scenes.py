@@ -1,0 +1,127 @@
+"""The three experiments end to end (paper VII): teacher, Chess, Bucket, Sugar, maps, the command line."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pbdqp import learn, reproduce
+from pbdqp.scenes.evaluate import outcome
+from pbdqp.scenes.maps import boundary_y, cost_map, selection
+from pbdqp.scenes.report import constraint_ratios
+from pbdqp.scenes import available, grasp_points, load
+from pbdqp.scenes.teacher import demonstrate, mirror_demos, teach
+
+
+@pytest.fixture(scope="module")
+def skills():
+    return {name: (load(name), learn(load(name).demos)) for name in ("chess", "bucket", "sugar_right", "sugar_left")}
+
+
+def inside(task, p):
+    centre = np.array(task.scene["object"]["position"])
+    spread = np.array(task.scene["object"]["spread"])
+    return np.all(np.abs(np.array(p) - centre) <= spread + 1e-12)
+
+
+def outcomes(task, skill, robot, positions):
+    return [outcome(reproduce(skill, robot, grasp_points(task.scene, p, robot), space="joint"), task.scene, robot)
+            for p in positions]
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_tasks_are_found():
+    assert {"chess", "bucket", "sugar_left", "sugar_right"} <= set(available())
+    with pytest.raises(ValueError, match="unknown task 'dance'; known tasks: .*chess"):
+        load("dance")
+
+
+def test_teacher_is_deterministic_and_tracks_its_keyframes(hoap2):
+    scene = load("chess").scene
+    a = teach(scene, hoap2, n=2, seed=3, T=40)
+    b = teach(scene, hoap2, n=2, seed=3, T=40)
+    np.testing.assert_array_equal(a.theta, b.theta)
+    c = teach(scene, hoap2, n=2, seed=4, T=40)
+    assert not np.allclose(a.theta, c.theta)
+    t, theta, h, o, target = demonstrate(scene, hoap2, np.random.default_rng(0))
+    assert np.allclose(np.diff(t), 1e-3)  # recorded at 1 kHz
+    x = hoap2.hands(theta)
+    assert np.linalg.norm(x - target, axis=1).max() < 3e-3  # tracking error, noise included
+    closed = np.flatnonzero(h[:, 0])
+    grasp = closed[0]
+    assert np.linalg.norm(x[grasp, :3] - o[:3]) < 3e-3  # the hand closes at the piece
+    assert h[:, 1].max() == 0  # the left hand never closes
+
+
+def test_saved_demonstrations_have_the_papers_sizes():
+    sizes = {name: load(name).demos.theta.shape for name in ("chess", "bucket", "sugar_left", "sugar_right")}
+    assert sizes == {"chess": (7, 100, 9), "bucket": (7, 100, 9), "sugar_left": (4, 100, 9), "sugar_right": (4, 100, 9)}
+
+
+def test_sugar_left_is_the_mirror_of_sugar_right(hoap2):
+    right, left = load("sugar_right").demos, load("sugar_left").demos
+    mirrored = mirror_demos(right, hoap2)
+    np.testing.assert_allclose(left.theta, mirrored.theta)
+    np.testing.assert_allclose(left.x[:, :, 4], -right.x[:, :, 1])  # left hand y = − right hand y
+
+
+def test_chess_grasps_and_moves_the_piece_two_squares(skills, hoap2):
+    task, skill = skills["chess"]
+    positions = [p for p in task.scene["test"]["positions"] if inside(task, p)]
+    assert len(positions) >= 3
+    for p, res in zip(positions, outcomes(task, skill, hoap2, positions)):
+        assert res["grasp_distance"]["r_hand"] <= 0.01, (p, res)
+        moved = np.array(res["object_final"]["r_hand"]) - np.array(p)
+        assert abs(moved[0] - 0.08) <= 0.01 and np.linalg.norm(moved[1:]) <= 0.01, (p, moved)
+
+
+def test_bucket_grasped_with_both_hands_and_brought_to_the_goal(skills, hoap2):
+    task, skill = skills["bucket"]
+    positions = [p for p in task.scene["test"]["positions"] if inside(task, p)]
+    assert len(positions) >= 3
+    for p, res in zip(positions, outcomes(task, skill, hoap2, positions)):
+        assert max(res["grasp_distance"].values()) <= 0.01, (p, res)
+        assert max(res["goal_distance"].values()) <= 0.01, (p, res)
+
+
+def test_sugar_reaches_the_mouth(skills, hoap2):
+    for name in ("sugar_right", "sugar_left"):
+        task, skill = skills[name]
+        positions = [p for p in task.scene["test"]["positions"] if inside(task, p)]
+        for p, res in zip(positions, outcomes(task, skill, hoap2, positions)):
+            final = np.array(list(res["object_final"].values())[0])
+            assert np.linalg.norm(final - [0.03, 0.0, 0.15]) <= 0.01, (name, p, final)
+
+
+def test_sugar_selection_boundary_on_the_symmetry_plane(skills, hoap2):
+    right_task, right = skills["sugar_right"]
+    left_task, left = skills["sugar_left"]
+    n = 16  # an even grid: the grid points are symmetric about y = 0
+    maps = {name: cost_map(skill, hoap2, right_task.scene | {"map": right_task.scene["map"], "object": task.scene["object"]}, n=n, progress=False)
+            for name, (task, skill) in (("left", (left_task, left)), ("right", (right_task, right)))}
+    left_better = selection(maps["left"], maps["right"])
+    b = boundary_y(maps["left"].xs, maps["left"].ys, left_better)
+    assert np.all(np.isfinite(b))
+    assert np.max(np.abs(b)) <= 0.01
+    ys = maps["left"].ys
+    assert np.all(left_better[:, ys > 0.02]) and not np.any(left_better[:, ys < -0.02])
+
+
+def test_learned_constraints_have_the_papers_shape(skills, hoap2):
+    for name, (task, skill) in skills.items():
+        active = [hoap2.hand_names.index(h) for h in task.scene["active_hands"]]
+        ratios = constraint_ratios(skill, hoap2, active)
+        assert ratios["hand_object_at_grasp"] < 0.5, (name, ratios)  # relative constraint at the grasp
+        if name != "chess":  # bucket and sugar end at an absolute position
+            assert ratios["hand_at_end"] < 0.2, (name, ratios)
+
+
+def test_table2_dimensions(skills):
+    for name, (task, skill) in skills.items():
+        for variable, n, T, d, D, K in skill.table()[:3]:
+            assert 2 <= D <= 5 and 1 <= K <= 10, (name, variable, D, K)

@@ -1,0 +1,102 @@
+"""The three experiments end to end (paper VII): teacher, Chess, Bucket, Sugar, maps, the command line."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pbdqp import learn, reproduce
+from pbdqp.scenes.evaluate import outcome
+from pbdqp.scenes.maps import boundary_y, cost_map, selection
+from pbdqp.scenes.report import constraint_ratios
+from pbdqp.scenes import available, grasp_points, load
+from pbdqp.scenes.teacher import demonstrate, mirror_demos, teach
+
+
+@pytest.fixture(scope="module")
+def skills():
+    return {name: (load(name), learn(load(name).demos)) for name in ("chess", "bucket", "sugar_right", "sugar_left")}
+
+
+def inside(task, p):
+    centre = np.array(task.scene["object"]["position"])
+    spread = np.array(task.scene["object"]["spread"])
+    return np.all(np.abs(np.array(p) - centre) <= spread + 1e-12)
+
+
+def outcomes(task, skill, robot, positions):
+    return [outcome(reproduce(skill, robot, grasp_points(task.scene, p, robot), space="joint"), task.scene, robot)
+            for p in positions]
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_cli_run_writes_results(tmp_path):
+    proc = run_cli("run", "chess", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    assert "theta" in proc.stdout and "D-1" in proc.stdout
+    data = json.loads((tmp_path / "chess" / "results.json").read_text())
+    assert data["task"] == "chess" and len(data["table2"]) == 4
+    first = data["results"][0]
+    for key in ("object_position", "H_mean", "grasp_distance", "object_final", "goal_distance", "limits_respected",
+                "inside_demonstrated_range"):
+        assert key in first
+    assert any(not r["inside_demonstrated_range"] for r in data["results"])  # reported, not hidden
+    assert all(r["limits_respected"] for r in data["results"])
+    assert (tmp_path / "chess" / "report.md").read_text().startswith("# pbdqp run chess")
+    for fig in data["figures"]:
+        assert (tmp_path / "chess" / fig).stat().st_size > 1000
+
+
+def test_cli_sugar_reports_the_selected_arm(tmp_path):
+    proc = run_cli("run", "sugar_right", "--out", str(tmp_path), "--object", "0.1", "-0.03", "-0.05")
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads((tmp_path / "sugar_right" / "results.json").read_text())
+    assert data["results"][0]["selected_arm"] == "right"
+
+
+@pytest.mark.parametrize("args, words", [
+    (("run", "dance"), "unknown task 'dance'"),
+    (("run", "chess", "--object", "0.1", "x", "0"), "invalid float value"),
+    (("run", "chess", "--solver", "analytic"), "joint limits need a QP solver"),
+    (("run", "chess", "--out", "/proc/pbdqp"), "cannot write to output folder"),
+])
+def test_cli_errors_are_one_line(args, words):
+    proc = run_cli(*args)
+    assert proc.returncode == 2
+    assert words in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_cli_refuses_to_overwrite_another_tasks_results(tmp_path):
+    (tmp_path / "chess").mkdir()
+    (tmp_path / "chess" / "results.json").write_text(json.dumps({"task": "bucket"}))
+    proc = run_cli("run", "chess", "--out", str(tmp_path))
+    assert proc.returncode == 2 and "holds results of task 'bucket'" in proc.stderr
+
+
+def test_cli_help_for_every_subcommand():
+    for sub in ("teach", "run", "map", "view"):
+        proc = run_cli(sub, "--help")
+        assert proc.returncode == 0 and "usage" in proc.stdout
+
+
+def test_cli_with_a_users_own_task_folder(tmp_path):
+    import shutil
+
+    root = tmp_path / "mytasks"
+    shutil.copytree(load("sugar_right").path, root / "reach")
+    scene = (root / "reach" / "scene.toml").read_text()
+    scene = scene.replace('name = "sugar_right"', 'name = "reach"').replace('pair = "sugar_left"', "").replace("n_demos = 4", "n_demos = 3")
+    (root / "reach" / "scene.toml").write_text(scene)
+    (root / "reach" / "demos.npz").unlink()
+    proc = run_cli("run", "reach", "--tasks", str(root), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2 and "pbdqp teach reach" in proc.stderr
+    assert run_cli("teach", "reach", "--tasks", str(root)).returncode == 0
+    assert load("reach", root=root).demos.n == 3
+    proc = run_cli("run", "reach", "--tasks", str(root), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((tmp_path / "out" / "reach" / "results.json").read_text())["task"] == "reach"

@@ -1,0 +1,126 @@
+"""Meshcat playback opened in a real headless Chromium, and the paper's figures (headless)."""
+
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from pbdqp import learn, reproduce
+from pbdqp.viz import figures as plots
+from pbdqp.scenes import grasp_points, load
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def chess(hoap2):
+    task = load("chess")
+    skill = learn(task.demos)
+    rep = reproduce(skill, hoap2, grasp_points(task.scene, task.scene["object"]["position"], hoap2), space="joint")
+    return task, skill, rep
+
+
+@pytest.fixture(scope="module")
+def page(chess, hoap2, tmp_path_factory):
+    from pbdqp.viz import Playback
+
+    task, skill, rep = chess
+    path = tmp_path_factory.mktemp("viz") / "playback.html"
+    with Playback(hoap2) as pb:
+        assert pb.url.startswith("http://127.0.0.1:")
+        pb.add_scene(task.scene)
+        pb.add(rep, demos=skill.demos, skill=skill, ellipsoid_steps=(40,))
+        pb.save_html(path)
+        proc = pb.vis.window.server_proc
+    assert proc.poll() is not None  # the server is gone once the playback is closed
+    return path
+
+
+def page_commands(html):
+    """The meshcat commands embedded in a static page (base64 msgpack blobs)."""
+    import base64
+    import re
+
+    import umsgpack
+
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in re.findall(r'base64,([A-Za-z0-9+/=]+)"', html)]
+
+
+def screenshot(url, path, virtual_ms, profile):
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
+           "--disable-quic", f"--user-data-dir={profile}", "--window-size=640,480",
+           f"--virtual-time-budget={virtual_ms}", f"--screenshot={path}", url]
+    subprocess.run(cmd, capture_output=True, timeout=120)
+    import matplotlib.image as mpimg
+
+    return mpimg.imread(str(path))[:, :, :3]
+
+
+def test_page_is_standalone_and_holds_the_animation(page, chess, hoap2):
+    task, skill, rep = chess
+    html = page.read_text()
+    assert "MeshCat.Viewer" in html and len(html) > 500_000  # the viewer's JavaScript is inlined
+    assert "<script src=" not in html  # nothing fetched from a CDN
+    commands = page_commands(html)
+    objects = {c["path"] for c in commands if c["type"] == "set_object"}
+    for name in ["reproduction/objects/0", "scene/table", "reproduction/ellipsoids/40/0"] + \
+                [f"reproduction/{kind}/{k}" for kind in ("reproduced", "generalised") for k in range(2)] + \
+                [f"reproduction/demos/{k}/{i}" for k in range(2) for i in range(skill.demos.n)]:
+        assert "/meshcat/" + name in objects, name
+    assert sum(p.startswith("/meshcat/robot/") for p in objects) == 13  # every box/cylinder/sphere of the URDF
+    (anim,) = [c for c in commands if c["type"] == "set_animation"]
+    tracks = {a["path"]: a["clip"]["tracks"] for a in anim["animations"]}
+    assert "/meshcat/reproduction/objects/0" in tracks
+    keys = tracks["/meshcat/reproduction/objects/0"][0]["keys"]
+    assert len(keys) == len(rep.t)  # one key per step
+    # the piece moves with the closed hand: its last position is where the hand released it
+    from pbdqp.scenes.evaluate import object_path
+
+    np.testing.assert_allclose(keys[-1]["value"], object_path(rep, 0)[-1] + [0, 0, 0.015], atol=1e-9)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
+def test_robot_visible_and_moving_in_headless_chromium(page, tmp_path):
+    early = screenshot(page.as_uri(), tmp_path / "early.png", 200, tmp_path / "p1")
+    late = screenshot(page.as_uri(), tmp_path / "late.png", 3000, tmp_path / "p2")
+    for img in (early, late):
+        drawn = np.any(img < 0.9, axis=2)  # the background is white
+        assert 0.03 < drawn.mean() < 0.9, drawn.mean()
+    changed = np.any(np.abs(early - late) > 0.05, axis=2).mean()
+    assert changed > 0.005, changed  # the robot moved between the two animation times
+
+
+def test_no_server_left_after_the_program_ends(tmp_path):
+    script = textwrap.dedent("""
+        from pbdqp import Robot
+        from pbdqp.viz import Playback
+        pb = Playback(Robot.hoap2())   # never closed by the program
+        print(pb.vis.window.server_proc.pid)
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    pid = int(proc.stdout.strip().splitlines()[-1])
+    assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
+
+
+def test_view_serves_live_and_stops_cleanly():
+    import time
+    import urllib.request
+
+    proc = subprocess.Popen([sys.executable, "-m", "pbdqp", "view", "chess"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        url = line.split(": ", 1)[1].split()[0]
+        assert url.startswith("http://127.0.0.1:")
+        with urllib.request.urlopen(url, timeout=10) as response:
+            assert response.status == 200
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+    time.sleep(0.5)
+    with pytest.raises(OSError):
+        urllib.request.urlopen(url, timeout=2)  # the meshcat server went away with the command
