@@ -39,30 +39,36 @@ if compiled.available():
             out[a] = s
 
     @njit(cache=True)
+    def _matmul(A, B, out, transpose_a):
+        """out = A B, or Aᵀ B when ``transpose_a``, without temporaries."""
+        rows, inner = (A.shape[1], A.shape[0]) if transpose_a else (A.shape[0], A.shape[1])
+        for i in range(rows):
+            for k in range(B.shape[1]):
+                s = 0.0
+                for m in range(inner):
+                    s += (A[m, i] if transpose_a else A[i, m]) * B[m, k]
+                out[i, k] = s
+
+    @njit(cache=True)
+    def _two_products(A, x, transpose_a, B, y, transpose_b, out):
+        """out = op(A) x + op(B) y, op = transpose or not."""
+        for i in range(out.shape[0]):
+            s = 0.0
+            for m in range(x.shape[0]):
+                s += (A[m, i] if transpose_a else A[i, m]) * x[m]
+            for m in range(y.shape[0]):
+                s += (B[m, i] if transpose_b else B[i, m]) * y[m]
+            out[i] = s
+
+    @njit(cache=True)
     def step_normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, g, WMx, P, q):
         """P, q (written in place) of :func:`pbdqp.qp.lagrange.normal_equations` for one step;
         g (D_x,) and WMx (D_x, n_u) are work arrays."""
-        Dt, Dx, Dy, nu = c1.shape[0], c2.shape[0], c4.shape[0], Mx.shape[1]
-        for d in range(Dx):  # g = W^x c2 + A^zᵀW^y c4
-            s = 0.0
-            for e in range(Dx):
-                s += W_x[e, d] * c2[e]
-            for e in range(Dy):
-                s += AzW_y[d, e] * c4[e]
-            g[d] = s
-        for d in range(Dx):  # W_hand Mx
-            for a in range(nu):
-                s = 0.0
-                for e in range(Dx):
-                    s += W_hand[d, e] * Mx[e, a]
-                WMx[d, a] = s
+        Dx, nu = c2.shape[0], Mx.shape[1]
+        _two_products(W_x, c2, True, AzW_y, c4, False, g)  # g = W^x c2 + A^zᵀW^y c4 (W^x symmetric)
+        _two_products(WM_theta, c1, True, Mx, g, True, q)  # q = M_θᵀW^θc1 + Mxᵀ g
+        _matmul(W_hand, Mx, WMx, False)
         for a in range(nu):
-            s = 0.0
-            for d in range(Dt):
-                s += WM_theta[d, a] * c1[d]
-            for d in range(Dx):
-                s += Mx[d, a] * g[d]
-            q[a] = s
             for bb in range(a, nu):
                 s = P_const[a, bb]
                 for d in range(Dx):
@@ -134,18 +140,8 @@ if compiled.available():
                 c2[i] = xi_hat_x[k, i] - xx[i]
             for i in range(Dy):
                 c4[i] = xi_hat_y[k, i] - xy[i]
-            for i in range(nh3):  # J̃ S
-                for a in range(nu):
-                    s = 0.0
-                    for c in range(n):
-                        s += J[i, c] * S[c, a]
-                    JS[i, a] = s
-            for d in range(Dx):  # Mx = A^xᵀ J̃ S (eq. 6)
-                for a in range(nu):
-                    s = 0.0
-                    for i in range(nh3):
-                        s += A_x[i, d] * JS[i, a]
-                    Mx[d, a] = s
+            _matmul(J, S, JS, False)  # J̃ S
+            _matmul(A_x, JS, Mx, True)  # Mx = A^xᵀ J̃ S (eq. 6)
             step_normal_equations(P_const[k], WM_theta[k], W_x[k], W_hand[k], AzW_y[k], Mx, c1, c2, c4, g, WMx, P, q)
             if not cholesky_solve(P, q, L, z, u):
                 failed[b] = k

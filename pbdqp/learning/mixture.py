@@ -9,8 +9,10 @@ Degenerate cases, on purpose:
 - every covariance gets ``reg`` added to its diagonal at every M-step (the floor), as scikit-learn's
   ``reg_covar`` does;
 - a component that collapses (its responsibility mass falls below :data:`MIN_MASS` points) is
-  re-seeded at the data point the mixture explains worst, with the data covariance scaled by 0.1 and
-  a prior of one point; the number of re-seeds is kept in ``n_reseeds``.
+  re-seeded at the data point the mixture explains worst: that point's responsibility is given
+  wholly to the collapsed component and the M-step is redone (the component restarts as a narrow
+  Gaussian there, its covariance held up by the floor, its prior one point); the number of
+  re-seeds is kept in ``n_reseeds``.
 """
 
 from __future__ import annotations
@@ -93,8 +95,9 @@ class EMResult:
 def expectation_maximization(family, data: tuple, resp0: np.ndarray, max_iter: int, tol: float) -> EMResult:
     """Run EM from initial responsibilities ``resp0`` (N, K).
 
-    ``family`` provides ``m_step(data, resp) -> params``, ``log_joint(data, params) -> (N, K)``
-    (log π_k + log p(x | k)) and ``reseed(data, params, k, worst_index) -> params``.
+    ``family`` provides ``m_step(data, resp) -> params`` and ``log_joint(data, params) -> (N, K)``
+    (log π_k + log p(x | k)). A component whose responsibility mass falls below :data:`MIN_MASS` is
+    re-seeded (module docstring) through these two hooks alone.
     Stops when the mean log-likelihood changes by less than ``tol`` (monotone increase).
     """
     N = resp0.shape[0]

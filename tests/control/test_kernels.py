@@ -31,3 +31,59 @@ def test_reproduce_kernel_equals_python_steps(bucket, hoap2, rng, space):
         np.testing.assert_allclose(fast.theta, slow.theta, atol=1e-9)
         np.testing.assert_allclose(fast.x, slow.x, atol=1e-9)
         np.testing.assert_allclose(fast.H, slow.H, rtol=1e-7, atol=1e-9)
+
+
+def test_kernel_normal_equations_equal_the_one_formula(rng):
+    """The compiled step (kernels.step_normal_equations) = pbdqp.qp.lagrange.normal_equations."""
+    from pbdqp.control.kernels import step_normal_equations
+    from pbdqp.qp.lagrange import normal_equations
+
+    for _ in range(50):
+        Dt, Dx, Dy, nu = rng.integers(1, 6, 4)
+        spd = lambda d: (lambda A: A @ A.T + np.eye(d))(rng.normal(size=(d, d)))
+        P_const, W_x, W_hand = spd(nu), spd(Dx), spd(Dx)
+        WM_theta, AzW_y, Mx = rng.normal(size=(Dt, nu)), rng.normal(size=(Dx, Dy)), rng.normal(size=(Dx, nu))
+        c1, c2, c4 = rng.normal(size=Dt), rng.normal(size=Dx), rng.normal(size=Dy)
+        P, q = np.empty((nu, nu)), np.empty(nu)
+        step_normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, np.empty(Dx), np.empty((Dx, nu)), P, q)
+        P_ref, q_ref = normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4)
+        np.testing.assert_allclose(P, P_ref, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(q, q_ref, rtol=1e-12, atol=1e-12)
+
+
+def test_kernel_refuses_an_indefinite_step_like_the_python_path(bucket, hoap2, rng, monkeypatch):
+    """A non-positive pivot is an InfeasibleStepError naming the step in both engines, never NaN."""
+    from pbdqp import InfeasibleStepError
+    from pbdqp.qp import lagrange
+
+    task, skill = bucket
+    o = contexts(task, hoap2, 1, rng)[0]
+    original = lagrange.StepWeights.__init__
+
+    def indefinite(self, tg, space):
+        original(self, tg, space)
+        self.P_const = self.P_const - 1e12 * np.eye(self.P_const.shape[1])[None]
+
+    monkeypatch.setattr(lagrange.StepWeights, "__init__", indefinite)
+    for engine in ("auto", "python"):
+        with pytest.raises(InfeasibleStepError, match=r"step 1 of 99: .*not positive definite"):
+            reproduce(skill, hoap2, o, engine=engine)
+    with pytest.raises(InfeasibleStepError, match="context 0, step 1 of 99"):
+        reproduce_batch(skill, hoap2, contexts(task, hoap2, 3, rng), engine="numba")
+
+
+def test_serial_and_parallel_kernels_agree(bucket, hoap2, rng):
+    from pbdqp.control import kernels
+    from pbdqp.control.metric import targets
+    from pbdqp.control.reproduction import start_posture
+    from pbdqp.qp import DecisionSpace, StepWeights
+
+    task, skill = bucket
+    tg = targets(skill)
+    weights = StepWeights(tg, DecisionSpace("joint", tg.A["theta"], 1e4))
+    O = contexts(task, hoap2, 4, rng)
+    start = start_posture(skill, hoap2, None, "joint")
+    serial = kernels.rollout_contexts(tg, weights, hoap2.tree, start, O, parallel=False)
+    parallel = kernels.rollout_contexts(tg, weights, hoap2.tree, start, O, parallel=True)
+    for a, b in zip(serial, parallel):
+        np.testing.assert_array_equal(a, b)

@@ -128,14 +128,14 @@ def test_limits_respected_and_kkt_hold(limited, hoap2, solver):
         if solver != "proxsuite" and not np.isnan(sol.primal_residual):
             assert sol.primal_residual < 1e-6 and sol.dual_residual < 1e-6
         np.testing.assert_allclose(rep.theta[j], rep.theta[j - 1] + sol.u, atol=1e-6)
-        z = sol.z if sol.z is not None else None
-        if z is not None:
-            # measured on the cost scaled by its largest diagonal entry (as the backends see it)
-            scale = np.abs(np.diag(problem.P)).max()
-            stationarity = (problem.P @ sol.u + problem.q + problem.G.T @ z) / scale
-            worst = max(worst, np.abs(stationarity).max())
-            assert np.all(z / scale >= -1e-7)
-            assert np.all(np.abs(z / scale * (problem.G @ sol.u - problem.h)) < 1e-6)
+        z = sol.z
+        assert z is not None, f"{solver} returned no multipliers"
+        # measured on the cost scaled by its largest diagonal entry (as the backends see it)
+        scale = np.abs(np.diag(problem.P)).max()
+        stationarity = (problem.P @ sol.u + problem.q + problem.G.T @ z) / scale
+        worst = max(worst, np.abs(stationarity).max())
+        assert np.all(z / scale >= -1e-7)
+        assert np.all(np.abs(z / scale * (problem.G @ sol.u - problem.h)) < 1e-6)
     assert worst < 1e-6
 
 

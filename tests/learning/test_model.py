@@ -51,7 +51,8 @@ def test_skill_table_and_roundtrip(chess_skill, tmp_path):
     assert [r[0] for r in rows] == ["theta", "x", "y", "h"]
     assert [r[1:4] for r in rows] == [(7, 100, 9), (7, 100, 6), (7, 100, 6), (7, 100, 2)]
     for name, n, T, d, D, K in rows[:3]:
-        assert 1 <= D <= d and 1 <= K <= 10
+        assert 1 <= D <= d
+        assert sorted(chess_skill.models[name].bic_scores) == list(range(1, 11))  # BIC searched K = 1..10
         assert chess_skill.models[name].pca.explained[D - 1] >= 0.98
         assert D == 1 or chess_skill.models[name].pca.explained[D - 2] < 0.98
         assert K == min(chess_skill.models[name].bic_scores, key=chess_skill.models[name].bic_scores.get)

@@ -52,7 +52,7 @@ def demo_sets(draw):
         h[0, 0, 0] = 0.5
     elif defect == "ragged":
         x = x[:, :-1] if T > 1 else x[:, :, :2]
-    return t, theta, x, h, objects
+    return t, theta, x, h, objects, defect
 
 
 @pytest.fixture(scope="module")
@@ -69,8 +69,8 @@ class Boom:
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True, database=None)
 @given(demo_sets())
 def test_learn_succeeds_or_names_the_problem(data):
-    t, theta, x, h, objects = data
-    originals = [a.copy() for a in data]
+    t, theta, x, h, objects, defect = data
+    originals = [a.copy() for a in data[:5]]
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no warning storms
         try:
@@ -78,12 +78,18 @@ def test_learn_succeeds_or_names_the_problem(data):
             skill = learn(demos, max_components=3)
         except ValueError as exc:
             message = str(exc)
-            assert any(word in message for word in (
-                "NaN", "infinite", "at least 2", "shape", "only 0", "increasing", "more than the data supports",
-                "dimensions")), message
+            n, T = theta.shape[:2]
+            allowed = []  # each defect has its own message; too little data may be named first
+            if n == 1:
+                allowed.append("at least 2 demonstrations are needed")
+            if T == 1:
+                allowed.append("at least 2 time steps")
+            allowed += {"nan": ["theta contains 1 NaN or infinite value"], "inf": ["x contains 1 NaN or infinite value"],
+                        "ragged": ["x must have shape"], "h_outside": ["h must hold only 0 (open) and 1 (closed)"]}.get(defect, [])
+            assert any(a in message for a in allowed), (defect, (n, T), message)
             return
         finally:
-            for a, b in zip(originals, data):  # nothing the user gave is modified
+            for a, b in zip(originals, data[:5]):  # nothing the user gave is modified
                 np.testing.assert_array_equal(a, b)
     for name in ("theta", "x", "y"):
         ref = skill.reference(name)
@@ -94,10 +100,18 @@ def test_learn_succeeds_or_names_the_problem(data):
 
 
 def test_collapsing_component_is_reseeded(rng):
-    X = np.vstack([rng.normal(size=(200, 2)), [[50.0, 50.0]]])  # one far outlier
-    g = GMM.fit(X, 4, reg=1e-9)
-    assert np.all(np.isfinite(g.covariances)) and np.all(np.linalg.eigvalsh(g.covariances) > 0)
-    assert np.all(g.priors > 0)
+    """A component that holds no point (mass 0: it has collapsed) is re-seeded, and EM ends with
+    every component holding points and an SPD covariance."""
+    from pbdqp.learning.mixture import MIN_MASS, _GaussianFamily, expectation_maximization
+
+    X = np.vstack([rng.normal(size=(100, 2)), rng.normal(size=(100, 2)) + [6.0, 0.0], [[3.0, 8.0]]])
+    resp0 = np.zeros((len(X), 3))
+    resp0[:100, 0] = 1.0
+    resp0[100:, 1] = 1.0  # component 2 starts empty
+    result = expectation_maximization(_GaussianFamily(1e-6), (X,), resp0, max_iter=200, tol=1e-10)
+    assert result.n_reseeds >= 1
+    assert np.all(result.params["priors"] * len(X) >= MIN_MASS)
+    assert np.all(np.linalg.eigvalsh(result.params["covariances"]) > 0)
 
 
 def test_gmr_outside_the_demonstrated_times(rng):

@@ -124,4 +124,7 @@ def test_learned_constraints_have_the_papers_shape(skills, hoap2):
 def test_table2_dimensions(skills):
     for name, (task, skill) in skills.items():
         for variable, n, T, d, D, K in skill.table()[:3]:
-            assert 2 <= D <= 5 and 1 <= K <= 10, (name, variable, D, K)
+            bic = skill.models[variable].bic_scores
+            assert 2 <= D <= 5, (name, variable, D)
+            # a motion over time is not one Gaussian: BIC prefers K ≥ 2, and K is its minimiser
+            assert K >= 2 and K == min(bic, key=bic.get) and bic[K] < bic[1], (name, variable, K)
