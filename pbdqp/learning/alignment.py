@@ -137,7 +137,7 @@ def warp_to_reference(path: np.ndarray, T_ref: int, smooth: int = 7) -> np.ndarr
     return out
 
 
-def _interp_rows(values: np.ndarray, s: np.ndarray) -> np.ndarray:
+def interpolate_rows(values: np.ndarray, s: np.ndarray) -> np.ndarray:
     """values (T, d) sampled at fractional indices s (T',) by linear interpolation."""
     lo = np.clip(np.floor(s).astype(int), 0, len(values) - 1)
     hi = np.clip(lo + 1, 0, len(values) - 1)
@@ -190,8 +190,8 @@ def align(demos, reference: int | None = None, window=0.1, slope: int = 1, varia
         else:
             path, _ = dtw(Z[k], Z[reference], window=window, slope=slope)
             s = warp_to_reference(path, T)
-        theta.append(_interp_rows(demos.theta[k], s))
-        x.append(_interp_rows(demos.x[k], s))
+        theta.append(interpolate_rows(demos.theta[k], s))
+        x.append(interpolate_rows(demos.x[k], s))
         h.append(demos.h[k][np.clip(np.rint(s).astype(int), 0, T - 1)])
     meta = dict(demos.meta, aligned_to=reference)
     return demos.replace(theta=np.stack(theta), x=np.stack(x), h=np.stack(h), meta=meta)

@@ -75,7 +75,8 @@ def kmeans(X: np.ndarray, K: int, rng: np.random.Generator, n_init: int = 1, max
     return best_labels
 
 
-def _labels_to_resp(labels: np.ndarray, K: int) -> np.ndarray:
+def labels_to_responsibilities(labels: np.ndarray, K: int) -> np.ndarray:
+    """Hard responsibilities (N, K): one 1 per row at its label (a k-means start for EM)."""
     resp = np.zeros((len(labels), K))
     resp[np.arange(len(labels)), labels] = 1.0
     return resp
@@ -143,7 +144,14 @@ def gaussian_log_pdf(X: np.ndarray, means: np.ndarray, covariances: np.ndarray) 
     return (-0.5 * (X.shape[1] * LOG_2PI + logdet[:, None] + maha)).T
 
 
-class _GaussianFamily:
+class GaussianFamily:
+    """The EM hooks of a full-covariance Gaussian mixture (V-A), for :func:`expectation_maximization`.
+
+    ``m_step(data, resp)``: data = (X (N, d),), resp (N, K) → {"priors" (K,), "means" (K, d),
+    "covariances" (K, d, d)}, each covariance floored by ``reg`` on its diagonal (absolute, X's units²).
+    ``log_joint(data, params)`` → (N, K) log π_k + log N(x | μ_k, Σ_k).
+    """
+
     def __init__(self, reg: float):
         self.reg = reg
 
@@ -231,7 +239,7 @@ class GMM:
         if reg.shape not in ((), (X.shape[1],)) or np.any(reg < 0) or not np.all(np.isfinite(reg)):
             raise ValueError(f"reg must be a number ≥ 0 or {X.shape[1]} of them, got {reg}")
         rng = np.random.default_rng(seed)
-        family = _GaussianFamily(reg)
+        family = GaussianFamily(reg)
         best = None
         if init_labels is not None:
             init_labels = np.asarray(init_labels)
@@ -239,7 +247,7 @@ class GMM:
                 raise ValueError(f"init_labels must be {N} integers in 0..{K - 1}")
         for _ in range(1 if init_labels is not None else int(n_init)):
             labels = init_labels if init_labels is not None else kmeans(X, K, rng)
-            resp0 = _labels_to_resp(labels, K)
+            resp0 = labels_to_responsibilities(labels, K)
             try:
                 result = expectation_maximization(family, (X,), resp0, max_iter, tol)
             except np.linalg.LinAlgError:
@@ -318,7 +326,13 @@ class GMM:
 
 
 # ---------------------------------------------------------------------------- time-encoded BMM
-class _TimedBernoulliFamily:
+class TimedBernoulliFamily:
+    """The EM hooks of the time-encoded Bernoulli mixture (V-B) for :func:`expectation_maximization`.
+
+    data = (t (N,) seconds, H (N, n_hands) in {0, 1}); each component has a Gaussian over t (variance
+    floored by ``t_reg``, s²) and a Bernoulli vector p (n_hands,) clipped to [P_FLOOR, 1 − P_FLOOR].
+    """
+
     P_FLOOR = 1e-6
 
     def __init__(self, t_reg: float):
@@ -393,8 +407,8 @@ class TimedBMM:
         features = np.column_stack([(t - t.mean()) / (t.std() or 1.0), H])
         K = _check_components(n_components, N, len(np.unique(features, axis=0)))
         rng = np.random.default_rng(seed)
-        family = _TimedBernoulliFamily(t_reg=1e-6 * (t.var() or 1.0))
-        resp0 = _labels_to_resp(kmeans(features, K, rng), K)
+        family = TimedBernoulliFamily(t_reg=1e-6 * (t.var() or 1.0))
+        resp0 = labels_to_responsibilities(kmeans(features, K, rng), K)
         result = expectation_maximization(family, (t, H), resp0, max_iter, tol)
         bmm = cls(**result.params)
         bmm.n_iter, bmm.converged, bmm.n_reseeds = result.n_iter, result.converged, result.n_reseeds
@@ -406,7 +420,7 @@ class TimedBMM:
     def log_likelihood(self, t, H) -> float:
         """L = Σ_n log p(t_n, h_n), natural log."""
         t, H = self._check(t, H)
-        return float(logsumexp(_TimedBernoulliFamily(0).log_joint((t, H), self._params()), axis=1).sum())
+        return float(logsumexp(TimedBernoulliFamily(0).log_joint((t, H), self._params()), axis=1).sum())
 
     @property
     def n_parameters(self) -> int:

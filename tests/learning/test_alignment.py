@@ -93,7 +93,7 @@ def test_identical_signals_give_diagonal_and_zero_cost():
 
 
 def test_time_warped_copy_is_aligned_back():
-    from pbdqp.learning.alignment import _interp_rows, warp_to_reference
+    from pbdqp.learning.alignment import interpolate_rows, warp_to_reference
 
     T = 100
     s = np.linspace(0, 1, T)
@@ -102,7 +102,7 @@ def test_time_warped_copy_is_aligned_back():
     warped = np.column_stack([np.sin(2 * np.pi * warped_time), np.cos(3 * np.pi * warped_time)])
     before = np.linalg.norm(warped - ref)
     path, _ = dtw(warped, ref, window=0.15, slope=1)
-    aligned = _interp_rows(warped, warp_to_reference(path, T))
+    aligned = interpolate_rows(warped, warp_to_reference(path, T))
     after = np.linalg.norm(aligned - ref)
     assert after < 0.05 * before
 

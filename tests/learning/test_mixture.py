@@ -30,11 +30,11 @@ def sample_mixture(rng, K, N):
 @pytest.mark.parametrize("K", range(1, 11))
 def test_em_reaches_sklearn_likelihood_from_the_same_start(trajectory_data, K):
     """Same data, same k-means start, same regularisation: our EM ends at least as high as sklearn's."""
-    from pbdqp.learning.mixture import _GaussianFamily, _labels_to_resp, kmeans
+    from pbdqp.learning.mixture import GaussianFamily, labels_to_responsibilities, kmeans
 
     X = trajectory_data
     labels = kmeans(X, K, np.random.default_rng(K))
-    start = _GaussianFamily(1e-6).m_step((X,), _labels_to_resp(labels, K))
+    start = GaussianFamily(1e-6).m_step((X,), labels_to_responsibilities(labels, K))
     sk = GaussianMixture(K, covariance_type="full", reg_covar=1e-6, max_iter=1000, tol=1e-6,
                          weights_init=start["priors"], means_init=start["means"],
                          precisions_init=np.linalg.inv(start["covariances"])).fit(X)
@@ -71,11 +71,11 @@ def test_bic_formula_by_hand(trajectory_data):
 
 
 def test_em_increases_likelihood_monotonically(trajectory_data):
-    from pbdqp.learning.mixture import _GaussianFamily, _labels_to_resp, expectation_maximization, kmeans
+    from pbdqp.learning.mixture import GaussianFamily, labels_to_responsibilities, expectation_maximization, kmeans
 
     X = trajectory_data
-    resp0 = _labels_to_resp(kmeans(X, 5, np.random.default_rng(0)), 5)
-    result = expectation_maximization(_GaussianFamily(1e-6), (X,), resp0, max_iter=200, tol=0)
+    resp0 = labels_to_responsibilities(kmeans(X, 5, np.random.default_rng(0)), 5)
+    result = expectation_maximization(GaussianFamily(1e-6), (X,), resp0, max_iter=200, tol=0)
     assert np.all(np.diff(result.history) >= -1e-8 * np.abs(result.history[1:]))
 
 

@@ -102,13 +102,13 @@ def test_learn_succeeds_or_names_the_problem(data):
 def test_collapsing_component_is_reseeded(rng):
     """A component that holds no point (mass 0: it has collapsed) is re-seeded, and EM ends with
     every component holding points and an SPD covariance."""
-    from pbdqp.learning.mixture import MIN_MASS, _GaussianFamily, expectation_maximization
+    from pbdqp.learning.mixture import MIN_MASS, GaussianFamily, expectation_maximization
 
     X = np.vstack([rng.normal(size=(100, 2)), rng.normal(size=(100, 2)) + [6.0, 0.0], [[3.0, 8.0]]])
     resp0 = np.zeros((len(X), 3))
     resp0[:100, 0] = 1.0
     resp0[100:, 1] = 1.0  # component 2 starts empty
-    result = expectation_maximization(_GaussianFamily(1e-6), (X,), resp0, max_iter=200, tol=1e-10)
+    result = expectation_maximization(GaussianFamily(1e-6), (X,), resp0, max_iter=200, tol=1e-10)
     assert result.n_reseeds >= 1
     assert np.all(result.params["priors"] * len(X) >= MIN_MASS)
     assert np.all(np.linalg.eigvalsh(result.params["covariances"]) > 0)
