@@ -6,9 +6,12 @@ import argparse
 import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
+
+from .errors import PbdqpError
 
 
 class CLIError(Exception):
@@ -69,8 +72,13 @@ def _reproduce_all(skill, robot, task, positions, args):
 
     results, reps = [], []
     for p in positions:
-        rep = reproduce(skill, robot, grasp_points(task.scene, p, robot), solver=args.solver, space=args.space,
-                        constraints=_constraints(args, robot))
+        o = grasp_points(task.scene, p, robot)
+        far = robot.unreachable(o)
+        if far:
+            print(f"warning: the object at ({', '.join(f'{v:g}' for v in p)}) is out of reach: {far[0]}", file=sys.stderr)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="unreachable object", category=UserWarning)  # said above, once
+            rep = reproduce(skill, robot, o, solver=args.solver, space=args.space, constraints=_constraints(args, robot))
         res = outcome(rep, task.scene, robot)
         res["object_position"] = [float(v) for v in p]
         results.append(res)
@@ -143,11 +151,12 @@ def cmd_run(args):
 def cmd_map(args):
     from . import learn
     from .viz import figures
-    from .scenes.maps import boundary_y, cost_map, selection
+    from .scenes.maps import boundary_y, check_grid, cost_map, selection
 
     task = _load_task(args.task, args.tasks)
-    out = _out_dir(args.out, args.task, args.force)
     robot = _robot()
+    check_grid(args.grid, task.demos.T, robot)  # before anything is learned or allocated
+    out = _out_dir(args.out, args.task, args.force)
     t0 = time.perf_counter()
     from .control import kernels
     if kernels.available() and not kernels.compiled_yet():
@@ -200,10 +209,17 @@ def cmd_view(args):
             pass
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error said in one line (``pbdqp <command> --help`` gives the usage)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .qp.solvers import available_solvers
 
-    parser = argparse.ArgumentParser(prog="pbdqp", description="Robot programming by demonstration with a QP controller weighted by learned inverse covariances (Calinon, Guenter & Billard 2007).")
+    parser = _Parser(prog="pbdqp", description="Robot programming by demonstration with a QP controller weighted by learned inverse covariances (Calinon, Guenter & Billard 2007).")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("teach", help="regenerate a task's demonstrations with the synthetic kinesthetic teacher")
     p.add_argument("task")
@@ -235,9 +251,12 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         args.func(args)
-    except (CLIError, ValueError, FileNotFoundError, OSError) as exc:
-        print(f"pbdqp: error: {exc}", file=sys.stderr)
+    except (CLIError, PbdqpError, ValueError, TypeError, OSError, MemoryError) as exc:
+        print(f"pbdqp: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("pbdqp: interrupted", file=sys.stderr)
+        return 130
     return 0
 
 

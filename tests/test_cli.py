@@ -64,11 +64,38 @@ def test_cli_sugar_reports_the_selected_arm(tmp_path):
     (("run", "chess", "--object", "0.1", "x", "0"), "invalid float value"),
     (("run", "chess", "--solver", "analytic"), "joint limits need a QP solver"),
     (("run", "chess", "--out", "/proc/pbdqp"), "cannot write to output folder"),
+    (("map", "chess", "--grid", "100000000"), "choose a smaller grid"),
 ])
 def test_cli_errors_are_one_line(args, words):
     proc = run_cli(*args)
     assert proc.returncode == 2
     assert words in proc.stderr and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_cli_says_when_the_object_is_out_of_reach(tmp_path):
+    far = run_cli("run", "chess", "--object", "10", "10", "10", "--out", str(tmp_path))
+    assert far.returncode == 0, far.stderr
+    lines = [line for line in far.stderr.splitlines() if "out of reach" in line]
+    assert len(lines) == 1 and "17.321 m" in lines[0] and "reach of" in lines[0]
+    result = json.loads((tmp_path / "chess" / "results.json").read_text())["results"][0]
+    assert result["reachable"] is False and result["object_moved"] == {"r_hand": False}
+    assert result["object_final"]["r_hand"] == [10.0, 10.0, 10.0]  # the piece stays where it is
+    near = run_cli("run", "chess", "--out", str(tmp_path / "near"))  # the shipped test positions
+    assert near.returncode == 0 and "out of reach" not in near.stderr
+    results = json.loads((tmp_path / "near" / "chess" / "results.json").read_text())["results"]
+    assert all(r["reachable"] for r in results)
+
+
+def test_two_concurrent_runs_leave_readable_files(tmp_path):
+    from pbdqp import Skill
+
+    procs = [subprocess.Popen([sys.executable, "-m", "pbdqp", "run", "chess", "--out", str(tmp_path), "--force"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    for proc in procs:
+        assert proc.wait(timeout=300) == 0, proc.stderr.read()
+    json.loads((tmp_path / "chess" / "results.json").read_text())
+    assert Skill.load(tmp_path / "chess" / "skill.npz").T == 100
 
 
 def test_cli_refuses_to_overwrite_another_tasks_results(tmp_path):

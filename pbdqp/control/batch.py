@@ -57,7 +57,7 @@ def _objects(object_positions, n_hands: int) -> np.ndarray:
 
 def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", space: str = "latent", constraints=(),
                     theta0=None, damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
-                    engine: str = "auto", **solver_settings) -> BatchReproduction:
+                    engine: str = "auto", settings=None) -> BatchReproduction:
     """:func:`pbdqp.reproduce` for B object positions at once.
 
     Parameters
@@ -69,7 +69,8 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
         for the whole batch, and only the contexts whose unconstrained step violates one are re-solved
         with the QP backend (the QP's optimum is the unconstrained one whenever that is feasible)
     progress : show a tqdm progress bar over the steps (numpy engine)
-    engine : "numba" (the compiled kernel of :mod:`pbdqp.kernels`, contexts spread over the CPU cores;
+    settings : mapping of backend settings for ``solver`` (see :class:`pbdqp.qp.Solver`)
+    engine : "numba" (the compiled kernel of :mod:`pbdqp.control.kernels`, contexts spread over the CPU cores;
         unconstrained rollouts only), "numpy" (vectorised over the batch, one step at a time), or
         "auto" (numba when it applies and imports, else numpy). The first numba call of a Python
         installation compiles the kernel (about 10 s) and caches it.
@@ -86,7 +87,7 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
         raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
     if engine == "numba" and (constraints or not kernels.available()):
         raise ValueError("the numba engine runs unconstrained rollouts only, and needs numba installed")
-    qp_solver = Solver(solver, **solver_settings) if constraints else None
+    qp_solver = Solver(solver, settings=settings)  # also checks the settings when no constraint needs it
     tg = targets(skill, max_precision)
     decision = DecisionSpace(space, tg.A["theta"], damping)
     O = _objects(object_positions, robot.n_hands)

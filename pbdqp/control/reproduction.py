@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -93,7 +94,7 @@ def start_posture(skill, robot, theta0, space, constraints=()):
 def reproduce(skill, robot, object_position, solver: str = "analytic", space: str = "latent", constraints=(),
               theta0=None, tasks=None, damping: float = 1e4, object_velocity=None, fallback: str | None = None,
               max_precision: float = MAX_PRECISION, engine: str = "auto", slack: float | None = None,
-              **solver_settings) -> Reproduction:
+              settings=None) -> Reproduction:
     """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
 
     At every step j the unknown u minimises the step cost of eq. 13 (tasks from
@@ -112,6 +113,8 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     tasks : list of tasks replacing the three of eq. 13
     object_velocity : (3 n_hands,) ȯ in metres per step (default 0, as in the paper)
     fallback : backend tried when ``solver`` fails at a step (reported in ``stats["status"]``)
+    settings : mapping of backend settings for ``solver`` (see :class:`pbdqp.qp.Solver`; an unknown
+        name is a TypeError)
     slack : None (default: an infeasible step raises InfeasibleStepError), or a weight w > 0 for
         the slack mode: every inequality row may be violated by s ≥ 0 at an exact penalty (see
         :func:`pbdqp.qp.slack.with_slack`; w = 10 is plenty for the tasks here), and the largest violation of each
@@ -136,10 +139,12 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
         raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
     if solver == "analytic" and constraints:
         raise ValueError("the analytic solver handles no constraints; choose a QP solver ('proxsuite', 'daqp', ...)")
-    runner = Solver(solver, fallback=fallback, **solver_settings)
+    runner = Solver(solver, fallback=fallback, settings=settings)
     tg = targets(skill, max_precision)
     decision = DecisionSpace(space, tg.A["theta"], damping)
     o = object_vector(object_position, robot.n_hands)
+    for sentence in robot.unreachable(o):
+        warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
     odot = np.zeros_like(o) if object_velocity is None else object_vector(object_velocity, robot.n_hands)
     A_th, m_th = tg.A["theta"], tg.mean["theta"]
     S = decision.S

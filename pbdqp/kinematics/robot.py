@@ -196,6 +196,22 @@ class Robot:
         """:meth:`hands_and_jacobian` for one finite (n_joints,) float array, without validation (hot loops)."""
         return self._single(theta, jacobian=True)
 
+    def reach(self) -> tuple[np.ndarray, np.ndarray]:
+        """(base (n_hands, 3), reach (n_hands,)) in metres: no posture within the joint limits puts
+        hand h farther than reach[h] from base[h] (:meth:`KinematicTree.reach`)."""
+        return self.tree.reach(self.lower, self.upper)
+
+    def unreachable(self, points) -> list[str]:
+        """Plain sentences for the hands whose point in ``points`` (3 n_hands,) lies beyond their reach."""
+        base, reach = self.reach()
+        out = []
+        for h, name in enumerate(self.hand_names):
+            d = float(np.linalg.norm(np.asarray(points, float)[3 * h: 3 * h + 3] - base[h]))
+            if d > reach[h]:
+                out.append(f"the point for hand {name!r} is {d:.3f} m from the base of its chain, "
+                           f"beyond its reach of {reach[h]:.3f} m")
+        return out
+
     def configuration(self, theta) -> np.ndarray:
         """pinocchio's configuration vector q (model.nq,) for θ (n_joints,): the joints outside θ
         at their neutral values."""

@@ -130,6 +130,31 @@ class KinematicTree:
             return i, float(np.sign(a[i]))
         return -1, 0.0
 
+    def reach(self, lower, upper) -> tuple[np.ndarray, np.ndarray]:
+        """Where each hand's chain starts and how far from there the hand can be at most.
+
+        The base of hand h is the origin of its first joint (fixed in the world); its reach is the
+        sum of the link offsets after it, the hand offset and the largest travel of each prismatic
+        joint on the way (the triangle inequality: no posture within [lower, upper] puts the hand
+        farther). Joints held fixed count as links.
+
+        Returns
+        -------
+        base : (n_hands, 3) metres; reach : (n_hands,) metres
+        """
+        base, reach = np.empty((self.n_hands, 3)), np.empty(self.n_hands)
+        for h in range(self.n_hands):
+            chain = [int(k) for k in self.ancestors[h] if k >= 0]
+            base[h] = self.t_place[chain[0]]  # the root-most joint: its parent is the root frame
+            total = float(np.linalg.norm(self.hand_offset[h]))
+            total += sum(float(np.linalg.norm(self.t_place[k])) for k in chain[1:])
+            for k in chain:
+                if not self.revolute[k]:
+                    c = self.column[k]
+                    total += abs(self.fixed[k]) if c < 0 else max(abs(lower[c]), abs(upper[c]))
+            reach[h] = total
+        return base, reach
+
     def rotation(self, k: int, q) -> np.ndarray:
         """Rot(axis_k, q) by Rodrigues' formula for q of any shape: (..., 3, 3)."""
         q = np.asarray(q, dtype=float)

@@ -12,7 +12,7 @@ from ..util.npzio import load_npz, save_npz
 FORMAT_VERSION = 1
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class DemoSet:
     """n demonstrations resampled to T time steps.
 
@@ -64,6 +64,13 @@ class DemoSet:
         object.__setattr__(self, "meta", dict(self.meta))
 
     # ------------------------------------------------------------------ derived
+    def __repr__(self) -> str:
+        """A short summary (sizes, duration, task), never the arrays."""
+        task = self.meta.get("task")
+        named = f", task={task!r}" if task else ""
+        return (f"DemoSet(n={self.n}, T={self.T}, joints={self.theta.shape[2]}, hands={self.n_hands}, "
+                f"t=[{self.t[0]:g}, {self.t[-1]:g}] s{named})")
+
     @property
     def n(self) -> int:
         """Number of demonstrations."""

@@ -16,16 +16,29 @@ def closed_interval(h: np.ndarray) -> tuple[int, int] | None:
     return start, stop
 
 
-def object_path(rep, hand: int) -> np.ndarray:
-    """Position (T, 3) of the object grasped by ``hand``: at rest until the hand closes, then moving
-    with the hand until it opens, then at rest again."""
+#: Default distance (metres) within which a closing hand takes hold of the object.
+GRASP_TOLERANCE = 0.01
+
+
+def grasped(rep, hand: int, tolerance: float = GRASP_TOLERANCE) -> bool:
+    """Whether ``hand`` closes within ``tolerance`` (metres) of its object point."""
+    interval = closed_interval(rep.h[:, hand])
+    if interval is None:
+        return False
+    o = rep.object_position[3 * hand: 3 * hand + 3]
+    return bool(np.linalg.norm(rep.x[interval[0], 3 * hand: 3 * hand + 3] - o) <= tolerance)
+
+
+def object_path(rep, hand: int, tolerance: float = GRASP_TOLERANCE) -> np.ndarray:
+    """Position (T, 3) of the object point of ``hand``: at rest until the hand closes on it, then
+    moving with the hand until it opens, then at rest again. A hand that closes farther than
+    ``tolerance`` (metres) from the object does not hold it: the object stays where it is."""
     o = rep.object_position[3 * hand: 3 * hand + 3]
     T = len(rep.t)
     path = np.tile(o, (T, 1))
-    interval = closed_interval(rep.h[:, hand])
-    if interval is None:
+    if not grasped(rep, hand, tolerance):
         return path
-    start, stop = interval
+    start, stop = closed_interval(rep.h[:, hand])
     xh = rep.x[:, 3 * hand: 3 * hand + 3]
     moved = xh[start:stop + 1] - xh[start]
     path[start:stop + 1] = o + moved
@@ -36,13 +49,17 @@ def object_path(rep, hand: int) -> np.ndarray:
 def outcome(rep, scene: dict, robot) -> dict:
     """The per-position results of a reproduction (plain floats and lists, JSON-ready).
 
-    Keys: object_position, H_mean, grasp_distance (per active hand, metres, at the step the hand
-    closes), object_final, goal_distance (metres), goal_reached, grasp_reached, limits_respected.
+    Keys: object_position, reachable (False when a grasp point lies beyond the robot's reach),
+    H_mean, grasp_distance (per active hand, metres, at the step the hand closes), grasp_reached,
+    object_moved (per active hand: did it close within the grasp tolerance, so that the object
+    followed it), object_final, goal_distance (metres), goal_reached, limits_respected.
+    The grasp tolerance is the scene's ``[goal] grasp_tolerance`` (default: its ``tolerance``).
     """
     active = [robot.hand_names.index(h) for h in scene.get("active_hands", robot.hand_names)]
     goal = scene["goal"]
     tol = float(goal.get("tolerance", 0.01))
-    grasp, finals, goal_d = {}, {}, {}
+    grasp_tol = float(goal.get("grasp_tolerance", tol))
+    grasp, finals, goal_d, moved = {}, {}, {}, {}
     for k in active:
         name = robot.hand_names[k]
         o = rep.object_position[3 * k: 3 * k + 3]
@@ -51,7 +68,8 @@ def outcome(rep, scene: dict, robot) -> dict:
             grasp[name] = None
         else:
             grasp[name] = float(np.linalg.norm(rep.x[interval[0], 3 * k: 3 * k + 3] - o))
-        final = object_path(rep, k)[-1]
+        moved[name] = grasped(rep, k, grasp_tol)
+        final = object_path(rep, k, grasp_tol)[-1]
         finals[name] = final.tolist()
         target = np.array(goal["position"], float)
         if goal.get("frame", "world") == "object":
@@ -62,9 +80,11 @@ def outcome(rep, scene: dict, robot) -> dict:
     inside = bool(np.all(rep.theta >= robot.lower - 1e-9) and np.all(rep.theta <= robot.upper + 1e-9))
     return {
         "object_position": rep.object_position[:3].tolist() if np.allclose(rep.object_position, np.tile(rep.object_position[:3], robot.n_hands)) else rep.object_position.tolist(),
+        "reachable": not robot.unreachable(rep.object_position),
         "H_mean": rep.H_mean,
         "grasp_distance": grasp,
         "grasp_reached": all(d is not None and d <= tol for d in grasp.values()),
+        "object_moved": moved,
         "object_final": finals,
         "goal_distance": goal_d,
         "goal_reached": all(d <= tol for d in goal_d.values()),

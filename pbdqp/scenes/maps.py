@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,40 @@ class CostMap:
         return save_npz(path, arrays, {"kind": "CostMap", "version": 1, "z": self.z})
 
 
+def memory_needed(n: int, T: int, n_joints: int, n_hands: int) -> int:
+    """Bytes an n × n cost map holds at once: θ, x, y and H of every rollout (T steps), twice over
+    for the working copies of a step."""
+    per_step = n_joints + 2 * 3 * n_hands + 1
+    return 2 * 8 * int(n) ** 2 * int(T) * per_step
+
+
+def physical_memory() -> int:
+    """This machine's physical memory in bytes (0 when the system does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return 0
+
+
+def check_grid(n, T: int, robot, fraction: float = 0.5) -> None:
+    """Refuse a grid that is not an integer ≥ 2 or whose rollouts would need more than ``fraction``
+    of the physical memory, before anything is allocated (ValueError naming the sizes)."""
+    if int(n) != n or n < 2:
+        raise ValueError(f"the grid needs at least 2 points per side, got {n}")
+    need, have = memory_needed(n, T, robot.n_joints, robot.n_hands), physical_memory()
+    if have and need > fraction * have:
+        raise ValueError(f"a {int(n)} × {int(n)} grid ({int(n) ** 2:,} rollouts of {T} steps) needs about "
+                         f"{_human(need)} of memory; this machine has {_human(have)}: choose a smaller grid")
+
+
+def _human(size: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if size < 1024 or unit == "PiB":
+            return f"{size:.3g} {unit}"
+        size /= 1024
+    return f"{size:.3g} EiB"
+
+
 def grid(scene: dict, n: int):
     """The scene's map region as n × n object positions: xs (n,), ys (n,), positions (n·n, 3)."""
     if int(n) != n or n < 2:
@@ -42,7 +77,9 @@ def grid(scene: dict, n: int):
 
 
 def cost_map(skill, robot, scene: dict, n: int = 40, progress: bool = True, **reproduce_kwargs) -> CostMap:
-    """Mean H for an n × n grid of object positions over the scene's map region."""
+    """Mean H for an n × n grid of object positions over the scene's map region (the grid is
+    checked against the memory first, :func:`check_grid`)."""
+    check_grid(n, skill.T, robot)
     xs, ys, positions = grid(scene, n)
     objects = np.array([grasp_points(scene, p, robot) for p in positions])
     batch = reproduce_batch(skill, robot, objects, progress=progress, **reproduce_kwargs)

@@ -136,16 +136,18 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
     tau = warp(t / t[-1])
     start_spread = np.array(scene["start"].get("spread", [0.0, 0.0, 0.0]), float)
     jitter = teacher.get("time_jitter", 0.03)
-    targets, closed = [], []
+    targets, closed, checks = [], [], []
     for k, hand in enumerate(hands):
         start = np.array(scene["start"][hand], float) + rng.uniform(-1, 1, 3) * start_spread
         frames = [(0.0, start, False)]
+        checks.append((k, hand, 0.0, 0.0, "start"))
         for kf in scene.get("keyframes", []):
             if kf["hand"] != hand:
                 continue
             base = o[3 * k: 3 * k + 3] if kf.get("frame", "object") == "object" else np.zeros(3)
             time = float(kf["time"]) + rng.uniform(-jitter, jitter)
             frames.append((min(max(time, frames[-1][0] + 0.02), 1.0), base + np.array(kf["position"], float), bool(kf.get("closed", False))))
+            checks.append((k, hand, frames[-1][0], float(kf["time"]), "keyframe"))
         if frames[-1][0] < 1.0:
             frames.append((1.0, frames[-1][1], frames[-1][2]))
         pos, cl = hand_targets(frames, tau)
@@ -167,8 +169,30 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
         for _ in range(2):
             theta, _ = ik.step(theta, target[i], preferred)
         thetas[i] = theta
+    check_keyframes(robot, thetas, target, tau, checks, scene.get("name", "scene"))
     thetas += rng.normal(0.0, teacher.get("encoder_noise", ENCODER_NOISE), thetas.shape)
     return t, thetas, h, o, target
+
+
+#: The largest distance (metres) the teacher's inverse kinematics may leave at a keyframe.
+KEYFRAME_TOLERANCE = 0.005
+
+
+def check_keyframes(robot, thetas, target, tau, checks, scene_name: str) -> None:
+    """Refuse a demonstration whose hand misses a keyframe (or its start) by more than
+    :data:`KEYFRAME_TOLERANCE`: the scene asks for a point the robot cannot reach.
+
+    ``checks`` holds (hand index, hand name, warped time of the target, keyframe time in the scene, kind).
+    """
+    for k, hand, when, nominal, kind in checks:
+        i = int(np.argmin(np.abs(tau - when)))
+        x = robot.hands(thetas[i])[3 * k: 3 * k + 3]
+        residual = float(np.linalg.norm(x - target[i, 3 * k: 3 * k + 3]))
+        if residual > KEYFRAME_TOLERANCE:
+            what = "the start position" if kind == "start" else f"the keyframe at time {nominal:g}"
+            raise ValueError(f"{scene_name}: {what} of hand {hand!r} cannot be reached: the inverse kinematics "
+                             f"stops {residual * 1000:.1f} mm from it (more than {KEYFRAME_TOLERANCE * 1000:g} mm); "
+                             f"move it closer to the robot")
 
 
 def teach(scene: dict, robot, n: int | None = None, seed: int | None = None, T: int = 100, progress: bool = False) -> DemoSet:

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..scenes.evaluate import object_path
+from ..scenes.evaluate import GRASP_TOLERANCE, object_path
 
 COLORS = {"demo": 0x999999, "generalised": 0x1f77b4, "reproduced": 0x111111, "object": 0xff7f0e, "table": 0x8b6b4a,
           "ellipsoid": 0xd62728}
@@ -62,6 +62,7 @@ class Playback:
 
         self._g = g
         self.robot = robot
+        self.scene = None
         with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; `url` gives it
             self.vis = meshcat.Visualizer()
         _OPEN.add(self)
@@ -137,7 +138,7 @@ class Playback:
         g = self._g
         n_hands = self.robot.n_hands
         active = range(n_hands)
-        if getattr(self, "scene", None):
+        if self.scene:
             active = [self.robot.hand_names.index(h) for h in self.scene.get("active_hands", self.robot.hand_names)]
         for k in range(n_hands):
             sl = slice(3 * k, 3 * k + 3)
@@ -161,10 +162,12 @@ class Playback:
                                               g.MeshLambertMaterial(color=COLORS["ellipsoid"], opacity=0.4, transparent=True))
                     self.vis[path].set_transform(T)
         objects = []
+        goal = (self.scene or {}).get("goal", {})
+        grasp_tol = float(goal.get("grasp_tolerance", goal.get("tolerance", GRASP_TOLERANCE)))
         for k in active:
             path = f"{name}/objects/{k}"
             self.vis[path].set_object(g.Box([0.02, 0.02, 0.03]), g.MeshLambertMaterial(color=COLORS["object"]))
-            objects.append((path, object_path(rep, k)))
+            objects.append((path, object_path(rep, k, grasp_tol)))
         self._reproductions.append(rep)
         self._objects.append(objects)
         self._animate(rep, objects)

@@ -68,7 +68,8 @@ class Boom:
 
 def test_unreachable_object_is_reported_not_crashed(chess, hoap2):
     task, skill = chess
-    rep = reproduce(skill, hoap2, grasp_points(task.scene, [0.6, -0.5, 0.3], hoap2), space="joint")
+    with pytest.warns(UserWarning, match="unreachable object"):
+        rep = reproduce(skill, hoap2, grasp_points(task.scene, [0.6, -0.5, 0.3], hoap2), space="joint")
     assert np.all(np.isfinite(rep.theta)) and np.all(np.isfinite(rep.H))
     from pbdqp.scenes.evaluate import outcome
 
@@ -88,12 +89,12 @@ def test_solver_failure_uses_the_configured_fallback(chess, hoap2):
     task, skill = chess
     o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
     rep = reproduce(skill, hoap2, o, solver="osqp", space="joint", constraints=[JointLimits(hoap2)],
-                    fallback="daqp", max_iter=1)
+                    fallback="daqp", settings={"max_iter": 1})
     assert any("fallback daqp" in s for s in rep.stats["status"])
     ref = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)])
     np.testing.assert_allclose(rep.theta, ref.theta, atol=1e-5)
     with pytest.raises(ValueError, match="step 1 of 99.*osqp"):
-        reproduce(skill, hoap2, o, solver="osqp", space="joint", constraints=[JointLimits(hoap2)], max_iter=1)
+        reproduce(skill, hoap2, o, solver="osqp", space="joint", constraints=[JointLimits(hoap2)], settings={"max_iter": 1})
 
 
 def test_infeasible_step_names_step_and_constraints(chess, hoap2):
@@ -133,3 +134,23 @@ def test_slack_mode_reports_the_violation_instead_of_failing(chess, hoap2):
     plain = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)])
     assert feasible.stats["violation"].max() < 1e-9  # nothing to relax: same result as without slack
     np.testing.assert_allclose(feasible.theta, plain.theta, atol=1e-6)
+
+
+def test_misspelled_keywords_and_settings_are_refused(chess, hoap2):
+    from pbdqp import reproduce_batch
+
+    task, skill = chess
+    o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
+    with pytest.raises(TypeError, match="constrains"):
+        reproduce(skill, hoap2, o, solver="daqp", constrains=[JointLimits(hoap2)])
+    with pytest.raises(TypeError, match="constrains"):
+        reproduce_batch(skill, hoap2, o[None], solver="daqp", constrains=[JointLimits(hoap2)])
+    with pytest.raises(TypeError, match=r"solver 'proxsuite' has no setting 'eps_abz'.*eps_abs"):
+        reproduce(skill, hoap2, o, solver="proxsuite", settings={"eps_abz": 1e-9})
+    with pytest.raises(TypeError, match=r"solver 'analytic' has no setting 'eps_abs'"):
+        reproduce(skill, hoap2, o, settings={"eps_abs": 1e-9})
+    with pytest.raises(TypeError, match=r"solver 'daqp' has no setting 'primal_tl'"):
+        reproduce_batch(skill, hoap2, o[None], solver="daqp", constraints=[JointLimits(hoap2)], settings={"primal_tl": 1})
+    rep = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)],
+                    settings={"primal_tol": 1e-7})  # a real setting is taken
+    assert np.all(rep.theta >= hoap2.lower - 1e-6)

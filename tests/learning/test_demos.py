@@ -43,3 +43,8 @@ def test_demoset_save_load_roundtrip(chess, tmp_path):
     for k in ("t", "theta", "x", "h", "objects"):
         np.testing.assert_array_equal(getattr(back, k), getattr(chess, k))
     assert back.meta == chess.meta
+
+
+def test_repr_is_a_short_summary(chess):
+    text = repr(chess)
+    assert len(text) < 2000 and text.startswith("DemoSet(n=7, T=100, joints=9, hands=2")

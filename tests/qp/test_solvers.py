@@ -5,6 +5,7 @@ import pytest
 import qpsolvers
 
 from pbdqp import imitation_cost, learn, reproduce
+from pbdqp.qp import SolverError
 from pbdqp.qp import (HalfSpace, InfeasibleStepError, JointLimits, LinearInequality, Solver, StepProblem,
                       Task, VelocityLimits, available_solvers, lagrange_step, solve)
 from pbdqp.scenes import grasp_points, load
@@ -138,3 +139,32 @@ def test_analytic_refuses_inequalities():
 def test_available_solvers_include_analytic_and_proxsuite():
     names = available_solvers()
     assert names[:2] == ["analytic", "proxsuite"] and set(qpsolvers.available_solvers) <= set(names)
+
+
+def test_a_bug_in_a_backend_propagates(random_steps, monkeypatch):
+    """Only the backends' own errors become a failed step; a programming error is raised, also
+    with a fallback configured."""
+    J, Az, c, W = random_steps[0]
+    problem = step_problem(J, Az, c, W).qp(FakeState(J.shape[1]))
+
+    def broken(*args, **kwargs):
+        return 1 / 0
+
+    monkeypatch.setattr(qpsolvers, "solve_problem", broken)
+    with pytest.raises(ZeroDivisionError):
+        Solver("daqp", fallback="proxsuite").solve(problem)
+
+
+def test_a_backend_error_is_a_failed_step(random_steps, monkeypatch):
+    J, Az, c, W = random_steps[0]
+    problem = step_problem(J, Az, c, W).qp(FakeState(J.shape[1]))
+
+    def failing(*args, **kwargs):
+        raise qpsolvers.SolverError("the backend gave up")
+
+    monkeypatch.setattr(qpsolvers, "solve_problem", failing)
+    with pytest.raises(SolverError, match="the backend gave up"):
+        Solver("daqp").solve(problem)
+    sol = Solver("daqp", fallback="proxsuite").solve(problem)
+    assert "fallback proxsuite" in sol.status
+    np.testing.assert_allclose(sol.u, Solver("analytic").solve(problem).u, rtol=1e-6, atol=1e-9)

@@ -128,3 +128,45 @@ def test_table2_dimensions(skills):
             assert 2 <= D <= 5, (name, variable, D)
             # a motion over time is not one Gaussian: BIC prefers K ≥ 2, and K is its minimiser
             assert K >= 2 and K == min(bic, key=bic.get) and bic[K] < bic[1], (name, variable, K)
+
+
+def test_a_far_object_stays_put_and_is_reported(skills, hoap2):
+    task, skill = skills["chess"]
+    o = grasp_points(task.scene, [10.0, 10.0, 10.0], hoap2)
+    with pytest.warns(UserWarning, match=r"unreachable object: .*17\.321 m .* reach of 0\.359 m"):
+        rep = reproduce(skill, hoap2, o)
+    res = outcome(rep, task.scene, hoap2)
+    assert res["reachable"] is False and res["object_moved"] == {"r_hand": False} and not res["grasp_reached"]
+    np.testing.assert_array_equal(res["object_final"]["r_hand"], [10.0, 10.0, 10.0])
+
+
+def test_shipped_positions_are_reachable_without_warning(skills, hoap2):
+    import warnings
+
+    for name, (task, skill) in skills.items():
+        for p in task.scene["test"]["positions"]:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", UserWarning)
+                rep = reproduce(skill, hoap2, grasp_points(task.scene, p, hoap2))
+            res = outcome(rep, task.scene, hoap2)
+            assert res["reachable"], (name, p)
+            assert all(res["object_moved"][h] == (res["grasp_distance"][h] <= task.scene["goal"].get("tolerance", 0.01))
+                       for h in res["object_moved"]), (name, p, res)
+
+
+def test_reach_bounds_every_posture(hoap2, rng):
+    base, reach = hoap2.reach()
+    x = hoap2.hands(rng.uniform(hoap2.lower, hoap2.upper, (5000, hoap2.n_joints)))
+    for h in range(hoap2.n_hands):
+        d = np.linalg.norm(x[:, 3 * h: 3 * h + 3] - base[h], axis=1)
+        assert d.max() <= reach[h] and d.max() > 0.95 * reach[h]  # a bound, and not a loose one
+
+
+def test_an_unreachable_keyframe_is_refused(hoap2):
+    import copy
+
+    scene = copy.deepcopy(load("chess").scene)
+    first = next(kf for kf in scene["keyframes"] if kf["hand"] == "r_hand")
+    first["position"] = [0.8, 0.0, 0.0]
+    with pytest.raises(ValueError, match=rf"keyframe at time {first['time']:g} of hand 'r_hand' cannot be reached: .* mm from it"):
+        teach(scene, hoap2, n=1)

@@ -84,8 +84,11 @@ def test_page_is_standalone_and_holds_the_animation(page, chess, hoap2):
     np.testing.assert_allclose(keys[-1]["value"], object_path(rep, 0)[-1] + [0, 0, 0.015], atol=1e-9)
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
 def test_robot_visible_and_moving_in_headless_chromium(page, tmp_path):
+    if CHROMIUM is None:
+        if os.environ.get("PBDQP_CI"):  # .ci/run sets it: in CI a missing browser is a failure, not a skip
+            pytest.fail("Debian's chromium is not installed, and CI must render the page")
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
     early = screenshot(page.as_uri(), tmp_path / "early.png", 200, tmp_path / "p1")
     late = screenshot(page.as_uri(), tmp_path / "late.png", 3000, tmp_path / "p2")
     for img in (early, late):

@@ -52,14 +52,28 @@ class Solver:
     ----------
     name : "analytic", "proxsuite", or a name in ``qpsolvers.available_solvers``
     fallback : optional backend name tried when this one fails (the switch is reported in the status)
-    **settings : passed to the backend (defaults in :data:`DEFAULT_SETTINGS`)
+    settings : mapping of backend settings, over the defaults of :data:`DEFAULT_SETTINGS`; each name is
+        checked against what the backend accepts (a TypeError names an unknown one)
+
+    Raises
+    ------
+    ValueError
+        Unknown or uninstalled solver (the message lists the available ones).
+    TypeError
+        A setting the backend does not take.
     """
 
-    def __init__(self, name: str = "analytic", fallback: str | None = None, **settings):
+    def __init__(self, name: str = "analytic", fallback: str | None = None, settings=None):
         if name not in REGISTRY:
             raise ValueError(f"unknown or uninstalled solver {name!r}; available: {', '.join(available_solvers())}")
         self.name = name
         self.backend: Backend = REGISTRY[name]()
+        settings = dict(settings or {})
+        accepted = self.backend.accepts()
+        unknown = sorted(set(settings) - accepted) if accepted is not None else []
+        if unknown:
+            known = ", ".join(sorted(accepted)) or "none"
+            raise TypeError(f"solver {name!r} has no setting {', '.join(map(repr, unknown))}; it accepts: {known}")
         self.settings = {**self.backend.defaults, **settings}
         self.fallback = None if fallback is None else Solver(fallback)
 
@@ -89,9 +103,9 @@ class Solver:
         return sol
 
 
-def solve(problem: qpsolvers.Problem, solver: str = "analytic", **settings) -> StepSolution:
+def solve(problem: qpsolvers.Problem, solver: str = "analytic", settings=None) -> StepSolution:
     """Solve one step problem with a named backend (a fresh :class:`Solver`; use a Solver to keep state)."""
-    return Solver(solver, **settings).solve(problem)
+    return Solver(solver, settings=settings).solve(problem)
 
 
 __all__ = ["Backend", "StepSolution", "Solver", "SolverError", "InfeasibleStepError", "REGISTRY", "DEFAULT_SETTINGS",

@@ -11,7 +11,7 @@ def _settings_names() -> set:
     import proxsuite
 
     s = proxsuite.proxqp.dense.QP(1, 0, 0).settings
-    return {n for n in dir(s) if not n.startswith("_")}
+    return {n for n in dir(s) if not n.startswith("_") and not callable(getattr(s, n))}
 
 
 class ProxsuiteBackend(Backend):

@@ -25,6 +25,38 @@ SETTINGS = {
 LSQR_SHORTCUT = {"clarabel", "scs", "mosek", "qtqp", "jaxopt_osqp"}
 VACUOUS_BOUND = 1e6
 
+#: The settings each backend documents (qpsolvers passes them through); "verbose" is qpsolvers' own.
+_OSQP = {"rho", "sigma", "scaling", "adaptive_rho", "adaptive_rho_interval", "adaptive_rho_tolerance",
+         "adaptive_rho_fraction", "max_iter", "eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf", "alpha",
+         "linsys_solver", "delta", "polishing", "polish_refine_iter", "verbose", "scaled_termination",
+         "check_termination", "check_dualgap", "warm_starting", "time_limit", "rho_is_vec", "device",
+         "allocate_solution", "cg_max_iter", "cg_tol_reduction", "cg_tol_fraction", "cg_precond", "profiler_level"}
+_DAQP = {"iter_limit", "primal_tol", "dual_tol", "zero_tol", "pivot_tol", "progress_tol", "cycle_tol", "eps_prox",
+         "eta_prox", "rho_soft", "rel_subopt", "abs_subopt", "sing_tol", "refactor_tol", "time_limit",
+         "eq_reduction", "presolve", "verbose"}
+
+
+def _attributes(obj) -> set:
+    return {n for n in dir(obj) if not n.startswith("_") and not callable(getattr(obj, n))} | {"verbose"}
+
+
+def accepted_settings(name: str):
+    """The setting names backend ``name`` takes, or None when pbdqp cannot tell (unchecked)."""
+    if name == "osqp":
+        return set(_OSQP)
+    if name == "daqp":
+        return set(_DAQP)
+    if name == "clarabel":
+        import clarabel
+        return _attributes(clarabel.DefaultSettings())
+    if name == "piqp":
+        import piqp
+        return _attributes(piqp.DenseSolver().settings)
+    if name == "proxqp":
+        import proxsuite
+        return _attributes(proxsuite.proxqp.dense.QP(1, 0, 0).settings)
+    return None
+
 
 class QpsolversBackend(Backend):
     """One solver of ``qpsolvers.available_solvers``, called through ``qpsolvers.solve_problem``.
@@ -36,6 +68,9 @@ class QpsolversBackend(Backend):
     def __init__(self, name: str):
         self.name = name
         self.defaults = dict(SETTINGS.get(name, {}))
+
+    def accepts(self):
+        return accepted_settings(self.name)
 
     def solve(self, problem, settings: dict) -> StepSolution:
         if self.name in LSQR_SHORTCUT and problem.is_unconstrained:
