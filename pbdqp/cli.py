@@ -18,15 +18,16 @@ class CLIError(Exception):
     """An error reported to the user as one line, exit code 2."""
 
 
-def _robot():
-    from .kinematics.robot import Robot
-    return Robot.hoap2()
+def _robot(task, args):
+    """The task's robot (its scene's [robot] table, HOAP-2 without one), or --robot URDF."""
+    from .scenes.folders import scene_robot
+    return scene_robot(task.scene, task.path, urdf=getattr(args, "robot", None))
 
 
-def _load_task(name, root=None):
+def _load_task(name, root=None, taught: bool = True):
     from . import scenes
     task = scenes.load(name, root)
-    if task.demos is None:
+    if taught and task.demos is None:
         raise CLIError(f"task {name!r} has no demonstrations yet; run `pbdqp teach {name}`")
     return task
 
@@ -58,7 +59,7 @@ def _constraints(args, robot):
 
 def cmd_teach(args):
     from . import scenes
-    robot = _robot()
+    robot = _robot(_load_task(args.task, args.tasks, taught=False), args)
     t0 = time.perf_counter()
     demos = scenes.teach_task(args.task, robot, root=args.tasks, progress=True)
     print(f"taught {args.task}: n = {demos.n} demonstrations × T = {demos.T} steps in {time.perf_counter() - t0:.1f} s "
@@ -96,8 +97,9 @@ def cmd_run(args):
     task = _load_task(args.task, args.tasks)
     if args.solver == "analytic" and args.limits:
         raise CLIError("joint limits need a QP solver (e.g. --solver daqp); use --no-limits with --solver analytic")
+    robot = _robot(task, args)
+    task.demos.check_robot(robot)
     out = _out_dir(args.out, args.task, args.force)
-    robot = _robot()
     skill = learn(task.demos)
     print(f"Table II, {args.task}:")
     print(format_table(table2_rows(skill), TABLE2_HEADERS))
@@ -154,7 +156,8 @@ def cmd_map(args):
     from .scenes.maps import boundary_y, check_grid, cost_map, selection
 
     task = _load_task(args.task, args.tasks)
-    robot = _robot()
+    robot = _robot(task, args)
+    task.demos.check_robot(robot)
     check_grid(args.grid, task.demos.T, robot)  # before anything is learned or allocated
     out = _out_dir(args.out, args.task, args.force)
     t0 = time.perf_counter()
@@ -193,7 +196,7 @@ def cmd_view(args):
     from .viz.playback import Playback
 
     task = _load_task(args.task, args.tasks)
-    robot = _robot()
+    robot = _robot(task, args)
     skill = learn(task.demos)
     rep = reproduce(skill, robot, grasp_points(task.scene, task.scene["object"]["position"], robot), space=args.space)
     # a terminated `pbdqp view` still closes the meshcat server (it runs in a session of its own)
@@ -221,9 +224,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = _Parser(prog="pbdqp", description="Robot programming by demonstration with a QP controller weighted by learned inverse covariances (Calinon, Guenter & Billard 2007).")
     sub = parser.add_subparsers(dest="command", required=True)
+    robot_help = "URDF file (or package:// URI) replacing the scene's robot file; the scene's joints, hands and rest are kept"
     p = sub.add_parser("teach", help="regenerate a task's demonstrations with the synthetic kinesthetic teacher")
     p.add_argument("task")
     p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
+    p.add_argument("--robot", metavar="URDF", help=robot_help)
     p.set_defaults(func=cmd_teach)
     for name, func, helptext in (("run", cmd_run, "learn a task, reproduce it at test positions, write results"),
                                  ("map", cmd_map, "the cost map of mean H over object positions"),
@@ -231,6 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=helptext, description=helptext)
         p.add_argument("task")
         p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
+        p.add_argument("--robot", metavar="URDF", help=robot_help)
         p.add_argument("--space", choices=("latent", "joint"), default="joint", help="controller decision space (default: joint)")
         if name == "run":
             p.add_argument("--object", nargs=3, type=float, metavar=("X", "Y", "Z"), help="one object position, metres")

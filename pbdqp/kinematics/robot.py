@@ -13,6 +13,7 @@ are built from the same tree.
 
 from __future__ import annotations
 
+import hashlib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -21,6 +22,7 @@ import pinocchio as pin
 
 from ..util.checks import finite_array
 from . import batch
+from .packages import resolve
 from .tree import KinematicTree
 from ..util.resources import robot_path
 
@@ -47,10 +49,13 @@ class Robot:
     hand_names : list of str, length ``n_hands``
     lower, upper : (n_joints,) joint limits in radians (metres for prismatic joints)
     neutral : (n_joints,) zero configuration (HOAP-2: both arms straight forward)
-    rest : (n_joints,) a relaxed posture (HOAP-2: arms hanging, small roll and elbow bend)
+    rest : (n_joints,) the posture demonstrations start from by default: given to :meth:`from_urdf`
+        (or a scene's ``[robot] rest``), else the zero posture clipped into the limits
+    package_dirs : list of Path, the folders ``package://`` URIs of this robot resolve against
     """
 
-    def __init__(self, model: pin.Model, urdf_path: Path, joints: list[str], hands: list[str]):
+    def __init__(self, model: pin.Model, urdf_path: Path, joints: list[str], hands: list[str], rest=None,
+                 package_dirs=()):
         self.model = model
         self.data = model.createData()
         self.urdf_path = Path(urdf_path)
@@ -65,33 +70,49 @@ class Robot:
         self.lower = model.lowerPositionLimit[self._q_index].copy()
         self.upper = model.upperPositionLimit[self._q_index].copy()
         self.neutral = np.zeros(self.n_joints)
-        self.rest = self._default_rest()
+        self.package_dirs = [Path(d) for d in package_dirs]
+        if rest is None:
+            self.rest = np.clip(self.neutral, self.lower, self.upper)
+        else:
+            rest = finite_array("rest", rest, ndim=1)
+            if rest.shape != (self.n_joints,):
+                raise ValueError(f"rest must have {self.n_joints} values (one per joint of θ: {', '.join(joints)}), got {rest.shape}")
+            outside = [j for j, v, lo, hi in zip(joints, rest, self.lower, self.upper) if not lo - 1e-12 <= v <= hi + 1e-12]
+            if outside:
+                raise ValueError(f"rest puts joints {outside} outside their limits")
+            self.rest = rest
         self.tree = KinematicTree.from_pinocchio(model, self._q_index, self._frame_ids, self._q_full)
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_urdf(cls, path, joints=None, hands=("r_hand", "l_hand")) -> "Robot":
-        """Load a robot from a URDF file.
+    def from_urdf(cls, path, joints=None, hands=("r_hand", "l_hand"), rest=None, package_dirs=None) -> "Robot":
+        """Load a fixed-base robot from a URDF file.
 
         Parameters
         ----------
         path : str or Path
-            The URDF file.
+            The URDF file, or a ``package://pkg/path`` URI (see :mod:`pbdqp.kinematics.packages`).
         joints : sequence of str, optional
             The joints that make up θ, in order. Default: every revolute or prismatic joint in the
             order the URDF lists them. Joints left out are held at zero.
         hands : sequence of str
             Frames (links) whose positions are the hand positions x.
+        rest : (n_joints,) optional, radians (metres for prismatic joints)
+            The posture demonstrations start from by default (default: zero, clipped into the limits).
+        package_dirs : sequence of str or Path, optional
+            Folders that hold package folders, searched first for ``package://`` URIs (the URDF's
+            own and its meshes'), before ROS_PACKAGE_PATH and an installed example-robot-data.
 
         Raises
         ------
         FileNotFoundError
-            The file does not exist.
+            The file does not exist (or a ``package://`` URI resolves nowhere).
         ValueError
             The file is not a readable URDF, a joint is not a one-degree-of-freedom joint of the
-            model, or a hand frame is unknown.
+            model, a hand frame is unknown, or ``rest`` has the wrong size or leaves the limits.
         """
-        path = Path(path)
+        package_dirs = [Path(d) for d in (package_dirs or ())]
+        path = resolve(path, package_dirs)
         if not path.is_file():
             raise FileNotFoundError(f"URDF file not found: {path}")
         movable = _urdf_movable_joints(path)
@@ -109,30 +130,44 @@ class Robot:
                 raise ValueError(f"joint {j!r} has {model.joints[model.getJointId(j)].nq} coordinates; only 1-DoF joints are supported")
         if len(set(joints)) != len(joints):
             raise ValueError(f"joints listed more than once: {joints}")
-        hands = list(hands)
+        hands = [hands] if isinstance(hands, str) else list(hands)
         if not hands:
             raise ValueError("at least one hand frame is needed")
         frames = [f.name for f in model.frames]
         for h in hands:
             if h not in frames:
                 raise ValueError(f"unknown hand frame {h!r}; the URDF has frames {frames[1:]}")
-        return cls(model, path, joints, hands)
+        return cls(model, path, joints, hands, rest=rest, package_dirs=package_dirs)
 
     @classmethod
     def hoap2(cls) -> "Robot":
-        """The HOAP-2 upper body of ``robots/hoap2.urdf``: θ = (torso, right arm ×4, left arm ×4)."""
-        return cls.from_urdf(robot_path("hoap2.urdf"))
+        """The HOAP-2 upper body of ``robots/hoap2.urdf``: θ = (torso, right arm ×4, left arm ×4),
+        resting with the arms hanging (shoulder pitch π/2), a small roll outwards and the elbows bent."""
+        rest = [0.0, np.pi / 2, -0.15, 0.0, -0.3, np.pi / 2, 0.15, 0.0, -0.3]
+        return cls.from_urdf(robot_path("hoap2.urdf"), rest=rest)
 
-    def _default_rest(self) -> np.ndarray:
-        rest = np.zeros(self.n_joints)
-        named = {"shoulder_pitch": np.pi / 2, "elbow": -0.3}
-        for i, name in enumerate(self.joint_names):
-            for key, value in named.items():
-                if name.endswith(key):
-                    rest[i] = value
-            if name.endswith("shoulder_roll"):
-                rest[i] = -0.15 if name.startswith("r") else 0.15
-        return np.clip(rest, self.lower, self.upper)
+    # ------------------------------------------------------------------ identity
+    def identity(self) -> dict:
+        """What a DemoSet or Skill records of its robot: the URDF's name and content hash (sha256),
+        the joints of θ and the hand frames, in order (JSON-ready)."""
+        data = self.urdf_path.read_bytes()
+        try:
+            name = ET.fromstring(data).get("name", "")
+        except ET.ParseError:
+            name = ""
+        return {"name": name, "urdf_sha256": hashlib.sha256(data).hexdigest(), "joints": list(self.joint_names),
+                "hands": list(self.hand_names)}
+
+    def differences(self, record) -> list[str]:
+        """How this robot differs from a recorded :meth:`identity` (empty when it is the same)."""
+        mine, out = self.identity(), []
+        for key, what in (("joints", "joints"), ("hands", "hand frames")):
+            if list(record.get(key, mine[key])) != mine[key]:
+                out.append(f"{what} {list(record[key])} (recorded) vs {mine[key]} (this robot)")
+        if record.get("urdf_sha256", mine["urdf_sha256"]) != mine["urdf_sha256"]:
+            out.append(f"URDF {record.get('name') or '?'} sha256 {record['urdf_sha256'][:12]}… (recorded) vs "
+                       f"{mine['name'] or '?'} {mine['urdf_sha256'][:12]}… ({self.urdf_path.name})")
+        return out
 
     # ------------------------------------------------------------------ kinematics
     def _check_theta(self, theta) -> np.ndarray:

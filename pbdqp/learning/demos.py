@@ -12,6 +12,19 @@ from ..util.npzio import load_npz, save_npz
 FORMAT_VERSION = 1
 
 
+def check_same_robot(what: str, record, n_joints: int, n_hands: int, robot) -> None:
+    """Refuse ``robot`` for data made with another one: by the recorded identity when there is one
+    (URDF hash, joints, hand frames; ``Robot.differences``), else by the joint and hand counts
+    (files written before robots were recorded). The ValueError says what differs."""
+    if robot.n_joints != n_joints or robot.n_hands != n_hands:
+        raise ValueError(f"{what} made for {n_joints} joints and {n_hands} hands; "
+                         f"the robot has {robot.n_joints} joints and {robot.n_hands} hands")
+    if record:
+        diffs = robot.differences(record)
+        if diffs:
+            raise ValueError(f"{what} made with another robot: " + "; ".join(diffs))
+
+
 @dataclass(frozen=True, eq=False, repr=False)
 class DemoSet:
     """n demonstrations resampled to T time steps.
@@ -68,6 +81,8 @@ class DemoSet:
         """A short summary (sizes, duration, task), never the arrays."""
         task = self.meta.get("task")
         named = f", task={task!r}" if task else ""
+        if self.robot:
+            named += f", robot={self.robot.get('name') or '?'!r}"
         return (f"DemoSet(n={self.n}, T={self.T}, joints={self.theta.shape[2]}, hands={self.n_hands}, "
                 f"t=[{self.t[0]:g}, {self.t[-1]:g}] s{named})")
 
@@ -156,7 +171,18 @@ class DemoSet:
         if objects.shape == (len(recordings), 3) and robot.n_hands > 1:
             objects = np.tile(objects, (1, robot.n_hands))
         t = np.linspace(0.0, float(np.mean(durations)), T)
-        return cls(t=t, theta=theta, x=x, h=np.stack(hs), objects=objects, meta=dict(meta or {}))
+        meta = dict(meta or {})
+        meta.setdefault("robot", robot.identity())
+        return cls(t=t, theta=theta, x=x, h=np.stack(hs), objects=objects, meta=meta)
+
+    @property
+    def robot(self) -> dict | None:
+        """The recorded identity of the robot (``Robot.identity()``), or None for data without one."""
+        return self.meta.get("robot")
+
+    def check_robot(self, robot) -> None:
+        """Raise a ValueError unless ``robot`` is the robot these demonstrations were made with."""
+        check_same_robot("these demonstrations were", self.robot, self.theta.shape[2], self.n_hands, robot)
 
     # ------------------------------------------------------------------ files
     def save(self, path):

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..util.checks import finite_array
 from .alignment import align as align_demos
-from .demos import DemoSet
+from .demos import DemoSet, check_same_robot
 from .latent import PCA
 from .mixture import GMM, TimedBMM, select_by_bic
 from ..util.npzio import load_npz, save_npz
@@ -131,7 +131,8 @@ class Skill:
     demos : DemoSet the skill was learned from (aligned)
     """
 
-    def __init__(self, t, models: dict, h_model, h_bic_scores: dict, h_constant, demos: DemoSet | None, settings: dict):
+    def __init__(self, t, models: dict, h_model, h_bic_scores: dict, h_constant, demos: DemoSet | None, settings: dict,
+                 robot: dict | None = None):
         self.t = np.asarray(t, dtype=float)
         self.models = dict(models)
         self.h = h_model
@@ -139,6 +140,7 @@ class Skill:
         self.h_constant = None if h_constant is None else np.asarray(h_constant, dtype=float)
         self.demos = demos
         self.settings = dict(settings)
+        self._robot = robot if robot is not None else (demos.meta.get("robot") if demos is not None else None)
         self._references = {}
 
     theta = property(lambda self: self.models["theta"])
@@ -150,12 +152,15 @@ class Skill:
         """Number of time steps."""
         return len(self.t)
 
+    @property
+    def robot(self) -> dict | None:
+        """The recorded identity of the robot the skill was learned for (``Robot.identity()``), or None."""
+        return self._robot
+
     def check_robot(self, robot) -> None:
-        """Raise a ValueError unless ``robot`` has the joint and hand counts the skill was learned for."""
-        d_theta, d_x = self.models["theta"].d, self.models["x"].d
-        if robot.n_joints != d_theta or 3 * robot.n_hands != d_x:
-            raise ValueError(f"the skill was learned for {d_theta} joints and {d_x // 3} hands; "
-                             f"the robot has {robot.n_joints} joints and {robot.n_hands} hands")
+        """Raise a ValueError unless ``robot`` is the robot the skill was learned for (its recorded
+        identity; for a skill without one, its joint and hand counts)."""
+        check_same_robot("the skill was", self.robot, self.models["theta"].d, self.models["x"].d // 3, robot)
 
     def reference(self, name: str) -> Reference:
         """The generalised trajectory of ``name`` ("theta", "x" or "y") at the skill's T steps (cached)."""
@@ -184,6 +189,8 @@ class Skill:
         """Save as one ``.npz`` (arrays and a JSON metadata string; no pickle), atomically."""
         arrays = {"t": self.t}
         meta = {"kind": "Skill", "version": FORMAT_VERSION, "settings": self.settings, "models": {}}
+        if self.robot:
+            meta["robot"] = self.robot
         for name, m in self.models.items():
             arrays.update(m.arrays(name + "/"))
             meta["models"][name] = m.meta()
@@ -214,7 +221,8 @@ class Skill:
                 demos = DemoSet(**{k: arrays["demos/" + k] for k in ("t", "theta", "x", "h", "objects")}, meta=meta.get("demos_meta", {}))
         except KeyError as exc:
             raise ValueError(f"{path} is missing the entry {exc} of a Skill file") from None
-        return cls(arrays["t"], models, h_model, {int(k): v for k, v in meta["h_bic_scores"].items()}, h_constant, demos, meta["settings"])
+        return cls(arrays["t"], models, h_model, {int(k): v for k, v in meta["h_bic_scores"].items()}, h_constant, demos, meta["settings"],
+                   robot=meta.get("robot"))
 
 
 def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, align: bool = True, seed: int = 0,

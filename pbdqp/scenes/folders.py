@@ -12,8 +12,48 @@ from pathlib import Path
 
 import numpy as np
 
+from ..kinematics.packages import PREFIX
+from ..kinematics.robot import Robot
 from ..learning.demos import DemoSet
 from ..util.resources import data_dir
+
+#: The entries a scene's ``[robot]`` table may hold.
+ROBOT_KEYS = ("urdf", "joints", "hands", "rest", "package_dirs")
+
+
+def scene_robot(scene: dict, folder, urdf=None) -> Robot:
+    """The robot of a scene's ``[robot]`` table (HOAP-2 when the scene has none).
+
+    ``[robot]`` holds ``urdf`` (relative to the task folder, absolute, or ``package://pkg/path``),
+    ``hands`` (the controlled frames), optionally ``joints`` (the joints of θ, in order; default:
+    every movable joint), ``rest`` (in the order of the joints) and ``package_dirs`` (folders, relative
+    to the task folder or absolute, that ``package://`` URIs resolve against). ``urdf`` given here
+    replaces the table's file (the command line's ``--robot``), keeping its joints, hands and rest.
+
+    Raises
+    ------
+    ValueError
+        An unknown entry (the message lists the known ones) or a robot the URDF cannot give.
+    """
+    spec = dict(scene.get("robot") or {})
+    unknown = sorted(set(spec) - set(ROBOT_KEYS))
+    if unknown:
+        raise ValueError(f"scene {scene.get('name')!r}: unknown [robot] entries {unknown}; known: {', '.join(ROBOT_KEYS)}")
+    folder = Path(folder)
+    if not spec and urdf is None:
+        return Robot.hoap2()
+    if not spec:  # another file for HOAP-2's joints and hands
+        hoap2 = Robot.hoap2()
+        return Robot.from_urdf(urdf, joints=hoap2.joint_names, hands=hoap2.hand_names, rest=hoap2.rest)
+    path = urdf if urdf is not None else spec.get("urdf")
+    if path is None:
+        raise ValueError(f"scene {scene.get('name')!r}: [robot] needs a urdf")
+    if not str(path).startswith(PREFIX) and not Path(path).is_absolute() and urdf is None:
+        path = folder / path
+    if "hands" not in spec:
+        raise ValueError(f"scene {scene.get('name')!r}: [robot] needs hands (the controlled frames)")
+    dirs = [d if Path(d).is_absolute() else folder / d for d in spec.get("package_dirs", [])]
+    return Robot.from_urdf(path, joints=spec.get("joints"), hands=spec["hands"], rest=spec.get("rest"), package_dirs=dirs)
 
 
 @dataclass
@@ -29,6 +69,13 @@ class TaskFolder:
     def demos_path(self) -> Path:
         """Where the task's demonstrations are saved."""
         return self.path / "demos.npz"
+
+    @property
+    def robot(self) -> Robot:
+        """The scene's robot (:func:`scene_robot`; built once)."""
+        if "_robot" not in self.__dict__:
+            self.__dict__["_robot"] = scene_robot(self.scene, self.path)
+        return self.__dict__["_robot"]
 
 
 def grasp_points(scene: dict, position, robot) -> np.ndarray:
@@ -60,7 +107,7 @@ def load_scene(path) -> dict:
             scene = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"scene file {path} is not valid TOML: {exc}") from None
-    for key in ("name", "object", "start", "keyframes", "goal"):
+    for key in ("name", "object", "keyframes", "goal"):
         if key not in scene:
             raise ValueError(f"scene file {path} lacks the entry {key!r}")
     return scene

@@ -134,11 +134,14 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
     t = np.arange(L) / rate
     warp = _warp(rng, teacher.get("warp", 0.5))
     tau = warp(t / t[-1])
-    start_spread = np.array(scene["start"].get("spread", [0.0, 0.0, 0.0]), float)
+    starts = scene.get("start", {})
+    start_spread = np.array(starts.get("spread", [0.0, 0.0, 0.0]), float)
+    rest_hands = robot.hands(robot.rest)
     jitter = teacher.get("time_jitter", 0.03)
     targets, closed, checks = [], [], []
     for k, hand in enumerate(hands):
-        start = np.array(scene["start"][hand], float) + rng.uniform(-1, 1, 3) * start_spread
+        # a hand without a [start] entry starts where the rest posture puts it
+        start = np.array(starts.get(hand, rest_hands[3 * k: 3 * k + 3]), float) + rng.uniform(-1, 1, 3) * start_spread
         frames = [(0.0, start, False)]
         checks.append((k, hand, 0.0, 0.0, "start"))
         for kf in scene.get("keyframes", []):
@@ -214,27 +217,44 @@ def teach(scene: dict, robot, n: int | None = None, seed: int | None = None, T: 
     return DemoSet.from_recordings(recordings, np.array(objects), robot, T=T, meta=meta)
 
 
-def mirror_map(robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The left/right mirror y → −y of a robot whose joints and hands are named ``r_*`` / ``l_*``.
+def mirror_map(scene: dict, robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The left/right mirror (y → −y) of a scene's ``[mirror]`` table.
 
-    Returns (joint permutation, joint signs, hand permutation): mirrored θ = signs × θ[perm]; roll
-    and yaw joints (about z and x) change sign, pitch joints (about y) keep it.
+    ``[mirror.joints]`` maps every joint of θ to ``[mirror joint, sign]`` (mirrored θ_i = sign ×
+    θ_partner), ``[mirror.hands]`` every hand to its mirror hand. Returns (joint permutation, joint
+    signs, hand permutation).
+
+    Raises
+    ------
+    ValueError
+        No ``[mirror]`` table, or one that leaves out a joint or hand, names an unknown one, or is
+        not its own inverse.
     """
-    def swap(name):
-        return "l_" + name[2:] if name.startswith("r_") else "r_" + name[2:] if name.startswith("l_") else name
-
+    table = scene.get("mirror")
+    if not table:
+        raise ValueError(f"scene {scene.get('name')!r}: mirroring needs a [mirror] table: [mirror.joints] maps each "
+                         "joint to [mirror joint, sign], [mirror.hands] each hand to its mirror hand")
+    joints, hands = table.get("joints", {}), table.get("hands", {})
+    missing = [j for j in robot.joint_names if j not in joints] + [h for h in robot.hand_names if h not in hands]
+    if missing:
+        raise ValueError(f"scene {scene.get('name')!r}: [mirror] leaves out {missing}")
     try:
-        perm = np.array([robot.joint_names.index(swap(n)) for n in robot.joint_names])
-        hands = np.array([robot.hand_names.index(swap(n)) for n in robot.hand_names])
-    except ValueError:
-        raise ValueError("mirroring needs joints and hands named r_* / l_* in pairs") from None
-    signs = np.array([-1.0 if ("roll" in n or "yaw" in n) else 1.0 for n in robot.joint_names])
-    return perm, signs, hands
+        perm = np.array([robot.joint_names.index(joints[j][0]) for j in robot.joint_names])
+        hand_perm = np.array([robot.hand_names.index(hands[h]) for h in robot.hand_names])
+    except (ValueError, TypeError, IndexError):
+        raise ValueError(f"scene {scene.get('name')!r}: [mirror] names a joint or hand the robot does not have, "
+                         "or a joint entry is not [mirror joint, sign]") from None
+    signs = np.array([float(joints[j][1]) for j in robot.joint_names])
+    if not np.all(np.abs(signs) == 1) or np.any(perm[perm] != np.arange(len(perm))) or np.any(hand_perm[hand_perm] != np.arange(len(hand_perm))) \
+            or np.any(signs[perm] != signs):
+        raise ValueError(f"scene {scene.get('name')!r}: [mirror] must pair joints and hands both ways with signs ±1")
+    return perm, signs, hand_perm
 
 
-def mirror_demos(demos: DemoSet, robot) -> DemoSet:
-    """The mirror image (y → −y, right ↔ left) of a DemoSet."""
-    perm, signs, hands = mirror_map(robot)
+def mirror_demos(demos: DemoSet, robot, scene: dict) -> DemoSet:
+    """The mirror image (y → −y, right ↔ left) of a DemoSet, by the scene's ``[mirror]`` table."""
+    demos.check_robot(robot)
+    perm, signs, hands = mirror_map(scene, robot)
     cols = np.concatenate([np.arange(3 * k, 3 * k + 3) for k in hands])
     flip = np.tile([1.0, -1.0, 1.0], robot.n_hands)
     theta = demos.theta[:, :, perm] * signs
@@ -243,17 +263,17 @@ def mirror_demos(demos: DemoSet, robot) -> DemoSet:
                          meta=dict(demos.meta, mirrored=True))
 
 
-def teach_task(name: str, robot, root=None, progress: bool = False, save: bool = True) -> DemoSet:
+def teach_task(name: str, robot=None, root=None, progress: bool = False, save: bool = True) -> DemoSet:
     """Generate a task's demonstrations with the synthetic teacher and (by default) save them.
 
-    A scene with ``mirror_of = "other"`` records the mirror image of the other task's demonstrations.
+    ``robot`` defaults to the scene's (:attr:`TaskFolder.robot`). A scene with ``mirror_of = "other"``
+    records the mirror image of the other task's demonstrations (by its ``[mirror]`` table).
     """
-    from .teacher import mirror_demos, teach
-
     task = load(name, root)
+    robot = task.robot if robot is None else robot
     source = task.scene.get("mirror_of")
     if source:
-        demos = mirror_demos(teach(load(source, root).scene, robot, progress=progress), robot)
+        demos = mirror_demos(teach(load(source, root).scene, robot, progress=progress), robot, task.scene)
         demos = demos.replace(meta=dict(demos.meta, task=name, mirror_of=source))
     else:
         demos = teach(task.scene, robot, progress=progress)

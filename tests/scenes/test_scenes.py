@@ -65,7 +65,7 @@ def test_saved_demonstrations_have_the_papers_sizes():
 
 def test_sugar_left_is_the_mirror_of_sugar_right(hoap2):
     right, left = load("sugar_right").demos, load("sugar_left").demos
-    mirrored = mirror_demos(right, hoap2)
+    mirrored = mirror_demos(right, hoap2, load("sugar_left").scene)
     np.testing.assert_allclose(left.theta, mirrored.theta)
     np.testing.assert_allclose(left.x[:, :, 4], -right.x[:, :, 1])  # left hand y = − right hand y
 
