@@ -30,8 +30,11 @@ class PCA:
     explained: np.ndarray
 
     @classmethod
-    def fit(cls, X, variance: float = 0.98, n_components: int | None = None) -> "PCA":
-        """Fit on X (N, d); keep the fewest components whose eigenvalues cover ≥ ``variance``.
+    def fit(cls, X, variance: float = 0.98, n_components: int | None = None, length: float | None = None) -> "PCA":
+        """Fit on X (N, d); keep the fewest components whose eigenvalues cover ≥ ``variance`` (IV-B),
+        and, when ``length`` is given, more until the part dropped is at most ``length`` in RMS
+        (√ of the dropped eigenvalues, X's units): the relative rule alone drops centimetres of the
+        motion of a large robot.
 
         A variable set that never changes (zero total variance) gets D = 0: ``A`` has shape (d, 0),
         and ``project`` returns (N, 0).
@@ -57,6 +60,12 @@ class PCA:
         explained = np.cumsum(w) / total
         if n_components is None:
             D = int(np.searchsorted(explained, variance - 1e-12) + 1)
+            if length is not None:
+                if not length >= 0:
+                    raise ValueError(f"length must be ≥ 0, got {length}")
+                dropped = np.concatenate([[total], total - np.cumsum(w)])  # dropped[D] = Σ_{i ≥ D} w_i
+                while D < len(w) and dropped[D] > length ** 2:
+                    D += 1
         else:
             D = int(n_components)
         D = min(D, int(np.count_nonzero(w > total * 1e-14)), X.shape[1])

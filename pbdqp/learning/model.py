@@ -52,8 +52,9 @@ class TrajectoryModel:
         self.t_range = (float(t_range[0]), float(t_range[1]))
 
     @classmethod
-    def fit(cls, t, X, variance: float = 0.98, max_components: int = 10, seed: int = 0, reg: float = 1e-6) -> "TrajectoryModel":
-        """Fit on demonstrations X (n, T, d) sampled at times t (T,) seconds."""
+    def fit(cls, t, X, variance: float = 0.98, max_components: int = 10, seed: int = 0, reg: float = 1e-6,
+            length: float | None = None) -> "TrajectoryModel":
+        """Fit on demonstrations X (n, T, d) sampled at times t (T,) seconds; ``length`` as in :meth:`PCA.fit`."""
         t = finite_array("t", t, ndim=1)
         X = finite_array("X", X, ndim=3)
         n, T, d = X.shape
@@ -63,7 +64,7 @@ class TrajectoryModel:
             raise ValueError(f"at least 2 demonstrations are needed, got {n}")
         if T < 2:
             raise ValueError(f"at least 2 time steps are needed, got {T}")
-        pca = PCA.fit(X.reshape(-1, d), variance=variance)
+        pca = PCA.fit(X.reshape(-1, d), variance=variance, length=length)
         if pca.n_components == 0:
             return cls(pca, None, {}, X.shape, (t[0], t[-1]))
         xi = pca.project(X)  # (n, T, D)
@@ -225,8 +226,12 @@ class Skill:
                    robot=meta.get("robot"))
 
 
+#: Default of ``learn(length=...)``: the most hand motion (metres, RMS) the PCA of x and y may drop.
+PCA_LENGTH = 0.01
+
+
 def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, align: bool = True, seed: int = 0,
-          reg: float = 1e-6, covariance: str = "total", window=0.1, slope: int = 1) -> Skill:
+          reg: float = 1e-6, covariance: str = "total", window=0.1, slope: int = 1, length: float | None = PCA_LENGTH) -> Skill:
     """Learn a skill from demonstrations: (DTW alignment), PCA, GMM by BIC per variable, BMM for h.
 
     Parameters
@@ -243,6 +248,9 @@ def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, alig
         demonstrations where BIC picks many components the β² rule underestimates the spread of the
         demonstrations by orders of magnitude (the demonstrations' own H is 10³× its expectation D).
     window, slope : DTW adjustment window and slope constraint
+    length : metres; the PCA of the hand paths x and the hand–object vectors y keeps, beyond
+        ``variance``, the components needed for the dropped part to be at most ``length`` RMS (see
+        :meth:`PCA.fit`; None: the variance rule alone, the paper's). θ keeps the variance rule.
 
     Returns
     -------
@@ -253,7 +261,8 @@ def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, alig
     if align:
         demos = align_demos(demos, window=window, slope=slope, variance=variance)
     t = demos.t
-    models = {name: TrajectoryModel.fit(t, X, variance=variance, max_components=max_components, seed=seed, reg=reg)
+    models = {name: TrajectoryModel.fit(t, X, variance=variance, max_components=max_components, seed=seed, reg=reg,
+                                        length=None if name == "theta" else length)
               for name, X in demos.variables().items()}
     tt = np.tile(t, demos.n)
     H = demos.h.reshape(-1, demos.n_hands)
@@ -263,5 +272,5 @@ def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, alig
     else:
         h_model, h_scores = select_by_bic(TimedBMM.fit, (tt, H), max_components=max_components, seed=seed)
     settings = {"variance": variance, "max_components": max_components, "align": align, "seed": seed,
-                "reg": reg, "covariance": covariance}
+                "reg": reg, "covariance": covariance, "length": length}
     return Skill(t, models, h_model, h_scores, h_constant, demos, settings)

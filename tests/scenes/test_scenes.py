@@ -113,7 +113,11 @@ def test_sugar_selection_boundary_on_the_symmetry_plane(skills, hoap2):
 
 
 def test_learned_constraints_have_the_papers_shape(skills, hoap2):
-    for name, (task, skill) in skills.items():
+    """With the paper's PCA rule (variance 0.98 alone) the covariances show the paper's constraints.
+    (pbdqp's length floor keeps, for sugar, a fourth x component — the idle hand's spread of start
+    positions — whose constant covariance leaks into the active hand's block and hides the ratio.)"""
+    for name, (task, _) in skills.items():
+        skill = learn(task.demos, length=None)
         active = [hoap2.hand_names.index(h) for h in task.scene["active_hands"]]
         ratios = constraint_ratios(skill, hoap2, active)
         assert ratios["hand_object_at_grasp"] < 0.5, (name, ratios)  # relative constraint at the grasp
