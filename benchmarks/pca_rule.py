@@ -1,7 +1,9 @@
-"""The PCA rule on a small and a large robot: variance 0.98 alone (the paper) vs 0.98 with a length
-floor on the hand variables x and y (pbdqp's default, 10 mm; and 5 mm), measured by the latent
-dimensions kept and the grasp and goal errors of the paper's controller at the scene's inside test
-positions.
+"""The PCA rule on small and large robots: variance 0.98 alone (the paper) vs 0.98 with floors on
+what may be dropped (pbdqp's default: 1 cm RMS of the hand variables x and y, 0.02 rad RMS of θ),
+measured by the latent dimensions kept, the hand motion that the θ reconstruction loses (FK of the
+demonstrated postures rebuilt from the latent θ, worst hand, RMS), and the grasp and goal errors of
+the paper's controller (analytic, latent) and of the joint-space QP with joint limits (daqp) at the
+scene's inside test positions.
 
 Run: python benchmarks/pca_rule.py
 """
@@ -10,10 +12,13 @@ import numpy as np
 
 from _common import table
 from pbdqp import learn, reproduce
-from pbdqp.scenes import available, grasp_points, load
+from pbdqp.qp import JointLimits
+from pbdqp.scenes import grasp_points, load
 from pbdqp.scenes.evaluate import outcome
 
-RULES = (("0.98 (paper)", None), ("0.98 + 10 mm (default)", 0.01), ("0.98 + 5 mm", 0.005))
+TASKS = [("chess", None), ("bucket", None), ("sugar_right", None), ("panda_cube", None), ("baxter_box", None)]
+RULES = (("0.98 (paper)", dict(length=None, angle=None)), ("0.98 + 1 cm on x, y", dict(length=0.01, angle=None)),
+         ("0.98 + 1 cm, 0.02 rad (default)", dict(length=0.01, angle=0.02)))
 
 
 def inside(task, p):
@@ -23,24 +28,33 @@ def inside(task, p):
 
 def main():
     rows = []
-    for name in available():
-        task = load(name)
+    for name, root in TASKS:
+        task = load(name, root)
         if task.demos is None or task.scene.get("mirror_of"):
             continue
         robot = task.robot
         positions = [p for p in task.scene["test"]["positions"] if inside(task, p)]
-        for label, length in RULES:
-            skill = learn(task.demos, length=length)
+        for label, rule in RULES:
+            skill = learn(task.demos, **rule)
             dims = "/".join(str(skill.models[v].pca.n_components) for v in ("theta", "x", "y"))
-            grasp, goal = [], []
-            for p in positions:
-                res = outcome(reproduce(skill, robot, grasp_points(task.scene, p, robot)), task.scene, robot)
-                grasp += list(res["grasp_distance"].values())
-                goal += list(res["goal_distance"].values())
-            rows.append((name, robot.identity()["name"], label, dims, 1000 * np.mean(grasp), 1000 * np.max(grasp),
-                         1000 * np.mean(goal), 1000 * np.max(goal)))
-    print(table(("task", "robot", "PCA rule", "D θ/x/y", "grasp mean mm", "grasp max mm", "goal mean mm", "goal max mm"), rows))
-    print("\nthe paper's controller (analytic, latent space) at the inside test positions; rerun: python benchmarks/pca_rule.py")
+            errors = []
+            for kw in ({}, dict(solver="daqp", space="joint", constraints=[JointLimits(robot)])):
+                worst = 0.0
+                for p in positions:
+                    res = outcome(reproduce(skill, robot, grasp_points(task.scene, p, robot), **kw), task.scene, robot)
+                    worst = max([worst] + list(res["grasp_distance"].values()) + list(res["goal_distance"].values()))
+                errors.append(1000 * worst)
+            rows.append((name, robot.identity()["name"], label, dims, 1000 * theta_loss(skill, task.demos, robot), *errors))
+    print(table(("task", "robot", "PCA rule", "D θ/x/y", "θ drop at hands mm", "paper worst mm", "joint QP worst mm"), rows))
+    print("\nworst grasp or goal error at the inside test positions; rerun: python benchmarks/pca_rule.py")
+
+
+def theta_loss(skill, demos, robot):
+    """RMS hand displacement (worst hand, metres) of the demonstrated postures rebuilt from latent θ."""
+    pca = skill.models["theta"].pca
+    theta = demos.theta.reshape(-1, robot.n_joints)
+    e = robot.hands(pca.reconstruct(pca.project(theta))) - robot.hands(theta)
+    return float(np.sqrt((e.reshape(len(theta), -1, 3) ** 2).sum(-1).mean(0)).max())
 
 
 if __name__ == "__main__":

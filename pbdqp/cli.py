@@ -24,6 +24,11 @@ def _robot(task, args):
     return scene_robot(task.scene, task.path, urdf=getattr(args, "robot", None))
 
 
+def _view(robot) -> str:
+    """The figures' top view: the paper's for HOAP-2, the world's own for any other robot."""
+    return "paper" if robot.identity()["name"] == "hoap2" else "world"
+
+
 def _load_task(name, root=None, taught: bool = True):
     from . import scenes
     task = scenes.load(name, root)
@@ -125,7 +130,7 @@ def cmd_run(args):
     print(f"\nReproductions ({args.space} space, solver {args.solver}):")
     print(format_table(result_rows(results), RESULT_HEADERS))
     written = []
-    for name, fig in (("hand_paths.png", figures.hand_paths(skill, robot, reps)), ("latent_y.png", figures.latent_trajectories(skill, "y")),
+    for name, fig in (("hand_paths.png", figures.hand_paths(skill, robot, reps, view=_view(robot))), ("latent_y.png", figures.latent_trajectories(skill, "y")),
                       ("pca.png", figures.pca_eigenvalues(skill)), ("bic.png", figures.bic_curves(skill))):
         fig.savefig(out / name, dpi=110)
         figures.plt.close(fig)
@@ -166,7 +171,8 @@ def cmd_map(args):
         print("loading the compiled rollout kernel (the first run of an installation compiles it, ~10 s)", file=sys.stderr, flush=True)
     cmap = cost_map(learn(task.demos), robot, task.scene, n=args.grid, space=args.space)
     extra = {}
-    fig = figures.plot_cost_map(cmap.xs, cmap.ys, cmap.H, title=f"{args.task}: mean H", positions=[task.scene["object"]["position"]])
+    fig = figures.plot_cost_map(cmap.xs, cmap.ys, cmap.H, title=f"{args.task}: mean H", positions=[task.scene["object"]["position"]],
+                                 view=_view(robot))
     fig.savefig(out / "cost_map.png", dpi=110)
     figures.plt.close(fig)
     pair = task.scene.get("pair")
@@ -176,7 +182,7 @@ def cmd_map(args):
         own_left = task.scene.get("arm") == "left"
         left, right = (cmap, omap) if own_left else (omap, cmap)
         left_better = selection(left, right)
-        fig = figures.plot_selection_map(cmap.xs, cmap.ys, left_better)
+        fig = figures.plot_selection_map(cmap.xs, cmap.ys, left_better, view=_view(robot))
         fig.savefig(out / "selection_map.png", dpi=110)
         figures.plt.close(fig)
         extra = {"H_left": left.H, "H_right": right.H, "left_better": left_better}

@@ -95,7 +95,7 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
     weights = StepWeights(tg, decision)
     start = start_posture(skill, robot, theta0, space, constraints)
     proba = skill.hands()
-    h = (proba > 0.5).astype(float)
+    h = skill.hand_commands()
     if engine == "numba" or (engine == "auto" and not constraints and kernels.available()):
         try:
             theta, X, H = kernels.rollout_contexts(tg, weights, robot.tree, start, O)

@@ -122,7 +122,7 @@ def optimize_trajectory(skill, robot, object_position, constraints=(), method: s
     stats = {"method": method, "status": status, "H_greedy": H0, "objective_greedy": H0 + D0, "H_total": H_total,
              "objective": H_total + D_total, "history": history}
     proba = skill.hands()
-    return Reproduction(skill.t.copy(), theta, x, y, (proba > 0.5).astype(float), proba, H, o, f"horizon-{method}", space, stats)
+    return Reproduction(skill.t.copy(), theta, x, y, skill.hand_commands(), proba, H, o, f"horizon-{method}", space, stats)
 
 
 def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):

@@ -161,7 +161,7 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
             raise InfeasibleStepError(str(exc).removeprefix("context 0, ")) from None
         stats = {"iterations": np.ones(T - 1, int), "solve_time": np.zeros(T - 1), "n_active": np.zeros(T - 1, int),
                  "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
-        return Reproduction(skill.t.copy(), theta, X, X - o, (proba > 0.5).astype(float), proba, H, o, solver, space, stats)
+        return Reproduction(skill.t.copy(), theta, X, X - o, skill.hand_commands(), proba, H, o, solver, space, stats)
     theta = np.empty((T, robot.n_joints))
     X = np.empty((T, 3 * robot.n_hands))
     theta[0] = start_posture(skill, robot, theta0, space, constraints)
@@ -221,4 +221,4 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     stats = {"iterations": iters, "solve_time": times, "n_active": n_active, "status": status, "active": active}
     if slack is not None:
         stats["violation"] = violation
-    return Reproduction(skill.t.copy(), theta, X, Y, (proba > 0.5).astype(float), proba, H, o, solver, space, stats)
+    return Reproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), proba, H, o, solver, space, stats)

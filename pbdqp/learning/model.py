@@ -120,6 +120,10 @@ class TrajectoryModel:
         return cls(pca, gmm, {int(k): v for k, v in meta["bic_scores"].items()}, meta["shape"], meta["t_range"])
 
 
+#: Shortest run of one hand state in :meth:`Skill.hand_commands`, steps.
+HAND_MIN_RUN = 3
+
+
 class Skill:
     """A learned skill: one TrajectoryModel for θ, x and y, and a TimedBMM for the hands h.
 
@@ -176,6 +180,20 @@ class Skill:
             return np.tile(self.h_constant, (len(t), 1))
         return self.h.predict_proba(t)
 
+    def hand_commands(self, min_run: int = HAND_MIN_RUN) -> np.ndarray:
+        """The open (0) / close (1) commands per hand, (T, n_hands): P(h = 1 | t) > 0.5, with any run
+        of fewer than ``min_run`` steps between two switches merged into the state around it (a
+        probability that wavers about 0.5 while both hands close would make a gripper chatter)."""
+        h = (self.hands() > 0.5).astype(float)
+        for k in range(h.shape[1]):
+            col = h[:, k]
+            changes = np.flatnonzero(np.diff(col)) + 1  # first step of each new run
+            bounds = np.concatenate([[0], changes, [len(col)]])
+            for a, b in zip(bounds[1:-2], bounds[2:-1]):  # inner runs only: the first and last stay
+                if b - a < min_run:
+                    col[a:b] = col[a - 1]
+        return h
+
     def table(self) -> list[tuple]:
         """The paper's Table II: rows (variable, n, T, d − 1, D − 1, K)."""
         rows = [(name, m.n, m.T, m.d, m.n_latent, m.n_components) for name, m in self.models.items()]
@@ -228,10 +246,13 @@ class Skill:
 
 #: Default of ``learn(length=...)``: the most hand motion (metres, RMS) the PCA of x and y may drop.
 PCA_LENGTH = 0.01
+#: Default of ``learn(angle=...)``: the most joint motion (radians, RMS) the PCA of θ may drop.
+PCA_ANGLE = 0.02
 
 
 def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, align: bool = True, seed: int = 0,
-          reg: float = 1e-6, covariance: str = "total", window=0.1, slope: int = 1, length: float | None = PCA_LENGTH) -> Skill:
+          reg: float = 1e-6, covariance: str = "total", window=0.1, slope: int = 1, length: float | None = PCA_LENGTH,
+          angle: float | None = PCA_ANGLE) -> Skill:
     """Learn a skill from demonstrations: (DTW alignment), PCA, GMM by BIC per variable, BMM for h.
 
     Parameters
@@ -250,7 +271,9 @@ def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, alig
     window, slope : DTW adjustment window and slope constraint
     length : metres; the PCA of the hand paths x and the hand–object vectors y keeps, beyond
         ``variance``, the components needed for the dropped part to be at most ``length`` RMS (see
-        :meth:`PCA.fit`; None: the variance rule alone, the paper's). θ keeps the variance rule.
+        :meth:`PCA.fit`; None: the variance rule alone, the paper's).
+    angle : radians; the same floor for the PCA of θ (joint motion dropped at most ``angle`` RMS;
+        None: the variance rule alone). ``length=None, angle=None`` is the paper's PCA.
 
     Returns
     -------
@@ -262,7 +285,7 @@ def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, alig
         demos = align_demos(demos, window=window, slope=slope, variance=variance)
     t = demos.t
     models = {name: TrajectoryModel.fit(t, X, variance=variance, max_components=max_components, seed=seed, reg=reg,
-                                        length=None if name == "theta" else length)
+                                        length=angle if name == "theta" else length)
               for name, X in demos.variables().items()}
     tt = np.tile(t, demos.n)
     H = demos.h.reshape(-1, demos.n_hands)
@@ -272,5 +295,5 @@ def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, alig
     else:
         h_model, h_scores = select_by_bic(TimedBMM.fit, (tt, H), max_components=max_components, seed=seed)
     settings = {"variance": variance, "max_components": max_components, "align": align, "seed": seed,
-                "reg": reg, "covariance": covariance, "length": length}
+                "reg": reg, "covariance": covariance, "length": length, "angle": angle}
     return Skill(t, models, h_model, h_scores, h_constant, demos, settings)

@@ -100,9 +100,32 @@ def paper_view(points):
     return -points[..., 1] * 1000, points[..., 0] * 1000
 
 
-def hand_paths(skill, robot, reproductions, hands=None):
-    """Figs. 8, 10, 12: reproduced vs generalised hand paths in the paper's top view, with the object
-    and start positions (legend of Fig. 7)."""
+#: The top views the figures draw: the paper's (x1, x2) = (−y, x) in mm (HOAP-2's figures), or the
+#: world's own (x, y) in metres, for any robot and world frame.
+VIEWS = {
+    "paper": (paper_view, ("x1 = −y [mm]", "x2 = x [mm]")),
+    "world": (lambda p: (np.asarray(p)[..., 0], np.asarray(p)[..., 1]), ("x [m]", "y [m]")),
+}
+
+
+def _view(name):
+    if name not in VIEWS:
+        raise ValueError(f"view must be one of {sorted(VIEWS)}, got {name!r}")
+    return VIEWS[name]
+
+
+def grid_view(xs, ys, view):
+    """(horizontal, vertical, transpose) coordinates of a grid xs × ys (metres) in ``view``."""
+    if view == "paper":
+        return -np.asarray(ys) * 1000, np.asarray(xs) * 1000, False  # rows of H: x (vertical)
+    return np.asarray(xs), np.asarray(ys), True
+
+
+def hand_paths(skill, robot, reproductions, hands=None, view: str = "paper"):
+    """Figs. 8, 10, 12: reproduced vs generalised hand paths seen from above (``view``: "paper", the
+    paper's (−y, x) in mm, or "world", the world's (x, y) in metres), with the object and start
+    positions (legend of Fig. 7)."""
+    project, (xlabel, ylabel) = _view(view)
     reproductions = list(reproductions if isinstance(reproductions, (list, tuple)) else [reproductions])
     hands = range(robot.n_hands) if hands is None else hands
     fig, ax = plt.subplots(figsize=(5, 5))
@@ -112,43 +135,49 @@ def hand_paths(skill, robot, reproductions, hands=None):
         sl = slice(3 * k, 3 * k + 3)
         for i, rep in enumerate(reproductions):
             first = k == 0 and i == 0
-            ax.plot(*paper_view(rep.x[:, sl]), "-", color="k", lw=1.5, label="reproduced" if first else None)
-            ax.plot(*paper_view(rep.object_position[sl]), "o", color="tab:orange", ms=8, label="object o" if first else None)
-            ax.plot(*paper_view(rep.x[0, sl]), "x", color="k", ms=8, label="start" if first else None)
-        ax.plot(*paper_view(xhat[:, sl]), "--", color="tab:blue", label="generalised x̂" if k == 0 else None)
-        ax.plot(*paper_view(theta_hat[:, sl]), ":", color="tab:green", label="from θ̂" if k == 0 else None)
-    ax.set_xlabel("x1 = −y [mm]")
-    ax.set_ylabel("x2 = x [mm]")
+            ax.plot(*project(rep.x[:, sl]), "-", color="k", lw=1.5, label="reproduced" if first else None)
+            ax.plot(*project(rep.object_position[sl]), "o", color="tab:orange", ms=8, label="object o" if first else None)
+            ax.plot(*project(rep.x[0, sl]), "x", color="k", ms=8, label="start" if first else None)
+        ax.plot(*project(xhat[:, sl]), "--", color="tab:blue", label="generalised x̂" if k == 0 else None)
+        ax.plot(*project(theta_hat[:, sl]), ":", color="tab:green", label="from θ̂" if k == 0 else None)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_aspect("equal")
     ax.legend(fontsize=7, loc="best", framealpha=0.6)
     fig.tight_layout()
     return fig
 
 
-def plot_cost_map(xs, ys, H, title="mean H", positions=None):
-    """Figs. 9, 11, 13: the mean H over object positions (grid xs × ys, metres) in the paper's view."""
+def plot_cost_map(xs, ys, H, title="mean H", positions=None, view: str = "paper"):
+    """Figs. 9, 11, 13: the mean H over object positions (grid xs × ys, metres), seen from above
+    (``view`` as in :func:`hand_paths`)."""
+    project, (xlabel, ylabel) = _view(view)
     fig, ax = plt.subplots(figsize=(5, 4.5))
-    X1, X2 = -np.asarray(ys) * 1000, np.asarray(xs) * 1000
-    mesh = ax.pcolormesh(X1, X2, np.log10(np.asarray(H)), shading="auto", cmap="viridis_r")  # rows: x (vertical)
+    X1, X2, transpose = grid_view(xs, ys, view)
+    values = np.log10(np.asarray(H))
+    mesh = ax.pcolormesh(X1, X2, values.T if transpose else values, shading="auto", cmap="viridis_r")
     fig.colorbar(mesh, ax=ax, label="log10 mean H")
     if positions is not None:
-        p = np.asarray(positions)
-        ax.plot(-p[:, 1] * 1000, p[:, 0] * 1000, "w+", ms=10)
-    ax.set_xlabel("x1 = −y [mm]")
-    ax.set_ylabel("x2 = x [mm]")
+        ax.plot(*project(np.asarray(positions)), "w+", ms=10)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.set_aspect("equal")
     fig.tight_layout()
     return fig
 
 
-def plot_selection_map(xs, ys, left_better):
-    """Fig. 13 (bottom right): where the left-arm skill gives the lower H (black)."""
+def plot_selection_map(xs, ys, left_better, view: str = "paper"):
+    """Fig. 13 (bottom right): where the left-arm skill gives the lower H (black); ``view`` as in
+    :func:`hand_paths` (the red line is the plane y = 0)."""
+    _, (xlabel, ylabel) = _view(view)
     fig, ax = plt.subplots(figsize=(5, 4.5))
-    ax.pcolormesh(-np.asarray(ys) * 1000, np.asarray(xs) * 1000, np.asarray(left_better, float), shading="auto", cmap="gray_r", vmin=0, vmax=1)
-    ax.axvline(0.0, color="tab:red", lw=0.8)
-    ax.set_xlabel("x1 = −y [mm]")
-    ax.set_ylabel("x2 = x [mm]")
+    X1, X2, transpose = grid_view(xs, ys, view)
+    values = np.asarray(left_better, float)
+    ax.pcolormesh(X1, X2, values.T if transpose else values, shading="auto", cmap="gray_r", vmin=0, vmax=1)
+    (ax.axhline if transpose else ax.axvline)(0.0, color="tab:red", lw=0.8)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_title("black: H_left < H_right")
     ax.set_aspect("equal")
     fig.tight_layout()

@@ -12,16 +12,88 @@ import atexit
 import contextlib
 import io
 import weakref
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from ..kinematics.packages import search_dirs
 from ..scenes.evaluate import GRASP_TOLERANCE, object_path
 
 COLORS = {"demo": 0x999999, "generalised": 0x1f77b4, "reproduced": 0x111111, "object": 0xff7f0e, "table": 0x8b6b4a,
           "ellipsoid": 0xd62728}
 _OPEN = weakref.WeakSet()
+
+
+def _visual_model(robot):
+    """pinocchio's visual geometry model of the robot, meshes found through ``package://`` search."""
+    dirs = [str(d) for d in search_dirs(robot.package_dirs)]
+    try:
+        return pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL, package_dirs=dirs)
+    except (RuntimeError, ValueError) as exc:
+        raise FileNotFoundError(f"{robot.urdf_path.name}: {exc} (folders searched for package:// URIs: "
+                                f"{', '.join(dirs) or 'none'})") from None
+
+
+def _color(go) -> int:
+    r, gr, b = (int(np.clip(c, 0, 1) * 255) for c in go.meshColor[:3])
+    return r << 16 | gr << 8 | b
+
+
+def _visual(go, g):
+    """(meshcat geometry, material or None for a Collada file's own, offset (4, 4)) of one geometry."""
+    shape = go.geometry
+    kind = type(shape).__name__
+    material = g.MeshLambertMaterial(color=_color(go))
+    if kind == "Box":
+        return g.Box(list(2 * np.asarray(shape.halfSide))), material, np.eye(4)
+    if kind == "Cylinder":  # meshcat cylinders run along y, URDF ones along z
+        return g.Cylinder(2 * shape.halfLength, shape.radius), material, _rot_x(np.pi / 2)
+    if kind == "Sphere":
+        return g.Sphere(shape.radius), material, np.eye(4)
+    path = Path(go.meshPath) if go.meshPath else None
+    if path is None:
+        raise ValueError(f"a {kind} geometry, which playback cannot draw")
+    if not path.is_file():
+        raise OSError(f"mesh file {path} not found")
+    offset = np.diag(list(np.asarray(go.meshScale, float)) + [1.0])
+    suffix = path.suffix.lower()
+    if suffix == ".stl":
+        return g.StlMeshGeometry.from_file(str(path)), material, offset
+    if suffix == ".obj":
+        return g.ObjMeshGeometry.from_file(str(path)), material, offset
+    if suffix == ".dae":
+        return ColladaFile(path, g), None, offset
+    raise ValueError(f"mesh format {suffix!r} of {path.name} (STL, OBJ and DAE are drawn)")
+
+
+class ColladaFile:
+    """A Collada (.dae) mesh sent whole to meshcat's three.js loader, which keeps its materials;
+    texture images it names are inlined as data URLs."""
+
+    def __init__(self, path: Path, g):
+        import base64
+        import uuid
+
+        self.path = ""
+        self.uuid = str(uuid.uuid1())
+        self.data = Path(path).read_text()
+        self.resources = {}
+        root = ET.fromstring(self.data.encode())
+        for element in root.iter():
+            if element.tag.endswith("init_from") and element.text and element.text.lower().endswith((".png", ".jpg", ".jpeg")):
+                image = (Path(path).parent / element.text).resolve()
+                if not image.is_file():
+                    raise OSError(f"texture {element.text} of {Path(path).name} not found")
+                kind = "png" if image.suffix.lower() == ".png" else "jpeg"
+                self.resources[element.text] = f"data:image/{kind};base64," + base64.b64encode(image.read_bytes()).decode()
+
+    def lower(self):
+        return {"type": "set_object", "path": self.path,
+                "object": {"metadata": {"version": 4.5, "type": "Object"}, "geometries": [], "materials": [],
+                           "object": {"uuid": self.uuid, "type": "_meshfile_object", "format": "dae", "data": self.data,
+                                      "resources": self.resources, "matrix": list(np.eye(4).flatten())}}}
 
 
 def _close_all():
@@ -67,39 +139,46 @@ class Playback:
             self.vis = meshcat.Visualizer()
         _OPEN.add(self)
         self.vis.delete()
-        # a camera sized for a 30 cm robot: target near the chest, looking from the front right
-        self.vis["/Cameras/default"].set_transform(_translation([0.08, 0.0, -0.02]))
-        self.vis["/Cameras/default/rotated/<object>"].set_property("position", [0.55, 0.3, -0.35])
         self.vis["/Grid"].set_property("visible", False)
         self.vis["/Axes"].set_property("visible", False)
         self.vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
         self.vis["/Background"].set_property("bottom_color", [1.0, 1.0, 1.0])
-        self.geom_model = pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL)
+        self.geom_model = _visual_model(robot)
         self.geom_data = self.geom_model.createData()
-        self._geometries = []
+        self._geometries, failed = [], []
         for k, go in enumerate(self.geom_model.geometryObjects):
-            shape = go.geometry
-            kind = type(shape).__name__
-            color = int(np.clip(go.meshColor[0], 0, 1) * 255) << 16 | int(np.clip(go.meshColor[1], 0, 1) * 255) << 8 | int(np.clip(go.meshColor[2], 0, 1) * 255)
-            material = g.MeshLambertMaterial(color=color)
-            offset = np.eye(4)
-            if kind == "Box":
-                obj = g.Box(list(2 * np.asarray(shape.halfSide)))
-            elif kind == "Cylinder":
-                obj = g.Cylinder(2 * shape.halfLength, shape.radius)
-                offset = _rot_x(np.pi / 2)  # meshcat cylinders run along y, URDF ones along z
-            elif kind == "Sphere":
-                obj = g.Sphere(shape.radius)
-            else:
+            try:
+                obj, material, offset = _visual(go, g)
+            except (OSError, ValueError) as exc:
+                failed.append(f"{go.name} ({exc})")
                 continue
             path = f"robot/{k}_{go.name}"
-            self.vis[path].set_object(obj, material)
+            if material is None:  # a Collada file with its own materials
+                obj.path = self.vis[path].path.lower()
+                self.vis[path].window.send(obj)
+            else:
+                self.vis[path].set_object(obj, material)
             self._geometries.append((k, path, offset))
+        if failed:
+            raise ValueError(f"cannot draw {len(failed)} of {len(self.geom_model.geometryObjects)} visual geometries "
+                             f"of {robot.urdf_path.name}: " + "; ".join(failed))
+        self._place_camera()
         self._reproductions = []
         self._objects = []
         self.set_posture(robot.rest)
 
     # -------------------------------------------------------------- scene
+    def _place_camera(self, target=None):
+        """Look at ``target`` (default: in front of the hands' bases) from the front right and above,
+        from a distance proportional to the robot's reach."""
+        base, reach = self.robot.reach()
+        size = float(reach.max())
+        if target is None:
+            target = base.mean(axis=0) + [0.25 * size, 0.0, -0.05 * size]
+        self.vis["/Cameras/default"].set_transform(_translation(target))
+        # meshcat's camera frame is y-up: (x, y, z) there = (x, z, −y) in the world
+        self.vis["/Cameras/default/rotated/<object>"].set_property("position", list(size * np.array([1.1, 0.6, -0.75])))
+
     @property
     def url(self) -> str:
         """The live viewer's address (on 127.0.0.1)."""
@@ -117,14 +196,22 @@ class Playback:
             self.vis[path].set_transform(T)
 
     def add_scene(self, scene: dict):
-        """The table under the scene's map region and the object markers of the scene."""
+        """A table under the scene's object, map region and goal (sized from them and the robot's
+        reach), and the camera turned to it."""
         g = self._g
+        o = np.array(scene["object"]["position"], float)
         m = scene.get("map", {})
-        z = float(m.get("z", scene["object"]["position"][2]))
-        xr, yr = m.get("x", [0.0, 0.25]), m.get("y", [-0.2, 0.2])
-        size = [xr[1] - xr[0] + 0.1, yr[1] - yr[0] + 0.1, 0.01]
+        z = float(m.get("z", o[2]))
+        points = [o[:2], np.array([m.get("x", [o[0]])[0], m.get("y", [o[1]])[0]]), np.array([m.get("x", [o[0]])[-1], m.get("y", [o[1]])[-1]])]
+        goal = scene.get("goal", {})
+        if goal.get("frame", "world") == "world" and "position" in goal:
+            points.append(np.array(goal["position"], float)[:2])
+        lo, hi = np.min(points, axis=0), np.max(points, axis=0)
+        margin = 0.15 * float(self.robot.reach()[1].max())
+        size = [hi[0] - lo[0] + 2 * margin, hi[1] - lo[1] + 2 * margin, 0.01 * max(1.0, margin / 0.05)]
         self.vis["scene/table"].set_object(g.Box(size), g.MeshLambertMaterial(color=COLORS["table"], opacity=0.6, transparent=True))
-        self.vis["scene/table"].set_transform(_translation([(xr[0] + xr[1]) / 2, (yr[0] + yr[1]) / 2, z - 0.01 - 0.005]))
+        self.vis["scene/table"].set_transform(_translation([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, z - size[2] / 2 - 0.005]))
+        self._place_camera(np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, z]))
         self.scene = scene
 
     def _line(self, path, points, color, width=1.0):

@@ -53,8 +53,13 @@ def test_skill_table_and_roundtrip(chess_skill, tmp_path):
     for name, n, T, d, D, K in rows[:3]:
         assert 1 <= D <= d
         assert sorted(chess_skill.models[name].bic_scores) == list(range(1, 11))  # BIC searched K = 1..10
-        assert chess_skill.models[name].pca.explained[D - 1] >= 0.98
-        assert D == 1 or chess_skill.models[name].pca.explained[D - 2] < 0.98
+        pca = chess_skill.models[name].pca
+        floor = chess_skill.settings["angle" if name == "theta" else "length"]
+
+        def enough(k):  # k components cover 98 % and drop at most the floor (RMS, by hand from the eigenvalues)
+            return pca.explained[k - 1] >= 0.98 and np.sqrt(pca.eigenvalues[k:].sum()) <= floor
+
+        assert enough(D) and (D == 1 or not enough(D - 1)), (name, D)
         assert K == min(chess_skill.models[name].bic_scores, key=chess_skill.models[name].bic_scores.get)
     path = chess_skill.save(tmp_path / "skill.npz")
     back = Skill.load(path)

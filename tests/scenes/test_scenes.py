@@ -126,7 +126,9 @@ def test_learned_constraints_have_the_papers_shape(skills, hoap2):
 
 
 def test_table2_dimensions(skills):
-    for name, (task, skill) in skills.items():
+    """With the paper's PCA rule the dimensions fall in the range of the paper's Table II."""
+    for name, (task, _) in skills.items():
+        skill = learn(task.demos, length=None, angle=None)
         for variable, n, T, d, D, K in skill.table()[:3]:
             bic = skill.models[variable].bic_scores
             assert 2 <= D <= 5, (name, variable, D)

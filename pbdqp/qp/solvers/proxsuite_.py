@@ -56,8 +56,15 @@ class ProxsuiteBackend(Backend):
         else:
             self._qp.update(H=P, g=q, A=A, b=b, C=G, l=l, u=h)
         self._qp.solve()
+        solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        if self._qp.results.info.status != solved:
+            # the previous step's solution can be a poor start when the active set changes: once
+            # more from scratch before the step counts as failed
+            self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.NO_INITIAL_GUESS
+            self._qp.solve()
+            self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         res = self._qp.results
-        found = res.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        found = res.info.status == solved
         out = StepSolution(np.array(res.x), res.info.status.name, found, iterations=int(res.info.iter),
                            z=None if n_in == 0 else np.array(res.z))
         out.primal_residual = float(res.info.pri_res)
