@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from ..kinematics import batch as batch_kinematics
-from ..qp.lagrange import StepWeights, cholesky_solve
+from ..qp.lagrange import cholesky_solve, step_weights
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
 from ..qp.space import DecisionSpace
@@ -23,7 +23,7 @@ from ..qp.tasks import controller_tasks
 from ..util.checks import finite_array
 from . import kernels
 from .metric import MAX_PRECISION, step_costs, targets
-from .reproduction import Motion, start_posture
+from .reproduction import Motion, resolve_solver, start_posture
 
 
 @dataclass(eq=False)
@@ -32,7 +32,8 @@ class BatchReproduction(Motion):
 
     theta (B, T, n_joints), x (B, T, 3 n_hands), y (B, T, 3 n_hands), H (B, T), object_positions
     (B, 3 n_hands); h and h_proba (T, n_hands) are shared (they depend on t only);
-    ``n_constrained`` (T − 1,) counts the contexts re-solved as a QP at each step.
+    ``n_constrained`` (T − 1,) counts the contexts with an active constraint at each step (re-solved
+    as a QP on the numpy engine; with an active row of the compiled QP on the numba engine).
     """
 
     object_positions: np.ndarray
@@ -55,7 +56,7 @@ def _objects(object_positions, n_hands: int) -> np.ndarray:
     return o
 
 
-def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", space: str = "latent", constraints=(),
+def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space: str = "latent", constraints=(),
                     theta0=None, damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
                     engine: str = "auto", settings=None) -> BatchReproduction:
     """:func:`pbdqp.reproduce` for B object positions at once.
@@ -70,10 +71,12 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
         with the QP backend (the QP's optimum is the unconstrained one whenever that is feasible)
     progress : show a tqdm progress bar over the steps (numpy engine)
     settings : mapping of backend settings for ``solver`` (see :class:`pbdqp.qp.Solver`)
-    engine : "numba" (the compiled kernel of :mod:`pbdqp.control.kernels`, contexts spread over the CPU cores;
-        unconstrained rollouts only), "numpy" (vectorised over the batch, one step at a time), or
-        "auto" (numba when it applies and imports, else numpy). The first numba call of a Python
-        installation compiles the kernel (about 10 s) and caches it.
+    engine : "numba" (the compiled kernel of :mod:`pbdqp.control.kernels`, contexts spread over the
+        CPU cores: the analytic step, or the compiled dual active-set QP with the built-in
+        constraints), "numpy" (vectorised over the batch, one step at a time; contexts with an
+        active constraint re-solved with ``solver``), or "auto" (numba when it applies and imports,
+        else numpy). The first numba call of a Python installation compiles the kernel (about 20 s)
+        and caches it.
 
     Returns
     -------
@@ -81,27 +84,32 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "analytic", sp
     """
     skill.check_robot(robot)
     constraints = list(constraints)
-    if solver == "analytic" and constraints:
-        raise ValueError("the analytic solver handles no constraints; choose a QP solver ('proxsuite', 'daqp', ...)")
+    solver = resolve_solver(solver, constraints)
     if engine not in ("auto", "numba", "numpy"):
         raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
-    if engine == "numba" and (constraints or not kernels.available()):
-        raise ValueError("the numba engine runs unconstrained rollouts only, and needs numba installed")
     qp_solver = Solver(solver, settings=settings)  # also checks the settings when no constraint needs it
     tg = targets(skill, max_precision)
     decision = DecisionSpace(space, tg.A["theta"], damping)
+    compiled_rows = None
+    if solver in ("analytic", "active_set") and not settings and kernels.available() and engine in ("auto", "numba"):
+        compiled_rows = kernels.constraint_arrays(constraints, robot, decision.n_u, np.diff(skill.t))
+    if engine == "numba" and compiled_rows is None:
+        raise ValueError("the numba engine runs the analytic and active_set solvers with the built-in constraints "
+                         "(JointLimits, VelocityLimits, HalfSpace, LinearInequality), and needs numba installed")
     O = _objects(object_positions, robot.n_hands)
     B, T, n = len(O), skill.T, robot.n_joints
-    weights = StepWeights(tg, decision)
+    weights = step_weights(tg, decision)
     start = start_posture(skill, robot, theta0, space, constraints)
     proba = skill.hands()
     h = skill.hand_commands()
-    if engine == "numba" or (engine == "auto" and not constraints and kernels.available()):
+    if compiled_rows is not None:
+        names = ", ".join(c.name for c in constraints) or "no constraints"
         try:
-            theta, X, H = kernels.rollout_contexts(tg, weights, robot.tree, start, O)
-        except NotPositiveDefiniteError as exc:
-            raise InfeasibleStepError(str(exc)) from None
-        return BatchReproduction(skill.t.copy(), theta, X, X - O[:, None, :], h, proba, H, O, solver, space, np.zeros(T - 1, int))
+            theta, X, H, n_active, _ = kernels.rollout_contexts(tg, weights, robot.tree, start, O, constraints=compiled_rows)
+        except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
+            raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
+        return BatchReproduction(skill.t.copy(), theta, X, X - O[:, None, :], h, proba, H, O, solver, space,
+                                 (n_active > 0).sum(axis=0))
 
     A_th, m_th = tg.A["theta"], tg.mean["theta"]
     A_x, m_x, A_y, m_y = tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"]

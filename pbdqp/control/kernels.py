@@ -12,12 +12,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import NotPositiveDefiniteError
+from ..errors import InfeasibleStepError, NotPositiveDefiniteError
 from ..kinematics import compiled
+from ..qp.solvers.active_set import NOT_PD, STATUS, TOL
+
+#: iteration limit of the compiled QP of one step
+MAX_ITER = 1000
 
 if compiled.available():
     from numba import njit, prange
     from ..kinematics.compiled import hand_kinematics
+    from ..qp.solvers.active_set import solve as active_set_solve
 
     @njit(cache=True)
     def quad_diff(v, ref, W):
@@ -106,11 +111,60 @@ if compiled.available():
         return True
 
     @njit(cache=True)
+    def _fill_rows(th, x, S, JS, lo, hi, vel, dt, C, dh, Gf, hf, G, h):
+        """The rows G u ≤ h of the built-in constraints at θ, the same rows as their ``inequalities``:
+        posture bounds lo ≤ θ + S u ≤ hi, step bounds |S u| ≤ vel·dt, hand rows C (x + J̃ S u) ≤ d,
+        fixed rows Gf u ≤ hf; an infinite bound (beyond 1e10) gives no row. Returns the row count."""
+        n, nu, nh3 = lo.shape[0], S.shape[1], x.shape[0]
+        m = 0
+        for i in range(n):
+            if hi[i] < 1e10:
+                for a in range(nu):
+                    G[m, a] = S[i, a]
+                h[m] = hi[i] - th[i]
+                m += 1
+            if lo[i] > -1e10:
+                for a in range(nu):
+                    G[m, a] = -S[i, a]
+                h[m] = th[i] - lo[i]
+                m += 1
+        for i in range(n):
+            if vel[i] < 1e10:
+                for a in range(nu):
+                    G[m, a] = S[i, a]
+                    G[m + 1, a] = -S[i, a]
+                h[m] = vel[i] * dt
+                h[m + 1] = vel[i] * dt
+                m += 2
+        for r_ in range(C.shape[0]):
+            s = dh[r_]
+            for c in range(nh3):
+                s -= C[r_, c] * x[c]
+            h[m] = s
+            for a in range(nu):
+                s = 0.0
+                for c in range(nh3):
+                    s += C[r_, c] * JS[c, a]
+                G[m, a] = s
+            m += 1
+        for r_ in range(Gf.shape[0]):
+            for a in range(nu):
+                G[m, a] = Gf[r_, a]
+            h[m] = hf[r_]
+            m += 1
+        return m
+
+    @njit(cache=True)
     def _rollout_context(b, theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
-                         W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, theta, X, H, failed):
+                         W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, cons, theta, X, H, failed, codes, n_active, iters):
         parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors = tree
+        lo, hi, vel, dts, C, dh, Gf, hf = cons
         T, n, nh3, nj = xi_hat_th.shape[0], theta0.shape[0], O.shape[1], parent.shape[0]
         Dt, Dx, Dy, nu = A_th.shape[1], A_x.shape[1], A_y.shape[1], S.shape[1]
+        m = 0
+        for i in range(n):
+            m += (hi[i] < 1e10) + (lo[i] > -1e10) + 2 * (vel[i] < 1e10)
+        m += C.shape[0] + Gf.shape[0]
         R, p = np.empty((nj, 3, 3)), np.empty((nj, 3))
         x, J, y = np.empty(nh3), np.empty((nh3, n)), np.empty(nh3)
         xt, xx, xy = np.empty(Dt), np.empty(Dx), np.empty(Dy)
@@ -119,6 +173,10 @@ if compiled.available():
         z, u = np.empty(nu), np.empty(nu)
         c1, c2, c4 = np.empty(Dt), np.empty(Dx), np.empty(Dy)
         M, Rj = np.empty((3, 3)), np.empty((3, 3))
+        G, h, lam, act = np.empty((m, nu)), np.empty(m), np.empty(m), np.empty(m, dtype=np.bool_)
+        Y, Sm, Ls = np.empty((nu, nu)), np.empty((nu, nu)), np.empty((nu, nu))
+        d, r, w, tmp, idx = np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu, dtype=np.int64)
+        negq = np.empty(nu)
         th = theta0.copy()
         for j in range(T):
             theta[b, j] = th
@@ -143,8 +201,22 @@ if compiled.available():
             _matmul(J, S, JS, False)  # J̃ S
             _matmul(A_x, JS, Mx, True)  # Mx = A^xᵀ J̃ S (eq. 6)
             step_normal_equations(P_const[k], WM_theta[k], W_x[k], W_hand[k], AzW_y[k], Mx, c1, c2, c4, g, WMx, P, q)
-            if not cholesky_solve(P, q, L, z, u):
+            if m == 0:
+                code = 0 if cholesky_solve(P, q, L, z, u) else NOT_PD
+                iters[b, j] = 1
+            else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
+                _fill_rows(th, x, S, JS, lo, hi, vel, dts[j], C, dh, Gf, hf, G, h)
+                for a in range(nu):
+                    negq[a] = -q[a]
+                code, its = active_set_solve(P, negq, G, h, u, lam, act, L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER)
+                iters[b, j] = its
+                na = 0
+                for i in range(m):
+                    na += act[i]
+                n_active[b, j] = na
+            if code != 0:
                 failed[b] = k
+                codes[b] = code
                 for jj in range(k, T):
                     theta[b, jj] = np.nan
                     X[b, jj] = np.nan
@@ -158,19 +230,19 @@ if compiled.available():
 
     @njit(cache=True)
     def rollout_serial(theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
-                       W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, theta, X, H, failed):
+                       W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, cons, theta, X, H, failed, codes, n_active, iters):
         """The rollout of every context, one after the other on the calling thread."""
         for b in range(O.shape[0]):
             _rollout_context(b, theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
-                             W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, theta, X, H, failed)
+                             W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, cons, theta, X, H, failed, codes, n_active, iters)
 
     @njit(cache=True, parallel=True)
     def rollout_parallel(theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
-                         W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, theta, X, H, failed):
+                         W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, cons, theta, X, H, failed, codes, n_active, iters):
         """The rollout of every context, the contexts spread over the CPU cores."""
         for b in prange(O.shape[0]):
             _rollout_context(b, theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
-                             W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, theta, X, H, failed)
+                             W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, cons, theta, X, H, failed, codes, n_active, iters)
 
 
 def available() -> bool:
@@ -184,8 +256,46 @@ def compiled_yet() -> bool:
     return available() and bool(rollout_serial.signatures) and bool(rollout_parallel.signatures)
 
 
-def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None):
-    """θ (B, T, n), x (B, T, 3h), H (B, T) of the analytic rollout of the contexts O (B, 3h).
+def constraint_arrays(constraints, robot, n_u: int, dt):
+    """The built-in constraints as the kernel's arrays, through their public protocol
+    (``posture_bounds``, ``step_bounds``, ``hand_rows``, ``fixed_rows``), or None when one of them
+    gives none (or more than one) of these: it then needs the Python path.
+
+    Returns (lo, hi, vel, dt, C, d, Gf, hf): joint bounds (n,) (±inf: none), step bounds (n,) rad/s
+    (inf: none), dt (T − 1,) seconds, hand rows C (m_h, 3 n_hands) and d (m_h,), fixed rows Gf (m_f, n_u)
+    and hf (m_f,); several constraints of one kind are intersected or stacked.
+    """
+    n, nh3 = robot.n_joints, 3 * robot.n_hands
+    lo, hi, vel = np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf)
+    C, d, Gf, hf = [np.zeros((0, nh3))], [np.zeros(0)], [np.zeros((0, n_u))], [np.zeros(0)]
+    for c in constraints:
+        kinds = 0
+        box = c.posture_bounds(robot)
+        if box is not None:
+            lo, hi, kinds = np.maximum(lo, box[0]), np.minimum(hi, box[1]), kinds + 1
+        step = c.step_bounds(robot)
+        if step is not None:
+            vel, kinds = np.minimum(vel, step), kinds + 1
+        rows = c.hand_rows(robot)
+        if rows is not None:
+            C.append(np.atleast_2d(rows[0]))
+            d.append(np.atleast_1d(rows[1]))
+            kinds += 1
+        fixed = c.fixed_rows(n_u)
+        if fixed is not None:
+            Gf.append(np.atleast_2d(fixed[0]))
+            hf.append(np.atleast_1d(fixed[1]))
+            kinds += 1
+        if kinds != 1:
+            return None
+    return tuple(np.ascontiguousarray(a, dtype=float) for a in
+                 (lo, hi, vel, dt, np.vstack(C), np.concatenate(d), np.vstack(Gf), np.concatenate(hf)))
+
+
+def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None):
+    """θ (B, T, n), x (B, T, 3h), H (B, T), active rows (B, T − 1) and solver iterations (B, T − 1)
+    of the rollout of the contexts O (B, 3h): the analytic step, or with ``constraints`` (the arrays of
+    :func:`constraint_arrays`) the dual active-set QP of every step.
 
     Parameters
     ----------
@@ -198,19 +308,29 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None):
     ------
     NotPositiveDefiniteError
         A step matrix was not positive definite; the message names the context and the step.
+    InfeasibleStepError
+        A step's constraints could not all be met (or the QP hit its iteration limit); the message
+        names the context and the step.
     """
     O = np.ascontiguousarray(O, dtype=float)
     B, T, n = O.shape[0], tg.T, len(start)
+    if constraints is None:  # no rows: the analytic step
+        n_u = weights.S.shape[1]
+        constraints = (np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf), np.zeros(T - 1),
+                       np.zeros((0, O.shape[1])), np.zeros(0), np.zeros((0, n_u)), np.zeros(0))
     theta, X, H = np.empty((B, T, n)), np.empty((B, T, O.shape[1])), np.empty((B, T))
-    failed = np.full(B, -1, dtype=np.int64)
+    failed, codes = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64)
+    n_active, iters = np.zeros((B, T - 1), dtype=np.int64), np.zeros((B, T - 1), dtype=np.int64)
     run = rollout_parallel if (B > 1 if parallel is None else parallel) else rollout_serial
     run(np.ascontiguousarray(start, dtype=float), O, tree.arrays(),
         tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"],
         np.ascontiguousarray(weights.S), tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"],
         tg.W["theta"], tg.W["x"], tg.W["y"], weights.P_const, weights.WM_theta, weights.W_hand, weights.AzW_y,
-        theta, X, H, failed)
+        constraints, theta, X, H, failed, codes, n_active, iters)
     if np.any(failed >= 0):
         b = int(np.argmax(failed >= 0))
-        raise NotPositiveDefiniteError(f"context {b}, step {int(failed[b])} of {T - 1}: the step matrix "
-                                       "W^θ + JᵀW^xJ + (A^zJ)ᵀW^y(A^zJ) is not positive definite")
-    return theta, X, H
+        where = f"context {b}, step {int(failed[b])} of {T - 1}"
+        if codes[b] == NOT_PD:
+            raise NotPositiveDefiniteError(f"{where}: the step matrix W^θ + JᵀW^xJ + (A^zJ)ᵀW^y(A^zJ) is not positive definite")
+        raise InfeasibleStepError(f"{where}: the constraints cannot all be met ({STATUS[int(codes[b])]})")
+    return theta, X, H, n_active, iters

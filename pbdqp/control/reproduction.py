@@ -9,7 +9,7 @@ import numpy as np
 import qpsolvers
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
-from ..qp.lagrange import StepWeights, cholesky_solve
+from ..qp.lagrange import cholesky_solve, step_weights
 from ..qp.problem import StepProblem
 from ..qp.slack import with_slack
 from ..qp.solvers import Solver
@@ -91,7 +91,18 @@ def start_posture(skill, robot, theta0, space, constraints=()):
     return theta0
 
 
-def reproduce(skill, robot, object_position, solver: str = "analytic", space: str = "latent", constraints=(),
+def resolve_solver(solver: str, constraints) -> str:
+    """The backend a controller uses: ``"auto"`` is the paper's ``"analytic"`` step without
+    constraints and the dual active-set QP (``"active_set"``, compiled) with them; any other name
+    is taken as it is. A constrained analytic step is refused."""
+    if solver == "auto":
+        return "active_set" if constraints and kernels.available() else ("daqp" if constraints else "analytic")
+    if solver == "analytic" and constraints:
+        raise ValueError("the analytic solver handles no constraints; choose a QP solver ('active_set', 'daqp', ...) or 'auto'")
+    return solver
+
+
+def reproduce(skill, robot, object_position, solver: str = "auto", space: str = "latent", constraints=(),
               theta0=None, tasks=None, damping: float = 1e4, object_velocity=None, fallback: str | None = None,
               max_precision: float = MAX_PRECISION, engine: str = "auto", slack: float | None = None,
               settings=None) -> Reproduction:
@@ -105,7 +116,9 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     skill : Skill
     robot : Robot
     object_position : (3,) one point for every hand (eq. 1), or (3 n_hands,) one per hand, metres
-    solver : "analytic" (no constraints), "proxsuite", or a name in ``qpsolvers.available_solvers``
+    solver : "auto" (default: "analytic" without constraints, "active_set" with them), "analytic"
+        (no constraints), "active_set" (the compiled dual active-set QP), "proxsuite", or a name in
+        ``qpsolvers.available_solvers``
     space : "latent" (the paper: u = ξ̇^θ) or "joint" (u = θ̇ in all joints, plus a damping of the
         directions never demonstrated, weight ``damping`` in rad⁻², see DampingTask)
     constraints : sequence of :mod:`pbdqp.qp` constraints
@@ -119,9 +132,12 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
         the slack mode: every inequality row may be violated by s ≥ 0 at an exact penalty (see
         :func:`pbdqp.qp.slack.with_slack`; w = 10 is plenty for the tasks here), and the largest violation of each
         step is reported in ``stats["violation"]`` (in the rows' units)
-    engine : for the analytic solver with the tasks of eq. 13 and ȯ = 0, "auto" runs the whole
-        rollout in the compiled kernel of :mod:`pbdqp.kernels` (when numba imports); "python"
-        steps in Python with pinocchio's kinematics (the path every other solver takes)
+    engine : "auto" runs the whole rollout in the compiled kernel of :mod:`pbdqp.control.kernels`
+        (when numba imports) for the "analytic" and "active_set" solvers with the tasks of eq. 13,
+        ȯ = 0, no slack and no fallback, and constraints that compile (JointLimits, VelocityLimits,
+        HalfSpace, LinearInequality: :func:`pbdqp.control.kernels.constraint_arrays`); "python" steps
+        in Python with pinocchio's kinematics (the path every other case takes). The compiled path
+        reports the number of active rows per step in ``stats["n_active"]``, not their names.
 
     Returns
     -------
@@ -137,8 +153,7 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     constraints = list(constraints)
     if engine not in ("auto", "python"):
         raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
-    if solver == "analytic" and constraints:
-        raise ValueError("the analytic solver handles no constraints; choose a QP solver ('proxsuite', 'daqp', ...)")
+    solver = resolve_solver(solver, constraints)
     runner = Solver(solver, fallback=fallback, settings=settings)
     tg = targets(skill, max_precision)
     decision = DecisionSpace(space, tg.A["theta"], damping)
@@ -150,16 +165,22 @@ def reproduce(skill, robot, object_position, solver: str = "analytic", space: st
     S = decision.S
     problem = StepProblem(controller_tasks(decision) if tasks is None else list(tasks), constraints)
     fast = tasks is None  # the tasks of eq. 13: the hoisted normal equations of StepWeights
-    weights = StepWeights(tg, decision) if fast else None
+    weights = step_weights(tg, decision) if fast else None
     T = skill.T
     proba = skill.hands()
-    if fast and solver == "analytic" and engine == "auto" and not np.any(odot) and kernels.available():
+    compiled_rows = None
+    if fast and solver in ("analytic", "active_set") and engine == "auto" and not np.any(odot) and slack is None \
+            and fallback is None and not settings and kernels.available():
+        compiled_rows = kernels.constraint_arrays(constraints, robot, decision.n_u, np.diff(skill.t))
+    if compiled_rows is not None:
+        names = ", ".join(c.name for c in constraints) or "no constraints"
         try:
-            theta, X, H = (a[0] for a in kernels.rollout_contexts(tg, weights, robot.tree,
-                                                                 start_posture(skill, robot, theta0, space), o[None]))
-        except NotPositiveDefiniteError as exc:
-            raise InfeasibleStepError(str(exc).removeprefix("context 0, ")) from None
-        stats = {"iterations": np.ones(T - 1, int), "solve_time": np.zeros(T - 1), "n_active": np.zeros(T - 1, int),
+            theta, X, H, n_active, iters = (a[0] for a in kernels.rollout_contexts(
+                tg, weights, robot.tree, start_posture(skill, robot, theta0, space, constraints), o[None],
+                constraints=compiled_rows))
+        except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
+            raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
+        stats = {"iterations": iters, "solve_time": np.zeros(T - 1), "n_active": n_active,
                  "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
         return Reproduction(skill.t.copy(), theta, X, X - o, skill.hand_commands(), proba, H, o, solver, space, stats)
     theta = np.empty((T, robot.n_joints))

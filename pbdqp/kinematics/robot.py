@@ -81,6 +81,7 @@ class Robot:
             if outside:
                 raise ValueError(f"rest puts joints {outside} outside their limits")
             self.rest = rest
+        self._identity = self._reach = None
         self.tree = KinematicTree.from_pinocchio(model, self._q_index, self._frame_ids, self._q_full)
 
     # ------------------------------------------------------------------ construction
@@ -149,14 +150,16 @@ class Robot:
     # ------------------------------------------------------------------ identity
     def identity(self) -> dict:
         """What a DemoSet or Skill records of its robot: the URDF's name and content hash (sha256),
-        the joints of θ and the hand frames, in order (JSON-ready)."""
-        data = self.urdf_path.read_bytes()
-        try:
-            name = ET.fromstring(data).get("name", "")
-        except ET.ParseError:
-            name = ""
-        return {"name": name, "urdf_sha256": hashlib.sha256(data).hexdigest(), "joints": list(self.joint_names),
-                "hands": list(self.hand_names)}
+        the joints of θ and the hand frames, in order (JSON-ready; read from the file once)."""
+        if self._identity is None:
+            data = self.urdf_path.read_bytes()
+            try:
+                name = ET.fromstring(data).get("name", "")
+            except ET.ParseError:
+                name = ""
+            self._identity = {"name": name, "urdf_sha256": hashlib.sha256(data).hexdigest(),
+                              "joints": list(self.joint_names), "hands": list(self.hand_names)}
+        return {key: (list(v) if isinstance(v, list) else v) for key, v in self._identity.items()}
 
     def differences(self, record) -> list[str]:
         """How this robot differs from a recorded :meth:`identity` (empty when it is the same)."""
@@ -234,7 +237,9 @@ class Robot:
     def reach(self) -> tuple[np.ndarray, np.ndarray]:
         """(base (n_hands, 3), reach (n_hands,)) in metres: no posture within the joint limits puts
         hand h farther than reach[h] from base[h] (:meth:`KinematicTree.reach`)."""
-        return self.tree.reach(self.lower, self.upper)
+        if self._reach is None:
+            self._reach = self.tree.reach(self.lower, self.upper)
+        return self._reach[0].copy(), self._reach[1].copy()
 
     def unreachable(self, points) -> list[str]:
         """Plain sentences for the hands whose point in ``points`` (3 n_hands,) lies beyond their reach."""

@@ -147,6 +147,7 @@ class Skill:
         self.settings = dict(settings)
         self._robot = robot if robot is not None else (demos.meta.get("robot") if demos is not None else None)
         self._references = {}
+        self._hand_proba = None
 
     theta = property(lambda self: self.models["theta"])
     x = property(lambda self: self.models["x"])
@@ -174,8 +175,12 @@ class Skill:
         return self._references[name]
 
     def hands(self, t=None) -> np.ndarray:
-        """P(h = 1 | t) per hand, (T, n_hands)."""
-        t = self.t if t is None else np.asarray(t, dtype=float)
+        """P(h = 1 | t) per hand, (T, n_hands) (at the skill's own times: computed once)."""
+        if t is None:
+            if self._hand_proba is None:
+                self._hand_proba = self.hands(self.t)
+            return self._hand_proba.copy()
+        t = np.asarray(t, dtype=float)
         if self.h is None:
             return np.tile(self.h_constant, (len(t), 1))
         return self.h.predict_proba(t)
@@ -184,6 +189,9 @@ class Skill:
         """The open (0) / close (1) commands per hand, (T, n_hands): P(h = 1 | t) > 0.5, with any run
         of fewer than ``min_run`` steps between two switches merged into the state around it (a
         probability that wavers about 0.5 while both hands close would make a gripper chatter)."""
+        key = ("commands", min_run)
+        if key in self._references:
+            return self._references[key].copy()
         h = (self.hands() > 0.5).astype(float)
         for k in range(h.shape[1]):
             col = h[:, k]
@@ -192,7 +200,8 @@ class Skill:
             for a, b in zip(bounds[1:-2], bounds[2:-1]):  # inner runs only: the first and last stay
                 if b - a < min_run:
                     col[a:b] = col[a - 1]
-        return h
+        self._references[key] = h
+        return h.copy()
 
     def table(self) -> list[tuple]:
         """The paper's Table II: rows (variable, n, T, d − 1, D − 1, K)."""

@@ -30,6 +30,19 @@ class Constraint:
         exact in any kinematics evaluator (the horizon's casadi NLP uses it) — or None."""
         return None
 
+    def step_bounds(self, robot):
+        """(n_joints,) rad/s when the constraint is |θ̇_i| ≤ bound_i, or None."""
+        return None
+
+    def fixed_rows(self, n_u: int):
+        """(G, h) when the constraint is G u ≤ h with G and h that do not depend on the state, or None.
+
+        A constraint that answers one of :meth:`posture_bounds`, :meth:`step_bounds`,
+        :meth:`hand_rows` or :meth:`fixed_rows` (and builds its :meth:`inequalities` from it) can run
+        inside the compiled rollout; any other runs on the Python path.
+        """
+        return None
+
     def inequalities(self, state):
         """(G, h) with G u ≤ h, or None."""
         return None
@@ -96,8 +109,12 @@ class VelocityLimits(Constraint):
 
     rate = True
 
+    def step_bounds(self, robot):
+        """max_velocity for every joint, rad/s."""
+        return np.broadcast_to(self.max_velocity, (robot.n_joints,)).astype(float)
+
     def inequalities(self, state):
-        bound = np.broadcast_to(self.max_velocity * state.dt, (state.S.shape[0],))
+        bound = self.step_bounds(state.robot) * state.dt
         return np.vstack([state.S, -state.S]), np.concatenate([bound, bound])
 
 
@@ -154,7 +171,11 @@ class LinearInequality(Constraint):
             raise ValueError(f"G {self.G.shape} and h {self.h.shape} must have the same number of rows")
         self.name = name
 
-    def inequalities(self, state):
-        if self.G.shape[1] != state.n_u:
-            raise ValueError(f"{self.name}: G has {self.G.shape[1]} columns but the unknown u has {state.n_u}")
+    def fixed_rows(self, n_u: int):
+        """(G, h) as given; G must have n_u columns."""
+        if self.G.shape[1] != n_u:
+            raise ValueError(f"{self.name}: G has {self.G.shape[1]} columns but the unknown u has {n_u}")
         return self.G, self.h
+
+    def inequalities(self, state):
+        return self.fixed_rows(state.n_u)

@@ -86,6 +86,16 @@ class StepWeights:
                                 Mx, c1, c2, c4)
 
 
+def step_weights(tg, space: DecisionSpace) -> StepWeights:
+    """The :class:`StepWeights` of targets ``tg`` in ``space``, computed once per (space, damping)
+    and kept with the targets (they depend on the skill only)."""
+    cache = tg.__dict__.setdefault("_step_weights", {})
+    key = (space.name, space.damping)
+    if key not in cache:
+        cache[key] = StepWeights(tg, space)
+    return cache[key]
+
+
 def cholesky_solve(P: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve P u = b for symmetric positive definite P (..., n, n), b (..., n) by Cholesky.
 

@@ -57,7 +57,7 @@ def test_batch_bad_shapes(bucket, hoap2):
     with pytest.raises(ValueError, match="object_positions must be"):
         reproduce_batch(skill, hoap2, np.zeros((4, 5)))
     with pytest.raises(ValueError, match="analytic solver handles no constraints"):
-        reproduce_batch(skill, hoap2, np.zeros((4, 3)), constraints=[JointLimits()])
+        reproduce_batch(skill, hoap2, np.zeros((4, 3)), solver="analytic", constraints=[JointLimits()])
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])
@@ -68,7 +68,7 @@ def test_numba_engine_equals_numpy_engine(bucket, hoap2, rng, space):
     b = reproduce_batch(skill, hoap2, O, space=space, engine="numpy")
     np.testing.assert_allclose(a.theta, b.theta, atol=1e-9)
     np.testing.assert_allclose(a.H, b.H, rtol=1e-7, atol=1e-9)
-    with pytest.raises(ValueError, match="unconstrained rollouts only"):
+    with pytest.raises(ValueError, match="numba engine runs the analytic and active_set solvers"):
         reproduce_batch(skill, hoap2, O, solver="daqp", constraints=[JointLimits()], engine="numba")
     with pytest.raises(ValueError, match="engine must be"):
         reproduce_batch(skill, hoap2, O, engine="cuda")

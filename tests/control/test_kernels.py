@@ -51,12 +51,13 @@ def test_kernel_normal_equations_equal_the_one_formula(rng):
         np.testing.assert_allclose(q, q_ref, rtol=1e-12, atol=1e-12)
 
 
-def test_kernel_refuses_an_indefinite_step_like_the_python_path(bucket, hoap2, rng, monkeypatch):
+def test_kernel_refuses_an_indefinite_step_like_the_python_path(bucket, hoap2, rng, monkeypatch, tmp_path):
     """A non-positive pivot is an InfeasibleStepError naming the step in both engines, never NaN."""
-    from pbdqp import InfeasibleStepError
+    from pbdqp import InfeasibleStepError, Skill
     from pbdqp.qp import lagrange
 
     task, skill = bucket
+    skill = Skill.load(skill.save(tmp_path / "skill.npz"))  # a fresh skill: no step weights kept yet
     o = contexts(task, hoap2, 1, rng)[0]
     original = lagrange.StepWeights.__init__
 

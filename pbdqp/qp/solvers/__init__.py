@@ -14,6 +14,7 @@ import numpy as np
 import qpsolvers
 
 from ...errors import InfeasibleStepError, SolverError
+from ...kinematics import compiled
 from .analytic import AnalyticBackend
 from .base import Backend, StepSolution
 from .proxsuite_ import ProxsuiteBackend
@@ -21,6 +22,10 @@ from .qpsolvers_ import QpsolversBackend
 
 #: name → a function that makes a fresh backend (a backend may keep state, so each Solver has its own)
 REGISTRY = {"analytic": AnalyticBackend, "proxsuite": ProxsuiteBackend}
+if compiled.available():
+    from .active_set import ActiveSetBackend
+
+    REGISTRY["active_set"] = ActiveSetBackend
 for _name in sorted(qpsolvers.available_solvers):
     REGISTRY.setdefault(_name, lambda _n=_name: QpsolversBackend(_n))
 
@@ -29,7 +34,8 @@ DEFAULT_SETTINGS = {name: dict(make().defaults) for name, make in REGISTRY.items
 
 
 def available_solvers() -> list[str]:
-    """"analytic", "proxsuite" and every name in ``qpsolvers.available_solvers``."""
+    """"analytic", "proxsuite", "active_set" (compiled, with numba) and every name in
+    ``qpsolvers.available_solvers``."""
     return list(REGISTRY)
 
 
