@@ -17,6 +17,7 @@ SETTINGS = {
     "proxqp": {"eps_abs": 1e-12, "eps_rel": 0.0},
     "piqp": {"eps_abs": 1e-12, "eps_rel": 1e-12},
     "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "daqp": {"primal_tol": 1e-12},  # its default 1e-6 leaves rows violated by up to a micro-radian
 }
 
 #: qpsolvers hands unconstrained problems of these backends to SciPy's LSQR instead of the solver
