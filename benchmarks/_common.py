@@ -1,7 +1,10 @@
-"""Shared helpers of the benchmark scripts: timing medians and a plain table."""
+"""Shared helpers of the benchmark scripts: timing medians and p90, a plain table, the machine."""
 
 from __future__ import annotations
 
+import datetime
+import os
+import platform
 import time
 
 import numpy as np
@@ -34,3 +37,15 @@ def table(headers, rows):
     lines = ["| " + " | ".join(c[i].ljust(w[i]) for i in range(len(headers))) + " |" for c in cells]
     lines.insert(1, "|" + "|".join("-" * (x + 2) for x in w) + "|")
     return "\n".join(lines)
+
+
+def machine() -> str:
+    """One line naming the machine, the cores and the date of the run."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            names = [line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")]
+        cpu = names[0] if names else cpu
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {datetime.date.today().isoformat()}"

@@ -17,7 +17,7 @@ from ..kinematics import batch as batch_kinematics
 from ..qp.lagrange import cholesky_solve, step_weights
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
-from ..qp.space import DecisionSpace
+from ..qp.space import decision_space
 from ..qp.state import StepState
 from ..qp.tasks import controller_tasks
 from ..util.checks import finite_array
@@ -89,7 +89,7 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space:
         raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
     qp_solver = Solver(solver, settings=settings)  # also checks the settings when no constraint needs it
     tg = targets(skill, max_precision)
-    decision = DecisionSpace(space, tg.A["theta"], damping)
+    decision = decision_space(tg, space, damping)
     compiled_rows = None
     if solver in ("analytic", "active_set") and not settings and kernels.available() and engine in ("auto", "numba"):
         compiled_rows = kernels.constraint_arrays(constraints, robot, decision.n_u, np.diff(skill.t))

@@ -177,6 +177,12 @@ if compiled.available():
         Y, Sm, Ls = np.empty((nu, nu)), np.empty((nu, nu)), np.empty((nu, nu))
         d, r, w, tmp, idx = np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu, dtype=np.int64)
         negq = np.empty(nu)
+        identity = nu == n  # the joint space: S = I, so J̃ S = J̃
+        if identity:
+            for i in range(n):
+                for a in range(nu):
+                    if S[i, a] != (1.0 if i == a else 0.0):
+                        identity = False
         th = theta0.copy()
         for j in range(T):
             theta[b, j] = th
@@ -198,7 +204,10 @@ if compiled.available():
                 c2[i] = xi_hat_x[k, i] - xx[i]
             for i in range(Dy):
                 c4[i] = xi_hat_y[k, i] - xy[i]
-            _matmul(J, S, JS, False)  # J̃ S
+            if identity:
+                JS[:, :] = J
+            else:
+                _matmul(J, S, JS, False)  # J̃ S
             _matmul(A_x, JS, Mx, True)  # Mx = A^xᵀ J̃ S (eq. 6)
             step_normal_equations(P_const[k], WM_theta[k], W_x[k], W_hand[k], AzW_y[k], Mx, c1, c2, c4, g, WMx, P, q)
             if m == 0:

@@ -13,7 +13,7 @@ from ..qp.lagrange import cholesky_solve, step_weights
 from ..qp.problem import StepProblem
 from ..qp.slack import with_slack
 from ..qp.solvers import Solver
-from ..qp.space import DecisionSpace
+from ..qp.space import decision_space
 from ..qp.state import StepState
 from ..qp.tasks import controller_tasks
 from ..util.checks import finite_array
@@ -154,16 +154,14 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
     if engine not in ("auto", "python"):
         raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
     solver = resolve_solver(solver, constraints)
-    runner = Solver(solver, fallback=fallback, settings=settings)
     tg = targets(skill, max_precision)
-    decision = DecisionSpace(space, tg.A["theta"], damping)
+    decision = decision_space(tg, space, damping)
     o = object_vector(object_position, robot.n_hands)
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
     odot = np.zeros_like(o) if object_velocity is None else object_vector(object_velocity, robot.n_hands)
     A_th, m_th = tg.A["theta"], tg.mean["theta"]
     S = decision.S
-    problem = StepProblem(controller_tasks(decision) if tasks is None else list(tasks), constraints)
     fast = tasks is None  # the tasks of eq. 13: the hoisted normal equations of StepWeights
     weights = step_weights(tg, decision) if fast else None
     T = skill.T
@@ -183,6 +181,8 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
         stats = {"iterations": iters, "solve_time": np.zeros(T - 1), "n_active": n_active,
                  "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
         return Reproduction(skill.t.copy(), theta, X, X - o, skill.hand_commands(), proba, H, o, solver, space, stats)
+    runner = Solver(solver, fallback=fallback, settings=settings)
+    problem = StepProblem(controller_tasks(decision) if tasks is None else list(tasks), constraints)
     theta = np.empty((T, robot.n_joints))
     X = np.empty((T, 3 * robot.n_hands))
     theta[0] = start_posture(skill, robot, theta0, space, constraints)

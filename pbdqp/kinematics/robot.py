@@ -163,7 +163,8 @@ class Robot:
 
     def differences(self, record) -> list[str]:
         """How this robot differs from a recorded :meth:`identity` (empty when it is the same)."""
-        mine, out = self.identity(), []
+        self.identity()
+        mine, out = self._identity, []
         for key, what in (("joints", "joints"), ("hands", "hand frames")):
             if list(record.get(key, mine[key])) != mine[key]:
                 out.append(f"{what} {list(record[key])} (recorded) vs {mine[key]} (this robot)")
@@ -243,14 +244,13 @@ class Robot:
 
     def unreachable(self, points) -> list[str]:
         """Plain sentences for the hands whose point in ``points`` (3 n_hands,) lies beyond their reach."""
-        base, reach = self.reach()
-        out = []
-        for h, name in enumerate(self.hand_names):
-            d = float(np.linalg.norm(np.asarray(points, float)[3 * h: 3 * h + 3] - base[h]))
-            if d > reach[h]:
-                out.append(f"the point for hand {name!r} is {d:.3f} m from the base of its chain, "
-                           f"beyond its reach of {reach[h]:.3f} m")
-        return out
+        if self._reach is None:
+            self.reach()
+        base, reach = self._reach
+        distance = np.sqrt(((np.asarray(points, float).reshape(-1, 3) - base) ** 2).sum(axis=1))
+        return [f"the point for hand {name!r} is {distance[h]:.3f} m from the base of its chain, "
+                f"beyond its reach of {reach[h]:.3f} m"
+                for h, name in enumerate(self.hand_names) if distance[h] > reach[h]]
 
     def configuration(self, theta) -> np.ndarray:
         """pinocchio's configuration vector q (model.nq,) for θ (n_joints,): the joints outside θ

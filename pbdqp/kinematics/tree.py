@@ -113,10 +113,13 @@ class KinematicTree:
         return len(self.hand_joint)
 
     def arrays(self) -> tuple:
-        """The tree as the tuple of contiguous arrays the compiled evaluator takes (order of the fields)."""
-        return tuple(np.ascontiguousarray(a) for a in (self.parent, self.R_place, self.t_place, self.axis, self.revolute,
-                                                       self.column, self.fixed, self.hand_joint, self.hand_offset,
-                                                       self.ancestors))
+        """The tree as the tuple of contiguous arrays the compiled evaluator takes (order of the fields;
+        made once)."""
+        if "_arrays" not in self.__dict__:
+            self.__dict__["_arrays"] = tuple(np.ascontiguousarray(a) for a in (
+                self.parent, self.R_place, self.t_place, self.axis, self.revolute, self.column, self.fixed,
+                self.hand_joint, self.hand_offset, self.ancestors))
+        return self.__dict__["_arrays"]
 
     def aligned_axis(self, k: int) -> tuple[int, float]:
         """(i, σ) when joint k's axis is σ e_i exactly (σ = ±1, to 1e-12), else (−1, 0.0).

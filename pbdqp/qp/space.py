@@ -53,3 +53,13 @@ class DecisionSpace:
 
     def __repr__(self) -> str:
         return f"DecisionSpace({self.name!r}, n_u={self.n_u}, damping={self.damping:g})"
+
+
+def decision_space(tg, name: str, damping: float = 0.0) -> DecisionSpace:
+    """The :class:`DecisionSpace` of a skill's targets ``tg`` (made once per name and damping, kept
+    with the targets)."""
+    cache = tg.__dict__.setdefault("_decision_spaces", {})
+    key = (name, float(damping))
+    if key not in cache:
+        cache[key] = DecisionSpace(name, tg.A["theta"], damping)
+    return cache[key]
