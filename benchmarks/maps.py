@@ -1,10 +1,13 @@
 """Cost-map throughput: a 50 × 50 map of the Chess task (2500 contexts × 100 steps).
 
-Run: python benchmarks/maps.py   (pink from the bench extra: pip install ".[bench]")
+Run: python benchmarks/maps.py
 
-Measured in one run: the batched rollout (pbdqp.reproduce_batch) on the whole map, the per-context
-loop (pbdqp.reproduce) on a subset scaled to 2500 contexts, and a pink solve_ik loop (100 steps of a
-two-hand position task per context) on a subset scaled up likewise.
+Measured in one run, medians of 3 runs after a warm-up: the batched rollout
+(pbdqp.reproduce_batch) on the whole map without constraints (compiled kernel and numpy engine) and
+with the robot's joint limits (the compiled dual active-set QP in every step; and the numpy engine
+that re-solves the contexts with an active limit with daqp), and the per-context loop
+(pbdqp.reproduce, compiled, one context at a time) scaled from 250 contexts. With limits it also
+checks that every posture of every context is inside the limits.
 """
 
 import os
@@ -12,15 +15,16 @@ import time
 
 import numpy as np
 
-from _common import table
+from _common import machine, table
 from pbdqp import Robot, learn, reproduce
-from pbdqp.scenes.maps import grid
 from pbdqp.control.batch import reproduce_batch
+from pbdqp.qp import JointLimits
 from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes.maps import grid
 
 
 def flops_per_context_step(skill, robot, space):
-    """Multiply-adds of one controller step, counted from the shapes (a lower bound)."""
+    """Multiply-adds of one unconstrained controller step, counted from the shapes (a lower bound)."""
     n, h3 = robot.n_joints, 3 * robot.n_hands
     D = {k: skill.models[k].n_latent for k in ("theta", "x", "y")}
     nu = D["theta"] if space == "latent" else n
@@ -33,24 +37,14 @@ def flops_per_context_step(skill, robot, space):
     return 2 * (fk + Mx + P + q + chol + latents)
 
 
-def pink_rollout_time(robot, n_contexts=5, steps=100):
-    import pink
-    from pink.tasks import FrameTask, PostureTask
-
-    t0 = time.perf_counter()
-    for c in range(n_contexts):
-        q = robot.configuration(robot.rest)
-        configuration = pink.Configuration(robot.model, robot.model.createData(), q)
-        tasks = [FrameTask(h, position_cost=1.0, orientation_cost=0.0) for h in robot.hand_names] + [PostureTask(cost=1e-3)]
-        for task, h in zip(tasks, robot.hand_names):
-            T = configuration.get_transform_frame_to_world(h).copy()
-            T.translation = T.translation + np.array([0.03, 0.01 * c, 0.02])
-            task.set_target(T)
-        tasks[-1].set_target(q)
-        for _ in range(steps):
-            v = pink.solve_ik(configuration, tasks, 0.04, solver="proxqp")
-            configuration.integrate_inplace(v, 0.04)
-    return (time.perf_counter() - t0) / n_contexts
+def median_time(fn, repeat=3):
+    fn()  # warm-up (compiles the kernel on an installation's first run)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
 
 
 def main():
@@ -60,38 +54,33 @@ def main():
     xs, ys, positions = grid(task.scene, 50)
     objects = np.array([grasp_points(task.scene, p, robot) for p in positions])
     B, T = len(objects), skill.T
-    rows = []
-    reference = None
+    limits = [JointLimits(robot)]
+    rows, reference = [], None
     for space in ("latent", "joint"):
         flops = flops_per_context_step(skill, robot, space)
-        batch = {}
-        for engine in ("numba", "numpy"):
-            reproduce_batch(skill, robot, objects[:50], space=space, engine=engine)  # warm-up (and compile)
-            times = []
-            for _ in range(3):
-                t0 = time.perf_counter()
-                reproduce_batch(skill, robot, objects, space=space, engine=engine)
-                times.append(time.perf_counter() - t0)
-            batch[engine] = float(np.median(times))
-        reference = reference or batch["numba"]
-        subset = objects[:: B // 50][:50]
-        t0 = time.perf_counter()
-        for o in subset:
-            reproduce(skill, robot, o, space=space)
-        loop = (time.perf_counter() - t0) / len(subset) * B
-        for engine in ("numba", "numpy"):
-            rows.append((f"batched rollout ({space}, {engine})", batch[engine], batch[engine] / (B * (T - 1)) * 1e9,
-                         batch[engine] / reference, flops))
-        rows.append((f"per-context loop ({space}), 50 contexts scaled to {B}", loop, loop / (B * (T - 1)) * 1e9, loop / reference, flops))
-    try:
-        pink_one = pink_rollout_time(robot)
-        pink_total = pink_one * B
-        rows.append((f"pink solve_ik loop, 5 contexts scaled to {B}", pink_total, pink_one / (T - 1) * 1e9, pink_total / reference, float("nan")))
-    except ImportError as exc:
-        rows.append((f"pink unavailable ({exc})", float("nan"), float("nan"), float("nan"), float("nan")))
-    print(table(("50 × 50 chess map, 100 steps", "seconds", "ns / context-step", "time ÷ numba latent", "flops / context-step"), rows))
-    print("\nflops: multiply-adds ×2 of the step arithmetic counted from the shapes. The numba kernel runs the")
-    print(f"contexts on {os.cpu_count()} cores; numpy runs one vectorised step at a time.  Rerun: python benchmarks/maps.py")
+        for label, kw in (("no limits, numba", dict(engine="numba")), ("no limits, numpy", dict(engine="numpy")),
+                          ("joint limits, numba (active-set QP)", dict(engine="numba", constraints=limits)),
+                          ("joint limits, numpy + daqp re-solves", dict(engine="numpy", solver="daqp", constraints=limits))):
+            seconds = median_time(lambda: reproduce_batch(skill, robot, objects, space=space, **kw),
+                                  repeat=1 if "daqp" in label else 3)
+            reference = reference or seconds
+            note = ""
+            if "constraints" in kw:
+                batch = reproduce_batch(skill, robot, objects, space=space, **kw)
+                inside = np.all(batch.theta >= robot.lower - 1e-9) and np.all(batch.theta <= robot.upper + 1e-9)
+                at_limit = (batch.theta <= robot.lower + 1e-9) | (batch.theta >= robot.upper - 1e-9)
+                note = (f"every θ inside the limits: {bool(inside)}; contexts at a limit at some step: "
+                        f"{int(np.any(at_limit, axis=(1, 2)).sum())}/{B}")
+            rows.append((f"reproduce_batch, {space}, {label}", seconds, seconds / (B * (T - 1)) * 1e6, seconds / reference, note))
+        subset = objects[:: B // 250][:250]
+        loop = median_time(lambda: [reproduce(skill, robot, o, space=space, constraints=limits) for o in subset], repeat=1)
+        loop = loop / len(subset) * B
+        rows.append((f"per-context reproduce loop, {space}, joint limits (250 contexts scaled to {B})", loop,
+                     loop / (B * (T - 1)) * 1e6, loop / reference, f"{flops:.0f} flops per unconstrained context-step"))
+    print(f"machine: {machine()}")
+    print(table(("50 × 50 chess map, 100 steps", "seconds", "µs / context-step", "÷ first row", "note"), rows))
+    print(f"\nThe numba kernel runs the contexts on {os.cpu_count()} cores; numpy runs one vectorised step at a time.  "
+          "Rerun: python benchmarks/maps.py")
 
 
 if __name__ == "__main__":

@@ -101,7 +101,7 @@ def cmd_run(args):
     t_start = time.perf_counter()
     task = _load_task(args.task, args.tasks)
     if args.solver == "analytic" and args.limits:
-        raise CLIError("joint limits need a QP solver (e.g. --solver daqp); use --no-limits with --solver analytic")
+        raise CLIError("joint limits need a QP solver (e.g. --solver auto or daqp); use --no-limits with --solver analytic")
     robot = _robot(task, args)
     task.demos.check_robot(robot)
     out = _out_dir(args.out, args.task, args.force)
@@ -246,7 +246,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--space", choices=("latent", "joint"), default="joint", help="controller decision space (default: joint)")
         if name == "run":
             p.add_argument("--object", nargs=3, type=float, metavar=("X", "Y", "Z"), help="one object position, metres")
-            p.add_argument("--solver", default="daqp", choices=available_solvers(), help="controller backend (default daqp)")
+            p.add_argument("--solver", default="auto", choices=["auto"] + available_solvers(),
+                           help="controller backend (default auto: the compiled active-set QP with limits, the analytic step without)")
             p.add_argument("--no-limits", dest="limits", action="store_false",
                            help="do not enforce the robot's joint limits (the paper's unconstrained controller; allows --solver analytic)")
         if name == "map":
