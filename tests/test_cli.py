@@ -4,31 +4,10 @@ import json
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
-from pbdqp import learn, reproduce
-from pbdqp.scenes.evaluate import outcome
-from pbdqp.scenes.maps import boundary_y, cost_map, selection
-from pbdqp.scenes.report import constraint_ratios
-from pbdqp.scenes import available, grasp_points, load
-from pbdqp.scenes.teacher import demonstrate, mirror_demos, teach
-
-
-@pytest.fixture(scope="module")
-def skills():
-    return {name: (load(name), learn(load(name).demos)) for name in ("chess", "bucket", "sugar_right", "sugar_left")}
-
-
-def inside(task, p):
-    centre = np.array(task.scene["object"]["position"])
-    spread = np.array(task.scene["object"]["spread"])
-    return np.all(np.abs(np.array(p) - centre) <= spread + 1e-12)
-
-
-def outcomes(task, skill, robot, positions):
-    return [outcome(reproduce(skill, robot, grasp_points(task.scene, p, robot), space="joint"), task.scene, robot)
-            for p in positions]
+from pbdqp.scenes import load
+from pbdqp.scenes.teacher import teach
 
 
 def run_cli(*args, cwd=None):

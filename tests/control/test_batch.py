@@ -3,28 +3,15 @@
 import numpy as np
 import pytest
 
-from pbdqp import learn, reproduce
+from pbdqp import reproduce
 from pbdqp.qp import JointLimits
 from pbdqp.control.batch import reproduce_batch
-from pbdqp.scenes import grasp_points, load
-
-
-@pytest.fixture(scope="module")
-def bucket():
-    task = load("bucket")
-    return task, learn(task.demos)
-
-
-def contexts(task, robot, n, rng):
-    centre = np.array(task.scene["object"]["position"])
-    positions = centre + rng.uniform(-1, 1, (n, 3)) * [0.04, 0.04, 0.0]
-    return np.array([grasp_points(task.scene, p, robot) for p in positions])
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])
-def test_batch_equals_per_context(bucket, hoap2, rng, space):
+def test_batch_equals_per_context(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
-    O = contexts(task, hoap2, 12, rng)
+    O = draw_contexts(task, hoap2, 12, rng)
     batch = reproduce_batch(skill, hoap2, O, space=space)
     assert batch.theta.shape == (12, 100, 9) and batch.H.shape == (12, 100)
     for b, o in enumerate(O):
@@ -36,9 +23,9 @@ def test_batch_equals_per_context(bucket, hoap2, rng, space):
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])
-def test_batch_with_active_limits_equals_per_context_qp(bucket, hoap2, rng, space):
+def test_batch_with_active_limits_equals_per_context_qp(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
-    O = contexts(task, hoap2, 8, rng)
+    O = draw_contexts(task, hoap2, 8, rng)
     free = reproduce_batch(skill, hoap2, O, space=space)
     lower, upper = hoap2.lower.copy(), hoap2.upper.copy()
     j = int(np.argmax(free.theta.max(axis=(0, 1)) - free.theta.min(axis=(0, 1))))  # the most used joint
@@ -61,9 +48,9 @@ def test_batch_bad_shapes(bucket, hoap2):
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])
-def test_numba_engine_equals_numpy_engine(bucket, hoap2, rng, space):
+def test_numba_engine_equals_numpy_engine(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
-    O = contexts(task, hoap2, 40, rng)
+    O = draw_contexts(task, hoap2, 40, rng)
     a = reproduce_batch(skill, hoap2, O, space=space, engine="numba")
     b = reproduce_batch(skill, hoap2, O, space=space, engine="numpy")
     np.testing.assert_allclose(a.theta, b.theta, atol=1e-9)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pbdqp import casadi_kinematics, learn, optimize_trajectory, reproduce
+from pbdqp import learn, optimize_trajectory, reproduce
 from pbdqp.qp import Constraint, HalfSpace, JointLimits, LinearInequality, VelocityLimits
 from pbdqp.scenes import grasp_points, load
 

@@ -3,28 +3,15 @@
 import numpy as np
 import pytest
 
-from pbdqp import learn, reproduce
-from pbdqp.qp import JointLimits
+from pbdqp import reproduce
 from pbdqp.control.batch import reproduce_batch
-from pbdqp.scenes import grasp_points, load
-
-
-@pytest.fixture(scope="module")
-def bucket():
-    task = load("bucket")
-    return task, learn(task.demos)
-
-
-def contexts(task, robot, n, rng):
-    centre = np.array(task.scene["object"]["position"])
-    positions = centre + rng.uniform(-1, 1, (n, 3)) * [0.04, 0.04, 0.0]
-    return np.array([grasp_points(task.scene, p, robot) for p in positions])
+from pbdqp.scenes import load
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])
-def test_reproduce_kernel_equals_python_steps(bucket, hoap2, rng, space):
+def test_reproduce_kernel_equals_python_steps(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
-    for o in contexts(task, hoap2, 5, rng):
+    for o in draw_contexts(task, hoap2, 5, rng):
         fast = reproduce(skill, hoap2, o, space=space)
         assert fast.stats.get("engine") == "numba"
         slow = reproduce(skill, hoap2, o, space=space, engine="python")
@@ -51,14 +38,14 @@ def test_kernel_normal_equations_equal_the_one_formula(rng):
         np.testing.assert_allclose(q, q_ref, rtol=1e-12, atol=1e-12)
 
 
-def test_kernel_refuses_an_indefinite_step_like_the_python_path(bucket, hoap2, rng, monkeypatch, tmp_path):
+def test_kernel_refuses_an_indefinite_step_like_the_python_path(bucket, hoap2, rng, monkeypatch, tmp_path, draw_contexts):
     """A non-positive pivot is an InfeasibleStepError naming the step in both engines, never NaN."""
     from pbdqp import InfeasibleStepError, Skill
     from pbdqp.qp import lagrange
 
     task, skill = bucket
     skill = Skill.load(skill.save(tmp_path / "skill.npz"))  # a fresh skill: no step weights kept yet
-    o = contexts(task, hoap2, 1, rng)[0]
+    o = draw_contexts(task, hoap2, 1, rng)[0]
     original = lagrange.StepWeights.__init__
 
     def indefinite(self, tg, space):
@@ -70,10 +57,10 @@ def test_kernel_refuses_an_indefinite_step_like_the_python_path(bucket, hoap2, r
         with pytest.raises(InfeasibleStepError, match=r"step 1 of 99: .*not positive definite"):
             reproduce(skill, hoap2, o, engine=engine)
     with pytest.raises(InfeasibleStepError, match="context 0, step 1 of 99"):
-        reproduce_batch(skill, hoap2, contexts(task, hoap2, 3, rng), engine="numba")
+        reproduce_batch(skill, hoap2, draw_contexts(task, hoap2, 3, rng), engine="numba")
 
 
-def test_serial_and_parallel_kernels_agree(bucket, hoap2, rng):
+def test_serial_and_parallel_kernels_agree(bucket, hoap2, rng, draw_contexts):
     from pbdqp.control import kernels
     from pbdqp.control.metric import targets
     from pbdqp.control.reproduction import start_posture
@@ -82,7 +69,7 @@ def test_serial_and_parallel_kernels_agree(bucket, hoap2, rng):
     task, skill = bucket
     tg = targets(skill)
     weights = StepWeights(tg, DecisionSpace("joint", tg.A["theta"], 1e4))
-    O = contexts(task, hoap2, 4, rng)
+    O = draw_contexts(task, hoap2, 4, rng)
     start = start_posture(skill, hoap2, None, "joint")
     serial = kernels.rollout_contexts(tg, weights, hoap2.tree, start, O, parallel=False)
     parallel = kernels.rollout_contexts(tg, weights, hoap2.tree, start, O, parallel=True)

@@ -1,69 +1,21 @@
 """Reliability: bad demonstrations, degenerate statistics, stressed controller, damaged files."""
 
-import os
-import pickle
-import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import settings
 
-from pbdqp import GMM, DemoSet, Skill, learn, precision, reproduce
-from pbdqp.control.metric import MAX_PRECISION
+from pbdqp import learn, reproduce
 from pbdqp.qp import JointLimits, LinearInequality
 from pbdqp.scenes import grasp_points, load
 
 # ---------------------------------------------------------------- property-based: learn on random data
 
 
-@st.composite
-def demo_sets(draw):
-    """Random, often broken, demonstration sets of small size."""
-    n = draw(st.integers(1, 4))
-    T = draw(st.integers(1, 12))
-    d_theta = draw(st.integers(1, 4))
-    n_hands = draw(st.integers(1, 2))
-    seed = draw(st.integers(0, 2 ** 16))
-    rng = np.random.default_rng(seed)
-    scale = draw(st.sampled_from([1e-3, 1.0, 1e3]))  # mm vs m vs km
-    t = np.linspace(0, draw(st.floats(0.1, 5.0)), T)
-    theta = np.cumsum(rng.normal(size=(n, T, d_theta)), axis=1) * 0.1
-    x = np.cumsum(rng.normal(size=(n, T, 3 * n_hands)), axis=1) * 0.01 * scale
-    h = (rng.random((n, T, n_hands)) > 0.5).astype(float)
-    objects = rng.normal(size=(n, 3 * n_hands)) * scale
-    defect = draw(st.sampled_from(["none", "nan", "inf", "constant_theta", "constant_x", "duplicate", "h_never_changes",
-                                   "rank_deficient", "h_outside", "ragged"]))
-    if defect == "nan":
-        theta[rng.integers(n), rng.integers(T), 0] = np.nan
-    elif defect == "inf":
-        x[0, 0, 0] = np.inf
-    elif defect == "constant_theta":
-        theta[:] = 0.3
-    elif defect == "constant_x":
-        x[:] = x[0, 0]
-    elif defect == "duplicate" and n >= 2:
-        theta[1], x[1], h[1], objects[1] = theta[0], x[0], h[0], objects[0]
-    elif defect == "h_never_changes":
-        h[:] = 1.0
-    elif defect == "rank_deficient":
-        theta[:, :, :] = theta[:, :, :1]
-    elif defect == "h_outside":
-        h[0, 0, 0] = 0.5
-    elif defect == "ragged":
-        x = x[:, :-1] if T > 1 else x[:, :, :2]
-    return t, theta, x, h, objects
-
-
 @pytest.fixture(scope="module")
 def chess():
     task = load("chess")
     return task, learn(task.demos)
-
-
-class Boom:
-    def __reduce__(self):
-        return (os.system, ("echo pwned > pwned.txt",))
 
 
 def test_unreachable_object_is_reported_not_crashed(chess, hoap2):

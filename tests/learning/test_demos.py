@@ -3,18 +3,13 @@
 import numpy as np
 import pytest
 
-from pbdqp import PCA, DemoSet, Skill, align, learn
+from pbdqp import PCA, DemoSet
 from pbdqp.scenes import load
 
 
 @pytest.fixture(scope="module")
 def chess():
     return load("chess").demos
-
-
-@pytest.fixture(scope="module")
-def chess_skill(chess):
-    return learn(chess)
 
 
 def test_from_recordings_resamples_and_computes_forward_kinematics(hoap2, rng):

@@ -1,20 +1,8 @@
 """Demonstrations, PCA and the learned skill (paper IV-A, IV-B, Table II)."""
 
 import numpy as np
-import pytest
 
-from pbdqp import PCA, DemoSet, Skill, align, learn
-from pbdqp.scenes import load
-
-
-@pytest.fixture(scope="module")
-def chess():
-    return load("chess").demos
-
-
-@pytest.fixture(scope="module")
-def chess_skill(chess):
-    return learn(chess)
+from pbdqp import PCA
 
 
 def test_pca_matches_eigendecomposition(rng):

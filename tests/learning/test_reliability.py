@@ -1,7 +1,5 @@
 """Reliability: bad demonstrations, degenerate statistics, stressed controller, damaged files."""
 
-import os
-import pickle
 import warnings
 
 import numpy as np
@@ -9,10 +7,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pbdqp import GMM, DemoSet, Skill, learn, precision, reproduce
+from pbdqp import DemoSet, learn, precision
 from pbdqp.control.metric import MAX_PRECISION
-from pbdqp.qp import JointLimits, LinearInequality
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import load
 
 # ---------------------------------------------------------------- property-based: learn on random data
 
@@ -59,11 +56,6 @@ def demo_sets(draw):
 def chess():
     task = load("chess")
     return task, learn(task.demos)
-
-
-class Boom:
-    def __reduce__(self):
-        return (os.system, ("echo pwned > pwned.txt",))
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True, database=None)

@@ -3,103 +3,12 @@
 import numpy as np
 import pytest
 import qpsolvers
+from steps import FakeState, step_problem
 
-from pbdqp import imitation_cost, learn, reproduce
 from pbdqp.qp import NotPositiveDefiniteError, cholesky_solve
-from pbdqp.qp import (HalfSpace, InfeasibleStepError, JointLimits, LinearInequality, Solver, StepProblem,
-                      Task, VelocityLimits, available_solvers, lagrange_step, solve)
-from pbdqp.scenes import grasp_points, load
+from pbdqp.qp import available_solvers, lagrange_step, solve
 
 QP_BACKENDS = ["proxsuite"] + sorted(qpsolvers.available_solvers)
-
-
-class FixedTask(Task):
-    def __init__(self, M, c, W):
-        self.M, self.c, self.W = M, c, W
-
-    def residual(self, state):
-        return self.M, self.c, self.W
-
-
-class FakeState:
-    def __init__(self, n_u):
-        self.n_u = n_u
-
-
-def spd(rng, n, scale=1.0):
-    A = rng.normal(size=(n, n))
-    return scale * (A @ A.T + 0.1 * np.eye(n))
-
-
-def random_step(rng, D_theta=4, D_x=4, D_y=4):
-    """A well-posed step of the paper's shapes: J (D_x, D_θ), A^z (D_y, D_x), SPD weights."""
-    J = rng.normal(size=(D_x, D_theta)) * 0.2
-    Az = rng.normal(size=(D_y, D_x))
-    W = [spd(rng, D_theta, 10 ** rng.uniform(0, 3)), spd(rng, D_x, 10 ** rng.uniform(0, 4)), spd(rng, D_y, 10 ** rng.uniform(0, 4))]
-    c = [rng.normal(size=D_theta) * 0.05, rng.normal(size=D_x) * 0.01, rng.normal(size=D_y) * 0.01]
-    return J, Az, c, W
-
-
-def step_problem(J, Az, c, W):
-    D = J.shape[1]
-    return StepProblem([FixedTask(np.eye(D), c[0], W[0]), FixedTask(J, c[1], W[1]), FixedTask(Az @ J, c[2], W[2])])
-
-
-@pytest.fixture(scope="module")
-def random_steps():
-    rng = np.random.default_rng(2007)
-    return [random_step(rng) for _ in range(1000)]
-
-
-@pytest.fixture(scope="module")
-def chess():
-    task = load("chess")
-    return task, learn(task.demos)
-
-
-def narrowed_limits(ref, robot):
-    """Joint limits that the unconstrained reproduction leaves: the torso and right elbow ranges cut."""
-    lower, upper = robot.lower.copy(), robot.upper.copy()
-    span = ref.theta.max(0) - ref.theta.min(0)
-    for j in (0, 4):
-        lower[j] = ref.theta[:, j].min() + 0.3 * span[j]
-        upper[j] = ref.theta[:, j].max() - 0.3 * span[j]
-    theta0 = np.clip(ref.theta[0], lower, upper)
-    return lower, upper, theta0
-
-
-@pytest.fixture(scope="module")
-def limited(chess, hoap2):
-    task, skill = chess
-    o = grasp_points(task.scene, task.scene["test"]["positions"][1], hoap2)
-    ref = reproduce(skill, hoap2, o, space="joint")
-    lower, upper, theta0 = narrowed_limits(ref, hoap2)
-    assert np.any(ref.theta < lower - 1e-3) or np.any(ref.theta > upper + 1e-3)
-    return skill, o, lower, upper, theta0
-
-
-def _step_qp(skill, robot, o, theta_prev, j, constraints):
-    from pbdqp.control.metric import targets
-    from pbdqp.qp.space import DecisionSpace
-    from pbdqp.qp.state import StepState
-    from pbdqp.qp.tasks import DampingTask, imitation_tasks
-
-    tg = targets(skill)
-    x, Jt = robot.hands_and_jacobian(theta_prev)
-    xi = {"theta": tg.A["theta"].T @ (theta_prev - tg.mean["theta"]), "x": tg.A["x"].T @ (x - tg.mean["x"]),
-          "y": tg.A["y"].T @ (x - o - tg.mean["y"])}
-    state = StepState(j, theta_prev, x, Jt, DecisionSpace("joint", tg.A["theta"], 1e4), xi, tg, robot, float(skill.t[1] - skill.t[0]), np.zeros(6))
-    return StepProblem(imitation_tasks() + [DampingTask(1e4)], constraints).qp(state)
-
-
-def reproduce_clipped(skill, robot, o, lower, upper, theta0):
-    theta = [theta0]
-    for j in range(1, skill.T):
-        problem = _step_qp(skill, robot, o, theta[-1], j, [])
-        theta.append(np.clip(theta[-1] + solve(problem, "analytic").u, lower, upper))
-    theta = np.array(theta)
-    x = robot.hands(theta)
-    return imitation_cost(skill, theta, x, x - o)[1]
 
 
 def test_lagrange_closed_form_is_the_stationary_point(random_steps):

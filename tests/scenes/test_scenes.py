@@ -1,8 +1,5 @@
 """The three experiments end to end (paper VII): teacher, Chess, Bucket, Sugar, maps, the command line."""
 
-import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -29,10 +26,6 @@ def inside(task, p):
 def outcomes(task, skill, robot, positions):
     return [outcome(reproduce(skill, robot, grasp_points(task.scene, p, robot), space="joint"), task.scene, robot)
             for p in positions]
-
-
-def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
 def test_tasks_are_found():

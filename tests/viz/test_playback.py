@@ -9,19 +9,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from pbdqp import learn, reproduce
-from pbdqp.viz import figures as plots
-from pbdqp.scenes import grasp_points, load
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-@pytest.fixture(scope="module")
-def chess(hoap2):
-    task = load("chess")
-    skill = learn(task.demos)
-    rep = reproduce(skill, hoap2, grasp_points(task.scene, task.scene["object"]["position"], hoap2), space="joint")
-    return task, skill, rep
 
 
 @pytest.fixture(scope="module")
