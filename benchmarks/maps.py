@@ -2,7 +2,7 @@
 
 Run: python benchmarks/maps.py
 
-Measured in one run, medians of 3 runs after a warm-up: the batched rollout
+Measured in one run, medians of 5 runs after a warm-up (one run for the slow daqp rows): the batched rollout
 (pbdqp.reproduce_batch) on the whole map without constraints (compiled kernel and numpy engine) and
 with the robot's joint limits (the compiled dual active-set QP in every step; and the numpy engine
 that re-solves the contexts with an active limit with daqp), and the per-context loop
@@ -62,7 +62,7 @@ def main():
                           ("joint limits, numba (active-set QP)", dict(engine="numba", constraints=limits)),
                           ("joint limits, numpy + daqp re-solves", dict(engine="numpy", solver="daqp", constraints=limits))):
             seconds = median_time(lambda: reproduce_batch(skill, robot, objects, space=space, **kw),
-                                  repeat=1 if "daqp" in label else 3)
+                                  repeat=1 if "daqp" in label else 5)
             reference = reference or seconds
             note = ""
             if "constraints" in kw:
