@@ -24,6 +24,14 @@ def _robot(task, args):
     return scene_robot(task.scene, task.path, urdf=getattr(args, "robot", None))
 
 
+def _say_kernel():
+    """Say that the compiled kernel is being loaded (compiled on an installation's first run)."""
+    from .control import kernels
+    if kernels.available() and not kernels.compiled_yet():
+        print("loading the compiled rollout kernel (the first run of an installation compiles it, ~20 s)",
+              file=sys.stderr, flush=True)
+
+
 def _view(robot) -> str:
     """The figures' top view: the paper's for HOAP-2, the world's own for any other robot."""
     return "paper" if robot.identity()["name"] == "hoap2" else "world"
@@ -106,6 +114,7 @@ def cmd_run(args):
     task.demos.check_robot(robot)
     out = _out_dir(args.out, args.task, args.force)
     skill = learn(task.demos)
+    _say_kernel()
     print(f"Table II, {args.task}:")
     print(format_table(table2_rows(skill), TABLE2_HEADERS))
     demonstrated = list(task.scene["object"]["position"])
@@ -166,9 +175,7 @@ def cmd_map(args):
     check_grid(args.grid, task.demos.T, robot)  # before anything is learned or allocated
     out = _out_dir(args.out, args.task, args.force)
     t0 = time.perf_counter()
-    from .control import kernels
-    if kernels.available() and not kernels.compiled_yet():
-        print("loading the compiled rollout kernel (the first run of an installation compiles it, ~10 s)", file=sys.stderr, flush=True)
+    _say_kernel()
     cmap = cost_map(learn(task.demos), robot, task.scene, n=args.grid, space=args.space)
     extra = {}
     fig = figures.plot_cost_map(cmap.xs, cmap.ys, cmap.H, title=f"{args.task}: mean H", positions=[task.scene["object"]["position"]],
