@@ -21,6 +21,7 @@ from . import qp, scenes
 from .control.batch import BatchReproduction, reproduce_batch
 from .control.horizon import optimize_trajectory
 from .control.metric import imitation_cost, precision, targets
+from .control.controller import Controller
 from .control.reproduction import Reproduction, reproduce
 from .errors import InfeasibleStepError, PbdqpError, SolverError
 from .kinematics.robot import Robot
@@ -37,7 +38,7 @@ __all__ = [
     "DemoSet", "PCA", "latent_jacobian", "environment_matrix", "dtw", "align", "GMM", "TimedBMM",
     "select_by_bic", "TrajectoryModel", "Reference", "Skill", "learn", "imitation_cost", "precision",
     "targets", "reproduce", "Reproduction", "reproduce_batch", "BatchReproduction", "optimize_trajectory",
-    "casadi_kinematics", "Robot", "qp", "scenes", "PbdqpError", "SolverError", "InfeasibleStepError", "__version__",
+    "casadi_kinematics", "Robot", "Controller", "qp", "scenes", "PbdqpError", "SolverError", "InfeasibleStepError", "__version__",
 ]
 
 

@@ -23,7 +23,8 @@ from ..qp.tasks import controller_tasks
 from ..util.checks import finite_array
 from . import kernels
 from .metric import MAX_PRECISION, step_costs, targets
-from .reproduction import Motion, resolve_solver, start_posture
+from .controller import resolve_solver, start_posture
+from .reproduction import Motion
 
 
 @dataclass(eq=False)

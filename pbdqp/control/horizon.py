@@ -35,7 +35,8 @@ from ..qp.problem import stack_constraints
 from ..qp.space import DecisionSpace
 from ..qp.state import StepState
 from .metric import MAX_PRECISION, imitation_cost, step_costs, targets
-from .reproduction import Reproduction, object_vector, reproduce
+from .controller import object_vector
+from .reproduction import Reproduction, reproduce
 
 METHODS = ("qp", "nlp")
 

@@ -8,16 +8,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import qpsolvers
 
-from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
-from ..qp.lagrange import cholesky_solve, step_weights
-from ..qp.problem import StepProblem
-from ..qp.slack import with_slack
-from ..qp.solvers import Solver
+from ..errors import InfeasibleStepError, NotPositiveDefiniteError
+from ..qp.lagrange import step_weights
 from ..qp.space import decision_space
-from ..qp.state import StepState
-from ..qp.tasks import controller_tasks
-from ..util.checks import finite_array
 from . import kernels
+from .controller import Controller, object_vector, resolve_solver, start_posture
 from .metric import MAX_PRECISION, imitation_cost, targets
 
 
@@ -58,48 +53,6 @@ class Reproduction(Motion):
     def H_mean(self) -> float:
         """The mean of H over the T steps."""
         return float(np.mean(self.H))
-
-
-def object_vector(object_position, n_hands: int) -> np.ndarray:
-    """o of eq. 1 as (3 n_hands,): a (3,) point is used for every hand, a (3 n_hands,) is taken as is."""
-    o = finite_array("object_position", object_position, ndim=1)
-    if o.shape == (3,):
-        return np.tile(o, n_hands)
-    if o.shape != (3 * n_hands,):
-        raise ValueError(f"object_position must have 3 values (one point for every hand) or {3 * n_hands} (one per hand), got {o.shape}")
-    return o
-
-
-def start_posture(skill, robot, theta0, space, constraints=()):
-    """θ at t_0: the generalised θ̂_0 by default (clipped into any JointLimits among ``constraints``,
-    since the generalised posture may sit just outside a limit the demonstrations touched); a given
-    θ0 is used as is, and in the latent space it is projected on the latent subspace."""
-    tg = targets(skill)
-    A, mean = tg.A["theta"], tg.mean["theta"]
-    if theta0 is None:
-        theta = A @ tg.xi_hat["theta"][0] + mean
-        for c in constraints:
-            box = c.posture_bounds(robot)
-            if box is not None:
-                theta = np.clip(theta, *box)
-        return theta
-    theta0 = finite_array("theta0", theta0, ndim=1)
-    if theta0.shape != (robot.n_joints,):
-        raise ValueError(f"theta0 must have {robot.n_joints} values, got {theta0.shape}")
-    if space == "latent":
-        return A @ (A.T @ (theta0 - mean)) + mean
-    return theta0
-
-
-def resolve_solver(solver: str, constraints) -> str:
-    """The backend a controller uses: ``"auto"`` is the paper's ``"analytic"`` step without
-    constraints and the dual active-set QP (``"active_set"``, compiled) with them; any other name
-    is taken as it is. A constrained analytic step is refused."""
-    if solver == "auto":
-        return "active_set" if constraints and kernels.available() else ("daqp" if constraints else "analytic")
-    if solver == "analytic" and constraints:
-        raise ValueError("the analytic solver handles no constraints; choose a QP solver ('active_set', 'daqp', ...) or 'auto'")
-    return solver
 
 
 def reproduce(skill, robot, object_position, solver: str = "auto", space: str = "latent", constraints=(),
@@ -181,65 +134,16 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
         stats = {"iterations": iters, "solve_time": np.zeros(T - 1), "n_active": n_active,
                  "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
         return Reproduction(skill.t.copy(), theta, X, X - o, skill.hand_commands(), proba, H, o, solver, space, stats)
-    runner = Solver(solver, fallback=fallback, settings=settings)
-    problem = StepProblem(controller_tasks(decision) if tasks is None else list(tasks), constraints)
+    controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks,
+                            damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings)
     theta = np.empty((T, robot.n_joints))
-    X = np.empty((T, 3 * robot.n_hands))
-    theta[0] = start_posture(skill, robot, theta0, space, constraints)
-    iters, times, n_active, status, active = (np.zeros(T - 1, int), np.zeros(T - 1), np.zeros(T - 1, int), [], [])
-    violation = np.zeros(T - 1)
-    A_x, m_x, A_y, m_y = tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"]
-    xi_hat_th, xi_hat_x, xi_hat_y = tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"]
+    theta[0] = controller.reset(o, theta0=theta0, object_velocity=odot)
     for j in range(1, T):
-        th = theta[j - 1]
-        x, J_tilde = robot.hands_and_jacobian_unchecked(th)
-        X[j - 1] = x
-        xi = {"theta": (th - m_th) @ A_th, "x": (x - m_x) @ A_x, "y": (x - o - m_y) @ A_y}
-        if fast:
-            c4 = xi_hat_y[j] - xi["y"] + odot @ A_y
-            P, b = weights.normal_equations(j, weights.hand_map(J_tilde), xi_hat_th[j] - xi["theta"],
-                                            xi_hat_x[j] - xi["x"], c4)
-            if solver == "analytic":
-                try:
-                    u = cholesky_solve(P, b)
-                except NotPositiveDefiniteError as exc:
-                    raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
-                theta[j] = th + S @ u
-                iters[j - 1] = 1
-                status.append("solved")
-                active.append([])
-                continue
-            G = h = Aeq = beq = None
-            rows = eq_rows = []
-            if constraints:
-                state = StepState(j, th, x, J_tilde, decision, xi, tg, robot, float(skill.t[j] - skill.t[j - 1]), odot)
-                G, h, rows = problem.inequalities(state)
-                Aeq, beq, eq_rows = problem.equalities(state)
-            qp = qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, Aeq, beq)
-            qp.constraint_rows, qp.equality_rows = rows, eq_rows
-        else:
-            state = StepState(j, th, x, J_tilde, decision, xi, tg, robot, float(skill.t[j] - skill.t[j - 1]), odot)
-            qp = problem.qp(state)
-        if slack is not None and qp.G is not None:
-            qp = with_slack(qp, slack)
-        try:
-            sol = runner.solve(qp)
-        except SolverError as exc:
-            names = ", ".join(c.name for c in constraints) or "no constraints"
-            raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}; constraints: {names}") from None
-        if slack is not None and qp.G is not None:
-            n_u = S.shape[1]
-            violation[j - 1] = float(np.max(sol.u[n_u:], initial=0.0))
-            sol.u = sol.u[:n_u]
-        theta[j] = th + S @ sol.u
-        iters[j - 1], times[j - 1], n_active[j - 1] = sol.iterations, sol.solve_time, len(sol.active)
-        status.append(sol.status)
-        active.append(sol.active)
-    X[T - 1] = robot.hands(theta[T - 1])
-
+        theta[j] = controller.step(theta[j - 1])
+    X = robot.hands(theta)
     Y = X - o
     H, _ = imitation_cost(skill, theta, X, Y, max_precision)
-    stats = {"iterations": iters, "solve_time": times, "n_active": n_active, "status": status, "active": active}
-    if slack is not None:
-        stats["violation"] = violation
+    stats = controller.stats()
+    if slack is None:
+        stats.pop("violation")
     return Reproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), proba, H, o, solver, space, stats)

@@ -1,0 +1,247 @@
+"""The greedy controller of VI-C as a feedback law: one step per tick from the measured posture.
+
+Each step starts from where the robot *is*: :meth:`Controller.step` takes the measured θ (and, if it
+moved, where the object is now), builds that step's problem (the tasks of eq. 13, or your own, and
+the constraints) and returns the next joint command. :func:`pbdqp.reproduce` on its Python path is
+this controller fed its own commands; its compiled path is the same step in the rollout kernel,
+tested equal to it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import qpsolvers
+
+from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
+from ..qp.lagrange import cholesky_solve, normal_equations, step_weights
+from ..qp.problem import StepProblem
+from ..qp.slack import with_slack
+from ..qp.solvers import Solver
+from ..qp.space import decision_space
+from ..qp.state import StepState
+from ..qp.tasks import controller_tasks
+from ..util.checks import finite_array
+from . import kernels
+from .metric import MAX_PRECISION, targets
+
+
+def object_vector(object_position, n_hands: int) -> np.ndarray:
+    """o of eq. 1 as (3 n_hands,): a (3,) point is used for every hand, a (3 n_hands,) is taken as is."""
+    o = finite_array("object_position", object_position, ndim=1)
+    if o.shape == (3,):
+        return np.tile(o, n_hands)
+    if o.shape != (3 * n_hands,):
+        raise ValueError(f"object_position must have 3 values (one point for every hand) or {3 * n_hands} (one per hand), got {o.shape}")
+    return o
+
+
+def start_posture(skill, robot, theta0, space, constraints=()):
+    """θ at t_0: the generalised θ̂_0 by default (clipped into any JointLimits among ``constraints``,
+    since the generalised posture may sit just outside a limit the demonstrations touched); a given
+    θ0 is used as is, and in the latent space it is projected on the latent subspace."""
+    tg = targets(skill)
+    A, mean = tg.A["theta"], tg.mean["theta"]
+    if theta0 is None:
+        theta = A @ tg.xi_hat["theta"][0] + mean
+        for c in constraints:
+            box = c.posture_bounds(robot)
+            if box is not None:
+                theta = np.clip(theta, *box)
+        return theta
+    theta0 = finite_array("theta0", theta0, ndim=1)
+    if theta0.shape != (robot.n_joints,):
+        raise ValueError(f"theta0 must have {robot.n_joints} values, got {theta0.shape}")
+    if space == "latent":
+        return A @ (A.T @ (theta0 - mean)) + mean
+    return theta0
+
+
+def resolve_solver(solver: str, constraints) -> str:
+    """The backend a controller uses: ``"auto"`` is the paper's ``"analytic"`` step without
+    constraints and the dual active-set QP (``"active_set"``, compiled) with them; any other name
+    is taken as it is. A constrained analytic step is refused."""
+    if solver == "auto":
+        return "active_set" if constraints and kernels.available() else ("daqp" if constraints else "analytic")
+    if solver == "analytic" and constraints:
+        raise ValueError("the analytic solver handles no constraints; choose a QP solver ('active_set', 'daqp', ...) or 'auto'")
+    return solver
+
+
+class Controller:
+    """The step controller of VI-C, called once per tick.
+
+    Parameters
+    ----------
+    skill, robot, solver, space, constraints, tasks, damping, fallback, max_precision, slack,
+    settings : as :func:`pbdqp.reproduce`
+
+    Attributes
+    ----------
+    j : float, the skill step the controller is at (an integer unless ``step`` was given a dt)
+    done : bool, whether the skill's last step has been reached
+    H : float, eq. 12 at the last measured state (against the targets of its step)
+    status : str, the solver's status of the last step
+
+    Examples
+    --------
+    >>> controller = Controller(skill, robot, space="joint", constraints=[JointLimits(robot)])
+    >>> command = controller.reset(object_position)
+    >>> while not controller.done:
+    ...     command = controller.step(read_joint_encoders(), object_position=track_object())
+    """
+
+    def __init__(self, skill, robot, solver: str = "auto", space: str = "latent", constraints=(), tasks=None,
+                 damping: float = 1e4, fallback: str | None = None, max_precision: float = MAX_PRECISION,
+                 slack: float | None = None, settings=None):
+        skill.check_robot(robot)
+        self.skill, self.robot = skill, robot
+        self.constraints = list(constraints)
+        self.solver = resolve_solver(solver, self.constraints)
+        self.space = space
+        self.tg = targets(skill, max_precision)
+        self.decision = decision_space(self.tg, space, damping)
+        self.tasks = None if tasks is None else list(tasks)
+        self.weights = step_weights(self.tg, self.decision) if tasks is None else None
+        self.problem = StepProblem(controller_tasks(self.decision) if tasks is None else self.tasks, self.constraints)
+        self.runner = Solver(self.solver, fallback=fallback, settings=settings)
+        self.slack = slack
+        self.j, self.o, self.odot = 0.0, None, None
+        self.H, self.status = float("nan"), "not started"
+        self._log = {k: [] for k in ("iterations", "solve_time", "n_active", "status", "active", "violation", "H")}
+
+    @property
+    def T(self) -> int:
+        """Number of steps of the skill."""
+        return self.skill.T
+
+    @property
+    def done(self) -> bool:
+        return self.j >= self.T - 1
+
+    def reset(self, object_position, theta0=None, object_velocity=None) -> np.ndarray:
+        """Start at step 0: returns the start posture (``theta0``, or the generalised θ̂_0 clipped
+        into the joint limits), the first command.
+
+        object_position : (3,) or (3 n_hands,) metres; object_velocity : ȯ in metres per step,
+        used while :meth:`step` is given no new object position (default 0, as in the paper).
+        """
+        self.o = object_vector(object_position, self.robot.n_hands)
+        self.odot = np.zeros_like(self.o) if object_velocity is None else object_vector(object_velocity, self.robot.n_hands)
+        self.j = 0.0
+        for values in self._log.values():
+            values.clear()
+        self.status = "reset"
+        return start_posture(self.skill, self.robot, theta0, self.space, self.constraints)
+
+    def step(self, theta_measured, object_position=None, dt: float | None = None) -> np.ndarray:
+        """The next joint command (n_joints,) from the measured posture.
+
+        Parameters
+        ----------
+        theta_measured : (n_joints,) radians, where the robot is now
+        object_position : where the object is now ((3,) or (3 n_hands,), metres); its change since
+            the last tick is the object velocity ȯ of this step (eq. 1's y = x − o follows it)
+        dt : seconds to advance; default one step of the skill. A dt that is not a whole number of
+            skill steps takes the targets and weights interpolated between the steps around it.
+
+        Raises
+        ------
+        InfeasibleStepError
+            The step's constraints cannot be met (the message names the step and the constraints).
+        """
+        if self.o is None:
+            raise ValueError("call reset(object_position) before step()")
+        if self.done:
+            raise ValueError(f"the skill is done (step {self.T - 1} of {self.T - 1} reached); call reset() to start again")
+        th = finite_array("theta_measured", theta_measured, ndim=1)
+        if th.shape != (self.robot.n_joints,):
+            raise ValueError(f"theta_measured must have {self.robot.n_joints} values, got {th.shape}")
+        odot = self.odot
+        if object_position is not None:
+            o = object_vector(object_position, self.robot.n_hands)
+            odot, self.o = o - self.o, o
+        step_dt = float(self.skill.t[1] - self.skill.t[0])
+        advance = 1.0 if dt is None else float(dt) / step_dt
+        if not advance > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        target = min(self.j + advance, self.T - 1.0)
+        u = self._solve(th, self.j, target, odot, step_dt * (target - self.j))
+        self.j = target
+        return th + self.decision.S @ u
+
+    # ---------------------------------------------------------------- one step
+    def _at(self, arrays, tau):
+        """arrays (T, ...) at the fractional step tau, linearly interpolated."""
+        k = int(np.floor(tau))
+        a = tau - k
+        return arrays[k] if a < 1e-12 or k + 1 >= len(arrays) else (1 - a) * arrays[k] + a * arrays[k + 1]
+
+    def _solve(self, th, tau_now, tau, odot, dt):
+        tg, robot, S = self.tg, self.robot, self.decision.S
+        x, J_tilde = robot.hands_and_jacobian_unchecked(th)
+        xi = {"theta": (th - tg.mean["theta"]) @ tg.A["theta"], "x": (x - tg.mean["x"]) @ tg.A["x"],
+              "y": (x - self.o - tg.mean["y"]) @ tg.A["y"]}
+        now = {k: self._at(tg.xi_hat[k], tau_now) for k in ("theta", "x", "y")}
+        self.H = float(sum((xi[k] - now[k]) @ self._at(tg.W[k], tau_now) @ (xi[k] - now[k]) for k in ("theta", "x", "y")))
+        j = int(round(tau))
+        whole = abs(tau - j) < 1e-12
+        state = None
+        if self.weights is not None:
+            w = self.weights
+            c1 = self._at(tg.xi_hat["theta"], tau) - xi["theta"]
+            c2 = self._at(tg.xi_hat["x"], tau) - xi["x"]
+            c4 = self._at(tg.xi_hat["y"], tau) - xi["y"] + odot @ tg.A["y"]
+            P, b = normal_equations(self._at(w.P_const, tau), self._at(w.WM_theta, tau), self._at(w.W_x, tau),
+                                    self._at(w.W_hand, tau), self._at(w.AzW_y, tau), w.hand_map(J_tilde), c1, c2, c4)
+            if self.solver == "analytic":
+                try:
+                    u = cholesky_solve(P, b)
+                except NotPositiveDefiniteError as exc:
+                    raise InfeasibleStepError(f"step {j} of {self.T - 1}: {exc}") from None
+                self._record(1, 0.0, [], "solved", 0.0)
+                return u
+            G = h = Aeq = beq = None
+            rows = eq_rows = []
+            if self.constraints:
+                state = StepState(j, th, x, J_tilde, self.decision, xi, tg, robot, dt, odot)
+                G, h, rows = self.problem.inequalities(state)
+                Aeq, beq, eq_rows = self.problem.equalities(state)
+            qp = qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, Aeq, beq)
+            qp.constraint_rows, qp.equality_rows = rows, eq_rows
+        else:
+            if not whole:
+                raise ValueError("a dt between skill steps needs the tasks of eq. 13 (tasks=None)")
+            qp = self.problem.qp(StepState(j, th, x, J_tilde, self.decision, xi, tg, robot, dt, odot))
+        slacked = self.slack is not None and qp.G is not None
+        if slacked:
+            qp = with_slack(qp, self.slack)
+        try:
+            sol = self.runner.solve(qp)
+        except SolverError as exc:
+            names = ", ".join(c.name for c in self.constraints) or "no constraints"
+            raise InfeasibleStepError(f"step {j} of {self.T - 1}: {exc}; constraints: {names}") from None
+        n_u = S.shape[1]
+        violation = float(np.max(sol.u[n_u:], initial=0.0)) if slacked else 0.0
+        self._record(sol.iterations, sol.solve_time, sol.active, sol.status, violation)
+        return sol.u[:n_u]
+
+    def _record(self, iterations, solve_time, active, status, violation):
+        self.status = status
+        log = self._log
+        log["iterations"].append(iterations)
+        log["solve_time"].append(solve_time)
+        log["n_active"].append(len(active))
+        log["status"].append(status)
+        log["active"].append(list(active))
+        log["violation"].append(violation)
+        log["H"].append(self.H)
+
+    def stats(self) -> dict:
+        """Per-step records since :meth:`reset`: "iterations", "solve_time" (s), "n_active",
+        "violation" (slack mode) and "H" (eq. 12 at each measured state) as arrays, "status" and
+        "active" as lists."""
+        out = {k: np.array(v) for k, v in self._log.items() if k not in ("status", "active")}
+        out["iterations"] = out["iterations"].astype(int)
+        out["n_active"] = out["n_active"].astype(int)
+        out["status"], out["active"] = list(self._log["status"]), [list(a) for a in self._log["active"]]
+        return out
