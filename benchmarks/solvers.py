@@ -12,6 +12,10 @@ tasks with scalar weights); pbdqp's step is the learned one (joint, hand and han
 full-matrix weights, eq. 13, in the joint space with the damping of never-demonstrated directions).
 The compiled constrained rollout is checked equal to daqp's (θ to 1e-6 rad).
 
+Controller.step is the same step called once per tick from Python with the measured posture
+(pinocchio kinematics, the step's problem, the backend): its rows show what a control loop pays per
+tick today, beside reproduce's compiled rollout.
+
 The last section measures latency under load: 100 single-context reproduce() calls with another
 process keeping one core busy, beside the quiet median.
 """
@@ -23,7 +27,7 @@ import time
 import numpy as np
 
 from _common import machine, table
-from pbdqp import Robot, learn, reproduce
+from pbdqp import Controller, Robot, learn, reproduce
 from pbdqp.qp import JointLimits
 from pbdqp.scenes import grasp_points, load
 
@@ -114,6 +118,15 @@ def main():
     rows.append(("pbdqp reproduce, compiled analytic step", "none", *[v * 1e6 for v in ours_free]))
     rows.append(("pbdqp reproduce, compiled active-set QP", "joint limits", *[v * 1e6 for v in ours_lim]))
     rows.append(("pbdqp reproduce, Python steps + daqp", "joint limits", *[v * 1e6 for v in daqp_lim]))
+    for label, kw in (("none", {}), ("joint limits", dict(constraints=limits))):
+        controller = Controller(skill, robot, space="joint", **kw)
+
+        def ticks():
+            theta = controller.reset(o)
+            while not controller.done:
+                theta = controller.step(theta)
+        rows.append((f"pbdqp Controller.step, one tick ({controller.solver}, Python step)", label,
+                     *[v * 1e6 for v in rollout_times(ticks, repeat=10)]))
     peers = {}
     for name, make in (("pink solve_ik (daqp)", pink_rollout), ("placo KinematicsSolver (C++)", placo_rollout)):
         for lim in (False, True):

@@ -107,6 +107,10 @@ class Controller:
         self.slack = slack
         self.j, self.o, self.odot = 0.0, None, None
         self.H, self.status = float("nan"), "not started"
+        # the targets of whole steps, made once per skill, decision space and tasks and kept with the targets
+        store = self.tg.__dict__.setdefault("_controller_steps", {})
+        key = (self.decision.name, self.decision.damping, tasks is None)
+        self._cache = store.setdefault(key, [None] * skill.T)
         self._log = {k: [] for k in ("iterations", "solve_time", "n_active", "status", "active", "violation", "H")}
 
     @property
@@ -153,8 +157,9 @@ class Controller:
             raise ValueError("call reset(object_position) before step()")
         if self.done:
             raise ValueError(f"the skill is done (step {self.T - 1} of {self.T - 1} reached); call reset() to start again")
-        th = finite_array("theta_measured", theta_measured, ndim=1)
-        if th.shape != (self.robot.n_joints,):
+        th = np.array(theta_measured, dtype=float)
+        if th.shape != (self.robot.n_joints,) or not np.isfinite(th).all():
+            th = finite_array("theta_measured", theta_measured, ndim=1)  # names the problem
             raise ValueError(f"theta_measured must have {self.robot.n_joints} values, got {th.shape}")
         odot = self.odot
         if object_position is not None:
@@ -164,35 +169,45 @@ class Controller:
         advance = 1.0 if dt is None else float(dt) / step_dt
         if not advance > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        target = min(self.j + advance, self.T - 1.0)
+        target = min(self.j + advance, len(self._cache) - 1.0)
         u = self._solve(th, self.j, target, odot, step_dt * (target - self.j))
         self.j = target
         return th + self.decision.S @ u
 
     # ---------------------------------------------------------------- one step
-    def _at(self, arrays, tau):
-        """arrays (T, ...) at the fractional step tau, linearly interpolated."""
-        k = int(np.floor(tau))
+    def _targets(self, tau):
+        """(ξ̂^θ, ξ̂^x, ξ̂^y, W^θ, W^x, W^y) at the fractional step tau, then the step weights
+        (P_const, WM_θ, W^x, W_hand, A^zᵀW^y) when the tasks are eq. 13's; linearly interpolated
+        between whole steps (the weights are linear in W), kept for whole steps."""
+        k = int(tau + 1e-12)
+        if tau - k < 1e-12 and self._cache[k] is not None:
+            return self._cache[k]
+        tg, w = self.tg, self.weights
+        arrays = [tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"]]
+        if w is not None:
+            arrays += [w.P_const, w.WM_theta, w.W_x, w.W_hand, w.AzW_y]
         a = tau - k
-        return arrays[k] if a < 1e-12 or k + 1 >= len(arrays) else (1 - a) * arrays[k] + a * arrays[k + 1]
+        if a < 1e-12 or k + 1 >= len(self._cache):
+            k = min(k, len(self._cache) - 1)
+            self._cache[k] = tuple(arr[k] for arr in arrays)
+            return self._cache[k]
+        return tuple((1 - a) * arr[k] + a * arr[k + 1] for arr in arrays)
 
     def _solve(self, th, tau_now, tau, odot, dt):
         tg, robot, S = self.tg, self.robot, self.decision.S
         x, J_tilde = robot.hands_and_jacobian_unchecked(th)
         xi = {"theta": (th - tg.mean["theta"]) @ tg.A["theta"], "x": (x - tg.mean["x"]) @ tg.A["x"],
               "y": (x - self.o - tg.mean["y"]) @ tg.A["y"]}
-        now = {k: self._at(tg.xi_hat[k], tau_now) for k in ("theta", "x", "y")}
-        self.H = float(sum((xi[k] - now[k]) @ self._at(tg.W[k], tau_now) @ (xi[k] - now[k]) for k in ("theta", "x", "y")))
+        now = self._targets(tau_now)
+        r = (xi["theta"] - now[0], xi["x"] - now[1], xi["y"] - now[2])
+        self.H = float(r[0] @ now[3] @ r[0] + r[1] @ now[4] @ r[1] + r[2] @ now[5] @ r[2])
         j = int(round(tau))
         whole = abs(tau - j) < 1e-12
         state = None
         if self.weights is not None:
-            w = self.weights
-            c1 = self._at(tg.xi_hat["theta"], tau) - xi["theta"]
-            c2 = self._at(tg.xi_hat["x"], tau) - xi["x"]
-            c4 = self._at(tg.xi_hat["y"], tau) - xi["y"] + odot @ tg.A["y"]
-            P, b = normal_equations(self._at(w.P_const, tau), self._at(w.WM_theta, tau), self._at(w.W_x, tau),
-                                    self._at(w.W_hand, tau), self._at(w.AzW_y, tau), w.hand_map(J_tilde), c1, c2, c4)
+            nxt = self._targets(tau)
+            c4 = nxt[2] - xi["y"] + odot @ tg.A["y"]
+            P, b = normal_equations(*nxt[6:], self.weights.hand_map(J_tilde), nxt[0] - xi["theta"], nxt[1] - xi["x"], c4)
             if self.solver == "analytic":
                 try:
                     u = cholesky_solve(P, b)
