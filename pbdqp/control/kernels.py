@@ -22,6 +22,7 @@ MAX_ITER = 1000
 if compiled.available():
     from numba import njit, prange
     from ..kinematics.compiled import hand_kinematics
+    from ..qp.solvers.active_set import cholesky_factor, solve_lower, solve_upper
     from ..qp.solvers.active_set import solve as active_set_solve
 
     @njit(cache=True)
@@ -84,30 +85,11 @@ if compiled.available():
     @njit(cache=True)
     def cholesky_solve(P, q, L, z, u):
         """Solve P u = q by Cholesky into u; False (u untouched) when a pivot is not positive."""
-        nu = q.shape[0]
-        for a in range(nu):
-            s = P[a, a]
-            for c in range(a):
-                s -= L[a, c] * L[a, c]
-            if not s > 0.0:  # also catches NaN
-                return False
-            d = np.sqrt(s)
-            L[a, a] = d
-            for r_ in range(a + 1, nu):
-                s = P[r_, a]
-                for c in range(a):
-                    s -= L[r_, c] * L[a, c]
-                L[r_, a] = s / d
-        for a in range(nu):
-            s = q[a]
-            for c in range(a):
-                s -= L[a, c] * z[c]
-            z[a] = s / L[a, a]
-        for a in range(nu - 1, -1, -1):
-            s = z[a]
-            for c in range(a + 1, nu):
-                s -= L[c, a] * u[c]
-            u[a] = s / L[a, a]
+        n = q.shape[0]
+        if not cholesky_factor(P, L, n):
+            return False
+        solve_lower(L, q, z, n)
+        solve_upper(L, z, u, n)
         return True
 
     @njit(cache=True)

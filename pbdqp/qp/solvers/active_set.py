@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from ...kinematics import compiled
-from .base import Backend, StepSolution, not_found
+from .base import Backend, StepSolution, inequality_rows, not_found
 
 #: solve() return codes
 SOLVED, INFEASIBLE, MAX_ITER, NOT_PD = 0, 1, 2, 3
@@ -34,7 +34,8 @@ if compiled.available():
     from numba import njit
 
     @njit(cache=True)
-    def _cholesky(A, L, n):
+    def cholesky_factor(A, L, n):
+        """L (lower) with L Lᵀ = A[:n, :n]; False at a pivot that is not positive (NaN included)."""
         for a in range(n):
             s = A[a, a]
             for c in range(a):
@@ -51,7 +52,7 @@ if compiled.available():
         return True
 
     @njit(cache=True)
-    def _lower(L, b, out, n):
+    def solve_lower(L, b, out, n):
         """out = L⁻¹ b."""
         for a in range(n):
             s = b[a]
@@ -60,7 +61,7 @@ if compiled.available():
             out[a] = s / L[a, a]
 
     @njit(cache=True)
-    def _upper(L, b, out, n):
+    def solve_upper(L, b, out, n):
         """out = L⁻ᵀ b."""
         for a in range(n - 1, -1, -1):
             s = b[a]
@@ -79,10 +80,10 @@ if compiled.available():
         for i in range(m):
             lam[i] = 0.0
             active[i] = False
-        if not _cholesky(P, L, n):
+        if not cholesky_factor(P, L, n):
             return NOT_PD, 0
-        _lower(L, q, tmp, n)
-        _upper(L, tmp, x, n)
+        solve_lower(L, q, tmp, n)
+        solve_upper(L, tmp, x, n)
         for a in range(n):
             x[a] = -x[a]
         k, it = 0, 0
@@ -107,7 +108,7 @@ if compiled.available():
                     return MAX_ITER, it
                 if changed:  # Y = L⁻¹ G_Aᵀ and the Cholesky factor of S = YᵀY
                     for j in range(k):
-                        _lower(L, G[idx[j]], tmp, n)
+                        solve_lower(L, G[idx[j]], tmp, n)
                         for a in range(n):
                             Y[a, j] = tmp[a]
                     for i in range(k):
@@ -117,18 +118,18 @@ if compiled.available():
                                 s += Y[a, i] * Y[a, j]
                             S[i, j] = s
                             S[j, i] = s
-                    if k > 0 and not _cholesky(S, Ls, k):
+                    if k > 0 and not cholesky_factor(S, Ls, k):
                         return NOT_PD, it
                     changed = False
-                _lower(L, G[p], d, n)
+                solve_lower(L, G[p], d, n)
                 for j in range(k):  # r = S⁻¹ Yᵀ d
                     s = 0.0
                     for a in range(n):
                         s += Y[a, j] * d[a]
                     tmp[j] = s
                 if k > 0:
-                    _lower(Ls, tmp, w, k)
-                    _upper(Ls, w, r, k)
+                    solve_lower(Ls, tmp, w, k)
+                    solve_upper(Ls, w, r, k)
                 dd, zz = 0.0, 0.0
                 for a in range(n):  # w = d − Y r
                     s = d[a]
@@ -154,7 +155,7 @@ if compiled.available():
                     lam[idx[j]] -= t * r[j]
                 lam_p += t
                 if t2 < np.inf:
-                    _upper(L, w, tmp, n)  # z = −L⁻ᵀ w
+                    solve_upper(L, w, tmp, n)  # z = −L⁻ᵀ w
                     for a in range(n):
                         x[a] -= t * tmp[a]
                 if t2 <= t1:  # full step: p joins the active set
@@ -191,21 +192,9 @@ class ActiveSetBackend(Backend):
     def solve(self, problem, settings: dict) -> StepSolution:
         P, q = np.ascontiguousarray(problem.P, float), np.ascontiguousarray(problem.q, float)
         n = len(q)
-        rows, rhs = [], []
-        if problem.G is not None:
-            rows.append(problem.G)
-            rhs.append(problem.h)
-        if problem.A is not None:  # A u = b as A u ≤ b and −A u ≤ −b
-            rows += [problem.A, -problem.A]
-            rhs += [problem.b, -problem.b]
-        if problem.ub is not None:
-            rows.append(np.eye(n))
-            rhs.append(problem.ub)
-        if problem.lb is not None:
-            rows.append(-np.eye(n))
-            rhs.append(-problem.lb)
-        G = np.ascontiguousarray(np.vstack(rows), float) if rows else np.zeros((0, n))
-        h = np.ascontiguousarray(np.concatenate(rhs), float) if rhs else np.zeros(0)
+        G, h = inequality_rows(problem, equalities=True)
+        G = np.zeros((0, n)) if G is None else np.ascontiguousarray(G, float)
+        h = np.zeros(0) if h is None else np.ascontiguousarray(h, float)
         x, lam, active = np.empty(n), np.empty(len(h)), np.empty(len(h), dtype=np.bool_)
         start = time.perf_counter()
         status, iterations = solve(P, q, G, h, x, lam, active, *workspace(n), float(settings["tol"]), int(settings["max_iter"]))

@@ -32,6 +32,25 @@ class StepSolution:
     solver: str = ""
 
 
+def inequality_rows(problem, equalities: bool = False):
+    """(G, h) of a problem's inequalities with its bounds lb ≤ u ≤ ub as rows (and, when
+    ``equalities``, A u = b as the two rows A u ≤ b, −A u ≤ −b); (None, None) when there are none."""
+    n = len(problem.q)
+    rows, rhs = ([problem.G], [problem.h]) if problem.G is not None else ([], [])
+    if equalities and problem.A is not None:
+        rows += [problem.A, -problem.A]
+        rhs += [problem.b, -problem.b]
+    if problem.ub is not None:
+        rows.append(np.eye(n))
+        rhs.append(problem.ub)
+    if problem.lb is not None:
+        rows.append(-np.eye(n))
+        rhs.append(-problem.lb)
+    if not rows:
+        return None, None
+    return np.vstack(rows), np.concatenate(rhs)
+
+
 def not_found(n: int, status: str) -> StepSolution:
     """The result of a backend that found no solution."""
     return StepSolution(np.full(n, np.nan), status, False)

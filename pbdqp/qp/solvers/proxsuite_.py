@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Backend, StepSolution
+from .base import Backend, StepSolution, inequality_rows
 
 
 def _settings_names() -> set:
@@ -30,17 +30,9 @@ class ProxsuiteBackend(Backend):
     def solve(self, problem, settings: dict) -> StepSolution:
         import proxsuite
 
-        P, q, G, h, A, b = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b
+        P, q, A, b = problem.P, problem.q, problem.A, problem.b
         n = len(q)
-        if problem.lb is not None or problem.ub is not None:  # bounds as rows of G u ≤ h
-            rows, rhs = ([G] if G is not None else []), ([h] if h is not None else [])
-            if problem.ub is not None:
-                rows.append(np.eye(n))
-                rhs.append(problem.ub)
-            if problem.lb is not None:
-                rows.append(-np.eye(n))
-                rhs.append(-problem.lb)
-            G, h = np.vstack(rows), np.concatenate(rhs)
+        G, h = inequality_rows(problem)  # bounds as rows of G u ≤ h
         n_eq = 0 if A is None else A.shape[0]
         n_in = 0 if G is None else G.shape[0]
         l = None if G is None else np.full(n_in, -1e20)
