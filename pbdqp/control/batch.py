@@ -112,8 +112,6 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space:
         return BatchReproduction(skill.t.copy(), theta, X, X - O[:, None, :], h, proba, H, O, solver, space,
                                  (n_active > 0).sum(axis=0))
 
-    A_th, m_th = tg.A["theta"], tg.mean["theta"]
-    A_x, m_x, A_y, m_y = tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"]
     S = decision.S
     problem = StepProblem(controller_tasks(decision), constraints) if constraints else None
     theta = np.empty((B, T, n))
@@ -128,17 +126,15 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space:
         th = theta[:, j - 1]
         x, Jt = batch_kinematics.forward(robot.tree, th, jacobian=True)
         X[:, j - 1] = x
-        xi_th = (th - m_th) @ A_th
-        xi_x = (x - m_x) @ A_x
-        xi_y = (x - O - m_y) @ A_y
-        P, b = weights.normal_equations(j, weights.hand_map(Jt), tg.xi_hat["theta"][j] - xi_th,
-                                        tg.xi_hat["x"][j] - xi_x, tg.xi_hat["y"][j] - xi_y)
+        xi = tg.latent(th, x, O)
+        P, b = weights.normal_equations(j, weights.hand_map(Jt), tg.xi_hat["theta"][j] - xi["theta"],
+                                        tg.xi_hat["x"][j] - xi["x"], tg.xi_hat["y"][j] - xi["y"])
         try:
             u = cholesky_solve(P, b)
         except NotPositiveDefiniteError as exc:
             raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
         if constraints:
-            u = _resolve_constrained(u, th, x, Jt, xi_th, xi_x, xi_y, O, j, decision, tg, robot, skill, problem, qp_solver, n_constrained)
+            u = _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, problem, qp_solver, n_constrained)
         theta[:, j] = th + u @ S.T
     X[:, T - 1] = batch_kinematics.forward(robot.tree, theta[:, T - 1])[0]
     Y = X - O[:, None, :]
@@ -146,12 +142,12 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space:
     return BatchReproduction(skill.t.copy(), theta, X, Y, h, proba, H, O, solver, space, n_constrained)
 
 
-def _resolve_constrained(u, th, x, Jt, xi_th, xi_x, xi_y, O, j, decision, tg, robot, skill, problem, solver, counter):
+def _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, problem, solver, counter):
     """Re-solve, as a QP, the contexts whose unconstrained step violates a constraint."""
     dt = float(skill.t[j] - skill.t[j - 1])
     zero = np.zeros(O.shape[1])
     for b in range(len(u)):
-        state = StepState(j, th[b], x[b], Jt[b], decision, {"theta": xi_th[b], "x": xi_x[b], "y": xi_y[b]}, tg, robot, dt, zero)
+        state = StepState(j, th[b], x[b], Jt[b], decision, {k: v[b] for k, v in xi.items()}, tg, robot, dt, zero)
         G, h, _ = problem.inequalities(state)
         A, beq, _ = problem.equalities(state)
         feasible = (G is None or np.all(G @ u[b] <= h + 1e-12)) and (A is None or np.allclose(A @ u[b], beq))

@@ -22,7 +22,7 @@ from ..qp.state import StepState
 from ..qp.tasks import controller_tasks
 from ..util.checks import finite_array
 from . import kernels
-from .metric import MAX_PRECISION, targets
+from .metric import MAX_PRECISION, quadratic_cost, targets
 
 
 def object_vector(object_position, n_hands: int) -> np.ndarray:
@@ -196,11 +196,9 @@ class Controller:
     def _solve(self, th, tau_now, tau, odot, dt):
         tg, robot, S = self.tg, self.robot, self.decision.S
         x, J_tilde = robot.hands_and_jacobian_unchecked(th)
-        xi = {"theta": (th - tg.mean["theta"]) @ tg.A["theta"], "x": (x - tg.mean["x"]) @ tg.A["x"],
-              "y": (x - self.o - tg.mean["y"]) @ tg.A["y"]}
+        xi = tg.latent(th, x, self.o)
         now = self._targets(tau_now)
-        r = (xi["theta"] - now[0], xi["x"] - now[1], xi["y"] - now[2])
-        self.H = float(r[0] @ now[3] @ r[0] + r[1] @ now[4] @ r[1] + r[2] @ now[5] @ r[2])
+        self.H = float(quadratic_cost((xi["theta"] - now[0], xi["x"] - now[1], xi["y"] - now[2]), now[3:6]))
         j = int(round(tau))
         whole = abs(tau - j) < 1e-12
         state = None

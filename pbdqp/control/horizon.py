@@ -148,9 +148,7 @@ def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
             if not group:
                 continue
             k = j - 1 if rate else j  # the linearisation point: θ_{j−1} for a step bound, θ_j for a posture bound
-            xi = {"theta": (th_all[k] - tg.mean["theta"]) @ tg.A["theta"], "x": (x_all[k] - tg.mean["x"]) @ tg.A["x"],
-                  "y": (x_all[k] - hz.o - tg.mean["y"]) @ tg.A["y"]}
-            state = StepState(j, th_all[k], x_all[k], J_all[k], hz.decision, xi, tg, hz.robot,
+            state = StepState(j, th_all[k], x_all[k], J_all[k], hz.decision, tg.latent(th_all[k], x_all[k], hz.o), tg, hz.robot,
                               float(hz.t[j] - hz.t[j - 1]), zero)
             for (G, h, _), kind in ((stack_constraints(group, state, "inequalities"), "in"),
                                     (stack_constraints(group, state, "equalities"), "eq")):
@@ -178,15 +176,13 @@ def _quadratic_model(hz, z):
     theta = hz.theta(z)
     x, J = robot.hands_and_jacobian(theta)
     P_blocks, q = [], np.zeros(T1 * nu)
-    A_th, A_x, A_y = tg.A["theta"], tg.A["x"], tg.A["y"]
+    xi = tg.latent(theta, x, hz.o)
+    Mt = tg.A["theta"].T @ hz.S
     for j in range(T1):
         s = j + 1
-        Mt = A_th.T @ hz.S
-        rt = (theta[j] - tg.mean["theta"]) @ A_th - tg.xi_hat["theta"][s]
-        Mx = hz.decision.hand_map(A_x, J[j])
-        rx = (x[j] - tg.mean["x"]) @ A_x - tg.xi_hat["x"][s]
-        My = hz.decision.hand_map(A_y, J[j])  # the exact ∂ξ^y/∂u (the greedy step uses A^z Mx)
-        ry = (x[j] - hz.o - tg.mean["y"]) @ A_y - tg.xi_hat["y"][s]
+        rt, rx, ry = (xi[k][j] - tg.xi_hat[k][s] for k in ("theta", "x", "y"))
+        Mx = hz.decision.hand_map(tg.A["x"], J[j])
+        My = hz.decision.hand_map(tg.A["y"], J[j])  # the exact ∂ξ^y/∂u (the greedy step uses A^z Mx)
         P = 2 * (Mt.T @ tg.W["theta"][s] @ Mt + Mx.T @ tg.W["x"][s] @ Mx + My.T @ tg.W["y"][s] @ My)
         q[j * nu:(j + 1) * nu] = 2 * (Mt.T @ tg.W["theta"][s] @ rt + Mx.T @ tg.W["x"][s] @ rx + My.T @ tg.W["y"][s] @ ry)
         P_blocks.append(0.5 * (P + P.T))

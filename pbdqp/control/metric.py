@@ -56,6 +56,11 @@ class Targets:
         """Number of time steps."""
         return self.xi_hat["theta"].shape[0]
 
+    def latent(self, theta, x, o) -> dict:
+        """ξ = Aᵀ(v − v̄) of θ (..., n_joints), x and y = x − o (..., 3 n_hands): name → (..., D)."""
+        return {"theta": (theta - self.mean["theta"]) @ self.A["theta"], "x": (x - self.mean["x"]) @ self.A["x"],
+                "y": (x - o - self.mean["y"]) @ self.A["y"]}
+
 
 def targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
     """The :class:`Targets` of a skill (cached on the skill per ``max_precision``)."""
@@ -72,14 +77,18 @@ def targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
     return cache[max_precision]
 
 
+def quadratic_cost(residuals, weights) -> np.ndarray:
+    """Σ_v r_vᵀ W_v r_v over the variables of eq. 12, for residuals r_v (..., D_v) and weights W_v
+    (..., D_v, D_v) broadcast against each other: returns (...)."""
+    return sum(((r[..., None, :] @ W)[..., 0, :] * r).sum(axis=-1) for r, W in zip(residuals, weights))
+
+
 def step_costs(tg: Targets, theta: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """H_j of eq. 12 for trajectories θ (..., T, n_joints), x and y (..., T, 3 n_hands) against the
     targets ``tg``; leading batch axes are kept: returns (..., T)."""
-    H = 0.0
-    for name, value in (("theta", theta), ("x", x), ("y", y)):
-        r = (value - tg.mean[name]) @ tg.A[name] - tg.xi_hat[name]
-        H = H + np.einsum("...ti,tij,...tj->...t", r, tg.W[name], r)
-    return H
+    xi = tg.latent(theta, x, x - y)
+    names = ("theta", "x", "y")
+    return quadratic_cost([xi[k] - tg.xi_hat[k] for k in names], [tg.W[k] for k in names])
 
 
 def imitation_cost(skill, theta, x, y, max_precision: float = MAX_PRECISION):

@@ -6,7 +6,6 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-import qpsolvers
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError
 from ..qp.lagrange import step_weights
@@ -113,8 +112,6 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
     odot = np.zeros_like(o) if object_velocity is None else object_vector(object_velocity, robot.n_hands)
-    A_th, m_th = tg.A["theta"], tg.mean["theta"]
-    S = decision.S
     fast = tasks is None  # the tasks of eq. 13: the hoisted normal equations of StepWeights
     weights = step_weights(tg, decision) if fast else None
     T = skill.T
