@@ -7,7 +7,6 @@ import sys
 import pytest
 
 from pbdqp.scenes import load
-from pbdqp.scenes.teacher import teach
 
 
 def run_cli(*args, cwd=None):

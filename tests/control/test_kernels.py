@@ -5,7 +5,6 @@ import pytest
 
 from pbdqp import reproduce
 from pbdqp.control.batch import reproduce_batch
-from pbdqp.scenes import load
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])

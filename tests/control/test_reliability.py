@@ -3,7 +3,6 @@
 
 import numpy as np
 import pytest
-from hypothesis import settings
 
 from pbdqp import learn, reproduce
 from pbdqp.qp import JointLimits, LinearInequality

@@ -5,7 +5,7 @@ import pytest
 import qpsolvers
 
 from pbdqp import imitation_cost, learn, reproduce
-from pbdqp.qp import HalfSpace, InfeasibleStepError, JointLimits, LinearInequality, Solver, StepProblem, Task, VelocityLimits, available_solvers, solve
+from pbdqp.qp import HalfSpace, InfeasibleStepError, JointLimits, LinearInequality, Solver, StepProblem, VelocityLimits, solve
 from pbdqp.scenes import grasp_points, load
 
 QP_BACKENDS = ["proxsuite"] + sorted(qpsolvers.available_solvers)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pbdqp import PCA, DemoSet
+from pbdqp import DemoSet
 from pbdqp.scenes import load
 
 

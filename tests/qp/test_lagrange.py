@@ -6,7 +6,7 @@ import qpsolvers
 from steps import FakeState, step_problem
 
 from pbdqp.qp import NotPositiveDefiniteError, cholesky_solve
-from pbdqp.qp import available_solvers, lagrange_step, solve
+from pbdqp.qp import lagrange_step, solve
 
 QP_BACKENDS = ["proxsuite"] + sorted(qpsolvers.available_solvers)
 
