@@ -12,9 +12,9 @@ tasks with scalar weights); pbdqp's step is the learned one (joint, hand and han
 full-matrix weights, eq. 13, in the joint space with the damping of never-demonstrated directions).
 The compiled constrained rollout is checked equal to daqp's (θ to 1e-6 rad).
 
-Controller.step is the same step called once per tick from Python with the measured posture
-(pinocchio kinematics, the step's problem, the backend): its rows show what a control loop pays per
-tick today, beside reproduce's compiled rollout.
+Controller.step is the same step called once per tick from Python with the measured posture: the
+compiled tick runs reproduce's kernel over one step (the call from Python included); the Python step
+(pinocchio kinematics, the step's problem, the backend) is what every other configuration pays.
 
 The last section measures latency under load: 100 single-context reproduce() calls with another
 process keeping one core busy, beside the quiet median.
@@ -118,15 +118,17 @@ def main():
     rows.append(("pbdqp reproduce, compiled analytic step", "none", *[v * 1e6 for v in ours_free]))
     rows.append(("pbdqp reproduce, compiled active-set QP", "joint limits", *[v * 1e6 for v in ours_lim]))
     rows.append(("pbdqp reproduce, Python steps + daqp", "joint limits", *[v * 1e6 for v in daqp_lim]))
-    for label, kw in (("none", {}), ("joint limits", dict(constraints=limits))):
-        controller = Controller(skill, robot, space="joint", **kw)
+    for engine in ("auto", "python"):
+        for label, kw in (("none", {}), ("joint limits", dict(constraints=limits))):
+            controller = Controller(skill, robot, space="joint", engine=engine, **kw)
 
-        def ticks():
-            theta = controller.reset(o)
-            while not controller.done:
-                theta = controller.step(theta)
-        rows.append((f"pbdqp Controller.step, one tick ({controller.solver}, Python step)", label,
-                     *[v * 1e6 for v in rollout_times(ticks, repeat=10)]))
+            def ticks():
+                theta = controller.reset(o)
+                while not controller.done:
+                    theta = controller.step(theta)
+            where = "compiled step" if controller.engine == "numba" else "Python step"
+            rows.append((f"pbdqp Controller.step, one tick ({controller.solver}, {where})", label,
+                         *[v * 1e6 for v in rollout_times(ticks, repeat=30 if engine == "auto" else 10)]))
     peers = {}
     for name, make in (("pink solve_ik (daqp)", pink_rollout), ("placo KinematicsSolver (C++)", placo_rollout)):
         for lim in (False, True):

@@ -74,6 +74,9 @@ class Controller:
     ----------
     skill, robot, solver, space, constraints, tasks, damping, fallback, max_precision, slack,
     settings : as :func:`pbdqp.reproduce`
+    engine : "auto" runs each step in the compiled rollout kernel (:class:`pbdqp.control.kernels.CompiledStep`,
+        the code of reproduce's compiled path) where reproduce would; "python" steps in Python with
+        pinocchio's kinematics (every other case)
 
     Attributes
     ----------
@@ -92,8 +95,10 @@ class Controller:
 
     def __init__(self, skill, robot, solver: str = "auto", space: str = "latent", constraints=(), tasks=None,
                  damping: float = 1e4, fallback: str | None = None, max_precision: float = MAX_PRECISION,
-                 slack: float | None = None, settings=None):
+                 slack: float | None = None, settings=None, engine: str = "auto"):
         skill.check_robot(robot)
+        if engine not in ("auto", "python"):
+            raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
         self.skill, self.robot = skill, robot
         self.constraints = list(constraints)
         self.solver = resolve_solver(solver, self.constraints)
@@ -105,7 +110,14 @@ class Controller:
         self.problem = StepProblem(controller_tasks(self.decision) if tasks is None else self.tasks, self.constraints)
         self.runner = Solver(self.solver, fallback=fallback, settings=settings)
         self.slack = slack
+        self.engine, self._kernel = "python", None
+        if tasks is None and self.solver in ("analytic", "active_set") and engine == "auto" and slack is None \
+                and fallback is None and not settings and kernels.available():
+            rows = kernels.constraint_arrays(self.constraints, robot, self.decision.n_u, np.diff(skill.t))
+            if rows is not None:
+                self.engine, self._kernel = "numba", kernels.CompiledStep(self.tg, self.weights, robot.tree, rows)
         self.j, self.o, self.odot = 0.0, None, None
+        self._last, self._step_dt = skill.T - 1, float(skill.t[1] - skill.t[0])
         self.H, self.status = float("nan"), "not started"
         # the targets of whole steps, made once per skill, decision space and tasks and kept with the targets
         store = self.tg.__dict__.setdefault("_controller_steps", {})
@@ -120,7 +132,7 @@ class Controller:
 
     @property
     def done(self) -> bool:
-        return self.j >= self.T - 1
+        return self.j >= self._last
 
     def reset(self, object_position, theta0=None, object_velocity=None) -> np.ndarray:
         """Start at step 0: returns the start posture (``theta0``, or the generalised θ̂_0 clipped
@@ -155,24 +167,41 @@ class Controller:
         """
         if self.o is None:
             raise ValueError("call reset(object_position) before step()")
-        if self.done:
-            raise ValueError(f"the skill is done (step {self.T - 1} of {self.T - 1} reached); call reset() to start again")
-        th = np.array(theta_measured, dtype=float)
-        if th.shape != (self.robot.n_joints,) or not np.isfinite(th).all():
-            th = finite_array("theta_measured", theta_measured, ndim=1)  # names the problem
-            raise ValueError(f"theta_measured must have {self.robot.n_joints} values, got {th.shape}")
+        if self.j >= self._last:
+            raise ValueError(f"the skill is done (step {self._last} of {self._last} reached); call reset() to start again")
+        kernel = self._kernel
+        th = kernel.th if kernel is not None else np.empty(self.robot.n_joints)
+        try:
+            th[:] = theta_measured
+            shaped = np.shape(theta_measured) == th.shape
+        except (ValueError, TypeError):
+            shaped = False
+        if not shaped:
+            raise ValueError(f"theta_measured must have {self.robot.n_joints} values, got shape {np.shape(theta_measured)}")
         odot = self.odot
         if object_position is not None:
             o = object_vector(object_position, self.robot.n_hands)
             odot, self.o = o - self.o, o
-        step_dt = float(self.skill.t[1] - self.skill.t[0])
-        advance = 1.0 if dt is None else float(dt) / step_dt
+        advance = 1.0 if dt is None else float(dt) / self._step_dt
         if not advance > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        target = min(self.j + advance, len(self._cache) - 1.0)
-        u = self._solve(th, self.j, target, odot, step_dt * (target - self.j))
+        target = min(self.j + advance, float(self._last))
+        seconds = self._step_dt * (target - self.j)
+        if kernel is not None:
+            try:
+                out = kernel(self.o, odot, self.j, target, seconds)
+            except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
+                names = ", ".join(c.name for c in self.constraints) or "no constraints"
+                raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
+            if out is None:
+                finite_array("theta_measured", th, ndim=1)  # names the value that is not finite
+            command, self.H, iterations, n_active = out
+            self._record(iterations, 0.0, n_active, [], "solved", 0.0)
+        else:
+            finite_array("theta_measured", th, ndim=1)
+            command = th + self.decision.S @ self._solve(th, self.j, target, odot, seconds)
         self.j = target
-        return th + self.decision.S @ u
+        return command
 
     # ---------------------------------------------------------------- one step
     def _targets(self, tau):
@@ -211,7 +240,7 @@ class Controller:
                     u = cholesky_solve(P, b)
                 except NotPositiveDefiniteError as exc:
                     raise InfeasibleStepError(f"step {j} of {self.T - 1}: {exc}") from None
-                self._record(1, 0.0, [], "solved", 0.0)
+                self._record(1, 0.0, 0, [], "solved", 0.0)
                 return u
             G = h = Aeq = beq = None
             rows = eq_rows = []
@@ -235,15 +264,15 @@ class Controller:
             raise InfeasibleStepError(f"step {j} of {self.T - 1}: {exc}; constraints: {names}") from None
         n_u = S.shape[1]
         violation = float(np.max(sol.u[n_u:], initial=0.0)) if slacked else 0.0
-        self._record(sol.iterations, sol.solve_time, sol.active, sol.status, violation)
+        self._record(sol.iterations, sol.solve_time, len(sol.active), sol.active, sol.status, violation)
         return sol.u[:n_u]
 
-    def _record(self, iterations, solve_time, active, status, violation):
+    def _record(self, iterations, solve_time, n_active, active, status, violation):
         self.status = status
         log = self._log
         log["iterations"].append(iterations)
         log["solve_time"].append(solve_time)
-        log["n_active"].append(len(active))
+        log["n_active"].append(n_active)
         log["status"].append(status)
         log["active"].append(list(active))
         log["violation"].append(violation)
@@ -252,7 +281,7 @@ class Controller:
     def stats(self) -> dict:
         """Per-step records since :meth:`reset`: "iterations", "solve_time" (s), "n_active",
         "violation" (slack mode) and "H" (eq. 12 at each measured state) as arrays, "status" and
-        "active" as lists."""
+        "active" as lists (the compiled engine counts the active rows, it does not name them)."""
         out = {k: np.array(v) for k, v in self._log.items() if k not in ("status", "active")}
         out["iterations"] = out["iterations"].astype(int)
         out["n_active"] = out["n_active"].astype(int)

@@ -21,6 +21,8 @@ MAX_ITER = 1000
 
 if compiled.available():
     from numba import njit, prange
+    from numba.core import types
+    from numba.experimental import structref
     from ..kinematics.compiled import hand_kinematics
     from ..qp.solvers.active_set import cholesky_factor, solve_lower, solve_upper
     from ..qp.solvers.active_set import solve as active_set_solve
@@ -137,11 +139,15 @@ if compiled.available():
         return m
 
     @njit(cache=True)
-    def _rollout_context(b, theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+    def _rollout_context(b, j0, j1, end_state, theta0, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                          W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, cons, theta, X, H, failed, codes, n_active, iters):
+        """Context b from theta0 at step j0 to step j1: θ, x, H and the step's records written at
+        index j − j0 of the outputs (x and H at j1 only when ``end_state``); the object O[b] moves by
+        Odot[b] per step. The step: kinematics, H of eq. 12, the normal equations, the analytic
+        solve or the QP, the integration θ + S u."""
         parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors = tree
         lo, hi, vel, dts, C, dh, Gf, hf = cons
-        T, n, nh3, nj = xi_hat_th.shape[0], theta0.shape[0], O.shape[1], parent.shape[0]
+        n, nh3, nj = theta0.shape[0], O.shape[1], parent.shape[0]
         Dt, Dx, Dy, nu = A_th.shape[1], A_x.shape[1], A_y.shape[1], S.shape[1]
         m = 0
         for i in range(n):
@@ -166,26 +172,32 @@ if compiled.available():
                     if S[i, a] != (1.0 if i == a else 0.0):
                         identity = False
         th = theta0.copy()
-        for j in range(T):
-            theta[b, j] = th
+        for j in range(j0, j1 + 1):
+            jo = j - j0  # the outputs' index
+            theta[b, jo] = th
+            if j == j1 and not end_state:
+                break
             hand_kinematics(th, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
                             ancestors, R, p, x, J, M, Rj)
-            X[b, j] = x
+            X[b, jo] = x
             for i in range(nh3):
                 y[i] = x[i] - O[b, i]
             _project(th, m_th, A_th, xt)
             _project(x, m_x, A_x, xx)
             _project(y, m_y, A_y, xy)
-            H[b, j] = quad_diff(xt, xi_hat_th[j], W_th[j]) + quad_diff(xx, xi_hat_x[j], W_x[j]) + quad_diff(xy, xi_hat_y[j], W_y[j])
-            if j == T - 1:
+            H[b, jo] = quad_diff(xt, xi_hat_th[j], W_th[j]) + quad_diff(xx, xi_hat_x[j], W_x[j]) + quad_diff(xy, xi_hat_y[j], W_y[j])
+            if j == j1:
                 break
             k = j + 1
             for i in range(Dt):
                 c1[i] = xi_hat_th[k, i] - xt[i]
             for i in range(Dx):
                 c2[i] = xi_hat_x[k, i] - xx[i]
-            for i in range(Dy):
-                c4[i] = xi_hat_y[k, i] - xy[i]
+            for i in range(Dy):  # c4 = ξ̂^y − ξ^y + A^yᵀȯ, ȯ the object's motion over the step
+                s = xi_hat_y[k, i] - xy[i]
+                for c in range(nh3):
+                    s += A_y[c, i] * Odot[b, c]
+                c4[i] = s
             if identity:
                 JS[:, :] = J
             else:
@@ -194,21 +206,21 @@ if compiled.available():
             step_normal_equations(P_const[k], WM_theta[k], W_x[k], W_hand[k], AzW_y[k], Mx, c1, c2, c4, g, WMx, P, q)
             if m == 0:
                 code = 0 if cholesky_solve(P, q, L, z, u) else NOT_PD
-                iters[b, j] = 1
+                iters[b, jo] = 1
             else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
                 _fill_rows(th, x, S, JS, lo, hi, vel, dts[j], C, dh, Gf, hf, G, h)
                 for a in range(nu):
                     negq[a] = -q[a]
                 code, its = active_set_solve(P, negq, G, h, u, lam, act, L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER)
-                iters[b, j] = its
+                iters[b, jo] = its
                 na = 0
                 for i in range(m):
                     na += act[i]
-                n_active[b, j] = na
+                n_active[b, jo] = na
             if code != 0:
                 failed[b] = k
                 codes[b] = code
-                for jj in range(k, T):
+                for jj in range(jo + 1, theta.shape[1]):
                     theta[b, jj] = np.nan
                     X[b, jj] = np.nan
                     H[b, jj] = np.nan
@@ -220,20 +232,51 @@ if compiled.available():
                 th[i] = s
 
     @njit(cache=True)
-    def rollout_serial(theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+    def rollout_serial(j0, j1, end_state, theta0, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                        W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, cons, theta, X, H, failed, codes, n_active, iters):
         """The rollout of every context, one after the other on the calling thread."""
         for b in range(O.shape[0]):
-            _rollout_context(b, theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+            _rollout_context(b, j0, j1, end_state, theta0, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                              W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, cons, theta, X, H, failed, codes, n_active, iters)
 
     @njit(cache=True, parallel=True)
-    def rollout_parallel(theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+    def rollout_parallel(j0, j1, end_state, theta0, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                          W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, cons, theta, X, H, failed, codes, n_active, iters):
         """The rollout of every context, the contexts spread over the CPU cores."""
         for b in prange(O.shape[0]):
-            _rollout_context(b, theta0, O, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+            _rollout_context(b, j0, j1, end_state, theta0, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                              W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, cons, theta, X, H, failed, codes, n_active, iters)
+
+
+    @structref.register
+    class StepArgsType(types.StructRef):
+        """numba type of :class:`StepArgs`."""
+
+        def preprocess_fields(self, fields):
+            return tuple((name, types.unliteral(t)) for name, t in fields)
+
+    class StepArgs(structref.StructRefProxy):
+        """The arguments of one compiled step held by the compiled code: a call passes one object
+        instead of some fifty arrays (their unboxing would cost more than the step). The arrays are
+        shared with Python: write the posture into ``th`` and read the command from ``theta``."""
+
+    structref.define_proxy(StepArgs, StepArgsType, ["th", "O", "Odot", "tree", "skill", "cons", "theta", "X", "H",
+                                                    "failed", "codes", "n_active", "iters"])
+
+    @njit(cache=True)
+    def step_from(args, j):
+        """One step of context 0 of ``args`` (a :class:`StepArgs`) from its posture ``th`` at step j
+        to step j + 1: :func:`_rollout_context` run over one step. False (nothing done) when the
+        posture has a value that is not finite."""
+        th = args.th
+        for i in range(th.shape[0]):
+            if not np.isfinite(th[i]):
+                return False
+        A_th, m_th, A_x, m_x, A_y, m_y, S, xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y = args.skill
+        _rollout_context(0, j, j + 1, False, args.th, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
+                         xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, args.cons,
+                         args.theta, args.X, args.H, args.failed, args.codes, args.n_active, args.iters)
+        return True
 
 
 def available() -> bool:
@@ -283,7 +326,7 @@ def constraint_arrays(constraints, robot, n_u: int, dt):
                  (lo, hi, vel, dt, np.vstack(C), np.concatenate(d), np.vstack(Gf), np.concatenate(hf)))
 
 
-def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None):
+def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None, Odot=None):
     """θ (B, T, n), x (B, T, 3h), H (B, T), active rows (B, T − 1) and solver iterations (B, T − 1)
     of the rollout of the contexts O (B, 3h): the analytic step, or with ``constraints`` (the arrays of
     :func:`constraint_arrays`) the dual active-set QP of every step.
@@ -294,6 +337,7 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     tree : KinematicTree of the robot; start : (n,) posture at t_0, radians
     O : (B, 3 n_hands) object position per hand, metres
     parallel : spread the contexts over the cores (default: when B > 1)
+    Odot : (B, 3 n_hands) the object's motion per step ȯ, metres (default 0, as in the paper)
 
     Raises
     ------
@@ -304,24 +348,98 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
         names the context and the step.
     """
     O = np.ascontiguousarray(O, dtype=float)
+    Odot = np.zeros_like(O) if Odot is None else np.ascontiguousarray(np.broadcast_to(Odot, O.shape), dtype=float)
     B, T, n = O.shape[0], tg.T, len(start)
     if constraints is None:  # no rows: the analytic step
-        n_u = weights.S.shape[1]
-        constraints = (np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf), np.zeros(T - 1),
-                       np.zeros((0, O.shape[1])), np.zeros(0), np.zeros((0, n_u)), np.zeros(0))
+        constraints = no_constraints(n, O.shape[1], weights.S.shape[1], T - 1)
     theta, X, H = np.empty((B, T, n)), np.empty((B, T, O.shape[1])), np.empty((B, T))
     failed, codes = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64)
     n_active, iters = np.zeros((B, T - 1), dtype=np.int64), np.zeros((B, T - 1), dtype=np.int64)
     run = rollout_parallel if (B > 1 if parallel is None else parallel) else rollout_serial
-    run(np.ascontiguousarray(start, dtype=float), O, tree.arrays(),
-        tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"],
-        np.ascontiguousarray(weights.S), tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"],
-        tg.W["theta"], tg.W["x"], tg.W["y"], weights.P_const, weights.WM_theta, weights.W_hand, weights.AzW_y,
+    run(0, T - 1, True, np.ascontiguousarray(start, dtype=float), O, Odot, tree.arrays(), *skill_arrays(tg, weights),
         constraints, theta, X, H, failed, codes, n_active, iters)
     if np.any(failed >= 0):
         b = int(np.argmax(failed >= 0))
-        where = f"context {b}, step {int(failed[b])} of {T - 1}"
-        if codes[b] == NOT_PD:
-            raise NotPositiveDefiniteError(f"{where}: the step matrix W^θ + JᵀW^xJ + (A^zJ)ᵀW^y(A^zJ) is not positive definite")
-        raise InfeasibleStepError(f"{where}: the constraints cannot all be met ({STATUS[int(codes[b])]})")
+        raise failure(f"context {b}, step {int(failed[b])} of {T - 1}", int(codes[b]))
     return theta, X, H, n_active, iters
+
+
+def no_constraints(n: int, nh3: int, n_u: int, steps: int):
+    """The kernel's constraint arrays of no constraint at all (no rows: the analytic step)."""
+    return (np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf), np.zeros(steps),
+            np.zeros((0, nh3)), np.zeros(0), np.zeros((0, n_u)), np.zeros(0))
+
+
+def skill_arrays(tg, weights, steps=None):
+    """The kernel's arguments from the skill: latent bases and means, S, ξ̂ and W per step, and the
+    step weights; ``steps`` = (k0, k1, a0, a1) gives instead two rows, the targets interpolated at
+    the fractional steps k0 + a0 and k1 + a1 (linear in ξ̂ and W, as the weights are)."""
+    arrays = (tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
+              weights.P_const, weights.WM_theta, weights.W_hand, weights.AzW_y)
+    if steps is not None:
+        k0, k1, a0, a1 = steps
+        T = tg.T
+
+        def at(arr, k, a):
+            return arr[k] if a == 0 or k + 1 >= T else (1 - a) * arr[k] + a * arr[k + 1]
+        arrays = tuple(np.ascontiguousarray(np.stack([at(arr, k0, a0), at(arr, k1, a1)])) for arr in arrays)
+    return (tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"],
+            np.ascontiguousarray(weights.S), *arrays)
+
+
+def failure(where: str, code: int) -> Exception:
+    """The error of a failed compiled step ``code`` at ``where``."""
+    if code == NOT_PD:
+        return NotPositiveDefiniteError(f"{where}: the step matrix W^θ + JᵀW^xJ + (A^zJ)ᵀW^y(A^zJ) is not positive definite")
+    return InfeasibleStepError(f"{where}: the constraints cannot all be met ({STATUS[code]})")
+
+
+class CompiledStep:
+    """One step of the rollout kernel from a measured posture: the compiled tick of
+    :class:`pbdqp.Controller` (the same compiled code as :func:`rollout_contexts`, run from step j
+    to j + 1 instead of from 0 to T − 1).
+
+    Parameters
+    ----------
+    tg, weights, tree : as :func:`rollout_contexts`
+    constraints : arrays of :func:`constraint_arrays` (None: none); their dt is set per call
+    """
+
+    def __init__(self, tg, weights, tree, constraints=None):
+        n, nh3, T = weights.S.shape[0], tg.A["x"].shape[0], tg.T
+        self.T = T
+        self.tree = tree.arrays()
+        self.skill = skill_arrays(tg, weights)
+        self.tg, self.weights = tg, weights
+        lo, hi, vel, _, C, d, Gf, hf = no_constraints(n, nh3, weights.S.shape[1], T - 1) if constraints is None else constraints
+        self.dts = np.zeros(T - 1)
+        self.cons = (lo, hi, vel, self.dts, C, d, Gf, hf)
+        self.O, self.Odot, self.th = np.empty((1, nh3)), np.empty((1, nh3)), np.empty(n)
+        self.theta, self.X, self.H = np.empty((1, 2, n)), np.empty((1, 2, nh3)), np.empty((1, 2))
+        self.failed, self.codes = np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int64)
+        self.n_active, self.iters = np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
+        self.outputs = (self.theta, self.X, self.H, self.failed, self.codes, self.n_active, self.iters)
+        self.args = StepArgs(self.th, self.O, self.Odot, self.tree, self.skill, self.cons, *self.outputs)
+
+    def __call__(self, o, odot, j: float, k: float, dt: float):
+        """The command (n,) of the step from the posture written in ``self.th`` at the (fractional)
+        step j towards step k, with H at that posture against step j's targets, the solver iterations
+        and the active rows: returns (command, H, iterations, n_active), or None when the posture is
+        not finite; a failed step raises as :func:`rollout_contexts`."""
+        self.O[0], self.Odot[0] = o, odot
+        j0, k0 = int(j + 1e-12), int(k + 1e-12)
+        a0, a1 = j - j0, k - k0
+        self.failed[0] = -1
+        if a0 < 1e-12 and a1 < 1e-12 and k0 == j0 + 1:
+            self.dts[j0] = dt
+            if not step_from(self.args, j0):
+                return None
+        else:
+            if not np.isfinite(self.th).all():
+                return None  # between whole steps: the two steps' targets interpolated
+            arrays = skill_arrays(self.tg, self.weights, (j0, k0, a0 if a0 >= 1e-12 else 0, a1 if a1 >= 1e-12 else 0))
+            self.dts[0] = dt
+            rollout_serial(0, 1, False, self.th, self.O, self.Odot, self.tree, *arrays, self.cons, *self.outputs)
+        if self.failed[0] >= 0:
+            raise failure(f"step {round(k)} of {self.T - 1}", int(self.codes[0]))
+        return self.theta[0, 1].copy(), float(self.H[0, 0]), int(self.iters[0, 0]), int(self.n_active[0, 0])

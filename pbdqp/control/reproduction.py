@@ -86,7 +86,7 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
         step is reported in ``stats["violation"]`` (in the rows' units)
     engine : "auto" runs the whole rollout in the compiled kernel of :mod:`pbdqp.control.kernels`
         (when numba imports) for the "analytic" and "active_set" solvers with the tasks of eq. 13,
-        ȯ = 0, no slack and no fallback, and constraints that compile (JointLimits, VelocityLimits,
+        no slack and no fallback, and constraints that compile (JointLimits, VelocityLimits,
         HalfSpace, LinearInequality: :func:`pbdqp.control.kernels.constraint_arrays`); "python" steps
         in Python with pinocchio's kinematics (the path every other case takes). The compiled path
         reports the number of active rows per step in ``stats["n_active"]``, not their names.
@@ -117,7 +117,7 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
     T = skill.T
     proba = skill.hands()
     compiled_rows = None
-    if fast and solver in ("analytic", "active_set") and engine == "auto" and not np.any(odot) and slack is None \
+    if fast and solver in ("analytic", "active_set") and engine == "auto" and slack is None \
             and fallback is None and not settings and kernels.available():
         compiled_rows = kernels.constraint_arrays(constraints, robot, decision.n_u, np.diff(skill.t))
     if compiled_rows is not None:
@@ -125,14 +125,15 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
         try:
             theta, X, H, n_active, iters = (a[0] for a in kernels.rollout_contexts(
                 tg, weights, robot.tree, start_posture(skill, robot, theta0, space, constraints), o[None],
-                constraints=compiled_rows))
+                constraints=compiled_rows, Odot=odot[None]))
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
         stats = {"iterations": iters, "solve_time": np.zeros(T - 1), "n_active": n_active,
                  "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
         return Reproduction(skill.t.copy(), theta, X, X - o, skill.hand_commands(), proba, H, o, solver, space, stats)
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks,
-                            damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings)
+                            damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
+                            engine=engine)
     theta = np.empty((T, robot.n_joints))
     theta[0] = controller.reset(o, theta0=theta0, object_velocity=odot)
     for j in range(1, T):

@@ -37,12 +37,14 @@ def push(robot, theta, hand, displacement):
 
 @pytest.mark.parametrize("kw", [dict(), dict(solver="daqp", space="joint", constraints="limits")])
 def test_fed_its_own_commands_it_is_reproduce(chess, hoap2, kw):
+    """The Python step: reproduce(engine="python") is the Controller fed its own commands, bit for bit."""
     task, skill, o = chess
     kw = dict(kw)
     if kw.get("constraints") == "limits":
         kw["constraints"] = [JointLimits(hoap2)]
     python = reproduce(skill, hoap2, o, engine="python", **kw)
-    controller = Controller(skill, hoap2, **kw)
+    controller = Controller(skill, hoap2, engine="python", **kw)
+    assert controller.engine == "python"
     theta = [controller.reset(o)]
     while not controller.done:
         theta.append(controller.step(theta[-1]))
@@ -50,6 +52,27 @@ def test_fed_its_own_commands_it_is_reproduce(chess, hoap2, kw):
     np.testing.assert_allclose(controller.stats()["H"], python.H[:-1], rtol=1e-9, atol=1e-12)
     compiled = reproduce(skill, hoap2, o, **kw)
     np.testing.assert_allclose(np.array(theta), compiled.theta, atol=1e-9)
+
+
+@pytest.mark.parametrize("space, limits", [("latent", False), ("joint", False), ("joint", True)])
+def test_compiled_tick_is_the_compiled_rollout(chess, hoap2, space, limits):
+    """The compiled tick runs the rollout kernel over one step: fed its own commands it gives
+    reproduce's compiled trajectory to 1e-12 (and its H), and the Python step's to 1e-9."""
+    task, skill, o = chess
+    constraints = [JointLimits(hoap2)] if limits else []
+    controller = Controller(skill, hoap2, space=space, constraints=constraints)
+    assert controller.engine == "numba"
+    theta = [controller.reset(o)]
+    while not controller.done:
+        theta.append(controller.step(theta[-1]))
+    compiled = reproduce(skill, hoap2, o, space=space, constraints=constraints)
+    assert compiled.stats["engine"] == "numba"
+    np.testing.assert_allclose(np.array(theta), compiled.theta, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(controller.stats()["H"], compiled.H[:-1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(controller.stats()["n_active"], compiled.stats["n_active"])
+    python = reproduce(skill, hoap2, o, space=space, constraints=constraints, engine="python",
+                       solver="daqp" if limits else "analytic")
+    np.testing.assert_allclose(np.array(theta), python.theta, atol=1e-9)
 
 
 def test_pushes_are_corrected_in_closed_loop_not_in_open_loop(chess, hoap2):
@@ -83,12 +106,16 @@ def test_an_object_that_slides_is_followed(chess, hoap2):
     def object_at(j):
         return o + slide * np.clip((j - 0.1 * T) / (0.2 * T), 0.0, 1.0)
 
-    controller = Controller(skill, hoap2, space="joint")
-    theta = [controller.reset(o)]
-    while not controller.done:
-        j = len(theta)
-        theta.append(controller.step(theta[-1], object_position=object_at(j)))
-    theta = np.array(theta)
+    runs = {}
+    for engine in ("auto", "python"):
+        controller = Controller(skill, hoap2, space="joint", engine=engine)
+        theta = [controller.reset(o)]
+        while not controller.done:
+            j = len(theta)
+            theta.append(controller.step(theta[-1], object_position=object_at(j)))
+        runs[controller.engine] = np.array(theta)
+    np.testing.assert_allclose(runs["numba"], runs["python"], atol=1e-9)  # ȯ enters both steps alike
+    theta = runs["numba"]
     closes = int(np.flatnonzero(skill.hand_commands()[:, 0] > 0.5)[0])
     hand = hoap2.hands(theta[closes])[:3]
     assert np.linalg.norm(hand - object_at(closes)[:3]) <= 0.01
@@ -103,14 +130,21 @@ def test_finer_ticks_interpolate_the_targets(chess, hoap2):
     a = [whole.reset(o)]
     while not whole.done:
         a.append(whole.step(a[-1], dt=step))
-    np.testing.assert_array_equal(np.array(a), reproduce(skill, hoap2, o, space="joint", engine="python").theta)
-    half = Controller(skill, hoap2, space="joint")
-    b = [half.reset(o)]
-    while not half.done:
-        b.append(half.step(b[-1], dt=step / 2))
-    assert len(b) == 2 * (skill.T - 1) + 1 and half.j == skill.T - 1
-    xa, xb = hoap2.hands(np.array(a)), hoap2.hands(np.array(b))
+    np.testing.assert_allclose(np.array(a), reproduce(skill, hoap2, o, space="joint").theta, rtol=0, atol=1e-12)
+    halves = {}
+    for engine, dt in (("auto", step / 2), ("python", step / 2), ("auto", 0.3 * step)):
+        half = Controller(skill, hoap2, space="joint", engine=engine)
+        b = [half.reset(o)]
+        while not half.done:
+            b.append(half.step(b[-1], dt=dt))
+        assert half.j == skill.T - 1
+        halves[half.engine, dt] = np.array(b)
+    b = halves["numba", step / 2]
+    assert len(b) == 2 * (skill.T - 1) + 1
+    np.testing.assert_allclose(b, halves["python", step / 2], atol=1e-9)  # both interpolate alike
+    xa, xb, xc = hoap2.hands(np.array(a)), hoap2.hands(b), hoap2.hands(halves["numba", 0.3 * step])
     assert np.abs(xb[::2] - xa).max() < 0.01  # the same motion, sampled twice as often
+    assert np.linalg.norm(xc[-1] - xa[-1]) < 0.01  # ticks of 0.3 step end where whole steps do
 
 
 def test_misuse_is_refused(chess, hoap2):
@@ -121,6 +155,14 @@ def test_misuse_is_refused(chess, hoap2):
     theta = controller.reset(o)
     with pytest.raises(ValueError, match="9 values"):
         controller.step(np.zeros(8))
+    with pytest.raises(ValueError, match="9 values"):
+        controller.step(0.5)  # a scalar is not broadcast
+    for engine in ("auto", "python"):
+        other = Controller(skill, hoap2, engine=engine)
+        start = other.reset(o)
+        with pytest.raises(ValueError, match="theta_measured.*(NaN|finite)"):
+            other.step(np.where(np.arange(9) == 4, np.nan, start))
+        assert other.j == 0.0
     with pytest.raises(ValueError, match="dt must be > 0"):
         controller.step(theta, dt=0.0)
     while not controller.done:
