@@ -46,6 +46,17 @@ def object_path(rep, hand: int, tolerance: float = GRASP_TOLERANCE) -> np.ndarra
     return path
 
 
+def goal_point(scene: dict, o, hand: str) -> np.ndarray:
+    """Where the object point of ``hand`` should end (3,), metres: the scene's ``[goal] position``,
+    relative to that point's start o (3,) when ``frame = "object"``, else in the world plus the
+    hand's grasp offset."""
+    goal = scene["goal"]
+    target = np.array(goal["position"], float)
+    if goal.get("frame", "world") == "object":
+        return np.asarray(o, float) + target
+    return target + np.array(scene["object"].get("offsets", {}).get(hand, [0, 0, 0]), float)
+
+
 def outcome(rep, scene: dict, robot) -> dict:
     """The per-position results of a reproduction (plain floats and lists, JSON-ready).
 
@@ -71,12 +82,7 @@ def outcome(rep, scene: dict, robot) -> dict:
         moved[name] = grasped(rep, k, grasp_tol)
         final = object_path(rep, k, grasp_tol)[-1]
         finals[name] = final.tolist()
-        target = np.array(goal["position"], float)
-        if goal.get("frame", "world") == "object":
-            target = o + target
-        else:
-            target = target + np.array(scene["object"].get("offsets", {}).get(name, [0, 0, 0]), float)
-        goal_d[name] = float(np.linalg.norm(final - target))
+        goal_d[name] = float(np.linalg.norm(final - goal_point(scene, o, name)))
     inside = bool(np.all(rep.theta >= robot.lower - 1e-9) and np.all(rep.theta <= robot.upper + 1e-9))
     return {
         "object_position": rep.object_position[:3].tolist() if np.allclose(rep.object_position, np.tile(rep.object_position[:3], robot.n_hands)) else rep.object_position.tolist(),

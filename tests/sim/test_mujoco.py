@@ -1,0 +1,84 @@
+"""The MuJoCo check: the simulated robot is the robot (its kinematics = pinocchio's), a closed hand
+holds the object, and the chess task run in closed loop on a plant that lags its commands grasps
+and places the piece within 1 cm."""
+
+import numpy as np
+import pytest
+
+import urdfs
+from pbdqp import Controller, Robot, learn
+from pbdqp.qp import JointLimits
+from pbdqp.scenes import load
+
+mujoco = pytest.importorskip("mujoco")
+from pbdqp.sim.mujoco_scene import MujocoScene  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def chess():
+    task = load("chess")
+    return task, learn(task.demos)
+
+
+@pytest.mark.parametrize("name", list(urdfs.ROBOTS) + ["hoap2"])
+def test_the_simulated_robot_has_the_robots_kinematics(name, tmp_path, rng):
+    if name == "hoap2":
+        robot = Robot.hoap2()
+    else:
+        path, joints, hands = urdfs.write(name, tmp_path)
+        robot = Robot.from_urdf(path, joints=joints, hands=hands)
+    sim = MujocoScene(robot, {"object": {}}, [0.3, 0.0, 0.0])
+    for _ in range(5):
+        theta = rng.uniform(robot.lower, robot.upper)
+        sim.set_posture(theta)
+        np.testing.assert_allclose(sim.measured(), theta, atol=1e-12)
+        np.testing.assert_allclose(sim.hands(), robot.hands(theta), atol=1e-9)  # MuJoCo's FK = pinocchio's
+
+
+@pytest.mark.parametrize("limits", [False, True])
+def test_chess_in_closed_loop_on_the_simulated_robot(chess, hoap2, rng, limits):
+    task, skill = chess
+    tol = task.scene["goal"]["tolerance"]
+    centre = np.array(task.scene["object"]["position"])
+    positions = [centre] + [centre + rng.uniform(-1, 1, 3) * [0.025, 0.025, 0.0] for _ in range(2)]
+    constraints = [JointLimits(hoap2)] if limits else []
+    for position in positions:
+        sim = MujocoScene(hoap2, task.scene, position)
+        run = sim.run(Controller(skill, hoap2, space="joint", constraints=constraints))
+        assert run.grasp_distance["r_hand"] <= tol, (position, run.summary())
+        assert run.goal_distance["r_hand"] <= tol, (position, run.summary())
+        assert run.held[:, 0].any() and not run.held[-1, 0]  # taken, then let go
+        # the plant does not follow exactly: the command leads the simulated joints
+        assert 1e-4 < run.tracking["rms_rad"] and run.tracking["max_hand_m"] < 0.02, run.tracking
+        if limits:
+            assert np.all(run.command >= hoap2.lower - 1e-9) and np.all(run.command <= hoap2.upper + 1e-9)
+
+
+def test_a_closed_hand_carries_the_object(chess, hoap2):
+    task, skill = chess
+    sim = MujocoScene(hoap2, task.scene, task.scene["object"]["position"])
+    run = sim.run(Controller(skill, hoap2, space="joint"))
+    held = np.flatnonzero(run.held[:, 0])
+    start, stop = held[0], held[-1]
+    hand_moved = run.hands[stop, :3] - run.hands[start, :3]
+    object_moved = run.object[stop] - run.object[start]
+    assert np.linalg.norm(hand_moved) > 0.05  # the push is 8 cm
+    np.testing.assert_allclose(object_moved, hand_moved, atol=0.004)  # held: the piece goes with the hand
+    before = run.object[:start]
+    assert np.abs(before - before[0]).max() < 1e-3  # at rest on the table before the grasp
+
+
+def test_misuse_is_refused(chess, hoap2):
+    task, skill = chess
+    position = task.scene["object"]["position"]
+    with pytest.raises(ValueError, match="control_dt"):
+        MujocoScene(hoap2, task.scene, position).run(Controller(skill, hoap2), control_dt=0.003)
+    with pytest.raises(ValueError, match="kp must be"):
+        MujocoScene(hoap2, task.scene, position, kp=[1.0, 2.0])
+    with pytest.raises(ValueError, match="bandwidth"):
+        MujocoScene(hoap2, task.scene, position, bandwidth=-1)
+    with pytest.raises(ValueError, match="object_position"):
+        MujocoScene(hoap2, task.scene, [0.1, np.nan, 0.0])
+    panda = load("panda_cube").robot
+    with pytest.raises(ValueError, match="another robot"):
+        MujocoScene(panda, task.scene, position).run(Controller(skill, hoap2))
