@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import urdfs
-from pbdqp import DemoSet, Robot, learn, optimize_trajectory, reproduce, reproduce_batch
+from pbdqp import Controller, DemoSet, Robot, learn, optimize_trajectory, reproduce, reproduce_batch
+from pbdqp.qp import JointLimits
 
 
 def pinocchio_hands(robot, thetas):
@@ -61,3 +62,27 @@ def test_horizon_x_is_pinocchio_fk(case):
     robot, demos, skill = case
     rep = optimize_trajectory(skill, robot, demos.objects[1], method="qp", iterations=3)
     np.testing.assert_allclose(rep.x, pinocchio_hands(robot, rep.theta), atol=1e-10)
+
+
+@pytest.mark.parametrize("space", ["latent", "joint"])
+def test_controller_ticks_agree_on_unusual_robots(case, space):
+    """The compiled tick (the kernel's kinematics) and the Python tick (pinocchio's) give the same
+    commands, from measured postures off the plan and with a moving object."""
+    robot, demos, skill = case
+    o = demos.objects[0]
+    rng = np.random.default_rng(5)
+    for constraints in ([], [JointLimits(robot)]):
+        compiled = Controller(skill, robot, space=space, constraints=constraints)
+        python = Controller(skill, robot, space=space, constraints=constraints, engine="python",
+                            solver="daqp" if constraints else "analytic")
+        assert (compiled.engine, python.engine) == ("numba", "python")
+        theta = compiled.reset(o)
+        python.reset(o)
+        while not compiled.done:
+            measured = robot.clip(theta + rng.normal(0, 0.01, robot.n_joints))  # the plant does not follow exactly
+            moved = o + 0.002 * compiled.j
+            a = compiled.step(measured, object_position=moved)
+            b = python.step(measured, object_position=moved)
+            np.testing.assert_allclose(a, b, atol=1e-8)
+            assert abs(compiled.H - python.H) <= 1e-8 * max(1.0, abs(python.H))
+            theta = a
