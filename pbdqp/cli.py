@@ -79,22 +79,63 @@ def cmd_teach(args):
           f"→ {scenes.load(args.task, args.tasks).demos_path}")
 
 
-def _reproduce_all(skill, robot, task, positions, args):
+def _contexts(task, args) -> list:
+    """(position, frames) of the run: the one given on the command line (--object, --yaw, --frame)
+    or the scene's test contexts with the demonstrated centre first."""
+    from .learning.frames import yaw_transform
+    from .scenes.folders import frame_pose, scene_frames, task_parameterized, test_contexts
+
+    declared = scene_frames(task.scene)
+    given = {}
+    for entry in args.frame or []:
+        name, values = entry[0], entry[1:]
+        if name not in declared:
+            raise CLIError(f"--frame {name}: the task declares the frames {sorted(declared) or 'none'}")
+        try:
+            given[name] = frame_pose([float(v) for v in values])
+        except ValueError:
+            raise CLIError(f"--frame {name} takes X Y Z [YAW] (metres, radians), got {' '.join(values)}") from None
+    if not task_parameterized(task.scene) and (args.yaw is not None or given):
+        raise CLIError(f"task {args.task!r} has no task frames (its object never turns): --yaw and --frame do not apply")
+    if args.object is None:
+        if args.yaw is not None or given:
+            raise CLIError("--yaw and --frame need --object X Y Z")
+        contexts = test_contexts(task.scene)
+        centre = np.array(task.scene["object"]["position"], float)
+        if not any(np.allclose(p, centre) for p, _ in contexts):
+            nominal = {"object": yaw_transform(centre), **{n: yaw_transform(f["position"]) for n, f in declared.items()}}
+            contexts.insert(0, (centre, nominal if task_parameterized(task.scene) else {}))
+        return contexts
+    p = np.array(args.object, float)
+    if not task_parameterized(task.scene):
+        return [(p, {})]
+    frames = {"object": yaw_transform(p, args.yaw or 0.0)}
+    frames.update({n: given.get(n, yaw_transform(f["position"])) for n, f in declared.items()})
+    return [(p, frames)]
+
+
+def _reproduce_all(skill, robot, task, contexts, args):
     from . import reproduce
+    from .learning.frames import yaw_of
     from .scenes.evaluate import outcome
     from .scenes.folders import grasp_points
 
     results, reps = [], []
-    for p in positions:
-        o = grasp_points(task.scene, p, robot)
+    for p, frames in contexts:
+        yaw = yaw_of(frames["object"]) if frames else 0.0
+        o = grasp_points(task.scene, p, robot, yaw=yaw)
         far = robot.unreachable(o)
         if far:
             print(f"warning: the object at ({', '.join(f'{v:g}' for v in p)}) is out of reach: {far[0]}", file=sys.stderr)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="unreachable object", category=UserWarning)  # said above, once
-            rep = reproduce(skill, robot, o, solver=args.solver, space=args.space, constraints=_constraints(args, robot))
+            rep = reproduce(skill, robot, o, solver=args.solver, space=args.space, constraints=_constraints(args, robot),
+                            frames=frames or None)
         res = outcome(rep, task.scene, robot)
         res["object_position"] = [float(v) for v in p]
+        if frames:
+            res["object_yaw"] = yaw
+            res["frames"] = {name: {"position": T[:3, 3].tolist(), "yaw": yaw_of(T)} for name, T in frames.items() if name != "object"}
         results.append(res)
         reps.append(rep)
     return results, reps
@@ -118,19 +159,19 @@ def cmd_run(args):
     print(f"Table II, {args.task}:")
     print(format_table(table2_rows(skill), TABLE2_HEADERS))
     demonstrated = list(task.scene["object"]["position"])
-    positions = [np.array(args.object, float)] if args.object else [np.array(p, float) for p in task.scene["test"]["positions"]]
-    if not args.object and not any(np.allclose(p, demonstrated) for p in positions):
-        positions.insert(0, np.array(demonstrated, float))
-    results, reps = _reproduce_all(skill, robot, task, positions, args)
+    contexts = _contexts(task, args)
+    results, reps = _reproduce_all(skill, robot, task, contexts, args)
     active = [robot.hand_names.index(h) for h in task.scene.get("active_hands", robot.hand_names)]
     spread = np.array(task.scene["object"].get("spread", [0, 0, 0]), float)
+    yaw_spread = float(task.scene["object"].get("yaw_spread", 0.0))
     for r in results:
-        r["inside_demonstrated_range"] = bool(np.all(np.abs(np.array(r["object_position"]) - demonstrated) <= spread + 1e-9))
+        r["inside_demonstrated_range"] = bool(np.all(np.abs(np.array(r["object_position"]) - demonstrated) <= spread + 1e-9)
+                                              and abs(r.get("object_yaw", 0.0)) <= yaw_spread / 2 + 1e-9)
     pair = task.scene.get("pair")
     if pair:
         other = _load_task(pair, args.tasks)
         other_skill = learn(other.demos)
-        other_results, _ = _reproduce_all(other_skill, robot, other, positions, args)
+        other_results, _ = _reproduce_all(other_skill, robot, other, contexts, args)
         own_arm, other_arm = task.scene.get("arm", args.task), other.scene.get("arm", pair)
         for r, o in zip(results, other_results):
             r["H_mean_" + other_arm] = o["H_mean"]
@@ -253,6 +294,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--space", choices=("latent", "joint"), default="joint", help="controller decision space (default: joint)")
         if name == "run":
             p.add_argument("--object", nargs=3, type=float, metavar=("X", "Y", "Z"), help="one object position, metres")
+            p.add_argument("--yaw", type=float, metavar="A", help="the object's turn about the vertical, radians (tasks with task frames)")
+            p.add_argument("--frame", nargs="+", action="append", metavar="NAME X Y Z [YAW]",
+                           help="a task frame's pose (metres, radians), e.g. --frame goal 0.2 -0.08 -0.05; default its scene pose")
             p.add_argument("--solver", default="auto", choices=["auto"] + available_solvers(),
                            help="controller backend (default auto: the compiled active-set QP with limits, the analytic step without)")
             p.add_argument("--no-limits", dest="limits", action="store_false",

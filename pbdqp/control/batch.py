@@ -20,8 +20,10 @@ from ..qp.solvers import Solver
 from ..qp.space import decision_space
 from ..qp.state import StepState
 from ..qp.tasks import controller_tasks
-from ..util.checks import finite_array
+from tqdm.auto import tqdm
+
 from . import kernels
+from .context import contexts, frame_views
 from .metric import MAX_PRECISION, step_costs, targets
 from .controller import resolve_solver, start_posture
 from .reproduction import Motion
@@ -31,8 +33,8 @@ from .reproduction import Motion
 class BatchReproduction(Motion):
     """Reproductions of B contexts: the fields of :class:`Reproduction` with a leading batch axis.
 
-    theta (B, T, n_joints), x (B, T, 3 n_hands), y (B, T, 3 n_hands), H (B, T), object_positions
-    (B, 3 n_hands); h and h_proba (T, n_hands) are shared (they depend on t only);
+    theta (B, T, n_joints), x (B, T, 3 n_hands), y (B, T, 3 n_hands · P), H (B, T), object_positions
+    (B, 3 n_hands), frames name → (B, 4, 4) ({} for the paper's skill); h and h_proba (T, n_hands) are shared (they depend on t only);
     ``n_constrained`` (T − 1,) counts the contexts with an active constraint at each step (re-solved
     as a QP on the numpy engine; with an active row of the compiled QP on the numba engine).
     """
@@ -41,6 +43,7 @@ class BatchReproduction(Motion):
     solver: str
     space: str
     n_constrained: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    frames: dict = field(default_factory=dict)
 
     @property
     def H_mean(self) -> np.ndarray:
@@ -48,23 +51,15 @@ class BatchReproduction(Motion):
         return self.H.mean(axis=1)
 
 
-def _objects(object_positions, n_hands: int) -> np.ndarray:
-    o = finite_array("object_positions", object_positions, ndim=2)
-    if o.shape[1] == 3:
-        return np.tile(o, (1, n_hands))
-    if o.shape[1] != 3 * n_hands:
-        raise ValueError(f"object_positions must be (B, 3) or (B, {3 * n_hands}), got {o.shape}")
-    return o
-
-
 def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space: str = "latent", constraints=(),
                     theta0=None, damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
-                    engine: str = "auto", settings=None) -> BatchReproduction:
+                    engine: str = "auto", settings=None, frames=None) -> BatchReproduction:
     """:func:`pbdqp.reproduce` for B object positions at once.
 
     Parameters
     ----------
     object_positions : (B, 3) one point per context for every hand, or (B, 3 n_hands), metres
+        (None when ``frames`` gives the object's poses)
     solver : the QP backend for the contexts where a constraint is active ("analytic" refuses
         constraints, as in :func:`reproduce`)
     constraints : the same constraints as :func:`reproduce`; each step is first solved without them
@@ -78,6 +73,9 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space:
         active constraint re-solved with ``solver``), or "auto" (numba when it applies and imports,
         else numpy). The first numba call of a Python installation compiles the kernel (about 20 s)
         and caches it.
+    frames : dict name → (B, 4, 4), the task frames' poses per context (see :func:`reproduce`).
+        Contexts whose frames turn alike run together; each distinct set of rotations poses the
+        targets once.
 
     Returns
     -------
@@ -89,38 +87,51 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space:
     if engine not in ("auto", "numba", "numpy"):
         raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
     qp_solver = Solver(solver, settings=settings)  # also checks the settings when no constraint needs it
-    tg = targets(skill, max_precision)
-    decision = decision_space(tg, space, damping)
+    unposed = targets(skill, max_precision)
     compiled_rows = None
     if solver in ("analytic", "active_set") and not settings and kernels.available() and engine in ("auto", "numba"):
-        compiled_rows = kernels.constraint_arrays(constraints, robot, decision.n_u, np.diff(skill.t))
+        compiled_rows = kernels.constraint_arrays(constraints, robot, decision_space(unposed, space, damping).n_u, np.diff(skill.t))
     if engine == "numba" and compiled_rows is None:
         raise ValueError("the numba engine runs the analytic and active_set solvers with the built-in constraints "
                          "(JointLimits, VelocityLimits, HalfSpace, LinearInequality), and needs numba installed")
-    O = _objects(object_positions, robot.n_hands)
-    B, T, n = len(O), skill.T, robot.n_joints
-    weights = step_weights(tg, decision)
+    ctx = contexts(skill, robot.n_hands, object_positions, frames)
+    B, T, n = ctx.B, skill.T, robot.n_joints
     start = start_posture(skill, robot, theta0, space, constraints)
-    proba = skill.hands()
-    h = skill.hand_commands()
-    if compiled_rows is not None:
-        names = ", ".join(c.name for c in constraints) or "no constraints"
-        try:
-            theta, X, H, n_active, _ = kernels.rollout_contexts(tg, weights, robot.tree, start, O, constraints=compiled_rows)
-        except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
-            raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
-        return BatchReproduction(skill.t.copy(), theta, X, X - O[:, None, :], h, proba, H, O, solver, space,
-                                 (n_active > 0).sum(axis=0))
+    theta, X, H = np.empty((B, T, n)), np.empty((B, T, 3 * robot.n_hands)), np.empty((B, T))
+    n_constrained = np.zeros(T - 1, int)
+    keys = [R.tobytes() for R in ctx.rotations]
+    for key in dict.fromkeys(keys):  # the contexts whose frames turn alike, in order of appearance
+        group = np.array([b for b, k in enumerate(keys) if k == key])
+        tg = unposed.posed(ctx.rotations[group[0]])
+        decision = decision_space(tg, space, damping)
+        weights = step_weights(tg, decision)
+        O = ctx.origins[group]
+        if compiled_rows is not None:
+            names = ", ".join(c.name for c in constraints) or "no constraints"
+            try:
+                th, x, cost, n_active, _ = kernels.rollout_contexts(tg, weights, robot.tree, start, O, constraints=compiled_rows,
+                                                                     index=group)
+            except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
+                raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
+            n_constrained += (n_active > 0).sum(axis=0)
+        else:
+            th, x, cost = _numpy_rollout(skill, robot, tg, decision, weights, start, O, constraints, qp_solver,
+                                         n_constrained, progress, group)
+        theta[group], X[group], H[group] = th, x, cost
+    return BatchReproduction(skill.t.copy(), theta, X, frame_views(X, ctx), skill.hand_commands(), skill.hands(), H,
+                             ctx.o, solver, space, n_constrained, ctx.frames)
 
+
+def _numpy_rollout(skill, robot, tg, decision, weights, start, O, constraints, qp_solver, n_constrained, progress, index):
+    """θ (B, T, n), x (B, T, 3h), H (B, T) of the contexts O (B, 3h·P), vectorised over the batch."""
     S = decision.S
+    B, T, n = len(O), skill.T, robot.n_joints
     problem = StepProblem(controller_tasks(decision), constraints) if constraints else None
     theta = np.empty((B, T, n))
     X = np.empty((B, T, 3 * robot.n_hands))
     theta[:, 0] = start
-    n_constrained = np.zeros(T - 1, int)
     steps = range(1, T)
     if progress:
-        from tqdm import tqdm
         steps = tqdm(steps, desc=f"rolling out {B} contexts", unit="step")
     for j in steps:
         th = theta[:, j - 1]
@@ -134,15 +145,15 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space:
         except NotPositiveDefiniteError as exc:
             raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
         if constraints:
-            u = _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, problem, qp_solver, n_constrained)
+            u = _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, problem, qp_solver, n_constrained, index)
         theta[:, j] = th + u @ S.T
     X[:, T - 1] = batch_kinematics.forward(robot.tree, theta[:, T - 1])[0]
-    Y = X - O[:, None, :]
-    H = step_costs(tg, theta, X, Y)
-    return BatchReproduction(skill.t.copy(), theta, X, Y, h, proba, H, O, solver, space, n_constrained)
+    P = tg.n_frames
+    H = step_costs(tg, theta, X, (np.tile(X, P) if P > 1 else X) - O[:, None, :])
+    return theta, X, H
 
 
-def _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, problem, solver, counter):
+def _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, problem, solver, counter, index):
     """Re-solve, as a QP, the contexts whose unconstrained step violates a constraint."""
     dt = float(skill.t[j] - skill.t[j - 1])
     zero = np.zeros(O.shape[1])
@@ -158,5 +169,5 @@ def _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, pro
             u[b] = solver.solve(problem.qp(state)).u
         except SolverError as exc:
             names = ", ".join(c.name for c in problem.constraints)
-            raise InfeasibleStepError(f"context {b}, step {j} of {skill.T - 1}: {exc}; constraints: {names}") from None
+            raise InfeasibleStepError(f"context {int(index[b])}, step {j} of {skill.T - 1}: {exc}; constraints: {names}") from None
     return u

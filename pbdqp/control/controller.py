@@ -21,18 +21,10 @@ from ..qp.space import decision_space
 from ..qp.state import StepState
 from ..qp.tasks import controller_tasks
 from ..util.checks import finite_array
+from ..learning.frames import OBJECT
 from . import kernels
+from .context import context, object_vector
 from .metric import MAX_PRECISION, quadratic_cost, targets
-
-
-def object_vector(object_position, n_hands: int) -> np.ndarray:
-    """o of eq. 1 as (3 n_hands,): a (3,) point is used for every hand, a (3 n_hands,) is taken as is."""
-    o = finite_array("object_position", object_position, ndim=1)
-    if o.shape == (3,):
-        return np.tile(o, n_hands)
-    if o.shape != (3 * n_hands,):
-        raise ValueError(f"object_position must have 3 values (one point for every hand) or {3 * n_hands} (one per hand), got {o.shape}")
-    return o
 
 
 def start_posture(skill, robot, theta0, space, constraints=()):
@@ -102,28 +94,39 @@ class Controller:
         self.skill, self.robot = skill, robot
         self.constraints = list(constraints)
         self.solver = resolve_solver(solver, self.constraints)
-        self.space = space
-        self.tg = targets(skill, max_precision)
-        self.decision = decision_space(self.tg, space, damping)
+        self.space, self.damping = space, damping
         self.tasks = None if tasks is None else list(tasks)
-        self.weights = step_weights(self.tg, self.decision) if tasks is None else None
-        self.problem = StepProblem(controller_tasks(self.decision) if tasks is None else self.tasks, self.constraints)
         self.runner = Solver(self.solver, fallback=fallback, settings=settings)
         self.slack = slack
-        self.engine, self._kernel = "python", None
+        self._unposed = targets(skill, max_precision)
+        self._rows = None
         if tasks is None and self.solver in ("analytic", "active_set") and engine == "auto" and slack is None \
                 and fallback is None and not settings and kernels.available():
-            rows = kernels.constraint_arrays(self.constraints, robot, self.decision.n_u, np.diff(skill.t))
-            if rows is not None:
-                self.engine, self._kernel = "numba", kernels.CompiledStep(self.tg, self.weights, robot.tree, rows)
-        self.j, self.o, self.odot = 0.0, None, None
+            n_u = decision_space(self._unposed, space, damping).n_u
+            self._rows = kernels.constraint_arrays(self.constraints, robot, n_u, np.diff(skill.t))
+        self.engine = "numba" if self._rows is not None else "python"
+        self._poses = {}
+        self._pose(self._unposed.rotations)
+        self.j, self.o, self.origins, self.odot, self.frames = 0.0, None, None, None, {}
         self._last, self._step_dt = skill.T - 1, float(skill.t[1] - skill.t[0])
         self.H, self.status = float("nan"), "not started"
-        # the targets of whole steps, made once per skill, decision space and tasks and kept with the targets
-        store = self.tg.__dict__.setdefault("_controller_steps", {})
-        key = (self.decision.name, self.decision.damping, tasks is None)
-        self._cache = store.setdefault(key, [None] * skill.T)
         self._log = {k: [] for k in ("iterations", "solve_time", "n_active", "status", "active", "violation", "H")}
+
+    def _pose(self, rotations) -> None:
+        """Pose the targets in the frames' rotations (P, 3, 3) and make what a step needs from them
+        (decision space, step weights, the problem, the compiled step), once per rotations."""
+        key = np.asarray(rotations, float).tobytes()
+        if key not in self._poses:
+            tg = self._unposed.posed(rotations)
+            decision = decision_space(tg, self.space, self.damping)
+            weights = step_weights(tg, decision) if self.tasks is None else None
+            problem = StepProblem(controller_tasks(decision) if self.tasks is None else self.tasks, self.constraints)
+            kernel = None if self._rows is None else kernels.CompiledStep(tg, weights, self.robot.tree, self._rows)
+            # the targets of whole steps, made once per pose, decision space and tasks and kept with the targets
+            store = tg.__dict__.setdefault("_controller_steps", {})
+            cache = store.setdefault((decision.name, decision.damping, self.tasks is None), [None] * self.skill.T)
+            self._poses[key] = (tg, decision, weights, problem, kernel, cache)
+        self.tg, self.decision, self.weights, self.problem, self._kernel, self._cache = self._poses[key]
 
     @property
     def T(self) -> int:
@@ -134,22 +137,26 @@ class Controller:
     def done(self) -> bool:
         return self.j >= self._last
 
-    def reset(self, object_position, theta0=None, object_velocity=None) -> np.ndarray:
+    def reset(self, object_position=None, theta0=None, object_velocity=None, frames=None) -> np.ndarray:
         """Start at step 0: returns the start posture (``theta0``, or the generalised θ̂_0 clipped
         into the joint limits), the first command.
 
-        object_position : (3,) or (3 n_hands,) metres; object_velocity : ȯ in metres per step,
-        used while :meth:`step` is given no new object position (default 0, as in the paper).
+        object_position : (3,) or (3 n_hands,) metres (None when ``frames`` gives the object's pose);
+        object_velocity : ȯ in metres per step, used while :meth:`step` is given no new object
+        position (default 0, as in the paper); frames : dict name → (4, 4) world ← frame, the task
+        frames' poses of a task-parameterized skill (see :func:`pbdqp.reproduce`).
         """
-        self.o = object_vector(object_position, self.robot.n_hands)
-        self.odot = np.zeros_like(self.o) if object_velocity is None else object_vector(object_velocity, self.robot.n_hands)
+        ctx = context(self.skill, self.robot.n_hands, object_position, frames)
+        self._set_context(ctx)
+        odot = np.zeros(3 * self.robot.n_hands) if object_velocity is None else object_vector(object_velocity, self.robot.n_hands)
+        self.odot = np.concatenate([odot, np.zeros(len(self.origins) - len(odot))])  # the other frames stay
         self.j = 0.0
         for values in self._log.values():
             values.clear()
         self.status = "reset"
         return start_posture(self.skill, self.robot, theta0, self.space, self.constraints)
 
-    def step(self, theta_measured, object_position=None, dt: float | None = None) -> np.ndarray:
+    def step(self, theta_measured, object_position=None, dt: float | None = None, frames=None) -> np.ndarray:
         """The next joint command (n_joints,) from the measured posture.
 
         Parameters
@@ -157,6 +164,8 @@ class Controller:
         theta_measured : (n_joints,) radians, where the robot is now
         object_position : where the object is now ((3,) or (3 n_hands,), metres); its change since
             the last tick is the object velocity ȯ of this step (eq. 1's y = x − o follows it)
+        frames : dict name → (4, 4), the frames that moved (the others keep their last pose); a
+            frame's translation moves its origin like the object's, a new rotation re-poses the targets
         dt : seconds to advance; default one step of the skill. A dt that is not a whole number of
             skill steps takes the targets and weights interpolated between the steps around it.
 
@@ -179,17 +188,22 @@ class Controller:
         if not shaped:
             raise ValueError(f"theta_measured must have {self.robot.n_joints} values, got shape {np.shape(theta_measured)}")
         odot = self.odot
-        if object_position is not None:
-            o = object_vector(object_position, self.robot.n_hands)
-            odot, self.o = o - self.o, o
+        if object_position is not None or frames is not None:
+            before = self.origins
+            self._set_context(self._moved(object_position, frames))
+            odot = self.origins - before
         advance = 1.0 if dt is None else float(dt) / self._step_dt
         if not advance > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
         target = min(self.j + advance, float(self._last))
         seconds = self._step_dt * (target - self.j)
+        if self._kernel is not kernel:  # the context re-posed the targets: the posture goes to the new step
+            kernel = self._kernel
+            kernel.th[:] = th
+            th = kernel.th
         if kernel is not None:
             try:
-                out = kernel(self.o, odot, self.j, target, seconds)
+                out = kernel(self.origins, odot, self.j, target, seconds)
             except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
                 names = ", ".join(c.name for c in self.constraints) or "no constraints"
                 raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
@@ -202,6 +216,22 @@ class Controller:
             command = th + self.decision.S @ self._solve(th, self.j, target, odot, seconds)
         self.j = target
         return command
+
+    def _set_context(self, ctx) -> None:
+        self._pose(ctx.rotations[0])
+        self.o, self.origins, self.frames = ctx.o[0], ctx.origins[0], ctx.one()
+
+    def _moved(self, object_position, frames):
+        """The context after the object moved to ``object_position`` and ``frames`` moved: an object
+        that only translates keeps its rotation."""
+        poses = dict(self.frames)
+        poses.update(frames or {})
+        if object_position is not None and self.skill.frames is not None and OBJECT not in (frames or {}):
+            o = object_vector(object_position, self.robot.n_hands)
+            T = np.array(poses[OBJECT], dtype=float)
+            T[:3, 3] = o[:3] - T[:3, :3] @ self.skill.object_offsets[0]
+            poses[OBJECT] = T
+        return context(self.skill, self.robot.n_hands, object_position, poses or None)
 
     # ---------------------------------------------------------------- one step
     def _targets(self, tau):
@@ -225,7 +255,7 @@ class Controller:
     def _solve(self, th, tau_now, tau, odot, dt):
         tg, robot, S = self.tg, self.robot, self.decision.S
         x, J_tilde = robot.hands_and_jacobian_unchecked(th)
-        xi = tg.latent(th, x, self.o)
+        xi = tg.latent(th, x, self.origins)
         now = self._targets(tau_now)
         self.H = float(quadratic_cost((xi["theta"] - now[0], xi["x"] - now[1], xi["y"] - now[2]), now[3:6]))
         j = int(round(tau))

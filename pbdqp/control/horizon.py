@@ -34,8 +34,8 @@ from ..kinematics.symbolic import casadi_kinematics
 from ..qp.problem import stack_constraints
 from ..qp.space import DecisionSpace
 from ..qp.state import StepState
+from .context import context, frame_views
 from .metric import MAX_PRECISION, imitation_cost, step_costs, targets
-from .controller import object_vector
 from .reproduction import Reproduction, reproduce
 
 METHODS = ("qp", "nlp")
@@ -44,9 +44,10 @@ METHODS = ("qp", "nlp")
 class _Horizon:
     """Objective pieces of the whole trajectory, in the decision variables z = (u_1 … u_{T−1})."""
 
-    def __init__(self, skill, robot, o, space, damping, theta0, max_precision):
-        self.tg = tg = targets(skill, max_precision)
-        self.robot, self.o, self.space, self.T, self.t = robot, o, space, skill.T, skill.t
+    def __init__(self, skill, robot, ctx, space, damping, theta0, max_precision):
+        self.tg = tg = targets(skill, max_precision).posed(ctx.rotations[0])
+        self.o = ctx.origins[0]  # the frames' origins per hand: y = E x − o in the posed targets
+        self.robot, self.space, self.T, self.t = robot, space, skill.T, skill.t
         self.decision = DecisionSpace(space, tg.A["theta"], damping)
         self.S = self.decision.S
         self.offset = tg.mean["theta"] if space == "latent" else np.zeros(robot.n_joints)
@@ -69,11 +70,15 @@ class _Horizon:
         """The decision vector of postures θ (T, n_joints) (θ_0 is fixed and left out)."""
         return self.coordinates(theta[1:]).ravel()
 
+    def y(self, x):
+        """y = E x − o of hand positions x (..., 3 n_hands): x stacked once per frame, less the origins."""
+        return np.concatenate([x] * self.tg.n_frames, axis=-1) - self.o
+
     def objective(self, z):
         """(total H over steps 1..T−1, damping term) with the exact kinematics."""
         th = np.vstack([self.theta0, self.theta(z)])
         x = self.robot.hands(th)
-        H = step_costs(self.tg, th, x, x - self.o)
+        H = step_costs(self.tg, th, x, self.y(x))
         damp = 0.0
         if self.N is not None:
             d = np.diff(th, axis=0) @ self.N.T
@@ -83,12 +88,13 @@ class _Horizon:
 
 def optimize_trajectory(skill, robot, object_position, constraints=(), method: str = "qp", space: str = "latent",
                         theta0=None, damping: float = 1e4, iterations: int = 30, qp_solver: str = "osqp",
-                        max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False) -> Reproduction:
+                        max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
+                        frames=None) -> Reproduction:
     """Optimise all T − 1 steps at once for the total imitation metric (see module docstring).
 
     Parameters
     ----------
-    skill, robot, object_position, space, theta0, damping : as :func:`pbdqp.reproduce`
+    skill, robot, object_position, space, theta0, damping, frames : as :func:`pbdqp.reproduce`
     constraints : any :class:`pbdqp.qp.Constraint` (JointLimits, VelocityLimits, HalfSpace,
         LinearInequality, your own), enforced at every step
     method : "qp" (sequential sparse QP through casadi's conic) or "nlp" (ipopt, exact kinematics)
@@ -103,11 +109,12 @@ def optimize_trajectory(skill, robot, object_position, constraints=(), method: s
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     constraints = list(constraints)
-    o = object_vector(object_position, robot.n_hands)
+    ctx = context(skill, robot.n_hands, object_position, frames)
+    o = ctx.o[0]
     solver = "daqp" if constraints else "analytic"
-    greedy = reproduce(skill, robot, o, solver=solver, space=space, constraints=constraints, theta0=theta0, damping=damping,
-                       max_precision=max_precision)
-    hz = _Horizon(skill, robot, o, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision)
+    greedy = reproduce(skill, robot, object_position, solver=solver, space=space, constraints=constraints, theta0=theta0,
+                       damping=damping, max_precision=max_precision, frames=frames)
+    hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision)
     z = hz.z_of(greedy.theta)
     H0, D0 = hz.objective(z)
     history = [H0 + D0]
@@ -117,13 +124,14 @@ def optimize_trajectory(skill, robot, object_position, constraints=(), method: s
         z, status = _nlp(hz, z, constraints, verbose)
     theta = np.vstack([hz.theta0, hz.theta(z)])
     x = robot.hands(theta)
-    y = x - o
+    y = frame_views(x, ctx)
     H, _ = imitation_cost(skill, theta, x, y, max_precision)
     H_total, D_total = hz.objective(z)
     stats = {"method": method, "status": status, "H_greedy": H0, "objective_greedy": H0 + D0, "H_total": H_total,
              "objective": H_total + D_total, "history": history}
     proba = skill.hands()
-    return Reproduction(skill.t.copy(), theta, x, y, skill.hand_commands(), proba, H, o, f"horizon-{method}", space, stats)
+    return Reproduction(skill.t.copy(), theta, x, y, skill.hand_commands(), proba, H, o, f"horizon-{method}", space, stats,
+                        ctx.one())
 
 
 def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
@@ -182,7 +190,7 @@ def _quadratic_model(hz, z):
         s = j + 1
         rt, rx, ry = (xi[k][j] - tg.xi_hat[k][s] for k in ("theta", "x", "y"))
         Mx = hz.decision.hand_map(tg.A["x"], J[j])
-        My = hz.decision.hand_map(tg.A["y"], J[j])  # the exact ∂ξ^y/∂u (the greedy step uses A^z Mx)
+        My = hz.decision.hand_map(tg.A["y"], np.concatenate([J[j]] * tg.n_frames))  # the exact ∂ξ^y/∂u, y = E x − o
         P = 2 * (Mt.T @ tg.W["theta"][s] @ Mt + Mx.T @ tg.W["x"][s] @ Mx + My.T @ tg.W["y"][s] @ My)
         q[j * nu:(j + 1) * nu] = 2 * (Mt.T @ tg.W["theta"][s] @ rt + Mx.T @ tg.W["x"][s] @ rx + My.T @ tg.W["y"][s] @ ry)
         P_blocks.append(0.5 * (P + P.T))
@@ -253,7 +261,8 @@ def _nlp(hz, z0, constraints, verbose, rounds: int = 6, tol: float = 1e-9):
     TH = ca.mtimes(ca.DM(hz.S), U) + ca.repmat(ca.DM(hz.offset), 1, T1)
     X, _ = fk(TH)
     cost = 0
-    for name, V in (("theta", TH), ("x", X), ("y", X - ca.repmat(ca.DM(hz.o), 1, T1))):
+    Y = ca.vertcat(*[X] * tg.n_frames) - ca.repmat(ca.DM(hz.o), 1, T1)  # y = E x − o, one block per frame
+    for name, V in (("theta", TH), ("x", X), ("y", Y)):
         A = ca.DM(tg.A[name])
         R = ca.mtimes(A.T, V - ca.repmat(ca.DM(tg.mean[name]), 1, T1)) - ca.DM(tg.xi_hat[name][1:].T)
         for j in range(T1):

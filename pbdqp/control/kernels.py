@@ -147,14 +147,14 @@ if compiled.available():
         solve or the QP, the integration θ + S u."""
         parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors = tree
         lo, hi, vel, dts, C, dh, Gf, hf = cons
-        n, nh3, nj = theta0.shape[0], O.shape[1], parent.shape[0]
+        n, nh3, ny, nj = theta0.shape[0], 3 * hand_joint.shape[0], O.shape[1], parent.shape[0]
         Dt, Dx, Dy, nu = A_th.shape[1], A_x.shape[1], A_y.shape[1], S.shape[1]
         m = 0
         for i in range(n):
             m += (hi[i] < 1e10) + (lo[i] > -1e10) + 2 * (vel[i] < 1e10)
         m += C.shape[0] + Gf.shape[0]
         R, p = np.empty((nj, 3, 3)), np.empty((nj, 3))
-        x, J, y = np.empty(nh3), np.empty((nh3, n)), np.empty(nh3)
+        x, J, y = np.empty(nh3), np.empty((nh3, n)), np.empty(ny)
         xt, xx, xy = np.empty(Dt), np.empty(Dx), np.empty(Dy)
         Mx, WMx, JS = np.empty((Dx, nu)), np.empty((Dx, nu)), np.empty((nh3, nu))
         P, L, q, g = np.empty((nu, nu)), np.empty((nu, nu)), np.empty(nu), np.empty(Dx)
@@ -180,8 +180,8 @@ if compiled.available():
             hand_kinematics(th, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
                             ancestors, R, p, x, J, M, Rj)
             X[b, jo] = x
-            for i in range(nh3):
-                y[i] = x[i] - O[b, i]
+            for i in range(ny):  # y = E x − O: the hands seen from each frame's origin (one frame: x − o)
+                y[i] = x[i % nh3] - O[b, i]
             _project(th, m_th, A_th, xt)
             _project(x, m_x, A_x, xx)
             _project(y, m_y, A_y, xy)
@@ -195,7 +195,7 @@ if compiled.available():
                 c2[i] = xi_hat_x[k, i] - xx[i]
             for i in range(Dy):  # c4 = ξ̂^y − ξ^y + A^yᵀȯ, ȯ the object's motion over the step
                 s = xi_hat_y[k, i] - xy[i]
-                for c in range(nh3):
+                for c in range(ny):
                     s += A_y[c, i] * Odot[b, c]
                 c4[i] = s
             if identity:
@@ -326,7 +326,7 @@ def constraint_arrays(constraints, robot, n_u: int, dt):
                  (lo, hi, vel, dt, np.vstack(C), np.concatenate(d), np.vstack(Gf), np.concatenate(hf)))
 
 
-def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None, Odot=None):
+def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None, Odot=None, index=None):
     """θ (B, T, n), x (B, T, 3h), H (B, T), active rows (B, T − 1) and solver iterations (B, T − 1)
     of the rollout of the contexts O (B, 3h): the analytic step, or with ``constraints`` (the arrays of
     :func:`constraint_arrays`) the dual active-set QP of every step.
@@ -335,9 +335,11 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     ----------
     tg : Targets of the skill; weights : StepWeights (its decision space gives S)
     tree : KinematicTree of the robot; start : (n,) posture at t_0, radians
-    O : (B, 3 n_hands) object position per hand, metres
+    O : (B, 3 n_hands · P) the frames' origins for each hand, metres (P = 1: the object's
+        position per hand); tg is posed in the frames' rotations (:meth:`Targets.posed`)
     parallel : spread the contexts over the cores (default: when B > 1)
-    Odot : (B, 3 n_hands) the object's motion per step ȯ, metres (default 0, as in the paper)
+    Odot : (B, 3 n_hands · P) the origins' motion per step ȯ, metres (default 0, as in the paper)
+    index : (B,) the contexts' numbers in error messages (default 0 … B − 1)
 
     Raises
     ------
@@ -349,10 +351,10 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     """
     O = np.ascontiguousarray(O, dtype=float)
     Odot = np.zeros_like(O) if Odot is None else np.ascontiguousarray(np.broadcast_to(Odot, O.shape), dtype=float)
-    B, T, n = O.shape[0], tg.T, len(start)
+    B, T, n, nh3 = O.shape[0], tg.T, len(start), tg.A["x"].shape[0]
     if constraints is None:  # no rows: the analytic step
-        constraints = no_constraints(n, O.shape[1], weights.S.shape[1], T - 1)
-    theta, X, H = np.empty((B, T, n)), np.empty((B, T, O.shape[1])), np.empty((B, T))
+        constraints = no_constraints(n, nh3, weights.S.shape[1], T - 1)
+    theta, X, H = np.empty((B, T, n)), np.empty((B, T, nh3)), np.empty((B, T))
     failed, codes = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64)
     n_active, iters = np.zeros((B, T - 1), dtype=np.int64), np.zeros((B, T - 1), dtype=np.int64)
     run = rollout_parallel if (B > 1 if parallel is None else parallel) else rollout_serial
@@ -360,7 +362,7 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
         constraints, theta, X, H, failed, codes, n_active, iters)
     if np.any(failed >= 0):
         b = int(np.argmax(failed >= 0))
-        raise failure(f"context {b}, step {int(failed[b])} of {T - 1}", int(codes[b]))
+        raise failure(f"context {b if index is None else int(index[b])}, step {int(failed[b])} of {T - 1}", int(codes[b]))
     return theta, X, H, n_active, iters
 
 
@@ -406,7 +408,7 @@ class CompiledStep:
     """
 
     def __init__(self, tg, weights, tree, constraints=None):
-        n, nh3, T = weights.S.shape[0], tg.A["x"].shape[0], tg.T
+        n, nh3, ny, T = weights.S.shape[0], tg.A["x"].shape[0], tg.A["y"].shape[0], tg.T
         self.T = T
         self.tree = tree.arrays()
         self.skill = skill_arrays(tg, weights)
@@ -414,7 +416,7 @@ class CompiledStep:
         lo, hi, vel, _, C, d, Gf, hf = no_constraints(n, nh3, weights.S.shape[1], T - 1) if constraints is None else constraints
         self.dts = np.zeros(T - 1)
         self.cons = (lo, hi, vel, self.dts, C, d, Gf, hf)
-        self.O, self.Odot, self.th = np.empty((1, nh3)), np.empty((1, nh3)), np.empty(n)
+        self.O, self.Odot, self.th = np.empty((1, ny)), np.empty((1, ny)), np.empty(n)
         self.theta, self.X, self.H = np.empty((1, 2, n)), np.empty((1, 2, nh3)), np.empty((1, 2))
         self.failed, self.codes = np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int64)
         self.n_active, self.iters = np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1), dtype=np.int64)

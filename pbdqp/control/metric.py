@@ -3,6 +3,11 @@
 :func:`targets` turns a learned skill into what the metric and the controller need at every time
 step: the generalised latent trajectories ξ̂ and the bounded weights W = Σ̂⁻¹ of θ, x and y, the PCA
 bases A and means, and A^z of eq. 7. They depend only on t, so they are computed once per skill.
+
+For a task-parameterized skill, y stacks the hands seen from every task frame (P frames: 3 n_hands·P
+coordinates), with a block-diagonal basis and block-diagonal weights (one block per frame: the
+product of the frames' Gaussians). :meth:`Targets.posed` maps every block through its frame's
+rotation, so that y = [x − p_f, per frame] in world axes, and the controller is the paper's.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..util.checks import finite_array
+from ..learning.frames import rotate_hands
 from ..learning.latent import environment_matrix
 
 #: Upper bound on the eigenvalues of W = Σ̂⁻¹ (Σ̂'s eigenvalues are floored at its inverse).
@@ -41,7 +47,9 @@ class Targets:
     xi_hat : dict name → (T, D) generalised latent trajectory ξ̂
     W : dict name → (T, D, D) weights W = Σ̂⁻¹
     A : dict name → (d, D) PCA bases; mean : dict name → (d,) PCA means
-    Az : (D_y, D_x) A^z = A^y⁺ A^x (eq. 7)
+    Az : (D_y, D_x) A^z = A^y⁺ E A^x (eq. 7; E stacks the identity once per frame)
+    n_frames : P, the task frames y is taken in (1: the paper's object)
+    rotations : (P, 3, 3), the frames' rotations the y basis is posed in (identities: as learned)
     """
 
     xi_hat: dict
@@ -50,6 +58,8 @@ class Targets:
     mean: dict
     Az: np.ndarray
     max_precision: float
+    n_frames: int = 1
+    rotations: np.ndarray | None = None
 
     @property
     def T(self) -> int:
@@ -57,23 +67,83 @@ class Targets:
         return self.xi_hat["theta"].shape[0]
 
     def latent(self, theta, x, o) -> dict:
-        """ξ = Aᵀ(v − v̄) of θ (..., n_joints), x and y = x − o (..., 3 n_hands): name → (..., D)."""
+        """ξ = Aᵀ(v − v̄) of θ (..., n_joints), x (..., 3 n_hands) and y = x − o: name → (..., D).
+
+        o : (..., 3 n_hands · P), the frames' origins for each hand (:func:`frame_origins`; the
+        object's o for the paper's skill); y stacks x − o_f over the P frames."""
+        P = self.n_frames
+        y = (np.tile(x, P) if P > 1 else x) - o
         return {"theta": (theta - self.mean["theta"]) @ self.A["theta"], "x": (x - self.mean["x"]) @ self.A["x"],
-                "y": (x - o - self.mean["y"]) @ self.A["y"]}
+                "y": (y - self.mean["y"]) @ self.A["y"]}
+
+    def posed(self, rotations) -> "Targets":
+        """These targets with every frame's block of the y basis and mean turned by that frame's
+        rotation (P, 3, 3): ξ_f = A_fᵀ(R_fᵀ(x − p_f) − ȳ_f) = (R_f A_f)ᵀ(x − p_f − R_f ȳ_f). The
+        weights and ξ̂ stay (they live in the frames); A^z follows. Made once per rotations."""
+        R = np.asarray(rotations, float).reshape(self.n_frames, 3, 3)
+        if self.rotations is not None and np.array_equal(R, self.rotations):
+            return self
+        base = self.__dict__.get("_unposed", self)
+        cache = base.__dict__.setdefault("_posed", {})
+        key = R.tobytes()
+        if key not in cache:
+            d = base.A["y"].shape[0] // self.n_frames
+            A_y, mean_y = base.A["y"].copy(), base.mean["y"].copy()
+            for f in range(self.n_frames):
+                rows = slice(f * d, (f + 1) * d)
+                A_y[rows] = rotate_hands(R[f], base.A["y"][rows])
+                mean_y[rows] = rotate_hands(R[f], base.mean["y"][rows])
+            A, mean = dict(base.A, y=A_y), dict(base.mean, y=mean_y)
+            posed = Targets(base.xi_hat, base.W, A, mean, environment_matrix(A_y, stack_frames(A["x"], self.n_frames)),
+                            base.max_precision, self.n_frames, R)
+            posed.__dict__["_unposed"] = base
+            cache[key] = posed
+        return cache[key]
+
+
+def stack_frames(v, n_frames: int) -> np.ndarray:
+    """E v: the rows of v (3 n_hands, ...) repeated once per frame (3 n_hands · P, ...)."""
+    return np.concatenate([v] * n_frames, axis=0) if n_frames > 1 else v
+
+
+def block_diagonal(blocks) -> np.ndarray:
+    """The block-diagonal matrices (T, ΣD, ΣD) of per-step blocks (T, D_f, D_f)."""
+    T = blocks[0].shape[0]
+    size = sum(b.shape[-1] for b in blocks)
+    out = np.zeros((T, size, size))
+    k = 0
+    for b in blocks:
+        D = b.shape[-1]
+        out[:, k:k + D, k:k + D] = b
+        k += D
+    return out
 
 
 def targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
-    """The :class:`Targets` of a skill (cached on the skill per ``max_precision``)."""
+    """The :class:`Targets` of a skill (cached on the skill per ``max_precision``), in the frames
+    as learned (unposed; see :meth:`Targets.posed`)."""
     cache = skill.__dict__.setdefault("_targets", {})
     if max_precision not in cache:
         xi_hat, W, A, mean = {}, {}, {}, {}
-        for name in ("theta", "x", "y"):
+        for name in ("theta", "x"):
             ref = skill.reference(name)
             xi_hat[name] = ref.latent_mean
             W[name] = precision(ref.latent_cov, max_precision)
             A[name] = skill.models[name].pca.A
             mean[name] = skill.models[name].pca.mean
-        cache[max_precision] = Targets(xi_hat, W, A, mean, environment_matrix(A["y"], A["x"]), max_precision)
+        frames = skill.frame_models  # y: the hands seen from each frame, one block per frame
+        refs = [skill.reference(name) for name in frames]
+        pcas = [skill.models[name].pca for name in frames]
+        xi_hat["y"] = np.concatenate([r.latent_mean for r in refs], axis=1)
+        W["y"] = block_diagonal([precision(r.latent_cov, max_precision) for r in refs])
+        d, widths = pcas[0].A.shape[0], [p.A.shape[1] for p in pcas]
+        A["y"] = np.zeros((d * len(frames), sum(widths)))
+        for f, (p, start) in enumerate(zip(pcas, np.cumsum([0] + widths[:-1]))):
+            A["y"][f * d:(f + 1) * d, start:start + p.A.shape[1]] = p.A
+        mean["y"] = np.concatenate([p.mean for p in pcas])
+        P = len(frames)
+        cache[max_precision] = Targets(xi_hat, W, A, mean, environment_matrix(A["y"], stack_frames(A["x"], P)),
+                                       max_precision, P, np.tile(np.eye(3), (P, 1, 1)))
     return cache[max_precision]
 
 
@@ -84,10 +154,13 @@ def quadratic_cost(residuals, weights) -> np.ndarray:
 
 
 def step_costs(tg: Targets, theta: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """H_j of eq. 12 for trajectories θ (..., T, n_joints), x and y (..., T, 3 n_hands) against the
-    targets ``tg``; leading batch axes are kept: returns (..., T)."""
-    xi = tg.latent(theta, x, x - y)
+    """H_j of eq. 12 for trajectories θ (..., T, n_joints), x (..., T, 3 n_hands) and y (..., T,
+    3 n_hands · P) against the targets ``tg``; leading batch axes are kept: returns (..., T).
+    y is in the axes of ``tg``: x − o for the paper's skill; for a task-parameterized one, the
+    hands seen from each frame with unposed targets, or x − p_f per frame with posed ones."""
     names = ("theta", "x", "y")
+    xi = {"theta": (theta - tg.mean["theta"]) @ tg.A["theta"], "x": (x - tg.mean["x"]) @ tg.A["x"],
+          "y": (y - tg.mean["y"]) @ tg.A["y"]}
     return quadratic_cost([xi[k] - tg.xi_hat[k] for k in names], [tg.W[k] for k in names])
 
 
@@ -100,7 +173,9 @@ def imitation_cost(skill, theta, x, y, max_precision: float = MAX_PRECISION):
     Parameters
     ----------
     skill : Skill
-    theta : (T, n_joints) radians; x : (T, 3 n_hands) metres; y : (T, 3 n_hands) metres (x − o)
+    theta : (T, n_joints) radians; x : (T, 3 n_hands) metres; y : (T, 3 n_hands) metres (x − o),
+        or for a task-parameterized skill (T, 3 n_hands · P): the hands seen from each frame
+        (:attr:`Reproduction.y`)
 
     Returns
     -------

@@ -11,7 +11,8 @@ from ..errors import InfeasibleStepError, NotPositiveDefiniteError
 from ..qp.lagrange import step_weights
 from ..qp.space import decision_space
 from . import kernels
-from .controller import Controller, object_vector, resolve_solver, start_posture
+from .context import context, frame_views, object_vector
+from .controller import Controller, resolve_solver, start_posture
 from .metric import MAX_PRECISION, imitation_cost, targets
 
 
@@ -35,10 +36,12 @@ class Reproduction(Motion):
     Attributes
     ----------
     t : (T,) seconds
-    theta : (T, n_joints) radians; x : (T, 3 n_hands) metres; y : (T, 3 n_hands) metres (x − o)
+    theta : (T, n_joints) radians; x : (T, 3 n_hands) metres; y : (T, 3 n_hands) metres (x − o),
+        for a task-parameterized skill (T, 3 n_hands · P): the hands seen from each frame
     h : (T, n_hands) hand commands in {0, 1} (P(h = 1 | t) > 0.5 from the BMM); h_proba : (T, n_hands)
     H : (T,) imitation metric at every step (eq. 12)
-    object_position : (3 n_hands,) metres
+    object_position : (3 n_hands,) metres, the object's point for each hand
+    frames : dict name → (4, 4), the task frames' poses (world ← frame); {} for the paper's skill
     stats : dict of per-step solver statistics, arrays of length T − 1: "iterations", "solve_time" (s),
         "n_active" and lists "status", "active"
     """
@@ -47,6 +50,7 @@ class Reproduction(Motion):
     solver: str
     space: str
     stats: dict = field(default_factory=dict)
+    frames: dict = field(default_factory=dict)
 
     @property
     def H_mean(self) -> float:
@@ -57,7 +61,7 @@ class Reproduction(Motion):
 def reproduce(skill, robot, object_position, solver: str = "auto", space: str = "latent", constraints=(),
               theta0=None, tasks=None, damping: float = 1e4, object_velocity=None, fallback: str | None = None,
               max_precision: float = MAX_PRECISION, engine: str = "auto", slack: float | None = None,
-              settings=None) -> Reproduction:
+              settings=None, frames=None) -> Reproduction:
     """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
 
     At every step j the unknown u minimises the step cost of eq. 13 (tasks from
@@ -68,6 +72,7 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
     skill : Skill
     robot : Robot
     object_position : (3,) one point for every hand (eq. 1), or (3 n_hands,) one per hand, metres
+        (None when ``frames`` gives the object's pose)
     solver : "auto" (default: "analytic" without constraints, "active_set" with them), "analytic"
         (no constraints), "active_set" (the compiled dual active-set QP), "proxsuite", or a name in
         ``qpsolvers.available_solvers``
@@ -80,6 +85,11 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
     fallback : backend tried when ``solver`` fails at a step (reported in ``stats["status"]``)
     settings : mapping of backend settings for ``solver`` (see :class:`pbdqp.qp.Solver`; an unknown
         name is a TypeError)
+    frames : dict name → (4, 4) homogeneous transforms (world ← frame), for a task-parameterized
+        skill: the object's pose (default: no rotation, at ``object_position``; its grasp points
+        are then its pose applied to the skill's object offsets) and every other frame of the
+        skill (required). Each frame's Gaussians are mapped through its pose and the controller
+        weighs them all (their product). The paper's skill takes none (a ValueError).
     slack : None (default: an infeasible step raises InfeasibleStepError), or a weight w > 0 for
         the slack mode: every inequality row may be violated by s ≥ 0 at an exact penalty (see
         :func:`pbdqp.qp.slack.with_slack`; w = 10 is plenty for the tasks here), and the largest violation of each
@@ -106,12 +116,14 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
     if engine not in ("auto", "python"):
         raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
     solver = resolve_solver(solver, constraints)
-    tg = targets(skill, max_precision)
+    ctx = context(skill, robot.n_hands, object_position, frames)
+    o, origins = ctx.o[0], ctx.origins[0]
+    tg = targets(skill, max_precision).posed(ctx.rotations[0])
     decision = decision_space(tg, space, damping)
-    o = object_vector(object_position, robot.n_hands)
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
     odot = np.zeros_like(o) if object_velocity is None else object_vector(object_velocity, robot.n_hands)
+    odot_frames = np.concatenate([odot, np.zeros(len(origins) - len(odot))])  # the other frames stay
     fast = tasks is None  # the tasks of eq. 13: the hoisted normal equations of StepWeights
     weights = step_weights(tg, decision) if fast else None
     T = skill.T
@@ -124,24 +136,25 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
         names = ", ".join(c.name for c in constraints) or "no constraints"
         try:
             theta, X, H, n_active, iters = (a[0] for a in kernels.rollout_contexts(
-                tg, weights, robot.tree, start_posture(skill, robot, theta0, space, constraints), o[None],
-                constraints=compiled_rows, Odot=odot[None]))
+                tg, weights, robot.tree, start_posture(skill, robot, theta0, space, constraints), origins[None],
+                constraints=compiled_rows, Odot=odot_frames[None]))
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
         stats = {"iterations": iters, "solve_time": np.zeros(T - 1), "n_active": n_active,
                  "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
-        return Reproduction(skill.t.copy(), theta, X, X - o, skill.hand_commands(), proba, H, o, solver, space, stats)
+        return Reproduction(skill.t.copy(), theta, X, frame_views(X, ctx), skill.hand_commands(), proba, H, o, solver,
+                            space, stats, ctx.one())
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks,
                             damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
                             engine=engine)
     theta = np.empty((T, robot.n_joints))
-    theta[0] = controller.reset(o, theta0=theta0, object_velocity=odot)
+    theta[0] = controller.reset(object_position, theta0=theta0, object_velocity=odot, frames=frames)
     for j in range(1, T):
         theta[j] = controller.step(theta[j - 1])
     X = robot.hands(theta)
-    Y = X - o
+    Y = frame_views(X, ctx)
     H, _ = imitation_cost(skill, theta, X, Y, max_precision)
     stats = controller.stats()
     if slack is None:
         stats.pop("violation")
-    return Reproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), proba, H, o, solver, space, stats)
+    return Reproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), proba, H, o, solver, space, stats, ctx.one())

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..util.checks import finite_array
 from ..util.npzio import load_npz, save_npz
+from .frames import OBJECT, check_transforms, hand_views, is_rotated
 
 FORMAT_VERSION = 1
 
@@ -36,6 +37,11 @@ class DemoSet:
     x : (n, T, 3 n_hands) hand positions, metres (forward kinematics of θ)
     h : (n, T, n_hands) hand closed (1) or open (0)
     objects : (n, 3 n_hands) object start position o, once per hand (eq. 1), metres
+    frames : dict name → (n, 4, 4), optional: the pose (world ← frame) of each task frame in each
+        demonstration. ``"object"`` is the object's frame: the per-hand points ``objects`` must
+        turn and move with it (they are its origin plus fixed offsets in it); any other name is
+        another frame (a goal, a second object). Without frames the object frame is the paper's:
+        a translation to o, no rotation.
 
     The arrays are copied and made read-only; ``y = x − o`` is derived (eq. 1).
     """
@@ -46,6 +52,7 @@ class DemoSet:
     h: np.ndarray
     objects: np.ndarray
     meta: dict = field(default_factory=dict)
+    frames: dict = field(default_factory=dict)
 
     def __post_init__(self):
         t = finite_array("t", self.t, ndim=1)
@@ -75,6 +82,18 @@ class DemoSet:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "meta", dict(self.meta))
+        if not isinstance(self.frames, dict):
+            raise ValueError(f"frames must be a dict name → (n, 4, 4) transforms, got {type(self.frames).__name__}")
+        frames = {}
+        for name, T in self.frames.items():
+            if not isinstance(name, str) or not name or "/" in name:
+                raise ValueError(f"a frame name must be a non-empty string without '/', got {name!r}")
+            T = check_transforms(f"frames[{name!r}]", T, leading=(n,))
+            T.setflags(write=False)
+            frames[name] = T
+        object.__setattr__(self, "frames", frames)
+        if OBJECT in frames:
+            self.object_offsets()  # the per-hand points must move with the object frame
 
     # ------------------------------------------------------------------ derived
     def __repr__(self) -> str:
@@ -83,6 +102,8 @@ class DemoSet:
         named = f", task={task!r}" if task else ""
         if self.robot:
             named += f", robot={self.robot.get('name') or '?'!r}"
+        if self.frames:
+            named += f", frames={list(self.frames)}"
         return (f"DemoSet(n={self.n}, T={self.T}, joints={self.theta.shape[2]}, hands={self.n_hands}, "
                 f"t=[{self.t[0]:g}, {self.t[-1]:g}] s{named})")
 
@@ -106,19 +127,62 @@ class DemoSet:
         """(n, T, 3 n_hands) hand–object vectors y = x − o (eq. 1), metres."""
         return self.x - self.objects[:, None, :]
 
+    @property
+    def frame_names(self) -> list[str]:
+        """The task frames: ``"object"`` first, then the others in the order given."""
+        return [OBJECT] + [f for f in self.frames if f != OBJECT]
+
+    @property
+    def task_parameterized(self) -> bool:
+        """Whether these demonstrations call for a task-parameterized skill: a frame besides the
+        object's, or an object frame that turns."""
+        return any(f != OBJECT for f in self.frames) or (OBJECT in self.frames and is_rotated(self.frames[OBJECT][:, :3, :3]))
+
+    def object_offsets(self) -> np.ndarray:
+        """(n_hands, 3) the per-hand object points in the object frame, metres: Rᵀ(o_h − p), the
+        same in every demonstration (a ValueError says by how much they differ otherwise); zeros
+        without an object frame."""
+        if OBJECT not in self.frames:
+            return np.zeros((self.n_hands, 3))
+        T = self.frames[OBJECT]
+        off = hand_views(self.objects, np.tile(T[:, :3, 3], (1, self.n_hands)), T[:, :3, :3]).reshape(self.n, -1, 3)
+        spread = float(np.abs(off - off[0]).max())
+        if spread > 1e-6:
+            raise ValueError(f"the per-hand object points do not turn and move with frames['object']: their "
+                             f"offsets in it differ by {1e3 * spread:.3f} mm between demonstrations")
+        return off.mean(axis=0)
+
+    def frame_views(self) -> dict[str, np.ndarray]:
+        """The hands seen from every task frame, (n, T, 3 n_hands) each, metres: ``"y"`` from the
+        object frame (Rᵀ(x_h − o_h), the paper's y = x − o without rotation), ``"y:NAME"`` from
+        frame NAME (Rᵀ(x_h − p))."""
+        views = {}
+        for name in self.frame_names:
+            if name == OBJECT:
+                R = self.frames[OBJECT][:, :3, :3] if OBJECT in self.frames else np.eye(3)
+                views["y"] = hand_views(self.x, self.objects[:, None, :], R)
+            else:
+                T = self.frames[name]
+                views["y:" + name] = hand_views(self.x, np.tile(T[:, None, :3, 3], (1, 1, self.n_hands)), T[:, :3, :3])
+        return views
+
     def variables(self) -> dict[str, np.ndarray]:
-        """The continuous variable sets θ, x, y by name."""
+        """The continuous variable sets by name: θ, x, y (the paper), and for task-parameterized
+        demonstrations the hands seen from each frame in place of y (:meth:`frame_views`)."""
+        if self.task_parameterized:
+            return {"theta": self.theta, "x": self.x, **self.frame_views()}
         return {"theta": self.theta, "x": self.x, "y": self.y}
 
     def replace(self, **changes) -> "DemoSet":
         """A new DemoSet with some fields replaced."""
-        fields = dict(t=self.t, theta=self.theta, x=self.x, h=self.h, objects=self.objects, meta=self.meta)
+        fields = dict(t=self.t, theta=self.theta, x=self.x, h=self.h, objects=self.objects, meta=self.meta,
+                      frames=self.frames)
         fields.update(changes)
         return DemoSet(**fields)
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_recordings(cls, recordings, objects, robot, T: int = 100, meta=None) -> "DemoSet":
+    def from_recordings(cls, recordings, objects, robot, T: int = 100, meta=None, frames=None) -> "DemoSet":
         """Resample raw recordings of different lengths and rates to T steps; x by forward kinematics.
 
         Parameters
@@ -130,6 +194,8 @@ class DemoSet:
             Gives x = FK(θ) of the resampled joint angles.
         T : int
             Number of resampled steps, equally spaced over each recording's own duration.
+        frames : dict name → (n, 4, 4), optional
+            The task frames' poses in each recording (see :class:`DemoSet`).
 
         Returns
         -------
@@ -173,7 +239,7 @@ class DemoSet:
         t = np.linspace(0.0, float(np.mean(durations)), T)
         meta = dict(meta or {})
         meta.setdefault("robot", robot.identity())
-        return cls(t=t, theta=theta, x=x, h=np.stack(hs), objects=objects, meta=meta)
+        return cls(t=t, theta=theta, x=x, h=np.stack(hs), objects=objects, meta=meta, frames=dict(frames or {}))
 
     @property
     def robot(self) -> dict | None:
@@ -186,8 +252,10 @@ class DemoSet:
 
     # ------------------------------------------------------------------ files
     def save(self, path):
-        """Save as ``.npz`` (arrays t, theta, x, h, objects and a JSON metadata string), atomically."""
+        """Save as ``.npz`` (arrays t, theta, x, h, objects, frames/NAME and a JSON metadata string),
+        atomically."""
         arrays = dict(t=self.t, theta=self.theta, x=self.x, h=self.h, objects=self.objects)
+        arrays.update({"frames/" + name: T for name, T in self.frames.items()})
         return save_npz(path, arrays, {"kind": "DemoSet", "version": FORMAT_VERSION, "meta": self.meta})
 
     @classmethod
@@ -197,4 +265,5 @@ class DemoSet:
         missing = {"t", "theta", "x", "h", "objects"} - set(arrays)
         if missing:
             raise ValueError(f"{path} lacks the arrays {sorted(missing)}")
-        return cls(**{k: arrays[k] for k in ("t", "theta", "x", "h", "objects")}, meta=meta.get("meta", {}))
+        frames = {k.removeprefix("frames/"): v for k, v in arrays.items() if k.startswith("frames/")}
+        return cls(**{k: arrays[k] for k in ("t", "theta", "x", "h", "objects")}, meta=meta.get("meta", {}), frames=frames)

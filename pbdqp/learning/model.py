@@ -127,17 +127,25 @@ HAND_MIN_RUN = 3
 class Skill:
     """A learned skill: one TrajectoryModel for θ, x and y, and a TimedBMM for the hands h.
 
+    A task-parameterized skill (learned from demonstrations with task frames, see
+    :attr:`DemoSet.task_parameterized`) has, in place of the paper's y, one TrajectoryModel per
+    task frame: ``models["y"]`` for the hands seen from the object frame, ``models["y:NAME"]`` from
+    frame NAME; at reproduction each is mapped through its frame's pose and the controller weighs
+    them all (their product, Calinon 2016).
+
     Attributes
     ----------
     t : (T,) seconds
     theta, x, y : TrajectoryModel
+    frames : list of frame names (``["object", ...]``) of a task-parameterized skill, else None
+    object_offsets : (n_hands, 3) metres, the per-hand object points in the object frame
     h : TimedBMM or None (None when no hand ever changes state; ``h_constant`` then holds it)
     h_bic_scores : dict K → S_BIC
     demos : DemoSet the skill was learned from (aligned)
     """
 
     def __init__(self, t, models: dict, h_model, h_bic_scores: dict, h_constant, demos: DemoSet | None, settings: dict,
-                 robot: dict | None = None):
+                 robot: dict | None = None, frames=None, object_offsets=None):
         self.t = np.asarray(t, dtype=float)
         self.models = dict(models)
         self.h = h_model
@@ -148,6 +156,15 @@ class Skill:
         self._robot = robot if robot is not None else (demos.meta.get("robot") if demos is not None else None)
         self._references = {}
         self._hand_proba = None
+        self.frames = None if frames is None else [str(f) for f in frames]
+        n_hands = self.models["x"].d // 3
+        self.object_offsets = np.zeros((n_hands, 3)) if object_offsets is None else np.asarray(object_offsets, float).reshape(n_hands, 3)
+
+    @property
+    def frame_models(self) -> list[str]:
+        """The names of the models of the hands seen from the task frames, in frame order:
+        ``["y"]`` for the paper's skill, ``["y", "y:goal", ...]`` for a task-parameterized one."""
+        return ["y"] + ["y:" + f for f in (self.frames or [])[1:]]
 
     theta = property(lambda self: self.models["theta"])
     x = property(lambda self: self.models["x"])
@@ -219,6 +236,9 @@ class Skill:
         meta = {"kind": "Skill", "version": FORMAT_VERSION, "settings": self.settings, "models": {}}
         if self.robot:
             meta["robot"] = self.robot
+        if self.frames is not None:
+            meta["frames"] = self.frames
+            arrays["object_offsets"] = self.object_offsets
         for name, m in self.models.items():
             arrays.update(m.arrays(name + "/"))
             meta["models"][name] = m.meta()
@@ -230,6 +250,7 @@ class Skill:
         if self.demos is not None:
             for k in ("t", "theta", "x", "h", "objects"):
                 arrays["demos/" + k] = getattr(self.demos, k)
+            arrays.update({"demos/frames/" + name: T for name, T in self.demos.frames.items()})
             meta["demos_meta"] = self.demos.meta
         return save_npz(path, arrays, meta)
 
@@ -246,11 +267,13 @@ class Skill:
                 h_constant = None
             demos = None
             if "demos/t" in arrays:
-                demos = DemoSet(**{k: arrays["demos/" + k] for k in ("t", "theta", "x", "h", "objects")}, meta=meta.get("demos_meta", {}))
+                frames = {k.removeprefix("demos/frames/"): v for k, v in arrays.items() if k.startswith("demos/frames/")}
+                demos = DemoSet(**{k: arrays["demos/" + k] for k in ("t", "theta", "x", "h", "objects")},
+                                meta=meta.get("demos_meta", {}), frames=frames)
         except KeyError as exc:
             raise ValueError(f"{path} is missing the entry {exc} of a Skill file") from None
         return cls(arrays["t"], models, h_model, {int(k): v for k, v in meta["h_bic_scores"].items()}, h_constant, demos, meta["settings"],
-                   robot=meta.get("robot"))
+                   robot=meta.get("robot"), frames=meta.get("frames"), object_offsets=arrays.get("object_offsets"))
 
 
 #: Default of ``learn(length=...)``: the most hand motion (metres, RMS) the PCA of x and y may drop.
@@ -263,6 +286,11 @@ def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, alig
           reg: float = 1e-6, covariance: str = "total", window=0.1, slope: int = 1, length: float | None = PCA_LENGTH,
           angle: float | None = PCA_ANGLE) -> Skill:
     """Learn a skill from demonstrations: (DTW alignment), PCA, GMM by BIC per variable, BMM for h.
+
+    Demonstrations with task frames that call for it (:attr:`DemoSet.task_parameterized`: a frame
+    besides the object's, or an object that turns) give a task-parameterized skill: the paper's y
+    is replaced by the hands seen from each frame, each with its own PCA and GMM (as the paper has
+    one per variable set); otherwise the paper's skill, unchanged.
 
     Parameters
     ----------
@@ -305,4 +333,7 @@ def learn(demos: DemoSet, variance: float = 0.98, max_components: int = 10, alig
         h_model, h_scores = select_by_bic(TimedBMM.fit, (tt, H), max_components=max_components, seed=seed)
     settings = {"variance": variance, "max_components": max_components, "align": align, "seed": seed,
                 "reg": reg, "covariance": covariance, "length": length, "angle": angle}
+    if demos.task_parameterized:
+        return Skill(t, models, h_model, h_scores, h_constant, demos, settings, frames=demos.frame_names,
+                     object_offsets=demos.object_offsets())
     return Skill(t, models, h_model, h_scores, h_constant, demos, settings)

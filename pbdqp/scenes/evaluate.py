@@ -46,14 +46,23 @@ def object_path(rep, hand: int, tolerance: float = GRASP_TOLERANCE) -> np.ndarra
     return path
 
 
-def goal_point(scene: dict, o, hand: str) -> np.ndarray:
-    """Where the object point of ``hand`` should end (3,), metres: the scene's ``[goal] position``,
-    relative to that point's start o (3,) when ``frame = "object"``, else in the world plus the
-    hand's grasp offset."""
+def goal_point(scene: dict, o, hand: str, frames=None) -> np.ndarray:
+    """Where the object point of ``hand`` should end (3,), metres: the scene's ``[goal] position``
+    in its ``frame``: relative to that point's start o (3,) and turned with the object (its pose
+    ``frames["object"]``, when given) for ``"object"``; in frame NAME's pose ``frames[NAME]`` for
+    a declared frame; else in the world plus the hand's grasp offset."""
     goal = scene["goal"]
     target = np.array(goal["position"], float)
-    if goal.get("frame", "world") == "object":
-        return np.asarray(o, float) + target
+    frame = goal.get("frame", "world")
+    frames = frames or {}
+    if frame == "object":
+        R = np.asarray(frames["object"])[:3, :3] if "object" in frames else np.eye(3)
+        return np.asarray(o, float) + R @ target
+    if frame != "world":
+        if frame not in frames:
+            raise ValueError(f"the goal is in frame {frame!r}: its pose is needed (frames={sorted(frames)})")
+        T = np.asarray(frames[frame], float)
+        return T[:3, 3] + T[:3, :3] @ target
     return target + np.array(scene["object"].get("offsets", {}).get(hand, [0, 0, 0]), float)
 
 
@@ -82,7 +91,7 @@ def outcome(rep, scene: dict, robot) -> dict:
         moved[name] = grasped(rep, k, grasp_tol)
         final = object_path(rep, k, grasp_tol)[-1]
         finals[name] = final.tolist()
-        goal_d[name] = float(np.linalg.norm(final - goal_point(scene, o, name)))
+        goal_d[name] = float(np.linalg.norm(final - goal_point(scene, o, name, rep.frames)))
     inside = bool(np.all(rep.theta >= robot.lower - 1e-9) and np.all(rep.theta <= robot.upper + 1e-9))
     return {
         "object_position": rep.object_position[:3].tolist() if np.allclose(rep.object_position, np.tile(rep.object_position[:3], robot.n_hands)) else rep.object_position.tolist(),

@@ -15,6 +15,7 @@ import numpy as np
 from ..kinematics.packages import PREFIX
 from ..kinematics.robot import Robot
 from ..learning.demos import DemoSet
+from ..learning.frames import yaw_transform
 from ..util.resources import data_dir
 
 #: The entries a scene's ``[robot]`` table may hold.
@@ -78,14 +79,95 @@ class TaskFolder:
         return self.__dict__["_robot"]
 
 
-def grasp_points(scene: dict, position, robot) -> np.ndarray:
-    """o of eq. 1 for an object placed at ``position`` (3,): per hand, position + the scene's grasp
-    offset of that hand (zero when the scene gives none). Returns (3 n_hands,), metres."""
+def grasp_points(scene: dict, position, robot, yaw: float = 0.0) -> np.ndarray:
+    """o of eq. 1 for an object placed at ``position`` (3,) and turned by ``yaw`` radians about the
+    vertical: per hand, position + the scene's grasp offset of that hand (zero when the scene gives
+    none) turned with the object. Returns (3 n_hands,), metres."""
     position = np.asarray(position, dtype=float)
     if position.shape != (3,):
         raise ValueError(f"an object position has 3 coordinates (x, y, z in metres), got {position.shape}")
+    R = yaw_transform(position, yaw)[:3, :3]
     offsets = scene["object"].get("offsets", {})
-    return np.concatenate([position + np.array(offsets.get(h, [0.0, 0.0, 0.0]), float) for h in robot.hand_names])
+    return np.concatenate([position + R @ np.array(offsets.get(h, [0.0, 0.0, 0.0]), float) for h in robot.hand_names])
+
+
+#: keyframe frames that are not declared under [frames]
+BUILTIN_FRAMES = ("object", "world")
+
+
+def scene_frames(scene: dict) -> dict:
+    """The scene's other task frames: ``[frames.NAME]`` tables → name → {"position" (3,), "spread"
+    (3,), "yaw_spread" (radians)}; {} when it declares none.
+
+    Raises
+    ------
+    ValueError
+        A frame named "object" or "world", an unknown entry, or a malformed position.
+    """
+    out = {}
+    for name, table in (scene.get("frames") or {}).items():
+        if name in BUILTIN_FRAMES or "/" in name:
+            raise ValueError(f"scene {scene.get('name')!r}: a frame may not be named {name!r}")
+        unknown = sorted(set(table) - {"position", "spread", "yaw_spread"})
+        if unknown:
+            raise ValueError(f"scene {scene.get('name')!r}: unknown [frames.{name}] entries {unknown}; "
+                             "known: position, spread, yaw_spread")
+        position = np.asarray(table.get("position", []), float)
+        spread = np.asarray(table.get("spread", [0.0, 0.0, 0.0]), float)
+        if position.shape != (3,) or spread.shape != (3,):
+            raise ValueError(f"scene {scene.get('name')!r}: [frames.{name}] needs position = [x, y, z] (and spread of 3)")
+        out[name] = {"position": position, "spread": spread, "yaw_spread": float(table.get("yaw_spread", 0.0))}
+    names = set(BUILTIN_FRAMES) | set(out)
+    for kf in scene.get("keyframes", []):
+        if kf.get("frame", "object") not in names:
+            raise ValueError(f"scene {scene.get('name')!r}: a keyframe of hand {kf.get('hand')!r} is in the unknown frame "
+                             f"{kf.get('frame')!r}; frames: {sorted(names)}")
+    goal_frame = scene.get("goal", {}).get("frame", "world")
+    if goal_frame not in names:
+        raise ValueError(f"scene {scene.get('name')!r}: [goal] is in the unknown frame {goal_frame!r}; frames: {sorted(names)}")
+    return out
+
+
+def frame_pose(values) -> np.ndarray:
+    """The pose (4, 4) of [x, y, z] or [x, y, z, yaw] (metres, radians)."""
+    v = np.asarray(values, float)
+    if v.shape not in ((3,), (4,)):
+        raise ValueError(f"a frame is given as [x, y, z] or [x, y, z, yaw], got {list(np.atleast_1d(v))}")
+    return yaw_transform(v[:3], float(v[3]) if len(v) == 4 else 0.0)
+
+
+def test_contexts(scene: dict) -> list[tuple[np.ndarray, dict]]:
+    """The scene's test contexts: per ``[test] positions`` entry, (position (3,), frames) with
+    frames name → (4, 4): the object's pose (its ``yaws`` entry, default 0) and every declared
+    frame's (``[test.frames] NAME`` entries, [x, y, z] or [x, y, z, yaw]; default its nominal pose);
+    frames is {} for a scene without task frames."""
+    test = scene.get("test", {})
+    positions = [np.asarray(p, float) for p in test.get("positions", [])]
+    yaws = test.get("yaws", [0.0] * len(positions))
+    given = test.get("frames", {})
+    declared = scene_frames(scene)
+    for name, values in [("yaws", yaws)] + [(f"frames.{k}", v) for k, v in given.items()]:
+        if len(values) != len(positions):
+            raise ValueError(f"scene {scene.get('name')!r}: [test] {name} has {len(values)} entries for {len(positions)} positions")
+    unknown = sorted(set(given) - set(declared))
+    if unknown:
+        raise ValueError(f"scene {scene.get('name')!r}: [test.frames] names undeclared frames {unknown}")
+    out = []
+    for k, p in enumerate(positions):
+        if not task_parameterized(scene):
+            out.append((p, {}))
+            continue
+        frames = {"object": yaw_transform(p, float(yaws[k]))}
+        for name, frame in declared.items():
+            frames[name] = frame_pose(given[name][k]) if name in given else yaw_transform(frame["position"])
+        out.append((p, frames))
+    return out
+
+
+def task_parameterized(scene: dict) -> bool:
+    """Whether the scene's demonstrations carry task frames: the object turns (``[object]
+    yaw_spread``) or the scene declares ``[frames]``."""
+    return bool(scene_frames(scene)) or float(scene["object"].get("yaw_spread", 0.0)) > 0
 
 
 def tasks_root(root=None) -> Path:
@@ -110,6 +192,7 @@ def load_scene(path) -> dict:
     for key in ("name", "object", "keyframes", "goal"):
         if key not in scene:
             raise ValueError(f"scene file {path} lacks the entry {key!r}")
+    scene_frames(scene)  # frames and the keyframes' frames are checked here
     return scene
 
 

@@ -9,7 +9,8 @@ import numpy as np
 
 from ..control.batch import reproduce_batch
 from ..util.npzio import save_npz
-from .folders import grasp_points
+from ..learning.frames import yaw_transform
+from .folders import grasp_points, scene_frames
 
 
 @dataclass
@@ -76,12 +77,25 @@ def grid(scene: dict, n: int):
     return xs, ys, positions
 
 
-def cost_map(skill, robot, scene: dict, n: int = 40, progress: bool = True, **reproduce_kwargs) -> CostMap:
+def cost_map(skill, robot, scene: dict, n: int = 40, progress: bool = True, yaw: float = 0.0, frames=None,
+             **reproduce_kwargs) -> CostMap:
     """Mean H for an n × n grid of object positions over the scene's map region (the grid is
-    checked against the memory first, :func:`check_grid`)."""
+    checked against the memory first, :func:`check_grid`).
+
+    For a task-parameterized skill: the object turned by ``yaw`` radians at every grid point, and
+    ``frames`` name → (4, 4) the other frames' poses, the same for the whole grid (default: their
+    scene poses)."""
     check_grid(n, skill.T, robot)
     xs, ys, positions = grid(scene, n)
-    objects = np.array([grasp_points(scene, p, robot) for p in positions])
+    objects = np.array([grasp_points(scene, p, robot, yaw=yaw) for p in positions])
+    if skill.frames is not None:
+        poses = {name: yaw_transform(f["position"]) for name, f in scene_frames(scene).items()}
+        poses.update(frames or {})
+        batch_frames = {"object": np.stack([yaw_transform(p, yaw) for p in positions])}
+        batch_frames.update({name: np.tile(np.asarray(T, float), (len(positions), 1, 1)) for name, T in poses.items()})
+        reproduce_kwargs["frames"] = batch_frames
+    elif yaw or frames:
+        raise ValueError("the skill was learned without task frames: a map takes no yaw or frames")
     batch = reproduce_batch(skill, robot, objects, progress=progress, **reproduce_kwargs)
     return CostMap(xs, ys, float(scene["map"].get("z", 0.0)), batch.H.mean(axis=1).reshape(len(xs), len(ys)))
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..learning.demos import DemoSet
-from .folders import grasp_points, load
+from ..learning.frames import OBJECT, yaw_of, yaw_transform
+from .folders import grasp_points, load, scene_frames, task_parameterized
 
 RATE = 1000.0  # Hz
 ENCODER_NOISE = 1e-4  # rad, standard deviation
@@ -110,13 +111,17 @@ def object_design(n: int, rng: np.random.Generator) -> np.ndarray:
     return np.column_stack([points[rng.permutation(n)], rng.uniform(-1, 1, n)])
 
 
-def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=None, rate: float = RATE, object_offset=None):
+def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=None, rate: float = RATE, object_offset=None,
+                object_yaw: float = 0.0, frames=None):
     """One demonstration of ``scene``.
 
     Returns (t (L,), theta (L, n_joints), h (L, n_hands), o (3 n_hands,), target (L, 3 n_hands)):
     the recording and the hand positions the teacher aimed at.
 
-    The scene is the parsed task file (see ``tasks/*/scene.toml``).
+    The scene is the parsed task file (see ``tasks/*/scene.toml``). ``object_yaw`` (radians) turns
+    the object about the vertical: its grasp offsets and the keyframes in its frame turn with it;
+    ``frames`` gives the poses (4, 4) of the scene's other frames (default: their nominal poses),
+    which the keyframes in them follow.
     """
     obj = scene["object"]
     centre = np.array(obj["position"], float)
@@ -127,7 +132,10 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
         centre = np.asarray(object_position, float)
 
     hands = robot.hand_names
-    o = grasp_points(scene, centre, robot)
+    o = grasp_points(scene, centre, robot, yaw=object_yaw)
+    R_object = yaw_transform(centre, object_yaw)[:3, :3]
+    poses = {name: yaw_transform(f["position"]) for name, f in scene_frames(scene).items()}
+    poses.update(frames or {})
     teacher = scene.get("teacher", {})
     duration = float(scene.get("duration", 4.0)) * (1 + rng.uniform(-1, 1) * teacher.get("duration_spread", 0.15))
     L = int(round(duration * rate)) + 1
@@ -147,9 +155,15 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
         for kf in scene.get("keyframes", []):
             if kf["hand"] != hand:
                 continue
-            base = o[3 * k: 3 * k + 3] if kf.get("frame", "object") == "object" else np.zeros(3)
+            frame, position = kf.get("frame", "object"), np.array(kf["position"], float)
+            if frame == OBJECT:  # relative to the hand's grasp point, turning with the object
+                point = o[3 * k: 3 * k + 3] + R_object @ position
+            elif frame == "world":
+                point = position
+            else:
+                point = poses[frame][:3, 3] + poses[frame][:3, :3] @ position
             time = float(kf["time"]) + rng.uniform(-jitter, jitter)
-            frames.append((min(max(time, frames[-1][0] + 0.02), 1.0), base + np.array(kf["position"], float), bool(kf.get("closed", False))))
+            frames.append((min(max(time, frames[-1][0] + 0.02), 1.0), point, bool(kf.get("closed", False))))
             checks.append((k, hand, frames[-1][0], float(kf["time"]), "keyframe"))
         if frames[-1][0] < 1.0:
             frames.append((1.0, frames[-1][1], frames[-1][2]))
@@ -205,16 +219,46 @@ def teach(scene: dict, robot, n: int | None = None, seed: int | None = None, T: 
     rng = np.random.default_rng(seed)
     recordings, objects = [], []
     design = object_design(n, rng)
+    poses = frame_design(scene, n, rng, design) if task_parameterized(scene) else None
     iterator = range(n)
     if progress:
         from tqdm import tqdm
         iterator = tqdm(iterator, desc=f"teaching {scene.get('name', 'task')}", unit="demo")
     for k in iterator:
-        t, theta, h, o, _ = demonstrate(scene, robot, rng, object_offset=design[k])
+        if poses is None:
+            t, theta, h, o, _ = demonstrate(scene, robot, rng, object_offset=design[k])
+        else:
+            T_object = poses[OBJECT][k]
+            others = {name: T[k] for name, T in poses.items() if name != OBJECT}
+            t, theta, h, o, _ = demonstrate(scene, robot, rng, object_position=T_object[:3, 3],
+                                            object_yaw=yaw_of(T_object), frames=others)
         recordings.append((t, theta, h))
         objects.append(o)
     meta = {"task": scene.get("name", ""), "teacher": "pbdqp.teach", "seed": seed, "rate_hz": RATE}
-    return DemoSet.from_recordings(recordings, np.array(objects), robot, T=T, meta=meta)
+    return DemoSet.from_recordings(recordings, np.array(objects), robot, T=T, meta=meta, frames=poses)
+
+
+def frame_design(scene: dict, n: int, rng: np.random.Generator, object_units: np.ndarray) -> dict:
+    """The task frames' poses (name → (n, 4, 4)) an expert teacher gives n demonstrations: the
+    object at the scene's position plus ``object_units`` × its spread, turned by yaws spread evenly
+    over ±yaw_spread / 2 (in random order, with a small jitter); each ``[frames.NAME]`` the same way
+    with its own spreads, drawn independently of the object."""
+
+    def yaws(spread):
+        if spread <= 0:
+            return np.zeros(n)
+        units = rng.permutation(np.linspace(-1.0, 1.0, n)) + rng.uniform(-0.1, 0.1, n)
+        return np.clip(units, -1.0, 1.0) * spread / 2
+
+    obj = scene["object"]
+    centres = np.array(obj["position"], float) + object_units * np.array(obj.get("spread", [0, 0, 0]), float)
+    object_yaws = yaws(float(obj.get("yaw_spread", 0.0)))
+    poses = {OBJECT: np.stack([yaw_transform(c, a) for c, a in zip(centres, object_yaws)])}
+    for name, frame in scene_frames(scene).items():
+        units = object_design(n, rng)
+        frame_yaws = yaws(frame["yaw_spread"])
+        poses[name] = np.stack([yaw_transform(frame["position"] + u * frame["spread"], a) for u, a in zip(units, frame_yaws)])
+    return poses
 
 
 def mirror_map(scene: dict, robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -254,6 +298,9 @@ def mirror_map(scene: dict, robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def mirror_demos(demos: DemoSet, robot, scene: dict) -> DemoSet:
     """The mirror image (y → −y, right ↔ left) of a DemoSet, by the scene's ``[mirror]`` table."""
     demos.check_robot(robot)
+    if demos.frames:
+        raise ValueError("mirroring demonstrations with task frames is not supported (a mirror turns a frame "
+                         "into a reflection, not a pose)")
     perm, signs, hands = mirror_map(scene, robot)
     cols = np.concatenate([np.arange(3 * k, 3 * k + 3) for k in hands])
     flip = np.tile([1.0, -1.0, 1.0], robot.n_hands)

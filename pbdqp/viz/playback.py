@@ -219,9 +219,9 @@ class Playback:
         self.vis[path].set_object(g.Line(g.PointsGeometry(np.asarray(points, float).T), g.LineBasicMaterial(color=color, linewidth=width)))
 
     def add(self, rep, demos=None, skill=None, ellipsoid_steps=(), name: str = "reproduction"):
-        """Add a reproduction: its reproduced hand paths, the objects, and (optionally) the
-        demonstrated hand paths, the generalised path x̂ and covariance ellipsoids of Σ̂^x at the
-        given steps; the motion becomes the scene's animation."""
+        """Add a reproduction: its reproduced hand paths, the objects, its task frames (axes), and
+        (optionally) the demonstrated hand paths, the generalised path x̂ and covariance ellipsoids
+        of Σ̂^x at the given steps; the motion becomes the scene's animation."""
         g = self._g
         n_hands = self.robot.n_hands
         active = range(n_hands)
@@ -251,10 +251,18 @@ class Playback:
         objects = []
         goal = (self.scene or {}).get("goal", {})
         grasp_tol = float(goal.get("grasp_tolerance", goal.get("tolerance", GRASP_TOLERANCE)))
+        frames = getattr(rep, "frames", None) or {}
+        turn = np.eye(4)
+        if "object" in frames:  # the object's box turns with its frame
+            turn[:3, :3] = np.asarray(frames["object"])[:3, :3]
         for k in active:
             path = f"{name}/objects/{k}"
             self.vis[path].set_object(g.Box([0.02, 0.02, 0.03]), g.MeshLambertMaterial(color=COLORS["object"]))
-            objects.append((path, object_path(rep, k, grasp_tol)))
+            objects.append((path, object_path(rep, k, grasp_tol), turn))
+        for fname, T in frames.items():  # the task frames as axes (x red, y green, z blue), 5 cm long
+            path = f"{name}/frames/{fname}"
+            self.vis[path].set_object(g.triad(0.05))
+            self.vis[path].set_transform(np.asarray(T, float))
         self._reproductions.append(rep)
         self._objects.append(objects)
         self._animate(rep, objects)
@@ -269,8 +277,8 @@ class Playback:
             with anim.at_frame(self.vis, i) as frame:
                 for path, M in self._poses(rep.theta[i]):
                     frame[path].set_transform(M)
-                for path, p in objects:
-                    frame[path].set_transform(_translation(p[i] + [0, 0, 0.015]))
+                for path, p, turn in objects:
+                    frame[path].set_transform(_translation(p[i] + [0, 0, 0.015]) @ turn)
         self.vis.set_animation(anim, play=True, repetitions=1)
         self.n_frames = T
         self.fps = fps

@@ -169,5 +169,7 @@ def test_misuse_is_refused(chess, hoap2):
         theta = controller.step(theta)
     with pytest.raises(ValueError, match="the skill is done"):
         controller.step(theta)
-    with pytest.raises(TypeError, match="frames"):
-        controller.reset(o, frames={})
+    with pytest.raises(ValueError, match="without task frames"):
+        controller.reset(o, frames={"goal": np.eye(4)})  # the paper's skill has no frames to pose
+    with pytest.raises(TypeError, match="framez"):
+        controller.reset(o, framez={})
