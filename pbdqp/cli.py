@@ -153,13 +153,13 @@ def cmd_run(args):
         raise CLIError("joint limits need a QP solver (e.g. --solver auto or daqp); use --no-limits with --solver analytic")
     robot = _robot(task, args)
     task.demos.check_robot(robot)
+    contexts = _contexts(task, args)  # a malformed --yaw / --frame is refused before anything is learned
     out = _out_dir(args.out, args.task, args.force)
     skill = learn(task.demos)
     _say_kernel()
     print(f"Table II, {args.task}:")
     print(format_table(table2_rows(skill), TABLE2_HEADERS))
     demonstrated = list(task.scene["object"]["position"])
-    contexts = _contexts(task, args)
     results, reps = _reproduce_all(skill, robot, task, contexts, args)
     active = [robot.hand_names.index(h) for h in task.scene.get("active_hands", robot.hand_names)]
     spread = np.array(task.scene["object"].get("spread", [0, 0, 0]), float)
