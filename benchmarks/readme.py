@@ -22,6 +22,7 @@ SCRIPTS = [
     ("Whole-horizon optimisation", "horizon.py"),
     ("The PCA rule on small and large robots", "pca_rule.py"),
     ("GMR output covariance: moment matching vs the paper's β²", "gmr_rules.py"),
+    ("Task frames: task-parameterized skills beside the paper's model", "task_frames.py"),
 ]
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 

@@ -83,7 +83,7 @@ def _contexts(task, args) -> list:
     """(position, frames) of the run: the one given on the command line (--object, --yaw, --frame)
     or the scene's test contexts with the demonstrated centre first."""
     from .learning.frames import yaw_transform
-    from .scenes.folders import frame_pose, scene_frames, task_parameterized, test_contexts
+    from .scenes.folders import frame_pose, scene_frames, task_parameterized, evaluation_contexts
 
     declared = scene_frames(task.scene)
     given = {}
@@ -100,7 +100,7 @@ def _contexts(task, args) -> list:
     if args.object is None:
         if args.yaw is not None or given:
             raise CLIError("--yaw and --frame need --object X Y Z")
-        contexts = test_contexts(task.scene)
+        contexts = evaluation_contexts(task.scene)
         centre = np.array(task.scene["object"]["position"], float)
         if not any(np.allclose(p, centre) for p, _ in contexts):
             nominal = {"object": yaw_transform(centre), **{n: yaw_transform(f["position"]) for n, f in declared.items()}}

@@ -136,7 +136,7 @@ def frame_pose(values) -> np.ndarray:
     return yaw_transform(v[:3], float(v[3]) if len(v) == 4 else 0.0)
 
 
-def test_contexts(scene: dict) -> list[tuple[np.ndarray, dict]]:
+def evaluation_contexts(scene: dict) -> list[tuple[np.ndarray, dict]]:
     """The scene's test contexts: per ``[test] positions`` entry, (position (3,), frames) with
     frames name → (4, 4): the object's pose (its ``yaws`` entry, default 0) and every declared
     frame's (``[test.frames] NAME`` entries, [x, y, z] or [x, y, z, yaw]; default its nominal pose);

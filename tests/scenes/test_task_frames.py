@@ -1,0 +1,118 @@
+"""What task frames must show: a turned chess piece pushed along its own axis, a goal square given
+at run time, both at hidden poses inside the demonstrated spreads, with the paper's controller and
+with the joint-space QP with limits; the paper's model on the same data fails them. And the
+teacher, scene checks and command line for frames."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pbdqp import learn, reproduce
+from pbdqp.cli import main
+from pbdqp.learning.frames import yaw_of, yaw_transform
+from pbdqp.qp import JointLimits
+from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes.evaluate import outcome
+from pbdqp.scenes.folders import load_scene, evaluation_contexts
+from pbdqp.scenes.teacher import demonstrate
+
+CONTROLLERS = {"paper (latent, analytic)": dict(space="latent"), "joint QP with limits": dict(space="joint", limits=True)}
+
+
+def hidden_poses(task, rng, n):
+    """n (position, yaw, frames) drawn inside the spreads: positions within 80 % of the object's
+    spread, |yaw| in 0.15–0.3 rad when the object turns, other frames within 80 % of their spreads."""
+    c, spread = np.array(task.scene["object"]["position"]), np.array(task.scene["object"]["spread"])
+    turns = task.scene["object"].get("yaw_spread", 0.0) > 0
+    out = []
+    for _ in range(n):
+        p = c + rng.uniform(-0.8, 0.8, 3) * spread
+        yaw = rng.choice([-1.0, 1.0]) * rng.uniform(0.15, 0.3) if turns else 0.0
+        frames = {"object": yaw_transform(p, yaw)}
+        for name, f in task.scene.get("frames", {}).items():
+            frames[name] = yaw_transform(np.array(f["position"]) + rng.uniform(-0.8, 0.8, 3) * np.array(f["spread"]))
+        out.append((p, yaw, frames))
+    return out
+
+
+def run(skill, robot, task, p, yaw, frames, kw):
+    kw = dict(kw)
+    constraints = [JointLimits(robot)] if kw.pop("limits", False) else []
+    rep = reproduce(skill, robot, grasp_points(task.scene, p, robot, yaw=yaw), constraints=constraints,
+                    frames=frames if skill.frames else None, **kw)
+    rep.frames = frames  # the paper's skill is judged against the same goal
+    return outcome(rep, task.scene, robot)
+
+
+@pytest.mark.parametrize("name", ["chess_turned", "chess_goal"])
+def test_hidden_poses_are_grasped_and_placed(name, rng):
+    task = load(name)
+    robot = task.robot
+    tp, paper = learn(task.demos), learn(task.demos.replace(frames={}))
+    assert tp.frames is not None and paper.frames is None
+    tol = task.scene["goal"]["tolerance"]
+    paper_misses = 0
+    for p, yaw, frames in hidden_poses(task, rng, 6):
+        for label, kw in CONTROLLERS.items():
+            res = run(tp, robot, task, p, yaw, frames, kw)
+            assert res["grasp_distance"]["r_hand"] <= tol, (label, p, yaw, res)
+            assert res["goal_distance"]["r_hand"] <= tol, (label, p, yaw, res)
+        if run(paper, robot, task, p, yaw, frames, CONTROLLERS["paper (latent, analytic)"])["goal_distance"]["r_hand"] > tol:
+            paper_misses += 1
+    assert paper_misses >= 4  # the paper's model learns the push in the world's axes / relative to the piece only
+
+
+def test_the_push_follows_the_pieces_own_axis(rng):
+    """chess_turned: the piece ends 8 cm along its own forward axis, not along the world's x."""
+    task = load("chess_turned")
+    skill = learn(task.demos)
+    p = np.array(task.scene["object"]["position"])
+    yaw = 0.28
+    frames = {"object": yaw_transform(p, yaw)}
+    res = run(skill, task.robot, task, p, yaw, frames, CONTROLLERS["joint QP with limits"])
+    moved = np.array(res["object_final"]["r_hand"]) - p
+    assert np.degrees(abs(np.arctan2(moved[1], moved[0]) - yaw)) < 4.0
+    assert abs(np.linalg.norm(moved[:2]) - 0.08) < 0.01
+
+
+def test_the_teacher_turns_keyframes_with_the_object(hoap2):
+    scene = load_scene(load("chess_turned").path / "scene.toml")
+    p = np.array(scene["object"]["position"])
+    t, theta, h, o, target = demonstrate(scene, hoap2, np.random.default_rng(1), object_position=p, object_yaw=0.3)
+    closed = np.flatnonzero(h[:, 0] > 0.5)
+    pushed = target[closed[-1], :3]  # where the hand is when it lets go: 8 cm along the piece's axis
+    np.testing.assert_allclose(pushed, p + yaw_transform(p, 0.3)[:3, :3] @ [0.08, 0.0, 0.0], atol=1e-9)
+
+
+def test_scene_frames_are_checked(tmp_path):
+    text = (load("chess_goal").path / "scene.toml").read_text()
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "scene.toml").write_text(text.replace('frame = "goal"\nposition = [0.0, 0.0, 0.0]\nclosed = true',
+                                                              'frame = "gaol"\nposition = [0.0, 0.0, 0.0]\nclosed = true'))
+    with pytest.raises(ValueError, match="unknown frame 'gaol'"):
+        load("bad", tmp_path)
+    (tmp_path / "bad" / "scene.toml").write_text(text.replace("[frames.goal]", "[frames.object]"))
+    with pytest.raises(ValueError, match="may not be named 'object'"):
+        load("bad", tmp_path)
+    scene = load("chess_goal").scene
+    contexts = evaluation_contexts(scene)
+    assert len(contexts) == len(scene["test"]["positions"])
+    np.testing.assert_allclose(contexts[1][1]["goal"][:3, 3], scene["test"]["frames"]["goal"][1])
+    assert yaw_of(evaluation_contexts(load("chess_turned").scene)[2][1]["object"]) == pytest.approx(-0.25)
+
+
+def test_the_command_line_takes_yaw_and_frames(tmp_path, capsys):
+    assert main(["run", "chess_turned", "--object", "0.12", "-0.08", "-0.05", "--yaw", "0.2", "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "chess_turned" / "results.json").read_text())["results"][0]
+    assert res["object_yaw"] == pytest.approx(0.2) and res["goal_distance"]["r_hand"] <= 0.01
+    assert main(["run", "chess_goal", "--object", "0.12", "-0.08", "-0.05", "--frame", "goal", "0.19", "-0.07", "-0.05",
+                 "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "chess_goal" / "results.json").read_text())["results"][0]
+    assert res["frames"]["goal"]["position"] == pytest.approx([0.19, -0.07, -0.05])
+    assert res["goal_distance"]["r_hand"] <= 0.01
+    capsys.readouterr()
+    assert main(["run", "chess", "--object", "0.12", "-0.08", "-0.05", "--yaw", "0.2", "--out", str(tmp_path)]) == 2
+    assert "no task frames" in capsys.readouterr().err
+    assert main(["run", "chess_goal", "--object", "0.12", "-0.08", "-0.05", "--frame", "goal", "0.19", "--out", str(tmp_path)]) == 2
+    assert "X Y Z [YAW]" in capsys.readouterr().err
