@@ -26,11 +26,11 @@ import numpy as np
 
 from _common import machine, table
 from pbdqp import learn, reproduce
-from pbdqp.learning.frames import yaw_transform
 from pbdqp.learning.mixture import GMM, select_by_bic
 from pbdqp.learning.model import TrajectoryModel
 from pbdqp.qp import JointLimits
 from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes.folders import draw_contexts
 from pbdqp.scenes.evaluate import outcome
 
 N = 30
@@ -58,20 +58,6 @@ def shared_mixture(skill):
     return skill, gmm.n_components
 
 
-def hidden_poses(task, rng, n):
-    c, spread = np.array(task.scene["object"]["position"]), np.array(task.scene["object"]["spread"])
-    turns = task.scene["object"].get("yaw_spread", 0.0) > 0
-    out = []
-    for _ in range(n):
-        p = c + rng.uniform(-0.8, 0.8, 3) * spread
-        yaw = rng.choice([-1.0, 1.0]) * rng.uniform(0.15, 0.3) if turns else 0.0
-        frames = {"object": yaw_transform(p, yaw)}
-        for name, f in task.scene.get("frames", {}).items():
-            frames[name] = yaw_transform(np.array(f["position"]) + rng.uniform(-0.8, 0.8, 3) * np.array(f["spread"]))
-        out.append((p, yaw, frames))
-    return out
-
-
 def main():
     rows, timing = [], []
     for name in ("chess_turned", "chess_goal"):
@@ -85,7 +71,7 @@ def main():
         t_paper = time.perf_counter() - t0
         shared, K = shared_mixture(learn(task.demos))
         timing.append((name, task.demos.n, t_paper, t_tp, K))
-        poses = hidden_poses(task, np.random.default_rng(2026), N)
+        poses = draw_contexts(task.scene, np.random.default_rng(2026), N, yaw=(0.15, 0.3))
         for label, skill in (("paper (y = x − o)", paper), ("per-frame GMMs (pbdqp)", tp), (f"shared mixture (K = {K})", shared)):
             for controller, kw in (("paper's (latent, analytic)", dict(space="latent")),
                                    ("joint QP, joint limits", dict(space="joint", constraints=[JointLimits(robot)]))):

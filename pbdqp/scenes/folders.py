@@ -164,6 +164,36 @@ def evaluation_contexts(scene: dict) -> list[tuple[np.ndarray, dict]]:
     return out
 
 
+def draw_contexts(scene: dict, rng: np.random.Generator, n: int, fraction: float = 0.8, yaw=None) -> list:
+    """n contexts drawn inside the scene's demonstrated spreads: (position (3,), yaw, frames).
+
+    Positions are the object's position plus uniform draws within ``fraction`` of its spread; the
+    yaw is uniform within ± fraction × yaw_spread / 2, or, with ``yaw`` = (lo, hi), of magnitude in
+    [lo, hi] radians with a random sign (0 for an object that does not turn); frames name → (4, 4)
+    holds the object's pose and each ``[frames.NAME]`` drawn the same way ({} for a scene without
+    task frames)."""
+    obj = scene["object"]
+    centre, spread = np.array(obj["position"], float), np.array(obj.get("spread", [0, 0, 0]), float)
+    half_turn = float(obj.get("yaw_spread", 0.0)) / 2
+    out = []
+    for _ in range(int(n)):
+        p = centre + rng.uniform(-fraction, fraction, 3) * spread
+        if half_turn <= 0:
+            a = 0.0
+        elif yaw is None:
+            a = float(rng.uniform(-fraction, fraction) * half_turn)
+        else:
+            a = float(rng.choice([-1.0, 1.0]) * rng.uniform(*yaw))
+        frames = {}
+        if task_parameterized(scene):
+            frames["object"] = yaw_transform(p, a)
+            for name, f in scene_frames(scene).items():
+                turn = rng.uniform(-fraction, fraction) * f["yaw_spread"] / 2
+                frames[name] = yaw_transform(f["position"] + rng.uniform(-fraction, fraction, 3) * f["spread"], turn)
+        out.append((p, a, frames))
+    return out
+
+
 def task_parameterized(scene: dict) -> bool:
     """Whether the scene's demonstrations carry task frames: the object turns (``[object]
     yaw_spread``) or the scene declares ``[frames]``."""

@@ -14,26 +14,10 @@ from pbdqp.learning.frames import yaw_of, yaw_transform
 from pbdqp.qp import JointLimits
 from pbdqp.scenes import grasp_points, load
 from pbdqp.scenes.evaluate import outcome
-from pbdqp.scenes.folders import load_scene, evaluation_contexts
+from pbdqp.scenes.folders import draw_contexts, evaluation_contexts, load_scene
 from pbdqp.scenes.teacher import demonstrate
 
 CONTROLLERS = {"paper (latent, analytic)": dict(space="latent"), "joint QP with limits": dict(space="joint", limits=True)}
-
-
-def hidden_poses(task, rng, n):
-    """n (position, yaw, frames) drawn inside the spreads: positions within 80 % of the object's
-    spread, |yaw| in 0.15–0.3 rad when the object turns, other frames within 80 % of their spreads."""
-    c, spread = np.array(task.scene["object"]["position"]), np.array(task.scene["object"]["spread"])
-    turns = task.scene["object"].get("yaw_spread", 0.0) > 0
-    out = []
-    for _ in range(n):
-        p = c + rng.uniform(-0.8, 0.8, 3) * spread
-        yaw = rng.choice([-1.0, 1.0]) * rng.uniform(0.15, 0.3) if turns else 0.0
-        frames = {"object": yaw_transform(p, yaw)}
-        for name, f in task.scene.get("frames", {}).items():
-            frames[name] = yaw_transform(np.array(f["position"]) + rng.uniform(-0.8, 0.8, 3) * np.array(f["spread"]))
-        out.append((p, yaw, frames))
-    return out
 
 
 def run(skill, robot, task, p, yaw, frames, kw):
@@ -53,7 +37,7 @@ def test_hidden_poses_are_grasped_and_placed(name, rng):
     assert tp.frames is not None and paper.frames is None
     tol = task.scene["goal"]["tolerance"]
     paper_misses = 0
-    for p, yaw, frames in hidden_poses(task, rng, 6):
+    for p, yaw, frames in draw_contexts(task.scene, rng, 6, yaw=(0.15, 0.3)):  # |yaw| 0.15–0.3 rad
         for label, kw in CONTROLLERS.items():
             res = run(tp, robot, task, p, yaw, frames, kw)
             assert res["grasp_distance"]["r_hand"] <= tol, (label, p, yaw, res)
