@@ -79,11 +79,10 @@ def cmd_teach(args):
           f"→ {scenes.load(args.task, args.tasks).demos_path}")
 
 
-def _contexts(task, args) -> list:
-    """(position, frames) of the run: the one given on the command line (--object, --yaw, --frame)
-    or the scene's test contexts with the demonstrated centre first."""
-    from .learning.frames import yaw_transform
-    from .scenes.folders import frame_pose, scene_frames, task_parameterized, evaluation_contexts
+def _frame_args(task, args) -> dict:
+    """The frames given with --frame NAME X Y Z [YAW], name → (4, 4), checked against the scene
+    (and --yaw / --frame refused for a task without frames)."""
+    from .scenes.folders import frame_pose, scene_frames, task_parameterized
 
     declared = scene_frames(task.scene)
     given = {}
@@ -97,6 +96,17 @@ def _contexts(task, args) -> list:
             raise CLIError(f"--frame {name} takes X Y Z [YAW] (metres, radians), got {' '.join(values)}") from None
     if not task_parameterized(task.scene) and (args.yaw is not None or given):
         raise CLIError(f"task {args.task!r} has no task frames (its object never turns): --yaw and --frame do not apply")
+    return given
+
+
+def _contexts(task, args) -> list:
+    """(position, frames) of the run: the one given on the command line (--object, --yaw, --frame)
+    or the scene's test contexts with the demonstrated centre first."""
+    from .learning.frames import yaw_transform
+    from .scenes.folders import evaluation_contexts, scene_frames, task_parameterized
+
+    declared = scene_frames(task.scene)
+    given = _frame_args(task, args)
     if args.object is None:
         if args.yaw is not None or given:
             raise CLIError("--yaw and --frame need --object X Y Z")
@@ -214,10 +224,12 @@ def cmd_map(args):
     robot = _robot(task, args)
     task.demos.check_robot(robot)
     check_grid(args.grid, task.demos.T, robot)  # before anything is learned or allocated
+    frames = _frame_args(task, args)
     out = _out_dir(args.out, args.task, args.force)
     t0 = time.perf_counter()
     _say_kernel()
-    cmap = cost_map(learn(task.demos), robot, task.scene, n=args.grid, space=args.space)
+    cmap = cost_map(learn(task.demos), robot, task.scene, n=args.grid, space=args.space, yaw=args.yaw or 0.0,
+                    frames=frames or None)
     extra = {}
     fig = figures.plot_cost_map(cmap.xs, cmap.ys, cmap.H, title=f"{args.task}: mean H", positions=[task.scene["object"]["position"]],
                                  view=_view(robot))
@@ -292,11 +304,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
         p.add_argument("--robot", metavar="URDF", help=robot_help)
         p.add_argument("--space", choices=("latent", "joint"), default="joint", help="controller decision space (default: joint)")
-        if name == "run":
-            p.add_argument("--object", nargs=3, type=float, metavar=("X", "Y", "Z"), help="one object position, metres")
+        if name in ("run", "map"):
             p.add_argument("--yaw", type=float, metavar="A", help="the object's turn about the vertical, radians (tasks with task frames)")
             p.add_argument("--frame", nargs="+", action="append", metavar="NAME X Y Z [YAW]",
                            help="a task frame's pose (metres, radians), e.g. --frame goal 0.2 -0.08 -0.05; default its scene pose")
+        if name == "run":
+            p.add_argument("--object", nargs=3, type=float, metavar=("X", "Y", "Z"), help="one object position, metres")
             p.add_argument("--solver", default="auto", choices=["auto"] + available_solvers(),
                            help="controller backend (default auto: the compiled active-set QP with limits, the analytic step without)")
             p.add_argument("--no-limits", dest="limits", action="store_false",

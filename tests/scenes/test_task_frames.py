@@ -100,3 +100,5 @@ def test_the_command_line_takes_yaw_and_frames(tmp_path, capsys):
     assert "no task frames" in capsys.readouterr().err
     assert main(["run", "chess_goal", "--object", "0.12", "-0.08", "-0.05", "--frame", "goal", "0.19", "--out", str(tmp_path)]) == 2
     assert "X Y Z [YAW]" in capsys.readouterr().err
+    assert main(["map", "chess_goal", "--grid", "4", "--frame", "goal", "0.19", "-0.07", "-0.05", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "chess_goal" / "cost_map.npz").is_file()

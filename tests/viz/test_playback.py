@@ -9,6 +9,9 @@ import textwrap
 import numpy as np
 import pytest
 
+from pbdqp import learn, reproduce
+from pbdqp.scenes import load
+
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -116,3 +119,27 @@ def test_view_serves_live_and_stops_cleanly():
     time.sleep(0.5)
     with pytest.raises(OSError):
         urllib.request.urlopen(url, timeout=2)  # the meshcat server went away with the command
+
+
+def test_task_frames_are_drawn_as_axes_and_the_turned_object_turns(hoap2, tmp_path):
+    from pbdqp.learning.frames import yaw_transform
+    from pbdqp.viz import Playback
+
+    task = load("chess_goal")
+    skill = learn(task.demos)
+    frames = {"object": yaw_transform([0.12, -0.08, -0.05], 0.3), "goal": yaw_transform([0.19, -0.07, -0.05], -0.2)}
+    rep = reproduce(skill, hoap2, None, space="joint", frames=frames)
+    with Playback(hoap2) as pb:
+        pb.add_scene(task.scene)
+        pb.add(rep)
+        html = pb.save_html(tmp_path / "frames.html").read_text()
+    commands = page_commands(html)
+    placed = {c["path"]: c["matrix"] for c in commands if c["type"] == "set_transform"}
+    for name, T in frames.items():
+        path = f"/meshcat/reproduction/frames/{name}"
+        assert any(c["type"] == "set_object" and c["path"] == path for c in commands), name
+        np.testing.assert_allclose(np.reshape(placed[path], (4, 4)).T, T, atol=1e-6)  # meshcat stores column-major
+    (anim,) = [c for c in commands if c["type"] == "set_animation"]
+    tracks = {a["path"]: a["clip"]["tracks"] for a in anim["animations"]}
+    quaternion = [t for t in tracks["/meshcat/reproduction/objects/0"] if t["name"] == ".quaternion"][0]["keys"][0]["value"]
+    np.testing.assert_allclose(quaternion, [0.0, 0.0, np.sin(0.15), np.cos(0.15)], atol=1e-6)  # the box turned by 0.3 rad
