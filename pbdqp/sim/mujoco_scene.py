@@ -9,8 +9,11 @@ The model, as built by :class:`MujocoScene`:
   inertias bounded below by 1e-4 kg and 1e-8 kg m²), fixed base; no collision geometry (the check
   is of tracking and grasping, not of the arm's contacts); gravity compensated on the robot's
   bodies (MuJoCo's ``gravcomp``), as a robot's low-level controller does;
-- every movable joint: a position actuator, torque kp (θ_command − θ) − kv θ̇ within the URDF's
-  effort limit, with a reflected motor inertia (armature). The gains are those of a servo of a
+- every movable joint: a position servo, torque kp (θ_command − θ) + kv (θ̇_command − θ̇) within the
+  URDF's effort limit (two MuJoCo actuators: a position one and a velocity one), with a reflected
+  motor inertia (armature); θ̇_command is the change of the command over the tick, fed forward as
+  position-controlled robots do (``velocity_feedforward=False``: θ̇_command = 0, a servo whose damping
+  resists every motion, so that the closed loop lags). The gains are those of a servo of a
   given bandwidth ω and damping ratio ζ on the joint's own inertia M_ii (the joint-space mass
   matrix at the rest posture, armature included): kp = M_ii ω², kv = 2 ζ M_ii ω, so one setting
   suits a 0.3 kg humanoid arm and a 4 kg industrial link alike; joints outside the robot's controlled set are held at their fixed
@@ -132,6 +135,7 @@ class MujocoScene:
     kp, kv : N m / rad and N m s / rad (N / m, N s / m on prismatic joints), scalars or one per
         movable joint (:attr:`joint_names`): given, they replace the gains from the bandwidth
     armature : kg m², reflected motor inertia added to every joint
+    velocity_feedforward : whether the servos track the commanded velocity (see above)
     timestep : seconds, the physics step
     object_size : (3,) metres, the box's sides; object_mass : kg; object_friction : sliding
         friction coefficient of the object on the table
@@ -139,7 +143,7 @@ class MujocoScene:
     """
 
     def __init__(self, robot, scene, object_position, bandwidth: float = 8.0, damping_ratio: float = 1.0,
-                 kp=None, kv=None, armature: float = 0.005, timestep: float = 0.002,
+                 kp=None, kv=None, armature: float = 0.005, timestep: float = 0.002, velocity_feedforward: bool = True,
                  object_size=(0.02, 0.02, 0.04), object_mass: float = 0.02, object_friction: float = 0.25,
                  grasp_tolerance: float = GRASP_TOLERANCE):
         if mujoco is None:
@@ -151,6 +155,7 @@ class MujocoScene:
         if not np.isfinite(armature) or armature < 0:
             raise ValueError(f"armature must be a number ≥ 0 (kg m²), got {armature}")
         self.robot, self.scene = robot, scene
+        self.velocity_feedforward = bool(velocity_feedforward)
         self.grasp_tolerance = float(grasp_tolerance)
         centre = np.asarray(object_position, float)
         if centre.shape != (3,) or not np.isfinite(centre).all():
@@ -170,9 +175,16 @@ class MujocoScene:
         for j in spec.joints:
             j.armature = float(armature)
             act = spec.add_actuator(name=f"servo_{j.name}", target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-            act.set_to_position(kp=1.0, kv=1.0)  # gains set below, from the inertia
+            act.set_to_position(kp=1.0, kv=0.0)  # gains set below, from the inertia
             effort = float(robot.model.effortLimit[robot.model.joints[robot.model.getJointId(j.name)].idx_v])
             if np.isfinite(effort) and effort > 0:  # the URDF's effort limit bounds the actuator's torque
+                act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                act.forcerange = [-effort, effort]
+        for j in spec.joints:  # the servos' damping on the velocity error (the commanded velocity fed forward)
+            act = spec.add_actuator(name=f"damper_{j.name}", target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+            act.set_to_velocity(kv=1.0)
+            effort = float(robot.model.effortLimit[robot.model.joints[robot.model.getJointId(j.name)].idx_v])
+            if np.isfinite(effort) and effort > 0:
                 act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
                 act.forcerange = [-effort, effort]
         table = spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.3, 0.01],
@@ -204,9 +216,11 @@ class MujocoScene:
         omega = 2 * np.pi * float(bandwidth)
         self.kp = self._gain("kp", kp, inertia * omega ** 2)
         self.kv = self._gain("kv", kv, 2 * float(damping_ratio) * inertia * omega)
-        m.actuator_gainprm[:, 0] = self.kp
-        m.actuator_biasprm[:, 1] = -self.kp
-        m.actuator_biasprm[:, 2] = -self.kv
+        nj = len(self.joint_names)
+        m.actuator_gainprm[:nj, 0] = self.kp
+        m.actuator_biasprm[:nj, 1] = -self.kp
+        m.actuator_gainprm[nj:, 0] = self.kv
+        m.actuator_biasprm[nj:, 2] = -self.kv
 
     def _gain(self, name, given, default):
         if given is None:
@@ -235,7 +249,8 @@ class MujocoScene:
         mujoco.mj_resetData(self.model, d)
         values = self.joint_values(theta)
         d.qpos[self._qpos] = values
-        d.ctrl[:] = values
+        d.ctrl[:len(values)] = values
+        d.ctrl[len(values):] = 0.0
         d.qpos[self._object_qpos:self._object_qpos + 3] = self.o[:3] - self._offsets[0]
         d.qpos[self._object_qpos + 3:self._object_qpos + 7] = [1, 0, 0, 0]
         d.eq_active[:] = False
@@ -317,7 +332,11 @@ class MujocoScene:
                 elif not closed[k] and held[k]:
                     self.data.eq_active[self._weld[k]] = False
                     held[k] = False
-            self.data.ctrl[:] = self.joint_values(command)
+            values = self.joint_values(command)
+            nj = len(values)
+            if self.velocity_feedforward:
+                self.data.ctrl[nj:] = (values - self.data.ctrl[:nj]) / control_dt  # the commanded velocity
+            self.data.ctrl[:nj] = values
             for row, value in (("t", self.data.time), ("command", command), ("measured", theta),
                                ("hands", hands.reshape(-1)), ("object", self.data.xpos[self._object_body].copy()),
                                ("points", points.reshape(-1)),

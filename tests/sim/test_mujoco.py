@@ -82,3 +82,25 @@ def test_misuse_is_refused(chess, hoap2):
     panda = load("panda_cube").robot
     with pytest.raises(ValueError, match="another robot"):
         MujocoScene(panda, task.scene, position).run(Controller(skill, hoap2))
+
+
+def test_a_mesh_robot_in_closed_loop_the_panda():
+    """The Panda of panda_cube (URDF and meshes from example-robot-data): its servos' gains come
+    from its own inertias; it grasps the cube within 1 cm and lets it go within 1 cm of the place
+    spot (which is above the table: the cube then falls, so the spot is judged where it is let go)."""
+    task = load("panda_cube")
+    robot, skill = task.robot, learn(task.demos)
+    tol = task.scene["goal"]["tolerance"]
+    sim = MujocoScene(robot, task.scene, task.scene["object"]["position"])
+    hoap = MujocoScene(Robot.hoap2(), load("chess").scene, load("chess").scene["object"]["position"])
+    assert sim.kp.max() > 20 * hoap.kp.max()  # the same bandwidth on a far heavier arm
+    run = sim.run(Controller(skill, robot, space="joint", constraints=[JointLimits(robot)]))
+    hand = robot.hand_names[0]
+    assert run.grasp_distance[hand] <= tol and run.release_distance[hand] <= tol, run.summary()
+
+
+def test_without_velocity_feedforward_the_servo_lags(chess, hoap2):
+    task, skill = chess
+    runs = {ff: MujocoScene(hoap2, task.scene, task.scene["object"]["position"], velocity_feedforward=ff).run(
+        Controller(skill, hoap2, space="joint")) for ff in (True, False)}
+    assert runs[False].tracking["rms_rad"] > 3 * runs[True].tracking["rms_rad"]
