@@ -173,3 +173,18 @@ def test_bad_frames_are_refused(goal_task, turned_task, hoap2, rng):
     reproduce(skill, hoap2, None, frames=frames)
     for k in frames:
         np.testing.assert_array_equal(frames[k], before[k])  # nothing the user gave is modified
+
+
+def test_a_frame_that_turns_between_ticks_re_poses_alike_in_both_engines(turned_task, hoap2, rng):
+    task, skill = turned_task
+    p, frames = poses(task, rng, yaw=0.1)
+    runs = {}
+    for engine in ("auto", "python"):
+        controller = Controller(skill, hoap2, space="joint", engine=engine)
+        theta = [controller.reset(frames=frames)]
+        while not controller.done:
+            j = len(theta)
+            turned = {"object": yaw_transform(p, 0.1 + 0.1 * min(j / 20, 1.0))} if j < 30 else None  # turns until step 20
+            theta.append(controller.step(theta[-1], frames=turned))
+        runs[controller.engine] = np.array(theta)
+    np.testing.assert_allclose(runs["numba"], runs["python"], atol=1e-8)
