@@ -36,7 +36,8 @@ from tqdm.auto import tqdm
 
 from ..kinematics.packages import resolve
 from ..scenes.evaluate import GRASP_TOLERANCE, closed_interval, goal_point
-from ..scenes.folders import grasp_points
+from ..learning.frames import check_transforms, yaw_of, yaw_transform
+from ..scenes.folders import grasp_points, scene_frames
 
 try:
     import mujoco
@@ -130,6 +131,9 @@ class MujocoScene:
     robot : :class:`pbdqp.Robot`
     scene : dict, the task's scene (object offsets per hand, goal, active hands)
     object_position : (3,) metres, the object's position (the scene's object point)
+    yaw : radians, the object's turn about the vertical (its box and grasp points turn with it)
+    frames : dict name → (4, 4), the scene's other task frames (a goal...), default their scene poses;
+        a task-parameterized controller is given them and the object's pose
     bandwidth : Hz, the servos' bandwidth ω / 2π
     damping_ratio : ζ of the servos
     kp, kv : N m / rad and N m s / rad (N / m, N s / m on prismatic joints), scalars or one per
@@ -142,7 +146,7 @@ class MujocoScene:
     grasp_tolerance : metres, how close a closing hand must be to take hold
     """
 
-    def __init__(self, robot, scene, object_position, bandwidth: float = 8.0, damping_ratio: float = 1.0,
+    def __init__(self, robot, scene, object_position, yaw: float = 0.0, frames=None, bandwidth: float = 8.0, damping_ratio: float = 1.0,
                  kp=None, kv=None, armature: float = 0.005, timestep: float = 0.002, velocity_feedforward: bool = True,
                  object_size=(0.02, 0.02, 0.04), object_mass: float = 0.02, object_friction: float = 0.25,
                  grasp_tolerance: float = GRASP_TOLERANCE):
@@ -160,7 +164,13 @@ class MujocoScene:
         centre = np.asarray(object_position, float)
         if centre.shape != (3,) or not np.isfinite(centre).all():
             raise ValueError(f"object_position must be 3 finite values (metres), got {object_position!r}")
-        self.o = grasp_points(scene, centre, robot)
+        self.o = grasp_points(scene, centre, robot, yaw=yaw)
+        self.frames = {name: yaw_transform(f["position"]) for name, f in scene_frames(scene).items()}
+        unknown = sorted(set(frames or {}) - set(self.frames))
+        if unknown:
+            raise ValueError(f"unknown frames {unknown}: the scene's frames are {sorted(self.frames)}")
+        self.frames.update({name: check_transforms(f"frames[{name!r}]", T) for name, T in (frames or {}).items()})
+        self.frames["object"] = yaw_transform(centre, yaw)
         size = np.asarray(object_size, float)
         spec = mujoco.MjSpec.from_string(mujoco_urdf(robot))
         spec.option.timestep = float(timestep)
@@ -208,7 +218,8 @@ class MujocoScene:
         self._object_body = m.body("object").id
         self._object_qpos = m.jnt_qposadr[m.joint("object_free").id]
         self._weld = np.array([m.equality(f"hold_{h}").id for h in robot.hand_names])
-        self._offsets = self.o.reshape(-1, 3) - centre  # grasp points in the object's frame (it starts unrotated)
+        R0 = self.frames["object"][:3, :3]
+        self._offsets = (self.o.reshape(-1, 3) - centre) @ R0  # grasp points in the object's frame
         self.set_posture(robot.rest)
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, self.data, M)
@@ -251,8 +262,10 @@ class MujocoScene:
         d.qpos[self._qpos] = values
         d.ctrl[:len(values)] = values
         d.ctrl[len(values):] = 0.0
-        d.qpos[self._object_qpos:self._object_qpos + 3] = self.o[:3] - self._offsets[0]
-        d.qpos[self._object_qpos + 3:self._object_qpos + 7] = [1, 0, 0, 0]
+        T = self.frames["object"]
+        d.qpos[self._object_qpos:self._object_qpos + 3] = T[:3, 3]
+        half = 0.5 * yaw_of(T)
+        d.qpos[self._object_qpos + 3:self._object_qpos + 7] = [np.cos(half), 0.0, 0.0, np.sin(half)]
         d.eq_active[:] = False
         mujoco.mj_forward(self.model, d)
 
@@ -310,7 +323,7 @@ class MujocoScene:
         sub = int(round(sub))
         skill, robot = controller.skill, self.robot
         commands_h = skill.hand_commands() > 0.5
-        command = controller.reset(self.o)
+        command = controller.reset(self.o, frames=self.frames if skill.frames is not None else None)
         self.set_posture(command)
         n_ticks = int(np.ceil((skill.T - 1) * float(skill.t[1] - skill.t[0]) / control_dt - 1e-9))
         rows = {k: [] for k in ("t", "command", "measured", "hands", "object", "points", "closed", "held")}
@@ -360,7 +373,7 @@ class MujocoScene:
         grasp, goal, release = {}, {}, {}
         for k in active:
             name = robot.hand_names[k]
-            target = goal_point(scene, self.o[3 * k:3 * k + 3], name)
+            target = goal_point(scene, self.o[3 * k:3 * k + 3], name, self.frames)
             interval = closed_interval(rows["closed"][:, k].astype(float))
             if interval is None:
                 grasp[name] = release[name] = None

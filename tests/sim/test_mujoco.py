@@ -8,6 +8,7 @@ import pytest
 import urdfs
 from pbdqp import Controller, Robot, learn
 from pbdqp.qp import JointLimits
+from pbdqp.learning.frames import yaw_transform
 from pbdqp.scenes import load
 
 mujoco = pytest.importorskip("mujoco")
@@ -104,3 +105,19 @@ def test_without_velocity_feedforward_the_servo_lags(chess, hoap2):
     runs = {ff: MujocoScene(hoap2, task.scene, task.scene["object"]["position"], velocity_feedforward=ff).run(
         Controller(skill, hoap2, space="joint")) for ff in (True, False)}
     assert runs[False].tracking["rms_rad"] > 3 * runs[True].tracking["rms_rad"]
+
+
+@pytest.mark.parametrize("name, yaw, frames", [("chess_turned", 0.25, None),
+                                               ("chess_goal", 0.0, {"goal": [0.19, -0.07, -0.05]})])
+def test_task_frames_in_the_simulation(name, yaw, frames):
+    """A turned piece (its box turned in the simulation) pushed along its own axis, and a piece
+    placed on a goal square given at run time, by the task-parameterized skills in closed loop."""
+    task = load(name)
+    skill = learn(task.demos)
+    poses = {k: yaw_transform(v) for k, v in (frames or {}).items()}
+    sim = MujocoScene(task.robot, task.scene, [0.12, -0.08, -0.05], yaw=yaw, frames=poses)
+    run = sim.run(Controller(skill, task.robot, space="joint"))
+    tol = task.scene["goal"]["tolerance"]
+    assert run.grasp_distance["r_hand"] <= tol and run.goal_distance["r_hand"] <= tol, run.summary()
+    with pytest.raises(ValueError, match="unknown frames"):
+        MujocoScene(task.robot, task.scene, [0.12, -0.08, -0.05], frames={"table": np.eye(4)})
