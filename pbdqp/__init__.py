@@ -9,7 +9,9 @@ The public API follows Calinon, Guenter & Billard (IEEE TSMC-B 2007):
 - V     mixtures: :class:`GMM` (GMR in :meth:`GMM.regress`), :class:`TimedBMM`, :func:`select_by_bic`
 - V     skills: :class:`TrajectoryModel`, :class:`Skill`, :func:`learn`
 - VI    metric and controller: :func:`imitation_cost`, :func:`reproduce`, :mod:`pbdqp.qp`
-- beyond: :func:`reproduce_batch` (many contexts at once), :func:`optimize_trajectory` (whole horizon)
+- beyond: :func:`reproduce_batch` (many contexts at once), :func:`optimize_trajectory` (whole horizon),
+  :class:`Controller` (the step as a feedback law, one call per tick), task frames (objects that turn,
+  goals given at run time: :attr:`DemoSet.frames` and ``frames=``), :mod:`pbdqp.sim` (MuJoCo check)
 
 The package is grouped by role: :mod:`pbdqp.learning` (IV–V), :mod:`pbdqp.kinematics` (the robot),
 :mod:`pbdqp.qp` (one controller step as a QP), :mod:`pbdqp.control` (rollouts, VI),
