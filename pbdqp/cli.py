@@ -258,13 +258,18 @@ def cmd_view(args):
 
     from . import learn
     from . import reproduce
-    from .scenes.folders import grasp_points
+    from .learning.frames import yaw_transform
+    from .scenes.folders import grasp_points, scene_frames, task_parameterized
     from .viz.playback import Playback
 
     task = _load_task(args.task, args.tasks)
     robot = _robot(task, args)
     skill = learn(task.demos)
-    rep = reproduce(skill, robot, grasp_points(task.scene, task.scene["object"]["position"], robot), space=args.space)
+    centre = task.scene["object"]["position"]
+    frames = None  # the scene's nominal poses of its task frames
+    if task_parameterized(task.scene):
+        frames = {"object": yaw_transform(centre), **{n: yaw_transform(f["position"]) for n, f in scene_frames(task.scene).items()}}
+    rep = reproduce(skill, robot, grasp_points(task.scene, centre, robot), space=args.space, frames=frames)
     # a terminated `pbdqp view` still closes the meshcat server (it runs in a session of its own)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     with Playback(robot) as pb:

@@ -102,11 +102,12 @@ def test_no_server_left_after_the_program_ends(tmp_path):
     assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
 
 
-def test_view_serves_live_and_stops_cleanly():
+@pytest.mark.parametrize("task", ["chess", "chess_goal"])  # chess_goal: its frames at their scene poses
+def test_view_serves_live_and_stops_cleanly(task):
     import time
     import urllib.request
 
-    proc = subprocess.Popen([sys.executable, "-m", "pbdqp", "view", "chess"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "pbdqp", "view", task], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline()
         url = line.split(": ", 1)[1].split()[0]
