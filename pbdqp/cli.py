@@ -154,7 +154,7 @@ def _reproduce_all(skill, robot, task, contexts, args):
 def cmd_run(args):
     from . import learn
     from .viz import figures
-    from .scenes.report import (RESULT_HEADERS, TABLE2_HEADERS, constraint_ratios, format_table, markdown, result_rows,
+    from .scenes.report import (TABLE2_HEADERS, constraint_ratios, format_table, markdown, result_headers, result_rows,
                          table2_rows)
 
     t_start = time.perf_counter()
@@ -188,7 +188,7 @@ def cmd_run(args):
             r["selected_arm"] = own_arm if r["H_mean"] <= o["H_mean"] else other_arm
     ratios = constraint_ratios(skill, robot, active)
     print(f"\nReproductions ({args.space} space, solver {args.solver}):")
-    print(format_table(result_rows(results), RESULT_HEADERS))
+    print(format_table(result_rows(results), result_headers(results)))
     written = []
     for name, fig in (("hand_paths.png", figures.hand_paths(skill, robot, reps, view=_view(robot))), ("latent_y.png", figures.latent_trajectories(skill, "y")),
                       ("pca.png", figures.pca_eigenvalues(skill)), ("bic.png", figures.bic_curves(skill))):

@@ -46,12 +46,26 @@ TABLE2_HEADERS = ("variable", "n", "T", "d-1", "D-1", "K")
 RESULT_HEADERS = ("object x", "y", "z", "mean H", "grasp err [mm]", "goal err [mm]", "limits ok", "arm")
 
 
+def result_headers(results) -> tuple:
+    """The headers of :func:`result_rows`: RESULT_HEADERS, with the object's yaw and each task
+    frame's position after z when the results have them."""
+    names = sorted({n for r in results for n in r.get("frames", {})})
+    extra = (("yaw [rad]",) if any("object_yaw" in r for r in results) else ()) + \
+        tuple(f"{n} {c}" for n in names for c in ("x", "y", "z"))
+    return RESULT_HEADERS[:3] + extra + RESULT_HEADERS[3:]
+
+
 def result_rows(results):
+    """One row per result, in the columns of :func:`result_headers`."""
+    names = sorted({n for r in results for n in r.get("frames", {})})
+    with_yaw = any("object_yaw" in r for r in results)
     rows = []
     for r in results:
         p = r["object_position"][:3]
         g = [v for v in r["grasp_distance"].values() if v is not None]
-        rows.append((round(p[0], 4), round(p[1], 4), round(p[2], 4), r["H_mean"],
+        extra = ((round(r.get("object_yaw", 0.0), 3),) if with_yaw else ()) + \
+            tuple(round(r["frames"][n]["position"][c], 4) if n in r.get("frames", {}) else "-" for n in names for c in range(3))
+        rows.append((round(p[0], 4), round(p[1], 4), round(p[2], 4)) + extra + (r["H_mean"],
                      "-" if not g else round(1000 * max(g), 1), round(1000 * max(r["goal_distance"].values()), 1),
                      "yes" if r["limits_respected"] else "no", r.get("selected_arm", "-")))
     return rows
