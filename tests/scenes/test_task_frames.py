@@ -10,9 +10,10 @@ import pytest
 
 from pbdqp import learn, reproduce
 from pbdqp.cli import main
+from pbdqp.control.context import context
 from pbdqp.learning.frames import yaw_of, yaw_transform
 from pbdqp.qp import JointLimits
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import grasp_points, load, teach
 from pbdqp.scenes.evaluate import outcome
 from pbdqp.scenes.folders import draw_contexts, evaluation_contexts, load_scene
 from pbdqp.scenes.teacher import demonstrate
@@ -104,3 +105,25 @@ def test_the_command_line_takes_yaw_and_frames(tmp_path, capsys):
     assert "X Y Z [YAW]" in capsys.readouterr().err
     assert main(["map", "chess_goal", "--grid", "4", "--frame", "goal", "0.19", "-0.07", "-0.05", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "chess_goal" / "cost_map.npz").is_file()
+
+
+def test_a_two_handed_object_with_grasp_offsets_turns(tmp_path):
+    """The bucket (a grasp point per hand, 5.5 cm apart) turned between demonstrations: the offsets
+    are learned in the object's frame, a pose alone gives both handles turned, both engines agree."""
+    (tmp_path / "bucket_turned").mkdir()
+    text = (load("bucket").path / "scene.toml").read_text().replace('name = "bucket"', 'name = "bucket_turned"')
+    (tmp_path / "bucket_turned" / "scene.toml").write_text(text.replace("[object]\n", "[object]\nyaw_spread = 0.3\n", 1))
+    task = load("bucket_turned", tmp_path)
+    demos = teach(task.scene, task.robot, n=6)
+    offsets = task.scene["object"]["offsets"]
+    np.testing.assert_allclose(demos.object_offsets(), [offsets["r_hand"], offsets["l_hand"]], atol=1e-12)
+    skill = learn(demos)
+    p = np.array(task.scene["object"]["position"])
+    pose = yaw_transform(p, 0.12)
+    handles = context(skill, 2, None, {"object": pose}).o[0]
+    np.testing.assert_allclose(handles, grasp_points(task.scene, p, task.robot, yaw=0.12), atol=1e-12)
+    between = handles[3:6] - handles[0:3]  # right handle → left handle: along the bucket's turned y axis
+    assert np.arctan2(between[1], between[0]) == pytest.approx(np.pi / 2 + 0.12)
+    fast = reproduce(skill, task.robot, None, frames={"object": pose}, space="joint")
+    slow = reproduce(skill, task.robot, None, frames={"object": pose}, space="joint", engine="python")
+    np.testing.assert_allclose(fast.theta, slow.theta, atol=1e-9)
