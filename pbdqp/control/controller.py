@@ -76,6 +76,9 @@ class Controller:
     done : bool, whether the skill's last step has been reached
     H : float, eq. 12 at the last measured state (against the targets of its step)
     status : str, the solver's status of the last step
+    engine : "numba" (the compiled tick) or "python", the engine the steps run on
+    o : (3 n_hands,) metres, the object's point for each hand now
+    frames : dict name → (4, 4), the task frames' poses now ({} for the paper's skill)
 
     Examples
     --------
