@@ -8,26 +8,8 @@ import numpy as np
 from .tree import KinematicTree
 
 
-def forward(tree: KinematicTree, theta: np.ndarray, jacobian: bool = False):
-    """Hand positions and, if asked, translational Jacobians for a batch of configurations.
-
-    Parameters
-    ----------
-    tree : KinematicTree
-    theta : (N, n_joints) array, radians (metres for prismatic joints)
-    jacobian : bool
-
-    Returns
-    -------
-    x : (N, 3 n_hands) metres, hands stacked in order
-    J : (N, 3 n_hands, n_joints) metres per radian (LOCAL_WORLD_ALIGNED linear rows), or None
-
-    Notes
-    -----
-    Rotations are kept as three world-frame column arrays (N, 3). A joint whose axis is σ e_i
-    (:meth:`KinematicTree.aligned_axis`, σ = ±1) rotates two columns by σ q; any other axis goes
-    through Rodrigues' formula. Both are exact for any sign.
-    """
+def _chain(tree: KinematicTree, theta: np.ndarray):
+    """Every joint frame of a batch: (rotation columns, origins) per joint, each (N, 3)."""
     N = theta.shape[0]
     cols_of, p_of = [], []
     for k in range(len(tree.parent)):
@@ -57,13 +39,47 @@ def forward(tree: KinematicTree, theta: np.ndarray, jacobian: bool = False):
             p = p + sum(cols[i] * tree.axis[k, i] for i in range(3)) * q[:, None]
         cols_of.append(cols)
         p_of.append(p)
+    return cols_of, p_of
+
+
+def forward(tree: KinematicTree, theta: np.ndarray, jacobian: bool = False, orientation: bool = False):
+    """Hand positions and, if asked, translational Jacobians for a batch of configurations.
+
+    Parameters
+    ----------
+    tree : KinematicTree
+    theta : (N, n_joints) array, radians (metres for prismatic joints)
+    jacobian : bool
+    orientation : bool, also the hand frames' rotations and (with ``jacobian``) the angular rows
+
+    Returns
+    -------
+    x : (N, 3 n_hands) metres, hands stacked in order
+    J : (N, 3 n_hands, n_joints) metres per radian (LOCAL_WORLD_ALIGNED linear rows), or None
+    with ``orientation`` also R : (N, n_hands, 3, 3), the hand frames' rotations (world ← hand),
+    and Jw : (N, 3 n_hands, n_joints), the angular rows ω = Jw θ̇ in world axes (None without
+    ``jacobian``)
+
+    Notes
+    -----
+    Rotations are kept as three world-frame column arrays (N, 3). A joint whose axis is σ e_i
+    (:meth:`KinematicTree.aligned_axis`, σ = ±1) rotates two columns by σ q; any other axis goes
+    through Rodrigues' formula. Both are exact for any sign.
+    """
+    N = theta.shape[0]
+    cols_of, p_of = _chain(tree, theta)
     nh = tree.n_hands
     x = np.empty((N, 3 * nh))
     J = np.zeros((N, 3 * nh, tree.n_joints)) if jacobian else None
+    Jw = np.zeros((N, 3 * nh, tree.n_joints)) if jacobian and orientation else None
+    R = np.empty((N, nh, 3, 3)) if orientation else None
     for h in range(nh):
         j, offset = tree.hand_joint[h], tree.hand_offset[h]
         ph = p_of[j] + sum(cols_of[j][i] * offset[i] for i in range(3) if offset[i] != 0.0)
         x[:, 3 * h: 3 * h + 3] = ph
+        if orientation:
+            Rj = np.stack(cols_of[j], axis=-1)  # (N, 3, 3), columns = the joint frame's axes
+            R[:, h] = Rj @ tree.hand_rotation[h]
         if not jacobian:
             continue
         for k in tree.ancestors[h]:
@@ -73,6 +89,10 @@ def forward(tree: KinematicTree, theta: np.ndarray, jacobian: bool = False):
             col = tree.column[k]
             if tree.revolute[k]:
                 J[:, 3 * h: 3 * h + 3, col] += np.cross(a, ph - p_of[k])
+                if Jw is not None:
+                    Jw[:, 3 * h: 3 * h + 3, col] += a
             else:
                 J[:, 3 * h: 3 * h + 3, col] += a
+    if orientation:
+        return x, J, R, Jw
     return x, J

@@ -231,6 +231,39 @@ class Robot:
             return batch.forward(self.tree, theta, jacobian=True)
         return self._single(theta, jacobian=True)
 
+    def hand_poses(self, theta, jacobian: bool = False):
+        """The hand frames' positions and orientations, and if asked their linear and angular
+        Jacobians (LOCAL_WORLD_ALIGNED: world axes at the frame's origin).
+
+        Parameters
+        ----------
+        theta : (n_joints,) or (N, n_joints) array, radians
+
+        Returns
+        -------
+        x : (..., 3 n_hands) metres; R : (..., n_hands, 3, 3) rotations world ← hand;
+        J : (..., 3 n_hands, n_joints) metres per radian, ẋ = J θ̇, or None;
+        Jw : (..., 3 n_hands, n_joints), the angular velocity ω = Jw θ̇ in world axes, or None.
+        One θ goes through pinocchio, a batch through the tree's numpy evaluator (tested equal).
+        """
+        theta = self._check_theta(theta)
+        if theta.ndim == 2:
+            x, J, R, Jw = batch.forward(self.tree, theta, jacobian=jacobian, orientation=True)
+            return x, R, J, Jw
+        model, data, q = self.model, self.data, self._q_buffer
+        q[self._q_index] = theta
+        if jacobian:
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+        else:
+            pin.framesForwardKinematics(model, data, q)
+        x = np.concatenate([data.oMf[f].translation for f in self._frame_ids])
+        R = np.array([data.oMf[f].rotation for f in self._frame_ids])
+        if not jacobian:
+            return x, R, None, None
+        J6 = [pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:, self._q_index] for f in self._frame_ids]
+        return x, R, np.concatenate([j[:3] for j in J6]), np.concatenate([j[3:] for j in J6])
+
     def hands_and_jacobian_unchecked(self, theta: np.ndarray):
         """:meth:`hands_and_jacobian` for one finite (n_joints,) float array, without validation (hot loops)."""
         return self._single(theta, jacobian=True)

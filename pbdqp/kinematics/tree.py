@@ -35,6 +35,7 @@ class KinematicTree:
     fixed : (n_tree,) value of a joint held fixed (radians or metres)
     hand_joint : (n_hands,) int, the parent joint of each hand frame
     hand_offset : (n_hands, 3) hand frame position in its parent joint's frame, metres
+    hand_rotation : (n_hands, 3, 3) hand frame orientation in its parent joint's frame
     ancestors : (n_hands, depth) int, the joints from the root to each hand's joint, padded with −1
     n_joints : int, the length of θ
     """
@@ -50,6 +51,7 @@ class KinematicTree:
     hand_offset: np.ndarray
     ancestors: np.ndarray
     n_joints: int
+    hand_rotation: np.ndarray | None = None
 
     @classmethod
     def from_pinocchio(cls, model: pin.Model, q_index, frame_ids, q_default) -> "KinematicTree":
@@ -76,7 +78,7 @@ class KinematicTree:
             placement = model.jointPlacements[jid]
             rows.append((int(model.parents[jid]) - 1, np.array(placement.rotation), np.array(placement.translation),
                          axis / np.linalg.norm(axis), revolute, column_of.get(jm.idx_q, -1), float(q_default[jm.idx_q])))
-        hand_joint, hand_offset, chains = [], [], []
+        hand_joint, hand_offset, hand_rotation, chains = [], [], [], []
         for fid in frame_ids:
             frame = model.frames[fid]
             j = int(frame.parentJoint) - 1
@@ -87,6 +89,7 @@ class KinematicTree:
                 k = rows[k][0]
             hand_joint.append(j)
             hand_offset.append(np.array(frame.placement.translation))
+            hand_rotation.append(np.array(frame.placement.rotation))
             chains.append(chain[::-1])
         depth = max([len(c) for c in chains] + [1])
         ancestors = np.full((len(chains), depth), -1, dtype=np.int64)
@@ -105,6 +108,7 @@ class KinematicTree:
             hand_offset=np.array(hand_offset, dtype=np.float64).reshape(len(chains), 3),
             ancestors=ancestors,
             n_joints=len(q_index),
+            hand_rotation=np.array(hand_rotation, dtype=np.float64).reshape(len(chains), 3, 3),
         )
 
     @property

@@ -1,0 +1,88 @@
+"""Rotations as rotation vectors: the exponential and logarithm of SO(3) and their Jacobians.
+
+A hand's orientation R is written φ = log(R_refᵀ R) (radians, the rotation vector relative to a
+reference orientation R_ref), so that it can be averaged, projected (PCA) and weighted like a
+position. With R = R_ref Exp(φ) and the hand's angular velocity ω in world axes,
+
+    R_refᵀ ω = J_l(φ) φ̇,   so   φ̇ = J_l(φ)⁻¹ R_refᵀ ω,
+
+J_l the left Jacobian of SO(3) (Barfoot, *State Estimation for Robotics*, 2017, eq. 7.77).
+Every function takes one vector (3,) / matrix (3, 3) or a batch (..., 3) / (..., 3, 3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: below this angle (radians) the series forms are used
+SMALL = 1e-6
+
+
+def hat(v) -> np.ndarray:
+    """[v]ₓ (..., 3, 3) of vectors v (..., 3): [v]ₓ w = v × w."""
+    v = np.asarray(v, float)
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return out
+
+
+def exp(phi) -> np.ndarray:
+    """Exp(φ) (..., 3, 3): the rotation by |φ| radians about φ/|φ| (Rodrigues)."""
+    phi = np.asarray(phi, float)
+    a = np.linalg.norm(phi, axis=-1)[..., None, None]
+    K = hat(phi)
+    small = a < SMALL
+    safe = np.where(small, 1.0, a)
+    A = np.where(small, 1.0 - a ** 2 / 6.0, np.sin(safe) / safe)
+    B = np.where(small, 0.5 - a ** 2 / 24.0, (1.0 - np.cos(safe)) / safe ** 2)
+    return np.eye(3) + A * K + B * (K @ K)
+
+
+def log(R) -> np.ndarray:
+    """Log(R) (..., 3): the rotation vector of rotation matrices R (..., 3, 3), |φ| ≤ π.
+
+    Near π (a half turn, where the vector's sign is ambiguous) the axis is read from the symmetric
+    part of R; the result then has |φ| = π up to round-off."""
+    R = np.asarray(R, float)
+    cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    a = np.arccos(cos)
+    w = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    sin = np.sin(a)
+    small = a < SMALL
+    near_pi = np.pi - a < 1e-4
+    scale = np.where(small, 0.5 + a ** 2 / 12.0, a / (2.0 * np.where(small | near_pi, 1.0, sin)))
+    phi = scale[..., None] * w
+    if np.any(near_pi):
+        # the symmetric part of R is cos a I + (1 − cos a) n nᵀ: its column of largest diagonal gives n
+        S = 0.5 * (R + np.swapaxes(R, -1, -2)) - cos[..., None, None] * np.eye(3)
+        idx = np.argmax(np.diagonal(S, axis1=-2, axis2=-1), axis=-1)
+        n = np.take_along_axis(S, np.broadcast_to(idx[..., None, None], S.shape[:-1] + (1,)), axis=-1)[..., 0]
+        with np.errstate(invalid="ignore", divide="ignore"):  # rows away from π are not used
+            n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+        n = np.where(np.sum(n * w, axis=-1, keepdims=True) < 0, -n, n)  # the sign the skew part gives
+        phi = np.where(near_pi[..., None], a[..., None] * n, phi)
+    return phi
+
+
+def left_jacobian(phi) -> np.ndarray:
+    """J_l(φ) (..., 3, 3) = I + (1 − cos a)/a² [φ]ₓ + (a − sin a)/a³ [φ]ₓ²."""
+    phi = np.asarray(phi, float)
+    a = np.linalg.norm(phi, axis=-1)[..., None, None]
+    K = hat(phi)
+    small = a < SMALL
+    safe = np.where(small, 1.0, a)
+    B = np.where(small, 0.5 - a ** 2 / 24.0, (1.0 - np.cos(safe)) / safe ** 2)
+    C = np.where(small, 1.0 / 6.0 - a ** 2 / 120.0, (safe - np.sin(safe)) / safe ** 3)
+    return np.eye(3) + B * K + C * (K @ K)
+
+
+def left_jacobian_inverse(phi) -> np.ndarray:
+    """J_l(φ)⁻¹ (..., 3, 3) = I − ½[φ]ₓ + (1/a² − (1 + cos a)/(2 a sin a)) [φ]ₓ² (|φ| < π)."""
+    phi = np.asarray(phi, float)
+    a = np.linalg.norm(phi, axis=-1)[..., None, None]
+    K = hat(phi)
+    small = a < SMALL
+    safe = np.where(small, 1.0, a)
+    D = np.where(small, 1.0 / 12.0 + a ** 2 / 720.0, 1.0 / safe ** 2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe)))
+    return np.eye(3) - 0.5 * K + D * (K @ K)
