@@ -180,7 +180,8 @@ class Robot:
             raise ValueError(f"theta must have {self.n_joints} joint values ({', '.join(self.joint_names)}) per configuration, got shape {theta.shape}")
         return theta
 
-    def _single(self, theta: np.ndarray, jacobian: bool):
+    def _update(self, theta: np.ndarray, jacobian: bool):
+        """pinocchio's frames (and joint Jacobians) at one θ; returns (model, data)."""
         model, data, q = self.model, self.data, self._q_buffer
         q[self._q_index] = theta
         if jacobian:
@@ -188,6 +189,10 @@ class Robot:
             pin.updateFramePlacements(model, data)
         else:
             pin.framesForwardKinematics(model, data, q)
+        return model, data
+
+    def _single(self, theta: np.ndarray, jacobian: bool):
+        model, data = self._update(theta, jacobian)
         oMf = data.oMf
         x = np.concatenate([oMf[f].translation for f in self._frame_ids])
         if not jacobian:
@@ -250,13 +255,7 @@ class Robot:
         if theta.ndim == 2:
             x, J, R, Jw = batch.forward(self.tree, theta, jacobian=jacobian, orientation=True)
             return x, R, J, Jw
-        model, data, q = self.model, self.data, self._q_buffer
-        q[self._q_index] = theta
-        if jacobian:
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacements(model, data)
-        else:
-            pin.framesForwardKinematics(model, data, q)
+        model, data = self._update(theta, jacobian)
         x = np.concatenate([data.oMf[f].translation for f in self._frame_ids])
         R = np.array([data.oMf[f].rotation for f in self._frame_ids])
         if not jacobian:

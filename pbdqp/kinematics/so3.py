@@ -27,13 +27,17 @@ def hat(v) -> np.ndarray:
     return out
 
 
-def exp(phi) -> np.ndarray:
-    """Exp(φ) (..., 3, 3): the rotation by |φ| radians about φ/|φ| (Rodrigues)."""
+def _terms(phi):
+    """(angle a (..., 1, 1), [φ]ₓ, where a is below :data:`SMALL`, a safe divisor) of vectors φ."""
     phi = np.asarray(phi, float)
     a = np.linalg.norm(phi, axis=-1)[..., None, None]
-    K = hat(phi)
     small = a < SMALL
-    safe = np.where(small, 1.0, a)
+    return a, hat(phi), small, np.where(small, 1.0, a)
+
+
+def exp(phi) -> np.ndarray:
+    """Exp(φ) (..., 3, 3): the rotation by |φ| radians about φ/|φ| (Rodrigues)."""
+    a, K, small, safe = _terms(phi)
     A = np.where(small, 1.0 - a ** 2 / 6.0, np.sin(safe) / safe)
     B = np.where(small, 0.5 - a ** 2 / 24.0, (1.0 - np.cos(safe)) / safe ** 2)
     return np.eye(3) + A * K + B * (K @ K)
@@ -67,11 +71,7 @@ def log(R) -> np.ndarray:
 
 def left_jacobian(phi) -> np.ndarray:
     """J_l(φ) (..., 3, 3) = I + (1 − cos a)/a² [φ]ₓ + (a − sin a)/a³ [φ]ₓ²."""
-    phi = np.asarray(phi, float)
-    a = np.linalg.norm(phi, axis=-1)[..., None, None]
-    K = hat(phi)
-    small = a < SMALL
-    safe = np.where(small, 1.0, a)
+    a, K, small, safe = _terms(phi)
     B = np.where(small, 0.5 - a ** 2 / 24.0, (1.0 - np.cos(safe)) / safe ** 2)
     C = np.where(small, 1.0 / 6.0 - a ** 2 / 120.0, (safe - np.sin(safe)) / safe ** 3)
     return np.eye(3) + B * K + C * (K @ K)
@@ -79,10 +79,6 @@ def left_jacobian(phi) -> np.ndarray:
 
 def left_jacobian_inverse(phi) -> np.ndarray:
     """J_l(φ)⁻¹ (..., 3, 3) = I − ½[φ]ₓ + (1/a² − (1 + cos a)/(2 a sin a)) [φ]ₓ² (|φ| < π)."""
-    phi = np.asarray(phi, float)
-    a = np.linalg.norm(phi, axis=-1)[..., None, None]
-    K = hat(phi)
-    small = a < SMALL
-    safe = np.where(small, 1.0, a)
+    a, K, small, safe = _terms(phi)
     D = np.where(small, 1.0 / 12.0 + a ** 2 / 720.0, 1.0 / safe ** 2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe)))
     return np.eye(3) - 0.5 * K + D * (K @ K)
