@@ -148,8 +148,7 @@ def _numpy_rollout(skill, robot, tg, decision, weights, start, O, constraints, q
             u = _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, problem, qp_solver, n_constrained, index)
         theta[:, j] = th + u @ S.T
     X[:, T - 1] = batch_kinematics.forward(robot.tree, theta[:, T - 1])[0]
-    P = tg.n_frames
-    H = step_costs(tg, theta, X, (np.tile(X, P) if P > 1 else X) - O[:, None, :])
+    H = step_costs(tg, theta, X, tg.y(X, O[:, None, :]))
     return theta, X, H
 
 

@@ -141,6 +141,14 @@ def context(skill, n_hands: int, object_position, frames=None) -> Contexts:
     return contexts(skill, n_hands, positions, batch)
 
 
+def frame_velocity(object_velocity, ctx: Contexts, n_hands: int) -> np.ndarray:
+    """ȯ of the frames' origins (3 n_hands · P,), metres per step, for context 0 of ``ctx``: the
+    object's (3,) or (3 n_hands,) velocity (None: 0, as in the paper) for its block, 0 for the other
+    frames (they stay where they are)."""
+    odot = np.zeros(3 * n_hands) if object_velocity is None else object_vector(object_velocity, n_hands)
+    return np.concatenate([odot, np.zeros(ctx.origins.shape[1] - len(odot))])
+
+
 def frame_views(x, ctx: Contexts) -> np.ndarray:
     """The hands x (..., T, 3 n_hands) of context 0 of ``ctx`` (or of each of its B contexts, for x
     (B, T, 3 n_hands)) seen from every frame, stacked: (..., T, 3 n_hands · P), metres; x − o for

@@ -23,7 +23,7 @@ from ..qp.tasks import controller_tasks
 from ..util.checks import finite_array
 from ..learning.frames import OBJECT
 from . import kernels
-from .context import context, object_vector
+from .context import context, frame_velocity, object_vector
 from .metric import MAX_PRECISION, quadratic_cost, targets
 
 
@@ -57,6 +57,17 @@ def resolve_solver(solver: str, constraints) -> str:
     if solver == "analytic" and constraints:
         raise ValueError("the analytic solver handles no constraints; choose a QP solver ('active_set', 'daqp', ...) or 'auto'")
     return solver
+
+
+def compiled_rows(skill, robot, solver, constraints, n_u, tasks=None, engine="auto", slack=None, fallback=None,
+                  settings=None):
+    """The constraints as the compiled kernel's arrays (:func:`kernels.constraint_arrays`) when a
+    step can run compiled — the "analytic" or "active_set" solver, the tasks of eq. 13, engine
+    "auto", no slack, fallback or settings, numba importable, constraints that compile — else None."""
+    if tasks is None and solver in ("analytic", "active_set") and engine == "auto" and slack is None \
+            and fallback is None and not settings and kernels.available():
+        return kernels.constraint_arrays(constraints, robot, n_u, np.diff(skill.t))
+    return None
 
 
 class Controller:
@@ -102,11 +113,8 @@ class Controller:
         self.runner = Solver(self.solver, fallback=fallback, settings=settings)
         self.slack = slack
         self._unposed = targets(skill, max_precision)
-        self._rows = None
-        if tasks is None and self.solver in ("analytic", "active_set") and engine == "auto" and slack is None \
-                and fallback is None and not settings and kernels.available():
-            n_u = decision_space(self._unposed, space, damping).n_u
-            self._rows = kernels.constraint_arrays(self.constraints, robot, n_u, np.diff(skill.t))
+        self._rows = compiled_rows(skill, robot, self.solver, self.constraints, decision_space(self._unposed, space, damping).n_u,
+                                   tasks, engine, slack, fallback, settings)
         self.engine = "numba" if self._rows is not None else "python"
         self._poses = {}
         self._pose(self._unposed.rotations)
@@ -151,8 +159,7 @@ class Controller:
         """
         ctx = context(self.skill, self.robot.n_hands, object_position, frames)
         self._set_context(ctx)
-        odot = np.zeros(3 * self.robot.n_hands) if object_velocity is None else object_vector(object_velocity, self.robot.n_hands)
-        self.odot = np.concatenate([odot, np.zeros(len(self.origins) - len(odot))])  # the other frames stay
+        self.odot = frame_velocity(object_velocity, ctx, self.robot.n_hands)
         self.j = 0.0
         for values in self._log.values():
             values.clear()

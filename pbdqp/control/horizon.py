@@ -70,15 +70,11 @@ class _Horizon:
         """The decision vector of postures θ (T, n_joints) (θ_0 is fixed and left out)."""
         return self.coordinates(theta[1:]).ravel()
 
-    def y(self, x):
-        """y = E x − o of hand positions x (..., 3 n_hands): x stacked once per frame, less the origins."""
-        return np.concatenate([x] * self.tg.n_frames, axis=-1) - self.o
-
     def objective(self, z):
         """(total H over steps 1..T−1, damping term) with the exact kinematics."""
         th = np.vstack([self.theta0, self.theta(z)])
         x = self.robot.hands(th)
-        H = step_costs(self.tg, th, x, self.y(x))
+        H = step_costs(self.tg, th, x, self.tg.y(x, self.o))
         damp = 0.0
         if self.N is not None:
             d = np.diff(th, axis=0) @ self.N.T

@@ -66,15 +66,16 @@ class Targets:
         """Number of time steps."""
         return self.xi_hat["theta"].shape[0]
 
-    def latent(self, theta, x, o) -> dict:
-        """ξ = Aᵀ(v − v̄) of θ (..., n_joints), x (..., 3 n_hands) and y = x − o: name → (..., D).
+    def y(self, x, o) -> np.ndarray:
+        """y = E x − o (..., 3 n_hands · P) of hand positions x (..., 3 n_hands): x once per frame,
+        less o, the frames' origins for each hand (:class:`pbdqp.control.context.Contexts`; the
+        object's o for the paper's skill, y = x − o)."""
+        return (np.tile(x, self.n_frames) if self.n_frames > 1 else x) - o
 
-        o : (..., 3 n_hands · P), the frames' origins for each hand (:func:`frame_origins`; the
-        object's o for the paper's skill); y stacks x − o_f over the P frames."""
-        P = self.n_frames
-        y = (np.tile(x, P) if P > 1 else x) - o
+    def latent(self, theta, x, o) -> dict:
+        """ξ = Aᵀ(v − v̄) of θ (..., n_joints), x (..., 3 n_hands) and y = :meth:`y` (x, o): name → (..., D)."""
         return {"theta": (theta - self.mean["theta"]) @ self.A["theta"], "x": (x - self.mean["x"]) @ self.A["x"],
-                "y": (y - self.mean["y"]) @ self.A["y"]}
+                "y": (self.y(x, o) - self.mean["y"]) @ self.A["y"]}
 
     def posed(self, rotations) -> "Targets":
         """These targets with every frame's block of the y basis and mean turned by that frame's

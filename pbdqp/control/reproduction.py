@@ -11,8 +11,8 @@ from ..errors import InfeasibleStepError, NotPositiveDefiniteError
 from ..qp.lagrange import step_weights
 from ..qp.space import decision_space
 from . import kernels
-from .context import context, frame_views, object_vector
-from .controller import Controller, resolve_solver, start_posture
+from .context import context, frame_velocity, frame_views
+from .controller import Controller, compiled_rows, resolve_solver, start_posture
 from .metric import MAX_PRECISION, imitation_cost, targets
 
 
@@ -122,22 +122,16 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
     decision = decision_space(tg, space, damping)
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
-    odot = np.zeros_like(o) if object_velocity is None else object_vector(object_velocity, robot.n_hands)
-    odot_frames = np.concatenate([odot, np.zeros(len(origins) - len(odot))])  # the other frames stay
-    fast = tasks is None  # the tasks of eq. 13: the hoisted normal equations of StepWeights
-    weights = step_weights(tg, decision) if fast else None
     T = skill.T
     proba = skill.hands()
-    compiled_rows = None
-    if fast and solver in ("analytic", "active_set") and engine == "auto" and slack is None \
-            and fallback is None and not settings and kernels.available():
-        compiled_rows = kernels.constraint_arrays(constraints, robot, decision.n_u, np.diff(skill.t))
-    if compiled_rows is not None:
+    rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings)
+    if rows is not None:
+        weights = step_weights(tg, decision)  # the tasks of eq. 13: the hoisted normal equations of StepWeights
         names = ", ".join(c.name for c in constraints) or "no constraints"
         try:
             theta, X, H, n_active, iters = (a[0] for a in kernels.rollout_contexts(
                 tg, weights, robot.tree, start_posture(skill, robot, theta0, space, constraints), origins[None],
-                constraints=compiled_rows, Odot=odot_frames[None]))
+                constraints=rows, Odot=frame_velocity(object_velocity, ctx, robot.n_hands)[None]))
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
         stats = {"iterations": iters, "solve_time": np.zeros(T - 1), "n_active": n_active,
@@ -148,7 +142,7 @@ def reproduce(skill, robot, object_position, solver: str = "auto", space: str = 
                             damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
                             engine=engine)
     theta = np.empty((T, robot.n_joints))
-    theta[0] = controller.reset(object_position, theta0=theta0, object_velocity=odot, frames=frames)
+    theta[0] = controller.reset(object_position, theta0=theta0, object_velocity=object_velocity, frames=frames)
     for j in range(1, T):
         theta[j] = controller.step(theta[j - 1])
     X = robot.hands(theta)
