@@ -103,9 +103,8 @@ def _contexts(task, args) -> list:
     """(position, frames) of the run: the one given on the command line (--object, --yaw, --frame)
     or the scene's test contexts with the demonstrated centre first."""
     from .learning.frames import yaw_transform
-    from .scenes.folders import evaluation_contexts, scene_frames, task_parameterized
+    from .scenes.folders import evaluation_contexts, nominal_frames, task_parameterized
 
-    declared = scene_frames(task.scene)
     given = _frame_args(task, args)
     if args.object is None:
         if args.yaw is not None or given:
@@ -113,14 +112,13 @@ def _contexts(task, args) -> list:
         contexts = evaluation_contexts(task.scene)
         centre = np.array(task.scene["object"]["position"], float)
         if not any(np.allclose(p, centre) for p, _ in contexts):
-            nominal = {"object": yaw_transform(centre), **{n: yaw_transform(f["position"]) for n, f in declared.items()}}
-            contexts.insert(0, (centre, nominal if task_parameterized(task.scene) else {}))
+            contexts.insert(0, (centre, nominal_frames(task.scene, centre) if task_parameterized(task.scene) else {}))
         return contexts
     p = np.array(args.object, float)
     if not task_parameterized(task.scene):
         return [(p, {})]
     frames = {"object": yaw_transform(p, args.yaw or 0.0)}
-    frames.update({n: given.get(n, yaw_transform(f["position"])) for n, f in declared.items()})
+    frames.update({n: given.get(n, pose) for n, pose in nominal_frames(task.scene).items()})
     return [(p, frames)]
 
 
@@ -258,17 +256,14 @@ def cmd_view(args):
 
     from . import learn
     from . import reproduce
-    from .learning.frames import yaw_transform
-    from .scenes.folders import grasp_points, scene_frames, task_parameterized
+    from .scenes.folders import grasp_points, nominal_frames, task_parameterized
     from .viz.playback import Playback
 
     task = _load_task(args.task, args.tasks)
     robot = _robot(task, args)
     skill = learn(task.demos)
     centre = task.scene["object"]["position"]
-    frames = None  # the scene's nominal poses of its task frames
-    if task_parameterized(task.scene):
-        frames = {"object": yaw_transform(centre), **{n: yaw_transform(f["position"]) for n, f in scene_frames(task.scene).items()}}
+    frames = nominal_frames(task.scene, centre) if task_parameterized(task.scene) else None  # at their scene poses
     rep = reproduce(skill, robot, grasp_points(task.scene, centre, robot), space=args.space, frames=frames)
     # a terminated `pbdqp view` still closes the meshcat server (it runs in a session of its own)
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))

@@ -128,6 +128,15 @@ def scene_frames(scene: dict) -> dict:
     return out
 
 
+def nominal_frames(scene: dict, object_position=None) -> dict:
+    """The scene's declared frames at their scene poses, name → (4, 4) (no turn): the default of
+    every frame a caller does not give; with ``object_position`` (3,), also the object's frame there,
+    unturned."""
+    poses = {} if object_position is None else {"object": yaw_transform(object_position)}
+    poses.update({name: yaw_transform(f["position"]) for name, f in scene_frames(scene).items()})
+    return poses
+
+
 def frame_pose(values) -> np.ndarray:
     """The pose (4, 4) of [x, y, z] or [x, y, z, yaw] (metres, radians)."""
     v = np.asarray(values, float)
@@ -145,7 +154,7 @@ def evaluation_contexts(scene: dict) -> list[tuple[np.ndarray, dict]]:
     positions = [np.asarray(p, float) for p in test.get("positions", [])]
     yaws = test.get("yaws", [0.0] * len(positions))
     given = test.get("frames", {})
-    declared = scene_frames(scene)
+    declared = nominal_frames(scene)
     for name, values in [("yaws", yaws)] + [(f"frames.{k}", v) for k, v in given.items()]:
         if len(values) != len(positions):
             raise ValueError(f"scene {scene.get('name')!r}: [test] {name} has {len(values)} entries for {len(positions)} positions")
@@ -158,8 +167,8 @@ def evaluation_contexts(scene: dict) -> list[tuple[np.ndarray, dict]]:
             out.append((p, {}))
             continue
         frames = {"object": yaw_transform(p, float(yaws[k]))}
-        for name, frame in declared.items():
-            frames[name] = frame_pose(given[name][k]) if name in given else yaw_transform(frame["position"])
+        for name, pose in declared.items():
+            frames[name] = frame_pose(given[name][k]) if name in given else pose
         out.append((p, frames))
     return out
 

@@ -10,7 +10,7 @@ import numpy as np
 from ..control.batch import reproduce_batch
 from ..util.npzio import save_npz
 from ..learning.frames import yaw_transform
-from .folders import grasp_points, scene_frames
+from .folders import grasp_points, nominal_frames
 
 
 @dataclass
@@ -89,7 +89,7 @@ def cost_map(skill, robot, scene: dict, n: int = 40, progress: bool = True, yaw:
     xs, ys, positions = grid(scene, n)
     objects = np.array([grasp_points(scene, p, robot, yaw=yaw) for p in positions])
     if skill.frames is not None:
-        poses = {name: yaw_transform(f["position"]) for name, f in scene_frames(scene).items()}
+        poses = nominal_frames(scene)
         poses.update(frames or {})
         batch_frames = {"object": np.stack([yaw_transform(p, yaw) for p in positions])}
         batch_frames.update({name: np.tile(np.asarray(T, float), (len(positions), 1, 1)) for name, T in poses.items()})

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..learning.demos import DemoSet
 from ..learning.frames import OBJECT, yaw_of, yaw_transform
-from .folders import grasp_points, load, scene_frames, task_parameterized
+from .folders import grasp_points, load, nominal_frames, scene_frames, task_parameterized
 
 RATE = 1000.0  # Hz
 ENCODER_NOISE = 1e-4  # rad, standard deviation
@@ -134,7 +134,7 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
     hands = robot.hand_names
     o = grasp_points(scene, centre, robot, yaw=object_yaw)
     R_object = yaw_transform(centre, object_yaw)[:3, :3]
-    poses = {name: yaw_transform(f["position"]) for name, f in scene_frames(scene).items()}
+    poses = nominal_frames(scene)
     poses.update(frames or {})
     teacher = scene.get("teacher", {})
     duration = float(scene.get("duration", 4.0)) * (1 + rng.uniform(-1, 1) * teacher.get("duration_spread", 0.15))
