@@ -37,7 +37,7 @@ from tqdm.auto import tqdm
 from ..kinematics.packages import resolve
 from ..scenes.evaluate import GRASP_TOLERANCE, closed_interval, goal_point
 from ..learning.frames import check_transforms, yaw_of, yaw_transform
-from ..scenes.folders import grasp_points, scene_frames
+from ..scenes.folders import grasp_points, nominal_frames
 
 try:
     import mujoco
@@ -165,7 +165,7 @@ class MujocoScene:
         if centre.shape != (3,) or not np.isfinite(centre).all():
             raise ValueError(f"object_position must be 3 finite values (metres), got {object_position!r}")
         self.o = grasp_points(scene, centre, robot, yaw=yaw)
-        self.frames = {name: yaw_transform(f["position"]) for name, f in scene_frames(scene).items()}
+        self.frames = nominal_frames(scene)
         unknown = sorted(set(frames or {}) - set(self.frames))
         if unknown:
             raise ValueError(f"unknown frames {unknown}: the scene's frames are {sorted(self.frames)}")
@@ -182,21 +182,23 @@ class MujocoScene:
         if missing:
             raise ValueError(f"hand frames {missing} are not links of {robot.urdf_path.name}: MuJoCo has no body for them")
         self.joint_names = [j.name for j in spec.joints]
-        for j in spec.joints:
-            j.armature = float(armature)
-            act = spec.add_actuator(name=f"servo_{j.name}", target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-            act.set_to_position(kp=1.0, kv=0.0)  # gains set below, from the inertia
-            effort = float(robot.model.effortLimit[robot.model.joints[robot.model.getJointId(j.name)].idx_v])
-            if np.isfinite(effort) and effort > 0:  # the URDF's effort limit bounds the actuator's torque
-                act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-                act.forcerange = [-effort, effort]
-        for j in spec.joints:  # the servos' damping on the velocity error (the commanded velocity fed forward)
-            act = spec.add_actuator(name=f"damper_{j.name}", target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-            act.set_to_velocity(kv=1.0)
-            effort = float(robot.model.effortLimit[robot.model.joints[robot.model.getJointId(j.name)].idx_v])
-            if np.isfinite(effort) and effort > 0:
-                act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-                act.forcerange = [-effort, effort]
+        pin_joints = [robot.model.joints[robot.model.getJointId(name)] for name in self.joint_names]
+        # where each MuJoCo joint's value sits in pinocchio's q, and whether it is a (cos, sin) pair
+        self._pin_q = [(jm.idx_q, jm.nq) for jm in pin_joints]
+        efforts = [float(robot.model.effortLimit[jm.idx_v]) for jm in pin_joints]
+        # one position actuator per joint (the gains are set below, from the inertia), then one velocity
+        # actuator per joint (the servo's damping on the velocity error: the commanded velocity fed forward)
+        for kind in ("servo", "damper"):
+            for j, effort in zip(spec.joints, efforts):
+                act = spec.add_actuator(name=f"{kind}_{j.name}", target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+                if kind == "servo":
+                    j.armature = float(armature)
+                    act.set_to_position(kp=1.0, kv=0.0)
+                else:
+                    act.set_to_velocity(kv=1.0)
+                if np.isfinite(effort) and effort > 0:  # the URDF's effort limit bounds the actuator's torque
+                    act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                    act.forcerange = [-effort, effort]
         table = spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.3, 0.01],
                                         pos=[centre[0], centre[1], centre[2] - size[2] / 2 - 0.01])
         table.rgba = [0.6, 0.45, 0.3, 1]
@@ -247,11 +249,7 @@ class MujocoScene:
         """MuJoCo's joint angles (one per movable URDF joint) for the robot's θ: the joints outside
         the robot's set at their fixed values."""
         q = self.robot.configuration(theta)
-        out = np.empty(len(self.joint_names))
-        for i, name in enumerate(self.joint_names):
-            jm = self.robot.model.joints[self.robot.model.getJointId(name)]
-            out[i] = q[jm.idx_q] if jm.nq == 1 else np.arctan2(q[jm.idx_q + 1], q[jm.idx_q])
-        return out
+        return np.array([q[i] if nq == 1 else np.arctan2(q[i + 1], q[i]) for i, nq in self._pin_q])
 
     def set_posture(self, theta) -> None:
         """Put the robot at θ at rest (velocities zero), the actuators holding it, the object at its
