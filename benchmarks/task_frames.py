@@ -27,7 +27,7 @@ import numpy as np
 from _common import machine, table
 from pbdqp import learn, reproduce
 from pbdqp.learning.mixture import GMM, select_by_bic
-from pbdqp.learning.model import TrajectoryModel
+from pbdqp.learning.model import Skill, TrajectoryModel
 from pbdqp.qp import JointLimits
 from pbdqp.scenes import grasp_points, load
 from pbdqp.scenes.folders import draw_contexts
@@ -37,8 +37,8 @@ N = 30
 
 
 def shared_mixture(skill):
-    """The skill with its frames' models replaced by the marginals of one mixture fitted on all
-    frames' latent views at once (components shared by the frames)."""
+    """A new skill: ``skill`` with its frames' models replaced by the marginals of one mixture fitted
+    on all frames' latent views at once (components shared by the frames)."""
     demos, t = skill.demos, skill.t
     names = skill.frame_models
     models = [skill.models[n] for n in names]
@@ -47,15 +47,14 @@ def shared_mixture(skill):
     data = np.column_stack([np.tile(t, demos.n)] + [z.reshape(-1, z.shape[2]) for z in xi])
     gmm, scores = select_by_bic(GMM.fit, data, max_components=skill.settings["max_components"],
                                 seed=skill.settings["seed"], reg=skill.settings["reg"] * data.var(axis=0))
-    start = 1
+    shared, start = dict(skill.models), 1
     for name, m, z in zip(names, models, xi):
         idx = np.r_[0, start:start + z.shape[2]]
         start += z.shape[2]
         marginal = GMM(gmm.priors, gmm.means[:, idx], gmm.covariances[:, idx][:, :, idx])
-        skill.models[name] = TrajectoryModel(m.pca, marginal, scores, (m.n, m.T, m.d), m.t_range)
-    skill.__dict__.pop("_targets", None)
-    skill._references.clear()
-    return skill, gmm.n_components
+        shared[name] = TrajectoryModel(m.pca, marginal, scores, (m.n, m.T, m.d), m.t_range)
+    return Skill(t, shared, skill.h, skill.h_bic_scores, skill.h_constant, demos, skill.settings, robot=skill.robot,
+                 frames=skill.frames, object_offsets=skill.object_offsets), gmm.n_components
 
 
 def main():
@@ -69,7 +68,7 @@ def main():
         t0 = time.perf_counter()
         paper = learn(task.demos.replace(frames={}))
         t_paper = time.perf_counter() - t0
-        shared, K = shared_mixture(learn(task.demos))
+        shared, K = shared_mixture(tp)
         timing.append((name, task.demos.n, t_paper, t_tp, K))
         poses = draw_contexts(task.scene, np.random.default_rng(2026), N, yaw=(0.15, 0.3))
         for label, skill in (("paper (y = x − o)", paper), ("per-frame GMMs (pbdqp)", tp), (f"shared mixture (K = {K})", shared)):
