@@ -145,9 +145,10 @@ if compiled.available():
         index j − j0 of the outputs (x and H at j1 only when ``end_state``); the object O[b] moves by
         Odot[b] per step. The step: kinematics, H of eq. 12, the normal equations, the analytic
         solve or the QP, the integration θ + S u."""
-        parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors = tree
+        parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, reference, length = tree
         lo, hi, vel, dts, C, dh, Gf, hf = cons
-        n, nh3, ny, nj = theta0.shape[0], 3 * hand_joint.shape[0], O.shape[1], parent.shape[0]
+        n, nj = theta0.shape[0], parent.shape[0]
+        nh3, ny = 3 * hand_joint.shape[0] + 3 * held.shape[0], O.shape[1]  # n_x: positions, then orientations
         Dt, Dx, Dy, nu = A_th.shape[1], A_x.shape[1], A_y.shape[1], S.shape[1]
         m = 0
         for i in range(n):
@@ -178,7 +179,7 @@ if compiled.available():
             if j == j1 and not end_state:
                 break
             hand_kinematics(th, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
-                            ancestors, R, p, x, J, M, Rj)
+                            ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
             X[b, jo] = x
             for i in range(ny):  # y = E x − O: the hands seen from each frame's origin (one frame: x − o)
                 y[i] = x[i % nh3] - O[b, i]
@@ -299,7 +300,7 @@ def constraint_arrays(constraints, robot, n_u: int, dt):
     (inf: none), dt (T − 1,) seconds, hand rows C (m_h, 3 n_hands) and d (m_h,), fixed rows Gf (m_f, n_u)
     and hf (m_f,); several constraints of one kind are intersected or stacked.
     """
-    n, nh3 = robot.n_joints, 3 * robot.n_hands
+    n, nh3 = robot.n_joints, robot.n_x
     lo, hi, vel = np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf)
     C, d, Gf, hf = [np.zeros((0, nh3))], [np.zeros(0)], [np.zeros((0, n_u))], [np.zeros(0)]
     for c in constraints:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import so3
 from .tree import KinematicTree
 
 
@@ -43,7 +44,7 @@ def _chain(tree: KinematicTree, theta: np.ndarray):
 
 
 def forward(tree: KinematicTree, theta: np.ndarray, jacobian: bool = False, orientation: bool = False):
-    """Hand positions and, if asked, translational Jacobians for a batch of configurations.
+    """Hand coordinates x and, if asked, their Jacobians for a batch of configurations.
 
     Parameters
     ----------
@@ -54,8 +55,9 @@ def forward(tree: KinematicTree, theta: np.ndarray, jacobian: bool = False, orie
 
     Returns
     -------
-    x : (N, 3 n_hands) metres, hands stacked in order
-    J : (N, 3 n_hands, n_joints) metres per radian (LOCAL_WORLD_ALIGNED linear rows), or None
+    x : (N, n_x) the hand positions, metres, hands stacked in order, then the orientation
+        coordinates of the hands held in orientation (:func:`pbdqp.kinematics.so3.coordinates`)
+    J : (N, n_x, n_joints) ∂x/∂θ (LOCAL_WORLD_ALIGNED linear rows, then the orientation rows), or None
     with ``orientation`` also R : (N, n_hands, 3, 3), the hand frames' rotations (world ← hand),
     and Jw : (N, 3 n_hands, n_joints), the angular rows ω = Jw θ̇ in world axes (None without
     ``jacobian``)
@@ -68,16 +70,17 @@ def forward(tree: KinematicTree, theta: np.ndarray, jacobian: bool = False, orie
     """
     N = theta.shape[0]
     cols_of, p_of = _chain(tree, theta)
-    nh = tree.n_hands
-    x = np.empty((N, 3 * nh))
-    J = np.zeros((N, 3 * nh, tree.n_joints)) if jacobian else None
-    Jw = np.zeros((N, 3 * nh, tree.n_joints)) if jacobian and orientation else None
-    R = np.empty((N, nh, 3, 3)) if orientation else None
+    nh, held = tree.n_hands, tree.orientation_hands
+    rotations = orientation or len(held) > 0
+    x = np.empty((N, tree.n_x))
+    J = np.zeros((N, tree.n_x, tree.n_joints)) if jacobian else None
+    Jw = np.zeros((N, 3 * nh, tree.n_joints)) if jacobian and rotations else None
+    R = np.empty((N, nh, 3, 3)) if rotations else None
     for h in range(nh):
         j, offset = tree.hand_joint[h], tree.hand_offset[h]
         ph = p_of[j] + sum(cols_of[j][i] * offset[i] for i in range(3) if offset[i] != 0.0)
         x[:, 3 * h: 3 * h + 3] = ph
-        if orientation:
+        if rotations:
             Rj = np.stack(cols_of[j], axis=-1)  # (N, 3, 3), columns = the joint frame's axes
             R[:, h] = Rj @ tree.hand_rotation[h]
         if not jacobian:
@@ -93,6 +96,11 @@ def forward(tree: KinematicTree, theta: np.ndarray, jacobian: bool = False, orie
                     Jw[:, 3 * h: 3 * h + 3, col] += a
             else:
                 J[:, 3 * h: 3 * h + 3, col] += a
+    if len(held):
+        Jw_held = None if Jw is None else Jw.reshape(N, nh, 3, -1)[:, held]
+        x[:, 3 * nh:], J_phi = so3.coordinates(R[:, held], tree.orientation_reference, tree.orientation_length, Jw_held)
+        if jacobian:
+            J[:, 3 * nh:] = J_phi
     if orientation:
         return x, J, R, Jw
     return x, J

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .so3 import SMALL
+
 try:
     import numba
     from numba import njit
@@ -19,12 +21,56 @@ def available() -> bool:
 
 if numba is not None:
 
+    @njit(cache=True)
+    def log(M):
+        """Log(M) of one rotation matrix M (3, 3) as three floats (the branches of
+        :func:`pbdqp.kinematics.so3.log`, tested equal to it)."""
+        cos = min(max((M[0, 0] + M[1, 1] + M[2, 2] - 1.0) / 2.0, -1.0), 1.0)
+        a = np.arccos(cos)
+        w0, w1, w2 = M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]
+        if a < SMALL:
+            scale = 0.5 + a * a / 12.0
+            return scale * w0, scale * w1, scale * w2
+        if np.pi - a < 1e-4:  # a half turn: the axis from the symmetric part, its sign from the skew part
+            best, idx = -1.0, 0
+            for i in range(3):
+                if M[i, i] - cos > best:
+                    best, idx = M[i, i] - cos, i
+            n0 = 0.5 * (M[0, idx] + M[idx, 0]) - (cos if idx == 0 else 0.0)
+            n1 = 0.5 * (M[1, idx] + M[idx, 1]) - (cos if idx == 1 else 0.0)
+            n2 = 0.5 * (M[2, idx] + M[idx, 2]) - (cos if idx == 2 else 0.0)
+            norm = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+            sign = -1.0 if n0 * w0 + n1 * w1 + n2 * w2 < 0 else 1.0
+            return sign * a * n0 / norm, sign * a * n1 / norm, sign * a * n2 / norm
+        scale = a / (2.0 * np.sin(a))
+        return scale * w0, scale * w1, scale * w2
+
+    @njit(cache=True)
+    def left_jacobian_inverse(p0, p1, p2, out):
+        """J_l(φ)⁻¹ (3, 3) of φ = (p0, p1, p2) into ``out``: (1 − D a²) I − ½[φ]ₓ + D φφᵀ (the formula of
+        :func:`pbdqp.kinematics.so3.left_jacobian_inverse` with [φ]ₓ² = φφᵀ − a² I)."""
+        a2 = p0 * p0 + p1 * p1 + p2 * p2
+        a = np.sqrt(a2)
+        D = 1.0 / 12.0 + a2 / 720.0 if a < SMALL else 1.0 / a2 - (1.0 + np.cos(a)) / (2.0 * a * np.sin(a))
+        phi = (p0, p1, p2)
+        for i in range(3):
+            for j in range(3):
+                out[i, j] = D * phi[i] * phi[j] + (1.0 - D * a2 if i == j else 0.0)
+        out[0, 1] += 0.5 * p2
+        out[1, 0] -= 0.5 * p2
+        out[0, 2] -= 0.5 * p1
+        out[2, 0] += 0.5 * p1
+        out[1, 2] += 0.5 * p0
+        out[2, 1] -= 0.5 * p0
+
     @njit(cache=True, fastmath=False)
     def hand_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
-                    ancestors, R, p, x, J, M, Rj):
-        """Hand positions x (3 n_hands,) and Jacobian J (3 n_hands, n_joints) of one θ, written into the
-        work arrays R (n_tree, 3, 3), p (n_tree, 3), x, J, M (3, 3), Rj (3, 3); the tree as
-        :meth:`KinematicTree.arrays` gives it. General axes (Rodrigues), any sign; prismatic joints."""
+                        ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj):
+        """Hand coordinates x (n_x,) and Jacobian J (n_x, n_joints) of one θ, written into the work
+        arrays R (n_tree, 3, 3), p (n_tree, 3), x, J, M (3, 3), Rj (3, 3); the tree as
+        :meth:`KinematicTree.arrays` gives it. General axes (Rodrigues), any sign; prismatic joints;
+        the orientation rows of the hands ``held`` in orientation after the positions
+        (:func:`pbdqp.kinematics.so3.coordinates`)."""
         nj = parent.shape[0]
         for k in range(nj):
             q = theta[column[k]] if column[k] >= 0 else fixed[k]
@@ -101,3 +147,28 @@ if numba is not None:
                     J[3 * h, col] = w0
                     J[3 * h + 1, col] = w1
                     J[3 * h + 2, col] = w2
+        for i in range(held.shape[0]):  # x_φ = L Log(R_refᵀ R_h), ẋ_φ = L J_l(φ)⁻¹ R_refᵀ ω
+            h = held[i]
+            j = hand_joint[h]
+            for a in range(3):
+                for b in range(3):
+                    Rj[a, b] = R[j, a, 0] * hand_rotation[h, 0, b] + R[j, a, 1] * hand_rotation[h, 1, b] + R[j, a, 2] * hand_rotation[h, 2, b]
+            for a in range(3):
+                for b in range(3):
+                    M[a, b] = reference[i, 0, a] * Rj[0, b] + reference[i, 1, a] * Rj[1, b] + reference[i, 2, a] * Rj[2, b]
+            p0, p1, p2 = log(M)
+            row = 3 * nh + 3 * i
+            x[row], x[row + 1], x[row + 2] = length[0] * p0, length[0] * p1, length[0] * p2
+            left_jacobian_inverse(p0, p1, p2, M)
+            for c in range(ancestors.shape[1]):
+                k = ancestors[h, c]
+                if k < 0 or column[k] < 0 or not revolute[k]:
+                    continue
+                w0 = R[k, 0, 0] * axis[k, 0] + R[k, 0, 1] * axis[k, 1] + R[k, 0, 2] * axis[k, 2]
+                w1 = R[k, 1, 0] * axis[k, 0] + R[k, 1, 1] * axis[k, 1] + R[k, 1, 2] * axis[k, 2]
+                w2 = R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2]
+                v0 = reference[i, 0, 0] * w0 + reference[i, 1, 0] * w1 + reference[i, 2, 0] * w2
+                v1 = reference[i, 0, 1] * w0 + reference[i, 1, 1] * w1 + reference[i, 2, 1] * w2
+                v2 = reference[i, 0, 2] * w0 + reference[i, 1, 2] * w1 + reference[i, 2, 2] * w2
+                for a in range(3):
+                    J[row + a, column[k]] = length[0] * (M[a, 0] * v0 + M[a, 1] * v1 + M[a, 2] * v2)

@@ -25,6 +25,11 @@ from . import batch
 from .packages import resolve
 from .tree import KinematicTree
 from ..util.resources import robot_path
+from . import so3
+
+#: Default L (metres per radian) of the orientation coordinates x_φ = L Log(R_refᵀ R): a hand's
+#: size, so that 1° (17 mrad) weighs like 1.7 mm and 5° like 8.7 mm beside the 1 cm of a grasp.
+ORIENTATION_LENGTH = 0.1
 
 
 def _urdf_movable_joints(path: Path) -> list[str]:
@@ -52,10 +57,13 @@ class Robot:
     rest : (n_joints,) the posture demonstrations start from by default: given to :meth:`from_urdf`
         (or a scene's ``[robot] rest``), else the zero posture clipped into the limits
     package_dirs : list of Path, the folders ``package://`` URIs of this robot resolve against
+    orientation : list of str, the hands held in orientation too (in the order of the hands)
+    orientation_length : float, metres per radian of their orientation coordinates
+    n_x : int, the length of the hand coordinates x (3 per hand, 3 more per hand held in orientation)
     """
 
     def __init__(self, model: pin.Model, urdf_path: Path, joints: list[str], hands: list[str], rest=None,
-                 package_dirs=()):
+                 package_dirs=(), orientation=(), orientation_length: float = ORIENTATION_LENGTH):
         self.model = model
         self.data = model.createData()
         self.urdf_path = Path(urdf_path)
@@ -82,11 +90,26 @@ class Robot:
                 raise ValueError(f"rest puts joints {outside} outside their limits")
             self.rest = rest
         self._identity = self._reach = None
-        self.tree = KinematicTree.from_pinocchio(model, self._q_index, self._frame_ids, self._q_full)
+        orientation = [orientation] if isinstance(orientation, str) else list(orientation or ())
+        unknown = [h for h in orientation if h not in self.hand_names]
+        if unknown or len(set(orientation)) != len(orientation):
+            raise ValueError(f"orientation must name hands of {self.hand_names}, each once; got {orientation}")
+        length = float(orientation_length)
+        if not np.isfinite(length) or length <= 0:
+            raise ValueError(f"orientation_length must be a positive number of metres per radian, got {orientation_length!r}")
+        self.orientation = [h for h in self.hand_names if h in orientation]  # in the order of the hands
+        self.orientation_length = length
+        held = [self.hand_names.index(h) for h in self.orientation]
+        self._q_buffer[self._q_index] = self.rest
+        pin.framesForwardKinematics(model, self.data, self._q_buffer)
+        reference = np.array([self.data.oMf[self._frame_ids[h]].rotation for h in held]).reshape(-1, 3, 3)
+        self.tree = KinematicTree.from_pinocchio(model, self._q_index, self._frame_ids, self._q_full, held, reference, length)
+        self.n_x = self.tree.n_x
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def from_urdf(cls, path, joints=None, hands=("r_hand", "l_hand"), rest=None, package_dirs=None) -> "Robot":
+    def from_urdf(cls, path, joints=None, hands=("r_hand", "l_hand"), rest=None, package_dirs=None, orientation=(),
+                  orientation_length: float = None) -> "Robot":
         """Load a fixed-base robot from a URDF file.
 
         Parameters
@@ -103,6 +126,13 @@ class Robot:
         package_dirs : sequence of str or Path, optional
             Folders that hold package folders, searched first for ``package://`` URIs (the URDF's
             own and its meshes'), before ROS_PACKAGE_PATH and an installed example-robot-data.
+        orientation : sequence of str, optional
+            Hands (of ``hands``) held in orientation as well as in position. Their x gains three
+            coordinates, x_φ = L Log(R_refᵀ R) (:func:`pbdqp.kinematics.so3.coordinates`), after
+            all the positions; the reference R_ref is the hand's orientation at ``rest``. Default:
+            none (the paper: positions only).
+        orientation_length : float, metres per radian (default :data:`ORIENTATION_LENGTH`)
+            L of the orientation coordinates: a turn of 1 rad counts like a displacement of L.
 
         Raises
         ------
@@ -138,7 +168,8 @@ class Robot:
         for h in hands:
             if h not in frames:
                 raise ValueError(f"unknown hand frame {h!r}; the URDF has frames {frames[1:]}")
-        return cls(model, path, joints, hands, rest=rest, package_dirs=package_dirs)
+        return cls(model, path, joints, hands, rest=rest, package_dirs=package_dirs, orientation=orientation,
+                   orientation_length=ORIENTATION_LENGTH if orientation_length is None else orientation_length)
 
     @classmethod
     def hoap2(cls) -> "Robot":
@@ -159,7 +190,12 @@ class Robot:
                 name = ""
             self._identity = {"name": name, "urdf_sha256": hashlib.sha256(data).hexdigest(),
                               "joints": list(self.joint_names), "hands": list(self.hand_names)}
-        return {key: (list(v) if isinstance(v, list) else v) for key, v in self._identity.items()}
+            if self.orientation:  # absent for position-only robots: their records are the paper's
+                self._identity["orientation"] = {
+                    "hands": list(self.orientation), "length": self.orientation_length,
+                    "reference": [so3.log(R).tolist() for R in self.tree.orientation_reference]}
+        return {key: (dict(v) if isinstance(v, dict) else list(v) if isinstance(v, list) else v)
+                for key, v in self._identity.items()}
 
     def differences(self, record) -> list[str]:
         """How this robot differs from a recorded :meth:`identity` (empty when it is the same)."""
@@ -168,6 +204,16 @@ class Robot:
         for key, what in (("joints", "joints"), ("hands", "hand frames")):
             if list(record.get(key, mine[key])) != mine[key]:
                 out.append(f"{what} {list(record[key])} (recorded) vs {mine[key]} (this robot)")
+        theirs, ours = record.get("orientation"), mine.get("orientation")
+        if (theirs or {}).get("hands", []) != (ours or {}).get("hands", []):
+            out.append(f"hands held in orientation {(theirs or {}).get('hands', [])} (recorded) vs "
+                       f"{(ours or {}).get('hands', [])} (this robot)")
+        elif theirs and ours:
+            if abs(float(theirs["length"]) - ours["length"]) > 1e-12:
+                out.append(f"orientation length {theirs['length']} m/rad (recorded) vs {ours['length']} (this robot)")
+            turn = np.degrees(so3.angle(so3.exp(np.array(theirs["reference"], float)), self.tree.orientation_reference)).max()
+            if turn > 1e-6:
+                out.append(f"reference orientations (the hands at rest) {turn:.3g}° apart: the rest postures differ")
         if record.get("urdf_sha256", mine["urdf_sha256"]) != mine["urdf_sha256"]:
             out.append(f"URDF {record.get('name') or '?'} sha256 {record['urdf_sha256'][:12]}… (recorded) vs "
                        f"{mine['name'] or '?'} {mine['urdf_sha256'][:12]}… ({self.urdf_path.name})")
@@ -193,15 +239,21 @@ class Robot:
 
     def _single(self, theta: np.ndarray, jacobian: bool):
         model, data = self._update(theta, jacobian)
-        oMf = data.oMf
+        oMf, held = data.oMf, self.tree.orientation_hands
         x = np.concatenate([oMf[f].translation for f in self._frame_ids])
-        if not jacobian:
-            return x, None
-        J = np.concatenate([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3] for f in self._frame_ids])
-        return x, J[:, self._q_index]
+        J6 = [pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:, self._q_index] for f in self._frame_ids] if jacobian else None
+        J = np.concatenate([j[:3] for j in J6]) if jacobian else None
+        if len(held):
+            R = np.array([oMf[self._frame_ids[h]].rotation for h in held])
+            Jw = np.array([J6[h][3:] for h in held]) if jacobian else None
+            x_phi, J_phi = so3.coordinates(R, self.tree.orientation_reference, self.orientation_length, Jw)
+            x = np.concatenate([x, x_phi])
+            J = np.concatenate([J, J_phi]) if jacobian else None
+        return x, J
 
     def hands(self, theta) -> np.ndarray:
-        """Hand positions by forward kinematics.
+        """The hand coordinates x by forward kinematics: the hand positions, then the orientation
+        coordinates of the hands held in orientation (none unless ``orientation`` was given).
 
         Parameters
         ----------
@@ -209,7 +261,8 @@ class Robot:
 
         Returns
         -------
-        (3 n_hands,) or (N, 3 n_hands) array, metres, world frame, hands stacked in order.
+        (n_x,) or (N, n_x) array, metres, world frame, hands stacked in order (n_x = 3 n_hands
+        without orientation).
         """
         theta = self._check_theta(theta)
         if theta.ndim == 2:
@@ -217,7 +270,8 @@ class Robot:
         return self._single(theta, jacobian=False)[0]
 
     def jacobian(self, theta) -> np.ndarray:
-        """Translational Jacobian ∂x/∂θ of the stacked hand positions in the world frame.
+        """The Jacobian ∂x/∂θ of the hand coordinates: translational rows (world frame), then the
+        orientation rows L J_l(φ)⁻¹ R_refᵀ Jw of the hands held in orientation.
 
         Parameters
         ----------
@@ -225,7 +279,7 @@ class Robot:
 
         Returns
         -------
-        (3 n_hands, n_joints) or (N, 3 n_hands, n_joints) array, metres per radian.
+        (n_x, n_joints) or (N, n_x, n_joints) array, metres per radian.
         """
         return self.hands_and_jacobian(theta)[1]
 
@@ -252,9 +306,10 @@ class Robot:
         One θ goes through pinocchio, a batch through the tree's numpy evaluator (tested equal).
         """
         theta = self._check_theta(theta)
+        nh3 = 3 * self.n_hands
         if theta.ndim == 2:
             x, J, R, Jw = batch.forward(self.tree, theta, jacobian=jacobian, orientation=True)
-            return x, R, J, Jw
+            return x[:, :nh3], R, None if J is None else J[:, :nh3], Jw
         model, data = self._update(theta, jacobian)
         x = np.concatenate([data.oMf[f].translation for f in self._frame_ids])
         R = np.array([data.oMf[f].rotation for f in self._frame_ids])
@@ -262,6 +317,17 @@ class Robot:
             return x, R, None, None
         J6 = [pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:, self._q_index] for f in self._frame_ids]
         return x, R, np.concatenate([j[:3] for j in J6]), np.concatenate([j[3:] for j in J6])
+
+    def orientation_coordinates(self, R) -> np.ndarray:
+        """x_φ (..., 3 m) of the rotations R (..., m, 3, 3) (world ← hand) of the hands held in
+        orientation, in the order of :attr:`orientation` (:func:`pbdqp.kinematics.so3.coordinates`)."""
+        return so3.coordinates(np.asarray(R, float), self.tree.orientation_reference, self.orientation_length)[0]
+
+    def orientations(self, x) -> np.ndarray:
+        """The rotations (..., m, 3, 3) of the hands held in orientation from hand coordinates x
+        (..., n_x) (the inverse of :meth:`orientation_coordinates`)."""
+        x = np.asarray(x, float)
+        return so3.rotations(x[..., 3 * self.n_hands:], self.tree.orientation_reference, self.orientation_length)
 
     def hands_and_jacobian_unchecked(self, theta: np.ndarray):
         """:meth:`hands_and_jacobian` for one finite (n_joints,) float array, without validation (hot loops)."""
@@ -299,4 +365,5 @@ class Robot:
         return np.clip(theta, self.lower, self.upper)
 
     def __repr__(self) -> str:
-        return f"Robot({self.urdf_path.name!r}, joints={self.n_joints}, hands={self.hand_names})"
+        held = f", orientation={self.orientation}" if self.orientation else ""
+        return f"Robot({self.urdf_path.name!r}, joints={self.n_joints}, hands={self.hand_names}{held})"

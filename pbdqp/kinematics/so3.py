@@ -82,3 +82,43 @@ def left_jacobian_inverse(phi) -> np.ndarray:
     a, K, small, safe = _terms(phi)
     D = np.where(small, 1.0 / 12.0 + a ** 2 / 720.0, 1.0 / safe ** 2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe)))
     return np.eye(3) - 0.5 * K + D * (K @ K)
+
+
+def coordinates(R, reference, length: float, Jw=None):
+    """The orientation coordinates of hands held in orientation, and their Jacobian rows.
+
+    x_φ = L φ with φ = Log(R_refᵀ R) (the rotation vector relative to the reference orientation),
+    and ẋ_φ = L J_l(φ)⁻¹ R_refᵀ ω (ω = Jw θ̇ in world axes, pinocchio's LOCAL_WORLD_ALIGNED angular
+    rows). The length L (metres per radian) puts the coordinates in metres beside the positions.
+
+    Parameters
+    ----------
+    R : (..., m, 3, 3) hand rotations, world ← hand
+    reference : (m, 3, 3) reference rotations, world ← reference
+    length : float, metres per radian
+    Jw : (..., m, 3, n_joints) angular rows, optional
+
+    Returns
+    -------
+    x_phi : (..., 3 m) metres; J_phi : (..., 3 m, n_joints) metres per radian (None without ``Jw``)
+    """
+    phi = log(np.swapaxes(reference, -1, -2) @ R)
+    x_phi = (length * phi).reshape(phi.shape[:-2] + (-1,))
+    if Jw is None:
+        return x_phi, None
+    rows = length * left_jacobian_inverse(phi) @ np.swapaxes(reference, -1, -2) @ Jw
+    return x_phi, rows.reshape(rows.shape[:-3] + (-1, rows.shape[-1]))
+
+
+def rotations(x_phi, reference, length: float) -> np.ndarray:
+    """The hand rotations (..., m, 3, 3) of orientation coordinates x_φ (..., 3 m) (the inverse of
+    :func:`coordinates`): R = R_ref Exp(x_φ / L)."""
+    x_phi = np.asarray(x_phi, float)
+    phi = x_phi.reshape(x_phi.shape[:-1] + (-1, 3)) / length
+    return reference @ exp(phi)
+
+
+def angle(R_a, R_b) -> np.ndarray:
+    """The angle (radians) of the rotation between R_a and R_b (..., 3, 3): |Log(R_aᵀ R_b)|."""
+    c = (np.trace(np.swapaxes(R_a, -1, -2) @ R_b, axis1=-2, axis2=-1) - 1.0) / 2.0
+    return np.arccos(np.clip(c, -1.0, 1.0))

@@ -14,7 +14,7 @@ angles in radians, world frame = the model's root frame.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -38,6 +38,12 @@ class KinematicTree:
     hand_rotation : (n_hands, 3, 3) hand frame orientation in its parent joint's frame
     ancestors : (n_hands, depth) int, the joints from the root to each hand's joint, padded with −1
     n_joints : int, the length of θ
+    orientation_hands : (m,) int, the hands held in orientation too (indices into the hands)
+    orientation_reference : (m, 3, 3) their reference orientations R_ref (world ← reference)
+    orientation_length : float, metres per radian: x_φ = L Log(R_refᵀ R) (:func:`pbdqp.kinematics.so3.coordinates`)
+
+    x, the hand coordinates every evaluator returns, is the hands' positions (3 n_hands) followed
+    by the orientation coordinates of the hands held in orientation (3 m): ``n_x = 3 n_hands + 3 m``.
     """
 
     parent: np.ndarray
@@ -52,9 +58,13 @@ class KinematicTree:
     ancestors: np.ndarray
     n_joints: int
     hand_rotation: np.ndarray | None = None
+    orientation_hands: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    orientation_reference: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
+    orientation_length: float = 0.1
 
     @classmethod
-    def from_pinocchio(cls, model: pin.Model, q_index, frame_ids, q_default) -> "KinematicTree":
+    def from_pinocchio(cls, model: pin.Model, q_index, frame_ids, q_default, orientation_hands=(),
+                       orientation_reference=None, orientation_length: float = 0.1) -> "KinematicTree":
         """Read the tree of a pinocchio model.
 
         Parameters
@@ -63,6 +73,8 @@ class KinematicTree:
         q_index : (n_joints,) int, pinocchio ``idx_q`` of each entry of θ
         frame_ids : sequence of int, pinocchio frame ids of the hands
         q_default : (model.nq,) configuration of the joints that are not in θ
+        orientation_hands, orientation_reference, orientation_length : the hands held in
+            orientation, as in the class's attributes (default: none)
         """
         column_of = {int(q): c for c, q in enumerate(q_index)}
         rows = []
@@ -109,6 +121,10 @@ class KinematicTree:
             ancestors=ancestors,
             n_joints=len(q_index),
             hand_rotation=np.array(hand_rotation, dtype=np.float64).reshape(len(chains), 3, 3),
+            orientation_hands=np.array(orientation_hands, dtype=np.int64).reshape(-1),
+            orientation_reference=np.array(np.zeros((0, 3, 3)) if orientation_reference is None else orientation_reference,
+                                           dtype=np.float64).reshape(-1, 3, 3),
+            orientation_length=float(orientation_length),
         )
 
     @property
@@ -116,13 +132,20 @@ class KinematicTree:
         """Number of hand frames."""
         return len(self.hand_joint)
 
+    @property
+    def n_x(self) -> int:
+        """The length of the hand coordinates x: 3 per hand and 3 per hand held in orientation."""
+        return 3 * self.n_hands + 3 * len(self.orientation_hands)
+
     def arrays(self) -> tuple:
-        """The tree as the tuple of contiguous arrays the compiled evaluator takes (order of the fields;
-        made once)."""
+        """The tree as the tuple of contiguous arrays the compiled evaluator takes (order of the fields,
+        the orientation length as a (1,) array; made once)."""
         if "_arrays" not in self.__dict__:
+            rotation = self.hand_rotation if self.hand_rotation is not None else np.tile(np.eye(3), (self.n_hands, 1, 1))
             self.__dict__["_arrays"] = tuple(np.ascontiguousarray(a) for a in (
                 self.parent, self.R_place, self.t_place, self.axis, self.revolute, self.column, self.fixed,
-                self.hand_joint, self.hand_offset, self.ancestors))
+                self.hand_joint, self.hand_offset, self.ancestors, rotation, self.orientation_hands,
+                self.orientation_reference, np.array([self.orientation_length])))
         return self.__dict__["_arrays"]
 
     def aligned_axis(self, k: int) -> tuple[int, float]:
