@@ -97,7 +97,7 @@ def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space:
     ctx = contexts(skill, robot.n_hands, object_positions, frames)
     B, T, n = ctx.B, skill.T, robot.n_joints
     start = start_posture(skill, robot, theta0, space, constraints)
-    theta, X, H = np.empty((B, T, n)), np.empty((B, T, 3 * robot.n_hands)), np.empty((B, T))
+    theta, X, H = np.empty((B, T, n)), np.empty((B, T, robot.n_x)), np.empty((B, T))
     n_constrained = np.zeros(T - 1, int)
     keys = [R.tobytes() for R in ctx.rotations]
     for key in dict.fromkeys(keys):  # the contexts whose frames turn alike, in order of appearance
@@ -128,7 +128,7 @@ def _numpy_rollout(skill, robot, tg, decision, weights, start, O, constraints, q
     B, T, n = len(O), skill.T, robot.n_joints
     problem = StepProblem(controller_tasks(decision), constraints) if constraints else None
     theta = np.empty((B, T, n))
-    X = np.empty((B, T, 3 * robot.n_hands))
+    X = np.empty((B, T, robot.n_x))
     theta[:, 0] = start
     steps = range(1, T)
     if progress:

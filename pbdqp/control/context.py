@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..learning.frames import OBJECT, check_transforms, hand_views, rotate_hands
+from ..learning.frames import OBJECT, check_transforms, hand_views, is_rotated, rotate_hands, with_orientation_rows
 from ..util.checks import finite_array
 
 
@@ -44,7 +44,8 @@ class Contexts:
     Attributes
     ----------
     o : (B, 3 n_hands) the object's point for each hand, metres
-    origins : (B, 3 n_hands · P) each frame's origin for each hand (the o of y = x − o), metres
+    origins : (B, n_x · P) each frame's origin for each hand (the o of y = x − o), metres, 0 in the
+        orientation coordinates of hands held in orientation (n_x = 3 n_hands without them)
     rotations : (B, P, 3, 3) each frame's rotation
     frames : dict name → (B, 4, 4), the frames' poses (world ← frame); {} for the paper's skill
     """
@@ -90,7 +91,7 @@ def contexts(skill, n_hands: int, object_positions, frames=None) -> Contexts:
             raise ValueError(f"the skill was learned without task frames (its demonstrations' object never turned and "
                              f"no other frame was recorded), so it takes no frames; got {sorted(frames)}")
         o = object_vectors(object_positions, n_hands)
-        return Contexts(o, o, np.tile(np.eye(3), (o.shape[0], 1, 1, 1)), {})
+        return Contexts(o, with_orientation_rows(o, skill.n_x), np.tile(np.eye(3), (o.shape[0], 1, 1, 1)), {})
     unknown = sorted(set(frames) - set(names))
     if unknown:
         raise ValueError(f"unknown frames {unknown}: the skill's frames are {names}")
@@ -125,7 +126,11 @@ def contexts(skill, n_hands: int, object_positions, frames=None) -> Contexts:
         T[:, :3, 3] = o[:, :3] - offsets[:3]
         poses[OBJECT] = T
     origins = [o] + [np.tile(poses[f][:, :3, 3], (1, n_hands)) for f in names[1:]]
+    origins = [with_orientation_rows(v, skill.n_x) for v in origins]
     rotations = np.stack([poses[f][:, :3, :3] for f in names], axis=1)
+    if skill.n_x > 3 * n_hands and is_rotated(rotations, 1e-9):
+        raise ValueError("the skill holds hands in orientation, whose coordinates are not taken in a frame: "
+                         "its frames cannot turn (give poses without rotation)")
     return Contexts(o, np.concatenate(origins, axis=1), rotations, {f: poses[f] for f in names})
 
 
@@ -146,7 +151,7 @@ def frame_velocity(object_velocity, ctx: Contexts, n_hands: int) -> np.ndarray:
     object's (3,) or (3 n_hands,) velocity (None: 0, as in the paper) for its block, 0 for the other
     frames (they stay where they are)."""
     odot = np.zeros(3 * n_hands) if object_velocity is None else object_vector(object_velocity, n_hands)
-    return np.concatenate([odot, np.zeros(ctx.origins.shape[1] - len(odot))])
+    return np.concatenate([odot, np.zeros(ctx.origins.shape[1] - len(odot))])  # orientation rows: 0
 
 
 def frame_views(x, ctx: Contexts) -> np.ndarray:

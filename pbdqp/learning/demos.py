@@ -8,7 +8,7 @@ import numpy as np
 
 from ..util.checks import finite_array
 from ..util.npzio import load_npz, save_npz
-from .frames import OBJECT, check_transforms, hand_views, is_rotated
+from .frames import OBJECT, check_transforms, hand_views, is_rotated, with_orientation_rows
 
 FORMAT_VERSION = 1
 
@@ -34,7 +34,9 @@ class DemoSet:
     ----------
     t : (T,) array, seconds, strictly increasing
     theta : (n, T, n_joints) joint angles, radians
-    x : (n, T, 3 n_hands) hand positions, metres (forward kinematics of θ)
+    x : (n, T, n_x) hand coordinates (forward kinematics of θ, :meth:`Robot.hands`): the hand
+        positions (3 n_hands), metres, then the orientation coordinates of the m hands held in
+        orientation (3 m, ``n_x = 3 n_hands + 3 m``), x_φ = L Log(R_refᵀ R) in metres
     h : (n, T, n_hands) hand closed (1) or open (0)
     objects : (n, 3 n_hands) object start position o, once per hand (eq. 1), metres
     frames : dict name → (n, 4, 4), optional: the pose (world ← frame) of each task frame in each
@@ -70,10 +72,13 @@ class DemoSet:
         if np.any(np.diff(t) <= 0):
             raise ValueError("t must be strictly increasing")
         if x.shape[:2] != (n, T) or x.shape[2] % 3:
-            raise ValueError(f"x must have shape ({n}, {T}, 3 × n_hands), got {x.shape}")
-        n_hands = x.shape[2] // 3
-        if h.shape != (n, T, n_hands):
-            raise ValueError(f"h must have shape ({n}, {T}, {n_hands}) (one open/close signal per hand), got {h.shape}")
+            raise ValueError(f"x must have shape ({n}, {T}, 3 × n_hands (+ 3 per hand held in orientation)), got {x.shape}")
+        if h.shape[:2] != (n, T) or h.ndim != 3:
+            raise ValueError(f"h must have shape ({n}, {T}, n_hands) (one open/close signal per hand), got {h.shape}")
+        n_hands = h.shape[2]
+        if not 3 * n_hands <= x.shape[2] <= 6 * n_hands:
+            raise ValueError(f"x has {x.shape[2]} coordinates for {n_hands} hands (h); expected 3 per hand "
+                             f"and 3 more per hand held in orientation: {3 * n_hands} to {6 * n_hands}")
         if not np.all((h == 0) | (h == 1)):
             raise ValueError("h must hold only 0 (open) and 1 (closed)")
         if objects.shape != (n, 3 * n_hands):
@@ -94,6 +99,14 @@ class DemoSet:
         object.__setattr__(self, "frames", frames)
         if OBJECT in frames:
             self.object_offsets()  # the per-hand points must move with the object frame
+        if self.n_oriented and any(is_rotated(T[:, :3, :3], 1e-9) for T in frames.values()):
+            raise ValueError("hands held in orientation with task frames that turn are not supported: the "
+                             "orientation coordinates are taken relative to the robot's reference orientation, "
+                             "not to a frame; give frames without rotation (or no orientation)")
+        held = ((self.meta.get("robot") or {}).get("orientation") or {}).get("hands", [])
+        if len(held) != self.n_oriented and self.meta.get("robot"):
+            raise ValueError(f"x holds orientation coordinates for {self.n_oriented} hands but the recorded robot holds "
+                             f"{len(held)} in orientation ({held})")
 
     # ------------------------------------------------------------------ derived
     def __repr__(self) -> str:
@@ -120,12 +133,18 @@ class DemoSet:
     @property
     def n_hands(self) -> int:
         """Number of hands."""
-        return self.x.shape[2] // 3
+        return self.h.shape[2]
+
+    @property
+    def n_oriented(self) -> int:
+        """Number of hands held in orientation (their coordinates follow the positions in x)."""
+        return (self.x.shape[2] - 3 * self.n_hands) // 3
 
     @property
     def y(self) -> np.ndarray:
-        """(n, T, 3 n_hands) hand–object vectors y = x − o (eq. 1), metres."""
-        return self.x - self.objects[:, None, :]
+        """(n, T, n_x) hand–object vectors y = x − o (eq. 1), metres; the orientation coordinates
+        are x's (an object frame without rotation)."""
+        return self.x - with_orientation_rows(self.objects, self.x.shape[2])[:, None, :]
 
     @property
     def frame_names(self) -> list[str]:
@@ -160,10 +179,11 @@ class DemoSet:
         for name in self.frame_names:
             if name == OBJECT:
                 R = self.frames[OBJECT][:, :3, :3] if OBJECT in self.frames else np.eye(3)
-                views["y"] = hand_views(self.x, self.objects[:, None, :], R)
+                views["y"] = hand_views(self.x, with_orientation_rows(self.objects, self.x.shape[2])[:, None, :], R)
             else:
                 T = self.frames[name]
-                views["y:" + name] = hand_views(self.x, np.tile(T[:, None, :3, 3], (1, 1, self.n_hands)), T[:, :3, :3])
+                origins = with_orientation_rows(np.tile(T[:, None, :3, 3], (1, 1, self.n_hands)), self.x.shape[2])
+                views["y:" + name] = hand_views(self.x, origins, T[:, :3, :3])
         return views
 
     def variables(self) -> dict[str, np.ndarray]:

@@ -77,6 +77,16 @@ def hand_views(x, origins, R) -> np.ndarray:
     return np.einsum("...ba,...b->...a", R, blocks).reshape(d.shape)
 
 
+def with_orientation_rows(points, n_x: int) -> np.ndarray:
+    """The origins (..., n_x) of y = x − o for hand coordinates of length n_x from per-hand points
+    (..., 3 n_hands): the orientation coordinates that follow the positions have no origin (0)."""
+    points = np.asarray(points, float)
+    extra = n_x - points.shape[-1]
+    if extra == 0:
+        return points
+    return np.concatenate([points, np.zeros(points.shape[:-1] + (extra,))], axis=-1)
+
+
 def rotate_hands(R, v) -> np.ndarray:
     """R v_h for each hand block of v (3 n_hands, ...) (rows in hand blocks, any trailing axes):
     the rotation of a frame applied to per-hand vectors or to the rows of a basis."""

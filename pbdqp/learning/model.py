@@ -157,8 +157,18 @@ class Skill:
         self._references = {}
         self._hand_proba = None
         self.frames = None if frames is None else [str(f) for f in frames]
-        n_hands = self.models["x"].d // 3
+        n_hands = self.n_hands
         self.object_offsets = np.zeros((n_hands, 3)) if object_offsets is None else np.asarray(object_offsets, float).reshape(n_hands, 3)
+
+    @property
+    def n_hands(self) -> int:
+        """Number of hands (of the hand model h)."""
+        return len(self.h_constant) if self.h is None else self.h.p.shape[1]
+
+    @property
+    def n_x(self) -> int:
+        """Length of the hand coordinates x: 3 per hand, 3 more per hand held in orientation."""
+        return self.models["x"].d
 
     @property
     def frame_models(self) -> list[str]:
@@ -183,7 +193,7 @@ class Skill:
     def check_robot(self, robot) -> None:
         """Raise a ValueError unless ``robot`` is the robot the skill was learned for (its recorded
         identity; for a skill without one, its joint and hand counts)."""
-        check_same_robot("the skill was", self.robot, self.models["theta"].d, self.models["x"].d // 3, robot)
+        check_same_robot("the skill was", self.robot, self.models["theta"].d, self.n_hands, robot)
 
     def reference(self, name: str) -> Reference:
         """The generalised trajectory of ``name`` ("theta", "x" or "y") at the skill's T steps (cached)."""

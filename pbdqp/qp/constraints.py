@@ -26,7 +26,8 @@ class Constraint:
         return None
 
     def hand_rows(self, robot):
-        """(C, d) when the constraint is C x ≤ d on the stacked hand positions x (3 n_hands,), metres —
+        """(C, d) when the constraint is C x ≤ d on the hand coordinates x (``robot.n_x``,: the stacked
+        hand positions, metres, then any orientation coordinates) —
         exact in any kinematics evaluator (the horizon's casadi NLP uses it) — or None."""
         return None
 
@@ -150,7 +151,7 @@ class HalfSpace(Constraint):
     def hand_rows(self, robot):
         """C x ≤ d with C = −normalᵀ on the hand's rows, d = −offset."""
         k = self.hand_index(robot)
-        C = np.zeros((1, 3 * robot.n_hands))
+        C = np.zeros((1, robot.n_x))
         C[0, 3 * k: 3 * k + 3] = -self.normal
         return C, np.array([-self.offset])
 

@@ -19,7 +19,7 @@ from ..learning.frames import yaw_transform
 from ..util.resources import data_dir
 
 #: The entries a scene's ``[robot]`` table may hold.
-ROBOT_KEYS = ("urdf", "joints", "hands", "rest", "package_dirs")
+ROBOT_KEYS = ("urdf", "joints", "hands", "rest", "package_dirs", "orientation", "orientation_length")
 
 
 def scene_robot(scene: dict, folder, urdf=None) -> Robot:
@@ -27,8 +27,10 @@ def scene_robot(scene: dict, folder, urdf=None) -> Robot:
 
     ``[robot]`` holds ``urdf`` (relative to the task folder, absolute, or ``package://pkg/path``),
     ``hands`` (the controlled frames), optionally ``joints`` (the joints of θ, in order; default:
-    every movable joint), ``rest`` (in the order of the joints) and ``package_dirs`` (folders, relative
-    to the task folder or absolute, that ``package://`` URIs resolve against). ``urdf`` given here
+    every movable joint), ``rest`` (in the order of the joints), ``package_dirs`` (folders, relative
+    to the task folder or absolute, that ``package://`` URIs resolve against), ``orientation`` (the
+    hands held in orientation too) and ``orientation_length`` (metres per radian, see
+    :meth:`Robot.from_urdf`). ``urdf`` given here
     replaces the table's file (the command line's ``--robot``), keeping its joints, hands and rest.
 
     Raises
@@ -54,7 +56,8 @@ def scene_robot(scene: dict, folder, urdf=None) -> Robot:
     if "hands" not in spec:
         raise ValueError(f"scene {scene.get('name')!r}: [robot] needs hands (the controlled frames)")
     dirs = [d if Path(d).is_absolute() else folder / d for d in spec.get("package_dirs", [])]
-    return Robot.from_urdf(path, joints=spec.get("joints"), hands=spec["hands"], rest=spec.get("rest"), package_dirs=dirs)
+    return Robot.from_urdf(path, joints=spec.get("joints"), hands=spec["hands"], rest=spec.get("rest"), package_dirs=dirs,
+                           orientation=spec.get("orientation", ()), orientation_length=spec.get("orientation_length"))
 
 
 @dataclass

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kinematics import so3
 from ..learning.demos import DemoSet
 from ..learning.frames import OBJECT, yaw_of, yaw_transform
 from .folders import grasp_points, load, nominal_frames, scene_frames, task_parameterized
@@ -34,15 +35,45 @@ def hand_targets(keyframes, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Between two keyframes the hand follows a minimum-jerk segment; the closed state switches when
     a keyframe is reached.
     """
-    kt = np.array([k[0] for k in keyframes])
     kp = np.array([k[1] for k in keyframes])
     kc = np.array([k[2] for k in keyframes], dtype=float)
+    seg, nxt, s = _segments([k[0] for k in keyframes], times)
+    pos = kp[seg] + s[:, None] * (kp[nxt] - kp[seg])
+    return pos, kc[seg]
+
+
+def _segments(keyframe_times, times):
+    """(segment, next keyframe, minimum-jerk progress s ∈ [0, 1]) of each of ``times``."""
+    kt = np.asarray(keyframe_times, float)
     seg = np.clip(np.searchsorted(kt, times, side="right") - 1, 0, len(kt) - 1)
     nxt = np.clip(seg + 1, 0, len(kt) - 1)
     span = np.where(nxt > seg, kt[nxt] - kt[seg], 1.0)
-    s = minimum_jerk((times - kt[seg]) / span)
-    pos = kp[seg] + s[:, None] * (kp[nxt] - kp[seg])
-    return pos, kc[seg]
+    return seg, nxt, minimum_jerk((times - kt[seg]) / span)
+
+
+def rotation_targets(keyframes, times: np.ndarray) -> np.ndarray:
+    """Orientations (L, 3, 3) of one hand at normalised ``times`` from keyframes (time, rotation
+    (3, 3) world ← hand) sorted by time, the first at 0: between two keyframes the hand turns about
+    one fixed axis (R_a Exp(s Log(R_aᵀ R_b)), the geodesic) with the minimum-jerk progress s."""
+    kR = np.array([k[1] for k in keyframes])
+    seg, nxt, s = _segments([k[0] for k in keyframes], times)
+    turn = so3.log(np.swapaxes(kR[seg], 1, 2) @ kR[nxt])
+    return kR[seg] @ so3.exp(s[:, None] * turn)
+
+
+def keyframe_rotation(scene: dict, kf: dict, robot) -> np.ndarray | None:
+    """The rotation vector (3,) of a keyframe's ``rotation`` (radians, in the keyframe's frame), or
+    None; a ValueError when it is malformed or its hand is not held in orientation."""
+    if "rotation" not in kf:
+        return None
+    if kf["hand"] not in robot.orientation:
+        raise ValueError(f"scene {scene.get('name')!r}: a keyframe of hand {kf['hand']!r} gives a rotation, but the robot "
+                         f"holds {robot.orientation or 'no hand'} in orientation (add the hand to [robot] orientation)")
+    r = np.asarray(kf["rotation"], dtype=float)
+    if r.shape != (3,) or not np.all(np.isfinite(r)):
+        raise ValueError(f"scene {scene.get('name')!r}: a keyframe's rotation must be a rotation vector [rx, ry, rz] in "
+                         f"radians, got {kf['rotation']!r}")
+    return r
 
 
 class InverseKinematics:
@@ -115,8 +146,14 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
                 object_yaw: float = 0.0, frames=None):
     """One demonstration of ``scene``.
 
-    Returns (t (L,), theta (L, n_joints), h (L, n_hands), o (3 n_hands,), target (L, 3 n_hands)):
-    the recording and the hand positions the teacher aimed at.
+    Returns (t (L,), theta (L, n_joints), h (L, n_hands), o (3 n_hands,), target (L, n_x)):
+    the recording and the hand coordinates the teacher aimed at (positions, then the orientation
+    coordinates of the hands held in orientation, :meth:`Robot.hands`).
+
+    A keyframe's ``rotation`` (a rotation vector, radians, in the keyframe's frame) gives the
+    orientation of a hand held in orientation; without it the hand keeps its previous target
+    orientation, and it starts with the start posture's. Between keyframes it turns along the
+    geodesic with the minimum-jerk profile, and the inverse kinematics tracks the full pose.
 
     The scene is the parsed task file (see ``tasks/*/scene.toml``). ``object_yaw`` (radians) turns
     the object about the vertical: its grasp offsets and the keyframes in its frame turn with it;
@@ -146,31 +183,34 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
     start_spread = np.array(starts.get("spread", [0.0, 0.0, 0.0]), float)
     rest_hands = robot.hands(robot.rest)
     jitter = teacher.get("time_jitter", 0.03)
-    targets, closed, checks = [], [], []
+    targets, closed, checks, turns = [], [], [], {}
     for k, hand in enumerate(hands):
         # a hand without a [start] entry starts where the rest posture puts it
         start = np.array(starts.get(hand, rest_hands[3 * k: 3 * k + 3]), float) + rng.uniform(-1, 1, 3) * start_spread
         frames = [(0.0, start, False)]
         checks.append((k, hand, 0.0, 0.0, "start"))
+        turn = turns[hand] = [] if hand in robot.orientation else None  # (time, world rotation or None)
         for kf in scene.get("keyframes", []):
             if kf["hand"] != hand:
                 continue
             frame, position = kf.get("frame", "object"), np.array(kf["position"], float)
             if frame == OBJECT:  # relative to the hand's grasp point, turning with the object
-                point = o[3 * k: 3 * k + 3] + R_object @ position
+                point, R_frame = o[3 * k: 3 * k + 3] + R_object @ position, R_object
             elif frame == "world":
-                point = position
+                point, R_frame = position, np.eye(3)
             else:
-                point = poses[frame][:3, 3] + poses[frame][:3, :3] @ position
+                point, R_frame = poses[frame][:3, 3] + poses[frame][:3, :3] @ position, poses[frame][:3, :3]
+            rotation = keyframe_rotation(scene, kf, robot)
             time = float(kf["time"]) + rng.uniform(-jitter, jitter)
             frames.append((min(max(time, frames[-1][0] + 0.02), 1.0), point, bool(kf.get("closed", False))))
             checks.append((k, hand, frames[-1][0], float(kf["time"]), "keyframe"))
+            if turn is not None:
+                turn.append((frames[-1][0], None if rotation is None else R_frame @ so3.exp(rotation)))
         if frames[-1][0] < 1.0:
             frames.append((1.0, frames[-1][1], frames[-1][2]))
         pos, cl = hand_targets(frames, tau)
         targets.append(pos)
         closed.append(cl)
-    target = np.concatenate(targets, axis=1)
     h = np.column_stack(closed)
     # redundancy resolution: a preferred posture per demonstration
     preferred = robot.rest.copy()
@@ -179,6 +219,16 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
         if name in pref:
             lo, hi = pref[name]
             preferred[i] = rng.uniform(lo, hi)
+    if robot.orientation:  # the start orientation is the start posture's; a keyframe without rotation keeps the last
+        start_R = robot.hand_poses(np.clip(preferred, robot.lower, robot.upper))[1]
+        for hand in robot.orientation:
+            keys = [(0.0, start_R[hands.index(hand)])]
+            for time, R in turns[hand]:
+                keys.append((time, keys[-1][1] if R is None else R))
+            if keys[-1][0] < 1.0:
+                keys.append((1.0, keys[-1][1]))
+            targets.append(robot.orientation_coordinates(rotation_targets(keys, tau)[:, None]))
+    target = np.concatenate(targets, axis=1)
     ik = InverseKinematics(robot)
     theta, _ = ik.solve(np.clip(preferred, robot.lower, robot.upper), target[0], preferred)
     thetas = np.empty((L, robot.n_joints))
@@ -195,21 +245,33 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
 KEYFRAME_TOLERANCE = 0.005
 
 
+#: The largest angle (degrees) it may leave at the orientation of a hand held in orientation.
+KEYFRAME_TURN_TOLERANCE = 1.0
+
+
 def check_keyframes(robot, thetas, target, tau, checks, scene_name: str) -> None:
     """Refuse a demonstration whose hand misses a keyframe (or its start) by more than
-    :data:`KEYFRAME_TOLERANCE`: the scene asks for a point the robot cannot reach.
+    :data:`KEYFRAME_TOLERANCE` (or, held in orientation, by more than :data:`KEYFRAME_TURN_TOLERANCE`
+    in orientation): the scene asks for a pose the robot cannot reach.
 
     ``checks`` holds (hand index, hand name, warped time of the target, keyframe time in the scene, kind).
     """
     for k, hand, when, nominal, kind in checks:
         i = int(np.argmin(np.abs(tau - when)))
-        x = robot.hands(thetas[i])[3 * k: 3 * k + 3]
-        residual = float(np.linalg.norm(x - target[i, 3 * k: 3 * k + 3]))
+        x = robot.hands(thetas[i])
+        residual = float(np.linalg.norm(x[3 * k: 3 * k + 3] - target[i, 3 * k: 3 * k + 3]))
+        what = "the start position" if kind == "start" else f"the keyframe at time {nominal:g}"
         if residual > KEYFRAME_TOLERANCE:
-            what = "the start position" if kind == "start" else f"the keyframe at time {nominal:g}"
             raise ValueError(f"{scene_name}: {what} of hand {hand!r} cannot be reached: the inverse kinematics "
                              f"stops {residual * 1000:.1f} mm from it (more than {KEYFRAME_TOLERANCE * 1000:g} mm); "
                              f"move it closer to the robot")
+        if hand in robot.orientation:
+            m = robot.orientation.index(hand)
+            off = np.degrees(so3.angle(robot.orientations(x)[m], robot.orientations(target[i])[m]))
+            if off > KEYFRAME_TURN_TOLERANCE:
+                raise ValueError(f"{scene_name}: the orientation at {what} of hand {hand!r} cannot be reached: the inverse "
+                                 f"kinematics stops {off:.1f}° from it (more than {KEYFRAME_TURN_TOLERANCE:g}°); "
+                                 f"give a rotation the hand can take there")
 
 
 def teach(scene: dict, robot, n: int | None = None, seed: int | None = None, T: int = 100, progress: bool = False) -> DemoSet:
@@ -298,6 +360,9 @@ def mirror_map(scene: dict, robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def mirror_demos(demos: DemoSet, robot, scene: dict) -> DemoSet:
     """The mirror image (y → −y, right ↔ left) of a DemoSet, by the scene's ``[mirror]`` table."""
     demos.check_robot(robot)
+    if robot.orientation:
+        raise ValueError("mirroring demonstrations of hands held in orientation is not supported (a mirror "
+                         "turns a rotation into a reflection)")
     if demos.frames:
         raise ValueError("mirroring demonstrations with task frames is not supported (a mirror turns a frame "
                          "into a reflection, not a pose)")
