@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kinematics import so3
+
 
 def closed_interval(h: np.ndarray) -> tuple[int, int] | None:
     """(first closed step, first open step after it or T − 1) of one hand's command h (T,), or None."""
@@ -66,6 +68,24 @@ def goal_point(scene: dict, o, hand: str, frames=None) -> np.ndarray:
     return target + np.array(scene["object"].get("offsets", {}).get(hand, [0, 0, 0]), float)
 
 
+def grasp_rotation(scene: dict, hand: str, frames=None) -> np.ndarray | None:
+    """The orientation (3, 3) world ← hand the scene asks of ``hand`` when it first closes: the last
+    keyframe ``rotation`` up to its first closed keyframe, in that keyframe's frame (turned with the
+    object's pose ``frames["object"]`` for ``"object"``); None when no such keyframe gives one."""
+    frames = frames or {}
+    chosen = None
+    for kf in sorted((k for k in scene.get("keyframes", []) if k["hand"] == hand), key=lambda k: float(k["time"])):
+        if "rotation" in kf:
+            chosen = kf
+        if kf.get("closed", False):
+            break
+    if chosen is None:
+        return None
+    frame = chosen.get("frame", "object")
+    R_frame = np.eye(3) if frame == "world" or frame not in frames else np.asarray(frames[frame], float)[:3, :3]
+    return R_frame @ so3.exp(np.asarray(chosen["rotation"], float))
+
+
 def outcome(rep, scene: dict, robot) -> dict:
     """The per-position results of a reproduction (plain floats and lists, JSON-ready).
 
@@ -74,12 +94,14 @@ def outcome(rep, scene: dict, robot) -> dict:
     object_moved (per active hand: did it close within the grasp tolerance, so that the object
     followed it), object_final, goal_distance (metres), goal_reached, limits_respected.
     The grasp tolerance is the scene's ``[goal] grasp_tolerance`` (default: its ``tolerance``).
+    For hands held in orientation whose keyframes give one (:func:`grasp_rotation`) also
+    grasp_angle (per such hand, degrees: the hand's turn away from it at the grasp step).
     """
     active = [robot.hand_names.index(h) for h in scene.get("active_hands", robot.hand_names)]
     goal = scene["goal"]
     tol = float(goal.get("tolerance", 0.01))
     grasp_tol = float(goal.get("grasp_tolerance", tol))
-    grasp, finals, goal_d, moved = {}, {}, {}, {}
+    grasp, finals, goal_d, moved, angles = {}, {}, {}, {}, {}
     for k in active:
         name = robot.hand_names[k]
         o = rep.object_position[3 * k: 3 * k + 3]
@@ -92,6 +114,10 @@ def outcome(rep, scene: dict, robot) -> dict:
         final = object_path(rep, k, grasp_tol)[-1]
         finals[name] = final.tolist()
         goal_d[name] = float(np.linalg.norm(final - goal_point(scene, o, name, rep.frames)))
+        wanted = grasp_rotation(scene, name, rep.frames) if name in robot.orientation else None
+        if wanted is not None and interval is not None:
+            held = robot.orientations(rep.x[interval[0]])[robot.orientation.index(name)]
+            angles[name] = float(np.degrees(so3.angle(held, wanted)))
     inside = bool(np.all(rep.theta >= robot.lower - 1e-9) and np.all(rep.theta <= robot.upper + 1e-9))
     return {
         "object_position": rep.object_position[:3].tolist() if np.allclose(rep.object_position, np.tile(rep.object_position[:3], robot.n_hands)) else rep.object_position.tolist(),
@@ -104,4 +130,5 @@ def outcome(rep, scene: dict, robot) -> dict:
         "goal_distance": goal_d,
         "goal_reached": all(d <= tol for d in goal_d.values()),
         "limits_respected": inside,
+        **({"grasp_angle": angles} if angles else {}),
     }

@@ -52,21 +52,24 @@ def result_headers(results) -> tuple:
     names = sorted({n for r in results for n in r.get("frames", {})})
     extra = (("yaw [rad]",) if any("object_yaw" in r for r in results) else ()) + \
         tuple(f"{n} {c}" for n in names for c in ("x", "y", "z"))
-    return RESULT_HEADERS[:3] + extra + RESULT_HEADERS[3:]
+    turn = ("grasp turn [deg]",) if any("grasp_angle" in r for r in results) else ()
+    return RESULT_HEADERS[:3] + extra + RESULT_HEADERS[3:5] + turn + RESULT_HEADERS[5:]
 
 
 def result_rows(results):
     """One row per result, in the columns of :func:`result_headers`."""
     names = sorted({n for r in results for n in r.get("frames", {})})
     with_yaw = any("object_yaw" in r for r in results)
+    with_turn = any("grasp_angle" in r for r in results)
     rows = []
     for r in results:
         p = r["object_position"][:3]
         g = [v for v in r["grasp_distance"].values() if v is not None]
         extra = ((round(r.get("object_yaw", 0.0), 3),) if with_yaw else ()) + \
             tuple(round(r["frames"][n]["position"][c], 4) if n in r.get("frames", {}) else "-" for n in names for c in range(3))
+        turn = (("-" if not r.get("grasp_angle") else round(max(r["grasp_angle"].values()), 2)),) if with_turn else ()
         rows.append((round(p[0], 4), round(p[1], 4), round(p[2], 4)) + extra + (r["H_mean"],
-                     "-" if not g else round(1000 * max(g), 1), round(1000 * max(r["goal_distance"].values()), 1),
+                     "-" if not g else round(1000 * max(g), 1)) + turn + (round(1000 * max(r["goal_distance"].values()), 1),
                      "yes" if r["limits_respected"] else "no", r.get("selected_arm", "-")))
     return rows
 

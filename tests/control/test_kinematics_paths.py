@@ -1,6 +1,8 @@
-"""Every path that computes hand positions — demonstrations (x by FK), reproduce (compiled and Python
+"""Every path that computes hand coordinates — demonstrations (x by FK), reproduce (compiled and Python
 steps), reproduce_batch (both engines), optimize_trajectory — gives x = pinocchio's FK of its θ to
-1e-10, on robots with negative and unaligned axes, prismatic and locked joints, and two hands."""
+1e-10, on robots with negative and unaligned axes, prismatic and locked joints, and two hands; each
+robot also with its last hand held in orientation (x then ends with that hand's L Log(R_refᵀR),
+computed from pinocchio's frame rotation)."""
 
 import numpy as np
 import pytest
@@ -12,7 +14,7 @@ from pbdqp.qp import JointLimits
 
 def pinocchio_hands(robot, thetas):
     return np.array([robot.hands(th) for th in np.asarray(thetas).reshape(-1, robot.n_joints)]).reshape(
-        np.shape(thetas)[:-1] + (3 * robot.n_hands,))
+        np.shape(thetas)[:-1] + (robot.n_x,))
 
 
 def synthetic_demos(robot, rng, n=5, samples=200, T=30):
@@ -27,14 +29,17 @@ def synthetic_demos(robot, rng, n=5, samples=200, T=30):
         h = np.zeros((samples, robot.n_hands))
         h[samples // 3: 2 * samples // 3] = 1.0
         recordings.append((t, theta, h))
-        objects.append(robot.hands(theta[samples // 2]) + rng.normal(0, 0.005, 3 * robot.n_hands))
+        objects.append(robot.hands(theta[samples // 2])[:3 * robot.n_hands] + rng.normal(0, 0.005, 3 * robot.n_hands))
     return DemoSet.from_recordings(recordings, np.array(objects), robot, T=T)
 
 
-@pytest.fixture(scope="module", params=list(urdfs.ROBOTS))
+@pytest.fixture(scope="module", params=[(name, held) for name in urdfs.ROBOTS for held in (False, True)],
+                ids=lambda p: p[0] + ("-orientation" if p[1] else ""))
 def case(request, tmp_path_factory):
-    path, joints, hands = urdfs.write(request.param, tmp_path_factory.mktemp("robots"))
-    robot = Robot.from_urdf(path, joints=joints, hands=hands)
+    name, held = request.param
+    path, joints, hands = urdfs.write(name, tmp_path_factory.mktemp("robots"))
+    robot = Robot.from_urdf(path, joints=joints, hands=hands, orientation=hands[-1:] if held else ())
+    assert robot.n_x == 3 * len(hands) + 3 * held
     rng = np.random.default_rng(3)
     demos = synthetic_demos(robot, rng)
     return robot, demos, learn(demos)
@@ -62,6 +67,9 @@ def test_horizon_x_is_pinocchio_fk(case):
     robot, demos, skill = case
     rep = optimize_trajectory(skill, robot, demos.objects[1], method="qp", iterations=3)
     np.testing.assert_allclose(rep.x, pinocchio_hands(robot, rep.theta), atol=1e-10)
+    if robot.orientation:  # casadi's exact kinematics in the NLP, orientation rows included
+        rep = optimize_trajectory(skill, robot, demos.objects[1], method="nlp", iterations=3)
+        np.testing.assert_allclose(rep.x, pinocchio_hands(robot, rep.theta), atol=1e-10)
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])
