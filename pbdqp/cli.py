@@ -188,8 +188,11 @@ def cmd_run(args):
     print(f"\nReproductions ({args.space} space, solver {args.solver}):")
     print(format_table(result_rows(results), result_headers(results)))
     written = []
-    for name, fig in (("hand_paths.png", figures.hand_paths(skill, robot, reps, view=_view(robot))), ("latent_y.png", figures.latent_trajectories(skill, "y")),
-                      ("pca.png", figures.pca_eigenvalues(skill)), ("bic.png", figures.bic_curves(skill))):
+    drawn = [("hand_paths.png", figures.hand_paths(skill, robot, reps, view=_view(robot))), ("latent_y.png", figures.latent_trajectories(skill, "y")),
+             ("pca.png", figures.pca_eigenvalues(skill)), ("bic.png", figures.bic_curves(skill))]
+    if robot.orientation:
+        drawn.append(("hand_orientation.png", figures.hand_orientations(skill, robot, reps)))
+    for name, fig in drawn:
         fig.savefig(out / name, dpi=110)
         figures.plt.close(fig)
         written.append(name)

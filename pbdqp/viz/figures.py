@@ -148,6 +148,39 @@ def hand_paths(skill, robot, reproductions, hands=None, view: str = "paper"):
     return fig
 
 
+def hand_orientations(skill, robot, reproductions=()):
+    """The orientation coordinates of the hands held in orientation over time, like the positions:
+    per hand the three components of its rotation vector φ = Log(R_refᵀR) (degrees, relative to
+    the hand's orientation at the robot's rest posture), the demonstrations (grey), the generalised
+    x̂ ± 2σ (blue) and the reproductions (black)."""
+    if not robot.orientation:
+        raise ValueError("the robot holds no hand in orientation (Robot.from_urdf(..., orientation=[...]))")
+    reproductions = list(reproductions if isinstance(reproductions, (list, tuple)) else [reproductions])
+    m = len(robot.orientation)
+    fig, axes = plt.subplots(m, 3, figsize=(12, 3 * m), squeeze=False)
+    ref = skill.reference("x")
+    scale = np.degrees(1.0) / robot.orientation_length  # x_φ (metres) → φ (degrees)
+    demos = skill.demos.x if skill.demos is not None else np.zeros((0, skill.T, robot.n_x))
+    for i, hand in enumerate(robot.orientation):
+        for c in range(3):
+            row = 3 * robot.n_hands + 3 * i + c
+            ax = axes[i, c]
+            for d in demos:
+                ax.plot(skill.t, d[:, row] * scale, color="0.65", lw=0.8)
+            mean, sd = ref.mean[:, row] * scale, np.sqrt(ref.cov[:, row, row]) * scale
+            ax.fill_between(skill.t, mean - 2 * sd, mean + 2 * sd, color="tab:blue", alpha=0.25, label="x̂ ± 2σ")
+            ax.plot(skill.t, mean, color="tab:blue", lw=2, label="generalised x̂")
+            for k, rep in enumerate(reproductions):
+                ax.plot(rep.t, rep.x[:, row] * scale, color="k", lw=1.2, label="reproduced" if k == 0 else None)
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel(f"φ_{'xyz'[c]} [deg]")
+            if c == 1:
+                ax.set_title(f"{hand}: rotation from its rest orientation")
+    axes[0, 0].legend(fontsize=7, loc="best", framealpha=0.6)
+    fig.tight_layout()
+    return fig
+
+
 def plot_cost_map(xs, ys, H, title="mean H", positions=None, view: str = "paper"):
     """Figs. 9, 11, 13: the mean H over object positions (grid xs × ys, metres), seen from above
     (``view`` as in :func:`hand_paths`)."""

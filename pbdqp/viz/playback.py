@@ -248,7 +248,7 @@ class Playback:
                     self.vis[path].set_object(g.Ellipsoid(list(np.sqrt(np.maximum(w, 1e-12)))),
                                               g.MeshLambertMaterial(color=COLORS["ellipsoid"], opacity=0.4, transparent=True))
                     self.vis[path].set_transform(T)
-        objects = []
+        moving = []  # (path, poses or points (T, ...), turn or None for full poses (T, 4, 4))
         goal = (self.scene or {}).get("goal", {})
         grasp_tol = float(goal.get("grasp_tolerance", goal.get("tolerance", GRASP_TOLERANCE)))
         frames = getattr(rep, "frames", None) or {}
@@ -258,16 +258,25 @@ class Playback:
         for k in active:
             path = f"{name}/objects/{k}"
             self.vis[path].set_object(g.Box([0.02, 0.02, 0.03]), g.MeshLambertMaterial(color=COLORS["object"]))
-            objects.append((path, object_path(rep, k, grasp_tol), turn))
+            moving.append((path, object_path(rep, k, grasp_tol), turn))
         for fname, T in frames.items():  # the task frames as axes (x red, y green, z blue), 5 cm long
             path = f"{name}/frames/{fname}"
             self.vis[path].set_object(g.triad(0.05))
             self.vis[path].set_transform(np.asarray(T, float))
+        for i, hand in enumerate(self.robot.orientation):  # hands held in orientation: their frames' axes, 8 cm
+            k = self.robot.hand_names.index(hand)
+            poses = np.tile(np.eye(4), (len(rep.t), 1, 1))
+            poses[:, :3, :3] = self.robot.orientations(rep.x)[:, i]
+            poses[:, :3, 3] = rep.x[:, 3 * k: 3 * k + 3]
+            path = f"{name}/hand_axes/{hand}"
+            self.vis[path].set_object(g.triad(0.08))
+            self.vis[path].set_transform(poses[0])
+            moving.append((path, poses, None))
         self._reproductions.append(rep)
-        self._objects.append(objects)
-        self._animate(rep, objects)
+        self._objects.append(moving)
+        self._animate(rep, moving)
 
-    def _animate(self, rep, objects):
+    def _animate(self, rep, moving):
         import meshcat.animation as ma
 
         T = len(rep.t)
@@ -277,8 +286,8 @@ class Playback:
             with anim.at_frame(self.vis, i) as frame:
                 for path, M in self._poses(rep.theta[i]):
                     frame[path].set_transform(M)
-                for path, p, turn in objects:
-                    frame[path].set_transform(_translation(p[i] + [0, 0, 0.015]) @ turn)
+                for path, p, turn in moving:
+                    frame[path].set_transform(p[i] if turn is None else _translation(p[i] + [0, 0, 0.015]) @ turn)
         self.vis.set_animation(anim, play=True, repetitions=1)
         self.n_frames = T
         self.fps = fps

@@ -32,3 +32,30 @@ def test_figures_draw_the_expected_artists(chess, hoap2, tmp_path):
     fig.savefig(tmp_path / "sel.png")
     for name in ("fig4.png", "sel.png"):
         assert (tmp_path / name).stat().st_size > 5000
+
+
+def test_orientation_figure_draws_the_rotation_coordinates(tmp_path):
+    """Three panels per hand held in orientation; each holds the demonstrations, x̂ and the
+    reproduction, whose curve is the reproduction's rotation vector from the rest orientation in
+    degrees (scipy on pinocchio's rotations)."""
+    import pytest
+    pytest.importorskip("cmeel", reason="example-robot-data is not installed")
+    from scipy.spatial.transform import Rotation
+
+    from pbdqp import learn, reproduce
+    from pbdqp.scenes import load
+
+    task = load("panda_down")
+    robot, skill = task.robot, learn(task.demos)
+    rep = reproduce(skill, robot, [0.5, 0.0, 0.1])
+    fig = plots.hand_orientations(skill, robot, [rep])
+    assert len(fig.axes) == 3
+    R_rest = robot.hand_poses(robot.rest)[1][0]
+    phi = np.degrees(Rotation.from_matrix(R_rest.T @ robot.hand_poses(rep.theta)[1][:, 0]).as_rotvec())
+    for c, ax in enumerate(fig.axes):
+        assert len(ax.lines) == skill.demos.n + 2
+        np.testing.assert_allclose(ax.lines[-1].get_ydata(), phi[:, c], atol=1e-6)
+    fig.savefig(tmp_path / "turn.png")
+    assert (tmp_path / "turn.png").stat().st_size > 5000
+    with pytest.raises(ValueError, match="holds no hand in orientation"):
+        plots.hand_orientations(skill, load("chess").robot)

@@ -144,3 +144,31 @@ def test_task_frames_are_drawn_as_axes_and_the_turned_object_turns(hoap2, tmp_pa
     tracks = {a["path"]: a["clip"]["tracks"] for a in anim["animations"]}
     quaternion = [t for t in tracks["/meshcat/reproduction/objects/0"] if t["name"] == ".quaternion"][0]["keys"][0]["value"]
     np.testing.assert_allclose(quaternion, [0.0, 0.0, np.sin(0.15), np.cos(0.15)], atol=1e-6)  # the box turned by 0.3 rad
+
+
+def test_hands_held_in_orientation_show_their_axes(tmp_path):
+    """The gripper of panda_down is drawn as a triad that moves with the hand: its animation track at
+    every frame is the pinocchio pose of the hand frame (position and quaternion)."""
+    pytest.importorskip("cmeel", reason="example-robot-data is not installed")
+    from scipy.spatial.transform import Rotation
+
+    from pbdqp.viz import Playback
+
+    task = load("panda_down")
+    robot = task.robot
+    rep = reproduce(learn(task.demos), robot, [0.52, 0.02, 0.10])
+    with Playback(robot) as pb:
+        pb.add_scene(task.scene)
+        pb.add(rep)
+        html = pb.save_html(tmp_path / "pose.html").read_text()
+    commands = page_commands(html)
+    path = "/meshcat/reproduction/hand_axes/panda_hand_tcp"
+    assert any(c["type"] == "set_object" and c["path"] == path for c in commands)
+    (anim,) = [c for c in commands if c["type"] == "set_animation"]
+    tracks = {t["name"]: t["keys"] for a in anim["animations"] if a["path"] == path for t in a["clip"]["tracks"]}
+    for i in (0, len(rep.t) // 2, len(rep.t) - 1):
+        p, R, _, _ = robot.hand_poses(rep.theta[i])
+        np.testing.assert_allclose(tracks[".position"][i]["value"], p, atol=1e-6)
+        q = Rotation.from_matrix(R[0]).as_quat()  # (x, y, z, w), as meshcat's
+        got = np.array(tracks[".quaternion"][i]["value"])
+        assert min(np.abs(got - q).max(), np.abs(got + q).max()) <= 1e-6
