@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from tqdm.auto import tqdm
 
+from ..kinematics import so3
 from ..kinematics.packages import resolve
 from ..scenes.evaluate import GRASP_TOLERANCE, closed_interval, goal_point
 from ..learning.frames import check_transforms, yaw_of, yaw_transform
@@ -96,7 +97,8 @@ class Simulation:
         (a task that lets go above the table: the object falls from there)
     tracking : {"max_rad", "rms_rad", "max_hand_m", "rms_hand_m"}: simulated joints against the
         command of the tick before, and the hand positions those give (pinocchio) against the ones
-        the commands give
+        the commands give; for a robot holding hands in orientation also "max_turn_deg", the largest
+        angle between the simulated and the commanded frames of those hands
     """
 
     t: np.ndarray
@@ -382,9 +384,12 @@ class MujocoScene:
                 release[name] = float(np.linalg.norm(rows["points"][stop, 3 * k:3 * k + 3] - target))
             goal[name] = float(np.linalg.norm(final_points[k] - target))
         lag = rows["measured"][1:] - rows["command"][:-1]
-        x_cmd, x_sim = robot.hands(rows["command"][:-1]), robot.hands(rows["measured"][1:])
-        hand_err = np.linalg.norm((x_sim - x_cmd).reshape(len(lag), -1, 3), axis=2)
+        (p_cmd, R_cmd, _, _), (p_sim, R_sim, _, _) = robot.hand_poses(rows["command"][:-1]), robot.hand_poses(rows["measured"][1:])
+        hand_err = np.linalg.norm((p_sim - p_cmd).reshape(len(lag), -1, 3), axis=2)
         tracking = {"max_rad": float(np.abs(lag).max()), "rms_rad": float(np.sqrt((lag ** 2).mean())),
                     "max_hand_m": float(hand_err.max()), "rms_hand_m": float(np.sqrt((hand_err ** 2).mean()))}
+        if robot.orientation:  # the hands held in orientation: how far the simulated frame turns from the command's
+            held = [robot.hand_names.index(h) for h in robot.orientation]
+            tracking["max_turn_deg"] = float(np.degrees(so3.angle(R_sim[:, held], R_cmd[:, held])).max())
         return Simulation(rows["t"], rows["command"], rows["measured"], rows["hands"], rows["object"], rows["closed"],
                           rows["held"], grasp, self.data.xpos[self._object_body].copy(), goal, release, tracking)

@@ -121,3 +121,21 @@ def test_task_frames_in_the_simulation(name, yaw, frames):
     assert run.grasp_distance["r_hand"] <= tol and run.goal_distance["r_hand"] <= tol, run.summary()
     with pytest.raises(ValueError, match="unknown frames"):
         MujocoScene(task.robot, task.scene, [0.12, -0.08, -0.05], frames={"table": np.eye(4)})
+
+
+def test_the_gripper_held_pointing_down_in_closed_loop():
+    """panda_down in the simulation: the joint QP with limits, called every tick on the measured
+    posture, grasps within 1 cm with the gripper within 5° of pointing down (the FK of the simulated
+    joints) and lets the cube go within 1 cm of the place spot; the tracking reports the turn."""
+    from pbdqp.kinematics import so3
+    task = load("panda_down")
+    robot, skill = task.robot, learn(task.demos)
+    tol = task.scene["goal"]["tolerance"]
+    for position in ([0.5, 0.0, 0.1], [0.53, -0.03, 0.1]):
+        run = MujocoScene(robot, task.scene, position).run(Controller(skill, robot, space="joint", constraints=[JointLimits(robot)]))
+        hand = robot.hand_names[0]
+        assert run.grasp_distance[hand] <= tol and run.release_distance[hand] <= tol, run.summary()
+        start = int(np.flatnonzero(run.closed[:, 0])[0])
+        R = robot.hand_poses(run.measured[start])[1][0]
+        assert np.degrees(so3.angle(R, so3.exp(np.array([np.pi, 0.0, 0.0])))) <= 5.0
+        assert 0.0 < run.tracking["max_turn_deg"] <= 5.0
