@@ -23,6 +23,7 @@ SCRIPTS = [
     ("The PCA rule on small and large robots", "pca_rule.py"),
     ("GMR output covariance: moment matching vs the paper's β²", "gmr_rules.py"),
     ("Task frames: task-parameterized skills beside the paper's model", "task_frames.py"),
+    ("Hands held in orientation: the gripper's pose beside position only", "orientation.py"),
 ]
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 
