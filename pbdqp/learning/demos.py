@@ -117,6 +117,9 @@ class DemoSet:
             named += f", robot={self.robot.get('name') or '?'!r}"
         if self.frames:
             named += f", frames={list(self.frames)}"
+        if self.n_oriented:
+            held = ((self.robot or {}).get("orientation") or {}).get("hands")
+            named += f", orientation={held if held else self.n_oriented}"
         return (f"DemoSet(n={self.n}, T={self.T}, joints={self.theta.shape[2]}, hands={self.n_hands}, "
                 f"t=[{self.t[0]:g}, {self.t[-1]:g}] s{named})")
 

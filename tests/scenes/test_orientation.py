@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from pbdqp import Controller, DemoSet, learn, optimize_trajectory, reproduce, reproduce_batch
+from pbdqp import Controller, DemoSet, Skill, learn, optimize_trajectory, reproduce, reproduce_batch
 from pbdqp.control.metric import imitation_cost
 from pbdqp.kinematics import so3
 from pbdqp.qp import JointLimits
@@ -44,6 +44,19 @@ def test_the_robot_holds_the_gripper_in_orientation(task):
     assert robot.orientation == ["panda_hand_tcp"] and robot.n_x == 6
     assert skill.x.d == 6 and skill.y.d == 6  # x and y hold the rotation coordinates
     assert skill.robot["orientation"]["hands"] == ["panda_hand_tcp"]
+    assert "orientation=['panda_hand_tcp']" in repr(skill.demos) and "orientation=['panda_hand_tcp']" in repr(robot)
+
+
+def test_skills_and_demonstrations_with_orientation_round_trip(task, tmp_path):
+    task_, robot, skill = task
+    skill.save(tmp_path / "skill.npz")
+    task_.demos.save(tmp_path / "demos.npz")
+    again = Skill.load(tmp_path / "skill.npz")
+    assert again.n_x == 6 and again.n_hands == 1
+    np.testing.assert_array_equal(reproduce(again, robot, [0.5, 0.0, 0.1]).theta, reproduce(skill, robot, [0.5, 0.0, 0.1]).theta)
+    demos = DemoSet.load(tmp_path / "demos.npz")
+    assert demos.n_oriented == 1
+    np.testing.assert_array_equal(demos.x, task_.demos.x)
 
 
 def test_the_demonstrations_hold_the_gripper_down_within_3_degrees(task):
