@@ -13,13 +13,17 @@ from .frames import OBJECT, check_transforms, hand_views, is_rotated, with_orien
 FORMAT_VERSION = 1
 
 
-def check_same_robot(what: str, record, n_joints: int, n_hands: int, robot) -> None:
+def check_same_robot(what: str, record, n_joints: int, n_hands: int, robot, n_x: int | None = None) -> None:
     """Refuse ``robot`` for data made with another one: by the recorded identity when there is one
-    (URDF hash, joints, hand frames; ``Robot.differences``), else by the joint and hand counts
-    (files written before robots were recorded). The ValueError says what differs."""
+    (URDF hash, joints, hand frames, hands held in orientation; ``Robot.differences``), and always
+    by the joint and hand counts and the length n_x of the hand coordinates (files written before
+    robots were recorded have only those). The ValueError says what differs."""
     if robot.n_joints != n_joints or robot.n_hands != n_hands:
         raise ValueError(f"{what} made for {n_joints} joints and {n_hands} hands; "
                          f"the robot has {robot.n_joints} joints and {robot.n_hands} hands")
+    if n_x is not None and robot.n_x != n_x:
+        raise ValueError(f"{what} made for {(n_x - 3 * n_hands) // 3} hands held in orientation ({n_x} hand "
+                         f"coordinates); the robot holds {robot.orientation or 'none'} ({robot.n_x})")
     if record:
         diffs = robot.differences(record)
         if diffs:
@@ -271,7 +275,7 @@ class DemoSet:
 
     def check_robot(self, robot) -> None:
         """Raise a ValueError unless ``robot`` is the robot these demonstrations were made with."""
-        check_same_robot("these demonstrations were", self.robot, self.theta.shape[2], self.n_hands, robot)
+        check_same_robot("these demonstrations were", self.robot, self.theta.shape[2], self.n_hands, robot, self.x.shape[2])
 
     # ------------------------------------------------------------------ files
     def save(self, path):

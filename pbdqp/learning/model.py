@@ -193,7 +193,7 @@ class Skill:
     def check_robot(self, robot) -> None:
         """Raise a ValueError unless ``robot`` is the robot the skill was learned for (its recorded
         identity; for a skill without one, its joint and hand counts)."""
-        check_same_robot("the skill was", self.robot, self.models["theta"].d, self.n_hands, robot)
+        check_same_robot("the skill was", self.robot, self.models["theta"].d, self.n_hands, robot, self.n_x)
 
     def reference(self, name: str) -> Reference:
         """The generalised trajectory of ``name`` ("theta", "x" or "y") at the skill's T steps (cached)."""

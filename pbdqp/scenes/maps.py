@@ -29,10 +29,10 @@ class CostMap:
         return save_npz(path, arrays, {"kind": "CostMap", "version": 1, "z": self.z})
 
 
-def memory_needed(n: int, T: int, n_joints: int, n_hands: int) -> int:
-    """Bytes an n × n cost map holds at once: θ, x, y and H of every rollout (T steps), twice over
-    for the working copies of a step."""
-    per_step = n_joints + 2 * 3 * n_hands + 1
+def memory_needed(n: int, T: int, n_joints: int, n_x: int) -> int:
+    """Bytes an n × n cost map holds at once: θ, x, y and H of every rollout (T steps; n_x hand
+    coordinates), twice over for the working copies of a step."""
+    per_step = n_joints + 2 * n_x + 1
     return 2 * 8 * int(n) ** 2 * int(T) * per_step
 
 
@@ -49,7 +49,7 @@ def check_grid(n, T: int, robot, fraction: float = 0.5) -> None:
     of the physical memory, before anything is allocated (ValueError naming the sizes)."""
     if int(n) != n or n < 2:
         raise ValueError(f"the grid needs at least 2 points per side, got {n}")
-    need, have = memory_needed(n, T, robot.n_joints, robot.n_hands), physical_memory()
+    need, have = memory_needed(n, T, robot.n_joints, robot.n_x), physical_memory()
     if have and need > fraction * have:
         raise ValueError(f"a {int(n)} × {int(n)} grid ({int(n) ** 2:,} rollouts of {T} steps) needs about "
                          f"{_human(need)} of memory; this machine has {_human(have)}: choose a smaller grid")

@@ -187,6 +187,10 @@ def test_refusals(task, tmp_path):
     pose[:3, 3] = [0.5, 0.0, 0.1]
     with pytest.raises(ValueError, match="cannot turn"):
         reproduce(tp, robot, None, frames={"object": pose, "goal": np.eye(4)})
+    # a skill without a robot record is still checked by its hand coordinates
+    anonymous = learn(DemoSet(demos.t, demos.theta, demos.x, demos.h, demos.objects))
+    with pytest.raises(ValueError, match=r"made for 1 hands held in orientation \(6 hand coordinates\); the robot holds none"):
+        reproduce(anonymous, plain, [0.5, 0.0, 0.1])
     # x with orientation rows that the recorded robot does not have
     with pytest.raises(ValueError, match="orientation coordinates for 1 hands but the recorded robot holds 0"):
         DemoSet(demos.t, demos.theta, demos.x, demos.h, demos.objects, dict(demos.meta, robot=plain.identity()))
