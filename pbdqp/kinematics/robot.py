@@ -3,7 +3,9 @@
 The wrapper fixes the joint order of the decision vector θ (the order the URDF lists its movable
 joints, or the order given by ``joints``), maps it to pinocchio's own ordering, and returns the
 translational positions and world-frame Jacobians of the hand frames stacked hand after hand:
-``hands(θ) = (x_r, y_r, z_r, x_l, y_l, z_l)`` for HOAP-2.
+``hands(θ) = (x_r, y_r, z_r, x_l, y_l, z_l)`` for HOAP-2. Hands held in orientation as well
+(``orientation=``) add three coordinates each after all the positions, L Log(R_refᵀR), with their
+Jacobian rows L J_l(φ)⁻¹ R_refᵀ Jw (:func:`pbdqp.kinematics.so3.coordinates`).
 
 Single configurations go through pinocchio. Batches go through the numpy evaluator of the robot's
 :class:`~pbdqp.kinematics.tree.KinematicTree` (``robot.tree``, read once from the pinocchio model),
@@ -43,7 +45,8 @@ def _urdf_movable_joints(path: Path) -> list[str]:
 
 
 class Robot:
-    """Kinematics of a fixed-base robot with position-controlled hand frames.
+    """Kinematics of a fixed-base robot with hand frames held in position (and, for those named in
+    ``orientation``, in orientation too).
 
     Use :meth:`from_urdf` or :meth:`hoap2` to build one.
 
