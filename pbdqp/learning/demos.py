@@ -30,6 +30,25 @@ def check_same_robot(what: str, record, n_joints: int, n_hands: int, robot, n_x:
             raise ValueError(f"{what} made with another robot: " + "; ".join(diffs))
 
 
+#: The largest turn (radians) of a hand held in orientation from its reference orientation that
+#: demonstrations may hold: beyond it the rotation vector nears ±π, where it jumps.
+MAX_TURN = 0.9 * np.pi
+
+
+def check_turns(x, robot) -> None:
+    """Refuse hand coordinates x (..., n_x) whose hands held in orientation turn more than
+    :data:`MAX_TURN` from their reference orientations (the hands at the robot's rest posture)."""
+    if not robot.orientation:
+        return
+    phi = np.asarray(x)[..., 3 * robot.n_hands:].reshape(-1, len(robot.orientation), 3) / robot.orientation_length
+    turn = np.linalg.norm(phi, axis=-1).max(axis=0)
+    for hand, a in zip(robot.orientation, turn):
+        if a > MAX_TURN:
+            raise ValueError(f"hand {hand!r} turns {np.degrees(a):.0f}° from its orientation at the rest posture (more "
+                             f"than {np.degrees(MAX_TURN):.0f}°, where its rotation vector would jump at ±180°): give the "
+                             "robot a rest posture that holds the hand closer to the demonstrated orientations")
+
+
 @dataclass(frozen=True, eq=False, repr=False)
 class DemoSet:
     """n demonstrations resampled to T time steps.
@@ -260,6 +279,7 @@ class DemoSet:
             durations.append(tk[-1] - tk[0])
         theta = np.stack(thetas)
         x = robot.hands(theta.reshape(-1, robot.n_joints)).reshape(len(recordings), T, -1)
+        check_turns(x, robot)
         objects = finite_array("objects", objects, ndim=2)
         if objects.shape == (len(recordings), 3) and robot.n_hands > 1:
             objects = np.tile(objects, (1, robot.n_hands))

@@ -187,6 +187,12 @@ def test_refusals(task, tmp_path):
     pose[:3, 3] = [0.5, 0.0, 0.1]
     with pytest.raises(ValueError, match="cannot turn"):
         reproduce(tp, robot, None, frames={"object": pose, "goal": np.eye(4)})
+    # demonstrations that turn the hand near a half turn from its rest orientation
+    upside = scene_robot({"name": "u", "robot": dict(scene["robot"], rest=[0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785 - 2.9])},
+                         task_.path)
+    with pytest.raises(ValueError, match="turns 1[0-9][0-9]° from its orientation at the rest posture"):
+        DemoSet.from_recordings([(np.linspace(0, 1, 20), np.tile(robot.rest, (20, 1)), np.zeros((20, 1)))] * 2,
+                                np.zeros((2, 3)), upside, T=10)
     # a skill without a robot record is still checked by its hand coordinates
     anonymous = learn(DemoSet(demos.t, demos.theta, demos.x, demos.h, demos.objects))
     with pytest.raises(ValueError, match=r"made for 1 hands held in orientation \(6 hand coordinates\); the robot holds none"):
