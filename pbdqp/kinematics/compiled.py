@@ -63,6 +63,26 @@ if numba is not None:
         out[1, 2] += 0.5 * p0
         out[2, 1] -= 0.5 * p0
 
+    @njit(cache=True)
+    def coordinates(R, Jw, reference, length, x, J):
+        """:func:`pbdqp.kinematics.so3.coordinates` for one configuration, written into x (3 m,) and
+        J (3 m, n_joints): R (m, 3, 3) hand rotations, Jw (m, 3, n_joints) their angular rows,
+        reference (m, 3, 3), length L. (Tested equal to the numpy formula.)"""
+        M, Jinv = np.empty((3, 3)), np.empty((3, 3))
+        for i in range(R.shape[0]):
+            for a in range(3):
+                for b in range(3):
+                    M[a, b] = reference[i, 0, a] * R[i, 0, b] + reference[i, 1, a] * R[i, 1, b] + reference[i, 2, a] * R[i, 2, b]
+            p0, p1, p2 = log(M)
+            x[3 * i], x[3 * i + 1], x[3 * i + 2] = length * p0, length * p1, length * p2
+            left_jacobian_inverse(p0, p1, p2, Jinv)
+            for a in range(3):  # M = J_l⁻¹ R_refᵀ
+                for b in range(3):
+                    M[a, b] = Jinv[a, 0] * reference[i, b, 0] + Jinv[a, 1] * reference[i, b, 1] + Jinv[a, 2] * reference[i, b, 2]
+            for a in range(3):
+                for c in range(Jw.shape[2]):
+                    J[3 * i + a, c] = length * (M[a, 0] * Jw[i, 0, c] + M[a, 1] * Jw[i, 1, c] + M[a, 2] * Jw[i, 2, c])
+
     @njit(cache=True, fastmath=False)
     def hand_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
                         ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj):

@@ -27,7 +27,7 @@ from . import batch
 from .packages import resolve
 from .tree import KinematicTree
 from ..util.resources import robot_path
-from . import so3
+from . import compiled, so3
 
 #: Default L (metres per radian) of the orientation coordinates x_φ = L Log(R_refᵀ R): a hand's
 #: size, so that 1° (17 mrad) weighs like 1.7 mm and 5° like 8.7 mm beside the 1 cm of a grasp.
@@ -248,8 +248,14 @@ class Robot:
         J = np.concatenate([j[:3] for j in J6]) if jacobian else None
         if len(held):
             R = np.array([oMf[self._frame_ids[h]].rotation for h in held])
-            Jw = np.array([J6[h][3:] for h in held]) if jacobian else None
-            x_phi, J_phi = so3.coordinates(R, self.tree.orientation_reference, self.orientation_length, Jw)
+            if compiled.available():  # the compiled twin of so3.coordinates (tested equal): 1 µs, not 50
+                Jw = np.array([J6[h][3:] for h in held]) if jacobian else np.zeros((len(held), 3, 0))
+                x_phi, J_phi = np.empty(3 * len(held)), np.empty((3 * len(held), Jw.shape[2]))
+                compiled.coordinates(R, Jw, self.tree.orientation_reference, self.orientation_length, x_phi, J_phi)
+                J_phi = J_phi if jacobian else None
+            else:
+                Jw = np.array([J6[h][3:] for h in held]) if jacobian else None
+                x_phi, J_phi = so3.coordinates(R, self.tree.orientation_reference, self.orientation_length, Jw)
             x = np.concatenate([x, x_phi])
             J = np.concatenate([J, J_phi]) if jacobian else None
         return x, J

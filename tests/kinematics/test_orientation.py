@@ -133,6 +133,13 @@ def test_compiled_log_and_inverse_jacobian_equal_the_numpy_ones(rng):
         if np.linalg.norm(phi) < 3.0:
             compiled.left_jacobian_inverse(*phi, out)
             np.testing.assert_allclose(out, so3.left_jacobian_inverse(phi), atol=1e-12)
+    # the compiled orientation coordinates (one configuration, m hands) = the numpy formula
+    R, ref, Jw = so3.exp(random_vectors(rng, 3, 2.0)), so3.exp(random_vectors(rng, 3, 3.0)), rng.normal(size=(3, 3, 5))
+    x, J = np.empty(9), np.empty((9, 5))
+    compiled.coordinates(R, Jw, ref, 0.3, x, J)
+    x_np, J_np = so3.coordinates(R, ref, 0.3, Jw)
+    np.testing.assert_allclose(x, x_np, atol=1e-12)
+    np.testing.assert_allclose(J, J_np, atol=1e-12)
 
 
 def test_orientation_is_checked_and_recorded(tmp_path):
