@@ -7,7 +7,9 @@ Run: python benchmarks/orientation.py
 
 x of a hand held in orientation is (p, L Log(R_refᵀR)): L (metres per radian) weighs a turn
 against a displacement in the PCA, the covariance floor and the metric. The position-only model
-is the same demonstrations with the orientation rows dropped (the paper's x and y). N object
+is the same demonstrations with the orientation rows dropped (the paper's x and y). The first row is
+panda_cube, the same task whose scene does not hold the gripper's orientation at all (its teacher
+tracks positions only): what a user gets without orientation, judged by the same rule. N object
 positions are drawn inside 80 % of the demonstrated spread, and N more up to 2.5 times it (beyond
 the demonstrations: how the models extrapolate), seed 2026. A success is a grasp
 within 1 cm and 5° of the demonstrated orientation (pointing down) and the cube within 1 cm of
@@ -55,9 +57,11 @@ def main():
     models = [("position only (the paper's x, y)", robot_with(task, []))]
     models += [(f"pose, L = {L:g} m/rad" + (" (default)" if L == pose_robot.orientation_length else ""), robot_with(task, [hand], L))
                for L in LENGTHS]
+    cube = load("panda_cube")  # the same pick and place, scene and teacher without orientation
+    models.insert(0, ("panda_cube: no orientation in the scene", cube.robot))
     rows, cost = [], []
     for label, robot in models:
-        skill = learn(demos_for(robot, task.demos))
+        skill = learn(cube.demos if label.startswith("panda_cube") else demos_for(robot, task.demos))
         for controller, kw in (("paper's (latent, analytic)", dict(space="latent")),
                                ("joint QP, joint limits", dict(space="joint", constraints=[JointLimits(robot)]))):
             for where, points in sets:
@@ -73,7 +77,7 @@ def main():
                 ok = int(((grasp <= 10) & (turn <= 5) & (goal <= 10)).sum())
                 rows.append((where, label, controller, f"{skill.x.d} → {skill.x.pca.A.shape[1]}", f"{ok}/{N}", float(np.median(grasp)), float(np.median(turn)),
                              float(turn.max()), float(np.median(goal)), float(np.percentile(goal, 90))))
-        if label.startswith("position") or "default" in label:
+        if label.startswith("position only") or "default" in label:
             o = positions[0]
             for controller, kw in (("paper's (latent, analytic)", dict(space="latent")),
                                    ("joint QP, joint limits", dict(space="joint", constraints=[JointLimits(robot)]))):

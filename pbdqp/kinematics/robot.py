@@ -97,7 +97,10 @@ class Robot:
         unknown = [h for h in orientation if h not in self.hand_names]
         if unknown or len(set(orientation)) != len(orientation):
             raise ValueError(f"orientation must name hands of {self.hand_names}, each once; got {orientation}")
-        length = float(orientation_length)
+        try:
+            length = float(orientation_length)
+        except (TypeError, ValueError):
+            length = float("nan")
         if not np.isfinite(length) or length <= 0:
             raise ValueError(f"orientation_length must be a positive number of metres per radian, got {orientation_length!r}")
         self.orientation = [h for h in self.hand_names if h in orientation]  # in the order of the hands

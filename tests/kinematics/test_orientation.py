@@ -146,8 +146,9 @@ def test_orientation_is_checked_and_recorded(tmp_path):
     path, joints, hands = urdfs.write(list(urdfs.ROBOTS)[0], tmp_path)
     with pytest.raises(ValueError, match="orientation must name hands"):
         Robot.from_urdf(path, joints=joints, hands=hands, orientation=["no_such_hand"])
-    with pytest.raises(ValueError, match="orientation_length"):
-        Robot.from_urdf(path, joints=joints, hands=hands, orientation=hands, orientation_length=-1.0)
+    for bad in (-1.0, 0.0, float("nan"), "long"):
+        with pytest.raises(ValueError, match="orientation_length"):
+            Robot.from_urdf(path, joints=joints, hands=hands, orientation=hands, orientation_length=bad)
     plain = Robot.from_urdf(path, joints=joints, hands=hands)
     turned = Robot.from_urdf(path, joints=joints, hands=hands, orientation=hands)
     assert "orientation" not in plain.identity()  # position-only records stay the paper's
