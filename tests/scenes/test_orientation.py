@@ -59,6 +59,17 @@ def test_skills_and_demonstrations_with_orientation_round_trip(task, tmp_path):
     np.testing.assert_array_equal(demos.x, task_.demos.x)
 
 
+def test_the_learned_covariance_couples_where_and_how_the_hand_is_held(task):
+    """Σ̂^x (6 × 6 over position and orientation) is not block-diagonal, and its coupling changes
+    over time: the largest position–orientation correlation exceeds 0.8 during the transport and
+    stays below 0.6 at the start (the paper's GMR, unchanged, on the longer x)."""
+    _, _, skill = task
+    C = skill.reference("x").cov
+    sd = np.sqrt(np.einsum("tii->ti", C))
+    cross = np.abs(C[:, :3, 3:] / (sd[:, :3, None] * sd[:, None, 3:])).max(axis=(1, 2))
+    assert cross[40:80].max() > 0.8 and cross[:5].max() < 0.6
+
+
 def test_the_demonstrations_hold_the_gripper_down_within_3_degrees(task):
     """From the approach keyframe (time 0.35 of each demonstration, warped and jittered: from step
     40 of 100 on) to the end the gripper points down within 3°; it starts turned away from it, as
