@@ -221,13 +221,15 @@ def demonstrate(scene: dict, robot, rng: np.random.Generator, object_position=No
             preferred[i] = rng.uniform(lo, hi)
     if robot.orientation:  # the start orientation is the start posture's; a keyframe without rotation keeps the last
         start_R = robot.hand_poses(np.clip(preferred, robot.lower, robot.upper))[1]
+        turning = []
         for hand in robot.orientation:
             keys = [(0.0, start_R[hands.index(hand)])]
             for time, R in turns[hand]:
                 keys.append((time, keys[-1][1] if R is None else R))
             if keys[-1][0] < 1.0:
                 keys.append((1.0, keys[-1][1]))
-            targets.append(robot.orientation_coordinates(rotation_targets(keys, tau)[:, None]))
+            turning.append(rotation_targets(keys, tau))
+        targets.append(robot.orientation_coordinates(np.stack(turning, axis=1)))  # (L, m, 3, 3) → (L, 3 m)
     target = np.concatenate(targets, axis=1)
     ik = InverseKinematics(robot)
     theta, _ = ik.solve(np.clip(preferred, robot.lower, robot.upper), target[0], preferred)

@@ -211,3 +211,20 @@ def test_refusals(task, tmp_path):
     # x with orientation rows that the recorded robot does not have
     with pytest.raises(ValueError, match="orientation coordinates for 1 hands but the recorded robot holds 0"):
         DemoSet(demos.t, demos.theta, demos.x, demos.h, demos.objects, dict(demos.meta, robot=plain.identity()))
+
+
+def test_two_hands_held_in_orientation_in_the_teacher():
+    """Baxter with both grippers held (listed in reverse order): each hand's orientation targets use
+    its own reference, the inverse kinematics tracks all 12 coordinates, and without rotation
+    keyframes each gripper keeps its start orientation."""
+    task = load("baxter_box")
+    scene = json.loads(json.dumps(task.scene))
+    scene["robot"]["orientation"] = scene["robot"]["hands"][::-1]
+    robot = scene_robot(scene, task.path)
+    assert robot.orientation == robot.hand_names and robot.n_x == 12
+    t, theta, h, o, target = demonstrate(scene, robot, np.random.default_rng(4))
+    assert target.shape == (len(t), 12)
+    x = robot.hands(theta)
+    assert np.abs(x - target).max() <= 0.005
+    R = robot.hand_poses(theta)[1]
+    assert np.degrees(so3.angle(R, R[:1])).max() <= 1.0
