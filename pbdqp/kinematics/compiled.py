@@ -64,24 +64,33 @@ if numba is not None:
         out[2, 1] -= 0.5 * p0
 
     @njit(cache=True)
+    def orientation_row(Rh, ref, length, x, row, T):
+        """The orientation coordinates of one hand, x[row:row + 3] = L Log(refᵀ Rh), and T (3, 3) =
+        L J_l(φ)⁻¹ refᵀ, the map from the hand's angular velocity (world axes) to their rates: the
+        hand's Jacobian rows are T Jw (:func:`pbdqp.kinematics.so3.coordinates`). Rh (3, 3) is
+        used as work space (overwritten)."""
+        for a in range(3):
+            for b in range(3):
+                T[a, b] = ref[0, a] * Rh[0, b] + ref[1, a] * Rh[1, b] + ref[2, a] * Rh[2, b]
+        p0, p1, p2 = log(T)
+        x[row], x[row + 1], x[row + 2] = length * p0, length * p1, length * p2
+        left_jacobian_inverse(p0, p1, p2, Rh)
+        for a in range(3):
+            for b in range(3):
+                T[a, b] = length * (Rh[a, 0] * ref[b, 0] + Rh[a, 1] * ref[b, 1] + Rh[a, 2] * ref[b, 2])
+
+    @njit(cache=True)
     def coordinates(R, Jw, reference, length, x, J):
         """:func:`pbdqp.kinematics.so3.coordinates` for one configuration, written into x (3 m,) and
         J (3 m, n_joints): R (m, 3, 3) hand rotations, Jw (m, 3, n_joints) their angular rows,
         reference (m, 3, 3), length L. (Tested equal to the numpy formula.)"""
-        M, Jinv = np.empty((3, 3)), np.empty((3, 3))
+        Rh, T = np.empty((3, 3)), np.empty((3, 3))
         for i in range(R.shape[0]):
-            for a in range(3):
-                for b in range(3):
-                    M[a, b] = reference[i, 0, a] * R[i, 0, b] + reference[i, 1, a] * R[i, 1, b] + reference[i, 2, a] * R[i, 2, b]
-            p0, p1, p2 = log(M)
-            x[3 * i], x[3 * i + 1], x[3 * i + 2] = length * p0, length * p1, length * p2
-            left_jacobian_inverse(p0, p1, p2, Jinv)
-            for a in range(3):  # M = J_l⁻¹ R_refᵀ
-                for b in range(3):
-                    M[a, b] = Jinv[a, 0] * reference[i, b, 0] + Jinv[a, 1] * reference[i, b, 1] + Jinv[a, 2] * reference[i, b, 2]
+            Rh[:, :] = R[i]
+            orientation_row(Rh, reference[i], length, x, 3 * i, T)
             for a in range(3):
                 for c in range(Jw.shape[2]):
-                    J[3 * i + a, c] = length * (M[a, 0] * Jw[i, 0, c] + M[a, 1] * Jw[i, 1, c] + M[a, 2] * Jw[i, 2, c])
+                    J[3 * i + a, c] = T[a, 0] * Jw[i, 0, c] + T[a, 1] * Jw[i, 1, c] + T[a, 2] * Jw[i, 2, c]
 
     @njit(cache=True, fastmath=False)
     def hand_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
@@ -173,13 +182,8 @@ if numba is not None:
             for a in range(3):
                 for b in range(3):
                     Rj[a, b] = R[j, a, 0] * hand_rotation[h, 0, b] + R[j, a, 1] * hand_rotation[h, 1, b] + R[j, a, 2] * hand_rotation[h, 2, b]
-            for a in range(3):
-                for b in range(3):
-                    M[a, b] = reference[i, 0, a] * Rj[0, b] + reference[i, 1, a] * Rj[1, b] + reference[i, 2, a] * Rj[2, b]
-            p0, p1, p2 = log(M)
             row = 3 * nh + 3 * i
-            x[row], x[row + 1], x[row + 2] = length[0] * p0, length[0] * p1, length[0] * p2
-            left_jacobian_inverse(p0, p1, p2, M)
+            orientation_row(Rj, reference[i], length[0], x, row, M)
             for c in range(ancestors.shape[1]):
                 k = ancestors[h, c]
                 if k < 0 or column[k] < 0 or not revolute[k]:
@@ -187,8 +191,5 @@ if numba is not None:
                 w0 = R[k, 0, 0] * axis[k, 0] + R[k, 0, 1] * axis[k, 1] + R[k, 0, 2] * axis[k, 2]
                 w1 = R[k, 1, 0] * axis[k, 0] + R[k, 1, 1] * axis[k, 1] + R[k, 1, 2] * axis[k, 2]
                 w2 = R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2]
-                v0 = reference[i, 0, 0] * w0 + reference[i, 1, 0] * w1 + reference[i, 2, 0] * w2
-                v1 = reference[i, 0, 1] * w0 + reference[i, 1, 1] * w1 + reference[i, 2, 1] * w2
-                v2 = reference[i, 0, 2] * w0 + reference[i, 1, 2] * w1 + reference[i, 2, 2] * w2
                 for a in range(3):
-                    J[row + a, column[k]] = length[0] * (M[a, 0] * v0 + M[a, 1] * v1 + M[a, 2] * v2)
+                    J[row + a, column[k]] = M[a, 0] * w0 + M[a, 1] * w1 + M[a, 2] * w2

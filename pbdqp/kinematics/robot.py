@@ -106,9 +106,8 @@ class Robot:
         self.orientation = [h for h in self.hand_names if h in orientation]  # in the order of the hands
         self.orientation_length = length
         held = [self.hand_names.index(h) for h in self.orientation]
-        self._q_buffer[self._q_index] = self.rest
-        pin.framesForwardKinematics(model, self.data, self._q_buffer)
-        reference = np.array([self.data.oMf[self._frame_ids[h]].rotation for h in held]).reshape(-1, 3, 3)
+        oMf = self._update(self.rest, jacobian=False)[1].oMf
+        reference = np.array([oMf[self._frame_ids[h]].rotation for h in held]).reshape(-1, 3, 3)
         self.tree = KinematicTree.from_pinocchio(model, self._q_index, self._frame_ids, self._q_full, held, reference, length)
         self.n_x = self.tree.n_x
 
@@ -243,22 +242,26 @@ class Robot:
             pin.framesForwardKinematics(model, data, q)
         return model, data
 
-    def _single(self, theta: np.ndarray, jacobian: bool):
+    def _frames(self, theta: np.ndarray, jacobian: bool):
+        """pinocchio's hand frames at one θ: their placements (``data.oMf``), positions (3 n_hands,)
+        and, if asked, 6-row LOCAL_WORLD_ALIGNED Jacobians (a list of (6, n_joints), else None)."""
         model, data = self._update(theta, jacobian)
-        oMf, held = data.oMf, self.tree.orientation_hands
-        x = np.concatenate([oMf[f].translation for f in self._frame_ids])
+        x = np.concatenate([data.oMf[f].translation for f in self._frame_ids])
         J6 = [pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:, self._q_index] for f in self._frame_ids] if jacobian else None
+        return data.oMf, x, J6
+
+    def _single(self, theta: np.ndarray, jacobian: bool):
+        oMf, x, J6 = self._frames(theta, jacobian)
+        held = self.tree.orientation_hands
         J = np.concatenate([j[:3] for j in J6]) if jacobian else None
         if len(held):
             R = np.array([oMf[self._frame_ids[h]].rotation for h in held])
+            Jw = np.array([J6[h][3:] for h in held]) if jacobian else np.zeros((len(held), 3, 0))
             if compiled.available():  # the compiled twin of so3.coordinates (tested equal): 1 µs, not 50
-                Jw = np.array([J6[h][3:] for h in held]) if jacobian else np.zeros((len(held), 3, 0))
                 x_phi, J_phi = np.empty(3 * len(held)), np.empty((3 * len(held), Jw.shape[2]))
                 compiled.coordinates(R, Jw, self.tree.orientation_reference, self.orientation_length, x_phi, J_phi)
-                J_phi = J_phi if jacobian else None
             else:
-                Jw = np.array([J6[h][3:] for h in held]) if jacobian else None
-                x_phi, J_phi = so3.coordinates(R, self.tree.orientation_reference, self.orientation_length, Jw)
+                x_phi, J_phi = so3.coordinates(R, self.tree.orientation_reference, self.orientation_length, Jw if jacobian else None)
             x = np.concatenate([x, x_phi])
             J = np.concatenate([J, J_phi]) if jacobian else None
         return x, J
@@ -322,12 +325,10 @@ class Robot:
         if theta.ndim == 2:
             x, J, R, Jw = batch.forward(self.tree, theta, jacobian=jacobian, orientation=True)
             return x[:, :nh3], R, None if J is None else J[:, :nh3], Jw
-        model, data = self._update(theta, jacobian)
-        x = np.concatenate([data.oMf[f].translation for f in self._frame_ids])
-        R = np.array([data.oMf[f].rotation for f in self._frame_ids])
+        oMf, x, J6 = self._frames(theta, jacobian)
+        R = np.array([oMf[f].rotation for f in self._frame_ids])
         if not jacobian:
             return x, R, None, None
-        J6 = [pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:, self._q_index] for f in self._frame_ids]
         return x, R, np.concatenate([j[:3] for j in J6]), np.concatenate([j[3:] for j in J6])
 
     def orientation_coordinates(self, R) -> np.ndarray:

@@ -126,8 +126,8 @@ class DemoSet:
             raise ValueError("hands held in orientation with task frames that turn are not supported: the "
                              "orientation coordinates are taken relative to the robot's reference orientation, "
                              "not to a frame; give frames without rotation (or no orientation)")
-        held = ((self.meta.get("robot") or {}).get("orientation") or {}).get("hands", [])
-        if len(held) != self.n_oriented and self.meta.get("robot"):
+        held = self.orientation or []
+        if len(held) != self.n_oriented and self.robot:
             raise ValueError(f"x holds orientation coordinates for {self.n_oriented} hands but the recorded robot holds "
                              f"{len(held)} in orientation ({held})")
 
@@ -141,8 +141,7 @@ class DemoSet:
         if self.frames:
             named += f", frames={list(self.frames)}"
         if self.n_oriented:
-            held = ((self.robot or {}).get("orientation") or {}).get("hands")
-            named += f", orientation={held if held else self.n_oriented}"
+            named += f", orientation={self.orientation or self.n_oriented}"
         return (f"DemoSet(n={self.n}, T={self.T}, joints={self.theta.shape[2]}, hands={self.n_hands}, "
                 f"t=[{self.t[0]:g}, {self.t[-1]:g}] s{named})")
 
@@ -292,6 +291,11 @@ class DemoSet:
     def robot(self) -> dict | None:
         """The recorded identity of the robot (``Robot.identity()``), or None for data without one."""
         return self.meta.get("robot")
+
+    @property
+    def orientation(self) -> list[str] | None:
+        """The hands the recorded robot holds in orientation ([] for none), or None without a record."""
+        return None if not self.robot else list((self.robot.get("orientation") or {}).get("hands", []))
 
     def check_robot(self, robot) -> None:
         """Raise a ValueError unless ``robot`` is the robot these demonstrations were made with."""
