@@ -263,10 +263,11 @@ class Playback:
             path = f"{name}/frames/{fname}"
             self.vis[path].set_object(g.triad(0.05))
             self.vis[path].set_transform(np.asarray(T, float))
+        turned = self.robot.orientations(rep.x) if self.robot.orientation else None  # (T, m, 3, 3)
         for i, hand in enumerate(self.robot.orientation):  # hands held in orientation: their frames' axes, 8 cm
             k = self.robot.hand_names.index(hand)
             poses = np.tile(np.eye(4), (len(rep.t), 1, 1))
-            poses[:, :3, :3] = self.robot.orientations(rep.x)[:, i]
+            poses[:, :3, :3] = turned[:, i]
             poses[:, :3, 3] = rep.x[:, 3 * k: 3 * k + 3]
             path = f"{name}/hand_axes/{hand}"
             self.vis[path].set_object(g.triad(0.08))
