@@ -1,4 +1,4 @@
-"""The `pbdqp` command line: teach, run, map, view (also `python -m pbdqp`)."""
+"""The `pbdqp` command line: import, teach, run, map, view (also `python -m pbdqp`)."""
 
 from __future__ import annotations
 
@@ -68,6 +68,49 @@ def _out_dir(base, task_name: str, force: bool) -> Path:
 def _constraints(args, robot):
     from .qp import JointLimits
     return [JointLimits(robot)] if getattr(args, "limits", False) else []
+
+
+def _numbers(values):
+    try:
+        return [float(v) for v in values]
+    except ValueError:
+        return None
+
+
+def cmd_import(args):
+    from .kinematics.robot import Robot
+    from .recordings import import_recordings
+    from .scenes.report import format_table
+
+    hands = [h for h in args.hands.split(",") if h]
+    joints = [j for j in args.joints.split(",") if j] if args.joints else None
+    robot = Robot.from_urdf(args.robot, joints=joints, hands=hands, package_dirs=args.package_dir)
+    root = Path(args.tasks)
+    if (root / args.name / "scene.toml").exists() and not args.force:
+        raise CLIError(f"{root / args.name} holds a task already; choose another NAME or pass --force")
+    numbers = _numbers(args.object)
+    objects = numbers if numbers is not None else args.object
+    table = {"urdf": args.robot if str(args.robot).startswith("package://") else str(Path(args.robot).resolve()),
+             "joints": list(robot.joint_names), "hands": hands}
+    if args.package_dir:
+        table["package_dirs"] = [str(Path(d).resolve()) for d in args.package_dir]
+    t0 = time.perf_counter()
+    result = import_recordings(args.name, args.files, robot, topic=args.topic, objects=objects, grippers=args.gripper or (),
+                               renames=args.rename or (), drop=args.drop or (), tasks=root, T=args.steps,
+                               still_distance=args.still, margin=args.margin, trim=args.trim, robot_table=table,
+                               progress=True)
+    print(format_table(result.rows(), result.HEADERS))
+    notes = [f"{r.name}: {', '.join(r.notes)}" for r in result.recordings if r.notes]
+    if notes:
+        print("\n".join(["", "timing:"] + notes))
+    if args.trim:
+        print(f"\nstill periods trimmed: every joint within {args.still:g} rad of its resting posture, "
+              f"{args.margin:g} s kept before the motion and after it")
+    flagged = sorted(set(result.flags) - set(result.dropped))
+    if flagged:
+        print(f"flagged (kept; leave out with --drop): {', '.join(flagged)}")
+    print(f"imported {result.demos.n} demonstrations of {args.name} in {time.perf_counter() - t0:.1f} s "
+          f"→ {result.folder}; next: pbdqp run {args.name} --tasks {root}")
 
 
 def cmd_teach(args):
@@ -290,10 +333,38 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     from .qp.solvers import available_solvers
+    from .recordings import cleaning
 
     parser = _Parser(prog="pbdqp", description="Robot programming by demonstration with a QP controller weighted by learned inverse covariances (Calinon, Guenter & Billard 2007).")
     sub = parser.add_subparsers(dest="command", required=True)
     robot_help = "URDF file (or package:// URI) replacing the scene's robot file; the scene's joints, hands and rest are kept"
+    p = sub.add_parser("import", help="import recorded demonstrations (ROS bags, MCAP, CSV) as a task",
+                       description="import recorded demonstrations (ROS 1 bags, ROS 2 bag folders, .mcap, .csv) as a task "
+                                   "folder TASKS/NAME (demos.npz and scene.toml)")
+    p.add_argument("name", help="the task's name")
+    p.add_argument("files", nargs="+", metavar="FILE", help="recordings, or folders of recordings")
+    p.add_argument("--robot", metavar="URDF", required=True, help="the robot's URDF file or package:// URI")
+    p.add_argument("--hands", metavar="FRAME[,FRAME...]", required=True, help="the controlled hand frames")
+    p.add_argument("--joints", metavar="J1,J2,...", help="the joints of θ in order (default: every movable joint of the URDF)")
+    p.add_argument("--package-dir", action="append", metavar="DIR", help="a folder that package:// URIs resolve against")
+    p.add_argument("--topic", help="the sensor_msgs/JointState topic (default: the recording's only one)")
+    p.add_argument("--object", nargs="+", default=["end"], metavar="SPEC",
+                   help="the object of each demonstration: end (a reach: where the hand ends), start, a PoseStamped or "
+                        "TransformStamped topic, a tf frame (tf:FRAME), or X Y Z in metres; one for all hands or one per hand")
+    p.add_argument("--gripper", nargs="+", metavar="NAME[<|>THRESHOLD]",
+                   help="one per hand: a std_msgs/Bool or Float64 topic, or a finger joint with a width threshold "
+                        "(e.g. finger_joint1<0.03: closed below 3 cm); default: the hands never close")
+    p.add_argument("--rename", nargs="+", metavar="OLD=NEW", help="recorded joint names that differ from the URDF's")
+    p.add_argument("--drop", nargs="+", metavar="FILE", help="recordings to leave out (by file name)")
+    p.add_argument("--tasks", metavar="DIR", default="tasks", help="where the task folder goes (default ./tasks)")
+    p.add_argument("--steps", type=int, default=100, metavar="T", help="time steps per demonstration (default 100)")
+    p.add_argument("--still", type=float, default=cleaning.STILL_DISTANCE, metavar="RAD",
+                   help=f"a joint moving less than this is still (default {cleaning.STILL_DISTANCE} rad)")
+    p.add_argument("--margin", type=float, default=cleaning.MARGIN, metavar="S",
+                   help=f"stillness kept at each end (default {cleaning.MARGIN} s)")
+    p.add_argument("--no-trim", dest="trim", action="store_false", help="keep the still periods")
+    p.add_argument("--force", action="store_true", help="overwrite TASKS/NAME if it holds a task")
+    p.set_defaults(func=cmd_import)
     p = sub.add_parser("teach", help="regenerate a task's demonstrations with the synthetic kinesthetic teacher")
     p.add_argument("task")
     p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")

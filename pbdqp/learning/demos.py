@@ -272,8 +272,9 @@ class DemoSet:
             s = (tk - tk[0]) / (tk[-1] - tk[0])
             grid = np.linspace(0.0, 1.0, T)
             thetas.append(np.column_stack([np.interp(grid, s, thk[:, j]) for j in range(thk.shape[1])]))
-            # binary signals: sample-and-hold (the last recorded value at or before each grid time)
-            idx = np.clip(np.searchsorted(s, grid, side="right") - 1, 0, len(s) - 1)
+            # binary signals: sample-and-hold (the last recorded value at or before each grid time;
+            # a sample within 1e-9 of the duration of a grid time counts as at it: stamps are rounded)
+            idx = np.clip(np.searchsorted(s, grid + 1e-9, side="right") - 1, 0, len(s) - 1)
             hs.append(hk[idx])
             durations.append(tk[-1] - tk[0])
         theta = np.stack(thetas)

@@ -93,6 +93,8 @@ def outcome(rep, scene: dict, robot) -> dict:
     H_mean, grasp_distance (per active hand, metres, at the step the hand closes), grasp_reached,
     object_moved (per active hand: did it close within the grasp tolerance, so that the object
     followed it), object_final, goal_distance (metres), goal_reached, limits_respected.
+    With ``[goal] of = "hand"`` (a reach) object_final is the hand's last position and
+    goal_distance its distance from the goal.
     The grasp tolerance is the scene's ``[goal] grasp_tolerance`` (default: its ``tolerance``).
     For hands held in orientation whose keyframes give one (:func:`grasp_rotation`) also
     grasp_angle (per such hand, degrees: the hand's turn away from it at the grasp step).
@@ -111,7 +113,8 @@ def outcome(rep, scene: dict, robot) -> dict:
         else:
             grasp[name] = float(np.linalg.norm(rep.x[interval[0], 3 * k: 3 * k + 3] - o))
         moved[name] = grasped(rep, k, grasp_tol)
-        final = object_path(rep, k, grasp_tol)[-1]
+        # [goal] of = "hand": the goal is where the hand itself ends (a reach), not where it puts the object
+        final = rep.x[-1, 3 * k: 3 * k + 3] if goal.get("of") == "hand" else object_path(rep, k, grasp_tol)[-1]
         finals[name] = final.tolist()
         goal_d[name] = float(np.linalg.norm(final - goal_point(scene, o, name, rep.frames)))
         wanted = grasp_rotation(scene, name, rep.frames) if name in robot.orientation else None

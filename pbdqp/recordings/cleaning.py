@@ -1,0 +1,90 @@
+"""Still periods at the start and end of a recording, found and trimmed (said, not silent).
+
+A person teaching kinesthetically holds the arm still for seconds before and after the motion. The
+arm is *still* while every joint stays within ``still_distance`` of the posture it holds at that
+end (the median of its first, or last, ``reference_time`` seconds) and no hand opens or closes.
+Motion begins where the posture leaves that ball; the onset is taken back to where every joint was
+still within a tenth of it (or four times the encoder noise measured at rest, if more), and
+``margin`` seconds before the onset are kept. The same from the end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .streams import RecordingError
+
+#: radians (metres for prismatic joints): a joint that moves less stays still (0.57°)
+STILL_DISTANCE = 0.01
+#: seconds of stillness kept before the motion's onset and after its end
+MARGIN = 0.1
+#: seconds over which the resting posture at each end is taken (median)
+REFERENCE_TIME = 0.2
+#: the shortest motion (seconds, after trimming) that is imported
+MIN_DURATION = 0.5
+#: the fewest samples a trimmed recording may hold
+MIN_SAMPLES = 10
+
+
+@dataclass(frozen=True)
+class Trim:
+    """Where the motion of one recording lies: samples ``start`` to ``stop`` (inclusive) are kept;
+    ``still_start`` and ``still_end`` are the seconds cut at each end."""
+
+    start: int
+    stop: int
+    still_start: float
+    still_end: float
+
+
+def _onset(t, theta, h, still_distance: float, reference_time: float) -> int | None:
+    """Index of the first sample of motion from the start (None: the arm never moves)."""
+    ref_n = max(1, int(np.searchsorted(t, t[0] + reference_time)))
+    ref = np.median(theta[:ref_n], axis=0)
+    d = np.abs(theta - ref).max(axis=1)
+    leaving = np.flatnonzero(d > still_distance)
+    changing = np.flatnonzero(np.any(h != h[0], axis=1)) if h.size else np.zeros(0, int)
+    first = min([int(a[0]) for a in (leaving, changing) if a.size], default=None)
+    if first is None:
+        return None
+    if leaving.size and first == leaving[0]:
+        noise = 1.4826 * np.median(np.abs(theta[:ref_n] - ref), axis=0).max()
+        calm = np.flatnonzero(d[:first] <= min(max(still_distance / 10, 4 * noise), still_distance / 2))
+        first = int(calm[-1]) + 1 if calm.size else 0
+    return first
+
+
+def find_motion(t, theta, h, where: str, still_distance: float = STILL_DISTANCE, margin: float = MARGIN,
+                reference_time: float = REFERENCE_TIME) -> Trim:
+    """The samples to keep of one recording.
+
+    Parameters
+    ----------
+    t : (L,) seconds, strictly increasing
+    theta : (L, n_joints)
+    h : (L, n_hands) 0/1
+    where : str, the file (for messages)
+
+    Raises
+    ------
+    RecordingError
+        No motion at all, or a motion shorter than :data:`MIN_DURATION` or :data:`MIN_SAMPLES`.
+    """
+    if still_distance <= 0 or margin < 0:
+        raise ValueError(f"still_distance must be > 0 and margin ≥ 0, got {still_distance} and {margin}")
+    begin = _onset(t, theta, h, still_distance, reference_time)
+    if begin is None:
+        raise RecordingError(f"{where}: no motion (every joint stays within {still_distance:g} of its start posture "
+                             f"for all {t[-1] - t[0]:.1f} s)")
+    rt = t[-1] - t[::-1]
+    end = len(t) - 1 - _onset(rt, theta[::-1], h[::-1], still_distance, reference_time)
+    start = int(np.searchsorted(t, t[begin] - margin, side="left"))
+    stop = int(np.searchsorted(t, t[end] + margin, side="right")) - 1
+    start, stop = min(start, begin), max(stop, end)
+    duration = t[stop] - t[start]
+    if duration < MIN_DURATION or stop - start + 1 < MIN_SAMPLES:
+        raise RecordingError(f"{where}: too short: {duration:.2f} s and {stop - start + 1} samples of motion "
+                             f"(at least {MIN_DURATION} s and {MIN_SAMPLES} samples are needed)")
+    return Trim(start, stop, float(t[start] - t[0]), float(t[-1] - t[stop]))
