@@ -45,7 +45,8 @@ def write_recording(path, t, positions, names, *, format: str | None = None, top
     header_stamps : bool
         Stamp the headers with ``t`` (False: zero stamps, only the receive time).
     receive_delay : float, seconds
-        Receive time = t + delay (a recorder's latency).
+        Receive time = t + delay (a recorder's latency); joint states are received in the order
+        given (the largest stamp so far), so that out-of-order header stamps stay out of order.
     signals : dict topic → (t (K,), values (K,), "bool" or "float64"), optional
     poses : dict topic → (t (K,), (K, 3) positions or (K, 7) position and quaternion (x, y, z, w)), optional
         Written as ``geometry_msgs/PoseStamped`` in frame ``base``.
@@ -105,9 +106,11 @@ def _write_bag(path, fmt, t, positions, names, topic, header_stamps, receive_del
 
     messages = []  # (receive ns, topic, msgtype, message)
     JS = T["sensor_msgs/msg/JointState"]
-    for ns, p in zip(_ns(t), positions):
+    stamps = _ns(t)
+    received = np.maximum.accumulate(stamps)  # written in the order given, whatever the header stamps say
+    for ns, rx, p in zip(stamps, received, positions):
         h = header(ns) if header_stamps else (Header(seq=0, stamp=zero, frame_id="") if ros1 else Header(stamp=zero, frame_id=""))
-        messages.append((int(ns) + delay, topic, JS.__msgtype__,
+        messages.append((int(rx) + delay, topic, JS.__msgtype__,
                          JS(header=h, name=names, position=p.copy(), velocity=np.zeros(0), effort=np.zeros(0))))
     for name, (ts, values, kind) in (signals or {}).items():
         typ = {"bool": "std_msgs/msg/Bool", "float64": "std_msgs/msg/Float64"}[kind]
@@ -130,7 +133,7 @@ def _write_bag(path, fmt, t, positions, names, topic, header_stamps, receive_del
             tr = TS(header=header(ns, parent), child_frame_id=child,
                     transform=Tr(translation=V3(x=p[0], y=p[1], z=p[2]), rotation=Quat(x=q[0], y=q[1], z=q[2], w=q[3])))
             messages.append((int(ns) + delay, "/tf", TF.__msgtype__, TF(transforms=[tr])))
-    messages.sort(key=lambda m: m[0])
+    messages.sort(key=lambda m: m[0])  # stable: equal receive times keep their order
     serialize = store.serialize_ros1 if ros1 else store.serialize_cdr
     if ros1:
         from rosbags.rosbag1 import Writer

@@ -11,6 +11,7 @@ import pytest
 
 from pbdqp import learn, reproduce
 from pbdqp.scenes import load
+from pages import page_commands
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -30,16 +31,6 @@ def page(chess, hoap2, tmp_path_factory):
         proc = pb.vis.window.server_proc
     assert proc.poll() is not None  # the server is gone once the playback is closed
     return path
-
-
-def page_commands(html):
-    """The meshcat commands embedded in a static page (base64 msgpack blobs)."""
-    import base64
-    import re
-
-    import umsgpack
-
-    return [umsgpack.unpackb(base64.b64decode(b)) for b in re.findall(r'base64,([A-Za-z0-9+/=]+)"', html)]
 
 
 def screenshot(url, path, virtual_ms, profile):
