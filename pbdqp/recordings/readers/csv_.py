@@ -5,6 +5,7 @@ further columns (a gripper's width) are kept like joints. Read as one JointState
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path
 
 import numpy as np
@@ -28,26 +29,38 @@ def read(path: Path, select) -> Recording:
     wanted = set(select(dict(topics)))
     try:
         with open(path, newline="") as fh:
-            rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+            first = fh.readline()
+            text = fh.read()
     except (OSError, UnicodeDecodeError) as exc:
         raise RecordingError(f"{path.name}: cannot read it as a CSV recording ({exc})") from None
-    if not rows:
+    if not first.strip():
         raise RecordingError(f"{path.name}: the CSV file is empty")
-    header = [c.strip() for c in rows[0]]
-    lowered = [c.lower() for c in header]
-    time_col = next((lowered.index(c) for c in TIME_COLUMNS if c in lowered), 0)
+    header = [c.strip() for c in next(csv.reader([first]))]
     if len(header) < 2:
         raise RecordingError(f"{path.name}: a CSV recording needs a time column and joint columns, got {header}")
-    data = np.empty((len(rows) - 1, len(header)))
-    for k, row in enumerate(rows[1:]):
+    lowered = [c.lower() for c in header]
+    time_col = next((lowered.index(c) for c in TIME_COLUMNS if c in lowered), 0)
+    try:  # numpy's parser; on any trouble the rows are read one by one to say which line is wrong
+        data = np.loadtxt(io.StringIO(text), delimiter=",", ndmin=2) if text.strip() else np.empty((0, len(header)))
+        if data.shape[1] != len(header):
+            raise ValueError
+    except ValueError:
+        data = _careful(path, header, text)
+    names = [h for i, h in enumerate(header) if i != time_col]
+    streams = {}
+    if TOPIC in wanted:
+        streams[TOPIC] = Stream(JOINT_STATE, data[:, time_col].copy(), np.delete(data, time_col, axis=1), names, "")
+    return Recording(path, NAME, topics, streams)
+
+
+def _careful(path: Path, header: list, text: str) -> np.ndarray:
+    rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
+    data = np.empty((len(rows), len(header)))
+    for k, row in enumerate(rows):
         if len(row) != len(header):
             raise RecordingError(f"{path.name}: line {k + 2} has {len(row)} values for {len(header)} columns (truncated?)")
         try:
             data[k] = [float(c) for c in row]
         except ValueError:
             raise RecordingError(f"{path.name}: line {k + 2} holds a value that is not a number: {row}") from None
-    names = [h for i, h in enumerate(header) if i != time_col]
-    streams = {}
-    if TOPIC in wanted:
-        streams[TOPIC] = Stream(JOINT_STATE, data[:, time_col].copy(), np.delete(data, time_col, axis=1), names, "")
-    return Recording(path, NAME, topics, streams)
+    return data
