@@ -136,7 +136,7 @@ def main():
                 m, p = rollout_times(make(robot, lim), repeat=5 if name.startswith("pink") else 30)
             except ImportError as exc:
                 m = p = float("nan")
-                name = f"{name} unavailable ({exc})"
+                name = f"{name} unavailable ({exc}; pip install \".[bench]\")"
             peers[(name, lim)] = m
             rows.append((name, "joint limits" if lim else "none", m * 1e6, p * 1e6))
     print(f"machine: {machine()}")

@@ -19,6 +19,8 @@ The package is grouped by role: :mod:`pbdqp.learning` (IV–V), :mod:`pbdqp.kine
 figures), :mod:`pbdqp.util` (checks, files, data folders).
 """
 
+import importlib.metadata as _metadata
+
 from . import qp, scenes
 from .control.batch import BatchReproduction, reproduce_batch
 from .control.horizon import optimize_trajectory
@@ -34,7 +36,10 @@ from .learning.latent import PCA, environment_matrix, latent_jacobian
 from .learning.mixture import GMM, TimedBMM, select_by_bic
 from .learning.model import Reference, Skill, TrajectoryModel, learn
 
-__version__ = "0.1.0"
+try:
+    __version__ = _metadata.version("pbdqp")
+except _metadata.PackageNotFoundError:  # a source checkout that is not installed
+    __version__ = "0+unknown"
 
 __all__ = [
     "DemoSet", "PCA", "latent_jacobian", "environment_matrix", "dtw", "align", "GMM", "TimedBMM",

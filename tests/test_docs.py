@@ -42,3 +42,22 @@ def test_shipped_demonstrations_are_reproduced_by_the_teacher(tmp_path):
     for k in ("t", "theta", "x", "h", "objects"):
         np.testing.assert_array_equal(getattr(demos, k), getattr(shipped.demos, k))
         np.testing.assert_array_equal(getattr(again, k), getattr(shipped.demos, k))
+
+
+def test_every_public_name_is_in_the_api_reference():
+    import pbdqp
+
+    api = (README.parent / "docs" / "api.rst").read_text()
+    documented = set(re.findall(r"^\.\. auto(?:class|function|module):: ([\w.]+)", api, re.M))
+    for name in pbdqp.__all__:
+        if name == "__version__":
+            continue
+        assert f"pbdqp.{name}" in documented, name
+
+
+def test_version_comes_from_the_package_metadata():
+    import importlib.metadata
+
+    import pbdqp
+
+    assert pbdqp.__version__ == importlib.metadata.version("pbdqp")

@@ -11,6 +11,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from typing import TYPE_CHECKING, Sequence
+
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from ..kinematics.robot import Robot
+    from ..learning.model import Skill
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from ..kinematics import batch as batch_kinematics
@@ -51,9 +58,10 @@ class BatchReproduction(Motion):
         return self.H.mean(axis=1)
 
 
-def reproduce_batch(skill, robot, object_positions, solver: str = "auto", space: str = "latent", constraints=(),
-                    theta0=None, damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
-                    engine: str = "auto", settings=None, frames=None) -> BatchReproduction:
+def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | None, solver: str = "auto",
+                    space: str = "latent", constraints: Sequence = (), theta0: ArrayLike | None = None,
+                    damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
+                    engine: str = "auto", settings: dict | None = None, frames: dict | None = None) -> BatchReproduction:
     """:func:`pbdqp.reproduce` for B object positions at once.
 
     Parameters

@@ -10,6 +10,13 @@ tested equal to it.
 from __future__ import annotations
 
 import numpy as np
+from typing import TYPE_CHECKING, Sequence
+
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from ..kinematics.robot import Robot
+    from ..learning.model import Skill
 import qpsolvers
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
@@ -99,9 +106,10 @@ class Controller:
     ...     command = controller.step(read_joint_encoders(), object_position=track_object())
     """
 
-    def __init__(self, skill, robot, solver: str = "auto", space: str = "latent", constraints=(), tasks=None,
-                 damping: float = 1e4, fallback: str | None = None, max_precision: float = MAX_PRECISION,
-                 slack: float | None = None, settings=None, engine: str = "auto"):
+    def __init__(self, skill: Skill, robot: Robot, solver: str = "auto", space: str = "latent", constraints: Sequence = (),
+                 tasks: Sequence | None = None, damping: float = 1e4, fallback: str | None = None,
+                 max_precision: float = MAX_PRECISION, slack: float | None = None, settings: dict | None = None,
+                 engine: str = "auto") -> None:
         skill.check_robot(robot)
         if engine not in ("auto", "python"):
             raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
@@ -148,7 +156,8 @@ class Controller:
     def done(self) -> bool:
         return self.j >= self._last
 
-    def reset(self, object_position=None, theta0=None, object_velocity=None, frames=None) -> np.ndarray:
+    def reset(self, object_position: ArrayLike | None = None, theta0: ArrayLike | None = None,
+              object_velocity: ArrayLike | None = None, frames: dict | None = None) -> np.ndarray:
         """Start at step 0: returns the start posture (``theta0``, or the generalised θ̂_0 clipped
         into the joint limits), the first command.
 
@@ -166,7 +175,8 @@ class Controller:
         self.status = "reset"
         return start_posture(self.skill, self.robot, theta0, self.space, self.constraints)
 
-    def step(self, theta_measured, object_position=None, dt: float | None = None, frames=None) -> np.ndarray:
+    def step(self, theta_measured: ArrayLike, object_position: ArrayLike | None = None, dt: float | None = None,
+             frames: dict | None = None) -> np.ndarray:
         """The next joint command (n_joints,) from the measured posture.
 
         Parameters

@@ -27,6 +27,13 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+from typing import TYPE_CHECKING, Sequence
+
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from ..kinematics.robot import Robot
+    from ..learning.model import Skill
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -82,10 +89,10 @@ class _Horizon:
         return float(H[1:].sum()), damp
 
 
-def optimize_trajectory(skill, robot, object_position, constraints=(), method: str = "qp", space: str = "latent",
-                        theta0=None, damping: float = 1e4, iterations: int = 30, qp_solver: str = "osqp",
+def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike | None, constraints: Sequence = (),
+                        method: str = "qp", space: str = "latent", theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, qp_solver: str = "osqp",
                         max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
-                        frames=None) -> Reproduction:
+                        frames: dict | None = None) -> Reproduction:
     """Optimise all T − 1 steps at once for the total imitation metric (see module docstring).
 
     Parameters

@@ -15,6 +15,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from typing import TYPE_CHECKING, Sequence
+
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from ..kinematics.robot import Robot
+    from ..learning.model import Skill
 
 from ..util.checks import finite_array
 from ..learning.frames import rotate_hands
@@ -120,7 +127,7 @@ def block_diagonal(blocks) -> np.ndarray:
     return out
 
 
-def targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
+def targets(skill: Skill, max_precision: float = MAX_PRECISION) -> Targets:
     """The :class:`Targets` of a skill (cached on the skill per ``max_precision``), in the frames
     as learned (unposed; see :meth:`Targets.posed`)."""
     cache = skill.__dict__.setdefault("_targets", {})
@@ -165,7 +172,8 @@ def step_costs(tg: Targets, theta: np.ndarray, x: np.ndarray, y: np.ndarray) -> 
     return quadratic_cost([xi[k] - tg.xi_hat[k] for k in names], [tg.W[k] for k in names])
 
 
-def imitation_cost(skill, theta, x, y, max_precision: float = MAX_PRECISION):
+def imitation_cost(skill: Skill, theta: ArrayLike, x: ArrayLike, y: ArrayLike,
+                   max_precision: float = MAX_PRECISION) -> np.ndarray:
     """The metric H of eq. 12 at every time step, and its mean.
 
     H_j = Σ_{v ∈ θ, x, y} (ξ^v_j − ξ̂^v_j)ᵀ W^v_j (ξ^v_j − ξ̂^v_j), with ξ^v = A^vᵀ (v − v̄) the

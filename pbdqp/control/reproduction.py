@@ -6,6 +6,13 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from typing import TYPE_CHECKING, Sequence
+
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from ..kinematics.robot import Robot
+    from ..learning.model import Skill
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError
 from ..qp.lagrange import step_weights
@@ -58,10 +65,11 @@ class Reproduction(Motion):
         return float(np.mean(self.H))
 
 
-def reproduce(skill, robot, object_position, solver: str = "auto", space: str = "latent", constraints=(),
-              theta0=None, tasks=None, damping: float = 1e4, object_velocity=None, fallback: str | None = None,
+def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, solver: str = "auto", space: str = "latent",
+              constraints: Sequence = (), theta0: ArrayLike | None = None, tasks: Sequence | None = None,
+              damping: float = 1e4, object_velocity: ArrayLike | None = None, fallback: str | None = None,
               max_precision: float = MAX_PRECISION, engine: str = "auto", slack: float | None = None,
-              settings=None, frames=None) -> Reproduction:
+              settings: dict | None = None, frames: dict | None = None) -> Reproduction:
     """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
 
     At every step j the unknown u minimises the step cost of eq. 13 (tasks from

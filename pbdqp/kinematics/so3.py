@@ -36,7 +36,7 @@ def _terms(phi):
 
 
 def exp(phi) -> np.ndarray:
-    """Exp(φ) (..., 3, 3): the rotation by |φ| radians about φ/|φ| (Rodrigues)."""
+    """Exp(φ) (..., 3, 3): the rotation by ‖φ‖ radians about φ/‖φ‖ (Rodrigues)."""
     a, K, small, safe = _terms(phi)
     A = np.where(small, 1.0 - a ** 2 / 6.0, np.sin(safe) / safe)
     B = np.where(small, 0.5 - a ** 2 / 24.0, (1.0 - np.cos(safe)) / safe ** 2)
@@ -44,10 +44,10 @@ def exp(phi) -> np.ndarray:
 
 
 def log(R) -> np.ndarray:
-    """Log(R) (..., 3): the rotation vector of rotation matrices R (..., 3, 3), |φ| ≤ π.
+    """Log(R) (..., 3): the rotation vector of rotation matrices R (..., 3, 3), ‖φ‖ ≤ π.
 
     Near π (a half turn, where the vector's sign is ambiguous) the axis is read from the symmetric
-    part of R; the result then has |φ| = π up to round-off."""
+    part of R; the result then has ‖φ‖ = π up to round-off."""
     R = np.asarray(R, float)
     cos = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
     a = np.arccos(cos)
@@ -78,7 +78,7 @@ def left_jacobian(phi) -> np.ndarray:
 
 
 def left_jacobian_inverse(phi) -> np.ndarray:
-    """J_l(φ)⁻¹ (..., 3, 3) = I − ½[φ]ₓ + (1/a² − (1 + cos a)/(2 a sin a)) [φ]ₓ² (|φ| < π)."""
+    """J_l(φ)⁻¹ (..., 3, 3) = I − ½[φ]ₓ + (1/a² − (1 + cos a)/(2 a sin a)) [φ]ₓ² (‖φ‖ < π)."""
     a, K, small, safe = _terms(phi)
     D = np.where(small, 1.0 / 12.0 + a ** 2 / 720.0, 1.0 / safe ** 2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe)))
     return np.eye(3) - 0.5 * K + D * (K @ K)
@@ -119,6 +119,6 @@ def rotations(x_phi, reference, length: float) -> np.ndarray:
 
 
 def angle(R_a, R_b) -> np.ndarray:
-    """The angle (radians) of the rotation between R_a and R_b (..., 3, 3): |Log(R_aᵀ R_b)|."""
+    """The angle (radians) of the rotation between R_a and R_b (..., 3, 3): ‖Log(R_aᵀ R_b)‖."""
     c = (np.trace(np.swapaxes(R_a, -1, -2) @ R_b, axis1=-2, axis2=-1) - 1.0) / 2.0
     return np.arccos(np.clip(c, -1.0, 1.0))

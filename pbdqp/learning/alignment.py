@@ -28,7 +28,7 @@ def dtw(a, b, window=0.1, slope: int = 1):
     The path runs from (0, 0) to (Ta−1, Tb−1) with steps (1, 0), (0, 1), (1, 1) (boundary,
     monotonicity, continuity); its cost is the sum of the Euclidean distances ‖a_i − b_j‖ over the
     cells it visits. Sakoe–Chiba adjustment window: every cell satisfies
-    |i − j (Ta−1)/(Tb−1)| ≤ r. Sakoe–Chiba slope constraint P = ``slope``: between two
+    abs(i − j (Ta−1)/(Tb−1)) ≤ r. Sakoe–Chiba slope constraint P = ``slope``: between two
     non-diagonal steps there are at least P diagonal steps (P = 0: no constraint), so the local
     slope stays within [1/(P+1), P+1].
 

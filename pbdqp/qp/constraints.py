@@ -32,7 +32,7 @@ class Constraint:
         return None
 
     def step_bounds(self, robot):
-        """(n_joints,) rad/s when the constraint is |θ̇_i| ≤ bound_i, or None."""
+        """(n_joints,) rad/s when the constraint is abs(θ̇_i) ≤ bound_i, or None."""
         return None
 
     def fixed_rows(self, n_u: int):
@@ -95,7 +95,7 @@ class JointLimits(Constraint):
 
 
 class VelocityLimits(Constraint):
-    """|θ̇_i| ≤ max_velocity_i, i.e. |S u| ≤ max_velocity · dt per step.
+    """abs(θ̇_i) ≤ max_velocity_i, i.e. abs(S u) ≤ max_velocity · dt per step.
 
     Parameters
     ----------

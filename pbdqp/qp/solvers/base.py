@@ -15,7 +15,7 @@ class StepSolution:
     ----------
     u : (n_u,) solution; status : str; found : bool; iterations : int (0 when not reported)
     solve_time : float, seconds (wall time of the backend call)
-    active : list of str, names of the constraints with an active row (|G u − h| ≤ tol)
+    active : list of str, names of the constraints with an active row (abs(G u − h) ≤ tol)
     z : (n_in,) inequality multipliers, when the backend gives them
     primal_residual, dual_residual : float (nan when not computed)
     """

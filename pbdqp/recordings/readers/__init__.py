@@ -54,4 +54,4 @@ def expand(paths) -> list[Path]:
     return out
 
 
-__all__ = ["READERS", "reader_for", "read", "expand", "Recording", "RecordingError"]
+__all__ = ["READERS", "reader_for", "read", "expand"]
