@@ -6,11 +6,12 @@ import sys
 
 import pytest
 
+from processes import python_env
 from pbdqp.scenes import load
 
 
 def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, cwd=cwd, timeout=300, env=python_env())
 
 
 def test_cli_run_writes_results(tmp_path):
@@ -69,7 +70,7 @@ def test_two_concurrent_runs_leave_readable_files(tmp_path):
     from pbdqp import Skill
 
     procs = [subprocess.Popen([sys.executable, "-m", "pbdqp", "run", "chess", "--out", str(tmp_path), "--force"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=python_env()) for _ in range(2)]
     for proc in procs:
         assert proc.wait(timeout=300) == 0, proc.stderr.read()
     json.loads((tmp_path / "chess" / "results.json").read_text())

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from processes import python_env
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -29,7 +30,7 @@ def test_every_example_is_tested():
 def test_example_runs(name, tmp_path):
     args, pattern, bound = CASES[name]
     proc = subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True, cwd=tmp_path,
-                          timeout=600)
+                          timeout=600, env=python_env())
     assert proc.returncode == 0, proc.stderr
     match = re.search(pattern, proc.stdout)
     assert match, proc.stdout

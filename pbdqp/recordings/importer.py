@@ -13,7 +13,9 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import tempfile
+import sys
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,6 +32,8 @@ from .streams import JOINT_STATE, RecordingError, listing
 
 #: normalised times at which hand paths are compared for outliers
 PATH_SAMPLES = 50
+#: files per worker process from which reading in worker processes pays for starting them
+SPAWN_FILES = 12
 
 
 @dataclass
@@ -204,6 +208,16 @@ def _grippers(grippers, robot) -> list:
     return grippers
 
 
+def _main_is_importable() -> bool:
+    """Whether spawned workers can start: they re-import the main module, which a script file or
+    ``python -m`` gives and an interactive session or stdin does not."""
+    main = sys.modules.get("__main__")
+    if getattr(main, "__spec__", None) is not None:
+        return True
+    path = getattr(main, "__file__", None)
+    return bool(path) and Path(path).is_file()
+
+
 def _read_all(files, topic, grippers, specs, workers: int, progress, name) -> list:
     """read_file over the files, in ``workers`` processes when there are many (reading is most of an import)."""
     bar = None
@@ -211,15 +225,21 @@ def _read_all(files, topic, grippers, specs, workers: int, progress, name) -> li
         from tqdm import tqdm
         bar = tqdm(total=len(files), desc=f"reading {name}", unit="file", leave=False)
     try:
-        if workers > 1 and len(files) >= 2 * workers and "fork" in mp.get_all_start_methods():
-            with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
-                futures = [pool.submit(read_file, p, topic, grippers, specs) for p in files]
-                out = []
-                for f in futures:
-                    out.append(f.result())
-                    if bar is not None:
-                        bar.update()
-                return out
+        # spawned, not forked: forking a process that runs threads (numpy's BLAS, numba's pool) can
+        # deadlock the child; a spawned reader pays one import of pbdqp, worth it from a few files each
+        if workers > 1 and len(files) >= SPAWN_FILES * workers and _main_is_importable():
+            try:
+                with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+                    futures = [pool.submit(read_file, p, topic, grippers, specs) for p in files]
+                    out = []
+                    for f in futures:
+                        out.append(f.result())
+                        if bar is not None:
+                            bar.update()
+                    return out
+            except BrokenProcessPool:  # a worker could not start (or died): read them here instead
+                if bar is not None:
+                    bar.reset()
         out = []
         for p in files:
             out.append(read_file(p, topic, grippers, specs))
@@ -274,7 +294,8 @@ def import_recordings(name: str, paths, robot, *, topic=None, objects=END, gripp
     progress : bool
         A progress bar over the files.
     workers : int, optional
-        Processes reading the files (default: the cores, at most 4; 1 reads in this process).
+        Processes reading the files (default: the cores, at most 4; 1 reads in this process); they
+        are spawned when there are at least :data:`SPAWN_FILES` files for each.
 
     Returns
     -------

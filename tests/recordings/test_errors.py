@@ -6,6 +6,7 @@ import sys
 import numpy as np
 import pytest
 
+from processes import python_env
 from pbdqp.recordings import RecordingError, import_recordings, write_recording
 
 
@@ -26,7 +27,7 @@ def good(folder, panda, n=2, fmt=".bag"):
 
 def cli(*args, cwd):
     return subprocess.run([sys.executable, "-m", "pbdqp", "import", *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=300)
+                          timeout=300, env=python_env())
 
 
 def cases(tmp_path, panda):

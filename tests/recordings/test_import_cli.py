@@ -8,11 +8,12 @@ import tomllib
 import numpy as np
 
 from pages import page_commands
+from processes import python_env
 from pbdqp.scenes import load
 
 
 def run(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, cwd=cwd, timeout=600, env=python_env())
 
 
 def test_import_then_run_reproduces_at_the_demonstrated_targets(reaching_set, panda, tmp_path):

@@ -11,6 +11,7 @@ import sys
 import numpy as np
 import pytest
 
+from processes import python_env
 from pbdqp import Controller, DemoSet, Skill, learn, optimize_trajectory, reproduce, reproduce_batch
 from pbdqp.control.metric import imitation_cost
 from pbdqp.kinematics import so3
@@ -146,7 +147,7 @@ def test_run_reports_the_grasp_turn(tmp_path):
     shutil.copy(load("panda_down").path / "scene.toml", root / "panda_down" / "scene.toml")
     shutil.copy(load("panda_down").demos_path, root / "panda_down" / "demos.npz")
     proc = subprocess.run([sys.executable, "-m", "pbdqp", "run", "panda_down", "--tasks", str(root), "--out", str(tmp_path / "out")],
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=600, env=python_env())
     assert proc.returncode == 0, proc.stderr
     assert "grasp turn [deg]" in proc.stdout
     results = json.loads((tmp_path / "out" / "panda_down" / "results.json").read_text())

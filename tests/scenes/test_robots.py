@@ -11,6 +11,7 @@ import sys
 import numpy as np
 import pytest
 
+from processes import python_env
 from pbdqp import Robot, Skill, learn, reproduce
 from pbdqp.kinematics.packages import resolve
 from pbdqp.qp import JointLimits
@@ -25,7 +26,7 @@ PANDA_URDF = "package://example-robot-data/robots/panda_description/urdf/panda.u
 
 
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, timeout=600)
+    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, timeout=600, env=python_env())
 
 
 @pytest.fixture(scope="module", params=["panda_cube", "baxter_box"])

@@ -9,6 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from processes import python_env
 from pbdqp import learn, reproduce
 from pbdqp.scenes import load
 from pages import page_commands
@@ -88,7 +89,7 @@ def test_no_server_left_after_the_program_ends(tmp_path):
         pb = Playback(Robot.hoap2())   # never closed by the program
         print(pb.vis.window.server_proc.pid)
     """)
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, env=python_env())
     pid = int(proc.stdout.strip().splitlines()[-1])
     assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
 
@@ -98,7 +99,7 @@ def test_view_serves_live_and_stops_cleanly(task):
     import time
     import urllib.request
 
-    proc = subprocess.Popen([sys.executable, "-m", "pbdqp", "view", task], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-m", "pbdqp", "view", task], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=python_env())
     try:
         line = proc.stdout.readline()
         url = line.split(": ", 1)[1].split()[0]
