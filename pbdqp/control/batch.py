@@ -9,15 +9,10 @@ are re-solved one by one with a dense QP, so results equal :func:`pbdqp.reproduc
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-
-import numpy as np
 from typing import TYPE_CHECKING, Sequence
 
+import numpy as np
 from numpy.typing import ArrayLike
-
-if TYPE_CHECKING:
-    from ..kinematics.robot import Robot
-    from ..learning.model import Skill
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from ..kinematics import batch as batch_kinematics
@@ -34,6 +29,10 @@ from .context import contexts, frame_views
 from .metric import MAX_PRECISION, step_costs, targets
 from .controller import resolve_solver, start_posture
 from .reproduction import Motion
+
+if TYPE_CHECKING:
+    from ..kinematics.robot import Robot
+    from ..learning.model import Skill
 
 
 @dataclass(eq=False)

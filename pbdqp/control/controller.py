@@ -9,15 +9,11 @@ tested equal to it.
 
 from __future__ import annotations
 
-import numpy as np
 from typing import TYPE_CHECKING, Sequence
 
-from numpy.typing import ArrayLike
-
-if TYPE_CHECKING:
-    from ..kinematics.robot import Robot
-    from ..learning.model import Skill
+import numpy as np
 import qpsolvers
+from numpy.typing import ArrayLike
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from ..qp.lagrange import cholesky_solve, normal_equations, step_weights
@@ -32,6 +28,10 @@ from ..learning.frames import OBJECT
 from . import kernels
 from .context import context, frame_velocity, object_vector
 from .metric import MAX_PRECISION, quadratic_cost, targets
+
+if TYPE_CHECKING:
+    from ..kinematics.robot import Robot
+    from ..learning.model import Skill
 
 
 def start_posture(skill, robot, theta0, space, constraints=()):

@@ -25,15 +25,12 @@ controller, on θ_j − θ_{j−1}).
 
 from __future__ import annotations
 
-import casadi as ca
-import numpy as np
 from typing import TYPE_CHECKING, Sequence
 
+import casadi as ca
+import numpy as np
 from numpy.typing import ArrayLike
 
-if TYPE_CHECKING:
-    from ..kinematics.robot import Robot
-    from ..learning.model import Skill
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -44,6 +41,10 @@ from ..qp.state import StepState
 from .context import context, frame_views
 from .metric import MAX_PRECISION, imitation_cost, step_costs, targets
 from .reproduction import Reproduction, reproduce
+
+if TYPE_CHECKING:
+    from ..kinematics.robot import Robot
+    from ..learning.model import Skill
 
 METHODS = ("qp", "nlp")
 

@@ -13,19 +13,17 @@ rotation, so that y = [x − p_f, per frame] in world axes, and the controller i
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from typing import TYPE_CHECKING, Sequence
-
 from numpy.typing import ArrayLike
-
-if TYPE_CHECKING:
-    from ..kinematics.robot import Robot
-    from ..learning.model import Skill
 
 from ..util.checks import finite_array
 from ..learning.frames import rotate_hands
 from ..learning.latent import environment_matrix
+
+if TYPE_CHECKING:
+    from ..learning.model import Skill
 
 #: Upper bound on the eigenvalues of W = Σ̂⁻¹ (Σ̂'s eigenvalues are floored at its inverse).
 MAX_PRECISION = 1e10

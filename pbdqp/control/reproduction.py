@@ -2,17 +2,12 @@
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Sequence
+import warnings
 
 import numpy as np
-from typing import TYPE_CHECKING, Sequence
-
 from numpy.typing import ArrayLike
-
-if TYPE_CHECKING:
-    from ..kinematics.robot import Robot
-    from ..learning.model import Skill
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError
 from ..qp.lagrange import step_weights
@@ -21,6 +16,10 @@ from . import kernels
 from .context import context, frame_velocity, frame_views
 from .controller import Controller, compiled_rows, resolve_solver, start_posture
 from .metric import MAX_PRECISION, imitation_cost, targets
+
+if TYPE_CHECKING:
+    from ..kinematics.robot import Robot
+    from ..learning.model import Skill
 
 
 @dataclass(eq=False)

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import ModuleType
 
 from ..streams import Recording, RecordingError
 from . import csv_, mcap_, rosbag1_, rosbag2_
@@ -12,7 +13,7 @@ from . import csv_, mcap_, rosbag1_, rosbag2_
 READERS = {m.NAME: m for m in (rosbag1_, rosbag2_, mcap_, csv_)}
 
 
-def reader_for(path) -> "module":
+def reader_for(path) -> ModuleType:
     """The reader module that reads ``path`` (a file or a ROS 2 bag folder).
 
     Raises
