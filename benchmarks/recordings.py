@@ -7,7 +7,7 @@ Run: python benchmarks/recordings.py
 The recordings are written once per format by ``pbdqp.recordings.synthetic`` (rosbags' own
 writers; CSV holds the joints only). "import" is ``import_recordings`` end to end (reading every
 file, matching joints, trimming, outlier flags, resampling to T = 100, without writing the task);
-"1 process" reads in this process, "2 processes" in two worker processes (the default on 2 cores).
+"1 process" reads in this process (the default), "2 processes" in two spawned worker processes.
 Median and p90 of 3 runs each, side by side in one run.
 """
 

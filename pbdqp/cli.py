@@ -98,7 +98,7 @@ def cmd_import(args):
     result = import_recordings(args.name, args.files, robot, topic=args.topic, objects=objects, grippers=args.gripper or (),
                                renames=args.rename or (), drop=args.drop or (), tasks=root, T=args.steps,
                                still_distance=args.still, margin=args.margin, trim=args.trim, robot_table=table,
-                               progress=True)
+                               progress=True, workers=args.workers)
     print(format_table(result.rows(), result.HEADERS))
     notes = [f"{r.name}: {', '.join(r.notes)}" for r in result.recordings if r.notes]
     if notes:
@@ -363,6 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--margin", type=float, default=cleaning.MARGIN, metavar="S",
                    help=f"stillness kept at each end (default {cleaning.MARGIN} s)")
     p.add_argument("--no-trim", dest="trim", action="store_false", help="keep the still periods")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="processes reading the files (default 1; 2 pays for many ROS 2 sqlite3 bags)")
     p.add_argument("--force", action="store_true", help="overwrite TASKS/NAME if it holds a task")
     p.set_defaults(func=cmd_import)
     p = sub.add_parser("teach", help="regenerate a task's demonstrations with the synthetic kinesthetic teacher")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import tempfile
+import warnings
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -237,7 +238,9 @@ def _read_all(files, topic, grippers, specs, workers: int, progress, name) -> li
                         if bar is not None:
                             bar.update()
                     return out
-            except BrokenProcessPool:  # a worker could not start (or died): read them here instead
+            except BrokenProcessPool as exc:  # a worker could not start (or died): read them here instead
+                warnings.warn(f"the reading processes stopped ({exc}); reading the files in this process",
+                              RuntimeWarning, stacklevel=3)
                 if bar is not None:
                     bar.reset()
         out = []
@@ -254,7 +257,7 @@ def _read_all(files, topic, grippers, specs, workers: int, progress, name) -> li
 def import_recordings(name: str, paths, robot, *, topic=None, objects=END, grippers=(), renames=(), drop=(),
                       tasks=None, T: int = 100, still_distance: float = cleaning.STILL_DISTANCE,
                       margin: float = cleaning.MARGIN, trim: bool = True, robot_table: dict | None = None,
-                      write: bool = True, progress: bool = False, workers: int | None = None) -> ImportResult:
+                      write: bool = True, progress: bool = False, workers: int = 1) -> ImportResult:
     """Import recorded demonstrations as a task.
 
     Parameters
@@ -293,9 +296,11 @@ def import_recordings(name: str, paths, robot, *, topic=None, objects=END, gripp
         Write ``TASKS/NAME/demos.npz`` and ``scene.toml`` (atomically, only if everything succeeded).
     progress : bool
         A progress bar over the files.
-    workers : int, optional
-        Processes reading the files (default: the cores, at most 4; 1 reads in this process); they
-        are spawned when there are at least :data:`SPAWN_FILES` files for each.
+    workers : int
+        Processes reading the files (default 1: in this process). More are spawned when there are
+        at least :data:`SPAWN_FILES` files for each; measured (benchmarks/recordings.py) that pays
+        for ROS 2 sqlite3 bags (42 files: 9.7 → 6.8 s on 2 cores) and not for ROS 1 bags, MCAP or
+        CSV, whose reading is too quick to cover starting a process.
 
     Returns
     -------
@@ -321,8 +326,6 @@ def import_recordings(name: str, paths, robot, *, topic=None, objects=END, gripp
     renames = parse_renames(renames) if not isinstance(renames, dict) else dict(renames)
     specs = _object_specs(objects, robot.n_hands)
     grippers = _grippers(grippers, robot)
-    if workers is None:
-        workers = min(4, os.cpu_count() or 1)
     read = _read_all(files, topic, grippers, specs, int(workers), progress, name)
     imported = [clean(rec, joint_topic, robot, specs=specs, grippers=grippers, renames=renames,
                       still_distance=still_distance, margin=margin, trim=trim) for rec, joint_topic in read]

@@ -110,3 +110,26 @@ def test_finger_joint_gripper_tf_object_and_a_folder_argument(tmp_path, panda):
     closed = result.demos.h[0, :, 0]
     assert closed.max() == 1 and closed[0] == 0 and closed[-1] == 0
     assert list(READERS) == ["rosbag1", "rosbag2", "mcap", "csv"]
+
+
+def test_spawned_readers_give_what_one_process_reads(tmp_path, panda, monkeypatch):
+    from pbdqp.recordings import importer
+
+    t = np.linspace(0, 3, 301)
+    files = [write_recording(tmp_path / f"d{k}.bag", t, panda.rest + np.outer(np.clip((t - 1) / 1.5, 0, 1), 0.1 + 0.02 * k *
+                                                                             np.ones(panda.n_joints)), panda.joint_names)
+             for k in range(4)]
+    here = import_recordings("x", files, panda, write=False, workers=1)
+    monkeypatch.setattr(importer, "SPAWN_FILES", 1)
+    pools = []
+
+    class Counted(importer.ProcessPoolExecutor):
+        def submit(self, *args, **kwargs):
+            pools.append(self)
+            return super().submit(*args, **kwargs)
+
+    monkeypatch.setattr(importer, "ProcessPoolExecutor", Counted)
+    spawned = import_recordings("x", files, panda, write=False, workers=2)
+    assert len(pools) == 4  # every file went to the spawned workers (a fallback would warn: an error here)
+    np.testing.assert_array_equal(spawned.demos.theta, here.demos.theta)
+    assert [r.trim for r in spawned.recordings] == [r.trim for r in here.recordings]
