@@ -56,6 +56,8 @@ class Robot:
     joint_names : list of str, length ``n_joints`` (the order of θ)
     hand_names : list of str, length ``n_hands``
     lower, upper : (n_joints,) joint limits in radians (metres for prismatic joints)
+    max_velocity : (n_joints,) the URDF's ``<limit velocity>`` of each joint, rad/s (m/s for
+        prismatic joints), as pinocchio reads it
     neutral : (n_joints,) zero configuration (HOAP-2: both arms straight forward)
     rest : (n_joints,) the posture demonstrations start from by default: given to :meth:`from_urdf`
         (or a scene's ``[robot] rest``), else the zero posture clipped into the limits
@@ -80,6 +82,7 @@ class Robot:
         self._frame_ids = [model.getFrameId(h) for h in hands]
         self.lower = model.lowerPositionLimit[self._q_index].copy()
         self.upper = model.upperPositionLimit[self._q_index].copy()
+        self.max_velocity = model.velocityLimit[[model.joints[model.getJointId(j)].idx_v for j in joints]].copy()
         self.neutral = np.zeros(self.n_joints)
         self.package_dirs = [Path(d) for d in package_dirs]
         if rest is None:

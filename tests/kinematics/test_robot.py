@@ -150,3 +150,16 @@ def test_two_link_planar_arm_closed_form(tmp_path, rng):
         J = [[-0.3 * np.sin(q1) - 0.2 * np.sin(q1 + q2), -0.2 * np.sin(q1 + q2)],
              [0.3 * np.cos(q1) + 0.2 * np.cos(q1 + q2), 0.2 * np.cos(q1 + q2)], [0, 0]]
         np.testing.assert_allclose(robot.jacobian([q1, q2]), J, atol=1e-14)
+
+
+def test_max_velocity_is_the_urdfs_limit_of_each_joint_in_the_order_of_theta():
+    import xml.etree.ElementTree as ET
+
+    from pbdqp.scenes import load
+
+    for robot in (Robot.hoap2(), load("panda_cube").robot, load("baxter_box").robot):
+        root = ET.parse(robot.urdf_path).getroot()
+        given = {j.get("name"): float(j.find("limit").get("velocity")) for j in root.iter("joint")
+                 if j.find("limit") is not None and j.find("limit").get("velocity")}
+        assert robot.max_velocity.shape == (robot.n_joints,)
+        assert list(robot.max_velocity) == [given[j] for j in robot.joint_names]
