@@ -110,8 +110,21 @@ class VelocityLimits(Constraint):
 
     rate = True
 
+    @classmethod
+    def from_robot(cls, robot, fraction: float = 1.0) -> "VelocityLimits":
+        """The robot's own limits, ``fraction`` × its URDF's ``<limit velocity>`` of each joint
+        (:attr:`Robot.max_velocity`), rad/s."""
+        fraction = float(fraction)
+        if not 0 < fraction <= 1:
+            raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+        limits = cls(fraction * robot.max_velocity)
+        limits.name = f"VelocityLimits({robot.urdf_path.name})"
+        return limits
+
     def step_bounds(self, robot):
         """max_velocity for every joint, rad/s."""
+        if self.max_velocity.ndim == 1 and self.max_velocity.shape != (robot.n_joints,):
+            raise ValueError(f"{self.name} bounds {self.max_velocity.size} joints; the robot has {robot.n_joints}")
         return np.broadcast_to(self.max_velocity, (robot.n_joints,)).astype(float)
 
     def inequalities(self, state):

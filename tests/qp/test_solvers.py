@@ -77,3 +77,26 @@ def test_a_backend_error_is_a_failed_step(random_steps, monkeypatch):
     sol = Solver("daqp", fallback="proxsuite").solve(problem)
     assert "fallback proxsuite" in sol.status
     np.testing.assert_allclose(sol.u, Solver("analytic").solve(problem).u, rtol=1e-6, atol=1e-9)
+
+
+def test_the_robots_own_velocity_limits_hold_in_the_compiled_and_the_python_step():
+    from pbdqp import learn, reproduce
+    from pbdqp.qp import JointLimits, VelocityLimits
+    from pbdqp.scenes import grasp_points, load
+
+    task = load("panda_cube")
+    robot, skill = task.robot, learn(task.demos)
+    limits = VelocityLimits.from_robot(robot, fraction=0.3)  # 0.65–0.78 rad/s: active on this task
+    np.testing.assert_allclose(limits.step_bounds(robot), 0.3 * robot.max_velocity)
+    o = grasp_points(task.scene, [0.53, 0.03, 0.10], robot)
+    free = reproduce(skill, robot, o, space="joint", constraints=[JointLimits(robot)])
+    dt = skill.t[1] - skill.t[0]
+    assert (np.abs(np.diff(free.theta, axis=0)) / dt > 0.3 * robot.max_velocity).any()  # the bound has teeth
+    runs = [reproduce(skill, robot, o, space="joint", constraints=[JointLimits(robot), limits]),
+            reproduce(skill, robot, o, space="joint", constraints=[JointLimits(robot), limits], solver="daqp",
+                      engine="python")]
+    for rep in runs:  # speeds computed from the returned joint trajectories
+        assert np.all(np.abs(np.diff(rep.theta, axis=0)) / dt <= 0.3 * robot.max_velocity * (1 + 1e-6) + 1e-9)
+    np.testing.assert_allclose(runs[0].theta, runs[1].theta, atol=1e-6)
+    with pytest.raises(ValueError, match="bounds 7 joints; the robot has 9"):
+        limits.step_bounds(load("chess").robot)
