@@ -66,8 +66,9 @@ def _out_dir(base, task_name: str, force: bool) -> Path:
 
 
 def _constraints(args, robot):
-    from .qp import JointLimits
-    return [JointLimits(robot)] if getattr(args, "limits", False) else []
+    """The robot's joint limits and its URDF's velocity limits, unless --no-limits."""
+    from .qp import JointLimits, VelocityLimits
+    return [JointLimits(robot), VelocityLimits.from_robot(robot)] if getattr(args, "limits", False) else []
 
 
 def _numbers(values):
@@ -389,7 +390,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--solver", default="auto", choices=["auto"] + available_solvers(),
                            help="controller backend (default auto: the compiled active-set QP with limits, the analytic step without)")
             p.add_argument("--no-limits", dest="limits", action="store_false",
-                           help="do not enforce the robot's joint limits (the paper's unconstrained controller; allows --solver analytic)")
+                           help="do not enforce the robot's joint and velocity limits (the paper's unconstrained controller; "
+                                "allows --solver analytic)")
         if name == "map":
             p.add_argument("--grid", type=int, default=40, help="grid points per side (default 40)")
         if name in ("run", "map"):
