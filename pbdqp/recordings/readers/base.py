@@ -31,30 +31,33 @@ def read_bags(path: Path, fmt: str, select, typestore_name: str) -> Recording:
     try:
         reader = AnyReader([Path(path)], default_typestore=get_typestore(getattr(Stores, typestore_name)))
         reader.open()
-    except RecordingError:
-        raise
     except Exception as exc:  # rosbags' own errors: not a bag, truncated, unreadable
         raise RecordingError(f"{Path(path).name}: cannot read it as a {fmt} recording ({describe(exc)})") from None
     try:
         topics = {name: info.msgtype for name, info in reader.topics.items()}
         wanted = wanted_topics(select, topics)
         connections = [c for c in reader.connections if c.topic in wanted]
-
-        def messages():
-            if not connections:
-                return
-            for con, receive_ns, raw in reader.messages(connections=connections):
-                yield con.topic, con.msgtype, receive_ns, raw
-
-        try:
-            streams = collect(messages(), reader.deserialize, topics, wanted)
-        except RecordingError as exc:
-            raise RecordingError(f"{Path(path).name}: {exc}") from None
-        except Exception as exc:
-            raise RecordingError(f"{Path(path).name}: cannot read its messages ({describe(exc)})") from None
+        streams = collect_from(path, reader.messages, connections, reader.deserialize, topics, wanted)
     finally:
         reader.close()
     return Recording(Path(path), fmt, topics, streams)
+
+
+def collect_from(path, messages, connections, deserialize, topics: dict, wanted: set) -> dict:
+    """:func:`~pbdqp.recordings.streams.collect` over a rosbags reader's ``messages(connections)``
+    (none read when no connection is wanted), its errors named with the file."""
+    def rows():
+        if not connections:
+            return
+        for con, receive_ns, raw in messages(connections):
+            yield con.topic, con.msgtype, receive_ns, raw
+
+    try:
+        return collect(rows(), deserialize, topics, wanted)
+    except RecordingError as exc:
+        raise RecordingError(f"{Path(path).name}: {exc}") from None
+    except Exception as exc:
+        raise RecordingError(f"{Path(path).name}: cannot read its messages ({describe(exc)})") from None
 
 
 def describe(exc: Exception) -> str:

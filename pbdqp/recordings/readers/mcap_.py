@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..streams import Recording, RecordingError, collect
-from .base import describe, wanted_topics
+from ..streams import Recording, RecordingError
+from .base import collect_from, describe, wanted_topics
 
 NAME = "mcap"
 
@@ -46,19 +46,7 @@ def read(path: Path, select) -> Recording:
         wanted = wanted_topics(select, topics)
         connections = [c for c in storage.connections if c.topic in wanted]
         store = _typestore(connections)
-
-        def messages():
-            if not connections:
-                return
-            for con, receive_ns, raw in storage.messages(connections):
-                yield con.topic, con.msgtype, receive_ns, raw
-
-        try:
-            streams = collect(messages(), store.deserialize_cdr, topics, wanted)
-        except RecordingError as exc:
-            raise RecordingError(f"{Path(path).name}: {exc}") from None
-        except Exception as exc:
-            raise RecordingError(f"{Path(path).name}: cannot read its messages ({describe(exc)})") from None
+        streams = collect_from(path, storage.messages, connections, store.deserialize_cdr, topics, wanted)
     finally:
         storage.close()
     return Recording(Path(path), NAME, topics, streams)
