@@ -61,19 +61,19 @@ def main():
         for label, kw in (("no limits, numba", dict(engine="numba")), ("no limits, numpy", dict(engine="numpy")),
                           ("joint limits, numba (active-set QP)", dict(engine="numba", constraints=limits)),
                           ("joint limits, numpy + daqp re-solves", dict(engine="numpy", solver="daqp", constraints=limits))):
-            seconds = median_time(lambda: reproduce_batch(skill, robot, objects, space=space, **kw),
+            seconds = median_time(lambda: reproduce_batch(skill, robot, objects, space=space, limits=False, **kw),
                                   repeat=1 if "daqp" in label else 5)
             reference = reference or seconds
             note = ""
             if "constraints" in kw:
-                batch = reproduce_batch(skill, robot, objects, space=space, **kw)
+                batch = reproduce_batch(skill, robot, objects, space=space, limits=False, **kw)
                 inside = np.all(batch.theta >= robot.lower - 1e-9) and np.all(batch.theta <= robot.upper + 1e-9)
                 at_limit = (batch.theta <= robot.lower + 1e-9) | (batch.theta >= robot.upper - 1e-9)
                 note = (f"every θ inside the limits: {bool(inside)}; contexts at a limit at some step: "
                         f"{int(np.any(at_limit, axis=(1, 2)).sum())}/{B}")
             rows.append((f"reproduce_batch, {space}, {label}", seconds, seconds / (B * (T - 1)) * 1e6, seconds / reference, note))
         subset = objects[:: B // 250][:250]
-        loop = median_time(lambda: [reproduce(skill, robot, o, space=space, constraints=limits) for o in subset], repeat=1)
+        loop = median_time(lambda: [reproduce(skill, robot, o, space=space, constraints=limits, limits=False) for o in subset], repeat=1)
         loop = loop / len(subset) * B
         rows.append((f"per-context reproduce loop, {space}, joint limits (250 contexts scaled to {B})", loop,
                      loop / (B * (T - 1)) * 1e6, loop / reference, f"{flops:.0f} flops per unconstrained context-step"))

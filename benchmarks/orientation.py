@@ -62,8 +62,8 @@ def main():
     rows, cost = [], []
     for label, robot in models:
         skill = learn(cube.demos if label.startswith("panda_cube") else demos_for(robot, task.demos))
-        for controller, kw in (("paper's (latent, analytic)", dict(space="latent")),
-                               ("joint QP, joint limits", dict(space="joint", constraints=[JointLimits(robot)]))):
+        for controller, kw in (("paper's (latent, analytic)", dict(space="latent", limits=False)),
+                               ("joint QP, joint limits", dict(space="joint", constraints=[JointLimits(robot)], limits=False))):
             for where, points in sets:
                 grasp, turn, goal = [], [], []
                 for o in points:
@@ -79,8 +79,8 @@ def main():
                              float(turn.max()), float(np.median(goal)), float(np.percentile(goal, 90))))
         if label.startswith("position only") or "default" in label:
             o = positions[0]
-            for controller, kw in (("paper's (latent, analytic)", dict(space="latent")),
-                                   ("joint QP, joint limits", dict(space="joint", constraints=[JointLimits(robot)]))):
+            for controller, kw in (("paper's (latent, analytic)", dict(space="latent", limits=False)),
+                                   ("joint QP, joint limits", dict(space="joint", constraints=[JointLimits(robot)], limits=False))):
                 reproduce(skill, robot, o, **kw)  # compiled once
                 step = timeit(lambda: reproduce(skill, robot, o, **kw), repeat=15)
                 ctl = Controller(skill, robot, **kw)

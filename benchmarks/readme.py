@@ -2,11 +2,15 @@
 README.md's headline table.
 
 Run: python benchmarks/readme.py   (several minutes; the bench extra gives the peers)
+     python benchmarks/readme.py limits.py default_controller.py   (only these; the other sections stay)
 
 docs/benchmarks.md and README.md hold a section between the lines ``<!-- benchmarks:begin -->``
 and ``<!-- benchmarks:end -->``; this script replaces the page's with every script's own output
-(its tables and the line saying how to rerun it) and README's with the first script's (the step
-beside pink and placo), so that no number in either is typed by hand.
+(its tables and the line saying how to rerun it), one ``## title`` part per script, and README's
+with the first script's (the step beside pink and placo); README's section between
+``<!-- safety:begin -->`` and ``<!-- safety:end -->`` gets the scripts of SAFETY. So no number in
+either is typed by hand. Scripts named on the command line are rerun alone: their parts are
+replaced and the others kept as they are.
 """
 
 import subprocess
@@ -28,28 +32,70 @@ SCRIPTS = [
     ("Task frames: task-parameterized skills beside the paper's model", "task_frames.py"),
     ("Hands held in orientation: the gripper's pose beside position only", "orientation.py"),
     ("Importing recorded demonstrations", "recordings.py"),
+    ("The robot's limits in the compiled rollout", "limits.py"),
+    ("The default controller: joint space beside latent space", "default_controller.py"),
 ]
+#: The scripts whose output README's safety section holds.
+SAFETY = ["limits.py", "default_controller.py"]
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
+SAFETY_BEGIN, SAFETY_END = "<!-- safety:begin -->", "<!-- safety:end -->"
 
 
-def replace_section(path: Path, body: str) -> None:
+def replace_section(path: Path, body: str, begin: str = BEGIN, end: str = END) -> None:
     text = path.read_text()
-    start, stop = text.index(BEGIN), text.index(END) + len(END)
+    start, stop = text.index(begin), text.index(end) + len(end)
     path.write_text(text[:start] + body + text[stop:])
 
 
-def main():
-    parts, outputs = [BEGIN, ""], []
+def part(title: str, script: str, output: str) -> str:
+    return "\n".join([f"## {title}", "", f"`python benchmarks/{script}`:", "", output, ""])
+
+
+def kept_parts() -> dict:
+    """script → its part of the page as it stands (for a partial rerun)."""
+    text = PAGE.read_text()
+    body = text[text.index(BEGIN) + len(BEGIN):text.index(END)]
+    parts = {}
+    for chunk in body.split("\n## ")[1:]:
+        for title, script in SCRIPTS:
+            if chunk.startswith(title + "\n"):
+                parts[script] = "## " + chunk.rstrip("\n") + "\n"
+    return parts
+
+
+def run(script: str) -> str:
+    print(f"running {script} ...", file=sys.stderr, flush=True)
+    return subprocess.run([sys.executable, script], cwd=HERE, capture_output=True, text=True, check=True).stdout.strip()
+
+
+def main(only=()):
+    unknown = sorted(set(only) - {s for _, s in SCRIPTS})
+    if unknown:
+        raise SystemExit(f"unknown benchmark scripts {unknown}; they are {[s for _, s in SCRIPTS]}")
+    kept = kept_parts() if only else {}
+    outputs, parts = {}, [BEGIN, ""]
     for title, script in SCRIPTS:
-        print(f"running {script} ...", file=sys.stderr, flush=True)
-        proc = subprocess.run([sys.executable, script], cwd=HERE, capture_output=True, text=True, check=True)
-        outputs.append(proc.stdout.strip())
-        parts += [f"## {title}", "", f"`python benchmarks/{script}`:", "", proc.stdout.strip(), ""]
+        if only and script not in only and script in kept:
+            parts.append(kept[script])
+            continue
+        outputs[script] = run(script)
+        parts.append(part(title, script, outputs[script]))
     parts.append(END)
     replace_section(PAGE, "\n".join(parts))
-    replace_section(README, "\n".join([BEGIN, "", f"`python benchmarks/{SCRIPTS[0][1]}`:", "", outputs[0], "", END]))
+    first = SCRIPTS[0][1]
+    if first in outputs:
+        replace_section(README, "\n".join([BEGIN, "", f"`python benchmarks/{first}`:", "", outputs[first], "", END]))
+    if any(s in outputs for s in SAFETY):
+        pages = {script: kept.get(script, "") for script in SAFETY}
+        body = [SAFETY_BEGIN, ""]
+        for script in SAFETY:
+            text = outputs.get(script)
+            if text is None:  # kept: its output is the part without its heading lines
+                text = pages[script].split("`:\n\n", 1)[1].strip()
+            body += [f"`python benchmarks/{script}`:", "", text, ""]
+        replace_section(README, "\n".join(body + [SAFETY_END]), SAFETY_BEGIN, SAFETY_END)
     print(f"wrote the benchmark sections of {PAGE} and {README}", file=sys.stderr)
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

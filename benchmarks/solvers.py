@@ -107,20 +107,20 @@ def main():
     skill = learn(task.demos)
     o = grasp_points(task.scene, task.scene["test"]["positions"][1], robot)
     limits = [JointLimits(robot)]
-    fast = reproduce(skill, robot, o, space="joint", constraints=limits)
-    ref = reproduce(skill, robot, o, solver="daqp", space="joint", constraints=limits, engine="python")
+    fast = reproduce(skill, robot, o, space="joint", constraints=limits, limits=False)
+    ref = reproduce(skill, robot, o, solver="daqp", space="joint", constraints=limits, engine="python", limits=False)
     agree = float(np.abs(fast.theta - ref.theta).max())
     active = int((fast.stats["n_active"] > 0).sum())
     rows = []
-    ours_free = rollout_times(lambda: reproduce(skill, robot, o, space="joint"))
-    ours_lim = rollout_times(lambda: reproduce(skill, robot, o, space="joint", constraints=limits))
-    daqp_lim = rollout_times(lambda: reproduce(skill, robot, o, solver="daqp", space="joint", constraints=limits, engine="python"), repeat=5)
+    ours_free = rollout_times(lambda: reproduce(skill, robot, o, space="joint", limits=False))
+    ours_lim = rollout_times(lambda: reproduce(skill, robot, o, space="joint", constraints=limits, limits=False))
+    daqp_lim = rollout_times(lambda: reproduce(skill, robot, o, solver="daqp", space="joint", constraints=limits, engine="python", limits=False), repeat=5)
     rows.append(("pbdqp reproduce, compiled analytic step", "none", *[v * 1e6 for v in ours_free]))
     rows.append(("pbdqp reproduce, compiled active-set QP", "joint limits", *[v * 1e6 for v in ours_lim]))
     rows.append(("pbdqp reproduce, Python steps + daqp", "joint limits", *[v * 1e6 for v in daqp_lim]))
     for engine in ("auto", "python"):
-        for label, kw in (("none", {}), ("joint limits", dict(constraints=limits))):
-            controller = Controller(skill, robot, space="joint", engine=engine, **kw)
+        for label, kw in (("none", {}), ("joint limits", dict(constraints=limits, limits=False))):
+            controller = Controller(skill, robot, space="joint", engine=engine, limits=False, **kw)
 
             def ticks():
                 theta = controller.reset(o)
@@ -150,7 +150,7 @@ def main():
 
     def one_call():
         t0 = time.perf_counter()
-        reproduce(skill, robot, o, space="joint", constraints=limits)
+        reproduce(skill, robot, o, space="joint", constraints=limits, limits=False)
         return time.perf_counter() - t0
 
     quiet, loaded, p90 = under_load(one_call)

@@ -72,8 +72,8 @@ def main():
         timing.append((name, task.demos.n, t_paper, t_tp, K))
         poses = draw_contexts(task.scene, np.random.default_rng(2026), N, yaw=(0.15, 0.3))
         for label, skill in (("paper (y = x − o)", paper), ("per-frame GMMs (pbdqp)", tp), (f"shared mixture (K = {K})", shared)):
-            for controller, kw in (("paper's (latent, analytic)", dict(space="latent")),
-                                   ("joint QP, joint limits", dict(space="joint", constraints=[JointLimits(robot)]))):
+            for controller, kw in (("paper's (latent, analytic)", dict(space="latent", limits=False)),
+                                   ("joint QP, joint limits", dict(space="joint", constraints=[JointLimits(robot)], limits=False))):
                 grasp, goal = [], []
                 for p, yaw, frames in poses:
                     rep = reproduce(skill, robot, grasp_points(task.scene, p, robot, yaw=yaw),

@@ -3,8 +3,9 @@
 Run: python examples/constraints.py
 
 Learns the Chess task and reproduces it three ways at a test position: the paper's unconstrained
-controller (latent space, analytic step), the joint-space QP with the robot's joint limits, and the
-same with a joint-speed bound and the right hand kept above a plane 4.8 cm below the waist axis
+controller (latent space, analytic step: limits=False), the joint-space QP with the robot's own
+limits (the default: joint limits, the URDF's velocity limits, an acceleration bound), and the same
+with a 1 rad/s joint-speed bound and the right hand kept above a plane 4.8 cm below the waist axis
 (2 mm above the piece's grasp point).
 Prints how far each goes outside the limits, its fastest joint and its lowest hand point.
 """
@@ -12,7 +13,7 @@ Prints how far each goes outside the limits, its fastest joint and its lowest ha
 import numpy as np
 
 from pbdqp import Robot, learn, reproduce
-from pbdqp.qp import HalfSpace, JointLimits, VelocityLimits
+from pbdqp.qp import HalfSpace, VelocityLimits
 from pbdqp.scenes import grasp_points, load
 
 
@@ -22,10 +23,10 @@ def main():
     skill = learn(task.demos)
     o = grasp_points(task.scene, [0.13, -0.07, -0.05], robot)
     runs = {
-        "paper (latent, analytic)": reproduce(skill, robot, o, space="latent", solver="analytic"),
-        "joint QP + joint limits": reproduce(skill, robot, o, space="joint", constraints=[JointLimits(robot)]),
+        "paper (latent, analytic)": reproduce(skill, robot, o, space="latent", solver="analytic", limits=False),
+        "joint QP + the robot's limits": reproduce(skill, robot, o, space="joint"),
         "+ 1 rad/s, hand above z = -0.048": reproduce(skill, robot, o, space="joint", constraints=[
-            JointLimits(robot), VelocityLimits(1.0), HalfSpace("r_hand", [0, 0, 1], -0.048)]),
+            VelocityLimits(1.0), HalfSpace("r_hand", [0, 0, 1], -0.048)]),
     }
     dt = skill.demos.t[1] - skill.demos.t[0]
     for name, rep in runs.items():

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from pbdqp import learn, reproduce
-from pbdqp.qp import JointLimits
 from pbdqp.recordings import import_recordings
 from pbdqp.recordings.synthetic import write_reaching_set
 from pbdqp.scenes import load
@@ -33,7 +32,7 @@ def main(folder=None):
     skill = learn(result.demos)
     errors = []
     for target in result.demos.objects:
-        rep = reproduce(skill, panda, target, space="joint", constraints=[JointLimits(panda)])
+        rep = reproduce(skill, panda, target, space="joint")  # the robot's joint, velocity and acceleration limits
         errors.append(np.linalg.norm(rep.x[-1, :3] - target))
     spread = np.ptp(result.demos.objects, axis=0).max()
     print(f"reaching the demonstrated targets: median {1e3 * np.median(errors):.1f} mm, worst {1e3 * max(errors):.1f} mm "

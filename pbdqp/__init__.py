@@ -27,7 +27,7 @@ from .control.horizon import optimize_trajectory
 from .control.metric import imitation_cost, precision, targets
 from .control.controller import Controller
 from .control.reproduction import Reproduction, reproduce
-from .errors import InfeasibleStepError, PbdqpError, SolverError
+from .errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, PbdqpError, SolverError
 from .kinematics.robot import Robot
 from .kinematics.symbolic import casadi_kinematics
 from .learning.alignment import align, dtw
@@ -45,7 +45,8 @@ __all__ = [
     "DemoSet", "PCA", "latent_jacobian", "environment_matrix", "dtw", "align", "GMM", "TimedBMM",
     "select_by_bic", "TrajectoryModel", "Reference", "Skill", "learn", "imitation_cost", "precision",
     "targets", "reproduce", "Reproduction", "reproduce_batch", "BatchReproduction", "optimize_trajectory",
-    "casadi_kinematics", "Robot", "Controller", "qp", "scenes", "PbdqpError", "SolverError", "InfeasibleStepError", "__version__",
+    "casadi_kinematics", "Robot", "Controller", "qp", "scenes", "PbdqpError", "SolverError", "InfeasibleStepError",
+    "ExtrapolationWarning", "DivergenceWarning", "__version__",
 ]
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .control.controller import DEFAULT_SPACE
 from .errors import PbdqpError
 
 
@@ -63,12 +64,6 @@ def _out_dir(base, task_name: str, force: bool) -> Path:
     except OSError as exc:
         raise CLIError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
     return out
-
-
-def _constraints(args, robot):
-    """The robot's joint limits and its URDF's velocity limits, unless --no-limits."""
-    from .qp import JointLimits, VelocityLimits
-    return [JointLimits(robot), VelocityLimits.from_robot(robot)] if getattr(args, "limits", False) else []
 
 
 def _numbers(values):
@@ -168,6 +163,7 @@ def _contexts(task, args) -> list:
 
 def _reproduce_all(skill, robot, task, contexts, args):
     from . import reproduce
+    from .errors import DivergenceWarning, ExtrapolationWarning
     from .learning.frames import yaw_of
     from .scenes.evaluate import outcome
     from .scenes.folders import grasp_points
@@ -181,7 +177,9 @@ def _reproduce_all(skill, robot, task, contexts, args):
             print(f"warning: the object at ({', '.join(f'{v:g}' for v in p)}) is out of reach: {far[0]}", file=sys.stderr)
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="unreachable object", category=UserWarning)  # said above, once
-            rep = reproduce(skill, robot, o, solver=args.solver, space=args.space, constraints=_constraints(args, robot),
+            warnings.filterwarnings("ignore", category=ExtrapolationWarning)  # the table's "outside" column
+            warnings.filterwarnings("ignore", category=DivergenceWarning)  # the table's "reached" column, report.md
+            rep = reproduce(skill, robot, o, solver=args.solver, space=args.space, limits=args.limits,
                             frames=frames or None)
         res = outcome(rep, task.scene, robot)
         res["object_position"] = [float(v) for v in p]
@@ -231,6 +229,9 @@ def cmd_run(args):
     ratios = constraint_ratios(skill, robot, active)
     print(f"\nReproductions ({args.space} space, solver {args.solver}):")
     print(format_table(result_rows(results), result_headers(results)))
+    for r in results:
+        if r["diverged"]:
+            print(f"flagged ({', '.join(f'{v:g}' for v in r['object_position'][:3])}): {r['diverged']}")
     written = []
     drawn = [("hand_paths.png", figures.hand_paths(skill, robot, reps, view=_view(robot))), ("latent_y.png", figures.latent_trajectories(skill, "y")),
              ("pca.png", figures.pca_eigenvalues(skill)), ("bic.png", figures.bic_curves(skill))]
@@ -380,7 +381,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("task")
         p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
         p.add_argument("--robot", metavar="URDF", help=robot_help)
-        p.add_argument("--space", choices=("latent", "joint"), default="joint", help="controller decision space (default: joint)")
+        p.add_argument("--space", choices=("latent", "joint"), default=DEFAULT_SPACE,
+                       help=f"controller decision space (default: {DEFAULT_SPACE})")
         if name in ("run", "map"):
             p.add_argument("--yaw", type=float, metavar="A", help="the object's turn about the vertical, radians (tasks with task frames)")
             p.add_argument("--frame", nargs="+", action="append", metavar="NAME X Y Z [YAW]",
@@ -390,8 +392,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--solver", default="auto", choices=["auto"] + available_solvers(),
                            help="controller backend (default auto: the compiled active-set QP with limits, the analytic step without)")
             p.add_argument("--no-limits", dest="limits", action="store_false",
-                           help="do not enforce the robot's joint and velocity limits (the paper's unconstrained controller; "
-                                "allows --solver analytic)")
+                           help="do not keep the robot's joint, velocity and acceleration limits (the paper's unconstrained "
+                                "controller; allows --solver analytic)")
         if name == "map":
             p.add_argument("--grid", type=int, default=40, help="grid points per side (default 40)")
         if name in ("run", "map"):

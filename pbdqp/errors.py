@@ -21,3 +21,11 @@ class NotPositiveDefiniteError(SolverError):
 
 class InfeasibleStepError(SolverError):
     """The constraint set of a controller step is infeasible (or the solver failed at that step)."""
+
+
+class ExtrapolationWarning(UserWarning):
+    """A reproduction's context (object, task frame, start posture) lies outside the demonstrated ones."""
+
+
+class DivergenceWarning(UserWarning):
+    """A reproduction moved away from what the skill learned for many steps in a row."""

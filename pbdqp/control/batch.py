@@ -10,11 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Sequence
+import warnings
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
+from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from ..kinematics import batch as batch_kinematics
 from ..qp.lagrange import cholesky_solve, step_weights
 from ..qp.problem import StepProblem
@@ -26,8 +27,10 @@ from tqdm.auto import tqdm
 
 from . import kernels
 from .context import contexts, frame_views
+from .agreement import agreed_targets
 from .metric import MAX_PRECISION, step_costs, targets
-from .controller import resolve_solver, start_posture
+from .outcome import describe, extrapolation, judge
+from .controller import DEFAULT_SPACE, motion_constraints, resolve_solver, start_posture
 from .reproduction import Motion
 
 if TYPE_CHECKING:
@@ -43,6 +46,9 @@ class BatchReproduction(Motion):
     (B, 3 n_hands), frames name → (B, 4, 4) ({} for the paper's skill); h and h_proba (T, n_hands) are shared (they depend on t only);
     ``n_constrained`` (T − 1,) counts the contexts with an active constraint at each step (re-solved
     as a QP on the numpy engine; with an active row of the compiled QP on the numba engine).
+    The outcome of each context, as :class:`Reproduction`'s: ``extrapolation`` (B,) list of dicts (None:
+    no demonstrations kept), ``reached`` (B,) bool, ``final_error`` {"relations": names, "error" (B, R)
+    metres, "tolerance" (R,) metres}, ``diverged`` (B,) list of None or the reason.
     """
 
     object_positions: np.ndarray
@@ -50,6 +56,15 @@ class BatchReproduction(Motion):
     space: str
     n_constrained: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     frames: dict = field(default_factory=dict)
+    extrapolation: list | None = None
+    reached: np.ndarray | None = None
+    final_error: dict = field(default_factory=dict)
+    diverged: list = field(default_factory=list)
+
+    @property
+    def extrapolated(self) -> np.ndarray | None:
+        """(B,) whether each context lies outside the demonstrated ones (None: no demonstrations kept)."""
+        return None if self.extrapolation is None else np.array([bool(e) for e in self.extrapolation])
 
     @property
     def H_mean(self) -> np.ndarray:
@@ -58,9 +73,10 @@ class BatchReproduction(Motion):
 
 
 def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | None, solver: str = "auto",
-                    space: str = "latent", constraints: Sequence = (), theta0: ArrayLike | None = None,
+                    space: str = DEFAULT_SPACE, constraints: Sequence = (), theta0: ArrayLike | None = None,
                     damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
-                    engine: str = "auto", settings: dict | None = None, frames: dict | None = None) -> BatchReproduction:
+                    engine: str = "auto", settings: dict | None = None, frames: dict | None = None,
+                    limits: bool = True) -> BatchReproduction:
     """:func:`pbdqp.reproduce` for B object positions at once.
 
     Parameters
@@ -69,6 +85,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
         (None when ``frames`` gives the object's poses)
     solver : the QP backend for the contexts where a constraint is active ("analytic" refuses
         constraints, as in :func:`reproduce`)
+    limits : as :func:`reproduce` (default True: the robot's joint, velocity and acceleration limits)
     constraints : the same constraints as :func:`reproduce`; each step is first solved without them
         for the whole batch, and only the contexts whose unconstrained step violates one are re-solved
         with the QP backend (the QP's optimum is the unconstrained one whenever that is feasible)
@@ -89,12 +106,12 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     BatchReproduction
     """
     skill.check_robot(robot)
-    constraints = list(constraints)
+    constraints = motion_constraints(robot, constraints, limits)
     solver = resolve_solver(solver, constraints)
     if engine not in ("auto", "numba", "numpy"):
         raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
     qp_solver = Solver(solver, settings=settings)  # also checks the settings when no constraint needs it
-    unposed = targets(skill, max_precision)
+    unposed, agreed = targets(skill, max_precision), agreed_targets(skill, max_precision)
     compiled_rows = None
     if solver in ("analytic", "active_set") and not settings and kernels.available() and engine in ("auto", "numba"):
         compiled_rows = kernels.constraint_arrays(constraints, robot, decision_space(unposed, space, damping).n_u, np.diff(skill.t))
@@ -102,16 +119,22 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
         raise ValueError("the numba engine runs the analytic and active_set solvers with the built-in constraints "
                          "(JointLimits, VelocityLimits, HalfSpace, LinearInequality), and needs numba installed")
     ctx = contexts(skill, robot.n_hands, object_positions, frames)
+    outside = extrapolation(skill, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
+    if outside and any(outside):
+        worst = max(range(ctx.B), key=lambda b: max((e["times"] for e in outside[b].values()), default=0.0))
+        warnings.warn(f"extrapolating: {sum(map(bool, outside))} of {ctx.B} contexts lie outside the demonstrated ones; "
+                      f"the farthest, context {worst}: {describe(outside[worst])}", ExtrapolationWarning, stacklevel=2)
     B, T, n = ctx.B, skill.T, robot.n_joints
-    start = start_posture(skill, robot, theta0, space, constraints)
+    start = start_posture(skill, robot, theta0, constraints)
     theta, X, H = np.empty((B, T, n)), np.empty((B, T, robot.n_x)), np.empty((B, T))
     n_constrained = np.zeros(T - 1, int)
     keys = [R.tobytes() for R in ctx.rotations]
     for key in dict.fromkeys(keys):  # the contexts whose frames turn alike, in order of appearance
         group = np.array([b for b, k in enumerate(keys) if k == key])
-        tg = unposed.posed(ctx.rotations[group[0]])
-        decision = decision_space(tg, space, damping)
-        weights = step_weights(tg, decision)
+        tg = unposed.posed(ctx.rotations[group[0]])  # the metric H
+        tc = agreed.posed(ctx.rotations[group[0]])  # the controller's weights (pbdqp.control.agreement)
+        decision = decision_space(tc, space, damping)
+        weights = step_weights(tc, decision)
         O = ctx.origins[group]
         if compiled_rows is not None:
             names = ", ".join(c.name for c in constraints) or "no constraints"
@@ -122,15 +145,22 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
                 raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
             n_constrained += (n_active > 0).sum(axis=0)
         else:
-            th, x, cost = _numpy_rollout(skill, robot, tg, decision, weights, start, O, constraints, qp_solver,
+            th, x, cost = _numpy_rollout(skill, robot, tg, tc, decision, weights, start, O, constraints, qp_solver,
                                          n_constrained, progress, group)
         theta[group], X[group], H[group] = th, x, cost
-    return BatchReproduction(skill.t.copy(), theta, X, frame_views(X, ctx), skill.hand_commands(), skill.hands(), H,
-                             ctx.o, solver, space, n_constrained, ctx.frames)
+    Y = frame_views(X, ctx)
+    reached, final, diverged = judge(skill, robot.hand_names, X, Y, max_precision)
+    if any(diverged):
+        first = next(b for b, d in enumerate(diverged) if d)
+        warnings.warn(f"diverged: {sum(map(bool, diverged))} of {B} contexts; context {first}: {diverged[first]}",
+                      DivergenceWarning, stacklevel=2)
+    return BatchReproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), skill.hands(), H, ctx.o, solver, space,
+                             n_constrained, ctx.frames, outside, reached, final, diverged)
 
 
-def _numpy_rollout(skill, robot, tg, decision, weights, start, O, constraints, qp_solver, n_constrained, progress, index):
-    """θ (B, T, n), x (B, T, 3h), H (B, T) of the contexts O (B, 3h·P), vectorised over the batch."""
+def _numpy_rollout(skill, robot, tg, tc, decision, weights, start, O, constraints, qp_solver, n_constrained, progress, index):
+    """θ (B, T, n), x (B, T, 3h), H (B, T) of the contexts O (B, 3h·P), vectorised over the batch
+    (the step from the controller's targets ``tc``, H from the skill's ``tg``)."""
     S = decision.S
     B, T, n = len(O), skill.T, robot.n_joints
     problem = StepProblem(controller_tasks(decision), constraints) if constraints else None
@@ -152,19 +182,22 @@ def _numpy_rollout(skill, robot, tg, decision, weights, start, O, constraints, q
         except NotPositiveDefiniteError as exc:
             raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
         if constraints:
-            u = _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, problem, qp_solver, n_constrained, index)
+            velocity = (th - theta[:, j - 2]) / (skill.t[j - 1] - skill.t[j - 2]) if j >= 2 else np.zeros_like(th)
+            u = _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tc, robot, skill, problem, qp_solver, n_constrained,
+                                     index, velocity)
         theta[:, j] = th + u @ S.T
     X[:, T - 1] = batch_kinematics.forward(robot.tree, theta[:, T - 1])[0]
     H = step_costs(tg, theta, X, tg.y(X, O[:, None, :]))
     return theta, X, H
 
 
-def _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, problem, solver, counter, index):
-    """Re-solve, as a QP, the contexts whose unconstrained step violates a constraint."""
+def _resolve_constrained(u, th, x, Jt, xi, O, j, decision, tg, robot, skill, problem, solver, counter, index, velocity):
+    """Re-solve, as a QP, the contexts whose unconstrained step violates a constraint; velocity
+    (B, n_joints) rad/s is each context's previous step."""
     dt = float(skill.t[j] - skill.t[j - 1])
     zero = np.zeros(O.shape[1])
     for b in range(len(u)):
-        state = StepState(j, th[b], x[b], Jt[b], decision, {k: v[b] for k, v in xi.items()}, tg, robot, dt, zero)
+        state = StepState(j, th[b], x[b], Jt[b], decision, {k: v[b] for k, v in xi.items()}, tg, robot, dt, zero, velocity[b])
         G, h, _ = problem.inequalities(state)
         A, beq, _ = problem.equalities(state)
         feasible = (G is None or np.all(G @ u[b] <= h + 1e-12)) and (A is None or np.allclose(A @ u[b], beq))

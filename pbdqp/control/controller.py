@@ -1,8 +1,9 @@
 """The greedy controller of VI-C as a feedback law: one step per tick from the measured posture.
 
 Each step starts from where the robot *is*: :meth:`Controller.step` takes the measured θ (and, if it
-moved, where the object is now), builds that step's problem (the tasks of eq. 13, or your own, and
-the constraints) and returns the next joint command. :func:`pbdqp.reproduce` on its Python path is
+moved, where the object is now), and its engine (:mod:`pbdqp.control.engines`: the compiled tick,
+or the Python step that builds the step's problem from the tasks of eq. 13, or your own, and the
+constraints) returns the next joint command. :func:`pbdqp.reproduce` on its Python path is
 this controller fed its own commands; its compiled path is the same step in the rollout kernel,
 tested equal to it.
 """
@@ -10,34 +11,46 @@ tested equal to it.
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Sequence
+import warnings
 
 import numpy as np
-import qpsolvers
 from numpy.typing import ArrayLike
 
-from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
-from ..qp.lagrange import cholesky_solve, normal_equations, step_weights
+from ..errors import ExtrapolationWarning
+from ..qp.lagrange import step_weights
+from ..qp.constraints import robot_limits
 from ..qp.problem import StepProblem
-from ..qp.slack import with_slack
 from ..qp.solvers import Solver
 from ..qp.space import decision_space
-from ..qp.state import StepState
 from ..qp.tasks import controller_tasks
 from ..util.checks import finite_array
 from ..learning.frames import OBJECT
 from . import kernels
-from .context import context, frame_velocity, object_vector
-from .metric import MAX_PRECISION, quadratic_cost, targets
+from .context import Contexts, context, frame_velocity, frame_views, object_vector
+from .agreement import agreed_targets
+from .engines import CompiledTick, PythonStep
+from .metric import MAX_PRECISION, targets
+from .outcome import describe, extrapolation, judge
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
     from ..learning.model import Skill
 
 
-def start_posture(skill, robot, theta0, space, constraints=()):
+#: The default decision space of every controller (reproduce, reproduce_batch, optimize_trajectory,
+#: Controller, ``pbdqp run``): all joints (u = θ̇), the directions never demonstrated damped. Measured
+#: beside the paper's latent space (benchmarks/default_controller.py): inside the demonstrated spread
+#: both meet every grasp and goal within 1 cm on HOAP-2, the Panda and Baxter, within a millimetre of
+#: each other; from a measured start posture off the demonstrated joint subspace only the joint space
+#: can move back onto it (the latent steps θ̇ = A^θ u keep the offset to the end).
+DEFAULT_SPACE = "joint"
+
+
+def start_posture(skill, robot, theta0, constraints=()):
     """θ at t_0: the generalised θ̂_0 by default (clipped into any JointLimits among ``constraints``,
     since the generalised posture may sit just outside a limit the demonstrations touched); a given
-    θ0 is used as is, and in the latent space it is projected on the latent subspace."""
+    θ0 — where the arm is — is used as it is, in both spaces (the latent controller's steps
+    θ̇ = A^θ u keep its part off the latent subspace)."""
     tg = targets(skill)
     A, mean = tg.A["theta"], tg.mean["theta"]
     if theta0 is None:
@@ -50,9 +63,15 @@ def start_posture(skill, robot, theta0, space, constraints=()):
     theta0 = finite_array("theta0", theta0, ndim=1)
     if theta0.shape != (robot.n_joints,):
         raise ValueError(f"theta0 must have {robot.n_joints} values, got {theta0.shape}")
-    if space == "latent":
-        return A @ (A.T @ (theta0 - mean)) + mean
-    return theta0
+    return theta0.copy()
+
+
+def motion_constraints(robot, constraints, limits) -> list:
+    """The constraints a motion keeps: the robot's own limits (:func:`pbdqp.qp.robot_limits`) unless
+    ``limits`` is False, then ``constraints``."""
+    if not isinstance(limits, bool):
+        raise TypeError(f"limits must be True or False, got {limits!r}")
+    return (robot_limits(robot) if limits else []) + list(constraints)
 
 
 def resolve_solver(solver: str, constraints) -> str:
@@ -62,7 +81,9 @@ def resolve_solver(solver: str, constraints) -> str:
     if solver == "auto":
         return "active_set" if constraints and kernels.available() else ("daqp" if constraints else "analytic")
     if solver == "analytic" and constraints:
-        raise ValueError("the analytic solver handles no constraints; choose a QP solver ('active_set', 'daqp', ...) or 'auto'")
+        raise ValueError("the analytic solver handles no constraints (the robot's limits are kept by default: "
+                         "limits=False is the paper's unconstrained step); choose a QP solver ('active_set', 'daqp', ...) "
+                         "or 'auto'")
     return solver
 
 
@@ -83,7 +104,8 @@ class Controller:
     Parameters
     ----------
     skill, robot, solver, space, constraints, tasks, damping, fallback, max_precision, slack,
-    settings : as :func:`pbdqp.reproduce`
+    settings, limits : as :func:`pbdqp.reproduce` (the limits' velocity and acceleration bounds
+    hold per tick at the tick's dt)
     engine : "auto" runs each step in the compiled rollout kernel (:class:`pbdqp.control.kernels.CompiledStep`,
         the code of reproduce's compiled path) where reproduce would; "python" steps in Python with
         pinocchio's kinematics (every other case)
@@ -95,8 +117,13 @@ class Controller:
     H : float, eq. 12 at the last measured state (against the targets of its step)
     status : str, the solver's status of the last step
     engine : "numba" (the compiled tick) or "python", the engine the steps run on
+    velocity : (n_joints,) rad/s, the last command's joint velocity (0 after :meth:`reset`: the
+        acceleration bound of :class:`pbdqp.qp.AccelerationLimits` ramps up from rest)
     o : (3 n_hands,) metres, the object's point for each hand now
     frames : dict name → (4, 4), the task frames' poses now ({} for the paper's skill)
+    extrapolation : dict, what of the context given to :meth:`reset` lies outside the demonstrated
+        ones ({} inside, None: no demonstrations kept; warned about at reset)
+    diverged : None, or why the measured postures so far were flagged (:meth:`outcome`)
 
     Examples
     --------
@@ -106,46 +133,54 @@ class Controller:
     ...     command = controller.step(read_joint_encoders(), object_position=track_object())
     """
 
-    def __init__(self, skill: Skill, robot: Robot, solver: str = "auto", space: str = "latent", constraints: Sequence = (),
+    def __init__(self, skill: Skill, robot: Robot, solver: str = "auto", space: str = DEFAULT_SPACE, constraints: Sequence = (),
                  tasks: Sequence | None = None, damping: float = 1e4, fallback: str | None = None,
                  max_precision: float = MAX_PRECISION, slack: float | None = None, settings: dict | None = None,
-                 engine: str = "auto") -> None:
+                 engine: str = "auto", limits: bool = True) -> None:
         skill.check_robot(robot)
         if engine not in ("auto", "python"):
             raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
         self.skill, self.robot = skill, robot
-        self.constraints = list(constraints)
+        self.constraints = motion_constraints(robot, constraints, limits)
         self.solver = resolve_solver(solver, self.constraints)
         self.space, self.damping = space, damping
         self.tasks = None if tasks is None else list(tasks)
         self.runner = Solver(self.solver, fallback=fallback, settings=settings)
         self.slack = slack
-        self._unposed = targets(skill, max_precision)
+        self._unposed = targets(skill, max_precision)  # the metric H (eq. 12)
+        self._agreed = agreed_targets(skill, max_precision)  # the step: the weights that meet what the demonstrations agree on
         self._rows = compiled_rows(skill, robot, self.solver, self.constraints, decision_space(self._unposed, space, damping).n_u,
                                    tasks, engine, slack, fallback, settings)
-        self.engine = "numba" if self._rows is not None else "python"
+        self.engine = CompiledTick.name if self._rows is not None else PythonStep.name
         self._poses = {}
         self._pose(self._unposed.rotations)
         self.j, self.o, self.origins, self.odot, self.frames = 0.0, None, None, None, {}
         self._last, self._step_dt = skill.T - 1, float(skill.t[1] - skill.t[0])
         self.H, self.status = float("nan"), "not started"
         self._log = {k: [] for k in ("iterations", "solve_time", "n_active", "status", "active", "violation", "H")}
+        self._hands = []  # (x, y) of every measured posture, for the outcome
+        self.extrapolation = None
 
     def _pose(self, rotations) -> None:
-        """Pose the targets in the frames' rotations (P, 3, 3) and make what a step needs from them
-        (decision space, step weights, the problem, the compiled step), once per rotations."""
+        """Pose the targets in the frames' rotations (P, 3, 3) and make the engine of a step from
+        them (:mod:`pbdqp.control.engines`), once per rotations: ``tg`` the skill's (for H), ``tc``
+        the controller's (:func:`pbdqp.control.agreement.agreed_targets`)."""
         key = np.asarray(rotations, float).tobytes()
         if key not in self._poses:
-            tg = self._unposed.posed(rotations)
-            decision = decision_space(tg, self.space, self.damping)
-            weights = step_weights(tg, decision) if self.tasks is None else None
-            problem = StepProblem(controller_tasks(decision) if self.tasks is None else self.tasks, self.constraints)
-            kernel = None if self._rows is None else kernels.CompiledStep(tg, weights, self.robot.tree, self._rows)
-            # the targets of whole steps, made once per pose, decision space and tasks and kept with the targets
-            store = tg.__dict__.setdefault("_controller_steps", {})
-            cache = store.setdefault((decision.name, decision.damping, self.tasks is None), [None] * self.skill.T)
-            self._poses[key] = (tg, decision, weights, problem, kernel, cache)
-        self.tg, self.decision, self.weights, self.problem, self._kernel, self._cache = self._poses[key]
+            tg, tc = self._unposed.posed(rotations), self._agreed.posed(rotations)
+            decision = decision_space(tc, self.space, self.damping)
+            weights = step_weights(tc, decision) if self.tasks is None else None
+            if self._rows is not None:
+                engine = CompiledTick(tg, weights, self.robot.tree, self._rows, self.constraints)
+            else:
+                problem = StepProblem(controller_tasks(decision) if self.tasks is None else self.tasks, self.constraints)
+                # the targets of whole steps, made once per pose, decision space and tasks and kept with the targets
+                store = tc.__dict__.setdefault("_controller_steps", {})
+                cache = store.setdefault((decision.name, decision.damping, self.tasks is None), [None] * self.skill.T)
+                engine = PythonStep(self.robot, tg, tc, decision, weights, problem, self.runner, self.solver,
+                                    self.constraints, self.slack, cache)
+            self._poses[key] = (tg, decision, engine)
+        self.tg, self.decision, self._engine = self._poses[key]
 
     @property
     def T(self) -> int:
@@ -172,8 +207,14 @@ class Controller:
         self.j = 0.0
         for values in self._log.values():
             values.clear()
+        self._hands.clear()
+        self.velocity = np.zeros(self.robot.n_joints)  # at rest: the acceleration bound ramps up from here
         self.status = "reset"
-        return start_posture(self.skill, self.robot, theta0, self.space, self.constraints)
+        outside = extrapolation(self.skill, ctx.o, ctx.frames, theta0, self.robot.joint_names, self.robot.hand_names)
+        self.extrapolation = None if outside is None else outside[0]
+        if self.extrapolation:
+            warnings.warn(f"extrapolating: {describe(self.extrapolation)}", ExtrapolationWarning, stacklevel=2)
+        return start_posture(self.skill, self.robot, theta0, self.constraints)
 
     def step(self, theta_measured: ArrayLike, object_position: ArrayLike | None = None, dt: float | None = None,
              frames: dict | None = None) -> np.ndarray:
@@ -198,8 +239,8 @@ class Controller:
             raise ValueError("call reset(object_position) before step()")
         if self.j >= self._last:
             raise ValueError(f"the skill is done (step {self._last} of {self._last} reached); call reset() to start again")
-        kernel = self._kernel
-        th = kernel.th if kernel is not None else np.empty(self.robot.n_joints)
+        engine = self._engine
+        th = engine.posture
         try:
             th[:] = theta_measured
             shaped = np.shape(theta_measured) == th.shape
@@ -217,29 +258,20 @@ class Controller:
             raise ValueError(f"dt must be > 0, got {dt}")
         target = min(self.j + advance, float(self._last))
         seconds = self._step_dt * (target - self.j)
-        if self._kernel is not kernel:  # the context re-posed the targets: the posture goes to the new step
-            kernel = self._kernel
-            kernel.th[:] = th
-            th = kernel.th
-        if kernel is not None:
-            try:
-                out = kernel(self.origins, odot, self.j, target, seconds)
-            except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
-                names = ", ".join(c.name for c in self.constraints) or "no constraints"
-                raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
-            if out is None:
-                finite_array("theta_measured", th, ndim=1)  # names the value that is not finite
-            command, self.H, iterations, n_active = out
-            self._record(iterations, 0.0, n_active, [], "solved", 0.0)
-        else:
-            finite_array("theta_measured", th, ndim=1)
-            command = th + self.decision.S @ self._solve(th, self.j, target, odot, seconds)
+        if self._engine is not engine:  # the context re-posed the targets: the posture goes to the new pose's engine
+            self._engine.posture[:] = th
+            engine = self._engine
+        tick = engine(self.origins, odot, self.j, target, seconds, self.velocity)
+        self.H = tick.H
+        self._record(tick.iterations, tick.solve_time, tick.n_active, tick.active, tick.status, tick.violation)
+        self._measured(tick.x)
+        self.velocity = (tick.command - engine.posture) / seconds
         self.j = target
-        return command
+        return tick.command
 
     def _set_context(self, ctx) -> None:
         self._pose(ctx.rotations[0])
-        self.o, self.origins, self.frames = ctx.o[0], ctx.origins[0], ctx.one()
+        self.o, self.origins, self.frames, self._rotations = ctx.o[0], ctx.origins[0], ctx.one(), ctx.rotations[0]
 
     def _moved(self, object_position, frames):
         """The context after the object moved to ``object_position`` and ``frames`` moved: an object
@@ -253,69 +285,30 @@ class Controller:
             poses[OBJECT] = T
         return context(self.skill, self.robot.n_hands, object_position, poses or None)
 
-    # ---------------------------------------------------------------- one step
-    def _targets(self, tau):
-        """(ξ̂^θ, ξ̂^x, ξ̂^y, W^θ, W^x, W^y) at the fractional step tau, then the step weights
-        (P_const, WM_θ, W^x, W_hand, A^zᵀW^y) when the tasks are eq. 13's; linearly interpolated
-        between whole steps (the weights are linear in W), kept for whole steps."""
-        k = int(tau + 1e-12)
-        if tau - k < 1e-12 and self._cache[k] is not None:
-            return self._cache[k]
-        tg, w = self.tg, self.weights
-        arrays = [tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"]]
-        if w is not None:
-            arrays += [w.P_const, w.WM_theta, w.W_x, w.W_hand, w.AzW_y]
-        a = tau - k
-        if a < 1e-12 or k + 1 >= len(self._cache):
-            k = min(k, len(self._cache) - 1)
-            self._cache[k] = tuple(arr[k] for arr in arrays)
-            return self._cache[k]
-        return tuple((1 - a) * arr[k] + a * arr[k + 1] for arr in arrays)
+    def _measured(self, x) -> None:
+        """Keep the hands x of a measured posture, with the step and the context, for :meth:`outcome`."""
+        self._hands.append((round(self.j), x, self.o, self.origins, self._rotations))
 
-    def _solve(self, th, tau_now, tau, odot, dt):
-        tg, robot, S = self.tg, self.robot, self.decision.S
-        x, J_tilde = robot.hands_and_jacobian_unchecked(th)
-        xi = tg.latent(th, x, self.origins)
-        now = self._targets(tau_now)
-        self.H = float(quadratic_cost((xi["theta"] - now[0], xi["x"] - now[1], xi["y"] - now[2]), now[3:6]))
-        j = int(round(tau))
-        whole = abs(tau - j) < 1e-12
-        state = None
-        if self.weights is not None:
-            nxt = self._targets(tau)
-            c4 = nxt[2] - xi["y"] + odot @ tg.A["y"]
-            P, b = normal_equations(*nxt[6:], self.weights.hand_map(J_tilde), nxt[0] - xi["theta"], nxt[1] - xi["x"], c4)
-            if self.solver == "analytic":
-                try:
-                    u = cholesky_solve(P, b)
-                except NotPositiveDefiniteError as exc:
-                    raise InfeasibleStepError(f"step {j} of {self.T - 1}: {exc}") from None
-                self._record(1, 0.0, 0, [], "solved", 0.0)
-                return u
-            G = h = Aeq = beq = None
-            rows = eq_rows = []
-            if self.constraints:
-                state = StepState(j, th, x, J_tilde, self.decision, xi, tg, robot, dt, odot)
-                G, h, rows = self.problem.inequalities(state)
-                Aeq, beq, eq_rows = self.problem.equalities(state)
-            qp = qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, Aeq, beq)
-            qp.constraint_rows, qp.equality_rows = rows, eq_rows
-        else:
-            if not whole:
-                raise ValueError("a dt between skill steps needs the tasks of eq. 13 (tasks=None)")
-            qp = self.problem.qp(StepState(j, th, x, J_tilde, self.decision, xi, tg, robot, dt, odot))
-        slacked = self.slack is not None and qp.G is not None
-        if slacked:
-            qp = with_slack(qp, self.slack)
-        try:
-            sol = self.runner.solve(qp)
-        except SolverError as exc:
-            names = ", ".join(c.name for c in self.constraints) or "no constraints"
-            raise InfeasibleStepError(f"step {j} of {self.T - 1}: {exc}; constraints: {names}") from None
-        n_u = S.shape[1]
-        violation = float(np.max(sol.u[n_u:], initial=0.0)) if slacked else 0.0
-        self._record(sol.iterations, sol.solve_time, len(sol.active), sol.active, sol.status, violation)
-        return sol.u[:n_u]
+    def outcome(self, theta: ArrayLike | None = None) -> tuple:
+        """(reached, final_error, diverged) of the postures measured so far (and ``theta``, where the
+        robot is now, at the step the controller is at), each against the targets of the nearest whole
+        step, judged as a reproduction's (:func:`pbdqp.control.outcome.judge`); (None, {}, None)
+        before anything was measured. ``reached`` is the skill's end only once :attr:`done` and given
+        the final ``theta``."""
+        records = list(self._hands)
+        if theta is not None:
+            records.append((round(self.j), self.robot.hands(finite_array("theta", theta, ndim=1)), self.o, self.origins,
+                            self._rotations))
+        if not records:
+            return None, {}, None
+        steps, x = np.array([r[0] for r in records]), np.array([r[1] for r in records])
+        y = np.array([frame_views(xr[None], Contexts(o[None], origins[None], R[None], {}))[0] for _, xr, o, origins, R in records])
+        return judge(self.skill, self.robot.hand_names, x, y, self._unposed.max_precision, steps=steps)
+
+    @property
+    def diverged(self) -> str | None:
+        """None, or why the measured postures were flagged (a relation's error grew for many steps in a row)."""
+        return self.outcome()[2]
 
     def _record(self, iterations, solve_time, n_active, active, status, violation):
         self.status = status

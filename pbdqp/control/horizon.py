@@ -40,7 +40,8 @@ from ..qp.space import DecisionSpace
 from ..qp.state import StepState
 from .context import context, frame_views
 from .metric import MAX_PRECISION, imitation_cost, step_costs, targets
-from .reproduction import Reproduction, reproduce
+from .controller import DEFAULT_SPACE, motion_constraints
+from .reproduction import Reproduction, finish, reproduce
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -53,14 +54,19 @@ class _Horizon:
     """Objective pieces of the whole trajectory, in the decision variables z = (u_1 … u_{T−1})."""
 
     def __init__(self, skill, robot, ctx, space, damping, theta0, max_precision):
+        # the paper's metric H (eq. 12) summed over the horizon; the greedy start is the controller's
+        # (with the weights of pbdqp.control.agreement at the end)
         self.tg = tg = targets(skill, max_precision).posed(ctx.rotations[0])
         self.o = ctx.origins[0]  # the frames' origins per hand: y = E x − o in the posed targets
         self.robot, self.space, self.T, self.t = robot, space, skill.T, skill.t
         self.decision = DecisionSpace(space, tg.A["theta"], damping)
         self.S = self.decision.S
-        self.offset = tg.mean["theta"] if space == "latent" else np.zeros(robot.n_joints)
+        # θ = S z + offset; in the latent space the offset keeps θ_0's part off the latent subspace
+        # (a measured start posture is not projected: the whole trajectory carries it)
+        self.offset = np.zeros(robot.n_joints) if space == "joint" else \
+            tg.mean["theta"] + (theta0 - tg.mean["theta"]) - self.S @ (self.S.T @ (theta0 - tg.mean["theta"]))
         self.nu = self.decision.n_u
-        self.theta0 = theta0
+        self.theta0 = np.asarray(theta0, float)
         self.damping = self.decision.damping
         self.N = self.decision.null_projector if self.damping > 0 else None
 
@@ -91,9 +97,9 @@ class _Horizon:
 
 
 def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike | None, constraints: Sequence = (),
-                        method: str = "qp", space: str = "latent", theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, qp_solver: str = "osqp",
+                        method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, qp_solver: str = "osqp",
                         max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
-                        frames: dict | None = None) -> Reproduction:
+                        frames: dict | None = None, limits: bool = True) -> Reproduction:
     """Optimise all T − 1 steps at once for the total imitation metric (see module docstring).
 
     Parameters
@@ -101,6 +107,9 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     skill, robot, object_position, space, theta0, damping, frames : as :func:`pbdqp.reproduce`
     constraints : any :class:`pbdqp.qp.Constraint` (JointLimits, VelocityLimits, HalfSpace,
         LinearInequality, your own), enforced at every step
+    limits : as :func:`pbdqp.reproduce` (default True: the robot's joint, velocity and acceleration
+        limits; the acceleration bound holds both ways here, |Δθ̇| ≤ a dt, the arm at rest before the
+        first step)
     method : "qp" (sequential sparse QP through casadi's conic) or "nlp" (ipopt, exact kinematics)
     iterations : sequential-QP iterations (re-linearisations) for ``method="qp"``
     qp_solver : casadi conic plugin for ``method="qp"`` ("osqp", "hpipm", "qpoases", ...)
@@ -112,12 +121,12 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    constraints = list(constraints)
+    constraints = motion_constraints(robot, constraints, limits)
     ctx = context(skill, robot.n_hands, object_position, frames)
     o = ctx.o[0]
     solver = "daqp" if constraints else "analytic"
     greedy = reproduce(skill, robot, object_position, solver=solver, space=space, constraints=constraints, theta0=theta0,
-                       damping=damping, max_precision=max_precision, frames=frames)
+                       damping=damping, max_precision=max_precision, frames=frames, limits=False)
     hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision)
     z = hz.z_of(greedy.theta)
     H0, D0 = hz.objective(z)
@@ -134,8 +143,8 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     stats = {"method": method, "status": status, "H_greedy": H0, "objective_greedy": H0 + D0, "H_total": H_total,
              "objective": H_total + D_total, "history": history}
     proba = skill.hands()
-    return Reproduction(skill.t.copy(), theta, x, y, skill.hand_commands(), proba, H, o, f"horizon-{method}", space, stats,
-                        ctx.one())
+    return finish(Reproduction(skill.t.copy(), theta, x, y, skill.hand_commands(), proba, H, o, f"horizon-{method}", space,
+                               stats, ctx.one(), greedy.extrapolation), skill, robot, max_precision)
 
 
 def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
@@ -148,6 +157,8 @@ def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
     """
     if not constraints:
         return None, None, None
+    ramps = [c for c in constraints if c.acceleration_bounds(hz.robot) is not None]
+    constraints = [c for c in constraints if c.acceleration_bounds(hz.robot) is None]
     T1, nu = hz.T - 1, hz.nu
     tg, zero = hz.tg, np.zeros(len(hz.o))
     Z = np.vstack([hz.coordinates(hz.theta0)[None], z_lin.reshape(T1, nu)])  # z_0..z_{T−1}
@@ -177,9 +188,33 @@ def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
                 blocks.append(row.tocsr())
                 hi.append(bound)
                 lo.append(bound.copy() if kind == "eq" else np.full(m, -np.inf))
+    for c in ramps:
+        row, low, high = _acceleration_rows(hz, c.acceleration_bounds(hz.robot), z_lin)
+        blocks.append(row)
+        lo.append(low)
+        hi.append(high)
     if not blocks:
         return None, None, None
     return sp.vstack(blocks).tocsc(), np.concatenate(lo), np.concatenate(hi)
+
+
+def _acceleration_rows(hz, max_acceleration, z_lin):
+    """Rows C Δ ∈ [lo, hi] of |θ̇_j − θ̇_{j−1}| ≤ a dt_j at every step j, with θ̇_j = S (z_j − z_{j−1}) / dt_j
+    and θ̇_0 = 0 (the arm at rest before the first step): exact (linear in z). The whole horizon
+    plans its braking, so here the bound holds both ways (the greedy step may always brake,
+    :class:`pbdqp.qp.AccelerationLimits`)."""
+    T1, S = hz.T - 1, sp.csr_matrix(hz.S)
+    dt = np.diff(hz.t)
+    n = S.shape[0]
+    scale = sp.diags(np.repeat(1.0 / dt, n))
+    V = scale @ sp.kron(sp.eye(T1) - sp.eye(T1, k=-1), S)  # θ̇_1..θ̇_{T−1} from z_1..z_{T−1}
+    c_v = np.zeros(T1 * n)
+    c_v[:n] = -(hz.S @ hz.coordinates(hz.theta0)) / dt[0]  # z_0 is fixed
+    D = sp.eye(T1 * n) - sp.kron(sp.eye(T1, k=-1), sp.eye(n))  # θ̇_j − θ̇_{j−1}
+    C = (D @ V).tocsr()
+    now = C @ z_lin + D @ c_v
+    bound = np.concatenate([max_acceleration * d for d in dt])
+    return C, -bound - now, bound - now
 
 
 def _quadratic_model(hz, z):

@@ -9,13 +9,15 @@ import warnings
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import InfeasibleStepError, NotPositiveDefiniteError
+from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError
 from ..qp.lagrange import step_weights
 from ..qp.space import decision_space
 from . import kernels
 from .context import context, frame_velocity, frame_views
-from .controller import Controller, compiled_rows, resolve_solver, start_posture
+from .controller import DEFAULT_SPACE, Controller, compiled_rows, motion_constraints, resolve_solver, start_posture
+from .agreement import agreed_targets
 from .metric import MAX_PRECISION, imitation_cost, targets
+from .outcome import describe, extrapolation, judge
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -50,6 +52,14 @@ class Reproduction(Motion):
     frames : dict name → (4, 4), the task frames' poses (world ← frame); {} for the paper's skill
     stats : dict of per-step solver statistics, arrays of length T − 1: "iterations", "solve_time" (s),
         "n_active" and lists "status", "active"
+    extrapolation : dict, what of the context lies outside the demonstrated ones (name → "outside",
+        "spread", "times", "unit"; :func:`pbdqp.control.outcome.extrapolation`), {} inside, None when
+        the skill kept no demonstrations to compare with
+    reached : bool, every hand relation (in the world and from each frame) within its tolerance at
+        the last step: 1 cm + 3 learned standard deviations (:mod:`pbdqp.control.outcome`)
+    final_error : dict relation → {"error", "tolerance"} (m) at the last step
+    diverged : None, or why the reproduction was flagged: a relation's error grew for many steps in
+        a row and ended outside its tolerance
     """
 
     object_position: np.ndarray
@@ -57,6 +67,15 @@ class Reproduction(Motion):
     space: str
     stats: dict = field(default_factory=dict)
     frames: dict = field(default_factory=dict)
+    extrapolation: dict | None = None
+    reached: bool | None = None
+    final_error: dict = field(default_factory=dict)
+    diverged: str | None = None
+
+    @property
+    def extrapolated(self) -> bool | None:
+        """Whether the context lies outside the demonstrated ones (None: not known, no demonstrations kept)."""
+        return None if self.extrapolation is None else bool(self.extrapolation)
 
     @property
     def H_mean(self) -> float:
@@ -64,11 +83,11 @@ class Reproduction(Motion):
         return float(np.mean(self.H))
 
 
-def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, solver: str = "auto", space: str = "latent",
+def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, solver: str = "auto", space: str = DEFAULT_SPACE,
               constraints: Sequence = (), theta0: ArrayLike | None = None, tasks: Sequence | None = None,
               damping: float = 1e4, object_velocity: ArrayLike | None = None, fallback: str | None = None,
               max_precision: float = MAX_PRECISION, engine: str = "auto", slack: float | None = None,
-              settings: dict | None = None, frames: dict | None = None) -> Reproduction:
+              settings: dict | None = None, frames: dict | None = None, limits: bool = True) -> Reproduction:
     """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
 
     At every step j the unknown u minimises the step cost of eq. 13 (tasks from
@@ -83,10 +102,16 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     solver : "auto" (default: "analytic" without constraints, "active_set" with them), "analytic"
         (no constraints), "active_set" (the compiled dual active-set QP), "proxsuite", or a name in
         ``qpsolvers.available_solvers``
-    space : "latent" (the paper: u = ξ̇^θ) or "joint" (u = θ̇ in all joints, plus a damping of the
-        directions never demonstrated, weight ``damping`` in rad⁻², see DampingTask)
-    constraints : sequence of :mod:`pbdqp.qp` constraints
-    theta0 : (n_joints,) start posture (default: the generalised θ̂ at t_0, clipped into JointLimits)
+    space : "joint" (default, :data:`pbdqp.control.controller.DEFAULT_SPACE`: u = θ̇ in all joints,
+        plus a damping of the directions never demonstrated, weight ``damping`` in rad⁻², see
+        DampingTask) or "latent" (the paper: u = ξ̇^θ)
+    constraints : sequence of :mod:`pbdqp.qp` constraints, kept beside ``limits``
+    limits : True (default) keeps the robot's joint limits, its URDF's velocity limits and an
+        acceleration bound (full speed from rest in 0.2 s) at every step, beside ``constraints``
+        (:func:`pbdqp.qp.robot_limits`); False is the paper's unconstrained controller (only
+        ``constraints``)
+    theta0 : (n_joints,) start posture, where the arm is (default: the generalised θ̂ at t_0,
+        clipped into the joint limits); used as it is in both spaces and joined within the limits
     tasks : list of tasks replacing the three of eq. 13
     object_velocity : (3 n_hands,) ȯ in metres per step (default 0, as in the paper)
     fallback : backend tried when ``solver`` fails at a step (reported in ``stats["status"]``)
@@ -119,37 +144,44 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         the constraints.
     """
     skill.check_robot(robot)
-    constraints = list(constraints)
+    constraints = motion_constraints(robot, constraints, limits)
     if engine not in ("auto", "python"):
         raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
     solver = resolve_solver(solver, constraints)
     ctx = context(skill, robot.n_hands, object_position, frames)
     o, origins = ctx.o[0], ctx.origins[0]
-    tg = targets(skill, max_precision).posed(ctx.rotations[0])
-    decision = decision_space(tg, space, damping)
+    tg = targets(skill, max_precision).posed(ctx.rotations[0])  # the metric H
+    tc = agreed_targets(skill, max_precision).posed(ctx.rotations[0])  # the controller's weights
+    decision = decision_space(tc, space, damping)
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
+    outside = extrapolation(skill, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
+    outside = None if outside is None else outside[0]
+    if outside:
+        warnings.warn(f"extrapolating: {describe(outside)}", ExtrapolationWarning, stacklevel=2)
     T = skill.T
     proba = skill.hands()
     rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings)
     if rows is not None:
-        weights = step_weights(tg, decision)  # the tasks of eq. 13: the hoisted normal equations of StepWeights
+        weights = step_weights(tc, decision)  # the tasks of eq. 13: the hoisted normal equations of StepWeights
         names = ", ".join(c.name for c in constraints) or "no constraints"
         try:
             theta, X, H, n_active, iters = (a[0] for a in kernels.rollout_contexts(
-                tg, weights, robot.tree, start_posture(skill, robot, theta0, space, constraints), origins[None],
+                tg, weights, robot.tree, start_posture(skill, robot, theta0, constraints), origins[None],
                 constraints=rows, Odot=frame_velocity(object_velocity, ctx, robot.n_hands)[None]))
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
         stats = {"iterations": iters, "solve_time": np.zeros(T - 1), "n_active": n_active,
                  "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
-        return Reproduction(skill.t.copy(), theta, X, frame_views(X, ctx), skill.hand_commands(), proba, H, o, solver,
-                            space, stats, ctx.one())
+        return finish(Reproduction(skill.t.copy(), theta, X, frame_views(X, ctx), skill.hand_commands(), proba, H, o,
+                                   solver, space, stats, ctx.one(), outside), skill, robot, max_precision)
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks,
                             damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
-                            engine=engine)
+                            engine=engine, limits=False)  # the limits are among the constraints already
     theta = np.empty((T, robot.n_joints))
-    theta[0] = controller.reset(object_position, theta0=theta0, object_velocity=object_velocity, frames=frames)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)  # warned above
+        theta[0] = controller.reset(object_position, theta0=theta0, object_velocity=object_velocity, frames=frames)
     for j in range(1, T):
         theta[j] = controller.step(theta[j - 1])
     X = robot.hands(theta)
@@ -158,4 +190,14 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     stats = controller.stats()
     if slack is None:
         stats.pop("violation")
-    return Reproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), proba, H, o, solver, space, stats, ctx.one())
+    return finish(Reproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), proba, H, o, solver, space, stats,
+                               ctx.one(), outside), skill, robot, max_precision)
+
+
+def finish(rep: Reproduction, skill, robot, max_precision) -> Reproduction:
+    """The reproduction with its outcome judged (reached, final errors, divergence: :func:`judge`);
+    a divergence is warned about."""
+    rep.reached, rep.final_error, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision)
+    if rep.diverged:
+        warnings.warn(f"diverged: {rep.diverged}", DivergenceWarning, stacklevel=3)
+    return rep

@@ -9,7 +9,8 @@ written once in :mod:`.lagrange`.
 """
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
-from .constraints import Constraint, HalfSpace, JointLimits, LinearInequality, VelocityLimits
+from .constraints import (AccelerationLimits, Constraint, HalfSpace, JointLimits, LinearInequality, VelocityLimits,
+                          robot_limits)
 from .lagrange import StepWeights, cholesky_solve, lagrange_step, normal_equations
 from .problem import StepProblem, stack_constraints
 from .slack import with_slack
@@ -19,7 +20,8 @@ from .state import StepState
 from .tasks import DampingTask, HandObjectTask, HandTask, JointTask, Task, controller_tasks, imitation_tasks
 
 __all__ = [
-    "Constraint", "HalfSpace", "JointLimits", "LinearInequality", "VelocityLimits", "lagrange_step",
+    "AccelerationLimits", "Constraint", "HalfSpace", "JointLimits", "LinearInequality", "VelocityLimits", "robot_limits",
+    "lagrange_step",
     "normal_equations", "cholesky_solve", "StepWeights", "StepProblem", "stack_constraints", "with_slack",
     "DEFAULT_SETTINGS", "InfeasibleStepError", "NotPositiveDefiniteError", "Solver", "SolverError", "StepSolution",
     "available_solvers", "solve", "SPACES", "DecisionSpace", "StepState", "DampingTask", "HandObjectTask",

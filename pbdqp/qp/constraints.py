@@ -35,12 +35,18 @@ class Constraint:
         """(n_joints,) rad/s when the constraint is abs(θ̇_i) ≤ bound_i, or None."""
         return None
 
+    def acceleration_bounds(self, robot):
+        """(n_joints,) rad/s² when the constraint bounds each joint's change of speed per second
+        (:class:`AccelerationLimits`), or None."""
+        return None
+
     def fixed_rows(self, n_u: int):
         """(G, h) when the constraint is G u ≤ h with G and h that do not depend on the state, or None.
 
         A constraint that answers one of :meth:`posture_bounds`, :meth:`step_bounds`,
-        :meth:`hand_rows` or :meth:`fixed_rows` (and builds its :meth:`inequalities` from it) can run
-        inside the compiled rollout; any other runs on the Python path.
+        :meth:`acceleration_bounds`, :meth:`hand_rows` or :meth:`fixed_rows` (and builds its
+        :meth:`inequalities` from it) can run inside the compiled rollout; any other runs on the
+        Python path.
         """
         return None
 
@@ -130,6 +136,64 @@ class VelocityLimits(Constraint):
     def inequalities(self, state):
         bound = self.step_bounds(state.robot) * state.dt
         return np.vstack([state.S, -state.S]), np.concatenate([bound, bound])
+
+
+class AccelerationLimits(Constraint):
+    """Each joint speeds up by at most max_acceleration_i · dt per step; it may always slow down.
+
+    With v the joint velocity of the previous step (rad/s; 0 at the start: the arm at rest, so a
+    motion ramps up from standstill), the step's velocity θ̇ = S u / dt stays in
+    [min(v − a dt, 0), max(v + a dt, 0)] for every joint: speeding up in either direction is bounded
+    by a, braking down to standstill is not. The interval always holds 0, so the bound never makes a
+    step infeasible together with joint limits and velocity limits (a joint about to hit its limit
+    can stop); a reversal passes through standstill.
+
+    Parameters
+    ----------
+    max_acceleration : float or (n_joints,), rad/s²
+    """
+
+    rate = True
+
+    def __init__(self, max_acceleration):
+        self.max_acceleration = finite_array("max_acceleration", max_acceleration, ndim=(0, 1))
+        if np.any(self.max_acceleration <= 0):
+            raise ValueError("max_acceleration must be > 0")
+        self.name = "AccelerationLimits"
+
+    @classmethod
+    def from_robot(cls, robot, seconds: float = 0.2) -> "AccelerationLimits":
+        """A bound that takes ``seconds`` to reach each joint's URDF velocity limit from rest:
+        a_i = max_velocity_i / seconds, rad/s² (URDFs carry no acceleration limits)."""
+        seconds = float(seconds)
+        if not seconds > 0:
+            raise ValueError(f"seconds must be > 0, got {seconds}")
+        limits = cls(robot.max_velocity / seconds)
+        limits.name = f"AccelerationLimits({robot.urdf_path.name}, {seconds:g} s to full speed)"
+        return limits
+
+    def acceleration_bounds(self, robot):
+        """max_acceleration for every joint, rad/s²."""
+        if self.max_acceleration.ndim == 1 and self.max_acceleration.shape != (robot.n_joints,):
+            raise ValueError(f"{self.name} bounds {self.max_acceleration.size} joints; the robot has {robot.n_joints}")
+        return np.broadcast_to(self.max_acceleration, (robot.n_joints,)).astype(float)
+
+    def speed_interval(self, robot, velocity, dt):
+        """(lower, upper) (n_joints,) rad/s the step's velocity must stay in after ``velocity`` (n_joints,)."""
+        a = self.acceleration_bounds(robot) * dt
+        return np.minimum(velocity - a, 0.0), np.maximum(velocity + a, 0.0)
+
+    def inequalities(self, state):
+        lower, upper = self.speed_interval(state.robot, state.velocity, state.dt)
+        return np.vstack([state.S, -state.S]), np.concatenate([upper * state.dt, -lower * state.dt])
+
+
+def robot_limits(robot, acceleration_time: float = 0.2) -> list:
+    """The limits every motion keeps by default (``limits=True``): the robot's joint limits, its
+    URDF's velocity limits, and an acceleration bound reaching those speeds from rest in
+    ``acceleration_time`` seconds (:class:`JointLimits`, :meth:`VelocityLimits.from_robot`,
+    :meth:`AccelerationLimits.from_robot`)."""
+    return [JointLimits(robot), VelocityLimits.from_robot(robot), AccelerationLimits.from_robot(robot, acceleration_time)]
 
 
 class HalfSpace(Constraint):

@@ -23,6 +23,7 @@ class StepState:
     robot : Robot
     dt : float, t_j − t_{j−1}, seconds
     object_velocity : (3 n_hands,) ȯ, metres per step (zero in the paper)
+    velocity : (n_joints,) θ̇ of the previous step, rad/s (zero at the start: the arm at rest)
     """
 
     j: int
@@ -35,7 +36,12 @@ class StepState:
     robot: object
     dt: float
     object_velocity: np.ndarray
+    velocity: np.ndarray | None = None
     _cache: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.velocity is None:
+            self.velocity = np.zeros(len(self.theta))
 
     @property
     def S(self) -> np.ndarray:

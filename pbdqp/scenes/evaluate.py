@@ -92,7 +92,10 @@ def outcome(rep, scene: dict, robot) -> dict:
     Keys: object_position, reachable (False when a grasp point lies beyond the robot's reach),
     H_mean, grasp_distance (per active hand, metres, at the step the hand closes), grasp_reached,
     object_moved (per active hand: did it close within the grasp tolerance, so that the object
-    followed it), object_final, goal_distance (metres), goal_reached, limits_respected.
+    followed it), object_final, goal_distance (metres), goal_reached, limits_respected; from the
+    reproduction's own judgement (:mod:`pbdqp.control.outcome`): reached (every relation the
+    demonstrations agree on at the end met), final_error, extrapolated and extrapolation (what of the
+    context lies outside the demonstrated ones), diverged (None, or why it was flagged).
     With ``[goal] of = "hand"`` (a reach) object_final is the hand's last position and
     goal_distance its distance from the goal.
     The grasp tolerance is the scene's ``[goal] grasp_tolerance`` (default: its ``tolerance``).
@@ -133,5 +136,10 @@ def outcome(rep, scene: dict, robot) -> dict:
         "goal_distance": goal_d,
         "goal_reached": all(d <= tol for d in goal_d.values()),
         "limits_respected": inside,
+        "reached": rep.reached,
+        "final_error": rep.final_error,
+        "extrapolated": rep.extrapolated,
+        "extrapolation": rep.extrapolation,
+        "diverged": rep.diverged,
         **({"grasp_angle": angles} if angles else {}),
     }

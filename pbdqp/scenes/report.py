@@ -43,7 +43,7 @@ def table2_rows(skill):
 
 
 TABLE2_HEADERS = ("variable", "n", "T", "d-1", "D-1", "K")
-RESULT_HEADERS = ("object x", "y", "z", "mean H", "grasp err [mm]", "goal err [mm]", "limits ok", "arm")
+RESULT_HEADERS = ("object x", "y", "z", "mean H", "grasp err [mm]", "goal err [mm]", "limits ok", "reached", "outside", "arm")
 
 
 def result_headers(results) -> tuple:
@@ -70,8 +70,23 @@ def result_rows(results):
         turn = (("-" if not r.get("grasp_angle") else round(max(r["grasp_angle"].values()), 2)),) if with_turn else ()
         rows.append((round(p[0], 4), round(p[1], 4), round(p[2], 4)) + extra + (r["H_mean"],
                      "-" if not g else round(1000 * max(g), 1)) + turn + (round(1000 * max(r["goal_distance"].values()), 1),
-                     "yes" if r["limits_respected"] else "no", r.get("selected_arm", "-")))
+                     "yes" if r["limits_respected"] else "no", reached_cell(r), outside_cell(r), r.get("selected_arm", "-")))
     return rows
+
+
+def reached_cell(r) -> str:
+    """"yes", "no", or "no (diverged)" of a result's own judgement (:mod:`pbdqp.control.outcome`)."""
+    if r.get("reached") is None:
+        return "-"
+    return "yes" if r["reached"] else ("no (diverged)" if r.get("diverged") else "no")
+
+
+def outside_cell(r) -> str:
+    """How far the context lies outside the demonstrated ones, in multiples of their spread ("-": inside)."""
+    extrapolation = r.get("extrapolation")
+    if not extrapolation:
+        return "-"
+    return f"{max(e['times'] for e in extrapolation.values()):.1f}×"
 
 
 def markdown(task_name: str, skill, results, ratios, figures) -> str:
@@ -81,14 +96,17 @@ def markdown(task_name: str, skill, results, ratios, figures) -> str:
     lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} |" for r in table2_rows(skill)]
     lines += ["", "## Learned constraints", ""]
     lines += [f"- {k}: {v:.3g}" for k, v in ratios.items()]
-    lines += ["", "## Reproductions", "", "| object (x, y, z) [m] | mean H | grasp error [mm] | goal error [mm] | grasp ok | goal ok | limits ok | arm |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += ["", "## Reproductions", "", "| object (x, y, z) [m] | mean H | grasp error [mm] | goal error [mm] | grasp ok | goal ok | "
+              "limits ok | reached | outside the demonstrations | arm |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         g = [v for v in r["grasp_distance"].values() if v is not None]
         lines.append(f"| {tuple(round(v, 4) for v in r['object_position'][:3])} | {r['H_mean']:.4g} | "
                      f"{'-' if not g else f'{1000 * max(g):.1f}'} | {1000 * max(r['goal_distance'].values()):.1f} | "
                      f"{'yes' if r['grasp_reached'] else 'no'} | {'yes' if r['goal_reached'] else 'no'} | "
-                     f"{'yes' if r['limits_respected'] else 'no'} | {r.get('selected_arm', '-')} |")
+                     f"{'yes' if r['limits_respected'] else 'no'} | {reached_cell(r)} | {outside_cell(r)} | {r.get('selected_arm', '-')} |")
+    flagged = [(r, r["diverged"]) for r in results if r.get("diverged")]
+    if flagged:
+        lines += ["", "## Flagged", ""] + [f"- {tuple(round(v, 4) for v in r['object_position'][:3])}: {why}" for r, why in flagged]
     if figures:
         lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
     return "\n".join(lines) + "\n"

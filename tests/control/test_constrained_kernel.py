@@ -15,7 +15,7 @@ pytest.importorskip("numba")
 def chess(hoap2):
     task = load("chess")
     skill = learn(task.demos)
-    free = reproduce(skill, hoap2, grasp_points(task.scene, task.scene["object"]["position"], hoap2), space="joint")
+    free = reproduce(skill, hoap2, grasp_points(task.scene, task.scene["object"]["position"], hoap2), space="joint", limits=False)
     span = free.theta.max(0) - free.theta.min(0)
     narrow = JointLimits(lower=np.maximum(hoap2.lower, free.theta.min(0) + 0.15 * span),
                          upper=np.minimum(hoap2.upper, free.theta.max(0) - 0.15 * span))
@@ -38,11 +38,11 @@ def constraint_sets(hoap2, narrow, free_min_z):
 def test_compiled_rollout_equals_daqp(chess, hoap2, which):
     task, skill, narrow = chess
     o = grasp_points(task.scene, task.scene["test"]["positions"][1], hoap2)
-    free = reproduce(skill, hoap2, o, space="joint")
+    free = reproduce(skill, hoap2, o, space="joint", limits=False)
     constraints = constraint_sets(hoap2, narrow, free.x[:, 2].min())[which]
-    fast = reproduce(skill, hoap2, o, space="joint", constraints=constraints)
+    fast = reproduce(skill, hoap2, o, space="joint", constraints=constraints, limits=False)
     assert fast.stats["engine"] == "numba" and fast.solver == "active_set"
-    slow = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=constraints)
+    slow = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=constraints, limits=False)
     np.testing.assert_allclose(fast.theta, slow.theta, atol=1e-6)
     assert fast.stats["n_active"].sum() > 0
     box = [c for c in constraints if c.posture_bounds(hoap2) is not None]
@@ -56,14 +56,14 @@ def test_compiled_batch_with_limits_equals_per_context(chess, hoap2, rng):
     task, skill, narrow = chess
     centre = np.array(task.scene["object"]["position"])
     O = np.array([grasp_points(task.scene, p, hoap2) for p in centre + rng.uniform(-1, 1, (12, 3)) * [0.03, 0.03, 0]])
-    batch = reproduce_batch(skill, hoap2, O, space="joint", constraints=[narrow])
+    batch = reproduce_batch(skill, hoap2, O, space="joint", constraints=[narrow], limits=False)
     lo, hi = narrow.posture_bounds(hoap2)
     assert np.all(batch.theta[:, 1:] >= lo - 1e-9) and np.all(batch.theta[:, 1:] <= hi + 1e-9)
     assert batch.n_constrained.sum() > 0
     for b in range(0, 12, 3):
-        one = reproduce(skill, hoap2, O[b], solver="daqp", space="joint", constraints=[narrow])
+        one = reproduce(skill, hoap2, O[b], solver="daqp", space="joint", constraints=[narrow], limits=False)
         np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-6)
-    numpy = reproduce_batch(skill, hoap2, O, solver="daqp", space="joint", constraints=[narrow], engine="numpy")
+    numpy = reproduce_batch(skill, hoap2, O, solver="daqp", space="joint", constraints=[narrow], engine="numpy", limits=False)
     np.testing.assert_allclose(batch.theta, numpy.theta, atol=1e-6)
 
 
@@ -75,7 +75,7 @@ def test_infeasible_steps_are_named_like_the_python_path(chess, hoap2):
     push = LinearInequality(G, [-0.5], name="TorsoPush")  # θ̇_torso ≥ 0.5 rad per step: beyond the limit
     for solver in ("auto", "daqp"):
         with pytest.raises(InfeasibleStepError, match=r"step \d+ of 99: .*constraints: JointLimits, TorsoPush"):
-            reproduce(skill, hoap2, o, solver=solver, space="joint", constraints=[JointLimits(hoap2), push])
+            reproduce(skill, hoap2, o, solver=solver, space="joint", constraints=[JointLimits(hoap2), push], limits=False)
 
 
 def test_a_users_constraint_takes_the_python_path_with_the_same_solver(chess, hoap2):
@@ -87,6 +87,6 @@ def test_a_users_constraint_takes_the_python_path_with_the_same_solver(chess, ho
 
     task, skill, _ = chess
     o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
-    rep = reproduce(skill, hoap2, o, space="joint", constraints=[JointLimits(hoap2), Elbow()])
+    rep = reproduce(skill, hoap2, o, space="joint", constraints=[JointLimits(hoap2), Elbow()], limits=False)
     assert rep.solver == "active_set" and "engine" not in rep.stats
     assert rep.theta[1:, 4].min() >= -0.5 - 1e-9

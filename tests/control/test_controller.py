@@ -60,27 +60,27 @@ def test_compiled_tick_is_the_compiled_rollout(chess, hoap2, space, limits):
     reproduce's compiled trajectory to 1e-12 (and its H), and the Python step's to 1e-9."""
     task, skill, o = chess
     constraints = [JointLimits(hoap2)] if limits else []
-    controller = Controller(skill, hoap2, space=space, constraints=constraints)
+    controller = Controller(skill, hoap2, space=space, constraints=constraints, limits=False)
     assert controller.engine == "numba"
     theta = [controller.reset(o)]
     while not controller.done:
         theta.append(controller.step(theta[-1]))
-    compiled = reproduce(skill, hoap2, o, space=space, constraints=constraints)
+    compiled = reproduce(skill, hoap2, o, space=space, constraints=constraints, limits=False)
     assert compiled.stats["engine"] == "numba"
     np.testing.assert_allclose(np.array(theta), compiled.theta, rtol=0, atol=1e-12)
     np.testing.assert_allclose(controller.stats()["H"], compiled.H[:-1], rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(controller.stats()["n_active"], compiled.stats["n_active"])
     python = reproduce(skill, hoap2, o, space=space, constraints=constraints, engine="python",
-                       solver="daqp" if limits else "analytic")
+                       solver="daqp" if limits else "analytic", limits=False)
     np.testing.assert_allclose(np.array(theta), python.theta, atol=1e-9)
 
 
 def test_pushes_are_corrected_in_closed_loop_not_in_open_loop(chess, hoap2):
     task, skill, o = chess
-    plan = reproduce(skill, hoap2, o, space="joint")
+    plan = reproduce(skill, hoap2, o, space="joint", limits=False)
     T = skill.T
     pushes = {T // 4: np.array([0.0, 0.03, 0.0]), T // 2: np.array([0.0, -0.05, 0.0])}  # 3 cm, then 5 cm sideways
-    controller = Controller(skill, hoap2, space="joint")
+    controller = Controller(skill, hoap2, space="joint", limits=False)
     closed = [controller.reset(o)]
     open_loop = [plan.theta[0]]
     while not controller.done:
@@ -108,7 +108,7 @@ def test_an_object_that_slides_is_followed(chess, hoap2):
 
     runs = {}
     for engine in ("auto", "python"):
-        controller = Controller(skill, hoap2, space="joint", engine=engine)
+        controller = Controller(skill, hoap2, space="joint", engine=engine, limits=False)
         theta = [controller.reset(o)]
         while not controller.done:
             j = len(theta)
@@ -119,21 +119,21 @@ def test_an_object_that_slides_is_followed(chess, hoap2):
     closes = int(np.flatnonzero(skill.hand_commands()[:, 0] > 0.5)[0])
     hand = hoap2.hands(theta[closes])[:3]
     assert np.linalg.norm(hand - object_at(closes)[:3]) <= 0.01
-    still = reproduce(skill, hoap2, o, space="joint")  # the plan made for where the piece was
+    still = reproduce(skill, hoap2, o, space="joint", limits=False)  # the plan made for where the piece was
     assert np.linalg.norm(still.x[closes, :3] - object_at(closes)[:3]) > np.linalg.norm(hand - object_at(closes)[:3])
 
 
 def test_finer_ticks_interpolate_the_targets(chess, hoap2):
     task, skill, o = chess
     step = float(skill.t[1] - skill.t[0])
-    whole = Controller(skill, hoap2, space="joint")
+    whole = Controller(skill, hoap2, space="joint", limits=False)
     a = [whole.reset(o)]
     while not whole.done:
         a.append(whole.step(a[-1], dt=step))
-    np.testing.assert_allclose(np.array(a), reproduce(skill, hoap2, o, space="joint").theta, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.array(a), reproduce(skill, hoap2, o, space="joint", limits=False).theta, rtol=0, atol=1e-12)
     halves = {}
     for engine, dt in (("auto", step / 2), ("python", step / 2), ("auto", 0.3 * step)):
-        half = Controller(skill, hoap2, space="joint", engine=engine)
+        half = Controller(skill, hoap2, space="joint", engine=engine, limits=False)
         b = [half.reset(o)]
         while not half.done:
             b.append(half.step(b[-1], dt=dt))
@@ -149,7 +149,7 @@ def test_finer_ticks_interpolate_the_targets(chess, hoap2):
 
 def test_misuse_is_refused(chess, hoap2):
     task, skill, o = chess
-    controller = Controller(skill, hoap2)
+    controller = Controller(skill, hoap2, limits=False)
     with pytest.raises(ValueError, match="call reset"):
         controller.step(np.zeros(9))
     theta = controller.reset(o)
@@ -158,7 +158,7 @@ def test_misuse_is_refused(chess, hoap2):
     with pytest.raises(ValueError, match="9 values"):
         controller.step(0.5)  # a scalar is not broadcast
     for engine in ("auto", "python"):
-        other = Controller(skill, hoap2, engine=engine)
+        other = Controller(skill, hoap2, engine=engine, limits=False)
         start = other.reset(o)
         with pytest.raises(ValueError, match="theta_measured.*(NaN|finite)"):
             other.step(np.where(np.arange(9) == 4, np.nan, start))

@@ -93,33 +93,33 @@ def test_every_path_agrees_when_frames_turn(goal_task, hoap2, rng, space):
     objects = np.array([grasp_points(task.scene, p, hoap2, yaw=[0.0, 0.2, -0.3][k]) for k, (p, _) in enumerate(cases)])
     batch_frames = {name: np.stack([f[name] for _, f in cases]) for name in cases[0][1]}
     for constraints in ([], [JointLimits(hoap2)]):
-        single = [reproduce(skill, hoap2, o, space=space, frames=f, constraints=constraints) for o, (_, f) in zip(objects, cases)]
+        single = [reproduce(skill, hoap2, o, space=space, frames=f, constraints=constraints, limits=False) for o, (_, f) in zip(objects, cases)]
         for rep in single:
             assert rep.stats["engine"] == "numba"
         python = reproduce(skill, hoap2, objects[1], space=space, frames=cases[1][1], constraints=constraints, engine="python",
-                           solver="daqp" if constraints else "analytic")
+                           solver="daqp" if constraints else "analytic", limits=False)
         np.testing.assert_allclose(python.theta, single[1].theta, atol=1e-9)
         np.testing.assert_allclose(python.H, single[1].H, rtol=1e-8, atol=1e-9)
         np.testing.assert_allclose(python.y, single[1].y, atol=1e-9)
         for engine in ("numba", "numpy"):
             batch = reproduce_batch(skill, hoap2, objects, space=space, frames=batch_frames, constraints=constraints,
-                                    engine=engine, solver="auto" if engine == "numba" else ("daqp" if constraints else "analytic"))
+                                    engine=engine, solver="auto" if engine == "numba" else ("daqp" if constraints else "analytic"), limits=False)
             for b, rep in enumerate(single):
                 np.testing.assert_allclose(batch.theta[b], rep.theta, atol=1e-8)
                 np.testing.assert_allclose(batch.H[b], rep.H, rtol=1e-7, atol=1e-8)
-    controller = Controller(skill, hoap2, space=space)
+    controller = Controller(skill, hoap2, space=space, limits=False)
     theta = [controller.reset(frames=cases[2][1])]  # the object's pose gives its grasp points
     while not controller.done:
         theta.append(controller.step(theta[-1]))
-    np.testing.assert_allclose(np.array(theta), reproduce(skill, hoap2, objects[2], space=space, frames=cases[2][1]).theta,
+    np.testing.assert_allclose(np.array(theta), reproduce(skill, hoap2, objects[2], space=space, frames=cases[2][1], limits=False).theta,
                                atol=1e-12)
 
 
 def test_the_horizon_takes_frames(turned_task, hoap2, rng):
     task, skill = turned_task
     p, frames = poses(task, rng, yaw=0.25)
-    greedy = reproduce(skill, hoap2, None, space="joint", frames=frames)
-    rep = optimize_trajectory(skill, hoap2, None, method="qp", space="joint", iterations=3, frames=frames)
+    greedy = reproduce(skill, hoap2, None, space="joint", frames=frames, limits=False)
+    rep = optimize_trajectory(skill, hoap2, None, method="qp", space="joint", iterations=3, frames=frames, limits=False)
     assert rep.stats["H_total"] <= rep.stats["H_greedy"] + 1e-9
     assert rep.H[1:].sum() <= greedy.H[1:].sum() + 1e-6
     np.testing.assert_allclose(rep.object_position, greedy.object_position)
@@ -134,18 +134,18 @@ def test_a_goal_that_moves_during_the_motion_is_followed(goal_task, hoap2, rng):
     p, frames = poses(task, rng)
     moved = dict(frames, goal=frames["goal"].copy())
     moved["goal"][:3, 3] += [0.0, 0.015, 0.0]
-    controller = Controller(skill, hoap2, space="joint")
+    controller = Controller(skill, hoap2, space="joint", limits=False)
     theta = [controller.reset(frames=frames)]
     while not controller.done:
         a = np.clip((controller.j - 0.45 * skill.T) / (0.15 * skill.T), 0.0, 1.0)  # between 45 % and 60 %
         goal = frames["goal"].copy()
         goal[:3, 3] = (1 - a) * frames["goal"][:3, 3] + a * moved["goal"][:3, 3]
         theta.append(controller.step(theta[-1], frames={"goal": goal}))
-    rep = reproduce(skill, hoap2, None, space="joint", frames=moved)  # for its record; θ replaced below
+    rep = reproduce(skill, hoap2, None, space="joint", frames=moved, limits=False)  # for its record; θ replaced below
     rep.theta, rep.x = np.array(theta), hoap2.hands(np.array(theta))
     res = outcome(rep, task.scene, hoap2)
     assert res["grasp_distance"]["r_hand"] <= 0.01 and res["goal_distance"]["r_hand"] <= 0.01, res
-    stale = outcome(reproduce(skill, hoap2, None, space="joint", frames=frames), task.scene, hoap2)
+    stale = outcome(reproduce(skill, hoap2, None, space="joint", frames=frames, limits=False), task.scene, hoap2)
     stale_to_moved = np.linalg.norm(np.array(stale["object_final"]["r_hand"]) - moved["goal"][:3, 3])
     assert stale_to_moved > res["goal_distance"]["r_hand"] + 0.005  # the plan for the old goal misses the new one
 
@@ -155,22 +155,22 @@ def test_bad_frames_are_refused(goal_task, turned_task, hoap2, rng):
     p, frames = poses(task, rng)
     o = grasp_points(task.scene, p, hoap2)
     with pytest.raises(ValueError, match=r"needs the pose of its frames \['goal'\]"):
-        reproduce(skill, hoap2, o)
+        reproduce(skill, hoap2, o, limits=False)
     with pytest.raises(ValueError, match="unknown frames \\['gaol'\\]"):
-        reproduce(skill, hoap2, o, frames={"gaol": frames["goal"], "goal": frames["goal"]})
+        reproduce(skill, hoap2, o, frames={"gaol": frames["goal"], "goal": frames["goal"]}, limits=False)
     with pytest.raises(ValueError, match="disagrees with frames\\['object'\\] by 10.000 mm"):
-        reproduce(skill, hoap2, o + [0.01, 0, 0] * hoap2.n_hands, frames=frames)
+        reproduce(skill, hoap2, o + [0.01, 0, 0] * hoap2.n_hands, frames=frames, limits=False)
     with pytest.raises(ValueError, match="rotation"):
-        reproduce(skill, hoap2, o, frames=dict(frames, goal=np.diag([1.0, 1.0, -1.0, 1.0])))
+        reproduce(skill, hoap2, o, frames=dict(frames, goal=np.diag([1.0, 1.0, -1.0, 1.0])), limits=False)
     with pytest.raises(ValueError, match="one 4×4 transform"):
-        reproduce(skill, hoap2, o, frames=dict(frames, goal=np.stack([frames["goal"]] * 2)))
+        reproduce(skill, hoap2, o, frames=dict(frames, goal=np.stack([frames["goal"]] * 2)), limits=False)
     with pytest.raises(ValueError, match="3 poses for 2 contexts"):
-        reproduce_batch(skill, hoap2, np.stack([o, o]), frames={"goal": np.stack([frames["goal"]] * 3)})
+        reproduce_batch(skill, hoap2, np.stack([o, o]), frames={"goal": np.stack([frames["goal"]] * 3)}, limits=False)
     paper = learn(load("chess").demos)
     with pytest.raises(ValueError, match="without task frames"):
-        reproduce(paper, hoap2, o, frames={"object": frames["object"]})
+        reproduce(paper, hoap2, o, frames={"object": frames["object"]}, limits=False)
     before = {k: v.copy() for k, v in frames.items()}
-    reproduce(skill, hoap2, None, frames=frames)
+    reproduce(skill, hoap2, None, frames=frames, limits=False)
     for k in frames:
         np.testing.assert_array_equal(frames[k], before[k])  # nothing the user gave is modified
 
@@ -180,7 +180,7 @@ def test_a_frame_that_turns_between_ticks_re_poses_alike_in_both_engines(turned_
     p, frames = poses(task, rng, yaw=0.1)
     runs = {}
     for engine in ("auto", "python"):
-        controller = Controller(skill, hoap2, space="joint", engine=engine)
+        controller = Controller(skill, hoap2, space="joint", engine=engine, limits=False)
         theta = [controller.reset(frames=frames)]
         while not controller.done:
             j = len(theta)

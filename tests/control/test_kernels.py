@@ -21,7 +21,7 @@ def test_reproduce_kernel_equals_python_steps(bucket, hoap2, rng, space, draw_co
 
 def test_kernel_normal_equations_equal_the_one_formula(rng):
     """The compiled step (kernels.step_normal_equations) = pbdqp.qp.lagrange.normal_equations."""
-    from pbdqp.control.kernels import step_normal_equations
+    from pbdqp.control.kernels.algebra import step_normal_equations
     from pbdqp.qp.lagrange import normal_equations
 
     for _ in range(50):
@@ -69,7 +69,7 @@ def test_serial_and_parallel_kernels_agree(bucket, hoap2, rng, draw_contexts):
     tg = targets(skill)
     weights = StepWeights(tg, DecisionSpace("joint", tg.A["theta"], 1e4))
     O = draw_contexts(task, hoap2, 4, rng)
-    start = start_posture(skill, hoap2, None, "joint")
+    start = start_posture(skill, hoap2, None)
     serial = kernels.rollout_contexts(tg, weights, hoap2.tree, start, O, parallel=False)
     parallel = kernels.rollout_contexts(tg, weights, hoap2.tree, start, O, parallel=True)
     for a, b in zip(serial, parallel):

@@ -55,20 +55,20 @@ def test_reproductions_x_is_pinocchio_fk(case, space):
     robot, demos, skill = case
     o = demos.objects[0]
     for engine in ("auto", "python"):
-        rep = reproduce(skill, robot, o, space=space, engine=engine)
+        rep = reproduce(skill, robot, o, space=space, engine=engine, limits=False)
         np.testing.assert_allclose(rep.x, pinocchio_hands(robot, rep.theta), atol=1e-10)
     O = demos.objects[:3]
     for engine in ("numba", "numpy"):
-        batch = reproduce_batch(skill, robot, O, space=space, engine=engine)
+        batch = reproduce_batch(skill, robot, O, space=space, engine=engine, limits=False)
         np.testing.assert_allclose(batch.x, pinocchio_hands(robot, batch.theta), atol=1e-10)
 
 
 def test_horizon_x_is_pinocchio_fk(case):
     robot, demos, skill = case
-    rep = optimize_trajectory(skill, robot, demos.objects[1], method="qp", iterations=3)
+    rep = optimize_trajectory(skill, robot, demos.objects[1], method="qp", iterations=3, limits=False)
     np.testing.assert_allclose(rep.x, pinocchio_hands(robot, rep.theta), atol=1e-10)
     if robot.orientation:  # casadi's exact kinematics in the NLP, orientation rows included
-        rep = optimize_trajectory(skill, robot, demos.objects[1], method="nlp", iterations=3)
+        rep = optimize_trajectory(skill, robot, demos.objects[1], method="nlp", iterations=3, limits=False)
         np.testing.assert_allclose(rep.x, pinocchio_hands(robot, rep.theta), atol=1e-10)
 
 
@@ -80,9 +80,9 @@ def test_controller_ticks_agree_on_unusual_robots(case, space):
     o = demos.objects[0]
     rng = np.random.default_rng(5)
     for constraints in ([], [JointLimits(robot)]):
-        compiled = Controller(skill, robot, space=space, constraints=constraints)
+        compiled = Controller(skill, robot, space=space, constraints=constraints, limits=False)
         python = Controller(skill, robot, space=space, constraints=constraints, engine="python",
-                            solver="daqp" if constraints else "analytic")
+                            solver="daqp" if constraints else "analytic", limits=False)
         assert (compiled.engine, python.engine) == ("numba", "python")
         theta = compiled.reset(o)
         python.reset(o)

@@ -20,7 +20,7 @@ def chess():
 def test_unreachable_object_is_reported_not_crashed(chess, hoap2):
     task, skill = chess
     with pytest.warns(UserWarning, match="unreachable object"):
-        rep = reproduce(skill, hoap2, grasp_points(task.scene, [0.6, -0.5, 0.3], hoap2), space="joint")
+        rep = reproduce(skill, hoap2, grasp_points(task.scene, [0.6, -0.5, 0.3], hoap2), space="joint", limits=False)
     assert np.all(np.isfinite(rep.theta)) and np.all(np.isfinite(rep.H))
     from pbdqp.scenes.evaluate import outcome
 
@@ -32,7 +32,7 @@ def test_start_posture_at_the_limits(chess, hoap2):
     task, skill = chess
     theta0 = hoap2.upper.copy()
     rep = reproduce(skill, hoap2, grasp_points(task.scene, task.scene["object"]["position"], hoap2),
-                    solver="daqp", space="joint", constraints=[JointLimits(hoap2)], theta0=theta0)
+                    solver="daqp", space="joint", constraints=[JointLimits(hoap2)], theta0=theta0, limits=False)
     assert np.all(rep.theta <= hoap2.upper + 1e-9) and np.all(rep.theta >= hoap2.lower - 1e-9)
 
 
@@ -40,12 +40,12 @@ def test_solver_failure_uses_the_configured_fallback(chess, hoap2):
     task, skill = chess
     o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
     rep = reproduce(skill, hoap2, o, solver="osqp", space="joint", constraints=[JointLimits(hoap2)],
-                    fallback="daqp", settings={"max_iter": 1})
+                    fallback="daqp", settings={"max_iter": 1}, limits=False)
     assert any("fallback daqp" in s for s in rep.stats["status"])
-    ref = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)])
+    ref = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)], limits=False)
     np.testing.assert_allclose(rep.theta, ref.theta, atol=1e-5)
     with pytest.raises(ValueError, match="step 1 of 99.*osqp"):
-        reproduce(skill, hoap2, o, solver="osqp", space="joint", constraints=[JointLimits(hoap2)], settings={"max_iter": 1})
+        reproduce(skill, hoap2, o, solver="osqp", space="joint", constraints=[JointLimits(hoap2)], settings={"max_iter": 1}, limits=False)
 
 
 def test_infeasible_step_names_step_and_constraints(chess, hoap2):
@@ -54,19 +54,19 @@ def test_infeasible_step_names_step_and_constraints(chess, hoap2):
     G = np.zeros((1, 9))
     never = LinearInequality(G, np.array([-1.0]), name="0 ≤ −1")
     with pytest.raises(ValueError, match=r"step 1 of 99: .*constraints: JointLimits, 0 ≤ −1"):
-        reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=[JointLimits(hoap2), never])
+        reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=[JointLimits(hoap2), never], limits=False)
 
 
 def test_wrong_object_and_robot_shapes(chess, hoap2, tmp_path):
     task, skill = chess
     with pytest.raises(ValueError, match="object_position must have 3 values"):
-        reproduce(skill, hoap2, [0.1, 0.2])
+        reproduce(skill, hoap2, [0.1, 0.2], limits=False)
     with pytest.raises(ValueError, match="NaN"):
-        reproduce(skill, hoap2, [0.1, np.nan, 0.0])
+        reproduce(skill, hoap2, [0.1, np.nan, 0.0], limits=False)
     with pytest.raises(ValueError, match="space must be one of"):
-        reproduce(skill, hoap2, [0.1, 0.0, 0.0], space="cartesian")
+        reproduce(skill, hoap2, [0.1, 0.0, 0.0], space="cartesian", limits=False)
     with pytest.raises(ValueError, match="unknown or uninstalled solver"):
-        reproduce(skill, hoap2, [0.1, 0.0, 0.0], solver="cplex")
+        reproduce(skill, hoap2, [0.1, 0.0, 0.0], solver="cplex", limits=False)
 
 
 def test_slack_mode_reports_the_violation_instead_of_failing(chess, hoap2):
@@ -76,13 +76,13 @@ def test_slack_mode_reports_the_violation_instead_of_failing(chess, hoap2):
     G[0, 0], G[1, 0] = 1.0, -1.0  # θ̇_torso ≤ −0.01 and θ̇_torso ≥ 0.01: contradictory
     contradiction = LinearInequality(G, np.array([-0.01, -0.01]), name="contradiction")
     with pytest.raises(ValueError, match="contradiction"):
-        reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[contradiction])
-    rep = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[contradiction], slack=10.0)
+        reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[contradiction], limits=False)
+    rep = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[contradiction], slack=10.0, limits=False)
     assert np.all(np.isfinite(rep.theta))
     v = rep.stats["violation"]  # the two rows share the 0.02 conflict: the larger slack is in [0.01, 0.02]
     assert np.all(v >= 0.01 - 1e-6) and np.all(v <= 0.02 + 1e-6)
-    feasible = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)], slack=10.0)
-    plain = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)])
+    feasible = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)], slack=10.0, limits=False)
+    plain = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)], limits=False)
     assert feasible.stats["violation"].max() < 1e-9  # nothing to relax: same result as without slack
     np.testing.assert_allclose(feasible.theta, plain.theta, atol=1e-6)
 
@@ -93,15 +93,15 @@ def test_misspelled_keywords_and_settings_are_refused(chess, hoap2):
     task, skill = chess
     o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
     with pytest.raises(TypeError, match="constrains"):
-        reproduce(skill, hoap2, o, solver="daqp", constrains=[JointLimits(hoap2)])
+        reproduce(skill, hoap2, o, solver="daqp", constrains=[JointLimits(hoap2)], limits=False)
     with pytest.raises(TypeError, match="constrains"):
-        reproduce_batch(skill, hoap2, o[None], solver="daqp", constrains=[JointLimits(hoap2)])
+        reproduce_batch(skill, hoap2, o[None], solver="daqp", constrains=[JointLimits(hoap2)], limits=False)
     with pytest.raises(TypeError, match=r"solver 'proxsuite' has no setting 'eps_abz'.*eps_abs"):
-        reproduce(skill, hoap2, o, solver="proxsuite", settings={"eps_abz": 1e-9})
+        reproduce(skill, hoap2, o, solver="proxsuite", settings={"eps_abz": 1e-9}, limits=False)
     with pytest.raises(TypeError, match=r"solver 'analytic' has no setting 'eps_abs'"):
-        reproduce(skill, hoap2, o, settings={"eps_abs": 1e-9})
+        reproduce(skill, hoap2, o, settings={"eps_abs": 1e-9}, limits=False)
     with pytest.raises(TypeError, match=r"solver 'daqp' has no setting 'primal_tl'"):
-        reproduce_batch(skill, hoap2, o[None], solver="daqp", constraints=[JointLimits(hoap2)], settings={"primal_tl": 1})
+        reproduce_batch(skill, hoap2, o[None], solver="daqp", constraints=[JointLimits(hoap2)], settings={"primal_tl": 1}, limits=False)
     rep = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)],
-                    settings={"primal_tol": 1e-7})  # a real setting is taken
+                    settings={"primal_tol": 1e-7}, limits=False)  # a real setting is taken
     assert np.all(rep.theta >= hoap2.lower - 1e-6)

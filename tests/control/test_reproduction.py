@@ -32,19 +32,19 @@ def narrowed_limits(ref, robot):
 def limited(chess, hoap2):
     task, skill = chess
     o = grasp_points(task.scene, task.scene["test"]["positions"][1], hoap2)
-    ref = reproduce(skill, hoap2, o, space="joint")
+    ref = reproduce(skill, hoap2, o, space="joint", limits=False)
     lower, upper, theta0 = narrowed_limits(ref, hoap2)
     assert np.any(ref.theta < lower - 1e-3) or np.any(ref.theta > upper + 1e-3)
     return skill, o, lower, upper, theta0
 
 
 def _step_qp(skill, robot, o, theta_prev, j, constraints):
-    from pbdqp.control.metric import targets
+    from pbdqp.control.agreement import agreed_targets
     from pbdqp.qp.space import DecisionSpace
     from pbdqp.qp.state import StepState
     from pbdqp.qp.tasks import DampingTask, imitation_tasks
 
-    tg = targets(skill)
+    tg = agreed_targets(skill)  # the controller's weights (the demonstrated end, pbdqp.control.agreement)
     x, Jt = robot.hands_and_jacobian(theta_prev)
     xi = {"theta": tg.A["theta"].T @ (theta_prev - tg.mean["theta"]), "x": tg.A["x"].T @ (x - tg.mean["x"]),
           "y": tg.A["y"].T @ (x - o - tg.mean["y"])}
@@ -67,8 +67,8 @@ def reproduce_clipped(skill, robot, o, lower, upper, theta0):
 def test_reproduction_of_every_backend_equals_analytic(chess, hoap2, solver, space):
     task, skill = chess
     o = grasp_points(task.scene, task.scene["test"]["positions"][1], hoap2)
-    ref = reproduce(skill, hoap2, o, solver="analytic", space=space)
-    rep = reproduce(skill, hoap2, o, solver=solver, space=space)
+    ref = reproduce(skill, hoap2, o, solver="analytic", space=space, limits=False)
+    rep = reproduce(skill, hoap2, o, solver=solver, space=space, limits=False)
     np.testing.assert_allclose(rep.theta, ref.theta, atol=1e-6 * np.abs(ref.theta).max())
     np.testing.assert_allclose(rep.H, ref.H, rtol=1e-4, atol=1e-8)
 
@@ -77,7 +77,7 @@ def test_reproduction_of_every_backend_equals_analytic(chess, hoap2, solver, spa
 def test_limits_respected_and_kkt_hold(limited, hoap2, solver):
     skill, o, lower, upper, theta0 = limited
     limits = JointLimits(lower=lower, upper=upper)
-    rep = reproduce(skill, hoap2, o, solver=solver, space="joint", constraints=[limits], theta0=theta0)
+    rep = reproduce(skill, hoap2, o, solver=solver, space="joint", constraints=[limits], theta0=theta0, limits=False)
     assert np.all(rep.theta >= lower - 1e-6) and np.all(rep.theta <= upper + 1e-6)
     assert rep.stats["n_active"].sum() > 0
     # KKT at every step, from an independent check: re-solve each step's QP and test stationarity,
@@ -103,8 +103,8 @@ def test_limits_respected_and_kkt_hold(limited, hoap2, solver):
 def test_two_backends_agree_and_beat_clipping(limited, hoap2):
     skill, o, lower, upper, theta0 = limited
     limits = [JointLimits(lower=lower, upper=upper)]
-    a = reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=limits, theta0=theta0)
-    b = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=limits, theta0=theta0)
+    a = reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=limits, theta0=theta0, limits=False)
+    b = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=limits, theta0=theta0, limits=False)
     np.testing.assert_allclose(a.theta, b.theta, atol=1e-5)
     # at every state the QP step's cost is never above that of the analytic step clipped to the limits
     for j in range(1, a.theta.shape[0]):
@@ -126,19 +126,19 @@ def test_infeasible_constraints_are_named(chess, hoap2):
     G[0, 0], G[1, 0] = 1.0, -1.0  # θ̇_torso ≤ −1 and θ̇_torso ≥ 1
     impossible = LinearInequality(G, np.array([-1.0, -1.0]), name="contradiction")
     with pytest.raises(InfeasibleStepError, match="step 1 .*contradiction"):
-        reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[impossible])
+        reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[impossible], limits=False)
     with pytest.raises(InfeasibleStepError, match="contradiction"):
-        reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=[impossible])
+        reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=[impossible], limits=False)
 
 
 def test_half_space_keeps_hand_above_table(chess, hoap2):
     task, skill = chess
     o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
-    free = reproduce(skill, hoap2, o, space="joint")
+    free = reproduce(skill, hoap2, o, space="joint", limits=False)
     height = free.x[:, 2].min() + 0.01
     # with a velocity limit (a trust region for the linearisation) the hand slides along the plane
     table = [HalfSpace("r_hand", [0, 0, 1], height), VelocityLimits(1.0)]
-    rep = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=table)
+    rep = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=table, limits=False)
     assert rep.x[:, 2].min() >= height - 1e-3  # linearised per step: second-order error only
     assert np.any(rep.stats["n_active"] > 0)
     assert free.x[:, 2].min() < height - 5e-3
@@ -151,8 +151,8 @@ def test_hoisted_step_equals_generic_task_stack(chess, hoap2, space):
 
     task, skill = chess
     o = grasp_points(task.scene, task.scene["test"]["positions"][2], hoap2)
-    fast = reproduce(skill, hoap2, o, space=space)
+    fast = reproduce(skill, hoap2, o, space=space, limits=False)
     tasks = imitation_tasks() + ([DampingTask(1e4)] if space == "joint" else [])
-    generic = reproduce(skill, hoap2, o, space=space, tasks=tasks)
+    generic = reproduce(skill, hoap2, o, space=space, tasks=tasks, limits=False)
     np.testing.assert_allclose(fast.theta, generic.theta, atol=1e-10)
     np.testing.assert_allclose(fast.H, generic.H, rtol=1e-8)

@@ -1,0 +1,164 @@
+"""The two engines of one controller step, behind one interface.
+
+An engine is made for one pose of the targets (the frames' rotations) and called once per tick:
+``engine(origins, odot, j, k, seconds, velocity)`` computes the step from the posture written into
+``engine.posture`` (the measured θ, radians) at the (fractional) skill step j towards step k,
+``seconds`` long, after a step of joint velocity ``velocity`` (rad/s), the frames' origins
+``origins`` moving by ``odot`` per step. It returns a :class:`Tick`.
+
+- :class:`CompiledTick`: the rollout kernel run over one step (:class:`pbdqp.control.kernels.CompiledStep`),
+  for the tasks of eq. 13 and the constraints that compile;
+- :class:`PythonStep`: the step's problem built in Python with pinocchio's kinematics and solved by
+  any backend (:class:`pbdqp.qp.Solver`), for every other case (your own tasks or constraints,
+  slack, a fallback, backend settings).
+
+Both are tested equal (tests/control/test_controller.py, test_limits.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import qpsolvers
+
+from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
+from ..qp.lagrange import cholesky_solve, normal_equations
+from ..qp.slack import with_slack
+from ..qp.state import StepState
+from ..util.checks import finite_array
+from . import kernels
+from .metric import quadratic_cost
+
+
+@dataclass
+class Tick:
+    """What one step gives: the command (n_joints,) radians, H of eq. 12 at the measured posture
+    (against the targets of step j), the hands x (n_x,) at the measured posture, and the solver's
+    record (iterations, solve_time in s, n_active, active row names, status, slack violation)."""
+
+    command: np.ndarray
+    H: float
+    x: np.ndarray
+    iterations: int
+    solve_time: float
+    n_active: int
+    active: list
+    status: str
+    violation: float
+
+
+def constraint_names(constraints) -> str:
+    """The constraints' names for an error message."""
+    return ", ".join(c.name for c in constraints) or "no constraints"
+
+
+class CompiledTick:
+    """The compiled engine: one step of the rollout kernel from the measured posture.
+
+    Parameters
+    ----------
+    tg : the skill's posed targets (for H); weights : the controller's StepWeights; tree : the
+    robot's KinematicTree; rows : the constraints' kernel arrays (:func:`kernels.constraint_arrays`);
+    constraints : the constraints themselves (for messages)
+    """
+
+    name = "numba"
+
+    def __init__(self, tg, weights, tree, rows, constraints):
+        self.kernel = kernels.CompiledStep(tg, weights, tree, rows)
+        self.posture = self.kernel.th
+        self.constraints = constraints
+
+    def __call__(self, origins, odot, j, k, seconds, velocity) -> Tick:
+        try:
+            out = self.kernel(origins, odot, j, k, seconds, velocity)
+        except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
+            raise InfeasibleStepError(f"{exc}; constraints: {constraint_names(self.constraints)}") from None
+        if out is None:
+            finite_array("theta_measured", self.posture, ndim=1)  # names the value that is not finite
+        command, H, iterations, n_active = out
+        return Tick(command, H, self.kernel.X[0, 0].copy(), iterations, 0.0, n_active, [], "solved", 0.0)
+
+
+class PythonStep:
+    """The Python engine: the step's QP built from the tasks and constraints at the measured posture.
+
+    Parameters
+    ----------
+    robot : Robot; tg : the skill's posed targets (for H); tc : the controller's posed targets (the
+    tasks' weights, :mod:`pbdqp.control.agreement`); decision : DecisionSpace; weights : the
+    controller's StepWeights, or None for your own tasks; problem : StepProblem; runner : Solver;
+    solver : its name; constraints : sequence; slack : None or the slack weight; cache : list (T,)
+    of the whole steps' targets, shared by the engines of one pose
+    """
+
+    name = "python"
+
+    def __init__(self, robot, tg, tc, decision, weights, problem, runner, solver, constraints, slack, cache):
+        self.robot, self.tg, self.tc, self.decision, self.weights = robot, tg, tc, decision, weights
+        self.problem, self.runner, self.solver, self.constraints, self.slack = problem, runner, solver, constraints, slack
+        self.cache = cache
+        self.posture = np.empty(robot.n_joints)
+
+    def targets_at(self, tau):
+        """(ξ̂^θ, ξ̂^x, ξ̂^y, W^θ, W^x, W^y) at the fractional step tau, then the step weights
+        (P_const, WM_θ, W^x, W_hand, A^zᵀW^y) when the tasks are eq. 13's; linearly interpolated
+        between whole steps (the weights are linear in W), kept for whole steps."""
+        k = int(tau + 1e-12)
+        cache = self.cache
+        if tau - k < 1e-12 and cache[k] is not None:
+            return cache[k]
+        tg, w = self.tg, self.weights
+        arrays = [tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"]]
+        if w is not None:
+            arrays += [w.P_const, w.WM_theta, w.W_x, w.W_hand, w.AzW_y]
+        a = tau - k
+        if a < 1e-12 or k + 1 >= len(cache):
+            k = min(k, len(cache) - 1)
+            cache[k] = tuple(arr[k] for arr in arrays)
+            return cache[k]
+        return tuple((1 - a) * arr[k] + a * arr[k + 1] for arr in arrays)
+
+    def __call__(self, origins, odot, tau_now, tau, dt, velocity) -> Tick:
+        th = finite_array("theta_measured", self.posture, ndim=1)
+        tg, robot, S = self.tg, self.robot, self.decision.S
+        T = len(self.cache)
+        x, J_tilde = robot.hands_and_jacobian_unchecked(th)
+        xi = tg.latent(th, x, origins)
+        now = self.targets_at(tau_now)
+        H = float(quadratic_cost((xi["theta"] - now[0], xi["x"] - now[1], xi["y"] - now[2]), now[3:6]))
+        j = int(round(tau))
+        if self.weights is not None:
+            nxt = self.targets_at(tau)
+            c4 = nxt[2] - xi["y"] + odot @ tg.A["y"]
+            P, b = normal_equations(*nxt[6:], self.weights.hand_map(J_tilde), nxt[0] - xi["theta"], nxt[1] - xi["x"], c4)
+            if self.solver == "analytic":
+                try:
+                    u = cholesky_solve(P, b)
+                except NotPositiveDefiniteError as exc:
+                    raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
+                return Tick(th + S @ u, H, x, 1, 0.0, 0, [], "solved", 0.0)
+            G = h = Aeq = beq = None
+            rows = eq_rows = []
+            if self.constraints:
+                state = StepState(j, th, x, J_tilde, self.decision, xi, self.tc, robot, dt, odot, velocity)
+                G, h, rows = self.problem.inequalities(state)
+                Aeq, beq, eq_rows = self.problem.equalities(state)
+            qp = qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, Aeq, beq)
+            qp.constraint_rows, qp.equality_rows = rows, eq_rows
+        else:
+            if abs(tau - j) >= 1e-12:
+                raise ValueError("a dt between skill steps needs the tasks of eq. 13 (tasks=None)")
+            qp = self.problem.qp(StepState(j, th, x, J_tilde, self.decision, xi, self.tc, robot, dt, odot, velocity))
+        slacked = self.slack is not None and qp.G is not None
+        if slacked:
+            qp = with_slack(qp, self.slack)
+        try:
+            sol = self.runner.solve(qp)
+        except SolverError as exc:
+            raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}; constraints: {constraint_names(self.constraints)}") from None
+        n_u = S.shape[1]
+        violation = float(np.max(sol.u[n_u:], initial=0.0)) if slacked else 0.0
+        return Tick(th + S @ sol.u[:n_u], H, x, sol.iterations, sol.solve_time, len(sol.active), sol.active, sol.status,
+                    violation)

@@ -1,0 +1,21 @@
+"""Compiled rollout (numba): the controller for B contexts × T steps in one call.
+
+The same arithmetic as the numpy paths, written as scalar loops and compiled: the tree's compiled
+evaluator (:func:`pbdqp.kinematics.compiled.hand_kinematics`), the step's normal equations of
+:func:`pbdqp.qp.lagrange.normal_equations` (:func:`step_normal_equations`, tested equal to it), a
+Cholesky solve that reports a non-positive pivot instead of taking its square root, and the metric
+H of eq. 12. One context runs serially (:func:`rollout_serial`, no parallel launch: no waiting for
+a second core under load); a batch spreads its contexts over the cores (:func:`rollout_parallel`).
+With constraints every step is the dual active-set QP (:mod:`pbdqp.qp.solvers.active_set`).
+
+The modules: :mod:`.algebra` (the step's linear algebra), :mod:`.rows` (the constraints' arrays
+and rows), :mod:`.rollout` (the rollout over contexts and steps), :mod:`.tick` (one step from a
+measured posture).
+"""
+
+from .rollout import MAX_ITER, available, compiled_yet, failure, rollout_contexts, skill_arrays
+from .rows import constraint_arrays, no_constraints
+from .tick import CompiledStep
+
+__all__ = ["MAX_ITER", "available", "compiled_yet", "failure", "rollout_contexts", "skill_arrays",
+           "constraint_arrays", "no_constraints", "CompiledStep"]

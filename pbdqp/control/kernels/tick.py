@@ -1,0 +1,100 @@
+"""One compiled step from a measured posture: the compiled tick of :class:`pbdqp.Controller`
+(:mod:`pbdqp.control.engines`), the rollout kernel run from step j to j + 1."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...kinematics import compiled
+from .rollout import failure, skill_arrays
+from .rows import no_constraints
+
+if compiled.available():
+    from numba import njit
+    from numba.core import types
+    from numba.experimental import structref
+
+    from .rollout import rollout_context, rollout_serial
+
+    @structref.register
+    class StepArgsType(types.StructRef):
+        """numba type of :class:`StepArgs`."""
+
+        def preprocess_fields(self, fields):
+            return tuple((name, types.unliteral(t)) for name, t in fields)
+
+    class StepArgs(structref.StructRefProxy):
+        """The arguments of one compiled step held by the compiled code: a call passes one object
+        instead of some fifty arrays (their unboxing would cost more than the step). The arrays are
+        shared with Python: write the posture into ``th`` and read the command from ``theta``."""
+
+    structref.define_proxy(StepArgs, StepArgsType, ["th", "v0", "O", "Odot", "tree", "skill", "cons", "theta", "X", "H",
+                                                    "failed", "codes", "n_active", "iters"])
+
+    @njit(cache=True)
+    def step_from(args, j):
+        """One step of context 0 of ``args`` (a :class:`StepArgs`) from its posture ``th`` at step j
+        to step j + 1: :func:`_rollout_context` run over one step. False (nothing done) when the
+        posture has a value that is not finite."""
+        th = args.th
+        for i in range(th.shape[0]):
+            if not np.isfinite(th[i]):
+                return False
+        A_th, m_th, A_x, m_x, A_y, m_y, S, xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step = args.skill
+        rollout_context(0, j, j + 1, False, args.th, args.v0, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
+                         xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, args.cons,
+                         args.theta, args.X, args.H, args.failed, args.codes, args.n_active, args.iters)
+        return True
+
+
+class CompiledStep:
+    """One step of the rollout kernel from a measured posture: the compiled tick of
+    :class:`pbdqp.Controller` (the same compiled code as :func:`rollout_contexts`, run from step j
+    to j + 1 instead of from 0 to T − 1).
+
+    Parameters
+    ----------
+    tg, weights, tree : as :func:`rollout_contexts`
+    constraints : arrays of :func:`constraint_arrays` (None: none); their dt is set per call
+    """
+
+    def __init__(self, tg, weights, tree, constraints=None):
+        n, nh3, ny, T = weights.S.shape[0], tg.A["x"].shape[0], tg.A["y"].shape[0], tg.T
+        self.T = T
+        self.tree = tree.arrays()
+        self.skill = skill_arrays(tg, weights)
+        self.tg, self.weights = tg, weights
+        lo, hi, vel, acc, _, C, d, Gf, hf = no_constraints(n, nh3, weights.S.shape[1], T - 1) if constraints is None else constraints
+        self.dts = np.zeros(T - 1)
+        self.cons = (lo, hi, vel, acc, self.dts, C, d, Gf, hf)
+        self.O, self.Odot, self.th, self.v0 = np.empty((1, ny)), np.empty((1, ny)), np.empty(n), np.zeros(n)
+        self.theta, self.X, self.H = np.empty((1, 2, n)), np.empty((1, 2, nh3)), np.empty((1, 2))
+        self.failed, self.codes = np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int64)
+        self.n_active, self.iters = np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
+        self.outputs = (self.theta, self.X, self.H, self.failed, self.codes, self.n_active, self.iters)
+        self.args = StepArgs(self.th, self.v0, self.O, self.Odot, self.tree, self.skill, self.cons, *self.outputs)
+
+    def __call__(self, o, odot, j: float, k: float, dt: float, velocity=None):
+        """The command (n,) of the step from the posture written in ``self.th`` at the (fractional)
+        step j towards step k, with H at that posture against step j's targets, the solver iterations
+        and the active rows: returns (command, H, iterations, n_active), or None when the posture is
+        not finite; a failed step raises as :func:`rollout_contexts`. ``velocity`` (n,) rad/s is the
+        joint velocity before the step (default 0: at rest), for the acceleration bound."""
+        self.O[0], self.Odot[0] = o, odot
+        self.v0[:] = 0.0 if velocity is None else velocity
+        j0, k0 = int(j + 1e-12), int(k + 1e-12)
+        a0, a1 = j - j0, k - k0
+        self.failed[0] = -1
+        if a0 < 1e-12 and a1 < 1e-12 and k0 == j0 + 1:
+            self.dts[j0] = dt
+            if not step_from(self.args, j0):
+                return None
+        else:
+            if not np.isfinite(self.th).all():
+                return None  # between whole steps: the two steps' targets interpolated
+            arrays = skill_arrays(self.tg, self.weights, (j0, k0, a0 if a0 >= 1e-12 else 0, a1 if a1 >= 1e-12 else 0))
+            self.dts[0] = dt
+            rollout_serial(0, 1, False, self.th, self.v0, self.O, self.Odot, self.tree, *arrays, self.cons, *self.outputs)
+        if self.failed[0] >= 0:
+            raise failure(f"step {round(k)} of {self.T - 1}", int(self.codes[0]))
+        return self.theta[0, 1].copy(), float(self.H[0, 0]), int(self.iters[0, 0]), int(self.n_active[0, 0])

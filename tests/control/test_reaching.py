@@ -1,0 +1,71 @@
+"""Reaching what the demonstrations agree on (pbdqp.control.agreement), leave-one-out on real-like
+recordings: each recording's target reached from its own start posture by a skill learned from the
+others, and the same target pushed to twice its offset from the demonstrated centre."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from pbdqp import learn, reproduce
+from pbdqp.control.agreement import agreed_at_end, agreed_targets, end_steps
+from pbdqp.control.metric import targets
+from pbdqp.learning.demos import DemoSet
+from pbdqp.recordings.importer import import_recordings
+from pbdqp.recordings.synthetic import write_reaching_set
+from pbdqp.scenes import load
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    robot = load("panda_cube").robot
+    folder = tmp_path_factory.mktemp("reach")
+    write_reaching_set(folder, robot, n=12, seed=5, fmt="csv", far_end=False, cut_short=False, extra_topics=False)
+    return robot, import_recordings("reach", sorted(folder.glob("*.csv")), robot, write=False).demos
+
+
+def test_the_targets_spread_over_20_cm(recorded):
+    _, demos = recorded
+    ends = demos.x[:, -1, :3]
+    assert np.ptp(ends, axis=0).max() >= 0.2
+    np.testing.assert_allclose(demos.objects[:, :3], ends)  # the object of a reach is where the hand ends
+
+
+def test_leave_one_out_end_errors(recorded):
+    robot, demos = recorded
+    n = len(demos.theta)
+    ends = demos.x[:, -1, :3]
+    errors = {1: [], 2: []}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # held-out starts and pushed targets lie outside: said, expected
+        for k in range(n):
+            keep = [i for i in range(n) if i != k]
+            skill = learn(DemoSet(demos.t, demos.theta[keep], demos.x[keep], demos.h[keep], demos.objects[keep]))
+            centre = demos.objects[keep, :3].mean(axis=0)
+            for scale in (1, 2):
+                target = centre + scale * (ends[k] - centre)
+                rep = reproduce(skill, robot, target, space="joint", theta0=demos.theta[k, 0])
+                errors[scale].append(np.linalg.norm(rep.x[-1, :3] - target))
+                assert rep.reached, (k, scale, rep.final_error)
+    for scale in (1, 2):
+        e = np.array(errors[scale])
+        assert np.median(e) <= 0.005, (scale, e)
+        assert e.max() <= 0.020, (scale, e)
+
+
+def test_the_weights_at_the_end_are_the_demonstrations_own(recorded):
+    """At the last steps the hand–target relation's covariance is the demonstrations' (+ (1 mm)²),
+    worked out here from the recordings; earlier steps and the joint weights are the learned ones."""
+    robot, demos = recorded
+    skill = learn(demos)
+    learned, agreed = targets(skill), agreed_targets(skill)
+    assert agreed_at_end(skill).tolist() == [False, True]  # the hand in the world varies; seen from the target it does not
+    last = skill.T - 1
+    y = demos.x[:, last, :3] - demos.objects[:, :3]
+    expected = np.cov(y.T) + 1e-6 * np.eye(3)
+    A = learned.A["y"]
+    np.testing.assert_allclose(A @ np.linalg.inv(agreed.W["y"][last]) @ A.T, expected, rtol=1e-6, atol=1e-12)
+    first = skill.T - end_steps(skill.T)
+    np.testing.assert_array_equal(agreed.W["y"][:first], learned.W["y"][:first])
+    np.testing.assert_array_equal(agreed.W["theta"], learned.W["theta"])
+    np.testing.assert_array_equal(agreed.W["x"], learned.W["x"])
