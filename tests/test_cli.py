@@ -60,10 +60,20 @@ def test_cli_says_when_the_object_is_out_of_reach(tmp_path):
     result = json.loads((tmp_path / "chess" / "results.json").read_text())["results"][0]
     assert result["reachable"] is False and result["object_moved"] == {"r_hand": False}
     assert result["object_final"]["r_hand"] == [10.0, 10.0, 10.0]  # the piece stays where it is
+    # the outcome is honest: outside the demonstrations by ~17 m, and not reached; the table says so
+    assert result["extrapolated"] is True and result["extrapolation"]["object"]["outside"] > 17
+    assert result["reached"] is False
+    header = next(line for line in far.stdout.splitlines() if "reached" in line and "outside" in line)
+    row = next(line for line in far.stdout.splitlines() if line.split()[:3] == ["10", "10", "10"])
+    assert header.split()[-3:] == ["reached", "outside", "arm"]
+    assert row.split()[-3] == "no" or row.split()[-4:-2] == ["no", "(diverged)"]
+    assert row.split()[-2].endswith("×")
     near = run_cli("run", "chess", "--out", str(tmp_path / "near"))  # the shipped test positions
     assert near.returncode == 0 and "out of reach" not in near.stderr
     results = json.loads((tmp_path / "near" / "chess" / "results.json").read_text())["results"]
     assert all(r["reachable"] for r in results)
+    centre = results[0]  # the demonstrated centre comes first: inside, and reached
+    assert centre["extrapolated"] is False and centre["reached"] is True and centre["diverged"] is None
 
 
 def test_two_concurrent_runs_leave_readable_files(tmp_path):

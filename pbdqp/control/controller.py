@@ -119,6 +119,9 @@ class Controller:
     engine : "numba" (the compiled tick) or "python", the engine the steps run on
     velocity : (n_joints,) rad/s, the last command's joint velocity (0 after :meth:`reset`: the
         acceleration bound of :class:`pbdqp.qp.AccelerationLimits` ramps up from rest)
+    command : (n_joints,) radians, the last command (the start posture after :meth:`reset`). The
+        velocity and acceleration limits bound the commands' sequence (command − last command over
+        the tick), what a robot's interface checks, whatever the measured posture's lag
     o : (3 n_hands,) metres, the object's point for each hand now
     frames : dict name → (4, 4), the task frames' poses now ({} for the paper's skill)
     extrapolation : dict, what of the context given to :meth:`reset` lies outside the demonstrated
@@ -159,6 +162,7 @@ class Controller:
         self.H, self.status = float("nan"), "not started"
         self._log = {k: [] for k in ("iterations", "solve_time", "n_active", "status", "active", "violation", "H")}
         self._hands = []  # (x, y) of every measured posture, for the outcome
+        self.command, self.velocity = None, None
         self.extrapolation = None
 
     def _pose(self, rotations) -> None:
@@ -214,7 +218,8 @@ class Controller:
         self.extrapolation = None if outside is None else outside[0]
         if self.extrapolation:
             warnings.warn(f"extrapolating: {describe(self.extrapolation)}", ExtrapolationWarning, stacklevel=2)
-        return start_posture(self.skill, self.robot, theta0, self.constraints)
+        self.command = start_posture(self.skill, self.robot, theta0, self.constraints)
+        return self.command.copy()
 
     def step(self, theta_measured: ArrayLike, object_position: ArrayLike | None = None, dt: float | None = None,
              frames: dict | None = None) -> np.ndarray:
@@ -261,11 +266,12 @@ class Controller:
         if self._engine is not engine:  # the context re-posed the targets: the posture goes to the new pose's engine
             self._engine.posture[:] = th
             engine = self._engine
-        tick = engine(self.origins, odot, self.j, target, seconds, self.velocity)
+        tick = engine(self.origins, odot, self.j, target, seconds, self.velocity, engine.posture - self.command)
         self.H = tick.H
         self._record(tick.iterations, tick.solve_time, tick.n_active, tick.active, tick.status, tick.violation)
         self._measured(tick.x)
-        self.velocity = (tick.command - engine.posture) / seconds
+        self.velocity = (tick.command - self.command) / seconds  # the command's, as a robot's interface checks it
+        self.command = tick.command.copy()
         self.j = target
         return tick.command
 

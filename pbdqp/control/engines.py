@@ -1,10 +1,11 @@
 """The two engines of one controller step, behind one interface.
 
 An engine is made for one pose of the targets (the frames' rotations) and called once per tick:
-``engine(origins, odot, j, k, seconds, velocity)`` computes the step from the posture written into
-``engine.posture`` (the measured θ, radians) at the (fractional) skill step j towards step k,
-``seconds`` long, after a step of joint velocity ``velocity`` (rad/s), the frames' origins
-``origins`` moving by ``odot`` per step. It returns a :class:`Tick`.
+``engine(origins, odot, j, k, seconds, velocity, lag)`` computes the step from the posture written
+into ``engine.posture`` (the measured θ, radians) at the (fractional) skill step j towards step k,
+``seconds`` long, after a last command of joint velocity ``velocity`` (rad/s) that the measured
+posture lags by ``lag`` (θ less that command, radians), the frames' origins ``origins`` moving by
+``odot`` per step. It returns a :class:`Tick`.
 
 - :class:`CompiledTick`: the rollout kernel run over one step (:class:`pbdqp.control.kernels.CompiledStep`),
   for the tasks of eq. 13 and the constraints that compile;
@@ -70,9 +71,9 @@ class CompiledTick:
         self.posture = self.kernel.th
         self.constraints = constraints
 
-    def __call__(self, origins, odot, j, k, seconds, velocity) -> Tick:
+    def __call__(self, origins, odot, j, k, seconds, velocity, lag) -> Tick:
         try:
-            out = self.kernel(origins, odot, j, k, seconds, velocity)
+            out = self.kernel(origins, odot, j, k, seconds, velocity, lag)
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             raise InfeasibleStepError(f"{exc}; constraints: {constraint_names(self.constraints)}") from None
         if out is None:
@@ -120,7 +121,7 @@ class PythonStep:
             return cache[k]
         return tuple((1 - a) * arr[k] + a * arr[k + 1] for arr in arrays)
 
-    def __call__(self, origins, odot, tau_now, tau, dt, velocity) -> Tick:
+    def __call__(self, origins, odot, tau_now, tau, dt, velocity, lag) -> Tick:
         th = finite_array("theta_measured", self.posture, ndim=1)
         tg, robot, S = self.tg, self.robot, self.decision.S
         T = len(self.cache)
@@ -142,7 +143,7 @@ class PythonStep:
             G = h = Aeq = beq = None
             rows = eq_rows = []
             if self.constraints:
-                state = StepState(j, th, x, J_tilde, self.decision, xi, self.tc, robot, dt, odot, velocity)
+                state = StepState(j, th, x, J_tilde, self.decision, xi, self.tc, robot, dt, odot, velocity, lag)
                 G, h, rows = self.problem.inequalities(state)
                 Aeq, beq, eq_rows = self.problem.equalities(state)
             qp = qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, Aeq, beq)
@@ -150,7 +151,7 @@ class PythonStep:
         else:
             if abs(tau - j) >= 1e-12:
                 raise ValueError("a dt between skill steps needs the tasks of eq. 13 (tasks=None)")
-            qp = self.problem.qp(StepState(j, th, x, J_tilde, self.decision, xi, self.tc, robot, dt, odot, velocity))
+            qp = self.problem.qp(StepState(j, th, x, J_tilde, self.decision, xi, self.tc, robot, dt, odot, velocity, lag))
         slacked = self.slack is not None and qp.G is not None
         if slacked:
             qp = with_slack(qp, self.slack)

@@ -108,7 +108,7 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     constraints : any :class:`pbdqp.qp.Constraint` (JointLimits, VelocityLimits, HalfSpace,
         LinearInequality, your own), enforced at every step
     limits : as :func:`pbdqp.reproduce` (default True: the robot's joint, velocity and acceleration
-        limits; the acceleration bound holds both ways here, |Δθ̇| ≤ a dt, the arm at rest before the
+        limits; the acceleration bound holds both ways here, abs(Δθ̇) ≤ a dt, the arm at rest before the
         first step)
     method : "qp" (sequential sparse QP through casadi's conic) or "nlp" (ipopt, exact kinematics)
     iterations : sequential-QP iterations (re-linearisations) for ``method="qp"``
@@ -144,7 +144,7 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
              "objective": H_total + D_total, "history": history}
     proba = skill.hands()
     return finish(Reproduction(skill.t.copy(), theta, x, y, skill.hand_commands(), proba, H, o, f"horizon-{method}", space,
-                               stats, ctx.one(), greedy.extrapolation), skill, robot, max_precision)
+                               stats, ctx.one(), greedy.extrapolation), skill, robot, max_precision, constraints)
 
 
 def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):

@@ -243,3 +243,25 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
         return bool(ok), final_errors(errors_end, rels, keep, final_tolerance), divergence(errors, tolerance, rels, keep, run)
     return ok, {"relations": [rels[r].name for r in keep], "error": errors_end[:, -1, keep], "tolerance": final_tolerance}, \
         [divergence(e, tolerance, rels, keep, run) for e in errors]
+
+
+def limited_steps(theta, t, constraints, robot) -> np.ndarray:
+    """Which steps (..., T − 1) bool moved some joint at a speed bound (``step_bounds``) or
+    speeding up at an acceleration bound (``acceleration_bounds``, from rest) of ``constraints``:
+    the steps the limits shaped, e.g. while a start posture away from the learned one is joined.
+    θ (..., T, n_joints) radians, t (T,) seconds."""
+    theta = np.asarray(theta, float)
+    dt = np.diff(np.asarray(t, float))
+    v = np.diff(theta, axis=-2) / dt[:, None]
+    out = np.zeros(v.shape[:-1], bool)
+    for c in constraints:
+        bound = c.step_bounds(robot)
+        if bound is not None:
+            out |= np.any(np.abs(v) >= bound * (1 - 1e-6), axis=-1)
+        speed_up = c.acceleration_bounds(robot)
+        if speed_up is not None:
+            prev = np.concatenate([np.zeros_like(v[..., :1, :]), v[..., :-1, :]], axis=-2)
+            a = speed_up * dt[:, None]
+            faster = np.abs(v) > np.abs(prev) + 1e-12
+            out |= np.any(faster & (np.abs(v - prev) >= a * (1 - 1e-6)), axis=-1)
+    return out

@@ -17,7 +17,7 @@ from .context import context, frame_velocity, frame_views
 from .controller import DEFAULT_SPACE, Controller, compiled_rows, motion_constraints, resolve_solver, start_posture
 from .agreement import agreed_targets
 from .metric import MAX_PRECISION, imitation_cost, targets
-from .outcome import describe, extrapolation, judge
+from .outcome import describe, extrapolation, judge, limited_steps
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -51,7 +51,9 @@ class Reproduction(Motion):
     object_position : (3 n_hands,) metres, the object's point for each hand
     frames : dict name → (4, 4), the task frames' poses (world ← frame); {} for the paper's skill
     stats : dict of per-step solver statistics, arrays of length T − 1: "iterations", "solve_time" (s),
-        "n_active" and lists "status", "active"
+        "n_active" and lists "status", "active"; and "limited_time", the seconds during which a joint
+        moved at a velocity bound or sped up at an acceleration bound (what joining a start posture
+        away from the learned one costs)
     extrapolation : dict, what of the context lies outside the demonstrated ones (name → "outside",
         "spread", "times", "unit"; :func:`pbdqp.control.outcome.extrapolation`), {} inside, None when
         the skill kept no demonstrations to compare with
@@ -174,7 +176,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         stats = {"iterations": iters, "solve_time": np.zeros(T - 1), "n_active": n_active,
                  "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
         return finish(Reproduction(skill.t.copy(), theta, X, frame_views(X, ctx), skill.hand_commands(), proba, H, o,
-                                   solver, space, stats, ctx.one(), outside), skill, robot, max_precision)
+                                   solver, space, stats, ctx.one(), outside), skill, robot, max_precision, constraints)
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks,
                             damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
                             engine=engine, limits=False)  # the limits are among the constraints already
@@ -191,13 +193,16 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     if slack is None:
         stats.pop("violation")
     return finish(Reproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), proba, H, o, solver, space, stats,
-                               ctx.one(), outside), skill, robot, max_precision)
+                               ctx.one(), outside), skill, robot, max_precision, constraints)
 
 
-def finish(rep: Reproduction, skill, robot, max_precision) -> Reproduction:
-    """The reproduction with its outcome judged (reached, final errors, divergence: :func:`judge`);
-    a divergence is warned about."""
+def finish(rep: Reproduction, skill, robot, max_precision, constraints=()) -> Reproduction:
+    """The reproduction with its outcome judged (reached, final errors, divergence: :func:`judge`)
+    and the time the limits among ``constraints`` shaped (``stats["limited_time"]``, seconds:
+    :func:`pbdqp.control.outcome.limited_steps`); a divergence is warned about."""
     rep.reached, rep.final_error, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision)
+    limited = limited_steps(rep.theta, rep.t, constraints, robot)
+    rep.stats["limited_time"] = float(np.diff(rep.t)[limited].sum())
     if rep.diverged:
         warnings.warn(f"diverged: {rep.diverged}", DivergenceWarning, stacklevel=3)
     return rep

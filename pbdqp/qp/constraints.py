@@ -7,6 +7,11 @@ import numpy as np
 from ..util.checks import finite_array
 
 
+#: rad/s: the speed bounds of :class:`AccelerationLimits` are widened by this, so that a posture a
+#: round-off beyond a joint limit (a QP's tolerance) may still stand still at the next step.
+ROUNDOFF = 1e-9
+
+
 class Constraint:
     """Base class: override :meth:`inequalities` and/or :meth:`equalities`.
 
@@ -101,7 +106,10 @@ class JointLimits(Constraint):
 
 
 class VelocityLimits(Constraint):
-    """abs(θ̇_i) ≤ max_velocity_i, i.e. abs(S u) ≤ max_velocity · dt per step.
+    """abs(θ̇_i) ≤ max_velocity_i, i.e. abs(S u + lag) ≤ max_velocity · dt per step: the command's
+    change from the last command (``state.lag`` = θ_measured − the last command; 0 when the
+    controller is fed its own commands, as in :func:`pbdqp.reproduce`), the speed a robot's
+    interface checks.
 
     Parameters
     ----------
@@ -135,15 +143,15 @@ class VelocityLimits(Constraint):
 
     def inequalities(self, state):
         bound = self.step_bounds(state.robot) * state.dt
-        return np.vstack([state.S, -state.S]), np.concatenate([bound, bound])
+        return np.vstack([state.S, -state.S]), np.concatenate([bound - state.lag, bound + state.lag])
 
 
 class AccelerationLimits(Constraint):
     """Each joint speeds up by at most max_acceleration_i · dt per step; it may always slow down.
 
-    With v the joint velocity of the previous step (rad/s; 0 at the start: the arm at rest, so a
-    motion ramps up from standstill), the step's velocity θ̇ = S u / dt stays in
-    [min(v − a dt, 0), max(v + a dt, 0)] for every joint: speeding up in either direction is bounded
+    With v the last command's joint velocity (rad/s; 0 at the start: the arm at rest, so a motion
+    ramps up from standstill), the command's velocity (S u + lag) / dt stays in
+    [min(v − a dt, 0), max(v + a dt, 0)] (widened by :data:`ROUNDOFF`) for every joint: speeding up in either direction is bounded
     by a, braking down to standstill is not. The interval always holds 0, so the bound never makes a
     step infeasible together with joint limits and velocity limits (a joint about to hit its limit
     can stop); a reversal passes through standstill.
@@ -181,11 +189,11 @@ class AccelerationLimits(Constraint):
     def speed_interval(self, robot, velocity, dt):
         """(lower, upper) (n_joints,) rad/s the step's velocity must stay in after ``velocity`` (n_joints,)."""
         a = self.acceleration_bounds(robot) * dt
-        return np.minimum(velocity - a, 0.0), np.maximum(velocity + a, 0.0)
+        return np.minimum(velocity - a, 0.0) - ROUNDOFF, np.maximum(velocity + a, 0.0) + ROUNDOFF
 
     def inequalities(self, state):
         lower, upper = self.speed_interval(state.robot, state.velocity, state.dt)
-        return np.vstack([state.S, -state.S]), np.concatenate([upper * state.dt, -lower * state.dt])
+        return np.vstack([state.S, -state.S]), np.concatenate([upper * state.dt - state.lag, -lower * state.dt + state.lag])
 
 
 def robot_limits(robot, acceleration_time: float = 0.2) -> list:

@@ -23,7 +23,9 @@ class StepState:
     robot : Robot
     dt : float, t_j − t_{j−1}, seconds
     object_velocity : (3 n_hands,) ȯ, metres per step (zero in the paper)
-    velocity : (n_joints,) θ̇ of the previous step, rad/s (zero at the start: the arm at rest)
+    velocity : (n_joints,) the last command's joint velocity, rad/s (zero at the start: the arm at rest)
+    lag : (n_joints,) θ_{j−1} (measured) less the last command, radians (zero when the controller is
+        fed its own commands); the bounds on the command's velocity shift by it
     """
 
     j: int
@@ -37,11 +39,14 @@ class StepState:
     dt: float
     object_velocity: np.ndarray
     velocity: np.ndarray | None = None
+    lag: np.ndarray | None = None
     _cache: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.velocity is None:
             self.velocity = np.zeros(len(self.theta))
+        if self.lag is None:
+            self.lag = np.zeros(len(self.theta))
 
     @property
     def S(self) -> np.ndarray:

@@ -10,7 +10,7 @@ import pytest
 from pbdqp import Controller, learn, reproduce, reproduce_batch
 from pbdqp.errors import DivergenceWarning, ExtrapolationWarning
 from pbdqp.qp import HalfSpace
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import load
 
 
 @pytest.fixture(scope="module")

@@ -119,9 +119,9 @@ def test_every_path_agrees_on_the_orientation_rows(task):
         for engine in ("numba", "numpy"):
             np.testing.assert_allclose(reproduce_batch(skill, robot, O, space=space, engine=engine).theta, single, atol=1e-8)
     limits = [JointLimits(robot)]
-    ref = reproduce(skill, robot, O[1], space="joint", constraints=limits, solver="active_set")
+    ref = reproduce(skill, robot, O[1], space="joint", constraints=limits, solver="active_set", limits=False)
     for solver in ("proxsuite", "daqp", "clarabel", "osqp"):
-        other = reproduce(skill, robot, O[1], space="joint", constraints=limits, solver=solver)
+        other = reproduce(skill, robot, O[1], space="joint", constraints=limits, solver=solver, limits=False)
         np.testing.assert_allclose(other.x, ref.x, atol=1e-6)  # the hands, orientation coordinates included
         # θ: the null space of the pose drifts within the first-order OSQP's tolerance
         np.testing.assert_allclose(other.theta, ref.theta, atol=1e-3 if solver == "osqp" else 1e-5)

@@ -58,13 +58,16 @@ def test_the_command_line_uses_the_scenes_robot(taught):
     assert inside and all(r["grasp_reached"] and r["goal_reached"] for r in inside), inside
 
 
-@pytest.mark.parametrize("controller", ["paper", "joint QP with limits"])
+@pytest.mark.parametrize("controller", ["default", "paper", "joint QP with limits, daqp"])
 def test_grasp_and_goal_within_1cm_at_random_inside_positions(taught, controller):
+    """The default (pbdqp run's: joint space, the robot's limits), the paper's (latent space, no
+    limits) and the default with another backend, at 5 random positions inside the spread."""
     task, skill, _ = taught
     robot = task.robot
-    kw = {} if controller == "paper" else dict(solver="daqp", space="joint", constraints=[JointLimits(robot)])
+    kw = {"default": {}, "paper": dict(space="latent", limits=False),
+          "joint QP with limits, daqp": dict(solver="daqp", space="joint", constraints=[JointLimits(robot)])}[controller]
     rng = np.random.default_rng(2026)
-    for p in random_inside(task, rng, 4):
+    for p in random_inside(task, rng, 5):
         res = outcome(reproduce(skill, robot, grasp_points(task.scene, p, robot), **kw), task.scene, robot)
         assert max(res["grasp_distance"].values()) <= 0.01, (p, res)
         assert max(res["goal_distance"].values()) <= 0.01, (p, res)

@@ -22,11 +22,12 @@ if compiled.available():
     from .rows import fill_rows, row_count
 
     @njit(cache=True)
-    def rollout_context(b, j0, j1, end_state, theta0, v0, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+    def rollout_context(b, j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                          W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters):
         """Context b from theta0 at step j0 to step j1: θ, x, H and the step's records written at
         index j − j0 of the outputs (x and H at j1 only when ``end_state``); the object O[b] moves by
-        Odot[b] per step; v0 (n,) is the joint velocity before step j0 (rad/s; 0: at rest). The step:
+        Odot[b] per step; prior (2, n) holds the last command's joint velocity before step j0 (rad/s; 0:
+        at rest) and the lag θ0 − the last command (radians; 0 in a rollout, after the first step). The step:
         kinematics, H of eq. 12, the normal equations, the analytic solve or the QP, the integration
         θ + S u."""
         parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, reference, length = tree
@@ -53,7 +54,7 @@ if compiled.available():
                 for a in range(nu):
                     if S[i, a] != (1.0 if i == a else 0.0):
                         identity = False
-        th, vp = theta0.copy(), v0.copy()
+        th, vp, lag = theta0.copy(), prior[0].copy(), prior[1].copy()
         for j in range(j0, j1 + 1):
             jo = j - j0  # the outputs' index
             theta[b, jo] = th
@@ -90,7 +91,7 @@ if compiled.available():
                 code = 0 if cholesky_solve(P, q, L, z, u) else NOT_PD
                 iters[b, jo] = 1
             else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
-                fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, dts[j], C, dh, Gf, hf, G, h)
+                fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dts[j], C, dh, Gf, hf, G, h)
                 for a in range(nu):
                     negq[a] = -q[a]
                 code, its = active_set_solve(P, negq, G, h, u, lam, act, L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER)
@@ -112,22 +113,23 @@ if compiled.available():
                 for a in range(nu):
                     s += S[i, a] * u[a]
                 th[i] += s
-                vp[i] = s / dts[j] if dts[j] > 0 else 0.0
+                vp[i] = (s + lag[i]) / dts[j] if dts[j] > 0 else 0.0  # the command's velocity
+                lag[i] = 0.0
 
     @njit(cache=True)
-    def rollout_serial(j0, j1, end_state, theta0, v0, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+    def rollout_serial(j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                        W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters):
         """The rollout of every context, one after the other on the calling thread."""
         for b in range(O.shape[0]):
-            rollout_context(b, j0, j1, end_state, theta0, v0, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+            rollout_context(b, j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                              W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters)
 
     @njit(cache=True, parallel=True)
-    def rollout_parallel(j0, j1, end_state, theta0, v0, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+    def rollout_parallel(j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                          W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters):
         """The rollout of every context, the contexts spread over the CPU cores."""
         for b in prange(O.shape[0]):
-            rollout_context(b, j0, j1, end_state, theta0, v0, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+            rollout_context(b, j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                              W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters)
 
 
@@ -174,7 +176,7 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     failed, codes = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64)
     n_active, iters = np.zeros((B, T - 1), dtype=np.int64), np.zeros((B, T - 1), dtype=np.int64)
     run = rollout_parallel if (B > 1 if parallel is None else parallel) else rollout_serial
-    run(0, T - 1, True, np.ascontiguousarray(start, dtype=float), np.zeros(n), O, Odot, tree.arrays(), *skill_arrays(tg, weights),
+    run(0, T - 1, True, np.ascontiguousarray(start, dtype=float), np.zeros((2, n)), O, Odot, tree.arrays(), *skill_arrays(tg, weights),
         constraints, theta, X, H, failed, codes, n_active, iters)
     if np.any(failed >= 0):
         b = int(np.argmax(failed >= 0))

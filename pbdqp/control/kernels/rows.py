@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...kinematics import compiled
+from ...qp.constraints import ROUNDOFF
 
 if compiled.available():
     from numba import njit
@@ -19,10 +20,11 @@ if compiled.available():
         return m
 
     @njit(cache=True)
-    def fill_rows(th, x, S, JS, lo, hi, vel, acc, v, dt, C, dh, Gf, hf, G, h):
+    def fill_rows(th, x, S, JS, lo, hi, vel, acc, v, lag, dt, C, dh, Gf, hf, G, h):
         """The rows G u ≤ h of the built-in constraints at θ, the same rows as their ``inequalities``:
-        posture bounds lo ≤ θ + S u ≤ hi, step bounds on S u / dt: |·| ≤ vel and, after the previous
-        step's velocity v, within [min(v − acc dt, 0), max(v + acc dt, 0)] (one pair of rows per joint),
+        posture bounds lo ≤ θ + S u ≤ hi, step bounds on the command's velocity (S u + lag) / dt (lag:
+        θ less the last command, 0 in a rollout): |·| ≤ vel and, after the last command's velocity v,
+        within [min(v − acc dt, 0) − ROUNDOFF, max(v + acc dt, 0) + ROUNDOFF] (one pair of rows per joint),
         hand rows C (x + J̃ S u) ≤ d, fixed rows Gf u ≤ hf; an infinite bound (beyond 1e10) gives no
         row. Returns the row count."""
         n, nu, nh3 = lo.shape[0], S.shape[1], x.shape[0]
@@ -43,13 +45,13 @@ if compiled.available():
                 up = vel[i] * dt if vel[i] < 1e10 else np.inf
                 down = up
                 if acc[i] < 1e10:
-                    up = min(up, max(v[i] + acc[i] * dt, 0.0) * dt)
-                    down = min(down, max(acc[i] * dt - v[i], 0.0) * dt)
+                    up = min(up, (max(v[i] + acc[i] * dt, 0.0) + ROUNDOFF) * dt)
+                    down = min(down, (max(acc[i] * dt - v[i], 0.0) + ROUNDOFF) * dt)
                 for a in range(nu):
                     G[m, a] = S[i, a]
                     G[m + 1, a] = -S[i, a]
-                h[m] = up
-                h[m + 1] = down
+                h[m] = up - lag[i]
+                h[m + 1] = down + lag[i]
                 m += 2
         for r_ in range(C.shape[0]):
             s = dh[r_]

@@ -28,7 +28,7 @@ if compiled.available():
         instead of some fifty arrays (their unboxing would cost more than the step). The arrays are
         shared with Python: write the posture into ``th`` and read the command from ``theta``."""
 
-    structref.define_proxy(StepArgs, StepArgsType, ["th", "v0", "O", "Odot", "tree", "skill", "cons", "theta", "X", "H",
+    structref.define_proxy(StepArgs, StepArgsType, ["th", "prior", "O", "Odot", "tree", "skill", "cons", "theta", "X", "H",
                                                     "failed", "codes", "n_active", "iters"])
 
     @njit(cache=True)
@@ -41,7 +41,7 @@ if compiled.available():
             if not np.isfinite(th[i]):
                 return False
         A_th, m_th, A_x, m_x, A_y, m_y, S, xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step = args.skill
-        rollout_context(0, j, j + 1, False, args.th, args.v0, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
+        rollout_context(0, j, j + 1, False, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
                          xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, args.cons,
                          args.theta, args.X, args.H, args.failed, args.codes, args.n_active, args.iters)
         return True
@@ -67,21 +67,24 @@ class CompiledStep:
         lo, hi, vel, acc, _, C, d, Gf, hf = no_constraints(n, nh3, weights.S.shape[1], T - 1) if constraints is None else constraints
         self.dts = np.zeros(T - 1)
         self.cons = (lo, hi, vel, acc, self.dts, C, d, Gf, hf)
-        self.O, self.Odot, self.th, self.v0 = np.empty((1, ny)), np.empty((1, ny)), np.empty(n), np.zeros(n)
+        self.O, self.Odot, self.th, self.prior = np.empty((1, ny)), np.empty((1, ny)), np.empty(n), np.zeros((2, n))
         self.theta, self.X, self.H = np.empty((1, 2, n)), np.empty((1, 2, nh3)), np.empty((1, 2))
         self.failed, self.codes = np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int64)
         self.n_active, self.iters = np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
         self.outputs = (self.theta, self.X, self.H, self.failed, self.codes, self.n_active, self.iters)
-        self.args = StepArgs(self.th, self.v0, self.O, self.Odot, self.tree, self.skill, self.cons, *self.outputs)
+        self.args = StepArgs(self.th, self.prior, self.O, self.Odot, self.tree, self.skill, self.cons, *self.outputs)
 
-    def __call__(self, o, odot, j: float, k: float, dt: float, velocity=None):
+    def __call__(self, o, odot, j: float, k: float, dt: float, velocity=None, lag=None):
         """The command (n,) of the step from the posture written in ``self.th`` at the (fractional)
         step j towards step k, with H at that posture against step j's targets, the solver iterations
         and the active rows: returns (command, H, iterations, n_active), or None when the posture is
         not finite; a failed step raises as :func:`rollout_contexts`. ``velocity`` (n,) rad/s is the
-        joint velocity before the step (default 0: at rest), for the acceleration bound."""
+        last command's joint velocity (default 0: at rest), for the acceleration bound; ``lag`` (n,)
+        radians the measured posture less the last command (default 0), for the bounds on the
+        command's velocity."""
         self.O[0], self.Odot[0] = o, odot
-        self.v0[:] = 0.0 if velocity is None else velocity
+        self.prior[0] = 0.0 if velocity is None else velocity
+        self.prior[1] = 0.0 if lag is None else lag
         j0, k0 = int(j + 1e-12), int(k + 1e-12)
         a0, a1 = j - j0, k - k0
         self.failed[0] = -1
@@ -94,7 +97,7 @@ class CompiledStep:
                 return None  # between whole steps: the two steps' targets interpolated
             arrays = skill_arrays(self.tg, self.weights, (j0, k0, a0 if a0 >= 1e-12 else 0, a1 if a1 >= 1e-12 else 0))
             self.dts[0] = dt
-            rollout_serial(0, 1, False, self.th, self.v0, self.O, self.Odot, self.tree, *arrays, self.cons, *self.outputs)
+            rollout_serial(0, 1, False, self.th, self.prior, self.O, self.Odot, self.tree, *arrays, self.cons, *self.outputs)
         if self.failed[0] >= 0:
             raise failure(f"step {round(k)} of {self.T - 1}", int(self.codes[0]))
         return self.theta[0, 1].copy(), float(self.H[0, 0]), int(self.iters[0, 0]), int(self.n_active[0, 0])
