@@ -2,7 +2,9 @@
 
 For every shipped task without task frames: the grasp and goal errors (scenes.evaluate.outcome,
 millimetres, the worst hand) inside the demonstrated spread (the scene's test positions there and
-5 random positions) and at the scene's test positions outside it (some beyond reach); for real-like recordings of a 7-joint arm (the Panda, 12 reaching recordings
+5 random positions; and the same from a start posture 0.3 rad away from the learned one in every
+joint, alternating signs, inside the joint limits) and at the scene's test positions outside it
+(some beyond reach); for real-like recordings of a 7-joint arm (the Panda, 12 reaching recordings
 written by pbdqp.recordings.synthetic): the leave-one-out end error, each recording's target
 reached from its own start posture by a skill learned from the 11 others, the same targets pushed
 to twice their offset from the demonstrated centre, and the held-out targets from a start 0.3 rad
@@ -45,13 +47,18 @@ def task_rows():
         inside = [p for p in tests if np.all(np.abs(p - centre) <= spread + 1e-9)]
         groups = {"inside": inside + list(centre + rng.uniform(-1, 1, (RANDOM, 3)) * spread),
                   "outside": [p for p in tests if not np.all(np.abs(p - centre) <= spread + 1e-9)]}
+        groups["inside, start 0.3 rad away"] = groups["inside"]
+        learned = reproduce(skill, robot, grasp_points(task.scene, centre, robot), limits=False).theta[0]
+        signs = np.where(np.arange(robot.n_joints) % 2 == 0, 1.0, -1.0)
+        away = np.clip(learned + 0.3 * signs, robot.lower + 0.05, robot.upper - 0.05)
         for space in SPACES:
             for group, positions in groups.items():
                 if not positions:
                     continue
                 grasp, goal = [], []
+                theta0 = away if "away" in group else None
                 for p in positions:
-                    rep = reproduce(skill, robot, grasp_points(task.scene, p, robot), space=space)
+                    rep = reproduce(skill, robot, grasp_points(task.scene, p, robot), space=space, theta0=theta0)
                     res = outcome(rep, task.scene, robot)
                     g = [d for d in res["grasp_distance"].values() if d is not None]
                     grasp.append(max(g) if g else np.nan)
