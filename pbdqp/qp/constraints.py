@@ -200,8 +200,12 @@ def robot_limits(robot, acceleration_time: float = 0.2) -> list:
     """The limits every motion keeps by default (``limits=True``): the robot's joint limits, its
     URDF's velocity limits, and an acceleration bound reaching those speeds from rest in
     ``acceleration_time`` seconds (:class:`JointLimits`, :meth:`VelocityLimits.from_robot`,
-    :meth:`AccelerationLimits.from_robot`)."""
-    return [JointLimits(robot), VelocityLimits.from_robot(robot), AccelerationLimits.from_robot(robot, acceleration_time)]
+    :meth:`AccelerationLimits.from_robot`). Made once per robot and time, and kept with the robot."""
+    cache = robot.__dict__.setdefault("_robot_limits", {})
+    key = float(acceleration_time)
+    if key not in cache:
+        cache[key] = (JointLimits(robot), VelocityLimits.from_robot(robot), AccelerationLimits.from_robot(robot, key))
+    return list(cache[key])
 
 
 class HalfSpace(Constraint):

@@ -16,43 +16,46 @@ if compiled.available():
         """The number of rows :func:`fill_rows` writes for these constraint arrays."""
         m = C.shape[0] + Gf.shape[0]
         for i in range(lo.shape[0]):
-            m += (hi[i] < 1e10) + (lo[i] > -1e10) + 2 * (vel[i] < 1e10 or acc[i] < 1e10)
+            rate = vel[i] < 1e10 or acc[i] < 1e10
+            m += (hi[i] < 1e10 or rate) + (lo[i] > -1e10 or rate)
         return m
 
     @njit(cache=True)
     def fill_rows(th, x, S, JS, lo, hi, vel, acc, v, lag, dt, C, dh, Gf, hf, G, h):
-        """The rows G u ≤ h of the built-in constraints at θ, the same rows as their ``inequalities``:
-        posture bounds lo ≤ θ + S u ≤ hi, step bounds on the command's velocity (S u + lag) / dt (lag:
-        θ less the last command, 0 in a rollout): |·| ≤ vel and, after the last command's velocity v,
-        within [min(v − acc dt, 0) − ROUNDOFF, max(v + acc dt, 0) + ROUNDOFF] (one pair of rows per joint),
+        """The rows G u ≤ h of the built-in constraints at θ, the same feasible set as their
+        ``inequalities``: posture bounds lo ≤ θ + S u ≤ hi, step bounds on the command's velocity
+        (S u + lag) / dt (lag: θ less the last command, 0 in a rollout): |·| ≤ vel and, after the last
+        command's velocity v, within [min(v − acc dt, 0) − ROUNDOFF, max(v + acc dt, 0) + ROUNDOFF];
         hand rows C (x + J̃ S u) ≤ d, fixed rows Gf u ≤ hf; an infinite bound (beyond 1e10) gives no
-        row. Returns the row count."""
+        row. The posture and step bounds of a joint share its row S_i u (one row per side, its bound
+        the tighter of the two), so the QP is no larger than with joint limits alone. Returns the row
+        count."""
         n, nu, nh3 = lo.shape[0], S.shape[1], x.shape[0]
         m = 0
         for i in range(n):
+            up, down = np.inf, np.inf  # S_i u ≤ up, −S_i u ≤ down
             if hi[i] < 1e10:
+                up = hi[i] - th[i]
+            if lo[i] > -1e10:
+                down = th[i] - lo[i]
+            if vel[i] < 1e10 or acc[i] < 1e10:
+                step_up = vel[i] * dt if vel[i] < 1e10 else np.inf
+                step_down = step_up
+                if acc[i] < 1e10:
+                    step_up = min(step_up, (max(v[i] + acc[i] * dt, 0.0) + ROUNDOFF) * dt)
+                    step_down = min(step_down, (max(acc[i] * dt - v[i], 0.0) + ROUNDOFF) * dt)
+                up = min(up, step_up - lag[i])
+                down = min(down, step_down + lag[i])
+            if up < np.inf:
                 for a in range(nu):
                     G[m, a] = S[i, a]
-                h[m] = hi[i] - th[i]
+                h[m] = up
                 m += 1
-            if lo[i] > -1e10:
+            if down < np.inf:
                 for a in range(nu):
                     G[m, a] = -S[i, a]
-                h[m] = th[i] - lo[i]
+                h[m] = down
                 m += 1
-        for i in range(n):
-            if vel[i] < 1e10 or acc[i] < 1e10:
-                up = vel[i] * dt if vel[i] < 1e10 else np.inf
-                down = up
-                if acc[i] < 1e10:
-                    up = min(up, (max(v[i] + acc[i] * dt, 0.0) + ROUNDOFF) * dt)
-                    down = min(down, (max(acc[i] * dt - v[i], 0.0) + ROUNDOFF) * dt)
-                for a in range(nu):
-                    G[m, a] = S[i, a]
-                    G[m + 1, a] = -S[i, a]
-                h[m] = up - lag[i]
-                h[m + 1] = down + lag[i]
-                m += 2
         for r_ in range(C.shape[0]):
             s = dh[r_]
             for c in range(nh3):
