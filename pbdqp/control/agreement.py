@@ -51,13 +51,20 @@ def demonstrated_values(skill) -> dict | None:
     demos = skill.demos
     if demos is None:
         return None
-    views = demos.frame_views()
-    return {"x": np.asarray(demos.x, float), "y": np.concatenate([views[name] for name in skill.frame_models], axis=-1)}
+    cache = skill.__dict__
+    if "_demonstrated_values" not in cache:  # made once per skill: every reproduction's outcome asks
+        views = demos.frame_views()
+        cache["_demonstrated_values"] = {"x": np.asarray(demos.x, float),
+                                         "y": np.concatenate([views[name] for name in skill.frame_models], axis=-1)}
+    return cache["_demonstrated_values"]
 
 
 def demonstrated_spread(skill):
     """(covariances (W, R, 3, 3), sigma (W, R)) of the demonstrations' values of every relation
-    (:func:`relation_rows`) over the last W = :func:`end_steps` steps, or None without demonstrations."""
+    (:func:`relation_rows`) over the last W = :func:`end_steps` steps, or None without demonstrations
+    (made once per skill and kept with it)."""
+    if "_demonstrated_spread" in skill.__dict__:
+        return skill.__dict__["_demonstrated_spread"]
     values = demonstrated_values(skill)
     if values is None:
         return None
@@ -70,6 +77,7 @@ def demonstrated_spread(skill):
             d = v - v.mean(axis=0)
             cov[w, r] = d.T @ d / max(len(v) - 1, 1)
     sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(cov)[..., -1], 0.0))
+    skill.__dict__["_demonstrated_spread"] = (cov, sigma)  # made once per skill
     return cov, sigma
 
 

@@ -12,6 +12,14 @@ from ..util.checks import finite_array
 ROUNDOFF = 1e-9
 
 
+def per_joint(name: str, values, robot) -> np.ndarray:
+    """A bound given once for every joint (a scalar) or per joint, as (n_joints,) floats; a bound
+    for another number of joints is refused, naming the constraint."""
+    if values.ndim == 1 and values.shape != (robot.n_joints,):
+        raise ValueError(f"{name} bounds {values.size} joints; the robot has {robot.n_joints}")
+    return np.broadcast_to(values, (robot.n_joints,)).astype(float)
+
+
 class Constraint:
     """Base class: override :meth:`inequalities` and/or :meth:`equalities`.
 
@@ -137,9 +145,7 @@ class VelocityLimits(Constraint):
 
     def step_bounds(self, robot):
         """max_velocity for every joint, rad/s."""
-        if self.max_velocity.ndim == 1 and self.max_velocity.shape != (robot.n_joints,):
-            raise ValueError(f"{self.name} bounds {self.max_velocity.size} joints; the robot has {robot.n_joints}")
-        return np.broadcast_to(self.max_velocity, (robot.n_joints,)).astype(float)
+        return per_joint(self.name, self.max_velocity, robot)
 
     def inequalities(self, state):
         bound = self.step_bounds(state.robot) * state.dt
@@ -182,9 +188,7 @@ class AccelerationLimits(Constraint):
 
     def acceleration_bounds(self, robot):
         """max_acceleration for every joint, rad/s²."""
-        if self.max_acceleration.ndim == 1 and self.max_acceleration.shape != (robot.n_joints,):
-            raise ValueError(f"{self.name} bounds {self.max_acceleration.size} joints; the robot has {robot.n_joints}")
-        return np.broadcast_to(self.max_acceleration, (robot.n_joints,)).astype(float)
+        return per_joint(self.name, self.max_acceleration, robot)
 
     def speed_interval(self, robot, velocity, dt):
         """(lower, upper) (n_joints,) rad/s the step's velocity must stay in after ``velocity`` (n_joints,)."""
