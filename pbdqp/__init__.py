@@ -14,14 +14,14 @@ The public API follows Calinon, Guenter & Billard (IEEE TSMC-B 2007):
   goals given at run time: :attr:`DemoSet.frames` and ``frames=``), :mod:`pbdqp.sim` (MuJoCo check)
 
 The package is grouped by role: :mod:`pbdqp.learning` (IV–V), :mod:`pbdqp.kinematics` (the robot),
-:mod:`pbdqp.qp` (one controller step as a QP), :mod:`pbdqp.control` (rollouts, VI),
+:mod:`pbdqp.geometry` (obstacles, fitted balls, distances), :mod:`pbdqp.qp` (one controller step as a QP), :mod:`pbdqp.control` (rollouts, VI),
 :mod:`pbdqp.scenes` (task folders, teacher, evaluation, maps; VII), :mod:`pbdqp.viz` (playback,
 figures), :mod:`pbdqp.util` (checks, files, data folders).
 """
 
 import importlib.metadata as _metadata
 
-from . import qp, scenes
+from . import geometry, qp, scenes
 from .control.batch import BatchReproduction, reproduce_batch
 from .control.horizon import optimize_trajectory
 from .control.metric import imitation_cost, precision, targets
@@ -45,7 +45,7 @@ __all__ = [
     "DemoSet", "PCA", "latent_jacobian", "environment_matrix", "dtw", "align", "GMM", "TimedBMM",
     "select_by_bic", "TrajectoryModel", "Reference", "Skill", "learn", "imitation_cost", "precision",
     "targets", "reproduce", "Reproduction", "reproduce_batch", "BatchReproduction", "optimize_trajectory",
-    "casadi_kinematics", "Robot", "Controller", "qp", "scenes", "PbdqpError", "SolverError", "InfeasibleStepError",
+    "casadi_kinematics", "Robot", "Controller", "qp", "scenes", "geometry", "PbdqpError", "SolverError", "InfeasibleStepError",
     "ExtrapolationWarning", "DivergenceWarning", "__version__",
 ]
 

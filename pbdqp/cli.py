@@ -164,11 +164,15 @@ def _contexts(task, args) -> list:
 def _reproduce_all(skill, robot, task, contexts, args):
     from . import reproduce
     from .errors import DivergenceWarning, ExtrapolationWarning
+    from .qp import Collisions
     from .learning.frames import yaw_of
     from .scenes.evaluate import outcome
     from .scenes.folders import grasp_points
 
     results, reps = [], []
+    scene_obstacles = task.obstacles
+    collisions = [Collisions(robot, scene_obstacles)] if scene_obstacles and getattr(args, "obstacles", True) else []
+    judge = (collisions[0] if collisions else Collisions(robot, scene_obstacles)) if scene_obstacles else None
     for p, frames in contexts:
         yaw = yaw_of(frames["object"]) if frames else 0.0
         o = grasp_points(task.scene, p, robot, yaw=yaw)
@@ -180,8 +184,14 @@ def _reproduce_all(skill, robot, task, contexts, args):
             warnings.filterwarnings("ignore", category=ExtrapolationWarning)  # the table's "outside" column
             warnings.filterwarnings("ignore", category=DivergenceWarning)  # the table's "reached" column, report.md
             rep = reproduce(skill, robot, o, solver=args.solver, space=args.space, limits=args.limits,
-                            frames=frames or None)
+                            frames=frames or None, constraints=collisions)
         res = outcome(rep, task.scene, robot)
+        if judge is not None:  # the clearance the motion kept from the scene's obstacles (coal, the URDF's collision meshes)
+            clear = judge.clearances(rep.theta, geometry="meshes")
+            worst = np.unravel_index(np.argmin(clear), clear.shape)
+            res["clearance"] = float(clear[worst])
+            res["clearance_pair"] = judge.pair_names()[worst[1]]
+            res["obstacles_avoided"] = bool(collisions)
         res["object_position"] = [float(v) for v in p]
         if frames:
             res["object_yaw"] = yaw
@@ -253,6 +263,7 @@ def cmd_run(args):
             pb.add(reps[0], demos=skill.demos, skill=skill)
             playback = pb.save_html(out / "playback.html")
     payload = {"task": args.task, "solver": args.solver, "space": args.space, "limits": bool(args.limits),
+               "obstacles": [o.to_dict() for o in task.obstacles], "obstacles_avoided": bool(task.obstacles and args.obstacles),
                "table2": [dict(zip(("variable", "n", "T", "d-1", "D-1", "K"), r)) for r in table2_rows(skill)],
                "constraint_ratios": ratios, "results": results, "figures": written,
                "playback": None if playback is None else playback.name}
@@ -394,6 +405,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--no-limits", dest="limits", action="store_false",
                            help="do not keep the robot's joint, velocity and acceleration limits (the paper's unconstrained "
                                 "controller; allows --solver analytic)")
+            p.add_argument("--no-obstacles", dest="obstacles", action="store_false",
+                           help="do not keep clear of the scene's [[obstacles]] (they are still drawn and the clearance reported)")
         if name == "map":
             p.add_argument("--grid", type=int, default=40, help="grid points per side (default 40)")
         if name in ("run", "map"):

@@ -116,3 +116,17 @@ def test_cli_with_a_users_own_task_folder(tmp_path):
     proc = run_cli("run", "reach", "--tasks", str(root), "--out", str(tmp_path / "out"))
     assert proc.returncode == 0, proc.stderr
     assert json.loads((tmp_path / "out" / "reach" / "results.json").read_text())["task"] == "reach"
+
+
+def test_cli_run_keeps_clear_of_the_scenes_obstacles(tmp_path):
+    """panda_wall: the scene's wall is avoided by default (clearance ≥ 1 cm on the URDF's meshes
+    in the table and results.json); --no-obstacles drives through it (negative clearance)."""
+    proc = run_cli("run", "panda_wall", "--out", str(tmp_path / "kept"), "--object", "0.5", "0", "0.1")
+    assert proc.returncode == 0, proc.stderr
+    assert "clearance [mm]" in proc.stdout
+    payload = json.loads((tmp_path / "kept" / "panda_wall" / "results.json").read_text())
+    assert payload["obstacles_avoided"] and payload["obstacles"][0]["shape"] == "box"
+    assert payload["results"][0]["clearance"] >= 0.01 and payload["results"][0]["goal_reached"]
+    proc = run_cli("run", "panda_wall", "--out", str(tmp_path / "free"), "--object", "0.5", "0", "0.1", "--no-obstacles")
+    payload = json.loads((tmp_path / "free" / "panda_wall" / "results.json").read_text())
+    assert not payload["obstacles_avoided"] and payload["results"][0]["clearance"] < 0

@@ -32,7 +32,8 @@ def test_readme_commands_are_the_ci_commands():
 
 
 def test_shipped_demonstrations_are_reproduced_by_the_teacher(tmp_path):
-    """`pbdqp teach chess` regenerates tasks/chess/demos.npz exactly (a user's task folder works the same)."""
+    """`pbdqp teach chess` regenerates tasks/chess/demos.npz (a user's task folder works the same):
+    exactly up to round-off (1e-12: another CPU's vector units give other last bits, measured 1e-15)."""
     shipped = load("chess")
     root = tmp_path / "tasks"
     shutil.copytree(shipped.path, root / "chess")
@@ -40,8 +41,9 @@ def test_shipped_demonstrations_are_reproduced_by_the_teacher(tmp_path):
     demos = teach_task("chess", Robot.hoap2(), root=root)
     again = load("chess", root=root).demos
     for k in ("t", "theta", "x", "h", "objects"):
-        np.testing.assert_array_equal(getattr(demos, k), getattr(shipped.demos, k))
-        np.testing.assert_array_equal(getattr(again, k), getattr(shipped.demos, k))
+        np.testing.assert_allclose(getattr(demos, k), getattr(shipped.demos, k), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(getattr(again, k), getattr(shipped.demos, k), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(demos.h, shipped.demos.h)
 
 
 def test_every_public_name_is_in_the_api_reference():

@@ -172,7 +172,7 @@ def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
                 continue
             k = j - 1 if rate else j  # the linearisation point: θ_{j−1} for a step bound, θ_j for a posture bound
             state = StepState(j, th_all[k], x_all[k], J_all[k], hz.decision, tg.latent(th_all[k], x_all[k], hz.o), tg, hz.robot,
-                              float(hz.t[j] - hz.t[j - 1]), zero)
+                              float(hz.t[j] - hz.t[j - 1]), zero, hold=False)  # strict rows: the plan must keep every margin
             for (G, h, _), kind in ((stack_constraints(group, state, "inequalities"), "in"),
                                     (stack_constraints(group, state, "equalities"), "eq")):
                 if G is None:
@@ -326,7 +326,7 @@ def _nlp(hz, z0, constraints, verbose, rounds: int = 6, tol: float = 1e-9):
         if linearised:
             theta, x, J = _linearisation(hz, z_ref)
             C, lo_lin, hi_lin = _linear_constraints(hz, linearised, z_ref, theta, x, J)
-            if r > 0 and max(float(np.max(lo_lin, initial=-np.inf)), float(np.max(-hi_lin, initial=-np.inf)), 0.0) <= tol:
+            if r > 0 and _violation(lo_lin, hi_lin) <= tol:
                 break
             g.append(ca.mtimes(_to_casadi(C), Z - ca.DM(z_ref)))
             lo.append(lo_lin)
@@ -343,9 +343,20 @@ def _nlp(hz, z0, constraints, verbose, rounds: int = 6, tol: float = 1e-9):
         status = solver.stats()["return_status"]
         z_ref = np.array(sol["x"]).ravel()
     z = z_ref
+    if linearised:  # the rows re-linearised at the solution must hold there (Δ = 0), or the greedy start is kept
+        theta, x, J = _linearisation(hz, z)
+        _, lo_lin, hi_lin = _linear_constraints(hz, linearised, z, theta, x, J)
+        violation = _violation(lo_lin, hi_lin)
+        if violation > 1e-6:
+            return z0, f"{status}, but the constraints are violated by {violation:.3g} after {rounds} re-linearisations (greedy kept)"
     if sum(hz.objective(z)) > sum(hz.objective(z0)):  # never worse than the greedy start
         return z0, f"{status} (no improvement; greedy kept)"
     return z, status
+
+
+def _violation(lo, hi) -> float:
+    """How far rows C Δ ∈ [lo, hi] are broken at Δ = 0 (0 when they hold there)."""
+    return max(float(np.max(lo, initial=-np.inf)), float(np.max(-hi, initial=-np.inf)), 0.0)
 
 
 def _linearisation(hz, z):

@@ -193,3 +193,33 @@ if numba is not None:
                 w2 = R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2]
                 for a in range(3):
                     J[row + a, column[k]] = M[a, 0] * w0 + M[a, 1] * w1 + M[a, 2] * w2
+
+    @njit(cache=True)
+    def points_on_joints(R, p, joint, local, out):
+        """World positions out (B, 3) of points given in their joints' frames, local (B, 3), from the
+        joint frames R (n_tree, 3, 3), p (n_tree, 3) :func:`hand_kinematics` leaves; joint −1: the world."""
+        for b in range(joint.shape[0]):
+            k = joint[b]
+            for a in range(3):
+                if k < 0:
+                    out[b, a] = local[b, a]
+                else:
+                    out[b, a] = p[k, a] + R[k, a, 0] * local[b, 0] + R[k, a, 1] * local[b, 1] + R[k, a, 2] * local[b, 2]
+
+    @njit(cache=True)
+    def add_point_gradient(k, c, nrm, scale, R, p, parent, axis, revolute, column, g):
+        """g (n_joints,) += scale · nᵀ ∂c/∂θ for a world point c (3,) carried by tree joint k (−1: the
+        world, nothing added): each joint j of θ on the way to the root turns c about its axis
+        w_j = R_j axis_j (revolute: ∂c/∂θ_j = w_j × (c − p_j)) or slides it along w_j (prismatic)."""
+        while k >= 0:
+            col = column[k]
+            if col >= 0:
+                w0 = R[k, 0, 0] * axis[k, 0] + R[k, 0, 1] * axis[k, 1] + R[k, 0, 2] * axis[k, 2]
+                w1 = R[k, 1, 0] * axis[k, 0] + R[k, 1, 1] * axis[k, 1] + R[k, 1, 2] * axis[k, 2]
+                w2 = R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2]
+                if revolute[k]:
+                    r0, r1, r2 = c[0] - p[k, 0], c[1] - p[k, 1], c[2] - p[k, 2]
+                    g[col] += scale * (nrm[0] * (w1 * r2 - w2 * r1) + nrm[1] * (w2 * r0 - w0 * r2) + nrm[2] * (w0 * r1 - w1 * r0))
+                else:
+                    g[col] += scale * (nrm[0] * w0 + nrm[1] * w1 + nrm[2] * w2)
+            k = parent[k]

@@ -349,6 +349,41 @@ class Robot:
         """:meth:`hands_and_jacobian` for one finite (n_joints,) float array, without validation (hot loops)."""
         return self._single(theta, jacobian=True)
 
+    def joint_frames(self, theta, jacobian: bool = False):
+        """Every joint frame of the model at one θ, through pinocchio: the tree's joints in the order
+        of :attr:`tree` (pinocchio's joint ids 1, 2, …).
+
+        Parameters
+        ----------
+        theta : (n_joints,) radians
+
+        Returns
+        -------
+        R : (n_tree, 3, 3) rotations world ← joint; p : (n_tree, 3) origins, metres;
+        J : (n_tree, 6, n_joints) their LOCAL_WORLD_ALIGNED Jacobians (the origin's velocity, then
+        the angular velocity, world axes) per unit θ̇, or None unless ``jacobian``.
+        """
+        theta = self._check_theta(theta)
+        if theta.ndim != 1:
+            raise ValueError(f"joint_frames takes one θ of shape ({self.n_joints},), got {theta.shape}")
+        model, data = self._update(theta, jacobian)  # both ways update data.oMi
+        R = np.array([data.oMi[k].rotation for k in range(1, model.njoints)]).reshape(-1, 3, 3)
+        p = np.array([data.oMi[k].translation for k in range(1, model.njoints)]).reshape(-1, 3)
+        J = None
+        if jacobian:
+            J = np.array([pin.getJointJacobian(model, data, k, pin.LOCAL_WORLD_ALIGNED)[:, self._q_index]
+                          for k in range(1, model.njoints)]).reshape(-1, 6, self.n_joints)
+        return R, p, J
+
+    @property
+    def collision(self):
+        """The robot's collision model (:class:`pbdqp.kinematics.collision.CollisionModel`): the
+        URDF's ``<collision>`` geometry and the balls fitted to it, read once."""
+        if "_collision" not in self.__dict__:
+            from .collision import CollisionModel
+            self.__dict__["_collision"] = CollisionModel.from_robot(self)
+        return self.__dict__["_collision"]
+
     def reach(self) -> tuple[np.ndarray, np.ndarray]:
         """(base (n_hands, 3), reach (n_hands,)) in metres: no posture within the joint limits puts
         hand h farther than reach[h] from base[h] (:meth:`KinematicTree.reach`)."""

@@ -11,6 +11,7 @@ written once in :mod:`.lagrange`.
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from .constraints import (AccelerationLimits, Constraint, HalfSpace, JointLimits, LinearInequality, VelocityLimits,
                           robot_limits)
+from .collisions import Collisions
 from .lagrange import StepWeights, cholesky_solve, lagrange_step, normal_equations
 from .problem import StepProblem, stack_constraints
 from .slack import with_slack
@@ -20,7 +21,7 @@ from .state import StepState
 from .tasks import DampingTask, HandObjectTask, HandTask, JointTask, Task, controller_tasks, imitation_tasks
 
 __all__ = [
-    "AccelerationLimits", "Constraint", "HalfSpace", "JointLimits", "LinearInequality", "VelocityLimits", "robot_limits",
+    "AccelerationLimits", "Collisions", "Constraint", "HalfSpace", "JointLimits", "LinearInequality", "VelocityLimits", "robot_limits",
     "lagrange_step",
     "normal_equations", "cholesky_solve", "StepWeights", "StepProblem", "stack_constraints", "with_slack",
     "DEFAULT_SETTINGS", "InfeasibleStepError", "NotPositiveDefiniteError", "Solver", "SolverError", "StepSolution",

@@ -53,11 +53,15 @@ class Constraint:
         (:class:`AccelerationLimits`), or None."""
         return None
 
+    def distance_model(self, robot):
+        """The arrays of compiled distance rows (:meth:`pbdqp.qp.Collisions.distance_model`), or None."""
+        return None
+
     def fixed_rows(self, n_u: int):
         """(G, h) when the constraint is G u ≤ h with G and h that do not depend on the state, or None.
 
         A constraint that answers one of :meth:`posture_bounds`, :meth:`step_bounds`,
-        :meth:`acceleration_bounds`, :meth:`hand_rows` or :meth:`fixed_rows` (and builds its
+        :meth:`acceleration_bounds`, :meth:`hand_rows`, :meth:`distance_model` or :meth:`fixed_rows` (and builds its
         :meth:`inequalities` from it) can run inside the compiled rollout; any other runs on the
         Python path.
         """
@@ -264,6 +268,10 @@ class LinearInequality(Constraint):
         if self.G.shape[0] != self.h.shape[0]:
             raise ValueError(f"G {self.G.shape} and h {self.h.shape} must have the same number of rows")
         self.name = name
+
+    def distance_model(self, robot):
+        """The arrays of compiled distance rows (:meth:`pbdqp.qp.Collisions.distance_model`), or None."""
+        return None
 
     def fixed_rows(self, n_u: int):
         """(G, h) as given; G must have n_u columns."""

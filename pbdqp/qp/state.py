@@ -26,6 +26,9 @@ class StepState:
     velocity : (n_joints,) the last command's joint velocity, rad/s (zero at the start: the arm at rest)
     lag : (n_joints,) θ_{j−1} (measured) less the last command, radians (zero when the controller is
         fed its own commands); the bounds on the command's velocity shift by it
+    hold : bool, whether a posture already within a distance margin may hold (go no deeper) rather
+        than leave it in this step (True: a controller step, which must stay feasible; the
+        whole-horizon optimiser sets False: its rows are strict)
     """
 
     j: int
@@ -40,6 +43,7 @@ class StepState:
     object_velocity: np.ndarray
     velocity: np.ndarray | None = None
     lag: np.ndarray | None = None
+    hold: bool = True
     _cache: dict = field(default_factory=dict)
 
     def __post_init__(self):

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry.shapes import obstacles_from_scene
 from ..kinematics.packages import PREFIX
 from ..kinematics.robot import Robot
 from ..learning.demos import DemoSet
@@ -73,6 +74,11 @@ class TaskFolder:
     def demos_path(self) -> Path:
         """Where the task's demonstrations are saved."""
         return self.path / "demos.npz"
+
+    @property
+    def obstacles(self) -> list:
+        """The scene's ``[[obstacles]]`` (:func:`pbdqp.geometry.obstacles_from_scene`; none when it has none)."""
+        return obstacles_from_scene(self.scene)
 
     @property
     def robot(self) -> Robot:
@@ -235,6 +241,7 @@ def load_scene(path) -> dict:
         if key not in scene:
             raise ValueError(f"scene file {path} lacks the entry {key!r}")
     scene_frames(scene)  # frames and the keyframes' frames are checked here
+    obstacles_from_scene(scene)  # and the obstacles
     return scene
 
 

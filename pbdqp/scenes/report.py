@@ -53,7 +53,8 @@ def result_headers(results) -> tuple:
     extra = (("yaw [rad]",) if any("object_yaw" in r for r in results) else ()) + \
         tuple(f"{n} {c}" for n in names for c in ("x", "y", "z"))
     turn = ("grasp turn [deg]",) if any("grasp_angle" in r for r in results) else ()
-    return RESULT_HEADERS[:3] + extra + RESULT_HEADERS[3:5] + turn + RESULT_HEADERS[5:]
+    clearance = ("clearance [mm]",) if any("clearance" in r for r in results) else ()
+    return RESULT_HEADERS[:3] + extra + RESULT_HEADERS[3:5] + turn + RESULT_HEADERS[5:] + clearance
 
 
 def result_rows(results):
@@ -61,6 +62,7 @@ def result_rows(results):
     names = sorted({n for r in results for n in r.get("frames", {})})
     with_yaw = any("object_yaw" in r for r in results)
     with_turn = any("grasp_angle" in r for r in results)
+    with_clearance = any("clearance" in r for r in results)
     rows = []
     for r in results:
         p = r["object_position"][:3]
@@ -70,7 +72,8 @@ def result_rows(results):
         turn = (("-" if not r.get("grasp_angle") else round(max(r["grasp_angle"].values()), 2)),) if with_turn else ()
         rows.append((round(p[0], 4), round(p[1], 4), round(p[2], 4)) + extra + (r["H_mean"],
                      "-" if not g else round(1000 * max(g), 1)) + turn + (round(1000 * max(r["goal_distance"].values()), 1),
-                     "yes" if r["limits_respected"] else "no", reached_cell(r), outside_cell(r), r.get("selected_arm", "-")))
+                     "yes" if r["limits_respected"] else "no", reached_cell(r), outside_cell(r), r.get("selected_arm", "-")) +
+                    ((round(1000 * r["clearance"], 1) if "clearance" in r else "-",) if with_clearance else ()))
     return rows
 
 

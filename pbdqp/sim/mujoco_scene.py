@@ -38,6 +38,7 @@ from ..kinematics import so3
 from ..kinematics.packages import resolve
 from ..scenes.evaluate import GRASP_TOLERANCE, closed_interval, goal_point
 from ..learning.frames import check_transforms, yaw_of, yaw_transform
+from ..geometry.shapes import obstacles_from_scene
 from ..scenes.folders import grasp_points, nominal_frames
 
 try:
@@ -55,18 +56,47 @@ COMPILER = '<mujoco><compiler strippath="false" fusestatic="false" discardvisual
 #: the table instead of pressing it into it
 HOLD_TIMECONST = 0.1
 
+#: metres: robot–obstacle distances under this are recorded (MuJoCo's contact margin). 0: only
+#: touches (a positive margin, even with an equal gap, changed the Panda's closed loop near the
+#: wall in MuJoCo 3: grasp 4.6 → 27 mm with a 5 cm margin, no contact made)
+OBSTACLE_WATCH = 0.0
+
+#: contact bits: the robot's collision geometry touches only obstacles (not the table, the object
+#: or itself)
+ROBOT_BIT, OBSTACLE_BIT = 2, 2
+
 
 def available() -> bool:
     """Whether MuJoCo imports (``pip install "pbdqp[sim]"``)."""
     return mujoco is not None
 
 
-def mujoco_urdf(robot) -> str:
+def add_obstacle(spec, name: str, ob) -> None:
+    """An obstacle (:mod:`pbdqp.geometry.shapes`) as a static geom of the world that only the
+    robot's collision geometry touches, reporting distances under :data:`OBSTACLE_WATCH`."""
+    types = {"box": mujoco.mjtGeom.mjGEOM_BOX, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+             "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE, "plane": mujoco.mjtGeom.mjGEOM_PLANE}
+    if ob.shape not in types:
+        raise ValueError(f"no MuJoCo geom for an obstacle of shape {ob.shape!r}")
+    size = {"box": lambda: (ob.size / 2).tolist(), "sphere": lambda: [ob.radius, 0, 0],
+            "capsule": lambda: [ob.radius, ob.length / 2, 0], "plane": lambda: [0, 0, 0.01]}[ob.shape]()
+    R = ob.rotation
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(R).reshape(9))
+    geom = spec.worldbody.add_geom(name=name, type=types[ob.shape], size=size, pos=ob.position.tolist(), quat=quat.tolist())
+    geom.contype, geom.conaffinity = 0, OBSTACLE_BIT
+    if OBSTACLE_WATCH > 0:
+        geom.margin, geom.gap = OBSTACLE_WATCH, OBSTACLE_WATCH
+    geom.rgba = [0.75, 0.22, 0.17, 0.8]
+
+
+def mujoco_urdf(robot, collision: bool = False) -> str:
     """The robot's URDF text prepared for MuJoCo's compiler: package:// mesh paths resolved to
-    files, collision geometry removed (the robot has no contacts), and :data:`COMPILER` inserted
-    (a ``<mujoco>`` element the file may hold is replaced)."""
+    files, collision geometry removed (the robot has no contacts) unless ``collision``, and
+    :data:`COMPILER` inserted (a ``<mujoco>`` element the file may hold is replaced)."""
     text = robot.urdf_path.read_text()
-    text = re.sub(r"<collision\b.*?</collision>", "", text, flags=re.S)
+    if not collision:
+        text = re.sub(r"<collision\b.*?</collision>", "", text, flags=re.S)
     text = re.sub(r"<mujoco\b.*?</mujoco>", "", text, flags=re.S)
 
     def absolute(match):
@@ -95,6 +125,10 @@ class Simulation:
     goal_distance : {hand: metres}, the object's grasp point at the end to the scene's goal
     release_distance : {hand: metres}, the object's grasp point when the hand opens to the goal
         (a task that lets go above the table: the object falls from there)
+    obstacle_distance : metres, the smallest distance MuJoCo found between the robot's collision
+        geometry and an obstacle when within :data:`OBSTACLE_WATCH` of one (negative: overlap; inf:
+        never that close; None: no obstacle); obstacle_contacts : int, the ticks at which they
+        touched or overlapped
     tracking : {"max_rad", "rms_rad", "max_hand_m", "rms_hand_m"}: simulated joints against the
         command of the tick before, and the hand positions those give (pinocchio) against the ones
         the commands give; for a robot holding hands in orientation also "max_turn_deg", the largest
@@ -113,6 +147,8 @@ class Simulation:
     goal_distance: dict
     release_distance: dict
     tracking: dict = field(default_factory=dict)
+    obstacle_distance: float | None = None
+    obstacle_contacts: int = 0
 
     def summary(self) -> str:
         """One line per active hand and one for the tracking error, in millimetres."""
@@ -146,12 +182,15 @@ class MujocoScene:
     object_size : (3,) metres, the box's sides; object_mass : kg; object_friction : sliding
         friction coefficient of the object on the table
     grasp_tolerance : metres, how close a closing hand must be to take hold
+    obstacles : sequence of :mod:`pbdqp.geometry` obstacles, default the scene's ``[[obstacles]]``;
+        with any, the robot keeps its URDF's collision geometry (convex hulls, as MuJoCo collides
+        meshes), which touches only the obstacles, and :meth:`run` records their distances
     """
 
     def __init__(self, robot, scene, object_position, yaw: float = 0.0, frames=None, bandwidth: float = 8.0, damping_ratio: float = 1.0,
                  kp=None, kv=None, armature: float = 0.005, timestep: float = 0.002, velocity_feedforward: bool = True,
                  object_size=(0.02, 0.02, 0.04), object_mass: float = 0.02, object_friction: float = 0.25,
-                 grasp_tolerance: float = GRASP_TOLERANCE):
+                 grasp_tolerance: float = GRASP_TOLERANCE, obstacles=None):
         if mujoco is None:
             raise ImportError('the physics check needs MuJoCo: pip install "pbdqp[sim]"')
         for name, value in (("bandwidth", bandwidth), ("damping_ratio", damping_ratio), ("timestep", timestep),
@@ -174,7 +213,10 @@ class MujocoScene:
         self.frames.update({name: check_transforms(f"frames[{name!r}]", T) for name, T in (frames or {}).items()})
         self.frames["object"] = yaw_transform(centre, yaw)
         size = np.asarray(object_size, float)
-        spec = mujoco.MjSpec.from_string(mujoco_urdf(robot))
+        self.obstacles = obstacles_from_scene(scene) if obstacles is None else list(obstacles)
+        spec = mujoco.MjSpec.from_string(mujoco_urdf(robot, collision=bool(self.obstacles)))
+        for geom in spec.geoms:  # the robot's (collision geometry only: visuals are discarded)
+            geom.contype, geom.conaffinity = ROBOT_BIT, 0
         spec.option.timestep = float(timestep)
         for body in spec.bodies:
             if body.name != "world":
@@ -204,6 +246,8 @@ class MujocoScene:
         table = spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.3, 0.01],
                                         pos=[centre[0], centre[1], centre[2] - size[2] / 2 - 0.01])
         table.rgba = [0.6, 0.45, 0.3, 1]
+        for i, ob in enumerate(self.obstacles):
+            add_obstacle(spec, f"obstacle_{i}", ob)
         body = spec.worldbody.add_body(name="object", pos=centre.tolist())
         body.add_freejoint(name="object_free")
         box = body.add_geom(name="object_box", type=mujoco.mjtGeom.mjGEOM_BOX, size=(size / 2).tolist(), mass=float(object_mass))
@@ -222,6 +266,7 @@ class MujocoScene:
         self._object_body = m.body("object").id
         self._object_qpos = m.jnt_qposadr[m.joint("object_free").id]
         self._weld = np.array([m.equality(f"hold_{h}").id for h in robot.hand_names])
+        self._obstacle_geoms = {m.geom(f"obstacle_{i}").id for i in range(len(self.obstacles))}
         R0 = self.frames["object"][:3, :3]
         self._offsets = (self.o.reshape(-1, 3) - centre) @ R0  # grasp points in the object's frame
         self.set_posture(robot.rest)
@@ -330,6 +375,7 @@ class MujocoScene:
         held, taken = np.zeros(robot.n_hands, dtype=bool), False
         o_given = self.o.copy()
         bar = tqdm(total=n_ticks, desc="MuJoCo", disable=not (n_ticks > 2000 if progress is None else progress))
+        self._closest, self._touched, contacts = np.inf, False, 0
         while not controller.done:
             theta = self.measured()
             if not taken:
@@ -355,7 +401,15 @@ class MujocoScene:
                                ("points", points.reshape(-1)),
                                ("closed", closed.copy()), ("held", held.copy())):
                 rows[row].append(value)
-            mujoco.mj_step(self.model, self.data, nstep=sub)
+            if self._obstacle_geoms:  # watched at every physics step
+                for _ in range(sub):
+                    mujoco.mj_step(self.model, self.data)
+                    self._watch_obstacles()
+            else:
+                mujoco.mj_step(self.model, self.data, nstep=sub)
+            if self._touched:
+                contacts += 1
+                self._touched = False
             bar.update()
         bar.close()
         for k in range(robot.n_hands):
@@ -364,7 +418,18 @@ class MujocoScene:
             self.data.eq_active[self._weld[k]] = False
         mujoco.mj_step(self.model, self.data, nstep=int(round(settle / self.model.opt.timestep)))
         out = {k: np.array(v) for k, v in rows.items()}
-        return self._summarise(out, skill)
+        sim = self._summarise(out, skill)
+        if self.obstacles:
+            sim.obstacle_distance, sim.obstacle_contacts = float(self._closest), contacts
+        return sim
+
+    def _watch_obstacles(self) -> None:
+        """Record the smallest robot–obstacle distance of the contacts MuJoCo found, and a touch."""
+        d = self.data
+        for c in d.contact[:d.ncon]:
+            if (c.geom1 in self._obstacle_geoms) != (c.geom2 in self._obstacle_geoms):
+                self._closest = min(self._closest, float(c.dist))
+                self._touched |= c.dist <= 0.0
 
     def _summarise(self, rows, skill) -> Simulation:
         robot, scene = self.robot, self.scene

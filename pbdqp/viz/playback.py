@@ -18,10 +18,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..geometry.shapes import obstacles_from_scene
 from ..kinematics.packages import search_dirs
 from ..scenes.evaluate import GRASP_TOLERANCE, object_path
 
-COLORS = {"demo": 0x999999, "generalised": 0x1f77b4, "reproduced": 0x111111, "object": 0xff7f0e, "table": 0x8b6b4a,
+COLORS = {"demo": 0x999999, "generalised": 0x1f77b4, "reproduced": 0x111111, "object": 0xff7f0e, "table": 0x8b6b4a, "obstacle": 0xc0392b,
           "ellipsoid": 0xd62728}
 _OPEN = weakref.WeakSet()
 
@@ -212,7 +213,34 @@ class Playback:
         self.vis["scene/table"].set_object(g.Box(size), g.MeshLambertMaterial(color=COLORS["table"], opacity=0.6, transparent=True))
         self.vis["scene/table"].set_transform(_translation([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, z - size[2] / 2 - 0.005]))
         self._place_camera(np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, z]))
+        self.add_obstacles(obstacles_from_scene(scene))
         self.scene = scene
+
+    def add_obstacles(self, obstacles):
+        """Draw obstacles (:mod:`pbdqp.geometry.shapes`): boxes and balls as they are, a capsule as a
+        cylinder with two balls, a plane as a 1 m square slab under its surface."""
+        g = self._g
+        material = g.MeshLambertMaterial(color=COLORS["obstacle"], opacity=0.7, transparent=True)
+        for i, ob in enumerate(obstacles):
+            path = f"scene/obstacles/{i}"
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = ob.rotation, ob.position
+            if ob.shape == "box":
+                self.vis[path].set_object(g.Box(ob.size.tolist()), material)
+            elif ob.shape == "sphere":
+                self.vis[path].set_object(g.Sphere(ob.radius), material)
+            elif ob.shape == "capsule":  # meshcat's cylinder runs along its y axis
+                self.vis[path + "/body"].set_object(g.Cylinder(ob.length, ob.radius), material)
+                self.vis[path + "/body"].set_transform(_rot_x(np.pi / 2))
+                for k, end in enumerate((-1, 1)):
+                    self.vis[f"{path}/end{k}"].set_object(g.Sphere(ob.radius), material)
+                    self.vis[f"{path}/end{k}"].set_transform(_translation([0, 0, end * ob.length / 2]))
+            elif ob.shape == "plane":
+                self.vis[path].set_object(g.Box([1.0, 1.0, 0.005]), material)
+                T[:3, 3] = ob.position - 0.0025 * ob.normal
+            else:
+                raise ValueError(f"cannot draw an obstacle of shape {ob.shape!r}")
+            self.vis[path].set_transform(T)
 
     def _line(self, path, points, color, width=1.0):
         g = self._g

@@ -139,3 +139,18 @@ def test_the_gripper_held_pointing_down_in_closed_loop():
         R = robot.hand_poses(run.measured[start])[1][0]
         assert np.degrees(so3.angle(R, so3.exp(np.array([np.pi, 0.0, 0.0])))) <= 5.0
         assert 0.0 < run.tracking["max_turn_deg"] <= 5.0
+
+
+def test_the_wall_task_makes_no_contact_in_the_simulation():
+    """panda_wall in closed loop, the robot's collision meshes (MuJoCo's convex hulls) touching only
+    the wall: the controller without Collisions drives the gripper into the wall; with Collisions
+    (a 3 cm margin: the servos lag the commands by up to ~5 cm at the hand) no contact is made."""
+    from pbdqp.qp import Collisions
+    task = load("panda_wall")
+    robot, skill = task.robot, learn(task.demos)
+    o = task.scene["object"]["position"]
+    free = MujocoScene(robot, task.scene, o).run(Controller(skill, robot))
+    assert free.obstacle_contacts > 0 and free.obstacle_distance < 0
+    kept = MujocoScene(robot, task.scene, o).run(Controller(skill, robot, constraints=[Collisions(robot, task.obstacles, margin=0.03)]))
+    assert kept.obstacle_contacts == 0, kept.obstacle_distance
+    assert MujocoScene(robot, task.scene, o, obstacles=[]).run(Controller(skill, robot)).obstacle_distance is None

@@ -164,3 +164,23 @@ def test_hands_held_in_orientation_show_their_axes(tmp_path):
         q = Rotation.from_matrix(R[0]).as_quat()  # (x, y, z, w), as meshcat's
         got = np.array(tracks[".quaternion"][i]["value"])
         assert min(np.abs(got - q).max(), np.abs(got + q).max()) <= 1e-6
+
+
+def test_a_scenes_obstacles_are_drawn_where_they_stand(hoap2, tmp_path):
+    """Each [[obstacles]] entry becomes a box, ball or capsule at its pose in the page."""
+    from pbdqp.viz import Playback
+
+    scene = dict(load("chess").scene)
+    scene["obstacles"] = [{"shape": "box", "position": [0.1, -0.1, 0.0], "size": [0.1, 0.02, 0.05], "yaw": 0.4},
+                          {"shape": "capsule", "start": [0.0, 0.0, 0.0], "end": [0.0, 0.0, 0.2], "radius": 0.01}]
+    with Playback(hoap2) as pb:
+        pb.add_scene(scene)
+        html = pb.save_html(tmp_path / "obstacles.html").read_text()
+    commands = page_commands(html)
+    placed = {c["path"]: np.reshape(c["matrix"], (4, 4)).T for c in commands if c["type"] == "set_transform"}
+    box = [c for c in commands if c["type"] == "set_object" and c["path"] == "/meshcat/scene/obstacles/0"]
+    assert box and box[0]["object"]["geometries"][0]["type"] == "BoxGeometry"
+    np.testing.assert_allclose(placed["/meshcat/scene/obstacles/0"][:3, 3], [0.1, -0.1, 0.0])
+    np.testing.assert_allclose(placed["/meshcat/scene/obstacles/0"][:2, 0], [np.cos(0.4), np.sin(0.4)], atol=1e-6)
+    assert any(c["type"] == "set_object" and c["path"] == "/meshcat/scene/obstacles/1/body" for c in commands)
+    np.testing.assert_allclose(placed["/meshcat/scene/obstacles/1"][:3, 3], [0.0, 0.0, 0.1])

@@ -19,7 +19,7 @@ if compiled.available():
     from ...kinematics.compiled import hand_kinematics
     from ...qp.solvers.active_set import solve as active_set_solve
     from .algebra import cholesky_solve, matmul, project, quad_diff, step_normal_equations
-    from .rows import fill_rows, row_count
+    from .rows import distance_count, distance_rows, fill_rows, row_count
 
     @njit(cache=True)
     def rollout_context(b, j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
@@ -31,11 +31,13 @@ if compiled.available():
         kinematics, H of eq. 12, the normal equations, the analytic solve or the QP, the integration
         θ + S u."""
         parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, reference, length = tree
-        lo, hi, vel, acc, dts, C, dh, Gf, hf = cons
+        lo, hi, vel, acc, dts, C, dh, Gf, hf, ball_joint, ball_centre, ball_radius, body_start, body_joint, body_centre, body_radius, \
+            obstacle_pairs, kinds, params, self_pairs, limits = cons
         n, nj = theta0.shape[0], parent.shape[0]
         nh3, ny = 3 * hand_joint.shape[0] + 3 * held.shape[0], O.shape[1]  # n_x: positions, then orientations
         Dt, Dx, Dy, nu = A_th.shape[1], A_x.shape[1], A_y.shape[1], S.shape[1]
-        m = row_count(lo, hi, vel, acc, C, Gf)
+        m = row_count(lo, hi, vel, acc, C, Gf) + distance_count(body_start, obstacle_pairs, self_pairs)  # at most
+        centres, bounds, grad, nrm = np.empty((ball_joint.shape[0], 3)), np.empty((body_joint.shape[0], 3)), np.empty(n), np.empty(3)
         R, p = np.empty((nj, 3, 3)), np.empty((nj, 3))
         x, J, y = np.empty(nh3), np.empty((nh3, n)), np.empty(ny)
         xt, xx, xy = np.empty(Dt), np.empty(Dx), np.empty(Dy)
@@ -91,13 +93,16 @@ if compiled.available():
                 code = 0 if cholesky_solve(P, q, L, z, u) else NOT_PD
                 iters[b, jo] = 1
             else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
-                fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dts[j], C, dh, Gf, hf, G, h)
+                mm = fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dts[j], C, dh, Gf, hf, G, h)
+                mm = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
+                                   body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, centres, bounds,
+                                   grad, nrm, G, h, mm)
                 for a in range(nu):
                     negq[a] = -q[a]
-                code, its = active_set_solve(P, negq, G, h, u, lam, act, L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER)
+                code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER)
                 iters[b, jo] = its
                 na = 0
-                for i in range(m):
+                for i in range(mm):
                     na += act[i]
                 n_active[b, jo] = na
             if code != 0:

@@ -64,9 +64,9 @@ class CompiledStep:
         self.tree = tree.arrays()
         self.skill = skill_arrays(tg, weights)
         self.tg, self.weights = tg, weights
-        lo, hi, vel, acc, _, C, d, Gf, hf = no_constraints(n, nh3, weights.S.shape[1], T - 1) if constraints is None else constraints
+        arrays = no_constraints(n, nh3, weights.S.shape[1], T - 1) if constraints is None else constraints
         self.dts = np.zeros(T - 1)
-        self.cons = (lo, hi, vel, acc, self.dts, C, d, Gf, hf)
+        self.cons = arrays[:4] + (self.dts,) + tuple(arrays[5:])
         self.O, self.Odot, self.th, self.prior = np.empty((1, ny)), np.empty((1, ny)), np.empty(n), np.zeros((2, n))
         self.theta, self.X, self.H = np.empty((1, 2, n)), np.empty((1, 2, nh3)), np.empty((1, 2))
         self.failed, self.codes = np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int64)

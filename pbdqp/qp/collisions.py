@@ -1,0 +1,190 @@
+"""Distance constraints: the robot keeps a margin from obstacles and from itself.
+
+For every pair (a robot body and an obstacle, or two robot bodies) closer than ``activation``, the
+step's row d + (∂d/∂θ) S u ≥ margin, with d and the witness points from coal and
+∂d/∂θ = nᵀ(J_a − J_b) (:mod:`pbdqp.kinematics.collision`). The bodies are the balls fitted to the
+URDF's collision geometry (``geometry="spheres"``, the default: they contain the meshes, so the
+margin they keep is kept by the meshes too; this is what the compiled controller runs) or the
+collision meshes themselves (``"meshes"``: exact, Python path only).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.shapes import Obstacle
+from ..kinematics.collision import distance
+from .constraints import Constraint
+
+GEOMETRIES = ("spheres", "meshes")
+
+
+class Collisions(Constraint):
+    """Keep ``margin`` metres between the robot and the obstacles (and between its own bodies).
+
+    Parameters
+    ----------
+    robot : Robot whose collision model (:attr:`Robot.collision`) is used
+    obstacles : sequence of :class:`pbdqp.geometry.Obstacle` (boxes, spheres, capsules, planes)
+    margin : float ≥ 0, metres kept clear
+    self_collision : bool, also keep the margin between the robot's own bodies: every pair that
+        some joint of θ moves relative to each other, except adjacent links (one joint apart), pairs
+        whose fitted balls already touch at the robot's rest posture or at any of ``postures`` (the
+        balls of neighbouring links that overlap there: a motion known to be free of collisions,
+        such as the demonstrations, shows the overlap is the model's, not the robot's), pairs an
+        SRDF's ``<disable_collisions>`` names (``srdf``) and pairs in ``ignore``
+    geometry : "spheres" (default: the fitted balls; compiled) or "meshes" (the URDF's shapes; Python path)
+    activation : float > margin, metres: pairs farther apart give no row at a step
+    allowance : float ≥ 0, metres the rows keep beyond ``margin`` (default 1 mm): the rows are
+        linear in the step, and a joint turning carries a point on an arc, not along its tangent,
+        so the distance reached falls short of the rows' prediction (by 0.35 mm at most on the
+        Panda's wall task at its speed limits, 0.1 rad per step); the allowance keeps the margin
+    ignore : sequence of (link, link) pairs (names of URDF links or collision geometries) left out
+    srdf : path of an SRDF file whose ``<disable_collisions>`` pairs are left out
+    postures : (N, n_joints) radians, postures known to be free of collisions (see ``self_collision``)
+
+    Raises
+    ------
+    ValueError
+        No obstacle and no self-collision, an unknown geometry, a margin or activation out of range,
+        an obstacle that is not an Obstacle, an unknown link in ``ignore``, or a robot without
+        collision geometry.
+    """
+
+    def __init__(self, robot, obstacles=(), margin: float = 0.01, self_collision: bool = False, geometry: str = "spheres",
+                 activation: float = 0.1, ignore=(), srdf=None, postures=None, allowance: float = 0.001):
+        obstacles = list(obstacles or ())
+        bad = [o for o in obstacles if not isinstance(o, Obstacle)]
+        if bad:
+            raise ValueError(f"obstacles must be pbdqp.geometry obstacles (Box, Sphere, Capsule, Plane), got {bad[0]!r}")
+        if geometry not in GEOMETRIES:
+            raise ValueError(f"geometry must be one of {GEOMETRIES}, got {geometry!r}")
+        if not (isinstance(self_collision, (bool, np.bool_))):
+            raise TypeError(f"self_collision must be True or False, got {self_collision!r}")
+        margin, activation, allowance = float(margin), float(activation), float(allowance)
+        if not margin >= 0:
+            raise ValueError(f"margin must be ≥ 0 metres, got {margin}")
+        if not allowance >= 0:
+            raise ValueError(f"allowance must be ≥ 0 metres, got {allowance}")
+        if not activation > margin:
+            raise ValueError(f"activation ({activation} m) must exceed the margin ({margin} m)")
+        if not obstacles and not self_collision:
+            raise ValueError("Collisions needs obstacles or self_collision=True")
+        self.robot, self.obstacles, self.margin, self.activation, self.allowance = robot, obstacles, margin, activation, allowance
+        self.geometry, self.self_collision = geometry, bool(self_collision)
+        model = robot.collision
+        self.model = model
+        moving = [i for i, b in enumerate(model.bodies) if b.columns]
+        self.obstacle_pairs = [(i, k) for i in moving for k in range(len(obstacles))]
+        self.self_pairs = []
+        if self.self_collision:
+            left_out = set()
+            for a_name, b_name in ignore:
+                left_out |= {tuple(sorted((a, b))) for a in model.index(a_name) for b in model.index(b_name)}
+            if srdf is not None:
+                left_out |= model.srdf_pairs(srdf)
+            free = [robot.rest] + ([] if postures is None else list(np.asarray(postures, float).reshape(-1, robot.n_joints)))
+            candidates = [p for p in model.moving_pairs() if p not in left_out]
+            touching = set()
+            for theta in free:
+                R, p, _ = robot.joint_frames(theta)
+                centres = model.ball_centres(R, p)
+                for a, b in candidates:
+                    if self.ball_distance(centres, a, b) <= 0.0:
+                        touching.add((a, b))
+            self.self_pairs = [p for p in candidates if p not in touching]
+            self.left_out = sorted(left_out | touching)
+        else:
+            self.left_out = []
+        parts = ([f"{len(obstacles)} obstacle(s)"] if obstacles else []) + (["self"] if self.self_collision else [])
+        self.name = f"Collisions({', '.join(parts)}, margin {margin:g} m, {geometry})"
+
+    def ball_distance(self, centres, a: int, b: int) -> float:
+        """The smallest distance between the balls of bodies a and b (centres (B, 3) in the world)."""
+        m = self.model
+        ca, ra = centres[m.body_start[a]:m.body_start[a + 1]], m.ball_radius[m.body_start[a]:m.body_start[a + 1]]
+        cb, rb = centres[m.body_start[b]:m.body_start[b + 1]], m.ball_radius[m.body_start[b]:m.body_start[b + 1]]
+        return float((np.sqrt(((ca[:, None] - cb[None]) ** 2).sum(axis=2)) - ra[:, None] - rb[None]).min())
+
+    def pair_names(self) -> list[str]:
+        """A name per pair, obstacle pairs first, then self pairs (the order of :meth:`clearances`)."""
+        bodies = self.model.bodies
+        return ([f"{bodies[i].name} – {self.obstacles[k].name}" for i, k in self.obstacle_pairs] +
+                [f"{bodies[a].name} – {bodies[b].name}" for a, b in self.self_pairs])
+
+    def witnesses(self, theta, geometry: str | None = None, jacobian: bool = False):
+        """The distances at θ (n_joints,) by coal, per pair (:meth:`pair_names`) a list of
+        (d, w_a, w_b, n) (:func:`pbdqp.kinematics.collision.distance`): with ``"spheres"`` one per
+        ball (against an obstacle) or per pair of balls (two bodies), with ``"meshes"`` one; and the
+        joint frames (R, p, J)."""
+        geometry = self.geometry if geometry is None else geometry
+        if geometry not in GEOMETRIES:
+            raise ValueError(f"geometry must be one of {GEOMETRIES}, got {geometry!r}")
+        R, p, J = self.robot.joint_frames(theta, jacobian)
+        centres = self.model.ball_centres(R, p) if geometry == "spheres" else None  # every ball once
+        shapes = {}
+
+        def of(body):
+            if body not in shapes:
+                shapes[body] = self.model.shapes(R, p, body, centres)
+            return shapes[body]
+
+        placed = [o.coal() for o in self.obstacles]
+        out = [[distance(s, placed[k]) for s in of(i)] for i, k in self.obstacle_pairs]
+        out += [[distance(s, t) for s in of(a) for t in of(b)] for a, b in self.self_pairs]
+        return out, (R, p, J)
+
+    def clearances(self, theta, geometry: str | None = None) -> np.ndarray:
+        """(n_pairs,) or (N, n_pairs) the pairs' distances in metres at θ (n_joints,) or (N, n_joints)
+        by coal: with the constraint's geometry, or ``geometry="meshes"`` for the URDF's exact shapes
+        (negative: penetration depth)."""
+        theta = np.asarray(theta, float)
+        if theta.ndim == 2:
+            return np.array([self.clearances(t, geometry) for t in theta]).reshape(len(theta), -1)
+        return np.array([min(w[0] for w in pair) for pair in self.witnesses(theta, geometry)[0]])
+
+    def rows(self, theta):
+        """(g (m, n_joints), d (m,)): ∂d/∂θ and d of every distance closer than ``activation`` at θ
+        (each ball, or each pair of balls, with ``"spheres"``; each pair of bodies with ``"meshes"``)."""
+        found, (R, p, J) = self.witnesses(theta, jacobian=True)
+        bodies = self.model.bodies
+        joints = [(bodies[i].joint, None) for i, _ in self.obstacle_pairs] + [(bodies[a].joint, bodies[b].joint) for a, b in self.self_pairs]
+        g, d = [], []
+        for pair, (ja, jb) in zip(found, joints):
+            for dist, wa, wb, n in pair:
+                if dist > self.activation:
+                    continue
+                Ja = self.model.point_jacobian(R, p, J, ja, wa)
+                Jb = 0.0 if jb is None else self.model.point_jacobian(R, p, J, jb, wb)
+                g.append(n @ (Ja - Jb))
+                d.append(dist)
+        return np.array(g).reshape(-1, self.robot.n_joints), np.array(d)
+
+    def distance_model(self, robot):
+        """The arrays of the compiled distance rows (:func:`pbdqp.control.kernels.rows.distance_rows`)
+        with the fitted balls, or None with ``geometry="meshes"`` (Python path)."""
+        if self.geometry != "spheres":
+            return None
+        if robot is not self.robot and robot.identity() != self.robot.identity():
+            raise ValueError(f"{self.name} was made for {self.robot!r}, not {robot!r}")
+        m = self.model
+        kinds = np.array([o.kind for o in self.obstacles], dtype=np.int64)
+        params = np.array([o.params for o in self.obstacles], dtype=float).reshape(-1, 15)
+        return (m.ball_joint, m.ball_centre, m.ball_radius, m.body_start, m.body_joint, m.body_centre, m.body_radius,
+                np.array(self.obstacle_pairs, dtype=np.int64).reshape(-1, 2), kinds, params,
+                np.array(self.self_pairs, dtype=np.int64).reshape(-1, 2), np.array([self.margin + self.allowance, self.activation]))
+
+    def inequalities(self, state):
+        """−(∂d/∂θ) S u ≤ d − margin − allowance for each distance under ``activation`` at θ_{j−1}.
+
+        In a controller step (``state.hold``) the bound is max(d − margin − allowance,
+        (∂d/∂θ)·lag): a posture already within the margin (a start there, a measured posture that
+        lagged its command into it) may hold the last command and may not go deeper, so the step
+        stays feasible; the whole-horizon optimiser asks for the strict rows."""
+        g, d = self.rows(state.theta)
+        if not len(d):
+            return None
+        h = d - self.margin - self.allowance
+        if state.hold:
+            h = np.maximum(h, g @ state.lag)
+        return -g @ state.S, h
