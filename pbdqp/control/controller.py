@@ -78,6 +78,9 @@ def resolve_solver(solver: str, constraints) -> str:
     """The backend a controller uses: ``"auto"`` is the paper's ``"analytic"`` step without
     constraints and the dual active-set QP (``"active_set"``, compiled) with them; any other name
     is taken as it is. A constrained analytic step is refused."""
+    if not isinstance(solver, str):
+        raise TypeError(f"solver must be a solver's name such as 'auto' or 'daqp', got {type(solver).__name__} "
+                        "(a Controller takes the object's position in reset(object_position), not as an argument)")
     if solver == "auto":
         return "active_set" if constraints and kernels.available() else ("daqp" if constraints else "analytic")
     if solver == "analytic" and constraints:

@@ -8,7 +8,7 @@ import numpy as np
 from ...errors import InfeasibleStepError, NotPositiveDefiniteError
 from ...kinematics import compiled
 from ...qp.solvers.active_set import NOT_PD, STATUS, TOL
-from .rows import no_constraints
+from .rows import kernel_array, no_constraints
 
 #: iteration limit of the compiled QP of one step
 MAX_ITER = 1000
@@ -133,8 +133,8 @@ if compiled.available():
     def rollout_parallel(j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                          W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters):
         """The rollout of every context, the contexts spread over the CPU cores."""
-        for b in prange(O.shape[0]):
-            rollout_context(b, j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
+        for b in prange(O.shape[0]):  # b is unsigned in a prange: made int64, the type of the serial call (one compiled rollout_context)
+            rollout_context(np.int64(b), j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                              W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters)
 
 
@@ -172,8 +172,8 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
         A step's constraints could not all be met (or the QP hit its iteration limit); the message
         names the context and the step.
     """
-    O = np.ascontiguousarray(O, dtype=float)
-    Odot = np.zeros_like(O) if Odot is None else np.ascontiguousarray(np.broadcast_to(Odot, O.shape), dtype=float)
+    O = kernel_array(O, float)
+    Odot = np.zeros_like(O) if Odot is None else kernel_array(np.broadcast_to(Odot, O.shape), float)
     B, T, n, nh3 = O.shape[0], tg.T, len(start), tg.A["x"].shape[0]
     if constraints is None:  # no rows: the analytic step
         constraints = no_constraints(n, nh3, weights.S.shape[1], T - 1)
@@ -181,7 +181,7 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     failed, codes = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64)
     n_active, iters = np.zeros((B, T - 1), dtype=np.int64), np.zeros((B, T - 1), dtype=np.int64)
     run = rollout_parallel if (B > 1 if parallel is None else parallel) else rollout_serial
-    run(0, T - 1, True, np.ascontiguousarray(start, dtype=float), np.zeros((2, n)), O, Odot, tree.arrays(), *skill_arrays(tg, weights),
+    run(0, T - 1, True, kernel_array(start, float), np.zeros((2, n)), O, Odot, tree.arrays(), *skill_arrays(tg, weights),
         constraints, theta, X, H, failed, codes, n_active, iters)
     if np.any(failed >= 0):
         b = int(np.argmax(failed >= 0))
@@ -202,9 +202,9 @@ def skill_arrays(tg, weights, steps=None):
 
         def at(arr, k, a):
             return arr[k] if a == 0 or k + 1 >= T else (1 - a) * arr[k] + a * arr[k + 1]
-        arrays = tuple(np.ascontiguousarray(np.stack([at(arr, k0, a0), at(arr, k1, a1)])) for arr in arrays)
-    return (tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"],
-            np.ascontiguousarray(weights.S), *arrays)
+        arrays = tuple(np.stack([at(arr, k0, a0), at(arr, k1, a1)]) for arr in arrays)
+    return tuple(kernel_array(a, float) for a in (tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"],
+                                                  weights.S, *arrays))
 
 
 def failure(where: str, code: int) -> Exception:

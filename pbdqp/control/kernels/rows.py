@@ -211,9 +211,16 @@ def constraint_arrays(constraints, robot, n_u: int, dt):
             distances, kinds = model, kinds + 1
         if kinds != 1:
             return None
-    return tuple(np.ascontiguousarray(a, dtype=float) for a in
+    return tuple(kernel_array(a, float) for a in
                  (lo, hi, vel, acc, dt, np.vstack(C), np.concatenate(d), np.vstack(Gf), np.concatenate(hf))) + \
-        tuple(np.ascontiguousarray(a) for a in (distances or no_distances()))
+        tuple(kernel_array(a) for a in (distances or no_distances()))
+
+
+def kernel_array(a, dtype=None) -> np.ndarray:
+    """``a`` as the compiled kernels take every array: C-contiguous and writeable (a copy when it is
+    not). numba compiles one specialisation per argument type, and a read-only or strided array is
+    another type: an installation's first run would compile the whole rollout again for it."""
+    return np.require(a, dtype=dtype, requirements=("C", "W"))
 
 
 def no_constraints(n: int, nh3: int, n_u: int, steps: int):
