@@ -1,7 +1,11 @@
 """Round trips through every format, written with rosbags' own writers: the DemoSet comes back."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
+from processes import python_env
 
 from pbdqp.recordings import import_recordings, read_one, read_recording, write_recording
 from pbdqp.recordings.readers import READERS, reader_for
@@ -112,24 +116,44 @@ def test_finger_joint_gripper_tf_object_and_a_folder_argument(tmp_path, panda):
     assert list(READERS) == ["rosbag1", "rosbag2", "mcap", "csv"]
 
 
-def test_spawned_readers_give_what_one_process_reads(tmp_path, panda, monkeypatch):
-    from pbdqp.recordings import importer
+SPAWNED_SCRIPT = """
+import sys
+from pathlib import Path
 
+import numpy as np
+
+from pbdqp.recordings import import_recordings, importer, write_recording
+from pbdqp.scenes import load
+
+
+class Counted(importer.ProcessPoolExecutor):
+    submitted = 0
+
+    def submit(self, *args, **kwargs):
+        Counted.submitted += 1
+        return super().submit(*args, **kwargs)
+
+
+if __name__ == "__main__":
+    panda, folder = load("panda_cube").robot, Path(sys.argv[1])
     t = np.linspace(0, 3, 301)
-    files = [write_recording(tmp_path / f"d{k}.bag", t, panda.rest + np.outer(np.clip((t - 1) / 1.5, 0, 1), 0.1 + 0.02 * k *
-                                                                             np.ones(panda.n_joints)), panda.joint_names)
+    files = [write_recording(folder / f"d{k}.bag", t, panda.rest + np.outer(np.clip((t - 1) / 1.5, 0, 1), 0.1 + 0.02 * k *
+                                                                           np.ones(panda.n_joints)), panda.joint_names)
              for k in range(4)]
     here = import_recordings("x", files, panda, write=False, workers=1)
-    monkeypatch.setattr(importer, "SPAWN_FILES", 1)
-    pools = []
-
-    class Counted(importer.ProcessPoolExecutor):
-        def submit(self, *args, **kwargs):
-            pools.append(self)
-            return super().submit(*args, **kwargs)
-
-    monkeypatch.setattr(importer, "ProcessPoolExecutor", Counted)
+    importer.SPAWN_FILES, importer.ProcessPoolExecutor = 1, Counted
     spawned = import_recordings("x", files, panda, write=False, workers=2)
-    assert len(pools) == 4  # every file went to the spawned workers (a fallback would warn: an error here)
+    assert Counted.submitted == 4, Counted.submitted  # every file went to the spawned workers (a fallback would warn)
     np.testing.assert_array_equal(spawned.demos.theta, here.demos.theta)
     assert [r.trim for r in spawned.recordings] == [r.trim for r in here.recordings]
+    print("spawned readers agree")
+"""
+
+
+def test_spawned_readers_give_what_one_process_reads(tmp_path):
+    """A user's script (spawned readers re-import its main module): run as one, in its own process."""
+    script = tmp_path / "spawned.py"
+    script.write_text(SPAWNED_SCRIPT)
+    done = subprocess.run([sys.executable, "-W", "error::RuntimeWarning", str(script), str(tmp_path)], env=python_env(),
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0 and "spawned readers agree" in done.stdout, done.stderr[-3000:]
