@@ -16,7 +16,8 @@ constraint works here too:
   from the robot's kinematic tree (:func:`pbdqp.kinematics.symbolic.casadi_kinematics`), solved by
   ipopt from the greedy rollout. The constraints enter linearised at the current trajectory, and
   ipopt is re-run from its solution, re-linearised there, until every constraint holds at the
-  solution itself (linear constraints such as joint and velocity limits hold after the first run).
+  solution itself, or until a round no longer halves the violation (linear constraints such as
+  joint and velocity limits hold after the first run, to ipopt's relaxation of bounds, 1e-8).
 
 The decision variables are the latent joint coordinates ξ^θ_j (``space="latent"``) or all joint
 angles θ_j (``space="joint"``, with the same damping of never-demonstrated directions as the greedy
@@ -310,7 +311,8 @@ def _nlp(hz, z0, constraints, verbose, rounds: int = 6, tol: float = 1e-9):
         TH_all = ca.horzcat(ca.DM(hz.theta0), TH)
         cost += hz.damping * ca.sumsqr(ca.mtimes(ca.DM(hz.N), TH_all[:, 1:] - TH_all[:, :-1]))
     opts = {"ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": 1e-10,
-            "ipopt.max_iter": 300, "ipopt.warm_start_init_point": "yes", "ipopt.mu_strategy": "adaptive"}
+            "ipopt.max_iter": 300, "ipopt.warm_start_init_point": "yes", "ipopt.mu_strategy": "adaptive",
+            "ipopt.bound_relax_factor": IPOPT_BOUND_RELAX}
     # constraints on the hand positions (C x ≤ d) are exact in the casadi kinematics; the others enter
     # linearised at z_ref (rows C (Z − z_ref) ∈ [lo, hi]) and are re-linearised at each solution
     exact = [c for c in constraints if c.hand_rows(robot) is not None]
@@ -320,14 +322,22 @@ def _nlp(hz, z0, constraints, verbose, rounds: int = 6, tol: float = 1e-9):
         C, d = c.hand_rows(robot)
         g_exact.append(ca.vec(ca.mtimes(ca.DM(C), X)))  # step-major after vec: rows of step 1, step 2, ...
         ub_exact.append(np.tile(d, T1))
-    z_ref, status = z0, "not run"
+    z_ref, status, previous = z0, "not run", np.inf
     for r in range(rounds):
         g, lo, hi = list(g_exact), [np.full(len(u), -np.inf) for u in ub_exact], list(ub_exact)
         if linearised:
             theta, x, J = _linearisation(hz, z_ref)
             C, lo_lin, hi_lin = _linear_constraints(hz, linearised, z_ref, theta, x, J)
-            if r > 0 and _violation(lo_lin, hi_lin) <= tol:
+            violation = _violation(lo_lin, hi_lin)
+            # met: within tol, or within ipopt's own relaxation of the bounds (it meets a row
+            # c ≤ b as c ≤ b + relax · max(1, |b|)); or a round that did not halve the violation
+            # (re-linearising gains nothing: the rows are linear, as joint and velocity limits are)
+            met = violation <= max(tol, 2 * IPOPT_BOUND_RELAX * max(1.0, float(np.max(np.abs(np.r_[lo_lin, hi_lin]),
+                                                                                        where=np.isfinite(np.r_[lo_lin, hi_lin]),
+                                                                                        initial=0.0))))
+            if r > 0 and (met or violation > 0.5 * previous):
                 break
+            previous = violation if r > 0 else np.inf
             g.append(ca.mtimes(_to_casadi(C), Z - ca.DM(z_ref)))
             lo.append(lo_lin)
             hi.append(hi_lin)
@@ -352,6 +362,10 @@ def _nlp(hz, z0, constraints, verbose, rounds: int = 6, tol: float = 1e-9):
     if sum(hz.objective(z)) > sum(hz.objective(z0)):  # never worse than the greedy start
         return z0, f"{status} (no improvement; greedy kept)"
     return z, status
+
+
+#: ipopt's bound_relax_factor (its default): a row c ≤ b is met as c ≤ b + 1e-8 · max(1, |b|)
+IPOPT_BOUND_RELAX = 1e-8
 
 
 def _violation(lo, hi) -> float:
