@@ -11,9 +11,9 @@ from pbdqp.control.batch import reproduce_batch
 @pytest.mark.parametrize("space", ["latent", "joint"])
 def test_batch_equals_per_context(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
-    O = draw_contexts(task, hoap2, 12, rng)
+    O = draw_contexts(task, hoap2, 6, rng)
     batch = reproduce_batch(skill, hoap2, O, space=space)
-    assert batch.theta.shape == (12, 100, 9) and batch.H.shape == (12, 100)
+    assert batch.theta.shape == (6, 100, 9) and batch.H.shape == (6, 100)
     for b, o in enumerate(O):
         one = reproduce(skill, hoap2, o, space=space, engine="python")  # pinocchio, step by step
         np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-9)

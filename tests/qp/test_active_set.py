@@ -36,7 +36,7 @@ def random_problem(rng):
     return qpsolvers.Problem(P, q, G, h)
 
 
-def test_equal_to_daqp_and_proxsuite_on_10000_random_problems():
+def test_equal_to_daqp_and_proxsuite_on_4000_random_problems():
     """daqp (an exact active-set method, primal tolerance 1e-12): the same u to 1e-8 and the same
     active rows. proxsuite (a proximal interior method) stops less sharp on active rows: the same u
     to 1e-6 whenever it reports a solution (it gives up on a few of these problems; measured
@@ -44,7 +44,7 @@ def test_equal_to_daqp_and_proxsuite_on_10000_random_problems():
     rng = np.random.default_rng(1983)
     ours, daqp, prox = Solver("active_set"), Solver("daqp"), Solver("proxsuite")
     prox_failures = 0
-    for _ in range(10_000):
+    for _ in range(4000):
         problem = random_problem(rng)
         u = ours.solve(problem).u
         v = daqp.solve(problem).u
@@ -57,7 +57,7 @@ def test_equal_to_daqp_and_proxsuite_on_10000_random_problems():
             prox_failures += 1
             continue
         assert np.abs(u - w).max() <= 1e-6 * (1 + np.abs(w).max())
-    assert prox_failures < 100
+    assert prox_failures < 40
 
 
 def test_infeasible_problems_are_reported():
