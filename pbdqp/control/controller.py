@@ -164,7 +164,8 @@ class Controller:
         self._last, self._step_dt = skill.T - 1, float(skill.t[1] - skill.t[0])
         self.H, self.status = float("nan"), "not started"
         self._log = {k: [] for k in ("iterations", "solve_time", "n_active", "status", "active", "violation", "H")}
-        self._hands = []  # (x, y) of every measured posture, for the outcome
+        self._hands = []  # (step, x, o, origins, rotations) of every measured posture, for the outcome
+        self._views = []  # the frame views y of the first len(_views) of them (made when first asked for)
         self.command, self.velocity = None, None
         self.extrapolation = None
 
@@ -215,6 +216,7 @@ class Controller:
         for values in self._log.values():
             values.clear()
         self._hands.clear()
+        self._views.clear()
         self.velocity = np.zeros(self.robot.n_joints)  # at rest: the acceleration bound ramps up from here
         self.status = "reset"
         outside = extrapolation(self.skill, ctx.o, ctx.frames, theta0, self.robot.joint_names, self.robot.hand_names)
@@ -304,15 +306,22 @@ class Controller:
         step, judged as a reproduction's (:func:`pbdqp.control.outcome.judge`); (None, {}, None)
         before anything was measured. ``reached`` is the skill's end only once :attr:`done` and given
         the final ``theta``."""
-        records = list(self._hands)
+        self._views.extend(self._view(record) for record in self._hands[len(self._views):])  # each posture's once
+        records, views = list(self._hands), list(self._views)
         if theta is not None:
             records.append((round(self.j), self.robot.hands(finite_array("theta", theta, ndim=1)), self.o, self.origins,
                             self._rotations))
+            views.append(self._view(records[-1]))
         if not records:
             return None, {}, None
         steps, x = np.array([r[0] for r in records]), np.array([r[1] for r in records])
-        y = np.array([frame_views(xr[None], Contexts(o[None], origins[None], R[None], {}))[0] for _, xr, o, origins, R in records])
-        return judge(self.skill, self.robot.hand_names, x, y, self._unposed.max_precision, steps=steps)
+        return judge(self.skill, self.robot.hand_names, x, np.array(views), self._unposed.max_precision, steps=steps)
+
+    @staticmethod
+    def _view(record) -> np.ndarray:
+        """The frame views y (n_x · P,) of one measured posture's hands, in its context's frames."""
+        _, x, o, origins, R = record
+        return frame_views(x[None], Contexts(o[None], origins[None], R[None], {}))[0]
 
     @property
     def diverged(self) -> str | None:

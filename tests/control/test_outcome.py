@@ -131,13 +131,23 @@ def test_a_controller_whose_object_runs_away_is_flagged(chess, engine):
     theta = controller.reset(o)
     assert controller.extrapolation == {}
     step = np.tile([0.0, -0.04, 0.0], robot.n_hands)
+    fed = [(theta, o)]
     while not controller.done and controller.diverged is None:
         o = o + step
         theta = controller.step(theta, object_position=o)
+        fed.append((theta, o))
     assert controller.diverged and "moved away from its learned relation" in controller.diverged
     assert controller.j < controller.T - 1  # flagged while running, not at the end
-    reached, final, _ = controller.outcome(theta)
+    reached, final, diverged = controller.outcome(theta)
     assert reached is False
+    # asked at every tick (the views made once per posture) = asked once, at the end, by a controller fed the same
+    replay = Controller(skill, robot, space="joint", engine=engine)
+    replay.reset(fed[0][1])
+    for (measured, _), (_, moved) in zip(fed[:-1], fed[1:]):
+        replay.step(measured, object_position=moved)
+    again = replay.outcome(theta)
+    assert again[0] == reached and again[2] == diverged
+    assert {k: v["error"] for k, v in again[1].items()} == pytest.approx({k: v["error"] for k, v in final.items()}, abs=1e-12)
 
 
 def test_a_controller_says_an_extrapolated_context_at_reset(chess):
