@@ -94,8 +94,34 @@ def test_no_server_left_after_the_program_ends(tmp_path):
     assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
 
 
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, ended but not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        found.append(int(entry))
+            except (FileNotFoundError, ProcessLookupError):
+                pass
+    return found
+
+
 @pytest.mark.parametrize("task", ["chess", "chess_goal"])  # chess_goal: its frames at their scene poses
 def test_view_serves_live_and_stops_cleanly(task):
+    """The page is served while the command runs; its meshcat server (a child process) ends with it.
+    The server is followed by its process, not its port: another test's server may take the port
+    as soon as it is free (the tests run in parallel)."""
     import time
     import urllib.request
 
@@ -106,12 +132,15 @@ def test_view_serves_live_and_stops_cleanly(task):
         assert url.startswith("http://127.0.0.1:")
         with urllib.request.urlopen(url, timeout=10) as response:
             assert response.status == 200
+        servers = children(proc.pid)
+        assert servers, "the meshcat server runs as a child process of the command"
     finally:
         proc.terminate()
         proc.wait(timeout=20)
-    time.sleep(0.5)
-    with pytest.raises(OSError):
-        urllib.request.urlopen(url, timeout=2)  # the meshcat server went away with the command
+    deadline = time.monotonic() + 10
+    while any(alive(pid) for pid in servers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(alive(pid) for pid in servers)  # the meshcat server went away with the command
 
 
 def test_task_frames_are_drawn_as_axes_and_the_turned_object_turns(hoap2, tmp_path):
