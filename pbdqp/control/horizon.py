@@ -332,9 +332,9 @@ def _nlp(hz, z0, constraints, verbose, rounds: int = 6, tol: float = 1e-9):
             # met: within tol, or within ipopt's own relaxation of the bounds (it meets a row
             # c ≤ b as c ≤ b + relax · max(1, |b|)); or a round that did not halve the violation
             # (re-linearising gains nothing: the rows are linear, as joint and velocity limits are)
-            met = violation <= max(tol, 2 * IPOPT_BOUND_RELAX * max(1.0, float(np.max(np.abs(np.r_[lo_lin, hi_lin]),
-                                                                                        where=np.isfinite(np.r_[lo_lin, hi_lin]),
-                                                                                        initial=0.0))))
+            bounds = np.abs(np.r_[lo_lin, hi_lin])
+            largest = float(np.max(bounds, where=np.isfinite(bounds), initial=1.0))
+            met = violation <= max(tol, 2 * IPOPT_BOUND_RELAX * largest)
             if r > 0 and (met or violation > 0.5 * previous):
                 break
             previous = violation if r > 0 else np.inf

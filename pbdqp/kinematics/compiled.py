@@ -19,6 +19,13 @@ def available() -> bool:
     return numba is not None
 
 
+def kernel_array(a, dtype=None) -> np.ndarray:
+    """``a`` as the compiled kernels take every array: C-contiguous and writeable (a copy when it is
+    not). numba compiles one specialisation per argument type, and a read-only or strided array is
+    another type: an installation's first run would compile the whole rollout again for it."""
+    return np.require(a, dtype=dtype, requirements=("C", "W"))
+
+
 if numba is not None:
 
     @njit(cache=True)

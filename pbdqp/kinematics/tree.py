@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from .compiled import kernel_array
+
 
 @dataclass(frozen=True, eq=False)
 class KinematicTree:
@@ -142,8 +144,7 @@ class KinematicTree:
         the orientation length as a (1,) array; made once)."""
         if "_arrays" not in self.__dict__:
             rotation = self.hand_rotation if self.hand_rotation is not None else np.tile(np.eye(3), (self.n_hands, 1, 1))
-            # C-contiguous and writeable: numba compiles a specialisation per argument type (read-only is another)
-            self.__dict__["_arrays"] = tuple(np.require(a, requirements=("C", "W")) for a in (
+            self.__dict__["_arrays"] = tuple(kernel_array(a) for a in (
                 self.parent, self.R_place, self.t_place, self.axis, self.revolute, self.column, self.fixed,
                 self.hand_joint, self.hand_offset, self.ancestors, rotation, self.orientation_hands,
                 self.orientation_reference, np.array([self.orientation_length])))

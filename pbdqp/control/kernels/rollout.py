@@ -7,8 +7,9 @@ import numpy as np
 
 from ...errors import InfeasibleStepError, NotPositiveDefiniteError
 from ...kinematics import compiled
+from ...kinematics.compiled import kernel_array
 from ...qp.solvers.active_set import NOT_PD, STATUS, TOL
-from .rows import kernel_array, no_constraints
+from .rows import no_constraints
 
 #: iteration limit of the compiled QP of one step
 MAX_ITER = 1000

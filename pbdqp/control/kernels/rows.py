@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...kinematics import compiled
+from ...kinematics.compiled import kernel_array
 from ...qp.constraints import ROUNDOFF
 
 if compiled.available():
@@ -214,13 +215,6 @@ def constraint_arrays(constraints, robot, n_u: int, dt):
     return tuple(kernel_array(a, float) for a in
                  (lo, hi, vel, acc, dt, np.vstack(C), np.concatenate(d), np.vstack(Gf), np.concatenate(hf))) + \
         tuple(kernel_array(a) for a in (distances or no_distances()))
-
-
-def kernel_array(a, dtype=None) -> np.ndarray:
-    """``a`` as the compiled kernels take every array: C-contiguous and writeable (a copy when it is
-    not). numba compiles one specialisation per argument type, and a read-only or strided array is
-    another type: an installation's first run would compile the whole rollout again for it."""
-    return np.require(a, dtype=dtype, requirements=("C", "W"))
 
 
 def no_constraints(n: int, nh3: int, n_u: int, steps: int):
