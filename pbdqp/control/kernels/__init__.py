@@ -5,7 +5,7 @@ evaluator (:func:`pbdqp.kinematics.compiled.hand_kinematics`), the step's normal
 :func:`pbdqp.qp.lagrange.normal_equations` (:func:`step_normal_equations`, tested equal to it), a
 Cholesky solve that reports a non-positive pivot instead of taking its square root, and the metric
 H of eq. 12. One context runs serially (:func:`rollout_serial`, no parallel launch: no waiting for
-a second core under load); a batch spreads its contexts over the cores (:func:`rollout_parallel`).
+a second core under load); a batch spreads its contexts over the cores (threads running the serial kernel, GIL released).
 With constraints every step is the dual active-set QP (:mod:`pbdqp.qp.solvers.active_set`).
 
 The modules: :mod:`.algebra` (the step's linear algebra), :mod:`.rows` (the constraints' arrays

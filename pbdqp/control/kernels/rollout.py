@@ -1,7 +1,17 @@
 """The compiled rollout (numba): B contexts × T steps of the controller in one call, serially (one
-context: no parallel launch, no waiting for a second core under load) or spread over the cores."""
+context: no parallel launch, no waiting for a second core under load) or spread over the cores.
+
+A batch is spread over the cores by threads, each running the one serial kernel on its share of
+the contexts with the GIL released (``nogil``). A ``parallel=True`` (prange) twin of the same loop
+would be a second compiled kernel: numba inlines the whole step into its parallel body and
+optimises it again, which took about five minutes on a 2-core machine at an installation's first
+batch (measured in the test suite's workers); the threads need nothing compiled beyond the serial
+kernel that every single reproduction already uses."""
 
 from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+import threading
 
 import numpy as np
 
@@ -15,7 +25,7 @@ from .rows import no_constraints
 MAX_ITER = 1000
 
 if compiled.available():
-    from numba import njit, prange
+    from numba import njit
 
     from ...kinematics.compiled import hand_kinematics
     from ...qp.solvers.active_set import solve as active_set_solve
@@ -122,20 +132,12 @@ if compiled.available():
                 vp[i] = (s + lag[i]) / dts[j] if dts[j] > 0 else 0.0  # the command's velocity
                 lag[i] = 0.0
 
-    @njit(cache=True)
+    @njit(cache=True, nogil=True)
     def rollout_serial(j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                        W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters):
         """The rollout of every context, one after the other on the calling thread."""
         for b in range(O.shape[0]):
             rollout_context(b, j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
-                             W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters)
-
-    @njit(cache=True, parallel=True)
-    def rollout_parallel(j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
-                         W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters):
-        """The rollout of every context, the contexts spread over the CPU cores."""
-        for b in prange(O.shape[0]):  # b is unsigned in a prange: made int64, the type of the serial call (one compiled rollout_context)
-            rollout_context(np.int64(b), j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                              W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters)
 
 
@@ -147,7 +149,32 @@ def available() -> bool:
 def compiled_yet() -> bool:
     """Whether the rollout kernel is compiled or loaded in this process (False: the next call
     loads it from numba's cache or, on an installation's first run, compiles it)."""
-    return available() and bool(rollout_serial.signatures) and bool(rollout_parallel.signatures)
+    return available() and bool(rollout_serial.signatures)
+
+
+_POOL: list = []  # the threads a batch is spread over, started at the first batch
+_POOL_LOCK = threading.Lock()
+
+
+def threads() -> int:
+    """The threads a batch is spread over: numba's thread count (``NUMBA_NUM_THREADS``, by default
+    the cores this process may run on)."""
+    import numba
+    return max(1, int(numba.config.NUMBA_NUM_THREADS))
+
+
+def _pool() -> ThreadPoolExecutor:
+    with _POOL_LOCK:
+        if not _POOL:
+            _POOL.append(ThreadPoolExecutor(threads(), thread_name_prefix="pbdqp-rollout"))
+        return _POOL[0]
+
+
+def chunks(B: int, workers: int) -> list[slice]:
+    """The contexts 0 … B − 1 in contiguous slices for ``workers`` threads: four per thread (an idle
+    thread takes the next, so a slow context does not leave the other threads waiting), none empty."""
+    bounds = np.linspace(0, B, min(B, 4 * workers) + 1).round().astype(int)
+    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
 def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None, Odot=None, index=None):
@@ -161,7 +188,8 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     tree : KinematicTree of the robot; start : (n,) posture at t_0, radians
     O : (B, 3 n_hands · P) the frames' origins for each hand, metres (P = 1: the object's
         position per hand); tg is posed in the frames' rotations (:meth:`Targets.posed`)
-    parallel : spread the contexts over the cores (default: when B > 1)
+    parallel : spread the contexts over the cores, by threads running the serial kernel (default:
+        when B > 1; :func:`threads` of them)
     Odot : (B, 3 n_hands · P) the origins' motion per step ȯ, metres (default 0, as in the paper)
     index : (B,) the contexts' numbers in error messages (default 0 … B − 1)
 
@@ -181,9 +209,18 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     theta, X, H = np.empty((B, T, n)), np.empty((B, T, nh3)), np.empty((B, T))
     failed, codes = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64)
     n_active, iters = np.zeros((B, T - 1), dtype=np.int64), np.zeros((B, T - 1), dtype=np.int64)
-    run = rollout_parallel if (B > 1 if parallel is None else parallel) else rollout_serial
-    run(0, T - 1, True, kernel_array(start, float), np.zeros((2, n)), O, Odot, tree.arrays(), *skill_arrays(tg, weights),
-        constraints, theta, X, H, failed, codes, n_active, iters)
+    args = (kernel_array(start, float), np.zeros((2, n)))
+    shared = (tree.arrays(), *skill_arrays(tg, weights), constraints)
+
+    def run(b: slice) -> None:  # the contexts b: their rows of the inputs and outputs (C-contiguous views)
+        rollout_serial(0, T - 1, True, *args, O[b], Odot[b], *shared, theta[b], X[b], H[b], failed[b], codes[b],
+                       n_active[b], iters[b])
+
+    workers = threads() if (B > 1 if parallel is None else parallel) else 1
+    if workers > 1 and B > 1:
+        list(_pool().map(run, chunks(B, workers)))  # list(): a failed thread's error is raised here
+    else:
+        run(slice(0, B))
     if np.any(failed >= 0):
         b = int(np.argmax(failed >= 0))
         raise failure(f"context {b if index is None else int(index[b])}, step {int(failed[b])} of {T - 1}", int(codes[b]))
