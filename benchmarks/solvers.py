@@ -4,10 +4,14 @@ Run: python benchmarks/solvers.py   (peers from the bench extra: pip install ".[
 
 Every row times whole rollouts of the Chess task (99 steps: kinematics, the step's problem, its
 solution, the integration) after a warm-up, and reports the median and p90 per step over repeated
-runs. Pairs that are compared do the same work: the same robot (HOAP-2's URDF), 9 joints, both hands
-as tasks, and the same constraints — none, or the robot's joint limits (pink's ConfigurationLimit,
-placo's joint limits, pbdqp's JointLimits), with the joint limits active at some steps of the Chess
-rollout. pink and placo track two hand-position targets with a posture regulariser (their frame
+runs; a pbdqp row is one whole reproduce() call (its setup and outcome included) divided by its 99
+steps, and the last column is the whole call. pbdqp's reproduce() rows and placo's rows are timed
+in alternating rounds (ten calls of each per round, the first a warm-up), so the ratios between them share the
+machine's state. Pairs that are compared do the same work: the same robot (HOAP-2's URDF), 9
+joints, both hands as tasks, and the same constraints — none, or the robot's joint limits (pink's
+ConfigurationLimit, placo's joint limits, pbdqp's JointLimits), with the joint limits active at some
+steps of the Chess rollout; pbdqp's defaults (joint, velocity and acceleration limits) beside
+placo's joint and velocity limits (the URDF's, at the skill's time step). pink and placo track two hand-position targets with a posture regulariser (their frame
 tasks with scalar weights); pbdqp's step is the learned one (joint, hand and hand–object tasks with
 full-matrix weights, eq. 13, in the joint space with the damping of never-demonstrated directions).
 The compiled constrained rollout is checked equal to daqp's (θ to 1e-6 rad).
@@ -65,14 +69,17 @@ def pink_rollout(robot, limits, steps=STEPS):
     return run
 
 
-def placo_rollout(robot, limits, steps=STEPS):
+def placo_rollout(robot, limits, steps=STEPS, velocity=False, dt=0.04):
+    """placo's KinematicsSolver on the same URDF: ``limits`` its joint limits, ``velocity`` its
+    velocity limits too (the URDF's, over steps of ``dt`` seconds)."""
     import placo
 
     wrapper = placo.RobotWrapper(str(robot.urdf_path), placo.Flags.ignore_collisions)
     solver = placo.KinematicsSolver(wrapper)
     solver.mask_fbase(True)
     solver.enable_joint_limits(bool(limits))
-    solver.enable_velocity_limits(False)
+    solver.enable_velocity_limits(bool(velocity))
+    solver.dt = dt
     q0 = wrapper.state.q.copy()
     tasks = []
     wrapper.update_kinematics()
@@ -87,6 +94,21 @@ def placo_rollout(robot, limits, steps=STEPS):
             solver.solve(True)
             wrapper.update_kinematics()
     return run
+
+
+def paired_times(fns: dict, rounds: int = 15, calls: int = 10):
+    """Median and p90 (seconds per step) of each rollout of ``fns`` (name → callable), timed in
+    alternating rounds (``calls`` calls of each per round, the first of them a warm-up, each
+    timed), so that every pair compared shares the machine's state over the run."""
+    times = {name: [] for name in fns}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            fn()
+            for _ in range(calls - 1):
+                t0 = time.perf_counter()
+                fn()
+                times[name].append((time.perf_counter() - t0) / STEPS)
+    return {name: (float(np.median(v)), float(np.percentile(v, 90))) for name, v in times.items()}
 
 
 def under_load(fn, calls=100):
@@ -111,15 +133,31 @@ def main():
     ref = reproduce(skill, robot, o, solver="daqp", space="joint", constraints=limits, engine="python", limits=False)
     agree = float(np.abs(fast.theta - ref.theta).max())
     active = int((fast.stats["n_active"] > 0).sum())
-    rows = []
-    ours_free = rollout_times(lambda: reproduce(skill, robot, o, space="joint", limits=False))
-    ours_lim = rollout_times(lambda: reproduce(skill, robot, o, space="joint", constraints=limits, limits=False))
+    dt = float(skill.t[1] - skill.t[0])
+    calls = {
+        "free": lambda: reproduce(skill, robot, o, space="joint", limits=False),
+        "joint limits": lambda: reproduce(skill, robot, o, space="joint", constraints=limits, limits=False),
+        "default": lambda: reproduce(skill, robot, o),
+    }
+    try:
+        calls["placo joint limits"] = placo_rollout(robot, True, dt=dt)
+        calls["placo joint and velocity limits"] = placo_rollout(robot, True, velocity=True, dt=dt)
+        calls["placo free"] = placo_rollout(robot, False, dt=dt)
+        placo_missing = None
+    except ImportError as exc:
+        placo_missing = f"placo unavailable ({exc}; pip install \".[bench]\")"
+    timed = paired_times(calls)
+    us = {k: (m * 1e6, p * 1e6) for k, (m, p) in timed.items()}
+    rows = [
+        ("pbdqp reproduce(), compiled analytic step", "none", *us["free"], us["free"][0] * STEPS / 1e3),
+        ("pbdqp reproduce(), compiled active-set QP", "joint limits", *us["joint limits"], us["joint limits"][0] * STEPS / 1e3),
+        ("pbdqp reproduce(), defaults (compiled active-set QP)", "joint, velocity, acceleration limits", *us["default"],
+         us["default"][0] * STEPS / 1e3),
+    ]
     daqp_lim = rollout_times(lambda: reproduce(skill, robot, o, solver="daqp", space="joint", constraints=limits, engine="python", limits=False), repeat=5)
-    rows.append(("pbdqp reproduce, compiled analytic step", "none", *[v * 1e6 for v in ours_free]))
-    rows.append(("pbdqp reproduce, compiled active-set QP", "joint limits", *[v * 1e6 for v in ours_lim]))
-    rows.append(("pbdqp reproduce, Python steps + daqp", "joint limits", *[v * 1e6 for v in daqp_lim]))
+    rows.append(("pbdqp reproduce(), Python steps + daqp", "joint limits", *[v * 1e6 for v in daqp_lim], daqp_lim[0] * STEPS * 1e3))
     for engine in ("auto", "python"):
-        for label, kw in (("none", {}), ("joint limits", dict(constraints=limits, limits=False))):
+        for label, kw in (("none", {}), ("joint limits", dict(constraints=limits))):
             controller = Controller(skill, robot, space="joint", engine=engine, limits=False, **kw)
 
             def ticks():
@@ -127,25 +165,31 @@ def main():
                 while not controller.done:
                     theta = controller.step(theta)
             where = "compiled step" if controller.engine == "numba" else "Python step"
-            rows.append((f"pbdqp Controller.step, one tick ({controller.solver}, {where})", label,
-                         *[v * 1e6 for v in rollout_times(ticks, repeat=30 if engine == "auto" else 10)]))
+            m, p = rollout_times(ticks, repeat=30 if engine == "auto" else 10)
+            rows.append((f"pbdqp Controller.step, one tick ({controller.solver}, {where})", label, m * 1e6, p * 1e6, m * STEPS * 1e3))
     peers = {}
-    for name, make in (("pink solve_ik (daqp)", pink_rollout), ("placo KinematicsSolver (C++)", placo_rollout)):
-        for lim in (False, True):
-            try:
-                m, p = rollout_times(make(robot, lim), repeat=5 if name.startswith("pink") else 30)
-            except ImportError as exc:
-                m = p = float("nan")
-                name = f"{name} unavailable ({exc}; pip install \".[bench]\")"
-            peers[(name, lim)] = m
-            rows.append((name, "joint limits" if lim else "none", m * 1e6, p * 1e6))
+    for lim in (False, True):
+        try:
+            m, p = rollout_times(pink_rollout(robot, lim), repeat=5)
+        except ImportError as exc:
+            m = p = float("nan")
+            rows.append((f"pink unavailable ({exc}; pip install \".[bench]\")", "", m, p, m))
+        peers[lim] = m
+        rows.append(("pink solve_ik (daqp)", "joint limits" if lim else "none", m * 1e6, p * 1e6, m * STEPS * 1e3))
+    if placo_missing:
+        rows.append((placo_missing, "", float("nan"), float("nan"), float("nan")))
+    else:
+        for key, label in (("placo free", "none"), ("placo joint limits", "joint limits"),
+                           ("placo joint and velocity limits", "joint and velocity limits")):
+            rows.append(("placo KinematicsSolver (C++)", label, *us[key], us[key][0] * STEPS / 1e3))
     print(f"machine: {machine()}")
-    print(table(("one step of a 99-step rollout", "constraints", "median µs/step", "p90 µs/step"), rows))
-    pink_lim = peers.get(("pink solve_ik (daqp)", True), float("nan"))
-    placo_lim = peers.get(("placo KinematicsSolver (C++)", True), float("nan"))
-    pink_free = peers.get(("pink solve_ik (daqp)", False), float("nan"))
-    print(f"\nwith joint limits: pink / pbdqp = {pink_lim / ours_lim[0]:.0f}×, placo / pbdqp = {placo_lim / ours_lim[0]:.2f}; "
-          f"without: pink / pbdqp = {pink_free / ours_free[0]:.0f}×")
+    print(table(("one step of a 99-step rollout", "constraints", "median µs/step", "p90 µs/step", "median ms / rollout"), rows))
+    ours_free, ours_lim = timed["free"], timed["joint limits"]
+    print(f"\nwith joint limits: pink / pbdqp = {peers[True] / ours_lim[0]:.0f}×; without: pink / pbdqp = {peers[False] / ours_free[0]:.0f}×")
+    if not placo_missing:
+        print(f"placo / pbdqp, medians of alternating rounds: no limits {timed['placo free'][0] / ours_free[0]:.2f}, "
+              f"joint limits {timed['placo joint limits'][0] / ours_lim[0]:.2f}, pbdqp's defaults (joint, velocity, "
+              f"acceleration) against placo's joint and velocity limits {timed['placo joint and velocity limits'][0] / timed['default'][0]:.2f}")
     print(f"compiled constrained rollout vs daqp: max |Δθ| = {agree:.1e} rad; limits active at {active} of {STEPS} steps")
 
     def one_call():

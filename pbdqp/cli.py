@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .control.controller import DEFAULT_SPACE
+from .control.prepared import DEFAULT_SPACE
 from .errors import PbdqpError
 
 

@@ -1,17 +1,15 @@
 """The three experiments end to end (paper VII): teacher, Chess, Bucket, Sugar, maps, the command line."""
 
 import json
+import shutil
 import subprocess
 import sys
 
 import pytest
 
+from commands import run_cli  # in this process; the entry points themselves are tested below
 from processes import python_env
 from pbdqp.scenes import load
-
-
-def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, cwd=cwd, timeout=300, env=python_env())
 
 
 def test_cli_run_writes_results(tmp_path):
@@ -95,14 +93,21 @@ def test_cli_refuses_to_overwrite_another_tasks_results(tmp_path):
 
 
 def test_cli_help_for_every_subcommand():
-    for sub in ("teach", "run", "map", "view"):
+    for sub in ("teach", "run", "map", "view", "import"):
         proc = run_cli(sub, "--help")
         assert proc.returncode == 0 and "usage" in proc.stdout
 
 
-def test_cli_with_a_users_own_task_folder(tmp_path):
-    import shutil
+def test_the_installed_command_starts():
+    """The console script that `pip install` writes (its own process: the entry point, not main())."""
+    script = shutil.which("pbdqp")
+    if script is None:
+        pytest.skip("pbdqp is not installed in this environment (pip install .)")
+    proc = subprocess.run([script, "run", "--help"], capture_output=True, text=True, timeout=300, env=python_env())
+    assert proc.returncode == 0 and "usage: pbdqp run" in proc.stdout, proc.stderr
 
+
+def test_cli_with_a_users_own_task_folder(tmp_path):
     root = tmp_path / "mytasks"
     shutil.copytree(load("sugar_right").path, root / "reach")
     scene = (root / "reach" / "scene.toml").read_text()

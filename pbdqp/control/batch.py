@@ -30,7 +30,7 @@ from .context import contexts, frame_views
 from .agreement import agreed_targets
 from .metric import MAX_PRECISION, step_costs, targets
 from .outcome import describe, extrapolation, judge
-from .controller import DEFAULT_SPACE, motion_constraints, resolve_solver, start_posture
+from .prepared import DEFAULT_SPACE, constraint_rows, motion_constraints, resolve_solver, start_posture
 from .reproduction import Motion
 
 if TYPE_CHECKING:
@@ -114,7 +114,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     unposed, agreed = targets(skill, max_precision), agreed_targets(skill, max_precision)
     compiled_rows = None
     if solver in ("analytic", "active_set") and not settings and kernels.available() and engine in ("auto", "numba"):
-        compiled_rows = kernels.constraint_arrays(constraints, robot, decision_space(unposed, space, damping).n_u, np.diff(skill.t))
+        compiled_rows = constraint_rows(constraints, robot, decision_space(unposed, space, damping).n_u, skill.t)
     if engine == "numba" and compiled_rows is None:
         raise ValueError("the numba engine runs the analytic and active_set solvers with the built-in constraints "
                          "(JointLimits, VelocityLimits, HalfSpace, LinearInequality), and needs numba installed")

@@ -159,9 +159,11 @@ def frame_views(x, ctx: Contexts) -> np.ndarray:
     (B, T, 3 n_hands)) seen from every frame, stacked: (..., T, 3 n_hands · P), metres; x − o for
     the paper's skill."""
     x = np.asarray(x, float)
+    batched = x.ndim == 3 and ctx.B > 1
+    if not ctx.frames:  # the paper's skill: one frame that never turns, y = x − o (eq. 1)
+        return x - (ctx.origins[:, None, :] if batched else ctx.origins[0])
     nh3 = x.shape[-1]
     P = ctx.rotations.shape[1]
-    batched = x.ndim == 3 and ctx.B > 1
     views = []
     for f in range(P):
         origin = ctx.origins[:, f * nh3:(f + 1) * nh3]

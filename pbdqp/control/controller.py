@@ -18,87 +18,22 @@ from numpy.typing import ArrayLike
 
 from ..errors import ExtrapolationWarning
 from ..qp.lagrange import step_weights
-from ..qp.constraints import robot_limits
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
 from ..qp.space import decision_space
 from ..qp.tasks import controller_tasks
 from ..util.checks import finite_array
 from ..learning.frames import OBJECT
-from . import kernels
 from .context import Contexts, context, frame_velocity, frame_views, object_vector
 from .agreement import agreed_targets
 from .engines import CompiledTick, PythonStep
 from .metric import MAX_PRECISION, targets
+from .prepared import DEFAULT_SPACE, compiled_rows, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
     from ..learning.model import Skill
-
-
-#: The default decision space of every controller (reproduce, reproduce_batch, optimize_trajectory,
-#: Controller, ``pbdqp run``): all joints (u = θ̇), the directions never demonstrated damped. Measured
-#: beside the paper's latent space (benchmarks/default_controller.py): inside the demonstrated spread
-#: both meet every grasp and goal within 1 cm on HOAP-2, the Panda and Baxter, within a millimetre of
-#: each other; from a measured start posture off the demonstrated joint subspace only the joint space
-#: can move back onto it (the latent steps θ̇ = A^θ u keep the offset to the end).
-DEFAULT_SPACE = "joint"
-
-
-def start_posture(skill, robot, theta0, constraints=()):
-    """θ at t_0: the generalised θ̂_0 by default (clipped into any JointLimits among ``constraints``,
-    since the generalised posture may sit just outside a limit the demonstrations touched); a given
-    θ0 — where the arm is — is used as it is, in both spaces (the latent controller's steps
-    θ̇ = A^θ u keep its part off the latent subspace)."""
-    tg = targets(skill)
-    A, mean = tg.A["theta"], tg.mean["theta"]
-    if theta0 is None:
-        theta = A @ tg.xi_hat["theta"][0] + mean
-        for c in constraints:
-            box = c.posture_bounds(robot)
-            if box is not None:
-                theta = np.clip(theta, *box)
-        return theta
-    theta0 = finite_array("theta0", theta0, ndim=1)
-    if theta0.shape != (robot.n_joints,):
-        raise ValueError(f"theta0 must have {robot.n_joints} values, got {theta0.shape}")
-    return theta0.copy()
-
-
-def motion_constraints(robot, constraints, limits) -> list:
-    """The constraints a motion keeps: the robot's own limits (:func:`pbdqp.qp.robot_limits`) unless
-    ``limits`` is False, then ``constraints``."""
-    if not isinstance(limits, bool):
-        raise TypeError(f"limits must be True or False, got {limits!r}")
-    return (robot_limits(robot) if limits else []) + list(constraints)
-
-
-def resolve_solver(solver: str, constraints) -> str:
-    """The backend a controller uses: ``"auto"`` is the paper's ``"analytic"`` step without
-    constraints and the dual active-set QP (``"active_set"``, compiled) with them; any other name
-    is taken as it is. A constrained analytic step is refused."""
-    if not isinstance(solver, str):
-        raise TypeError(f"solver must be a solver's name such as 'auto' or 'daqp', got {type(solver).__name__} "
-                        "(a Controller takes the object's position in reset(object_position), not as an argument)")
-    if solver == "auto":
-        return "active_set" if constraints and kernels.available() else ("daqp" if constraints else "analytic")
-    if solver == "analytic" and constraints:
-        raise ValueError("the analytic solver handles no constraints (the robot's limits are kept by default: "
-                         "limits=False is the paper's unconstrained step); choose a QP solver ('active_set', 'daqp', ...) "
-                         "or 'auto'")
-    return solver
-
-
-def compiled_rows(skill, robot, solver, constraints, n_u, tasks=None, engine="auto", slack=None, fallback=None,
-                  settings=None):
-    """The constraints as the compiled kernel's arrays (:func:`kernels.constraint_arrays`) when a
-    step can run compiled — the "analytic" or "active_set" solver, the tasks of eq. 13, engine
-    "auto", no slack, fallback or settings, numba importable, constraints that compile — else None."""
-    if tasks is None and solver in ("analytic", "active_set") and engine == "auto" and slack is None \
-            and fallback is None and not settings and kernels.available():
-        return kernels.constraint_arrays(constraints, robot, n_u, np.diff(skill.t))
-    return None
 
 
 class Controller:

@@ -41,7 +41,7 @@ from ..qp.space import DecisionSpace
 from ..qp.state import StepState
 from .context import context, frame_views
 from .metric import MAX_PRECISION, imitation_cost, step_costs, targets
-from .controller import DEFAULT_SPACE, motion_constraints
+from .prepared import DEFAULT_SPACE, motion_constraints
 from .reproduction import Reproduction, finish, reproduce
 
 if TYPE_CHECKING:

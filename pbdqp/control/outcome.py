@@ -10,7 +10,7 @@ and :class:`pbdqp.Controller`:
   :data:`OUTSIDE_MARGIN` (1 mm) is extrapolated, said in millimetres and in multiples of the box's
   largest extent (its "spread"); a given start posture against the box of the demonstrated start
   postures, joint by joint (more than :data:`START_MARGIN`, 0.01 rad, outside).
-- **Reached** (:func:`judged`, :func:`reached`): each hand's position in the world (x) and seen
+- **Reached** (:func:`judged`, :func:`judge`): each hand's position in the world (x) and seen
   from every frame (y, eq. 1) is a *relation*. The relations the demonstrations agree on at the
   end — 3 σ_T ≤ :data:`pbdqp.control.agreement.AGREEMENT` (2 cm), σ_T the largest standard
   deviation of the demonstrations' own values at the last step: the end of a reach, a placement —
@@ -19,7 +19,7 @@ and :class:`pbdqp.Controller`:
   when every one of them is met (and when there is none). Relations the demonstrations vary at the
   end (the hand in the world when the object moves) are not judged: they follow the context.
   A skill that kept no demonstrations is judged on its learned means and covariances instead.
-- **Divergence** (:func:`divergence`): one of those target relations whose error to its step's
+- **Divergence** (:func:`judge`, :func:`diverged_at`): one of those target relations whose error to its step's
   learned mean r̂_j = A ξ̂_j + v̄ (GMR), while outside its tolerance (1 cm + 3 σ_j, σ_j of the
   learned covariance A Σ̂_j Aᵀ), grows at every step for
   :func:`divergence_steps` steps in a row (a tenth of the skill, at least 10) is flagged, with the
@@ -32,8 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kinematics.compiled import kernel_array
 from ..learning.frames import OBJECT
 from .agreement import AGREEMENT, demonstrated_spread, demonstrated_values, relation_rows
+from .kernels import judging
 from .metric import targets
 
 #: Metres: a relation is met at the end within this, plus 3 standard deviations.
@@ -115,48 +117,38 @@ def judged(skill, tg, rels):
     return keep, REACH_TOLERANCE + SIGMAS * sigma[keep]
 
 
-def reached(errors, keep, final_tolerance):
-    """Whether every relation ``keep`` is within its tolerance ``final_tolerance`` (len(keep),) at
-    the last of ``errors`` (..., T', R): (...) bool."""
-    return np.all(errors[..., -1, keep] <= final_tolerance, axis=-1)
-
-
-def final_errors(errors, rels, keep, final_tolerance) -> dict:
-    """name → {"error": m, "tolerance": m} of the relations ``keep`` at the last step (one context)."""
-    return {rels[r].name: {"error": float(errors[-1, r]), "tolerance": float(tol)} for r, tol in zip(keep, final_tolerance)}
-
-
 def divergence_steps(T: int) -> int:
     """Steps in a row of growing error that count as divergence: a tenth of the skill, at least 10."""
     return max(10, T // 10)
 
 
-def divergence(errors, tolerance, rels, keep, steps: int) -> str | None:
-    """The reason a run diverged, or None: a relation of ``keep`` whose error (T', R), already outside
-    its tolerance (T', R), grew at each of ``steps`` steps in a row (the first such run)."""
-    errors = np.asarray(errors, float)
-    if errors.shape[0] <= steps:
-        return None
-    growing = np.diff(errors, axis=0) > 1e-9  # (T' − 1, R): the error grew from step j to j + 1
-    for r in keep:
-        rel = rels[r]
-        run = 0
-        for j in range(growing.shape[0]):
-            run = run + 1 if growing[j, r] and errors[j, r] > tolerance[j, r] else 0
-            if run >= steps:
-                start = j + 1 - run
-                return (f"{rel.name} moved away from its learned relation for {run} steps in a row (steps "
-                        f"{start}–{j + 1}: {1e3 * errors[start, r]:.1f} → {1e3 * errors[j + 1, r]:.1f} mm, "
-                        f"tolerance {1e3 * tolerance[j + 1, r]:.1f} mm)")
-    return None
-
-
-def _outside_box(points, box_points):
-    """(outside (B,), spread): the distance (B,) of points (B, 3) to the axis-aligned box of
-    box_points (n, 3), and the box's largest extent (floored at MIN_SPREAD)."""
-    lo, hi = box_points.min(axis=0), box_points.max(axis=0)
+def _outside_box(points, box):
+    """(outside (B,), spread): the distance (B,) of points (B, 3) to the axis-aligned ``box``
+    (lo (3,), hi (3,)), and the box's largest extent (floored at MIN_SPREAD)."""
+    lo, hi = box
     gap = points - np.clip(points, lo, hi)
-    return np.linalg.norm(gap, axis=-1), max(float((hi - lo).max()), MIN_SPREAD)
+    return np.sqrt((gap * gap).sum(axis=-1)), max(float((hi - lo).max()), MIN_SPREAD)
+
+
+def demonstrated_boxes(skill) -> dict | None:
+    """The boxes a context is compared with, made once per skill from its demonstrations (None
+    without them): "one point" (the demonstrations gave one object point for every hand), "object"
+    a list per hand of (lo (3,), hi (3,)) of the demonstrated object points, "frames" name → the box
+    of that frame's demonstrated origins, "starts" (lo (n,), hi (n,)) of the demonstrated start postures."""
+    demos = skill.demos
+    if demos is None:
+        return None
+    if "_demonstrated_boxes" not in skill.__dict__:
+        objects = np.asarray(demos.objects, float)
+        n_hands = objects.shape[1] // 3
+        points = [objects[:, 3 * k:3 * k + 3] for k in range(n_hands)]
+        starts = np.asarray(demos.theta, float)[:, 0]
+        skill.__dict__["_demonstrated_boxes"] = {
+            "one point": all(np.array_equal(p, points[0]) for p in points),
+            "object": [(p.min(axis=0), p.max(axis=0)) for p in points],
+            "frames": {name: (T[:, :3, 3].min(axis=0), T[:, :3, 3].max(axis=0)) for name, T in demos.frames.items()},
+            "starts": (starts.min(axis=0), starts.max(axis=0))}
+    return skill.__dict__["_demonstrated_boxes"]
 
 
 def extrapolation(skill, o, frames=None, theta0=None, joint_names=None, hand_names=None):
@@ -172,33 +164,33 @@ def extrapolation(skill, o, frames=None, theta0=None, joint_names=None, hand_nam
     theta0 : (n_joints,) a given start posture, radians, or None (the learned one)
     joint_names, hand_names : the robot's, for the messages
     """
-    demos = skill.demos
-    if demos is None:
+    boxes = demonstrated_boxes(skill)
+    if boxes is None:
         return None
     o = np.atleast_2d(np.asarray(o, float))
     B, n_hands = o.shape[0], o.shape[1] // 3
     hand_names = hand_names or [str(k) for k in range(n_hands)]
     out = [{} for _ in range(B)]
-    one_point = all(np.array_equal(a[:, 3 * k:3 * k + 3], a[:, :3]) for a in (o, demos.objects) for k in range(n_hands))
+    one_point = boxes["one point"] and (n_hands == 1 or all(np.array_equal(o[:, 3 * k:3 * k + 3], o[:, :3]) for k in range(n_hands)))
     for k in range(1 if one_point else n_hands):  # the paper's one point for every hand is said once
-        outside, spread = _outside_box(o[:, 3 * k:3 * k + 3], demos.objects[:, 3 * k:3 * k + 3])
+        outside, spread = _outside_box(o[:, 3 * k:3 * k + 3], boxes["object"][k])
         for b in np.flatnonzero(outside > OUTSIDE_MARGIN):
             out[b]["object" if one_point else f"object (hand {hand_names[k]})"] = {"outside": float(outside[b]), "spread": spread,
                                                        "times": float(outside[b]) / spread, "unit": "m"}
     for name, poses in (frames or {}).items():
-        if name == OBJECT or name not in demos.frames:
+        if name == OBJECT or name not in boxes["frames"]:
             continue
-        outside, spread = _outside_box(np.asarray(poses, float)[:, :3, 3], demos.frames[name][:, :3, 3])
+        outside, spread = _outside_box(np.asarray(poses, float)[:, :3, 3], boxes["frames"][name])
         for b in np.flatnonzero(outside > OUTSIDE_MARGIN):
             out[b][f"frame {name}"] = {"outside": float(outside[b]), "spread": spread, "times": float(outside[b]) / spread,
                                        "unit": "m"}
     if theta0 is not None:
-        starts = demos.theta[:, 0]
+        lo, hi = boxes["starts"]
         theta0 = np.asarray(theta0, float)
-        gap = np.abs(theta0 - np.clip(theta0, starts.min(axis=0), starts.max(axis=0)))
+        gap = np.abs(theta0 - np.clip(theta0, lo, hi))
         i = int(np.argmax(gap))
         if gap[i] > START_MARGIN:
-            spread = max(float(np.ptp(starts[:, i])), START_MARGIN)
+            spread = max(float(hi[i] - lo[i]), START_MARGIN)
             joint = joint_names[i] if joint_names else str(i)
             for entry in out:
                 entry["start posture"] = {"outside": float(gap[i]), "spread": spread, "times": float(gap[i]) / spread,
@@ -219,49 +211,107 @@ def describe(extrapolated: dict) -> str:
     return "; ".join(parts)
 
 
+@dataclass(frozen=True, eq=False)
+class Judgement:
+    """What every reproduction of a skill is judged against, made once per skill, hand names and
+    ``max_precision`` (:func:`judgement`): the relations, their columns in [x, y] (3 R,), their
+    learned means (T, R, 3) and tolerances (T, R) at every step (:func:`relation_errors`), the
+    judged relations ``keep`` (K,) with their final tolerances (K,) (:func:`judged`), the
+    demonstrations' mean end value of each (K, 3) (NaN: no demonstrations kept) and the steps in a
+    row that count as divergence (:func:`divergence_steps`)."""
+
+    relations: list
+    columns: np.ndarray
+    mean: np.ndarray
+    tolerance: np.ndarray
+    keep: np.ndarray
+    final_tolerance: np.ndarray
+    end: np.ndarray
+    steps: int
+
+
+def judgement(skill, hand_names, max_precision) -> Judgement:
+    """The :class:`Judgement` of a skill (kept with the skill per hand names and max_precision)."""
+    cache = skill.__dict__.setdefault("_judgements", {})
+    key = (tuple(hand_names), float(max_precision))
+    if key not in cache:
+        tg = targets(skill, max_precision)
+        rels = relations(skill, hand_names)
+        keep, final_tolerance = judged(skill, tg, rels)
+        mean, sigma = learned_relations(tg, rels)
+        columns = np.array([rel.start + (0 if rel.variable == "x" else skill.n_x) + c for rel in rels for c in range(3)], int)
+        values = demonstrated_values(skill)
+        end = np.full((len(keep), 3), np.nan)  # NaN: not known (no demonstrations kept)
+        if values is not None:
+            for k, r in enumerate(keep):
+                end[k] = values[rels[r].variable][:, -1, rels[r].rows].mean(axis=0)
+        cache[key] = Judgement(rels, columns, kernel_array(mean), kernel_array(REACH_TOLERANCE + SIGMAS * sigma),
+                               kernel_array(keep, np.int64), final_tolerance, end, divergence_steps(skill.T))
+    return cache[key]
+
+
 def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
     """(reached, final errors, divergence) of reproductions x (..., T', n_x), y (..., T', n_x · P)
     (y in the frames' axes, as :attr:`Reproduction.y`) at the skill's ``steps`` (T',) (default
-    0 … T' − 1): reached (...) bool, final errors (one context: the dict of :func:`final_errors`; a
-    batch: {"relations": names, "error": (B, R'), "tolerance": (R',)}), the divergence reason (one
-    context: str or None; a batch: a list), on the relations the demonstrations agree on at the end."""
-    tg = targets(skill, max_precision)
-    rels = relations(skill, hand_names)
-    keep, final_tolerance = judged(skill, tg, rels)
-    errors, tolerance = relation_errors(tg, rels, x, y, steps)
-    errors_end = errors.copy()  # the final relations against the demonstrated end, where it is known
-    values = demonstrated_values(skill)
-    if values is not None:
-        x, y = np.asarray(x, float), np.asarray(y, float)
-        for r in keep:
-            rel = rels[r]
-            end = values[rel.variable][:, -1, rel.rows].mean(axis=0)
-            errors_end[..., -1, r] = np.linalg.norm((x if rel.variable == "x" else y)[..., -1, rel.rows] - end, axis=-1)
-    ok = reached(errors_end, keep, final_tolerance)
-    run = divergence_steps(skill.T)
-    if errors.ndim == 2:
-        return bool(ok), final_errors(errors_end, rels, keep, final_tolerance), divergence(errors, tolerance, rels, keep, run)
-    return ok, {"relations": [rels[r].name for r in keep], "error": errors_end[:, -1, keep], "tolerance": final_tolerance}, \
-        [divergence(e, tolerance, rels, keep, run) for e in errors]
+    0 … T' − 1): reached (...) bool, final errors (one context: relation name → {"error": m,
+    "tolerance": m}; a batch: {"relations": names, "error": (B, R'), "tolerance": (R',)}), the
+    divergence reason (one context: str or None; a batch: a list), on the relations the
+    demonstrations agree on at the end (the final ones against the demonstrated end, where it is
+    known). What depends on the skill alone is its :func:`judgement`, made once; the errors and the
+    runs of growing error are found in one compiled pass (:mod:`pbdqp.control.kernels.judging`)."""
+    J = judgement(skill, hand_names, max_precision)
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    batch = x.shape[:-2]
+    values = np.concatenate([x, y], axis=-1)[..., J.columns].reshape((-1, x.shape[-2], len(J.relations), 3))
+    at = slice(0, x.shape[-2]) if steps is None else np.asarray(steps, int)
+    mean, tolerance = kernel_array(J.mean[at]), kernel_array(J.tolerance[at])
+    N, T, R = values.shape[:3]
+    errors, last, run = np.empty((N, T, R)), np.empty((N, R)), np.empty((N, 2), dtype=np.int64)
+    judging.relation_errors(values, mean, J.keep, J.end, J.steps, tolerance, errors, last, run)
+    ok = np.all(last[:, J.keep] <= J.final_tolerance, axis=-1)
+    reasons = [None if k < 0 else diverged_at(J.relations[J.keep[k]], errors[b, :, J.keep[k]], tolerance[:, J.keep[k]],
+                                              j, J.steps) for b, (k, j) in enumerate(run)]
+    if not batch:
+        final = {J.relations[r].name: {"error": float(last[0, r]), "tolerance": float(tol)} for r, tol in zip(J.keep, J.final_tolerance)}
+        return bool(ok[0]), final, reasons[0]
+    return ok.reshape(batch), {"relations": [J.relations[r].name for r in J.keep], "error": last[:, J.keep].reshape(batch + (-1,)),
+                               "tolerance": J.final_tolerance}, reasons
 
 
-def limited_steps(theta, t, constraints, robot) -> np.ndarray:
-    """Which steps (..., T − 1) bool moved some joint at a speed bound (``step_bounds``) or
-    speeding up at an acceleration bound (``acceleration_bounds``, from rest) of ``constraints``:
-    the steps the limits shaped, e.g. while a start posture away from the learned one is joined.
-    θ (..., T, n_joints) radians, t (T,) seconds."""
-    theta = np.asarray(theta, float)
-    dt = np.diff(np.asarray(t, float))
-    v = np.diff(theta, axis=-2) / dt[:, None]
-    out = np.zeros(v.shape[:-1], bool)
+def diverged_at(rel, errors, tolerance, j, steps) -> str:
+    """The sentence of a divergence: relation ``rel``'s errors (T',) grew at the ``steps`` steps up
+    to j + 1 while outside its tolerance (T',)."""
+    start = j + 1 - steps
+    return (f"{rel.name} moved away from its learned relation for {steps} steps in a row (steps "
+            f"{start}–{j + 1}: {1e3 * errors[start]:.1f} → {1e3 * errors[j + 1]:.1f} mm, "
+            f"tolerance {1e3 * tolerance[j + 1]:.1f} mm)")
+
+
+def motion_bounds(constraints, robot) -> tuple:
+    """(speed (n_joints,) rad/s, speed-up (n_joints,) rad/s²): the tightest of the step bounds
+    (``step_bounds``) and acceleration bounds (``acceleration_bounds``) of ``constraints``, inf where
+    none bounds a joint (the same numbers as the compiled kernel's ``vel`` and ``acc``)."""
+    vel, acc = np.full(robot.n_joints, np.inf), np.full(robot.n_joints, np.inf)
     for c in constraints:
         bound = c.step_bounds(robot)
         if bound is not None:
-            out |= np.any(np.abs(v) >= bound * (1 - 1e-6), axis=-1)
+            vel = np.minimum(vel, bound)
         speed_up = c.acceleration_bounds(robot)
         if speed_up is not None:
-            prev = np.concatenate([np.zeros_like(v[..., :1, :]), v[..., :-1, :]], axis=-2)
-            a = speed_up * dt[:, None]
-            faster = np.abs(v) > np.abs(prev) + 1e-12
-            out |= np.any(faster & (np.abs(v - prev) >= a * (1 - 1e-6)), axis=-1)
+            acc = np.minimum(acc, speed_up)
+    return vel, acc
+
+
+def limited_steps(theta, t, constraints=None, robot=None, bounds=None) -> np.ndarray:
+    """Which steps (..., T − 1) bool moved some joint at a speed bound or sped it up at an
+    acceleration bound (from rest) of ``constraints`` (or of ``bounds``, their
+    :func:`motion_bounds`): the steps the limits shaped, e.g. while a start posture away from the
+    learned one is joined (:func:`pbdqp.control.kernels.judging.limited`). θ (..., T, n_joints)
+    radians, t (T,) seconds. A joint is at a bound of several constraints exactly when it is at the
+    tightest of them, so the tightest are tested."""
+    vel, acc = motion_bounds(constraints, robot) if bounds is None else bounds
+    theta = np.asarray(theta, float)
+    out = np.empty(theta.shape[:-2] + (theta.shape[-2] - 1,), bool)
+    judging.limited(kernel_array(theta.reshape((-1,) + theta.shape[-2:])), kernel_array(np.diff(np.asarray(t, float))),
+                    kernel_array(vel, float), kernel_array(acc, float), out.reshape((-1, out.shape[-1])))
     return out

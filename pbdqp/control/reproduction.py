@@ -14,9 +14,9 @@ from ..qp.lagrange import step_weights
 from ..qp.space import decision_space
 from . import kernels
 from .context import context, frame_velocity, frame_views
-from .controller import DEFAULT_SPACE, Controller, compiled_rows, motion_constraints, resolve_solver, start_posture
-from .agreement import agreed_targets
-from .metric import MAX_PRECISION, imitation_cost, targets
+from .controller import Controller
+from .prepared import DEFAULT_SPACE, compiled_rows, motion_constraints, posed_targets, resolve_solver, start_posture
+from .metric import MAX_PRECISION, imitation_cost
 from .outcome import describe, extrapolation, judge, limited_steps
 
 if TYPE_CHECKING:
@@ -104,7 +104,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     solver : "auto" (default: "analytic" without constraints, "active_set" with them), "analytic"
         (no constraints), "active_set" (the compiled dual active-set QP), "proxsuite", or a name in
         ``qpsolvers.available_solvers``
-    space : "joint" (default, :data:`pbdqp.control.controller.DEFAULT_SPACE`: u = θ̇ in all joints,
+    space : "joint" (default, :data:`pbdqp.control.prepared.DEFAULT_SPACE`: u = θ̇ in all joints,
         plus a damping of the directions never demonstrated, weight ``damping`` in rad⁻², see
         DampingTask) or "latent" (the paper: u = ξ̇^θ)
     constraints : sequence of :mod:`pbdqp.qp` constraints, kept beside ``limits``
@@ -152,8 +152,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     solver = resolve_solver(solver, constraints)
     ctx = context(skill, robot.n_hands, object_position, frames)
     o, origins = ctx.o[0], ctx.origins[0]
-    tg = targets(skill, max_precision).posed(ctx.rotations[0])  # the metric H
-    tc = agreed_targets(skill, max_precision).posed(ctx.rotations[0])  # the controller's weights
+    tg, tc = posed_targets(skill, max_precision, ctx)  # the metric H's, the controller's weights
     decision = decision_space(tc, space, damping)
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
@@ -170,13 +169,13 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         try:
             theta, X, H, n_active, iters = (a[0] for a in kernels.rollout_contexts(
                 tg, weights, robot.tree, start_posture(skill, robot, theta0, constraints), origins[None],
-                constraints=rows, Odot=frame_velocity(object_velocity, ctx, robot.n_hands)[None]))
+                constraints=rows, Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None]))
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
         stats = {"iterations": iters, "solve_time": np.zeros(T - 1), "n_active": n_active,
                  "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
         return finish(Reproduction(skill.t.copy(), theta, X, frame_views(X, ctx), skill.hand_commands(), proba, H, o,
-                                   solver, space, stats, ctx.one(), outside), skill, robot, max_precision, constraints)
+                                   solver, space, stats, ctx.one(), outside), skill, robot, max_precision, bounds=rows[2:4])
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks,
                             damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
                             engine=engine, limits=False)  # the limits are among the constraints already
@@ -196,12 +195,13 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
                                ctx.one(), outside), skill, robot, max_precision, constraints)
 
 
-def finish(rep: Reproduction, skill, robot, max_precision, constraints=()) -> Reproduction:
+def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bounds=None) -> Reproduction:
     """The reproduction with its outcome judged (reached, final errors, divergence: :func:`judge`)
     and the time the limits among ``constraints`` shaped (``stats["limited_time"]``, seconds:
-    :func:`pbdqp.control.outcome.limited_steps`); a divergence is warned about."""
+    :func:`pbdqp.control.outcome.limited_steps`; ``bounds``, their speed and speed-up bounds when
+    already known, e.g. the compiled kernel's); a divergence is warned about."""
     rep.reached, rep.final_error, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision)
-    limited = limited_steps(rep.theta, rep.t, constraints, robot)
+    limited = limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)
     rep.stats["limited_time"] = float(np.diff(rep.t)[limited].sum())
     if rep.diverged:
         warnings.warn(f"diverged: {rep.diverged}", DivergenceWarning, stacklevel=3)

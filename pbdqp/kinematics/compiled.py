@@ -23,6 +23,8 @@ def kernel_array(a, dtype=None) -> np.ndarray:
     """``a`` as the compiled kernels take every array: C-contiguous and writeable (a copy when it is
     not). numba compiles one specialisation per argument type, and a read-only or strided array is
     another type: an installation's first run would compile the whole rollout again for it."""
+    if type(a) is np.ndarray and a.flags.c_contiguous and a.flags.writeable and (dtype is None or a.dtype == dtype):
+        return a  # already so (the common case: no call into np.require, which costs ~2 µs)
     return np.require(a, dtype=dtype, requirements=("C", "W"))
 
 

@@ -192,8 +192,13 @@ class Skill:
 
     def check_robot(self, robot) -> None:
         """Raise a ValueError unless ``robot`` is the robot the skill was learned for (its recorded
-        identity; for a skill without one, its joint and hand counts)."""
+        identity; for a skill without one, its joint and hand counts). The robot object last accepted
+        is remembered (a robot's identity is fixed when it is made), so a loop of reproductions
+        checks it once."""
+        if self.__dict__.get("_accepted_robot") is robot:
+            return
         check_same_robot("the skill was", self.robot, self.models["theta"].d, self.n_hands, robot, self.n_x)
+        self.__dict__["_accepted_robot"] = robot
 
     def reference(self, name: str) -> Reference:
         """The generalised trajectory of ``name`` ("theta", "x" or "y") at the skill's T steps (cached)."""

@@ -1,14 +1,13 @@
 import numpy as np
 import pytest
 
-from pbdqp import learn
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import grasp_points
+from learned import learned
 
 
 @pytest.fixture(scope="module")
 def bucket():
-    task = load("bucket")
-    return task, learn(task.demos)
+    return learned("bucket")
 
 
 def contexts(task, robot, n, rng):

@@ -8,17 +8,18 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from pbdqp import Controller, learn, optimize_trajectory, reproduce
+from pbdqp import Controller, optimize_trajectory, reproduce
 from pbdqp.errors import DivergenceWarning
 from pbdqp.qp import Collisions
 from pbdqp.scenes import load
 from pbdqp.scenes.evaluate import outcome
+from learned import learned
 
 
 @pytest.fixture(scope="module")
 def wall_task():
-    task = load("panda_wall")
-    return task, task.robot, learn(task.demos), np.array(task.scene["object"]["position"])
+    task, skill = learned("panda_wall")
+    return task, task.robot, skill, np.array(task.scene["object"]["position"])
 
 
 def test_the_wall_is_kept_clear_and_the_task_done(wall_task):

@@ -4,17 +4,17 @@ context and for batches, keeps every posture inside the limits, and reports infe
 import numpy as np
 import pytest
 
-from pbdqp import InfeasibleStepError, learn, reproduce, reproduce_batch
+from pbdqp import InfeasibleStepError, reproduce, reproduce_batch
 from pbdqp.qp import Constraint, HalfSpace, JointLimits, LinearInequality, VelocityLimits
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import grasp_points
+from learned import learned
 
 pytest.importorskip("numba")
 
 
 @pytest.fixture(scope="module")
 def chess(hoap2):
-    task = load("chess")
-    skill = learn(task.demos)
+    task, skill = learned("chess")
     free = reproduce(skill, hoap2, grasp_points(task.scene, task.scene["object"]["position"], hoap2), space="joint", limits=False)
     span = free.theta.max(0) - free.theta.min(0)
     narrow = JointLimits(lower=np.maximum(hoap2.lower, free.theta.min(0) + 0.15 * span),

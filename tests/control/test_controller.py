@@ -4,17 +4,17 @@ that an open-loop replay does not, and follows an object that moves while it rea
 import numpy as np
 import pytest
 
-from pbdqp import Controller, learn, reproduce
+from pbdqp import Controller, reproduce
 from pbdqp.control.reproduction import Reproduction
 from pbdqp.qp import JointLimits
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import grasp_points
 from pbdqp.scenes.evaluate import outcome
+from learned import learned
 
 
 @pytest.fixture(scope="module")
 def chess(hoap2):
-    task = load("chess")
-    skill = learn(task.demos)
+    task, skill = learned("chess")
     return task, skill, grasp_points(task.scene, task.scene["object"]["position"], hoap2)
 
 

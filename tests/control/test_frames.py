@@ -5,24 +5,23 @@ horizon) agrees when frames turn, and bad frames are refused by name."""
 import numpy as np
 import pytest
 
-from pbdqp import Controller, learn, optimize_trajectory, reproduce, reproduce_batch
+from pbdqp import Controller, optimize_trajectory, reproduce, reproduce_batch
 from pbdqp.control.context import context, frame_views
 from pbdqp.control.metric import precision, step_costs, targets
 from pbdqp.learning.frames import yaw_transform
 from pbdqp.qp import JointLimits
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import grasp_points
+from learned import learned
 
 
 @pytest.fixture(scope="module")
 def goal_task():
-    task = load("chess_goal")
-    return task, learn(task.demos)
+    return learned("chess_goal")
 
 
 @pytest.fixture(scope="module")
 def turned_task():
-    task = load("chess_turned")
-    return task, learn(task.demos)
+    return learned("chess_turned")
 
 
 def poses(task, rng, yaw=0.0):
@@ -166,7 +165,7 @@ def test_bad_frames_are_refused(goal_task, turned_task, hoap2, rng):
         reproduce(skill, hoap2, o, frames=dict(frames, goal=np.stack([frames["goal"]] * 2)), limits=False)
     with pytest.raises(ValueError, match="3 poses for 2 contexts"):
         reproduce_batch(skill, hoap2, np.stack([o, o]), frames={"goal": np.stack([frames["goal"]] * 3)}, limits=False)
-    paper = learn(load("chess").demos)
+    paper = learned("chess")[1]
     with pytest.raises(ValueError, match="without task frames"):
         reproduce(paper, hoap2, o, frames={"object": frames["object"]}, limits=False)
     before = {k: v.copy() for k, v in frames.items()}

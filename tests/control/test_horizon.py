@@ -3,14 +3,15 @@
 import numpy as np
 import pytest
 
-from pbdqp import learn, optimize_trajectory, reproduce
+from pbdqp import optimize_trajectory, reproduce
 from pbdqp.qp import Constraint, HalfSpace, JointLimits, LinearInequality, VelocityLimits
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import grasp_points
+from learned import learned
 
 
 @pytest.fixture(scope="module")
 def skills():
-    return {name: (load(name), learn(load(name).demos)) for name in ("chess", "bucket", "sugar_right")}
+    return {name: learned(name) for name in ("chess", "bucket", "sugar_right")}
 
 
 @pytest.mark.parametrize("name", ["chess", "bucket", "sugar_right"])

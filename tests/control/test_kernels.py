@@ -62,7 +62,7 @@ def test_kernel_refuses_an_indefinite_step_like_the_python_path(bucket, hoap2, r
 def test_serial_and_parallel_kernels_agree(bucket, hoap2, rng, draw_contexts):
     from pbdqp.control import kernels
     from pbdqp.control.metric import targets
-    from pbdqp.control.reproduction import start_posture
+    from pbdqp.control.prepared import start_posture
     from pbdqp.qp import DecisionSpace, StepWeights
 
     task, skill = bucket

@@ -7,16 +7,16 @@ import warnings
 import numpy as np
 import pytest
 
-from pbdqp import Controller, learn, reproduce, reproduce_batch
+from pbdqp import Controller, reproduce, reproduce_batch
 from pbdqp.errors import DivergenceWarning, ExtrapolationWarning
 from pbdqp.qp import HalfSpace
-from pbdqp.scenes import load
+from learned import learned
 
 
 @pytest.fixture(scope="module")
 def chess():
-    task = load("chess")
-    return task, task.robot, learn(task.demos)
+    task, skill = learned("chess")
+    return task, task.robot, skill
 
 
 def box_distance(point, points):
@@ -75,8 +75,8 @@ def test_a_start_posture_outside_is_said(chess):
 
 
 def test_a_task_frame_outside_is_said():
-    task = load("chess_goal")
-    robot, skill = task.robot, learn(task.demos)
+    task, skill = learned("chess_goal")
+    robot = task.robot
     goals = task.demos.frames["goal"]
     frames = {"goal": goals[0].copy()}
     frames["goal"][:3, 3] = goals[:, :3, 3].max(axis=0) + [0.05, 0.0, 0.0]

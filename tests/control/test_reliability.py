@@ -4,17 +4,17 @@
 import numpy as np
 import pytest
 
-from pbdqp import learn, reproduce
+from pbdqp import reproduce
 from pbdqp.qp import JointLimits, LinearInequality
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import grasp_points
+from learned import learned
 
 # ---------------------------------------------------------------- property-based: learn on random data
 
 
 @pytest.fixture(scope="module")
 def chess():
-    task = load("chess")
-    return task, learn(task.demos)
+    return learned("chess")
 
 
 def test_unreachable_object_is_reported_not_crashed(chess, hoap2):

@@ -4,17 +4,17 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from pbdqp import imitation_cost, learn, reproduce
+from pbdqp import imitation_cost, reproduce
 from pbdqp.qp import HalfSpace, InfeasibleStepError, JointLimits, LinearInequality, Solver, StepProblem, VelocityLimits, solve
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import grasp_points
+from learned import learned
 
 QP_BACKENDS = ["proxsuite"] + sorted(qpsolvers.available_solvers)
 
 
 @pytest.fixture(scope="module")
 def chess():
-    task = load("chess")
-    return task, learn(task.demos)
+    return learned("chess")
 
 
 def narrowed_limits(ref, robot):

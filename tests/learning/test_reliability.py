@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from pbdqp import DemoSet, learn, precision
 from pbdqp.control.metric import MAX_PRECISION
-from pbdqp.scenes import load
+from learned import learned
 
 # ---------------------------------------------------------------- property-based: learn on random data
 
@@ -54,8 +54,7 @@ def demo_sets(draw):
 
 @pytest.fixture(scope="module")
 def chess():
-    task = load("chess")
-    return task, learn(task.demos)
+    return learned("chess")
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True, database=None)
@@ -107,7 +106,7 @@ def test_collapsing_component_is_reseeded(rng):
 
 
 def test_gmr_outside_the_demonstrated_times(rng):
-    skill = learn(load("chess").demos)
+    skill = learned("chess")[1]
     t = np.array([-10.0, -1.0, skill.t[-1] + 1.0, skill.t[-1] + 100.0])
     for name in ("theta", "x", "y"):
         ref = skill.models[name].reference(t)

@@ -1,12 +1,10 @@
 """Bad recordings: a one-line error naming the file, nothing written."""
 
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from processes import python_env
+from commands import run_cli
 from pbdqp.recordings import RecordingError, import_recordings, write_recording
 
 
@@ -26,8 +24,7 @@ def good(folder, panda, n=2, fmt=".bag"):
 
 
 def cli(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "pbdqp", "import", *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=300, env=python_env())
+    return run_cli("import", *args, cwd=cwd)  # in this process (tests/commands.py)
 
 
 def cases(tmp_path, panda):

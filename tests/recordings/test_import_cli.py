@@ -1,19 +1,17 @@
 """`pbdqp import` then `pbdqp run NAME --tasks DIR`: learned from recordings, reproduced, played back."""
 
 import json
-import subprocess
-import sys
 import tomllib
 
 import numpy as np
 
 from pages import page_commands
-from processes import python_env
+from commands import run_cli
 from pbdqp.scenes import load
 
 
 def run(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, cwd=cwd, timeout=600, env=python_env())
+    return run_cli(*args, cwd=cwd)  # in this process (tests/commands.py)
 
 
 def test_import_then_run_reproduces_at_the_demonstrated_targets(reaching_set, panda, tmp_path):

@@ -5,13 +5,11 @@ orientation rows, and the refusals."""
 
 import json
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from processes import python_env
+from commands import run_cli
 from pbdqp import Controller, DemoSet, Skill, learn, optimize_trajectory, reproduce, reproduce_batch
 from pbdqp.control.metric import imitation_cost
 from pbdqp.kinematics import so3
@@ -20,6 +18,7 @@ from pbdqp.scenes import load, teach
 from pbdqp.scenes.evaluate import closed_interval, outcome
 from pbdqp.scenes.folders import scene_robot
 from pbdqp.scenes.teacher import demonstrate
+from learned import learned
 
 pytest.importorskip("cmeel", reason="example-robot-data is not installed (pip install \"pbdqp[robots]\")")
 
@@ -28,8 +27,8 @@ DOWN = so3.exp(np.array([np.pi, 0.0, 0.0]))  # the tool's z axis along −z
 
 @pytest.fixture(scope="module")
 def task():
-    task = load("panda_down")
-    return task, task.robot, learn(task.demos)
+    task, skill = learned("panda_down")
+    return task, task.robot, skill
 
 
 def inside_spread(task, n, seed):
@@ -146,8 +145,7 @@ def test_run_reports_the_grasp_turn(tmp_path):
     (root / "panda_down").mkdir(parents=True)
     shutil.copy(load("panda_down").path / "scene.toml", root / "panda_down" / "scene.toml")
     shutil.copy(load("panda_down").demos_path, root / "panda_down" / "demos.npz")
-    proc = subprocess.run([sys.executable, "-m", "pbdqp", "run", "panda_down", "--tasks", str(root), "--out", str(tmp_path / "out")],
-                          capture_output=True, text=True, timeout=600, env=python_env())
+    proc = run_cli("run", "panda_down", "--tasks", root, "--out", tmp_path / "out")
     assert proc.returncode == 0, proc.stderr
     assert "grasp turn [deg]" in proc.stdout
     results = json.loads((tmp_path / "out" / "panda_down" / "results.json").read_text())

@@ -5,13 +5,11 @@ import base64
 import json
 import re
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from processes import python_env
+from commands import run_cli
 from pbdqp import Robot, Skill, learn, reproduce
 from pbdqp.kinematics.packages import resolve
 from pbdqp.qp import JointLimits
@@ -25,8 +23,7 @@ pytest.importorskip("cmeel", reason="example-robot-data is not installed (pip in
 PANDA_URDF = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
 
 
-def cli(*args):
-    return subprocess.run([sys.executable, "-m", "pbdqp", *args], capture_output=True, text=True, timeout=600, env=python_env())
+cli = run_cli  # pbdqp's command line in this process (tests/commands.py)
 
 
 @pytest.fixture(scope="module", params=["panda_cube", "baxter_box"])

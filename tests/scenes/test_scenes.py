@@ -12,11 +12,12 @@ from pbdqp.scenes.maps import boundary_y, cost_map, selection
 from pbdqp.scenes.report import constraint_ratios
 from pbdqp.scenes import available, grasp_points, load
 from pbdqp.scenes.teacher import demonstrate, mirror_demos, teach
+from learned import learned
 
 
 @pytest.fixture(scope="module")
 def skills():
-    return {name: (load(name), learn(load(name).demos)) for name in ("chess", "bucket", "sugar_right", "sugar_left")}
+    return {name: learned(name) for name in ("chess", "bucket", "sugar_right", "sugar_left")}
 
 
 def inside(task, p):

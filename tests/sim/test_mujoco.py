@@ -13,12 +13,12 @@ from pbdqp.scenes import load
 
 mujoco = pytest.importorskip("mujoco")
 from pbdqp.sim.mujoco_scene import MujocoScene  # noqa: E402
+from learned import learned
 
 
 @pytest.fixture(scope="module")
 def chess():
-    task = load("chess")
-    return task, learn(task.demos)
+    return learned("chess")
 
 
 @pytest.mark.parametrize("name", list(urdfs.ROBOTS) + ["hoap2"])
@@ -89,8 +89,8 @@ def test_a_mesh_robot_in_closed_loop_the_panda():
     """The Panda of panda_cube (URDF and meshes from example-robot-data): its servos' gains come
     from its own inertias; it grasps the cube within 1 cm and lets it go within 1 cm of the place
     spot (which is above the table: the cube then falls, so the spot is judged where it is let go)."""
-    task = load("panda_cube")
-    robot, skill = task.robot, learn(task.demos)
+    task, skill = learned("panda_cube")
+    robot = task.robot
     tol = task.scene["goal"]["tolerance"]
     sim = MujocoScene(robot, task.scene, task.scene["object"]["position"])
     hoap = MujocoScene(Robot.hoap2(), load("chess").scene, load("chess").scene["object"]["position"])
@@ -112,8 +112,7 @@ def test_without_velocity_feedforward_the_servo_lags(chess, hoap2):
 def test_task_frames_in_the_simulation(name, yaw, frames):
     """A turned piece (its box turned in the simulation) pushed along its own axis, and a piece
     placed on a goal square given at run time, by the task-parameterized skills in closed loop."""
-    task = load(name)
-    skill = learn(task.demos)
+    task, skill = learned(name)
     poses = {k: yaw_transform(v) for k, v in (frames or {}).items()}
     sim = MujocoScene(task.robot, task.scene, [0.12, -0.08, -0.05], yaw=yaw, frames=poses)
     run = sim.run(Controller(skill, task.robot, space="joint"))
@@ -128,8 +127,8 @@ def test_the_gripper_held_pointing_down_in_closed_loop():
     posture, grasps within 1 cm with the gripper within 5° of pointing down (the FK of the simulated
     joints) and lets the cube go within 1 cm of the place spot; the tracking reports the turn."""
     from pbdqp.kinematics import so3
-    task = load("panda_down")
-    robot, skill = task.robot, learn(task.demos)
+    task, skill = learned("panda_down")
+    robot = task.robot
     tol = task.scene["goal"]["tolerance"]
     for position in ([0.5, 0.0, 0.1], [0.53, -0.03, 0.1]):
         run = MujocoScene(robot, task.scene, position).run(Controller(skill, robot, space="joint", constraints=[JointLimits(robot)]))

@@ -6,16 +6,15 @@ import pickle
 import numpy as np
 import pytest
 
-from pbdqp import DemoSet, Skill, learn
-from pbdqp.scenes import load
+from pbdqp import DemoSet, Skill
+from learned import learned
 
 # ---------------------------------------------------------------- property-based: learn on random data
 
 
 @pytest.fixture(scope="module")
 def chess():
-    task = load("chess")
-    return task, learn(task.demos)
+    return learned("chess")
 
 
 class Boom:

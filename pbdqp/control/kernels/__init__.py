@@ -9,11 +9,13 @@ a second core under load); a batch spreads its contexts over the cores (threads 
 With constraints every step is the dual active-set QP (:mod:`pbdqp.qp.solvers.active_set`).
 
 The modules: :mod:`.algebra` (the step's linear algebra), :mod:`.rows` (the constraints' arrays
-and rows), :mod:`.rollout` (the rollout over contexts and steps), :mod:`.tick` (one step from a
+and rows), :mod:`.rollout` (the compiled rollout over contexts and steps), :mod:`.launch` (the
+rollout called from Python, one context or spread over the cores), :mod:`.tick` (one step from a
 measured posture).
 """
 
-from .rollout import MAX_ITER, available, compiled_yet, failure, rollout_contexts, skill_arrays
+from .launch import available, compiled_yet, failure, rollout_contexts, skill_arrays
+from .rollout import MAX_ITER
 from .rows import constraint_arrays, no_constraints
 from .tick import CompiledStep
 

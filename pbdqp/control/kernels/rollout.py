@@ -1,25 +1,17 @@
-"""The compiled rollout (numba): B contexts × T steps of the controller in one call, serially (one
-context: no parallel launch, no waiting for a second core under load) or spread over the cores.
+"""The compiled rollout (numba): the controller for contexts × steps, one context after the other
+on the calling thread (:func:`rollout_serial`); :mod:`.launch` calls it from Python, for one
+context or spread over the cores.
 
-A batch is spread over the cores by threads, each running the one serial kernel on its share of
-the contexts with the GIL released (``nogil``). A ``parallel=True`` (prange) twin of the same loop
-would be a second compiled kernel: numba inlines the whole step into its parallel body and
-optimises it again, which took about five minutes on a 2-core machine at an installation's first
-batch (measured in the test suite's workers); the threads need nothing compiled beyond the serial
-kernel that every single reproduction already uses."""
+This module holds compiled code only: numba's cache of a function is keyed by its file, so an edit
+of the Python around the kernels (in :mod:`.launch`) does not make an installation compile them again.
+"""
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-import threading
-
 import numpy as np
 
-from ...errors import InfeasibleStepError, NotPositiveDefiniteError
 from ...kinematics import compiled
-from ...kinematics.compiled import kernel_array
-from ...qp.solvers.active_set import NOT_PD, STATUS, TOL
-from .rows import no_constraints
+from ...qp.solvers.active_set import NOT_PD, TOL
 
 #: iteration limit of the compiled QP of one step
 MAX_ITER = 1000
@@ -139,114 +131,3 @@ if compiled.available():
         for b in range(O.shape[0]):
             rollout_context(b, j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                              W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters)
-
-
-def available() -> bool:
-    """Whether the compiled kernel can be used (numba imports)."""
-    return compiled.available()
-
-
-def compiled_yet() -> bool:
-    """Whether the rollout kernel is compiled or loaded in this process (False: the next call
-    loads it from numba's cache or, on an installation's first run, compiles it)."""
-    return available() and bool(rollout_serial.signatures)
-
-
-_POOL: list = []  # the threads a batch is spread over, started at the first batch
-_POOL_LOCK = threading.Lock()
-
-
-def threads() -> int:
-    """The threads a batch is spread over: numba's thread count (``NUMBA_NUM_THREADS``, by default
-    the cores this process may run on)."""
-    import numba
-    return max(1, int(numba.config.NUMBA_NUM_THREADS))
-
-
-def _pool() -> ThreadPoolExecutor:
-    with _POOL_LOCK:
-        if not _POOL:
-            _POOL.append(ThreadPoolExecutor(threads(), thread_name_prefix="pbdqp-rollout"))
-        return _POOL[0]
-
-
-def chunks(B: int, workers: int) -> list[slice]:
-    """The contexts 0 … B − 1 in contiguous slices for ``workers`` threads: four per thread (an idle
-    thread takes the next, so a slow context does not leave the other threads waiting), none empty."""
-    bounds = np.linspace(0, B, min(B, 4 * workers) + 1).round().astype(int)
-    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-
-
-def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None, Odot=None, index=None):
-    """θ (B, T, n), x (B, T, 3h), H (B, T), active rows (B, T − 1) and solver iterations (B, T − 1)
-    of the rollout of the contexts O (B, 3h): the analytic step, or with ``constraints`` (the arrays of
-    :func:`constraint_arrays`) the dual active-set QP of every step.
-
-    Parameters
-    ----------
-    tg : Targets of the skill; weights : StepWeights (its decision space gives S)
-    tree : KinematicTree of the robot; start : (n,) posture at t_0, radians
-    O : (B, 3 n_hands · P) the frames' origins for each hand, metres (P = 1: the object's
-        position per hand); tg is posed in the frames' rotations (:meth:`Targets.posed`)
-    parallel : spread the contexts over the cores, by threads running the serial kernel (default:
-        when B > 1; :func:`threads` of them)
-    Odot : (B, 3 n_hands · P) the origins' motion per step ȯ, metres (default 0, as in the paper)
-    index : (B,) the contexts' numbers in error messages (default 0 … B − 1)
-
-    Raises
-    ------
-    NotPositiveDefiniteError
-        A step matrix was not positive definite; the message names the context and the step.
-    InfeasibleStepError
-        A step's constraints could not all be met (or the QP hit its iteration limit); the message
-        names the context and the step.
-    """
-    O = kernel_array(O, float)
-    Odot = np.zeros_like(O) if Odot is None else kernel_array(np.broadcast_to(Odot, O.shape), float)
-    B, T, n, nh3 = O.shape[0], tg.T, len(start), tg.A["x"].shape[0]
-    if constraints is None:  # no rows: the analytic step
-        constraints = no_constraints(n, nh3, weights.S.shape[1], T - 1)
-    theta, X, H = np.empty((B, T, n)), np.empty((B, T, nh3)), np.empty((B, T))
-    failed, codes = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64)
-    n_active, iters = np.zeros((B, T - 1), dtype=np.int64), np.zeros((B, T - 1), dtype=np.int64)
-    args = (kernel_array(start, float), np.zeros((2, n)))
-    shared = (tree.arrays(), *skill_arrays(tg, weights), constraints)
-
-    def run(b: slice) -> None:  # the contexts b: their rows of the inputs and outputs (C-contiguous views)
-        rollout_serial(0, T - 1, True, *args, O[b], Odot[b], *shared, theta[b], X[b], H[b], failed[b], codes[b],
-                       n_active[b], iters[b])
-
-    workers = threads() if (B > 1 if parallel is None else parallel) else 1
-    if workers > 1 and B > 1:
-        list(_pool().map(run, chunks(B, workers)))  # list(): a failed thread's error is raised here
-    else:
-        run(slice(0, B))
-    if np.any(failed >= 0):
-        b = int(np.argmax(failed >= 0))
-        raise failure(f"context {b if index is None else int(index[b])}, step {int(failed[b])} of {T - 1}", int(codes[b]))
-    return theta, X, H, n_active, iters
-
-
-def skill_arrays(tg, weights, steps=None):
-    """The kernel's arguments from the skill: latent bases and means, S, ξ̂ and W per step (of the
-    metric H), and the step weights (P_const, WM_θ, W_hand, A^zᵀW^y, W^x: the controller's, which
-    may differ from H's, :mod:`pbdqp.control.agreement`); ``steps`` = (k0, k1, a0, a1) gives instead two rows, the targets interpolated at
-    the fractional steps k0 + a0 and k1 + a1 (linear in ξ̂ and W, as the weights are)."""
-    arrays = (tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
-              weights.P_const, weights.WM_theta, weights.W_hand, weights.AzW_y, weights.W_x)
-    if steps is not None:
-        k0, k1, a0, a1 = steps
-        T = tg.T
-
-        def at(arr, k, a):
-            return arr[k] if a == 0 or k + 1 >= T else (1 - a) * arr[k] + a * arr[k + 1]
-        arrays = tuple(np.stack([at(arr, k0, a0), at(arr, k1, a1)]) for arr in arrays)
-    return tuple(kernel_array(a, float) for a in (tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"],
-                                                  weights.S, *arrays))
-
-
-def failure(where: str, code: int) -> Exception:
-    """The error of a failed compiled step ``code`` at ``where``."""
-    if code == NOT_PD:
-        return NotPositiveDefiniteError(f"{where}: the step matrix W^θ + JᵀW^xJ + (A^zJ)ᵀW^y(A^zJ) is not positive definite")
-    return InfeasibleStepError(f"{where}: the constraints cannot all be met ({STATUS[code]})")

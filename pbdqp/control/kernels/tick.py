@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...kinematics import compiled
-from .rollout import failure, skill_arrays
+from .launch import failure, skill_arrays
 from .rows import no_constraints
 
 if compiled.available():

@@ -1,0 +1,123 @@
+"""What every motion of a skill on a robot settles before its first step: the decision space by
+default, the constraints it keeps (the robot's own limits unless ``limits=False``), the backend,
+the start posture, and the constraints as the compiled kernel's arrays.
+
+:func:`pbdqp.reproduce`, :func:`pbdqp.reproduce_batch`, :func:`pbdqp.optimize_trajectory` and
+:class:`pbdqp.Controller` all start here. What depends only on the skill and the robot is made
+once and kept with them (the robot's limits and their kernel arrays, like the targets, decision
+spaces and step weights kept with the skill), so a call pays only for what its context changes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..qp.constraints import robot_limits
+from ..util.checks import finite_array
+from . import kernels
+from .agreement import agreed_targets
+from .metric import targets
+
+
+#: The default decision space of every controller (reproduce, reproduce_batch, optimize_trajectory,
+#: Controller, ``pbdqp run``): all joints (u = θ̇), the directions never demonstrated damped. Measured
+#: beside the paper's latent space (benchmarks/default_controller.py): inside the demonstrated spread
+#: both meet every grasp and goal within 1 cm on HOAP-2, the Panda and Baxter, within a millimetre of
+#: each other; from a measured start posture off the demonstrated joint subspace only the joint space
+#: can move back onto it (the latent steps θ̇ = A^θ u keep the offset to the end).
+DEFAULT_SPACE = "joint"
+
+
+def start_posture(skill, robot, theta0, constraints=()):
+    """θ at t_0: the generalised θ̂_0 by default (clipped into any JointLimits among ``constraints``,
+    since the generalised posture may sit just outside a limit the demonstrations touched); a given
+    θ0 — where the arm is — is used as it is, in both spaces (the latent controller's steps
+    θ̇ = A^θ u keep its part off the latent subspace)."""
+    if theta0 is None:
+        if not own_limits(robot, constraints):
+            return learned_start(skill, robot, constraints)
+        cache = skill.__dict__.setdefault("_learned_starts", {})  # the robot's own limits: once per skill
+        key = (id(robot), tuple(id(c) for c in constraints))
+        if key not in cache:
+            cache[key] = (robot, list(constraints), learned_start(skill, robot, constraints))  # kept alive with their ids
+        return cache[key][2].copy()
+    theta0 = finite_array("theta0", theta0, ndim=1)
+    if theta0.shape != (robot.n_joints,):
+        raise ValueError(f"theta0 must have {robot.n_joints} values, got {theta0.shape}")
+    return theta0.copy()
+
+
+def learned_start(skill, robot, constraints=()) -> np.ndarray:
+    """The generalised θ̂_0 = A^θ ξ̂^θ_0 + θ̄ clipped into the posture bounds among ``constraints``."""
+    tg = targets(skill)
+    theta = tg.A["theta"] @ tg.xi_hat["theta"][0] + tg.mean["theta"]
+    for c in constraints:
+        box = c.posture_bounds(robot)
+        if box is not None:
+            theta = np.clip(theta, *box)
+    return theta
+
+
+def posed_targets(skill, max_precision, ctx, b: int = 0) -> tuple:
+    """(the metric H's targets, the controller's targets) of a skill posed in the frames' rotations
+    of context b of ``ctx`` (:meth:`pbdqp.control.metric.Targets.posed`;
+    :func:`pbdqp.control.agreement.agreed_targets`); the paper's skill has one frame that never
+    turns, whose targets are used as learned."""
+    if not ctx.frames:
+        return targets(skill, max_precision), agreed_targets(skill, max_precision)
+    return targets(skill, max_precision).posed(ctx.rotations[b]), agreed_targets(skill, max_precision).posed(ctx.rotations[b])
+
+
+def motion_constraints(robot, constraints, limits) -> list:
+    """The constraints a motion keeps: the robot's own limits (:func:`pbdqp.qp.robot_limits`) unless
+    ``limits`` is False, then ``constraints``."""
+    if not isinstance(limits, bool):
+        raise TypeError(f"limits must be True or False, got {limits!r}")
+    return (robot_limits(robot) if limits else []) + list(constraints)
+
+
+def resolve_solver(solver: str, constraints) -> str:
+    """The backend a controller uses: ``"auto"`` is the paper's ``"analytic"`` step without
+    constraints and the dual active-set QP (``"active_set"``, compiled) with them; any other name
+    is taken as it is. A constrained analytic step is refused."""
+    if not isinstance(solver, str):
+        raise TypeError(f"solver must be a solver's name such as 'auto' or 'daqp', got {type(solver).__name__} "
+                        "(a Controller takes the object's position in reset(object_position), not as an argument)")
+    if solver == "auto":
+        return "active_set" if constraints and kernels.available() else ("daqp" if constraints else "analytic")
+    if solver == "analytic" and constraints:
+        raise ValueError("the analytic solver handles no constraints (the robot's limits are kept by default: "
+                         "limits=False is the paper's unconstrained step); choose a QP solver ('active_set', 'daqp', ...) "
+                         "or 'auto'")
+    return solver
+
+
+def compiled_rows(skill, robot, solver, constraints, n_u, tasks=None, engine="auto", slack=None, fallback=None,
+                  settings=None):
+    """The constraints as the compiled kernel's arrays (:func:`constraint_rows`) when a step can
+    run compiled — the "analytic" or "active_set" solver, the tasks of eq. 13, engine "auto", no
+    slack, fallback or settings, numba importable, constraints that compile — else None."""
+    if tasks is None and solver in ("analytic", "active_set") and engine == "auto" and slack is None \
+            and fallback is None and not settings and kernels.available():
+        return constraint_rows(constraints, robot, n_u, skill.t)
+    return None
+
+
+def constraint_rows(constraints, robot, n_u: int, t):
+    """:func:`pbdqp.control.kernels.constraint_arrays` of ``constraints`` for steps at times t (T,)
+    seconds; made once and kept with the robot when the constraints are the robot's own limits
+    (:func:`pbdqp.qp.robot_limits`, the same objects at every call, which pbdqp never changes). A
+    user's own constraints are read at every call (a changed attribute is seen at the next call)."""
+    if not own_limits(robot, constraints):
+        return kernels.constraint_arrays(constraints, robot, n_u, np.diff(t))
+    cache = robot.__dict__.setdefault("_constraint_rows", {})
+    key = (tuple(id(c) for c in constraints), n_u, np.asarray(t, float).tobytes())
+    if key not in cache:
+        cache[key] = (list(constraints), kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))  # the objects kept alive with their ids
+    return cache[key][1]
+
+
+def own_limits(robot, constraints) -> bool:
+    """Whether ``constraints`` are all among the robot's own limits (:func:`pbdqp.qp.robot_limits`, made once per robot)."""
+    own = {id(c) for limits in robot.__dict__.get("_robot_limits", {}).values() for c in limits}
+    return all(id(c) in own for c in constraints)

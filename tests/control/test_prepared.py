@@ -1,0 +1,137 @@
+"""What a reproduction keeps between calls (pbdqp.control.prepared, the judgement and boxes kept
+with the skill, the compiled outcome of pbdqp.control.kernels.judging) changes nothing a user
+reads: every outcome field equals the plain per-call computation written out here (loops over
+relations and steps, one constraint at a time, the demonstrations' raw arrays), on the shipped
+tasks, on a skill fresh from its file (no caches), on a repeated call (all cached) and in a batch."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from learned import learned
+from pbdqp import Skill, reproduce, reproduce_batch
+from pbdqp.control.agreement import demonstrated_values
+from pbdqp.control.metric import targets
+from pbdqp.control.outcome import OUTSIDE_MARGIN, START_MARGIN, divergence_steps, judged, learned_relations, relations
+from pbdqp.qp import robot_limits
+from pbdqp.scenes import grasp_points
+
+
+def plain_limited(theta, t, constraints, robot):
+    """Steps at a speed bound or speeding up at an acceleration bound, constraint by constraint."""
+    dt = np.diff(t)
+    v = np.diff(theta, axis=0) / dt[:, None]
+    out = np.zeros(len(v), bool)
+    for c in constraints:
+        vel, acc = c.step_bounds(robot), c.acceleration_bounds(robot)
+        for j in range(len(v)):
+            prev = v[j - 1] if j > 0 else np.zeros_like(v[j])
+            for i in range(v.shape[1]):
+                if vel is not None and abs(v[j, i]) >= vel[i] * (1 - 1e-6):
+                    out[j] = True
+                if acc is not None and abs(v[j, i]) > abs(prev[i]) + 1e-12 and abs(v[j, i] - prev[i]) >= acc[i] * dt[j] * (1 - 1e-6):
+                    out[j] = True
+    return out
+
+
+def plain_judge(skill, robot, x, y):
+    """(reached, final errors, divergence) relation by relation and step by step."""
+    tg = targets(skill)
+    rels = relations(skill, robot.hand_names)
+    keep, final_tolerance = judged(skill, tg, rels)
+    mean, sigma = learned_relations(tg, rels)
+    values = demonstrated_values(skill)
+    final, ok, reason = {}, True, None
+    run_length = divergence_steps(skill.T)
+    for r, tol in zip(keep, final_tolerance):
+        rel = rels[r]
+        v = (x if rel.variable == "x" else y)[:, rel.rows]
+        errors = np.array([np.linalg.norm(v[j] - mean[j, r]) for j in range(len(v))])
+        end = values[rel.variable][:, -1, rel.rows].mean(axis=0)
+        final[rel.name] = {"error": float(np.linalg.norm(v[-1] - end)), "tolerance": float(tol)}
+        ok &= final[rel.name]["error"] <= tol
+        run = 0
+        for j in range(len(v) - 1):
+            outside = errors[j] > 0.01 + 3 * sigma[j, r]
+            run = run + 1 if errors[j + 1] - errors[j] > 1e-9 and outside else 0
+            if run >= run_length and reason is None:
+                reason = (rel.name, j + 1 - run, j + 1)
+    return ok, final, reason
+
+
+def plain_extrapolated(skill, o):
+    """Whether the object lies more than OUTSIDE_MARGIN outside the box of the demonstrated ones."""
+    objects = skill.demos.objects[:, :3]
+    gap = np.maximum(objects.min(axis=0) - o[:3], 0) + np.maximum(o[:3] - objects.max(axis=0), 0)
+    return float(np.linalg.norm(gap)) > OUTSIDE_MARGIN
+
+
+def assert_same(a, b):
+    assert a.reached == b.reached and a.diverged == b.diverged and a.extrapolation == b.extrapolation
+    assert a.final_error == b.final_error and a.stats["limited_time"] == b.stats["limited_time"]
+    np.testing.assert_array_equal(a.theta, b.theta)
+    np.testing.assert_array_equal(a.H, b.H)
+
+
+@pytest.mark.parametrize("name", ["chess", "bucket", "sugar_right", "chess_goal"])
+def test_the_outcome_is_the_plain_per_call_one(name, tmp_path):
+    task, skill = learned(name)
+    robot = task.robot
+    skill.save(tmp_path / "skill.npz")
+    fresh = Skill.load(tmp_path / "skill.npz")  # nothing kept yet
+    rng = np.random.default_rng(7)
+    positions = [np.array(p, float) for p in task.scene["test"]["positions"]]
+    theta0 = np.clip(task.demos.theta[0, 0] + rng.uniform(-0.3, 0.3, robot.n_joints), robot.lower + 0.05, robot.upper - 0.05)
+    lo, hi = task.demos.theta[:, 0].min(axis=0), task.demos.theta[:, 0].max(axis=0)
+    assert np.max(np.maximum(lo - theta0, theta0 - hi)) > START_MARGIN  # the start is said to be outside
+    seen_limited = seen_outside = seen_diverged = False
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        far = positions[0] + [0.2, 0.0, 0.0]  # the hand runs away from the piece: divergence
+        for p, start in [(p, None) for p in positions] + [(positions[0], theta0), (far, None)]:
+            o = grasp_points(task.scene, p, robot)
+            frames = None
+            if skill.frames is not None and "goal" in skill.frames:
+                frames = {"goal": task.demos.frames["goal"][0]}
+            first = reproduce(fresh, robot, o, theta0=start, frames=frames)
+            again = reproduce(skill, robot, o, theta0=start, frames=frames)  # all kept by now
+            assert_same(first, again)
+            ok, final, reason = plain_judge(skill, robot, again.x, again.y)
+            assert again.reached == ok and again.final_error.keys() == final.keys()
+            for rel, f in final.items():
+                assert again.final_error[rel] == pytest.approx(f, abs=1e-15)
+            if reason is None:
+                assert again.diverged is None
+            else:
+                rel, start_step, end_step = reason
+                assert again.diverged.startswith(f"{rel} moved away") and f"steps {start_step}–{end_step}" in again.diverged
+            limited = plain_limited(again.theta, again.t, robot_limits(robot), robot)
+            assert again.stats["limited_time"] == pytest.approx(float(np.diff(again.t)[limited].sum()), abs=1e-15)
+            assert ("object" in again.extrapolation or "object (hand r_hand)" in again.extrapolation) == plain_extrapolated(skill, o)
+            assert ("start posture" in again.extrapolation) == (start is not None)
+            seen_limited |= again.stats["limited_time"] > 0
+            seen_outside |= bool(again.extrapolation)
+            seen_diverged |= again.diverged is not None
+        batch = reproduce_batch(skill, robot, np.array([grasp_points(task.scene, p, robot) for p in positions]),
+                                frames=None if frames is None else {k: np.stack([v] * len(positions)) for k, v in frames.items()})
+        for b, p in enumerate(positions):
+            one = reproduce(skill, robot, grasp_points(task.scene, p, robot), frames=frames)
+            np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-12)
+            assert batch.reached[b] == one.reached and batch.diverged[b] == one.diverged
+            assert batch.final_error["error"][b] == pytest.approx([one.final_error[r]["error"] for r in batch.final_error["relations"]], abs=1e-12)
+    assert seen_limited and seen_outside and (seen_diverged or name != "chess")  # every rule was exercised
+
+
+def test_a_changed_user_constraint_is_seen_at_the_next_call():
+    """Only the robot's own limits are kept between calls: a user's constraint is read at each call."""
+    from pbdqp.qp import JointLimits
+
+    task, skill = learned("chess")
+    robot = task.robot
+    o = grasp_points(task.scene, task.scene["object"]["position"], robot)
+    limits = JointLimits(lower=robot.lower, upper=robot.upper)
+    wide = reproduce(skill, robot, o, constraints=[limits], limits=False)
+    limits.upper[0] = limits.lower[0] = float(wide.theta[0, 0])  # the torso held where it starts
+    held = reproduce(skill, robot, o, constraints=[limits], limits=False)
+    assert np.ptp(wide.theta[:, 0]) > 1e-3 and np.ptp(held.theta[:, 0]) <= 1e-9
