@@ -95,7 +95,9 @@ if numba is not None:
         reference (m, 3, 3), length L. (Tested equal to the numpy formula.)"""
         Rh, T = np.empty((3, 3)), np.empty((3, 3))
         for i in range(R.shape[0]):
-            Rh[:, :] = R[i]
+            for a in range(3):  # element by element: an array assignment costs numba seconds to compile
+                for c in range(3):
+                    Rh[a, c] = R[i, a, c]
             orientation_row(Rh, reference[i], length, x, 3 * i, T)
             for a in range(3):
                 for c in range(Jw.shape[2]):

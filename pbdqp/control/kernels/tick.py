@@ -14,7 +14,7 @@ if compiled.available():
     from numba.core import types
     from numba.experimental import structref
 
-    from .rollout import rollout_context, rollout_serial
+    from .rollout import rollout_serial
 
     @structref.register
     class StepArgsType(types.StructRef):
@@ -34,16 +34,16 @@ if compiled.available():
     @njit(cache=True)
     def step_from(args, j):
         """One step of context 0 of ``args`` (a :class:`StepArgs`) from its posture ``th`` at step j
-        to step j + 1: :func:`_rollout_context` run over one step. False (nothing done) when the
+        to step j + 1: :func:`pbdqp.control.kernels.rollout.rollout_serial` run over one step. False (nothing done) when the
         posture has a value that is not finite."""
         th = args.th
         for i in range(th.shape[0]):
             if not np.isfinite(th[i]):
                 return False
         A_th, m_th, A_x, m_x, A_y, m_y, S, xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step = args.skill
-        rollout_context(0, j, j + 1, False, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
-                         xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, args.cons,
-                         args.theta, args.X, args.H, args.failed, args.codes, args.n_active, args.iters)
+        rollout_serial(j, j + 1, False, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
+                       xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, args.cons,
+                       args.theta, args.X, args.H, args.failed, args.codes, args.n_active, args.iters)
         return True
 
 
