@@ -69,4 +69,4 @@ try:
 except ImportError:  # pragma: no cover - numba is a declared dependency
     ball_to_obstacle = ball_to_obstacle_py
 else:
-    ball_to_obstacle = njit(cache=True)(ball_to_obstacle_py)
+    ball_to_obstacle = njit(cache=True, error_model="numpy")(ball_to_obstacle_py)

@@ -12,7 +12,7 @@ if compiled.available():
 
     from ...qp.solvers.active_set import cholesky_factor, solve_lower, solve_upper
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def quad_diff(v, ref, W):
         """(v − ref)ᵀ W (v − ref) without temporaries (one term of eq. 12)."""
         s = 0.0
@@ -23,7 +23,7 @@ if compiled.available():
             s += (v[a] - ref[a]) * t
         return s
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def project(v, mean, A, out):
         for a in range(A.shape[1]):
             s = 0.0
@@ -31,7 +31,7 @@ if compiled.available():
                 s += A[i, a] * (v[i] - mean[i])
             out[a] = s
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def matmul(A, B, out, transpose_a):
         """out = A B, or Aᵀ B when ``transpose_a``, without temporaries."""
         rows, inner = (A.shape[1], A.shape[0]) if transpose_a else (A.shape[0], A.shape[1])
@@ -42,7 +42,7 @@ if compiled.available():
                     s += (A[m, i] if transpose_a else A[i, m]) * B[m, k]
                 out[i, k] = s
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def two_products(A, x, transpose_a, B, y, transpose_b, out):
         """out = op(A) x + op(B) y, op = transpose or not."""
         for i in range(out.shape[0]):
@@ -53,7 +53,7 @@ if compiled.available():
                 s += (B[m, i] if transpose_b else B[i, m]) * y[m]
             out[i] = s
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def step_normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, g, WMx, P, q):
         """P, q (written in place) of :func:`pbdqp.qp.lagrange.normal_equations` for one step;
         g (D_x,) and WMx (D_x, n_u) are work arrays."""
@@ -69,7 +69,7 @@ if compiled.available():
                 P[a, bb] = s
                 P[bb, a] = s
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def cholesky_solve(P, q, L, z, u):
         """Solve P u = q by Cholesky into u; False (u untouched) when a pivot is not positive."""
         n = q.shape[0]

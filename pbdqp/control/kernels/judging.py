@@ -89,8 +89,8 @@ def relation_errors_py(values, mean, keep, end, steps, tolerance, errors, last, 
 if compiled.available():
     from numba import njit
 
-    limited = njit(cache=True)(limited_py)
-    relation_errors = njit(cache=True)(relation_errors_py)
+    limited = njit(cache=True, error_model="numpy")(limited_py)
+    relation_errors = njit(cache=True, error_model="numpy")(relation_errors_py)
 else:
     limited = limited_py
     relation_errors = relation_errors_py

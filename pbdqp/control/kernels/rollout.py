@@ -24,7 +24,7 @@ if compiled.available():
     from .algebra import cholesky_solve, matmul, project, quad_diff, step_normal_equations
     from .rows import distance_count, distance_rows, fill_rows, row_count
 
-    @njit(cache=True, nogil=True)
+    @njit(cache=True, error_model="numpy", nogil=True)
     def rollout_serial(j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
                        W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters):
         """Every context b of O, one after the other on the calling thread, from theta0 at step j0 to

@@ -15,7 +15,7 @@ if compiled.available():
     from ...geometry.distance import ball_to_obstacle
     from ...kinematics.compiled import add_point_gradient, points_on_joints
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def write_distance_row(grad, S, lag, gap, G, h, m):
         """Row m of G u ≤ h from a distance's gradient grad = ∂d/∂θ (n,): G[m] = −gradᵀ S and, in a
         controller step, h[m] = max(gap, grad · lag) (gap = d − margin; a posture within the margin
@@ -30,7 +30,7 @@ if compiled.available():
             s += grad[i] * lag[i]
         h[m] = max(gap, s)
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def distance_count(body_start, obstacle_pairs, self_pairs):
         """The most rows :func:`distance_rows` can write: a ball per obstacle pair, a pair of balls per self pair."""
         m = 0
@@ -41,7 +41,7 @@ if compiled.available():
             m += (body_start[A + 1] - body_start[A]) * (body_start[B + 1] - body_start[B])
         return m
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
                       body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, centres, bounds, grad, nrm,
                       G, h, m):
@@ -98,7 +98,7 @@ if compiled.available():
                     m += 1
         return m
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def row_count(lo, hi, vel, acc, C, Gf):
         """The number of rows :func:`fill_rows` writes for these constraint arrays."""
         m = C.shape[0] + Gf.shape[0]
@@ -107,7 +107,7 @@ if compiled.available():
             m += (hi[i] < 1e10 or rate) + (lo[i] > -1e10 or rate)
         return m
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def fill_rows(th, x, S, JS, lo, hi, vel, acc, v, lag, dt, C, dh, Gf, hf, G, h):
         """The rows G u ≤ h of the built-in constraints at θ, the same feasible set as their
         ``inequalities``: posture bounds lo ≤ θ + S u ≤ hi, step bounds on the command's velocity

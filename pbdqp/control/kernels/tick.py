@@ -31,7 +31,7 @@ if compiled.available():
     structref.define_proxy(StepArgs, StepArgsType, ["th", "prior", "O", "Odot", "tree", "skill", "cons", "theta", "X", "H",
                                                     "failed", "codes", "n_active", "iters"])
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def step_from(args, j):
         """One step of context 0 of ``args`` (a :class:`StepArgs`) from its posture ``th`` at step j
         to step j + 1: :func:`pbdqp.control.kernels.rollout.rollout_serial` run over one step. False (nothing done) when the

@@ -33,7 +33,7 @@ TOL = 1e-12
 if compiled.available():
     from numba import njit
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def cholesky_factor(A, L, n):
         """L (lower) with L Lᵀ = A[:n, :n]; False at a pivot that is not positive (NaN included)."""
         for a in range(n):
@@ -51,7 +51,7 @@ if compiled.available():
                 L[r_, a] = s / dd
         return True
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def solve_lower(L, b, out, n):
         """out = L⁻¹ b."""
         for a in range(n):
@@ -60,7 +60,7 @@ if compiled.available():
                 s -= L[a, c] * out[c]
             out[a] = s / L[a, a]
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def solve_upper(L, b, out, n):
         """out = L⁻ᵀ b."""
         for a in range(n - 1, -1, -1):
@@ -69,7 +69,7 @@ if compiled.available():
                 s -= L[c, a] * out[c]
             out[a] = s / L[a, a]
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def solve(P, q, G, h, x, lam, active, L, Y, S, Ls, d, r, w, tmp, idx, tol, max_iter):
         """Solve min ½xᵀPx + qᵀx s.t. G x ≤ h into x (n,), multipliers lam (m,) and active (m,) flags.
 
