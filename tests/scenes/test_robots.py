@@ -39,7 +39,8 @@ def taught(request, tmp_path_factory):
     proc = cli("run", name, "--tasks", str(root), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     task = load(name, root)
-    return task, learn(task.demos), json.loads((out / name / "results.json").read_text())
+    # the skill the command learned and saved (the same as learn(task.demos): learning is deterministic)
+    return task, Skill.load(out / name / "skill.npz"), json.loads((out / name / "results.json").read_text())
 
 
 def random_inside(task, rng, n):
