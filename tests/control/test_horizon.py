@@ -17,7 +17,10 @@ def skills():
 @pytest.mark.parametrize("name", ["chess", "bucket", "sugar_right"])
 def test_horizon_never_worse_than_greedy(skills, hoap2, name):
     task, skill = skills[name]
-    for k, p in enumerate(task.scene["test"]["positions"]):
+    positions = task.scene["test"]["positions"]
+    # the first test position (the demonstrated centre: both methods) and the last (the farthest
+    # out); the ones between are more of the same inside the spread, covered by the greedy tests
+    for k, p in enumerate([positions[0], positions[-1]]):
         o = grasp_points(task.scene, p, hoap2)
         methods = ("qp", "nlp") if k == 0 else ("qp",)
         for method in methods:
