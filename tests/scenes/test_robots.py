@@ -2,6 +2,7 @@
 the controller and the playback work for a Panda and a bimanual Baxter (example-robot-data)."""
 
 import base64
+import fcntl
 import json
 import re
 import shutil
@@ -27,17 +28,25 @@ cli = run_cli  # pbdqp's command line in this process (tests/commands.py)
 
 
 @pytest.fixture(scope="module", params=["panda_cube", "baxter_box"])
-def taught(request, tmp_path_factory):
-    """A task folder holding only the shipped scene file, taught and run through the command line."""
+def taught(request, tmp_path_factory, worker_id):
+    """A task folder holding only the shipped scene file, taught and run through the command line:
+    once per test session (the first test worker to ask does it under a file lock, the others read
+    its folder; a module fixture would otherwise run in every worker that takes one of the tests)."""
     name = request.param
-    root = tmp_path_factory.mktemp("tasks")
-    (root / name).mkdir()
-    shutil.copy(load(name).path / "scene.toml", root / name / "scene.toml")
-    proc = cli("teach", name, "--tasks", str(root))
-    assert proc.returncode == 0, proc.stderr
-    out = tmp_path_factory.mktemp("out")
-    proc = cli("run", name, "--tasks", str(root), "--out", str(out))
-    assert proc.returncode == 0, proc.stderr
+    base = tmp_path_factory.getbasetemp()
+    shared = base if worker_id == "master" else base.parent  # the session's folder, shared by its workers
+    folder = shared / f"taught-{name}"
+    root, out = folder / "tasks", folder / "out"
+    with open(shared / f"taught-{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (folder / "done").exists():
+            (root / name).mkdir(parents=True, exist_ok=True)
+            shutil.copy(load(name).path / "scene.toml", root / name / "scene.toml")
+            proc = cli("teach", name, "--tasks", str(root))
+            assert proc.returncode == 0, proc.stderr
+            proc = cli("run", name, "--tasks", str(root), "--out", str(out))
+            assert proc.returncode == 0, proc.stderr
+            (folder / "done").write_text("")
     task = load(name, root)
     # the skill the command learned and saved (the same as learn(task.demos): learning is deterministic)
     return task, Skill.load(out / name / "skill.npz"), json.loads((out / name / "results.json").read_text())
