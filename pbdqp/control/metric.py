@@ -87,11 +87,15 @@ class Targets:
         rotation (P, 3, 3): ξ_f = A_fᵀ(R_fᵀ(x − p_f) − ȳ_f) = (R_f A_f)ᵀ(x − p_f − R_f ȳ_f). The
         weights and ξ̂ stay (they live in the frames); A^z follows. Made once per rotations."""
         R = np.asarray(rotations, float).reshape(self.n_frames, 3, 3)
-        if self.rotations is not None and np.array_equal(R, self.rotations):
-            return self
+        key = R.tobytes()
+        if self.rotations is not None:  # already posed so (compared as bytes: the cheap test of every call)
+            own = self.__dict__.get("_rotations_key")
+            if own is None:
+                own = self.__dict__["_rotations_key"] = np.ascontiguousarray(self.rotations, float).tobytes()
+            if key == own or np.array_equal(R, self.rotations):
+                return self
         base = self.__dict__.get("_unposed", self)
         cache = base.__dict__.setdefault("_posed", {})
-        key = R.tobytes()
         if key not in cache:
             d = base.A["y"].shape[0] // self.n_frames
             A_y, mean_y = base.A["y"].copy(), base.mean["y"].copy()

@@ -91,18 +91,6 @@ def learned_relations(tg, rels):
     return cache[key]
 
 
-def relation_errors(tg, rels, x, y, steps=None):
-    """Errors ‖r − r̂_j‖ (..., T', R), metres, of the hands x (..., T', n_x) and their views y
-    (..., T', n_x · P) (in the axes of ``tg``) against the learned means at ``steps`` (T',) (default
-    the first T' steps), and the tolerances there (T', R): REACH_TOLERANCE + SIGMAS σ_j."""
-    mean, sigma = learned_relations(tg, rels)
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    steps = np.arange(x.shape[-2]) if steps is None else np.asarray(steps, int)
-    values = np.stack([(x if rel.variable == "x" else y)[..., rel.rows] for rel in rels], axis=-2)
-    errors = np.linalg.norm(values - mean[steps], axis=-1)
-    return errors, REACH_TOLERANCE + SIGMAS * sigma[steps]
-
-
 def judged(skill, tg, rels):
     """(indices, tolerances): the relations the demonstrations agree on at the skill's end
     (:func:`pbdqp.control.agreement.agreed_at_end`; without demonstrations kept, those whose
@@ -215,7 +203,7 @@ def describe(extrapolated: dict) -> str:
 class Judgement:
     """What every reproduction of a skill is judged against, made once per skill, hand names and
     ``max_precision`` (:func:`judgement`): the relations, their columns in [x, y] (3 R,), their
-    learned means (T, R, 3) and tolerances (T, R) at every step (:func:`relation_errors`), the
+    learned means (T, R, 3) (:func:`learned_relations`) and tolerances REACH_TOLERANCE + SIGMAS σ (T, R) at every step, the
     judged relations ``keep`` (K,) with their final tolerances (K,) (:func:`judged`), the
     demonstrations' mean end value of each (K, 3) (NaN: no demonstrations kept) and the steps in a
     row that count as divergence (:func:`divergence_steps`)."""

@@ -15,7 +15,6 @@ import numpy as np
 from ..qp.constraints import robot_limits
 from ..util.checks import finite_array
 from . import kernels
-from .agreement import agreed_targets
 from .metric import targets
 
 
@@ -34,13 +33,8 @@ def start_posture(skill, robot, theta0, constraints=()):
     θ0 — where the arm is — is used as it is, in both spaces (the latent controller's steps
     θ̇ = A^θ u keep its part off the latent subspace)."""
     if theta0 is None:
-        if not own_limits(robot, constraints):
-            return learned_start(skill, robot, constraints)
-        cache = skill.__dict__.setdefault("_learned_starts", {})  # the robot's own limits: once per skill
-        key = (id(robot), tuple(id(c) for c in constraints))
-        if key not in cache:
-            cache[key] = (robot, list(constraints), learned_start(skill, robot, constraints))  # kept alive with their ids
-        return cache[key][2].copy()
+        return kept(skill.__dict__.setdefault("_learned_starts", {}), robot, constraints, (id(robot),),
+                    lambda: learned_start(skill, robot, constraints)).copy()
     theta0 = finite_array("theta0", theta0, ndim=1)
     if theta0.shape != (robot.n_joints,):
         raise ValueError(f"theta0 must have {robot.n_joints} values, got {theta0.shape}")
@@ -56,16 +50,6 @@ def learned_start(skill, robot, constraints=()) -> np.ndarray:
         if box is not None:
             theta = np.clip(theta, *box)
     return theta
-
-
-def posed_targets(skill, max_precision, ctx, b: int = 0) -> tuple:
-    """(the metric H's targets, the controller's targets) of a skill posed in the frames' rotations
-    of context b of ``ctx`` (:meth:`pbdqp.control.metric.Targets.posed`;
-    :func:`pbdqp.control.agreement.agreed_targets`); the paper's skill has one frame that never
-    turns, whose targets are used as learned."""
-    if not ctx.frames:
-        return targets(skill, max_precision), agreed_targets(skill, max_precision)
-    return targets(skill, max_precision).posed(ctx.rotations[b]), agreed_targets(skill, max_precision).posed(ctx.rotations[b])
 
 
 def motion_constraints(robot, constraints, limits) -> list:
@@ -108,13 +92,20 @@ def constraint_rows(constraints, robot, n_u: int, t):
     seconds; made once and kept with the robot when the constraints are the robot's own limits
     (:func:`pbdqp.qp.robot_limits`, the same objects at every call, which pbdqp never changes). A
     user's own constraints are read at every call (a changed attribute is seen at the next call)."""
+    return kept(robot.__dict__.setdefault("_constraint_rows", {}), robot, constraints, (n_u, np.asarray(t, float).tobytes()),
+                lambda: kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
+
+
+def kept(store: dict, robot, constraints, key: tuple, make):
+    """``make()``, kept in ``store`` under ``key`` and the constraints' identities when the
+    constraints are all the robot's own limits (:func:`own_limits`; the objects are kept with the
+    value, so their ids cannot be taken by others), made anew at every call otherwise."""
     if not own_limits(robot, constraints):
-        return kernels.constraint_arrays(constraints, robot, n_u, np.diff(t))
-    cache = robot.__dict__.setdefault("_constraint_rows", {})
-    key = (tuple(id(c) for c in constraints), n_u, np.asarray(t, float).tobytes())
-    if key not in cache:
-        cache[key] = (list(constraints), kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))  # the objects kept alive with their ids
-    return cache[key][1]
+        return make()
+    key = key + tuple(id(c) for c in constraints)
+    if key not in store:
+        store[key] = (robot, list(constraints), make())
+    return store[key][2]
 
 
 def own_limits(robot, constraints) -> bool:

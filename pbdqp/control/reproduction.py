@@ -15,8 +15,9 @@ from ..qp.space import decision_space
 from . import kernels
 from .context import context, frame_velocity, frame_views
 from .controller import Controller
-from .prepared import DEFAULT_SPACE, compiled_rows, motion_constraints, posed_targets, resolve_solver, start_posture
-from .metric import MAX_PRECISION, imitation_cost
+from .agreement import agreed_targets
+from .metric import MAX_PRECISION, imitation_cost, targets
+from .prepared import DEFAULT_SPACE, compiled_rows, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge, limited_steps
 
 if TYPE_CHECKING:
@@ -152,7 +153,8 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     solver = resolve_solver(solver, constraints)
     ctx = context(skill, robot.n_hands, object_position, frames)
     o, origins = ctx.o[0], ctx.origins[0]
-    tg, tc = posed_targets(skill, max_precision, ctx)  # the metric H's, the controller's weights
+    tg = targets(skill, max_precision).posed(ctx.rotations[0])  # the metric H
+    tc = agreed_targets(skill, max_precision).posed(ctx.rotations[0])  # the controller's weights
     decision = decision_space(tc, space, damping)
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
