@@ -1,23 +1,44 @@
-"""What the demonstrations agree on at the end of a skill, and the controller weights that meet it.
+"""What the demonstrations agree on, when: the moments of agreement of a skill, and the controller
+weights that meet them.
 
 The GMR of a relation (a hand seen in the world, x, or from a frame, y) smooths its covariance over
-each Gaussian's time window: at the end of a reach every demonstration ends on its target (the
-hand–target vector is zero in all of them), yet the learned Σ̂ there is a few millimetres wide,
-because the same Gaussian also covers the last centimetres of the approach. With W = Σ̂⁻¹ the
-greedy controller then trades millimetres of the target for the other tasks (the joint posture,
-the hand in the world), and misses held-out targets by several millimetres.
+each Gaussian's time window: where every demonstration passes through one point — the hand on the
+object when the gripper closes, the release, a via-point, the end of a reach — the learned Σ̂ is a
+few millimetres wide there, because the same Gaussian also covers the approach. With W = Σ̂⁻¹ the
+greedy controller then trades millimetres of that point for the other tasks (the joint posture, the
+hand in the world), and misses it by several millimetres.
 
-The rule here: over the last :data:`END_STEPS` steps (a twentieth of the skill, at least 5), every
-relation the demonstrations agree on — 3 σ ≤ :data:`AGREEMENT` (2 cm), σ the largest standard
-deviation of the demonstrations' own values at that step — takes the demonstrations' own
-covariance there, plus (:data:`FLOOR` = 1 mm)² so that the weight stays finite, in place of the
-learned one (its cross-covariances with the other coordinates are dropped); the other relations
-and the joint angles keep theirs. The controller's weights (:func:`agreed_targets`) are W = Σ⁻¹ of
-that; the metric H of eq. 12 that a reproduction reports stays the paper's (:func:`pbdqp.control.metric.targets`).
-A skill that kept no demonstrations (``skill.demos`` None) keeps the learned weights.
+**Moments** (:func:`moments`), found from the demonstrations themselves (their values at each of
+the skill's T aligned steps, ``skill.demos``): with σ_r(j) the largest standard deviation of the
+demonstrations' values of relation r at step j, a step m is a moment of r when
+
+- the demonstrations agree there: 3 σ_r(m) ≤ :data:`AGREEMENT` (2 cm), and
+- σ_r is narrowest there within :func:`moment_steps` M steps either side (T // 20, at least 5):
+  the strict minimum over the M steps before, at most the M after (the first of equal minima);
+- and the skill's last step is a moment of every relation agreed there (the end of a reach, a
+  placement), narrowest or not.
+
+Each moment is named by what the hand does there (a label, for messages): ``grasp`` when that
+hand's learned command closes within 2 M steps before the moment to M after (aligned demonstrations
+close over a few steps, the spread is narrowest once all have), ``release`` when it opens so,
+``end`` at the last step, ``via-point`` otherwise.
+
+**Weights** (:func:`agreed_targets`): at the steps of a moment's window — the M − 1 steps either
+side of it, within the skill, where its relation is still agreed (3 σ ≤ AGREEMENT) — the relation
+takes the demonstrations' own covariance at that step, plus (:data:`FLOOR` = 1 mm)² so that the
+weight stays finite, in place of the learned one (its cross-covariances with the other coordinates
+are dropped); every other relation, step and the joint angles keep theirs. The controller's weights
+are W = Σ⁻¹ of that; the metric H of eq. 12 that a reproduction reports stays the paper's
+(:func:`pbdqp.control.metric.targets`). At the end this is the last M steps, the rule's first form.
+
+A skill that kept no demonstrations (``skill.demos`` None) keeps the learned weights, and its
+moments are found by the same rule from the learned means and covariances (A Σ̂ Aᵀ, the GMR's σ).
+The outcome of a reproduction judges every moment (:mod:`pbdqp.control.outcome`).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,11 +49,17 @@ from .metric import MAX_PRECISION, Targets, precision, targets
 AGREEMENT = 0.02
 #: Metres: the standard deviation added to the demonstrations' own (the weight stays finite).
 FLOOR = 0.001
+#: Standard deviations of "3 σ".
+SIGMAS = 3.0
 
 
-def end_steps(T: int) -> int:
-    """The steps at the end of a skill of T steps where the rule applies: T // 20, at least 5 (at most T)."""
+def moment_steps(T: int) -> int:
+    """M, the half-width of a moment (steps): T // 20, at least 5 (at most T)."""
     return min(T, max(5, T // 20))
+
+
+#: The rule's first form: the end's window is the last moment_steps(T) steps.
+end_steps = moment_steps
 
 
 def relation_rows(skill) -> list[tuple[str, int, int]]:
@@ -59,39 +86,142 @@ def demonstrated_values(skill) -> dict | None:
     return cache["_demonstrated_values"]
 
 
+def largest_sigma(cov) -> np.ndarray:
+    """The largest standard deviation (...) of covariances (..., 3, 3)."""
+    return np.sqrt(np.maximum(np.linalg.eigvalsh(cov)[..., -1], 0.0))
+
+
 def demonstrated_spread(skill):
-    """(covariances (W, R, 3, 3), sigma (W, R)) of the demonstrations' values of every relation
-    (:func:`relation_rows`) over the last W = :func:`end_steps` steps, or None without demonstrations
-    (made once per skill and kept with it)."""
+    """(mean (T, R, 3), covariances (T, R, 3, 3), sigma (T, R)) of the demonstrations' values of
+    every relation (:func:`relation_rows`) at every step, or None without demonstrations (made once
+    per skill and kept with it)."""
     if "_demonstrated_spread" in skill.__dict__:
         return skill.__dict__["_demonstrated_spread"]
     values = demonstrated_values(skill)
     if values is None:
         return None
-    window = range(skill.T - end_steps(skill.T), skill.T)
     rows = relation_rows(skill)
-    cov = np.empty((len(window), len(rows), 3, 3))
-    for w, j in enumerate(window):
+    v = np.stack([values[var][:, :, start:start + 3] for var, start, _ in rows], axis=2)  # (n, T, R, 3)
+    mean = v.mean(axis=0)
+    d = v - mean
+    cov = np.einsum("ntrc,ntrd->trcd", d, d) / max(len(v) - 1, 1)
+    spread = (mean, cov, largest_sigma(cov))
+    skill.__dict__["_demonstrated_spread"] = spread  # made once per skill
+    return spread
+
+
+def learned_spread(tg: Targets, skill):
+    """(mean (T, R, 3), sigma (T, R)) of every relation as learned: r̂ = A ξ̂ + v̄ (GMR) and the
+    largest standard deviation of A Σ̂ Aᵀ at every step (cached on the targets)."""
+    if "_learned_spread" not in tg.__dict__:
+        rows = relation_rows(skill)
+        mean, sigma = np.empty((tg.T, len(rows), 3)), np.empty((tg.T, len(rows)))
+        covariances = {v: np.linalg.inv(tg.W[v]) if tg.W[v].shape[-1] else tg.W[v] for v in ("x", "y")}
         for r, (var, start, _) in enumerate(rows):
-            v = values[var][:, j, start:start + 3]
-            d = v - v.mean(axis=0)
-            cov[w, r] = d.T @ d / max(len(v) - 1, 1)
-    sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(cov)[..., -1], 0.0))
-    skill.__dict__["_demonstrated_spread"] = (cov, sigma)  # made once per skill
-    return cov, sigma
+            A = tg.A[var][start:start + 3]
+            mean[:, r] = tg.xi_hat[var] @ A.T + tg.mean[var][start:start + 3]
+            sigma[:, r] = largest_sigma(A @ covariances[var] @ A.T)
+        tg.__dict__["_learned_spread"] = (mean, sigma)
+    return tg.__dict__["_learned_spread"]
+
+
+@dataclass(frozen=True)
+class Moment:
+    """One moment of agreement: relation ``relation`` (index into :func:`relation_rows`) at step
+    ``step`` (a ``kind`` of "grasp", "release", "via-point" or "end"), where the demonstrations'
+    mean is ``target`` (3,) metres with covariance ``cov`` (3, 3) m² (None: a skill without
+    demonstrations) and largest standard deviation ``sigma`` metres; its weights apply at
+    ``window`` (steps)."""
+
+    relation: int
+    step: int
+    kind: str
+    target: np.ndarray
+    sigma: float
+    window: tuple
+    cov: np.ndarray | None = None
+
+
+def narrowest(sigma: np.ndarray, M: int) -> list[int]:
+    """The steps (of T) where ``sigma`` (T,) is the strict minimum over the M steps before and at
+    most the M after, and the last step."""
+    T = len(sigma)
+    out = [j for j in range(T) if (j == 0 or sigma[j] < sigma[max(0, j - M):j].min())
+           and sigma[j] <= sigma[j:j + M + 1].min()]
+    return out if T - 1 in out else out + [T - 1]
+
+
+def switches(commands: np.ndarray) -> list[tuple[int, str]]:
+    """(step, "grasp" or "release") of every switch of a hand's commands (T,) in {0, 1}: the first
+    step of each new command."""
+    return [(int(j), "grasp" if commands[j] > 0.5 else "release") for j in np.flatnonzero(np.diff(commands) != 0) + 1]
+
+
+def gripper_moments(skill, r: int, hand: int, values, M: int) -> list[Moment]:
+    """The grasp and release moments of relation r (of ``hand``): at every switch c of the learned
+    command, each demonstration's value of the relation (n, T, 3) ``values`` at its own switch of
+    that kind nearest to c (within 2 M steps); a moment at c where they agree (3 σ ≤ AGREEMENT)."""
+    out = []
+    demonstrated = np.asarray(skill.demos.h, float)[:, :, hand] > 0.5
+    for c, kind in switches(skill.hand_commands()[:, hand]):
+        at = []
+        for own in demonstrated:
+            near = [j for j, k in switches(own.astype(float)) if k == kind and abs(j - c) <= 2 * M]
+            if not near:
+                break
+            at.append(min(near, key=lambda j: abs(j - c)))
+        if len(at) < len(demonstrated):
+            continue  # not every demonstration switched there
+        v = values[np.arange(len(at)), at]  # (n, 3)
+        d = v - v.mean(axis=0)
+        cov = d.T @ d / max(len(v) - 1, 1)
+        sigma = float(largest_sigma(cov))
+        if SIGMAS * sigma <= AGREEMENT:
+            window = tuple(range(max(0, c - M + 1), min(skill.T, c + M)))
+            out.append(Moment(r, c, kind, v.mean(axis=0), sigma, window, cov))
+    return out
+
+
+def moments(skill) -> list[Moment]:
+    """The moments of agreement of a skill (module docstring), relation by relation, in time order
+    within each; made once per skill."""
+    if "_moments" in skill.__dict__:
+        return skill.__dict__["_moments"]
+    spread = demonstrated_spread(skill)
+    if spread is None:
+        mean, sigma = learned_spread(targets(skill), skill)
+        cov = None
+    else:
+        mean, cov, sigma = spread
+    values = demonstrated_values(skill)
+    T, M = skill.T, moment_steps(skill.T)
+    agreed = SIGMAS * sigma <= AGREEMENT
+    out = []
+    for r, (var, start, hand) in enumerate(relation_rows(skill)):
+        found = []
+        if values is not None and skill.demos.h is not None:
+            found += gripper_moments(skill, r, hand, values[var][:, :, start:start + 3], M)
+        for m in narrowest(sigma[:, r], M):
+            if agreed[m, r]:
+                window = tuple(j for j in range(max(0, m - M + 1), min(T, m + M)) if agreed[j, r])
+                found.append(Moment(r, m, "end" if m == T - 1 else "via-point", mean[m, r].copy(), float(sigma[m, r]),
+                                    window, None if cov is None else cov[m, r]))
+        out += sorted(found, key=lambda moment: moment.step)
+    skill.__dict__["_moments"] = out
+    return out
 
 
 def agreed_at_end(skill) -> np.ndarray | None:
     """(R,) bool: the relations the demonstrations agree on at the skill's last step (3 σ ≤
     AGREEMENT), or None without demonstrations."""
     spread = demonstrated_spread(skill)
-    return None if spread is None else 3.0 * spread[1][-1] <= AGREEMENT
+    return None if spread is None else SIGMAS * spread[2][-1] <= AGREEMENT
 
 
 def agreed_targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
-    """The controller's targets: :func:`pbdqp.control.metric.targets` with the weights of the
-    agreed relations over the last steps taken from the demonstrations (module docstring); the
-    same object as ``targets(skill)`` when nothing changes. Cached on the skill."""
+    """The controller's targets: :func:`pbdqp.control.metric.targets` with the weights of every
+    moment's relation over its window taken from the demonstrations (module docstring); the same
+    object as ``targets(skill)`` when nothing changes. Cached on the skill."""
     cache = skill.__dict__.setdefault("_agreed_targets", {})
     if max_precision in cache:
         return cache[max_precision]
@@ -100,26 +230,38 @@ def agreed_targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
     if spread is None:
         cache[max_precision] = tg
         return tg
-    cov, sigma = spread
-    W = {"theta": tg.W["theta"], "x": tg.W["x"].copy(), "y": tg.W["y"].copy()}
+    mean, own = spread[0], spread[1]
     rows = relation_rows(skill)
-    first = skill.T - end_steps(skill.T)
+    at = {}  # step → relation → (mean, covariance) of the demonstrations there (the tightest of its moments')
+    for moment in moments(skill):
+        for j in moment.window:
+            if moment.kind in ("via-point", "end"):
+                aim = (mean[j, moment.relation], own[j, moment.relation])
+            else:  # a grasp or release: its own switch's spread over the window, its value at the switch
+                aim = (moment.target if j == moment.step else mean[j, moment.relation], moment.cov)
+            held = at.setdefault(j, {})
+            if moment.relation not in held or np.trace(aim[1]) < np.trace(held[moment.relation][1]):
+                held[moment.relation] = aim
+    W = {"theta": tg.W["theta"], "x": tg.W["x"].copy(), "y": tg.W["y"].copy()}
+    xi_hat = {"theta": tg.xi_hat["theta"], "x": tg.xi_hat["x"].copy(), "y": tg.xi_hat["y"].copy()}
     changed = False
-    for w in range(cov.shape[0]):
-        j = first + w
+    for j in sorted(at):
         for var in ("x", "y"):
-            picked = [r for r, (v, _, _) in enumerate(rows) if v == var and 3.0 * sigma[w, r] <= AGREEMENT]
+            picked = [r for r in sorted(at[j]) if rows[r][0] == var]
             if not picked or tg.W[var].shape[-1] == 0:
                 continue
             A = tg.A[var]
             full = A @ np.linalg.inv(tg.W[var][j]) @ A.T  # the learned covariance in the relation's coordinates
+            value = A @ tg.xi_hat[var][j] + tg.mean[var]  # the learned value (GMR) in the relation's coordinates
             for r in picked:
                 block = slice(rows[r][1], rows[r][1] + 3)
                 full[block, :] = 0.0
                 full[:, block] = 0.0
-                full[block, block] = cov[w, r] + FLOOR ** 2 * np.eye(3)
+                full[block, block] = at[j][r][1] + FLOOR ** 2 * np.eye(3)
+                value[block] = at[j][r][0]
             W[var][j] = precision(A.T @ full @ A, max_precision)
+            xi_hat[var][j] = A.T @ (value - tg.mean[var])
             changed = True
-    out = tg if not changed else Targets(tg.xi_hat, W, tg.A, tg.mean, tg.Az, tg.max_precision, tg.n_frames, tg.rotations)
+    out = tg if not changed else Targets(xi_hat, W, tg.A, tg.mean, tg.Az, tg.max_precision, tg.n_frames, tg.rotations)
     cache[max_precision] = out
     return out

@@ -48,7 +48,8 @@ class BatchReproduction(Motion):
     as a QP on the numpy engine; with an active row of the compiled QP on the numba engine).
     The outcome of each context, as :class:`Reproduction`'s: ``extrapolation`` (B,) list of dicts (None:
     no demonstrations kept), ``reached`` (B,) bool, ``final_error`` {"relations": names, "error" (B, R)
-    metres, "tolerance" (R,) metres}, ``diverged`` (B,) list of None or the reason.
+    metres, "tolerance" (R,) metres}, ``moments`` {"relations", "kinds", "steps", "times" (M,) s,
+    "error" (B, M) m, "tolerance" (M,) m, "met" (B, M)}, ``diverged`` (B,) list of None or the reason.
     """
 
     object_positions: np.ndarray
@@ -60,6 +61,7 @@ class BatchReproduction(Motion):
     reached: np.ndarray | None = None
     final_error: dict = field(default_factory=dict)
     diverged: list = field(default_factory=list)
+    moments: dict = field(default_factory=dict)
 
     @property
     def extrapolated(self) -> np.ndarray | None:
@@ -149,13 +151,13 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
                                          n_constrained, progress, group)
         theta[group], X[group], H[group] = th, x, cost
     Y = frame_views(X, ctx)
-    reached, final, diverged = judge(skill, robot.hand_names, X, Y, max_precision)
+    reached, final, found, diverged = judge(skill, robot.hand_names, X, Y, max_precision)
     if any(diverged):
         first = next(b for b, d in enumerate(diverged) if d)
         warnings.warn(f"diverged: {sum(map(bool, diverged))} of {B} contexts; context {first}: {diverged[first]}",
                       DivergenceWarning, stacklevel=2)
     return BatchReproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), skill.hands(), H, ctx.o, solver, space,
-                             n_constrained, ctx.frames, outside, reached, final, diverged)
+                             n_constrained, ctx.frames, outside, reached, final, diverged, found)
 
 
 def _numpy_rollout(skill, robot, tg, tc, decision, weights, start, O, constraints, qp_solver, n_constrained, progress, index):
@@ -175,8 +177,9 @@ def _numpy_rollout(skill, robot, tg, tc, decision, weights, start, O, constraint
         x, Jt = batch_kinematics.forward(robot.tree, th, jacobian=True)
         X[:, j - 1] = x
         xi = tg.latent(th, x, O)
-        P, b = weights.normal_equations(j, weights.hand_map(Jt), tg.xi_hat["theta"][j] - xi["theta"],
-                                        tg.xi_hat["x"][j] - xi["x"], tg.xi_hat["y"][j] - xi["y"])
+        aim = weights.xi_hat  # the controller's ξ̂
+        P, b = weights.normal_equations(j, weights.hand_map(Jt), aim["theta"][j] - xi["theta"],
+                                        aim["x"][j] - xi["x"], aim["y"][j] - xi["y"])
         try:
             u = cholesky_solve(P, b)
         except NotPositiveDefiniteError as exc:

@@ -236,11 +236,13 @@ class Controller:
         self._hands.append((round(self.j), x, self.o, self.origins, self._rotations))
 
     def outcome(self, theta: ArrayLike | None = None) -> tuple:
-        """(reached, final_error, diverged) of the postures measured so far (and ``theta``, where the
-        robot is now, at the step the controller is at), each against the targets of the nearest whole
-        step, judged as a reproduction's (:func:`pbdqp.control.outcome.judge`); (None, {}, None)
-        before anything was measured. ``reached`` is the skill's end only once :attr:`done` and given
-        the final ``theta``."""
+        """(reached, final_error, moments, diverged) of the postures measured so far (and ``theta``,
+        where the robot is now, at the step the controller is at), each against the targets of the
+        nearest whole step, judged as a reproduction's (:func:`pbdqp.control.outcome.judge`): a
+        moment of agreement is judged at the posture measured at its step (the first after it when
+        none was), and is not met until the controller has come to it, so ``reached`` is True only
+        once every moment, the end's included, has been passed and met; (None, {}, [], None) before
+        anything was measured."""
         self._views.extend(self._view(record) for record in self._hands[len(self._views):])  # each posture's once
         records, views = list(self._hands), list(self._views)
         if theta is not None:
@@ -248,7 +250,7 @@ class Controller:
                             self._rotations))
             views.append(self._view(records[-1]))
         if not records:
-            return None, {}, None
+            return None, {}, [], None
         steps, x = np.array([r[0] for r in records]), np.array([r[1] for r in records])
         return judge(self.skill, self.robot.hand_names, x, np.array(views), self._unposed.max_precision, steps=steps)
 
@@ -261,7 +263,7 @@ class Controller:
     @property
     def diverged(self) -> str | None:
         """None, or why the measured postures were flagged (a relation's error grew for many steps in a row)."""
-        return self.outcome()[2]
+        return self.outcome()[3]
 
     def _record(self, iterations, solve_time, n_active, active, status, violation):
         self.status = status

@@ -113,7 +113,7 @@ class PythonStep:
         tg, w = self.tg, self.weights
         arrays = [tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"]]
         if w is not None:
-            arrays += [w.P_const, w.WM_theta, w.W_x, w.W_hand, w.AzW_y]
+            arrays += [w.P_const, w.WM_theta, w.W_x, w.W_hand, w.AzW_y, w.xi_hat["theta"], w.xi_hat["x"], w.xi_hat["y"]]
         a = tau - k
         if a < 1e-12 or k + 1 >= len(cache):
             k = min(k, len(cache) - 1)
@@ -132,8 +132,9 @@ class PythonStep:
         j = int(round(tau))
         if self.weights is not None:
             nxt = self.targets_at(tau)
-            c4 = nxt[2] - xi["y"] + odot @ tg.A["y"]
-            P, b = normal_equations(*nxt[6:], self.weights.hand_map(J_tilde), nxt[0] - xi["theta"], nxt[1] - xi["x"], c4)
+            aim = nxt[11:14]  # the ξ̂ the step tracks (the controller's)
+            c4 = aim[2] - xi["y"] + odot @ tg.A["y"]
+            P, b = normal_equations(*nxt[6:11], self.weights.hand_map(J_tilde), aim[0] - xi["theta"], aim[1] - xi["x"], c4)
             if self.solver == "analytic":
                 try:
                     u = cholesky_solve(P, b)

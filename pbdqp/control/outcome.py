@@ -10,16 +10,18 @@ and :class:`pbdqp.Controller`:
   :data:`OUTSIDE_MARGIN` (1 mm) is extrapolated, said in millimetres and in multiples of the box's
   largest extent (its "spread"); a given start posture against the box of the demonstrated start
   postures, joint by joint (more than :data:`START_MARGIN`, 0.01 rad, outside).
-- **Reached** (:func:`judged`, :func:`judge`): each hand's position in the world (x) and seen
-  from every frame (y, eq. 1) is a *relation*. The relations the demonstrations agree on at the
-  end — 3 σ_T ≤ :data:`pbdqp.control.agreement.AGREEMENT` (2 cm), σ_T the largest standard
-  deviation of the demonstrations' own values at the last step: the end of a reach, a placement —
-  are the reproduction's target; each is met when its final value is within
-  :data:`REACH_TOLERANCE` (1 cm) + 3 σ_T of the demonstrations' mean there. ``reached`` is True
-  when every one of them is met (and when there is none). Relations the demonstrations vary at the
-  end (the hand in the world when the object moves) are not judged: they follow the context.
+- **Reached** (:func:`judge`): each hand's position in the world (x) and seen from every frame
+  (y, eq. 1) is a *relation*. Every moment the demonstrations agree on a relation — the grasp's
+  closing, the release, a via-point, the end (:func:`pbdqp.control.agreement.moments`: 3 σ ≤ 2 cm
+  where σ is narrowest, σ the largest standard deviation of the demonstrations' own values) — is
+  judged at its step: met when the relation is within :func:`tolerance` (:data:`REACH_TOLERANCE`,
+  1 cm, or the demonstrations' own 3 σ where wider) of the demonstrations' mean there. ``reached``
+  is True when every moment is met (and when there is none); the moments missed are said with
+  their relation, step, time and error (:func:`missed`). A hand that never took the object is a
+  miss at the grasp even when it ends where the demonstrations end. Relations the demonstrations
+  vary (the hand in the world when the object moves) are not judged: they follow the context.
   A skill that kept no demonstrations is judged on its learned means and covariances instead.
-- **Divergence** (:func:`judge`, :func:`diverged_at`): one of those target relations whose error to its step's
+- **Divergence** (:func:`judge`, :func:`diverged_at`): one of the relations agreed at the end whose error to its step's
   learned mean r̂_j = A ξ̂_j + v̄ (GMR), while outside its tolerance (1 cm + 3 σ_j, σ_j of the
   learned covariance A Σ̂_j Aᵀ), grows at every step for
   :func:`divergence_steps` steps in a row (a tenth of the skill, at least 10) is flagged, with the
@@ -34,14 +36,12 @@ import numpy as np
 
 from ..kinematics.compiled import kernel_array
 from ..learning.frames import OBJECT
-from .agreement import AGREEMENT, demonstrated_spread, demonstrated_values, relation_rows
+from .agreement import SIGMAS, learned_spread, moments, relation_rows
 from .kernels import judging
 from .metric import targets
 
 #: Metres: a relation is met at the end within this, plus 3 standard deviations.
 REACH_TOLERANCE = 0.01
-#: Standard deviations added to REACH_TOLERANCE.
-SIGMAS = 3.0
 #: Metres: how far outside the box of the demonstrated object points (frame origins) is extrapolated.
 OUTSIDE_MARGIN = 0.001
 #: Radians: how far outside the box of the demonstrated start postures a given start is extrapolated.
@@ -73,36 +73,20 @@ def relations(skill, hand_names) -> list[Relation]:
                      var, start) for var, start, k in relation_rows(skill)]
 
 
-def learned_relations(tg, rels):
-    """(mean (T, R, 3), sigma (T, R)) of the relations: the learned mean r̂ = A ξ̂ + v̄ and the largest
-    standard deviation of A Σ̂ Aᵀ at every step (cached on the targets)."""
-    cache = tg.__dict__.setdefault("_relations", {})
-    key = tuple(rels)
-    if key not in cache:
-        T = tg.T
-        mean, sigma = np.empty((T, len(rels), 3)), np.empty((T, len(rels)))
-        covariances = {v: np.linalg.inv(tg.W[v]) if tg.W[v].shape[-1] else tg.W[v] for v in ("x", "y")}
-        for r, rel in enumerate(rels):
-            A = tg.A[rel.variable][rel.rows]
-            mean[:, r] = tg.xi_hat[rel.variable] @ A.T + tg.mean[rel.variable][rel.rows]
-            cov = A @ covariances[rel.variable] @ A.T
-            sigma[:, r] = np.sqrt(np.maximum(np.linalg.eigvalsh(cov)[:, -1], 0.0))
-        cache[key] = (mean, sigma)
-    return cache[key]
-
-
 def judged(skill, tg, rels):
-    """(indices, tolerances): the relations the demonstrations agree on at the skill's end
-    (:func:`pbdqp.control.agreement.agreed_at_end`; without demonstrations kept, those whose
-    learned 3 σ_T ≤ AGREEMENT) and their tolerance at the last step, REACH_TOLERANCE + 3 σ_T (the
-    demonstrations' σ; the learned one without them), metres."""
-    spread = demonstrated_spread(skill)
-    if spread is None:
-        sigma = learned_relations(tg, rels)[1][-1]
-    else:
-        sigma = spread[1][-1]
-    keep = np.flatnonzero(SIGMAS * sigma <= AGREEMENT)
-    return keep, REACH_TOLERANCE + SIGMAS * sigma[keep]
+    """(indices, targets, tolerances) of the relations the demonstrations agree on at the skill's
+    end (its "end" :func:`pbdqp.control.agreement.moments`): their index in ``rels``, the
+    demonstrations' mean at the last step (K, 3) and their tolerance there (K,) metres,
+    :func:`tolerance` of their σ (the demonstrations'; without them, the learned one)."""
+    end = [m for m in moments(skill) if m.step == skill.T - 1]
+    return (np.array([m.relation for m in end], int), np.array([m.target for m in end]).reshape(-1, 3),
+            np.array([tolerance(m.sigma) for m in end]))
+
+
+def tolerance(sigma: float) -> float:
+    """Metres: a relation is met at a moment within REACH_TOLERANCE of the demonstrations' mean,
+    or within their own SIGMAS σ where that is wider (σ metres)."""
+    return max(REACH_TOLERANCE, SIGMAS * sigma)
 
 
 def divergence_steps(T: int) -> int:
@@ -203,18 +187,26 @@ def describe(extrapolated: dict) -> str:
 class Judgement:
     """What every reproduction of a skill is judged against, made once per skill, hand names and
     ``max_precision`` (:func:`judgement`): the relations, their columns in [x, y] (3 R,), their
-    learned means (T, R, 3) (:func:`learned_relations`) and tolerances REACH_TOLERANCE + SIGMAS σ (T, R) at every step, the
-    judged relations ``keep`` (K,) with their final tolerances (K,) (:func:`judged`), the
-    demonstrations' mean end value of each (K, 3) (NaN: no demonstrations kept) and the steps in a
-    row that count as divergence (:func:`divergence_steps`)."""
+    learned means (T, R, 3) (:func:`pbdqp.control.agreement.learned_spread`) and divergence
+    tolerances REACH_TOLERANCE + SIGMAS σ (T, R) at every step; the relations agreed at the end
+    ``keep`` (K,) with their demonstrated end (K, 3) and final tolerances (K,) (:func:`judged`);
+    the moments (:func:`pbdqp.control.agreement.moments`): their relations (M,), steps (M,), times
+    (M,) seconds, targets (M, 3), tolerances (M,) (:func:`tolerance`) and kinds; and the steps in
+    a row that count as divergence (:func:`divergence_steps`)."""
 
     relations: list
     columns: np.ndarray
     mean: np.ndarray
     tolerance: np.ndarray
     keep: np.ndarray
-    final_tolerance: np.ndarray
     end: np.ndarray
+    final_tolerance: np.ndarray
+    moment_relations: np.ndarray
+    moment_steps: np.ndarray
+    moment_times: np.ndarray
+    moment_targets: np.ndarray
+    moment_tolerances: np.ndarray
+    moment_kinds: list
     steps: int
 
 
@@ -225,45 +217,99 @@ def judgement(skill, hand_names, max_precision) -> Judgement:
     if key not in cache:
         tg = targets(skill, max_precision)
         rels = relations(skill, hand_names)
-        keep, final_tolerance = judged(skill, tg, rels)
-        mean, sigma = learned_relations(tg, rels)
+        keep, end, final_tolerance = judged(skill, tg, rels)
+        mean, sigma = learned_spread(tg, skill)
         columns = np.array([rel.start + (0 if rel.variable == "x" else skill.n_x) + c for rel in rels for c in range(3)], int)
-        values = demonstrated_values(skill)
-        end = np.full((len(keep), 3), np.nan)  # NaN: not known (no demonstrations kept)
-        if values is not None:
-            for k, r in enumerate(keep):
-                end[k] = values[rels[r].variable][:, -1, rels[r].rows].mean(axis=0)
+        found = moments(skill)
         cache[key] = Judgement(rels, columns, kernel_array(mean), kernel_array(REACH_TOLERANCE + SIGMAS * sigma),
-                               kernel_array(keep, np.int64), final_tolerance, end, divergence_steps(skill.T))
+                               kernel_array(keep, np.int64), end, final_tolerance,
+                               np.array([m.relation for m in found], int), np.array([m.step for m in found], int),
+                               np.array([skill.t[m.step] for m in found], float),
+                               np.array([m.target for m in found]).reshape(-1, 3),
+                               np.array([tolerance(m.sigma) for m in found]), [m.kind for m in found],
+                               divergence_steps(skill.T))
     return cache[key]
 
 
+def moment_indices(J: Judgement, steps, T: int) -> np.ndarray:
+    """Where each moment is among the judged steps (M,): the last of the steps equal to its step,
+    else the first after it, −1 when the steps have not come to it (``steps`` None: 0 … T − 1)."""
+    if steps is None:
+        return np.where(J.moment_steps < T, J.moment_steps, -1)
+    steps = np.asarray(steps, int)
+    out = np.full(len(J.moment_steps), -1)
+    for k, m in enumerate(J.moment_steps):
+        at = np.flatnonzero(steps == m)
+        after = np.flatnonzero(steps >= m)
+        out[k] = at[-1] if at.size else (after[0] if after.size else -1)
+    return out
+
+
 def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
-    """(reached, final errors, divergence) of reproductions x (..., T', n_x), y (..., T', n_x · P)
-    (y in the frames' axes, as :attr:`Reproduction.y`) at the skill's ``steps`` (T',) (default
-    0 … T' − 1): reached (...) bool, final errors (one context: relation name → {"error": m,
-    "tolerance": m}; a batch: {"relations": names, "error": (B, R'), "tolerance": (R',)}), the
-    divergence reason (one context: str or None; a batch: a list), on the relations the
-    demonstrations agree on at the end (the final ones against the demonstrated end, where it is
-    known). What depends on the skill alone is its :func:`judgement`, made once; the errors and the
-    runs of growing error are found in one compiled pass (:mod:`pbdqp.control.kernels.judging`)."""
+    """(reached, final errors, moments, divergence) of reproductions x (..., T', n_x), y (..., T',
+    n_x · P) (y in the frames' axes, as :attr:`Reproduction.y`) at the skill's ``steps`` (T',)
+    (default 0 … T' − 1).
+
+    - reached (...) bool: every moment of agreement (:func:`pbdqp.control.agreement.moments`) met,
+      its relation within its tolerance of the demonstrations' mean at its step (a moment the
+      steps have not come to is not met);
+    - final errors, of the relations agreed at the end, at the last step against the demonstrated
+      end (one context: relation name → {"error": m, "tolerance": m}; a batch: {"relations": names,
+      "error": (B, K), "tolerance": (K,)});
+    - moments (one context: a list of {"relation", "kind", "step", "time", "error", "tolerance",
+      "met"}, error NaN where not come to; a batch: {"relations", "kinds", "steps", "times",
+      "error": (B, M), "tolerance": (M,), "met": (B, M)});
+    - the divergence reason (one context: str or None; a batch: a list).
+
+    What depends on the skill alone is its :func:`judgement`, made once; the errors and the runs
+    of growing error are found in one compiled pass (:mod:`pbdqp.control.kernels.judging`)."""
     J = judgement(skill, hand_names, max_precision)
     x, y = np.asarray(x, float), np.asarray(y, float)
     batch = x.shape[:-2]
     values = np.concatenate([x, y], axis=-1)[..., J.columns].reshape((-1, x.shape[-2], len(J.relations), 3))
     at = slice(0, x.shape[-2]) if steps is None else np.asarray(steps, int)
-    mean, tolerance = kernel_array(J.mean[at]), kernel_array(J.tolerance[at])
+    mean, tol = kernel_array(J.mean[at]), kernel_array(J.tolerance[at])
     N, T, R = values.shape[:3]
-    errors, last, run = np.empty((N, T, R)), np.empty((N, R)), np.empty((N, 2), dtype=np.int64)
-    judging.relation_errors(values, mean, J.keep, J.end, J.steps, tolerance, errors, last, run)
-    ok = np.all(last[:, J.keep] <= J.final_tolerance, axis=-1)
-    reasons = [None if k < 0 else diverged_at(J.relations[J.keep[k]], errors[b, :, J.keep[k]], tolerance[:, J.keep[k]],
+    errors, run = np.empty((N, T, R)), np.empty((N, 2), dtype=np.int64)
+    judging.relation_errors(values, mean, J.keep, J.steps, tol, errors, run)
+    last = np.linalg.norm(values[:, -1, J.keep] - J.end, axis=-1)  # (N, K)
+    index = moment_indices(J, steps, T)
+    moment_error = np.linalg.norm(values[:, np.maximum(index, 0), J.moment_relations] - J.moment_targets, axis=-1)
+    moment_error[:, index < 0] = np.nan
+    met = moment_error <= J.moment_tolerances  # NaN: not met
+    ok = met.all(axis=-1)
+    reasons = [None if k < 0 else diverged_at(J.relations[J.keep[k]], errors[b, :, J.keep[k]], tol[:, J.keep[k]],
                                               j, J.steps) for b, (k, j) in enumerate(run)]
+    names = [J.relations[r].name for r in J.moment_relations]
     if not batch:
-        final = {J.relations[r].name: {"error": float(last[0, r]), "tolerance": float(tol)} for r, tol in zip(J.keep, J.final_tolerance)}
-        return bool(ok[0]), final, reasons[0]
-    return ok.reshape(batch), {"relations": [J.relations[r].name for r in J.keep], "error": last[:, J.keep].reshape(batch + (-1,)),
-                               "tolerance": J.final_tolerance}, reasons
+        final = {J.relations[r].name: {"error": float(e), "tolerance": float(t)}
+                 for r, e, t in zip(J.keep, last[0], J.final_tolerance)}
+        found = [{"relation": names[k], "kind": J.moment_kinds[k], "step": int(J.moment_steps[k]),
+                  "time": float(J.moment_times[k]), "error": float(moment_error[0, k]),
+                  "tolerance": float(J.moment_tolerances[k]), "met": bool(met[0, k])} for k in range(len(names))]
+        return bool(ok[0]), final, found, reasons[0]
+    final = {"relations": [J.relations[r].name for r in J.keep], "error": last.reshape(batch + (-1,)),
+             "tolerance": J.final_tolerance}
+    found = {"relations": names, "kinds": list(J.moment_kinds), "steps": J.moment_steps, "times": J.moment_times,
+             "error": moment_error.reshape(batch + (-1,)), "tolerance": J.moment_tolerances,
+             "met": met.reshape(batch + (-1,))}
+    return ok.reshape(batch), final, found, reasons
+
+
+def missed(found) -> str | None:
+    """One sentence of the moments a reproduction missed (the list of :func:`judge`), None when
+    it met them all: e.g. "missed the grasp at step 46 (0.46 s): hand r_hand from the object
+    19.8 mm off (tolerance 10.0 mm)"."""
+    parts = []
+    for m in found:
+        if m["met"]:
+            continue
+        what = f"the {m['kind']} at step {m['step']} ({m['time']:.2f} s)"
+        if m["error"] != m["error"]:  # NaN: not come to
+            parts.append(f"{what}: not come to")
+        else:
+            parts.append(f"{what}: {m['relation']} {1e3 * m['error']:.1f} mm off (tolerance {1e3 * m['tolerance']:.1f} mm)")
+    return None if not parts else "missed " + "; ".join(parts)
 
 
 def diverged_at(rel, errors, tolerance, j, steps) -> str:

@@ -18,7 +18,7 @@ from .controller import Controller
 from .agreement import agreed_targets
 from .metric import MAX_PRECISION, imitation_cost, targets
 from .prepared import DEFAULT_SPACE, compiled_rows, motion_constraints, resolve_solver, start_posture
-from .outcome import describe, extrapolation, judge, limited_steps
+from .outcome import describe, extrapolation, judge, limited_steps, missed
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -58,9 +58,13 @@ class Reproduction(Motion):
     extrapolation : dict, what of the context lies outside the demonstrated ones (name → "outside",
         "spread", "times", "unit"; :func:`pbdqp.control.outcome.extrapolation`), {} inside, None when
         the skill kept no demonstrations to compare with
-    reached : bool, every hand relation (in the world and from each frame) within its tolerance at
-        the last step: 1 cm + 3 learned standard deviations (:mod:`pbdqp.control.outcome`)
-    final_error : dict relation → {"error", "tolerance"} (m) at the last step
+    reached : bool, every moment the demonstrations agree on (the grasp's closing, the release, a
+        via-point, the end: :func:`pbdqp.control.agreement.moments`) met at its step, the relation
+        within 1 cm (or the demonstrations' 3 σ where wider) of their mean (:mod:`pbdqp.control.outcome`)
+    final_error : dict relation → {"error", "tolerance"} (m) at the last step, of the relations
+        agreed at the end
+    moments : list of dicts, one per moment: "relation", "kind" (grasp, release, via-point, end),
+        "step", "time" (s), "error" and "tolerance" (m), "met" (bool); :attr:`missed` says the misses
     diverged : None, or why the reproduction was flagged: a relation's error grew for many steps in
         a row and ended outside its tolerance
     """
@@ -74,6 +78,13 @@ class Reproduction(Motion):
     reached: bool | None = None
     final_error: dict = field(default_factory=dict)
     diverged: str | None = None
+    moments: list = field(default_factory=list)
+
+    @property
+    def missed(self) -> str | None:
+        """None, or the moments of agreement this reproduction missed, in one sentence (relation,
+        step, time, error: :func:`pbdqp.control.outcome.missed`)."""
+        return missed(self.moments)
 
     @property
     def extrapolated(self) -> bool | None:
@@ -202,7 +213,7 @@ def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bound
     and the time the limits among ``constraints`` shaped (``stats["limited_time"]``, seconds:
     :func:`pbdqp.control.outcome.limited_steps`; ``bounds``, their speed and speed-up bounds when
     already known, e.g. the compiled kernel's); a divergence is warned about."""
-    rep.reached, rep.final_error, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision)
+    rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision)
     limited = limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)
     rep.stats["limited_time"] = float(np.diff(rep.t)[limited].sum())
     if rep.diverged:

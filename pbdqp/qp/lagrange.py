@@ -56,10 +56,14 @@ class StepWeights:
     P_const : (T, n_u, n_u) M_θᵀW^θM_θ + w NᵀN
     WM_theta : (T, D_θ, n_u) W^θM_θ (so that c1 @ WM_theta[j] = M_θᵀW^θc1)
     W_x : (T, D_x, D_x); W_hand : (T, D_x, D_x) W^x + A^zᵀW^yA^z; AzW_y : (T, D_x, D_y) A^zᵀW^y
+    xi_hat : dict name → (T, D), the ξ̂ the step tracks (c1 = ξ̂^θ_j − ξ^θ, c2, c4 from it): the
+        targets' own (the controller's, :func:`pbdqp.control.agreement.agreed_targets`, which may
+        differ from the metric's at the moments of agreement)
     """
 
     def __init__(self, tg, space: DecisionSpace):
         self.space = space
+        self.xi_hat = tg.xi_hat
         self.A_x = tg.A["x"]
         M_theta = tg.A["theta"].T @ space.S
         self.WM_theta = tg.W["theta"] @ M_theta

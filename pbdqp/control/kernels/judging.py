@@ -39,16 +39,14 @@ def limited_py(theta, dt, vel, acc, out):
             out[b, j] = flag
 
 
-def relation_errors_py(values, mean, keep, end, steps, tolerance, errors, last, run):
+def relation_errors_py(values, mean, keep, steps, tolerance, errors, run):
     """The relations' errors of N reproductions and their first divergence.
 
     values (N, T', R, 3) the relations' values, mean (T', R, 3) their learned means, keep (K,) the
-    judged relations, end (K, 3) the demonstrations' mean end of each (K rows of NaN: unknown, the
-    learned mean is used), ``steps`` the run that counts as divergence, tolerance (T', R) metres.
-    Writes errors (N, T', R) = ‖values − mean‖, last (N, R) the final errors (the judged ones
-    against ``end`` where known), and run (N, 2): (k, j), the first judged relation keep[k] (in the
-    order of ``keep``) whose error grew at ``steps`` steps in a row while outside its tolerance, the
-    run ending at step j + 1; (−1, −1) when none."""
+    relations watched for divergence, ``steps`` the run that counts as divergence, tolerance (T', R)
+    metres. Writes errors (N, T', R) = ‖values − mean‖ and run (N, 2): (k, j), the first watched
+    relation keep[k] (in the order of ``keep``) whose error grew at ``steps`` steps in a row while
+    outside its tolerance, the run ending at step j + 1; (−1, −1) when none."""
     N, T, R = values.shape[0], values.shape[1], values.shape[2]
     for b in range(N):
         for j in range(T):
@@ -58,16 +56,6 @@ def relation_errors_py(values, mean, keep, end, steps, tolerance, errors, last, 
                     d = values[b, j, r, c] - mean[j, r, c]
                     s += d * d
                 errors[b, j, r] = np.sqrt(s)
-        for r in range(R):
-            last[b, r] = errors[b, T - 1, r]
-        for k in range(keep.shape[0]):
-            if end[k, 0] == end[k, 0]:  # not NaN: the demonstrated end is known
-                r = keep[k]
-                s = 0.0
-                for c in range(3):
-                    d = values[b, T - 1, r, c] - end[k, c]
-                    s += d * d
-                last[b, r] = np.sqrt(s)
         run[b, 0], run[b, 1] = -1, -1
         if T <= steps:
             continue

@@ -118,7 +118,8 @@ def skill_arrays(tg, weights, steps=None):
     """The kernel's arguments from the skill: latent bases and means, S, ξ̂ and W per step (of the
     metric H), and the step weights (P_const, WM_θ, W_hand, A^zᵀW^y, W^x: the controller's, which
     may differ from H's, :mod:`pbdqp.control.agreement`); ``steps`` = (k0, k1, a0, a1) gives instead two rows, the targets interpolated at
-    the fractional steps k0 + a0 and k1 + a1 (linear in ξ̂ and W, as the weights are)."""
+    the fractional steps k0 + a0 and k1 + a1 (linear in ξ̂ and W, as the weights are); last, the ξ̂
+    the step tracks (the weights', :class:`pbdqp.qp.lagrange.StepWeights`)."""
     if steps is None:  # the whole skill's: made once per targets and weights, kept with the weights
         cache = weights.__dict__.setdefault("_kernel_arrays", {})
         if id(tg) not in cache or cache[id(tg)][0] is not tg:
@@ -129,7 +130,8 @@ def skill_arrays(tg, weights, steps=None):
 
 def _skill_arrays(tg, weights, steps):
     arrays = (tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
-              weights.P_const, weights.WM_theta, weights.W_hand, weights.AzW_y, weights.W_x)
+              weights.P_const, weights.WM_theta, weights.W_hand, weights.AzW_y, weights.W_x,
+              weights.xi_hat["theta"], weights.xi_hat["x"], weights.xi_hat["y"])
     if steps is not None:
         k0, k1, a0, a1 = steps
         T = tg.T

@@ -26,7 +26,8 @@ if compiled.available():
 
     @njit(cache=True, error_model="numpy", nogil=True)
     def rollout_serial(j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
-                       W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, cons, theta, X, H, failed, codes, n_active, iters):
+                       W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons, theta, X, H, failed,
+                       codes, n_active, iters):
         """Every context b of O, one after the other on the calling thread, from theta0 at step j0 to
         step j1: θ, x, H and the step's records written at index j − j0 of the outputs (x and H at j1
         only when ``end_state``); the object O[b] moves by Odot[b] per step; prior (2, n) holds the
@@ -35,7 +36,8 @@ if compiled.available():
         the normal equations, the analytic solve or the QP, the integration θ + S u. A context
         whose step fails gets its step in ``failed``, its code in ``codes`` and NaN after it; the
         next context goes on. (One function, not a call per context: numba would optimise a
-        called step again inside its caller, some 9 s more at an installation's first run.)"""
+        called step again inside its caller, some 9 s more at an installation's first run.) H is
+        eq. 12's against ξ̂ (xi_hat_*) and W; the step tracks aim_* (the controller's ξ̂)."""
         parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, reference, length = tree
         lo, hi, vel, acc, dts, C, dh, Gf, hf, ball_joint, ball_centre, ball_radius, body_start, body_joint, body_centre, body_radius, \
             obstacle_pairs, kinds, params, self_pairs, limits = cons
@@ -84,11 +86,11 @@ if compiled.available():
                     break
                 k = j + 1
                 for i in range(Dt):
-                    c1[i] = xi_hat_th[k, i] - xt[i]
+                    c1[i] = aim_th[k, i] - xt[i]
                 for i in range(Dx):
-                    c2[i] = xi_hat_x[k, i] - xx[i]
+                    c2[i] = aim_x[k, i] - xx[i]
                 for i in range(Dy):  # c4 = ξ̂^y − ξ^y + A^yᵀȯ, ȯ the object's motion over the step
-                    s = xi_hat_y[k, i] - xy[i]
+                    s = aim_y[k, i] - xy[i]
                     for c in range(ny):
                         s += A_y[c, i] * Odot[b, c]
                     c4[i] = s

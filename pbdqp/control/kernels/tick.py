@@ -40,9 +40,10 @@ if compiled.available():
         for i in range(th.shape[0]):
             if not np.isfinite(th[i]):
                 return False
-        A_th, m_th, A_x, m_x, A_y, m_y, S, xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step = args.skill
+        A_th, m_th, A_x, m_x, A_y, m_y, S, xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, \
+            aim_th, aim_x, aim_y = args.skill
         rollout_serial(j, j + 1, False, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
-                       xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, args.cons,
+                       xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, args.cons,
                        args.theta, args.X, args.H, args.failed, args.codes, args.n_active, args.iters)
         return True
 
