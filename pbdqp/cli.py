@@ -240,8 +240,11 @@ def cmd_run(args):
     print(f"\nReproductions ({args.space} space, solver {args.solver}):")
     print(format_table(result_rows(results), result_headers(results)))
     for r in results:
+        where = ', '.join(f'{v:g}' for v in r['object_position'][:3])
+        if r.get("missed"):
+            print(f"not reached ({where}): {r['missed']}")
         if r["diverged"]:
-            print(f"flagged ({', '.join(f'{v:g}' for v in r['object_position'][:3])}): {r['diverged']}")
+            print(f"flagged ({where}): {r['diverged']}")
     written = []
     drawn = [("hand_paths.png", figures.hand_paths(skill, robot, reps, view=_view(robot))), ("latent_y.png", figures.latent_trajectories(skill, "y")),
              ("pca.png", figures.pca_eigenvalues(skill)), ("bic.png", figures.bic_curves(skill))]

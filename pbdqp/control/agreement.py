@@ -144,11 +144,15 @@ class Moment:
 
 def narrowest(sigma: np.ndarray, M: int) -> list[int]:
     """The steps (of T) where ``sigma`` (T,) is the strict minimum over the M steps before and at
-    most the M after, and the last step."""
+    most the M after, and between which and the next such step (or the end) it clearly widens
+    again (above 2 σ + :data:`FLOOR`: otherwise the two are one hold, the later counts); and the
+    last step."""
     T = len(sigma)
-    out = [j for j in range(T) if (j == 0 or sigma[j] < sigma[max(0, j - M):j].min())
-           and sigma[j] <= sigma[j:j + M + 1].min()]
-    return out if T - 1 in out else out + [T - 1]
+    found = [j for j in range(T) if (j == 0 or sigma[j] < sigma[max(0, j - M):j].min())
+             and sigma[j] <= sigma[j:j + M + 1].min()]
+    if T - 1 not in found:
+        found.append(T - 1)
+    return [j for j, after in zip(found, found[1:] + [T]) if after == T or sigma[j:after].max() > 2 * sigma[j] + FLOOR]
 
 
 def switches(commands: np.ndarray) -> list[tuple[int, str]]:
@@ -236,7 +240,7 @@ def agreed_targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
     for moment in moments(skill):
         for j in moment.window:
             if moment.kind in ("via-point", "end"):
-                aim = (mean[j, moment.relation], own[j, moment.relation])
+                aim = (None, own[j, moment.relation])
             else:  # a grasp or release: its own switch's spread over the window, its value at the switch
                 aim = (moment.target if j == moment.step else mean[j, moment.relation], moment.cov)
             held = at.setdefault(j, {})
@@ -258,7 +262,8 @@ def agreed_targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
                 full[block, :] = 0.0
                 full[:, block] = 0.0
                 full[block, block] = at[j][r][1] + FLOOR ** 2 * np.eye(3)
-                value[block] = at[j][r][0]
+                if at[j][r][0] is not None:
+                    value[block] = at[j][r][0]
             W[var][j] = precision(A.T @ full @ A, max_precision)
             xi_hat[var][j] = A.T @ (value - tg.mean[var])
             changed = True

@@ -73,7 +73,7 @@ def relations(skill, hand_names) -> list[Relation]:
                      var, start) for var, start, k in relation_rows(skill)]
 
 
-def judged(skill, tg, rels):
+def judged(skill):
     """(indices, targets, tolerances) of the relations the demonstrations agree on at the skill's
     end (its "end" :func:`pbdqp.control.agreement.moments`): their index in ``rels``, the
     demonstrations' mean at the last step (K, 3) and their tolerance there (K,) metres,
@@ -217,7 +217,7 @@ def judgement(skill, hand_names, max_precision) -> Judgement:
     if key not in cache:
         tg = targets(skill, max_precision)
         rels = relations(skill, hand_names)
-        keep, end, final_tolerance = judged(skill, tg, rels)
+        keep, end, final_tolerance = judged(skill)
         mean, sigma = learned_spread(tg, skill)
         columns = np.array([rel.start + (0 if rel.variable == "x" else skill.n_x) + c for rel in rels for c in range(3)], int)
         found = moments(skill)

@@ -93,8 +93,10 @@ def outcome(rep, scene: dict, robot) -> dict:
     H_mean, grasp_distance (per active hand, metres, at the step the hand closes), grasp_reached,
     object_moved (per active hand: did it close within the grasp tolerance, so that the object
     followed it), object_final, goal_distance (metres), goal_reached, limits_respected; from the
-    reproduction's own judgement (:mod:`pbdqp.control.outcome`): reached (every relation the
-    demonstrations agree on at the end met), final_error, extrapolated and extrapolation (what of the
+    reproduction's own judgement (:mod:`pbdqp.control.outcome`): reached (every moment the
+    demonstrations agree on met: the grasp's closing, the release, via-points, the end), moments
+    (each with its relation, kind, step, time, error and tolerance), missed (None, or the sentence
+    of the moments missed), final_error, extrapolated and extrapolation (what of the
     context lies outside the demonstrated ones), diverged (None, or why it was flagged).
     With ``[goal] of = "hand"`` (a reach) object_final is the hand's last position and
     goal_distance its distance from the goal.
@@ -137,6 +139,8 @@ def outcome(rep, scene: dict, robot) -> dict:
         "goal_reached": all(d <= tol for d in goal_d.values()),
         "limits_respected": inside,
         "reached": rep.reached,
+        "moments": rep.moments,
+        "missed": rep.missed,
         "final_error": rep.final_error,
         "extrapolated": rep.extrapolated,
         "extrapolation": rep.extrapolation,

@@ -78,10 +78,16 @@ def result_rows(results):
 
 
 def reached_cell(r) -> str:
-    """"yes", "no", or "no (diverged)" of a result's own judgement (:mod:`pbdqp.control.outcome`)."""
+    """"yes", or "no (KIND)" of a result's own judgement (:mod:`pbdqp.control.outcome`): the kind of
+    moment missed that matters most (a grasp, else a release, the end, a via-point), "no
+    (diverged)" when flagged, "-" when not judged."""
     if r.get("reached") is None:
         return "-"
-    return "yes" if r["reached"] else ("no (diverged)" if r.get("diverged") else "no")
+    if r["reached"]:
+        return "yes"
+    kinds = [m["kind"] for m in r.get("moments", []) if not m["met"]]
+    first = next((k for k in ("grasp", "release", "end", "via-point") if k in kinds), None)
+    return f"no ({first})" if first else ("no (diverged)" if r.get("diverged") else "no")
 
 
 def outside_cell(r) -> str:
@@ -107,6 +113,9 @@ def markdown(task_name: str, skill, results, ratios, figures) -> str:
                      f"{'-' if not g else f'{1000 * max(g):.1f}'} | {1000 * max(r['goal_distance'].values()):.1f} | "
                      f"{'yes' if r['grasp_reached'] else 'no'} | {'yes' if r['goal_reached'] else 'no'} | "
                      f"{'yes' if r['limits_respected'] else 'no'} | {reached_cell(r)} | {outside_cell(r)} | {r.get('selected_arm', '-')} |")
+    missed = [(r, r["missed"]) for r in results if r.get("missed")]
+    if missed:
+        lines += ["", "## Not reached", ""] + [f"- {tuple(round(v, 4) for v in r['object_position'][:3])}: {why}" for r, why in missed]
     flagged = [(r, r["diverged"]) for r in results if r.get("diverged")]
     if flagged:
         lines += ["", "## Flagged", ""] + [f"- {tuple(round(v, 4) for v in r['object_position'][:3])}: {why}" for r, why in flagged]

@@ -45,7 +45,7 @@ def test_inside_the_demonstrations_nothing_is_said(chess):
 def test_an_object_outside_is_said_in_mm_and_in_spreads(chess):
     task, robot, skill = chess
     objects = task.demos.objects[:, :3]
-    o = objects.mean(axis=0) + [0.2, 0.0, 0.0]
+    o = objects.mean(axis=0) + [0.3, 0.0, 0.0]  # 30 cm off: the hand is pulled after the piece, then away again
     rep, caught = recorded(skill, robot, o, space="joint")
     outside = box_distance(o, objects)
     spread = float(np.ptp(objects, axis=0).max())
@@ -138,15 +138,15 @@ def test_a_controller_whose_object_runs_away_is_flagged(chess, engine):
         fed.append((theta, o))
     assert controller.diverged and "moved away from its learned relation" in controller.diverged
     assert controller.j < controller.T - 1  # flagged while running, not at the end
-    reached, final, diverged = controller.outcome(theta)
-    assert reached is False
+    reached, final, found, diverged = controller.outcome(theta)
+    assert reached is False and not all(m["met"] for m in found)
     # asked at every tick (the views made once per posture) = asked once, at the end, by a controller fed the same
     replay = Controller(skill, robot, space="joint", engine=engine)
     replay.reset(fed[0][1])
     for (measured, _), (_, moved) in zip(fed[:-1], fed[1:]):
         replay.step(measured, object_position=moved)
     again = replay.outcome(theta)
-    assert again[0] == reached and again[2] == diverged
+    assert again[0] == reached and again[3] == diverged
     assert {k: v["error"] for k, v in again[1].items()} == pytest.approx({k: v["error"] for k, v in final.items()}, abs=1e-12)
 
 

@@ -11,9 +11,9 @@ import pytest
 
 from learned import learned
 from pbdqp import Skill, reproduce, reproduce_batch
-from pbdqp.control.agreement import demonstrated_values
+from pbdqp.control.agreement import demonstrated_values, moments
 from pbdqp.control.metric import targets
-from pbdqp.control.outcome import OUTSIDE_MARGIN, START_MARGIN, divergence_steps, judged, learned_relations, relations
+from pbdqp.control.outcome import OUTSIDE_MARGIN, START_MARGIN, divergence_steps, relations
 from pbdqp.qp import robot_limits
 from pbdqp.scenes import grasp_points
 
@@ -36,28 +36,38 @@ def plain_limited(theta, t, constraints, robot):
 
 
 def plain_judge(skill, robot, x, y):
-    """(reached, final errors, divergence) relation by relation and step by step."""
+    """(reached, final errors, moment errors, divergence) relation by relation, moment by moment
+    and step by step, from the demonstrations' raw arrays."""
     tg = targets(skill)
     rels = relations(skill, robot.hand_names)
-    keep, final_tolerance = judged(skill, tg, rels)
-    mean, sigma = learned_relations(tg, rels)
     values = demonstrated_values(skill)
-    final, ok, reason = {}, True, None
+    final, ok, reason, errors_at = {}, True, None, []
+    for moment in moments(skill):
+        rel = rels[moment.relation]
+        v = (x if rel.variable == "x" else y)[moment.step, rel.rows]
+        error = float(np.linalg.norm(v - moment.target))
+        errors_at.append(error)
+        ok &= error <= max(0.01, 3 * moment.sigma)
+        if moment.step == skill.T - 1:
+            end = values[rel.variable][:, -1, rel.rows].mean(axis=0)
+            final[rel.name] = {"error": float(np.linalg.norm((x if rel.variable == "x" else y)[-1, rel.rows] - end)),
+                               "tolerance": max(0.01, 3 * moment.sigma)}
     run_length = divergence_steps(skill.T)
-    for r, tol in zip(keep, final_tolerance):
-        rel = rels[r]
+    for name in final:
+        rel = next(r for r in rels if r.name == name)
+        A = tg.A[rel.variable][rel.rows]
+        mean = tg.xi_hat[rel.variable] @ A.T + tg.mean[rel.variable][rel.rows]
+        cov = A @ np.linalg.inv(tg.W[rel.variable]) @ A.T
+        sigma = np.sqrt(np.linalg.eigvalsh(cov)[:, -1])
         v = (x if rel.variable == "x" else y)[:, rel.rows]
-        errors = np.array([np.linalg.norm(v[j] - mean[j, r]) for j in range(len(v))])
-        end = values[rel.variable][:, -1, rel.rows].mean(axis=0)
-        final[rel.name] = {"error": float(np.linalg.norm(v[-1] - end)), "tolerance": float(tol)}
-        ok &= final[rel.name]["error"] <= tol
+        errors = np.array([np.linalg.norm(v[j] - mean[j]) for j in range(len(v))])
         run = 0
         for j in range(len(v) - 1):
-            outside = errors[j] > 0.01 + 3 * sigma[j, r]
+            outside = errors[j] > 0.01 + 3 * sigma[j]
             run = run + 1 if errors[j + 1] - errors[j] > 1e-9 and outside else 0
             if run >= run_length and reason is None:
                 reason = (rel.name, j + 1 - run, j + 1)
-    return ok, final, reason
+    return ok, final, errors_at, reason
 
 
 def plain_extrapolated(skill, o):
@@ -88,7 +98,7 @@ def test_the_outcome_is_the_plain_per_call_one(name, tmp_path):
     seen_limited = seen_outside = seen_diverged = False
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        far = positions[0] + [0.2, 0.0, 0.0]  # the hand runs away from the piece: divergence
+        far = positions[0] + [0.3, 0.0, 0.0]  # the hand runs away from the piece: divergence
         for p, start in [(p, None) for p in positions] + [(positions[0], theta0), (far, None)]:
             o = grasp_points(task.scene, p, robot)
             frames = None
@@ -97,10 +107,11 @@ def test_the_outcome_is_the_plain_per_call_one(name, tmp_path):
             first = reproduce(fresh, robot, o, theta0=start, frames=frames)
             again = reproduce(skill, robot, o, theta0=start, frames=frames)  # all kept by now
             assert_same(first, again)
-            ok, final, reason = plain_judge(skill, robot, again.x, again.y)
+            ok, final, errors_at, reason = plain_judge(skill, robot, again.x, again.y)
             assert again.reached == ok and again.final_error.keys() == final.keys()
             for rel, f in final.items():
                 assert again.final_error[rel] == pytest.approx(f, abs=1e-15)
+            assert [m["error"] for m in again.moments] == pytest.approx(errors_at, abs=1e-15)
             if reason is None:
                 assert again.diverged is None
             else:
@@ -119,6 +130,7 @@ def test_the_outcome_is_the_plain_per_call_one(name, tmp_path):
             one = reproduce(skill, robot, grasp_points(task.scene, p, robot), frames=frames)
             np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-12)
             assert batch.reached[b] == one.reached and batch.diverged[b] == one.diverged
+            assert batch.moments["error"][b] == pytest.approx([m["error"] for m in one.moments], abs=1e-12)
             assert batch.final_error["error"][b] == pytest.approx([one.final_error[r]["error"] for r in batch.final_error["relations"]], abs=1e-12)
     assert seen_limited and seen_outside and (seen_diverged or name != "chess")  # every rule was exercised
 
