@@ -64,7 +64,9 @@ def test_cli_says_when_the_object_is_out_of_reach(tmp_path):
     header = next(line for line in far.stdout.splitlines() if "reached" in line and "outside" in line)
     row = next(line for line in far.stdout.splitlines() if line.split()[:3] == ["10", "10", "10"])
     assert header.split()[-3:] == ["reached", "outside", "arm"]
-    assert row.split()[-3] == "no" or row.split()[-4:-2] == ["no", "(diverged)"]
+    assert row.split()[-4:-2] == ["no", "(grasp)"]  # the first thing missed: the hand never took the piece
+    said = next(line for line in far.stdout.splitlines() if line.startswith("not reached (10, 10, 10): missed "))
+    assert "the grasp at step" in said and "from the object" in said and "mm off (tolerance 10.0 mm)" in said
     assert row.split()[-2].endswith("×")
     near = run_cli("run", "chess", "--out", str(tmp_path / "near"))  # the shipped test positions
     assert near.returncode == 0 and "out of reach" not in near.stderr

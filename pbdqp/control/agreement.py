@@ -1,39 +1,42 @@
-"""What the demonstrations agree on, when: the moments of agreement of a skill, and the controller
-weights that meet them.
+"""What the demonstrations agree on, when: the moments of agreement of a skill, and the controller's
+targets that meet them.
 
-The GMR of a relation (a hand seen in the world, x, or from a frame, y) smooths its covariance over
-each Gaussian's time window: where every demonstration passes through one point — the hand on the
-object when the gripper closes, the release, a via-point, the end of a reach — the learned Σ̂ is a
-few millimetres wide there, because the same Gaussian also covers the approach. With W = Σ̂⁻¹ the
-greedy controller then trades millimetres of that point for the other tasks (the joint posture, the
-hand in the world), and misses it by several millimetres.
+The GMR of a relation (a hand seen in the world, x, or from a frame, y) smooths its mean and
+covariance over each Gaussian's time window: where every demonstration passes through one point —
+the hand on the object when the gripper closes, the release, a via-point, the end of a reach — the
+learned Σ̂ there is millimetres to centimetres wide, and its mean can lie off the point (aligned
+demonstrations close over a few steps: 13 mm on Baxter's grasp). With W = Σ̂⁻¹ the greedy controller
+then trades that point for the other tasks (the joint posture, the hand in the world).
 
-**Moments** (:func:`moments`), found from the demonstrations themselves (their values at each of
-the skill's T aligned steps, ``skill.demos``): with σ_r(j) the largest standard deviation of the
-demonstrations' values of relation r at step j, a step m is a moment of r when
+**Moments** (:func:`moments`), found from the demonstrations themselves (``skill.demos``: their
+values at each of the skill's T aligned steps, and their gripper signals). With σ_r(j) the largest
+standard deviation of the demonstrations' values of relation r at step j, M =
+:func:`moment_steps` (T // 20, at least 5) and "agreed" meaning 3 σ ≤ :data:`AGREEMENT` (2 cm):
 
-- the demonstrations agree there: 3 σ_r(m) ≤ :data:`AGREEMENT` (2 cm), and
-- σ_r is narrowest there within :func:`moment_steps` M steps either side (T // 20, at least 5):
-  the strict minimum over the M steps before, at most the M after (the first of equal minima);
-- and the skill's last step is a moment of every relation agreed there (the end of a reach, a
-  placement), narrowest or not.
+- ``grasp`` / ``release`` (:func:`gripper_moments`): at every switch c of a hand's learned command
+  (:meth:`Skill.hand_commands`), each demonstration's value of that hand's relations at its own
+  switch of the same kind nearest to c (within 2 M steps; every demonstration must have one); a
+  moment at step c where those values agree (their mean the target, their covariance its spread);
+- ``via-point`` (:func:`narrowest`): a step where σ_r is the strict minimum over the M steps
+  before and at most the M after, agreed, and after which σ_r clearly widens again before the next
+  such step (above 2 σ + :data:`FLOOR`; otherwise the two are one hold and the later counts);
+- ``end``: the last step, for every relation agreed there.
 
-Each moment is named by what the hand does there (a label, for messages): ``grasp`` when that
-hand's learned command closes within 2 M steps before the moment to M after (aligned demonstrations
-close over a few steps, the spread is narrowest once all have), ``release`` when it opens so,
-``end`` at the last step, ``via-point`` otherwise.
+**Targets** (:func:`agreed_targets`): over a moment's window — the M − 1 steps either side of it,
+within the skill, where its relation is agreed (a grasp's or release's: all of them) — the
+relation takes the demonstrations' own covariance plus (:data:`FLOOR` = 1 mm)² (a grasp's or
+release's: that of the values at their own switches) in place of the learned one, its
+cross-covariances with the other coordinates dropped, and the controller aims at the
+demonstrations' own mean at that step (at the switch itself: the mean of the values at their own
+switches) instead of the GMR's; where windows overlap, the tightest covariance wins. The
+controller's weights are W = Σ⁻¹ of that and its ξ̂ the one its step tracks
+(:attr:`pbdqp.qp.lagrange.StepWeights.xi_hat`); the metric H of eq. 12 that a reproduction reports
+stays the paper's (:func:`pbdqp.control.metric.targets`). The end's window is the last M steps,
+the rule's first form.
 
-**Weights** (:func:`agreed_targets`): at the steps of a moment's window — the M − 1 steps either
-side of it, within the skill, where its relation is still agreed (3 σ ≤ AGREEMENT) — the relation
-takes the demonstrations' own covariance at that step, plus (:data:`FLOOR` = 1 mm)² so that the
-weight stays finite, in place of the learned one (its cross-covariances with the other coordinates
-are dropped); every other relation, step and the joint angles keep theirs. The controller's weights
-are W = Σ⁻¹ of that; the metric H of eq. 12 that a reproduction reports stays the paper's
-(:func:`pbdqp.control.metric.targets`). At the end this is the last M steps, the rule's first form.
-
-A skill that kept no demonstrations (``skill.demos`` None) keeps the learned weights, and its
-moments are found by the same rule from the learned means and covariances (A Σ̂ Aᵀ, the GMR's σ).
-The outcome of a reproduction judges every moment (:mod:`pbdqp.control.outcome`).
+A skill that kept no demonstrations (``skill.demos`` None) keeps the learned targets; its moments
+(the via-points and the end) are found by the same rule from the learned means and covariances
+(A Σ̂ Aᵀ, the GMR's σ), for the outcome's judgement (:mod:`pbdqp.control.outcome`).
 """
 
 from __future__ import annotations

@@ -110,7 +110,7 @@ def test_the_grasp_is_a_moment_found_from_the_demonstrations():
     found = moments(skill)
     grasp = [m for m in found if m.kind == "grasp"]
     assert len(grasp) == 1
-    demos = task.demos
+    demos = skill.demos  # the demonstrations as the skill keeps them: aligned to its T steps (DTW)
     c = int(np.flatnonzero(skill.hand_commands()[:, 0] > 0.5)[0])  # where the learned command closes
     assert grasp[0].step == c
     closing = []

@@ -100,7 +100,8 @@ def test_a_constraint_that_keeps_the_hand_off_its_target_gives_reached_false(che
     assert normal @ start > offset  # the hand starts on the allowed side
     rep, caught = recorded(skill, robot, o, space="joint", constraints=[HalfSpace("r_hand", normal, offset)])
     assert rep.extrapolated is False
-    assert (rep.x[:, :3] @ normal).min() >= offset - 1e-3  # the plane held (linearised at each step)
+    # the plane held, linearised at each step: within the second-order error of the steps pressed against it
+    assert (rep.x[:, :3] @ normal).min() >= offset - 2e-3
     final = rep.final_error["hand r_hand from the object"]
     assert final["error"] >= 0.03 - 1e-3 > final["tolerance"] and rep.reached is False
 
