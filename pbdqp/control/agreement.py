@@ -243,7 +243,7 @@ def agreed_targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
     for moment in moments(skill):
         for j in moment.window:
             if moment.kind in ("via-point", "end"):
-                aim = (None, own[j, moment.relation])
+                aim = (mean[j, moment.relation], own[j, moment.relation])
             else:  # a grasp or release: its own switch's spread over the window, its value at the switch
                 aim = (moment.target if j == moment.step else mean[j, moment.relation], moment.cov)
             held = at.setdefault(j, {})
@@ -265,8 +265,7 @@ def agreed_targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
                 full[block, :] = 0.0
                 full[:, block] = 0.0
                 full[block, block] = at[j][r][1] + FLOOR ** 2 * np.eye(3)
-                if at[j][r][0] is not None:
-                    value[block] = at[j][r][0]
+                value[block] = at[j][r][0]
             W[var][j] = precision(A.T @ full @ A, max_precision)
             xi_hat[var][j] = A.T @ (value - tg.mean[var])
             changed = True

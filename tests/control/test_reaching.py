@@ -47,10 +47,12 @@ def test_leave_one_out_end_errors(recorded):
                 rep = reproduce(skill, robot, target, space="joint", theta0=demos.theta[k, 0])
                 errors[scale].append(np.linalg.norm(rep.x[-1, :3] - target))
                 assert rep.reached, (k, scale, rep.final_error)
+                speed = np.abs(np.diff(rep.theta, axis=0)) / np.diff(rep.t)[:, None]
+                assert np.all(speed <= robot.max_velocity * (1 + 1e-9))  # within the URDF's velocity limits
     for scale in (1, 2):
         e = np.array(errors[scale])
-        assert np.median(e) <= 0.005, (scale, e)
-        assert e.max() <= 0.020, (scale, e)
+        assert np.median(e) <= 0.001, (scale, e)
+        assert e.max() <= 0.005, (scale, e)
 
 
 def test_the_weights_at_the_end_are_the_demonstrations_own(recorded):
