@@ -11,11 +11,13 @@ The public API follows Calinon, Guenter & Billard (IEEE TSMC-B 2007):
 - VI    metric and controller: :func:`imitation_cost`, :func:`reproduce`, :mod:`pbdqp.qp`
 - beyond: :func:`reproduce_batch` (many contexts at once), :func:`optimize_trajectory` (whole horizon),
   :class:`Controller` (the step as a feedback law, one call per tick), task frames (objects that turn,
-  goals given at run time: :attr:`DemoSet.frames` and ``frames=``), :mod:`pbdqp.sim` (MuJoCo check)
+  goals given at run time: :attr:`DemoSet.frames` and ``frames=``), :mod:`pbdqp.sim` (MuJoCo check),
+  :func:`evaluate` (cross-validation on the demonstrations themselves)
 
 The package is grouped by role: :mod:`pbdqp.learning` (IV–V), :mod:`pbdqp.kinematics` (the robot),
 :mod:`pbdqp.geometry` (obstacles, fitted balls, distances), :mod:`pbdqp.qp` (one controller step as a QP), :mod:`pbdqp.control` (rollouts, VI),
-:mod:`pbdqp.scenes` (task folders, teacher, evaluation, maps; VII), :mod:`pbdqp.viz` (playback,
+:mod:`pbdqp.scenes` (task folders, teacher, evaluation, maps; VII), :mod:`pbdqp.evaluation`
+(cross-validation on a task's own demonstrations), :mod:`pbdqp.viz` (playback,
 figures), :mod:`pbdqp.util` (checks, files, data folders).
 """
 
@@ -27,6 +29,7 @@ from .control.horizon import optimize_trajectory
 from .control.metric import imitation_cost, precision, targets
 from .control.controller import Controller
 from .control.reproduction import Reproduction, reproduce
+from .evaluation import evaluate
 from .errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, PbdqpError, SolverError
 from .kinematics.robot import Robot
 from .kinematics.symbolic import casadi_kinematics
@@ -46,7 +49,7 @@ __all__ = [
     "select_by_bic", "TrajectoryModel", "Reference", "Skill", "learn", "imitation_cost", "precision",
     "targets", "reproduce", "Reproduction", "reproduce_batch", "BatchReproduction", "optimize_trajectory",
     "casadi_kinematics", "Robot", "Controller", "qp", "scenes", "geometry", "PbdqpError", "SolverError", "InfeasibleStepError",
-    "ExtrapolationWarning", "DivergenceWarning", "__version__",
+    "ExtrapolationWarning", "DivergenceWarning", "evaluate", "__version__",
 ]
 
 

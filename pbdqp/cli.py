@@ -76,6 +76,7 @@ def _numbers(values):
 def cmd_import(args):
     from .kinematics.robot import Robot
     from .recordings import import_recordings
+    from .recordings.cleaning import HAND_STILL
     from .scenes.report import format_table
 
     hands = [h for h in args.hands.split(",") if h]
@@ -100,8 +101,8 @@ def cmd_import(args):
     if notes:
         print("\n".join(["", "timing:"] + notes))
     if args.trim:
-        print(f"\nstill periods trimmed: every joint within {args.still:g} rad of its resting posture, "
-              f"{args.margin:g} s kept before the motion and after it")
+        print(f"\nstill periods trimmed: the hands within {1e3 * HAND_STILL:g} mm of where they rest and every joint "
+              f"within {args.still:g} rad of its resting posture, {args.margin:g} s kept before the motion and after it")
     flagged = sorted(set(result.flags) - set(result.dropped))
     if flagged:
         print(f"flagged (kept; leave out with --drop): {', '.join(flagged)}")
@@ -275,6 +276,55 @@ def cmd_run(args):
     print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and {len(written)} figures in {time.perf_counter() - t_start:.1f} s")
 
 
+def cmd_evaluate(args):
+    from .evaluation import evaluate
+    from .scenes.report import format_table
+    from .viz import figures
+
+    t_start = time.perf_counter()
+    task = _load_task(args.task, args.tasks)
+    robot = _robot(task, args)
+    task.demos.check_robot(robot)
+    folds = "loo" if args.folds == "loo" else _fold_count(args.folds)
+    out = _out_dir(args.out, args.task, args.force)
+    _say_kernel()
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=UserWarning)  # held-out starts and contexts outside: the table's column
+        result = evaluate(task.demos, robot, folds=folds)
+    rows = [(f.demonstration, f.fold, round(1e3 * f.end_error, 2), "-" if f.grasp_error is None else round(1e3 * f.grasp_error, 2),
+             round(1e3 * f.path_distance, 1), round(f.fastest, 2), "-" if f.reached is None else ("yes" if f.reached else "no"),
+             "yes" if f.extrapolation else "-") for f in result.folds]
+    print(f"Cross-validation of {args.task} ({'leave one out' if folds == 'loo' else f'{folds} folds'}, "
+          f"{len(result.folds)} demonstrations, joint space with the robot's limits):")
+    print(format_table(rows, ("held out", "fold", "end err [mm]", "grasp err [mm]", "path dist [mm]", "fastest / URDF",
+                              "reached", "outside")))
+    summary = result.summary()
+    line = f"\nend error median {1e3 * summary['end_error']['median']:.2f} mm, max {1e3 * summary['end_error']['max']:.2f} mm"
+    if summary["grasp_error"]:
+        line += f"; grasp error median {1e3 * summary['grasp_error']['median']:.2f} mm, max {1e3 * summary['grasp_error']['max']:.2f} mm"
+    print(line + f"; path distance median {1e3 * summary['path_distance']['median']:.1f} mm (the demonstrations lie "
+                 f"{1e3 * summary['demonstration_distance']:.1f} mm from each other); reached {summary['reached']} of {summary['folds']}")
+    print("legend: end err, the hands' last positions against the held-out demonstration's own; grasp err, where the "
+          "hand is when it closes against where the demonstration's was; path dist, the mean distance to the closest "
+          "point of the demonstration's path; fastest, the fastest joint against its URDF speed limit")
+    (out / "evaluation.json").write_text(json.dumps({"task": args.task, "folds_rule": args.folds, **result.to_dict()}, indent=2))
+    fig = figures.held_out_paths(result, view=_view(robot))
+    fig.savefig(out / "held_out_paths.png", dpi=110)
+    figures.plt.close(fig)
+    print(f"\nwrote {out / 'evaluation.json'} and {out / 'held_out_paths.png'} in {time.perf_counter() - t_start:.1f} s")
+
+
+def _fold_count(text: str) -> int:
+    """The K of --folds K (an integer ≥ 2), or a CLIError."""
+    try:
+        k = int(text)
+    except ValueError:
+        raise CLIError(f"--folds must be 'loo' or an integer ≥ 2, got {text!r}") from None
+    if k < 2:
+        raise CLIError(f"--folds must be 'loo' or an integer ≥ 2, got {k}")
+    return k
+
+
 def cmd_map(args):
     from . import learn
     from .viz import figures
@@ -375,7 +425,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tasks", metavar="DIR", default="tasks", help="where the task folder goes (default ./tasks)")
     p.add_argument("--steps", type=int, default=100, metavar="T", help="time steps per demonstration (default 100)")
     p.add_argument("--still", type=float, default=cleaning.STILL_DISTANCE, metavar="RAD",
-                   help=f"a joint moving less than this is still (default {cleaning.STILL_DISTANCE} rad)")
+                   help=f"a joint moving less than this is still (default {cleaning.STILL_DISTANCE} rad; the hands "
+                        f"within {1e3 * cleaning.HAND_STILL:g} mm too)")
     p.add_argument("--margin", type=float, default=cleaning.MARGIN, metavar="S",
                    help=f"stillness kept at each end (default {cleaning.MARGIN} s)")
     p.add_argument("--no-trim", dest="trim", action="store_false", help="keep the still periods")
@@ -383,6 +434,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="processes reading the files (default 1; 2 pays for many ROS 2 sqlite3 bags)")
     p.add_argument("--force", action="store_true", help="overwrite TASKS/NAME if it holds a task")
     p.set_defaults(func=cmd_import)
+    p = sub.add_parser("evaluate", help="cross-validate a task's skill on its own demonstrations (leave one out or K folds)",
+                       description="for each fold: learn on the other demonstrations, reproduce from each held-out one's own "
+                                   "start towards its own context, and compare with what it did")
+    p.add_argument("task")
+    p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
+    p.add_argument("--robot", metavar="URDF", help=robot_help)
+    p.add_argument("--folds", default="loo", metavar="loo|K", help="leave one out (default) or K contiguous folds")
+    p.add_argument("--out", default="out", help="output folder (default ./out); results go to OUT/TASK/")
+    p.add_argument("--force", action="store_true", help="overwrite OUT/TASK even if it holds another task's results")
+    p.set_defaults(func=cmd_evaluate)
     p = sub.add_parser("teach", help="regenerate a task's demonstrations with the synthetic kinesthetic teacher")
     p.add_argument("task")
     p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")

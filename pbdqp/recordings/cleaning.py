@@ -1,11 +1,15 @@
 """Still periods at the start and end of a recording, found and trimmed (said, not silent).
 
 A person teaching kinesthetically holds the arm still for seconds before and after the motion. The
-arm is *still* while every joint stays within ``still_distance`` of the posture it holds at that
-end (the median of its first, or last, ``reference_time`` seconds) and no hand opens or closes.
-Motion begins where the posture leaves that ball; the onset is taken back to where every joint was
-still within a tenth of it (or four times the encoder noise measured at rest, if more), and
-``margin`` seconds before the onset are kept. The same from the end.
+arm is *still* while its hands stay within :data:`HAND_STILL` (1 mm) of where they rest at that end
+and every joint within ``still_distance`` (0.01 rad, the second check: a motion in the joints' null
+space moves no hand) of the posture it holds there (the medians of its first, or last,
+``reference_time`` seconds), and no hand opens or closes. Judged by the hands in metres, the slow
+final approach of a reach is motion, not stillness (a joint threshold alone, 0.01 rad ≈ 1 cm at the
+hand, dropped up to 11.5 mm of it on real recordings). Motion begins where the arm leaves that
+rest; the onset is taken back to where it was still within a tenth of both thresholds (or four times
+the noise measured at rest, if more), and ``margin`` seconds before the onset are kept. The same
+from the end.
 """
 
 from __future__ import annotations
@@ -18,6 +22,8 @@ from .streams import RecordingError
 
 #: radians (metres for prismatic joints): a joint that moves less stays still (0.57°)
 STILL_DISTANCE = 0.01
+#: metres: a hand that moves less stays still
+HAND_STILL = 0.001
 #: seconds of stillness kept before the motion's onset and after its end
 MARGIN = 0.1
 #: seconds over which the resting posture at each end is taken (median)
@@ -39,25 +45,43 @@ class Trim:
     still_end: float
 
 
-def _onset(t, theta, h, still_distance: float, reference_time: float) -> int | None:
+def _rest_distance(values, ref_n: int, scale: float, groups: int = 1):
+    """(distance (L,), noise): each sample's distance from the resting value (the median of the first
+    ref_n samples) in units of ``scale`` — the largest per coordinate (groups = 1) or per group of 3
+    coordinates (a hand's position, groups = number of hands) — and the robust noise at rest in the
+    same units."""
+    ref = np.median(values[:ref_n], axis=0)
+    gap = values - ref
+    if groups == 1:
+        d = np.abs(gap).max(axis=1)
+        noise = 1.4826 * np.median(np.abs(gap[:ref_n]), axis=0).max()
+    else:
+        per = np.linalg.norm(gap.reshape(len(values), groups, 3), axis=2)
+        d = per.max(axis=1)
+        noise = 1.4826 * np.median(per[:ref_n], axis=0).max()
+    return d / scale, noise / scale
+
+
+def _onset(t, theta, h, still_distance: float, reference_time: float, x=None, hand_still: float = HAND_STILL) -> int | None:
     """Index of the first sample of motion from the start (None: the arm never moves)."""
     ref_n = max(1, int(np.searchsorted(t, t[0] + reference_time)))
-    ref = np.median(theta[:ref_n], axis=0)
-    d = np.abs(theta - ref).max(axis=1)
-    leaving = np.flatnonzero(d > still_distance)
+    d, noise = _rest_distance(theta, ref_n, still_distance)
+    if x is not None:
+        dx, noise_x = _rest_distance(x, ref_n, hand_still, x.shape[1] // 3)
+        d, noise = np.maximum(d, dx), max(noise, noise_x)
+    leaving = np.flatnonzero(d > 1.0)
     changing = np.flatnonzero(np.any(h != h[0], axis=1)) if h.size else np.zeros(0, int)
     first = min([int(a[0]) for a in (leaving, changing) if a.size], default=None)
     if first is None:
         return None
     if leaving.size and first == leaving[0]:
-        noise = 1.4826 * np.median(np.abs(theta[:ref_n] - ref), axis=0).max()
-        calm = np.flatnonzero(d[:first] <= min(max(still_distance / 10, 4 * noise), still_distance / 2))
+        calm = np.flatnonzero(d[:first] <= min(max(0.1, 4 * noise), 0.5))
         first = int(calm[-1]) + 1 if calm.size else 0
     return first
 
 
 def find_motion(t, theta, h, where: str, still_distance: float = STILL_DISTANCE, margin: float = MARGIN,
-                reference_time: float = REFERENCE_TIME) -> Trim:
+                reference_time: float = REFERENCE_TIME, x=None, hand_still: float = HAND_STILL) -> Trim:
     """The samples to keep of one recording.
 
     Parameters
@@ -66,6 +90,9 @@ def find_motion(t, theta, h, where: str, still_distance: float = STILL_DISTANCE,
     theta : (L, n_joints)
     h : (L, n_hands) 0/1
     where : str, the file (for messages)
+    x : (L, 3 n_hands) the hands' positions (metres; forward kinematics of theta), or None: the
+        joints alone judge stillness
+    hand_still : metres, a hand that moves less stays still
 
     Raises
     ------
@@ -74,12 +101,13 @@ def find_motion(t, theta, h, where: str, still_distance: float = STILL_DISTANCE,
     """
     if still_distance <= 0 or margin < 0:
         raise ValueError(f"still_distance must be > 0 and margin ≥ 0, got {still_distance} and {margin}")
-    begin = _onset(t, theta, h, still_distance, reference_time)
+    begin = _onset(t, theta, h, still_distance, reference_time, x, hand_still)
     if begin is None:
         raise RecordingError(f"{where}: no motion (every joint stays within {still_distance:g} of its start posture "
                              f"for all {t[-1] - t[0]:.1f} s)")
     rt = t[-1] - t[::-1]
-    end = len(t) - 1 - _onset(rt, theta[::-1], h[::-1], still_distance, reference_time)
+    end = len(t) - 1 - _onset(rt, theta[::-1], h[::-1], still_distance, reference_time,
+                              None if x is None else x[::-1], hand_still)
     start = int(np.searchsorted(t, t[begin] - margin, side="left"))
     stop = int(np.searchsorted(t, t[end] + margin, side="right")) - 1
     start, stop = min(start, begin), max(stop, end)

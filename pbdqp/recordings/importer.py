@@ -175,15 +175,16 @@ def clean(recording, joint_topic: str, robot, *, specs, grippers=(), renames=Non
         h = np.column_stack([g.closed(recording, joint_topic, t, renames or {}) for g in grippers])
     else:
         h = np.zeros((len(t), robot.n_hands))
-    if trim:
-        cut = cleaning.find_motion(t, theta, h, where, still_distance=still_distance, margin=margin)
+    x = robot.hands(theta)
+    if trim:  # the hands' positions (metres) judge stillness, the joints second
+        cut = cleaning.find_motion(t, theta, h, where, still_distance=still_distance, margin=margin,
+                                   x=x[:, :3 * robot.n_hands])
     else:
         if len(t) < 2:
             raise RecordingError(f"{where}: a recording needs at least 2 samples, got {len(t)}")
         cut = cleaning.Trim(0, len(t) - 1, 0.0, 0.0)
     keep = slice(cut.start, cut.stop + 1)
-    t, theta, h = t[keep], theta[keep], h[keep]
-    x = robot.hands(theta)
+    t, theta, h, x = t[keep], theta[keep], h[keep], x[keep]
     points = []
     for k, spec in enumerate(specs):
         closes = np.flatnonzero(h[:, k] > 0.5)
@@ -333,8 +334,7 @@ def import_recordings(name: str, paths, robot, *, topic=None, objects=END, gripp
     paths_x = np.array([np.column_stack([np.interp(s, r.t / r.t[-1], r.x[:, c]) for c in range(3 * robot.n_hands)])
                         for r in imported]).reshape(len(imported), PATH_SAMPLES, robot.n_hands, 3)
     ends = paths_x[:, -1]
-    flags = outliers(names, [r.t[-1] for r in imported], ends, paths_x,
-                     [r.trim.still_end for r in imported] if trim else None)
+    flags = outliers(names, [r.t[-1] for r in imported], ends, paths_x)
     kept = [r for r in imported if r.name not in set(drop)]
     if len(kept) < 2:
         raise RecordingError(f"fewer than two usable recordings ({len(kept)} of {len(imported)} after --drop): "

@@ -1,16 +1,20 @@
 """Demonstrations unlike the others, flagged with the measured reason (kept unless dropped).
 
 Each test compares one demonstration with the *median of the others*, and its distance with the
-median of everyone's distances, so that one outlier cannot hide another:
+median of everyone's distances, so that one outlier cannot hide another. Each says its evidence in
+the task's units (mm, m, s, fraction of the path):
 
 - end point: the hands' last positions; flagged when its distance from the median end of the
-  others exceeds both :data:`END_FLOOR` and :data:`FACTOR` times the median such distance;
+  others exceeds :data:`FACTOR` times the median such distance, :data:`END_FLOOR` and
+  :data:`END_FRACTION` of the others' median path length (a wrong target lies a good part of the
+  task away; real recordings of one reach spread their ends by a fifth of the path: 100 mm where
+  the typical distance is 24 mm, on a 0.5 m reach);
 - duration: flagged when log-duration lies more than :data:`DURATION_Z` robust standard
   deviations (1.4826 MAD, at least log 1.2) from the others' median (with durations 3.5–5.5 s a
-  recording is flagged below about 2.6 s or above 7.6 s);
-- cut short: no still period at its end (less than :data:`STILL_END` seconds trimmed there)
-  where the others have one (their median more than twice that), as when a recording is stopped
-  mid-motion;
+  recording is flagged below about 2.6 s or above 7.6 s): a recording stopped mid-motion (aborted)
+  is short. A missing still period at the end is no evidence of that: real recordings often end
+  while the arm is still settling, the person stopping the recorder (the rule "no still period at
+  its end" flagged 6 of 40 good real recordings and was dropped);
 - path: the hands' paths over normalised time; flagged when its mean distance from the others'
   median path exceeds both :data:`PATH_FLOOR` and :data:`FACTOR` times the median such distance.
 """
@@ -28,8 +32,8 @@ FACTOR = 3.0
 DURATION_Z = 3.0
 #: the smallest spread of log-durations assumed (recordings differ by 20 % anyway)
 DURATION_SCALE_FLOOR = float(np.log(1.2))
-#: seconds: an end trimmed of less stillness than this has no still period
-STILL_END = 0.2
+#: an end point is flagged only beyond this fraction of the others' median path length too
+END_FRACTION = 0.5
 #: below this many demonstrations nothing is flagged (no majority to compare with)
 MIN_DEMOS = 4
 
@@ -44,7 +48,7 @@ def _leave_one_out(values: np.ndarray) -> np.ndarray:
     return out
 
 
-def outliers(names, durations, ends, paths, still_ends=None) -> dict:
+def outliers(names, durations, ends, paths) -> dict:
     """The flagged demonstrations and why.
 
     Parameters
@@ -53,7 +57,6 @@ def outliers(names, durations, ends, paths, still_ends=None) -> dict:
     durations : (n,) seconds
     ends : (n, n_hands, 3) the hands' last positions, metres
     paths : (n, S, n_hands, 3) the hand paths at S normalised times, metres
-    still_ends : (n,) seconds of stillness trimmed at each end, optional
 
     Returns
     -------
@@ -64,11 +67,15 @@ def outliers(names, durations, ends, paths, still_ends=None) -> dict:
     if n < MIN_DEMOS:
         return flags
     durations = np.asarray(durations, float)
+    paths = np.asarray(paths, float)
+    lengths = np.linalg.norm(np.diff(paths, axis=1), axis=-1).sum(axis=(1, 2))  # metres, the S samples' path, hands summed
+    others_length = np.array([np.median(np.delete(lengths, k)) for k in range(n)])
     end_d = _leave_one_out(np.asarray(ends, float))
     typical = float(np.median(end_d))
-    for k in np.flatnonzero((end_d > END_FLOOR) & (end_d > FACTOR * typical)):
+    for k in np.flatnonzero((end_d > END_FLOOR) & (end_d > FACTOR * typical) & (end_d > END_FRACTION * others_length)):
         flags.setdefault(names[k], []).append(
-            f"ends {1e3 * end_d[k]:.0f} mm from the median end of the others (typically {1e3 * typical:.0f} mm)")
+            f"ends {1e3 * end_d[k]:.0f} mm from the median end of the others (typically {1e3 * typical:.0f} mm, "
+            f"{end_d[k] / others_length[k]:.1f}× the length of their path)")
     logd = np.log(durations)
     for k in range(n):
         others = np.delete(logd, k)
@@ -76,13 +83,7 @@ def outliers(names, durations, ends, paths, still_ends=None) -> dict:
         if abs(logd[k] - np.median(others)) > DURATION_Z * scale:
             o = np.delete(durations, k)
             flags.setdefault(names[k], []).append(f"{durations[k]:.1f} s where the others last {o.min():.1f}–{o.max():.1f} s")
-    if still_ends is not None:
-        still_ends = np.asarray(still_ends, float)
-        for k in range(n):
-            if still_ends[k] < STILL_END and np.median(np.delete(still_ends, k)) > 2 * STILL_END:
-                flags.setdefault(names[k], []).append(f"no still period at its end ({still_ends[k]:.2f} s where the others "
-                                                      f"rest {np.median(np.delete(still_ends, k)):.1f} s): cut short?")
-    path_d = _leave_one_out(np.asarray(paths, float))
+    path_d = _leave_one_out(paths)
     typical = float(np.median(path_d))
     for k in np.flatnonzero((path_d > PATH_FLOOR) & (path_d > FACTOR * typical)):
         flags.setdefault(names[k], []).append(

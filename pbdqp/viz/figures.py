@@ -215,3 +215,24 @@ def plot_selection_map(xs, ys, left_better, view: str = "paper"):
     ax.set_aspect("equal")
     fig.tight_layout()
     return fig
+
+
+def held_out_paths(evaluation, view: str = "world"):
+    """The held-out demonstrations' hand paths (grey) beside their reproductions by skills learned
+    without them (black), seen from above, each reproduction's end marked: a cross-validation's
+    figure (:func:`pbdqp.evaluation.evaluate`)."""
+    project, (xlabel, ylabel) = _view(view)
+    fig, ax = plt.subplots(figsize=(5, 5))
+    for i, (held, rep) in enumerate(zip(evaluation.held_out_paths, evaluation.reproduced_paths)):
+        for k in range(np.asarray(held).shape[1] // 3):
+            sl = slice(3 * k, 3 * k + 3)
+            first = i == 0 and k == 0
+            ax.plot(*project(np.asarray(held)[:, sl]), "-", color="0.6", lw=2.5, label="held-out demonstration" if first else None)
+            ax.plot(*project(np.asarray(rep)[:, sl]), "-", color="k", lw=1.0, label="reproduced without it" if first else None)
+            ax.plot(*project(np.asarray(rep)[-1, sl]), "x", color="tab:red", ms=6, label="reproduced end" if first else None)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="best", framealpha=0.6)
+    fig.tight_layout()
+    return fig

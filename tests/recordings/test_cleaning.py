@@ -13,10 +13,39 @@ def test_exactly_the_far_end_and_the_cut_short_recording_are_flagged(reaching_se
     assert set(result.flags) == {reaching_set["far"], reaching_set["cut"]}
     far = " ".join(result.flags[reaching_set["far"]])
     assert "mm from the median end of the others" in far
-    assert "cut short" in " ".join(result.flags[reaching_set["cut"]]) or " s where the others last " in \
-        " ".join(result.flags[reaching_set["cut"]])
+    assert " s where the others last " in " ".join(result.flags[reaching_set["cut"]])  # aborted: short
     assert result.demos.n == 10  # flagged, kept
     assert (tmp_path / "reach" / "demos.npz").is_file() and (tmp_path / "reach" / "scene.toml").is_file()
+
+
+def test_kept_hands_start_and_end_within_2_mm_of_the_recordings_own(reaching_set, panda):
+    """The trimmed recording's hand starts and ends within 2 mm of where it is at the recording's
+    first and last samples: worked out here from the raw samples (rosbags) and the URDF through
+    pinocchio, not through the importer. (Judged by the joints alone, the slow end of a reach was
+    cut: up to 11.5 mm on real recordings.)"""
+    import pinocchio as pin
+    from rosbags.highlevel import AnyReader
+
+    model = pin.buildModelFromUrdf(str(panda.urdf_path))
+    data = model.createData()
+    tcp = model.getFrameId("panda_hand_tcp")
+    result = import_recordings("reach", reaching_set["files"], panda, write=False)
+    for path, rec in zip(reaching_set["files"], result.recordings):
+        with AnyReader([path]) as reader:
+            conns = [c for c in reader.connections if c.msgtype == "sensor_msgs/msg/JointState"]
+            msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=conns)]
+        stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs]
+        ends = []
+        for m in (msgs[int(np.argmin(stamps))], msgs[int(np.argmax(stamps))]):
+            q = pin.neutral(model)
+            for name, value in zip(m.name, m.position):
+                joint = name.split("/")[-1]
+                if model.existJointName(joint):
+                    q[model.joints[model.getJointId(joint)].idx_q] = value
+            pin.framesForwardKinematics(model, data, q)
+            ends.append(data.oMf[tcp].translation.copy())
+        assert np.linalg.norm(rec.x[0, :3] - ends[0]) <= 0.002, rec.name
+        assert np.linalg.norm(rec.x[-1, :3] - ends[1]) <= 0.002, rec.name
 
 
 def test_trimming_leaves_at_most_the_margin_of_stillness_and_cuts_no_real_motion(reaching_set, panda, tmp_path):
