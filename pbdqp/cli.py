@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import time
 import warnings
@@ -26,10 +27,11 @@ def _robot(task, args):
 
 
 def _say_kernel():
-    """Say that the compiled kernel is being loaded (compiled on an installation's first run)."""
+    """Say that the compiled kernel is being compiled (an installation's first run): not when numba's
+    cache holds it already."""
     from .control import kernels
-    if kernels.available() and not kernels.compiled_yet():
-        print("loading the compiled rollout kernel (the first run of an installation compiles it, ~20 s)",
+    if kernels.available() and not kernels.compiled_yet() and not kernels.cached_on_disk():
+        print("compiling the rollout kernel (an installation's first run; ~20–35 s, later runs load it from numba's cache)",
               file=sys.stderr, flush=True)
 
 
@@ -162,6 +164,27 @@ def _contexts(task, args) -> list:
     return [(p, frames)]
 
 
+#: an object farther than this many times a hand's reach from its chain's base is refused (a unit mistake)
+FAR_FACTOR = 10.0
+
+
+def _refuse_far(robot, task, contexts) -> None:
+    """A CLIError for an object farther than FAR_FACTOR × a hand's reach: positions are metres,
+    and such a number is usually millimetres typed for metres."""
+    from .learning.frames import yaw_of
+    from .scenes.folders import grasp_points
+
+    for p, frames in contexts:
+        o = grasp_points(task.scene, p, robot, yaw=yaw_of(frames["object"]) if frames else 0.0)
+        distance, reach = robot.reach_distances(o)
+        far = np.flatnonzero(distance > FAR_FACTOR * reach)
+        if far.size:
+            h = int(far[0])
+            raise CLIError(f"the object at ({', '.join(f'{v:g}' for v in p)}) is {distance[h]:.1f} m from the base of the "
+                           f"chain of hand {robot.hand_names[h]!r}, {distance[h] / reach[h]:.0f}× its reach of {reach[h]:.3f} m: "
+                           f"positions are in metres (millimetres typed?)")
+
+
 def _reproduce_all(skill, robot, task, contexts, args):
     from . import reproduce
     from .errors import DivergenceWarning, ExtrapolationWarning
@@ -203,11 +226,6 @@ def _reproduce_all(skill, robot, task, contexts, args):
 
 
 def cmd_run(args):
-    from . import learn
-    from .viz import figures
-    from .scenes.report import (TABLE2_HEADERS, constraint_ratios, format_table, markdown, result_headers, result_rows,
-                         table2_rows)
-
     t_start = time.perf_counter()
     task = _load_task(args.task, args.tasks)
     if args.solver == "analytic" and args.limits:
@@ -215,7 +233,24 @@ def cmd_run(args):
     robot = _robot(task, args)
     task.demos.check_robot(robot)
     contexts = _contexts(task, args)  # a malformed --yaw / --frame is refused before anything is learned
+    _refuse_far(robot, task, contexts)
+    fresh = not (Path(args.out) / args.task).exists()
     out = _out_dir(args.out, args.task, args.force)
+    try:
+        _run(args, task, robot, contexts, out, t_start)
+    except BaseException:
+        if fresh:  # nothing is left of a run that failed: no empty or half-written folder
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+def _run(args, task, robot, contexts, out, t_start):
+    """cmd_run after its checks: learn, reproduce, print and write into ``out``."""
+    from . import learn
+    from .viz import figures
+    from .scenes.report import (LEGEND, TABLE2_HEADERS, constraint_ratios, format_table, markdown, result_headers,
+                                result_rows, table2_rows)
+
     skill = learn(task.demos)
     _say_kernel()
     print(f"Table II, {args.task}:")
@@ -240,6 +275,7 @@ def cmd_run(args):
     ratios = constraint_ratios(skill, robot, active)
     print(f"\nReproductions ({args.space} space, solver {args.solver}):")
     print(format_table(result_rows(results), result_headers(results)))
+    print(LEGEND)
     for r in results:
         where = ', '.join(f'{v:g}' for v in r['object_position'][:3])
         if r.get("missed"):
@@ -266,8 +302,10 @@ def cmd_run(args):
             pb.add_scene(task.scene)
             pb.add(reps[0], demos=skill.demos, skill=skill)
             playback = pb.save_html(out / "playback.html")
-    payload = {"task": args.task, "solver": args.solver, "space": args.space, "limits": bool(args.limits),
-               "obstacles": [o.to_dict() for o in task.obstacles], "obstacles_avoided": bool(task.obstacles and args.obstacles),
+    payload = {"task": args.task, "solver": args.solver, "solver_used": sorted({rep.solver for rep in reps}),
+               "space": args.space, "limits": bool(args.limits),
+               "obstacles": [o.to_dict() for o in task.obstacles],
+               "obstacles_avoided": bool(args.obstacles) if task.obstacles else None,  # null: no obstacle to avoid
                "table2": [dict(zip(("variable", "n", "T", "d-1", "D-1", "K"), r)) for r in table2_rows(skill)],
                "constraint_ratios": ratios, "results": results, "figures": written,
                "playback": None if playback is None else playback.name}

@@ -1,6 +1,7 @@
 """The three experiments end to end (paper VII): teacher, Chess, Bucket, Sugar, maps, the command line."""
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -51,23 +52,38 @@ def test_cli_errors_are_one_line(args, words):
 
 
 def test_cli_says_when_the_object_is_out_of_reach(tmp_path):
-    far = run_cli("run", "chess", "--object", "10", "10", "10", "--out", str(tmp_path))
+    far = run_cli("run", "chess", "--object", "0.6", "-0.6", "0.2", "--out", str(tmp_path))
     assert far.returncode == 0, far.stderr
     lines = [line for line in far.stderr.splitlines() if "out of reach" in line]
-    assert len(lines) == 1 and "17.321 m" in lines[0] and "reach of" in lines[0]
+    assert len(lines) == 1 and "reach of 0.359 m" in lines[0]
     result = json.loads((tmp_path / "chess" / "results.json").read_text())["results"][0]
     assert result["reachable"] is False and result["object_moved"] == {"r_hand": False}
-    assert result["object_final"]["r_hand"] == [10.0, 10.0, 10.0]  # the piece stays where it is
-    # the outcome is honest: outside the demonstrations by ~17 m, and not reached; the table says so
-    assert result["extrapolated"] is True and result["extrapolation"]["object"]["outside"] > 17
+    assert result["object_final"]["r_hand"] == [0.6, -0.6, 0.2]  # the piece stays where it is
+    # the outcome is honest: outside the demonstrations, and not reached; the table says so
+    assert result["extrapolated"] is True and result["extrapolation"]["object"]["outside"] > 0.5
     assert result["reached"] is False
     header = next(line for line in far.stdout.splitlines() if "reached" in line and "outside" in line)
-    row = next(line for line in far.stdout.splitlines() if line.split()[:3] == ["10", "10", "10"])
+    row = next(line for line in far.stdout.splitlines() if line.split()[:3] == ["0.6", "-0.6", "0.2"])
     assert header.split()[-3:] == ["reached", "outside", "arm"]
     assert row.split()[-4:-2] == ["no", "(grasp)"]  # the first thing missed: the hand never took the piece
-    said = next(line for line in far.stdout.splitlines() if line.startswith("not reached (10, 10, 10): missed "))
+    said = next(line for line in far.stdout.splitlines() if line.startswith("not reached (0.6, -0.6, 0.2): missed "))
     assert "the grasp at step" in said and "from the object" in said and "mm off (tolerance 10.0 mm)" in said
     assert row.split()[-2].endswith("×")
+    assert far.stdout.count("legend: ") == 1 and "limits ok, every posture within the URDF's position limits" in far.stdout
+
+
+def test_millimetres_typed_for_metres_are_refused_and_nothing_is_written(tmp_path):
+    """An object 150 m away (millimetres typed for metres) is refused up front, naming the distance,
+    the reach and the unit; no output folder is left behind."""
+    proc = run_cli("run", "chess", "--object", "130", "-70", "-50", "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2
+    assert re.search(r"the object at \(130, -70, -50\) is 15\d\.\d m from the base of the chain of hand 'r_hand', "
+                     r"4\d\d× its reach of 0\.359 m", proc.stderr), proc.stderr
+    assert "positions are in metres (millimetres typed?)" in proc.stderr
+    assert not (tmp_path / "out" / "chess").exists()
+
+
+def test_the_shipped_positions_are_in_reach(tmp_path):
     near = run_cli("run", "chess", "--out", str(tmp_path / "near"))  # the shipped test positions
     assert near.returncode == 0 and "out of reach" not in near.stderr
     results = json.loads((tmp_path / "near" / "chess" / "results.json").read_text())["results"]

@@ -21,7 +21,7 @@ from ..qp.lagrange import step_weights
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
 from ..qp.space import decision_space
-from ..qp.tasks import controller_tasks
+from ..qp.tasks import controller_tasks, replaced
 from ..util.checks import finite_array
 from ..learning.frames import OBJECT
 from .context import Contexts, context, frame_velocity, frame_views, object_vector
@@ -41,9 +41,9 @@ class Controller:
 
     Parameters
     ----------
-    skill, robot, solver, space, constraints, tasks, damping, fallback, max_precision, slack,
-    settings, limits : as :func:`pbdqp.reproduce` (the limits' velocity and acceleration bounds
-    hold per tick at the tick's dt)
+    skill, robot, solver, space, constraints, tasks, extra_tasks, damping, fallback, max_precision,
+    slack, settings, limits : as :func:`pbdqp.reproduce` (the limits' velocity and acceleration
+    bounds hold per tick at the tick's dt; ``tasks`` or ``extra_tasks`` run the Python engine)
     engine : "auto" runs each step in the compiled rollout kernel (:class:`pbdqp.control.kernels.CompiledStep`,
         the code of reproduce's compiled path) where reproduce would; "python" steps in Python with
         pinocchio's kinematics (every other case)
@@ -77,7 +77,7 @@ class Controller:
     def __init__(self, skill: Skill, robot: Robot, solver: str = "auto", space: str = DEFAULT_SPACE, constraints: Sequence = (),
                  tasks: Sequence | None = None, damping: float = 1e4, fallback: str | None = None,
                  max_precision: float = MAX_PRECISION, slack: float | None = None, settings: dict | None = None,
-                 engine: str = "auto", limits: bool = True) -> None:
+                 engine: str = "auto", limits: bool = True, extra_tasks: Sequence = ()) -> None:
         skill.check_robot(robot)
         if engine not in ("auto", "python"):
             raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
@@ -86,12 +86,14 @@ class Controller:
         self.solver = resolve_solver(solver, self.constraints)
         self.space, self.damping = space, damping
         self.tasks = None if tasks is None else list(tasks)
+        self.extra_tasks = list(extra_tasks)
+        replaced(tasks, space, damping)
         self.runner = Solver(self.solver, fallback=fallback, settings=settings)
         self.slack = slack
         self._unposed = targets(skill, max_precision)  # the metric H (eq. 12)
         self._agreed = agreed_targets(skill, max_precision)  # the step: the weights that meet what the demonstrations agree on
         self._rows = compiled_rows(skill, robot, self.solver, self.constraints, decision_space(self._unposed, space, damping).n_u,
-                                   tasks, engine, slack, fallback, settings)
+                                   self.tasks if not self.extra_tasks else self.tasks or [], engine, slack, fallback, settings)
         self.engine = CompiledTick.name if self._rows is not None else PythonStep.name
         self._poses = {}
         self._pose(self._unposed.rotations)
@@ -112,14 +114,16 @@ class Controller:
         if key not in self._poses:
             tg, tc = self._unposed.posed(rotations), self._agreed.posed(rotations)
             decision = decision_space(tc, self.space, self.damping)
-            weights = step_weights(tc, decision) if self.tasks is None else None
+            own = self.tasks is None and not self.extra_tasks  # eq. 13's tasks: the hoisted normal equations
+            weights = step_weights(tc, decision) if own else None
             if self._rows is not None:
                 engine = CompiledTick(tg, weights, self.robot.tree, self._rows, self.constraints)
             else:
-                problem = StepProblem(controller_tasks(decision) if self.tasks is None else self.tasks, self.constraints)
+                tasks = (controller_tasks(decision) if self.tasks is None else self.tasks) + self.extra_tasks
+                problem = StepProblem(tasks, self.constraints)
                 # the targets of whole steps, made once per pose, decision space and tasks and kept with the targets
                 store = tc.__dict__.setdefault("_controller_steps", {})
-                cache = store.setdefault((decision.name, decision.damping, self.tasks is None), [None] * self.skill.T)
+                cache = store.setdefault((decision.name, decision.damping, own), [None] * self.skill.T)
                 engine = PythonStep(self.robot, tg, tc, decision, weights, problem, self.runner, self.solver,
                                     self.constraints, self.slack, cache)
             self._poses[key] = (tg, decision, engine)

@@ -26,6 +26,7 @@ controller, on θ_j − θ_{j−1}).
 
 from __future__ import annotations
 
+import warnings
 from typing import TYPE_CHECKING, Sequence
 
 import casadi as ca
@@ -98,9 +99,9 @@ class _Horizon:
 
 
 def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike | None, constraints: Sequence = (),
-                        method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, qp_solver: str = "osqp",
+                        method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, solver: str = "osqp",
                         max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
-                        frames: dict | None = None, limits: bool = True) -> Reproduction:
+                        frames: dict | None = None, limits: bool = True, qp_solver: str | None = None) -> Reproduction:
     """Optimise all T − 1 steps at once for the total imitation metric (see module docstring).
 
     Parameters
@@ -113,7 +114,9 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
         first step)
     method : "qp" (sequential sparse QP through casadi's conic) or "nlp" (ipopt, exact kinematics)
     iterations : sequential-QP iterations (re-linearisations) for ``method="qp"``
-    qp_solver : casadi conic plugin for ``method="qp"`` ("osqp", "hpipm", "qpoases", ...)
+    solver : the QP backend of ``method="qp"``, a casadi conic plugin ("osqp", "hpipm", "qpoases", ...):
+        ``solver=`` as in every entry point
+    qp_solver : the former name of ``solver`` (deprecated: a DeprecationWarning; both given is an error)
 
     Returns
     -------
@@ -122,18 +125,22 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if qp_solver is not None:
+        if solver != "osqp":
+            raise TypeError("optimize_trajectory takes solver= (qp_solver= is its former name), not both")
+        warnings.warn("optimize_trajectory(qp_solver=...) is now solver=...", DeprecationWarning, stacklevel=2)
+        solver = qp_solver
     constraints = motion_constraints(robot, constraints, limits)
     ctx = context(skill, robot.n_hands, object_position, frames)
     o = ctx.o[0]
-    solver = "daqp" if constraints else "analytic"
-    greedy = reproduce(skill, robot, object_position, solver=solver, space=space, constraints=constraints, theta0=theta0,
+    greedy = reproduce(skill, robot, object_position, solver="daqp" if constraints else "analytic", space=space, constraints=constraints, theta0=theta0,
                        damping=damping, max_precision=max_precision, frames=frames, limits=False)
     hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision)
     z = hz.z_of(greedy.theta)
     H0, D0 = hz.objective(z)
     history = [H0 + D0]
     if method == "qp":
-        z, status = _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose)
+        z, status = _sqp(hz, z, constraints, iterations, solver, tol, history, verbose)
     else:
         z, status = _nlp(hz, z, constraints, verbose)
     theta = np.vstack([hz.theta0, hz.theta(z)])

@@ -101,7 +101,8 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
               constraints: Sequence = (), theta0: ArrayLike | None = None, tasks: Sequence | None = None,
               damping: float = 1e4, object_velocity: ArrayLike | None = None, fallback: str | None = None,
               max_precision: float = MAX_PRECISION, engine: str = "auto", slack: float | None = None,
-              settings: dict | None = None, frames: dict | None = None, limits: bool = True) -> Reproduction:
+              settings: dict | None = None, frames: dict | None = None, limits: bool = True,
+              extra_tasks: Sequence = ()) -> Reproduction:
     """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
 
     At every step j the unknown u minimises the step cost of eq. 13 (tasks from
@@ -126,7 +127,10 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         ``constraints``)
     theta0 : (n_joints,) start posture, where the arm is (default: the generalised θ̂ at t_0,
         clipped into the joint limits); used as it is in both spaces and joined within the limits
-    tasks : list of tasks replacing the three of eq. 13
+    tasks : list of tasks replacing the controller's own (eq. 13's three and, in the joint space, the
+        damping: a UserWarning says so)
+    extra_tasks : list of tasks added to the controller's own (:class:`pbdqp.qp.Task`: your residual
+        M u − c and its weight W); they run on the Python step (the compiled kernel holds eq. 13's)
     object_velocity : (3 n_hands,) ȯ in metres per step (default 0, as in the paper)
     fallback : backend tried when ``solver`` fails at a step (reported in ``stats["status"]``)
     settings : mapping of backend settings for ``solver`` (see :class:`pbdqp.qp.Solver`; an unknown
@@ -175,7 +179,8 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         warnings.warn(f"extrapolating: {describe(outside)}", ExtrapolationWarning, stacklevel=2)
     T = skill.T
     proba = skill.hands()
-    rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings)
+    rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks if not extra_tasks else tasks or [], engine,
+                         slack, fallback, settings)
     if rows is not None:
         weights = step_weights(tc, decision)  # the tasks of eq. 13: the hoisted normal equations of StepWeights
         names = ", ".join(c.name for c in constraints) or "no constraints"
@@ -189,7 +194,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
                  "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
         return finish(Reproduction(skill.t.copy(), theta, X, frame_views(X, ctx), skill.hand_commands(), proba, H, o,
                                    solver, space, stats, ctx.one(), outside), skill, robot, max_precision, bounds=rows[2:4])
-    controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks,
+    controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
                             damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
                             engine=engine, limits=False)  # the limits are among the constraints already
     theta = np.empty((T, robot.n_joints))

@@ -391,12 +391,17 @@ class Robot:
             self._reach = self.tree.reach(self.lower, self.upper)
         return self._reach[0].copy(), self._reach[1].copy()
 
-    def unreachable(self, points) -> list[str]:
-        """Plain sentences for the hands whose point in ``points`` (3 n_hands,) lies beyond their reach."""
+    def reach_distances(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """(distance (n_hands,), reach (n_hands,)) metres: each hand's point in ``points`` (3 n_hands,)
+        from the base of its chain, and that chain's reach (:meth:`reach`)."""
         if self._reach is None:
             self.reach()
         base, reach = self._reach
-        distance = np.sqrt(((np.asarray(points, float).reshape(-1, 3) - base) ** 2).sum(axis=1))
+        return np.sqrt(((np.asarray(points, float).reshape(-1, 3) - base) ** 2).sum(axis=1)), reach
+
+    def unreachable(self, points) -> list[str]:
+        """Plain sentences for the hands whose point in ``points`` (3 n_hands,) lies beyond their reach."""
+        distance, reach = self.reach_distances(points)
         return [f"the point for hand {name!r} is {distance[h]:.3f} m from the base of its chain, "
                 f"beyond its reach of {reach[h]:.3f} m"
                 for h, name in enumerate(self.hand_names) if distance[h] > reach[h]]

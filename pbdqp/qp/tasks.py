@@ -85,3 +85,15 @@ def controller_tasks(space):
     if space.damping > 0:
         tasks.append(DampingTask(space.damping))
     return tasks
+
+
+def replaced(tasks, space: str, damping: float) -> None:
+    """Say (a UserWarning) what ``tasks=`` drops: in the joint space with a damping, the controller's
+    own tasks are eq. 13's and DampingTask(damping); a ``tasks`` list without a DampingTask replaces
+    it too. ``extra_tasks=`` adds to them instead."""
+    if tasks is None or space != "joint" or damping <= 0 or any(isinstance(t, DampingTask) for t in tasks):
+        return
+    import warnings
+
+    warnings.warn(f"tasks= replaces the controller's own tasks, eq. 13's and DampingTask({damping:g}) of the joint space: "
+                  "the damping is dropped; pass extra_tasks= to add yours to them", UserWarning, stacklevel=3)

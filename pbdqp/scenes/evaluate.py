@@ -92,7 +92,8 @@ def outcome(rep, scene: dict, robot) -> dict:
     Keys: object_position, reachable (False when a grasp point lies beyond the robot's reach),
     H_mean, grasp_distance (per active hand, metres, at the step the hand closes), grasp_reached,
     object_moved (per active hand: did it close within the grasp tolerance, so that the object
-    followed it), object_final, goal_distance (metres), goal_reached, limits_respected; from the
+    followed it), object_final, goal_distance (metres), goal_reached, limits_respected (every
+    posture within the URDF's position limits and every step within its velocity limits); from the
     reproduction's own judgement (:mod:`pbdqp.control.outcome`): reached (every moment the
     demonstrations agree on met: the grasp's closing, the release, via-points, the end), moments
     (each with its relation, kind, step, time, error and tolerance), missed (None, or the sentence
@@ -126,7 +127,9 @@ def outcome(rep, scene: dict, robot) -> dict:
         if wanted is not None and interval is not None:
             held = robot.orientations(rep.x[interval[0]])[robot.orientation.index(name)]
             angles[name] = float(np.degrees(so3.angle(held, wanted)))
-    inside = bool(np.all(rep.theta >= robot.lower - 1e-9) and np.all(rep.theta <= robot.upper + 1e-9))
+    speed = np.abs(np.diff(rep.theta, axis=0)) / np.diff(rep.t)[:, None]
+    inside = bool(np.all(rep.theta >= robot.lower - 1e-9) and np.all(rep.theta <= robot.upper + 1e-9)
+                  and np.all(speed <= robot.max_velocity * (1 + 1e-6)))
     return {
         "object_position": rep.object_position[:3].tolist() if np.allclose(rep.object_position, np.tile(rep.object_position[:3], robot.n_hands)) else rep.object_position.tolist(),
         "reachable": not robot.unreachable(rep.object_position),

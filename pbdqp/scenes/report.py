@@ -46,6 +46,15 @@ TABLE2_HEADERS = ("variable", "n", "T", "d-1", "D-1", "K")
 RESULT_HEADERS = ("object x", "y", "z", "mean H", "grasp err [mm]", "goal err [mm]", "limits ok", "reached", "outside", "arm")
 
 
+#: what every column of the reproductions' table means (printed under it and in report.md)
+LEGEND = ("legend: mean H, eq. 12 averaged over the steps; grasp err, the hand's distance from its grasp point when "
+          "its command closes; goal err, the object's (a reach: the hand's) final distance from the goal; limits ok, "
+          "every posture within the URDF's position limits and every step within its velocity limits; reached, every "
+          "moment the demonstrations agree on met (no (KIND): the moment missed, listed below); outside, how far the "
+          "context lies outside the demonstrated ones, in multiples of their spread; arm, the arm chosen (paired "
+          "tasks); clearance, the least distance kept from the scene's obstacles (URDF meshes)")
+
+
 def result_headers(results) -> tuple:
     """The headers of :func:`result_rows`: RESULT_HEADERS, with the object's yaw and each task
     frame's position after z when the results have them."""
@@ -113,6 +122,7 @@ def markdown(task_name: str, skill, results, ratios, figures) -> str:
                      f"{'-' if not g else f'{1000 * max(g):.1f}'} | {1000 * max(r['goal_distance'].values()):.1f} | "
                      f"{'yes' if r['grasp_reached'] else 'no'} | {'yes' if r['goal_reached'] else 'no'} | "
                      f"{'yes' if r['limits_respected'] else 'no'} | {reached_cell(r)} | {outside_cell(r)} | {r.get('selected_arm', '-')} |")
+    lines += ["", LEGEND.replace("legend: ", "Legend: ", 1)]
     missed = [(r, r["missed"]) for r in results if r.get("missed")]
     if missed:
         lines += ["", "## Not reached", ""] + [f"- {tuple(round(v, 4) for v in r['object_position'][:3])}: {why}" for r, why in missed]

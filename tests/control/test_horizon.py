@@ -87,6 +87,17 @@ def test_a_users_own_constraints_reach_the_horizon(skills, hoap2, method):
     assert np.abs(np.diff(rep.theta[:, 4])).max() <= step + 1e-6
 
 
+def test_solver_is_the_keyword_of_every_entry_point(skills, hoap2):
+    """optimize_trajectory's QP backend is ``solver=`` as in reproduce, reproduce_batch and the
+    Controller; its former name qp_solver= is deprecated, and both at once are refused."""
+    import inspect
+
+    task, skill = skills["chess"]
+    assert inspect.signature(optimize_trajectory).parameters["solver"].default == "osqp"
+    with pytest.raises(TypeError, match="solver= .qp_solver= is its former name., not both"):
+        optimize_trajectory(skill, hoap2, task.demos.objects[0], solver="hpipm", qp_solver="osqp")
+
+
 def test_bad_method(skills, hoap2):
     task, skill = skills["chess"]
     with pytest.raises(ValueError, match="method must be one of"):

@@ -32,13 +32,17 @@ def test_the_targets_spread_over_20_cm(recorded):
 
 
 def test_leave_one_out_end_errors(recorded):
+    """Every other recording held out in turn (6 of the 12: each fold learns on the 11 others, and the
+    held-out six spread over the targets' range; `pbdqp evaluate`'s own test holds every one out):
+    ends within 1 mm median and 5 mm at most of the held-out target and of that target pushed to
+    twice its offset from the demonstrated centre, within the URDF's speeds."""
     robot, demos = recorded
     n = len(demos.theta)
     ends = demos.x[:, -1, :3]
     errors = {1: [], 2: []}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # held-out starts and pushed targets lie outside: said, expected
-        for k in range(n):
+        for k in range(0, n, 2):
             keep = [i for i in range(n) if i != k]
             skill = learn(DemoSet(demos.t, demos.theta[keep], demos.x[keep], demos.h[keep], demos.objects[keep]))
             centre = demos.objects[keep, :3].mean(axis=0)

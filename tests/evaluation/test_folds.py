@@ -19,7 +19,8 @@ from pbdqp.scenes import load
 
 @pytest.fixture(scope="module")
 def reaches(tmp_path_factory):
-    """Five written reaching recordings of the Panda, imported into a task folder."""
+    """Five written reaching recordings of the Panda, imported into a task folder (with four, each fold
+    learns from three and the held-out ends are centimetres off: too few to generalise)."""
     robot = load("panda_cube").robot
     root = tmp_path_factory.mktemp("evaluate")
     write_reaching_set(root / "recordings", robot, n=5, seed=11, fmt="csv", far_end=False, cut_short=False,

@@ -142,6 +142,26 @@ def test_a_far_object_stays_put_and_is_reported(skills, hoap2):
     np.testing.assert_array_equal(res["object_final"]["r_hand"], [10.0, 10.0, 10.0])
 
 
+def test_limits_ok_covers_the_velocity_limits(skills, hoap2):
+    """`limits ok` (limits_respected) checks the URDF's speeds too: the paper's unconstrained
+    controller (limits=False) joining a start 0.3 rad away breaks them and says no; with the
+    limits the same start says yes."""
+    import warnings
+
+    task, skill = skills["chess"]
+    o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
+    start = hoap2.clip(skill.demos.theta[0, 0] + 0.3 * (-1.0) ** np.arange(hoap2.n_joints))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the start lies outside the demonstrated ones: said
+        free = reproduce(skill, hoap2, o, theta0=start, limits=False, solver="analytic")
+        kept = reproduce(skill, hoap2, o, theta0=start)
+    speed = np.abs(np.diff(free.theta, axis=0)) / np.diff(free.t)[:, None]
+    assert (speed > hoap2.max_velocity).any()  # the free join is faster than the URDF allows
+    assert np.all((free.theta >= hoap2.lower) & (free.theta <= hoap2.upper))  # positions alone would say yes
+    assert outcome(free, task.scene, hoap2)["limits_respected"] is False
+    assert outcome(kept, task.scene, hoap2)["limits_respected"] is True
+
+
 def test_shipped_positions_are_reachable_without_warning(skills, hoap2):
     import warnings
 

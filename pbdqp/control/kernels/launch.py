@@ -39,6 +39,18 @@ def compiled_yet() -> bool:
     return available() and bool(rollout_serial.signatures)
 
 
+def cached_on_disk() -> bool:
+    """Whether numba's cache holds the rollout kernel compiled from its current source (the next
+    call loads it in a second instead of compiling it). Read from numba's cache index; False
+    when that cannot be told (the notice is then said)."""
+    if not available():
+        return False
+    try:
+        return bool(rollout_serial._cache._cache_file._load_index())
+    except Exception:  # numba's cache layout is not public: when it cannot be read, say the notice
+        return False
+
+
 _POOL: list = []  # the threads a batch is spread over, started at the first batch
 _POOL_LOCK = threading.Lock()
 
