@@ -16,11 +16,11 @@ from pbdqp import reproduce
 from pbdqp.control.agreement import AGREEMENT, moments
 from pbdqp.learning.frames import yaw_of
 from pbdqp.qp import Collisions
-from pbdqp.scenes import available, grasp_points
+from pbdqp.scenes import available, grasp_points, tasks_root
 from pbdqp.scenes.evaluate import outcome
 from pbdqp.scenes.folders import evaluation_contexts, nominal_frames, task_parameterized
 
-TASKS = [name for name in available() if learned(name)[0].demos is not None]
+TASKS = [name for name in available() if (tasks_root() / name / "demos.npz").is_file()]  # taught ones (not learned here)
 
 
 def run_rows(name):
