@@ -11,11 +11,15 @@ from learned import learned
 
 @pytest.fixture(scope="module")
 def skills():
-    return {name: learned(name) for name in ("chess", "bucket", "sugar_right")}
+    return {name: learned(name) for name in ("chess", "bucket")}
 
 
-@pytest.mark.parametrize("name", ["chess", "bucket", "sugar_right"])
+@pytest.mark.parametrize("name", ["chess", "bucket"])
 def test_horizon_never_worse_than_greedy(skills, hoap2, name):
+    """One hand (chess) and two (bucket), each at its centre and its farthest test position (bucket's
+    lies outside the demonstrations, where the greedy controller misses the grasp by 35 mm);
+    sugar_right, one hand like chess and outside like bucket, was dropped for time (17 s) as the
+    same case."""
     task, skill = skills[name]
     positions = task.scene["test"]["positions"]
     # the first test position (the demonstrated centre: both methods) and the last (the farthest

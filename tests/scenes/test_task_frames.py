@@ -90,7 +90,8 @@ def test_scene_frames_are_checked(tmp_path):
 def test_the_command_line_takes_yaw_and_frames(tmp_path, capsys):
     assert main(["run", "chess_turned", "--object", "0.12", "-0.08", "-0.05", "--yaw", "0.2", "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
-    assert "yaw [rad]" in printed and "0.2 " in printed.splitlines()[-3]  # the table names the pose
+    row = next(line for line in printed.splitlines() if line.split()[:3] == ["0.12", "-0.08", "-0.05"])
+    assert "yaw [rad]" in printed and row.split()[3] == "0.2"  # the table names the pose
     res = json.loads((tmp_path / "chess_turned" / "results.json").read_text())["results"][0]
     assert res["object_yaw"] == pytest.approx(0.2) and res["goal_distance"]["r_hand"] <= 0.01
     assert main(["run", "chess_goal", "--object", "0.12", "-0.08", "-0.05", "--frame", "goal", "0.19", "-0.07", "-0.05",
