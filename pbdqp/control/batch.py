@@ -30,7 +30,7 @@ from .context import contexts, frame_views
 from .agreement import agreed_targets
 from .metric import MAX_PRECISION, step_costs, targets
 from .outcome import describe, extrapolation, judge
-from .prepared import DEFAULT_SPACE, constraint_rows, motion_constraints, resolve_solver, start_posture
+from .prepared import DEFAULT_SPACE, constraint_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .reproduction import Motion
 
 if TYPE_CHECKING:
@@ -121,6 +121,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
         raise ValueError("the numba engine runs the analytic and active_set solvers with the built-in constraints "
                          "(JointLimits, VelocityLimits, HalfSpace, LinearInequality), and needs numba installed")
     ctx = contexts(skill, robot.n_hands, object_positions, frames)
+    theta0 = given_start(robot, theta0)  # its shape said before anything is computed from it
     outside = extrapolation(skill, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
     if outside and any(outside):
         worst = max(range(ctx.B), key=lambda b: max((e["times"] for e in outside[b].values()), default=0.0))

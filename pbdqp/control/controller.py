@@ -28,7 +28,7 @@ from .context import Contexts, context, frame_velocity, frame_views, object_vect
 from .agreement import agreed_targets
 from .engines import CompiledTick, PythonStep
 from .metric import MAX_PRECISION, targets
-from .prepared import DEFAULT_SPACE, compiled_rows, motion_constraints, resolve_solver, start_posture
+from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge
 
 if TYPE_CHECKING:
@@ -158,6 +158,7 @@ class Controller:
         self._views.clear()
         self.velocity = np.zeros(self.robot.n_joints)  # at rest: the acceleration bound ramps up from here
         self.status = "reset"
+        theta0 = given_start(self.robot, theta0)  # its shape said before anything is computed from it
         outside = extrapolation(self.skill, ctx.o, ctx.frames, theta0, self.robot.joint_names, self.robot.hand_names)
         self.extrapolation = None if outside is None else outside[0]
         if self.extrapolation:

@@ -35,10 +35,19 @@ def start_posture(skill, robot, theta0, constraints=()):
     if theta0 is None:
         return kept(skill.__dict__.setdefault("_learned_starts", {}), robot, constraints, (id(robot),),
                     lambda: learned_start(skill, robot, constraints)).copy()
+    return given_start(robot, theta0).copy()
+
+
+def given_start(robot, theta0):
+    """A given start posture checked: (n_joints,) finite radians (a ValueError names theta0, the
+    expected and the given shapes); None stays None."""
+    if theta0 is None:
+        return None
     theta0 = finite_array("theta0", theta0, ndim=1)
     if theta0.shape != (robot.n_joints,):
-        raise ValueError(f"theta0 must have {robot.n_joints} values, got {theta0.shape}")
-    return theta0.copy()
+        raise ValueError(f"theta0 must have shape ({robot.n_joints},), one angle per joint of the robot "
+                         f"({', '.join(robot.joint_names)}), got {theta0.shape}")
+    return theta0
 
 
 def learned_start(skill, robot, constraints=()) -> np.ndarray:

@@ -17,7 +17,7 @@ from .context import context, frame_velocity, frame_views
 from .controller import Controller
 from .agreement import agreed_targets
 from .metric import MAX_PRECISION, imitation_cost, targets
-from .prepared import DEFAULT_SPACE, compiled_rows, motion_constraints, resolve_solver, start_posture
+from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge, limited_steps, missed
 
 if TYPE_CHECKING:
@@ -173,6 +173,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     decision = decision_space(tc, space, damping)
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
+    theta0 = given_start(robot, theta0)  # its shape said before anything is computed from it
     outside = extrapolation(skill, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
     outside = None if outside is None else outside[0]
     if outside:

@@ -48,8 +48,21 @@ class StepProblem:
             raise ValueError("a step problem needs at least one task")
 
     def residuals(self, state):
-        """[(M, c, W)] of every task."""
-        return [task.residual(state) for task in self.tasks]
+        """[(M, c, W)] of every task, each checked: M (k, n_u), c (k,), W (k, k) finite (a ValueError
+        names the task, the expected and the given shapes)."""
+        out = []
+        for task in self.tasks:
+            M, c, W = (np.asarray(v, float) for v in task.residual(state))
+            k = M.shape[0] if M.ndim == 2 else -1
+            name = getattr(task, "name", type(task).__name__)
+            if M.ndim != 2 or M.shape[1] != state.n_u or c.shape != (k,) or W.shape != (k, k):
+                raise ValueError(f"task {name!r} ({type(task).__name__}): residual(state) must return M (k, {state.n_u}) "
+                                 f"for the step's {state.n_u} unknowns, c (k,) and W (k, k); got M {M.shape}, c {c.shape}, "
+                                 f"W {W.shape}")
+            if not (np.isfinite(M).all() and np.isfinite(c).all() and np.isfinite(W).all()):
+                raise ValueError(f"task {name!r} ({type(task).__name__}): its residual holds NaN or infinite values")
+            out.append((M, c, W))
+        return out
 
     def cost(self, state):
         """(P, q) of ½ uᵀPu + qᵀu."""

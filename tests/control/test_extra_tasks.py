@@ -49,3 +49,26 @@ def test_the_controller_takes_extra_tasks_too():
         while not controller.done:
             theta.append(controller.step(theta[-1]))
     np.testing.assert_allclose(np.array(theta), one.theta, atol=1e-9)
+
+
+def test_shape_mistakes_name_the_argument_or_the_task():
+    """A start posture or a task of the wrong shape: the message names theta0 (or the task), the
+    expected and the given shapes, in reproduce, reproduce_batch and the Controller alike."""
+    from pbdqp import reproduce_batch
+
+    task, skill = learned("chess")
+    robot, o = task.robot, task.demos.objects[0]
+    for call in (lambda: reproduce(skill, robot, o, theta0=np.zeros(3)),
+                 lambda: reproduce_batch(skill, robot, o[None], theta0=np.zeros(3)),
+                 lambda: Controller(skill, robot).reset(o, theta0=np.zeros(3))):
+        with pytest.raises(ValueError, match=r"theta0 must have shape \(9,\), one angle per joint .*got \(3,\)"):
+            call()
+
+    class Wrong(HoldJoint):
+        name = "mine"
+
+        def residual(self, state):
+            return np.zeros((2, 3)), np.zeros(2), np.eye(2)
+
+    with pytest.raises(ValueError, match=r"task 'mine' \(Wrong\): residual\(state\) must return M \(k, 9\).*got M \(2, 3\)"):
+        reproduce(skill, robot, o, extra_tasks=[Wrong(1.0)])
