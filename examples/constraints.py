@@ -7,14 +7,31 @@ controller (latent space, analytic step: limits=False), the joint-space QP with 
 limits (the default: joint limits, the URDF's velocity limits, an acceleration bound), and the same
 with a 1 rad/s joint-speed bound and the right hand kept above a plane 4.8 cm below the waist axis
 (2 mm above the piece's grasp point).
-Prints how far each goes outside the limits, its fastest joint and its lowest hand point.
+Prints how far each goes outside the limits, its fastest joint and its lowest hand point. Then one
+step built by hand: a task of your own added to the controller's (``extra_tasks``), the step's
+StepState and qpsolvers.Problem taken from the Controller (``step_problem``), solved with two
+backends and compared with the controller's own step.
 """
 
 import numpy as np
+import qpsolvers
 
-from pbdqp import Robot, learn, reproduce
-from pbdqp.qp import HalfSpace, VelocityLimits
+from pbdqp import Controller, Robot, learn, reproduce
+from pbdqp.qp import HalfSpace, Task, VelocityLimits
 from pbdqp.scenes import grasp_points, load
+
+
+class KeepTorsoStill(Task):
+    """w (θ̇_torso)² per step: a task of one's own, residual M u − c with weight W (rad⁻²)."""
+
+    name = "keep_torso_still"
+
+    def __init__(self, weight: float):
+        self.weight = weight
+
+    def residual(self, state):
+        M = state.S[:1]  # the torso joint's step (θ̇ = S u), the first joint of HOAP-2
+        return M, np.zeros(1), np.array([[self.weight]])
 
 
 def main():
@@ -34,7 +51,17 @@ def main():
         speed = float(np.abs(np.diff(rep.theta, axis=0)).max() / dt)
         print(f"{name:34s} outside the limits by {outside:.4f} rad, fastest joint {speed:.2f} rad/s, "
               f"lowest right hand z {rep.x[:, 2].min():+.4f} m")
-
+    # one step by hand, with a task of one's own added to the controller's (eq. 13's and the damping)
+    controller = Controller(skill, robot, solver="daqp", extra_tasks=[KeepTorsoStill(1e5)])
+    theta = controller.reset(o)
+    state, problem = controller.step_problem(theta)  # the next step, built and not taken
+    print(f"step {state.j}: {problem.P.shape[0]} unknowns, {len(problem.h)} inequality rows "
+          f"({', '.join(name for name, _, _ in problem.constraint_rows)})")
+    by_daqp = state.theta + state.S @ qpsolvers.solve_problem(problem, "daqp").x
+    by_proxqp = state.theta + state.S @ qpsolvers.solve_problem(problem, "proxqp", eps_abs=1e-10).x
+    taken = controller.step(theta)
+    print(f"the controller's step against it solved by hand: daqp {np.abs(by_daqp - taken).max():.1e} rad, "
+          f"proxqp {np.abs(by_proxqp - taken).max():.1e} rad")
 
 if __name__ == "__main__":
     main()

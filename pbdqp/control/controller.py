@@ -116,18 +116,47 @@ class Controller:
             decision = decision_space(tc, self.space, self.damping)
             own = self.tasks is None and not self.extra_tasks  # eq. 13's tasks: the hoisted normal equations
             weights = step_weights(tc, decision) if own else None
-            if self._rows is not None:
-                engine = CompiledTick(tg, weights, self.robot.tree, self._rows, self.constraints)
-            else:
-                tasks = (controller_tasks(decision) if self.tasks is None else self.tasks) + self.extra_tasks
-                problem = StepProblem(tasks, self.constraints)
-                # the targets of whole steps, made once per pose, decision space and tasks and kept with the targets
-                store = tc.__dict__.setdefault("_controller_steps", {})
-                cache = store.setdefault((decision.name, decision.damping, own), [None] * self.skill.T)
-                engine = PythonStep(self.robot, tg, tc, decision, weights, problem, self.runner, self.solver,
-                                    self.constraints, self.slack, cache)
-            self._poses[key] = (tg, decision, engine)
-        self.tg, self.decision, self._engine = self._poses[key]
+            python = self._python_step(tg, tc, decision, weights, own)
+            engine = CompiledTick(tg, weights, self.robot.tree, self._rows, self.constraints) if self._rows is not None else python
+            self._poses[key] = (tg, decision, engine, python)
+        self.tg, self.decision, self._engine, self._python = self._poses[key]
+
+    def _python_step(self, tg, tc, decision, weights, own) -> PythonStep:
+        """The Python engine of a pose: the step's problem from the tasks and the constraints."""
+        tasks = (controller_tasks(decision) if self.tasks is None else self.tasks) + self.extra_tasks
+        # the targets of whole steps, made once per pose, decision space and tasks and kept with the targets
+        store = tc.__dict__.setdefault("_controller_steps", {})
+        cache = store.setdefault((decision.name, decision.damping, own), [None] * self.skill.T)
+        return PythonStep(self.robot, tg, tc, decision, weights, StepProblem(tasks, self.constraints), self.runner,
+                          self.solver, self.constraints, self.slack, cache)
+
+    def step_problem(self, theta_measured: ArrayLike, dt: float | None = None) -> tuple:
+        """(state, problem): the step the controller would solve next from ``theta_measured``, built by
+        hand and not taken — its :class:`pbdqp.qp.state.StepState` (step j, the posture, the hands,
+        the Jacobian, the decision space, the latent ξ, the controller's targets, dt, ȯ, the last
+        command's velocity and the lag) and its ``qpsolvers.Problem`` ½uᵀPu + qᵀu s.t. G u ≤ h,
+        A u = b in the step unknown u, with the posture's next command θ + S u (S: ``state.S``);
+        ``problem.constraint_rows`` names the rows of G. Exactly the problem
+        of the Python engine (:mod:`pbdqp.control.engines`; the compiled tick solves the same step,
+        tested equal); the object is where the controller last saw it. Solve it with any backend
+        (``qpsolvers.solve_problem(problem, "daqp")``) and compare with :meth:`step`.
+        """
+        if self.o is None:
+            raise ValueError("call reset(object_position) before step_problem()")
+        if self.j >= self._last:
+            raise ValueError(f"the skill is done (step {self._last} of {self._last} reached); call reset() to start again")
+        theta = finite_array("theta_measured", theta_measured, ndim=1)
+        if theta.shape != (self.robot.n_joints,):
+            raise ValueError(f"theta_measured must have {self.robot.n_joints} values, got shape {theta.shape}")
+        advance = 1.0 if dt is None else float(dt) / self._step_dt
+        if not advance > 0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        target = min(self.j + advance, float(self._last))
+        python = self._python
+        python.posture[:] = theta
+        state, problem, _, _ = python.problem(self.origins, self.odot, self.j, target, self._step_dt * (target - self.j),
+                                              self.velocity, theta - self.command)
+        return state, problem
 
     @property
     def T(self) -> int:

@@ -98,7 +98,7 @@ class PythonStep:
 
     def __init__(self, robot, tg, tc, decision, weights, problem, runner, solver, constraints, slack, cache):
         self.robot, self.tg, self.tc, self.decision, self.weights = robot, tg, tc, decision, weights
-        self.problem, self.runner, self.solver, self.constraints, self.slack = problem, runner, solver, constraints, slack
+        self.step_problem, self.runner, self.solver, self.constraints, self.slack = problem, runner, solver, constraints, slack
         self.cache = cache
         self.posture = np.empty(robot.n_joints)
 
@@ -121,38 +121,47 @@ class PythonStep:
             return cache[k]
         return tuple((1 - a) * arr[k] + a * arr[k + 1] for arr in arrays)
 
-    def __call__(self, origins, odot, tau_now, tau, dt, velocity, lag) -> Tick:
+    def problem(self, origins, odot, tau_now, tau, dt, velocity, lag) -> tuple:
+        """(state, qp, H, x) of the step from the posture in :attr:`posture` at the fractional step
+        tau_now to tau: its :class:`pbdqp.qp.state.StepState` (the controller's targets, the tasks'
+        weights), the ``qpsolvers.Problem`` ½uᵀPu + qᵀu s.t. G u ≤ h, A u = b in the step unknown u
+        (θ_next = θ + S u) exactly as the step solves it (its ``constraint_rows`` and
+        ``equality_rows`` name the rows), H of eq. 12 at the posture and the hands x there."""
         th = finite_array("theta_measured", self.posture, ndim=1)
-        tg, robot, S = self.tg, self.robot, self.decision.S
-        T = len(self.cache)
+        tg, robot = self.tg, self.robot
         x, J_tilde = robot.hands_and_jacobian_unchecked(th)
         xi = tg.latent(th, x, origins)
         now = self.targets_at(tau_now)
         H = float(quadratic_cost((xi["theta"] - now[0], xi["x"] - now[1], xi["y"] - now[2]), now[3:6]))
         j = int(round(tau))
+        state = StepState(j, th, x, J_tilde, self.decision, xi, self.tc, robot, dt, odot, velocity, lag)
         if self.weights is not None:
             nxt = self.targets_at(tau)
             aim = nxt[11:14]  # the ξ̂ the step tracks (the controller's)
             c4 = aim[2] - xi["y"] + odot @ tg.A["y"]
             P, b = normal_equations(*nxt[6:11], self.weights.hand_map(J_tilde), aim[0] - xi["theta"], aim[1] - xi["x"], c4)
-            if self.solver == "analytic":
-                try:
-                    u = cholesky_solve(P, b)
-                except NotPositiveDefiniteError as exc:
-                    raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
-                return Tick(th + S @ u, H, x, 1, 0.0, 0, [], "solved", 0.0)
             G = h = Aeq = beq = None
             rows = eq_rows = []
             if self.constraints:
-                state = StepState(j, th, x, J_tilde, self.decision, xi, self.tc, robot, dt, odot, velocity, lag)
-                G, h, rows = self.problem.inequalities(state)
-                Aeq, beq, eq_rows = self.problem.equalities(state)
+                G, h, rows = self.step_problem.inequalities(state)
+                Aeq, beq, eq_rows = self.step_problem.equalities(state)
             qp = qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, Aeq, beq)
             qp.constraint_rows, qp.equality_rows = rows, eq_rows
         else:
             if abs(tau - j) >= 1e-12:
                 raise ValueError("a dt between skill steps needs the tasks of eq. 13 (tasks=None)")
-            qp = self.problem.qp(StepState(j, th, x, J_tilde, self.decision, xi, self.tc, robot, dt, odot, velocity, lag))
+            qp = self.step_problem.qp(state)
+        return state, qp, H, x
+
+    def __call__(self, origins, odot, tau_now, tau, dt, velocity, lag) -> Tick:
+        state, qp, H, x = self.problem(origins, odot, tau_now, tau, dt, velocity, lag)
+        th, S, j, T = state.theta, self.decision.S, state.j, len(self.cache)
+        if self.weights is not None and self.solver == "analytic":
+            try:
+                u = cholesky_solve(0.5 * qp.P, -0.5 * qp.q)
+            except NotPositiveDefiniteError as exc:
+                raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
+            return Tick(th + S @ u, H, x, 1, 0.0, 0, [], "solved", 0.0)
         slacked = self.slack is not None and qp.G is not None
         if slacked:
             qp = with_slack(qp, self.slack)

@@ -72,3 +72,29 @@ def test_shape_mistakes_name_the_argument_or_the_task():
 
     with pytest.raises(ValueError, match=r"task 'mine' \(Wrong\): residual\(state\) must return M \(k, 9\).*got M \(2, 3\)"):
         reproduce(skill, robot, o, extra_tasks=[Wrong(1.0)])
+
+
+def test_a_step_built_by_hand_is_the_controllers_own():
+    """Controller.step_problem: the StepState and qpsolvers.Problem of the next step; solved by hand
+    with daqp it gives the controller's own daqp step (1e-12) at every step of a chess reproduction,
+    and the default compiled step to 1e-8 (another solver on the same problem)."""
+    import qpsolvers
+
+    task, skill = learned("chess")
+    robot, o = task.robot, task.demos.objects[0]
+    own = Controller(skill, robot, solver="daqp", engine="python")
+    default = Controller(skill, robot)
+    assert default.engine == "numba"
+    theta = own.reset(o)
+    default.reset(o)
+    while not own.done:
+        state, problem = own.step_problem(theta)
+        assert state.j == round(own.j) + 1 and problem.G is not None and problem.constraint_rows
+        u = qpsolvers.solve_problem(problem, "daqp").x
+        by_hand = state.theta + state.S @ u
+        compiled = default.step(theta)
+        theta = own.step(theta)
+        np.testing.assert_allclose(by_hand, theta, atol=1e-12)
+        np.testing.assert_allclose(compiled, theta, atol=1e-8)
+    with pytest.raises(ValueError, match="the skill is done"):
+        own.step_problem(theta)
