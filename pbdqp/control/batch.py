@@ -78,7 +78,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
                     space: str = DEFAULT_SPACE, constraints: Sequence = (), theta0: ArrayLike | None = None,
                     damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
                     engine: str = "auto", settings: dict | None = None, frames: dict | None = None,
-                    limits: bool = True) -> BatchReproduction:
+                    limits: bool = True, extra_tasks: Sequence = ()) -> BatchReproduction:
     """:func:`pbdqp.reproduce` for B object positions at once.
 
     Parameters
@@ -102,6 +102,9 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     frames : dict name → (B, 4, 4), the task frames' poses per context (see :func:`reproduce`).
         Contexts whose frames turn alike run together; each distinct set of rotations poses the
         targets once.
+    extra_tasks : tasks added to the controller's own, as in :func:`reproduce`: the contexts then
+        run one after the other on the Python step of a :class:`pbdqp.Controller` (neither the
+        compiled kernel nor the vectorised step holds other tasks than eq. 13's; a UserWarning says so)
 
     Returns
     -------
@@ -117,6 +120,12 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     compiled_rows = None
     if solver in ("analytic", "active_set") and not settings and kernels.available() and engine in ("auto", "numba"):
         compiled_rows = constraint_rows(constraints, robot, decision_space(unposed, space, damping).n_u, skill.t)
+    if extra_tasks:
+        if engine == "numba":
+            raise ValueError("the numba engine holds eq. 13's tasks only: extra_tasks run on the Python step (engine='auto')")
+        compiled_rows = None
+        warnings.warn("extra_tasks: the contexts run one after the other on the Python step (the compiled and vectorised "
+                      "rollouts hold eq. 13's tasks only)", UserWarning, stacklevel=2)
     if engine == "numba" and compiled_rows is None:
         raise ValueError("the numba engine runs the analytic and active_set solvers with the built-in constraints "
                          "(JointLimits, VelocityLimits, HalfSpace, LinearInequality), and needs numba installed")
@@ -147,6 +156,12 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
             except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
                 raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
             n_constrained += (n_active > 0).sum(axis=0)
+        elif extra_tasks:
+            th = _controller_rollout(skill, robot, ctx, group, start, dict(solver=solver, space=space, constraints=constraints,
+                                     extra_tasks=extra_tasks, damping=damping, max_precision=max_precision,
+                                     settings=settings, limits=False), n_constrained)
+            x = batch_kinematics.forward(robot.tree, th.reshape(-1, n))[0].reshape(len(group), T, -1)
+            cost = step_costs(tg, th, x, tg.y(x, O[:, None, :]))
         else:
             th, x, cost = _numpy_rollout(skill, robot, tg, tc, decision, weights, start, O, constraints, qp_solver,
                                          n_constrained, progress, group)
@@ -159,6 +174,24 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
                       DivergenceWarning, stacklevel=2)
     return BatchReproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), skill.hands(), H, ctx.o, solver, space,
                              n_constrained, ctx.frames, outside, reached, final, diverged, found)
+
+
+def _controller_rollout(skill, robot, ctx, group, start, options, n_constrained) -> np.ndarray:
+    """θ (G, T, n) of the contexts ``group`` of ``ctx``, one after the other, each by a
+    :class:`pbdqp.Controller` built with ``options`` (the limits among its constraints already) fed
+    its own commands from ``start``; the steps with an active constraint counted in n_constrained."""
+    from .controller import Controller
+
+    controller = Controller(skill, robot, **options)
+    theta = np.empty((len(group), skill.T, robot.n_joints))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)  # said once for the batch
+        for i, b in enumerate(group):
+            theta[i, 0] = controller.reset(ctx.o[b], theta0=start, frames={k: v[b] for k, v in ctx.frames.items()} or None)
+            for j in range(1, skill.T):
+                theta[i, j] = controller.step(theta[i, j - 1])
+            n_constrained += np.asarray(controller.stats()["n_active"]) > 0
+    return theta
 
 
 def _numpy_rollout(skill, robot, tg, tc, decision, weights, start, O, constraints, qp_solver, n_constrained, progress, index):

@@ -98,3 +98,20 @@ def test_a_step_built_by_hand_is_the_controllers_own():
         np.testing.assert_allclose(compiled, theta, atol=1e-8)
     with pytest.raises(ValueError, match="the skill is done"):
         own.step_problem(theta)
+
+
+def test_the_batch_takes_extra_tasks_context_by_context_and_says_so():
+    from pbdqp import reproduce_batch
+
+    task, skill = learned("chess")
+    robot = task.robot
+    O = task.demos.objects[:2]
+    with pytest.warns(UserWarning, match="extra_tasks: the contexts run one after the other on the Python step"):
+        batch = reproduce_batch(skill, robot, O, extra_tasks=[HoldJoint(1e6)])
+    for b in range(2):
+        one = reproduce(skill, robot, O[b], extra_tasks=[HoldJoint(1e6)])
+        np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-12)
+        np.testing.assert_allclose(batch.H[b], one.H, rtol=1e-9, atol=1e-12)
+        assert batch.reached[b] == one.reached
+    with pytest.raises(ValueError, match="the numba engine holds eq. 13's tasks only"):
+        reproduce_batch(skill, robot, O, extra_tasks=[HoldJoint(1.0)], engine="numba")
