@@ -34,6 +34,7 @@ SCRIPTS = [
     ("Importing recorded demonstrations", "recordings.py"),
     ("The robot's limits in the compiled rollout", "limits.py"),
     ("The default controller: joint space beside latent space", "default_controller.py"),
+    ("Every QP backend on the controller's own step problems, cold and warm", "qp_backends.py"),
 ]
 #: The scripts whose output README's safety section holds.
 SAFETY = ["limits.py", "default_controller.py"]
