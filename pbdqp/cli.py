@@ -352,6 +352,55 @@ def cmd_evaluate(args):
     print(f"\nwrote {out / 'evaluation.json'} and {out / 'held_out_paths.png'} in {time.perf_counter() - t_start:.1f} s")
 
 
+def cmd_solvers(args):
+    from . import learn
+    from .benchmarking import compare_solvers, step_problems
+    from .scenes import available
+    from .scenes.folders import grasp_points
+    from .scenes.report import format_table
+
+    t_start = time.perf_counter()
+    names = args.task or [n for n in available(args.tasks) if _load_task(n, args.tasks, taught=False).demos is not None]
+    solvers = None if args.solvers is None else [s for s in args.solvers.split(",") if s]
+    if solvers is not None:
+        from .qp.solvers import available_solvers
+        unknown = [s for s in solvers if s not in available_solvers()]
+        if unknown:
+            raise CLIError(f"unknown or uninstalled solver(s) {', '.join(unknown)}; available: {', '.join(available_solvers())}")
+    if not args.away >= 0:
+        raise CLIError(f"--away must be ≥ 0 radians, got {args.away}")
+    out = Path(args.out) / "solvers"
+    sets = {}
+    for name in names:
+        task = _load_task(name, args.tasks)
+        robot = _robot(task, args)
+        skill = learn(task.demos)
+        o = grasp_points(task.scene, task.scene["object"]["position"], robot)
+        start = None if args.away == 0 else robot.clip(skill.demos.theta[0, 0] + args.away * (-1.0) ** np.arange(robot.n_joints))
+        sets[name] = step_problems(skill, robot, o, theta0=start)
+    _say_kernel()
+    result = compare_solvers(sets, solvers)
+    rows = [(r["solver"], f"{100 * r['solved']:.0f} %", f"{1e3 * r['runtime']:.3f}", f"{1e3 * r['cold']['p50']:.3f}",
+             f"{1e3 * r['cold']['p90']:.3f}", f"{1e3 * r['cold']['max']:.2f}", f"{1e3 * r['warm']['p50']:.3f}",
+             f"{1e3 * r['warm']['p90']:.3f}", f"{r['error']:.1e}", f"{r['primal_residual']:.1e}", f"{r['dual_residual']:.1e}",
+             f"{r['duality_gap']:.1e}") for r in result.summary()]
+    n = sum(map(len, sets.values()))
+    print(f"{n} step problems of the default controller ({', '.join(names)}; start {args.away:g} rad away), "
+          f"settings: default; solved = found and within {result.tolerance:g} rad of the controller's daqp step:")
+    print(format_table(rows, ("solver", "solved", "runtime sgm [ms]", "cold p50 [ms]", "cold p90 [ms]", "cold max [ms]",
+                              "warm p50 [ms]", "warm p90 [ms]", "largest error [rad]", "primal res sgm", "dual res sgm",
+                              "gap sgm")))
+    print("legend: sgm, shifted geometric mean (shift 1e-5 s for runtime, 1e-9 for residuals and gap; nan: the backend "
+          "gives none); cold, a fresh solver per problem; warm, one solver over a task's steps in order (proxsuite "
+          "warm-starts its QP object)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        result.write_csv(out / "results.csv")
+    except OSError as exc:
+        raise CLIError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
+    print(f"\nwrote {out / 'results.csv'} ({len(result.results)} rows) in {time.perf_counter() - t_start:.1f} s")
+
+
 def _fold_count(text: str) -> int:
     """The K of --folds K (an integer ≥ 2), or a CLIError."""
     try:
@@ -472,6 +521,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="processes reading the files (default 1; 2 pays for many ROS 2 sqlite3 bags)")
     p.add_argument("--force", action="store_true", help="overwrite TASKS/NAME if it holds a task")
     p.set_defaults(func=cmd_import)
+    p = sub.add_parser("solvers", help="every QP backend on the controller's own step problems, cold and warm",
+                       description="every QP backend on the step problems of the default controller (joint space, the "
+                                   "robot's limits) on the given tasks, cold and warm, in the manner of qpbenchmark")
+    p.add_argument("task", nargs="*", help="tasks (default: every taught task)")
+    p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
+    p.add_argument("--robot", metavar="URDF", help=robot_help)
+    p.add_argument("--solvers", metavar="A,B,...", help="backends to compare (default: every installed one but analytic)")
+    p.add_argument("--away", type=float, default=0.3, metavar="RAD",
+                   help="start this far from the learned start in every joint, alternating signs (default 0.3: the limits bind)")
+    p.add_argument("--out", default="out", help="output folder (default ./out); results go to OUT/solvers/")
+    p.set_defaults(func=cmd_solvers)
     p = sub.add_parser("evaluate", help="cross-validate a task's skill on its own demonstrations (leave one out or K folds)",
                        description="for each fold: learn on the other demonstrations, reproduce from each held-out one's own "
                                    "start towards its own context, and compare with what it did")

@@ -17,7 +17,7 @@ class StepSolution:
     solve_time : float, seconds (wall time of the backend call)
     active : list of str, names of the constraints with an active row (abs(G u − h) ≤ tol)
     z : (n_in,) inequality multipliers, when the backend gives them
-    primal_residual, dual_residual : float (nan when not computed)
+    primal_residual, dual_residual, duality_gap : float (nan when not computed)
     """
 
     u: np.ndarray
@@ -29,6 +29,7 @@ class StepSolution:
     z: np.ndarray | None = None
     primal_residual: float = float("nan")
     dual_residual: float = float("nan")
+    duality_gap: float = float("nan")
     solver: str = ""
 
 

@@ -99,4 +99,5 @@ class QpsolversBackend(Backend):
         if found:
             out.primal_residual = float(sol.primal_residual())
             out.dual_residual = float(sol.dual_residual())
+            out.duality_gap = float(sol.duality_gap())
         return out

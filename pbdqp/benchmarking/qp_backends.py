@@ -1,0 +1,138 @@
+"""Every QP backend on the step problems pbdqp's controller builds, cold and warm as a controller
+calls them, measured in the manner of qpbenchmark (qpsolvers/qpbenchmark).
+
+The problems (:func:`step_problems`): every step of the default controller (joint space, the robot's
+joint, velocity and acceleration limits) on a task, taken with
+:meth:`pbdqp.Controller.step_problem` along the controller's own daqp trajectory, whose step is the
+reference u* of each problem. The comparison (:func:`compare_solvers`): each backend solves each
+problem through :class:`pbdqp.qp.Solver` (pbdqp's settings and cost scaling, "default" settings):
+**cold**, a fresh Solver per problem; **warm**, one Solver over a task's problems in order (proxsuite
+keeps its QP object and warm-starts; the others start every call afresh, as pbdqp calls them).
+Every backend first solves one problem untimed (imports, numba's cache). A problem is solved when
+the backend says so and its step lies within ``tolerance`` of u* (max-abs, radians). Summaries:
+success rate, shifted geometric means (:func:`shifted_geometric_mean`; shifts 1e-5 s for runtime,
+1e-9 for residuals and gap), per-step latency p50 / p90 / max cold and warm, the largest error
+against u*. ``results.csv`` follows qpbenchmark's columns (``problem, solver, settings, runtime,
+found, primal_residual, dual_residual, duality_gap``) then ``start`` (cold or warm) and ``error``.
+"""
+
+from __future__ import annotations
+
+import csv
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ..control.controller import Controller
+from ..qp.solvers import Solver, SolverError, available_solvers
+
+#: Shifts of the shifted geometric means (runtime in seconds; residuals and gap)
+RUNTIME_SHIFT = 1e-5
+RESIDUAL_SHIFT = 1e-9
+#: Radians: a backend's step within this of the reference step is a solved problem
+TOLERANCE = 1e-6
+CSV_COLUMNS = ("problem", "solver", "settings", "runtime", "found", "primal_residual", "dual_residual", "duality_gap",
+               "start", "error")
+
+
+def shifted_geometric_mean(values, shift: float) -> float:
+    """exp(mean(log(v + shift))) − shift of the finite values (nan when there is none)."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+    return float(np.exp(np.mean(np.log(v + shift))) - shift) if v.size else float("nan")
+
+
+def step_problems(skill, robot, object_position, theta0=None) -> list:
+    """[(state, problem, u*)] of every step of the default controller from ``theta0`` (default: the
+    learned start) towards ``object_position``, along the controller's own daqp trajectory."""
+    controller = Controller(skill, robot, solver="daqp", engine="python")
+    out = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a start or a context outside the demonstrations is said by the caller
+        theta = controller.reset(object_position, theta0=theta0)
+        while not controller.done:
+            state, problem = controller.step_problem(theta)
+            nxt = controller.step(theta)
+            out.append((state, problem, np.linalg.lstsq(state.S, nxt - state.theta, rcond=None)[0]))
+            theta = nxt
+    return out
+
+
+@dataclass
+class Comparison:
+    """``results``: one dict per (problem, solver, start) in :data:`CSV_COLUMNS`; ``solvers`` in order."""
+
+    results: list = field(default_factory=list)
+    solvers: list = field(default_factory=list)
+    tolerance: float = TOLERANCE
+
+    def summary(self) -> list[dict]:
+        """Per solver: solved (fraction, cold), runtime shifted geometric mean, cold and warm p50 / p90 /
+        max latency (seconds), the largest error (radians), the residuals' and gap's shifted
+        geometric means (cold)."""
+        out = []
+        for name in self.solvers:
+            row = {"solver": name}
+            for start in ("cold", "warm"):
+                rs = [r for r in self.results if r["solver"] == name and r["start"] == start]
+                t = np.array([r["runtime"] for r in rs if r["found"]], float)
+                row[start] = {"p50": float(np.median(t)) if t.size else float("nan"),
+                              "p90": float(np.percentile(t, 90)) if t.size else float("nan"),
+                              "max": float(t.max()) if t.size else float("nan")}
+                if start == "cold":
+                    row["solved"] = sum(r["found"] and r["error"] <= self.tolerance for r in rs) / max(len(rs), 1)
+                    row["runtime"] = shifted_geometric_mean([r["runtime"] for r in rs], RUNTIME_SHIFT)
+                    row["error"] = max((r["error"] for r in rs if r["found"]), default=float("nan"))
+                    for key in ("primal_residual", "dual_residual", "duality_gap"):
+                        row[key] = shifted_geometric_mean([r[key] for r in rs], RESIDUAL_SHIFT)
+            out.append(row)
+        return out
+
+    def write_csv(self, path) -> None:
+        """results.csv: qpbenchmark's columns, then ``start`` and ``error``."""
+        with open(path, "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
+            writer.writeheader()
+            for r in self.results:
+                writer.writerow(r)
+
+
+def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERANCE, progress: bool = True) -> Comparison:
+    """Solve every problem of ``problem_sets`` (name → list of (state, problem, u*), e.g. from
+    :func:`step_problems`) with every backend in ``solvers`` (default: every installed one but
+    "analytic", which refuses inequality constraints), cold and warm (module docstring)."""
+    names = [s for s in available_solvers() if s != "analytic"] if solvers is None else list(solvers)
+    unknown = [s for s in names if s not in available_solvers()]
+    if unknown:
+        raise ValueError(f"unknown or uninstalled solver(s) {', '.join(map(repr, unknown))}; available: "
+                         f"{', '.join(available_solvers())}")
+    if not problem_sets or not any(problem_sets.values()):
+        raise ValueError("no step problems to compare the solvers on")
+    out = Comparison(solvers=names, tolerance=tolerance)
+    first = next(steps[0][1] for steps in problem_sets.values() if steps)
+    bar = tqdm(total=2 * len(names) * sum(map(len, problem_sets.values())), desc="solving", unit="problem",
+               disable=not progress)
+    for name in names:
+        try:
+            Solver(name).solve(first)  # the same warm-up for every backend
+        except SolverError:
+            pass
+        for start in ("cold", "warm"):
+            for task, steps in problem_sets.items():
+                kept = Solver(name)
+                for j, (_, problem, reference) in enumerate(steps):
+                    solver = kept if start == "warm" else Solver(name)
+                    row = {"problem": f"{task}/step {j + 1}", "solver": name, "settings": "default", "start": start}
+                    try:
+                        sol = solver.solve(problem)
+                        row.update(runtime=sol.solve_time, found=True, primal_residual=sol.primal_residual,
+                                   dual_residual=sol.dual_residual, duality_gap=sol.duality_gap,
+                                   error=float(np.abs(sol.u - reference).max()))
+                    except SolverError:
+                        row.update(runtime=float("nan"), found=False, primal_residual=float("nan"),
+                                   dual_residual=float("nan"), duality_gap=float("nan"), error=float("nan"))
+                    out.results.append(row)
+                    bar.update()
+    bar.close()
+    return out
