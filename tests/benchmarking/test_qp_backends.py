@@ -54,3 +54,32 @@ def test_the_command_prints_the_table_and_writes_results_csv(tmp_path):
     assert (tmp_path / "solvers" / "results.csv").is_file()
     bad = run_cli("solvers", "chess", "--solvers", "nosuch", "--out", str(tmp_path))
     assert bad.returncode == 2 and "unknown or uninstalled solver(s) nosuch" in bad.stderr
+
+
+def test_the_default_backend_solves_every_step_daqp_solves():
+    """About 200 step problems of the default controller (chess and the Panda cube, random inside
+    positions, starts 0.3 rad away with random signs: the limits bind in some): the compiled active
+    set (solver "auto" with limits) solves every one daqp solves, to the same step (1e-8)."""
+    from pbdqp.qp.solvers import Solver, SolverError
+    from pbdqp.scenes import grasp_points
+
+    rng = np.random.default_rng(38)
+    problems = []
+    for name in ("chess", "panda_cube"):
+        task, skill = learned(name)
+        robot = task.robot
+        centre, spread = np.array(task.scene["object"]["position"]), np.array(task.scene["object"]["spread"])
+        p = centre + rng.uniform(-1, 1, 3) * spread
+        start = robot.clip(skill.demos.theta[0, 0] + 0.3 * rng.choice([-1.0, 1.0], robot.n_joints))
+        problems += step_problems(skill, robot, grasp_points(task.scene, p, robot), theta0=start)
+    assert len(problems) >= 198
+    bound = 0
+    for _, problem, _ in problems:
+        try:
+            reference = Solver("daqp").solve(problem)
+        except SolverError:
+            continue
+        step = Solver("active_set").solve(problem)
+        np.testing.assert_allclose(step.u, reference.u, atol=1e-8)
+        bound += bool(reference.active)
+    assert bound > 0  # some steps had a limit row active
