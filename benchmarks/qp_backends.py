@@ -18,7 +18,8 @@ import numpy as np
 
 from _common import machine, table
 from pbdqp import learn
-from pbdqp.benchmarking import compare_solvers, step_problems
+from pbdqp.benchmarking import away_start, compare_solvers, step_problems
+from pbdqp.benchmarking.qp_backends import HEADERS
 from pbdqp.scenes import grasp_points, load
 
 TASKS = ("chess", "panda_cube", "baxter_box")
@@ -29,20 +30,14 @@ def main():
     for name in TASKS:
         task = load(name)
         skill, robot = learn(task.demos), task.robot
-        start = robot.clip(skill.demos.theta[0, 0] + 0.3 * (-1.0) ** np.arange(robot.n_joints))
-        sets[name] = step_problems(skill, robot, grasp_points(task.scene, task.scene["object"]["position"], robot), start)
+        sets[name] = step_problems(skill, robot, grasp_points(task.scene, task.scene["object"]["position"], robot),
+                                   away_start(skill, robot, 0.3))
     bound = sum(bool(p.G is not None and np.any(p.h - p.G @ u <= 1e-9 * (1 + np.abs(p.h)))) for s in sets.values()
                 for _, p, u in s)
     result = compare_solvers(sets, progress=False)
-    rows = [(r["solver"], f"{100 * r['solved']:.0f} %", f"{1e3 * r['runtime']:.3f}", f"{1e3 * r['cold']['p50']:.3f}",
-             f"{1e3 * r['cold']['p90']:.3f}", f"{1e3 * r['cold']['max']:.2f}", f"{1e3 * r['warm']['p50']:.3f}",
-             f"{1e3 * r['warm']['p90']:.3f}", f"{r['error']:.1e}", f"{r['primal_residual']:.1e}", f"{r['dual_residual']:.1e}",
-             f"{r['duality_gap']:.1e}") for r in result.summary()]
     print(f"{sum(map(len, sets.values()))} step problems ({', '.join(TASKS)}; {bound} with an active limit row at the "
           f"reference step), solved = within {result.tolerance:g} rad of the reference step:\n")
-    print(table(("backend", "solved", "runtime sgm [ms]", "cold p50 [ms]", "cold p90 [ms]", "cold max [ms]",
-                 "warm p50 [ms]", "warm p90 [ms]", "largest error [rad]", "primal residual sgm", "dual residual sgm",
-                 "duality gap sgm"), rows))
+    print(table(HEADERS, result.rows()))
     print(f"\n{machine()}. Rerun: python benchmarks/qp_backends.py")
 
 

@@ -168,15 +168,20 @@ def _contexts(task, args) -> list:
 FAR_FACTOR = 10.0
 
 
-def _refuse_far(robot, task, contexts) -> None:
-    """A CLIError for an object farther than FAR_FACTOR × a hand's reach: positions are metres,
-    and such a number is usually millimetres typed for metres."""
+def _grasp_point(task, robot, p, frames) -> np.ndarray:
+    """The object's point for each hand (3 n_hands,) of a context: position p (3,) and frames (the
+    object's yaw from frames["object"]; {} for a scene without task frames)."""
     from .learning.frames import yaw_of
     from .scenes.folders import grasp_points
 
+    return grasp_points(task.scene, p, robot, yaw=yaw_of(frames["object"]) if frames else 0.0)
+
+
+def _refuse_far(robot, task, contexts) -> None:
+    """A CLIError for an object farther than FAR_FACTOR × a hand's reach: positions are metres,
+    and such a number is usually millimetres typed for metres."""
     for p, frames in contexts:
-        o = grasp_points(task.scene, p, robot, yaw=yaw_of(frames["object"]) if frames else 0.0)
-        distance, reach = robot.reach_distances(o)
+        distance, reach = robot.reach_distances(_grasp_point(task, robot, p, frames))
         far = np.flatnonzero(distance > FAR_FACTOR * reach)
         if far.size:
             h = int(far[0])
@@ -191,7 +196,6 @@ def _reproduce_all(skill, robot, task, contexts, args):
     from .qp import Collisions
     from .learning.frames import yaw_of
     from .scenes.evaluate import outcome
-    from .scenes.folders import grasp_points
 
     results, reps = [], []
     scene_obstacles = task.obstacles
@@ -199,7 +203,7 @@ def _reproduce_all(skill, robot, task, contexts, args):
     judge = (collisions[0] if collisions else Collisions(robot, scene_obstacles)) if scene_obstacles else None
     for p, frames in contexts:
         yaw = yaw_of(frames["object"]) if frames else 0.0
-        o = grasp_points(task.scene, p, robot, yaw=yaw)
+        o = _grasp_point(task, robot, p, frames)
         far = robot.unreachable(o)
         if far:
             print(f"warning: the object at ({', '.join(f'{v:g}' for v in p)}) is out of reach: {far[0]}", file=sys.stderr)
@@ -354,42 +358,32 @@ def cmd_evaluate(args):
 
 def cmd_solvers(args):
     from . import learn
-    from .benchmarking import compare_solvers, step_problems
+    from .benchmarking import away_start, check_solvers, compare_solvers, step_problems
+    from .benchmarking.qp_backends import HEADERS
     from .scenes import available
-    from .scenes.folders import grasp_points
     from .scenes.report import format_table
 
     t_start = time.perf_counter()
-    names = args.task or [n for n in available(args.tasks) if _load_task(n, args.tasks, taught=False).demos is not None]
-    solvers = None if args.solvers is None else [s for s in args.solvers.split(",") if s]
-    if solvers is not None:
-        from .qp.solvers import available_solvers
-        unknown = [s for s in solvers if s not in available_solvers()]
-        if unknown:
-            raise CLIError(f"unknown or uninstalled solver(s) {', '.join(unknown)}; available: {', '.join(available_solvers())}")
+    solvers = check_solvers(None if args.solvers is None else [s for s in args.solvers.split(",") if s])
     if not args.away >= 0:
         raise CLIError(f"--away must be ≥ 0 radians, got {args.away}")
+    if args.task:
+        tasks = {name: _load_task(name, args.tasks) for name in args.task}
+    else:  # every taught task, each read once
+        tasks = {name: task for name in available(args.tasks) if (task := _load_task(name, args.tasks, taught=False)).demos is not None}
     out = Path(args.out) / "solvers"
     sets = {}
-    for name in names:
-        task = _load_task(name, args.tasks)
+    for name, task in tasks.items():
         robot = _robot(task, args)
         skill = learn(task.demos)
-        o = grasp_points(task.scene, task.scene["object"]["position"], robot)
-        start = None if args.away == 0 else robot.clip(skill.demos.theta[0, 0] + args.away * (-1.0) ** np.arange(robot.n_joints))
-        sets[name] = step_problems(skill, robot, o, theta0=start)
+        sets[name] = step_problems(skill, robot, _grasp_point(task, robot, np.array(task.scene["object"]["position"], float), {}),
+                                   theta0=away_start(skill, robot, args.away))
     _say_kernel()
     result = compare_solvers(sets, solvers)
-    rows = [(r["solver"], f"{100 * r['solved']:.0f} %", f"{1e3 * r['runtime']:.3f}", f"{1e3 * r['cold']['p50']:.3f}",
-             f"{1e3 * r['cold']['p90']:.3f}", f"{1e3 * r['cold']['max']:.2f}", f"{1e3 * r['warm']['p50']:.3f}",
-             f"{1e3 * r['warm']['p90']:.3f}", f"{r['error']:.1e}", f"{r['primal_residual']:.1e}", f"{r['dual_residual']:.1e}",
-             f"{r['duality_gap']:.1e}") for r in result.summary()]
     n = sum(map(len, sets.values()))
-    print(f"{n} step problems of the default controller ({', '.join(names)}; start {args.away:g} rad away), "
+    print(f"{n} step problems of the default controller ({', '.join(tasks)}; start {args.away:g} rad away), "
           f"settings: default; solved = found and within {result.tolerance:g} rad of the controller's daqp step:")
-    print(format_table(rows, ("solver", "solved", "runtime sgm [ms]", "cold p50 [ms]", "cold p90 [ms]", "cold max [ms]",
-                              "warm p50 [ms]", "warm p90 [ms]", "largest error [rad]", "primal res sgm", "dual res sgm",
-                              "gap sgm")))
+    print(format_table(result.rows(), HEADERS))
     print("legend: sgm, shifted geometric mean (shift 1e-5 s for runtime, 1e-9 for residuals and gap; nan: the backend "
           "gives none); cold, a fresh solver per problem; warm, one solver over a task's steps in order (proxsuite "
           "warm-starts its QP object)")
@@ -484,6 +478,18 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def _task_options(p, robot_help: str) -> None:
+    """--tasks and --robot of a command that reads a task folder."""
+    p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
+    p.add_argument("--robot", metavar="URDF", help=robot_help)
+
+
+def _output_options(p) -> None:
+    """--out and --force of a command that writes OUT/TASK/."""
+    p.add_argument("--out", default="out", help="output folder (default ./out); results go to OUT/TASK/")
+    p.add_argument("--force", action="store_true", help="overwrite OUT/TASK even if it holds another task's results")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .qp.solvers import available_solvers
     from .recordings import cleaning
@@ -525,8 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="every QP backend on the step problems of the default controller (joint space, the "
                                    "robot's limits) on the given tasks, cold and warm, in the manner of qpbenchmark")
     p.add_argument("task", nargs="*", help="tasks (default: every taught task)")
-    p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
-    p.add_argument("--robot", metavar="URDF", help=robot_help)
+    _task_options(p, robot_help)
     p.add_argument("--solvers", metavar="A,B,...", help="backends to compare (default: every installed one but analytic)")
     p.add_argument("--away", type=float, default=0.3, metavar="RAD",
                    help="start this far from the learned start in every joint, alternating signs (default 0.3: the limits bind)")
@@ -536,24 +541,20 @@ def build_parser() -> argparse.ArgumentParser:
                        description="for each fold: learn on the other demonstrations, reproduce from each held-out one's own "
                                    "start towards its own context, and compare with what it did")
     p.add_argument("task")
-    p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
-    p.add_argument("--robot", metavar="URDF", help=robot_help)
+    _task_options(p, robot_help)
     p.add_argument("--folds", default="loo", metavar="loo|K", help="leave one out (default) or K contiguous folds")
-    p.add_argument("--out", default="out", help="output folder (default ./out); results go to OUT/TASK/")
-    p.add_argument("--force", action="store_true", help="overwrite OUT/TASK even if it holds another task's results")
+    _output_options(p)
     p.set_defaults(func=cmd_evaluate)
     p = sub.add_parser("teach", help="regenerate a task's demonstrations with the synthetic kinesthetic teacher")
     p.add_argument("task")
-    p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
-    p.add_argument("--robot", metavar="URDF", help=robot_help)
+    _task_options(p, robot_help)
     p.set_defaults(func=cmd_teach)
     for name, func, helptext in (("run", cmd_run, "learn a task, reproduce it at test positions, write results"),
                                  ("map", cmd_map, "the cost map of mean H over object positions"),
                                  ("view", cmd_view, "serve a meshcat playback of a reproduction")):
         p = sub.add_parser(name, help=helptext, description=helptext)
         p.add_argument("task")
-        p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
-        p.add_argument("--robot", metavar="URDF", help=robot_help)
+        _task_options(p, robot_help)
         p.add_argument("--space", choices=("latent", "joint"), default=DEFAULT_SPACE,
                        help=f"controller decision space (default: {DEFAULT_SPACE})")
         if name in ("run", "map"):
@@ -572,8 +573,7 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "map":
             p.add_argument("--grid", type=int, default=40, help="grid points per side (default 40)")
         if name in ("run", "map"):
-            p.add_argument("--out", default="out", help="output folder (default ./out); results go to OUT/TASK/")
-            p.add_argument("--force", action="store_true", help="overwrite OUT/TASK even if it holds another task's results")
+            _output_options(p)
         p.set_defaults(func=func)
     return parser
 

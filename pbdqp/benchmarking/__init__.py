@@ -1,6 +1,6 @@
 """Benchmarks a user runs on their own problems: every QP backend on the step problems pbdqp's
 controller builds (:mod:`pbdqp.benchmarking.qp_backends`, ``pbdqp solvers``)."""
 
-from .qp_backends import Comparison, compare_solvers, shifted_geometric_mean, step_problems
+from .qp_backends import Comparison, away_start, check_solvers, compare_solvers, shifted_geometric_mean, step_problems
 
-__all__ = ["Comparison", "compare_solvers", "shifted_geometric_mean", "step_problems"]
+__all__ = ["Comparison", "away_start", "check_solvers", "compare_solvers", "shifted_geometric_mean", "step_problems"]

@@ -33,6 +33,9 @@ RUNTIME_SHIFT = 1e-5
 RESIDUAL_SHIFT = 1e-9
 #: Radians: a backend's step within this of the reference step is a solved problem
 TOLERANCE = 1e-6
+#: The columns of :meth:`Comparison.rows`
+HEADERS = ("solver", "solved", "runtime sgm [ms]", "cold p50 [ms]", "cold p90 [ms]", "cold max [ms]", "warm p50 [ms]",
+           "warm p90 [ms]", "largest error [rad]", "primal residual sgm", "dual residual sgm", "duality gap sgm")
 CSV_COLUMNS = ("problem", "solver", "settings", "runtime", "found", "primal_residual", "dual_residual", "duality_gap",
                "start", "error")
 
@@ -41,6 +44,24 @@ def shifted_geometric_mean(values, shift: float) -> float:
     """exp(mean(log(v + shift))) − shift of the finite values (nan when there is none)."""
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
     return float(np.exp(np.mean(np.log(v + shift))) - shift) if v.size else float("nan")
+
+
+def away_start(skill, robot, away: float) -> np.ndarray | None:
+    """A start posture ``away`` radians from the first demonstration's in every joint, alternating
+    signs, clipped into the joint limits (None for 0: the learned start)."""
+    if away == 0:
+        return None
+    return robot.clip(skill.demos.theta[0, 0] + away * (-1.0) ** np.arange(robot.n_joints))
+
+
+def check_solvers(solvers) -> list[str]:
+    """The backends to compare: ``solvers`` (names), or every installed one but "analytic" (it
+    refuses inequality constraints) for None; a ValueError names an unknown or uninstalled one."""
+    names = [s for s in available_solvers() if s != "analytic"] if solvers is None else list(solvers)
+    unknown = [s for s in names if s not in available_solvers()]
+    if unknown:
+        raise ValueError(f"unknown or uninstalled solver(s) {', '.join(unknown)}; available: {', '.join(available_solvers())}")
+    return names
 
 
 def step_problems(skill, robot, object_position, theta0=None) -> list:
@@ -89,6 +110,13 @@ class Comparison:
             out.append(row)
         return out
 
+    def rows(self) -> list[tuple]:
+        """The table of :data:`HEADERS`, one row per solver from :meth:`summary` (milliseconds, radians)."""
+        return [(r["solver"], f"{100 * r['solved']:.0f} %", f"{1e3 * r['runtime']:.3f}", f"{1e3 * r['cold']['p50']:.3f}",
+                 f"{1e3 * r['cold']['p90']:.3f}", f"{1e3 * r['cold']['max']:.2f}", f"{1e3 * r['warm']['p50']:.3f}",
+                 f"{1e3 * r['warm']['p90']:.3f}", f"{r['error']:.1e}", f"{r['primal_residual']:.1e}",
+                 f"{r['dual_residual']:.1e}", f"{r['duality_gap']:.1e}") for r in self.summary()]
+
     def write_csv(self, path) -> None:
         """results.csv: qpbenchmark's columns, then ``start`` and ``error``."""
         with open(path, "w", newline="") as fh:
@@ -100,13 +128,9 @@ class Comparison:
 
 def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERANCE, progress: bool = True) -> Comparison:
     """Solve every problem of ``problem_sets`` (name → list of (state, problem, u*), e.g. from
-    :func:`step_problems`) with every backend in ``solvers`` (default: every installed one but
-    "analytic", which refuses inequality constraints), cold and warm (module docstring)."""
-    names = [s for s in available_solvers() if s != "analytic"] if solvers is None else list(solvers)
-    unknown = [s for s in names if s not in available_solvers()]
-    if unknown:
-        raise ValueError(f"unknown or uninstalled solver(s) {', '.join(map(repr, unknown))}; available: "
-                         f"{', '.join(available_solvers())}")
+    :func:`step_problems`) with every backend in ``solvers`` (:func:`check_solvers`; default: every
+    installed one but "analytic", which refuses inequality constraints), cold and warm (module docstring)."""
+    names = check_solvers(solvers)
     if not problem_sets or not any(problem_sets.values()):
         raise ValueError("no step problems to compare the solvers on")
     out = Comparison(solvers=names, tolerance=tolerance)

@@ -61,10 +61,6 @@ def moment_steps(T: int) -> int:
     return min(T, max(5, T // 20))
 
 
-#: The rule's first form: the end's window is the last moment_steps(T) steps.
-end_steps = moment_steps
-
-
 def relation_rows(skill) -> list[tuple[str, int, int]]:
     """(variable, start row, hand index) of every relation of a skill: each hand's position in x,
     then each hand seen from each frame in y (one block of n_x rows per frame)."""

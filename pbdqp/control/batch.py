@@ -118,12 +118,12 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     qp_solver = Solver(solver, settings=settings)  # also checks the settings when no constraint needs it
     unposed, agreed = targets(skill, max_precision), agreed_targets(skill, max_precision)
     compiled_rows = None
-    if solver in ("analytic", "active_set") and not settings and kernels.available() and engine in ("auto", "numba"):
+    if solver in ("analytic", "active_set") and not settings and kernels.available() and engine in ("auto", "numba") \
+            and not extra_tasks:
         compiled_rows = constraint_rows(constraints, robot, decision_space(unposed, space, damping).n_u, skill.t)
     if extra_tasks:
         if engine == "numba":
             raise ValueError("the numba engine holds eq. 13's tasks only: extra_tasks run on the Python step (engine='auto')")
-        compiled_rows = None
         warnings.warn("extra_tasks: the contexts run one after the other on the Python step (the compiled and vectorised "
                       "rollouts hold eq. 13's tasks only)", UserWarning, stacklevel=2)
     if engine == "numba" and compiled_rows is None:

@@ -93,7 +93,7 @@ class Controller:
         self._unposed = targets(skill, max_precision)  # the metric H (eq. 12)
         self._agreed = agreed_targets(skill, max_precision)  # the step: the weights that meet what the demonstrations agree on
         self._rows = compiled_rows(skill, robot, self.solver, self.constraints, decision_space(self._unposed, space, damping).n_u,
-                                   self.tasks if not self.extra_tasks else self.tasks or [], engine, slack, fallback, settings)
+                                   self.tasks, engine, slack, fallback, settings, self.extra_tasks)
         self.engine = CompiledTick.name if self._rows is not None else PythonStep.name
         self._poses = {}
         self._pose(self._unposed.rotations)
@@ -141,22 +141,37 @@ class Controller:
         tested equal); the object is where the controller last saw it. Solve it with any backend
         (``qpsolvers.solve_problem(problem, "daqp")``) and compare with :meth:`step`.
         """
+        self._running("step_problem")
+        target = self._target(dt)
+        python = self._python
+        self._write_posture(python.posture, theta_measured)
+        state, problem, _, _ = python.problem(self.origins, self.odot, self.j, target, self._step_dt * (target - self.j),
+                                              self.velocity, python.posture - self.command)
+        return state, problem
+
+    def _running(self, call: str) -> None:
+        """A ValueError when a step is asked before reset() or after the skill's end."""
         if self.o is None:
-            raise ValueError("call reset(object_position) before step_problem()")
+            raise ValueError(f"call reset(object_position) before {call}()")
         if self.j >= self._last:
             raise ValueError(f"the skill is done (step {self._last} of {self._last} reached); call reset() to start again")
-        theta = finite_array("theta_measured", theta_measured, ndim=1)
-        if theta.shape != (self.robot.n_joints,):
-            raise ValueError(f"theta_measured must have {self.robot.n_joints} values, got shape {theta.shape}")
+
+    def _target(self, dt) -> float:
+        """The step the controller goes to after ``dt`` seconds (default one skill step), at most the last."""
         advance = 1.0 if dt is None else float(dt) / self._step_dt
         if not advance > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        target = min(self.j + advance, float(self._last))
-        python = self._python
-        python.posture[:] = theta
-        state, problem, _, _ = python.problem(self.origins, self.odot, self.j, target, self._step_dt * (target - self.j),
-                                              self.velocity, theta - self.command)
-        return state, problem
+        return min(self.j + advance, float(self._last))
+
+    def _write_posture(self, posture, theta_measured) -> None:
+        """Write a measured posture into an engine's ``posture`` (a ValueError names a wrong shape)."""
+        try:
+            posture[:] = theta_measured
+            shaped = np.shape(theta_measured) == posture.shape
+        except (ValueError, TypeError):
+            shaped = False
+        if not shaped:
+            raise ValueError(f"theta_measured must have {self.robot.n_joints} values, got shape {np.shape(theta_measured)}")
 
     @property
     def T(self) -> int:
@@ -214,28 +229,16 @@ class Controller:
         InfeasibleStepError
             The step's constraints cannot be met (the message names the step and the constraints).
         """
-        if self.o is None:
-            raise ValueError("call reset(object_position) before step()")
-        if self.j >= self._last:
-            raise ValueError(f"the skill is done (step {self._last} of {self._last} reached); call reset() to start again")
+        self._running("step")
         engine = self._engine
         th = engine.posture
-        try:
-            th[:] = theta_measured
-            shaped = np.shape(theta_measured) == th.shape
-        except (ValueError, TypeError):
-            shaped = False
-        if not shaped:
-            raise ValueError(f"theta_measured must have {self.robot.n_joints} values, got shape {np.shape(theta_measured)}")
+        self._write_posture(th, theta_measured)
         odot = self.odot
         if object_position is not None or frames is not None:
             before = self.origins
             self._set_context(self._moved(object_position, frames))
             odot = self.origins - before
-        advance = 1.0 if dt is None else float(dt) / self._step_dt
-        if not advance > 0:
-            raise ValueError(f"dt must be > 0, got {dt}")
-        target = min(self.j + advance, float(self._last))
+        target = self._target(dt)
         seconds = self._step_dt * (target - self.j)
         if self._engine is not engine:  # the context re-posed the targets: the posture goes to the new pose's engine
             self._engine.posture[:] = th

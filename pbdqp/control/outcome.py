@@ -75,8 +75,9 @@ def relations(skill, hand_names) -> list[Relation]:
 
 def judged(skill):
     """(indices, targets, tolerances) of the relations the demonstrations agree on at the skill's
-    end (its "end" :func:`pbdqp.control.agreement.moments`): their index in ``rels``, the
-    demonstrations' mean at the last step (K, 3) and their tolerance there (K,) metres,
+    end (its "end" :func:`pbdqp.control.agreement.moments`): their index in
+    :func:`pbdqp.control.agreement.relation_rows`, the demonstrations' mean at the last step (K, 3)
+    and their tolerance there (K,) metres,
     :func:`tolerance` of their σ (the demonstrations'; without them, the learned one)."""
     end = [m for m in moments(skill) if m.step == skill.T - 1]
     return (np.array([m.relation for m in end], int), np.array([m.target for m in end]).reshape(-1, 3),

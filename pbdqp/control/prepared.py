@@ -86,11 +86,12 @@ def resolve_solver(solver: str, constraints) -> str:
 
 
 def compiled_rows(skill, robot, solver, constraints, n_u, tasks=None, engine="auto", slack=None, fallback=None,
-                  settings=None):
+                  settings=None, extra_tasks=()):
     """The constraints as the compiled kernel's arrays (:func:`constraint_rows`) when a step can
-    run compiled — the "analytic" or "active_set" solver, the tasks of eq. 13, engine "auto", no
-    slack, fallback or settings, numba importable, constraints that compile — else None."""
-    if tasks is None and solver in ("analytic", "active_set") and engine == "auto" and slack is None \
+    run compiled — the "analytic" or "active_set" solver, the tasks of eq. 13 (no ``tasks``, no
+    ``extra_tasks``), engine "auto", no slack, fallback or settings, numba importable, constraints
+    that compile — else None."""
+    if tasks is None and not extra_tasks and solver in ("analytic", "active_set") and engine == "auto" and slack is None \
             and fallback is None and not settings and kernels.available():
         return constraint_rows(constraints, robot, n_u, skill.t)
     return None

@@ -180,8 +180,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         warnings.warn(f"extrapolating: {describe(outside)}", ExtrapolationWarning, stacklevel=2)
     T = skill.T
     proba = skill.hands()
-    rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks if not extra_tasks else tasks or [], engine,
-                         slack, fallback, settings)
+    rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings, extra_tasks)
     if rows is not None:
         weights = step_weights(tc, decision)  # the tasks of eq. 13: the hoisted normal equations of StepWeights
         names = ", ".join(c.name for c in constraints) or "no constraints"

@@ -94,6 +94,16 @@ def bic_curves(skill):
     return _finish(fig, ax, "K", "S_BIC")
 
 
+def _finish_top_view(fig, ax, xlabel, ylabel):
+    """Label a top view's axes, keep its metres square, add a small legend."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="best", framealpha=0.6)
+    fig.tight_layout()
+    return fig
+
+
 def paper_view(points):
     """(x1, x2) = (−y, x) in mm, the paper's top view, for points (..., 3) in metres."""
     points = np.asarray(points)
@@ -140,12 +150,7 @@ def hand_paths(skill, robot, reproductions, hands=None, view: str = "paper"):
             ax.plot(*project(rep.x[0, sl]), "x", color="k", ms=8, label="start" if first else None)
         ax.plot(*project(xhat[:, sl]), "--", color="tab:blue", label="generalised x̂" if k == 0 else None)
         ax.plot(*project(theta_hat[:, sl]), ":", color="tab:green", label="from θ̂" if k == 0 else None)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_aspect("equal")
-    ax.legend(fontsize=7, loc="best", framealpha=0.6)
-    fig.tight_layout()
-    return fig
+    return _finish_top_view(fig, ax, xlabel, ylabel)
 
 
 def hand_orientations(skill, robot, reproductions=()):
@@ -230,9 +235,4 @@ def held_out_paths(evaluation, view: str = "world"):
             ax.plot(*project(np.asarray(held)[:, sl]), "-", color="0.6", lw=2.5, label="held-out demonstration" if first else None)
             ax.plot(*project(np.asarray(rep)[:, sl]), "-", color="k", lw=1.0, label="reproduced without it" if first else None)
             ax.plot(*project(np.asarray(rep)[-1, sl]), "x", color="tab:red", ms=6, label="reproduced end" if first else None)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_aspect("equal")
-    ax.legend(fontsize=7, loc="best", framealpha=0.6)
-    fig.tight_layout()
-    return fig
+    return _finish_top_view(fig, ax, xlabel, ylabel)

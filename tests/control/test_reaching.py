@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pbdqp import learn, reproduce
-from pbdqp.control.agreement import agreed_at_end, agreed_targets, end_steps
+from pbdqp.control.agreement import agreed_at_end, agreed_targets, moment_steps
 from pbdqp.control.metric import targets
 from pbdqp.learning.demos import DemoSet
 from pbdqp.recordings.importer import import_recordings
@@ -71,7 +71,7 @@ def test_the_weights_at_the_end_are_the_demonstrations_own(recorded):
     expected = np.cov(y.T) + 1e-6 * np.eye(3)
     A = learned.A["y"]
     np.testing.assert_allclose(A @ np.linalg.inv(agreed.W["y"][last]) @ A.T, expected, rtol=1e-6, atol=1e-12)
-    first = skill.T - end_steps(skill.T)
+    first = skill.T - moment_steps(skill.T)  # the end's window: the last M steps
     np.testing.assert_array_equal(agreed.W["y"][:first], learned.W["y"][:first])
     np.testing.assert_array_equal(agreed.W["theta"], learned.W["theta"])
     np.testing.assert_array_equal(agreed.W["x"], learned.W["x"])
