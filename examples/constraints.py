@@ -10,13 +10,16 @@ with a 1 rad/s joint-speed bound and the right hand kept above a plane 4.8 cm be
 Prints how far each goes outside the limits, its fastest joint and its lowest hand point. Then one
 step built by hand: a task of your own added to the controller's (``extra_tasks``), the step's
 StepState and qpsolvers.Problem taken from the Controller (``step_problem``), solved with two
-backends and compared with the controller's own step.
+backends and compared with the controller's own step; then the same task in every entry point
+(reproduce, reproduce_batch, optimize_trajectory), each printing the torso's range against the default.
 """
 
 import numpy as np
 import qpsolvers
 
-from pbdqp import Controller, Robot, learn, reproduce
+import warnings
+
+from pbdqp import Controller, Robot, learn, optimize_trajectory, reproduce, reproduce_batch
 from pbdqp.qp import HalfSpace, Task, VelocityLimits
 from pbdqp.scenes import grasp_points, load
 
@@ -62,6 +65,17 @@ def main():
     taken = controller.step(theta)
     print(f"the controller's step against it solved by hand: daqp {np.abs(by_daqp - taken).max():.1e} rad, "
           f"proxqp {np.abs(by_proxqp - taken).max():.1e} rad")
+    # the same task in every entry point: the torso's range of motion against the default's
+    mine = [KeepTorsoStill(1e5)]
+    default = np.ptp(reproduce(skill, robot, o).theta[:, 0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # the batch says its contexts run one after the other
+        batch = reproduce_batch(skill, robot, o[None], extra_tasks=mine)
+    ranges = {"reproduce": reproduce(skill, robot, o, extra_tasks=mine).theta[:, 0],
+              "reproduce_batch": batch.theta[0, :, 0],
+              "optimize_trajectory": optimize_trajectory(skill, robot, o, extra_tasks=mine).theta[:, 0]}
+    for name, torso in ranges.items():
+        print(f"{name:20s} with KeepTorsoStill(1e5): torso range {np.ptp(torso) / default:.2f} of the default's")
 
 if __name__ == "__main__":
     main()

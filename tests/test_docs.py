@@ -12,15 +12,81 @@ from pbdqp.scenes import load, teach_task
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def test_readme_tour_runs(tmp_path, monkeypatch):
-    code = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
-    assert code, "README has a python tour"
+GETTING_STARTED = README.parent / "docs" / "getting-started.md"
+
+
+def _speeds(rep):
+    """Largest joint speed per joint of a reproduction (n_joints,), rad/s."""
+    return np.abs(np.diff(rep.theta, axis=0) / np.diff(rep.t)[:, None]).max(axis=0)
+
+
+#: what each commented line of README's and getting-started's snippets says, checked against what the
+#: call returned: (a piece of the line, check(namespace, what the line printed))
+CLAIMS = [
+    ("Robot.hoap2()", lambda ns, out: ns["robot"].urdf_path.parts[-2:] == ("robots", "hoap2.urdf")),
+    ('scenes.load("chess")', lambda ns, out: ns["task"].path.name == "chess"
+     and (ns["task"].path / "scene.toml").exists() and ns["task"].demos_path.exists()),
+    # DTW → PCA (98 %) → GMM by BIC: every variable keeps ≥ 98 % of its variance, K is BIC's minimum
+    ("pbdqp.learn(task.demos)", lambda ns, out: all(
+        m.pca.explained[m.n_latent - 1] >= 0.98 and m.n_components == min(m.bic_scores, key=m.bic_scores.get)
+        for m in ns["skill"].models.values())),
+    ("print(skill.table())", lambda ns, out: all(
+        str(row[0]) in out and f"{row[-1]}" in out for row in ns["skill"].table())),
+    # the joint-space QP within the robot's joint, velocity and acceleration limits
+    ("rep = pbdqp.reproduce(skill, robot, o)  ", lambda ns, out: ns["rep"].space == "joint"
+     and (ns["rep"].theta >= ns["robot"].lower - 1e-9).all() and (ns["rep"].theta <= ns["robot"].upper + 1e-9).all()
+     and (_speeds(ns["rep"]) <= ns["robot"].max_velocity * (1 + 1e-6)).all()),
+    ("print(rep.H_mean)", lambda ns, out: np.isclose(float(out), np.mean(ns["rep"].H))),
+    ("print(rep.reached, rep.extrapolated)", lambda ns, out: out.split() == [str(ns["rep"].reached), str(ns["rep"].extrapolated)]
+     and isinstance(ns["rep"].reached, bool)),
+    ("print(rep.missed)", lambda ns, out: out == "None" and ns["rep"].reached
+     or out.startswith("missed") and not ns["rep"].reached),
+    ('space="latent", limits=False)', lambda ns, out: ns["paper"].space == "latent" and ns["paper"].solver == "analytic"),
+    ("theta0=robot.rest)", lambda ns, out: np.array_equal(ns["rep"].theta[0], ns["robot"].rest)),
+    ("VelocityLimits(1.0)])", lambda ns, out: (_speeds(ns["rep"]) <= 1.0 + 1e-6).all()
+     and ns["rep"].x[:, 2].min() >= -0.06 - 2e-3),  # the half-space linearised: within 2 mm (the how-to's bound)
+    ("reproduce_batch(", lambda ns, out: ns["batch"].theta.shape[:2] == (50, ns["skill"].T)),
+    ('method="qp")', lambda ns, out: ns["best"].stats["H_total"] <= ns["best"].stats["H_greedy"] * (1 + 1e-9)),
+    ("controller.step_problem(", lambda ns, out: type(ns["state"]).__name__ == "StepState"
+     and type(ns["problem"]).__name__ == "Problem" and ns["state"].j == 1),
+    ('save_html("playback.html")', lambda ns, out: Path("playback.html").stat().st_size > 100_000),
+    ("col.clearances(", lambda ns, out: 0.0 <= ns["_"] < 0.1),
+]
+
+
+def _run_snippets(path):
+    """Run every python block of ``path`` statement by statement (one namespace), and check each
+    commented claim of CLAIMS found in it; returns the claims checked."""
+    import ast
+    import contextlib
+    import io
+
+    namespace, checked = {}, []
+    for block in re.findall(r"```python\n(.*?)```", path.read_text(), re.S):
+        lines = block.splitlines()
+        for node in ast.parse(block).body:
+            source = "\n".join(lines[node.lineno - 1:node.end_lineno])
+            printed = io.StringIO()
+            with contextlib.redirect_stdout(printed):
+                if isinstance(node, ast.Expr):  # a bare expression's value, as a console shows it
+                    namespace["_"] = eval(compile(ast.Expression(node.value), path.name, "eval"), namespace)
+                else:
+                    exec(compile(ast.Module([node], []), path.name, "exec"), namespace)
+            for piece, check in CLAIMS:
+                if piece in source:
+                    assert check(namespace, printed.getvalue().strip()), f"{path.name}: the comment of {source!r} is not what it returns"
+                    checked.append(piece)
+    return checked
+
+
+def test_readme_tour_runs_and_its_comments_are_what_the_calls_return(tmp_path, monkeypatch):
+    """README's python blocks run as written, and every commented line's claim is checked against
+    what the call returned (CLAIMS); getting-started's first script is README's opening, checked the same."""
     monkeypatch.chdir(tmp_path)
-    namespace = {}
-    exec(compile(code[0], "README.md", "exec"), namespace)
-    assert (tmp_path / "playback.html").stat().st_size > 100_000
-    assert namespace["batch"].theta.shape[0] == 50
-    assert namespace["best"].stats["H_total"] <= namespace["best"].stats["H_greedy"] * (1 + 1e-9)
+    checked = _run_snippets(README)
+    assert sorted(set(checked)) == sorted(piece for piece, _ in CLAIMS), "every claim is checked on README"
+    assert set(_run_snippets(GETTING_STARTED)) >= {"pbdqp.learn(task.demos)", "print(rep.H_mean)",
+                                                    "rep = pbdqp.reproduce(skill, robot, o)  "}
 
 
 def test_readme_commands_are_the_ci_commands():

@@ -22,6 +22,12 @@ constraint works here too:
 The decision variables are the latent joint coordinates ξ^θ_j (``space="latent"``) or all joint
 angles θ_j (``space="joint"``, with the same damping of never-demonstrated directions as the greedy
 controller, on θ_j − θ_{j−1}).
+
+Tasks of one's own (``extra_tasks``, :class:`pbdqp.qp.Task`) are added to the total as the greedy
+step builds them: at every step j the task's residual M u_j − c is taken from the
+:class:`~pbdqp.qp.StepState` at θ_{j−1} of the trajectory, with u_j = z_j − z_{j−1} the step's
+unknown, and Σ_j (M u_j − c)ᵀ W (M u_j − c) joins the objective (``method="qp"``: the residuals are
+re-taken at every re-linearisation, so at the solution they are the trajectory's own).
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..kinematics.symbolic import casadi_kinematics
-from ..qp.problem import stack_constraints
+from ..qp.problem import StepProblem, stack_constraints
 from ..qp.space import DecisionSpace
 from ..qp.state import StepState
 from .context import context, frame_views
@@ -55,7 +61,7 @@ METHODS = ("qp", "nlp")
 class _Horizon:
     """Objective pieces of the whole trajectory, in the decision variables z = (u_1 … u_{T−1})."""
 
-    def __init__(self, skill, robot, ctx, space, damping, theta0, max_precision):
+    def __init__(self, skill, robot, ctx, space, damping, theta0, max_precision, extra_tasks=()):
         # the paper's metric H (eq. 12) summed over the horizon; the greedy start is the controller's
         # (with the weights of pbdqp.control.agreement at the end)
         self.tg = tg = targets(skill, max_precision).posed(ctx.rotations[0])
@@ -71,6 +77,7 @@ class _Horizon:
         self.theta0 = np.asarray(theta0, float)
         self.damping = self.decision.damping
         self.N = self.decision.null_projector if self.damping > 0 else None
+        self.extra = StepProblem(list(extra_tasks)) if extra_tasks else None
 
     def theta(self, z):
         """Postures θ_1..θ_{T−1} (T − 1, n_joints) of the decision vector z."""
@@ -86,22 +93,43 @@ class _Horizon:
         """The decision vector of postures θ (T, n_joints) (θ_0 is fixed and left out)."""
         return self.coordinates(theta[1:]).ravel()
 
+    def state(self, j, k, theta_all, x_all, J_all, hold=True):
+        """The StepState of step j built at posture k of θ_0..θ_{T−1} (T, n_joints), with their hands
+        (T, 3 n_hands) and Jacobians (T, 3 n_hands, n_joints): k = j − 1 is the greedy step's own."""
+        return StepState(j, theta_all[k], x_all[k], J_all[k], self.decision, self.tg.latent(theta_all[k], x_all[k], self.o),
+                         self.tg, self.robot, float(self.t[j] - self.t[j - 1]), np.zeros(len(self.o)), hold=hold)
+
+    def extra_residuals(self, z):
+        """Per step j = 1..T−1 the extra tasks' [(M, c, W)] at θ_{j−1} of z, and the decision steps
+        u_j = z_j − z_{j−1} (T − 1, n_u)."""
+        th = np.vstack([self.theta0, self.theta(z)])
+        x, J = self.robot.hands_and_jacobian(th)
+        Z = np.vstack([self.coordinates(self.theta0)[None], z.reshape(self.T - 1, self.nu)])
+        return [self.extra.residuals(self.state(j, j - 1, th, x, J)) for j in range(1, self.T)], np.diff(Z, axis=0)
+
     def objective(self, z):
-        """(total H over steps 1..T−1, damping term) with the exact kinematics."""
+        """(total H over steps 1..T−1, damping and extra tasks' terms) with the exact kinematics."""
         th = np.vstack([self.theta0, self.theta(z)])
         x = self.robot.hands(th)
         H = step_costs(self.tg, th, x, self.tg.y(x, self.o))
-        damp = 0.0
+        rest = 0.0
         if self.N is not None:
             d = np.diff(th, axis=0) @ self.N.T
-            damp = self.damping * float((d ** 2).sum())
-        return float(H[1:].sum()), damp
+            rest = self.damping * float((d ** 2).sum())
+        if self.extra is not None:
+            residuals, U = self.extra_residuals(z)
+            for terms, u in zip(residuals, U):
+                for M, c, W in terms:
+                    r = M @ u - c
+                    rest += float(r @ W @ r)
+        return float(H[1:].sum()), rest
 
 
 def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike | None, constraints: Sequence = (),
                         method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, solver: str = "osqp",
                         max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
-                        frames: dict | None = None, limits: bool = True, qp_solver: str | None = None) -> Reproduction:
+                        frames: dict | None = None, limits: bool = True, qp_solver: str | None = None,
+                        extra_tasks: Sequence = ()) -> Reproduction:
     """Optimise all T − 1 steps at once for the total imitation metric (see module docstring).
 
     Parameters
@@ -117,6 +145,10 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     solver : the QP backend of ``method="qp"``, a casadi conic plugin ("osqp", "hpipm", "qpoases", ...):
         ``solver=`` as in every entry point
     qp_solver : the former name of ``solver`` (deprecated: a DeprecationWarning; both given is an error)
+    extra_tasks : tasks of your own (:class:`pbdqp.qp.Task`) added to the total imitation metric and the
+        damping, each step's residual taken as the greedy step builds it (see module docstring); the
+        greedy start is ``reproduce(..., extra_tasks=extra_tasks)``. ``method="qp"`` only (the exact
+        objective of ``"nlp"`` is a casadi graph, which a Python task cannot join: refused by name)
 
     Returns
     -------
@@ -125,6 +157,10 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    extra_tasks = list(extra_tasks)
+    if extra_tasks and method != "qp":
+        raise ValueError("optimize_trajectory(extra_tasks=...) needs method='qp': the exact objective of method='nlp' "
+                         "is a casadi expression graph, which a Python task's residual cannot join")
     if qp_solver is not None:
         if solver != "osqp":
             raise TypeError("optimize_trajectory takes solver= (qp_solver= is its former name), not both")
@@ -134,8 +170,8 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     ctx = context(skill, robot.n_hands, object_position, frames)
     o = ctx.o[0]
     greedy = reproduce(skill, robot, object_position, solver="daqp" if constraints else "analytic", space=space, constraints=constraints, theta0=theta0,
-                       damping=damping, max_precision=max_precision, frames=frames, limits=False)
-    hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision)
+                       damping=damping, max_precision=max_precision, frames=frames, limits=False, extra_tasks=extra_tasks)
+    hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision, extra_tasks)
     z = hz.z_of(greedy.theta)
     H0, D0 = hz.objective(z)
     history = [H0 + D0]
@@ -168,7 +204,6 @@ def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
     ramps = [c for c in constraints if c.acceleration_bounds(hz.robot) is not None]
     constraints = [c for c in constraints if c.acceleration_bounds(hz.robot) is None]
     T1, nu = hz.T - 1, hz.nu
-    tg, zero = hz.tg, np.zeros(len(hz.o))
     Z = np.vstack([hz.coordinates(hz.theta0)[None], z_lin.reshape(T1, nu)])  # z_0..z_{T−1}
     th_all = np.vstack([hz.theta0, theta_lin])
     x0, J0 = hz.robot.hands_and_jacobian(hz.theta0)
@@ -179,8 +214,7 @@ def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
             if not group:
                 continue
             k = j - 1 if rate else j  # the linearisation point: θ_{j−1} for a step bound, θ_j for a posture bound
-            state = StepState(j, th_all[k], x_all[k], J_all[k], hz.decision, tg.latent(th_all[k], x_all[k], hz.o), tg, hz.robot,
-                              float(hz.t[j] - hz.t[j - 1]), zero, hold=False)  # strict rows: the plan must keep every margin
+            state = hz.state(j, k, th_all, x_all, J_all, hold=False)  # strict rows: the plan must keep every margin
             for (G, h, _), kind in ((stack_constraints(group, state, "inequalities"), "in"),
                                     (stack_constraints(group, state, "equalities"), "eq")):
                 if G is None:
@@ -248,11 +282,35 @@ def _quadratic_model(hz, z):
         th_all = np.vstack([hz.theta0, theta])
         d = np.diff(th_all, axis=0) @ hz.N.T
         q = q + 2 * hz.damping * (D.T @ d.ravel())
+    if hz.extra is not None:
+        P_extra, q_extra = _extra_model(hz, z)
+        P, q = P + P_extra, q + q_extra
     return P.tocsc(), q, theta, x, J
 
 
+def _extra_model(hz, z):
+    """Gauss–Newton model (P, q) of the extra tasks' Σ_j (M u_j − c)ᵀ W (M u_j − c) in the increment Δ
+    of z (u_j + Δ_j − Δ_{j−1}, Δ_0 = 0), with M, c and W taken at z."""
+    T1, nu = hz.T - 1, hz.nu
+    residuals, U = hz.extra_residuals(z)
+    rows, weights, r = [], [], []
+    for j, (terms, u) in enumerate(zip(residuals, U)):
+        for M, c, W in terms:
+            B = sp.lil_matrix((M.shape[0], T1 * nu))
+            B[:, j * nu:(j + 1) * nu] = M
+            if j >= 1:
+                B[:, (j - 1) * nu: j * nu] = -M
+            rows.append(B.tocsr())
+            weights.append(0.5 * (W + W.T))
+            r.append(M @ u - c)
+    B, W = sp.vstack(rows).tocsr(), sp.block_diag(weights, format="csr")
+    BW = B.T @ W
+    return 2 * (BW @ B), 2 * (BW @ np.concatenate(r))
+
+
 def _to_casadi(M):
-    M = sp.csc_matrix(M)
+    M = sp.csc_matrix(M, copy=True)
+    M.sum_duplicates()  # casadi's compressed columns need sorted, unique row indices
     return ca.DM(ca.Sparsity(M.shape[0], M.shape[1], M.indptr.tolist(), M.indices.tolist()), M.data.tolist())
 
 

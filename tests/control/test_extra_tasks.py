@@ -115,3 +115,25 @@ def test_the_batch_takes_extra_tasks_context_by_context_and_says_so():
         assert batch.reached[b] == one.reached
     with pytest.raises(ValueError, match="the numba engine holds eq. 13's tasks only"):
         reproduce_batch(skill, robot, O, extra_tasks=[HoldJoint(1.0)], engine="numba")
+
+
+def test_the_whole_horizon_takes_extra_tasks_too():
+    """optimize_trajectory(extra_tasks=): a task of no weight gives the default plan (1e-9); holding
+    joint 0 keeps it nearly still over the whole horizon, the plan's objective (H, damping and the
+    task) no worse than its greedy start's, which is reproduce's with the same task; method='nlp'
+    refuses it by name."""
+    from pbdqp import optimize_trajectory
+
+    task, skill = learned("chess")
+    robot, o = task.robot, task.demos.objects[0]
+    base = optimize_trajectory(skill, robot, o)
+    zero = optimize_trajectory(skill, robot, o, extra_tasks=[HoldJoint(0.0)])
+    np.testing.assert_allclose(zero.theta, base.theta, atol=1e-9)
+    held = optimize_trajectory(skill, robot, o, extra_tasks=[HoldJoint(1e6)])
+    assert np.abs(np.diff(held.theta[:, 0])).max() < 0.1 * np.abs(np.diff(base.theta[:, 0])).max()
+    greedy = reproduce(skill, robot, o, solver="daqp", extra_tasks=[HoldJoint(1e6)])
+    cost = held.stats["objective_greedy"] - held.stats["H_greedy"]  # the damping and the task at the greedy start
+    assert cost >= 1e6 * float((np.diff(greedy.theta[:, 0]) ** 2).sum())  # the task is in the objective
+    assert held.stats["objective"] <= held.stats["objective_greedy"]
+    with pytest.raises(ValueError, match="extra_tasks=.*needs method='qp'"):
+        optimize_trajectory(skill, robot, o, method="nlp", extra_tasks=[HoldJoint(1.0)])
