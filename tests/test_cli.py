@@ -64,8 +64,8 @@ def test_cli_says_when_the_object_is_out_of_reach(tmp_path):
     assert result["reached"] is False
     header = next(line for line in far.stdout.splitlines() if "reached" in line and "outside" in line)
     row = next(line for line in far.stdout.splitlines() if line.split()[:3] == ["0.6", "-0.6", "0.2"])
-    assert header.split()[-3:] == ["reached", "outside", "arm"]
-    assert row.split()[-4:-2] == ["no", "(grasp)"]  # the first thing missed: the hand never took the piece
+    assert header.split()[-5:] == ["reached", "delay", "[s]", "outside", "arm"]
+    assert row.split()[-5:-3] == ["no", "(grasp)"]  # the first thing missed: the hand never took the piece
     said = next(line for line in far.stdout.splitlines() if line.startswith("not reached (0.6, -0.6, 0.2): missed "))
     assert "the grasp at step" in said and "from the object" in said and "mm off (tolerance 10.0 mm)" in said
     assert row.split()[-2].endswith("×")

@@ -31,6 +31,9 @@ from .agreement import agreed_targets
 from .metric import MAX_PRECISION, step_costs, targets
 from .outcome import describe, extrapolation, judge
 from .prepared import DEFAULT_SPACE, constraint_rows, given_start, motion_constraints, resolve_solver, start_posture
+from .controller import Controller
+from .kernels.phase import lag_ratio
+from .phase import MAX_DURATION, PHASE_GAIN, at_phases, clock_times, max_steps, pace, summary
 from .reproduction import Motion
 
 if TYPE_CHECKING:
@@ -42,9 +45,12 @@ if TYPE_CHECKING:
 class BatchReproduction(Motion):
     """Reproductions of B contexts: the fields of :class:`Reproduction` with a leading batch axis.
 
-    theta (B, T, n_joints), x (B, T, 3 n_hands), y (B, T, 3 n_hands · P), H (B, T), object_positions
-    (B, 3 n_hands), frames name → (B, 4, 4) ({} for the paper's skill); h and h_proba (T, n_hands) are shared (they depend on t only);
-    ``n_constrained`` (T − 1,) counts the contexts with an active constraint at each step (re-solved
+    theta (B, N, n_joints), x (B, N, 3 n_hands), y (B, N, 3 n_hands · P), H (B, N), object_positions
+    (B, 3 n_hands), frames name → (B, 4, 4) ({} for the paper's skill); h and h_proba (B, N, n_hands)
+    at each posture's phase; t (N,) seconds on the clock; phase (B, N) each posture's skill step,
+    ``finished`` (B,) and ``delay`` (B,) seconds (:mod:`pbdqp.control.phase`: N = T when no context
+    was held back; a context that ended earlier than the longest holds its last posture, phase T − 1);
+    ``n_constrained`` (N − 1,) counts the contexts with an active constraint at each step (re-solved
     as a QP on the numpy engine; with an active row of the compiled QP on the numba engine).
     The outcome of each context, as :class:`Reproduction`'s: ``extrapolation`` (B,) list of dicts (None:
     no demonstrations kept), ``reached`` (B,) bool, ``final_error`` {"relations": names, "error" (B, R)
@@ -62,6 +68,9 @@ class BatchReproduction(Motion):
     final_error: dict = field(default_factory=dict)
     diverged: list = field(default_factory=list)
     moments: dict = field(default_factory=dict)
+    phase: np.ndarray | None = None
+    finished: np.ndarray | None = None
+    delay: np.ndarray | None = None
 
     @property
     def extrapolated(self) -> np.ndarray | None:
@@ -78,7 +87,8 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
                     space: str = DEFAULT_SPACE, constraints: Sequence = (), theta0: ArrayLike | None = None,
                     damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
                     engine: str = "auto", settings: dict | None = None, frames: dict | None = None,
-                    limits: bool = True, extra_tasks: Sequence = ()) -> BatchReproduction:
+                    limits: bool = True, extra_tasks: Sequence = (), phase: bool = False,
+                    max_duration: float = MAX_DURATION) -> BatchReproduction:
     """:func:`pbdqp.reproduce` for B object positions at once.
 
     Parameters
@@ -105,6 +115,9 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     extra_tasks : tasks added to the controller's own, as in :func:`reproduce`: the contexts then
         run one after the other on the Python step of a :class:`pbdqp.Controller` (neither the
         compiled kernel nor the vectorised step holds other tasks than eq. 13's; a UserWarning says so)
+    phase, max_duration : as :func:`reproduce`, per context (the compiled kernel paces every context
+        itself; the numpy engine rolls out on the clock and runs again, on a :class:`pbdqp.Controller`,
+        each context whose hands lagged beyond their tolerances: the others are their paced rollout)
 
     Returns
     -------
@@ -138,8 +151,11 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
                       f"the farthest, context {worst}: {describe(outside[worst])}", ExtrapolationWarning, stacklevel=2)
     B, T, n = ctx.B, skill.T, robot.n_joints
     start = start_posture(skill, robot, theta0, constraints)
-    theta, X, H = np.empty((B, T, n)), np.empty((B, T, robot.n_x)), np.empty((B, T))
-    n_constrained = np.zeros(T - 1, int)
+    n_steps = max_steps(T, max_duration if phase else None)
+    runs = [None] * B  # per context: (θ (N_b, n), x, H, phase (N_b,))
+    n_constrained = np.zeros(n_steps, int)
+    options = dict(solver=solver, space=space, constraints=constraints, extra_tasks=extra_tasks, damping=damping,
+                   max_precision=max_precision, settings=settings, limits=False, phase=phase, max_duration=max_duration)
     keys = [R.tobytes() for R in ctx.rotations]
     for key in dict.fromkeys(keys):  # the contexts whose frames turn alike, in order of appearance
         group = np.array([b for b, k in enumerate(keys) if k == key])
@@ -148,50 +164,98 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
         decision = decision_space(tc, space, damping)
         weights = step_weights(tc, decision)
         O = ctx.origins[group]
+        paced = pace(skill, tc, robot.hand_names, max_precision, PHASE_GAIN if phase else None)
         if compiled_rows is not None:
             names = ", ".join(c.name for c in constraints) or "no constraints"
             try:
-                th, x, cost, n_active, _ = kernels.rollout_contexts(tg, weights, robot.tree, start, O, constraints=compiled_rows,
-                                                                     index=group)
+                th, x, cost, n_active, _, phases, lengths = kernels.rollout_contexts(
+                    tg, weights, robot.tree, start, O, constraints=compiled_rows, index=group, pace=paced, n_steps=n_steps)
             except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
                 raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
             n_constrained += (n_active > 0).sum(axis=0)
-        elif extra_tasks:
-            th = _controller_rollout(skill, robot, ctx, group, start, dict(solver=solver, space=space, constraints=constraints,
-                                     extra_tasks=extra_tasks, damping=damping, max_precision=max_precision,
-                                     settings=settings, limits=False), n_constrained)
-            x = batch_kinematics.forward(robot.tree, th.reshape(-1, n))[0].reshape(len(group), T, -1)
-            cost = step_costs(tg, th, x, tg.y(x, O[:, None, :]))
+            for i, b in enumerate(group):
+                N = int(lengths[i])
+                runs[b] = (th[i, :N], x[i, :N], cost[i, :N], phases[i, :N])
+            continue
+        if extra_tasks:
+            lagged = list(range(len(group)))
         else:
             th, x, cost = _numpy_rollout(skill, robot, tg, tc, decision, weights, start, O, constraints, qp_solver,
-                                         n_constrained, progress, group)
-        theta[group], X[group], H[group] = th, x, cost
+                                         n_constrained[:T - 1], progress, group)
+            lagged = [i for i in range(len(group)) if phase and _lags(paced, x[i], tg.y(x[i], O[i]), T)]
+            for i, b in enumerate(group):
+                runs[b] = (th[i], x[i], cost[i], np.arange(T, dtype=float))
+        for i in lagged:  # on the Python step of a Controller, paced
+            b = int(group[i])
+            th_b, ph_b = _controller_rollout(skill, robot, ctx, b, start, options, n_constrained)
+            x_b = batch_kinematics.forward(robot.tree, th_b)[0]
+            runs[b] = (th_b, x_b, step_costs(tg.at(ph_b), th_b, x_b, tg.y(x_b, O[i])), ph_b)
+    N = max(len(r[3]) for r in runs)
+    theta, X, H, phases = (np.stack([_hold(r[k], N) for r in runs]) for k in range(4))
     Y = frame_views(X, ctx)
-    reached, final, found, diverged = judge(skill, robot.hand_names, X, Y, max_precision)
+    clock = N == T and all(np.array_equal(r[3], np.arange(T)) for r in runs)
+    if clock:
+        reached, final, found, diverged = judge(skill, robot.hand_names, X, Y, max_precision)
+    else:  # each context at its own phases
+        reached, final, found, diverged = _judge_each(skill, robot.hand_names, X, Y, max_precision, runs)
     if any(diverged):
         first = next(b for b, d in enumerate(diverged) if d)
         warnings.warn(f"diverged: {sum(map(bool, diverged))} of {B} contexts; context {first}: {diverged[first]}",
                       DivergenceWarning, stacklevel=2)
-    return BatchReproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), skill.hands(), H, ctx.o, solver, space,
-                             n_constrained, ctx.frames, outside, reached, final, diverged, found)
+    t = skill.t.copy() if clock else clock_times(skill.t, max((r[3] for r in runs), key=len))
+    done = [summary(clock_times(skill.t, r[3]), r[3], T, skill.t) for r in runs]
+    return BatchReproduction(t, theta, X, Y, at_phases(skill.hand_commands(), phases), at_phases(skill.hands(), phases), H, ctx.o,
+                             solver, space, n_constrained[:N - 1], ctx.frames, outside, reached, final, diverged, found,
+                             phase=phases, finished=np.array([d["finished"] for d in done]),
+                             delay=np.array([d["delay"] for d in done]))
 
 
-def _controller_rollout(skill, robot, ctx, group, start, options, n_constrained) -> np.ndarray:
-    """θ (G, T, n) of the contexts ``group`` of ``ctx``, one after the other, each by a
-    :class:`pbdqp.Controller` built with ``options`` (the limits among its constraints already) fed
-    its own commands from ``start``; the steps with an active constraint counted in n_constrained."""
-    from .controller import Controller
+def _hold(values, N: int) -> np.ndarray:
+    """values (N_b, ...) held at their last row up to N rows."""
+    if len(values) == N:
+        return values
+    return np.concatenate([values, np.repeat(values[-1:], N - len(values), axis=0)])
 
+
+def _lags(paced, x, y, T: int) -> bool:
+    """Whether a clock-driven rollout's hands x (T, n_x), y (T, n_y) lag their aims beyond the
+    tolerances at some step (where the phase would have slowed)."""
+    _, aims, tolerances, columns = paced
+    x, y = np.ascontiguousarray(x, float), np.ascontiguousarray(y, float)
+    return any(lag_ratio(x[j], y[j], aims, tolerances, columns, j, 0.0) > 1.0 for j in range(T - 1))
+
+
+def _judge_each(skill, hand_names, X, Y, max_precision, runs):
+    """judge's batch outputs from each context judged at its own phases."""
+    each = [judge(skill, hand_names, X[b, :len(r[3])], Y[b, :len(r[3])], max_precision, steps=np.rint(r[3]).astype(int))
+            for b, r in enumerate(runs)]
+    B = len(each)
+    names = list(each[0][1])
+    final = {"relations": names, "error": np.array([[e[1][k]["error"] for k in names] for e in each]).reshape(B, -1),
+             "tolerance": np.array([each[0][1][k]["tolerance"] for k in names])}
+    m = each[0][2]
+    found = {"relations": [d["relation"] for d in m], "kinds": [d["kind"] for d in m], "steps": np.array([d["step"] for d in m], int),
+             "times": np.array([d["time"] for d in m]), "error": np.array([[d["error"] for d in e[2]] for e in each]).reshape(B, -1),
+             "tolerance": np.array([d["tolerance"] for d in m]),
+             "met": np.array([[d["met"] for d in e[2]] for e in each], bool).reshape(B, -1)}
+    return np.array([e[0] for e in each]), final, found, [e[3] for e in each]
+
+
+def _controller_rollout(skill, robot, ctx, b, start, options, n_constrained) -> tuple:
+    """(θ (N, n), phase (N,)) of context b of ``ctx`` by a :class:`pbdqp.Controller` built with
+    ``options`` (the limits among its constraints already) fed its own commands from ``start``; the
+    steps with an active constraint counted in n_constrained."""
     controller = Controller(skill, robot, **options)
-    theta = np.empty((len(group), skill.T, robot.n_joints))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)  # said once for the batch
-        for i, b in enumerate(group):
-            theta[i, 0] = controller.reset(ctx.o[b], theta0=start, frames={k: v[b] for k, v in ctx.frames.items()} or None)
-            for j in range(1, skill.T):
-                theta[i, j] = controller.step(theta[i, j - 1])
-            n_constrained += np.asarray(controller.stats()["n_active"]) > 0
-    return theta
+        theta = [controller.reset(ctx.o[b], theta0=start, frames={k: v[b] for k, v in ctx.frames.items()} or None)]
+        phases = [0.0]
+        while not controller.done:
+            theta.append(controller.step(theta[-1]))
+            phases.append(controller.j)
+    active = np.asarray(controller.stats()["n_active"]) > 0
+    n_constrained[:len(active)] += active
+    return np.array(theta), np.array(phases)
 
 
 def _numpy_rollout(skill, robot, tg, tc, decision, weights, start, O, constraints, qp_solver, n_constrained, progress, index):

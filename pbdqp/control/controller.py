@@ -30,6 +30,7 @@ from .engines import CompiledTick, PythonStep
 from .metric import MAX_PRECISION, targets
 from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge
+from .phase import MAX_DURATION, PHASE_GAIN, max_steps, pace
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -47,11 +48,18 @@ class Controller:
     engine : "auto" runs each step in the compiled rollout kernel (:class:`pbdqp.control.kernels.CompiledStep`,
         the code of reproduce's compiled path) where reproduce would; "python" steps in Python with
         pinocchio's kinematics (every other case)
+    phase, max_duration : as :func:`pbdqp.reproduce`: the skill's phase advanced per tick from the
+        measured posture (:mod:`pbdqp.control.phase`: a held arm makes the skill wait, a released one
+        resumes; False: the clock), and after max_duration × the skill's duration of ticks the
+        controller is :attr:`done` without having finished
 
     Attributes
     ----------
-    j : float, the skill step the controller is at (an integer unless ``step`` was given a dt)
-    done : bool, whether the skill's last step has been reached
+    j : float, the phase: the skill step the controller is at (an integer unless ``step`` was given
+        a dt or the phase slowed)
+    done : bool, whether the skill's last step has been reached, or max_duration has passed
+    finished : bool, whether the skill's last step has been reached
+    elapsed : float, seconds of ticks since :meth:`reset`
     H : float, eq. 12 at the last measured state (against the targets of its step)
     status : str, the solver's status of the last step
     engine : "numba" (the compiled tick) or "python", the engine the steps run on
@@ -77,11 +85,13 @@ class Controller:
     def __init__(self, skill: Skill, robot: Robot, solver: str = "auto", space: str = DEFAULT_SPACE, constraints: Sequence = (),
                  tasks: Sequence | None = None, damping: float = 1e4, fallback: str | None = None,
                  max_precision: float = MAX_PRECISION, slack: float | None = None, settings: dict | None = None,
-                 engine: str = "auto", limits: bool = True, extra_tasks: Sequence = ()) -> None:
+                 engine: str = "auto", limits: bool = True, extra_tasks: Sequence = (), phase: bool = False,
+                 max_duration: float = MAX_DURATION) -> None:
         skill.check_robot(robot)
         if engine not in ("auto", "python"):
             raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
         self.skill, self.robot = skill, robot
+        self.phase, self.max_duration = bool(phase), float(max_duration)
         self.constraints = motion_constraints(robot, constraints, limits)
         self.solver = resolve_solver(solver, self.constraints)
         self.space, self.damping = space, damping
@@ -99,6 +109,8 @@ class Controller:
         self._pose(self._unposed.rotations)
         self.j, self.o, self.origins, self.odot, self.frames = 0.0, None, None, None, {}
         self._last, self._step_dt = skill.T - 1, float(skill.t[1] - skill.t[0])
+        self._deadline = max_steps(skill.T, self.max_duration if self.phase else None) * self._step_dt  # seconds
+        self.elapsed = 0.0
         self.H, self.status = float("nan"), "not started"
         self._log = {k: [] for k in ("iterations", "solve_time", "n_active", "status", "active", "violation", "H")}
         self._hands = []  # (step, x, o, origins, rotations) of every measured posture, for the outcome
@@ -118,8 +130,9 @@ class Controller:
             weights = step_weights(tc, decision) if own else None
             python = self._python_step(tg, tc, decision, weights, own)
             engine = CompiledTick(tg, weights, self.robot.tree, self._rows, self.constraints) if self._rows is not None else python
-            self._poses[key] = (tg, decision, engine, python)
-        self.tg, self.decision, self._engine, self._python = self._poses[key]
+            paced = pace(self.skill, tc, self.robot.hand_names, self._unposed.max_precision, PHASE_GAIN if self.phase else None)
+            self._poses[key] = (tg, decision, engine, python, paced)
+        self.tg, self.decision, self._engine, self._python, self._pace = self._poses[key]
 
     def _python_step(self, tg, tc, decision, weights, own) -> PythonStep:
         """The Python engine of a pose: the step's problem from the tasks and the constraints."""
@@ -142,11 +155,11 @@ class Controller:
         (``qpsolvers.solve_problem(problem, "daqp")``) and compare with :meth:`step`.
         """
         self._running("step_problem")
-        target = self._target(dt)
+        advance = self._advance(dt)
         python = self._python
         self._write_posture(python.posture, theta_measured)
-        state, problem, _, _ = python.problem(self.origins, self.odot, self.j, target, self._step_dt * (target - self.j),
-                                              self.velocity, python.posture - self.command)
+        state, problem, _, _, _ = python.problem(self.origins, self.odot, self.j, advance, self._step_dt * advance,
+                                                 self.velocity, python.posture - self.command, self._pace)
         return state, problem
 
     def _running(self, call: str) -> None:
@@ -155,13 +168,17 @@ class Controller:
             raise ValueError(f"call reset(object_position) before {call}()")
         if self.j >= self._last:
             raise ValueError(f"the skill is done (step {self._last} of {self._last} reached); call reset() to start again")
+        if self.done:
+            raise ValueError(f"the skill gave up at step {self.j:.1f} of {self._last} after {self.elapsed:.2f} s "
+                             f"({self.max_duration:g}× its duration): call reset() to start again")
 
-    def _target(self, dt) -> float:
-        """The step the controller goes to after ``dt`` seconds (default one skill step), at most the last."""
+    def _advance(self, dt) -> float:
+        """The skill steps ``dt`` seconds are (default one skill step): the most the phase may advance,
+        and on the clock what it does advance (at most to the last step)."""
         advance = 1.0 if dt is None else float(dt) / self._step_dt
         if not advance > 0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        return min(self.j + advance, float(self._last))
+        return advance
 
     def _write_posture(self, posture, theta_measured) -> None:
         """Write a measured posture into an engine's ``posture`` (a ValueError names a wrong shape)."""
@@ -180,6 +197,10 @@ class Controller:
 
     @property
     def done(self) -> bool:
+        return self.j >= self._last or self.elapsed >= self._deadline - 1e-9
+
+    @property
+    def finished(self) -> bool:
         return self.j >= self._last
 
     def reset(self, object_position: ArrayLike | None = None, theta0: ArrayLike | None = None,
@@ -195,7 +216,7 @@ class Controller:
         ctx = context(self.skill, self.robot.n_hands, object_position, frames)
         self._set_context(ctx)
         self.odot = frame_velocity(object_velocity, ctx, self.robot.n_hands)
-        self.j = 0.0
+        self.j, self.elapsed = 0.0, 0.0
         for values in self._log.values():
             values.clear()
         self._hands.clear()
@@ -238,18 +259,21 @@ class Controller:
             before = self.origins
             self._set_context(self._moved(object_position, frames))
             odot = self.origins - before
-        target = self._target(dt)
-        seconds = self._step_dt * (target - self.j)
+        advance = self._advance(dt)
+        if not self.phase:
+            advance = min(advance, self._last - self.j)  # the clock: the last tick may be shorter
+        seconds = self._step_dt * advance
         if self._engine is not engine:  # the context re-posed the targets: the posture goes to the new pose's engine
             self._engine.posture[:] = th
             engine = self._engine
-        tick = engine(self.origins, odot, self.j, target, seconds, self.velocity, engine.posture - self.command)
+        tick = engine(self.origins, odot, self.j, advance, seconds, self.velocity, engine.posture - self.command, self._pace)
         self.H = tick.H
         self._record(tick.iterations, tick.solve_time, tick.n_active, tick.active, tick.status, tick.violation)
         self._measured(tick.x)
         self.velocity = (tick.command - self.command) / seconds  # the command's, as a robot's interface checks it
         self.command = tick.command.copy()
-        self.j = target
+        self.j = tick.phase
+        self.elapsed += seconds
         return tick.command
 
     def _set_context(self, ctx) -> None:

@@ -1,11 +1,13 @@
 """The two engines of one controller step, behind one interface.
 
 An engine is made for one pose of the targets (the frames' rotations) and called once per tick:
-``engine(origins, odot, j, k, seconds, velocity, lag)`` computes the step from the posture written
-into ``engine.posture`` (the measured θ, radians) at the (fractional) skill step j towards step k,
-``seconds`` long, after a last command of joint velocity ``velocity`` (rad/s) that the measured
-posture lags by ``lag`` (θ less that command, radians), the frames' origins ``origins`` moving by
-``odot`` per step. It returns a :class:`Tick`.
+``engine(origins, odot, j, advance, seconds, velocity, lag, pace)`` computes the step from the
+posture written into ``engine.posture`` (the measured θ, radians) at the (fractional) skill step j
+(the phase) towards the phase that posture lets the skill go to, at most ``advance`` skill steps
+further (:mod:`pbdqp.control.phase`; exactly ``advance`` on the clock's ``pace``), ``seconds``
+long, after a last command of joint velocity ``velocity`` (rad/s) that the measured posture lags by
+``lag`` (θ less that command, radians), the frames' origins ``origins`` moving by ``odot`` per
+step. It returns a :class:`Tick`.
 
 - :class:`CompiledTick`: the rollout kernel run over one step (:class:`pbdqp.control.kernels.CompiledStep`),
   for the tasks of eq. 13 and the constraints that compile;
@@ -30,13 +32,15 @@ from ..qp.state import StepState
 from ..util.checks import finite_array
 from . import kernels
 from .metric import quadratic_cost
+from .phase import next_phase
 
 
 @dataclass
 class Tick:
     """What one step gives: the command (n_joints,) radians, H of eq. 12 at the measured posture
-    (against the targets of step j), the hands x (n_x,) at the measured posture, and the solver's
-    record (iterations, solve_time in s, n_active, active row names, status, slack violation)."""
+    (against the targets of step j), the hands x (n_x,) at the measured posture, the solver's
+    record (iterations, solve_time in s, n_active, active row names, status, slack violation) and
+    the phase the command aims at (a skill step)."""
 
     command: np.ndarray
     H: float
@@ -47,6 +51,7 @@ class Tick:
     active: list
     status: str
     violation: float
+    phase: float
 
 
 def constraint_names(constraints) -> str:
@@ -71,15 +76,15 @@ class CompiledTick:
         self.posture = self.kernel.th
         self.constraints = constraints
 
-    def __call__(self, origins, odot, j, k, seconds, velocity, lag) -> Tick:
+    def __call__(self, origins, odot, j, advance, seconds, velocity, lag, pace) -> Tick:
         try:
-            out = self.kernel(origins, odot, j, k, seconds, velocity, lag)
+            out = self.kernel(origins, odot, j, advance, seconds, velocity, lag, pace)
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             raise InfeasibleStepError(f"{exc}; constraints: {constraint_names(self.constraints)}") from None
         if out is None:
             finite_array("theta_measured", self.posture, ndim=1)  # names the value that is not finite
-        command, H, iterations, n_active = out
-        return Tick(command, H, self.kernel.X[0, 0].copy(), iterations, 0.0, n_active, [], "solved", 0.0)
+        command, H, iterations, n_active, phase = out
+        return Tick(command, H, self.kernel.X[0, 0].copy(), iterations, 0.0, n_active, [], "solved", 0.0, phase)
 
 
 class PythonStep:
@@ -121,18 +126,26 @@ class PythonStep:
             return cache[k]
         return tuple((1 - a) * arr[k] + a * arr[k + 1] for arr in arrays)
 
-    def problem(self, origins, odot, tau_now, tau, dt, velocity, lag) -> tuple:
-        """(state, qp, H, x) of the step from the posture in :attr:`posture` at the fractional step
-        tau_now to tau: its :class:`pbdqp.qp.state.StepState` (the controller's targets, the tasks'
-        weights), the ``qpsolvers.Problem`` ½uᵀPu + qᵀu s.t. G u ≤ h, A u = b in the step unknown u
-        (θ_next = θ + S u) exactly as the step solves it (its ``constraint_rows`` and
-        ``equality_rows`` name the rows), H of eq. 12 at the posture and the hands x there."""
+    def problem(self, origins, odot, tau_now, advance, dt, velocity, lag, pace) -> tuple:
+        """(state, qp, H, x, tau) of the step from the posture in :attr:`posture` at the fractional
+        step tau_now to the phase tau it lets the skill go to (at most ``advance`` steps further:
+        :func:`pbdqp.control.phase.next_phase`): its :class:`pbdqp.qp.state.StepState` (the
+        controller's targets, the tasks' weights), the ``qpsolvers.Problem`` ½uᵀPu + qᵀu s.t.
+        G u ≤ h, A u = b in the step unknown u (θ_next = θ + S u) exactly as the step solves it (its
+        ``constraint_rows`` and ``equality_rows`` name the rows), H of eq. 12 at the posture, the
+        hands x there and tau. Tasks of one's own are built at whole steps: their phase moves by
+        whole steps (it holds while the rate is below one half)."""
         th = finite_array("theta_measured", self.posture, ndim=1)
         tg, robot = self.tg, self.robot
         x, J_tilde = robot.hands_and_jacobian_unchecked(th)
         xi = tg.latent(th, x, origins)
         now = self.targets_at(tau_now)
         H = float(quadratic_cost((xi["theta"] - now[0], xi["x"] - now[1], xi["y"] - now[2]), now[3:6]))
+        last = len(self.cache) - 1
+        tau = next_phase(pace, x, tg.y(x, origins), tau_now, advance, last)
+        if self.weights is None and pace[0] >= 0 and abs(tau - round(tau)) >= 1e-12:
+            whole = int(round(tau_now))  # own tasks: a whole step, or the same one again
+            tau = float(min(whole + 1, last)) if tau - tau_now >= 0.5 * advance else float(whole)
         j = int(round(tau))
         state = StepState(j, th, x, J_tilde, self.decision, xi, self.tc, robot, dt, odot, velocity, lag)
         if self.weights is not None:
@@ -151,17 +164,17 @@ class PythonStep:
             if abs(tau - j) >= 1e-12:
                 raise ValueError("a dt between skill steps needs the tasks of eq. 13 (tasks=None)")
             qp = self.step_problem.qp(state)
-        return state, qp, H, x
+        return state, qp, H, x, tau
 
-    def __call__(self, origins, odot, tau_now, tau, dt, velocity, lag) -> Tick:
-        state, qp, H, x = self.problem(origins, odot, tau_now, tau, dt, velocity, lag)
+    def __call__(self, origins, odot, tau_now, advance, dt, velocity, lag, pace) -> Tick:
+        state, qp, H, x, tau = self.problem(origins, odot, tau_now, advance, dt, velocity, lag, pace)
         th, S, j, T = state.theta, self.decision.S, state.j, len(self.cache)
         if self.weights is not None and self.solver == "analytic":
             try:
                 u = cholesky_solve(0.5 * qp.P, -0.5 * qp.q)
             except NotPositiveDefiniteError as exc:
                 raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
-            return Tick(th + S @ u, H, x, 1, 0.0, 0, [], "solved", 0.0)
+            return Tick(th + S @ u, H, x, 1, 0.0, 0, [], "solved", 0.0, tau)
         slacked = self.slack is not None and qp.G is not None
         if slacked:
             qp = with_slack(qp, self.slack)
@@ -172,4 +185,4 @@ class PythonStep:
         n_u = S.shape[1]
         violation = float(np.max(sol.u[n_u:], initial=0.0)) if slacked else 0.0
         return Tick(th + S @ sol.u[:n_u], H, x, sol.iterations, sol.solve_time, len(sol.active), sol.active, sol.status,
-                    violation)
+                    violation, tau)

@@ -47,9 +47,10 @@ from ..qp.problem import StepProblem, stack_constraints
 from ..qp.space import DecisionSpace
 from ..qp.state import StepState
 from .context import context, frame_views
-from .metric import MAX_PRECISION, imitation_cost, step_costs, targets
+from .metric import MAX_PRECISION, step_costs, targets
 from .prepared import DEFAULT_SPACE, motion_constraints
-from .reproduction import Reproduction, finish, reproduce
+from .phase import MAX_DURATION
+from .reproduction import Reproduction, finish, paced_reproduction, reproduce
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -61,12 +62,15 @@ METHODS = ("qp", "nlp")
 class _Horizon:
     """Objective pieces of the whole trajectory, in the decision variables z = (u_1 … u_{T−1})."""
 
-    def __init__(self, skill, robot, ctx, space, damping, theta0, max_precision, extra_tasks=()):
+    def __init__(self, skill, robot, ctx, space, damping, theta0, max_precision, extra_tasks=(), phases=None, t=None):
         # the paper's metric H (eq. 12) summed over the horizon; the greedy start is the controller's
-        # (with the weights of pbdqp.control.agreement at the end)
-        self.tg = tg = targets(skill, max_precision).posed(ctx.rotations[0])
+        # (with the weights of pbdqp.control.agreement at the end), its phase the horizon's timing:
+        # the targets at the greedy start's phases (the skill's steps when nothing held it back)
+        tg = targets(skill, max_precision).posed(ctx.rotations[0])
+        paced = phases is not None and not (len(phases) == skill.T and np.array_equal(phases, np.arange(skill.T)))
+        self.tg = tg = tg.at(phases) if paced else tg
         self.o = ctx.origins[0]  # the frames' origins per hand: y = E x − o in the posed targets
-        self.robot, self.space, self.T, self.t = robot, space, skill.T, skill.t
+        self.robot, self.space, self.T, self.t = robot, space, tg.T, skill.t if t is None else np.asarray(t, float)
         self.decision = DecisionSpace(space, tg.A["theta"], damping)
         self.S = self.decision.S
         # θ = S z + offset; in the latent space the offset keeps θ_0's part off the latent subspace
@@ -129,7 +133,7 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
                         method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, solver: str = "osqp",
                         max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
                         frames: dict | None = None, limits: bool = True, qp_solver: str | None = None,
-                        extra_tasks: Sequence = ()) -> Reproduction:
+                        extra_tasks: Sequence = (), phase: bool = False, max_duration: float = MAX_DURATION) -> Reproduction:
     """Optimise all T − 1 steps at once for the total imitation metric (see module docstring).
 
     Parameters
@@ -145,6 +149,10 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     solver : the QP backend of ``method="qp"``, a casadi conic plugin ("osqp", "hpipm", "qpoases", ...):
         ``solver=`` as in every entry point
     qp_solver : the former name of ``solver`` (deprecated: a DeprecationWarning; both given is an error)
+    phase, max_duration : as :func:`pbdqp.reproduce`, for the greedy start: the horizon keeps the
+        greedy start's phase (its N postures, aimed at the targets at its phases; N = T when nothing
+        held the arm back) and optimises the postures for that timing (the phase is the start's, not
+        a decision variable)
     extra_tasks : tasks of your own (:class:`pbdqp.qp.Task`) added to the total imitation metric and the
         damping, each step's residual taken as the greedy step builds it (see module docstring); the
         greedy start is ``reproduce(..., extra_tasks=extra_tasks)``. ``method="qp"`` only (the exact
@@ -170,8 +178,10 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     ctx = context(skill, robot.n_hands, object_position, frames)
     o = ctx.o[0]
     greedy = reproduce(skill, robot, object_position, solver="daqp" if constraints else "analytic", space=space, constraints=constraints, theta0=theta0,
-                       damping=damping, max_precision=max_precision, frames=frames, limits=False, extra_tasks=extra_tasks)
-    hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision, extra_tasks)
+                       damping=damping, max_precision=max_precision, frames=frames, limits=False, extra_tasks=extra_tasks,
+                       phase=phase, max_duration=max_duration)
+    hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision, extra_tasks,
+                  greedy.phase, greedy.t)
     z = hz.z_of(greedy.theta)
     H0, D0 = hz.objective(z)
     history = [H0 + D0]
@@ -182,13 +192,13 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     theta = np.vstack([hz.theta0, hz.theta(z)])
     x = robot.hands(theta)
     y = frame_views(x, ctx)
-    H, _ = imitation_cost(skill, theta, x, y, max_precision)
+    H = step_costs(targets(skill, max_precision).at(greedy.phase), theta, x, y)
     H_total, D_total = hz.objective(z)
     stats = {"method": method, "status": status, "H_greedy": H0, "objective_greedy": H0 + D0, "H_total": H_total,
              "objective": H_total + D_total, "history": history}
-    proba = skill.hands()
-    return finish(Reproduction(skill.t.copy(), theta, x, y, skill.hand_commands(), proba, H, o, f"horizon-{method}", space,
-                               stats, ctx.one(), greedy.extrapolation), skill, robot, max_precision, constraints)
+    rep = paced_reproduction(skill, theta, x, y, H, greedy.phase, o, f"horizon-{method}", space, stats, ctx.one(),
+                             greedy.extrapolation)
+    return finish(rep, skill, robot, max_precision, constraints)
 
 
 def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):

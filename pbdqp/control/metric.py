@@ -82,6 +82,23 @@ class Targets:
         return {"theta": (theta - self.mean["theta"]) @ self.A["theta"], "x": (x - self.mean["x"]) @ self.A["x"],
                 "y": (self.y(x, o) - self.mean["y"]) @ self.A["y"]}
 
+    def at(self, phases) -> "Targets":
+        """These targets at the fractional steps ``phases`` (N,) (a skill step each, 0 … T − 1): ξ̂ and
+        W interpolated linearly between the whole steps around each (rows at whole steps are the
+        steps' own). The targets a reproduction paced by :mod:`pbdqp.control.phase` had at each of
+        its N postures."""
+        s = np.clip(np.asarray(phases, float), 0.0, self.T - 1)
+        k = np.minimum(s.astype(int), self.T - 1)
+        a = np.where(k < self.T - 1, s - k, 0.0)
+        nxt = np.minimum(k + 1, self.T - 1)
+
+        def rows(v):
+            w = a.reshape((-1,) + (1,) * (v.ndim - 1))
+            return np.where(w == 0.0, v[k], (1.0 - w) * v[k] + w * v[nxt])
+        out = Targets({n: rows(v) for n, v in self.xi_hat.items()}, {n: rows(v) for n, v in self.W.items()}, self.A, self.mean,
+                      self.Az, self.max_precision, self.n_frames, self.rotations)
+        return out
+
     def posed(self, rotations) -> "Targets":
         """These targets with every frame's block of the y basis and mean turned by that frame's
         rotation (P, 3, 3): ξ_f = A_fᵀ(R_fᵀ(x − p_f) − ȳ_f) = (R_f A_f)ᵀ(x − p_f − R_f ȳ_f). The

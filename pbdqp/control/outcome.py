@@ -84,10 +84,10 @@ def judged(skill):
             np.array([tolerance(m.sigma) for m in end]))
 
 
-def tolerance(sigma: float) -> float:
+def tolerance(sigma):
     """Metres: a relation is met at a moment within REACH_TOLERANCE of the demonstrations' mean,
-    or within their own SIGMAS σ where that is wider (σ metres)."""
-    return max(REACH_TOLERANCE, SIGMAS * sigma)
+    or within their own SIGMAS σ where that is wider (σ metres; a float, or an array of σ's)."""
+    return np.maximum(REACH_TOLERANCE, SIGMAS * np.asarray(sigma, float))[()]
 
 
 def divergence_steps(T: int) -> int:

@@ -16,9 +16,10 @@ from . import kernels
 from .context import context, frame_velocity, frame_views
 from .controller import Controller
 from .agreement import agreed_targets
-from .metric import MAX_PRECISION, imitation_cost, targets
+from .metric import MAX_PRECISION, step_costs, targets
 from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge, limited_steps, missed
+from .phase import MAX_DURATION, PHASE_GAIN, at_phases, clock_times, max_steps, pace, summary
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -44,11 +45,16 @@ class Reproduction(Motion):
 
     Attributes
     ----------
-    t : (T,) seconds
-    theta : (T, n_joints) radians; x : (T, 3 n_hands) metres; y : (T, 3 n_hands) metres (x − o),
-        for a task-parameterized skill (T, 3 n_hands · P): the hands seen from each frame
-    h : (T, n_hands) hand commands in {0, 1} (P(h = 1 | t) > 0.5 from the BMM); h_proba : (T, n_hands)
-    H : (T,) imitation metric at every step (eq. 12)
+    t : (N,) seconds on the clock (N = T when nothing held the arm back; more when the phase waited)
+    theta : (N, n_joints) radians; x : (N, 3 n_hands) metres; y : (N, 3 n_hands) metres (x − o),
+        for a task-parameterized skill (N, 3 n_hands · P): the hands seen from each frame
+    h : (N, n_hands) hand commands in {0, 1} (P(h = 1 | t) > 0.5 from the BMM) at each posture's
+        phase; h_proba : (N, n_hands)
+    H : (N,) imitation metric at every step (eq. 12), against the targets at its phase
+    phase : (N,) the skill step each posture was aimed at (:mod:`pbdqp.control.phase`; 0 … T − 1
+        on the clock)
+    finished : bool, whether the phase reached the skill's last step (False: max_duration ran out)
+    delay : float, seconds the reproduction took beyond the skill's duration
     object_position : (3 n_hands,) metres, the object's point for each hand
     frames : dict name → (4, 4), the task frames' poses (world ← frame); {} for the paper's skill
     stats : dict of per-step solver statistics, arrays of length T − 1: "iterations", "solve_time" (s),
@@ -79,12 +85,20 @@ class Reproduction(Motion):
     final_error: dict = field(default_factory=dict)
     diverged: str | None = None
     moments: list = field(default_factory=list)
+    phase: np.ndarray | None = None
+    finished: bool = True
+    delay: float = 0.0
 
     @property
     def missed(self) -> str | None:
         """None, or the moments of agreement this reproduction missed, in one sentence (relation,
-        step, time, error: :func:`pbdqp.control.outcome.missed`)."""
-        return missed(self.moments)
+        step, time, error: :func:`pbdqp.control.outcome.missed`), and that it did not finish."""
+        said = missed(self.moments)
+        if self.finished:
+            return said
+        stop = (f"did not finish: the phase reached step {self.phase[-1]:.1f} after {self.t[-1] - self.t[0]:.2f} s, "
+                f"the longest a reproduction waits")
+        return stop if said is None else f"{stop}; {said}"
 
     @property
     def extrapolated(self) -> bool | None:
@@ -102,7 +116,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
               damping: float = 1e4, object_velocity: ArrayLike | None = None, fallback: str | None = None,
               max_precision: float = MAX_PRECISION, engine: str = "auto", slack: float | None = None,
               settings: dict | None = None, frames: dict | None = None, limits: bool = True,
-              extra_tasks: Sequence = ()) -> Reproduction:
+              extra_tasks: Sequence = (), phase: bool = False, max_duration: float = MAX_DURATION) -> Reproduction:
     """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
 
     At every step j the unknown u minimises the step cost of eq. 13 (tasks from
@@ -144,6 +158,13 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         the slack mode: every inequality row may be violated by s ≥ 0 at an exact penalty (see
         :func:`pbdqp.qp.slack.with_slack`; w = 10 is plenty for the tasks here), and the largest violation of each
         step is reported in ``stats["violation"]`` (in the rows' units)
+    phase : True (default) paces the skill by its phase (:mod:`pbdqp.control.phase`): it slows, down
+        to standing still, while the hands lag their aims beyond their tolerances (a far start, a
+        binding limit, an obstacle) and runs at the learned pace otherwise, so that nothing held
+        back is the clock-driven reproduction exactly; the gripper's commands follow the phase.
+        False: the paper's clock (step j aims at time j)
+    max_duration : the longest a paced reproduction runs, × the skill's duration (default 3): past it
+        the reproduction stops and says it did not finish (``finished``, ``missed``)
     engine : "auto" runs the whole rollout in the compiled kernel of :mod:`pbdqp.control.kernels`
         (when numba imports) for the "analytic" and "active_set" solvers with the tasks of eq. 13,
         no slack and no fallback, and constraints that compile (JointLimits, VelocityLimits,
@@ -179,38 +200,52 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     if outside:
         warnings.warn(f"extrapolating: {describe(outside)}", ExtrapolationWarning, stacklevel=2)
     T = skill.T
-    proba = skill.hands()
     rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings, extra_tasks)
     if rows is not None:
         weights = step_weights(tc, decision)  # the tasks of eq. 13: the hoisted normal equations of StepWeights
         names = ", ".join(c.name for c in constraints) or "no constraints"
+        paced = pace(skill, tc, robot.hand_names, max_precision, PHASE_GAIN if phase else None)
         try:
-            theta, X, H, n_active, iters = (a[0] for a in kernels.rollout_contexts(
+            theta, X, H, n_active, iters, phases, lengths = (a[0] for a in kernels.rollout_contexts(
                 tg, weights, robot.tree, start_posture(skill, robot, theta0, constraints), origins[None],
-                constraints=rows, Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None]))
+                constraints=rows, Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
+                pace=paced, n_steps=max_steps(T, max_duration if phase else None)))
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
-        stats = {"iterations": iters, "solve_time": np.zeros(T - 1), "n_active": n_active,
-                 "status": ["solved"] * (T - 1), "active": [[] for _ in range(T - 1)], "engine": "numba"}
-        return finish(Reproduction(skill.t.copy(), theta, X, frame_views(X, ctx), skill.hand_commands(), proba, H, o,
-                                   solver, space, stats, ctx.one(), outside), skill, robot, max_precision, bounds=rows[2:4])
+        N = int(lengths)
+        theta, X, H, phases = theta[:N], X[:N], H[:N], phases[:N]
+        stats = {"iterations": iters[:N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[:N - 1],
+                 "status": ["solved"] * (N - 1), "active": [[] for _ in range(N - 1)], "engine": "numba"}
+        return finish(paced_reproduction(skill, theta, X, frame_views(X, ctx), H, phases, o, solver, space, stats, ctx.one(), outside),
+                      skill, robot, max_precision, bounds=rows[2:4])
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
                             damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
-                            engine=engine, limits=False)  # the limits are among the constraints already
-    theta = np.empty((T, robot.n_joints))
+                            engine=engine, limits=False, phase=phase, max_duration=max_duration)  # the limits: in constraints
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)  # warned above
-        theta[0] = controller.reset(object_position, theta0=theta0, object_velocity=object_velocity, frames=frames)
-    for j in range(1, T):
-        theta[j] = controller.step(theta[j - 1])
+        theta, phases = [controller.reset(object_position, theta0=theta0, object_velocity=object_velocity, frames=frames)], [0.0]
+    while not controller.done:
+        theta.append(controller.step(theta[-1]))
+        phases.append(controller.j)
+    theta, phases = np.array(theta), np.array(phases)
     X = robot.hands(theta)
     Y = frame_views(X, ctx)
-    H, _ = imitation_cost(skill, theta, X, Y, max_precision)
+    H = step_costs(targets(skill, max_precision).at(phases), theta, X, Y)  # eq. 12 against the targets at each phase
     stats = controller.stats()
     if slack is None:
         stats.pop("violation")
-    return finish(Reproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), proba, H, o, solver, space, stats,
-                               ctx.one(), outside), skill, robot, max_precision, constraints)
+    return finish(paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
+                  skill, robot, max_precision, constraints)
+
+
+def paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, frames, outside) -> Reproduction:
+    """A Reproduction of postures θ (N, n) aimed at the phases (N,): its clock times, the gripper's
+    commands and the hands' probabilities at each phase, and what the phase did."""
+    t = clock_times(skill.t, phases)
+    paced = summary(t, phases, skill.T, skill.t)
+    return Reproduction(t, theta, X, Y, at_phases(skill.hand_commands(), phases), at_phases(skill.hands(), phases), H, o,
+                        solver, space, stats, frames, outside, phase=paced["phase"], finished=paced["finished"],
+                        delay=paced["delay"])
 
 
 def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bounds=None) -> Reproduction:
@@ -218,7 +253,9 @@ def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bound
     and the time the limits among ``constraints`` shaped (``stats["limited_time"]``, seconds:
     :func:`pbdqp.control.outcome.limited_steps`; ``bounds``, their speed and speed-up bounds when
     already known, e.g. the compiled kernel's); a divergence is warned about."""
-    rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision)
+    steps = None if rep.phase is None or len(rep.phase) == skill.T and np.array_equal(rep.phase, np.arange(skill.T)) \
+        else np.rint(rep.phase).astype(int)  # a paced reproduction: each posture at its phase's step
+    rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision, steps=steps)
     limited = limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)
     rep.stats["limited_time"] = float(np.diff(rep.t)[limited].sum())
     if rep.diverged:

@@ -148,5 +148,8 @@ def outcome(rep, scene: dict, robot) -> dict:
         "extrapolated": rep.extrapolated,
         "extrapolation": rep.extrapolation,
         "diverged": rep.diverged,
+        "finished": bool(getattr(rep, "finished", True)),
+        "delay": float(getattr(rep, "delay", 0.0)),  # seconds the phase waited for the arm
+        "phase": None if getattr(rep, "phase", None) is None else [round(float(s), 4) for s in rep.phase],
         **({"grasp_angle": angles} if angles else {}),
     }

@@ -84,7 +84,11 @@ def cost_map(skill, robot, scene: dict, n: int = 40, progress: bool = True, yaw:
 
     For a task-parameterized skill: the object turned by ``yaw`` radians at every grid point, and
     ``frames`` name → (4, 4) the other frames' poses, the same for the whole grid (default: their
-    scene poses)."""
+    scene poses).
+
+    The reproductions run on the paper's clock (``phase=False``, unless given): a map compares the
+    skills' mean H over the same T steps (a paced reproduction's waiting would add steps of its own)."""
+    reproduce_kwargs.setdefault("phase", False)
     check_grid(n, skill.T, robot)
     xs, ys, positions = grid(scene, n)
     objects = np.array([grasp_points(scene, p, robot, yaw=yaw) for p in positions])

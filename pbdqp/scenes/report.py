@@ -43,14 +43,16 @@ def table2_rows(skill):
 
 
 TABLE2_HEADERS = ("variable", "n", "T", "d-1", "D-1", "K")
-RESULT_HEADERS = ("object x", "y", "z", "mean H", "grasp err [mm]", "goal err [mm]", "limits ok", "reached", "outside", "arm")
+RESULT_HEADERS = ("object x", "y", "z", "mean H", "grasp err [mm]", "goal err [mm]", "limits ok", "reached", "delay [s]", "outside",
+                  "arm")
 
 
 #: what every column of the reproductions' table means (printed under it and in report.md)
 LEGEND = ("legend: mean H, eq. 12 averaged over the steps; grasp err, the hand's distance from its grasp point when "
           "its command closes; goal err, the object's (a reach: the hand's) final distance from the goal; limits ok, "
           "every posture within the URDF's position limits and every step within its velocity limits; reached, every "
-          "moment the demonstrations agree on met (no (KIND): the moment missed, listed below); outside, how far the "
+          "moment the demonstrations agree on met (no (KIND): the moment missed, listed below); delay, the seconds the "
+          "skill's phase waited for the arm beyond the skill's duration (no (unfinished): it gave up); outside, how far the "
           "context lies outside the demonstrated ones, in multiples of their spread; arm, the arm chosen (paired "
           "tasks); clearance, the least distance kept from the scene's obstacles (URDF meshes)")
 
@@ -81,7 +83,8 @@ def result_rows(results):
         turn = (("-" if not r.get("grasp_angle") else round(max(r["grasp_angle"].values()), 2)),) if with_turn else ()
         rows.append((round(p[0], 4), round(p[1], 4), round(p[2], 4)) + extra + (r["H_mean"],
                      "-" if not g else round(1000 * max(g), 1)) + turn + (round(1000 * max(r["goal_distance"].values()), 1),
-                     "yes" if r["limits_respected"] else "no", reached_cell(r), outside_cell(r), r.get("selected_arm", "-")) +
+                     "yes" if r["limits_respected"] else "no", reached_cell(r), round(r.get("delay", 0.0), 2), outside_cell(r),
+                     r.get("selected_arm", "-")) +
                     ((round(1000 * r["clearance"], 1) if "clearance" in r else "-",) if with_clearance else ()))
     return rows
 
@@ -94,6 +97,8 @@ def reached_cell(r) -> str:
         return "-"
     if r["reached"]:
         return "yes"
+    if not r.get("finished", True):
+        return "no (unfinished)"
     kinds = [m["kind"] for m in r.get("moments", []) if not m["met"]]
     first = next((k for k in ("grasp", "release", "end", "via-point") if k in kinds), None)
     return f"no ({first})" if first else ("no (diverged)" if r.get("diverged") else "no")
@@ -115,13 +120,14 @@ def markdown(task_name: str, skill, results, ratios, figures) -> str:
     lines += ["", "## Learned constraints", ""]
     lines += [f"- {k}: {v:.3g}" for k, v in ratios.items()]
     lines += ["", "## Reproductions", "", "| object (x, y, z) [m] | mean H | grasp error [mm] | goal error [mm] | grasp ok | goal ok | "
-              "limits ok | reached | outside the demonstrations | arm |", "|---|---|---|---|---|---|---|---|---|---|"]
+              "limits ok | reached | delay [s] | outside the demonstrations | arm |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         g = [v for v in r["grasp_distance"].values() if v is not None]
         lines.append(f"| {tuple(round(v, 4) for v in r['object_position'][:3])} | {r['H_mean']:.4g} | "
                      f"{'-' if not g else f'{1000 * max(g):.1f}'} | {1000 * max(r['goal_distance'].values()):.1f} | "
                      f"{'yes' if r['grasp_reached'] else 'no'} | {'yes' if r['goal_reached'] else 'no'} | "
-                     f"{'yes' if r['limits_respected'] else 'no'} | {reached_cell(r)} | {outside_cell(r)} | {r.get('selected_arm', '-')} |")
+                     f"{'yes' if r['limits_respected'] else 'no'} | {reached_cell(r)} | {r.get('delay', 0.0):.2f} | {outside_cell(r)} | "
+                     f"{r.get('selected_arm', '-')} |")
     lines += ["", LEGEND.replace("legend: ", "Legend: ", 1)]
     missed = [(r, r["missed"]) for r in results if r.get("missed")]
     if missed:

@@ -28,9 +28,10 @@ def test_shifted_geometric_mean_worked_by_hand():
 
 
 def test_two_backends_on_the_controllers_steps(chess_steps, tmp_path):
-    assert len(chess_steps) == 99 and sum(p.G is not None for _, p, _ in chess_steps) == 99  # the limits are rows
+    n = len(chess_steps)  # 99 steps and the few the phase waited for the arm to join the skill
+    assert n >= 99 and sum(p.G is not None for _, p, _ in chess_steps) == n  # the limits are rows
     result = compare_solvers({"chess": chess_steps}, ["daqp", "active_set"], progress=False)
-    assert len(result.results) == 2 * 2 * 99
+    assert len(result.results) == 2 * 2 * n
     summary = {r["solver"]: r for r in result.summary()}
     assert summary["daqp"]["solved"] == 1.0 and summary["daqp"]["error"] <= 1e-12  # the reference is daqp's own step
     assert summary["active_set"]["solved"] == 1.0 and summary["active_set"]["error"] <= 1e-8

@@ -19,7 +19,7 @@ def test_batch_equals_per_context(bucket, hoap2, rng, space, draw_contexts):
         np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-9)
         np.testing.assert_allclose(batch.x[b], one.x, atol=1e-9)
         np.testing.assert_allclose(batch.H[b], one.H, rtol=1e-7, atol=1e-9)
-    np.testing.assert_array_equal(batch.h, one.h)
+        np.testing.assert_array_equal(batch.h[b], one.h)  # the gripper at each context's phase
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])

@@ -14,10 +14,10 @@ rollout called from Python, one context or spread over the cores), :mod:`.tick` 
 measured posture).
 """
 
-from .launch import available, cached_on_disk, compiled_yet, failure, rollout_contexts, skill_arrays
+from .launch import CLOCK, available, cached_on_disk, compiled_yet, failure, rollout_contexts, skill_arrays
 from .rollout import MAX_ITER
 from .rows import constraint_arrays, no_constraints
 from .tick import CompiledStep
 
-__all__ = ["MAX_ITER", "available", "cached_on_disk", "compiled_yet", "failure", "rollout_contexts", "skill_arrays",
+__all__ = ["CLOCK", "MAX_ITER", "available", "cached_on_disk", "compiled_yet", "failure", "rollout_contexts", "skill_arrays",
            "constraint_arrays", "no_constraints", "CompiledStep"]

@@ -76,10 +76,19 @@ def chunks(B: int, workers: int) -> list[slice]:
     return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
-def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None, Odot=None, index=None):
-    """θ (B, T, n), x (B, T, 3h), H (B, T), active rows (B, T − 1) and solver iterations (B, T − 1)
-    of the rollout of the contexts O (B, 3h): the analytic step, or with ``constraints`` (the arrays of
-    :func:`constraint_arrays`) the dual active-set QP of every step.
+#: The pace of the clock (:mod:`pbdqp.control.phase`): a gain < 0, the rate 1 at every step.
+CLOCK = (-1.0, np.zeros((1, 0, 3)), np.ones((1, 0)), np.zeros(0, dtype=np.int64))
+
+
+def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None, Odot=None, index=None,
+                     pace=CLOCK, n_steps: int | None = None):
+    """θ (B, N, n), x (B, N, 3h), H (B, N), active rows (B, N − 1), solver iterations (B, N − 1), the
+    phase (B, N) (skill steps) and the number of postures of each context (B,) of the rollout of the
+    contexts O (B, 3h): the analytic step, or with ``constraints`` (the arrays of
+    :func:`constraint_arrays`) the dual active-set QP of every step. On the clock (``pace``
+    :data:`CLOCK`) N = T and the phase is 0 … T − 1; with a phase's ``pace``
+    (:func:`pbdqp.control.phase.pace`) at most ``n_steps`` steps (N = n_steps + 1), each context
+    ending where its phase reaches T − 1 (its rows after that are left unwritten).
 
     Parameters
     ----------
@@ -105,14 +114,15 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     B, T, n, nh3 = O.shape[0], tg.T, len(start), tg.A["x"].shape[0]
     if constraints is None:  # no rows: the analytic step
         constraints = no_constraints(n, nh3, weights.S.shape[1], T - 1)
-    theta, X, H = np.empty((B, T, n)), np.empty((B, T, nh3)), np.empty((B, T))
-    failed, codes = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64)
-    n_active, iters = np.zeros((B, T - 1), dtype=np.int64), np.zeros((B, T - 1), dtype=np.int64)
-    args = (kernel_array(start, float), np.zeros((2, n)))
-    shared = (tree.arrays(), *skill_arrays(tg, weights), constraints)
+    N = (T - 1 if n_steps is None else int(n_steps)) + 1
+    theta, X, H, phases = np.empty((B, N, n)), np.empty((B, N, nh3)), np.empty((B, N)), np.empty((B, N))
+    failed, codes, lengths = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.int64)
+    n_active, iters = np.zeros((B, N - 1), dtype=np.int64), np.zeros((B, N - 1), dtype=np.int64)
+    args = (0.0, 1.0, N - 1, True, kernel_array(start, float), np.zeros((2, n)))
+    shared = (tree.arrays(), *skill_arrays(tg, weights), constraints, pace)
 
     def run(b: slice) -> None:  # the contexts b: their rows of the inputs and outputs (C-contiguous views)
-        rollout_serial(0, T - 1, True, *args, O[b], Odot[b], *shared, theta[b], X[b], H[b], failed[b], codes[b],
+        rollout_serial(*args, O[b], Odot[b], *shared, theta[b], X[b], H[b], phases[b], lengths[b], failed[b], codes[b],
                        n_active[b], iters[b])
 
     workers = threads() if (B > 1 if parallel is None else parallel) else 1
@@ -123,36 +133,23 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     if failed.max() >= 0:
         b = int(np.argmax(failed >= 0))
         raise failure(f"context {b if index is None else int(index[b])}, step {int(failed[b])} of {T - 1}", int(codes[b]))
-    return theta, X, H, n_active, iters
+    return theta, X, H, n_active, iters, phases, lengths
 
 
-def skill_arrays(tg, weights, steps=None):
+def skill_arrays(tg, weights):
     """The kernel's arguments from the skill: latent bases and means, S, ξ̂ and W per step (of the
     metric H), and the step weights (P_const, WM_θ, W_hand, A^zᵀW^y, W^x: the controller's, which
-    may differ from H's, :mod:`pbdqp.control.agreement`); ``steps`` = (k0, k1, a0, a1) gives instead two rows, the targets interpolated at
-    the fractional steps k0 + a0 and k1 + a1 (linear in ξ̂ and W, as the weights are); last, the ξ̂
-    the step tracks (the weights', :class:`pbdqp.qp.lagrange.StepWeights`)."""
-    if steps is None:  # the whole skill's: made once per targets and weights, kept with the weights
-        cache = weights.__dict__.setdefault("_kernel_arrays", {})
-        if id(tg) not in cache or cache[id(tg)][0] is not tg:
-            cache[id(tg)] = (tg, _skill_arrays(tg, weights, None))
-        return cache[id(tg)][1]
-    return _skill_arrays(tg, weights, steps)
-
-
-def _skill_arrays(tg, weights, steps):
-    arrays = (tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
-              weights.P_const, weights.WM_theta, weights.W_hand, weights.AzW_y, weights.W_x,
-              weights.xi_hat["theta"], weights.xi_hat["x"], weights.xi_hat["y"])
-    if steps is not None:
-        k0, k1, a0, a1 = steps
-        T = tg.T
-
-        def at(arr, k, a):
-            return arr[k] if a == 0 or k + 1 >= T else (1 - a) * arr[k] + a * arr[k + 1]
-        arrays = tuple(np.stack([at(arr, k0, a0), at(arr, k1, a1)]) for arr in arrays)
-    return tuple(kernel_array(a, float) for a in (tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"], tg.mean["y"],
-                                                  weights.S, *arrays))
+    may differ from H's, :mod:`pbdqp.control.agreement`); last, the ξ̂ the step tracks (the
+    weights', :class:`pbdqp.qp.lagrange.StepWeights`). Made once per targets and weights, kept with
+    the weights."""
+    cache = weights.__dict__.setdefault("_kernel_arrays", {})
+    if id(tg) not in cache or cache[id(tg)][0] is not tg:
+        arrays = (tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
+                  weights.P_const, weights.WM_theta, weights.W_hand, weights.AzW_y, weights.W_x,
+                  weights.xi_hat["theta"], weights.xi_hat["x"], weights.xi_hat["y"])
+        cache[id(tg)] = (tg, tuple(kernel_array(a, float) for a in (tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"],
+                                                                     tg.mean["y"], weights.S, *arrays)))
+    return cache[id(tg)][1]
 
 
 def failure(where: str, code: int) -> Exception:

@@ -22,28 +22,40 @@ if compiled.available():
     from ...kinematics.compiled import hand_kinematics
     from ...qp.solvers.active_set import solve as active_set_solve
     from .algebra import cholesky_solve, matmul, project, quad_diff, step_normal_equations
+    from .phase import blend_blocks, blend_rows, lag_ratio, rate
     from .rows import distance_count, distance_rows, fill_rows, row_count
 
     @njit(cache=True, error_model="numpy", nogil=True)
-    def rollout_serial(j0, j1, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th, xi_hat_x, xi_hat_y,
-                       W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons, theta, X, H, failed,
-                       codes, n_active, iters):
-        """Every context b of O, one after the other on the calling thread, from theta0 at step j0 to
-        step j1: θ, x, H and the step's records written at index j − j0 of the outputs (x and H at j1
-        only when ``end_state``); the object O[b] moves by Odot[b] per step; prior (2, n) holds the
-        last command's joint velocity before step j0 (rad/s; 0: at rest) and the lag θ0 − the last
-        command (radians; 0 in a rollout, after the first step). The step: kinematics, H of eq. 12,
-        the normal equations, the analytic solve or the QP, the integration θ + S u. A context
-        whose step fails gets its step in ``failed``, its code in ``codes`` and NaN after it; the
-        next context goes on. (One function, not a call per context: numba would optimise a
-        called step again inside its caller, some 9 s more at an installation's first run.) H is
-        eq. 12's against ξ̂ (xi_hat_*) and W; the step tracks aim_* (the controller's ξ̂)."""
+    def rollout_serial(s0, advance, n_steps, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th,
+                       xi_hat_x, xi_hat_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons, pace,
+                       theta, X, H, phases, lengths, failed, codes, n_active, iters):
+        """Every context b of O, one after the other on the calling thread, from theta0 at the
+        phase s0 (a skill step, fractional between whole steps) for at most ``n_steps`` steps, or
+        until the phase reaches the skill's last step T − 1: θ, x, H, the phase and the step's
+        records written at the step's index of the outputs (x and H of the last posture only when
+        ``end_state``), the number of postures written in ``lengths``; the object O[b] moves by
+        Odot[b] per step; prior (2, n) holds the last command's joint velocity before the first step
+        (rad/s; 0: at rest) and the lag θ0 − the last command (radians; 0 in a rollout, after the
+        first step).
+
+        The step: kinematics, H of eq. 12 against the targets at the phase s, the phase's advance
+        (:mod:`pbdqp.control.phase`: s' = min(s + rate · advance, T − 1), the rate from how far the
+        hands lag their aims at s, ``pace`` = (gain, aims (T, R, 3), tolerances (T, R), columns
+        (3R,)); gain < 0: the clock, rate 1), the normal equations towards the targets at s', the
+        analytic solve or the QP, the integration θ + S u. Targets between whole steps are
+        interpolated linearly (ξ̂ and W, and the step weights, linear in W). A context whose step
+        fails gets its step in ``failed``, its code in ``codes`` and NaN after it; the next context
+        goes on. (One function, not a call per context: numba would optimise a called step again
+        inside its caller, some 9 s more at an installation's first run.) H is eq. 12's against ξ̂
+        (xi_hat_*) and W; the step tracks aim_* (the controller's ξ̂)."""
         parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, reference, length = tree
         lo, hi, vel, acc, dts, C, dh, Gf, hf, ball_joint, ball_centre, ball_radius, body_start, body_joint, body_centre, body_radius, \
             obstacle_pairs, kinds, params, self_pairs, limits = cons
+        gain, aims, tolerances, columns = pace
         n, nj = theta0.shape[0], parent.shape[0]
         nh3, ny = 3 * hand_joint.shape[0] + 3 * held.shape[0], O.shape[1]  # n_x: positions, then orientations
         Dt, Dx, Dy, nu = A_th.shape[1], A_x.shape[1], A_y.shape[1], S.shape[1]
+        last = W_th.shape[0] - 1  # the skill's last step
         m = row_count(lo, hi, vel, acc, C, Gf) + distance_count(body_start, obstacle_pairs, self_pairs)  # at most
         centres, bounds, grad, nrm = np.empty((ball_joint.shape[0], 3)), np.empty((body_joint.shape[0], 3)), np.empty(n), np.empty(3)
         R, p = np.empty((nj, 3, 3)), np.empty((nj, 3))
@@ -58,19 +70,27 @@ if compiled.available():
         Y, Sm, Ls = np.empty((nu, nu)), np.empty((nu, nu)), np.empty((nu, nu))
         d, r, w, tmp, idx = np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu, dtype=np.int64)
         negq = np.empty(nu)
+        # the targets between two whole steps (interpolated; a whole step reads its rows directly)
+        bx_th, bx_x, bx_y = np.empty(Dt), np.empty(Dx), np.empty(Dy)
+        bW_th, bW_x, bW_y = np.empty((Dt, Dt)), np.empty((Dx, Dx)), np.empty((Dy, Dy))
+        b_aim_th, b_aim_x, b_aim_y = np.empty(Dt), np.empty(Dx), np.empty(Dy)
+        bP, bWM = np.empty_like(P_const[0]), np.empty_like(WM_theta[0])
+        bWh, bAzW, bWx = np.empty_like(W_hand[0]), np.empty_like(AzW_y[0]), np.empty_like(Wx_step[0])
         for b in range(O.shape[0]):
             identity = nu == n  # the joint space: S = I, so J̃ S = J̃
             if identity:
                 for i in range(n):
-                    for a in range(nu):
-                        if S[i, a] != (1.0 if i == a else 0.0):
+                    for a2 in range(nu):
+                        if S[i, a2] != (1.0 if i == a2 else 0.0):
                             identity = False
             th, vp, lag = theta0.copy(), prior[0].copy(), prior[1].copy()
-            for j in range(j0, j1 + 1):
-                jo = j - j0  # the outputs' index
+            ph = s0
+            for jo in range(n_steps + 1):  # jo: the outputs' index
                 for i in range(n):
                     theta[b, jo, i] = th[i]
-                if j == j1 and not end_state:
+                phases[b, jo] = ph
+                lengths[b] = jo + 1
+                if jo == n_steps and not end_state:
                     break
                 hand_kinematics(th, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
                                 ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
@@ -81,37 +101,67 @@ if compiled.available():
                 project(th, m_th, A_th, xt)
                 project(x, m_x, A_x, xx)
                 project(y, m_y, A_y, xy)
-                H[b, jo] = quad_diff(xt, xi_hat_th[j], W_th[j]) + quad_diff(xx, xi_hat_x[j], W_x[j]) + quad_diff(xy, xi_hat_y[j], W_y[j])
-                if j == j1:
+                j = min(int(ph), last)  # the phase: step j, a of the way to j + 1
+                a = ph - j if j < last else 0.0
+                if a == 0.0:
+                    H[b, jo] = quad_diff(xt, xi_hat_th[j], W_th[j]) + quad_diff(xx, xi_hat_x[j], W_x[j]) + quad_diff(xy, xi_hat_y[j], W_y[j])
+                else:
+                    blend_rows(xi_hat_th, j, a, bx_th)
+                    blend_rows(xi_hat_x, j, a, bx_x)
+                    blend_rows(xi_hat_y, j, a, bx_y)
+                    blend_blocks(W_th, j, a, bW_th)
+                    blend_blocks(W_x, j, a, bW_x)
+                    blend_blocks(W_y, j, a, bW_y)
+                    H[b, jo] = quad_diff(xt, bx_th, bW_th) + quad_diff(xx, bx_x, bW_x) + quad_diff(xy, bx_y, bW_y)
+                if jo == n_steps or ph >= last:
                     break
-                k = j + 1
+                pace_rate = 1.0 if gain < 0.0 else rate(lag_ratio(x, y, aims, tolerances, columns, j, a), gain)
+                nxt = min(ph + pace_rate * advance, float(last))
+                k = min(int(nxt), last)
+                ak = nxt - k if k < last else 0.0
+                if ak == 0.0:
+                    at_th, at_x, at_y = aim_th[k], aim_x[k], aim_y[k]
+                else:
+                    blend_rows(aim_th, k, ak, b_aim_th)
+                    blend_rows(aim_x, k, ak, b_aim_x)
+                    blend_rows(aim_y, k, ak, b_aim_y)
+                    at_th, at_x, at_y = b_aim_th, b_aim_x, b_aim_y
                 for i in range(Dt):
-                    c1[i] = aim_th[k, i] - xt[i]
+                    c1[i] = at_th[i] - xt[i]
                 for i in range(Dx):
-                    c2[i] = aim_x[k, i] - xx[i]
+                    c2[i] = at_x[i] - xx[i]
                 for i in range(Dy):  # c4 = ξ̂^y − ξ^y + A^yᵀȯ, ȯ the object's motion over the step
-                    s = aim_y[k, i] - xy[i]
+                    s = at_y[i] - xy[i]
                     for c in range(ny):
                         s += A_y[c, i] * Odot[b, c]
                     c4[i] = s
                 if identity:
                     for i in range(nh3):
-                        for a in range(nu):
-                            JS[i, a] = J[i, a]
+                        for a2 in range(nu):
+                            JS[i, a2] = J[i, a2]
                 else:
                     matmul(J, S, JS, False)  # J̃ S
                 matmul(A_x, JS, Mx, True)  # Mx = A^xᵀ J̃ S (eq. 6)
-                step_normal_equations(P_const[k], WM_theta[k], Wx_step[k], W_hand[k], AzW_y[k], Mx, c1, c2, c4, g, WMx, P, q)
+                if ak == 0.0:
+                    step_normal_equations(P_const[k], WM_theta[k], Wx_step[k], W_hand[k], AzW_y[k], Mx, c1, c2, c4, g, WMx, P, q)
+                else:
+                    blend_blocks(P_const, k, ak, bP)
+                    blend_blocks(WM_theta, k, ak, bWM)
+                    blend_blocks(Wx_step, k, ak, bWx)
+                    blend_blocks(W_hand, k, ak, bWh)
+                    blend_blocks(AzW_y, k, ak, bAzW)
+                    step_normal_equations(bP, bWM, bWx, bWh, bAzW, Mx, c1, c2, c4, g, WMx, P, q)
+                dt = dts[min(j, dts.shape[0] - 1)]  # the step's period, seconds
                 if m == 0:
                     code = 0 if cholesky_solve(P, q, L, z, u) else NOT_PD
                     iters[b, jo] = 1
                 else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
-                    mm = fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dts[j], C, dh, Gf, hf, G, h)
+                    mm = fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h)
                     mm = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
                                        body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, centres, bounds,
                                        grad, nrm, G, h, mm)
-                    for a in range(nu):
-                        negq[a] = -q[a]
+                    for a2 in range(nu):
+                        negq[a2] = -q[a2]
                     code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER)
                     iters[b, jo] = its
                     na = 0
@@ -119,17 +169,20 @@ if compiled.available():
                         na += act[i]
                     n_active[b, jo] = na
                 if code != 0:
-                    failed[b] = k
+                    failed[b] = int(round(nxt))
                     codes[b] = code
                     for jj in range(jo + 1, theta.shape[1]):
                         theta[b, jj] = np.nan
                         X[b, jj] = np.nan
                         H[b, jj] = np.nan
+                        phases[b, jj] = np.nan
+                    lengths[b] = theta.shape[1]
                     break  # the context failed: the next one
                 for i in range(n):
                     s = 0.0
-                    for a in range(nu):
-                        s += S[i, a] * u[a]
+                    for a2 in range(nu):
+                        s += S[i, a2] * u[a2]
                     th[i] += s
-                    vp[i] = (s + lag[i]) / dts[j] if dts[j] > 0 else 0.0  # the command's velocity
+                    vp[i] = (s + lag[i]) / dt if dt > 0 else 0.0  # the command's velocity
                     lag[i] = 0.0
+                ph = nxt

@@ -1,12 +1,12 @@
 """One compiled step from a measured posture: the compiled tick of :class:`pbdqp.Controller`
-(:mod:`pbdqp.control.engines`), the rollout kernel run from step j to j + 1."""
+(:mod:`pbdqp.control.engines`), the rollout kernel run over one step from the controller's phase."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ...kinematics import compiled
-from .launch import failure, skill_arrays
+from .launch import CLOCK, failure, skill_arrays
 from .rows import no_constraints
 
 if compiled.available():
@@ -29,29 +29,30 @@ if compiled.available():
         shared with Python: write the posture into ``th`` and read the command from ``theta``."""
 
     structref.define_proxy(StepArgs, StepArgsType, ["th", "prior", "O", "Odot", "tree", "skill", "cons", "theta", "X", "H",
-                                                    "failed", "codes", "n_active", "iters"])
+                                                    "phases", "lengths", "failed", "codes", "n_active", "iters"])
 
     @njit(cache=True, error_model="numpy")
-    def step_from(args, j):
-        """One step of context 0 of ``args`` (a :class:`StepArgs`) from its posture ``th`` at step j
-        to step j + 1: :func:`pbdqp.control.kernels.rollout.rollout_serial` run over one step. False (nothing done) when the
-        posture has a value that is not finite."""
+    def step_from(args, phase, advance, pace):
+        """One step of context 0 of ``args`` (a :class:`StepArgs`) from its posture ``th`` at the
+        (fractional) skill step ``phase``, the phase advancing by at most ``advance`` skill steps
+        (``pace``: :func:`pbdqp.control.phase.pace`): :func:`pbdqp.control.kernels.rollout.rollout_serial`
+        run over one step. False (nothing done) when the posture has a value that is not finite."""
         th = args.th
         for i in range(th.shape[0]):
             if not np.isfinite(th[i]):
                 return False
         A_th, m_th, A_x, m_x, A_y, m_y, S, xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, \
             aim_th, aim_x, aim_y = args.skill
-        rollout_serial(j, j + 1, False, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
+        rollout_serial(phase, advance, 1, False, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
                        xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, args.cons,
-                       args.theta, args.X, args.H, args.failed, args.codes, args.n_active, args.iters)
+                       pace, args.theta, args.X, args.H, args.phases, args.lengths, args.failed, args.codes, args.n_active, args.iters)
         return True
 
 
 class CompiledStep:
     """One step of the rollout kernel from a measured posture: the compiled tick of
-    :class:`pbdqp.Controller` (the same compiled code as :func:`rollout_contexts`, run from step j
-    to j + 1 instead of from 0 to T − 1).
+    :class:`pbdqp.Controller` (the same compiled code as :func:`rollout_contexts`, run over one
+    step from the controller's phase instead of over the whole skill).
 
     Parameters
     ----------
@@ -64,41 +65,33 @@ class CompiledStep:
         self.T = T
         self.tree = tree.arrays()
         self.skill = skill_arrays(tg, weights)
-        self.tg, self.weights = tg, weights
         arrays = no_constraints(n, nh3, weights.S.shape[1], T - 1) if constraints is None else constraints
-        self.dts = np.zeros(T - 1)
+        self.dts = np.zeros(max(T - 1, 1))
         self.cons = arrays[:4] + (self.dts,) + tuple(arrays[5:])
         self.O, self.Odot, self.th, self.prior = np.empty((1, ny)), np.empty((1, ny)), np.empty(n), np.zeros((2, n))
-        self.theta, self.X, self.H = np.empty((1, 2, n)), np.empty((1, 2, nh3)), np.empty((1, 2))
+        self.theta, self.X, self.H, self.phases = np.empty((1, 2, n)), np.empty((1, 2, nh3)), np.empty((1, 2)), np.empty((1, 2))
+        self.lengths = np.zeros(1, dtype=np.int64)
         self.failed, self.codes = np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int64)
         self.n_active, self.iters = np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
-        self.outputs = (self.theta, self.X, self.H, self.failed, self.codes, self.n_active, self.iters)
+        self.outputs = (self.theta, self.X, self.H, self.phases, self.lengths, self.failed, self.codes, self.n_active, self.iters)
         self.args = StepArgs(self.th, self.prior, self.O, self.Odot, self.tree, self.skill, self.cons, *self.outputs)
 
-    def __call__(self, o, odot, j: float, k: float, dt: float, velocity=None, lag=None):
+    def __call__(self, o, odot, phase: float, advance: float, dt: float, velocity=None, lag=None, pace=CLOCK):
         """The command (n,) of the step from the posture written in ``self.th`` at the (fractional)
-        step j towards step k, with H at that posture against step j's targets, the solver iterations
-        and the active rows: returns (command, H, iterations, n_active), or None when the posture is
-        not finite; a failed step raises as :func:`rollout_contexts`. ``velocity`` (n,) rad/s is the
-        last command's joint velocity (default 0: at rest), for the acceleration bound; ``lag`` (n,)
-        radians the measured posture less the last command (default 0), for the bounds on the
-        command's velocity."""
+        skill step ``phase``, the phase advancing by at most ``advance`` steps (by exactly that on the
+        clock's ``pace``), with H at that posture against the targets at ``phase``, the solver
+        iterations, the active rows and the phase reached: returns (command, H, iterations,
+        n_active, phase), or None when the posture is not finite; a failed step raises as
+        :func:`rollout_contexts`. ``velocity`` (n,) rad/s is the last command's joint velocity
+        (default 0: at rest), for the acceleration bound; ``lag`` (n,) radians the measured posture
+        less the last command (default 0), for the bounds on the command's velocity."""
         self.O[0], self.Odot[0] = o, odot
         self.prior[0] = 0.0 if velocity is None else velocity
         self.prior[1] = 0.0 if lag is None else lag
-        j0, k0 = int(j + 1e-12), int(k + 1e-12)
-        a0, a1 = j - j0, k - k0
+        self.dts[min(int(phase), len(self.dts) - 1)] = dt
         self.failed[0] = -1
-        if a0 < 1e-12 and a1 < 1e-12 and k0 == j0 + 1:
-            self.dts[j0] = dt
-            if not step_from(self.args, j0):
-                return None
-        else:
-            if not np.isfinite(self.th).all():
-                return None  # between whole steps: the two steps' targets interpolated
-            arrays = skill_arrays(self.tg, self.weights, (j0, k0, a0 if a0 >= 1e-12 else 0, a1 if a1 >= 1e-12 else 0))
-            self.dts[0] = dt
-            rollout_serial(0, 1, False, self.th, self.prior, self.O, self.Odot, self.tree, *arrays, self.cons, *self.outputs)
+        if not step_from(self.args, float(phase), float(advance), pace):
+            return None
         if self.failed[0] >= 0:
-            raise failure(f"step {round(k)} of {self.T - 1}", int(self.codes[0]))
-        return self.theta[0, 1].copy(), float(self.H[0, 0]), int(self.iters[0, 0]), int(self.n_active[0, 0])
+            raise failure(f"step {int(self.failed[0])} of {self.T - 1}", int(self.codes[0]))
+        return self.theta[0, 1].copy(), float(self.H[0, 0]), int(self.iters[0, 0]), int(self.n_active[0, 0]), float(self.phases[0, 1])

@@ -1,0 +1,134 @@
+"""The phase (pbdqp.control.phase, ``phase=True``): a skill that waits for a lagging arm, and is the
+clock-driven paper's reproduction exactly when nothing holds the arm back."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from learned import learned
+from pbdqp import Controller, reproduce, reproduce_batch
+from pbdqp.qp import HalfSpace
+from pbdqp.scenes import grasp_points, outcome
+
+
+def away_start(task, skill):
+    """0.3 rad from the learned start in every joint, alternating signs, 5 cm inside the limits."""
+    robot = task.robot
+    centre = np.array(task.scene["object"]["position"], float)
+    learned_start = reproduce(skill, robot, grasp_points(task.scene, centre, robot), limits=False, phase=False).theta[0]
+    signs = np.where(np.arange(robot.n_joints) % 2 == 0, 1.0, -1.0)
+    return np.clip(learned_start + 0.3 * signs, robot.lower + 0.05, robot.upper - 0.05)
+
+
+def inside_positions(task, k=3, seed=7):
+    """The scene's centre and k random positions inside its demonstrated spread."""
+    centre = np.array(task.scene["object"]["position"], float)
+    spread = np.array(task.scene["object"].get("spread", [0, 0, 0]), float)
+    return [centre] + list(centre + np.random.default_rng(seed).uniform(-1, 1, (k, 3)) * spread)
+
+
+def grasp_and_goal(rep, task):
+    """The scene's largest grasp and goal distances (metres) of a reproduction."""
+    res = outcome(rep, task.scene, task.robot)
+    grasp = [d for d in res["grasp_distance"].values() if d is not None]
+    return max(grasp) if grasp else np.inf, max(res["goal_distance"].values())
+
+
+@pytest.mark.parametrize("name", ["bucket", "panda_cube", "baxter_box"])
+def test_from_a_far_start_the_skill_waits_and_meets_grasp_and_goal(name):
+    """From 0.3 rad away in every joint, the default limits: grasp and goal within 1 cm at the centre
+    and 3 random inside positions, the delay reported; bucket's clock-driven reproductions miss the
+    goal from the same starts (by 79–108 mm: the grasp happens on time, before the hands are there)."""
+    task, skill = learned(name)
+    robot, start = task.robot, away_start(task, skill)
+    clock_misses = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for p in inside_positions(task):
+            o = grasp_points(task.scene, p, robot)
+            rep = reproduce(skill, robot, o, theta0=start, phase=True)
+            grasp, goal = grasp_and_goal(rep, task)
+            assert grasp <= 0.01 and goal <= 0.01, (p, grasp, goal)
+            assert rep.finished and rep.delay > 0 and len(rep.t) > skill.T and rep.phase[-1] == skill.T - 1
+            assert np.all(np.diff(rep.phase) >= 0) and np.all(np.diff(rep.phase) <= 1 + 1e-12)  # at most the learned pace
+            np.testing.assert_allclose(np.diff(rep.t), skill.t[1] - skill.t[0])  # one control period per step
+            clock = reproduce(skill, robot, o, theta0=start, phase=False)
+            clock_misses += max(grasp_and_goal(clock, task)) > 0.01
+    if name == "bucket":
+        assert clock_misses == 4  # the test has teeth
+
+
+def test_the_gripper_follows_the_phase():
+    """The hand closes when the phase reaches the learned closing, not when the clock does."""
+    task, skill = learned("bucket")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = reproduce(skill, task.robot, task.demos.objects[0], theta0=away_start(task, skill), phase=True)
+    learned_close = skill.hand_commands()[:, 0].argmax()
+    close = rep.h[:, 0].argmax()
+    assert close > learned_close  # later on the clock: the phase waited
+    assert rep.phase[close] >= learned_close > rep.phase[close - 1]
+
+
+def test_nothing_held_back_is_the_clock_driven_reproduction():
+    """At the shipped positions and learned starts, the paced reproductions equal phase=False's
+    (compiled batch exactly; the Python step to 1e-12) for chess, bucket, the Panda and Baxter."""
+    for name in ("chess", "bucket", "panda_cube", "baxter_box"):
+        task, skill = learned(name)
+        robot, O = task.robot, task.demos.objects
+        paced, clock = reproduce_batch(skill, robot, O, phase=True), reproduce_batch(skill, robot, O)
+        assert paced.theta.shape == clock.theta.shape == (len(O), skill.T, robot.n_joints)
+        np.testing.assert_array_equal(paced.theta, clock.theta)
+        np.testing.assert_array_equal(paced.phase, np.tile(np.arange(skill.T), (len(O), 1)))
+        assert np.all(paced.delay == 0) and paced.finished.all()
+        for o in O[:2]:
+            one = reproduce(skill, robot, o, engine="python", solver="daqp", phase=True)
+            np.testing.assert_allclose(one.theta, reproduce(skill, robot, o, engine="python", solver="daqp").theta,
+                                       atol=1e-12)
+
+
+@pytest.mark.parametrize("engine", ["auto", "python"])
+def test_a_held_arm_makes_the_controller_wait(engine):
+    """The Controller fed a measured posture frozen for 0.5 s in the transport, then released: the
+    skill waits (the controller takes longer than the skill) and the Panda still places the cube
+    (release and end within 1 cm). (On the clock the arm catches up before the release here: the
+    Panda's transport leaves it the time, so the clock-driven run is no counter-example.)"""
+    task, skill = learned("panda_cube")
+    robot, o = task.robot, task.demos.objects[0]
+    dt = skill.t[1] - skill.t[0]
+    frozen = range(70, 70 + int(round(0.5 / dt)))  # held from step 70 on for 0.5 s, the release at 97
+
+    def run(phase):
+        controller = Controller(skill, robot, engine=engine, phase=phase)
+        command = measured = controller.reset(o)
+        tick = 0
+        while not controller.done:
+            if tick not in frozen:
+                measured = command  # the arm follows its commands, except while it is held
+            command = controller.step(measured)
+            tick += 1
+        _, _, found, _ = controller.outcome(command)
+        return {m["kind"]: m["error"] for m in found if m["kind"] in ("release", "end")}, controller
+
+    waited, controller = run(True)
+    assert controller.finished and controller.elapsed > skill.t[-1] - skill.t[0] + 0.1  # it waited
+    assert max(waited.values()) <= 0.01, waited
+    clock, controller = run(False)
+    assert controller.elapsed == pytest.approx(skill.t[-1] - skill.t[0])  # the clock does not wait
+
+
+def test_a_skill_that_cannot_go_on_stops_and_says_so():
+    """A half-space that keeps the hand 5 cm above the grasp: the phase waits at the grasp until
+    max_duration ran out; the reproduction says it did not finish."""
+    task, skill = learned("panda_cube")
+    robot, o = task.robot, task.demos.objects[0]
+    above = HalfSpace(robot.hand_names[0], [0, 0, 1], float(o[2]) + 0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = reproduce(skill, robot, o, constraints=[above], phase=True, max_duration=1.5)
+    assert not rep.finished and not rep.reached
+    assert len(rep.t) == int(np.ceil(1.5 * (skill.T - 1))) + 1 and rep.phase[-1] < skill.T - 1
+    assert rep.missed.startswith("did not finish: the phase reached step")
+    with pytest.raises(ValueError, match="max_duration must be ≥ 1"):
+        reproduce(skill, robot, o, phase=True, max_duration=0.5)
