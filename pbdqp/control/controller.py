@@ -197,7 +197,7 @@ class Controller:
 
     @property
     def done(self) -> bool:
-        return self.j >= self._last or self.elapsed >= self._deadline - 1e-9
+        return self.j >= self._last or (self.phase and self.elapsed >= self._deadline - 1e-9)
 
     @property
     def finished(self) -> bool:

@@ -81,7 +81,8 @@ def next_phase(pace_args, x, y, phase: float, advance: float, last: int) -> floa
     a = phase - k if k < last else 0.0
     rate = 1.0 if gain < 0 else compiled.rate(compiled.lag_ratio(np.ascontiguousarray(x, float), np.ascontiguousarray(y, float),
                                                                  aims, tolerances, columns, k, a), gain)
-    return min(phase + rate * advance, float(last))
+    nxt = phase + rate * advance
+    return float(last) if nxt > last - 1e-9 else nxt  # as the kernel: a sum of fractional ticks may fall short by rounding
 
 
 def max_steps(T: int, max_duration: float | None) -> int:

@@ -116,7 +116,9 @@ if compiled.available():
                 if jo == n_steps or ph >= last:
                     break
                 pace_rate = 1.0 if gain < 0.0 else rate(lag_ratio(x, y, aims, tolerances, columns, j, a), gain)
-                nxt = min(ph + pace_rate * advance, float(last))
+                nxt = ph + pace_rate * advance
+                if nxt > last - 1e-9:  # the last step (a sum of fractional ticks may fall short of it by rounding)
+                    nxt = float(last)
                 k = min(int(nxt), last)
                 ak = nxt - k if k < last else 0.0
                 if ak == 0.0:
