@@ -212,7 +212,7 @@ def _reproduce_all(skill, robot, task, contexts, args):
             warnings.filterwarnings("ignore", category=ExtrapolationWarning)  # the table's "outside" column
             warnings.filterwarnings("ignore", category=DivergenceWarning)  # the table's "reached" column, report.md
             rep = reproduce(skill, robot, o, solver=args.solver, space=args.space, limits=args.limits,
-                            frames=frames or None, constraints=collisions, phase=getattr(args, "phase", False))
+                            frames=frames or None, constraints=collisions, phase=getattr(args, "phase", True))
         res = outcome(rep, task.scene, robot)
         if judge is not None:  # the clearance the motion kept from the scene's obstacles (coal, the URDF's collision meshes)
             clear = judge.clearances(rep.theta, geometry="meshes")
@@ -307,7 +307,7 @@ def _run(args, task, robot, contexts, out, t_start):
             pb.add(reps[0], demos=skill.demos, skill=skill)
             playback = pb.save_html(out / "playback.html")
     payload = {"task": args.task, "solver": args.solver, "solver_used": sorted({rep.solver for rep in reps}),
-               "space": args.space, "limits": bool(args.limits), "phase": bool(getattr(args, "phase", False)),
+               "space": args.space, "limits": bool(args.limits), "phase": bool(getattr(args, "phase", True)),
                "obstacles": [o.to_dict() for o in task.obstacles],
                "obstacles_avoided": bool(args.obstacles) if task.obstacles else None,  # null: no obstacle to avoid
                "table2": [dict(zip(("variable", "n", "T", "d-1", "D-1", "K"), r)) for r in table2_rows(skill)],
@@ -570,9 +570,9 @@ def build_parser() -> argparse.ArgumentParser:
                                 "controller; allows --solver analytic)")
             p.add_argument("--no-obstacles", dest="obstacles", action="store_false",
                            help="do not keep clear of the scene's [[obstacles]] (they are still drawn and the clearance reported)")
-            p.add_argument("--phase", action="store_true",
-                           help="pace the skill by its phase: it waits while the hands lag their aims (a far start, a binding "
-                                "limit), the delay in the table; default the paper's clock")
+            p.add_argument("--no-phase", dest="phase", action="store_false",
+                           help="run the skill on the paper's clock (default: paced by its phase, which waits while the hands "
+                                "lag their aims, a far start or a binding limit; the delay in the table)")
         if name == "map":
             p.add_argument("--grid", type=int, default=40, help="grid points per side (default 40)")
         if name in ("run", "map"):

@@ -87,7 +87,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
                     space: str = DEFAULT_SPACE, constraints: Sequence = (), theta0: ArrayLike | None = None,
                     damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
                     engine: str = "auto", settings: dict | None = None, frames: dict | None = None,
-                    limits: bool = True, extra_tasks: Sequence = (), phase: bool = False,
+                    limits: bool = True, extra_tasks: Sequence = (), phase: bool = True,
                     max_duration: float = MAX_DURATION) -> BatchReproduction:
     """:func:`pbdqp.reproduce` for B object positions at once.
 

@@ -85,7 +85,7 @@ class Controller:
     def __init__(self, skill: Skill, robot: Robot, solver: str = "auto", space: str = DEFAULT_SPACE, constraints: Sequence = (),
                  tasks: Sequence | None = None, damping: float = 1e4, fallback: str | None = None,
                  max_precision: float = MAX_PRECISION, slack: float | None = None, settings: dict | None = None,
-                 engine: str = "auto", limits: bool = True, extra_tasks: Sequence = (), phase: bool = False,
+                 engine: str = "auto", limits: bool = True, extra_tasks: Sequence = (), phase: bool = True,
                  max_duration: float = MAX_DURATION) -> None:
         skill.check_robot(robot)
         if engine not in ("auto", "python"):

@@ -133,7 +133,7 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
                         method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, solver: str = "osqp",
                         max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
                         frames: dict | None = None, limits: bool = True, qp_solver: str | None = None,
-                        extra_tasks: Sequence = (), phase: bool = False, max_duration: float = MAX_DURATION) -> Reproduction:
+                        extra_tasks: Sequence = (), phase: bool = True, max_duration: float = MAX_DURATION) -> Reproduction:
     """Optimise all T − 1 steps at once for the total imitation metric (see module docstring).
 
     Parameters

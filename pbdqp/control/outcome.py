@@ -268,11 +268,17 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
     x, y = np.asarray(x, float), np.asarray(y, float)
     batch = x.shape[:-2]
     values = np.concatenate([x, y], axis=-1)[..., J.columns].reshape((-1, x.shape[-2], len(J.relations), 3))
-    at = slice(0, x.shape[-2]) if steps is None else np.asarray(steps, int)
-    mean, tol = kernel_array(J.mean[at]), kernel_array(J.tolerance[at])
-    N, T, R = values.shape[:3]
-    errors, run = np.empty((N, T, R)), np.empty((N, 2), dtype=np.int64)
-    judging.relation_errors(values, mean, J.keep, J.steps, tol, errors, run)
+    T = values.shape[1]
+    # divergence counts skill steps: of postures at the same step (a phase that waited, ticks
+    # shorter than a step) the last one stands for it
+    at = slice(0, T) if steps is None else np.asarray(steps, int)
+    whole = slice(0, T) if steps is None else np.flatnonzero(np.r_[at[1:] != at[:-1], True])
+    labels = np.arange(T) if steps is None else at[whole]
+    sampled = values[:, whole]
+    mean, tol = kernel_array(J.mean[labels]), kernel_array(J.tolerance[labels])
+    N, T_w, R = sampled.shape[:3]
+    errors, run = np.empty((N, T_w, R)), np.empty((N, 2), dtype=np.int64)
+    judging.relation_errors(kernel_array(sampled), mean, J.keep, J.steps, tol, errors, run)
     last = np.linalg.norm(values[:, -1, J.keep] - J.end, axis=-1)  # (N, K)
     index = moment_indices(J, steps, T)
     moment_error = np.linalg.norm(values[:, np.maximum(index, 0), J.moment_relations] - J.moment_targets, axis=-1)
@@ -280,7 +286,7 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
     met = moment_error <= J.moment_tolerances  # NaN: not met
     ok = met.all(axis=-1)
     reasons = [None if k < 0 else diverged_at(J.relations[J.keep[k]], errors[b, :, J.keep[k]], tol[:, J.keep[k]],
-                                              j, J.steps) for b, (k, j) in enumerate(run)]
+                                              j, J.steps, labels) for b, (k, j) in enumerate(run)]
     names = [J.relations[r].name for r in J.moment_relations]
     if not batch:
         final = {J.relations[r].name: {"error": float(e), "tolerance": float(t)}
@@ -313,12 +319,14 @@ def missed(found) -> str | None:
     return None if not parts else "missed " + "; ".join(parts)
 
 
-def diverged_at(rel, errors, tolerance, j, steps) -> str:
+def diverged_at(rel, errors, tolerance, j, steps, labels=None) -> str:
     """The sentence of a divergence: relation ``rel``'s errors (T',) grew at the ``steps`` steps up
-    to j + 1 while outside its tolerance (T',)."""
+    to j + 1 while outside its tolerance (T',); ``labels`` (T',) the skill steps of the entries
+    (default 0 … T' − 1)."""
     start = j + 1 - steps
+    name = (lambda i: i) if labels is None else (lambda i: int(labels[i]))
     return (f"{rel.name} moved away from its learned relation for {steps} steps in a row (steps "
-            f"{start}–{j + 1}: {1e3 * errors[start]:.1f} → {1e3 * errors[j + 1]:.1f} mm, "
+            f"{name(start)}–{name(j + 1)}: {1e3 * errors[start]:.1f} → {1e3 * errors[j + 1]:.1f} mm, "
             f"tolerance {1e3 * tolerance[j + 1]:.1f} mm)")
 
 

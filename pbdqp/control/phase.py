@@ -11,15 +11,19 @@ linearly between whole steps: :meth:`pbdqp.control.metric.Targets.at`):
          = 1 / (1 + PHASE_GAIN (e − 1)²)         otherwise
     s ← min(s + rate · advance, T − 1)           (advance: the tick's length in skill steps, 1 in a rollout)
 
-r runs over the hand relations (each hand's position, and each hand seen from each frame: the
-relations of :func:`pbdqp.control.agreement.relation_rows`), v̂_r(s) is where the controller aims
-it at s (the agreed targets' mean: the demonstrations' own at the moments of agreement, the GMR's
-elsewhere) and tol_r(s) = max(1 cm, 3 σ_r(s)) is the tolerance a moment is judged with
+r runs over the relations the demonstrations agree on at a moment (:func:`pbdqp.control.agreement.moments`:
+a grasp, a release, a via-point, the end), over the moment's window (the M − 1 steps either side
+of it; a relation outside every window does not pace the skill: tol = ∞). v̂_r(s) is where the
+controller aims it at s (the demonstrations' own mean there, :func:`pbdqp.control.agreement.agreed_targets`)
+and tol_r(s) = max(1 cm, 3 σ_r(s)) the tolerance the moment is judged with
 (:func:`pbdqp.control.outcome.tolerance`), σ_r the largest standard deviation of the relation's
-learned covariance there; at the step of a moment of agreement (a grasp, a release, a via-point,
-the end) its relation's tolerance is MOMENT_GATE = ½ of that, so the skill passes the moment at the
-learned pace only with a margin to the tolerance it is judged with (the shipped tasks' clock-driven
-reproductions meet their moments within 0.1–4.5 mm: the gate leaves them untouched). So a relation the demonstrations agree on (σ of millimetres) holds the
+covariance there; at the moment's own step MOMENT_GATE = ½ of it, so the skill passes the moment
+at the learned pace only with a margin to the tolerance it is judged with (the shipped tasks'
+clock-driven reproductions meet their moments within 0.1–4.5 mm: the gate leaves them untouched).
+The hand paths between the moments are not looked at: in a new context the controller trades them
+against the hand–object relations on purpose (a held-out reach's hand path lies outside the
+demonstrated ones), so a lag there is no reason to wait; what the skill must not pass late is a
+moment. So a relation the demonstrations agree on (σ of millimetres) holds the
 phase once it lags by more than a centimetre; one they spread on (σ of centimetres) lets it run.
 The rule is a DMP's phase stopping (Ijspeert et al., Neural Computation 2013: τṡ = −αs / (1 + α_e ‖e‖²))
 with a dead band: within the tolerances the rate is exactly 1, so a reproduction that nothing
@@ -61,9 +65,13 @@ def pace(skill, tc, hand_names, max_precision, gain: float = PHASE_GAIN) -> tupl
     if key not in cache:
         aims, sigma = learned_spread(tc, skill)
         columns = judgement(skill, hand_names, max_precision).columns
-        tolerances = np.array(tolerance(sigma), float)
-        for m in moments(skill):  # a moment is passed only once its relation is within MOMENT_GATE of its tolerance
-            tolerances[m.step, m.relation] *= MOMENT_GATE
+        within = np.array(tolerance(sigma), float)
+        tolerances = np.full_like(within, np.inf)  # a relation no moment holds does not pace the skill
+        for m in moments(skill):  # over its window; its step passed only within MOMENT_GATE of its tolerance
+            steps = list(m.window)
+            tolerances[steps, m.relation] = np.minimum(tolerances[steps, m.relation], within[steps, m.relation])
+        for m in moments(skill):
+            tolerances[m.step, m.relation] = MOMENT_GATE * within[m.step, m.relation]
         cache[key] = (float(gain), kernel_array(aims, float), kernel_array(tolerances, float), kernel_array(columns, np.int64))
     return cache[key]
 

@@ -116,7 +116,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
               damping: float = 1e4, object_velocity: ArrayLike | None = None, fallback: str | None = None,
               max_precision: float = MAX_PRECISION, engine: str = "auto", slack: float | None = None,
               settings: dict | None = None, frames: dict | None = None, limits: bool = True,
-              extra_tasks: Sequence = (), phase: bool = False, max_duration: float = MAX_DURATION) -> Reproduction:
+              extra_tasks: Sequence = (), phase: bool = True, max_duration: float = MAX_DURATION) -> Reproduction:
     """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
 
     At every step j the unknown u minimises the step cost of eq. 13 (tasks from

@@ -1,4 +1,5 @@
-"""The batched rollout equals per-context reproductions (with and without active limits)."""
+"""The batched rollout equals per-context reproductions (with and without active limits), on the clock
+(phase=False: the step's arithmetic; paced batches are tests/control/test_phase.py's)."""
 
 import numpy as np
 import pytest
@@ -12,10 +13,10 @@ from pbdqp.control.batch import reproduce_batch
 def test_batch_equals_per_context(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
     O = draw_contexts(task, hoap2, 6, rng)
-    batch = reproduce_batch(skill, hoap2, O, space=space)
+    batch = reproduce_batch(skill, hoap2, O, space=space, phase=False)
     assert batch.theta.shape == (6, 100, 9) and batch.H.shape == (6, 100)
     for b, o in enumerate(O):
-        one = reproduce(skill, hoap2, o, space=space, engine="python")  # pinocchio, step by step
+        one = reproduce(skill, hoap2, o, space=space, engine="python", phase=False)  # pinocchio, step by step
         np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-9)
         np.testing.assert_allclose(batch.x[b], one.x, atol=1e-9)
         np.testing.assert_allclose(batch.H[b], one.H, rtol=1e-7, atol=1e-9)
@@ -26,16 +27,16 @@ def test_batch_equals_per_context(bucket, hoap2, rng, space, draw_contexts):
 def test_batch_with_active_limits_equals_per_context_qp(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
     O = draw_contexts(task, hoap2, 8, rng)
-    free = reproduce_batch(skill, hoap2, O, space=space)
+    free = reproduce_batch(skill, hoap2, O, space=space, phase=False)
     lower, upper = hoap2.lower.copy(), hoap2.upper.copy()
     j = int(np.argmax(free.theta.max(axis=(0, 1)) - free.theta.min(axis=(0, 1))))  # the most used joint
     upper[j] = np.percentile(free.theta[:, :, j], 70)
     limits = [JointLimits(lower=lower, upper=upper)]
-    batch = reproduce_batch(skill, hoap2, O, solver="daqp", space=space, constraints=limits)
+    batch = reproduce_batch(skill, hoap2, O, solver="daqp", space=space, constraints=limits, phase=False)
     assert batch.n_constrained.sum() > 0
     assert np.all(batch.theta[:, :, j] <= upper[j] + 1e-7)
     for b, o in enumerate(O):
-        one = reproduce(skill, hoap2, o, solver="daqp", space=space, constraints=limits)
+        one = reproduce(skill, hoap2, o, solver="daqp", space=space, constraints=limits, phase=False)
         np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-6)
 
 

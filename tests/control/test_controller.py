@@ -77,10 +77,12 @@ def test_compiled_tick_is_the_compiled_rollout(chess, hoap2, space, limits):
 
 def test_pushes_are_corrected_in_closed_loop_not_in_open_loop(chess, hoap2):
     task, skill, o = chess
-    plan = reproduce(skill, hoap2, o, space="joint", limits=False)
+    # on the clock (phase=False): the closed loop against the open-loop replay of the same T steps
+    # (the paced closed loop, which also waits, is tests/control/test_phase.py's)
+    plan = reproduce(skill, hoap2, o, space="joint", limits=False, phase=False)
     T = skill.T
     pushes = {T // 4: np.array([0.0, 0.03, 0.0]), T // 2: np.array([0.0, -0.05, 0.0])}  # 3 cm, then 5 cm sideways
-    controller = Controller(skill, hoap2, space="joint", limits=False)
+    controller = Controller(skill, hoap2, space="joint", limits=False, phase=False)
     closed = [controller.reset(o)]
     open_loop = [plan.theta[0]]
     while not controller.done:

@@ -121,17 +121,17 @@ def test_the_whole_horizon_takes_extra_tasks_too():
     """optimize_trajectory(extra_tasks=): a task of no weight gives the default plan (1e-9); holding
     joint 0 keeps it nearly still over the whole horizon, the plan's objective (H, damping and the
     task) no worse than its greedy start's, which is reproduce's with the same task; method='nlp'
-    refuses it by name."""
+    refuses it by name. (On the clock, phase=False: held still, joint 0 makes a paced skill wait.)"""
     from pbdqp import optimize_trajectory
 
     task, skill = learned("chess")
     robot, o = task.robot, task.demos.objects[0]
-    base = optimize_trajectory(skill, robot, o)
-    zero = optimize_trajectory(skill, robot, o, extra_tasks=[HoldJoint(0.0)])
+    base = optimize_trajectory(skill, robot, o, phase=False)
+    zero = optimize_trajectory(skill, robot, o, extra_tasks=[HoldJoint(0.0)], phase=False)
     np.testing.assert_allclose(zero.theta, base.theta, atol=1e-9)
-    held = optimize_trajectory(skill, robot, o, extra_tasks=[HoldJoint(1e6)])
+    held = optimize_trajectory(skill, robot, o, extra_tasks=[HoldJoint(1e6)], phase=False)
     assert np.abs(np.diff(held.theta[:, 0])).max() < 0.1 * np.abs(np.diff(base.theta[:, 0])).max()
-    greedy = reproduce(skill, robot, o, solver="daqp", extra_tasks=[HoldJoint(1e6)])
+    greedy = reproduce(skill, robot, o, solver="daqp", extra_tasks=[HoldJoint(1e6)], phase=False)
     cost = held.stats["objective_greedy"] - held.stats["H_greedy"]  # the damping and the task at the greedy start
     assert cost >= 1e6 * float((np.diff(greedy.theta[:, 0]) ** 2).sum())  # the task is in the objective
     assert held.stats["objective"] <= held.stats["objective_greedy"]

@@ -19,7 +19,8 @@ def test_horizon_never_worse_than_greedy(skills, hoap2, name):
     """One hand (chess) and two (bucket), each at its centre and its farthest test position (bucket's
     lies outside the demonstrations, where the greedy controller misses the grasp by 35 mm);
     sugar_right, one hand like chess and outside like bucket, was dropped for time (17 s) as the
-    same case."""
+    same case. On the clock (phase=False: the greedy start by another backend than the horizon's
+    daqp is the same motion to 1e-9 only there; a paced start is tests/control/test_phase.py's)."""
     task, skill = skills[name]
     positions = task.scene["test"]["positions"]
     # the first test position (the demonstrated centre: both methods) and the last (the farthest
@@ -28,8 +29,8 @@ def test_horizon_never_worse_than_greedy(skills, hoap2, name):
         o = grasp_points(task.scene, p, hoap2)
         methods = ("qp", "nlp") if k == 0 else ("qp",)
         for method in methods:
-            rep = optimize_trajectory(skill, hoap2, o, method=method, space="joint")
-            greedy = reproduce(skill, hoap2, o, space="joint")
+            rep = optimize_trajectory(skill, hoap2, o, method=method, space="joint", phase=False)
+            greedy = reproduce(skill, hoap2, o, space="joint", phase=False)
             H_greedy = greedy.H[1:].sum()
             assert rep.stats["H_greedy"] == pytest.approx(H_greedy, rel=1e-9)
             assert rep.stats["objective"] <= rep.stats["objective_greedy"] * (1 + 1e-9)

@@ -11,9 +11,9 @@ from pbdqp.control.batch import reproduce_batch
 def test_reproduce_kernel_equals_python_steps(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
     for o in draw_contexts(task, hoap2, 5, rng):
-        fast = reproduce(skill, hoap2, o, space=space)
+        fast = reproduce(skill, hoap2, o, space=space, phase=False)
         assert fast.stats.get("engine") == "numba"
-        slow = reproduce(skill, hoap2, o, space=space, engine="python")
+        slow = reproduce(skill, hoap2, o, space=space, engine="python", phase=False)
         np.testing.assert_allclose(fast.theta, slow.theta, atol=1e-9)
         np.testing.assert_allclose(fast.x, slow.x, atol=1e-9)
         np.testing.assert_allclose(fast.H, slow.H, rtol=1e-7, atol=1e-9)

@@ -61,10 +61,12 @@ def test_reached_never_says_yes_to_a_missed_grasp_or_goal(name):
     for result, rep in run_rows(name):
         if beyond_tolerance(result, task.scene):
             assert rep.reached is False, (name, result["object_position"], result["grasp_distance"], result["goal_distance"])
-            assert rep.missed.startswith("missed the ") and " mm off (tolerance " in rep.missed
+            # a miss named (kind, step, error), or the skill waited for it until max_duration ran out
+            assert (rep.missed.startswith("missed the ") and " mm off (tolerance " in rep.missed) or \
+                (rep.missed.startswith("did not finish: ") and not rep.finished and ": not come to" in rep.missed)
         if rep.reached is False:
             missed = [m for m in rep.moments if not m["met"]]
-            assert missed and all(m["error"] > m["tolerance"] for m in missed)
+            assert missed and all(m["error"] > m["tolerance"] or np.isnan(m["error"]) and not rep.finished for m in missed)
 
 
 def test_chess_inside_rows_are_reached_and_grasped_within_millimetres():

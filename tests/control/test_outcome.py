@@ -46,7 +46,7 @@ def test_an_object_outside_is_said_in_mm_and_in_spreads(chess):
     task, robot, skill = chess
     objects = task.demos.objects[:, :3]
     o = objects.mean(axis=0) + [0.3, 0.0, 0.0]  # 30 cm off: the hand is pulled after the piece, then away again
-    rep, caught = recorded(skill, robot, o, space="joint")
+    rep, caught = recorded(skill, robot, o, space="joint", phase=False)  # on the clock: pulled after it, then away
     outside = box_distance(o, objects)
     spread = float(np.ptp(objects, axis=0).max())
     said = [str(w.message) for w in caught if issubclass(w.category, ExtrapolationWarning)]
@@ -61,6 +61,8 @@ def test_an_object_outside_is_said_in_mm_and_in_spreads(chess):
     assert final["error"] > final["tolerance"] and rep.reached is False
     assert rep.diverged and "hand r_hand from the object moved away" in rep.diverged
     assert [w for w in caught if issubclass(w.category, DivergenceWarning)]
+    paced, _ = recorded(skill, robot, o, space="joint")  # paced: the skill waits for the piece instead, and says so
+    assert not paced.finished and not paced.reached and paced.missed.startswith("did not finish")
 
 
 def test_a_start_posture_outside_is_said(chess):

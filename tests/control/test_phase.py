@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from learned import learned
-from pbdqp import Controller, reproduce, reproduce_batch
+from pbdqp import Controller, optimize_trajectory, reproduce, reproduce_batch
 from pbdqp.qp import HalfSpace
 from pbdqp.scenes import grasp_points, outcome
 
@@ -39,10 +39,12 @@ def grasp_and_goal(rep, task):
 def test_from_a_far_start_the_skill_waits_and_meets_grasp_and_goal(name):
     """From 0.3 rad away in every joint, the default limits: grasp and goal within 1 cm at the centre
     and 3 random inside positions, the delay reported; bucket's clock-driven reproductions miss the
-    goal from the same starts (by 79–108 mm: the grasp happens on time, before the hands are there)."""
+    goal from the same starts (by 79–108 mm: the grasp happens on time, before the hands are there).
+    (The Panda and Baxter meet them on the clock too since the moments of agreement: their skills
+    wait 0–0.04 s.)"""
     task, skill = learned(name)
     robot, start = task.robot, away_start(task, skill)
-    clock_misses = 0
+    clock_misses, delays = 0, []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for p in inside_positions(task):
@@ -50,13 +52,14 @@ def test_from_a_far_start_the_skill_waits_and_meets_grasp_and_goal(name):
             rep = reproduce(skill, robot, o, theta0=start, phase=True)
             grasp, goal = grasp_and_goal(rep, task)
             assert grasp <= 0.01 and goal <= 0.01, (p, grasp, goal)
-            assert rep.finished and rep.delay > 0 and len(rep.t) > skill.T and rep.phase[-1] == skill.T - 1
+            assert rep.finished and rep.delay >= 0 and len(rep.t) >= skill.T and rep.phase[-1] == skill.T - 1
+            delays.append(rep.delay)
             assert np.all(np.diff(rep.phase) >= 0) and np.all(np.diff(rep.phase) <= 1 + 1e-12)  # at most the learned pace
             np.testing.assert_allclose(np.diff(rep.t), skill.t[1] - skill.t[0])  # one control period per step
             clock = reproduce(skill, robot, o, theta0=start, phase=False)
             clock_misses += max(grasp_and_goal(clock, task)) > 0.01
-    if name == "bucket":
-        assert clock_misses == 4  # the test has teeth
+    if name == "bucket":  # the test has teeth: here the skill waited, 2.7–3.0 s
+        assert clock_misses == 4 and min(delays) > 1.0
 
 
 def test_the_gripper_follows_the_phase():
@@ -90,14 +93,14 @@ def test_nothing_held_back_is_the_clock_driven_reproduction():
 
 @pytest.mark.parametrize("engine", ["auto", "python"])
 def test_a_held_arm_makes_the_controller_wait(engine):
-    """The Controller fed a measured posture frozen for 0.5 s in the transport, then released: the
-    skill waits (the controller takes longer than the skill) and the Panda still places the cube
-    (release and end within 1 cm). (On the clock the arm catches up before the release here: the
-    Panda's transport leaves it the time, so the clock-driven run is no counter-example.)"""
+    """The Controller fed a measured posture frozen for 0.5 s while the Panda reaches for the cube
+    (from step 40, the grasp at 50), then released: the skill waits (0.28 s) and grasps and places
+    within 1 cm; on the clock the hand closes 75 mm from the cube. (Held in the transport instead,
+    the clock-driven arm catches up before the release: there the phase need not wait.)"""
     task, skill = learned("panda_cube")
     robot, o = task.robot, task.demos.objects[0]
     dt = skill.t[1] - skill.t[0]
-    frozen = range(70, 70 + int(round(0.5 / dt)))  # held from step 70 on for 0.5 s, the release at 97
+    frozen = range(40, 40 + int(round(0.5 / dt)))
 
     def run(phase):
         controller = Controller(skill, robot, engine=engine, phase=phase)
@@ -109,13 +112,31 @@ def test_a_held_arm_makes_the_controller_wait(engine):
             command = controller.step(measured)
             tick += 1
         _, _, found, _ = controller.outcome(command)
-        return {m["kind"]: m["error"] for m in found if m["kind"] in ("release", "end")}, controller
+        return max(m["error"] for m in found if m["kind"] in ("grasp", "release", "end")), controller
 
     waited, controller = run(True)
     assert controller.finished and controller.elapsed > skill.t[-1] - skill.t[0] + 0.1  # it waited
-    assert max(waited.values()) <= 0.01, waited
+    assert waited <= 0.01
     clock, controller = run(False)
-    assert controller.elapsed == pytest.approx(skill.t[-1] - skill.t[0])  # the clock does not wait
+    assert clock > 0.05 and controller.elapsed == pytest.approx(skill.t[-1] - skill.t[0])  # the clock does not wait
+
+
+def test_paced_batches_are_the_paced_reproductions():
+    """reproduce_batch paces every context itself: from a far start, each context's postures equal
+    its own reproduce (compiled: exactly), the contexts that end earlier held at their end."""
+    task, skill = learned("bucket")
+    robot, O = task.robot, task.demos.objects[:3]
+    start = away_start(task, skill)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        batch = reproduce_batch(skill, robot, O, theta0=start)
+        for b in range(len(O)):
+            one = reproduce(skill, robot, O[b], theta0=start)
+            N = len(one.t)
+            np.testing.assert_array_equal(batch.theta[b, :N], one.theta)
+            np.testing.assert_array_equal(batch.phase[b, :N], one.phase)
+            assert np.all(batch.theta[b, N:] == one.theta[-1]) and batch.delay[b] == one.delay
+            assert batch.reached[b] == one.reached and np.array_equal(batch.h[b, :N], one.h)
 
 
 def test_a_skill_that_cannot_go_on_stops_and_says_so():
@@ -132,3 +153,20 @@ def test_a_skill_that_cannot_go_on_stops_and_says_so():
     assert rep.missed.startswith("did not finish: the phase reached step")
     with pytest.raises(ValueError, match="max_duration must be ≥ 1"):
         reproduce(skill, robot, o, phase=True, max_duration=0.5)
+
+
+def test_the_whole_horizon_keeps_the_greedy_starts_phase():
+    """optimize_trajectory from a far start: the paced greedy start's N postures and phases, the
+    plan never worse than it, and the phase=False plan the clock's T postures."""
+    task, skill = learned("bucket")
+    robot, o = task.robot, task.demos.objects[0]
+    start = away_start(task, skill)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        greedy = reproduce(skill, robot, o, theta0=start, solver="daqp")
+        plan = optimize_trajectory(skill, robot, o, theta0=start)
+        clock = optimize_trajectory(skill, robot, o, theta0=start, phase=False)
+    assert len(greedy.t) > skill.T and plan.theta.shape == greedy.theta.shape and clock.theta.shape[0] == skill.T
+    np.testing.assert_array_equal(plan.phase, greedy.phase)
+    assert plan.stats["objective"] <= plan.stats["objective_greedy"] * (1 + 1e-9)
+    assert plan.stats["H_greedy"] == pytest.approx(greedy.H[1:].sum(), rel=1e-9)

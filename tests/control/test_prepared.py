@@ -86,6 +86,7 @@ def assert_same(a, b):
 
 @pytest.mark.parametrize("name", ["chess", "bucket", "sugar_right", "chess_goal"])
 def test_the_outcome_is_the_plain_per_call_one(name, tmp_path):
+    """On the clock (phase=False: the plain judgement written out here takes step j at row j)."""
     task, skill = learned(name)
     robot = task.robot
     skill.save(tmp_path / "skill.npz")
@@ -104,8 +105,8 @@ def test_the_outcome_is_the_plain_per_call_one(name, tmp_path):
             frames = None
             if skill.frames is not None and "goal" in skill.frames:
                 frames = {"goal": task.demos.frames["goal"][0]}
-            first = reproduce(fresh, robot, o, theta0=start, frames=frames)
-            again = reproduce(skill, robot, o, theta0=start, frames=frames)  # all kept by now
+            first = reproduce(fresh, robot, o, theta0=start, frames=frames, phase=False)
+            again = reproduce(skill, robot, o, theta0=start, frames=frames, phase=False)  # all kept by now
             assert_same(first, again)
             ok, final, errors_at, reason = plain_judge(skill, robot, again.x, again.y)
             assert again.reached == ok and again.final_error.keys() == final.keys()
@@ -125,9 +126,9 @@ def test_the_outcome_is_the_plain_per_call_one(name, tmp_path):
             seen_outside |= bool(again.extrapolation)
             seen_diverged |= again.diverged is not None
         batch = reproduce_batch(skill, robot, np.array([grasp_points(task.scene, p, robot) for p in positions]),
-                                frames=None if frames is None else {k: np.stack([v] * len(positions)) for k, v in frames.items()})
+                                frames=None if frames is None else {k: np.stack([v] * len(positions)) for k, v in frames.items()}, phase=False)
         for b, p in enumerate(positions):
-            one = reproduce(skill, robot, grasp_points(task.scene, p, robot), frames=frames)
+            one = reproduce(skill, robot, grasp_points(task.scene, p, robot), frames=frames, phase=False)
             np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-12)
             assert batch.reached[b] == one.reached and batch.diverged[b] == one.diverged
             assert batch.moments["error"][b] == pytest.approx([m["error"] for m in one.moments], abs=1e-12)

@@ -25,7 +25,11 @@ def test_unreachable_object_is_reported_not_crashed(chess, hoap2):
     from pbdqp.scenes.evaluate import outcome
 
     res = outcome(rep, task.scene, hoap2)
-    assert not res["grasp_reached"] and res["grasp_distance"]["r_hand"] > 0.1
+    # the skill waited before the grasp until max_duration ran out: the hand never closed, and it says so
+    assert not res["grasp_reached"] and res["grasp_distance"]["r_hand"] is None
+    assert not rep.finished and rep.missed.startswith("did not finish")
+    clock = reproduce(skill, hoap2, grasp_points(task.scene, [0.6, -0.5, 0.3], hoap2), space="joint", limits=False, phase=False)
+    assert outcome(clock, task.scene, hoap2)["grasp_distance"]["r_hand"] > 0.1  # on the clock it closes far from it
 
 
 def test_start_posture_at_the_limits(chess, hoap2):

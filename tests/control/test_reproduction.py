@@ -77,7 +77,7 @@ def test_reproduction_of_every_backend_equals_analytic(chess, hoap2, solver, spa
 def test_limits_respected_and_kkt_hold(limited, hoap2, solver):
     skill, o, lower, upper, theta0 = limited
     limits = JointLimits(lower=lower, upper=upper)
-    rep = reproduce(skill, hoap2, o, solver=solver, space="joint", constraints=[limits], theta0=theta0, limits=False)
+    rep = reproduce(skill, hoap2, o, solver=solver, space="joint", constraints=[limits], theta0=theta0, limits=False, phase=False)
     assert np.all(rep.theta >= lower - 1e-6) and np.all(rep.theta <= upper + 1e-6)
     assert rep.stats["n_active"].sum() > 0
     # KKT at every step, from an independent check: re-solve each step's QP and test stationarity,
@@ -103,8 +103,8 @@ def test_limits_respected_and_kkt_hold(limited, hoap2, solver):
 def test_two_backends_agree_and_beat_clipping(limited, hoap2):
     skill, o, lower, upper, theta0 = limited
     limits = [JointLimits(lower=lower, upper=upper)]
-    a = reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=limits, theta0=theta0, limits=False)
-    b = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=limits, theta0=theta0, limits=False)
+    a = reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=limits, theta0=theta0, limits=False, phase=False)
+    b = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=limits, theta0=theta0, limits=False, phase=False)
     np.testing.assert_allclose(a.theta, b.theta, atol=1e-5)
     # at every state the QP step's cost is never above that of the analytic step clipped to the limits
     for j in range(1, a.theta.shape[0]):

@@ -173,7 +173,8 @@ def test_shipped_positions_are_reachable_without_warning(skills, hoap2):
                 rep = reproduce(skill, hoap2, grasp_points(task.scene, p, hoap2))
             res = outcome(rep, task.scene, hoap2)
             assert res["reachable"], (name, p)
-            assert all(res["object_moved"][h] == (res["grasp_distance"][h] <= task.scene["goal"].get("tolerance", 0.01))
+            tol = task.scene["goal"].get("tolerance", 0.01)  # a hand that never closed (the skill waited for it) moves nothing
+            assert all(res["object_moved"][h] == (res["grasp_distance"][h] is not None and res["grasp_distance"][h] <= tol)
                        for h in res["object_moved"]), (name, p, res)
 
 

@@ -90,7 +90,9 @@ def released_within(run, hand, tol):
     the controller turns joints 1 and 3 against each other in the null space (40 mrad over the last
     0.6 s) and the servos lag that motion by up to 20 mrad, so the hand is 1–12 mm from the spot
     depending on the tick; with the weights of the moments of agreement the release tick falls
-    11–14 mm off. Said as an expected failure with the measured figure, never silently."""
+    11–14 mm off on the clock. The phase (the default) waits at the release for the measured hand:
+    panda_cube 14.2 → 8.2 mm (met); panda_down's first position still 13.3 mm. Said as an expected
+    failure with the measured figure, never silently."""
     if run.release_distance[hand] > tol:
         pytest.xfail(f"released {1e3 * run.release_distance[hand]:.1f} mm from the place spot: the servos lag the "
                      f"controller's null-space motion near the end (issue 34)")
