@@ -345,7 +345,8 @@ class MujocoScene:
         d.eq_active[e] = True
 
     # ---------------------------------------------------------------- run
-    def run(self, controller, control_dt: float = 0.01, settle: float = 0.5, progress: bool | None = None) -> Simulation:
+    def run(self, controller, control_dt: float = 0.01, settle: float = 0.5, progress: bool | None = None,
+            hold: tuple | None = None) -> Simulation:
         """Run the skill in closed loop: reset the controller at the object, put the robot at its
         start posture, then every ``control_dt`` seconds give the controller the simulated θ (and
         the object's grasp points, until a hand first holds it: the skill's hand–object targets are
@@ -359,7 +360,14 @@ class MujocoScene:
         control_dt : seconds between ticks, a whole number of physics steps
         settle : seconds simulated after the motion, the last command held
         progress : tqdm bar (default: when the run has more than 2000 ticks)
+        hold : (start, duration) seconds: the arm held where it is from ``start`` for ``duration``
+            (its servos given the posture it had then, whatever the controller commands, as a person
+            or a fixture holding it would), then freed; the controller keeps being fed the measured θ
         """
+        if hold is not None:
+            start_hold, duration = (float(v) for v in hold)
+            if not (start_hold >= 0 and duration > 0):
+                raise ValueError(f"hold must be (start ≥ 0, duration > 0) seconds, got {hold}")
         if controller.robot.identity() != self.robot.identity():
             raise ValueError("the controller drives another robot than this scene's")
         sub = control_dt / self.model.opt.timestep
@@ -376,6 +384,7 @@ class MujocoScene:
         o_given = self.o.copy()
         bar = tqdm(total=n_ticks, desc="MuJoCo", disable=not (n_ticks > 2000 if progress is None else progress))
         self._closest, self._touched, contacts = np.inf, False, 0
+        held_at = None
         while not controller.done:
             theta = self.measured()
             if not taken:
@@ -393,7 +402,12 @@ class MujocoScene:
                     held[k] = False
             values = self.joint_values(command)
             nj = len(values)
-            if self.velocity_feedforward:
+            if hold is not None and start_hold <= self.data.time < start_hold + duration:
+                if held_at is None:
+                    held_at = self.joint_values(theta)  # the posture the arm is held at
+                values = held_at
+                self.data.ctrl[nj:] = 0.0
+            if self.velocity_feedforward and not (hold is not None and held_at is values):
                 self.data.ctrl[nj:] = (values - self.data.ctrl[:nj]) / control_dt  # the commanded velocity
             self.data.ctrl[:nj] = values
             for row, value in (("t", self.data.time), ("command", command), ("measured", theta),

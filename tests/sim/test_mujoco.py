@@ -168,3 +168,19 @@ def test_the_wall_task_makes_no_contact_in_the_simulation():
     kept = MujocoScene(robot, task.scene, o).run(Controller(skill, robot, constraints=[Collisions(robot, task.obstacles, margin=0.03)]))
     assert kept.obstacle_contacts == 0, kept.obstacle_distance
     assert MujocoScene(robot, task.scene, o, obstacles=[]).run(Controller(skill, robot)).obstacle_distance is None
+
+
+def test_a_held_panda_waits_then_places_the_cube():
+    """The Panda held where it is for 0.5 s from 1.6 s (reaching for the cube, the grasp at 2 s),
+    then freed: the paced skill waits for it and grasps (6.5 mm) and places (5.8 mm) within 1 cm;
+    on the clock the hand closes 69 mm from the cube and lets it go 29 cm off."""
+    task, skill = learned("panda_cube")
+    robot = task.robot
+    tol = task.scene["goal"]["tolerance"]
+    hand = robot.hand_names[0]
+    runs = {phase: MujocoScene(robot, task.scene, task.scene["object"]["position"]).run(
+        Controller(skill, robot, phase=phase), hold=(1.6, 0.5)) for phase in (True, False)}
+    assert runs[True].grasp_distance[hand] <= tol and runs[True].release_distance[hand] <= tol, runs[True].summary()
+    assert runs[False].grasp_distance[hand] > 0.05
+    with pytest.raises(ValueError, match="hold must be"):
+        MujocoScene(robot, task.scene, task.scene["object"]["position"]).run(Controller(skill, robot), hold=(1.0, 0.0))
