@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import sys
 import time
@@ -358,7 +359,7 @@ def cmd_evaluate(args):
 
 def cmd_solvers(args):
     from . import learn
-    from .benchmarking import away_start, check_solvers, compare_solvers, step_problems
+    from .benchmarking import away_start, check_solvers, compare_solvers, read_problems, step_problems, write_problems
     from .benchmarking.qp_backends import HEADERS
     from .scenes import available
     from .scenes.report import format_table
@@ -367,32 +368,73 @@ def cmd_solvers(args):
     solvers = check_solvers(None if args.solvers is None else [s for s in args.solvers.split(",") if s])
     if not args.away >= 0:
         raise CLIError(f"--away must be ≥ 0 radians, got {args.away}")
-    if args.task:
-        tasks = {name: _load_task(name, args.tasks) for name in args.task}
-    else:  # every taught task, each read once
-        tasks = {name: task for name in available(args.tasks) if (task := _load_task(name, args.tasks, taught=False)).demos is not None}
     out = Path(args.out) / "solvers"
-    sets = {}
-    for name, task in tasks.items():
-        robot = _robot(task, args)
-        skill = learn(task.demos)
-        sets[name] = step_problems(skill, robot, _grasp_point(task, robot, np.array(task.scene["object"]["position"], float), {}),
-                                   theta0=away_start(skill, robot, args.away))
-    _say_kernel()
+    if args.problems is not None:
+        if args.task:
+            raise CLIError("give tasks or --problems DIR, not both")
+        try:
+            sets = read_problems(args.problems)
+        except ValueError as exc:
+            raise CLIError(str(exc)) from None
+        what = f"{sum(map(len, sets.values()))} problems of {args.problems} (reference: daqp's solution)"
+    else:
+        if args.task:
+            tasks = {name: _load_task(name, args.tasks) for name in args.task}
+        else:  # every taught task, each read once
+            tasks = {name: task for name in available(args.tasks)
+                     if (task := _load_task(name, args.tasks, taught=False)).demos is not None}
+        sets = {}
+        for name, task in tasks.items():
+            robot = _robot(task, args)
+            skill = learn(task.demos)
+            sets[name] = step_problems(skill, robot, _grasp_point(task, robot, np.array(task.scene["object"]["position"], float), {}),
+                                       theta0=away_start(skill, robot, args.away))
+        _say_kernel()
+        what = (f"{sum(map(len, sets.values()))} step problems of the default controller ({', '.join(tasks)}; start "
+                f"{args.away:g} rad away; reference: the controller's daqp step)")
     result = compare_solvers(sets, solvers)
-    n = sum(map(len, sets.values()))
-    print(f"{n} step problems of the default controller ({', '.join(tasks)}; start {args.away:g} rad away), "
-          f"settings: default; solved = found and within {result.tolerance:g} rad of the controller's daqp step:")
-    print(format_table(result.rows(), HEADERS))
-    print("legend: sgm, shifted geometric mean (shift 1e-5 s for runtime, 1e-9 for residuals and gap; nan: the backend "
-          "gives none); cold, a fresh solver per problem; warm, one solver over a task's steps in order (proxsuite "
-          "warm-starts its QP object)")
+    head = f"{what}, settings: default; solved = found and within {result.tolerance:g} rad of the reference:"
+    table = format_table(result.rows(), HEADERS)
+    print(head)
+    print(table)
+    print(SOLVERS_LEGEND)
     try:
         out.mkdir(parents=True, exist_ok=True)
         result.write_csv(out / "results.csv")
+        files = write_problems(sets, out)
+        figure = result.plot(out / "latency.png")
+        (out / "report.md").write_text(solvers_report(head, table, result, files, figure))
     except OSError as exc:
         raise CLIError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
-    print(f"\nwrote {out / 'results.csv'} ({len(result.results)} rows) in {time.perf_counter() - t_start:.1f} s")
+    print(f"\nwrote {out / 'results.csv'} ({len(result.results)} rows), {out / 'report.md'}, {out / 'latency.png'}, "
+          f"{len(files)} problems in {out / 'problems'} and {out / 'pbdqp_steps.py'} (python pbdqp_steps.py run --author NAME: qpbenchmark on them) "
+          f"in {time.perf_counter() - t_start:.1f} s")
+
+
+SOLVERS_LEGEND = ("legend: sgm, shifted geometric mean (shift 1e-5 s for runtime, 1e-9 for residuals and gap; nan: the "
+                  "backend gives none); cold, a fresh solver per problem; warm, one solver over a set's problems in order "
+                  "(proxsuite warm-starts its QP object); warm/cold, the ratio of medians and of maxima; over 1 ms, the "
+                  "problems cold / warm past a 1 ms deadline (or failed); vs analytic, the step's largest distance to the "
+                  "closed form where no constraint is active at the reference")
+
+
+def solvers_report(head, table, result, files, figure) -> str:
+    """report.md of ``pbdqp solvers``: what was run, the machine and versions, the tolerance, the table."""
+    import platform
+
+    import qpsolvers
+
+    from . import __version__
+
+    lines = ["# pbdqp solvers", "", head, "", f"- machine: {platform.processor() or platform.machine()}, "
+             f"{os.cpu_count()} cores, {platform.system()} {platform.release()}; Python {platform.python_version()}",
+             f"- versions: pbdqp {__version__}, qpsolvers {qpsolvers.__version__}, numpy {np.__version__}",
+             f"- solved: the backend found a step within {result.tolerance:g} rad (max-abs) of the reference; settings: "
+             "pbdqp's defaults (pbdqp.qp.DEFAULT_SETTINGS), the cost scaled by its largest diagonal entry",
+             f"- problems: {len(files)} files in problems/ (qpsolvers Problem.save); `python pbdqp_steps.py run --author NAME` "
+             "runs them with qpbenchmark itself (results/qpbenchmark.csv)", "", table, "", SOLVERS_LEGEND.replace("legend: ", "Legend: ", 1), "",
+             f"![per-problem latency]({figure.name})", ""]
+    return "\n".join(lines)
 
 
 def _fold_count(text: str) -> int:
@@ -535,6 +577,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solvers", metavar="A,B,...", help="backends to compare (default: every installed one but analytic)")
     p.add_argument("--away", type=float, default=0.3, metavar="RAD",
                    help="start this far from the learned start in every joint, alternating signs (default 0.3: the limits bind)")
+    p.add_argument("--problems", metavar="DIR",
+                   help="compare on the qpsolvers .npz problems of DIR (e.g. a folder this command wrote) instead of tasks")
     p.add_argument("--out", default="out", help="output folder (default ./out); results go to OUT/solvers/")
     p.set_defaults(func=cmd_solvers)
     p = sub.add_parser("evaluate", help="cross-validate a task's skill on its own demonstrations (leave one out or K folds)",

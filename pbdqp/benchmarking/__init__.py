@@ -1,6 +1,9 @@
 """Benchmarks a user runs on their own problems: every QP backend on the step problems pbdqp's
-controller builds (:mod:`pbdqp.benchmarking.qp_backends`, ``pbdqp solvers``)."""
+controller builds (:mod:`pbdqp.benchmarking.qp_backends`, ``pbdqp solvers``), and those problems as
+qpsolvers files with a qpbenchmark test set beside them (:mod:`pbdqp.benchmarking.problem_files`)."""
 
+from .problem_files import read_problems, write_problems
 from .qp_backends import Comparison, away_start, check_solvers, compare_solvers, shifted_geometric_mean, step_problems
 
-__all__ = ["Comparison", "away_start", "check_solvers", "compare_solvers", "shifted_geometric_mean", "step_problems"]
+__all__ = ["Comparison", "away_start", "check_solvers", "compare_solvers", "read_problems", "shifted_geometric_mean",
+           "step_problems", "write_problems"]

@@ -33,11 +33,14 @@ RUNTIME_SHIFT = 1e-5
 RESIDUAL_SHIFT = 1e-9
 #: Radians: a backend's step within this of the reference step is a solved problem
 TOLERANCE = 1e-6
+#: Seconds: a controller's deadline per step (the table counts the steps that miss it)
+DEADLINE = 1e-3
 #: The columns of :meth:`Comparison.rows`
 HEADERS = ("solver", "solved", "runtime sgm [ms]", "cold p50 [ms]", "cold p90 [ms]", "cold max [ms]", "warm p50 [ms]",
-           "warm p90 [ms]", "largest error [rad]", "primal residual sgm", "dual residual sgm", "duality gap sgm")
+           "warm p90 [ms]", "warm/cold p50", "warm/cold max", "over 1 ms", "largest error [rad]", "vs analytic [rad]",
+           "primal residual sgm", "dual residual sgm", "duality gap sgm")
 CSV_COLUMNS = ("problem", "solver", "settings", "runtime", "found", "primal_residual", "dual_residual", "duality_gap",
-               "start", "error")
+               "start", "error", "analytic_error", "status")
 
 
 def shifted_geometric_mean(values, shift: float) -> float:
@@ -101,21 +104,33 @@ class Comparison:
                 row[start] = {"p50": float(np.median(t)) if t.size else float("nan"),
                               "p90": float(np.percentile(t, 90)) if t.size else float("nan"),
                               "max": float(t.max()) if t.size else float("nan")}
+                row[start]["over"] = sum(not (r["runtime"] <= DEADLINE) for r in rs)  # not found: a miss too
                 if start == "cold":
                     row["solved"] = sum(r["found"] and r["error"] <= self.tolerance for r in rs) / max(len(rs), 1)
                     row["runtime"] = shifted_geometric_mean([r["runtime"] for r in rs], RUNTIME_SHIFT)
                     row["error"] = max((r["error"] for r in rs if r["found"]), default=float("nan"))
+                    row["analytic"] = max((r["analytic_error"] for r in rs if r["found"] and np.isfinite(r["analytic_error"])),
+                                          default=float("nan"))
                     for key in ("primal_residual", "dual_residual", "duality_gap"):
                         row[key] = shifted_geometric_mean([r[key] for r in rs], RESIDUAL_SHIFT)
             out.append(row)
         return out
 
     def rows(self) -> list[tuple]:
-        """The table of :data:`HEADERS`, one row per solver from :meth:`summary` (milliseconds, radians)."""
+        """The table of :data:`HEADERS`, one row per solver from :meth:`summary` (milliseconds, radians;
+        "over 1 ms" cold / warm steps past :data:`DEADLINE`)."""
         return [(r["solver"], f"{100 * r['solved']:.0f} %", f"{1e3 * r['runtime']:.3f}", f"{1e3 * r['cold']['p50']:.3f}",
                  f"{1e3 * r['cold']['p90']:.3f}", f"{1e3 * r['cold']['max']:.2f}", f"{1e3 * r['warm']['p50']:.3f}",
-                 f"{1e3 * r['warm']['p90']:.3f}", f"{r['error']:.1e}", f"{r['primal_residual']:.1e}",
+                 f"{1e3 * r['warm']['p90']:.3f}", f"{r['warm']['p50'] / r['cold']['p50']:.2f}",
+                 f"{r['warm']['max'] / r['cold']['max']:.2f}", f"{r['cold']['over']} / {r['warm']['over']}",
+                 f"{r['error']:.1e}", f"{r['analytic']:.1e}", f"{r['primal_residual']:.1e}",
                  f"{r['dual_residual']:.1e}", f"{r['duality_gap']:.1e}") for r in self.summary()]
+
+    def plot(self, path):
+        """The per-problem latencies of every backend, cold and warm (:func:`pbdqp.viz.figures.latency_profile`): a PNG."""
+        from ..viz.figures import latency_profile
+
+        return latency_profile(self.results, self.solvers, path)
 
     def write_csv(self, path) -> None:
         """results.csv: qpbenchmark's columns, then ``start`` and ``error``."""
@@ -123,13 +138,27 @@ class Comparison:
             writer = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
             writer.writeheader()
             for r in self.results:
-                writer.writerow(r)
+                writer.writerow({k: r.get(k, "") for k in CSV_COLUMNS})
+
+
+def unconstrained_step(problem, reference, tol: float = 1e-7):
+    """The closed form −P⁻¹q of a step problem where no inequality row is active at ``reference``
+    (so that it is the QP's minimiser; None where one is, or with equalities)."""
+    if problem.A is not None:
+        return None
+    if problem.G is not None and np.any(problem.h - problem.G @ reference <= tol * (1 + np.abs(problem.h))):
+        return None
+    return np.linalg.solve(problem.P, -problem.q)
 
 
 def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERANCE, progress: bool = True) -> Comparison:
     """Solve every problem of ``problem_sets`` (name → list of (state, problem, u*), e.g. from
     :func:`step_problems`) with every backend in ``solvers`` (:func:`check_solvers`; default: every
-    installed one but "analytic", which refuses inequality constraints), cold and warm (module docstring)."""
+    installed one but "analytic", which refuses inequality constraints), cold and warm (module docstring).
+    A backend that raises or returns no solution fails that problem (its status kept), one that
+    returns a wrong step fails it by its error; the comparison goes on. Where no constraint row is
+    active at the reference, the QP's minimiser is the unconstrained one: ``analytic_error`` is the
+    step's distance to the closed form −P⁻¹q there (NaN elsewhere)."""
     names = check_solvers(solvers)
     if not problem_sets or not any(problem_sets.values()):
         raise ValueError("no step problems to compare the solvers on")
@@ -140,7 +169,7 @@ def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERAN
     for name in names:
         try:
             Solver(name).solve(first)  # the same warm-up for every backend
-        except SolverError:
+        except Exception:  # noqa: BLE001 (a failing backend is recorded problem by problem below)
             pass
         for start in ("cold", "warm"):
             for task, steps in problem_sets.items():
@@ -148,14 +177,20 @@ def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERAN
                 for j, (_, problem, reference) in enumerate(steps):
                     solver = kept if start == "warm" else Solver(name)
                     row = {"problem": f"{task}/step {j + 1}", "solver": name, "settings": "default", "start": start}
+                    free = unconstrained_step(problem, reference)
                     try:
                         sol = solver.solve(problem)
+                        u = np.asarray(sol.u, float)
+                        if u.shape != reference.shape:
+                            raise SolverError(f"a step of shape {u.shape} for {reference.shape} unknowns")
                         row.update(runtime=sol.solve_time, found=True, primal_residual=sol.primal_residual,
                                    dual_residual=sol.dual_residual, duality_gap=sol.duality_gap,
-                                   error=float(np.abs(sol.u - reference).max()))
-                    except SolverError:
+                                   error=float(np.abs(u - reference).max()), status=sol.status,
+                                   analytic_error=float(np.abs(u - free).max()) if free is not None else float("nan"))
+                    except Exception as exc:  # noqa: BLE001 (a backend's own failure fails the problem, not the comparison)
                         row.update(runtime=float("nan"), found=False, primal_residual=float("nan"),
-                                   dual_residual=float("nan"), duality_gap=float("nan"), error=float("nan"))
+                                   dual_residual=float("nan"), duality_gap=float("nan"), error=float("nan"),
+                                   analytic_error=float("nan"), status=f"{type(exc).__name__}: {exc}")
                     out.results.append(row)
                     bar.update()
     bar.close()

@@ -236,3 +236,26 @@ def held_out_paths(evaluation, view: str = "world"):
             ax.plot(*project(np.asarray(rep)[:, sl]), "-", color="k", lw=1.0, label="reproduced without it" if first else None)
             ax.plot(*project(np.asarray(rep)[-1, sl]), "x", color="tab:red", ms=6, label="reproduced end" if first else None)
     return _finish_top_view(fig, ax, xlabel, ylabel)
+
+
+def latency_profile(results, solvers, path):
+    """Every backend's per-problem latency, sorted (a runtime profile in the manner of qpbenchmark's
+    plots): cold solid, warm dashed, milliseconds on a log axis; ``results`` the rows of a
+    :class:`pbdqp.benchmarking.Comparison`. Returns the PNG's path."""
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for k, name in enumerate(solvers):
+        colour = f"C{k % 10}"
+        for start, style in (("cold", "-"), ("warm", "--")):
+            t = np.sort([1e3 * r["runtime"] for r in results if r["solver"] == name and r["start"] == start and r["found"]])
+            if t.size:
+                ax.plot(np.arange(1, t.size + 1) / t.size, t, style, color=colour, label=f"{name} ({start})" if start == "cold" or k == 0 else None)
+    ax.axhline(1.0, color="0.5", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_xlabel("fraction of the problems solved within")
+    ax.set_ylabel("latency [ms]")
+    ax.set_title("per-problem latency (solid: cold, dashed: warm; grey: 1 ms)")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -40,7 +40,7 @@ def test_two_backends_on_the_controllers_steps(chess_steps, tmp_path):
     result.write_csv(tmp_path / "results.csv")
     with open(tmp_path / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert tuple(rows[0]) == CSV_COLUMNS[:8] + ("start", "error") and len(rows) == 396
+    assert tuple(rows[0]) == CSV_COLUMNS[:8] + ("start", "error", "analytic_error", "status") and len(rows) == 4 * n
     assert CSV_COLUMNS[:8] == ("problem", "solver", "settings", "runtime", "found", "primal_residual", "dual_residual",
                                "duality_gap")  # qpbenchmark's own schema first
     with pytest.raises(ValueError, match="unknown or uninstalled solver"):
@@ -50,9 +50,18 @@ def test_two_backends_on_the_controllers_steps(chess_steps, tmp_path):
 def test_the_command_prints_the_table_and_writes_results_csv(tmp_path):
     proc = run_cli("solvers", "chess", "--solvers", "daqp,active_set", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
-    for word in ("99 step problems", "runtime sgm [ms]", "warm p50 [ms]", "legend: sgm", "active_set", "daqp"):
+    for word in ("99 step problems", "runtime sgm [ms]", "warm p50 [ms]", "warm/cold p50", "over 1 ms", "vs analytic [rad]",
+                 "legend: sgm", "active_set", "daqp"):
         assert word in proc.stdout, word
-    assert (tmp_path / "solvers" / "results.csv").is_file()
+    out = tmp_path / "solvers"
+    assert (out / "results.csv").is_file() and (out / "latency.png").stat().st_size > 10_000
+    assert len(list((out / "problems").glob("*.npz"))) == 99 and "class PbdqpSteps(TestSet)" in (out / "pbdqp_steps.py").read_text()
+    report = (out / "report.md").read_text()
+    assert "versions: pbdqp" in report and "qpsolvers" in report and "active_set" in report
+    assert "python pbdqp_steps.py run" in report and "latency.png" in report
+    again = run_cli("solvers", "--problems", str(out), "--solvers", "daqp", "--out", str(tmp_path / "again"))
+    assert again.returncode == 0, again.stderr
+    assert "99 problems of" in again.stdout and "reference: daqp's solution" in again.stdout
     bad = run_cli("solvers", "chess", "--solvers", "nosuch", "--out", str(tmp_path))
     assert bad.returncode == 2 and "unknown or uninstalled solver(s) nosuch" in bad.stderr
 
@@ -84,3 +93,91 @@ def test_the_default_backend_solves_every_step_daqp_solves():
         np.testing.assert_allclose(step.u, reference.u, atol=1e-8)
         bound += bool(reference.active)
     assert bound > 0  # some steps had a limit row active
+
+
+def test_a_wrong_or_raising_backend_fails_its_problems_and_the_comparison_goes_on(chess_steps, monkeypatch):
+    """Teeth: a backend that returns daqp's step perturbed by 1e-4 rad is found but not solved (its
+    error counted); one that raises is reported in the status column; daqp beside them is untouched."""
+    from pbdqp.qp.solvers import REGISTRY
+    from pbdqp.qp.solvers.qpsolvers_ import QpsolversBackend
+
+    class Perturbed(QpsolversBackend):
+        def solve(self, problem, settings):
+            sol = super().solve(problem, settings)
+            sol.u = sol.u + 1e-4
+            return sol
+
+    class Raising(QpsolversBackend):
+        def solve(self, problem, settings):
+            raise RuntimeError("segfault averted")
+
+    monkeypatch.setitem(REGISTRY, "perturbed", lambda: Perturbed("daqp"))
+    monkeypatch.setitem(REGISTRY, "raising", lambda: Raising("daqp"))
+    steps = {"chess": chess_steps[:20]}
+    result = compare_solvers(steps, ["perturbed", "raising", "daqp"], progress=False)
+    summary = {r["solver"]: r for r in result.summary()}
+    assert summary["perturbed"]["solved"] == 0.0 and summary["perturbed"]["error"] == pytest.approx(1e-4, rel=1e-6)
+    assert all(r["found"] for r in result.results if r["solver"] == "perturbed")
+    raised = [r for r in result.results if r["solver"] == "raising"]
+    assert len(raised) == 40 and not any(r["found"] for r in raised)
+    assert all(r["status"] == "RuntimeError: segfault averted" for r in raised)
+    assert summary["raising"]["solved"] == 0.0 and summary["daqp"]["solved"] == 1.0
+
+
+def test_on_unconstrained_steps_every_backend_is_the_analytic_step(chess_steps):
+    """Where no limit row is active at the reference, every QP backend's step equals the closed form
+    −P⁻¹q (the analytic-vs-QP equivalence, a column of the table) to 1e-6 rad."""
+    result = compare_solvers({"chess": chess_steps}, ["daqp", "active_set", "proxqp", "osqp"], progress=False)
+    free = [r for r in result.results if np.isfinite(r["analytic_error"])]
+    assert len({r["problem"] for r in free}) >= 20  # most steps have no active row
+    assert max(r["analytic_error"] for r in free) <= 1e-6
+    for r in result.summary():
+        assert r["analytic"] <= 1e-6
+
+
+def test_the_problems_written_are_the_problems_compared(chess_steps, tmp_path):
+    """problems/*.npz (qpsolvers' Problem.save) read back equal the controller's step problems and their
+    daqp reference its step (1e-12)."""
+    from pbdqp.benchmarking import read_problems, write_problems
+
+    files = write_problems({"chess": chess_steps}, tmp_path)
+    assert len(files) == len(chess_steps)
+    (name, back), = read_problems(tmp_path).items()
+    for (_, a, u), (_, b, v) in zip(chess_steps, back):
+        scale = np.abs(np.diagonal(a.P)).max()  # written as pbdqp's Solver hands it to a backend
+        np.testing.assert_allclose(b.P, a.P / scale, rtol=1e-15)
+        np.testing.assert_allclose(b.q, a.q / scale, rtol=1e-15)
+        np.testing.assert_array_equal(b.G, a.G)
+        np.testing.assert_array_equal(b.h, a.h)
+        np.testing.assert_allclose(v, u, atol=1e-12)  # the same minimiser
+    with pytest.raises(ValueError, match="no .npz problems"):
+        read_problems(tmp_path / "empty")
+
+
+def test_qpbenchmark_reads_the_test_set_written(chess_steps, tmp_path):
+    """Where qpbenchmark is installed (the bench extra; CI installs the test extra, so there it skips)."""
+    from pbdqp.benchmarking import write_problems
+
+    qpbenchmark = pytest.importorskip("qpbenchmark.benchmark")
+    import subprocess
+    import sys
+
+    steps = {"chess": chess_steps[:30]}
+    write_problems(steps, tmp_path)
+    test_set = qpbenchmark.load_test_set(str(tmp_path / "pbdqp_steps.py"))
+    assert len(list(test_set)) == 30
+    ours = compare_solvers(steps, ["daqp", "proxqp"], progress=False)
+    for solver in ("daqp", "proxqp"):
+        run = subprocess.run([sys.executable, "pbdqp_steps.py", "run", "--solver", solver,
+                              "--author", "pbdqp"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert run.returncode == 0, run.stderr[-2000:]
+    with open(tmp_path / "results" / "qpbenchmark.csv") as fh:
+        theirs = {(r["problem"], r["solver"]): r for r in csv.DictReader(fh) if r["settings"] == "default"}
+
+    def success(r):  # qpbenchmark's "found and valid" at its default settings' tolerances (1.0 each)
+        return str(r["found"]) == "True" and all(float(r[k]) < 1.0 for k in ("primal_residual", "dual_residual", "duality_gap"))
+
+    for r in ours.results:
+        if r["start"] == "cold":
+            k = int(r["problem"].split()[-1])
+            assert success(r) == success(theirs[(f"chess__{k:04d}", r["solver"])]), r

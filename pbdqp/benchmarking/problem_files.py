@@ -1,0 +1,122 @@
+"""Step problems as files: qpsolvers' own ``.npz`` (``Problem.save`` / ``Problem.load``) and a
+qpbenchmark test set beside them, so that ``python pbdqp_steps.py run`` runs the very problems
+``pbdqp solvers`` compared, with qpbenchmark itself; and any folder of such files read back for
+the same comparison (``pbdqp solvers --problems DIR``).
+
+A folder written by :func:`write_problems`::
+
+    DIR/problems/<set>__<k>.npz     every problem (qpsolvers.Problem.save)
+    DIR/pbdqp_steps.py              the qpbenchmark test set (class PbdqpSteps) reading them;
+                                    ``python pbdqp_steps.py run`` writes DIR/results/qpbenchmark.csv
+
+A problem read back has no reference step of its own: :func:`read_problems` takes daqp's solution
+(an exact dual active-set method) as the reference u*, and says so.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import qpsolvers
+
+#: The qpbenchmark test set written beside the problems (its class name is qpbenchmark's rule:
+#: the file name in title case without underscores).
+TEST_SET = '''"""pbdqp's step problems as a qpbenchmark test set (written by pbdqp solvers).
+
+Run: python pbdqp_steps.py run --author NAME   (or qpbenchmark pbdqp_steps.py --results-path results/qpbenchmark.csv run;
+qpbenchmark: pip install "pbdqp[bench]"); the results go to results/qpbenchmark.csv.
+"""
+
+import os
+
+import qpsolvers
+from qpbenchmark.problem import Problem
+from qpbenchmark.test_set import TestSet
+
+
+class PbdqpSteps(TestSet):
+    """Every problem of ./problems, in the order of its file names."""
+
+    @property
+    def description(self) -> str:
+        return "Step problems of pbdqp's controller (the joint-space QP of one step, the robot's limits)."
+
+    @property
+    def title(self) -> str:
+        return "pbdqp step problems"
+
+    @property
+    def sparse_only(self) -> bool:
+        return False
+
+    def __iter__(self):
+        folder = os.path.join(os.path.dirname(os.path.abspath(__file__)), "problems")
+        for name in sorted(os.listdir(folder)):
+            if name.endswith(".npz"):
+                yield Problem.from_qpsolvers(qpsolvers.Problem.load(os.path.join(folder, name)), name[:-4])
+
+
+if __name__ == "__main__":
+    from qpbenchmark.benchmark import main
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    os.makedirs(os.path.join(here, "results"), exist_ok=True)
+    main(test_set_path=os.path.abspath(__file__), results_path=os.path.join(here, "results", "qpbenchmark.csv"))
+'''
+
+
+def problem_name(task: str, k: int) -> str:
+    """The file stem of problem k (1-based) of set ``task``: sortable, one folder for every set."""
+    return f"{task}__{k:04d}"
+
+
+def write_problems(problem_sets: dict, folder) -> list[Path]:
+    """Write every problem of ``problem_sets`` (name → [(state, problem, u*)], :func:`step_problems`)
+    as ``folder/problems/<name>__<k>.npz`` (qpsolvers' ``Problem.save``) and the qpbenchmark test
+    set ``folder/pbdqp_steps.py``; returns the problem files. Each is written as pbdqp's
+    :class:`~pbdqp.qp.Solver` hands it to a backend: the cost divided by its largest diagonal entry
+    (the minimiser is the same; the learned weights span eight orders of magnitude, and absolute
+    residual tolerances such as qpbenchmark's then mean the same on every problem)."""
+    folder = Path(folder)
+    (folder / "problems").mkdir(parents=True, exist_ok=True)
+    written = []
+    for task, steps in problem_sets.items():
+        for k, (_, problem, _) in enumerate(steps, start=1):
+            path = folder / "problems" / f"{problem_name(task, k)}.npz"
+            scale = float(np.abs(np.diagonal(problem.P)).max()) or 1.0  # as pbdqp's Solver hands it to a backend
+            plain = qpsolvers.Problem(problem.P / scale, problem.q / scale, problem.G, problem.h, problem.A, problem.b,
+                                      problem.lb, problem.ub)
+            plain.save(str(path))
+            written.append(path)
+    (folder / "pbdqp_steps.py").write_text(TEST_SET)
+    return written
+
+
+def read_problems(folder, reference: str = "daqp") -> dict:
+    """The ``.npz`` problems of ``folder`` (qpsolvers' format; ``folder/problems`` when it has one)
+    as one set named after the folder: [(None, problem, u*)] in file-name order, u* the
+    ``reference`` backend's solution (default daqp). A ValueError names a folder without problems,
+    a file that is not a qpsolvers problem, or one the reference cannot solve."""
+    from ..qp.solvers import Solver, SolverError
+
+    folder = Path(folder)
+    where = folder / "problems" if (folder / "problems").is_dir() else folder
+    files = sorted(where.glob("*.npz"))
+    if not files:
+        raise ValueError(f"no .npz problems in {where}")
+    steps = []
+    for path in files:
+        try:
+            problem = qpsolvers.Problem.load(str(path))
+        except (KeyError, ValueError, OSError) as exc:
+            raise ValueError(f"{path} is not a qpsolvers problem (Problem.save): {exc}") from None
+        problem = qpsolvers.Problem(problem.P, problem.q, *(None if v is None or np.asarray(v).ndim == 0 else v
+                                                             for v in (problem.G, problem.h, problem.A, problem.b,
+                                                                       problem.lb, problem.ub)))
+        try:
+            u = Solver(reference).solve(problem).u
+        except SolverError as exc:
+            raise ValueError(f"{path}: the reference {reference} solves it not: {exc}") from None
+        steps.append((None, problem, u))
+    return {where.parent.name if where.name == "problems" else where.name: steps}
