@@ -361,6 +361,7 @@ def cmd_solvers(args):
     from . import learn
     from .benchmarking import away_start, check_solvers, compare_solvers, read_problems, step_problems, write_problems
     from .benchmarking.qp_backends import HEADERS
+    from .benchmarking.settings import check_settings
     from .scenes import available
     from .scenes.report import format_table
 
@@ -392,11 +393,18 @@ def cmd_solvers(args):
         _say_kernel()
         what = (f"{sum(map(len, sets.values()))} step problems of the default controller ({', '.join(tasks)}; start "
                 f"{args.away:g} rad away; reference: the controller's daqp step)")
-    result = compare_solvers(sets, solvers)
-    head = f"{what}, settings: default; solved = found and within {result.tolerance:g} rad of the reference:"
-    table = format_table(result.rows(), HEADERS)
-    print(head)
-    print(table)
+    try:
+        chosen = check_settings(None if args.settings is None else [s for s in args.settings.split(",") if s])
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
+    result = compare_solvers(sets, solvers, settings=chosen)
+    head = f"{what}; solved = found and within {result.tolerance:g} rad of the reference"
+    print(head + ":")
+    tables = []
+    for name in chosen:
+        tables.append(f"settings: {name}\n\n" + format_table(result.rows(name), HEADERS))
+        print("\n" + tables[-1])
+    table = "\n\n".join(tables)
     print(SOLVERS_LEGEND)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -411,7 +419,8 @@ def cmd_solvers(args):
           f"in {time.perf_counter() - t_start:.1f} s")
 
 
-SOLVERS_LEGEND = ("legend: sgm, shifted geometric mean (shift 1e-5 s for runtime, 1e-9 for residuals and gap; nan: the "
+SOLVERS_LEGEND = ("legend: valid, found with the primal and dual residuals and the duality gap below qpbenchmark's "
+                  "tolerances of the settings (-: qpbenchmark not installed); sgm, shifted geometric mean (shift 1e-5 s for runtime, 1e-9 for residuals and gap; nan: the "
                   "backend gives none); cold, a fresh solver per problem; warm, one solver over a set's problems in order "
                   "(proxsuite warm-starts its QP object); warm/cold, the ratio of medians and of maxima; over 1 ms, the "
                   "problems cold / warm past a 1 ms deadline (or failed); vs analytic, the step's largest distance to the "
@@ -577,6 +586,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solvers", metavar="A,B,...", help="backends to compare (default: every installed one but analytic)")
     p.add_argument("--away", type=float, default=0.3, metavar="RAD",
                    help="start this far from the learned start in every joint, alternating signs (default 0.3: the limits bind)")
+    p.add_argument("--settings", metavar="A,B,...",
+                   help="qpbenchmark's settings to run: default, high_accuracy, mid_accuracy, low_accuracy (default: default; "
+                        "the others need qpbenchmark, the bench extra)")
     p.add_argument("--problems", metavar="DIR",
                    help="compare on the qpsolvers .npz problems of DIR (e.g. a folder this command wrote) instead of tasks")
     p.add_argument("--out", default="out", help="output folder (default ./out); results go to OUT/solvers/")

@@ -23,10 +23,12 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+import qpsolvers
 from tqdm.auto import tqdm
 
 from ..control.controller import Controller
 from ..qp.solvers import Solver, SolverError, available_solvers
+from .settings import backend_settings, check_settings, tolerances
 
 #: Shifts of the shifted geometric means (runtime in seconds; residuals and gap)
 RUNTIME_SHIFT = 1e-5
@@ -36,7 +38,7 @@ TOLERANCE = 1e-6
 #: Seconds: a controller's deadline per step (the table counts the steps that miss it)
 DEADLINE = 1e-3
 #: The columns of :meth:`Comparison.rows`
-HEADERS = ("solver", "solved", "runtime sgm [ms]", "cold p50 [ms]", "cold p90 [ms]", "cold max [ms]", "warm p50 [ms]",
+HEADERS = ("solver", "solved", "valid", "runtime sgm [ms]", "cold p50 [ms]", "cold p90 [ms]", "cold max [ms]", "warm p50 [ms]",
            "warm p90 [ms]", "warm/cold p50", "warm/cold max", "over 1 ms", "largest error [rad]", "vs analytic [rad]",
            "primal residual sgm", "dual residual sgm", "duality gap sgm")
 CSV_COLUMNS = ("problem", "solver", "settings", "runtime", "found", "primal_residual", "dual_residual", "duality_gap",
@@ -90,16 +92,20 @@ class Comparison:
     results: list = field(default_factory=list)
     solvers: list = field(default_factory=list)
     tolerance: float = TOLERANCE
+    settings: list = field(default_factory=lambda: ["default"])
 
-    def summary(self) -> list[dict]:
-        """Per solver: solved (fraction, cold), runtime shifted geometric mean, cold and warm p50 / p90 /
-        max latency (seconds), the largest error (radians), the residuals' and gap's shifted
-        geometric means (cold)."""
+    def summary(self, settings: str = "default") -> list[dict]:
+        """Per solver, in ``settings``: solved (fraction, cold), valid (the fraction found with the
+        residuals and gap below qpbenchmark's tolerances of the settings; NaN without qpbenchmark),
+        runtime shifted geometric mean, cold and warm p50 / p90 / max latency (seconds), the steps
+        past :data:`DEADLINE`, the largest error and the largest distance to the analytic step
+        (radians), the residuals' and gap's shifted geometric means (cold)."""
         out = []
+        tol = tolerances(settings)
         for name in self.solvers:
-            row = {"solver": name}
+            row = {"solver": name, "settings": settings}
             for start in ("cold", "warm"):
-                rs = [r for r in self.results if r["solver"] == name and r["start"] == start]
+                rs = [r for r in self.results if r["solver"] == name and r["start"] == start and r["settings"] == settings]
                 t = np.array([r["runtime"] for r in rs if r["found"]], float)
                 row[start] = {"p50": float(np.median(t)) if t.size else float("nan"),
                               "p90": float(np.percentile(t, 90)) if t.size else float("nan"),
@@ -107,6 +113,9 @@ class Comparison:
                 row[start]["over"] = sum(not (r["runtime"] <= DEADLINE) for r in rs)  # not found: a miss too
                 if start == "cold":
                     row["solved"] = sum(r["found"] and r["error"] <= self.tolerance for r in rs) / max(len(rs), 1)
+                    row["valid"] = float("nan") if tol is None else sum(
+                        r["found"] and all(r[k] < t for k, t in zip(("primal_residual", "dual_residual", "duality_gap"), tol))
+                        for r in rs) / max(len(rs), 1)
                     row["runtime"] = shifted_geometric_mean([r["runtime"] for r in rs], RUNTIME_SHIFT)
                     row["error"] = max((r["error"] for r in rs if r["found"]), default=float("nan"))
                     row["analytic"] = max((r["analytic_error"] for r in rs if r["found"] and np.isfinite(r["analytic_error"])),
@@ -116,15 +125,16 @@ class Comparison:
             out.append(row)
         return out
 
-    def rows(self) -> list[tuple]:
+    def rows(self, settings: str = "default") -> list[tuple]:
         """The table of :data:`HEADERS`, one row per solver from :meth:`summary` (milliseconds, radians;
         "over 1 ms" cold / warm steps past :data:`DEADLINE`)."""
-        return [(r["solver"], f"{100 * r['solved']:.0f} %", f"{1e3 * r['runtime']:.3f}", f"{1e3 * r['cold']['p50']:.3f}",
+        return [(r["solver"], f"{100 * r['solved']:.0f} %", "-" if r["valid"] != r["valid"] else f"{100 * r['valid']:.0f} %",
+                 f"{1e3 * r['runtime']:.3f}", f"{1e3 * r['cold']['p50']:.3f}",
                  f"{1e3 * r['cold']['p90']:.3f}", f"{1e3 * r['cold']['max']:.2f}", f"{1e3 * r['warm']['p50']:.3f}",
                  f"{1e3 * r['warm']['p90']:.3f}", f"{r['warm']['p50'] / r['cold']['p50']:.2f}",
                  f"{r['warm']['max'] / r['cold']['max']:.2f}", f"{r['cold']['over']} / {r['warm']['over']}",
                  f"{r['error']:.1e}", f"{r['analytic']:.1e}", f"{r['primal_residual']:.1e}",
-                 f"{r['dual_residual']:.1e}", f"{r['duality_gap']:.1e}") for r in self.summary()]
+                 f"{r['dual_residual']:.1e}", f"{r['duality_gap']:.1e}") for r in self.summary(settings)]
 
     def plot(self, path):
         """The per-problem latencies of every backend, cold and warm (:func:`pbdqp.viz.figures.latency_profile`): a PNG."""
@@ -141,6 +151,27 @@ class Comparison:
                 writer.writerow({k: r.get(k, "") for k in CSV_COLUMNS})
 
 
+def residuals(problem, u, sol) -> tuple:
+    """(primal residual, dual residual, duality gap) of a backend's step u with its multipliers, by
+    qpsolvers' ``Solution`` methods on the problem as written to ``problems/`` (the cost divided by
+    its largest diagonal entry, as pbdqp's Solver hands it to every backend): one definition for every
+    backend, the one qpbenchmark uses; the backend's own values when it gives no multipliers."""
+    if sol.z is None and problem.G is not None:
+        return sol.primal_residual, sol.dual_residual, sol.duality_gap
+    scale = float(np.abs(np.diagonal(problem.P)).max()) or 1.0
+    scaled = qpsolvers.Problem(problem.P / scale, problem.q / scale, problem.G, problem.h, problem.A, problem.b,
+                               problem.lb, problem.ub)
+    z = None if sol.z is None else np.asarray(sol.z, float) / scale
+    y = None if problem.A is None else np.zeros(len(problem.b))
+    if problem.A is not None:  # no equality multipliers kept by every backend: the backend's own values
+        return sol.primal_residual, sol.dual_residual, sol.duality_gap
+    out = qpsolvers.Solution(scaled, found=True, x=u, y=y, z=z, z_box=None if problem.lb is None and problem.ub is None
+                             else np.zeros(len(u)))
+    if problem.lb is not None or problem.ub is not None:
+        return sol.primal_residual, sol.dual_residual, sol.duality_gap
+    return float(out.primal_residual()), float(out.dual_residual()), float(out.duality_gap())
+
+
 def unconstrained_step(problem, reference, tol: float = 1e-7):
     """The closed form −P⁻¹q of a step problem where no inequality row is active at ``reference``
     (so that it is the QP's minimiser; None where one is, or with equalities)."""
@@ -151,41 +182,46 @@ def unconstrained_step(problem, reference, tol: float = 1e-7):
     return np.linalg.solve(problem.P, -problem.q)
 
 
-def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERANCE, progress: bool = True) -> Comparison:
+def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERANCE, progress: bool = True,
+                    settings=None) -> Comparison:
     """Solve every problem of ``problem_sets`` (name → list of (state, problem, u*), e.g. from
     :func:`step_problems`) with every backend in ``solvers`` (:func:`check_solvers`; default: every
-    installed one but "analytic", which refuses inequality constraints), cold and warm (module docstring).
+    installed one but "analytic", which refuses inequality constraints), cold and warm (module docstring),
+    in each of ``settings`` (:mod:`pbdqp.benchmarking.settings`: qpbenchmark's parameters per
+    backend; default ["default"]).
     A backend that raises or returns no solution fails that problem (its status kept), one that
     returns a wrong step fails it by its error; the comparison goes on. Where no constraint row is
     active at the reference, the QP's minimiser is the unconstrained one: ``analytic_error`` is the
     step's distance to the closed form −P⁻¹q there (NaN elsewhere)."""
     names = check_solvers(solvers)
+    settings = check_settings(settings)
     if not problem_sets or not any(problem_sets.values()):
         raise ValueError("no step problems to compare the solvers on")
-    out = Comparison(solvers=names, tolerance=tolerance)
+    out = Comparison(solvers=names, tolerance=tolerance, settings=settings)
     first = next(steps[0][1] for steps in problem_sets.values() if steps)
-    bar = tqdm(total=2 * len(names) * sum(map(len, problem_sets.values())), desc="solving", unit="problem",
+    bar = tqdm(total=2 * len(names) * len(settings) * sum(map(len, problem_sets.values())), desc="solving", unit="problem",
                disable=not progress)
-    for name in names:
+    for name, chosen in ((n, c) for c in settings for n in names):
+        params = backend_settings(name, chosen)
         try:
-            Solver(name).solve(first)  # the same warm-up for every backend
+            Solver(name, settings=params).solve(first)  # the same warm-up for every backend
         except Exception:  # noqa: BLE001 (a failing backend is recorded problem by problem below)
             pass
         for start in ("cold", "warm"):
             for task, steps in problem_sets.items():
-                kept = Solver(name)
+                kept = Solver(name, settings=params)
                 for j, (_, problem, reference) in enumerate(steps):
-                    solver = kept if start == "warm" else Solver(name)
-                    row = {"problem": f"{task}/step {j + 1}", "solver": name, "settings": "default", "start": start}
+                    solver = kept if start == "warm" else Solver(name, settings=params)
+                    row = {"problem": f"{task}/step {j + 1}", "solver": name, "settings": chosen, "start": start}
                     free = unconstrained_step(problem, reference)
                     try:
                         sol = solver.solve(problem)
                         u = np.asarray(sol.u, float)
                         if u.shape != reference.shape:
                             raise SolverError(f"a step of shape {u.shape} for {reference.shape} unknowns")
-                        row.update(runtime=sol.solve_time, found=True, primal_residual=sol.primal_residual,
-                                   dual_residual=sol.dual_residual, duality_gap=sol.duality_gap,
-                                   error=float(np.abs(u - reference).max()), status=sol.status,
+                        primal, dual, gap = residuals(problem, u, sol)
+                        row.update(runtime=sol.solve_time, found=True, primal_residual=primal, dual_residual=dual,
+                                   duality_gap=gap, error=float(np.abs(u - reference).max()), status=sol.status,
                                    analytic_error=float(np.abs(u - free).max()) if free is not None else float("nan"))
                     except Exception as exc:  # noqa: BLE001 (a backend's own failure fails the problem, not the comparison)
                         row.update(runtime=float("nan"), found=False, primal_residual=float("nan"),

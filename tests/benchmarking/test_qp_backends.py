@@ -51,7 +51,7 @@ def test_the_command_prints_the_table_and_writes_results_csv(tmp_path):
     proc = run_cli("solvers", "chess", "--solvers", "daqp,active_set", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     for word in ("99 step problems", "runtime sgm [ms]", "warm p50 [ms]", "warm/cold p50", "over 1 ms", "vs analytic [rad]",
-                 "legend: sgm", "active_set", "daqp"):
+                 "legend: valid", "settings: default", "active_set", "daqp"):
         assert word in proc.stdout, word
     out = tmp_path / "solvers"
     assert (out / "results.csv").is_file() and (out / "latency.png").stat().st_size > 10_000
@@ -181,3 +181,27 @@ def test_qpbenchmark_reads_the_test_set_written(chess_steps, tmp_path):
         if r["start"] == "cold":
             k = int(r["problem"].split()[-1])
             assert success(r) == success(theirs[(f"chess__{k:04d}", r["solver"])]), r
+
+
+def test_qpbenchmarks_settings_are_its_own(chess_steps, monkeypatch):
+    """--settings: qpbenchmark's names only; without qpbenchmark only "default" runs (a clear error
+    asks for the bench extra); with it, each settings' parameters and tolerances are qpbenchmark's,
+    one table per settings."""
+    from pbdqp.benchmarking import settings
+
+    with pytest.raises(ValueError, match="unknown settings nosuch; qpbenchmark's are default, high_accuracy"):
+        settings.check_settings(["nosuch"])
+    monkeypatch.setattr(settings, "available", lambda: False)
+    with pytest.raises(ValueError, match=r'the settings high_accuracy are qpbenchmark.s: pip install "pbdqp\[bench\]"'):
+        settings.check_settings(["default", "high_accuracy"])
+    assert settings.check_settings(None) == ["default"] and settings.backend_settings("osqp", "default") == {}
+    assert settings.tolerances("default") is None
+    monkeypatch.undo()
+    test_set = pytest.importorskip("qpbenchmark.test_set")
+    assert settings.tolerances("high_accuracy") == (1e-9, 1e-9, 1e-9)
+    assert settings.backend_settings("osqp", "high_accuracy")["eps_abs"] == 1e-9
+    assert settings.backend_settings("active_set", "high_accuracy") == {}  # pbdqp's own backend: its own settings
+    result = compare_solvers({"chess": chess_steps[:10]}, ["daqp"], progress=False, settings=["default", "high_accuracy"])
+    assert {r["settings"] for r in result.results} == {"default", "high_accuracy"} and len(result.results) == 2 * 2 * 10
+    assert [r["valid"] for r in result.summary("high_accuracy")] == [1.0]
+    assert test_set.TestSet  # the definitions come from here
