@@ -4,7 +4,7 @@ The paper's controller runs on the clock: step j follows the targets of time j w
 so an arm held back (a far start joined within the limits, a binding bound, a push, an obstacle)
 meets the grasp on time but away from the object. Here every step advances a phase s (a skill
 step, fractional between whole steps; s_0 = 0) and aims at the targets at s (ξ̂ and W interpolated
-linearly between whole steps: :meth:`pbdqp.control.metric.Targets.at`):
+linearly between whole steps: :meth:`pbdqp.control.metric.Targets.at`)::
 
     e = max_r ‖v_r(θ) − v̂_r(s)‖ / tol_r(s)        (the posture the step starts from, at its phase)
     rate = 1                                     if e ≤ 1
