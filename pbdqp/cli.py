@@ -191,6 +191,14 @@ def _refuse_far(robot, task, contexts) -> None:
                            f"positions are in metres (millimetres typed?)")
 
 
+def _obstacle_rows(task, robot) -> list:
+    """The constraint that keeps the robot clear of the scene's obstacles and of itself
+    (:class:`pbdqp.qp.Collisions`), or [] for a scene without obstacles."""
+    from .qp import Collisions
+
+    return [Collisions(robot, task.obstacles)] if task.obstacles else []
+
+
 def _reproduce_all(skill, robot, task, contexts, args):
     from . import reproduce
     from .errors import DivergenceWarning, ExtrapolationWarning
@@ -200,7 +208,7 @@ def _reproduce_all(skill, robot, task, contexts, args):
 
     results, reps = [], []
     scene_obstacles = task.obstacles
-    collisions = [Collisions(robot, scene_obstacles)] if scene_obstacles and getattr(args, "obstacles", True) else []
+    collisions = _obstacle_rows(task, robot) if getattr(args, "obstacles", True) else []
     judge = (collisions[0] if collisions else Collisions(robot, scene_obstacles)) if scene_obstacles else None
     for p, frames in contexts:
         yaw = yaw_of(frames["object"]) if frames else 0.0
@@ -384,12 +392,17 @@ def cmd_solvers(args):
         else:  # every taught task, each read once
             tasks = {name: task for name in available(args.tasks)
                      if (task := _load_task(name, args.tasks, taught=False)).demos is not None}
+        from .scenes.folders import nominal_frames, task_parameterized
+
         sets = {}
         for name, task in tasks.items():
             robot = _robot(task, args)
             skill = learn(task.demos)
-            sets[name] = step_problems(skill, robot, _grasp_point(task, robot, np.array(task.scene["object"]["position"], float), {}),
-                                       theta0=away_start(skill, robot, args.away))
+            centre = np.array(task.scene["object"]["position"], float)
+            frames = nominal_frames(task.scene, centre) if task_parameterized(task.scene) else {}  # the scene's poses
+            sets[name] = step_problems(skill, robot, _grasp_point(task, robot, centre, frames),
+                                       theta0=away_start(skill, robot, args.away), frames=frames or None,
+                                       constraints=_obstacle_rows(task, robot))
         _say_kernel()
         what = (f"{sum(map(len, sets.values()))} step problems of the default controller ({', '.join(tasks)}; start "
                 f"{args.away:g} rad away; reference: the controller's daqp step)")

@@ -69,14 +69,16 @@ def check_solvers(solvers) -> list[str]:
     return names
 
 
-def step_problems(skill, robot, object_position, theta0=None) -> list:
+def step_problems(skill, robot, object_position, theta0=None, frames=None, constraints=(), space: str = "joint") -> list:
     """[(state, problem, u*)] of every step of the default controller from ``theta0`` (default: the
-    learned start) towards ``object_position``, along the controller's own daqp trajectory."""
-    controller = Controller(skill, robot, solver="daqp", engine="python")
+    learned start) towards ``object_position`` (``frames``: a task-parameterized skill's poses), along
+    the controller's own daqp trajectory; ``constraints`` kept beside the robot's limits (e.g. a
+    scene's obstacles and self-collision, :class:`pbdqp.qp.Collisions`), ``space`` the decision space."""
+    controller = Controller(skill, robot, solver="daqp", engine="python", constraints=constraints, space=space)
     out = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a start or a context outside the demonstrations is said by the caller
-        theta = controller.reset(object_position, theta0=theta0)
+        theta = controller.reset(object_position, theta0=theta0, frames=frames)
         while not controller.done:
             state, problem = controller.step_problem(theta)
             nxt = controller.step(theta)

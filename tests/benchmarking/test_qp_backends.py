@@ -205,3 +205,14 @@ def test_qpbenchmarks_settings_are_its_own(chess_steps, monkeypatch):
     assert {r["settings"] for r in result.results} == {"default", "high_accuracy"} and len(result.results) == 2 * 2 * 10
     assert [r["valid"] for r in result.summary("high_accuracy")] == [1.0]
     assert test_set.TestSet  # the definitions come from here
+
+
+def test_a_task_parameterized_skill_gives_its_steps_too():
+    """`pbdqp solvers` on every taught task: chess_goal's skill needs its frames' poses (the scene's)."""
+    from pbdqp.scenes.folders import nominal_frames
+
+    task, skill = learned("chess_goal")
+    centre = np.array(task.scene["object"]["position"], float)
+    frames = nominal_frames(task.scene, centre)
+    steps = step_problems(skill, task.robot, task.demos.objects[0], frames=frames)
+    assert len(steps) >= skill.T - 1 and all(p.G is not None for _, p, _ in steps)
