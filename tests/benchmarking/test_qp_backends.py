@@ -209,10 +209,10 @@ def test_qpbenchmarks_settings_are_its_own(chess_steps, monkeypatch):
 
 def test_a_task_parameterized_skill_gives_its_steps_too():
     """`pbdqp solvers` on every taught task: chess_goal's skill needs its frames' poses (the scene's)."""
-    from pbdqp.scenes.folders import nominal_frames
+    from pbdqp.scenes.folders import grasp_points, nominal_frames
 
     task, skill = learned("chess_goal")
     centre = np.array(task.scene["object"]["position"], float)
     frames = nominal_frames(task.scene, centre)
-    steps = step_problems(skill, task.robot, task.demos.objects[0], frames=frames)
+    steps = step_problems(skill, task.robot, grasp_points(task.scene, centre, task.robot), frames=frames)
     assert len(steps) >= skill.T - 1 and all(p.G is not None for _, p, _ in steps)
