@@ -402,10 +402,10 @@ def cmd_solvers(args):
             frames = nominal_frames(task.scene, centre) if task_parameterized(task.scene) else {}  # the scene's poses
             sets[name] = step_problems(skill, robot, _grasp_point(task, robot, centre, frames),
                                        theta0=away_start(skill, robot, args.away), frames=frames or None,
-                                       constraints=_obstacle_rows(task, robot))
+                                       constraints=_obstacle_rows(task, robot), space=args.space)
         _say_kernel()
-        what = (f"{sum(map(len, sets.values()))} step problems of the default controller ({', '.join(tasks)}; start "
-                f"{args.away:g} rad away; reference: the controller's daqp step)")
+        what = (f"{sum(map(len, sets.values()))} step problems of the default controller ({', '.join(tasks)}; {args.space} "
+                f"space; start {args.away:g} rad away; reference: the controller's daqp step)")
     try:
         chosen = check_settings(None if args.settings is None else [s for s in args.settings.split(",") if s])
     except ValueError as exc:
@@ -599,6 +599,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solvers", metavar="A,B,...", help="backends to compare (default: every installed one but analytic)")
     p.add_argument("--away", type=float, default=0.3, metavar="RAD",
                    help="start this far from the learned start in every joint, alternating signs (default 0.3: the limits bind)")
+    p.add_argument("--space", choices=("latent", "joint"), default=DEFAULT_SPACE,
+                   help=f"the controller's decision space of the step problems (default: {DEFAULT_SPACE})")
     p.add_argument("--settings", metavar="A,B,...",
                    help="qpbenchmark's settings to run: default, high_accuracy, mid_accuracy, low_accuracy (default: default; "
                         "the others need qpbenchmark, the bench extra)")

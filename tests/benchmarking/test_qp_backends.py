@@ -50,7 +50,7 @@ def test_two_backends_on_the_controllers_steps(chess_steps, tmp_path):
 def test_the_command_prints_the_table_and_writes_results_csv(tmp_path):
     proc = run_cli("solvers", "chess", "--solvers", "daqp,active_set", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
-    for word in ("99 step problems", "runtime sgm [ms]", "warm p50 [ms]", "warm/cold p50", "over 1 ms", "vs analytic [rad]",
+    for word in ("99 step problems", "joint space", "runtime sgm [ms]", "warm p50 [ms]", "warm/cold p50", "over 1 ms", "vs analytic [rad]",
                  "legend: valid", "settings: default", "active_set", "daqp"):
         assert word in proc.stdout, word
     out = tmp_path / "solvers"
