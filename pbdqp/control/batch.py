@@ -33,7 +33,7 @@ from .outcome import describe, extrapolation, judge
 from .prepared import DEFAULT_SPACE, constraint_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .controller import Controller
 from .kernels.phase import lag_ratio
-from .phase import MAX_DURATION, PHASE_GAIN, at_phases, clock_times, max_steps, pace, summary
+from .phase import MAX_DURATION, PHASE_GAIN, at_phases, clock_times, max_steps, on_clock, pace, summary
 from .reproduction import Motion
 
 if TYPE_CHECKING:
@@ -193,7 +193,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     N = max(len(r[3]) for r in runs)
     theta, X, H, phases = (np.stack([_hold(r[k], N) for r in runs]) for k in range(4))
     Y = frame_views(X, ctx)
-    clock = N == T and all(np.array_equal(r[3], np.arange(T)) for r in runs)
+    clock = all(on_clock(r[3], T) for r in runs)
     if clock:
         reached, final, found, diverged = judge(skill, robot.hand_names, X, Y, max_precision)
     else:  # each context at its own phases

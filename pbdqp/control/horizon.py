@@ -49,7 +49,7 @@ from ..qp.state import StepState
 from .context import context, frame_views
 from .metric import MAX_PRECISION, step_costs, targets
 from .prepared import DEFAULT_SPACE, motion_constraints
-from .phase import MAX_DURATION
+from .phase import MAX_DURATION, on_clock
 from .reproduction import Reproduction, finish, paced_reproduction, reproduce
 
 if TYPE_CHECKING:
@@ -67,7 +67,7 @@ class _Horizon:
         # (with the weights of pbdqp.control.agreement at the end), its phase the horizon's timing:
         # the targets at the greedy start's phases (the skill's steps when nothing held it back)
         tg = targets(skill, max_precision).posed(ctx.rotations[0])
-        paced = phases is not None and not (len(phases) == skill.T and np.array_equal(phases, np.arange(skill.T)))
+        paced = not on_clock(phases, skill.T)
         self.tg = tg = tg.at(phases) if paced else tg
         self.o = ctx.origins[0]  # the frames' origins per hand: y = E x − o in the posed targets
         self.robot, self.space, self.T, self.t = robot, space, tg.T, skill.t if t is None else np.asarray(t, float)

@@ -273,9 +273,10 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
     # shorter than a step) the last one stands for it
     at = slice(0, T) if steps is None else np.asarray(steps, int)
     whole = slice(0, T) if steps is None else np.flatnonzero(np.r_[at[1:] != at[:-1], True])
-    labels = np.arange(T) if steps is None else at[whole]
+    labels = None if steps is None else at[whole]
     sampled = values[:, whole]
-    mean, tol = kernel_array(J.mean[labels]), kernel_array(J.tolerance[labels])
+    mean, tol = (kernel_array(J.mean[at]), kernel_array(J.tolerance[at])) if steps is None else \
+        (kernel_array(J.mean[labels]), kernel_array(J.tolerance[labels]))
     N, T_w, R = sampled.shape[:3]
     errors, run = np.empty((N, T_w, R)), np.empty((N, 2), dtype=np.int64)
     judging.relation_errors(kernel_array(sampled), mean, J.keep, J.steps, tol, errors, run)

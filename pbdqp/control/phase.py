@@ -93,6 +93,13 @@ def next_phase(pace_args, x, y, phase: float, advance: float, last: int) -> floa
     return float(last) if nxt > last - 1e-9 else nxt  # as the kernel: a sum of fractional ticks may fall short by rounding
 
 
+def on_clock(phases, T: int) -> bool:
+    """Whether a reproduction's phases (N,) are the clock's 0 … T − 1 (nothing held the skill back;
+    None: no phase). The phase advances by at most one step per step, so T postures from 0 to T − 1
+    are the clock's."""
+    return phases is None or (len(phases) == T and phases[0] == 0 and phases[-1] == T - 1)
+
+
 def max_steps(T: int, max_duration: float | None) -> int:
     """The most steps a reproduction of a T-step skill takes: T − 1 on the clock (``max_duration``
     None), else max_duration × (T − 1)."""

@@ -19,7 +19,7 @@ from .agreement import agreed_targets
 from .metric import MAX_PRECISION, step_costs, targets
 from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge, limited_steps, missed
-from .phase import MAX_DURATION, PHASE_GAIN, at_phases, clock_times, max_steps, pace, summary
+from .phase import MAX_DURATION, PHASE_GAIN, at_phases, clock_times, max_steps, on_clock, pace, summary
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -241,6 +241,9 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
 def paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, frames, outside) -> Reproduction:
     """A Reproduction of postures θ (N, n) aimed at the phases (N,): its clock times, the gripper's
     commands and the hands' probabilities at each phase, and what the phase did."""
+    if on_clock(phases, skill.T):  # nothing held the skill back: the clock's times and commands
+        return Reproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), skill.hands(), H, o, solver, space, stats,
+                            frames, outside, phase=np.asarray(phases, float), finished=True, delay=0.0)
     t = clock_times(skill.t, phases)
     paced = summary(t, phases, skill.T, skill.t)
     return Reproduction(t, theta, X, Y, at_phases(skill.hand_commands(), phases), at_phases(skill.hands(), phases), H, o,
@@ -253,8 +256,7 @@ def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bound
     and the time the limits among ``constraints`` shaped (``stats["limited_time"]``, seconds:
     :func:`pbdqp.control.outcome.limited_steps`; ``bounds``, their speed and speed-up bounds when
     already known, e.g. the compiled kernel's); a divergence is warned about."""
-    steps = None if rep.phase is None or len(rep.phase) == skill.T and np.array_equal(rep.phase, np.arange(skill.T)) \
-        else np.rint(rep.phase).astype(int)  # a paced reproduction: each posture at its phase's step
+    steps = None if on_clock(rep.phase, skill.T) else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
     rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision, steps=steps)
     limited = limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)
     rep.stats["limited_time"] = float(np.diff(rep.t)[limited].sum())
