@@ -542,6 +542,11 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def _space_option(p, what: str) -> None:
+    """--space: the controller's decision space, latent or joint (default DEFAULT_SPACE)."""
+    p.add_argument("--space", choices=("latent", "joint"), default=DEFAULT_SPACE, help=f"{what} (default: {DEFAULT_SPACE})")
+
+
 def _task_options(p, robot_help: str) -> None:
     """--tasks and --robot of a command that reads a task folder."""
     p.add_argument("--tasks", metavar="DIR", help="folder of task folders (default: the shipped tasks/)")
@@ -599,8 +604,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solvers", metavar="A,B,...", help="backends to compare (default: every installed one but analytic)")
     p.add_argument("--away", type=float, default=0.3, metavar="RAD",
                    help="start this far from the learned start in every joint, alternating signs (default 0.3: the limits bind)")
-    p.add_argument("--space", choices=("latent", "joint"), default=DEFAULT_SPACE,
-                   help=f"the controller's decision space of the step problems (default: {DEFAULT_SPACE})")
+    _space_option(p, "the controller's decision space of the step problems")
     p.add_argument("--settings", metavar="A,B,...",
                    help="qpbenchmark's settings to run: default, high_accuracy, mid_accuracy, low_accuracy (default: default; "
                         "the others need qpbenchmark, the bench extra)")
@@ -626,8 +630,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=helptext, description=helptext)
         p.add_argument("task")
         _task_options(p, robot_help)
-        p.add_argument("--space", choices=("latent", "joint"), default=DEFAULT_SPACE,
-                       help=f"controller decision space (default: {DEFAULT_SPACE})")
+        _space_option(p, "controller decision space")
         if name in ("run", "map"):
             p.add_argument("--yaw", type=float, metavar="A", help="the object's turn about the vertical, radians (tasks with task frames)")
             p.add_argument("--frame", nargs="+", action="append", metavar="NAME X Y Z [YAW]",

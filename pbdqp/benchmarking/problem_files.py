@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import qpsolvers
 
+from ..qp.solvers import Solver, SolverError, scaled_cost
+
 #: The qpbenchmark test set written beside the problems (its class name is qpbenchmark's rule:
 #: the file name in title case without underscores).
 TEST_SET = '''"""pbdqp's step problems as a qpbenchmark test set (written by pbdqp solvers).
@@ -84,10 +86,9 @@ def write_problems(problem_sets: dict, folder) -> list[Path]:
     for task, steps in problem_sets.items():
         for k, (_, problem, _) in enumerate(steps, start=1):
             path = folder / "problems" / f"{problem_name(task, k)}.npz"
-            scale = float(np.abs(np.diagonal(problem.P)).max()) or 1.0  # as pbdqp's Solver hands it to a backend
-            plain = qpsolvers.Problem(problem.P / scale, problem.q / scale, problem.G, problem.h, problem.A, problem.b,
-                                      problem.lb, problem.ub)
-            plain.save(str(path))
+            scaled, _ = scaled_cost(problem)  # as pbdqp's Solver hands it to a backend
+            plain = qpsolvers.Problem(scaled.P, scaled.q, scaled.G, scaled.h, scaled.A, scaled.b, scaled.lb, scaled.ub)
+            plain.save(str(path))  # a plain qpsolvers.Problem: the step problem's row names are not saved
             written.append(path)
     (folder / "pbdqp_steps.py").write_text(TEST_SET)
     return written
@@ -98,8 +99,6 @@ def read_problems(folder, reference: str = "daqp") -> dict:
     as one set named after the folder: [(None, problem, u*)] in file-name order, u* the
     ``reference`` backend's solution (default daqp). A ValueError names a folder without problems,
     a file that is not a qpsolvers problem, or one the reference cannot solve."""
-    from ..qp.solvers import Solver, SolverError
-
     folder = Path(folder)
     where = folder / "problems" if (folder / "problems").is_dir() else folder
     files = sorted(where.glob("*.npz"))

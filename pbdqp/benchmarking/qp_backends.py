@@ -27,7 +27,7 @@ import qpsolvers
 from tqdm.auto import tqdm
 
 from ..control.controller import Controller
-from ..qp.solvers import Solver, SolverError, available_solvers
+from ..qp.solvers import Solver, SolverError, available_solvers, scaled_cost
 from .settings import backend_settings, check_settings, tolerances
 
 #: Shifts of the shifted geometric means (runtime in seconds; residuals and gap)
@@ -155,22 +155,15 @@ class Comparison:
 
 def residuals(problem, u, sol) -> tuple:
     """(primal residual, dual residual, duality gap) of a backend's step u with its multipliers, by
-    qpsolvers' ``Solution`` methods on the problem as written to ``problems/`` (the cost divided by
-    its largest diagonal entry, as pbdqp's Solver hands it to every backend): one definition for every
-    backend, the one qpbenchmark uses; the backend's own values when it gives no multipliers."""
-    if sol.z is None and problem.G is not None:
+    qpsolvers' ``Solution`` methods on the problem as written to ``problems/`` (:func:`pbdqp.qp.solvers.scaled_cost`,
+    as pbdqp's Solver hands it to every backend): one definition for every backend, the one
+    qpbenchmark uses. The backend's own values where it gives no inequality multipliers, or where
+    the problem has equalities or bounds (not every backend keeps those multipliers)."""
+    if (sol.z is None and problem.G is not None) or problem.A is not None or problem.lb is not None or problem.ub is not None:
         return sol.primal_residual, sol.dual_residual, sol.duality_gap
-    scale = float(np.abs(np.diagonal(problem.P)).max()) or 1.0
-    scaled = qpsolvers.Problem(problem.P / scale, problem.q / scale, problem.G, problem.h, problem.A, problem.b,
-                               problem.lb, problem.ub)
+    scaled, scale = scaled_cost(problem)
     z = None if sol.z is None else np.asarray(sol.z, float) / scale
-    y = None if problem.A is None else np.zeros(len(problem.b))
-    if problem.A is not None:  # no equality multipliers kept by every backend: the backend's own values
-        return sol.primal_residual, sol.dual_residual, sol.duality_gap
-    out = qpsolvers.Solution(scaled, found=True, x=u, y=y, z=z, z_box=None if problem.lb is None and problem.ub is None
-                             else np.zeros(len(u)))
-    if problem.lb is not None or problem.ub is not None:
-        return sol.primal_residual, sol.dual_residual, sol.duality_gap
+    out = qpsolvers.Solution(scaled, found=True, x=u, z=z)
     return float(out.primal_residual()), float(out.dual_residual()), float(out.duality_gap())
 
 

@@ -149,7 +149,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
         worst = max(range(ctx.B), key=lambda b: max((e["times"] for e in outside[b].values()), default=0.0))
         warnings.warn(f"extrapolating: {sum(map(bool, outside))} of {ctx.B} contexts lie outside the demonstrated ones; "
                       f"the farthest, context {worst}: {describe(outside[worst])}", ExtrapolationWarning, stacklevel=2)
-    B, T, n = ctx.B, skill.T, robot.n_joints
+    B, T = ctx.B, skill.T
     start = start_posture(skill, robot, theta0, constraints)
     n_steps = max_steps(T, max_duration if phase else None)
     runs = [None] * B  # per context: (θ (N_b, n), x, H, phase (N_b,))

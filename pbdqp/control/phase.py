@@ -85,12 +85,10 @@ def next_phase(pace_args, x, y, phase: float, advance: float, last: int) -> floa
     and y (the hands less the frames' origins, (n_x · P,), in the targets' axes) at ``phase``:
     the rule of the module docstring, the kernel's own functions."""
     gain, aims, tolerances, columns = pace_args
-    k = min(int(phase), last)
-    a = phase - k if k < last else 0.0
+    k, a = compiled.split(float(phase), int(last))
     rate = 1.0 if gain < 0 else compiled.rate(compiled.lag_ratio(np.ascontiguousarray(x, float), np.ascontiguousarray(y, float),
                                                                  aims, tolerances, columns, k, a), gain)
-    nxt = phase + rate * advance
-    return float(last) if nxt > last - 1e-9 else nxt  # as the kernel: a sum of fractional ticks may fall short by rounding
+    return compiled.advanced(float(phase), rate, float(advance), int(last))
 
 
 def on_clock(phases, T: int) -> bool:

@@ -1,5 +1,6 @@
-"""The phase's arithmetic (:mod:`pbdqp.control.phase`), written once as scalar loops: how far the
-hands lag their aims, the phase's rate from that lag, and the targets between two whole steps.
+"""The phase's arithmetic (:mod:`pbdqp.control.phase`), written once as scalar loops: a phase's
+whole step and fraction, its advance, how far the hands lag their aims, the phase's rate from that
+lag, and the targets between two whole steps.
 Each function is plain Python, compiled by numba where it imports (the compiled form is what every
 path calls, the rollout kernel and the Python step alike; the plain one is the same code).
 
@@ -47,6 +48,20 @@ def rate_py(ratio, gain):
     return 1.0 / (1.0 + gain * e * e)
 
 
+def split_py(ph, last):
+    """(k, a): the whole step k ≤ ``last`` of the phase ``ph`` and its fraction a of the way to
+    k + 1 (0 at the last step)."""
+    k = min(int(ph), last)
+    return k, (ph - k if k < last else 0.0)
+
+
+def advanced_py(ph, rate, advance, last):
+    """The phase after a step: ph + rate · advance, at most ``last`` (a sum of fractional ticks that
+    falls short of it by rounding, within 1e-9, is the last step)."""
+    nxt = ph + rate * advance
+    return float(last) if nxt > last - 1e-9 else nxt
+
+
 def blend_rows_py(arr, k, a, out):
     """out (D,) = arr[k] (a = 0) or (1 − a) arr[k] + a arr[k + 1], for arr (T, D)."""
     for i in range(arr.shape[1]):
@@ -63,9 +78,12 @@ def blend_blocks_py(arr, k, a, out):
 if compiled.available():
     from numba import njit
 
+    split = njit(cache=True, error_model="numpy")(split_py)
+    advanced = njit(cache=True, error_model="numpy")(advanced_py)
     lag_ratio = njit(cache=True, error_model="numpy")(lag_ratio_py)
     rate = njit(cache=True, error_model="numpy")(rate_py)
     blend_rows = njit(cache=True, error_model="numpy")(blend_rows_py)
     blend_blocks = njit(cache=True, error_model="numpy")(blend_blocks_py)
 else:
-    lag_ratio, rate, blend_rows, blend_blocks = lag_ratio_py, rate_py, blend_rows_py, blend_blocks_py
+    split, advanced, lag_ratio, rate, blend_rows, blend_blocks = split_py, advanced_py, lag_ratio_py, rate_py, blend_rows_py, \
+        blend_blocks_py

@@ -22,7 +22,7 @@ if compiled.available():
     from ...kinematics.compiled import hand_kinematics
     from ...qp.solvers.active_set import solve as active_set_solve
     from .algebra import cholesky_solve, matmul, project, quad_diff, step_normal_equations
-    from .phase import blend_blocks, blend_rows, lag_ratio, rate
+    from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split
     from .rows import distance_count, distance_rows, fill_rows, row_count
 
     @njit(cache=True, error_model="numpy", nogil=True)
@@ -101,8 +101,7 @@ if compiled.available():
                 project(th, m_th, A_th, xt)
                 project(x, m_x, A_x, xx)
                 project(y, m_y, A_y, xy)
-                j = min(int(ph), last)  # the phase: step j, a of the way to j + 1
-                a = ph - j if j < last else 0.0
+                j, a = split(ph, last)  # the phase: step j, a of the way to j + 1
                 if a == 0.0:
                     H[b, jo] = quad_diff(xt, xi_hat_th[j], W_th[j]) + quad_diff(xx, xi_hat_x[j], W_x[j]) + quad_diff(xy, xi_hat_y[j], W_y[j])
                 else:
@@ -116,11 +115,8 @@ if compiled.available():
                 if jo == n_steps or ph >= last:
                     break
                 pace_rate = 1.0 if gain < 0.0 else rate(lag_ratio(x, y, aims, tolerances, columns, j, a), gain)
-                nxt = ph + pace_rate * advance
-                if nxt > last - 1e-9:  # the last step (a sum of fractional ticks may fall short of it by rounding)
-                    nxt = float(last)
-                k = min(int(nxt), last)
-                ak = nxt - k if k < last else 0.0
+                nxt = advanced(ph, pace_rate, advance, last)
+                k, ak = split(nxt, last)
                 if ak == 0.0:
                     at_th, at_x, at_y = aim_th[k], aim_x[k], aim_y[k]
                 else:

@@ -51,6 +51,18 @@ def active_constraints(problem, u, tol=1e-7) -> list[str]:
     return names
 
 
+def scaled_cost(problem: qpsolvers.Problem) -> tuple:
+    """(the problem with its cost divided by its largest diagonal entry, that entry): what
+    :class:`Solver` hands a scaled backend. The learned weights span many orders of magnitude;
+    the division leaves the minimiser unchanged and puts the backends' tolerances on a common
+    scale (multipliers scale back by the same factor)."""
+    scale = float(np.abs(problem.P.diagonal()).max()) or 1.0
+    if scale == 1.0:
+        return problem, 1.0
+    return qpsolvers.Problem(problem.P / scale, problem.q / scale, problem.G, problem.h, problem.A, problem.b,
+                             problem.lb, problem.ub), scale
+
+
 class Solver:
     """A QP backend used step after step (it may keep state, e.g. proxsuite's warm-started QP object).
 
@@ -86,14 +98,7 @@ class Solver:
     def solve(self, problem: qpsolvers.Problem) -> StepSolution:
         """Solve one ``qpsolvers.Problem``; raise :class:`SolverError` if no solution is found."""
         start = time.perf_counter()
-        scale = 1.0
-        if self.backend.scaled:
-            # The learned weights span many orders of magnitude; dividing the cost by its largest
-            # diagonal entry leaves the minimiser unchanged and puts the backends' tolerances on a
-            # common scale. Multipliers are scaled back.
-            scale = float(np.abs(problem.P.diagonal()).max()) or 1.0
-        scaled = problem if scale == 1.0 else qpsolvers.Problem(problem.P / scale, problem.q / scale, problem.G, problem.h,
-                                                                problem.A, problem.b, problem.lb, problem.ub)
+        scaled, scale = scaled_cost(problem) if self.backend.scaled else (problem, 1.0)
         sol = self.backend.solve(scaled, self.settings)
         if sol.z is not None:
             sol.z = sol.z * scale
