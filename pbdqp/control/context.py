@@ -21,7 +21,7 @@ def object_vector(object_position, n_hands: int) -> np.ndarray:
     """o of eq. 1 as (3 n_hands,): a (3,) point is used for every hand, a (3 n_hands,) is taken as is."""
     o = finite_array("object_position", object_position, ndim=1)
     if o.shape == (3,):
-        return np.tile(o, n_hands)
+        return np.concatenate([o] * n_hands) if n_hands > 1 else o
     if o.shape != (3 * n_hands,):
         raise ValueError(f"object_position must have 3 values (one point for every hand) or {3 * n_hands} (one per hand), got {o.shape}")
     return o
@@ -91,7 +91,7 @@ def contexts(skill, n_hands: int, object_positions, frames=None) -> Contexts:
             raise ValueError(f"the skill was learned without task frames (its demonstrations' object never turned and "
                              f"no other frame was recorded), so it takes no frames; got {sorted(frames)}")
         o = object_vectors(object_positions, n_hands)
-        return Contexts(o, with_orientation_rows(o, skill.n_x), np.tile(np.eye(3), (o.shape[0], 1, 1, 1)), {})
+        return Contexts(o, with_orientation_rows(o, skill.n_x), unturned(o.shape[0]), {})
     unknown = sorted(set(frames) - set(names))
     if unknown:
         raise ValueError(f"unknown frames {unknown}: the skill's frames are {names}")
@@ -134,10 +134,22 @@ def contexts(skill, n_hands: int, object_positions, frames=None) -> Contexts:
     return Contexts(o, np.concatenate(origins, axis=1), rotations, {f: poses[f] for f in names})
 
 
+def unturned(B: int) -> np.ndarray:
+    """The rotations (B, 1, 3, 3) of B contexts of the paper's skill: its one frame never turns
+    (identities, read-only)."""
+    return np.broadcast_to(_IDENTITY, (B, 1, 3, 3))
+
+
+_IDENTITY = np.eye(3)
+_IDENTITY.flags.writeable = False
+
+
 def context(skill, n_hands: int, object_position, frames=None) -> Contexts:
     """The :class:`Contexts` (B = 1) of one object position (3,) or (3 n_hands,) (or None, see
     :func:`contexts`) and frame poses name → (4, 4)."""
     positions = None if object_position is None else object_vector(object_position, n_hands)[None]
+    if skill.frames is None and frames is None and positions is not None:  # the paper's skill: o is the context
+        return Contexts(positions, with_orientation_rows(positions, skill.n_x), unturned(1), {})
     batch = None if frames is None else {name: np.asarray(T, float)[None] if np.ndim(T) == 2 else T for name, T in frames.items()}
     if batch:
         for name, T in batch.items():

@@ -95,19 +95,29 @@ def divergence_steps(T: int) -> int:
     return max(10, T // 10)
 
 
-def _outside_box(points, box):
-    """(outside (B,), spread): the distance (B,) of points (B, 3) to the axis-aligned ``box``
-    (lo (3,), hi (3,)), and the box's largest extent (floored at MIN_SPREAD)."""
-    lo, hi = box
-    gap = points - np.clip(points, lo, hi)
-    return np.sqrt((gap * gap).sum(axis=-1)), max(float((hi - lo).max()), MIN_SPREAD)
+def _outside_box(points, first: int, box):
+    """(outside (B,), spread): the distance (B,) of points[:, first:first + 3] (B, ≥ first + 3) to
+    the axis-aligned ``box`` (lo (3,), hi (3,), spread), metres (:func:`judging.box_distances`), and
+    the box's spread."""
+    lo, hi, spread = box
+    out = np.empty(points.shape[0])
+    judging.box_distances(kernel_array(points, float), first, lo, hi, out)
+    return out, spread
+
+
+def _box(points) -> tuple:
+    """(lo (3,), hi (3,), spread) of points (D, 3): the axis-aligned box and its largest extent
+    (floored at MIN_SPREAD)."""
+    lo, hi = kernel_array(points.min(axis=0), float), kernel_array(points.max(axis=0), float)
+    return lo, hi, max(float((hi - lo).max()), MIN_SPREAD)
 
 
 def demonstrated_boxes(skill) -> dict | None:
     """The boxes a context is compared with, made once per skill from its demonstrations (None
     without them): "one point" (the demonstrations gave one object point for every hand), "object"
-    a list per hand of (lo (3,), hi (3,)) of the demonstrated object points, "frames" name → the box
-    of that frame's demonstrated origins, "starts" (lo (n,), hi (n,)) of the demonstrated start postures."""
+    a list per hand of (lo (3,), hi (3,), spread) of the demonstrated object points, "frames" name →
+    that box of the frame's demonstrated origins, "starts" (lo (n,), hi (n,)) of the demonstrated
+    start postures."""
     demos = skill.demos
     if demos is None:
         return None
@@ -118,8 +128,8 @@ def demonstrated_boxes(skill) -> dict | None:
         starts = np.asarray(demos.theta, float)[:, 0]
         skill.__dict__["_demonstrated_boxes"] = {
             "one point": all(np.array_equal(p, points[0]) for p in points),
-            "object": [(p.min(axis=0), p.max(axis=0)) for p in points],
-            "frames": {name: (T[:, :3, 3].min(axis=0), T[:, :3, 3].max(axis=0)) for name, T in demos.frames.items()},
+            "object": [_box(p) for p in points],
+            "frames": {name: _box(T[:, :3, 3]) for name, T in demos.frames.items()},
             "starts": (starts.min(axis=0), starts.max(axis=0))}
     return skill.__dict__["_demonstrated_boxes"]
 
@@ -144,16 +154,16 @@ def extrapolation(skill, o, frames=None, theta0=None, joint_names=None, hand_nam
     B, n_hands = o.shape[0], o.shape[1] // 3
     hand_names = hand_names or [str(k) for k in range(n_hands)]
     out = [{} for _ in range(B)]
-    one_point = boxes["one point"] and (n_hands == 1 or all(np.array_equal(o[:, 3 * k:3 * k + 3], o[:, :3]) for k in range(n_hands)))
+    one_point = boxes["one point"] and (n_hands == 1 or bool((o.reshape(B, n_hands, 3) == o[:, None, :3]).all()))
     for k in range(1 if one_point else n_hands):  # the paper's one point for every hand is said once
-        outside, spread = _outside_box(o[:, 3 * k:3 * k + 3], boxes["object"][k])
+        outside, spread = _outside_box(o, 3 * k, boxes["object"][k])
         for b in np.flatnonzero(outside > OUTSIDE_MARGIN):
             out[b]["object" if one_point else f"object (hand {hand_names[k]})"] = {"outside": float(outside[b]), "spread": spread,
                                                        "times": float(outside[b]) / spread, "unit": "m"}
     for name, poses in (frames or {}).items():
         if name == OBJECT or name not in boxes["frames"]:
             continue
-        outside, spread = _outside_box(np.asarray(poses, float)[:, :3, 3], boxes["frames"][name])
+        outside, spread = _outside_box(np.asarray(poses, float)[:, :3, 3], 0, boxes["frames"][name])
         for b in np.flatnonzero(outside > OUTSIDE_MARGIN):
             out[b][f"frame {name}"] = {"outside": float(outside[b]), "spread": spread, "times": float(outside[b]) / spread,
                                        "unit": "m"}
@@ -192,8 +202,9 @@ class Judgement:
     tolerances REACH_TOLERANCE + SIGMAS σ (T, R) at every step; the relations agreed at the end
     ``keep`` (K,) with their demonstrated end (K, 3) and final tolerances (K,) (:func:`judged`);
     the moments (:func:`pbdqp.control.agreement.moments`): their relations (M,), steps (M,), times
-    (M,) seconds, targets (M, 3), tolerances (M,) (:func:`tolerance`) and kinds; and the steps in
-    a row that count as divergence (:func:`divergence_steps`)."""
+    (M,) seconds, targets (M, 3), tolerances (M,) (:func:`tolerance`) and kinds; the steps in
+    a row that count as divergence (:func:`divergence_steps`); the names of the watched relations
+    and of the moments' relations, and the clock's steps 0 … T − 1."""
 
     relations: list
     columns: np.ndarray
@@ -209,6 +220,9 @@ class Judgement:
     moment_tolerances: np.ndarray
     moment_kinds: list
     steps: int
+    keep_names: tuple
+    moment_names: tuple
+    clock_steps: np.ndarray
 
 
 def judgement(skill, hand_names, max_precision) -> Judgement:
@@ -222,28 +236,16 @@ def judgement(skill, hand_names, max_precision) -> Judgement:
         mean, sigma = learned_spread(tg, skill)
         columns = np.array([rel.start + (0 if rel.variable == "x" else skill.n_x) + c for rel in rels for c in range(3)], int)
         found = moments(skill)
-        cache[key] = Judgement(rels, columns, kernel_array(mean), kernel_array(REACH_TOLERANCE + SIGMAS * sigma),
-                               kernel_array(keep, np.int64), end, final_tolerance,
-                               np.array([m.relation for m in found], int), np.array([m.step for m in found], int),
-                               np.array([skill.t[m.step] for m in found], float),
-                               np.array([m.target for m in found]).reshape(-1, 3),
-                               np.array([tolerance(m.sigma) for m in found]), [m.kind for m in found],
-                               divergence_steps(skill.T))
+        moment_relations = np.array([m.relation for m in found], np.int64)
+        cache[key] = Judgement(rels, kernel_array(columns, np.int64), kernel_array(mean, float),
+                               kernel_array(REACH_TOLERANCE + SIGMAS * sigma, float), kernel_array(keep, np.int64),
+                               kernel_array(end, float), final_tolerance, moment_relations,
+                               np.array([m.step for m in found], np.int64), np.array([skill.t[m.step] for m in found], float),
+                               kernel_array(np.array([m.target for m in found], float).reshape(-1, 3)),
+                               np.array([tolerance(m.sigma) for m in found], float), [m.kind for m in found],
+                               divergence_steps(skill.T), tuple(rels[r].name for r in keep),
+                               tuple(rels[r].name for r in moment_relations), np.arange(skill.T, dtype=np.int64))
     return cache[key]
-
-
-def moment_indices(J: Judgement, steps, T: int) -> np.ndarray:
-    """Where each moment is among the judged steps (M,): the last of the steps equal to its step,
-    else the first after it, −1 when the steps have not come to it (``steps`` None: 0 … T − 1)."""
-    if steps is None:
-        return np.where(J.moment_steps < T, J.moment_steps, -1)
-    steps = np.asarray(steps, int)
-    out = np.full(len(J.moment_steps), -1)
-    for k, m in enumerate(J.moment_steps):
-        at = np.flatnonzero(steps == m)
-        after = np.flatnonzero(steps >= m)
-        out[k] = at[-1] if at.size else (after[0] if after.size else -1)
-    return out
 
 
 def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
@@ -262,43 +264,31 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
       "error": (B, M), "tolerance": (M,), "met": (B, M)});
     - the divergence reason (one context: str or None; a batch: a list).
 
-    What depends on the skill alone is its :func:`judgement`, made once; the errors and the runs
-    of growing error are found in one compiled pass (:mod:`pbdqp.control.kernels.judging`)."""
+    What depends on the skill alone is its :func:`judgement`, made once; every error, the moments'
+    postures and the runs of growing error are found in one compiled pass
+    (:func:`pbdqp.control.kernels.judging.judge`)."""
     J = judgement(skill, hand_names, max_precision)
     x, y = np.asarray(x, float), np.asarray(y, float)
     batch = x.shape[:-2]
-    values = np.concatenate([x, y], axis=-1)[..., J.columns].reshape((-1, x.shape[-2], len(J.relations), 3))
-    T = values.shape[1]
-    # divergence counts skill steps: of postures at the same step (a phase that waited, ticks
-    # shorter than a step) the last one stands for it
-    at = slice(0, T) if steps is None else np.asarray(steps, int)
-    whole = slice(0, T) if steps is None else np.flatnonzero(np.r_[at[1:] != at[:-1], True])
-    labels = None if steps is None else at[whole]
-    sampled = values[:, whole]
-    mean, tol = (kernel_array(J.mean[at]), kernel_array(J.tolerance[at])) if steps is None else \
-        (kernel_array(J.mean[labels]), kernel_array(J.tolerance[labels]))
-    N, T_w, R = sampled.shape[:3]
-    errors, run = np.empty((N, T_w, R)), np.empty((N, 2), dtype=np.int64)
-    judging.relation_errors(kernel_array(sampled), mean, J.keep, J.steps, tol, errors, run)
-    last = np.linalg.norm(values[:, -1, J.keep] - J.end, axis=-1)  # (N, K)
-    index = moment_indices(J, steps, T)
-    moment_error = np.linalg.norm(values[:, np.maximum(index, 0), J.moment_relations] - J.moment_targets, axis=-1)
-    moment_error[:, index < 0] = np.nan
+    T = x.shape[-2]
+    x, y = kernel_array(x.reshape((-1, T, x.shape[-1]))), kernel_array(y.reshape((-1, T, y.shape[-1])))
+    at = J.clock_steps[:T] if steps is None else kernel_array(steps, np.int64)
+    N, R, K, M = x.shape[0], len(J.relations), len(J.keep), len(J.moment_steps)
+    errors, whole, run = np.empty((N, T, R)), np.empty(T, dtype=np.int64), np.empty((N, 2), dtype=np.int64)
+    last, moment_error = np.empty((N, K)), np.empty((N, M))
+    judging.judge(x, y, J.columns, at, J.mean, J.tolerance, J.keep, J.steps, J.end, J.moment_relations, J.moment_steps,
+                  J.moment_targets, errors, whole, run, last, moment_error)
     met = moment_error <= J.moment_tolerances  # NaN: not met
     ok = met.all(axis=-1)
-    reasons = [None if k < 0 else diverged_at(J.relations[J.keep[k]], errors[b, :, J.keep[k]], tol[:, J.keep[k]],
-                                              j, J.steps, labels) for b, (k, j) in enumerate(run)]
-    names = [J.relations[r].name for r in J.moment_relations]
+    reasons = [None if k < 0 else diverged_at(J, errors[b], at, whole, int(k), int(i)) for b, (k, i) in enumerate(run)]
     if not batch:
-        final = {J.relations[r].name: {"error": float(e), "tolerance": float(t)}
-                 for r, e, t in zip(J.keep, last[0], J.final_tolerance)}
-        found = [{"relation": names[k], "kind": J.moment_kinds[k], "step": int(J.moment_steps[k]),
+        final = {J.keep_names[k]: {"error": float(last[0, k]), "tolerance": float(J.final_tolerance[k])} for k in range(K)}
+        found = [{"relation": J.moment_names[k], "kind": J.moment_kinds[k], "step": int(J.moment_steps[k]),
                   "time": float(J.moment_times[k]), "error": float(moment_error[0, k]),
-                  "tolerance": float(J.moment_tolerances[k]), "met": bool(met[0, k])} for k in range(len(names))]
+                  "tolerance": float(J.moment_tolerances[k]), "met": bool(met[0, k])} for k in range(M)]
         return bool(ok[0]), final, found, reasons[0]
-    final = {"relations": [J.relations[r].name for r in J.keep], "error": last.reshape(batch + (-1,)),
-             "tolerance": J.final_tolerance}
-    found = {"relations": names, "kinds": list(J.moment_kinds), "steps": J.moment_steps, "times": J.moment_times,
+    final = {"relations": list(J.keep_names), "error": last.reshape(batch + (-1,)), "tolerance": J.final_tolerance}
+    found = {"relations": list(J.moment_names), "kinds": list(J.moment_kinds), "steps": J.moment_steps, "times": J.moment_times,
              "error": moment_error.reshape(batch + (-1,)), "tolerance": J.moment_tolerances,
              "met": met.reshape(batch + (-1,))}
     return ok.reshape(batch), final, found, reasons
@@ -320,15 +310,15 @@ def missed(found) -> str | None:
     return None if not parts else "missed " + "; ".join(parts)
 
 
-def diverged_at(rel, errors, tolerance, j, steps, labels=None) -> str:
-    """The sentence of a divergence: relation ``rel``'s errors (T',) grew at the ``steps`` steps up
-    to j + 1 while outside its tolerance (T',); ``labels`` (T',) the skill steps of the entries
-    (default 0 … T' − 1)."""
-    start = j + 1 - steps
-    name = (lambda i: i) if labels is None else (lambda i: int(labels[i]))
-    return (f"{rel.name} moved away from its learned relation for {steps} steps in a row (steps "
-            f"{name(start)}–{name(j + 1)}: {1e3 * errors[start]:.1f} → {1e3 * errors[j + 1]:.1f} mm, "
-            f"tolerance {1e3 * tolerance[j + 1]:.1f} mm)")
+def diverged_at(J: Judgement, errors, steps, whole, k: int, i: int) -> str:
+    """The sentence of a divergence: the watched relation J.keep[k]'s errors (T', R) grew over
+    J.steps whole steps in a row while outside its tolerance, up to the posture whole[i + 1]
+    (``steps`` (T',) the skill step of each posture; :func:`pbdqp.control.kernels.judging.judge`)."""
+    r = int(J.keep[k])
+    first, end = int(whole[i + 1 - J.steps]), int(whole[i + 1])
+    return (f"{J.relations[r].name} moved away from its learned relation for {J.steps} steps in a row (steps "
+            f"{int(steps[first])}–{int(steps[end])}: {1e3 * errors[first, r]:.1f} → {1e3 * errors[end, r]:.1f} mm, "
+            f"tolerance {1e3 * J.tolerance[int(steps[end]), r]:.1f} mm)")
 
 
 def motion_bounds(constraints, robot) -> tuple:
@@ -346,16 +336,16 @@ def motion_bounds(constraints, robot) -> tuple:
     return vel, acc
 
 
-def limited_steps(theta, t, constraints=None, robot=None, bounds=None) -> np.ndarray:
-    """Which steps (..., T − 1) bool moved some joint at a speed bound or sped it up at an
-    acceleration bound (from rest) of ``constraints`` (or of ``bounds``, their
-    :func:`motion_bounds`): the steps the limits shaped, e.g. while a start posture away from the
-    learned one is joined (:func:`pbdqp.control.kernels.judging.limited`). θ (..., T, n_joints)
-    radians, t (T,) seconds. A joint is at a bound of several constraints exactly when it is at the
-    tightest of them, so the tightest are tested."""
+def limited_steps(theta, t, constraints=None, robot=None, bounds=None) -> tuple:
+    """(steps (..., T − 1) bool, seconds (...)): which steps moved some joint at a speed bound or
+    sped it up at an acceleration bound (from rest) of ``constraints`` (or of ``bounds``, their
+    :func:`motion_bounds`) — the steps the limits shaped, e.g. while a start posture away from the
+    learned one is joined (:func:`pbdqp.control.kernels.judging.limited`) — and their time. θ (...,
+    T, n_joints) radians, t (T,) seconds. A joint is at a bound of several constraints exactly when
+    it is at the tightest of them, so the tightest are tested."""
     vel, acc = motion_bounds(constraints, robot) if bounds is None else bounds
     theta = np.asarray(theta, float)
-    out = np.empty(theta.shape[:-2] + (theta.shape[-2] - 1,), bool)
-    judging.limited(kernel_array(theta.reshape((-1,) + theta.shape[-2:])), kernel_array(np.diff(np.asarray(t, float))),
-                    kernel_array(vel, float), kernel_array(acc, float), out.reshape((-1, out.shape[-1])))
-    return out
+    out, seconds = np.empty(theta.shape[:-2] + (theta.shape[-2] - 1,), bool), np.empty(theta.shape[:-2])
+    judging.limited(kernel_array(theta.reshape((-1,) + theta.shape[-2:])), kernel_array(t, float), kernel_array(vel, float),
+                    kernel_array(acc, float), out.reshape((-1, out.shape[-1])), seconds.reshape(-1))
+    return out, seconds[()]

@@ -120,5 +120,9 @@ def kept(store: dict, robot, constraints, key: tuple, make):
 
 def own_limits(robot, constraints) -> bool:
     """Whether ``constraints`` are all among the robot's own limits (:func:`pbdqp.qp.robot_limits`, made once per robot)."""
-    own = {id(c) for limits in robot.__dict__.get("_robot_limits", {}).values() for c in limits}
-    return all(id(c) in own for c in constraints)
+    made = robot.__dict__.get("_robot_limits", {}).values()
+    for own in made:  # the common case: robot_limits(robot) itself, object by object
+        if len(constraints) <= len(own) and all(c is o for c, o in zip(constraints, own)):
+            return True
+    ids = {id(c) for own in made for c in own}
+    return all(id(c) in ids for c in constraints)

@@ -258,8 +258,7 @@ def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bound
     already known, e.g. the compiled kernel's); a divergence is warned about."""
     steps = None if on_clock(rep.phase, skill.T) else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
     rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision, steps=steps)
-    limited = limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)
-    rep.stats["limited_time"] = float(np.diff(rep.t)[limited].sum())
+    rep.stats["limited_time"] = float(limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)[1])
     if rep.diverged:
         warnings.warn(f"diverged: {rep.diverged}", DivergenceWarning, stacklevel=3)
     return rep

@@ -1,6 +1,7 @@
 """The arithmetic of a reproduction's outcome (:mod:`pbdqp.control.outcome`), written once as
-scalar loops: the steps the limits shaped, and the errors of the hand relations with the runs of
-growing error that count as divergence. Each function is plain Python, compiled by numba where it
+scalar loops: the steps the limits shaped; the errors of the hand relations, at the moments of
+agreement, at the end and along the runs of growing error that count as divergence; a context's
+distance to the demonstrated box. Each function is plain Python, compiled by numba where it
 imports (the compiled form is what every path calls; the plain one is the same code), so a
 reproduction's judgement costs microseconds instead of some forty small numpy calls.
 
@@ -17,68 +18,130 @@ from ...kinematics import compiled
 AT_BOUND = 1.0 - 1e-6
 
 
-def limited_py(theta, dt, vel, acc, out):
+def limited_py(theta, t, vel, acc, out, seconds):
     """out (N, T − 1) bool: step j of reproduction b moved some joint at its speed bound, |v| ≥
     vel (1 − 1e-6), or sped it up at its acceleration bound, |v| > |v_prev| + 1e-12 and
-    |v − v_prev| ≥ acc dt_j (1 − 1e-6), with v = (θ_{j+1} − θ_j) / dt_j and v_prev the step
-    before's (0 before the first: from rest). θ (N, T, n) radians, dt (T − 1,) seconds, vel (n,)
-    rad/s and acc (n,) rad/s² (inf: no bound)."""
+    |v − v_prev| ≥ acc dt_j (1 − 1e-6), with v = (θ_{j+1} − θ_j) / dt_j, dt_j = t_{j+1} − t_j, and
+    v_prev the step before's (0 before the first: from rest); seconds (N,) the time of those steps.
+    θ (N, T, n) radians, t (T,) seconds, vel (n,) rad/s and acc (n,) rad/s² (inf: no bound)."""
     N, T, n = theta.shape
     for b in range(N):
+        seconds[b] = 0.0
         for j in range(T - 1):
+            dt = t[j + 1] - t[j]
             flag = False
             for i in range(n):
-                v = (theta[b, j + 1, i] - theta[b, j, i]) / dt[j]
+                v = (theta[b, j + 1, i] - theta[b, j, i]) / dt
                 if abs(v) >= vel[i] * AT_BOUND:
                     flag = True
                     break
-                prev = (theta[b, j, i] - theta[b, j - 1, i]) / dt[j - 1] if j > 0 else 0.0
-                if abs(v) > abs(prev) + 1e-12 and abs(v - prev) >= acc[i] * dt[j] * AT_BOUND:
+                prev = (theta[b, j, i] - theta[b, j - 1, i]) / (t[j] - t[j - 1]) if j > 0 else 0.0
+                if abs(v) > abs(prev) + 1e-12 and abs(v - prev) >= acc[i] * dt * AT_BOUND:
                     flag = True
                     break
             out[b, j] = flag
+            if flag:
+                seconds[b] += dt
 
 
-def relation_errors_py(values, mean, keep, steps, tolerance, errors, run):
-    """The relations' errors of N reproductions and their first divergence.
+def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, moment_relations, moment_steps, moment_targets,
+             errors, whole, run, last, moment_error):
+    """The numbers of :func:`pbdqp.control.outcome.judge` for N reproductions, in one pass.
 
-    values (N, T', R, 3) the relations' values, mean (T', R, 3) their learned means, keep (K,) the
-    relations watched for divergence, ``steps`` the run that counts as divergence, tolerance (T', R)
-    metres. Writes errors (N, T', R) = ‖values − mean‖ and run (N, 2): (k, j), the first watched
-    relation keep[k] (in the order of ``keep``) whose error grew at ``steps`` steps in a row while
-    outside its tolerance, the run ending at step j + 1; (−1, −1) when none."""
-    N, T, R = values.shape[0], values.shape[1], values.shape[2]
+    Inputs: x (N, T', n_x) the hands in the world and y (N, T', n_y) seen from the frames' origins,
+    metres, at the skill steps ``steps`` (T',) (non-decreasing: several postures at one step when the
+    phase waited; the last of them stands for the step); columns (3 R,) each relation's coordinates
+    in [x, y]; mean (T, R, 3) the relations' learned means and tolerance (T, R) their divergence
+    tolerances at every skill step; keep (K,) the relations watched for divergence and end (K, 3)
+    their demonstrated end; ``run_steps`` the run that counts as divergence; the moments'
+    relations (M,), steps (M,) and targets (M, 3).
+
+    Writes errors (N, T', R) = ‖v_r − mean[steps]‖ at every posture; whole (T',) the postures that
+    stand for their step (the first ``n`` entries, n returned); run (N, 2) = (k, i): the first
+    watched relation keep[k] (in the order of ``keep``) whose error grew over ``run_steps`` whole
+    steps in a row while outside its tolerance, the run ending at whole[i + 1]; (−1, −1) when none;
+    last (N, K) the watched relations' distance to their demonstrated end at the last posture;
+    moment_error (N, M) each moment's relation's distance to its target at the moment's posture
+    (the last posture at its step, else the first after it; NaN when the postures have not come
+    to it)."""
+    N, T, nx = x.shape[0], x.shape[1], x.shape[2]
+    R = columns.shape[0] // 3
+    n_whole = 0
+    for j in range(T):
+        if j == T - 1 or steps[j + 1] != steps[j]:
+            whole[n_whole] = j
+            n_whole += 1
     for b in range(N):
         for j in range(T):
+            k = steps[j]
             for r in range(R):
                 s = 0.0
                 for c in range(3):
-                    d = values[b, j, r, c] - mean[j, r, c]
+                    col = columns[3 * r + c]
+                    d = (x[b, j, col] if col < nx else y[b, j, col - nx]) - mean[k, r, c]
                     s += d * d
                 errors[b, j, r] = np.sqrt(s)
+        for k in range(keep.shape[0]):
+            s = 0.0
+            for c in range(3):
+                col = columns[3 * keep[k] + c]
+                d = (x[b, T - 1, col] if col < nx else y[b, T - 1, col - nx]) - end[k, c]
+                s += d * d
+            last[b, k] = np.sqrt(s)
+        for m in range(moment_steps.shape[0]):
+            at, after = -1, -1
+            for j in range(T):
+                if steps[j] == moment_steps[m]:
+                    at = j
+                if after < 0 and steps[j] >= moment_steps[m]:
+                    after = j
+            j = at if at >= 0 else after
+            if j < 0:
+                moment_error[b, m] = np.nan
+                continue
+            s = 0.0
+            for c in range(3):
+                col = columns[3 * moment_relations[m] + c]
+                d = (x[b, j, col] if col < nx else y[b, j, col - nx]) - moment_targets[m, c]
+                s += d * d
+            moment_error[b, m] = np.sqrt(s)
         run[b, 0], run[b, 1] = -1, -1
-        if T <= steps:
+        if n_whole <= run_steps:
             continue
         for k in range(keep.shape[0]):
             r = keep[k]
             count = 0
-            for j in range(T - 1):
-                if errors[b, j + 1, r] - errors[b, j, r] > 1e-9 and errors[b, j, r] > tolerance[j, r]:
+            for i in range(n_whole - 1):
+                j0, j1 = whole[i], whole[i + 1]
+                if errors[b, j1, r] - errors[b, j0, r] > 1e-9 and errors[b, j0, r] > tolerance[steps[j0], r]:
                     count += 1
                 else:
                     count = 0
-                if count >= steps:
-                    run[b, 0], run[b, 1] = k, j
+                if count >= run_steps:
+                    run[b, 0], run[b, 1] = k, i
                     break
             if run[b, 0] >= 0:
                 break
+    return n_whole
+
+
+def box_distances_py(points, first, lo, hi, out):
+    """out (B,) = the distance of points[b, first:first + 3] (metres) to the axis-aligned box lo (3,)
+    ≤ p ≤ hi (3,) (0 inside)."""
+    for b in range(points.shape[0]):
+        s = 0.0
+        for c in range(3):
+            v = points[b, first + c]
+            d = lo[c] - v if v < lo[c] else (v - hi[c] if v > hi[c] else 0.0)
+            s += d * d
+        out[b] = np.sqrt(s)
 
 
 if compiled.available():
     from numba import njit
 
     limited = njit(cache=True, error_model="numpy")(limited_py)
-    relation_errors = njit(cache=True, error_model="numpy")(relation_errors_py)
+    judge = njit(cache=True, error_model="numpy")(judge_py)
+    box_distances = njit(cache=True, error_model="numpy")(box_distances_py)
 else:
-    limited = limited_py
-    relation_errors = relation_errors_py
+    limited, judge, box_distances = limited_py, judge_py, box_distances_py
