@@ -137,11 +137,11 @@ def contexts(skill, n_hands: int, object_positions, frames=None) -> Contexts:
 def unturned(B: int) -> np.ndarray:
     """The rotations (B, 1, 3, 3) of B contexts of the paper's skill: its one frame never turns
     (identities, read-only)."""
-    return np.broadcast_to(_IDENTITY, (B, 1, 3, 3))
+    return _UNTURNED if B == 1 else np.broadcast_to(_UNTURNED, (B, 1, 3, 3))
 
 
-_IDENTITY = np.eye(3)
-_IDENTITY.flags.writeable = False
+_UNTURNED = np.eye(3)[None, None]
+_UNTURNED.flags.writeable = False
 
 
 def context(skill, n_hands: int, object_position, frames=None) -> Contexts:

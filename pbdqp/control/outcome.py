@@ -112,6 +112,15 @@ def _box(points) -> tuple:
     return lo, hi, max(float((hi - lo).max()), MIN_SPREAD)
 
 
+def _say_outside(out: list, found: tuple, name: str) -> None:
+    """Write into each context's dict of ``out`` the entry ``name`` where ``found`` = (outside (B,)
+    metres, spread) is beyond OUTSIDE_MARGIN."""
+    outside, spread = found
+    for b in range(len(outside)):
+        if outside[b] > OUTSIDE_MARGIN:
+            out[b][name] = {"outside": float(outside[b]), "spread": spread, "times": float(outside[b]) / spread, "unit": "m"}
+
+
 def demonstrated_boxes(skill) -> dict | None:
     """The boxes a context is compared with, made once per skill from its demonstrations (None
     without them): "one point" (the demonstrations gave one object point for every hand), "object"
@@ -156,17 +165,11 @@ def extrapolation(skill, o, frames=None, theta0=None, joint_names=None, hand_nam
     out = [{} for _ in range(B)]
     one_point = boxes["one point"] and (n_hands == 1 or bool((o.reshape(B, n_hands, 3) == o[:, None, :3]).all()))
     for k in range(1 if one_point else n_hands):  # the paper's one point for every hand is said once
-        outside, spread = _outside_box(o, 3 * k, boxes["object"][k])
-        for b in np.flatnonzero(outside > OUTSIDE_MARGIN):
-            out[b]["object" if one_point else f"object (hand {hand_names[k]})"] = {"outside": float(outside[b]), "spread": spread,
-                                                       "times": float(outside[b]) / spread, "unit": "m"}
+        _say_outside(out, _outside_box(o, 3 * k, boxes["object"][k]), "object" if one_point else f"object (hand {hand_names[k]})")
     for name, poses in (frames or {}).items():
         if name == OBJECT or name not in boxes["frames"]:
             continue
-        outside, spread = _outside_box(np.asarray(poses, float)[:, :3, 3], 0, boxes["frames"][name])
-        for b in np.flatnonzero(outside > OUTSIDE_MARGIN):
-            out[b][f"frame {name}"] = {"outside": float(outside[b]), "spread": spread, "times": float(outside[b]) / spread,
-                                       "unit": "m"}
+        _say_outside(out, _outside_box(np.asarray(poses, float)[:, :3, 3], 0, boxes["frames"][name]), f"frame {name}")
     if theta0 is not None:
         lo, hi = boxes["starts"]
         theta0 = np.asarray(theta0, float)
@@ -280,7 +283,8 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
                   J.moment_targets, errors, whole, run, last, moment_error)
     met = moment_error <= J.moment_tolerances  # NaN: not met
     ok = met.all(axis=-1)
-    reasons = [None if k < 0 else diverged_at(J, errors[b], at, whole, int(k), int(i)) for b, (k, i) in enumerate(run)]
+    reasons = [None] * N if run[:, 0].max() < 0 else \
+        [None if k < 0 else diverged_at(J, errors[b], at, whole, int(k), int(i)) for b, (k, i) in enumerate(run)]
     if not batch:
         final = {J.keep_names[k]: {"error": float(last[0, k]), "tolerance": float(J.final_tolerance[k])} for k in range(K)}
         found = [{"relation": J.moment_names[k], "kind": J.moment_kinds[k], "step": int(J.moment_steps[k]),

@@ -203,7 +203,6 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings, extra_tasks)
     if rows is not None:
         weights = step_weights(tc, decision)  # the tasks of eq. 13: the hoisted normal equations of StepWeights
-        names = ", ".join(c.name for c in constraints) or "no constraints"
         paced = pace(skill, tc, robot.hand_names, max_precision, PHASE_GAIN if phase else None)
         try:
             theta, X, H, n_active, iters, phases, lengths = (a[0] for a in kernels.rollout_contexts(
@@ -211,6 +210,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
                 constraints=rows, Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
                 pace=paced, n_steps=max_steps(T, max_duration if phase else None)))
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
+            names = ", ".join(c.name for c in constraints) or "no constraints"
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
         N = int(lengths)
         theta, X, H, phases = theta[:N], X[:N], H[:N], phases[:N]
