@@ -15,6 +15,7 @@ import numpy as np
 from ..qp.constraints import robot_limits
 from ..util.checks import finite_array
 from . import kernels
+from .kernels.rows import constraint_parts
 from .metric import targets
 
 
@@ -101,9 +102,29 @@ def constraint_rows(constraints, robot, n_u: int, t):
     """:func:`pbdqp.control.kernels.constraint_arrays` of ``constraints`` for steps at times t (T,)
     seconds; made once and kept with the robot when the constraints are the robot's own limits
     (:func:`pbdqp.qp.robot_limits`, the same objects at every call, which pbdqp never changes). A
-    user's own constraints are read at every call (a changed attribute is seen at the next call)."""
-    return kept(robot.__dict__.setdefault("_constraint_rows", {}), robot, constraints, (n_u, np.asarray(t, float).tobytes()),
-                lambda: kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
+    user's own constraints are read at every call (a changed attribute is seen at the next call):
+    what they give (:func:`pbdqp.control.kernels.rows.constraint_parts`) is asked anew, and only
+    its assembly into the kernel's arrays is kept, under those very values (the last
+    :data:`KEPT_ROWS` sets; not for a distance model, whose state is its own)."""
+    key = (n_u, np.asarray(t, float).tobytes())
+    if own_limits(robot, constraints):
+        return kept(robot.__dict__.setdefault("_constraint_rows", {}), robot, constraints, key,
+                    lambda: kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
+    parts = constraint_parts(constraints, robot, n_u)
+    if parts is None or any(kind == "distance" for kind, _ in parts):
+        return kernels.constraint_arrays(constraints, robot, n_u, np.diff(t), parts=parts)
+    key += tuple((kind, tuple(np.asarray(v, float).tobytes() for v in (value if isinstance(value, tuple) else (value,))))
+                 for kind, value in parts)
+    store = robot.__dict__.setdefault("_user_rows", {})
+    if key not in store:
+        if len(store) >= KEPT_ROWS:
+            store.pop(next(iter(store)))
+        store[key] = kernels.constraint_arrays(constraints, robot, n_u, np.diff(t), parts=parts)
+    return store[key]
+
+
+#: How many assemblies of a user's own constraints are kept per robot (the most recent).
+KEPT_ROWS = 8
 
 
 def kept(store: dict, robot, constraints, key: tuple, make):

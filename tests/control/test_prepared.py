@@ -137,7 +137,9 @@ def test_the_outcome_is_the_plain_per_call_one(name, tmp_path):
 
 
 def test_a_changed_user_constraint_is_seen_at_the_next_call():
-    """Only the robot's own limits are kept between calls: a user's constraint is read at each call."""
+    """Only the robot's own limits are kept between calls as objects: a user's constraint is read at
+    each call (changed in place, it is seen; changed back, the assembly kept under its old values
+    gives the first motion again, bit for bit)."""
     from pbdqp.qp import JointLimits
 
     task, skill = learned("chess")
@@ -145,6 +147,10 @@ def test_a_changed_user_constraint_is_seen_at_the_next_call():
     o = grasp_points(task.scene, task.scene["object"]["position"], robot)
     limits = JointLimits(lower=robot.lower, upper=robot.upper)
     wide = reproduce(skill, robot, o, constraints=[limits], limits=False)
+    lower0, upper0 = float(limits.lower[0]), float(limits.upper[0])
     limits.upper[0] = limits.lower[0] = float(wide.theta[0, 0])  # the torso held where it starts
     held = reproduce(skill, robot, o, constraints=[limits], limits=False)
     assert np.ptp(wide.theta[:, 0]) > 1e-3 and np.ptp(held.theta[:, 0]) <= 1e-9
+    limits.lower[0], limits.upper[0] = lower0, upper0
+    again = reproduce(skill, robot, o, constraints=[limits], limits=False)
+    np.testing.assert_array_equal(again.theta, wide.theta)

@@ -169,49 +169,58 @@ def no_distances():
             np.zeros(0, dtype=np.int64), np.zeros((0, 15)), np.zeros((0, 2), dtype=np.int64), np.array([0.0, np.inf]))
 
 
-def constraint_arrays(constraints, robot, n_u: int, dt):
-    """The built-in constraints as the kernel's arrays, through their public protocol
-    (``posture_bounds``, ``step_bounds``, ``acceleration_bounds``, ``hand_rows``, ``fixed_rows``,
-    ``distance_model``), or None when one of them gives none (or more than one) of these, or two
-    give distance models: it then needs the Python path.
+def constraint_parts(constraints, robot, n_u: int):
+    """What each constraint gives through the public protocol (``posture_bounds``, ``step_bounds``,
+    ``acceleration_bounds``, ``hand_rows``, ``fixed_rows``, ``distance_model``): a list of (kind,
+    value) in the constraints' order, kind one of "posture", "step", "acceleration", "hand",
+    "fixed", "distance"; None when one of them gives none (or more than one) of these, or two give
+    distance models: they then need the Python path."""
+    parts, distances = [], 0
+    for c in constraints:
+        found = [("posture", c.posture_bounds(robot)), ("step", c.step_bounds(robot)), ("acceleration", c.acceleration_bounds(robot)),
+                 ("hand", c.hand_rows(robot)), ("fixed", c.fixed_rows(n_u)), ("distance", c.distance_model(robot))]
+        found = [(kind, value) for kind, value in found if value is not None]
+        if len(found) != 1:
+            return None
+        distances += found[0][0] == "distance"
+        if distances > 1:
+            return None
+        parts.append(found[0])
+    return parts
+
+
+def constraint_arrays(constraints, robot, n_u: int, dt, parts=None):
+    """The built-in constraints as the kernel's arrays, from what they give through their public
+    protocol (:func:`constraint_parts`, or ``parts`` when already asked), or None when they need the
+    Python path.
 
     Returns (lo, hi, vel, acc, dt, C, d, Gf, hf, *distances): joint bounds (n,) (±inf: none), step bounds (n,)
     rad/s (inf: none), acceleration bounds (n,) rad/s² (inf: none), dt (T − 1,) seconds, hand rows C (m_h, 3 n_hands) and d (m_h,), fixed rows Gf (m_f, n_u)
     and hf (m_f,), then the twelve arrays of :func:`distance_rows` (:func:`no_distances` without
     one); several constraints of one kind are intersected or stacked.
     """
+    parts = constraint_parts(constraints, robot, n_u) if parts is None else parts
+    if parts is None:
+        return None
     distances = None
     n, nh3 = robot.n_joints, robot.n_x
     lo, hi, vel, acc = np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf), np.full(n, np.inf)
     C, d, Gf, hf = [np.zeros((0, nh3))], [np.zeros(0)], [np.zeros((0, n_u))], [np.zeros(0)]
-    for c in constraints:
-        kinds = 0
-        box = c.posture_bounds(robot)
-        if box is not None:
-            lo, hi, kinds = np.maximum(lo, box[0]), np.minimum(hi, box[1]), kinds + 1
-        step = c.step_bounds(robot)
-        if step is not None:
-            vel, kinds = np.minimum(vel, step), kinds + 1
-        speed_up = c.acceleration_bounds(robot)
-        if speed_up is not None:
-            acc, kinds = np.minimum(acc, speed_up), kinds + 1
-        rows = c.hand_rows(robot)
-        if rows is not None:
-            C.append(np.atleast_2d(rows[0]))
-            d.append(np.atleast_1d(rows[1]))
-            kinds += 1
-        fixed = c.fixed_rows(n_u)
-        if fixed is not None:
-            Gf.append(np.atleast_2d(fixed[0]))
-            hf.append(np.atleast_1d(fixed[1]))
-            kinds += 1
-        model = c.distance_model(robot)
-        if model is not None:
-            if distances is not None:
-                return None
-            distances, kinds = model, kinds + 1
-        if kinds != 1:
-            return None
+    for kind, value in parts:
+        if kind == "posture":
+            lo, hi = np.maximum(lo, value[0]), np.minimum(hi, value[1])
+        elif kind == "step":
+            vel = np.minimum(vel, value)
+        elif kind == "acceleration":
+            acc = np.minimum(acc, value)
+        elif kind == "hand":
+            C.append(np.atleast_2d(value[0]))
+            d.append(np.atleast_1d(value[1]))
+        elif kind == "fixed":
+            Gf.append(np.atleast_2d(value[0]))
+            hf.append(np.atleast_1d(value[1]))
+        else:
+            distances = value
     return tuple(kernel_array(a, float) for a in
                  (lo, hi, vel, acc, dt, np.vstack(C), np.concatenate(d), np.vstack(Gf), np.concatenate(hf))) + \
         tuple(kernel_array(a) for a in (distances or no_distances()))
