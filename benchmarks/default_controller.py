@@ -4,7 +4,8 @@ For every shipped task without task frames: the grasp and goal errors (scenes.ev
 millimetres, the worst hand) inside the demonstrated spread (the scene's test positions there and
 5 random positions; and the same from a start posture 0.3 rad away from the learned one in every
 joint, alternating signs, inside the joint limits) and at the scene's test positions outside it
-(some beyond reach); for real-like recordings of a 7-joint arm (the Panda, 12 reaching recordings
+(some beyond reach); a grasp the gripper never closed at (the phase, waiting for the hand, never
+came to it) is "not closed" and a miss; for real-like recordings of a 7-joint arm (the Panda, 12 reaching recordings
 written by pbdqp.recordings.synthetic): the leave-one-out end error, each recording's target
 reached from its own start posture by a skill learned from the 11 others, the same targets pushed
 to twice their offset from the demonstrated centre, and the held-out targets from a start 0.3 rad
@@ -64,10 +65,12 @@ def task_rows():
                     grasp.append(max(g) if g else np.nan)
                     goal.append(max(res["goal_distance"].values()))
                 grasp, goal = 1e3 * np.array(grasp), 1e3 * np.array(goal)
-                both = np.fmax(grasp, goal)
-                rows.append((name, robot.n_joints, space, f"{len(positions)} {group}", round(float(np.nanmedian(grasp)), 1),
-                             round(float(np.nanmax(grasp)), 1), round(float(np.median(goal)), 1), round(float(goal.max()), 1),
-                             f"{int(np.sum(both <= 10))}/{len(positions)}"))
+                closed = ~np.isnan(grasp)  # not closed: the phase never came to the grasp (a miss)
+                both = np.where(closed, np.fmax(grasp, goal), np.inf)
+                rows.append((name, robot.n_joints, space, f"{len(positions)} {group}",
+                             round(float(np.median(grasp[closed])), 1) if closed.any() else "not closed",
+                             round(float(grasp.max()), 1) if closed.all() else f"{int((~closed).sum())} not closed",
+                             round(float(np.median(goal)), 1), round(float(goal.max()), 1), f"{int(np.sum(both <= 10))}/{len(positions)}"))
     return rows
 
 
