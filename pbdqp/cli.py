@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .benchmarking.qp_backends import TIME_LIMIT
 from .control.prepared import DEFAULT_SPACE
 from .errors import PbdqpError
 
@@ -410,8 +411,11 @@ def cmd_solvers(args):
         chosen = check_settings(None if args.settings is None else [s for s in args.settings.split(",") if s])
     except ValueError as exc:
         raise CLIError(str(exc)) from None
-    result = compare_solvers(sets, solvers, settings=chosen)
-    head = f"{what}; solved = found and within {result.tolerance:g} rad of the reference"
+    if not args.time_limit > 0:
+        raise CLIError(f"--time-limit must be > 0 seconds, got {args.time_limit}")
+    result = compare_solvers(sets, solvers, settings=chosen, time_limit=args.time_limit)
+    head = (f"{what}; solved = found and within {result.tolerance:g} rad of the reference; time limit {args.time_limit:g} s "
+            "per problem")
     print(head + ":")
     tables = []
     for name in chosen:
@@ -610,6 +614,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "the others need qpbenchmark, the bench extra)")
     p.add_argument("--problems", metavar="DIR",
                    help="compare on the qpsolvers .npz problems of DIR (e.g. a folder this command wrote) instead of tasks")
+    p.add_argument("--time-limit", type=float, default=TIME_LIMIT, metavar="S",
+                   help=f"seconds a backend gets per problem before it counts as failed (default {TIME_LIMIT:g}; each backend "
+                        "runs in a child process, so a stalled or crashing one does not stop the comparison)")
     p.add_argument("--out", default="out", help="output folder (default ./out); results go to OUT/solvers/")
     p.set_defaults(func=cmd_solvers)
     p = sub.add_parser("evaluate", help="cross-validate a task's skill on its own demonstrations (leave one out or K folds)",

@@ -19,6 +19,7 @@ found, primal_residual, dual_residual, duality_gap``) then ``start`` (cold or wa
 from __future__ import annotations
 
 import csv
+import multiprocessing
 import warnings
 from dataclasses import dataclass, field
 
@@ -37,6 +38,9 @@ RESIDUAL_SHIFT = 1e-9
 TOLERANCE = 1e-6
 #: Seconds: a controller's deadline per step (the table counts the steps that miss it)
 DEADLINE = 1e-3
+#: Seconds: the time limit per problem of :func:`compare_solvers` (a step problem takes well under a
+#: millisecond; the limit only stops a backend that stalls, e.g. proxsuite at 1e-12 on a degenerate step)
+TIME_LIMIT = 2.0
 #: The columns of :meth:`Comparison.rows`
 HEADERS = ("solver", "solved", "valid", "runtime sgm [ms]", "cold p50 [ms]", "cold p90 [ms]", "cold max [ms]", "warm p50 [ms]",
            "warm p90 [ms]", "warm/cold p50", "warm/cold max", "over 1 ms", "largest error [rad]", "vs analytic [rad]",
@@ -178,51 +182,116 @@ def unconstrained_step(problem, reference, tol: float = 1e-7):
 
 
 def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERANCE, progress: bool = True,
-                    settings=None) -> Comparison:
+                    settings=None, time_limit: float | None = TIME_LIMIT) -> Comparison:
     """Solve every problem of ``problem_sets`` (name → list of (state, problem, u*), e.g. from
     :func:`step_problems`) with every backend in ``solvers`` (:func:`check_solvers`; default: every
     installed one but "analytic", which refuses inequality constraints), cold and warm (module docstring),
     in each of ``settings`` (:mod:`pbdqp.benchmarking.settings`: qpbenchmark's parameters per
     backend; default ["default"]).
     A backend that raises or returns no solution fails that problem (its status kept), one that
-    returns a wrong step fails it by its error; the comparison goes on. Where no constraint row is
-    active at the reference, the QP's minimiser is the unconstrained one: ``analytic_error`` is the
-    step's distance to the closed form −P⁻¹q there (NaN elsewhere)."""
+    returns a wrong step fails it by its error; the comparison goes on. With a ``time_limit``
+    (seconds; None: none) each backend's series runs in a child process (forked: nothing is
+    imported or copied again), and a problem not answered within it — or whose solve ends the
+    process (a crash) — fails with the status saying so; the series goes on in a new process from
+    the next problem (a warm series then starts afresh). Where no constraint row is active at the
+    reference, the QP's minimiser is the unconstrained one: ``analytic_error`` is the step's distance
+    to the closed form −P⁻¹q there (NaN elsewhere)."""
     names = check_solvers(solvers)
     settings = check_settings(settings)
     if not problem_sets or not any(problem_sets.values()):
         raise ValueError("no step problems to compare the solvers on")
+    if time_limit is not None and not time_limit > 0:
+        raise ValueError(f"time_limit must be > 0 seconds or None, got {time_limit}")
     out = Comparison(solvers=names, tolerance=tolerance, settings=settings)
-    first = next(steps[0][1] for steps in problem_sets.values() if steps)
-    bar = tqdm(total=2 * len(names) * len(settings) * sum(map(len, problem_sets.values())), desc="solving", unit="problem",
-               disable=not progress)
+    jobs = [(task, j, problem, reference) for task, steps in problem_sets.items() for j, (_, problem, reference) in enumerate(steps)]
+    bar = tqdm(total=2 * len(names) * len(settings) * len(jobs), desc="solving", unit="problem", disable=not progress)
+
+    def take(row):
+        out.results.append(row)
+        bar.update()
+
     for name, chosen in ((n, c) for c in settings for n in names):
         params = backend_settings(name, chosen)
         try:
-            Solver(name, settings=params).solve(first)  # the same warm-up for every backend
+            Solver(name, settings=params).solve(jobs[0][2])  # the same warm-up for every backend
         except Exception:  # noqa: BLE001 (a failing backend is recorded problem by problem below)
             pass
         for start in ("cold", "warm"):
-            for task, steps in problem_sets.items():
-                kept = Solver(name, settings=params)
-                for j, (_, problem, reference) in enumerate(steps):
-                    solver = kept if start == "warm" else Solver(name, settings=params)
-                    row = {"problem": f"{task}/step {j + 1}", "solver": name, "settings": chosen, "start": start}
-                    free = unconstrained_step(problem, reference)
-                    try:
-                        sol = solver.solve(problem)
-                        u = np.asarray(sol.u, float)
-                        if u.shape != reference.shape:
-                            raise SolverError(f"a step of shape {u.shape} for {reference.shape} unknowns")
-                        primal, dual, gap = residuals(problem, u, sol)
-                        row.update(runtime=sol.solve_time, found=True, primal_residual=primal, dual_residual=dual,
-                                   duality_gap=gap, error=float(np.abs(u - reference).max()), status=sol.status,
-                                   analytic_error=float(np.abs(u - free).max()) if free is not None else float("nan"))
-                    except Exception as exc:  # noqa: BLE001 (a backend's own failure fails the problem, not the comparison)
-                        row.update(runtime=float("nan"), found=False, primal_residual=float("nan"),
-                                   dual_residual=float("nan"), duality_gap=float("nan"), error=float("nan"),
-                                   analytic_error=float("nan"), status=f"{type(exc).__name__}: {exc}")
-                    out.results.append(row)
-                    bar.update()
+            series = (name, chosen, params, start)
+            if time_limit is None:
+                for row in _series(jobs, 0, *series):
+                    take(row)
+            else:
+                _series_in_processes(jobs, series, time_limit, take)
     bar.close()
     return out
+
+
+def _series(jobs, first: int, name: str, chosen: str, params: dict, start: str):
+    """The rows of one backend's series over ``jobs`` (task, step, problem, u*) from ``first`` on:
+    cold, a fresh Solver per problem; warm, one Solver per task, its problems in order."""
+    kept = {}
+    for task, j, problem, reference in jobs[first:]:
+        solver = kept.setdefault(task, Solver(name, settings=params)) if start == "warm" else Solver(name, settings=params)
+        row = {"problem": f"{task}/step {j + 1}", "solver": name, "settings": chosen, "start": start}
+        free = unconstrained_step(problem, reference)
+        try:
+            sol = solver.solve(problem)
+            u = np.asarray(sol.u, float)
+            if u.shape != reference.shape:
+                raise SolverError(f"a step of shape {u.shape} for {reference.shape} unknowns")
+            primal, dual, gap = residuals(problem, u, sol)
+            row.update(runtime=sol.solve_time, found=True, primal_residual=primal, dual_residual=dual,
+                       duality_gap=gap, error=float(np.abs(u - reference).max()), status=sol.status,
+                       analytic_error=float(np.abs(u - free).max()) if free is not None else float("nan"))
+        except Exception as exc:  # noqa: BLE001 (a backend's own failure fails the problem, not the comparison)
+            row.update(failed_row(f"{type(exc).__name__}: {exc}"))
+        yield row
+
+
+def failed_row(status: str, runtime: float = float("nan")) -> dict:
+    """The measured columns of a problem that was not solved."""
+    return {"runtime": runtime, "found": False, "primal_residual": float("nan"), "dual_residual": float("nan"),
+            "duality_gap": float("nan"), "error": float("nan"), "analytic_error": float("nan"), "status": status}
+
+
+def _series_child(jobs, first, series, conn) -> None:
+    """A child process's share of a series: every row from ``first`` on, sent as it is made."""
+    for row in _series(jobs, first, *series):
+        conn.send(row)
+    conn.close()
+
+
+def _series_in_processes(jobs, series, time_limit: float, take) -> None:
+    """One series (:func:`_series`) in forked children, each problem given ``time_limit`` seconds:
+    a problem not answered in time, or whose solve ends the child, is a failed row and the next
+    child starts from the problem after it."""
+    fork = multiprocessing.get_context("fork")
+    k = 0
+    while k < len(jobs):
+        receive, send = fork.Pipe(duplex=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # 3.12+: fork of a process with threads (tqdm's monitor)
+            child = fork.Process(target=_series_child, args=(jobs, k, series, send), daemon=True)
+            child.start()
+        send.close()
+        while k < len(jobs):
+            task, j = jobs[k][:2]
+            head = {"problem": f"{task}/step {j + 1}", "solver": series[0], "settings": series[1], "start": series[3]}
+            if not receive.poll(time_limit):
+                child.kill()
+                take({**head, **failed_row(f"time limit: no answer within {time_limit:g} s", runtime=time_limit)})
+                k += 1
+                break
+            try:
+                take(receive.recv())
+            except EOFError:  # the child ended while solving problem k
+                child.join()
+                take({**head, **failed_row(f"the backend ended its process (exit code {child.exitcode})")})
+                k += 1
+                break
+            k += 1
+        child.join()
+        receive.close()
+
+

@@ -124,6 +124,45 @@ def test_a_wrong_or_raising_backend_fails_its_problems_and_the_comparison_goes_o
     assert summary["raising"]["solved"] == 0.0 and summary["daqp"]["solved"] == 1.0
 
 
+def test_a_stalling_or_crashing_backend_is_stopped_at_the_time_limit(chess_steps, monkeypatch):
+    """Teeth for the time limit: a backend that stalls on one problem fails that problem ("time
+    limit", its runtime the limit) and solves the next; one that ends its own process (as a crash
+    would) fails that problem and the series goes on; daqp beside them is untouched."""
+    import os
+    import time
+
+    from pbdqp.qp.solvers import REGISTRY
+    from pbdqp.qp.solvers.qpsolvers_ import QpsolversBackend
+
+    stall_on, crash_on = chess_steps[3][1], chess_steps[5][1]
+
+    class Stalling(QpsolversBackend):
+        def solve(self, problem, settings):
+            if np.array_equal(problem.h, stall_on.h):  # (the backend is given the problem with its cost scaled)
+                time.sleep(30)
+            return super().solve(problem, settings)
+
+    class Crashing(QpsolversBackend):
+        def solve(self, problem, settings):
+            if np.array_equal(problem.h, crash_on.h):
+                os._exit(3)
+            return super().solve(problem, settings)
+
+    monkeypatch.setitem(REGISTRY, "stalling", lambda: Stalling("daqp"))
+    monkeypatch.setitem(REGISTRY, "crashing", lambda: Crashing("daqp"))
+    started = time.perf_counter()
+    result = compare_solvers({"chess": chess_steps[:8]}, ["stalling", "crashing", "daqp"], progress=False, time_limit=0.5)
+    assert time.perf_counter() - started < 20  # two stalls of 0.5 s, not two of 30 s
+    for start in ("cold", "warm"):
+        rows = {r["solver"]: [x for x in result.results if x["solver"] == r["solver"] and x["start"] == start] for r in result.results}
+        assert [r["problem"] for r in rows["stalling"]] == [f"chess/step {j + 1}" for j in range(8)]
+        assert [r["found"] for r in rows["stalling"]] == [j != 3 for j in range(8)]
+        assert rows["stalling"][3]["status"] == "time limit: no answer within 0.5 s" and rows["stalling"][3]["runtime"] == 0.5
+        assert [r["found"] for r in rows["crashing"]] == [j != 5 for j in range(8)]
+        assert rows["crashing"][5]["status"] == "the backend ended its process (exit code 3)"
+        assert all(r["found"] and r["error"] <= 1e-12 for r in rows["daqp"])
+
+
 def test_on_unconstrained_steps_every_backend_is_the_analytic_step(chess_steps):
     """Where no limit row is active at the reference, every QP backend's step equals the closed form
     −P⁻¹q (the analytic-vs-QP equivalence, a column of the table) to 1e-6 rad."""
