@@ -368,7 +368,7 @@ def cmd_evaluate(args):
 
 def cmd_solvers(args):
     from . import learn
-    from .benchmarking import away_start, check_solvers, compare_solvers, read_problems, step_problems, write_problems
+    from .benchmarking import away_start, check_solvers, compare_solvers, crossing_half_space, read_problems, step_problems, write_problems
     from .benchmarking.qp_backends import HEADERS
     from .benchmarking.settings import check_settings
     from .scenes import available
@@ -401,12 +401,17 @@ def cmd_solvers(args):
             skill = learn(task.demos)
             centre = np.array(task.scene["object"]["position"], float)
             frames = nominal_frames(task.scene, centre) if task_parameterized(task.scene) else {}  # the scene's poses
-            sets[name] = step_problems(skill, robot, _grasp_point(task, robot, centre, frames),
-                                       theta0=away_start(skill, robot, args.away), frames=frames or None,
-                                       constraints=_obstacle_rows(task, robot), space=args.space)
+            o, theta0, obstacles = _grasp_point(task, robot, centre, frames), away_start(skill, robot, args.away), _obstacle_rows(task, robot)
+            sets[name] = step_problems(skill, robot, o, theta0=theta0, frames=frames or None, constraints=obstacles, space=args.space)
+            hand = robot.hand_names.index(task.scene.get("active_hands", robot.hand_names)[0])
+            plane = crossing_half_space(skill, robot, o, theta0, frames or None, hand)
+            if plane is not None:  # the same steps with a plane across the hand's path that the motion meets
+                sets[f"{name}+half-space"] = step_problems(skill, robot, o, theta0=theta0, frames=frames or None,
+                                                           constraints=obstacles + [plane], space=args.space)
         _say_kernel()
         what = (f"{sum(map(len, sets.values()))} step problems of the default controller ({', '.join(tasks)}; {args.space} "
-                f"space; start {args.away:g} rad away; reference: the controller's daqp step)")
+                f"space; start {args.away:g} rad away; each also with a plane across its hand's path "
+                f"that the motion meets, 'TASK+half-space'; reference: the controller's daqp step)")
     try:
         chosen = check_settings(None if args.settings is None else [s for s in args.settings.split(",") if s])
     except ValueError as exc:

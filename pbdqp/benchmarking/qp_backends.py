@@ -28,6 +28,8 @@ import qpsolvers
 from tqdm.auto import tqdm
 
 from ..control.controller import Controller
+from ..control.reproduction import reproduce
+from ..qp.constraints import HalfSpace
 from ..qp.solvers import Solver, SolverError, available_solvers, scaled_cost
 from .settings import backend_settings, check_settings, tolerances
 
@@ -89,6 +91,24 @@ def step_problems(skill, robot, object_position, theta0=None, frames=None, const
             out.append((state, problem, np.linalg.lstsq(state.S, nxt - state.theta, rcond=None)[0]))
             theta = nxt
     return out
+
+
+def crossing_half_space(skill, robot, object_position, theta0=None, frames=None, hand: int = 0, reach: float = 0.7):
+    """A plane across ``hand``'s path that the default controller's motion meets: with d the hand's
+    farthest displacement from its start on the reproduction from ``theta0`` and n = d / ‖d‖, the
+    half-space −nᵀx ≥ −nᵀx_0 − ``reach`` ‖d‖ (:class:`pbdqp.qp.HalfSpace`): the hand may go only
+    ``reach`` of the way, so the plane's row is active along the far part of the motion and the
+    start is inside. None when the hand moves less than 1 cm."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a start or a context outside the demonstrations is said by the caller
+        x = reproduce(skill, robot, object_position, theta0=theta0, frames=frames).x[:, 3 * hand:3 * hand + 3]
+    d = x - x[0]
+    far = d[int(np.argmax(np.linalg.norm(d, axis=1)))]
+    length = float(np.linalg.norm(far))
+    if length < 0.01:
+        return None
+    n = far / length
+    return HalfSpace(robot.hand_names[hand], -n, float(-n @ x[0] - reach * length))
 
 
 @dataclass

@@ -9,7 +9,7 @@ import pytest
 
 from commands import run_cli
 from learned import learned
-from pbdqp.benchmarking import compare_solvers, shifted_geometric_mean, step_problems
+from pbdqp.benchmarking import compare_solvers, crossing_half_space, shifted_geometric_mean, step_problems
 from pbdqp.benchmarking.qp_backends import CSV_COLUMNS
 
 
@@ -19,6 +19,24 @@ def chess_steps():
     robot = task.robot
     start = robot.clip(skill.demos.theta[0, 0] + 0.3 * (-1.0) ** np.arange(robot.n_joints))
     return step_problems(skill, robot, task.demos.objects[0], theta0=start)
+
+
+def test_the_half_space_problems_meet_their_plane():
+    """crossing_half_space puts a plane across the hand's path: the start is inside, the controller's
+    steps with it keep the hand on its side (within the linearisation's 2 mm) and reach the plane
+    (within 2 mm) at some steps, and those steps' problems carry the plane's row."""
+    task, skill = learned("chess")
+    robot = task.robot
+    start = robot.clip(skill.demos.theta[0, 0] + 0.3 * (-1.0) ** np.arange(robot.n_joints))
+    plane = crossing_half_space(skill, robot, task.demos.objects[0], theta0=start)
+    k = plane.hand_index(robot)
+    side = lambda theta: float(plane.normal @ robot.hands(theta)[3 * k:3 * k + 3] - plane.offset)  # noqa: E731
+    assert side(start) > 0.01
+    steps = step_problems(skill, robot, task.demos.objects[0], theta0=start, constraints=[plane])
+    gaps = np.array([side(state.theta + state.S @ u) for state, _, u in steps])
+    assert gaps.min() >= -2e-3 and np.sum(gaps < 2e-3) >= 3
+    plain = step_problems(skill, robot, task.demos.objects[0], theta0=start)
+    assert steps[0][1].G.shape[0] == plain[0][1].G.shape[0] + 1
 
 
 def test_shifted_geometric_mean_worked_by_hand():
@@ -50,18 +68,20 @@ def test_two_backends_on_the_controllers_steps(chess_steps, tmp_path):
 def test_the_command_prints_the_table_and_writes_results_csv(tmp_path):
     proc = run_cli("solvers", "chess", "--solvers", "daqp,active_set", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
-    for word in ("99 step problems", "joint space", "runtime sgm [ms]", "warm p50 [ms]", "warm/cold p50", "over 1 ms", "vs analytic [rad]",
+    for word in ("198 step problems", "joint space", "'TASK+half-space'", "time limit 2 s per problem", "runtime sgm [ms]", "warm p50 [ms]", "warm/cold p50", "over 1 ms", "vs analytic [rad]",
                  "legend: valid", "settings: default", "active_set", "daqp"):
         assert word in proc.stdout, word
     out = tmp_path / "solvers"
     assert (out / "results.csv").is_file() and (out / "latency.png").stat().st_size > 10_000
-    assert len(list((out / "problems").glob("*.npz"))) == 99 and "class PbdqpSteps(TestSet)" in (out / "pbdqp_steps.py").read_text()
+    assert len(list((out / "problems").glob("*.npz"))) == 198 and "class PbdqpSteps(TestSet)" in (out / "pbdqp_steps.py").read_text()
+    with open(out / "results.csv") as fh:
+        assert {r["problem"].split("/")[0] for r in csv.DictReader(fh)} == {"chess", "chess+half-space"}
     report = (out / "report.md").read_text()
     assert "versions: pbdqp" in report and "qpsolvers" in report and "active_set" in report
     assert "python pbdqp_steps.py run" in report and "latency.png" in report
     again = run_cli("solvers", "--problems", str(out), "--solvers", "daqp", "--out", str(tmp_path / "again"))
     assert again.returncode == 0, again.stderr
-    assert "99 problems of" in again.stdout and "reference: daqp's solution" in again.stdout
+    assert "198 problems of" in again.stdout and "reference: daqp's solution" in again.stdout
     bad = run_cli("solvers", "chess", "--solvers", "nosuch", "--out", str(tmp_path))
     assert bad.returncode == 2 and "unknown or uninstalled solver(s) nosuch" in bad.stderr
 
