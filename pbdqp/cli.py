@@ -368,8 +368,9 @@ def cmd_evaluate(args):
 
 def cmd_solvers(args):
     from . import learn
-    from .benchmarking import away_start, check_solvers, compare_solvers, crossing_half_space, read_problems, step_problems, write_problems
-    from .benchmarking.qp_backends import HEADERS
+    from .benchmarking import (away_start, check_solvers, compare_solvers, crossing_half_space, horizon_problems, read_problems,
+                               step_problems, write_problems)
+    from .benchmarking.qp_backends import HEADERS, HORIZON, HORIZON_REFERENCE
     from .benchmarking.settings import check_settings
     from .scenes import available
     from .scenes.report import format_table
@@ -395,7 +396,7 @@ def cmd_solvers(args):
                      if (task := _load_task(name, args.tasks, taught=False)).demos is not None}
         from .scenes.folders import nominal_frames, task_parameterized
 
-        sets = {}
+        sets, horizons = {}, {}
         for name, task in tasks.items():
             robot = _robot(task, args)
             skill = learn(task.demos)
@@ -408,10 +409,16 @@ def cmd_solvers(args):
             if plane is not None:  # the same steps with a plane across the hand's path that the motion meets
                 sets[f"{name}+half-space"] = step_problems(skill, robot, o, theta0=theta0, frames=frames or None,
                                                            constraints=obstacles + [plane], space=args.space)
+            if robot.identity()["urdf_sha256"] not in horizons:  # one whole-horizon QP per robot (a dense backend may
+                horizons[robot.identity()["urdf_sha256"]] = name  # take its time limit on it)
+                sets[name + HORIZON] = horizon_problems(skill, robot, o, theta0=theta0, frames=frames or None,
+                                                        constraints=obstacles, space=args.space)
         _say_kernel()
-        what = (f"{sum(map(len, sets.values()))} step problems of the default controller ({', '.join(tasks)}; {args.space} "
+        steps = sum(len(v) for k, v in sets.items() if not k.endswith(HORIZON))
+        what = (f"{steps} step problems of the default controller ({', '.join(tasks)}; {args.space} "
                 f"space; start {args.away:g} rad away; each also with a plane across its hand's path "
-                f"that the motion meets, 'TASK+half-space'; reference: the controller's daqp step)")
+                f"that the motion meets, 'TASK+half-space'; reference: the controller's daqp step) and the whole-horizon QP "
+                f"of optimize_trajectory on {', '.join(horizons.values())} ('TASK+horizon'; reference: {HORIZON_REFERENCE[0]})")
     try:
         chosen = check_settings(None if args.settings is None else [s for s in args.settings.split(",") if s])
     except ValueError as exc:
@@ -426,6 +433,9 @@ def cmd_solvers(args):
     for name in chosen:
         tables.append(f"settings: {name}\n\n" + format_table(result.rows(name), HEADERS))
         print("\n" + tables[-1])
+        if any(k.endswith(HORIZON) for k in sets):
+            tables.append(f"settings: {name}, whole-horizon QPs\n\n" + format_table(result.rows(name, horizon=True), HEADERS))
+            print("\n" + tables[-1])
     table = "\n\n".join(tables)
     print(SOLVERS_LEGEND)
     try:

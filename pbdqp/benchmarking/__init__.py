@@ -3,8 +3,8 @@ controller builds (:mod:`pbdqp.benchmarking.qp_backends`, ``pbdqp solvers``), an
 qpsolvers files with a qpbenchmark test set beside them (:mod:`pbdqp.benchmarking.problem_files`)."""
 
 from .problem_files import read_problems, write_problems
-from .qp_backends import (Comparison, away_start, check_solvers, compare_solvers, crossing_half_space, shifted_geometric_mean,
-                          step_problems)
+from .qp_backends import (Comparison, away_start, check_solvers, compare_solvers, crossing_half_space, horizon_problems,
+                          shifted_geometric_mean, step_problems)
 
-__all__ = ["Comparison", "away_start", "check_solvers", "compare_solvers", "crossing_half_space", "read_problems", "shifted_geometric_mean",
+__all__ = ["Comparison", "away_start", "check_solvers", "compare_solvers", "crossing_half_space", "horizon_problems", "read_problems", "shifted_geometric_mean",
            "step_problems", "write_problems"]

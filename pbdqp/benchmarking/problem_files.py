@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import qpsolvers
+import scipy.sparse as sp
 
 from ..qp.solvers import Solver, SolverError, scaled_cost
 
@@ -79,7 +80,9 @@ def write_problems(problem_sets: dict, folder) -> list[Path]:
     set ``folder/pbdqp_steps.py``; returns the problem files. Each is written as pbdqp's
     :class:`~pbdqp.qp.Solver` hands it to a backend: the cost divided by its largest diagonal entry
     (the minimiser is the same; the learned weights span eight orders of magnitude, and absolute
-    residual tolerances such as qpbenchmark's then mean the same on every problem)."""
+    residual tolerances such as qpbenchmark's then mean the same on every problem). A problem with
+    sparse matrices (a whole-horizon QP) is written in Problem.save's own arrays, dense, compressed
+    (``np.savez_compressed``: Problem.load reads it; Problem.save would not write a sparse G)."""
     folder = Path(folder)
     (folder / "problems").mkdir(parents=True, exist_ok=True)
     written = []
@@ -88,7 +91,11 @@ def write_problems(problem_sets: dict, folder) -> list[Path]:
             path = folder / "problems" / f"{problem_name(task, k)}.npz"
             scaled, _ = scaled_cost(problem)  # as pbdqp's Solver hands it to a backend
             plain = qpsolvers.Problem(scaled.P, scaled.q, scaled.G, scaled.h, scaled.A, scaled.b, scaled.lb, scaled.ub)
-            plain.save(str(path))  # a plain qpsolvers.Problem: the step problem's row names are not saved
+            if any(sp.issparse(M) for M in (plain.P, plain.G, plain.A)):  # a whole-horizon QP: Problem.save's arrays,
+                np.savez_compressed(path, **{k: np.array(getattr(plain, k).toarray() if sp.issparse(getattr(plain, k))  # dense and
+                                                         else getattr(plain, k)) for k in ("P", "q", "G", "h", "A", "b", "lb", "ub")})  # compressed
+            else:
+                plain.save(str(path))  # a plain qpsolvers.Problem: the step problem's row names are not saved
             written.append(path)
     (folder / "pbdqp_steps.py").write_text(TEST_SET)
     return written

@@ -25,9 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import qpsolvers
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from tqdm.auto import tqdm
 
 from ..control.controller import Controller
+from ..control.horizon import horizon_qp
 from ..control.reproduction import reproduce
 from ..qp.constraints import HalfSpace
 from ..qp.solvers import Solver, SolverError, available_solvers, scaled_cost
@@ -111,6 +114,25 @@ def crossing_half_space(skill, robot, object_position, theta0=None, frames=None,
     return HalfSpace(robot.hand_names[hand], -n, float(-n @ x[0] - reach * length))
 
 
+#: The reference of a whole-horizon QP: daqp (an exact dual active-set method, as for ``--problems``;
+#: clarabel at 1e-11 stopped 3e-5 rad from the solution daqp, the compiled active set, osqp and piqp agree on)
+HORIZON_REFERENCE = ("daqp", {})
+#: The suffix of a problem set's name that holds whole-horizon QPs (its own table)
+HORIZON = "+horizon"
+
+
+def horizon_problems(skill, robot, object_position, theta0=None, frames=None, constraints=(), space: str = "joint") -> list:
+    """[(None, problem, u*)]: the whole-horizon QP of :func:`pbdqp.optimize_trajectory` from the
+    greedy reproduction (:func:`pbdqp.control.horizon.horizon_qp`: (N − 1) n_u unknowns, P banded,
+    the constraints of every step as sparse rows), u* its solution by :data:`HORIZON_REFERENCE`
+    (a SolverError when that finds none)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a start or a context outside the demonstrations is said by the caller
+        problem = horizon_qp(skill, robot, object_position, constraints=constraints, space=space, theta0=theta0, frames=frames)
+    name, settings = HORIZON_REFERENCE
+    return [(None, problem, np.asarray(Solver(name, settings=settings).solve(problem).u, float))]
+
+
 @dataclass
 class Comparison:
     """``results``: one dict per (problem, solver, start) in :data:`CSV_COLUMNS`; ``solvers`` in order."""
@@ -120,18 +142,20 @@ class Comparison:
     tolerance: float = TOLERANCE
     settings: list = field(default_factory=lambda: ["default"])
 
-    def summary(self, settings: str = "default") -> list[dict]:
+    def summary(self, settings: str = "default", horizon: bool = False) -> list[dict]:
         """Per solver, in ``settings``: solved (fraction, cold), valid (the fraction found with the
         residuals and gap below qpbenchmark's tolerances of the settings; NaN without qpbenchmark),
         runtime shifted geometric mean, cold and warm p50 / p90 / max latency (seconds), the steps
         past :data:`DEADLINE`, the largest error and the largest distance to the analytic step
-        (radians), the residuals' and gap's shifted geometric means (cold)."""
+        (radians), the residuals' and gap's shifted geometric means (cold); over the step problems,
+        or with ``horizon`` over the whole-horizon QPs (sets named …:data:`HORIZON`)."""
         out = []
         tol = tolerances(settings)
         for name in self.solvers:
             row = {"solver": name, "settings": settings}
             for start in ("cold", "warm"):
-                rs = [r for r in self.results if r["solver"] == name and r["start"] == start and r["settings"] == settings]
+                rs = [r for r in self.results if r["solver"] == name and r["start"] == start and r["settings"] == settings
+                      and (HORIZON + "/" in r["problem"]) == horizon]
                 t = np.array([r["runtime"] for r in rs if r["found"]], float)
                 row[start] = {"p50": float(np.median(t)) if t.size else float("nan"),
                               "p90": float(np.percentile(t, 90)) if t.size else float("nan"),
@@ -151,7 +175,7 @@ class Comparison:
             out.append(row)
         return out
 
-    def rows(self, settings: str = "default") -> list[tuple]:
+    def rows(self, settings: str = "default", horizon: bool = False) -> list[tuple]:
         """The table of :data:`HEADERS`, one row per solver from :meth:`summary` (milliseconds, radians;
         "over 1 ms" cold / warm steps past :data:`DEADLINE`)."""
         return [(r["solver"], f"{100 * r['solved']:.0f} %", "-" if r["valid"] != r["valid"] else f"{100 * r['valid']:.0f} %",
@@ -160,7 +184,7 @@ class Comparison:
                  f"{1e3 * r['warm']['p90']:.3f}", f"{r['warm']['p50'] / r['cold']['p50']:.2f}",
                  f"{r['warm']['max'] / r['cold']['max']:.2f}", f"{r['cold']['over']} / {r['warm']['over']}",
                  f"{r['error']:.1e}", f"{r['analytic']:.1e}", f"{r['primal_residual']:.1e}",
-                 f"{r['dual_residual']:.1e}", f"{r['duality_gap']:.1e}") for r in self.summary(settings)]
+                 f"{r['dual_residual']:.1e}", f"{r['duality_gap']:.1e}") for r in self.summary(settings, horizon)]
 
     def plot(self, path):
         """The per-problem latencies of every backend, cold and warm (:func:`pbdqp.viz.figures.latency_profile`): a PNG."""
@@ -198,7 +222,7 @@ def unconstrained_step(problem, reference, tol: float = 1e-7):
         return None
     if problem.G is not None and np.any(problem.h - problem.G @ reference <= tol * (1 + np.abs(problem.h))):
         return None
-    return np.linalg.solve(problem.P, -problem.q)
+    return spla.spsolve(problem.P.tocsc(), -problem.q) if sp.issparse(problem.P) else np.linalg.solve(problem.P, -problem.q)
 
 
 def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERANCE, progress: bool = True,

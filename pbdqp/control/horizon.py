@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Sequence
 import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
+import qpsolvers
 
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -174,15 +175,9 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
             raise TypeError("optimize_trajectory takes solver= (qp_solver= is its former name), not both")
         warnings.warn("optimize_trajectory(qp_solver=...) is now solver=...", DeprecationWarning, stacklevel=2)
         solver = qp_solver
-    constraints = motion_constraints(robot, constraints, limits)
-    ctx = context(skill, robot.n_hands, object_position, frames)
+    constraints, ctx, greedy, hz, z = _greedy_start(skill, robot, object_position, constraints, space, theta0, damping, max_precision,
+                                                    frames, limits, extra_tasks, phase, max_duration)
     o = ctx.o[0]
-    greedy = reproduce(skill, robot, object_position, solver="daqp" if constraints else "analytic", space=space, constraints=constraints, theta0=theta0,
-                       damping=damping, max_precision=max_precision, frames=frames, limits=False, extra_tasks=extra_tasks,
-                       phase=phase, max_duration=max_duration)
-    hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision, extra_tasks,
-                  greedy.phase, greedy.t)
-    z = hz.z_of(greedy.theta)
     H0, D0 = hz.objective(z)
     history = [H0 + D0]
     if method == "qp":
@@ -199,6 +194,45 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     rep = paced_reproduction(skill, theta, x, y, H, greedy.phase, o, f"horizon-{method}", space, stats, ctx.one(),
                              greedy.extrapolation)
     return finish(rep, skill, robot, max_precision, constraints)
+
+
+def _greedy_start(skill, robot, object_position, constraints, space, theta0, damping, max_precision, frames, limits,
+                  extra_tasks=(), phase=True, max_duration=MAX_DURATION):
+    """(constraints kept, the context, the greedy reproduction, its _Horizon, its decision vector z):
+    where the whole-horizon optimisation starts."""
+    constraints = motion_constraints(robot, constraints, limits)
+    ctx = context(skill, robot.n_hands, object_position, frames)
+    greedy = reproduce(skill, robot, object_position, solver="daqp" if constraints else "analytic", space=space, constraints=constraints, theta0=theta0,
+                       damping=damping, max_precision=max_precision, frames=frames, limits=False, extra_tasks=extra_tasks,
+                       phase=phase, max_duration=max_duration)
+    hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision, extra_tasks,
+                  greedy.phase, greedy.t)
+    return constraints, ctx, greedy, hz, hz.z_of(greedy.theta)
+
+
+def horizon_qp(skill: Skill, robot: Robot, object_position: ArrayLike | None, constraints: Sequence = (), space: str = DEFAULT_SPACE,
+               theta0: ArrayLike | None = None, damping: float = 1e4, max_precision: float = MAX_PRECISION,
+               frames: dict | None = None, limits: bool = True) -> qpsolvers.Problem:
+    """The first QP of :func:`optimize_trajectory`'s ``method="qp"``, as a ``qpsolvers.Problem``:
+    min ½ ΔᵀPΔ + qᵀΔ over the increment Δ ((N − 1) n_u,) of every step's decision at once, from the
+    greedy reproduction (the Gauss–Newton model of the whole-horizon objective, P banded and
+    sparse), subject to the constraints linearised there as G Δ ≤ h (and A Δ = b for equalities);
+    P, G and A are ``scipy.sparse`` CSC matrices. The arguments are optimize_trajectory's (its
+    phase on, no extra tasks). For comparing QP backends on a large sparse problem
+    (:mod:`pbdqp.benchmarking`); its solution is the SQP's first step."""
+    constraints, _, _, hz, z = _greedy_start(skill, robot, object_position, constraints, space, theta0, damping, max_precision,
+                                             frames, limits)
+    P, q, theta, x, J = _quadratic_model(hz, z)
+    C, lo, hi = _linear_constraints(hz, constraints, z, theta, x, J)
+    if C is None:
+        return qpsolvers.Problem(P, q)
+    C = sp.csr_matrix(C)
+    eq = np.isfinite(lo) & np.isfinite(hi) & (lo == hi)
+    upper, lower = np.isfinite(hi) & ~eq, np.isfinite(lo) & ~eq
+    G = sp.vstack([C[upper], -C[lower]]).tocsc()
+    h = np.concatenate([hi[upper], -lo[lower]])
+    A, b = (sp.csc_matrix(C[eq]), lo[eq]) if eq.any() else (None, None)
+    return qpsolvers.Problem(P, q, G, h, A, b)
 
 
 def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):

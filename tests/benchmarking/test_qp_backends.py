@@ -68,20 +68,21 @@ def test_two_backends_on_the_controllers_steps(chess_steps, tmp_path):
 def test_the_command_prints_the_table_and_writes_results_csv(tmp_path):
     proc = run_cli("solvers", "chess", "--solvers", "daqp,active_set", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
-    for word in ("198 step problems", "joint space", "'TASK+half-space'", "time limit 2 s per problem", "runtime sgm [ms]", "warm p50 [ms]", "warm/cold p50", "over 1 ms", "vs analytic [rad]",
+    for word in ("198 step problems", "joint space", "'TASK+half-space'", "time limit 2 s per problem", "whole-horizon QP of optimize_trajectory on chess",
+                 "settings: default, whole-horizon QPs", "runtime sgm [ms]", "warm p50 [ms]", "warm/cold p50", "over 1 ms", "vs analytic [rad]",
                  "legend: valid", "settings: default", "active_set", "daqp"):
         assert word in proc.stdout, word
     out = tmp_path / "solvers"
     assert (out / "results.csv").is_file() and (out / "latency.png").stat().st_size > 10_000
-    assert len(list((out / "problems").glob("*.npz"))) == 198 and "class PbdqpSteps(TestSet)" in (out / "pbdqp_steps.py").read_text()
+    assert len(list((out / "problems").glob("*.npz"))) == 199 and "class PbdqpSteps(TestSet)" in (out / "pbdqp_steps.py").read_text()
     with open(out / "results.csv") as fh:
-        assert {r["problem"].split("/")[0] for r in csv.DictReader(fh)} == {"chess", "chess+half-space"}
+        assert {r["problem"].split("/")[0] for r in csv.DictReader(fh)} == {"chess", "chess+half-space", "chess+horizon"}
     report = (out / "report.md").read_text()
     assert "versions: pbdqp" in report and "qpsolvers" in report and "active_set" in report
     assert "python pbdqp_steps.py run" in report and "latency.png" in report
     again = run_cli("solvers", "--problems", str(out), "--solvers", "daqp", "--out", str(tmp_path / "again"))
     assert again.returncode == 0, again.stderr
-    assert "198 problems of" in again.stdout and "reference: daqp's solution" in again.stdout
+    assert "199 problems of" in again.stdout and "reference: daqp's solution" in again.stdout
     bad = run_cli("solvers", "chess", "--solvers", "nosuch", "--out", str(tmp_path))
     assert bad.returncode == 2 and "unknown or uninstalled solver(s) nosuch" in bad.stderr
 

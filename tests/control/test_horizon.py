@@ -107,3 +107,25 @@ def test_bad_method(skills, hoap2):
     task, skill = skills["chess"]
     with pytest.raises(ValueError, match="method must be one of"):
         optimize_trajectory(skill, hoap2, [0.1, -0.08, -0.05], method="magic")
+
+
+def test_the_horizon_qp_is_the_first_sqp_step(skills, hoap2):
+    """horizon_qp (the whole-horizon QP a user can hand to any backend, `pbdqp solvers`) is the QP of
+    optimize_trajectory's first SQP iteration: solved by daqp (not the horizon's own osqp through
+    casadi), its step from the greedy start is optimize_trajectory's after one iteration (a full step,
+    accepted by the line search) to 2e-5 rad (osqp's 1e-9 tolerances on a cost scaled to 1); the rows
+    hold at its solution."""
+    from pbdqp.control.horizon import horizon_qp
+    from pbdqp.qp.solvers import Solver
+
+    task, skill = skills["chess"]
+    o = grasp_points(task.scene, task.scene["test"]["positions"][-1], hoap2)
+    problem = horizon_qp(skill, hoap2, o)
+    greedy = reproduce(skill, hoap2, o, solver="daqp")
+    n = hoap2.n_joints
+    assert problem.P.shape == ((len(greedy.theta) - 1) * n,) * 2 and problem.G.shape[1] == problem.P.shape[0]
+    delta = Solver("daqp").solve(problem).u
+    assert np.max(problem.G @ delta - problem.h) <= 1e-9
+    one = optimize_trajectory(skill, hoap2, o, iterations=1)
+    np.testing.assert_allclose(one.theta[1:] - greedy.theta[1:], delta.reshape(-1, n), atol=2e-5)  # 5.7e-6 here
+    assert np.abs(delta).max() > 1e-3  # the step is not nothing: the comparison has teeth

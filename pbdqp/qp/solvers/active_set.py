@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from ...kinematics import compiled
-from .base import Backend, StepSolution, inequality_rows, not_found
+from .base import Backend, StepSolution, dense_problem, inequality_rows, not_found
 
 #: solve() return codes
 SOLVED, INFEASIBLE, MAX_ITER, NOT_PD = 0, 1, 2, 3
@@ -190,6 +190,7 @@ class ActiveSetBackend(Backend):
         return {"tol", "max_iter"}
 
     def solve(self, problem, settings: dict) -> StepSolution:
+        problem = dense_problem(problem)
         P, q = np.ascontiguousarray(problem.P, float), np.ascontiguousarray(problem.q, float)
         n = len(q)
         G, h = inequality_rows(problem, equalities=True)

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import qpsolvers
+import scipy.sparse as sp
 
 
 @dataclass
@@ -31,6 +33,16 @@ class StepSolution:
     dual_residual: float = float("nan")
     duality_gap: float = float("nan")
     solver: str = ""
+
+
+def dense_problem(problem):
+    """``problem`` with P, G and A as dense arrays (a ``scipy.sparse`` matrix made dense): what a
+    dense method (the active set, proxsuite's dense proxQP) works on; the problem itself when
+    nothing is sparse."""
+    if not any(sp.issparse(M) for M in (problem.P, problem.G, problem.A)):
+        return problem
+    full = [M.toarray() if sp.issparse(M) else M for M in (problem.P, problem.G, problem.A)]
+    return qpsolvers.Problem(full[0], problem.q, full[1], problem.h, full[2], problem.b, problem.lb, problem.ub)
 
 
 def inequality_rows(problem, equalities: bool = False):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Backend, StepSolution, inequality_rows
+from .base import Backend, StepSolution, dense_problem, inequality_rows
 
 
 def _settings_names() -> set:
@@ -30,6 +30,7 @@ class ProxsuiteBackend(Backend):
     def solve(self, problem, settings: dict) -> StepSolution:
         import proxsuite
 
+        problem = dense_problem(problem)
         P, q, A, b = problem.P, problem.q, problem.A, problem.b
         n = len(q)
         G, h = inequality_rows(problem)  # bounds as rows of G u ≤ h
