@@ -369,7 +369,7 @@ def cmd_evaluate(args):
 def cmd_solvers(args):
     from . import learn
     from .benchmarking import (away_start, check_solvers, compare_solvers, crossing_half_space, horizon_problems, read_problems,
-                               step_problems, write_problems)
+                               step_problems, uninstalled_backends, write_problems)
     from .benchmarking.qp_backends import HEADERS, HORIZON, HORIZON_REFERENCE
     from .benchmarking.settings import check_settings
     from .scenes import available
@@ -428,6 +428,9 @@ def cmd_solvers(args):
     result = compare_solvers(sets, solvers, settings=chosen, time_limit=args.time_limit)
     head = (f"{what}; solved = found and within {result.tolerance:g} rad of the reference; time limit {args.time_limit:g} s "
             "per problem")
+    missing = uninstalled_backends()
+    if missing and args.solvers is None:
+        head += f"; not installed here, so not compared (qpsolvers knows them): {', '.join(missing)}"
     print(head + ":")
     tables = []
     for name in chosen:

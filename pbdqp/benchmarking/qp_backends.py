@@ -68,6 +68,14 @@ def away_start(skill, robot, away: float) -> np.ndarray | None:
     return robot.clip(skill.demos.theta[0, 0] + away * (-1.0) ** np.arange(robot.n_joints))
 
 
+def uninstalled_backends() -> list[str]:
+    """The QP backends qpsolvers knows (its ``qpsolvers.solvers.<name>_solve_qp`` functions) that are
+    not installed here: what a comparison on this machine leaves out."""
+    import qpsolvers.solvers as known
+
+    return sorted(n[:-len("_solve_qp")] for n in dir(known) if n.endswith("_solve_qp") and getattr(known, n) is None)
+
+
 def check_solvers(solvers) -> list[str]:
     """The backends to compare: ``solvers`` (names), or every installed one but "analytic" (it
     refuses inequality constraints) for None; a ValueError names an unknown or uninstalled one."""

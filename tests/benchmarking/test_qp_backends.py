@@ -83,6 +83,11 @@ def test_the_command_prints_the_table_and_writes_results_csv(tmp_path):
     again = run_cli("solvers", "--problems", str(out), "--solvers", "daqp", "--out", str(tmp_path / "again"))
     assert again.returncode == 0, again.stderr
     assert "199 problems of" in again.stdout and "reference: daqp's solution" in again.stdout
+    import qpsolvers
+
+    from pbdqp.benchmarking import uninstalled_backends
+    missing = uninstalled_backends()  # what the default run's head line names as not compared
+    assert "daqp" not in missing and set(missing).isdisjoint(qpsolvers.available_solvers)
     bad = run_cli("solvers", "chess", "--solvers", "nosuch", "--out", str(tmp_path))
     assert bad.returncode == 2 and "unknown or uninstalled solver(s) nosuch" in bad.stderr
 
