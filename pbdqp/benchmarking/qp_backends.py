@@ -156,7 +156,7 @@ class Comparison:
         runtime shifted geometric mean, cold and warm p50 / p90 / max latency (seconds), the steps
         past :data:`DEADLINE`, the largest error and the largest distance to the analytic step
         (radians), the residuals' and gap's shifted geometric means (cold); over the step problems,
-        or with ``horizon`` over the whole-horizon QPs (sets named …:data:`HORIZON`)."""
+        or with ``horizon`` over the whole-horizon QPs (the sets whose name ends in :data:`HORIZON`)."""
         out = []
         tol = tolerances(settings)
         for name in self.solvers:
