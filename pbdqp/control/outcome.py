@@ -276,6 +276,9 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
     T = x.shape[-2]
     x, y = kernel_array(x.reshape((-1, T, x.shape[-1]))), kernel_array(y.reshape((-1, T, y.shape[-1])))
     at = J.clock_steps[:T] if steps is None else kernel_array(steps, np.int64)
+    if at.shape != (T,) or (T and not 0 <= at[0] <= at[-1] < len(J.clock_steps)):  # the compiled pass reads mean[steps]
+        raise ValueError(f"judge takes {T} postures at skill steps 0 … {len(J.clock_steps) - 1} in order, got "
+                         f"{'no steps' if steps is None else f'steps of shape {at.shape}'} for them")
     N, R, K, M = x.shape[0], len(J.relations), len(J.keep), len(J.moment_steps)
     errors, whole, run = np.empty((N, T, R)), np.empty(T, dtype=np.int64), np.empty((N, 2), dtype=np.int64)
     last, moment_error = np.empty((N, K)), np.empty((N, M))
