@@ -352,6 +352,8 @@ def limited_steps(theta, t, constraints=None, robot=None, bounds=None) -> tuple:
     it is at the tightest of them, so the tightest are tested."""
     vel, acc = motion_bounds(constraints, robot) if bounds is None else bounds
     theta = np.asarray(theta, float)
+    if np.shape(t) != theta.shape[-2:-1]:  # the compiled pass reads t at every posture
+        raise ValueError(f"limited_steps takes one time per posture: θ has {theta.shape[-2]} postures, t has shape {np.shape(t)}")
     out, seconds = np.empty(theta.shape[:-2] + (theta.shape[-2] - 1,), bool), np.empty(theta.shape[:-2])
     judging.limited(kernel_array(theta.reshape((-1,) + theta.shape[-2:])), kernel_array(t, float), kernel_array(vel, float),
                     kernel_array(acc, float), out.reshape((-1, out.shape[-1])), seconds.reshape(-1))
