@@ -379,6 +379,8 @@ def cmd_solvers(args):
     solvers = check_solvers(None if args.solvers is None else [s for s in args.solvers.split(",") if s])
     if not args.away >= 0:
         raise CLIError(f"--away must be ≥ 0 radians, got {args.away}")
+    if not args.time_limit > 0:
+        raise CLIError(f"--time-limit must be > 0 seconds, got {args.time_limit}")
     out = Path(args.out) / "solvers"
     if args.problems is not None:
         if args.task:
@@ -423,8 +425,6 @@ def cmd_solvers(args):
         chosen = check_settings(None if args.settings is None else [s for s in args.settings.split(",") if s])
     except ValueError as exc:
         raise CLIError(str(exc)) from None
-    if not args.time_limit > 0:
-        raise CLIError(f"--time-limit must be > 0 seconds, got {args.time_limit}")
     result = compare_solvers(sets, solvers, settings=chosen, time_limit=args.time_limit)
     head = (f"{what}; solved = found and within {result.tolerance:g} rad of the reference; time limit {args.time_limit:g} s "
             "per problem")
