@@ -254,6 +254,9 @@ def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERAN
         raise ValueError("no step problems to compare the solvers on")
     if time_limit is not None and not time_limit > 0:
         raise ValueError(f"time_limit must be > 0 seconds or None, got {time_limit}")
+    if time_limit is not None and "fork" not in multiprocessing.get_all_start_methods():
+        warnings.warn("this platform cannot fork a process: the backends run without a time limit", UserWarning, stacklevel=2)
+        time_limit = None
     out = Comparison(solvers=names, tolerance=tolerance, settings=settings)
     jobs = [(task, j, problem, reference) for task, steps in problem_sets.items() for j, (_, problem, reference) in enumerate(steps)]
     bar = tqdm(total=2 * len(names) * len(settings) * len(jobs), desc="solving", unit="problem", disable=not progress)

@@ -189,6 +189,20 @@ def test_a_stalling_or_crashing_backend_is_stopped_at_the_time_limit(chess_steps
         assert all(r["found"] and r["error"] <= 1e-12 for r in rows["daqp"])
 
 
+def test_without_fork_the_comparison_runs_in_process_and_says_so(chess_steps, monkeypatch):
+    """Where a process cannot fork (Windows), the series run in the calling process without a time
+    limit, with a warning saying so; the rows are those of the forked run."""
+    import multiprocessing
+
+    steps = {"chess": chess_steps[:5]}
+    forked = compare_solvers(steps, ["daqp"], progress=False)
+    monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
+    with pytest.warns(UserWarning, match="without a time limit"):
+        local = compare_solvers(steps, ["daqp"], progress=False)
+    keys = ("problem", "solver", "start", "found", "error", "status")
+    assert [tuple(r[k] for k in keys) for r in local.results] == [tuple(r[k] for k in keys) for r in forked.results]
+
+
 def test_on_unconstrained_steps_every_backend_is_the_analytic_step(chess_steps):
     """Where no limit row is active at the reference, every QP backend's step equals the closed form
     −P⁻¹q (the analytic-vs-QP equivalence, a column of the table) to 1e-6 rad."""
