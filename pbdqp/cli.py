@@ -411,8 +411,9 @@ def cmd_solvers(args):
             if plane is not None:  # the same steps with a plane across the hand's path that the motion meets
                 sets[f"{name}+half-space"] = step_problems(skill, robot, o, theta0=theta0, frames=frames or None,
                                                            constraints=obstacles + [plane], space=args.space)
-            if robot.identity()["urdf_sha256"] not in horizons:  # one whole-horizon QP per robot (a dense backend may
-                horizons[robot.identity()["urdf_sha256"]] = name  # take its time limit on it)
+            urdf = robot.identity()["urdf_sha256"]
+            if urdf not in horizons:  # one whole-horizon QP per robot (a dense backend may take its time limit on it)
+                horizons[urdf] = name
                 sets[name + HORIZON] = horizon_problems(skill, robot, o, theta0=theta0, frames=frames or None,
                                                         constraints=obstacles, space=args.space)
         _say_kernel()

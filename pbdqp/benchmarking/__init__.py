@@ -6,5 +6,5 @@ from .problem_files import read_problems, write_problems
 from .qp_backends import (Comparison, away_start, check_solvers, compare_solvers, crossing_half_space, horizon_problems,
                           shifted_geometric_mean, step_problems, uninstalled_backends)
 
-__all__ = ["Comparison", "away_start", "check_solvers", "compare_solvers", "crossing_half_space", "horizon_problems", "read_problems", "shifted_geometric_mean",
-           "step_problems", "uninstalled_backends", "write_problems"]
+__all__ = ["Comparison", "away_start", "check_solvers", "compare_solvers", "crossing_half_space", "horizon_problems",
+           "read_problems", "shifted_geometric_mean", "step_problems", "uninstalled_backends", "write_problems"]

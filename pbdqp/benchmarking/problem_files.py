@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 import qpsolvers
-import scipy.sparse as sp
 
 from ..qp.solvers import Solver, SolverError, scaled_cost
+from ..qp.solvers.base import dense_problem
 
 #: The qpbenchmark test set written beside the problems (its class name is qpbenchmark's rule:
 #: the file name in title case without underscores).
@@ -91,11 +91,11 @@ def write_problems(problem_sets: dict, folder) -> list[Path]:
             path = folder / "problems" / f"{problem_name(task, k)}.npz"
             scaled, _ = scaled_cost(problem)  # as pbdqp's Solver hands it to a backend
             plain = qpsolvers.Problem(scaled.P, scaled.q, scaled.G, scaled.h, scaled.A, scaled.b, scaled.lb, scaled.ub)
-            if any(sp.issparse(M) for M in (plain.P, plain.G, plain.A)):  # a whole-horizon QP: Problem.save's arrays,
-                np.savez_compressed(path, **{k: np.array(getattr(plain, k).toarray() if sp.issparse(getattr(plain, k))  # dense and
-                                                         else getattr(plain, k)) for k in ("P", "q", "G", "h", "A", "b", "lb", "ub")})  # compressed
-            else:
+            full = dense_problem(plain)
+            if full is plain:
                 plain.save(str(path))  # a plain qpsolvers.Problem: the step problem's row names are not saved
+            else:  # a whole-horizon QP: Problem.save's arrays, dense and compressed
+                np.savez_compressed(path, **{k: np.array(getattr(full, k)) for k in ("P", "q", "G", "h", "A", "b", "lb", "ub")})
             written.append(path)
     (folder / "pbdqp_steps.py").write_text(TEST_SET)
     return written

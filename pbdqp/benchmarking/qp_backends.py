@@ -258,7 +258,9 @@ def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERAN
         warnings.warn("this platform cannot fork a process: the backends run without a time limit", UserWarning, stacklevel=2)
         time_limit = None
     out = Comparison(solvers=names, tolerance=tolerance, settings=settings)
-    jobs = [(task, j, problem, reference) for task, steps in problem_sets.items() for j, (_, problem, reference) in enumerate(steps)]
+    jobs = [(task, j, problem, reference, unconstrained_step(problem, reference))  # the closed form once per problem
+            for task, steps in problem_sets.items() for j, (_, problem, reference) in enumerate(steps)]
+    smallest = min((job[2] for job in jobs), key=lambda problem: len(problem.q))
     bar = tqdm(total=2 * len(names) * len(settings) * len(jobs), desc="solving", unit="problem", disable=not progress)
 
     def take(row):
@@ -268,7 +270,7 @@ def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERAN
     for name, chosen in ((n, c) for c in settings for n in names):
         params = backend_settings(name, chosen)
         try:
-            Solver(name, settings=params).solve(jobs[0][2])  # the same warm-up for every backend
+            Solver(name, settings=params).solve(smallest)  # the same warm-up for every backend (untimed, no time limit: the smallest)
         except Exception:  # noqa: BLE001 (a failing backend is recorded problem by problem below)
             pass
         for start in ("cold", "warm"):
@@ -283,13 +285,13 @@ def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERAN
 
 
 def _series(jobs, first: int, name: str, chosen: str, params: dict, start: str):
-    """The rows of one backend's series over ``jobs`` (task, step, problem, u*) from ``first`` on:
-    cold, a fresh Solver per problem; warm, one Solver per task, its problems in order."""
+    """The rows of one backend's series over ``jobs`` (task, step, problem, u*, the closed-form step
+    or None) from ``first`` on: cold, a fresh Solver per problem; warm, one Solver per task, its
+    problems in order."""
     kept = {}
-    for task, j, problem, reference in jobs[first:]:
+    for task, j, problem, reference, free in jobs[first:]:
         solver = kept.setdefault(task, Solver(name, settings=params)) if start == "warm" else Solver(name, settings=params)
-        row = {"problem": f"{task}/step {j + 1}", "solver": name, "settings": chosen, "start": start}
-        free = unconstrained_step(problem, reference)
+        row = _row_head(task, j, name, chosen, start)
         try:
             sol = solver.solve(problem)
             u = np.asarray(sol.u, float)
@@ -302,6 +304,11 @@ def _series(jobs, first: int, name: str, chosen: str, params: dict, start: str):
         except Exception as exc:  # noqa: BLE001 (a backend's own failure fails the problem, not the comparison)
             row.update(failed_row(f"{type(exc).__name__}: {exc}"))
         yield row
+
+
+def _row_head(task: str, j: int, name: str, chosen: str, start: str) -> dict:
+    """The naming columns of one (problem, solver, settings, start) row."""
+    return {"problem": f"{task}/step {j + 1}", "solver": name, "settings": chosen, "start": start}
 
 
 def failed_row(status: str, runtime: float = float("nan")) -> dict:
@@ -331,8 +338,7 @@ def _series_in_processes(jobs, series, time_limit: float, take) -> None:
             child.start()
         send.close()
         while k < len(jobs):
-            task, j = jobs[k][:2]
-            head = {"problem": f"{task}/step {j + 1}", "solver": series[0], "settings": series[1], "start": series[3]}
+            head = _row_head(*jobs[k][:2], series[0], series[1], series[3])
             if not receive.poll(time_limit):
                 child.kill()
                 take({**head, **failed_row(f"time limit: no answer within {time_limit:g} s", runtime=time_limit)})
