@@ -10,8 +10,8 @@ constraint works here too:
 - ``method="qp"``: sequential QP. The kinematics are linearised around the current trajectory
   (starting from the greedy rollout), which makes the total H a quadratic whose Hessian is block
   diagonal (H_j depends on θ_j alone) plus the banded coupling of the velocity terms; one sparse QP
-  over all steps is solved by casadi's ``conic`` (osqp by default, hpipm or qpOASES on request), the
-  step is accepted by a backtracking line search on the exact objective, and this is repeated.
+  over all steps is solved by one of pbdqp's QP backends (piqp's sparse interior point by default,
+  any sparse solver of qpsolvers as it is, or a casadi ``conic`` plugin such as hpipm), the step is accepted by a backtracking line search on the exact objective, and this is repeated.
 - ``method="nlp"``: the exact objective, the forward kinematics as a casadi expression graph built
   from the robot's kinematic tree (:func:`pbdqp.kinematics.symbolic.casadi_kinematics`), solved by
   ipopt from the greedy rollout. The constraints enter linearised at the current trajectory, and
@@ -44,7 +44,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from ..kinematics.symbolic import casadi_kinematics
+from ..errors import SolverError
 from ..qp.problem import StepProblem, stack_constraints
+from ..qp.solvers import REGISTRY, Solver
 from ..qp.space import DecisionSpace
 from ..qp.state import StepState
 from .context import context, frame_views
@@ -131,7 +133,7 @@ class _Horizon:
 
 
 def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike | None, constraints: Sequence = (),
-                        method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, solver: str = "osqp",
+                        method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, solver: str = "piqp",
                         max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
                         frames: dict | None = None, limits: bool = True, qp_solver: str | None = None,
                         extra_tasks: Sequence = (), phase: bool = True, max_duration: float = MAX_DURATION) -> Reproduction:
@@ -145,10 +147,13 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     limits : as :func:`pbdqp.reproduce` (default True: the robot's joint, velocity and acceleration
         limits; the acceleration bound holds both ways here, abs(Δθ̇) ≤ a dt, the arm at rest before the
         first step)
-    method : "qp" (sequential sparse QP through casadi's conic) or "nlp" (ipopt, exact kinematics)
+    method : "qp" (sequential sparse QP, each solved by ``solver``) or "nlp" (ipopt, exact kinematics)
     iterations : sequential-QP iterations (re-linearisations) for ``method="qp"``
-    solver : the QP backend of ``method="qp"``, a casadi conic plugin ("osqp", "hpipm", "qpoases", ...):
-        ``solver=`` as in every entry point
+    solver : the QP backend of ``method="qp"``: a name of :func:`pbdqp.qp.solvers.available_solvers`
+        ("piqp", the default: its sparse interior point answers the whole horizon's QP in tens of
+        milliseconds; "clarabel", "osqp", "daqp", ...; qpsolvers' sparse backends take P, G and A
+        sparse, the dense ones made dense) or a casadi conic plugin ("hpipm", "qpoases"); ``solver=``
+        as in every entry point
     qp_solver : the former name of ``solver`` (deprecated: a DeprecationWarning; both given is an error)
     phase, max_duration : as :func:`pbdqp.reproduce`, for the greedy start: the horizon keeps the
         greedy start's phase (its N postures, aimed at the targets at its phases; N = T when nothing
@@ -171,10 +176,13 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
         raise ValueError("optimize_trajectory(extra_tasks=...) needs method='qp': the exact objective of method='nlp' "
                          "is a casadi expression graph, which a Python task's residual cannot join")
     if qp_solver is not None:
-        if solver != "osqp":
+        if solver != "piqp":
             raise TypeError("optimize_trajectory takes solver= (qp_solver= is its former name), not both")
         warnings.warn("optimize_trajectory(qp_solver=...) is now solver=...", DeprecationWarning, stacklevel=2)
         solver = qp_solver
+    if method == "qp" and solver not in REGISTRY and not ca.has_conic(solver):
+        raise ValueError(f"unknown or uninstalled QP solver {solver!r} for the whole horizon; available: "
+                         f"{', '.join(REGISTRY)} and casadi's conic plugins (hpipm, qpoases, ...)")
     constraints, ctx, greedy, hz, z = _greedy_start(skill, robot, object_position, constraints, space, theta0, damping, max_precision,
                                                     frames, limits, extra_tasks, phase, max_duration)
     o = ctx.o[0]
@@ -223,7 +231,13 @@ def horizon_qp(skill: Skill, robot: Robot, object_position: ArrayLike | None, co
     constraints, _, _, hz, z = _greedy_start(skill, robot, object_position, constraints, space, theta0, damping, max_precision,
                                              frames, limits)
     P, q, theta, x, J = _quadratic_model(hz, z)
-    C, lo, hi = _linear_constraints(hz, constraints, z, theta, x, J)
+    return _problem(P, q, *_linear_constraints(hz, constraints, z, theta, x, J))
+
+
+def _problem(P, q, C, lo, hi) -> qpsolvers.Problem:
+    """min ½ ΔᵀPΔ + qᵀΔ subject to lo ≤ C Δ ≤ hi as a ``qpsolvers.Problem``: the rows with one finite
+    side as G Δ ≤ h (upper sides, then lower ones negated), those with lo = hi as A Δ = b; G and A
+    ``scipy.sparse`` CSC matrices (C None: no constraints)."""
     if C is None:
         return qpsolvers.Problem(P, q)
     C = sp.csr_matrix(C)
@@ -366,11 +380,15 @@ def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose):
         if A is None:
             # no constraints: the step is the sparse (banded) Newton system P Δ = −q
             delta = spla.spsolve(P, -q)
-        else:
+        elif qp_solver in REGISTRY:  # pbdqp's own backends (qpsolvers' sparse ones take P, G and A as they are)
+            try:
+                delta = Solver(qp_solver).solve(_problem(P, q, A, lba, uba)).u
+            except SolverError as exc:
+                status = f"QP failed at iteration {it}: {exc}"
+                break
+        else:  # a casadi conic plugin (hpipm, qpoases, ...)
             opts = {"verbose": False, "error_on_fail": False}
-            if qp_solver == "osqp":
-                opts["osqp"] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 20000, "polishing": False, "verbose": False}
-            elif qp_solver == "qpoases":
+            if qp_solver == "qpoases":
                 opts["printLevel"] = "none"
             scale = float(np.abs(P.diagonal()).max()) or 1.0
             conic = ca.conic("horizon", qp_solver, {"h": _to_casadi(P).sparsity(), "a": _to_casadi(A).sparsity()}, opts)

@@ -90,6 +90,10 @@ def test_a_users_own_constraints_reach_the_horizon(skills, hoap2, method):
     rep = optimize_trajectory(skill, hoap2, o, method=method, space="joint", constraints=constraints)
     assert rep.theta[1:, 0].max() <= cap + 1e-6
     assert np.abs(np.diff(rep.theta[:, 4])).max() <= step + 1e-6
+    assert rep.stats["objective"] <= rep.stats["objective_greedy"]
+    # the SQP ends converged, not on a failed QP (casadi's osqp, the former default, stopped here at
+    # its iteration limit in the second QP, the objective 3.4× the optimum piqp, daqp and osqp agree on)
+    assert method == "nlp" or rep.stats["status"].startswith("converged"), rep.stats["status"]
 
 
 def test_solver_is_the_keyword_of_every_entry_point(skills, hoap2):
@@ -98,9 +102,11 @@ def test_solver_is_the_keyword_of_every_entry_point(skills, hoap2):
     import inspect
 
     task, skill = skills["chess"]
-    assert inspect.signature(optimize_trajectory).parameters["solver"].default == "osqp"
+    assert inspect.signature(optimize_trajectory).parameters["solver"].default == "piqp"
     with pytest.raises(TypeError, match="solver= .qp_solver= is its former name., not both"):
         optimize_trajectory(skill, hoap2, task.demos.objects[0], solver="hpipm", qp_solver="osqp")
+    with pytest.raises(ValueError, match="unknown or uninstalled QP solver 'piqq'.*piqp"):
+        optimize_trajectory(skill, hoap2, task.demos.objects[0], solver="piqq")
 
 
 def test_bad_method(skills, hoap2):
@@ -111,10 +117,9 @@ def test_bad_method(skills, hoap2):
 
 def test_the_horizon_qp_is_the_first_sqp_step(skills, hoap2):
     """horizon_qp (the whole-horizon QP a user can hand to any backend, `pbdqp solvers`) is the QP of
-    optimize_trajectory's first SQP iteration: solved by daqp (not the horizon's own osqp through
-    casadi), its step from the greedy start is optimize_trajectory's after one iteration (a full step,
-    accepted by the line search) to 2e-5 rad (osqp's 1e-9 tolerances on a cost scaled to 1); the rows
-    hold at its solution."""
+    optimize_trajectory's first SQP iteration: solved by daqp (the dual active set, not the horizon's
+    own interior point, piqp), its step from the greedy start is optimize_trajectory's after one
+    iteration (a full step, accepted by the line search) to 5e-6 rad; the rows hold at its solution."""
     from pbdqp.control.horizon import horizon_qp
     from pbdqp.qp.solvers import Solver
 
@@ -127,5 +132,5 @@ def test_the_horizon_qp_is_the_first_sqp_step(skills, hoap2):
     delta = Solver("daqp").solve(problem).u
     assert np.max(problem.G @ delta - problem.h) <= 1e-9
     one = optimize_trajectory(skill, hoap2, o, iterations=1)
-    np.testing.assert_allclose(one.theta[1:] - greedy.theta[1:], delta.reshape(-1, n), atol=2e-5)  # 5.7e-6 here
+    np.testing.assert_allclose(one.theta[1:] - greedy.theta[1:], delta.reshape(-1, n), atol=5e-6)  # 8.5e-7 here
     assert np.abs(delta).max() > 1e-3  # the step is not nothing: the comparison has teeth
