@@ -37,6 +37,69 @@ def _say_kernel():
               file=sys.stderr, flush=True)
 
 
+def _run_engine() -> str:
+    """The engine of ``pbdqp run``'s reproductions: "auto" (the compiled kernel: in this process
+    already, or in numba's cache), or, on an installation's first run, "python" (the same step in
+    numpy, tested equal to the kernel to 1e-9) while ``pbdqp compile`` compiles the kernel into
+    numba's cache in a background process, so that this run does not wait the 20–40 s of the compile
+    and the runs after it load the kernel. Where no process can be started in the background (not
+    POSIX), the kernel is compiled here, as said."""
+    from .control import kernels
+    from .control.kernels.cache_lock import busy
+    if not kernels.available() or kernels.compiled_yet() or kernels.cached_on_disk():
+        return "auto"
+    if busy() or _compile_in_background():
+        print("the compiled kernel is not in numba's cache yet (an installation's first run): this run steps in numpy "
+              "(the same arithmetic) while `pbdqp compile` compiles the kernel in the background for the runs after it "
+              "(~30 s)", file=sys.stderr, flush=True)
+        return "python"
+    _say_kernel()
+    return "auto"
+
+
+def _compile_in_background() -> bool:
+    """Start ``pbdqp compile`` as a process of its own session (it outlives this one; its output
+    discarded): whether it was started."""
+    import subprocess
+    if os.name != "posix":
+        return False
+    try:
+        subprocess.Popen([sys.executable, "-m", "pbdqp", "compile"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL, start_new_session=True, close_fds=True)
+    except OSError:
+        return False
+    return True
+
+
+def cmd_compile(args):
+    """pbdqp compile: the rollout kernel and the judging kernels compiled into numba's cache now, by
+    reproducing the shipped chess task once (an installation's first run would compile them
+    otherwise); while another process compiles them, wait for it."""
+    from . import learn, reproduce, scenes
+    from .control import kernels
+    from .control.kernels.cache_lock import busy, compiling
+    from .scenes.folders import grasp_points, scene_robot
+    if not kernels.available():
+        raise CLIError("numba does not import: there is nothing to compile (every step runs in numpy)")
+    if kernels.cached_on_disk():
+        print("the rollout kernel is in numba's cache already")
+        return
+    if busy():
+        print("another process is compiling the rollout kernel: waiting for it", flush=True)
+        with compiling():
+            pass
+        if kernels.cached_on_disk():
+            print("the rollout kernel is in numba's cache now (compiled by the other process)")
+            return
+    start = time.perf_counter()
+    task = scenes.load("chess")
+    robot = scene_robot(task.scene, task.path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reproduce(learn(task.demos), robot, grasp_points(task.scene, task.scene["object"]["position"], robot))
+    print(f"compiled the rollout kernel into numba's cache in {time.perf_counter() - start:.1f} s")
+
+
 def _view(robot) -> str:
     """The figures' top view: the paper's for HOAP-2, the world's own for any other robot."""
     return "paper" if robot.identity()["name"] == "hoap2" else "world"
@@ -222,7 +285,8 @@ def _reproduce_all(skill, robot, task, contexts, args):
             warnings.filterwarnings("ignore", category=ExtrapolationWarning)  # the table's "outside" column
             warnings.filterwarnings("ignore", category=DivergenceWarning)  # the table's "reached" column, report.md
             rep = reproduce(skill, robot, o, solver=args.solver, space=args.space, limits=args.limits,
-                            frames=frames or None, constraints=collisions, phase=getattr(args, "phase", True))
+                            frames=frames or None, constraints=collisions, phase=getattr(args, "phase", True),
+                            engine=getattr(args, "engine", "auto"))
         res = outcome(rep, task.scene, robot)
         if judge is not None:  # the clearance the motion kept from the scene's obstacles (coal, the URDF's collision meshes)
             clear = judge.clearances(rep.theta, geometry="meshes")
@@ -265,8 +329,8 @@ def _run(args, task, robot, contexts, out, t_start):
     from .scenes.report import (LEGEND, TABLE2_HEADERS, constraint_ratios, format_table, markdown, result_headers,
                                 result_rows, table2_rows)
 
+    args.engine = _run_engine()  # before learning: a background compile starts at once
     skill = learn(task.demos)
-    _say_kernel()
     print(f"Table II, {args.task}:")
     print(format_table(table2_rows(skill), TABLE2_HEADERS))
     demonstrated = list(task.scene["object"]["position"])
@@ -317,6 +381,8 @@ def _run(args, task, robot, contexts, out, t_start):
             pb.add(reps[0], demos=skill.demos, skill=skill)
             playback = pb.save_html(out / "playback.html")
     payload = {"task": args.task, "solver": args.solver, "solver_used": sorted({rep.solver for rep in reps}),
+               # numba: the compiled kernel; python: the numpy step (an installation's first run, or a solver the kernel has not)
+               "engine": sorted({rep.stats.get("engine", "python") for rep in reps}),
                "space": args.space, "limits": bool(args.limits), "phase": bool(getattr(args, "phase", True)),
                "obstacles": [o.to_dict() for o in task.obstacles],
                "obstacles_avoided": bool(args.obstacles) if task.obstacles else None,  # null: no obstacle to avoid
@@ -646,6 +712,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--folds", default="loo", metavar="loo|K", help="leave one out (default) or K contiguous folds")
     _output_options(p)
     p.set_defaults(func=cmd_evaluate)
+    p = sub.add_parser("compile", help="compile the controller's kernel into numba's cache now (a first run does it otherwise)",
+                       description="compile the rollout kernel (numba) into numba's cache by reproducing the shipped chess "
+                                   "task once; an installation's first `pbdqp run` starts this in the background")
+    p.set_defaults(func=cmd_compile)
     p = sub.add_parser("teach", help="regenerate a task's demonstrations with the synthetic kinesthetic teacher")
     p.add_argument("task")
     _task_options(p, robot_help)

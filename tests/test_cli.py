@@ -126,6 +126,27 @@ def test_the_installed_command_starts():
     assert proc.returncode == 0 and "usage: pbdqp run" in proc.stdout, proc.stderr
 
 
+def test_a_first_run_does_not_wait_for_the_kernels_compile(tmp_path):
+    """An installation's first `pbdqp run` (numba's cache empty: NUMBA_CACHE_DIR a new folder) says
+    that the kernel is not compiled yet, reproduces in numpy (results.json's engine) with the moments
+    met, and leaves `pbdqp compile` compiling the kernel in the background: a `pbdqp compile` after
+    it waits for that one (or finds its cache) instead of compiling again, and the cache then holds
+    the rollout kernel."""
+    env = {**python_env(), "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    run = subprocess.run([sys.executable, "-m", "pbdqp", "run", "chess", "--object", "0.13", "-0.07", "-0.05", "--out", "out"],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "this run steps in numpy" in run.stderr and "compiles the kernel in the background" in run.stderr
+    payload = json.loads((tmp_path / "out" / "chess" / "results.json").read_text())
+    assert payload["engine"] == ["python"] and payload["results"][0]["reached"]
+    after = subprocess.run([sys.executable, "-m", "pbdqp", "compile"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                           timeout=600)
+    assert after.returncode == 0, after.stderr
+    assert "compiled the rollout kernel" not in after.stdout  # it did not compile the kernel a second time
+    assert after.stdout.strip().endswith(("in numba's cache already", "(compiled by the other process)")), after.stdout
+    assert list((tmp_path / "numba").rglob("rollout.rollout_serial-*.nbi"))
+
+
 def test_cli_with_a_users_own_task_folder(tmp_path):
     root = tmp_path / "mytasks"
     shutil.copytree(load("sugar_right").path, root / "reach")

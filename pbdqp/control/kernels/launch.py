@@ -14,6 +14,7 @@ reproduction already uses.
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+import contextlib
 import threading
 
 import numpy as np
@@ -22,6 +23,7 @@ from ...errors import InfeasibleStepError, NotPositiveDefiniteError
 from ...kinematics import compiled
 from ...kinematics.compiled import kernel_array
 from ...qp.solvers.active_set import NOT_PD, STATUS
+from .cache_lock import compiling
 from .rows import no_constraints
 
 if compiled.available():
@@ -126,10 +128,11 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
                        n_active[b], iters[b])
 
     workers = threads() if (B > 1 if parallel is None else parallel) else 1
-    if workers > 1 and B > 1:
-        list(_pool().map(run, chunks(B, workers)))  # list(): a failed thread's error is raised here
-    else:
-        run(slice(0, B))
+    with contextlib.nullcontext() if compiled_yet() else compiling():  # a first call: one process compiles, others load its cache
+        if workers > 1 and B > 1:
+            list(_pool().map(run, chunks(B, workers)))  # list(): a failed thread's error is raised here
+        else:
+            run(slice(0, B))
     if failed.max() >= 0:
         b = int(np.argmax(failed >= 0))
         raise failure(f"context {b if index is None else int(index[b])}, step {int(failed[b])} of {T - 1}", int(codes[b]))
