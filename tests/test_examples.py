@@ -1,12 +1,20 @@
-"""Every example runs as `python examples/NAME.py` and prints what its docstring promises."""
+"""Every example runs as `python examples/NAME.py` would run it and prints what its docstring promises.
 
+Each runs in the test's own process as the interpreter runs a script (``runpy.run_path`` as
+``__main__``, its arguments in sys.argv, its folder first on sys.path, a fresh working folder):
+a subprocess would add an interpreter start, pbdqp's import and the kernels' cache load (2–3 s
+each) and nothing the example's output could show; the installed entry points are tested in
+tests/test_cli.py.
+"""
+
+import contextlib
+import io
 import re
-import subprocess
+import runpy
 import sys
 from pathlib import Path
 
 import pytest
-from processes import python_env
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -26,13 +34,25 @@ def test_every_example_is_tested():
     assert sorted(p.name for p in EXAMPLES.glob("*.py")) == sorted(CASES)
 
 
+def run_example(name: str, args: list, cwd: Path) -> str:
+    """``python examples/NAME ARGS`` in this process, in folder ``cwd``: what it printed."""
+    path = EXAMPLES / name
+    out = io.StringIO()
+    with contextlib.chdir(cwd), contextlib.redirect_stdout(out), pytest.MonkeyPatch.context() as patch:
+        patch.setattr(sys, "argv", [str(path), *args])
+        patch.setattr(sys, "path", [str(EXAMPLES), *sys.path])
+        try:
+            runpy.run_path(str(path), run_name="__main__")
+        except SystemExit as exc:  # an example that ends with sys.exit(0) ran through
+            assert exc.code in (None, 0), f"{name} exited with {exc.code}"
+    return out.getvalue()
+
+
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_example_runs(name, tmp_path):
     args, pattern, bound = CASES[name]
-    proc = subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True, cwd=tmp_path,
-                          timeout=600, env=python_env())
-    assert proc.returncode == 0, proc.stderr
-    match = re.search(pattern, proc.stdout)
-    assert match, proc.stdout
+    printed = run_example(name, args, tmp_path)
+    match = re.search(pattern, printed)
+    assert match, printed
     if bound is not None:  # every number it reports is within the bound (mm, or rad/s)
         assert all(abs(float(g)) <= bound for g in match.groups()), match.group(0)
