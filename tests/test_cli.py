@@ -126,12 +126,20 @@ def test_the_installed_command_starts():
     assert proc.returncode == 0 and "usage: pbdqp run" in proc.stdout, proc.stderr
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the background process's command line in /proc")
 def test_a_first_run_does_not_wait_for_the_kernels_compile(tmp_path):
     """An installation's first `pbdqp run` (numba's cache empty: NUMBA_CACHE_DIR a new folder) says
     that the kernel is not compiled yet, reproduces in numpy (results.json's engine) with the moments
-    met, and leaves `pbdqp compile` compiling the kernel in the background: a `pbdqp compile` after
-    it waits for that one (or finds its cache) instead of compiling again, and the cache then holds
-    the rollout kernel."""
+    met, and leaves `pbdqp compile` compiling the kernel in a process of its own, which holds the
+    compile lock (so that every other process waits for its cache instead of compiling too:
+    tests/control/test_cache_lock.py). It is stopped here: its compile is an installation's first
+    compile, which the suite's first kernel call in a fresh checkout does as well (20–40 s of a core)."""
+    import os
+    import signal
+    import time
+
+    from pbdqp.control.kernels.cache_lock import LOCK_NAME, holder
+
     env = {**python_env(), "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
     run = subprocess.run([sys.executable, "-m", "pbdqp", "run", "chess", "--object", "0.13", "-0.07", "-0.05", "--out", "out"],
                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
@@ -139,12 +147,19 @@ def test_a_first_run_does_not_wait_for_the_kernels_compile(tmp_path):
     assert "this run steps in numpy" in run.stderr and "compiles the kernel in the background" in run.stderr
     payload = json.loads((tmp_path / "out" / "chess" / "results.json").read_text())
     assert payload["engine"] == ["python"] and payload["results"][0]["reached"]
-    after = subprocess.run([sys.executable, "-m", "pbdqp", "compile"], cwd=tmp_path, env=env, capture_output=True, text=True,
-                           timeout=600)
-    assert after.returncode == 0, after.stderr
-    assert "compiled the rollout kernel" not in after.stdout  # it did not compile the kernel a second time
-    assert after.stdout.strip().endswith(("in numba's cache already", "(compiled by the other process)")), after.stdout
-    assert list((tmp_path / "numba").rglob("rollout.rollout_serial-*.nbi"))
+    pid, deadline = None, time.monotonic() + 120
+    while pid is None and time.monotonic() < deadline:  # it takes the lock at its first kernel call
+        locks = list((tmp_path / "numba").rglob(LOCK_NAME))
+        pid = holder(locks[0]) if locks else None
+        time.sleep(0.2)
+    assert pid is not None, "no process holds the compile lock"
+    with open(f"/proc/{pid}/cmdline", "rb") as fh:
+        assert fh.read().split(b"\0")[1:4] == [b"-m", b"pbdqp", b"compile"]
+    os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + 30
+    while holder(locks[0]) is not None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert holder(locks[0]) is None  # its end released the lock
 
 
 def test_cli_with_a_users_own_task_folder(tmp_path):

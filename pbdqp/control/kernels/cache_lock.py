@@ -61,6 +61,8 @@ def compiling(wait: bool = True):
         except BlockingIOError:
             yield False
             return
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())  # who holds it (holder())
         yield True
     finally:
         os.close(fd)  # closing the file drops the lock
@@ -70,3 +72,22 @@ def busy() -> bool:
     """Whether another process holds the compile lock now (is compiling the kernel)."""
     with compiling(wait=False) as held:
         return not held
+
+
+def holder(path: Path | None = None) -> int | None:
+    """The process id of the process holding the compile lock at ``path`` (default
+    :func:`lock_path`), or None when nobody holds it."""
+    path = lock_path() if path is None else Path(path)
+    if path is None or fcntl is None or not path.exists():
+        return None
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            text = os.pread(fd, 32, 0).decode(errors="replace").strip()
+            return int(text) if text.isdigit() else None
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
