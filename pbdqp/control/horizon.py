@@ -61,6 +61,15 @@ if TYPE_CHECKING:
 
 METHODS = ("qp", "nlp")
 
+#: The settings of the whole horizon's QP per backend, over pbdqp's step defaults
+#: (:data:`pbdqp.qp.DEFAULT_SETTINGS`): 1e-9, as the SQP's line search needs, where the steps'
+#: 1e-12 stalls piqp's interior point on a horizon of 2000 unknowns and 16 000 rows (the Panda
+#: with a wall; at 1e-9 it answers in 0.3 s, 26 iterations) and osqp's ADMM on smaller ones.
+HORIZON_SETTINGS = {
+    "piqp": {"eps_abs": 1e-9, "eps_rel": 1e-9},
+    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": False, "max_iter": 20000, "verbose": False},
+}
+
 
 class _Horizon:
     """Objective pieces of the whole trajectory, in the decision variables z = (u_1 … u_{T−1})."""
@@ -382,7 +391,7 @@ def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose):
             delta = spla.spsolve(P, -q)
         elif qp_solver in REGISTRY:  # pbdqp's own backends (qpsolvers' sparse ones take P, G and A as they are)
             try:
-                delta = Solver(qp_solver).solve(_problem(P, q, A, lba, uba)).u
+                delta = Solver(qp_solver, settings=HORIZON_SETTINGS.get(qp_solver)).solve(_problem(P, q, A, lba, uba)).u
             except SolverError as exc:
                 status = f"QP failed at iteration {it}: {exc}"
                 break

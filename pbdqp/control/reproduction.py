@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike
 from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError
 from ..qp.lagrange import step_weights
 from ..qp.space import decision_space
-from . import kernels
+from . import blocking, kernels
 from .context import context, frame_velocity, frame_views
 from .controller import Controller
 from .agreement import agreed_targets
@@ -73,6 +73,10 @@ class Reproduction(Motion):
         "step", "time" (s), "error" and "tolerance" (m), "met" (bool); :attr:`missed` says the misses
     diverged : None, or why the reproduction was flagged: a relation's error grew for many steps in
         a row and ended outside its tolerance
+    blocked : None, or the obstacle that stopped it (:func:`pbdqp.control.blocking.blocked`): its
+        first missed moment came while a body was held at a :class:`pbdqp.qp.Collisions` margin
+        ("obstacle", "pair", "posture", "time", "clearance", "margin", "moment"); said first in
+        :attr:`missed`
     """
 
     object_position: np.ndarray
@@ -88,12 +92,16 @@ class Reproduction(Motion):
     phase: np.ndarray | None = None
     finished: bool = True
     delay: float = 0.0
+    blocked: dict | None = None
 
     @property
     def missed(self) -> str | None:
         """None, or the moments of agreement this reproduction missed, in one sentence (relation,
-        step, time, error: :func:`pbdqp.control.outcome.missed`), and that it did not finish."""
+        step, time, error: :func:`pbdqp.control.outcome.missed`), what blocked it and that it did
+        not finish."""
         said = missed(self.moments)
+        if said is not None and self.blocked is not None:
+            said = f"{blocking.sentence(self.blocked)}; {said}"
         if self.finished:
             return said
         stop = (f"did not finish: the phase reached step {self.phase[-1]:.1f} after {self.t[-1] - self.t[0]:.2f} s, "
@@ -217,7 +225,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         stats = {"iterations": iters[:N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[:N - 1],
                  "status": ["solved"] * (N - 1), "active": [[] for _ in range(N - 1)], "engine": "numba"}
         return finish(paced_reproduction(skill, theta, X, frame_views(X, ctx), H, phases, o, solver, space, stats, ctx.one(), outside),
-                      skill, robot, max_precision, bounds=rows[2:4])
+                      skill, robot, max_precision, constraints, bounds=rows[2:4])
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
                             damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
                             engine=engine, limits=False, phase=phase, max_duration=max_duration)  # the limits: in constraints
@@ -259,6 +267,7 @@ def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bound
     steps = None if on_clock(rep.phase, skill.T) else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
     rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision, steps=steps)
     rep.stats["limited_time"] = float(limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)[1])
+    rep.blocked = blocking.blocked(rep, constraints, skill.T)
     if rep.diverged:
         warnings.warn(f"diverged: {rep.diverged}", DivergenceWarning, stacklevel=3)
     return rep

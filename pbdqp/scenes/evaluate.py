@@ -148,6 +148,7 @@ def outcome(rep, scene: dict, robot) -> dict:
         "extrapolated": rep.extrapolated,
         "extrapolation": rep.extrapolation,
         "diverged": rep.diverged,
+        "blocked": getattr(rep, "blocked", None),  # the obstacle that stopped it (pbdqp.control.blocking)
         "finished": bool(getattr(rep, "finished", True)),
         "delay": float(getattr(rep, "delay", 0.0)),  # seconds the phase waited for the arm
         "phase": None if getattr(rep, "phase", None) is None else [round(float(s), 4) for s in rep.phase],

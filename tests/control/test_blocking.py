@@ -1,0 +1,70 @@
+"""A reproduction held at an obstacle says so: `blocked` names the obstacle, the pair and when."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from learned import learned
+from pbdqp import reproduce
+from pbdqp.control.blocking import SLACK
+from pbdqp.geometry import Box
+from pbdqp.qp import Collisions
+from pbdqp.scenes import grasp_points
+from pbdqp.scenes.report import reached_cell
+
+
+@pytest.fixture(scope="module")
+def panda():
+    """The Panda's cube task, its free reproduction at the centre, and a wall across its transport
+    placed from that free motion (independently of the controller): a thin box, 40 cm wide, across
+    the hand's travel halfway between the grasp and the release, its top 3 cm above the hand there."""
+    task, skill = learned("panda_cube")
+    robot = task.robot
+    o = grasp_points(task.scene, task.scene["object"]["position"], robot)
+    free = reproduce(skill, robot, o)
+    h = free.h[:, 0]
+    grasp = int(np.argmax(h > 0.5))
+    release = grasp + int(np.argmax(h[grasp:] < 0.5))
+    mid = (grasp + release) // 2
+    x = free.x[:, :3]
+    travel = x[release, :2] - x[grasp, :2]
+    across = int(abs(travel[0]) > abs(travel[1]))  # the wall's long side lies across the travel
+    size = np.full(3, 0.02)
+    size[across], size[2] = 0.4, x[mid, 2] + 0.03
+    wall = Box([x[mid, 0], x[mid, 1], size[2] / 2], size, name="wall")
+    return task, skill, robot, o, free, wall, (grasp, release)
+
+
+def test_a_wall_across_the_transport_blocks_and_says_so(panda):
+    task, skill, robot, o, free, wall, (grasp, release) = panda
+    assert free.reached and free.blocked is None
+    walls = Collisions(robot, [wall])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the divergence it also shows
+        rep = reproduce(skill, robot, o, constraints=[walls])
+    assert not rep.reached and rep.blocked is not None
+    b = rep.blocked
+    assert b["obstacle"] == "wall" and b["pair"].endswith("– wall") and b["moment"] == "release"
+    assert walls.margin <= b["clearance"] <= walls.margin + walls.allowance + SLACK  # held at its margin
+    clear = walls.clearances(rep.theta).min(axis=1)  # coal, every posture: the margin kept throughout
+    assert clear.min() >= walls.margin
+    assert skill.t[grasp] < b["time"] < skill.t[release]  # the contact began during the transport
+    assert clear[b["posture"]] <= walls.margin + 0.02 < clear[: max(b["posture"] - 5, 1)].min()
+    assert "blocked by the obstacle 'wall' from" in rep.missed and "before the release" in rep.missed
+    assert reached_cell({"reached": False, "blocked": b, "finished": rep.finished, "moments": rep.moments}) == "no (blocked)"
+
+
+def test_a_miss_with_nothing_in_the_way_is_not_called_blocked(panda):
+    """The same wall moved 1 m aside, and the object out of the arm's reach: the goal is missed,
+    but no body came near the wall, so nothing blocked it; with the wall aside and the object
+    where it was, the constraint is kept and the task met."""
+    task, skill, robot, o, free, wall, _ = panda
+    aside = Box(wall.position + [0.0, np.copysign(1.0, wall.position[1]), 0.0], wall.size, name="aside")
+    kept = Collisions(robot, [aside])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # out of reach: said by its own warning
+        far = reproduce(skill, robot, o + np.tile([0.0, 0.0, 0.6], len(o) // 3), constraints=[kept])
+        near = reproduce(skill, robot, o, constraints=[kept])
+    assert not far.reached and far.blocked is None and "blocked" not in far.missed
+    assert near.reached and near.blocked is None
