@@ -62,11 +62,12 @@ if TYPE_CHECKING:
 METHODS = ("qp", "nlp")
 
 #: The settings of the whole horizon's QP per backend, over pbdqp's step defaults
-#: (:data:`pbdqp.qp.DEFAULT_SETTINGS`): 1e-9, as the SQP's line search needs, where the steps'
-#: 1e-12 stalls piqp's interior point on a horizon of 2000 unknowns and 16 000 rows (the Panda
-#: with a wall; at 1e-9 it answers in 0.3 s, 26 iterations) and osqp's ADMM on smaller ones.
+#: (:data:`pbdqp.qp.DEFAULT_SETTINGS`). piqp at 1e-11, not the steps' 1e-12: at 1e-12 it finds no
+#: solution of a horizon of 2079 unknowns and 16 423 rows (the Panda with a wall, which clarabel
+#: solves), at 1e-11 it does (27 iterations, 0.12 s), and on chess its step is daqp's to 8.5e-7 rad
+#: (at 1e-10 and 1e-9: 5.1e-5). osqp's ADMM at 1e-9, what casadi's osqp ran here before.
 HORIZON_SETTINGS = {
-    "piqp": {"eps_abs": 1e-9, "eps_rel": 1e-9},
+    "piqp": {"eps_abs": 1e-11, "eps_rel": 1e-11},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": False, "max_iter": 20000, "verbose": False},
 }
 
