@@ -132,8 +132,10 @@ def test_a_first_run_does_not_wait_for_the_kernels_compile(tmp_path):
     that the kernel is not compiled yet, reproduces in numpy (results.json's engine) with the moments
     met, and leaves `pbdqp compile` compiling the kernel in a process of its own, which holds the
     compile lock (so that every other process waits for its cache instead of compiling too:
-    tests/control/test_cache_lock.py). It is stopped here: its compile is an installation's first
-    compile, which the suite's first kernel call in a fresh checkout does as well (20–40 s of a core)."""
+    tests/control/test_cache_lock.py) and is stopped here (its compile is an installation's first
+    compile, which the suite's first kernel call in a fresh checkout does as well: 20–45 s of a
+    core), or, on a machine so busy that it finished before the run did, has written the rollout
+    kernel into the cache."""
     import os
     import signal
     import time
@@ -147,19 +149,26 @@ def test_a_first_run_does_not_wait_for_the_kernels_compile(tmp_path):
     assert "this run steps in numpy" in run.stderr and "compiles the kernel in the background" in run.stderr
     payload = json.loads((tmp_path / "out" / "chess" / "results.json").read_text())
     assert payload["engine"] == ["python"] and payload["results"][0]["reached"]
-    pid, deadline = None, time.monotonic() + 120
-    while pid is None and time.monotonic() < deadline:  # it takes the lock at its first kernel call
-        locks = list((tmp_path / "numba").rglob(LOCK_NAME))
+    cache = tmp_path / "numba"
+    deadline = time.monotonic() + 180
+    while True:  # it takes the lock at its first kernel call and writes the cache at the end of its compile
+        assert time.monotonic() < deadline, "no process compiled the kernel in the background"
+        locks = list(cache.rglob(LOCK_NAME))
         pid = holder(locks[0]) if locks else None
+        if pid is not None:  # compiling now: it is `pbdqp compile`; stopped, its end releases the lock
+            try:
+                with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                    assert fh.read().split(b"\0")[1:4] == [b"-m", b"pbdqp", b"compile"]
+                os.kill(pid, signal.SIGTERM)
+            except (FileNotFoundError, ProcessLookupError):  # it ended meanwhile
+                pass
+            while holder(locks[0]) is not None and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert holder(locks[0]) is None
+            break
+        if list(cache.rglob("rollout.rollout_serial-*.nbi")):  # on a busy machine it may have finished first
+            break
         time.sleep(0.2)
-    assert pid is not None, "no process holds the compile lock"
-    with open(f"/proc/{pid}/cmdline", "rb") as fh:
-        assert fh.read().split(b"\0")[1:4] == [b"-m", b"pbdqp", b"compile"]
-    os.kill(pid, signal.SIGTERM)
-    deadline = time.monotonic() + 30
-    while holder(locks[0]) is not None and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert holder(locks[0]) is None  # its end released the lock
 
 
 def test_cli_with_a_users_own_task_folder(tmp_path):
