@@ -38,7 +38,7 @@ def available() -> bool:
 def compiled_yet() -> bool:
     """Whether the rollout kernel is compiled or loaded in this process (False: the next call
     loads it from numba's cache or, on an installation's first run, compiles it)."""
-    return available() and bool(rollout_serial.signatures)
+    return available() and bool(rollout_serial.overloads)  # .signatures builds a list: 80 µs per call once compiled
 
 
 def cached_on_disk() -> bool:
