@@ -41,9 +41,10 @@ def blocked(rep, constraints, T: int) -> dict | None:
     dict with "obstacle" (its name, or "the robot itself" for a pair of its own bodies), "pair"
     (:meth:`Collisions.pair_names`, the one held closest at the last held posture), "posture" (index
     of the first posture of the run, up to the moment, in which some body stays within :data:`NEAR`
-    of its margin at that obstacle, or some pair of the robot's own bodies at each other), "time" (s), "clearance" (m, the pair's distance at the moment's
-    posture, the constraint's own geometry), "margin" (m) and "moment" (the kind of the moment
-    missed first: grasp, release, via-point, end)
+    of its margin at that obstacle, or some pair of the robot's own bodies at each other), "time"
+    (s), "clearance" (m, the pair's distance at the moment's posture, the constraint's own
+    geometry), "margin" (m) and "moment" (the kind of the moment missed first: grasp, release,
+    via-point, end)
     """
     collisions = [c for c in constraints if isinstance(c, Collisions)]
     misses = [m for m in rep.moments if not m["met"]]

@@ -11,7 +11,8 @@ constraint works here too:
   (starting from the greedy rollout), which makes the total H a quadratic whose Hessian is block
   diagonal (H_j depends on θ_j alone) plus the banded coupling of the velocity terms; one sparse QP
   over all steps is solved by one of pbdqp's QP backends (piqp's sparse interior point by default,
-  any sparse solver of qpsolvers as it is, or a casadi ``conic`` plugin such as hpipm), the step is accepted by a backtracking line search on the exact objective, and this is repeated.
+  any sparse solver of qpsolvers as it is, or a casadi ``conic`` plugin such as hpipm), the step is
+  accepted by a backtracking line search on the exact objective, and this is repeated.
 - ``method="nlp"``: the exact objective, the forward kinematics as a casadi expression graph built
   from the robot's kinematic tree (:func:`pbdqp.kinematics.symbolic.casadi_kinematics`), solved by
   ipopt from the greedy rollout. The constraints enter linearised at the current trajectory, and
