@@ -50,7 +50,10 @@ from ..qp.problem import StepProblem, stack_constraints
 from ..qp.solvers import REGISTRY, Solver
 from ..qp.space import DecisionSpace
 from ..qp.state import StepState
+from ..qp.collisions import Collisions
+from ..util.checks import finite_array
 from .context import context, frame_views
+from .outcome import extrapolation
 from .metric import MAX_PRECISION, step_costs, targets
 from .prepared import DEFAULT_SPACE, motion_constraints
 from .phase import MAX_DURATION, on_clock
@@ -147,7 +150,8 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
                         method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, solver: str = "piqp",
                         max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
                         frames: dict | None = None, limits: bool = True, qp_solver: str | None = None,
-                        extra_tasks: Sequence = (), phase: bool = True, max_duration: float = MAX_DURATION) -> Reproduction:
+                        extra_tasks: Sequence = (), phase: bool = True, max_duration: float = MAX_DURATION,
+                        start: ArrayLike | None = None) -> Reproduction:
     """Optimise all T − 1 steps at once for the total imitation metric (see module docstring).
 
     Parameters
@@ -174,11 +178,17 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
         damping, each step's residual taken as the greedy step builds it (see module docstring); the
         greedy start is ``reproduce(..., extra_tasks=extra_tasks)``. ``method="qp"`` only (the exact
         objective of ``"nlp"`` is a casadi graph, which a Python task cannot join: refused by name)
+    start : (T, n_joints) radians, a trajectory to start from instead of the greedy reproduction
+        (e.g. a planned detour, :func:`pbdqp.planning.detour`), on the skill's clock (posture j
+        aimed at step j); its first posture is θ_0 (``theta0`` is not given with it). With
+        :class:`pbdqp.qp.Collisions` among the constraints and a start clear of them, a step of the
+        sequential QP is taken only where every posture keeps the margin (the line search halves it
+        otherwise: the distance rows are linear in θ, the distances are not).
 
     Returns
     -------
-    Reproduction whose ``stats`` hold the greedy start's total H ("H_greedy"), the final total
-    ("H_total"), the objective history and the solver's status.
+    Reproduction whose ``stats`` hold the start's total H ("H_greedy", or "H_start" for a given
+    ``start``), the final total ("H_total"), the objective history and the solver's status.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -194,25 +204,53 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     if method == "qp" and solver not in REGISTRY and not ca.has_conic(solver):
         raise ValueError(f"unknown or uninstalled QP solver {solver!r} for the whole horizon; available: "
                          f"{', '.join(REGISTRY)} and casadi's conic plugins (hpipm, qpoases, ...)")
-    constraints, ctx, greedy, hz, z = _greedy_start(skill, robot, object_position, constraints, space, theta0, damping, max_precision,
-                                                    frames, limits, extra_tasks, phase, max_duration)
+    if start is None:
+        constraints, ctx, greedy, hz, z = _greedy_start(skill, robot, object_position, constraints, space, theta0, damping,
+                                                        max_precision, frames, limits, extra_tasks, phase, max_duration)
+        phases, outside, begun = greedy.phase, greedy.extrapolation, "greedy"
+    else:
+        if theta0 is not None:
+            raise TypeError("optimize_trajectory takes start= (its first posture is θ_0) or theta0=, not both")
+        start = finite_array("start", start, ndim=2)
+        if start.shape != (skill.T, robot.n_joints):
+            raise ValueError(f"start must be ({skill.T}, {robot.n_joints}): a posture per step of the skill for "
+                             f"{robot.n_joints} joints, got shape {start.shape}")
+        constraints = motion_constraints(robot, constraints, limits)
+        ctx = context(skill, robot.n_hands, object_position, frames)
+        phases = np.arange(skill.T, dtype=float)
+        hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, start[0], max_precision, extra_tasks, phases)
+        z = hz.z_of(start)
+        outside = extrapolation(skill, ctx.o, ctx.frames, start[0], robot.joint_names, robot.hand_names)
+        outside, begun = (None if outside is None else outside[0]), "start"
     o = ctx.o[0]
     H0, D0 = hz.objective(z)
     history = [H0 + D0]
     if method == "qp":
-        z, status = _sqp(hz, z, constraints, iterations, solver, tol, history, verbose)
+        z, status = _sqp(hz, z, constraints, iterations, solver, tol, history, verbose, _keeps_clear(hz, z, constraints))
     else:
         z, status = _nlp(hz, z, constraints, verbose)
     theta = np.vstack([hz.theta0, hz.theta(z)])
     x = robot.hands(theta)
     y = frame_views(x, ctx)
-    H = step_costs(targets(skill, max_precision).at(greedy.phase), theta, x, y)
+    H = step_costs(targets(skill, max_precision).at(phases), theta, x, y)
     H_total, D_total = hz.objective(z)
-    stats = {"method": method, "status": status, "H_greedy": H0, "objective_greedy": H0 + D0, "H_total": H_total,
+    stats = {"method": method, "status": status, f"H_{begun}": H0, f"objective_{begun}": H0 + D0, "H_total": H_total,
              "objective": H_total + D_total, "history": history}
-    rep = paced_reproduction(skill, theta, x, y, H, greedy.phase, o, f"horizon-{method}", space, stats, ctx.one(),
-                             greedy.extrapolation)
+    rep = paced_reproduction(skill, theta, x, y, H, phases, o, f"horizon-{method}", space, stats, ctx.one(), outside)
     return finish(rep, skill, robot, max_precision, constraints)
+
+
+def _keeps_clear(hz, z, constraints):
+    """The test a step of the sequential QP must pass with :class:`Collisions` among the
+    constraints: every posture keeps each one's margin (the fitted balls' compiled distances), when
+    the start ``z`` does (a start within a margin is not held to it); None otherwise."""
+    collisions = [c for c in constraints if isinstance(c, Collisions)]
+
+    def clear(z):
+        theta = hz.theta(z)
+        return all(float(c.clearances(theta).min(initial=np.inf)) >= c.margin for c in collisions)
+
+    return clear if collisions and clear(z) else None
 
 
 def _greedy_start(skill, robot, object_position, constraints, space, theta0, damping, max_precision, frames, limits,
@@ -383,7 +421,9 @@ def _to_casadi(M):
     return ca.DM(ca.Sparsity(M.shape[0], M.shape[1], M.indptr.tolist(), M.indices.tolist()), M.data.tolist())
 
 
-def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose):
+def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose, feasible=None):
+    """Sequential QP from z; a trial step is accepted where it lowers the exact objective (and passes
+    ``feasible``, when given), halving it otherwise. Returns (z, status)."""
     status = "iteration limit"
     for it in range(iterations):
         P, q, theta, x, J = _quadratic_model(hz, z)
@@ -414,7 +454,8 @@ def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose):
         while alpha > 1e-4:
             trial = z + alpha * delta
             value = sum(hz.objective(trial))
-            if value <= current - 1e-12 * abs(current) or (value <= current and alpha == 1.0):
+            if (value <= current - 1e-12 * abs(current) or (value <= current and alpha == 1.0)) and \
+                    (feasible is None or feasible(trial)):
                 accepted = True
                 break
             alpha *= 0.5

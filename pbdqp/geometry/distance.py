@@ -5,7 +5,7 @@ distances (the Python path's).
 :func:`ball_to_obstacle` returns the signed distance d (negative: the depth of penetration) from a
 ball (centre c, radius r) to an obstacle given by its ``kind`` and ``params``
 (:mod:`pbdqp.geometry.shapes`), and writes the unit vector n along which moving the centre increases
-d fastest (∂d/∂c = nᵀ).
+d fastest (∂d/∂c = nᵀ); :func:`ball_to_ball` the same between two balls.
 """
 
 from __future__ import annotations
@@ -64,9 +64,23 @@ def ball_to_obstacle_py(c0, c1, c2, r, kind, params, n):
     return dist - r
 
 
+def ball_to_ball_py(a0, a1, a2, ra, b0, b1, b2, rb, n):
+    """The signed distance between two balls (centres a, b; radii ra, rb) and the unit vector n
+    from b to a (∂d/∂a = nᵀ; +e_z when the centres coincide). Plain Python; :func:`ball_to_ball`
+    is its compiled form."""
+    dx, dy, dz = a0 - b0, a1 - b1, a2 - b2
+    dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+    if dist > 0.0:
+        n[0], n[1], n[2] = dx / dist, dy / dist, dz / dist
+    else:
+        n[0], n[1], n[2] = 0.0, 0.0, 1.0
+    return dist - ra - rb
+
+
 try:
     from numba import njit
 except ImportError:  # pragma: no cover - numba is a declared dependency
-    ball_to_obstacle = ball_to_obstacle_py
+    ball_to_obstacle, ball_to_ball = ball_to_obstacle_py, ball_to_ball_py
 else:
     ball_to_obstacle = njit(cache=True, error_model="numpy")(ball_to_obstacle_py)
+    ball_to_ball = njit(cache=True, error_model="numpy")(ball_to_ball_py)

@@ -13,7 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.shapes import Obstacle
+from ..kinematics import clearance
 from ..kinematics.collision import distance
+from ..kinematics.compiled import kernel_array
 from .constraints import Constraint
 
 GEOMETRIES = ("spheres", "meshes")
@@ -134,18 +136,46 @@ class Collisions(Constraint):
         out += [[distance(s, t) for s in of(a) for t in of(b)] for a, b in self.self_pairs]
         return out, (R, p, J)
 
-    def clearances(self, theta, geometry: str | None = None) -> np.ndarray:
+    def clearances(self, theta, geometry: str | None = None, compiled: bool = True) -> np.ndarray:
         """(n_pairs,) or (N, n_pairs) the pairs' distances in metres at θ (n_joints,) or (N, n_joints)
-        by coal: with the constraint's geometry, or ``geometry="meshes"`` for the URDF's exact shapes
-        (negative: penetration depth)."""
+        (negative: penetration depth): with the constraint's geometry, or ``geometry="meshes"`` for
+        the URDF's exact shapes by coal. The fitted balls' distances are the compiled closed forms
+        (:func:`pbdqp.kinematics.clearance.ball_clearances`, ~10 µs a posture) unless
+        ``compiled=False``, which asks coal for the same balls (~4 ms a posture)."""
+        geometry = self.geometry if geometry is None else geometry
+        if geometry not in GEOMETRIES:
+            raise ValueError(f"geometry must be one of {GEOMETRIES}, got {geometry!r}")
         theta = np.asarray(theta, float)
+        if geometry == "spheres" and compiled and clearance.compiled.available():
+            thetas = kernel_array(theta.reshape(-1, self.robot.n_joints))
+            out = np.empty((len(thetas), len(self.obstacle_pairs) + len(self.self_pairs)))
+            arrays = self._kernel_arrays()  # the tree, then ball_joint, ball_centre, ball_radius, body_start, …
+            clearance.ball_clearances(thetas, *arrays[:18], arrays[21], arrays[22], arrays[23], arrays[24], out)
+            return out if theta.ndim == 2 else out[0]
         if theta.ndim == 2:
-            return np.array([self.clearances(t, geometry) for t in theta]).reshape(len(theta), -1)
+            return np.array([self.clearances(t, geometry, compiled) for t in theta]).reshape(len(theta), -1)
         return np.array([min(w[0] for w in pair) for pair in self.witnesses(theta, geometry)[0]])
 
-    def rows(self, theta):
+    def _kernel_arrays(self) -> tuple:
+        """The robot's tree (:meth:`pbdqp.kinematics.tree.KinematicTree.arrays`, 14 arrays) and the
+        balls and pairs of :meth:`distance_model` (12) as the compiled passes take them (made once)."""
+        if "_kernel" not in self.__dict__:
+            self.__dict__["_kernel"] = self.robot.tree.arrays() + tuple(kernel_array(a) for a in self.distance_model(self.robot))
+        return self.__dict__["_kernel"]
+
+    def rows(self, theta, compiled: bool = True):
         """(g (m, n_joints), d (m,)): ∂d/∂θ and d of every distance closer than ``activation`` at θ
-        (each ball, or each pair of balls, with ``"spheres"``; each pair of bodies with ``"meshes"``)."""
+        (each ball, or each pair of balls, with ``"spheres"``; each pair of bodies with ``"meshes"``).
+        The fitted balls' rows are the compiled closed forms
+        (:func:`pbdqp.kinematics.clearance.distance_gradients`) unless ``compiled=False``, which
+        asks coal for the witness points of the same balls."""
+        if self.geometry == "spheres" and compiled and clearance.compiled.available():
+            arrays = self._kernel_arrays()
+            theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
+            m_max = clearance.distance_count(arrays[17], arrays[21], arrays[24])
+            g, d = np.empty((m_max, self.robot.n_joints)), np.empty(m_max)
+            m = clearance.distance_gradients(theta, *arrays[:25], self.activation, g, d)
+            return g[:m], d[:m]
         found, (R, p, J) = self.witnesses(theta, jacobian=True)
         bodies = self.model.bodies
         joints = [(bodies[i].joint, None) for i, _ in self.obstacle_pairs] + [(bodies[a].joint, bodies[b].joint) for a, b in self.self_pairs]
@@ -161,7 +191,7 @@ class Collisions(Constraint):
         return np.array(g).reshape(-1, self.robot.n_joints), np.array(d)
 
     def distance_model(self, robot):
-        """The arrays of the compiled distance rows (:func:`pbdqp.control.kernels.rows.distance_rows`)
+        """The arrays of the compiled distance rows (:func:`pbdqp.kinematics.clearance.distance_rows`)
         with the fitted balls, or None with ``geometry="meshes"`` (Python path)."""
         if self.geometry != "spheres":
             return None

@@ -23,7 +23,8 @@ if compiled.available():
     from ...qp.solvers.active_set import solve as active_set_solve
     from .algebra import cholesky_solve, matmul, project, quad_diff, step_normal_equations
     from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split
-    from .rows import distance_count, distance_rows, fill_rows, row_count
+    from ...kinematics.clearance import distance_count, distance_rows
+    from .rows import fill_rows, row_count
 
     @njit(cache=True, error_model="numpy", nogil=True)
     def rollout_serial(s0, advance, n_steps, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th,
@@ -156,8 +157,8 @@ if compiled.available():
                 else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
                     mm = fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h)
                     mm = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
-                                       body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, centres, bounds,
-                                       grad, nrm, G, h, mm)
+                                       body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, True, centres,
+                                       bounds, grad, nrm, G, h, mm)
                     for a2 in range(nu):
                         negq[a2] = -q[a2]
                     code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER)

@@ -1,0 +1,163 @@
+"""The clearances of the fitted balls at many postures, compiled (numba): what a motion planner's
+validity check and a trajectory's line search ask thousands of times.
+
+For each posture θ_k the joint frames come from the compiled forward kinematics
+(:func:`pbdqp.kinematics.compiled.hand_kinematics`), the balls are placed on their joints
+(:func:`~pbdqp.kinematics.compiled.points_on_joints`) and each pair's distance is the least over its
+balls of :func:`pbdqp.geometry.distance.ball_to_obstacle` (a body against an obstacle) or
+:func:`~pbdqp.geometry.distance.ball_to_ball` (two bodies): the closed forms the compiled distance
+rows use, tested equal to coal's distances between the same balls
+(:meth:`pbdqp.qp.Collisions.clearances` with ``compiled=False``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry.distance import ball_to_ball, ball_to_obstacle
+from . import compiled
+
+if compiled.available():
+    from numba import njit
+
+    from .compiled import add_point_gradient, hand_kinematics, points_on_joints
+
+    @njit(cache=True, error_model="numpy")
+    def write_distance_row(grad, S, lag, gap, hold, G, h, m):
+        """Row m of G u ≤ h from a distance's gradient grad = ∂d/∂θ (n,): G[m] = −gradᵀ S and
+        h[m] = gap (gap = d − margin), in a controller step (``hold``) max(gap, grad · lag): a
+        posture within the margin holds the last command, going no deeper
+        (:meth:`pbdqp.qp.Collisions.inequalities`)."""
+        for a in range(S.shape[1]):
+            s = 0.0
+            for i in range(grad.shape[0]):
+                s += grad[i] * S[i, a]
+            G[m, a] = -s
+        if not hold:
+            h[m] = gap
+            return
+        s = 0.0
+        for i in range(lag.shape[0]):
+            s += grad[i] * lag[i]
+        h[m] = max(gap, s)
+
+    @njit(cache=True, error_model="numpy")
+    def distance_count(body_start, obstacle_pairs, self_pairs):
+        """The most rows :func:`distance_rows` can write: a ball per obstacle pair, a pair of balls per self pair."""
+        m = 0
+        for q in range(obstacle_pairs.shape[0]):
+            m += body_start[obstacle_pairs[q, 0] + 1] - body_start[obstacle_pairs[q, 0]]
+        for q in range(self_pairs.shape[0]):
+            A, B = self_pairs[q, 0], self_pairs[q, 1]
+            m += (body_start[A + 1] - body_start[A]) * (body_start[B + 1] - body_start[B])
+        return m
+
+    @njit(cache=True, error_model="numpy")
+    def distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
+                      body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, hold, centres, bounds, grad,
+                      nrm, G, h, m):
+        """The distance rows −(∂d/∂θ) S u ≤ d − margin from row m on, one per distance closer than the
+        activation distance (limits = (margin, activation)): each ball of a body against an obstacle
+        (:func:`pbdqp.geometry.distance.ball_to_obstacle`) and each pair of balls of two bodies,
+        ∂d/∂θ = nᵀ(J_a − J_b) at the balls' centres (:func:`add_point_gradient`). R, p: the joint
+        frames at θ; a pair whose bounding balls (body_joint, body_centre, body_radius: one ball about
+        a body's balls) are farther apart than the activation distance is skipped (none of its
+        balls could give a row); lag (n,) θ less the last command: with ``hold`` (a controller step) a
+        row's bound is never below (∂d/∂θ)·lag (the last command held stays feasible:
+        :meth:`pbdqp.qp.Collisions.inequalities`); centres (B, 3),
+        grad (n,), nrm (3,), bounds (n_bodies, 3) work arrays. Returns the row count."""
+        if ball_joint.shape[0] == 0:
+            return m
+        points_on_joints(R, p, ball_joint, ball_centre, centres)
+        points_on_joints(R, p, body_joint, body_centre, bounds)
+        margin, activation = limits[0], limits[1]
+        for q in range(obstacle_pairs.shape[0]):
+            body, ob = obstacle_pairs[q, 0], obstacle_pairs[q, 1]
+            if ball_to_obstacle(bounds[body, 0], bounds[body, 1], bounds[body, 2], body_radius[body], kinds[ob], params[ob], nrm) > activation:
+                continue
+            for b in range(body_start[body], body_start[body + 1]):
+                d = ball_to_obstacle(centres[b, 0], centres[b, 1], centres[b, 2], ball_radius[b], kinds[ob], params[ob], nrm)
+                if d > activation:
+                    continue
+                grad[:] = 0.0
+                add_point_gradient(ball_joint[b], centres[b], nrm, 1.0, R, p, parent, axis, revolute, column, grad)
+                write_distance_row(grad, S, lag, d - margin, hold, G, h, m)
+                m += 1
+        for q in range(self_pairs.shape[0]):
+            A, B = self_pairs[q, 0], self_pairs[q, 1]
+            dx = bounds[A, 0] - bounds[B, 0]
+            dy = bounds[A, 1] - bounds[B, 1]
+            dz = bounds[A, 2] - bounds[B, 2]
+            if np.sqrt(dx * dx + dy * dy + dz * dz) - body_radius[A] - body_radius[B] > activation:
+                continue
+            for ia in range(body_start[A], body_start[A + 1]):
+                for ib in range(body_start[B], body_start[B + 1]):
+                    d = ball_to_ball(centres[ia, 0], centres[ia, 1], centres[ia, 2], ball_radius[ia],
+                                     centres[ib, 0], centres[ib, 1], centres[ib, 2], ball_radius[ib], nrm)
+                    if d > activation:
+                        continue
+                    grad[:] = 0.0
+                    add_point_gradient(ball_joint[ia], centres[ia], nrm, 1.0, R, p, parent, axis, revolute, column, grad)
+                    add_point_gradient(ball_joint[ib], centres[ib], nrm, -1.0, R, p, parent, axis, revolute, column, grad)
+                    write_distance_row(grad, S, lag, d - margin, hold, G, h, m)
+                    m += 1
+        return m
+
+    @njit(cache=True, error_model="numpy")
+    def ball_clearances(thetas, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
+                        hand_rotation, held, reference, length, ball_joint, ball_centre, ball_radius, body_start,
+                        obstacle_pairs, kinds, params, self_pairs, out):
+        """out (N, n_pairs) ← each pair's least ball distance at each θ of thetas (N, n_joints),
+        metres (negative: the depth of penetration); the obstacle pairs first, then the self pairs
+        (the order of :meth:`pbdqp.qp.Collisions.pair_names`). The tree's arrays as
+        :meth:`pbdqp.kinematics.tree.KinematicTree.arrays` gives them; the balls' as
+        :meth:`pbdqp.qp.Collisions.distance_model`."""
+        n_tree, nx, nj = parent.shape[0], 3 * hand_joint.shape[0] + 3 * held.shape[0], thetas.shape[1]
+        R, p = np.empty((n_tree, 3, 3)), np.empty((n_tree, 3))
+        x, J, M, Rj = np.empty(nx), np.empty((nx, nj)), np.empty((3, 3)), np.empty((3, 3))
+        centres, nrm = np.empty((ball_joint.shape[0], 3)), np.empty(3)
+        n_obstacle = obstacle_pairs.shape[0]
+        for k in range(thetas.shape[0]):
+            hand_kinematics(thetas[k], parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
+                            ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
+            points_on_joints(R, p, ball_joint, ball_centre, centres)
+            for q in range(n_obstacle):
+                body, ob = obstacle_pairs[q, 0], obstacle_pairs[q, 1]
+                best = np.inf
+                for b in range(body_start[body], body_start[body + 1]):
+                    d = ball_to_obstacle(centres[b, 0], centres[b, 1], centres[b, 2], ball_radius[b], kinds[ob], params[ob], nrm)
+                    best = min(best, d)
+                out[k, q] = best
+            for q in range(self_pairs.shape[0]):
+                A, B = self_pairs[q, 0], self_pairs[q, 1]
+                best = np.inf
+                for ia in range(body_start[A], body_start[A + 1]):
+                    for ib in range(body_start[B], body_start[B + 1]):
+                        d = ball_to_ball(centres[ia, 0], centres[ia, 1], centres[ia, 2], ball_radius[ia],
+                                         centres[ib, 0], centres[ib, 1], centres[ib, 2], ball_radius[ib], nrm)
+                        best = min(best, d)
+                out[k, n_obstacle + q] = best
+
+    @njit(cache=True, error_model="numpy")
+    def distance_gradients(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
+                           hand_rotation, held, reference, length, ball_joint, ball_centre, ball_radius, body_start, body_joint,
+                           body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, activation, g, d):
+        """g (m, n_joints) ← ∂d/∂θ and d (m,) ← d, metres, of every distance closer than
+        ``activation`` at one θ (n_joints,): :func:`distance_rows` with S = I, no hold and no
+        margin, in the order of :meth:`pbdqp.qp.Collisions.rows`; g and d hold at least
+        :func:`distance_count` rows. Returns m."""
+        n, n_tree = theta.shape[0], parent.shape[0]
+        nx = 3 * hand_joint.shape[0] + 3 * held.shape[0]
+        R, p = np.empty((n_tree, 3, 3)), np.empty((n_tree, 3))
+        x, J, M, Rj = np.empty(nx), np.empty((nx, n)), np.empty((3, 3)), np.empty((3, 3))
+        hand_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
+                        ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
+        limits = np.array([0.0, activation])
+        m = distance_rows(R, p, parent, axis, revolute, column, np.eye(n), ball_joint, ball_centre, ball_radius, body_start,
+                          body_joint, body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, np.zeros(n),
+                          False, np.empty((ball_joint.shape[0], 3)), np.empty((body_joint.shape[0], 3)), np.empty(n),
+                          np.empty(3), g, d, 0)
+        for r in range(m):  # the rows are −(∂d/∂θ) u ≤ d
+            for i in range(n):
+                g[r, i] = -g[r, i]
+        return m
