@@ -287,7 +287,13 @@ def _reproduce_all(skill, robot, task, contexts, args):
             rep = reproduce(skill, robot, o, solver=args.solver, space=args.space, limits=args.limits,
                             frames=frames or None, constraints=collisions, phase=getattr(args, "phase", True),
                             engine=getattr(args, "engine", "auto"))
+            went = None
+            if rep.blocked is not None and getattr(args, "detour", True):
+                went = _detour(skill, robot, o, collisions, args, frames, p, rep)
+                rep = went if went.stats["detour"]["planned"] else rep
         res = outcome(rep, task.scene, robot)
+        if went is not None:
+            res["detour"] = _detour_summary(went.stats["detour"])
         if judge is not None:  # the clearance the motion kept from the scene's obstacles (coal, the URDF's collision meshes)
             clear = judge.clearances(rep.theta, geometry="meshes")
             worst = np.unravel_index(np.argmin(clear), clear.shape)
@@ -301,6 +307,35 @@ def _reproduce_all(skill, robot, task, contexts, args):
         results.append(res)
         reps.append(rep)
     return results, reps
+
+
+def _detour(skill, robot, o, collisions, args, frames, p, greedy):
+    """The reproduction around what blocked ``greedy`` (:func:`pbdqp.planning.detour`), said on stderr."""
+    from .control.blocking import sentence
+    from .planning import detour
+
+    where = ', '.join(f'{v:g}' for v in p)
+    print(f"({where}): {sentence(greedy.blocked)}; planning a detour ...", file=sys.stderr)
+    went = detour(skill, robot, o, collisions, limits=args.limits, frames=frames or None)
+    d = went.stats["detour"]
+    if d is None:  # detour's own greedy reproduction was not blocked (another solver or space than the run's)
+        went.stats["detour"] = d = {"planned": False, "why": "the default greedy reproduction was not blocked"}
+    if d["planned"]:
+        print(f"({where}): detour planned by {d['planner']} in {d['plan_time']:.2f} s (steps {d['stretch'][0]}–{d['stretch'][1]}), "
+              f"refined in {d['refine_time']:.2f} s: {'reached' if went.reached else 'not reached'}", file=sys.stderr)
+    else:
+        print(f"({where}): no detour: {d['why']}", file=sys.stderr)
+    return went
+
+
+def _detour_summary(d: dict) -> dict:
+    """results.json's "detour" of one context: what was planned and what blocked the greedy motion."""
+    from .control.blocking import sentence
+
+    out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items() if k != "blocked"}
+    if d.get("blocked"):
+        out["greedy_blocked"] = sentence(d["blocked"])
+    return out
 
 
 def cmd_run(args):
@@ -740,6 +775,10 @@ def build_parser() -> argparse.ArgumentParser:
                                 "controller; allows --solver analytic)")
             p.add_argument("--no-obstacles", dest="obstacles", action="store_false",
                            help="do not keep clear of the scene's [[obstacles]] (they are still drawn and the clearance reported)")
+            if name == "run":
+                p.add_argument("--no-detour", dest="detour", action="store_false",
+                               help="where an obstacle blocks the reproduction, say so and stop there (default: plan a detour "
+                                    "around it with OMPL and refine it under the learned cost; stderr and results.json say so)")
             p.add_argument("--no-phase", dest="phase", action="store_false",
                            help="run the skill on the paper's clock (default: paced by its phase, which waits while the hands "
                                 "lag their aims, a far start or a binding limit; the delay in the table)")

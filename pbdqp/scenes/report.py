@@ -51,7 +51,8 @@ RESULT_HEADERS = ("object x", "y", "z", "mean H", "grasp err [mm]", "goal err [m
 LEGEND = ("legend: mean H, eq. 12 averaged over the steps; grasp err, the hand's distance from its grasp point when "
           "its command closes; goal err, the object's (a reach: the hand's) final distance from the goal; limits ok, "
           "every posture within the URDF's position limits and every step within its velocity limits; reached, every "
-          "moment the demonstrations agree on met (no (KIND): the moment missed, listed below); delay, the seconds the "
+          "moment the demonstrations agree on met (yes (detour): by a detour planned around an obstacle that blocked the "
+          "learned motion; no (KIND): the moment missed, listed below); delay, the seconds the "
           "skill's phase waited for the arm beyond the skill's duration (no (unfinished): it gave up; no (blocked): an "
           "obstacle held the arm at its margin, named below); outside, how far the "
           "context lies outside the demonstrated ones, in multiples of their spread; arm, the arm chosen (paired "
@@ -91,14 +92,14 @@ def result_rows(results):
 
 
 def reached_cell(r) -> str:
-    """"yes", or "no (KIND)" of a result's own judgement (:mod:`pbdqp.control.outcome`): "no
-    (blocked)" when an obstacle held the arm (:mod:`pbdqp.control.blocking`), "no (unfinished)"
+    """"yes" ("yes (detour)" when met by a planned detour, :mod:`pbdqp.planning`), or "no (KIND)"
+    of a result's own judgement (:mod:`pbdqp.control.outcome`): "no (blocked)" when an obstacle held the arm (:mod:`pbdqp.control.blocking`), "no (unfinished)"
     when the phase gave up, else the kind of moment missed that matters most (a grasp, else a
     release, the end, a via-point), "no (diverged)" when flagged, "-" when not judged."""
     if r.get("reached") is None:
         return "-"
     if r["reached"]:
-        return "yes"
+        return "yes (detour)" if (r.get("detour") or {}).get("planned") else "yes"
     if r.get("blocked"):
         return "no (blocked)"
     if not r.get("finished", True):
