@@ -321,7 +321,7 @@ def _detour(skill, robot, o, collisions, args, frames, p, greedy):
     if d is None:  # detour's own greedy reproduction was not blocked (another solver or space than the run's)
         went.stats["detour"] = d = {"planned": False, "why": "the default greedy reproduction was not blocked"}
     if d["planned"]:
-        print(f"({where}): detour planned by {d['planner']} in {d['plan_time']:.2f} s (steps {d['stretch'][0]}–{d['stretch'][1]}), "
+        print(f"({where}): detour planned by {d['planner']} in {d['plan_time']:.2f} s (steps {', '.join(f'{a}–{b}' for a, b in d['stretches'])}), "
               f"refined in {d['refine_time']:.2f} s: {'reached' if went.reached else 'not reached'}", file=sys.stderr)
     else:
         print(f"({where}): no detour: {d['why']}", file=sys.stderr)

@@ -6,14 +6,16 @@ an obstacle placed across the learned motion: it is held at the margin and the m
 missed (:mod:`pbdqp.control.blocking`). :func:`detour` then
 
 1. reproduces the skill without the distance rows (the learned motion, on the skill's clock) and
-   finds the stretch of it that comes within ``margin + allowance`` of an obstacle (or of the robot
-   itself), widened by :data:`PAD` of the skill on each side to postures that keep clear;
-2. plans a collision-free joint-space path between those two postures of the learned motion with
+   finds the stretches of it that come within ``margin + allowance`` of an obstacle (or of the
+   robot itself), each widened by :data:`PAD` of the skill on each side to postures that keep
+   clear (a stretch that stays near to the end ends at a clear posture with the learned motion's
+   last hand pose, found by Gauss–Newton steps under the distance rows);
+2. plans a collision-free joint-space path between the two ends of each stretch with
    an OMPL planner (RRT-Connect by default), every state and every edge — at :data:`RESOLUTION`
    rad — at least :data:`BUFFER` beyond the rows' margin (the fitted balls' distances, compiled:
    :meth:`pbdqp.qp.Collisions.clearances`), within the joint limits; the path is shortcut by
    OMPL's simplifier and spread over the stretch's steps by its length;
-3. refines the learned motion with the planned stretch by the whole-horizon optimiser
+3. refines the learned motion with the planned stretches by the whole-horizon optimiser
    (:func:`pbdqp.optimize_trajectory` with ``start=``, in the joint space): the total imitation
    metric H (eq. 12) under the exact distance rows and the robot's limits, each step taken only where
    every posture keeps the margin, so the result is as close to the demonstrations as the obstacle
@@ -50,6 +52,8 @@ PLAN_TIME = 2.0
 BUFFER = 0.005
 #: radians: the longest joint-space move between two checked states along a planned edge
 RESOLUTION = 0.01
+#: plans made at most when the refined motion misses a moment (``attempts=``)
+ATTEMPTS = 3
 #: the part of the skill (of its T steps) by which the planned stretch reaches beyond the postures
 #: that come near an obstacle, on each side
 PAD = 0.05
@@ -57,8 +61,8 @@ PAD = 0.05
 
 def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constraints: Sequence = (),
            planner: str = "RRTConnect", plan_time: float = PLAN_TIME, limits: bool = True, solver: str = "piqp",
-           iterations: int = 30, frames: dict | None = None, max_precision: float = MAX_PRECISION,
-           verbose: bool = False) -> Reproduction:
+           iterations: int = 30, tol: float = 1e-6, attempts: int = ATTEMPTS, frames: dict | None = None,
+           max_precision: float = MAX_PRECISION, verbose: bool = False) -> Reproduction:
     """Reproduce ``skill``, going around the obstacles that block the greedy controller (module docstring).
 
     Parameters
@@ -68,22 +72,28 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     planner : one of :data:`PLANNERS` (OMPL's geometric planners)
     plan_time : seconds the planner may search (> 0)
     limits : as :func:`pbdqp.reproduce` (the robot's joint, velocity and acceleration limits)
-    solver, iterations : the refine's, as :func:`pbdqp.optimize_trajectory` (``iterations=0``: the
-        planned motion itself, judged)
+    solver, iterations, tol : the refine's, as :func:`pbdqp.optimize_trajectory` (``iterations=0``:
+        the planned motion itself, judged; it stops when an iteration lowers the objective by less
+        than ``tol`` of it: 1e-6, where the Panda's refine has settled to 4 digits)
+    attempts : plans made at most: the planner samples at random and its path decides which way the
+        refine goes round, so where the refined motion misses a moment a new plan is made and refined
+        (the first that meets every moment is returned, else the one of least total H)
     verbose : print the refine's iterations
 
     Returns
     -------
     Reproduction. ``stats["detour"]`` is None when the greedy reproduction was not blocked (and it
     is returned), else a dict: "planned" (bool), "why" (when no plan was made), "planner",
-    "stretch" (the first and last step replaced), "plan_time" and "refine_time" (s), "states" (of
-    the simplified path), "blocked" (the greedy reproduction's :attr:`Reproduction.blocked`).
+    "stretches" (the first and last step of each planned stretch), "attempts" (plans refined),
+    "plan_time" and "refine_time" (s, all attempts), "states" (of the simplified paths), "blocked"
+    (the greedy reproduction's :attr:`Reproduction.blocked`).
     When no plan is found the greedy reproduction is returned, blocked, with the reason.
 
     Raises
     ------
     ValueError
-        No Collisions among the constraints, an unknown planner, a plan_time that is not > 0.
+        No Collisions among the constraints, an unknown planner, a plan_time that is not > 0,
+        attempts not a whole number ≥ 1.
     ImportError
         OMPL is not installed (``pip install ompl``; wheels for Linux).
     """
@@ -91,6 +101,8 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         raise ValueError(f"unknown planner {planner!r}; detour runs OMPL's {', '.join(PLANNERS)}")
     if not (isinstance(plan_time, (int, float)) and plan_time > 0):
         raise ValueError(f"plan_time must be seconds > 0, got {plan_time!r}")
+    if not (isinstance(attempts, (int, np.integer)) and attempts >= 1):
+        raise ValueError(f"attempts must be a whole number ≥ 1, got {attempts!r}")
     constraints = motion_constraints(robot, constraints, limits)
     collisions = [c for c in constraints if isinstance(c, Collisions)]
     if not collisions:
@@ -101,37 +113,54 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     if greedy.blocked is None:
         greedy.stats["detour"] = None
         return greedy
-    said = {"planned": False, "planner": planner, "blocked": greedy.blocked}
+    said = {"planned": False, "planner": planner, "blocked": greedy.blocked, "plan_time": 0.0, "states": 0}
     others = [c for c in constraints if not isinstance(c, Collisions)]
     free = reproduce(skill, robot, object_position, constraints=others, limits=False, frames=frames,
                      max_precision=max_precision, phase=False)
+    bounds = _bounds(robot, constraints)
     clear = _clear(free.theta, collisions, 0.0)
-    near = np.flatnonzero(~clear)
-    if near.size == 0:  # the learned motion itself keeps clear: refine it under the rows
-        seed, said["stretch"], said["plan_time"], said["states"] = free.theta, None, 0.0, 0
-    else:
-        first, last = _stretch(clear, near, skill.T)
-        if first is None or last is None:
-            where = "starts" if first is None else "ends"
-            said["why"] = f"the learned motion {where} within the margin of an obstacle: there is no clear posture to plan from"
+    if not clear[0]:
+        said["why"] = "the start posture is within the margin of an obstacle: there is no clear posture to plan from"
+        greedy.stats["detour"] = said
+        return greedy
+    kept = sorted({int(m["step"]) for m in free.moments if clear[int(m["step"])]})
+    stretches, goals = _stretches(clear, skill.T, kept), []
+    for first, last in stretches:
+        goals.append(free.theta[last] if clear[last] else _clear_posture(robot, free.theta[last], collisions, bounds))
+        if goals[-1] is None:  # near an obstacle to the end, and no clear posture with the learned last hand pose
+            said["why"] = "the learned motion ends within the margin of an obstacle and no posture with its hand pose keeps clear"
             greedy.stats["detour"] = said
             return greedy
-        t0 = time.perf_counter()
-        path = _plan(robot, free.theta[first], free.theta[last], collisions, _bounds(robot, constraints), planner, plan_time)
-        said["plan_time"], said["stretch"] = time.perf_counter() - t0, (first, last)
-        if path is None:
-            said["why"] = f"{planner} found no path around within {plan_time:g} s"
-            greedy.stats["detour"] = said
-            return greedy
-        said["states"] = len(path)
+    said["stretches"], said["refine_time"], best = stretches, 0.0, None
+    for attempt in range(1, attempts + 1):  # a new plan where the refined one misses a moment
         seed = free.theta.copy()
-        seed[first:last + 1] = along(path, last - first + 1)
-    t0 = time.perf_counter()
-    rep = optimize_trajectory(skill, robot, object_position, constraints, space="joint", limits=False, solver=solver,
-                              iterations=iterations, frames=frames, max_precision=max_precision, start=seed, verbose=verbose)
-    said["refine_time"], said["planned"] = time.perf_counter() - t0, True
-    rep.stats["detour"] = said
-    return rep
+        for (first, last), goal in zip(stretches, goals):
+            t0 = time.perf_counter()
+            path = _plan(robot, seed[first], goal, collisions, bounds, planner, plan_time)
+            said["plan_time"] += time.perf_counter() - t0
+            if path is None:
+                said["why"] = f"{planner} found no path around within {plan_time:g} s (steps {first}–{last})"
+                break
+            said["states"] += len(path)
+            seed[first:last + 1] = along(path, last - first + 1)
+        else:
+            t0 = time.perf_counter()
+            rep = optimize_trajectory(skill, robot, object_position, constraints, space="joint", limits=False, solver=solver,
+                                      iterations=iterations, tol=tol, frames=frames, max_precision=max_precision, start=seed,
+                                      verbose=verbose)
+            said["refine_time"] += time.perf_counter() - t0
+            said["attempts"] = attempt
+            if best is None or (rep.reached, -rep.stats["H_total"]) > (best.reached, -best.stats["H_total"]):
+                best = rep
+            if rep.reached:
+                break
+    if best is None:
+        greedy.stats["detour"] = said
+        return greedy
+    said["planned"] = True
+    said.pop("why", None)
+    best.stats["detour"] = said
+    return best
 
 
 def along(path: np.ndarray, n: int) -> np.ndarray:
@@ -153,18 +182,58 @@ def _clear(theta, collisions, extra: float) -> np.ndarray:
     return ok
 
 
-def _stretch(clear, near, T):
-    """The first and last step of the stretch to plan: :data:`PAD` of the skill before the first
-    posture near an obstacle and after the last one, moved out to clear postures (None where the
-    motion has none on that side)."""
+def _stretches(clear, T, kept=()):
+    """The stretches (first, last) of steps to plan: each run of postures near an obstacle widened by
+    :data:`PAD` of the skill on each side and moved out to clear postures, overlapping ones merged,
+    then split at the steps ``kept`` (the learned motion's clear postures at its moments: a planned
+    path passes through the grasp the demonstrations agree on); a run near an obstacle to the end
+    ends at T − 1 (not clear). ``clear[0]`` holds."""
     pad = max(1, int(round(PAD * (T - 1))))
-    first = max(int(near[0]) - pad, 0)
-    while first >= 0 and not clear[first]:
-        first -= 1
-    last = min(int(near[-1]) + pad, T - 1)
-    while last < T and not clear[last]:
-        last += 1
-    return (first if first >= 0 else None), (last if last < T else None)
+    near = np.flatnonzero(~clear)
+    out = []
+    for run in np.split(near, np.flatnonzero(np.diff(near) > 1) + 1) if near.size else []:
+        first = max(int(run[0]) - pad, 0)
+        while not clear[first]:
+            first -= 1
+        last = min(int(run[-1]) + pad, T - 1)
+        while last < T - 1 and not clear[last]:
+            last += 1
+        if out and first <= out[-1][1]:
+            first = out.pop()[0]
+        out.append((first, last))
+    split = []
+    for first, last in out:
+        ends = [first] + [k for k in kept if first < k < last] + [last]
+        split += list(zip(ends[:-1], ends[1:]))
+    return split
+
+
+def _clear_posture(robot, theta, collisions, bounds, iterations: int = 50):
+    """A posture near θ with the same hand coordinates (to 0.1 mm) that keeps :data:`BUFFER` beyond
+    every Collisions' margin + allowance, within ``bounds``, or None: Gauss–Newton steps
+    min ‖J Δ − (x* − x)‖² + 10⁻⁴ ‖Δ‖² under the distance rows linearised at each iterate (daqp)."""
+    import qpsolvers
+
+    target = robot.hands(theta)
+    lower, upper = bounds
+    theta = np.array(theta, float)
+    for _ in range(iterations):
+        x, J = robot.hands_and_jacobian(theta)
+        if np.abs(x - target).max() <= 1e-4 and _clear(theta[None], collisions, BUFFER)[0]:
+            return theta
+        G, h = [], []
+        for c in collisions:
+            g, d = c.rows(theta)
+            G.append(-g)
+            h.append(d - c.margin - c.allowance - 1.5 * BUFFER)
+        P = J.T @ J + 1e-4 * np.eye(len(theta))
+        q = -J.T @ (target - x)
+        step = qpsolvers.solve_qp(P, q, np.vstack(G), np.concatenate(h), lb=np.maximum(lower - theta, -0.1),
+                                  ub=np.minimum(upper - theta, 0.1), solver="daqp")
+        if step is None:
+            return None
+        theta = theta + step
+    return None
 
 
 def _bounds(robot, constraints):

@@ -5,13 +5,12 @@ import warnings
 import numpy as np
 import pytest
 
-from learned import learned
 from pbdqp import reproduce
 from pbdqp.control.blocking import SLACK
 from pbdqp.geometry import Box
 from pbdqp.qp import Collisions
-from pbdqp.scenes import grasp_points
 from pbdqp.scenes.report import reached_cell
+from transport import transport, wall
 
 
 @pytest.fixture(scope="module")
@@ -19,21 +18,8 @@ def panda():
     """The Panda's cube task, its free reproduction at the centre, and a wall across its transport
     placed from that free motion (independently of the controller): a thin box, 40 cm wide, across
     the hand's travel halfway between the grasp and the release, its top 3 cm above the hand there."""
-    task, skill = learned("panda_cube")
-    robot = task.robot
-    o = grasp_points(task.scene, task.scene["object"]["position"], robot)
-    free = reproduce(skill, robot, o)
-    h = free.h[:, 0]
-    grasp = int(np.argmax(h > 0.5))
-    release = grasp + int(np.argmax(h[grasp:] < 0.5))
-    mid = (grasp + release) // 2
-    x = free.x[:, :3]
-    travel = x[release, :2] - x[grasp, :2]
-    across = int(abs(travel[0]) > abs(travel[1]))  # the wall's long side lies across the travel
-    size = np.full(3, 0.02)
-    size[across], size[2] = 0.4, x[mid, 2] + 0.03
-    wall = Box([x[mid, 0], x[mid, 1], size[2] / 2], size, name="wall")
-    return task, skill, robot, o, free, wall, (grasp, release)
+    task, skill, robot, o, free, moments = transport()
+    return task, skill, robot, o, free, wall(0.5, 0.03, 0.4), moments
 
 
 def test_a_wall_across_the_transport_blocks_and_says_so(panda):

@@ -1,0 +1,103 @@
+"""A detour around what blocks the learned motion: planned by OMPL, refined under the learned cost.
+
+The obstacles are placed across the Panda cube task's transport from its free reproduction
+(tests/transport.py), independently of the controller: walls over which the arm must lift, short
+ones it may pass over or beside, a tall short one it must pass beside, boxes on the hand's path.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from pbdqp import reproduce
+from pbdqp.planning import detour
+from pbdqp.planning.detour import along
+from pbdqp.qp import Collisions
+from transport import box_on_path, transport, wall
+
+TOLERANCE = 0.01  # m: grasp and goal
+
+#: (obstacle, what the greedy controller alone does: "blocked" or "reached")
+PLACEMENTS = {
+    "a long wall halfway, its top 3 cm over the hand": (lambda: wall(0.5, 0.03, 0.4), "blocked"),
+    "a long wall halfway, 8 cm over the hand": (lambda: wall(0.5, 0.08, 0.4), "blocked"),
+    "a short wall halfway, 3 cm over the hand": (lambda: wall(0.5, 0.03, 0.12), "blocked"),
+    "a short tall wall near the grasp": (lambda: wall(0.4, 0.06, 0.16), "blocked"),
+    "a 6 cm box on the path halfway": (lambda: box_on_path(0.5, 0.06), "blocked"),
+    "a long wall early, 3 cm over the rising hand": (lambda: wall(0.35, 0.03, 0.4), "reached"),
+    "an 8 cm box on the path early": (lambda: box_on_path(0.4, 0.08), "reached"),
+}
+
+
+def _errors(rep):
+    """The grasp's and the release's errors (m) of a reproduction's moments."""
+    return {m["kind"]: m["error"] for m in rep.moments if m["kind"] in ("grasp", "release")}
+
+
+@pytest.mark.parametrize("name", list(PLACEMENTS))
+def test_the_detour_goes_round_and_the_greedy_controller_says_blocked(name):
+    make, greedy_does = PLACEMENTS[name]
+    task, skill, robot, o, free, _ = transport()
+    obstacle = make()
+    walls = Collisions(robot, [obstacle])
+    assert walls.clearances(free.theta).min() < walls.margin  # the learned motion comes within the margin
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the blocked greedy motion's divergence
+        greedy = reproduce(skill, robot, o, constraints=[walls])
+        rep = detour(skill, robot, o, [walls])
+    # the greedy controller alone: either it gets past (and the detour is not used) or it says what blocked it
+    if greedy_does == "reached":
+        assert greedy.reached and greedy.blocked is None and rep.stats["detour"] is None
+    else:
+        assert not greedy.reached and greedy.blocked["obstacle"] == obstacle.name
+        d = rep.stats["detour"]
+        assert d["planned"] and d["planner"] == "RRTConnect" and d["stretches"], d.get("why")
+        assert d["blocked"] == greedy.blocked
+    assert rep.reached, rep.missed
+    errors = _errors(rep)
+    assert set(errors) == {"grasp", "release"} and max(errors.values()) <= TOLERANCE, errors
+    clear = walls.clearances(rep.theta, geometry="meshes").min(axis=1)  # coal on the URDF's meshes, every posture
+    assert clear.min() >= walls.margin, clear.min()
+
+
+def test_the_refine_brings_the_planned_motion_back_towards_the_demonstrations():
+    """The planned path alone (iterations=0) keeps clear; refined, the total H falls and the
+    margin still holds at every posture (the fitted balls and the meshes)."""
+    task, skill, robot, o, free, _ = transport()
+    walls = Collisions(robot, [wall(0.5, 0.08, 0.4)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        planned = detour(skill, robot, o, [walls], iterations=0)
+        refined = detour(skill, robot, o, [walls])
+    assert walls.clearances(planned.theta).min() >= walls.margin + walls.allowance  # the planner's BUFFER beyond
+    assert refined.stats["H_total"] < 0.8 * planned.stats["H_total"]
+    assert refined.stats["H_start"] > refined.stats["H_total"]
+    assert walls.clearances(refined.theta).min() >= walls.margin
+    assert np.all(refined.H[1:] >= 0)
+
+
+def test_a_goal_inside_the_margin_and_misuse_are_said():
+    """A wall just before the place spot: the learned end posture itself is within the margin and
+    no posture with its hand pose keeps clear, so no plan is made and the greedy reproduction is
+    returned, blocked, with the reason; and the arguments are checked."""
+    task, skill, robot, o, free, _ = transport()
+    walls = Collisions(robot, [wall(0.65, 0.05, 0.4)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = detour(skill, robot, o, [walls])
+    assert not rep.stats["detour"]["planned"] and rep.blocked is not None and not rep.reached
+    assert "ends within the margin" in rep.stats["detour"]["why"]
+    with pytest.raises(ValueError, match="Collisions"):
+        detour(skill, robot, o, [])
+    with pytest.raises(ValueError, match="unknown planner 'PRM'"):
+        detour(skill, robot, o, [walls], planner="PRM")
+    with pytest.raises(ValueError, match="plan_time"):
+        detour(skill, robot, o, [walls], plan_time=0)
+
+
+def test_postures_are_spread_along_the_path_by_its_length():
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 3.0]])
+    out = along(path, 5)  # length 4: a posture every unit
+    assert np.allclose(out, [[0, 0], [1, 0], [1, 1], [1, 2], [1, 3]])
+    assert np.allclose(along(np.zeros((3, 2)), 4), 0.0)
