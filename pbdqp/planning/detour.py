@@ -123,20 +123,23 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         said["why"] = "the start posture is within the margin of an obstacle: there is no clear posture to plan from"
         greedy.stats["detour"] = said
         return greedy
-    kept = sorted({int(m["step"]) for m in free.moments if clear[int(m["step"])]})
-    stretches, goals = _stretches(clear, skill.T, kept), []
-    for first, last in stretches:
-        goals.append(free.theta[last] if clear[last] else _clear_posture(robot, free.theta[last], collisions, bounds))
-        if goals[-1] is None:  # near an obstacle to the end, and no clear posture with the learned last hand pose
-            said["why"] = "the learned motion ends within the margin of an obstacle and no posture with its hand pose keeps clear"
-            greedy.stats["detour"] = said
-            return greedy
+    # the postures a planned path passes through: the learned ones where clear, else a clear posture
+    # with the learned hand pose (the ends of the stretches, and the moments inside them)
+    through = {int(m["step"]): None for m in free.moments}
+    stretches = _stretches(clear, skill.T, [k for k in through if k < skill.T - 1])
+    for k in {k for stretch in stretches for k in stretch}:
+        through[k] = free.theta[k] if clear[k] else _clear_posture(robot, free.theta[k], collisions, bounds)
+    if through[stretches[-1][1]] is None:  # near an obstacle to the end, and no clear posture with the learned last hand pose
+        said["why"] = "the learned motion ends within the margin of an obstacle and no posture with its hand pose keeps clear"
+        greedy.stats["detour"] = said
+        return greedy
+    stretches = _joined(stretches, through)
     said["stretches"], said["refine_time"], best = stretches, 0.0, None
     for attempt in range(1, attempts + 1):  # a new plan where the refined one misses a moment
         seed = free.theta.copy()
-        for (first, last), goal in zip(stretches, goals):
+        for first, last in stretches:
             t0 = time.perf_counter()
-            path = _plan(robot, seed[first], goal, collisions, bounds, planner, plan_time)
+            path = _plan(robot, seed[first], through[last], collisions, bounds, planner, plan_time)
             said["plan_time"] += time.perf_counter() - t0
             if path is None:
                 said["why"] = f"{planner} found no path around within {plan_time:g} s (steps {first}–{last})"
@@ -182,12 +185,12 @@ def _clear(theta, collisions, extra: float) -> np.ndarray:
     return ok
 
 
-def _stretches(clear, T, kept=()):
+def _stretches(clear, T, moments=()):
     """The stretches (first, last) of steps to plan: each run of postures near an obstacle widened by
     :data:`PAD` of the skill on each side and moved out to clear postures, overlapping ones merged,
-    then split at the steps ``kept`` (the learned motion's clear postures at its moments: a planned
-    path passes through the grasp the demonstrations agree on); a run near an obstacle to the end
-    ends at T − 1 (not clear). ``clear[0]`` holds."""
+    then split at the steps of ``moments`` inside them (a planned path passes through the grasp the
+    demonstrations agree on); a run near an obstacle to the end ends at T − 1 (not clear).
+    ``clear[0]`` holds."""
     pad = max(1, int(round(PAD * (T - 1))))
     near = np.flatnonzero(~clear)
     out = []
@@ -203,9 +206,19 @@ def _stretches(clear, T, kept=()):
         out.append((first, last))
     split = []
     for first, last in out:
-        ends = [first] + [k for k in kept if first < k < last] + [last]
+        ends = [first] + sorted(k for k in moments if first < k < last) + [last]
         split += list(zip(ends[:-1], ends[1:]))
     return split
+
+
+def _joined(stretches, through):
+    """The stretches with those that meet at a posture no clear one was found for joined into one."""
+    out = []
+    for first, last in stretches:
+        if out and out[-1][1] == first and through[first] is None:
+            first = out.pop()[0]
+        out.append((first, last))
+    return out
 
 
 def _clear_posture(robot, theta, collisions, bounds, iterations: int = 50):
