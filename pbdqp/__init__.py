@@ -10,12 +10,15 @@ The public API follows Calinon, Guenter & Billard (IEEE TSMC-B 2007):
 - V     skills: :class:`TrajectoryModel`, :class:`Skill`, :func:`learn`
 - VI    metric and controller: :func:`imitation_cost`, :func:`reproduce`, :mod:`pbdqp.qp`
 - beyond: :func:`reproduce_batch` (many contexts at once), :func:`optimize_trajectory` (whole horizon),
-  :class:`Controller` (the step as a feedback law, one call per tick), task frames (objects that turn,
+  :class:`Controller` (the step as a feedback law, one call per tick), :func:`detour` (a planned way
+  round an obstacle that blocks the learned motion, refined under the learned cost; :class:`Replay`
+  plays such a motion tick by tick), task frames (objects that turn,
   goals given at run time: :attr:`DemoSet.frames` and ``frames=``), :mod:`pbdqp.sim` (MuJoCo check),
   :func:`evaluate` (cross-validation on the demonstrations themselves)
 
 The package is grouped by role: :mod:`pbdqp.learning` (IV–V), :mod:`pbdqp.kinematics` (the robot),
 :mod:`pbdqp.geometry` (obstacles, fitted balls, distances), :mod:`pbdqp.qp` (one controller step as a QP), :mod:`pbdqp.control` (rollouts, VI),
+:mod:`pbdqp.planning` (detours around obstacles, OMPL),
 :mod:`pbdqp.scenes` (task folders, teacher, evaluation, maps; VII), :mod:`pbdqp.evaluation`
 (cross-validation on a task's own demonstrations), :mod:`pbdqp.viz` (playback,
 figures), :mod:`pbdqp.util` (checks, files, data folders).
@@ -28,6 +31,7 @@ from .control.batch import BatchReproduction, reproduce_batch
 from .control.horizon import optimize_trajectory
 from .control.metric import imitation_cost, precision, targets
 from .control.controller import Controller
+from .control.replay import Replay
 from .control.reproduction import Reproduction, reproduce
 from .evaluation import evaluate
 from .errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, PbdqpError, SolverError
@@ -38,6 +42,7 @@ from .learning.demos import DemoSet
 from .learning.latent import PCA, environment_matrix, latent_jacobian
 from .learning.mixture import GMM, TimedBMM, select_by_bic
 from .learning.model import Reference, Skill, TrajectoryModel, learn
+from .planning import detour
 
 try:
     __version__ = _metadata.version("pbdqp")
@@ -48,7 +53,7 @@ __all__ = [
     "DemoSet", "PCA", "latent_jacobian", "environment_matrix", "dtw", "align", "GMM", "TimedBMM",
     "select_by_bic", "TrajectoryModel", "Reference", "Skill", "learn", "imitation_cost", "precision",
     "targets", "reproduce", "Reproduction", "reproduce_batch", "BatchReproduction", "optimize_trajectory",
-    "casadi_kinematics", "Robot", "Controller", "qp", "scenes", "geometry", "PbdqpError", "SolverError", "InfeasibleStepError",
+    "casadi_kinematics", "Robot", "Controller", "detour", "Replay", "qp", "scenes", "geometry", "PbdqpError", "SolverError", "InfeasibleStepError",
     "ExtrapolationWarning", "DivergenceWarning", "evaluate", "__version__",
 ]
 

@@ -1,6 +1,7 @@
 """The three experiments end to end (paper VII): teacher, Chess, Bucket, Sugar, maps, the command line."""
 
 import json
+from pathlib import Path
 import re
 import shutil
 import subprocess
@@ -196,6 +197,31 @@ def test_cli_run_keeps_clear_of_the_scenes_obstacles(tmp_path):
     payload = json.loads((tmp_path / "kept" / "panda_wall" / "results.json").read_text())
     assert payload["obstacles_avoided"] and payload["obstacles"][0]["shape"] == "box"
     assert payload["results"][0]["clearance"] >= 0.01 and payload["results"][0]["goal_reached"]
+    assert "detour" not in payload["results"][0]  # nothing blocks it: the greedy motion, unchanged
     proc = run_cli("run", "panda_wall", "--out", str(tmp_path / "free"), "--object", "0.5", "0", "0.1", "--no-obstacles")
     payload = json.loads((tmp_path / "free" / "panda_wall" / "results.json").read_text())
     assert not payload["obstacles_avoided"] and payload["results"][0]["clearance"] < 0
+
+
+def test_cli_run_goes_round_a_wall_that_blocks_the_learned_motion(tmp_path):
+    """A copy of panda_wall whose wall stands across the transport, 20 cm tall: the greedy
+    reproduction is blocked, `pbdqp run` says so on stderr, plans a detour and meets every moment
+    ("yes (detour)", results.json's "detour"), clear of the wall on the URDF's meshes; with
+    --no-detour it stops at the wall and says blocked. The shipped panda_wall needs none."""
+    root = tmp_path / "tasks"
+    shutil.copytree(Path(__file__).parent.parent / "tasks" / "panda_wall", root / "panda_tall")
+    scene = root / "panda_tall" / "scene.toml"
+    text = scene.read_text().replace('name = "panda_wall"', 'name = "panda_tall"')
+    text = text.replace("position = [0.45, 0.13, 0.07]", "position = [0.43, 0.17, 0.10]").replace(
+        "size = [0.40, 0.02, 0.14]", "size = [0.40, 0.02, 0.20]")
+    scene.write_text(text)
+    where = ("--object", "0.5", "0", "0.1")
+    proc = run_cli("run", "panda_tall", "--tasks", root, "--out", tmp_path / "round", *where)
+    assert proc.returncode == 0, proc.stderr
+    assert "blocked by the obstacle 'wall'" in proc.stderr and "detour planned by RRTConnect" in proc.stderr
+    result = json.loads((tmp_path / "round" / "panda_tall" / "results.json").read_text())["results"][0]
+    assert result["reached"] and result["detour"]["planned"] and "greedy_blocked" in result["detour"]
+    assert "yes (detour)" in proc.stdout and result["clearance"] >= 0.01
+    proc = run_cli("run", "panda_tall", "--tasks", root, "--out", tmp_path / "stopped", "--no-detour", *where)
+    result = json.loads((tmp_path / "stopped" / "panda_tall" / "results.json").read_text())["results"][0]
+    assert not result["reached"] and result["blocked"] and "detour" not in result and "no (blocked)" in proc.stdout

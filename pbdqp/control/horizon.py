@@ -151,7 +151,7 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
                         max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
                         frames: dict | None = None, limits: bool = True, qp_solver: str | None = None,
                         extra_tasks: Sequence = (), phase: bool = True, max_duration: float = MAX_DURATION,
-                        start: ArrayLike | None = None) -> Reproduction:
+                        start: ArrayLike | None = None, start_phase: ArrayLike | None = None) -> Reproduction:
     """Optimise all T − 1 steps at once for the total imitation metric (see module docstring).
 
     Parameters
@@ -178,9 +178,12 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
         damping, each step's residual taken as the greedy step builds it (see module docstring); the
         greedy start is ``reproduce(..., extra_tasks=extra_tasks)``. ``method="qp"`` only (the exact
         objective of ``"nlp"`` is a casadi graph, which a Python task cannot join: refused by name)
-    start : (T, n_joints) radians, a trajectory to start from instead of the greedy reproduction
-        (e.g. a planned detour, :func:`pbdqp.planning.detour`), on the skill's clock (posture j
-        aimed at step j); its first posture is θ_0 (``theta0`` is not given with it). With
+    start : (N, n_joints) radians, a trajectory to start from instead of the greedy reproduction
+        (e.g. a planned detour, :func:`pbdqp.planning.detour`), a skill step apart; its first
+        posture is θ_0 (``theta0`` is not given with it); on the skill's clock (N = T, posture j
+        aimed at step j) unless ``start_phase`` gives the step (N,) each posture is aimed at
+        (non-decreasing from 0 to T − 1, fractional steps taking the targets between: a stretch
+        given more postures than the skill's steps goes slower there). With
         :class:`pbdqp.qp.Collisions` among the constraints and a start clear of them, a step of the
         sequential QP is taken only where every posture keeps the margin (the line search halves it
         otherwise: the distance rows are linear in θ, the distances are not).
@@ -205,6 +208,8 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
         raise ValueError(f"unknown or uninstalled QP solver {solver!r} for the whole horizon; available: "
                          f"{', '.join(REGISTRY)} and casadi's conic plugins (hpipm, qpoases, ...)")
     if start is None:
+        if start_phase is not None:
+            raise TypeError("start_phase= goes with start=")
         constraints, ctx, greedy, hz, z = _greedy_start(skill, robot, object_position, constraints, space, theta0, damping,
                                                         max_precision, frames, limits, extra_tasks, phase, max_duration)
         phases, outside, begun = greedy.phase, greedy.extrapolation, "greedy"
@@ -212,13 +217,17 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
         if theta0 is not None:
             raise TypeError("optimize_trajectory takes start= (its first posture is θ_0) or theta0=, not both")
         start = finite_array("start", start, ndim=2)
-        if start.shape != (skill.T, robot.n_joints):
-            raise ValueError(f"start must be ({skill.T}, {robot.n_joints}): a posture per step of the skill for "
-                             f"{robot.n_joints} joints, got shape {start.shape}")
+        phases = np.arange(skill.T, dtype=float) if start_phase is None else finite_array("start_phase", start_phase, ndim=1)
+        if start.shape != (len(phases), robot.n_joints):
+            raise ValueError(f"start must be ({len(phases)}, {robot.n_joints}): a posture per step of the "
+                             f"{'skill' if start_phase is None else 'start_phase'} for {robot.n_joints} joints, got shape {start.shape}")
+        if phases[0] != 0 or phases[-1] != skill.T - 1 or np.any(np.diff(phases) < 0):
+            raise ValueError(f"start_phase must rise from 0 to the skill's last step {skill.T - 1} without going back")
         constraints = motion_constraints(robot, constraints, limits)
         ctx = context(skill, robot.n_hands, object_position, frames)
-        phases = np.arange(skill.T, dtype=float)
-        hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, start[0], max_precision, extra_tasks, phases)
+        dt = float(skill.t[1] - skill.t[0])
+        hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, start[0], max_precision, extra_tasks, phases,
+                      skill.t[0] + dt * np.arange(len(phases)))
         z = hz.z_of(start)
         outside = extrapolation(skill, ctx.o, ctx.frames, start[0], robot.joint_names, robot.hand_names)
         outside, begun = (None if outside is None else outside[0]), "start"

@@ -52,6 +52,8 @@ PLAN_TIME = 2.0
 BUFFER = 0.005
 #: radians: the longest joint-space move between two checked states along a planned edge
 RESOLUTION = 0.01
+#: how many times the learned stretch's steps a planned stretch may take at most (``_steps``)
+SLOWER = 4.0
 #: plans made at most when the refined motion misses a moment (``attempts=``)
 ATTEMPTS = 3
 #: the part of the skill (of its T steps) by which the planned stretch reaches beyond the postures
@@ -134,23 +136,35 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         greedy.stats["detour"] = said
         return greedy
     stretches = _joined(stretches, through)
+
+    def at(k):  # the posture of step k a seed passes through
+        return through[k] if through.get(k) is not None else free.theta[k]
+
     said["stretches"], said["refine_time"], best = stretches, 0.0, None
     for attempt in range(1, attempts + 1):  # a new plan where the refined one misses a moment
-        seed = free.theta.copy()
+        postures, phases, cursor = [], [], 0  # the seed, and the skill step each of its postures is aimed at
         for first, last in stretches:
             t0 = time.perf_counter()
-            path = _plan(robot, seed[first], through[last], collisions, bounds, planner, plan_time)
+            path = _plan(robot, at(first), at(last), collisions, bounds, planner, plan_time)
             said["plan_time"] += time.perf_counter() - t0
             if path is None:
                 said["why"] = f"{planner} found no path around within {plan_time:g} s (steps {first}–{last})"
                 break
             said["states"] += len(path)
-            seed[first:last + 1] = along(path, last - first + 1)
+            if first > cursor:  # the learned motion between two stretches (from the end of the last one)
+                postures += [at(cursor)] + list(free.theta[cursor + 1:first])
+                phases += list(range(cursor, first))
+            n = _steps(path, free.theta[first:last + 1])
+            postures += list(along(path, n + 1)[:-1])
+            phases += list(np.linspace(first, last, n + 1)[:-1])
+            cursor = last
         else:
+            postures += [at(cursor)] + list(free.theta[cursor + 1:])
+            phases += list(range(cursor, skill.T))
             t0 = time.perf_counter()
             rep = optimize_trajectory(skill, robot, object_position, constraints, space="joint", limits=False, solver=solver,
-                                      iterations=iterations, tol=tol, frames=frames, max_precision=max_precision, start=seed,
-                                      verbose=verbose)
+                                      iterations=iterations, tol=tol, frames=frames, max_precision=max_precision,
+                                      start=np.array(postures), start_phase=np.array(phases, float), verbose=verbose)
             said["refine_time"] += time.perf_counter() - t0
             said["attempts"] = attempt
             if best is None or (rep.reached, -rep.stats["H_total"]) > (best.reached, -best.stats["H_total"]):
@@ -175,6 +189,16 @@ def along(path: np.ndarray, n: int) -> np.ndarray:
         return np.repeat(path[:1], n, axis=0)
     at = np.linspace(0.0, s[-1], n)
     return np.column_stack([np.interp(at, s, path[:, i]) for i in range(path.shape[1])])
+
+
+def _steps(path, learned) -> int:
+    """The steps a planned stretch takes: the learned stretch's (len(learned) − 1), times the planned
+    path's joint-space length over the learned one's where longer (at most :data:`SLOWER` times): a
+    detour longer than the learned motion is given the time to go at the learned motion's pace."""
+    n = len(learned) - 1
+    length = lambda p: float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+    ratio = length(path) / max(length(learned), 1e-9)
+    return int(np.ceil(n * min(max(ratio, 1.0), SLOWER)))
 
 
 def _clear(theta, collisions, extra: float) -> np.ndarray:

@@ -101,3 +101,27 @@ def test_postures_are_spread_along_the_path_by_its_length():
     out = along(path, 5)  # length 4: a posture every unit
     assert np.allclose(out, [[0, 0], [1, 0], [1, 1], [1, 2], [1, 3]])
     assert np.allclose(along(np.zeros((3, 2)), 4), 0.0)
+
+
+def test_a_replay_commands_the_reproduction_and_waits_for_a_lagging_arm():
+    """Replay (the Controller's tick protocol for a computed motion): at one skill step per tick
+    it commands the reproduction's postures one by one; fed a measured posture that lags (the arm
+    held at its start) it waits, as the phase does, and gives up after MAX_DURATION."""
+    from pbdqp.control.phase import MAX_DURATION
+    from pbdqp.control.replay import Replay
+
+    task, skill, robot, o, free, _ = transport()
+    replay = Replay(free, skill, robot)
+    assert np.array_equal(replay.reset(), free.theta[0])
+    commands = [replay.step() for _ in range(skill.T - 1)]
+    assert np.allclose(commands, free.theta[1:], atol=1e-12) and replay.done and replay.j == pytest.approx(free.phase[-1])
+    held = Replay(free, skill, robot)
+    held.reset()
+    ticks = 0
+    while not held.done:
+        held.step(free.theta[0])  # the arm never moves
+        ticks += 1
+    assert not held.finished and held.tau < 0.5 * free.t[-1]  # it waited for the arm
+    assert ticks == int(np.ceil(MAX_DURATION * (skill.T - 1) - 1e-9))
+    with pytest.raises(ValueError, match="theta_measured"):
+        Replay(free, skill, robot).step(free.theta[0][:3])
