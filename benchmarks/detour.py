@@ -1,0 +1,58 @@
+"""A detour around an obstacle that blocks the learned motion (pbdqp.detour) beside the greedy
+reproduction it replaces: the Panda cube task, the placements across its transport of the test
+suite (tests/transport.py: walls and boxes put on the free motion's hand path), 5 detours each
+(OMPL's planner samples at random: medians and p90 over the runs).
+
+Run: python benchmarks/detour.py
+"""
+
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))  # the placements the tests draw
+
+from _common import machine, per_call_times, table  # noqa: E402
+from pbdqp import detour, reproduce  # noqa: E402
+from pbdqp.qp import Collisions  # noqa: E402
+from transport import box_on_path, transport, wall  # noqa: E402
+
+RUNS = 5
+PLACEMENTS = {
+    "long wall halfway, top 3 cm over the hand": lambda: wall(0.5, 0.03, 0.4),
+    "long wall halfway, 8 cm over": lambda: wall(0.5, 0.08, 0.4),
+    "short wall halfway, 3 cm over": lambda: wall(0.5, 0.03, 0.12),
+    "short tall wall near the grasp": lambda: wall(0.4, 0.06, 0.16),
+    "6 cm box on the path halfway": lambda: box_on_path(0.5, 0.06),
+}
+
+
+def main():
+    warnings.simplefilter("ignore")  # the blocked greedy motions' divergence
+    task, skill, robot, o, free, _ = transport()
+    rows = []
+    for name, make in PLACEMENTS.items():
+        walls = Collisions(robot, [make()])
+        reproduce(skill, robot, o, constraints=[walls])  # compiled and cached before timing
+        greedy = per_call_times(lambda _: reproduce(skill, robot, o, constraints=[walls]), range(RUNS))
+        blocked = reproduce(skill, robot, o, constraints=[walls]).blocked is not None
+        reps = []
+        times = per_call_times(lambda _: reps.append(detour(skill, robot, o, [walls])), range(RUNS))
+        plan = np.array([r.stats["detour"]["plan_time"] for r in reps])
+        refine = np.array([r.stats["detour"]["refine_time"] for r in reps])
+        errors = [max(m["error"] for m in r.moments if m["kind"] in ("grasp", "release")) for r in reps]
+        clear = min(walls.clearances(r.theta, geometry="meshes").min() for r in reps)
+        rows.append((name, "blocked" if blocked else "reached", 1e3 * float(np.median(greedy)),
+                     f"{np.median(times):.2f} / {np.percentile(times, 90):.2f}", f"{np.median(plan):.2f}", f"{np.median(refine):.2f}",
+                     f"{np.mean([r.stats['detour']['attempts'] for r in reps]):.1f}", f"{sum(r.reached for r in reps)}/{RUNS}",
+                     f"{1e3 * max(errors):.1f}", f"{1e3 * clear:.1f}"))
+    print(table(("obstacle", "greedy", "greedy ms", "detour s (median / p90)", "plan s", "refine s", "plans",
+                 "reached", "grasp/release err max [mm]", "mesh clearance min [mm]"), rows))
+    print(f"\nPanda cube task, margin 10 mm, {RUNS} detours per obstacle (plan: OMPL RRT-Connect; refine: "
+          f"optimize_trajectory, piqp). {machine()}.\nRerun: python benchmarks/detour.py")
+
+
+if __name__ == "__main__":
+    main()
