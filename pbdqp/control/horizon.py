@@ -324,7 +324,9 @@ def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
     th_all = np.vstack([hz.theta0, theta_lin])
     x0, J0 = hz.robot.hands_and_jacobian(hz.theta0)
     x_all, J_all = np.vstack([x0, x_lin]), np.concatenate([J0[None], J_lin])
-    blocks, lo, hi = [], [], []
+    rows, cols, vals, lo, hi = [], [], [], [], []  # the step rows as (row, column, value) triplets
+    m_all = 0
+    block = np.arange(nu)
     for j in range(1, T1 + 1):
         for rate, group in ((False, [c for c in constraints if not c.rate]), (True, [c for c in constraints if c.rate])):
             if not group:
@@ -336,16 +338,22 @@ def _linear_constraints(hz, constraints, z_lin, theta_lin, x_lin, J_lin):
                 if G is None:
                     continue
                 m = G.shape[0]
-                row = sp.lil_matrix((m, T1 * nu))
-                row[:, (j - 1) * nu: j * nu] = G
+                r = np.repeat(m_all + np.arange(m), nu)
+                rows.append(r)
+                cols.append(np.tile((j - 1) * nu + block, m))
+                vals.append(G.ravel())
                 bound = h.copy()
                 if rate:
                     if j >= 2:
-                        row[:, (j - 2) * nu:(j - 1) * nu] = -G
+                        rows.append(r)
+                        cols.append(np.tile((j - 2) * nu + block, m))
+                        vals.append(-G.ravel())
                     bound = bound - G @ (Z[j] - Z[j - 1])
-                blocks.append(row.tocsr())
+                m_all += m
                 hi.append(bound)
                 lo.append(bound.copy() if kind == "eq" else np.full(m, -np.inf))
+    blocks = [sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(m_all, T1 * nu))] \
+        if m_all else []
     for c in ramps:
         row, low, high = _acceleration_rows(hz, c.acceleration_bounds(hz.robot), z_lin)
         blocks.append(row)

@@ -37,7 +37,7 @@ from ..control.metric import MAX_PRECISION
 from ..control.prepared import motion_constraints
 from ..control.reproduction import Reproduction, reproduce
 from ..qp.collisions import Collisions
-from ..qp.constraints import JointLimits
+from ..qp.constraints import JointLimits, VelocityLimits
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -54,6 +54,10 @@ BUFFER = 0.005
 RESOLUTION = 0.01
 #: how many times the learned stretch's steps a planned stretch may take at most (``_steps``)
 SLOWER = 4.0
+#: the detour's joint speeds at most this times the learned motion's fastest (``pace=``)
+PACE = 1.0
+#: rad/s: the least speed cap ``pace`` gives a joint (one the learned motion hardly moves)
+MIN_SPEED = 0.2
 #: plans made at most when the refined motion misses a moment (``attempts=``)
 ATTEMPTS = 3
 #: the part of the skill (of its T steps) by which the planned stretch reaches beyond the postures
@@ -63,8 +67,8 @@ PAD = 0.05
 
 def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constraints: Sequence = (),
            planner: str = "RRTConnect", plan_time: float = PLAN_TIME, limits: bool = True, solver: str = "piqp",
-           iterations: int = 30, tol: float = 1e-6, attempts: int = ATTEMPTS, frames: dict | None = None,
-           max_precision: float = MAX_PRECISION, verbose: bool = False) -> Reproduction:
+           iterations: int = 20, tol: float = 1e-6, attempts: int = ATTEMPTS, pace: float | None = PACE,
+           frames: dict | None = None, max_precision: float = MAX_PRECISION, verbose: bool = False) -> Reproduction:
     """Reproduce ``skill``, going around the obstacles that block the greedy controller (module docstring).
 
     Parameters
@@ -80,6 +84,11 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     attempts : plans made at most: the planner samples at random and its path decides which way the
         refine goes round, so where the refined motion misses a moment a new plan is made and refined
         (the first that meets every moment is returned, else the one of least total H)
+    pace : no joint of the detour moves faster than ``pace`` times the learned motion's fastest
+        speed of that joint (a :class:`pbdqp.qp.VelocityLimits` in the refine, and the planned
+        stretches given the steps that keep it; 1 by default: a detour goes round no faster than the
+        demonstrations went, not at the robot's limits, which a servo lags by centimetres at the
+        hand); None: the robot's limits only
     verbose : print the refine's iterations
 
     Returns
@@ -105,6 +114,8 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         raise ValueError(f"plan_time must be seconds > 0, got {plan_time!r}")
     if not (isinstance(attempts, (int, np.integer)) and attempts >= 1):
         raise ValueError(f"attempts must be a whole number ≥ 1, got {attempts!r}")
+    if pace is not None and not (isinstance(pace, (int, float)) and pace > 0):
+        raise ValueError(f"pace must be a number > 0 (or None), got {pace!r}")
     constraints = motion_constraints(robot, constraints, limits)
     collisions = [c for c in constraints if isinstance(c, Collisions)]
     if not collisions:
@@ -120,6 +131,11 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     free = reproduce(skill, robot, object_position, constraints=others, limits=False, frames=frames,
                      max_precision=max_precision, phase=False)
     bounds = _bounds(robot, constraints)
+    dt = float(skill.t[1] - skill.t[0])
+    speed = np.full(robot.n_joints, np.inf)  # rad/s, each joint's cap in the detour
+    if pace is not None:
+        speed = pace * np.maximum(np.abs(np.diff(free.theta, axis=0)).max(axis=0) / dt, MIN_SPEED)
+        constraints = constraints + [VelocityLimits(speed)]
     clear = _clear(free.theta, collisions, 0.0)
     if not clear[0]:
         said["why"] = "the start posture is within the margin of an obstacle: there is no clear posture to plan from"
@@ -154,7 +170,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
             if first > cursor:  # the learned motion between two stretches (from the end of the last one)
                 postures += [at(cursor)] + list(free.theta[cursor + 1:first])
                 phases += list(range(cursor, first))
-            n = _steps(path, free.theta[first:last + 1])
+            n = _steps(path, free.theta[first:last + 1], speed * dt)
             postures += list(along(path, n + 1)[:-1])
             phases += list(np.linspace(first, last, n + 1)[:-1])
             cursor = last
@@ -191,14 +207,17 @@ def along(path: np.ndarray, n: int) -> np.ndarray:
     return np.column_stack([np.interp(at, s, path[:, i]) for i in range(path.shape[1])])
 
 
-def _steps(path, learned) -> int:
+def _steps(path, learned, step) -> int:
     """The steps a planned stretch takes: the learned stretch's (len(learned) − 1), times the planned
-    path's joint-space length over the learned one's where longer (at most :data:`SLOWER` times): a
-    detour longer than the learned motion is given the time to go at the learned motion's pace."""
+    path's joint-space length over the learned one's where longer (at most :data:`SLOWER` times),
+    and at least as many as keep every joint's move per step within ``step`` (n_joints,) radians
+    along the path: a detour longer than the learned motion goes at the learned motion's pace."""
     n = len(learned) - 1
     length = lambda p: float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
-    ratio = length(path) / max(length(learned), 1e-9)
-    return int(np.ceil(n * min(max(ratio, 1.0), SLOWER)))
+    n = int(np.ceil(n * min(max(length(path) / max(length(learned), 1e-9), 1.0), SLOWER)))
+    while n < SLOWER * (len(learned) - 1) and np.any(np.abs(np.diff(along(path, n + 1), axis=0)) > step):
+        n = int(np.ceil(1.25 * n))
+    return n
 
 
 def _clear(theta, collisions, extra: float) -> np.ndarray:

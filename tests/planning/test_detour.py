@@ -103,11 +103,9 @@ def test_postures_are_spread_along_the_path_by_its_length():
     assert np.allclose(along(np.zeros((3, 2)), 4), 0.0)
 
 
-def test_a_replay_commands_the_reproduction_and_waits_for_a_lagging_arm():
+def test_a_replay_commands_the_reproduction_tick_by_tick():
     """Replay (the Controller's tick protocol for a computed motion): at one skill step per tick
-    it commands the reproduction's postures one by one; fed a measured posture that lags (the arm
-    held at its start) it waits, as the phase does, and gives up after MAX_DURATION."""
-    from pbdqp.control.phase import MAX_DURATION
+    it commands the reproduction's postures one by one, and halfway between them at half a step."""
     from pbdqp.control.replay import Replay
 
     task, skill, robot, o, free, _ = transport()
@@ -115,13 +113,34 @@ def test_a_replay_commands_the_reproduction_and_waits_for_a_lagging_arm():
     assert np.array_equal(replay.reset(), free.theta[0])
     commands = [replay.step() for _ in range(skill.T - 1)]
     assert np.allclose(commands, free.theta[1:], atol=1e-12) and replay.done and replay.j == pytest.approx(free.phase[-1])
-    held = Replay(free, skill, robot)
-    held.reset()
+    replay.reset()
+    half = replay.step(dt=0.5 * float(skill.t[1] - skill.t[0]))
+    assert np.allclose(half, 0.5 * (free.theta[0] + free.theta[1]), atol=1e-12) and replay.j == pytest.approx(0.5 * free.phase[1])
+    with pytest.raises(ValueError, match="dt must be"):
+        replay.step(dt=0.0)
+
+
+def test_a_replay_closes_the_gripper_only_where_its_command_puts_the_hand():
+    """At the grasp (the hand's command changes) a replay fed a measured posture 2 cm off its
+    command holds that command (at most MAX_WAIT), and goes on once the arm is there."""
+    from pbdqp.control.replay import GATE, MAX_WAIT, Replay
+
+    task, skill, robot, o, free, (grasp, _) = transport()
+    replay = Replay(free, skill, robot)
+    replay.reset()
+    for k in range(1, grasp):
+        assert np.allclose(replay.step(free.theta[k - 1]), free.theta[k])
+    off = free.theta[grasp - 1] + 0.05  # the arm lags: its hand several cm from the command
+    assert np.linalg.norm(robot.hands(off)[:3] - robot.hands(free.theta[grasp - 1])[:3]) > 4 * GATE
+    held = [replay.step(off) for _ in range(3)]
+    assert all(np.allclose(c, free.theta[grasp - 1]) for c in held) and replay.j < grasp - 0.5
+    assert np.allclose(replay.step(free.theta[grasp - 1]), free.theta[grasp])  # the arm there: on it goes
+    waits = Replay(free, skill, robot)
+    waits.reset()
+    for k in range(1, grasp):
+        waits.step(free.theta[k - 1])
     ticks = 0
-    while not held.done:
-        held.step(free.theta[0])  # the arm never moves
+    while waits.j < grasp - 0.5:
+        waits.step(off)
         ticks += 1
-    assert not held.finished and held.tau < 0.5 * free.t[-1]  # it waited for the arm
-    assert ticks == int(np.ceil(MAX_DURATION * (skill.T - 1) - 1e-9))
-    with pytest.raises(ValueError, match="theta_measured"):
-        Replay(free, skill, robot).step(free.theta[0][:3])
+    assert ticks == int(np.ceil(MAX_WAIT / float(skill.t[1] - skill.t[0]) - 1e-9)) + 1  # it gave up waiting

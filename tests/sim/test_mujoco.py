@@ -184,3 +184,27 @@ def test_a_held_panda_waits_then_places_the_cube():
     assert runs[False].grasp_distance[hand] > 0.05
     with pytest.raises(ValueError, match="hold must be"):
         MujocoScene(robot, task.scene, task.scene["object"]["position"]).run(Controller(skill, robot), hold=(1.0, 0.0))
+
+
+def test_a_planned_detour_in_closed_loop_makes_no_contact():
+    """The Panda cube task with a short wall across its transport, its top 3 cm over the free hand
+    (tests/transport.py): the greedy controller is blocked; the detour (a 3 cm margin, as above:
+    the servos lag their commands), replayed tick by tick (pbdqp.Replay), touches nothing in
+    MuJoCo, and grasps and places the cube within 1 cm."""
+    import warnings
+
+    from pbdqp import Replay, detour
+    from pbdqp.qp import Collisions
+    from transport import transport, wall
+
+    task, skill, robot, o, free, _ = transport()
+    obstacle = wall(0.5, 0.03, 0.12)
+    walls = Collisions(robot, [obstacle], margin=0.03)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rep = detour(skill, robot, o, [walls])
+    assert rep.stats["detour"]["planned"] and rep.reached, rep.missed
+    run = MujocoScene(robot, task.scene, task.scene["object"]["position"], obstacles=[obstacle]).run(Replay(rep, skill, robot))
+    hand, tol = robot.hand_names[0], task.scene["goal"]["tolerance"]
+    assert run.obstacle_contacts == 0, run.obstacle_distance
+    assert run.grasp_distance[hand] <= tol and run.release_distance[hand] <= tol, run.summary()
