@@ -95,7 +95,8 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     -------
     Reproduction. ``stats["detour"]`` is None when the greedy reproduction was not blocked (and it
     is returned), else a dict: "planned" (bool), "why" (when no plan was made), "planner",
-    "stretches" (the first and last step of each planned stretch), "attempts" (plans refined),
+    "stretches" (the first and last step of each planned stretch; none when the learned motion
+    itself keeps clear, which is then refined under the rows), "attempts" (plans refined),
     "plan_time" and "refine_time" (s, all attempts), "states" (of the simplified paths), "blocked"
     (the greedy reproduction's :attr:`Reproduction.blocked`).
     When no plan is found the greedy reproduction is returned, blocked, with the reason.
@@ -147,7 +148,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     stretches = _stretches(clear, skill.T, [k for k in through if k < skill.T - 1])
     for k in {k for stretch in stretches for k in stretch}:
         through[k] = free.theta[k] if clear[k] else _clear_posture(robot, free.theta[k], collisions, bounds)
-    if through[stretches[-1][1]] is None:  # near an obstacle to the end, and no clear posture with the learned last hand pose
+    if stretches and through[stretches[-1][1]] is None:  # near an obstacle to the end, and no clear posture with the learned last hand pose
         said["why"] = "the learned motion ends within the margin of an obstacle and no posture with its hand pose keeps clear"
         greedy.stats["detour"] = said
         return greedy
