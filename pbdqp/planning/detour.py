@@ -30,6 +30,7 @@ import time
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
+import qpsolvers
 from numpy.typing import ArrayLike
 
 from ..control.horizon import optimize_trajectory
@@ -269,8 +270,6 @@ def _clear_posture(robot, theta, collisions, bounds, iterations: int = 50):
     """A posture near θ with the same hand coordinates (to 0.1 mm) that keeps :data:`BUFFER` beyond
     every Collisions' margin + allowance, within ``bounds``, or None: Gauss–Newton steps
     min ‖J Δ − (x* − x)‖² + 10⁻⁴ ‖Δ‖² under the distance rows linearised at each iterate (daqp)."""
-    import qpsolvers
-
     target = robot.hands(theta)
     lower, upper = bounds
     theta = np.array(theta, float)
@@ -285,7 +284,8 @@ def _clear_posture(robot, theta, collisions, bounds, iterations: int = 50):
             h.append(d - c.margin - c.allowance - 1.5 * BUFFER)
         P = J.T @ J + 1e-4 * np.eye(len(theta))
         q = -J.T @ (target - x)
-        step = qpsolvers.solve_qp(P, q, np.vstack(G), np.concatenate(h), lb=np.maximum(lower - theta, -0.1),
+        G, h = np.vstack(G), np.concatenate(h)
+        step = qpsolvers.solve_qp(P, q, G if len(h) else None, h if len(h) else None, lb=np.maximum(lower - theta, -0.1),
                                   ub=np.minimum(upper - theta, 0.1), solver="daqp")
         if step is None:
             return None
