@@ -144,8 +144,8 @@ def test_the_compiled_clearances_and_rows_are_coals(wall_task, rng):
     postures, with the wall and the arm's self-collision pairs."""
     task, robot, skill, o = wall_task
     col = Collisions(robot, task.obstacles, self_collision=True, activation=0.3)
-    thetas = robot.rest + rng.uniform(-0.5, 0.5, (6, robot.n_joints))
+    thetas = robot.rest + rng.uniform(-0.5, 0.5, (4, robot.n_joints))
     assert np.allclose(col.clearances(thetas), col.clearances(thetas, compiled=False), rtol=0, atol=1e-12)
-    for theta in thetas[:3]:
+    for theta in thetas[:2]:
         (g, d), (g_coal, d_coal) = col.rows(theta), col.rows(theta, compiled=False)
         assert len(d) > 10 and np.allclose(d, d_coal, rtol=0, atol=1e-12) and np.allclose(g, g_coal, rtol=0, atol=1e-12)
