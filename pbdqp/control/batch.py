@@ -9,6 +9,7 @@ are re-solved one by one with a dense QP, so results equal :func:`pbdqp.reproduc
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import TYPE_CHECKING, Sequence
 import warnings
 
@@ -17,6 +18,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from ..kinematics import batch as batch_kinematics
+from ..qp.collisions import Collisions
 from ..qp.lagrange import cholesky_solve, step_weights
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
@@ -25,7 +27,7 @@ from ..qp.state import StepState
 from ..qp.tasks import controller_tasks
 from tqdm.auto import tqdm
 
-from . import kernels
+from . import blocking, kernels
 from .context import contexts, frame_views
 from .agreement import agreed_targets
 from .metric import MAX_PRECISION, step_costs, targets
@@ -51,7 +53,8 @@ class BatchReproduction(Motion):
     ``finished`` (B,) and ``delay`` (B,) seconds (:mod:`pbdqp.control.phase`: N = T when no context
     was held back; a context that ended earlier than the longest holds its last posture, phase T − 1);
     ``n_constrained`` (N − 1,) counts the contexts with an active constraint at each step (re-solved
-    as a QP on the numpy engine; with an active row of the compiled QP on the numba engine).
+    as a QP on the numpy engine; with an active row of the compiled QP on the numba engine);
+    ``blocked`` (B,) None, or the obstacle that stopped the context (:attr:`Reproduction.blocked`).
     The outcome of each context, as :class:`Reproduction`'s: ``extrapolation`` (B,) list of dicts (None:
     no demonstrations kept), ``reached`` (B,) bool, ``final_error`` {"relations": names, "error" (B, R)
     metres, "tolerance" (R,) metres}, ``moments`` {"relations", "kinds", "steps", "times" (M,) s,
@@ -71,6 +74,7 @@ class BatchReproduction(Motion):
     phase: np.ndarray | None = None
     finished: np.ndarray | None = None
     delay: np.ndarray | None = None
+    blocked: list = field(default_factory=list)
 
     @property
     def extrapolated(self) -> np.ndarray | None:
@@ -207,7 +211,22 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     return BatchReproduction(t, theta, X, Y, at_phases(skill.hand_commands(), phases), at_phases(skill.hands(), phases), H, ctx.o,
                              solver, space, n_constrained[:N - 1], ctx.frames, outside, reached, final, diverged, found,
                              phase=phases, finished=np.array([d["finished"] for d in done]),
-                             delay=np.array([d["delay"] for d in done]))
+                             delay=np.array([d["delay"] for d in done]), blocked=_blocked_each(runs, found, reached, constraints, skill))
+
+
+def _blocked_each(runs, found, reached, constraints, skill) -> list:
+    """(B,) :func:`pbdqp.control.blocking.blocked` of each context that missed a moment (None for
+    the others), from its own run: its postures, phases and moments."""
+    out = [None] * len(runs)
+    if not any(isinstance(c, Collisions) for c in constraints):
+        return out
+    for b in np.flatnonzero(~np.asarray(reached, bool)):
+        th, _, _, ph = runs[b]
+        moments = [{"met": bool(found["met"][b, k]), "step": int(found["steps"][k]), "kind": found["kinds"][k]}
+                   for k in range(len(found["kinds"]))]
+        out[b] = blocking.blocked(SimpleNamespace(moments=moments, phase=ph, theta=th, t=clock_times(skill.t, ph)),
+                                  constraints, skill.T)
+    return out
 
 
 def _hold(values, N: int) -> np.ndarray:

@@ -54,3 +54,24 @@ def test_a_miss_with_nothing_in_the_way_is_not_called_blocked(panda):
         near = reproduce(skill, robot, o, constraints=[kept])
     assert not far.reached and far.blocked is None and "blocked" not in far.missed
     assert near.reached and near.blocked is None
+
+
+def test_a_batch_says_which_contexts_were_blocked(panda):
+    """reproduce_batch judges each context as reproduce does: the wall across the transport blocks
+    the centre context (the same obstacle, pair and moment as one reproduce() call); with the wall
+    moved aside nothing is blocked."""
+    from pbdqp import reproduce_batch
+
+    task, skill, robot, o, free, wall, _ = panda
+    walls = Collisions(robot, [wall])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        one = reproduce(skill, robot, o, constraints=[walls])
+        batch = reproduce_batch(skill, robot, np.array([o, o]), constraints=[walls])
+        aside = reproduce_batch(skill, robot, np.array([o]), constraints=[
+            Collisions(robot, [Box(wall.position + [0.0, np.copysign(1.0, wall.position[1]), 0.0], wall.size, name="aside")])])
+    assert len(batch.blocked) == 2 and not batch.reached.any()
+    for b in batch.blocked:
+        assert {k: b[k] for k in ("obstacle", "pair", "moment")} == {k: one.blocked[k] for k in ("obstacle", "pair", "moment")}
+        assert b["posture"] == one.blocked["posture"] and b["clearance"] == pytest.approx(one.blocked["clearance"], abs=1e-9)
+    assert aside.reached.all() and aside.blocked == [None]
