@@ -94,6 +94,10 @@ def test_a_goal_inside_the_margin_and_misuse_are_said():
         detour(skill, robot, o, [walls], planner="PRM")
     with pytest.raises(ValueError, match="plan_time"):
         detour(skill, robot, o, [walls], plan_time=0)
+    with pytest.raises(ValueError, match="attempts"):
+        detour(skill, robot, o, [walls], attempts=0)
+    with pytest.raises(ValueError, match="pace"):
+        detour(skill, robot, o, [walls], pace=-1.0)
 
 
 def test_postures_are_spread_along_the_path_by_its_length():
