@@ -315,7 +315,8 @@ def _detour(skill, robot, o, collisions, args, frames, p, greedy):
     from .planning import detour
 
     where = ', '.join(f'{v:g}' for v in p)
-    print(f"({where}): {sentence(greedy.blocked)}; planning a detour ...", file=sys.stderr)
+    space = "" if args.space == "joint" else " (in the joint space: a detour leaves the latent one)"
+    print(f"({where}): {sentence(greedy.blocked)}; planning a detour{space} ...", file=sys.stderr)
     went = detour(skill, robot, o, collisions, limits=args.limits, frames=frames or None)
     d = went.stats["detour"]
     if d is None:  # detour's own greedy reproduction was not blocked (another solver or space than the run's)
@@ -778,7 +779,8 @@ def build_parser() -> argparse.ArgumentParser:
             if name == "run":
                 p.add_argument("--no-detour", dest="detour", action="store_false",
                                help="where an obstacle blocks the reproduction, say so and stop there (default: plan a detour "
-                                    "around it with OMPL and refine it under the learned cost; stderr and results.json say so)")
+                                    "around it with OMPL and refine it under the learned cost, in the joint space whatever "
+                                    "--space, the solver piqp; stderr and results.json say so)")
             p.add_argument("--no-phase", dest="phase", action="store_false",
                            help="run the skill on the paper's clock (default: paced by its phase, which waits while the hands "
                                 "lag their aims, a far start or a binding limit; the delay in the table)")
