@@ -317,7 +317,12 @@ def _detour(skill, robot, o, collisions, args, frames, p, greedy):
     where = ', '.join(f'{v:g}' for v in p)
     space = "" if args.space == "joint" else " (in the joint space: a detour leaves the latent one)"
     print(f"({where}): {sentence(greedy.blocked)}; planning a detour{space} ...", file=sys.stderr)
-    went = detour(skill, robot, o, collisions, limits=args.limits, frames=frames or None)
+    try:
+        went = detour(skill, robot, o, collisions, limits=args.limits, frames=frames or None)
+    except ImportError as exc:  # no OMPL on this platform: the blocked motion, said
+        print(f"({where}): no detour: {exc}", file=sys.stderr)
+        greedy.stats["detour"] = {"planned": False, "why": str(exc)}
+        return greedy
     d = went.stats["detour"]
     if d is None:  # detour's own greedy reproduction was not blocked (another solver or space than the run's)
         went.stats["detour"] = d = {"planned": False, "why": "the default greedy reproduction was not blocked"}
