@@ -70,6 +70,9 @@ METHODS = ("qp", "nlp")
 #: solution of a horizon of 2079 unknowns and 16 423 rows (the Panda with a wall, which clarabel
 #: solves), at 1e-11 it does (27 iterations, 0.12 s), and on chess its step is daqp's to 8.5e-7 rad
 #: (at 1e-10 and 1e-9: 5.1e-5). osqp's ADMM at 1e-9, what casadi's osqp ran here before.
+#: the backend an SQP iteration's QP goes to when the chosen one finds no solution of it
+FALLBACK = "clarabel"
+
 HORIZON_SETTINGS = {
     "piqp": {"eps_abs": 1e-11, "eps_rel": 1e-11},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": False, "max_iter": 20000, "verbose": False},
@@ -440,8 +443,9 @@ def _to_casadi(M):
 
 def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose, feasible=None):
     """Sequential QP from z; a trial step is accepted where it lowers the exact objective (and passes
-    ``feasible``, when given), halving it otherwise. Returns (z, status)."""
-    status = "iteration limit"
+    ``feasible``, when given), halving it otherwise; an iteration whose QP the backend finds no
+    solution of is given to :data:`FALLBACK` (said in the status). Returns (z, status)."""
+    status, fallbacks = "iteration limit", 0
     for it in range(iterations):
         P, q, theta, x, J = _quadratic_model(hz, z)
         A, lba, uba = _linear_constraints(hz, constraints, z, theta, x, J)
@@ -449,11 +453,19 @@ def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose, feasi
             # no constraints: the step is the sparse (banded) Newton system P Δ = −q
             delta = spla.spsolve(P, -q)
         elif qp_solver in REGISTRY:  # pbdqp's own backends (qpsolvers' sparse ones take P, G and A as they are)
+            problem = _problem(P, q, A, lba, uba)
             try:
-                delta = Solver(qp_solver, settings=HORIZON_SETTINGS.get(qp_solver)).solve(_problem(P, q, A, lba, uba)).u
+                delta = Solver(qp_solver, settings=HORIZON_SETTINGS.get(qp_solver)).solve(problem).u
             except SolverError as exc:
-                status = f"QP failed at iteration {it}: {exc}"
-                break
+                if qp_solver == FALLBACK or FALLBACK not in REGISTRY:
+                    status = f"QP failed at iteration {it}: {exc}"
+                    break
+                try:  # a second interior point: piqp at 1e-11 now and then finds no solution of an ill-scaled step
+                    delta = Solver(FALLBACK, settings=HORIZON_SETTINGS.get(FALLBACK)).solve(problem).u
+                    fallbacks += 1
+                except SolverError:
+                    status = f"QP failed at iteration {it}: {exc} (and {FALLBACK}'s)"
+                    break
         else:  # a casadi conic plugin (hpipm, qpoases, ...)
             opts = {"verbose": False, "error_on_fail": False}
             if qp_solver == "qpoases":
@@ -486,6 +498,8 @@ def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose, feasi
         if current - value <= tol * max(abs(current), 1.0):
             status = f"converged at iteration {it}"
             break
+    if fallbacks:
+        status = f"{status} ({FALLBACK} answered {fallbacks} of the QPs {qp_solver} found no solution of)"
     return z, status
 
 

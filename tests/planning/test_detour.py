@@ -62,8 +62,9 @@ def test_the_detour_goes_round_and_the_greedy_controller_says_blocked(name):
 
 
 def test_the_refine_brings_the_planned_motion_back_towards_the_demonstrations():
-    """The planned path alone (iterations=0) keeps clear; refined, the total H falls and the
-    margin still holds at every posture (the fitted balls and the meshes)."""
+    """The planned path alone (iterations=0) keeps clear; refined, the total H falls to less than
+    half its plan's (measured: 0.05–0.3 of it in 10 runs, mostly ~1e-3) and the margin still holds
+    at every posture (the fitted balls)."""
     task, skill, robot, o, free, _ = transport()
     walls = Collisions(robot, [wall(0.5, 0.08, 0.4)])
     with warnings.catch_warnings():
@@ -71,8 +72,8 @@ def test_the_refine_brings_the_planned_motion_back_towards_the_demonstrations():
         planned = detour(skill, robot, o, [walls], iterations=0)
         refined = detour(skill, robot, o, [walls])
     assert walls.clearances(planned.theta).min() >= walls.margin + walls.allowance  # the planner's BUFFER beyond
-    assert refined.stats["H_total"] < 0.8 * planned.stats["H_total"]
-    assert refined.stats["H_start"] > refined.stats["H_total"]
+    assert planned.stats["H_total"] == planned.stats["H_start"]  # iterations=0: the plan itself
+    assert refined.stats["H_total"] < 0.5 * refined.stats["H_start"]  # its own plan (each detour plans anew)
     assert walls.clearances(refined.theta).min() >= walls.margin
     assert np.all(refined.H[1:] >= 0)
 
