@@ -29,13 +29,7 @@ def ball_to_obstacle_py(c0, c1, c2, r, kind, params, n):
             s = (c0 - px) * ax + (c1 - py) * ay + (c2 - pz) * az
             s = min(max(s, -h), h)
             qx, qy, qz = px + s * ax, py + s * ay, pz + s * az
-        dx, dy, dz = c0 - qx, c1 - qy, c2 - qz
-        dist = np.sqrt(dx * dx + dy * dy + dz * dz)
-        if dist > 0.0:
-            n[0], n[1], n[2] = dx / dist, dy / dist, dz / dist
-        else:
-            n[0], n[1], n[2] = 0.0, 0.0, 1.0
-        return dist - r - rad
+        return ball_to_ball(c0, c1, c2, r, qx, qy, qz, rad, n)  # the ball against the ball of radius rad at q
     # a box: the centre in the box's axes, l = Rᵀ (c − p)
     dx, dy, dz = c0 - px, c1 - py, c2 - pz
     l0 = params[3] * dx + params[6] * dy + params[9] * dz
