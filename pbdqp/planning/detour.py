@@ -38,7 +38,7 @@ from ..control.metric import MAX_PRECISION
 from ..control.prepared import motion_constraints
 from ..control.reproduction import Reproduction, reproduce
 from ..qp.collisions import Collisions
-from ..qp.constraints import JointLimits, VelocityLimits
+from ..qp.constraints import VelocityLimits
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -294,13 +294,13 @@ def _clear_posture(robot, theta, collisions, bounds, iterations: int = 50):
 
 
 def _bounds(robot, constraints):
-    """(lower, upper) radians the planned postures keep: the tightest JointLimits among the
-    constraints, else the robot's own."""
+    """(lower, upper) radians the planned postures keep: the robot's own, narrowed by the posture
+    bounds of every constraint that has them (:meth:`pbdqp.qp.Constraint.posture_bounds`)."""
     lower, upper = robot.lower.copy(), robot.upper.copy()
     for c in constraints:
-        if isinstance(c, JointLimits):
-            lo, hi = c.posture_bounds(robot)
-            lower, upper = np.maximum(lower, lo), np.minimum(upper, hi)
+        box = c.posture_bounds(robot)
+        if box is not None:
+            lower, upper = np.maximum(lower, box[0]), np.minimum(upper, box[1])
     return lower, upper
 
 
