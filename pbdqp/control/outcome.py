@@ -207,7 +207,9 @@ class Judgement:
     the moments (:func:`pbdqp.control.agreement.moments`): their relations (M,), steps (M,), times
     (M,) seconds, targets (M, 3), tolerances (M,) (:func:`tolerance`) and kinds; the steps in
     a row that count as divergence (:func:`divergence_steps`); the names of the watched relations
-    and of the moments' relations, and the clock's steps 0 … T − 1."""
+    and of the moments' relations, the clock's steps 0 … T − 1, and each moment's entry of
+    a reproduction's ``moments`` but its error and met (``moment_entries``), the tolerances as
+    Python floats (``final_tolerances``, ``moment_tolerance_list``)."""
 
     relations: list
     columns: np.ndarray
@@ -226,6 +228,9 @@ class Judgement:
     keep_names: tuple
     moment_names: tuple
     clock_steps: np.ndarray
+    moment_entries: tuple
+    final_tolerances: tuple
+    moment_tolerance_list: tuple
 
 
 def judgement(skill, hand_names, max_precision) -> Judgement:
@@ -247,7 +252,10 @@ def judgement(skill, hand_names, max_precision) -> Judgement:
                                kernel_array(np.array([m.target for m in found], float).reshape(-1, 3)),
                                np.array([tolerance(m.sigma) for m in found], float), [m.kind for m in found],
                                divergence_steps(skill.T), tuple(rels[r].name for r in keep),
-                               tuple(rels[r].name for r in moment_relations), np.arange(skill.T, dtype=np.int64))
+                               tuple(rels[r].name for r in moment_relations), np.arange(skill.T, dtype=np.int64),
+                               tuple({"relation": rels[m.relation].name, "kind": m.kind, "step": int(m.step), "time": float(skill.t[m.step]),
+                                      "error": None, "tolerance": float(tolerance(m.sigma)), "met": None} for m in found),
+                               tuple(float(v) for v in final_tolerance), tuple(float(tolerance(m.sigma)) for m in found))
     return cache[key]
 
 
@@ -284,16 +292,17 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
     last, moment_error = np.empty((N, K)), np.empty((N, M))
     judging.judge(x, y, J.columns, at, J.mean, J.tolerance, J.keep, J.steps, J.end, J.moment_relations, J.moment_steps,
                   J.moment_targets, errors, whole, run, last, moment_error)
+    if not batch:  # one context: Python numbers from one .tolist() per array, the entries from the judgement's
+        errors_at = moment_error[0].tolist()
+        met = [e <= tol for e, tol in zip(errors_at, J.moment_tolerance_list)]  # NaN: not met
+        final = {name: {"error": e, "tolerance": tol} for name, e, tol in zip(J.keep_names, last[0].tolist(), J.final_tolerances)}
+        found = [{**entry, "error": e, "met": m} for entry, e, m in zip(J.moment_entries, errors_at, met)]
+        k, i = run[0].tolist()
+        return all(met), final, found, None if k < 0 else diverged_at(J, errors[0], at, whole, k, i)
     met = moment_error <= J.moment_tolerances  # NaN: not met
     ok = met.all(axis=-1)
     reasons = [None] * N if run[:, 0].max() < 0 else \
         [None if k < 0 else diverged_at(J, errors[b], at, whole, int(k), int(i)) for b, (k, i) in enumerate(run)]
-    if not batch:
-        final = {J.keep_names[k]: {"error": float(last[0, k]), "tolerance": float(J.final_tolerance[k])} for k in range(K)}
-        found = [{"relation": J.moment_names[k], "kind": J.moment_kinds[k], "step": int(J.moment_steps[k]),
-                  "time": float(J.moment_times[k]), "error": float(moment_error[0, k]),
-                  "tolerance": float(J.moment_tolerances[k]), "met": bool(met[0, k])} for k in range(M)]
-        return bool(ok[0]), final, found, reasons[0]
     final = {"relations": list(J.keep_names), "error": last.reshape(batch + (-1,)), "tolerance": J.final_tolerance}
     found = {"relations": list(J.moment_names), "kinds": list(J.moment_kinds), "steps": J.moment_steps, "times": J.moment_times,
              "error": moment_error.reshape(batch + (-1,)), "tolerance": J.moment_tolerances,
