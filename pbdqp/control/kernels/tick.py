@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...kinematics import compiled
+from ...kinematics.compiled import kernel_array
 from .launch import CLOCK, failure, skill_arrays
 from .rows import no_constraints
 
@@ -32,21 +33,36 @@ if compiled.available():
                                                     "phases", "lengths", "failed", "codes", "n_active", "iters"])
 
     @njit(cache=True, error_model="numpy")
-    def step_from(args, phase, advance, pace):
+    def step_from(args, o, odot, velocity, lag, dt, phase, advance, pace):
         """One step of context 0 of ``args`` (a :class:`StepArgs`) from its posture ``th`` at the
         (fractional) skill step ``phase``, the phase advancing by at most ``advance`` skill steps
-        (``pace``: :func:`pbdqp.control.phase.pace`): :func:`pbdqp.control.kernels.rollout.rollout_serial`
-        run over one step. False (nothing done) when the posture has a value that is not finite."""
+        (``pace``: :func:`pbdqp.control.phase.pace`): the tick's inputs (the frames' origins o and
+        their motion odot (n_y,), the last command's velocity and the posture's lag (n,), the
+        tick's dt seconds) written into ``args``, then
+        :func:`pbdqp.control.kernels.rollout.rollout_serial` run over one step. Returns (done, H,
+        iterations, active rows, the phase reached); done is False (nothing run) when the posture
+        has a value that is not finite. (The inputs written and the numbers read here, not from
+        Python: a dozen item accesses from Python cost more than the step's dispatch.)"""
         th = args.th
         for i in range(th.shape[0]):
             if not np.isfinite(th[i]):
-                return False
+                return False, 0.0, 0, 0, 0.0
+        for i in range(o.shape[0]):
+            args.O[0, i] = o[i]
+            args.Odot[0, i] = odot[i]
+        for i in range(th.shape[0]):
+            args.prior[0, i] = velocity[i]
+            args.prior[1, i] = lag[i]
+        cons = args.cons
+        dts = cons[4]
+        dts[min(int(phase), dts.shape[0] - 1)] = dt
+        args.failed[0] = -1
         A_th, m_th, A_x, m_x, A_y, m_y, S, xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, \
             aim_th, aim_x, aim_y = args.skill
         rollout_serial(phase, advance, 1, False, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
-                       xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, args.cons,
+                       xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons,
                        pace, args.theta, args.X, args.H, args.phases, args.lengths, args.failed, args.codes, args.n_active, args.iters)
-        return True
+        return True, args.H[0, 0], args.iters[0, 0], args.n_active[0, 0], args.phases[0, 1]
 
 
 class CompiledStep:
@@ -69,6 +85,7 @@ class CompiledStep:
         self.dts = np.zeros(max(T - 1, 1))
         self.cons = arrays[:4] + (self.dts,) + tuple(arrays[5:])
         self.O, self.Odot, self.th, self.prior = np.empty((1, ny)), np.empty((1, ny)), np.empty(n), np.zeros((2, n))
+        self.zero = np.zeros(n)  # a velocity or lag not given: 0
         self.theta, self.X, self.H, self.phases = np.empty((1, 2, n)), np.empty((1, 2, nh3)), np.empty((1, 2)), np.empty((1, 2))
         self.lengths = np.zeros(1, dtype=np.int64)
         self.failed, self.codes = np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int64)
@@ -85,13 +102,12 @@ class CompiledStep:
         :func:`rollout_contexts`. ``velocity`` (n,) rad/s is the last command's joint velocity
         (default 0: at rest), for the acceleration bound; ``lag`` (n,) radians the measured posture
         less the last command (default 0), for the bounds on the command's velocity."""
-        self.O[0], self.Odot[0] = o, odot
-        self.prior[0] = 0.0 if velocity is None else velocity
-        self.prior[1] = 0.0 if lag is None else lag
-        self.dts[min(int(phase), len(self.dts) - 1)] = dt
-        self.failed[0] = -1
-        if not step_from(self.args, float(phase), float(advance), pace):
+        zero = self.zero
+        done, H, iterations, n_active, reached = step_from(
+            self.args, kernel_array(o, float), kernel_array(odot, float), zero if velocity is None else kernel_array(velocity, float),
+            zero if lag is None else kernel_array(lag, float), float(dt), float(phase), float(advance), pace)
+        if not done:
             return None
         if self.failed[0] >= 0:
             raise failure(f"step {int(self.failed[0])} of {self.T - 1}", int(self.codes[0]))
-        return self.theta[0, 1].copy(), float(self.H[0, 0]), int(self.iters[0, 0]), int(self.n_active[0, 0]), float(self.phases[0, 1])
+        return self.theta[0, 1].copy(), H, iterations, n_active, reached
