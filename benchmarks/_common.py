@@ -21,6 +21,21 @@ def timeit(fn, repeat: int = 7, number: int = 1):
     return float(np.median(times)), float(np.percentile(times, 90))
 
 
+def paired_times(fns: dict, rounds: int = 15, calls: int = 10) -> dict:
+    """Median and p90 (seconds per call) of each callable of ``fns`` (name → callable), timed in
+    alternating rounds (``calls`` calls of each per round, the first of them a warm-up, each
+    timed), so that every pair compared shares the machine's state over the run."""
+    times = {name: [] for name in fns}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            fn()
+            for _ in range(calls - 1):
+                t0 = time.perf_counter()
+                fn()
+                times[name].append(time.perf_counter() - t0)
+    return {name: (float(np.median(v)), float(np.percentile(v, 90))) for name, v in times.items()}
+
+
 def per_call_times(fn, calls):
     """Per-call wall times (seconds) of fn(arg) for each arg."""
     out = []

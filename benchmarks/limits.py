@@ -5,21 +5,23 @@ compiled rollout (pbdqp.reproduce_batch, numba, contexts over the cores; and pbd
 context) with JointLimits only and with the default limits=True (JointLimits + the URDF's
 VelocityLimits + AccelerationLimits, full speed in 0.2 s). Tasks: HOAP-2 chess (its 6 rad/s
 limits never bind) and a Panda reach learned from 8 written recordings, started 0.3 rad away from
-the learned posture in every joint (the limits bind while the arm joins the skill). Medians and
-p90 of 15 runs.
+the learned posture in every joint (the limits bind while the arm joins the skill). The two limit
+sets are timed in alternating rounds (15 rounds; a batch call, or five single calls, of each per
+round, after a warm-up call), so their ratio shares the machine's state; medians and p90 per call.
 
 Run: python benchmarks/limits.py
 """
 
 from __future__ import annotations
 
+from functools import partial
 import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from _common import machine, table, timeit
+from _common import machine, paired_times, table
 from pbdqp import learn, reproduce, reproduce_batch
 from pbdqp.qp import JointLimits
 from pbdqp.recordings.importer import import_recordings
@@ -58,13 +60,17 @@ def main():
         label, robot, skill, O, theta0 = make()
         runs = {"joint limits only": dict(constraints=[JointLimits(robot)], limits=False),
                 "limits=True (joint, velocity, acceleration)": dict(limits=True)}
-        times = {}
+        speeds, batches, ones = {}, {}, {}
         for name, kw in runs.items():
             batch = reproduce_batch(skill, robot, O, space="joint", theta0=theta0, engine="numba", **kw)  # warm-up
-            speed = float((np.abs(np.diff(batch.theta, axis=1)) / np.diff(batch.t)[:, None] / robot.max_velocity).max())
-            times[name, "batch"] = timeit(lambda: reproduce_batch(skill, robot, O, space="joint", theta0=theta0, engine="numba", **kw),
-                                          repeat=15)
-            times[name, "one"] = timeit(lambda: reproduce(skill, robot, O[0], space="joint", theta0=theta0, **kw), repeat=15, number=5)
+            speeds[name] = float((np.abs(np.diff(batch.theta, axis=1)) / np.diff(batch.t)[:, None] / robot.max_velocity).max())
+            batches[name] = partial(reproduce_batch, skill, robot, O, space="joint", theta0=theta0, engine="numba", **kw)
+            ones[name] = partial(reproduce, skill, robot, O[0], space="joint", theta0=theta0, **kw)
+        # the two limit sets in alternating rounds (the batches, then the single calls): their ratio shares the machine's state
+        times = {**{(name, "batch"): t for name, t in paired_times(batches, rounds=15, calls=2).items()},
+                 **{(name, "one"): t for name, t in paired_times(ones, rounds=15, calls=6).items()}}
+        for name in runs:
+            speed = speeds[name]
             for what in ("batch", "one"):
                 m, p = times[name, what]
                 per = m / ((B if what == "batch" else 1) * (skill.T - 1)) * 1e6

@@ -26,6 +26,7 @@ SCRIPTS = [
     ("The whole command", "cli.py"),
     ("Learning", "learning.py"),
     ("Kinematics", "kinematics.py"),
+    ("A detour around an obstacle that blocks the learned motion", "detour.py"),
     ("Whole-horizon optimisation", "horizon.py"),
     ("The PCA rule on small and large robots", "pca_rule.py"),
     ("GMR output covariance: moment matching vs the paper's β²", "gmr_rules.py"),

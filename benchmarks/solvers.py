@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from _common import machine, table
+from _common import machine, paired_times, table
 from pbdqp import Controller, Robot, learn, reproduce
 from pbdqp.qp import JointLimits
 from pbdqp.scenes import grasp_points, load
@@ -96,21 +96,6 @@ def placo_rollout(robot, limits, steps=STEPS, velocity=False, dt=0.04):
     return run
 
 
-def paired_times(fns: dict, rounds: int = 15, calls: int = 10):
-    """Median and p90 (seconds per step) of each rollout of ``fns`` (name → callable), timed in
-    alternating rounds (``calls`` calls of each per round, the first of them a warm-up, each
-    timed), so that every pair compared shares the machine's state over the run."""
-    times = {name: [] for name in fns}
-    for _ in range(rounds):
-        for name, fn in fns.items():
-            fn()
-            for _ in range(calls - 1):
-                t0 = time.perf_counter()
-                fn()
-                times[name].append((time.perf_counter() - t0) / STEPS)
-    return {name: (float(np.median(v)), float(np.percentile(v, 90))) for name, v in times.items()}
-
-
 def under_load(fn, calls=100):
     """Per-call times of fn with a busy-looping process on one core, and the quiet median."""
     quiet = [fn() for _ in range(calls)]
@@ -146,7 +131,7 @@ def main():
         placo_missing = None
     except ImportError as exc:
         placo_missing = f"placo unavailable ({exc}; pip install \".[bench]\")"
-    timed = paired_times(calls)
+    timed = {name: (m / STEPS, p / STEPS) for name, (m, p) in paired_times(calls).items()}  # per step
     us = {k: (m * 1e6, p * 1e6) for k, (m, p) in timed.items()}
     rows = [
         ("pbdqp reproduce(), compiled analytic step", "none", *us["free"], us["free"][0] * STEPS / 1e3),

@@ -147,3 +147,19 @@ def test_readme_benchmarks_are_the_scripts_output():
             assert f"`python benchmarks/{script}`:\n\n{output}\n" in page, f"{script}: README differs from docs/benchmarks.md"
             found += 1
     assert found >= 3
+
+
+def test_every_part_of_the_benchmark_page_is_a_script_readme_py_reruns():
+    """The benchmark page's parts are exactly benchmarks/readme.py's scripts, in its order (a part
+    the script does not know of would be dropped by a partial rerun: the detour's was, once)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("readme_script", README.parent / "benchmarks" / "readme.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    page = (README.parent / "docs" / "benchmarks.md").read_text()
+    body = page[page.index(module.BEGIN):page.index(module.END)]
+    titles = [chunk.split("\n", 1)[0] for chunk in body.split("\n## ")[1:]]
+    assert titles == [title for title, _ in module.SCRIPTS]
+    for _, script in module.SCRIPTS:
+        assert (README.parent / "benchmarks" / script).is_file(), script
