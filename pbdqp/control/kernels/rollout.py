@@ -24,7 +24,7 @@ if compiled.available():
     from .algebra import cholesky_solve, matmul, project, quad_diff, step_normal_equations
     from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split
     from ...kinematics.clearance import distance_count, distance_rows
-    from .rows import fill_rows, row_count
+    from .rows import fill_rows, row_count, within_joint_bounds
 
     @njit(cache=True, error_model="numpy", nogil=True)
     def rollout_serial(s0, advance, n_steps, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th,
@@ -84,6 +84,8 @@ if compiled.available():
                     for a2 in range(nu):
                         if S[i, a2] != (1.0 if i == a2 else 0.0):
                             identity = False
+            # only joint rows (±u_i ≤ bound): a step whose unconstrained minimiser keeps them needs no QP
+            joint_rows_only = identity and C.shape[0] == 0 and Gf.shape[0] == 0 and ball_joint.shape[0] == 0
             th, vp, lag = theta0.copy(), prior[0].copy(), prior[1].copy()
             ph = s0
             for jo in range(n_steps + 1):  # jo: the outputs' index
@@ -154,6 +156,10 @@ if compiled.available():
                 if m == 0:
                     code = 0 if cholesky_solve(P, q, L, z, u) else NOT_PD
                     iters[b, jo] = 1
+                elif joint_rows_only and cholesky_solve(P, q, L, z, u) and within_joint_bounds(u, th, lo, hi, vel, acc, vp, lag, dt, TOL):
+                    code = 0  # the unconstrained minimiser keeps every joint row: the QP's own answer, no row written
+                    iters[b, jo] = 0
+                    n_active[b, jo] = 0
                 else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
                     mm = fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h)
                     mm = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,

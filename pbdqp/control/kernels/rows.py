@@ -24,6 +24,39 @@ if compiled.available():
         return m
 
     @njit(cache=True, error_model="numpy")
+    def joint_bounds(i, th, lo, hi, vel, acc, v, lag, dt):
+        """(up, down): joint i's row bounds S_i u ≤ up and −S_i u ≤ down of :func:`fill_rows` (the
+        tighter of the posture bound and the step bound on the command's velocity; inf: none)."""
+        up, down = np.inf, np.inf
+        if hi[i] < 1e10:
+            up = hi[i] - th[i]
+        if lo[i] > -1e10:
+            down = th[i] - lo[i]
+        if vel[i] < 1e10 or acc[i] < 1e10:
+            step_up = vel[i] * dt if vel[i] < 1e10 else np.inf
+            step_down = step_up
+            if acc[i] < 1e10:
+                step_up = min(step_up, (max(v[i] + acc[i] * dt, 0.0) + ROUNDOFF) * dt)
+                step_down = min(step_down, (max(acc[i] * dt - v[i], 0.0) + ROUNDOFF) * dt)
+            up = min(up, step_up - lag[i])
+            down = min(down, step_down + lag[i])
+        return up, down
+
+    @njit(cache=True, error_model="numpy")
+    def within_joint_bounds(u, th, lo, hi, vel, acc, v, lag, dt, tol):
+        """Whether the step u (n,) of the joint space (S = I) violates none of :func:`fill_rows`'s
+        joint rows, as the active-set QP judges a row violated (beyond tol × (1 + |bound|)): then u,
+        the unconstrained minimiser, is the QP's solution with no row active and the rows need not be
+        written (most steps of a reproduction)."""
+        for i in range(u.shape[0]):
+            up, down = joint_bounds(i, th, lo, hi, vel, acc, v, lag, dt)
+            if up < np.inf and (u[i] - up) / (1.0 + abs(up)) > tol:
+                return False
+            if down < np.inf and (-u[i] - down) / (1.0 + abs(down)) > tol:
+                return False
+        return True
+
+    @njit(cache=True, error_model="numpy")
     def fill_rows(th, x, S, JS, lo, hi, vel, acc, v, lag, dt, C, dh, Gf, hf, G, h):
         """The rows G u ≤ h of the built-in constraints at θ, the same feasible set as their
         ``inequalities``: posture bounds lo ≤ θ + S u ≤ hi, step bounds on the command's velocity
@@ -36,19 +69,7 @@ if compiled.available():
         n, nu, nh3 = lo.shape[0], S.shape[1], x.shape[0]
         m = 0
         for i in range(n):
-            up, down = np.inf, np.inf  # S_i u ≤ up, −S_i u ≤ down
-            if hi[i] < 1e10:
-                up = hi[i] - th[i]
-            if lo[i] > -1e10:
-                down = th[i] - lo[i]
-            if vel[i] < 1e10 or acc[i] < 1e10:
-                step_up = vel[i] * dt if vel[i] < 1e10 else np.inf
-                step_down = step_up
-                if acc[i] < 1e10:
-                    step_up = min(step_up, (max(v[i] + acc[i] * dt, 0.0) + ROUNDOFF) * dt)
-                    step_down = min(step_down, (max(acc[i] * dt - v[i], 0.0) + ROUNDOFF) * dt)
-                up = min(up, step_up - lag[i])
-                down = min(down, step_down + lag[i])
+            up, down = joint_bounds(i, th, lo, hi, vel, acc, v, lag, dt)  # S_i u ≤ up, −S_i u ≤ down
             if up < np.inf:
                 for a in range(nu):
                     G[m, a] = S[i, a]
