@@ -156,22 +156,24 @@ if compiled.available():
                 if m == 0:
                     code = 0 if cholesky_solve(P, q, L, z, u) else NOT_PD
                     iters[b, jo] = 1
-                elif joint_rows_only and cholesky_solve(P, q, L, z, u) and within_joint_bounds(u, th, lo, hi, vel, acc, vp, lag, dt, TOL):
-                    code = 0  # the unconstrained minimiser keeps every joint row: the QP's own answer, no row written
-                    iters[b, jo] = 0
-                    n_active[b, jo] = 0
-                else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
-                    mm = fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h)
-                    mm = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
-                                       body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, True, centres,
-                                       bounds, grad, nrm, G, h, mm)
-                    for a2 in range(nu):
-                        negq[a2] = -q[a2]
-                    code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER)
+                else:
+                    # joint rows only: the unconstrained minimiser (L and u kept for the QP) first
+                    factored = joint_rows_only and cholesky_solve(P, q, L, z, u)
+                    if factored and within_joint_bounds(u, th, lo, hi, vel, acc, vp, lag, dt, TOL):
+                        code, its, na = 0, 0, 0  # it keeps every joint row: the QP's own answer, no row written
+                    else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
+                        mm = fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h)
+                        mm = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start,
+                                           body_joint, body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag,
+                                           True, centres, bounds, grad, nrm, G, h, mm)
+                        for a2 in range(nu):
+                            negq[a2] = -q[a2]
+                        code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp, idx, TOL,
+                                                     MAX_ITER, factored)
+                        na = 0
+                        for i in range(mm):
+                            na += act[i]
                     iters[b, jo] = its
-                    na = 0
-                    for i in range(mm):
-                        na += act[i]
                     n_active[b, jo] = na
                 if code != 0:
                     failed[b] = int(round(nxt))

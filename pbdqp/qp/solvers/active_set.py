@@ -70,22 +70,25 @@ if compiled.available():
             out[a] = s / L[a, a]
 
     @njit(cache=True, error_model="numpy")
-    def solve(P, q, G, h, x, lam, active, L, Y, S, Ls, d, r, w, tmp, idx, tol, max_iter):
+    def solve(P, q, G, h, x, lam, active, L, Y, S, Ls, d, r, w, tmp, idx, tol, max_iter, factored=False):
         """Solve min ½xᵀPx + qᵀx s.t. G x ≤ h into x (n,), multipliers lam (m,) and active (m,) flags.
 
         Work arrays: L, Y, S, Ls (n, n); d, r, w, tmp (n,); idx (n,) int. Returns (status, iterations)
-        with status SOLVED, INFEASIBLE, MAX_ITER or NOT_PD.
+        with status SOLVED, INFEASIBLE, MAX_ITER or NOT_PD. ``factored``: L already holds P's
+        Cholesky factor and x the unconstrained minimiser −P⁻¹q (the caller solved that step), the
+        start this solver would compute (the same numbers).
         """
         n, m = q.shape[0], h.shape[0]
         for i in range(m):
             lam[i] = 0.0
             active[i] = False
-        if not cholesky_factor(P, L, n):
-            return NOT_PD, 0
-        solve_lower(L, q, tmp, n)
-        solve_upper(L, tmp, x, n)
-        for a in range(n):
-            x[a] = -x[a]
+        if not factored:
+            if not cholesky_factor(P, L, n):
+                return NOT_PD, 0
+            solve_lower(L, q, tmp, n)
+            solve_upper(L, tmp, x, n)
+            for a in range(n):
+                x[a] = -x[a]
         k, it = 0, 0
         while True:
             p, worst = -1, 0.0
