@@ -70,13 +70,13 @@ METHODS = ("qp", "nlp")
 #: solution of a horizon of 2079 unknowns and 16 423 rows (the Panda with a wall, which clarabel
 #: solves), at 1e-11 it does (27 iterations, 0.12 s), and on chess its step is daqp's to 8.5e-7 rad
 #: (at 1e-10 and 1e-9: 5.1e-5). osqp's ADMM at 1e-9, what casadi's osqp ran here before.
-#: the backend an SQP iteration's QP goes to when the chosen one finds no solution of it
-FALLBACK = "clarabel"
-
 HORIZON_SETTINGS = {
     "piqp": {"eps_abs": 1e-11, "eps_rel": 1e-11},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": False, "max_iter": 20000, "verbose": False},
 }
+
+#: The backend an SQP iteration's QP goes to when the chosen one finds no solution of it.
+FALLBACK = "clarabel"
 
 
 class _Horizon:
