@@ -9,7 +9,6 @@ are re-solved one by one with a dense QP, so results equal :func:`pbdqp.reproduc
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 from typing import TYPE_CHECKING, Sequence
 import warnings
 
@@ -224,8 +223,7 @@ def _blocked_each(runs, found, reached, constraints, skill) -> list:
         th, _, _, ph = runs[b]
         moments = [{"met": bool(found["met"][b, k]), "step": int(found["steps"][k]), "kind": found["kinds"][k]}
                    for k in range(len(found["kinds"]))]
-        out[b] = blocking.blocked(SimpleNamespace(moments=moments, phase=ph, theta=th, t=clock_times(skill.t, ph)),
-                                  constraints, skill.T)
+        out[b] = blocking.blocked(moments, th, clock_times(skill.t, ph), ph, constraints, skill.T)
     return out
 
 

@@ -26,13 +26,16 @@ WINDOW = 0.1
 NEAR = 0.01
 
 
-def blocked(rep, constraints, T: int) -> dict | None:
-    """The contact that stopped ``rep``, or None (it met every moment, no :class:`Collisions` among
-    ``constraints``, or no pair held at its margin before the first missed moment).
+def blocked(moments, theta, t, phase, constraints, T: int) -> dict | None:
+    """The contact that stopped a motion, or None (it met every moment, no :class:`Collisions`
+    among ``constraints``, or no pair held at its margin before the first missed moment).
 
     Parameters
     ----------
-    rep : Reproduction (judged: its ``moments`` and ``phase``)
+    moments : its judged moments, a list of dicts with "met", "step" and "kind" (as
+        :attr:`Reproduction.moments`)
+    theta : (N, n_joints) its postures, radians; t : (N,) their clock times, seconds
+    phase : (N,) the skill step each posture was aimed at (None: 0 … N − 1)
     constraints : the constraints the motion kept
     T : the skill's number of steps
 
@@ -47,17 +50,17 @@ def blocked(rep, constraints, T: int) -> dict | None:
     via-point, end)
     """
     collisions = [c for c in constraints if isinstance(c, Collisions)]
-    misses = [m for m in rep.moments if not m["met"]]
+    misses = [m for m in moments if not m["met"]]
     if not collisions or not misses:
         return None
     first = min(misses, key=lambda m: m["step"])
-    phase = np.asarray(rep.phase, float) if rep.phase is not None else np.arange(len(rep.theta), dtype=float)
+    phase = np.asarray(phase, float) if phase is not None else np.arange(len(theta), dtype=float)
     come = np.flatnonzero(phase >= first["step"] - 1e-9)
-    at = int(come[0]) if come.size else len(rep.theta) - 1  # never come to: where the reproduction stopped
+    at = int(come[0]) if come.size else len(theta) - 1  # never come to: where the reproduction stopped
     start = int(np.flatnonzero(phase >= phase[at] - WINDOW * (T - 1))[0])
     best = None
     for c in collisions:
-        clear = c.clearances(rep.theta[:at + 1])  # (at + 1, pairs), the geometry the rows kept
+        clear = c.clearances(theta[:at + 1])  # (at + 1, pairs), the geometry the rows kept
         held = clear <= c.margin + c.allowance + SLACK
         window = held[start:]
         if not window.any():
@@ -75,7 +78,7 @@ def blocked(rep, constraints, T: int) -> dict | None:
         while run > 0 and touching[run - 1]:
             run -= 1
         name = c.pair_names()[k]
-        found = {"obstacle": obstacle, "pair": name, "posture": run, "time": float(rep.t[run] - rep.t[0]),
+        found = {"obstacle": obstacle, "pair": name, "posture": run, "time": float(t[run] - t[0]),
                  "clearance": float(clear[at, k]), "margin": c.margin, "moment": first["kind"]}
         if best is None or found["clearance"] < best["clearance"]:
             best = found

@@ -267,7 +267,7 @@ def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bound
     steps = None if on_clock(rep.phase, skill.T) else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
     rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision, steps=steps)
     rep.stats["limited_time"] = float(limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)[1])
-    rep.blocked = blocking.blocked(rep, constraints, skill.T)
+    rep.blocked = blocking.blocked(rep.moments, rep.theta, rep.t, rep.phase, constraints, skill.T)
     if rep.diverged:
         warnings.warn(f"diverged: {rep.diverged}", DivergenceWarning, stacklevel=3)
     return rep
