@@ -13,6 +13,8 @@ from ...qp.constraints import ROUNDOFF
 if compiled.available():
     from numba import njit
 
+    from ...qp.solvers.active_set import scaled_violation
+
 
     @njit(cache=True, error_model="numpy")
     def row_count(lo, hi, vel, acc, C, Gf):
@@ -45,14 +47,14 @@ if compiled.available():
     @njit(cache=True, error_model="numpy")
     def within_joint_bounds(u, th, lo, hi, vel, acc, v, lag, dt, tol):
         """Whether the step u (n,) of the joint space (S = I) violates none of :func:`fill_rows`'s
-        joint rows, as the active-set QP judges a row violated (beyond tol × (1 + |bound|)): then u,
+        joint rows, as the active-set QP judges a row violated (:func:`scaled_violation` > tol): then u,
         the unconstrained minimiser, is the QP's solution with no row active and the rows need not be
         written (most steps of a reproduction)."""
         for i in range(u.shape[0]):
             up, down = joint_bounds(i, th, lo, hi, vel, acc, v, lag, dt)
-            if up < np.inf and (u[i] - up) / (1.0 + abs(up)) > tol:
+            if up < np.inf and scaled_violation(u[i] - up, up) > tol:
                 return False
-            if down < np.inf and (-u[i] - down) / (1.0 + abs(down)) > tol:
+            if down < np.inf and scaled_violation(-u[i] - down, down) > tol:
                 return False
         return True
 

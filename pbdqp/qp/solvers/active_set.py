@@ -70,6 +70,12 @@ if compiled.available():
             out[a] = s / L[a, a]
 
     @njit(cache=True, error_model="numpy")
+    def scaled_violation(excess, bound):
+        """A row's violation as the solver judges it: its excess g·x − h over 1 + |h| (a row is
+        violated where this exceeds ``tol``, :data:`TOL`)."""
+        return excess / (1.0 + abs(bound))
+
+    @njit(cache=True, error_model="numpy")
     def solve(P, q, G, h, x, lam, active, L, Y, S, Ls, d, r, w, tmp, idx, tol, max_iter, factored=False):
         """Solve min ½xᵀPx + qᵀx s.t. G x ≤ h into x (n,), multipliers lam (m,) and active (m,) flags.
 
@@ -98,7 +104,7 @@ if compiled.available():
                 v = -h[i]
                 for a in range(n):
                     v += G[i, a] * x[a]
-                v /= 1.0 + abs(h[i])
+                v = scaled_violation(v, h[i])
                 if v > tol and v > worst:
                     worst, p = v, i
             if p < 0:
