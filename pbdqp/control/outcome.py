@@ -245,17 +245,18 @@ def judgement(skill, hand_names, max_precision) -> Judgement:
         columns = np.array([rel.start + (0 if rel.variable == "x" else skill.n_x) + c for rel in rels for c in range(3)], int)
         found = moments(skill)
         moment_relations = np.array([m.relation for m in found], np.int64)
+        steps, times = np.array([m.step for m in found], np.int64), np.array([skill.t[m.step] for m in found], float)
+        tolerances, kinds = np.array([tolerance(m.sigma) for m in found], float), [m.kind for m in found]
+        names = tuple(rels[r].name for r in moment_relations)
+        entries = tuple({"relation": name, "kind": kind, "step": step, "time": time, "error": None, "tolerance": tol, "met": None}
+                        for name, kind, step, time, tol in zip(names, kinds, steps.tolist(), times.tolist(), tolerances.tolist()))
         cache[key] = Judgement(rels, kernel_array(columns, np.int64), kernel_array(mean, float),
                                kernel_array(REACH_TOLERANCE + SIGMAS * sigma, float), kernel_array(keep, np.int64),
-                               kernel_array(end, float), final_tolerance, moment_relations,
-                               np.array([m.step for m in found], np.int64), np.array([skill.t[m.step] for m in found], float),
-                               kernel_array(np.array([m.target for m in found], float).reshape(-1, 3)),
-                               np.array([tolerance(m.sigma) for m in found], float), [m.kind for m in found],
-                               divergence_steps(skill.T), tuple(rels[r].name for r in keep),
-                               tuple(rels[r].name for r in moment_relations), np.arange(skill.T, dtype=np.int64),
-                               tuple({"relation": rels[m.relation].name, "kind": m.kind, "step": int(m.step), "time": float(skill.t[m.step]),
-                                      "error": None, "tolerance": float(tolerance(m.sigma)), "met": None} for m in found),
-                               tuple(float(v) for v in final_tolerance), tuple(float(tolerance(m.sigma)) for m in found))
+                               kernel_array(end, float), final_tolerance, moment_relations, steps, times,
+                               kernel_array(np.array([m.target for m in found], float).reshape(-1, 3)), tolerances, kinds,
+                               divergence_steps(skill.T), tuple(rels[r].name for r in keep), names,
+                               np.arange(skill.T, dtype=np.int64), entries, tuple(np.asarray(final_tolerance, float).tolist()),
+                               tuple(tolerances.tolist()))
     return cache[key]
 
 
