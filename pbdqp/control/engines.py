@@ -176,13 +176,35 @@ class PythonStep:
                 raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}") from None
             return Tick(th + S @ u, H, x, 1, 0.0, 0, [], "solved", 0.0, tau)
         slacked = self.slack is not None and qp.G is not None
+        plain = qp
         if slacked:
             qp = with_slack(qp, self.slack)
-        try:
-            sol = self.runner.solve(qp)
-        except SolverError as exc:
-            raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}; constraints: {constraint_names(self.constraints)}") from None
         n_u = S.shape[1]
+        sol = self._solve(qp, j, T)
+        sliding = [c for c in self.constraints if c.slide] if self.weights is not None else []
+        if sliding:  # the sliding step (pbdqp.kinematics.sliding): pushes added to the cost, the QP again
+            P, b = 0.5 * plain.P, -0.5 * plain.q  # ½uᵀPu − bᵀu (new arrays: the problem's own are kept)
+            u_star = cholesky_solve(P, b)
+            if sum(c.pushes(th, S, u_star, sol.u[:n_u], P, b) for c in sliding):
+                again = qpsolvers.Problem(2.0 * P, -2.0 * b, plain.G, plain.h, plain.A, plain.b)
+                again.constraint_rows, again.equality_rows = plain.constraint_rows, plain.equality_rows
+                try:
+                    pushed = self._solve(with_slack(again, self.slack) if slacked else again, j, T)
+                except InfeasibleStepError:
+                    pushed = None  # no pushed step keeps the rows: the step as it was
+                if pushed is not None:
+                    for c in sliding:  # kept where its posture keeps the margin, else halved towards the step as it was
+                        pushed.u[:n_u] = c.accepted_push(th, S, pushed.u[:n_u], sol.u[:n_u])
+                    pushed.iterations += sol.iterations
+                    pushed.solve_time += sol.solve_time
+                    sol = pushed
         violation = float(np.max(sol.u[n_u:], initial=0.0)) if slacked else 0.0
         return Tick(th + S @ sol.u[:n_u], H, x, sol.iterations, sol.solve_time, len(sol.active), sol.active, sol.status,
                     violation, tau)
+
+    def _solve(self, qp, j: int, T: int):
+        """The backend's solution of one step's QP; a failure as an InfeasibleStepError naming the step and the constraints."""
+        try:
+            return self.runner.solve(qp)
+        except SolverError as exc:
+            raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}; constraints: {constraint_names(self.constraints)}") from None

@@ -104,6 +104,28 @@ if compiled.available():
         return m
 
     @njit(cache=True, error_model="numpy")
+    def pair_clearances(centres, ball_radius, body_start, obstacle_pairs, kinds, params, self_pairs, nrm, out):
+        """out (n_pairs,) ← each pair's least ball distance, metres, the balls' centres (B, 3) placed
+        (:func:`points_on_joints`): the obstacle pairs first, then the self pairs; nrm (3,) work."""
+        n_obstacle = obstacle_pairs.shape[0]
+        for q in range(n_obstacle):
+            body, ob = obstacle_pairs[q, 0], obstacle_pairs[q, 1]
+            best = np.inf
+            for b in range(body_start[body], body_start[body + 1]):
+                d = ball_to_obstacle(centres[b, 0], centres[b, 1], centres[b, 2], ball_radius[b], kinds[ob], params[ob], nrm)
+                best = min(best, d)
+            out[q] = best
+        for q in range(self_pairs.shape[0]):
+            A, B = self_pairs[q, 0], self_pairs[q, 1]
+            best = np.inf
+            for ia in range(body_start[A], body_start[A + 1]):
+                for ib in range(body_start[B], body_start[B + 1]):
+                    d = ball_to_ball(centres[ia, 0], centres[ia, 1], centres[ia, 2], ball_radius[ia],
+                                     centres[ib, 0], centres[ib, 1], centres[ib, 2], ball_radius[ib], nrm)
+                    best = min(best, d)
+            out[n_obstacle + q] = best
+
+    @njit(cache=True, error_model="numpy")
     def ball_clearances(thetas, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
                         hand_rotation, held, reference, length, ball_joint, ball_centre, ball_radius, body_start,
                         obstacle_pairs, kinds, params, self_pairs, out):
@@ -116,27 +138,11 @@ if compiled.available():
         R, p = np.empty((n_tree, 3, 3)), np.empty((n_tree, 3))
         x, J, M, Rj = np.empty(nx), np.empty((nx, nj)), np.empty((3, 3)), np.empty((3, 3))
         centres, nrm = np.empty((ball_joint.shape[0], 3)), np.empty(3)
-        n_obstacle = obstacle_pairs.shape[0]
         for k in range(thetas.shape[0]):
             hand_kinematics(thetas[k], parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
                             ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
             points_on_joints(R, p, ball_joint, ball_centre, centres)
-            for q in range(n_obstacle):
-                body, ob = obstacle_pairs[q, 0], obstacle_pairs[q, 1]
-                best = np.inf
-                for b in range(body_start[body], body_start[body + 1]):
-                    d = ball_to_obstacle(centres[b, 0], centres[b, 1], centres[b, 2], ball_radius[b], kinds[ob], params[ob], nrm)
-                    best = min(best, d)
-                out[k, q] = best
-            for q in range(self_pairs.shape[0]):
-                A, B = self_pairs[q, 0], self_pairs[q, 1]
-                best = np.inf
-                for ia in range(body_start[A], body_start[A + 1]):
-                    for ib in range(body_start[B], body_start[B + 1]):
-                        d = ball_to_ball(centres[ia, 0], centres[ia, 1], centres[ia, 2], ball_radius[ia],
-                                         centres[ib, 0], centres[ib, 1], centres[ib, 2], ball_radius[ib], nrm)
-                        best = min(best, d)
-                out[k, n_obstacle + q] = best
+            pair_clearances(centres, ball_radius, body_start, obstacle_pairs, kinds, params, self_pairs, nrm, out[k])
 
     @njit(cache=True, error_model="numpy")
     def distance_gradients(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,

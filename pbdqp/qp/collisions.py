@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.shapes import Obstacle
-from ..kinematics import clearance
+from ..kinematics import clearance, sliding
 from ..kinematics.collision import distance
 from ..kinematics.compiled import kernel_array
 from .constraints import Constraint
@@ -44,6 +44,12 @@ class Collisions(Constraint):
     ignore : sequence of (link, link) pairs (names of URDF links or collision geometries) left out
     srdf : path of an SRDF file whose ``<disable_collisions>`` pairs are left out
     postures : (N, n_joints) radians, postures known to be free of collisions (see ``self_collision``)
+    slide : bool (default False), the greedy step and the Controller slide along an obstacle that
+        holds the task's motion back instead of stopping at it: a push of the blocked ball along
+        the obstacle's surface, the way round, added to the step's cost
+        (:mod:`pbdqp.kinematics.sliding`; the rows, so the margin, unchanged). Local: a concave
+        trap or two obstacles pushing against each other still stop the arm (``blocked``). The
+        fitted balls only (``geometry="spheres"``); the whole-horizon optimiser ignores it
 
     Raises
     ------
@@ -54,7 +60,7 @@ class Collisions(Constraint):
     """
 
     def __init__(self, robot, obstacles=(), margin: float = 0.01, self_collision: bool = False, geometry: str = "spheres",
-                 activation: float = 0.1, ignore=(), srdf=None, postures=None, allowance: float = 0.001):
+                 activation: float = 0.1, ignore=(), srdf=None, postures=None, allowance: float = 0.001, slide: bool = False):
         obstacles = list(obstacles or ())
         bad = [o for o in obstacles if not isinstance(o, Obstacle)]
         if bad:
@@ -72,6 +78,13 @@ class Collisions(Constraint):
             raise ValueError(f"activation ({activation} m) must exceed the margin ({margin} m)")
         if not obstacles and not self_collision:
             raise ValueError("Collisions needs obstacles or self_collision=True")
+        if not (isinstance(slide, (bool, np.bool_))):
+            raise TypeError(f"slide must be True or False, got {slide!r}")
+        if slide and geometry != "spheres":
+            raise ValueError("slide=True needs geometry='spheres' (the sliding step is compiled on the fitted balls)")
+        if slide and not obstacles:
+            raise ValueError("slide=True needs obstacles to slide along")
+        self.slide = bool(slide)
         self.robot, self.obstacles, self.margin, self.activation, self.allowance = robot, obstacles, margin, activation, allowance
         self.geometry, self.self_collision = geometry, bool(self_collision)
         model = robot.collision
@@ -98,7 +111,8 @@ class Collisions(Constraint):
             self.left_out = sorted(left_out | touching)
         else:
             self.left_out = []
-        parts = ([f"{len(obstacles)} obstacle(s)"] if obstacles else []) + (["self"] if self.self_collision else [])
+        parts = ([f"{len(obstacles)} obstacle(s)"] if obstacles else []) + (["self"] if self.self_collision else []) + \
+            (["sliding"] if self.slide else [])
         self.name = f"Collisions({', '.join(parts)}, margin {margin:g} m, {geometry})"
 
     def ball_distance(self, centres, a: int, b: int) -> float:
@@ -202,7 +216,30 @@ class Collisions(Constraint):
         params = np.array([o.params for o in self.obstacles], dtype=float).reshape(-1, 15)
         return (m.ball_joint, m.ball_centre, m.ball_radius, m.body_start, m.body_joint, m.body_centre, m.body_radius,
                 np.array(self.obstacle_pairs, dtype=np.int64).reshape(-1, 2), kinds, params,
-                np.array(self.self_pairs, dtype=np.int64).reshape(-1, 2), np.array([self.margin + self.allowance, self.activation]))
+                np.array(self.self_pairs, dtype=np.int64).reshape(-1, 2),
+                np.array([self.margin + self.allowance, self.activation, sliding.WEIGHT if self.slide else 0.0, self.allowance]))
+
+    def pushes(self, theta, S, u_star, u, P, q) -> int:
+        """The sliding step's pushes (:func:`pbdqp.kinematics.sliding.add_pushes`, the compiled
+        rollout's own) added to the step cost ½uᵀPu − qᵀu at θ (n_joints,): P (n_u, n_u) and q
+        (n_u,) changed in place; u_star and u (n_u,) the unconstrained and the constrained step in
+        the decision space S (n_joints, n_u). Returns how many were added (0 without ``slide``)."""
+        if not self.slide:
+            return 0
+        arrays = self._kernel_arrays()
+        theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
+        return sliding.pushes_at(theta, *arrays[:26], kernel_array(S, float), kernel_array(u_star, float), kernel_array(u, float), P, q)
+
+    def accepted_push(self, theta, S, u, u_held) -> np.ndarray:
+        """The pushed step u (n_u,) kept where the posture θ + S u keeps the margin on every pair of
+        the fitted balls, else halved towards the step without push u_held
+        (:func:`pbdqp.kinematics.sliding.accept_push`, the compiled rollout's own): a new array."""
+        arrays = self._kernel_arrays()
+        theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
+        u = np.array(u, float)
+        sliding.accepted_push(theta, arrays[:14], arrays[14], arrays[15], arrays[16], arrays[17], arrays[21], arrays[22],
+                              arrays[23], arrays[24], arrays[25], kernel_array(S, float), u, kernel_array(u_held, float))
+        return u
 
     def inequalities(self, state):
         """−(∂d/∂θ) S u ≤ d − margin − allowance for each distance under ``activation`` at θ_{j−1}.

@@ -33,6 +33,8 @@ class Constraint:
 
     name = "constraint"
     rate = False
+    #: whether the constraint adds the sliding step's pushes to a greedy step's cost (:meth:`pushes`)
+    slide = False
 
     def posture_bounds(self, robot):
         """(lower, upper) joint bounds (n_joints,) this constraint puts on every posture, or None."""
@@ -66,6 +68,13 @@ class Constraint:
         Python path.
         """
         return None
+
+    def pushes(self, theta, S, u_star, u, P, q) -> int:
+        """Add terms to a greedy step's cost ½uᵀPu − qᵀu (P, q changed in place) from the step's
+        unconstrained and constrained solutions u_star and u, at θ; returns how many (0: none, the
+        step stands). Called only when :attr:`slide` is True (:class:`pbdqp.qp.Collisions`'s
+        sliding step)."""
+        return 0
 
     def inequalities(self, state):
         """(G, h) with G u ≤ h, or None."""

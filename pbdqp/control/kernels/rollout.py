@@ -16,6 +16,7 @@ from ...qp.solvers.active_set import NOT_PD, TOL
 #: iteration limit of the compiled QP of one step
 MAX_ITER = 1000
 
+
 if compiled.available():
     from numba import njit
 
@@ -24,6 +25,7 @@ if compiled.available():
     from .algebra import cholesky_solve, matmul, project, quad_diff, step_normal_equations
     from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split
     from ...kinematics.clearance import distance_count, distance_rows
+    from ...kinematics.sliding import accept_push, add_pushes
     from .rows import fill_rows, row_count, within_joint_bounds
 
     @njit(cache=True, error_model="numpy", nogil=True)
@@ -71,6 +73,8 @@ if compiled.available():
         Y, Sm, Ls = np.empty((nu, nu)), np.empty((nu, nu)), np.empty((nu, nu))
         d, r, w, tmp, idx = np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu, dtype=np.int64)
         negq = np.empty(nu)
+        sliding = limits[2] > 0.0 and obstacle_pairs.shape[0] > 0  # Collisions(slide=True): the sliding step
+        u_star, u_held, slide_work, slide_theta = np.empty(nu), np.empty(nu), np.empty(15), np.empty(n)
         # the targets between two whole steps (interpolated; a whole step reads its rows directly)
         bx_th, bx_x, bx_y = np.empty(Dt), np.empty(Dx), np.empty(Dy)
         bW_th, bW_x, bW_y = np.empty((Dt, Dt)), np.empty((Dx, Dx)), np.empty((Dy, Dy))
@@ -170,6 +174,22 @@ if compiled.available():
                             negq[a2] = -q[a2]
                         code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp, idx, TOL,
                                                      MAX_ITER, factored)
+                        if sliding and code == 0 and cholesky_solve(P, q, Ls, z, u_star) and \
+                                add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, body_start, body_radius,
+                                           obstacle_pairs, kinds, params, limits, centres, bounds, u_star, u, P, q, grad, nrm,
+                                           slide_work) > 0:
+                            for a2 in range(nu):  # the pushes added to the cost: the QP again, the same rows
+                                negq[a2] = -q[a2]
+                                u_held[a2] = u[a2]
+                            code2, its2 = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
+                                                           idx, TOL, MAX_ITER, False)
+                            its += its2
+                            if code2 != 0:
+                                for a2 in range(nu):
+                                    u[a2] = u_held[a2]
+                            else:  # kept where the posture it reaches keeps the margin (R, p, centres reused: this step's are done)
+                                accept_push(th, u, u_held, S, tree, ball_joint, ball_centre, ball_radius, body_start, obstacle_pairs,
+                                            kinds, params, self_pairs, limits, R, p, x, J, M, Rj, centres, nrm, slide_theta)
                         na = 0
                         for i in range(mm):
                             na += act[i]

@@ -105,7 +105,7 @@ def no_distances():
     """The distance arrays of :func:`pbdqp.kinematics.clearance.distance_rows` without any pair."""
     return (np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(1, dtype=np.int64),
             np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 2), dtype=np.int64),
-            np.zeros(0, dtype=np.int64), np.zeros((0, 15)), np.zeros((0, 2), dtype=np.int64), np.array([0.0, np.inf]))
+            np.zeros(0, dtype=np.int64), np.zeros((0, 15)), np.zeros((0, 2), dtype=np.int64), np.array([0.0, np.inf, 0.0, 0.0]))
 
 
 def constraint_parts(constraints, robot, n_u: int):
