@@ -26,6 +26,7 @@ import numpy as np
 import qpsolvers
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
+from ..kinematics.clearance import CORRECTIONS
 from ..qp.lagrange import cholesky_solve, normal_equations
 from ..qp.slack import with_slack
 from ..qp.state import StepState
@@ -181,23 +182,8 @@ class PythonStep:
             qp = with_slack(qp, self.slack)
         n_u = S.shape[1]
         sol = self._solve(qp, j, T)
-        sliding = [c for c in self.constraints if c.slide] if self.weights is not None else []
-        if sliding:  # the sliding step (pbdqp.kinematics.sliding): pushes added to the cost, the QP again
-            P, b = 0.5 * plain.P, -0.5 * plain.q  # ½uᵀPu − bᵀu (new arrays: the problem's own are kept)
-            u_star = cholesky_solve(P, b)
-            if sum(c.pushes(th, S, u_star, sol.u[:n_u], P, b) for c in sliding):
-                again = qpsolvers.Problem(2.0 * P, -2.0 * b, plain.G, plain.h, plain.A, plain.b)
-                again.constraint_rows, again.equality_rows = plain.constraint_rows, plain.equality_rows
-                try:
-                    pushed = self._solve(with_slack(again, self.slack) if slacked else again, j, T)
-                except InfeasibleStepError:
-                    pushed = None  # no pushed step keeps the rows: the step as it was
-                if pushed is not None:
-                    for c in sliding:  # kept where its posture keeps the margin, else halved towards the step as it was
-                        pushed.u[:n_u] = c.accepted_push(th, S, pushed.u[:n_u], sol.u[:n_u])
-                    pushed.iterations += sol.iterations
-                    pushed.solve_time += sol.solve_time
-                    sol = pushed
+        if self.weights is not None and plain.G is not None:
+            sol = self._pushed_and_corrected(plain, sol, th, S, j, T, slacked)
         violation = float(np.max(sol.u[n_u:], initial=0.0)) if slacked else 0.0
         return Tick(th + S @ sol.u[:n_u], H, x, sol.iterations, sol.solve_time, len(sol.active), sol.active, sol.status,
                     violation, tau)
@@ -208,3 +194,39 @@ class PythonStep:
             return self.runner.solve(qp)
         except SolverError as exc:
             raise InfeasibleStepError(f"step {j} of {T - 1}: {exc}; constraints: {constraint_names(self.constraints)}") from None
+
+    def _pushed_and_corrected(self, plain, sol, th, S, j: int, T: int, slacked: bool):
+        """The step's solution after the sliding step's pushes (constraints with ``slide``:
+        :meth:`pbdqp.qp.Constraint.pushes`) and the distance rows' arc corrections
+        (:meth:`pbdqp.qp.Constraint.arc_corrected`, up to ``CORRECTIONS`` times), each followed by
+        the QP again, as the compiled rollout does them; a QP that then finds no step leaves the
+        step as it was."""
+        n_u = S.shape[1]
+        P, b = 0.5 * plain.P, -0.5 * plain.q  # ½uᵀPu − bᵀu (new arrays: the problem's own are kept)
+        h = plain.h.copy()
+
+        def again():
+            problem = qpsolvers.Problem(2.0 * P, -2.0 * b, plain.G, h, plain.A, plain.b)
+            problem.constraint_rows, problem.equality_rows = plain.constraint_rows, plain.equality_rows
+            try:
+                found = self._solve(with_slack(problem, self.slack) if slacked else problem, j, T)
+            except InfeasibleStepError:
+                return sol  # no step keeps the rows: the step as it was
+            found.iterations += sol.iterations
+            found.solve_time += sol.solve_time
+            return found
+
+        sliding = [c for c in self.constraints if c.slide]
+        if sliding:
+            u_star = cholesky_solve(P, b)
+            if sum(c.pushes(th, S, u_star, sol.u[:n_u], P, b) for c in sliding):
+                sol = again()
+        rows = [(c, start, stop) for c in self.constraints for name, start, stop in plain.constraint_rows if name == c.name]
+        for _ in range(CORRECTIONS):
+            if not sum(c.arc_corrected(th, S, sol.u[:n_u], plain.G[start:stop], h[start:stop]) for c, start, stop in rows):
+                break
+            found = again()
+            if found is sol:
+                break
+            sol = found
+        return sol

@@ -17,6 +17,10 @@ import numpy as np
 from ..geometry.distance import ball_to_ball, ball_to_obstacle
 from . import compiled
 
+#: how often a greedy step's distance rows are tightened by what its arcs missed
+#: (:func:`arc_corrections`), each time followed by the QP again
+CORRECTIONS = 2
+
 if compiled.available():
     from numba import njit
 
@@ -55,7 +59,7 @@ if compiled.available():
     @njit(cache=True, error_model="numpy")
     def distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
                       body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, hold, centres, bounds, grad,
-                      nrm, G, h, m):
+                      nrm, G, h, which, dist, m):
         """The distance rows −(∂d/∂θ) S u ≤ d − margin from row m on, one per distance closer than the
         activation distance (limits = (margin, activation)): each ball of a body against an obstacle
         (:func:`pbdqp.geometry.distance.ball_to_obstacle`) and each pair of balls of two bodies,
@@ -65,7 +69,9 @@ if compiled.available():
         balls could give a row); lag (n,) θ less the last command: with ``hold`` (a controller step) a
         row's bound is never below (∂d/∂θ)·lag (the last command held stays feasible:
         :meth:`pbdqp.qp.Collisions.inequalities`); centres (B, 3),
-        grad (n,), nrm (3,), bounds (n_bodies, 3) work arrays. Returns the row count."""
+        grad (n,), nrm (3,), bounds (n_bodies, 3) work arrays; which (≥ rows, 2) int ← each row's pair
+        (a ball and −1 − the obstacle, or two balls) and dist ← its distance d, metres (what
+        :func:`arc_corrections` reads). Returns the row count."""
         if ball_joint.shape[0] == 0:
             return m
         points_on_joints(R, p, ball_joint, ball_centre, centres)
@@ -82,6 +88,7 @@ if compiled.available():
                 grad[:] = 0.0
                 add_point_gradient(ball_joint[b], centres[b], nrm, 1.0, R, p, parent, axis, revolute, column, grad)
                 write_distance_row(grad, S, lag, d - margin, hold, G, h, m)
+                which[m, 0], which[m, 1], dist[m] = b, -1 - ob, d
                 m += 1
         for q in range(self_pairs.shape[0]):
             A, B = self_pairs[q, 0], self_pairs[q, 1]
@@ -100,30 +107,9 @@ if compiled.available():
                     add_point_gradient(ball_joint[ia], centres[ia], nrm, 1.0, R, p, parent, axis, revolute, column, grad)
                     add_point_gradient(ball_joint[ib], centres[ib], nrm, -1.0, R, p, parent, axis, revolute, column, grad)
                     write_distance_row(grad, S, lag, d - margin, hold, G, h, m)
+                    which[m, 0], which[m, 1], dist[m] = ia, ib, d
                     m += 1
         return m
-
-    @njit(cache=True, error_model="numpy")
-    def pair_clearances(centres, ball_radius, body_start, obstacle_pairs, kinds, params, self_pairs, nrm, out):
-        """out (n_pairs,) ← each pair's least ball distance, metres, the balls' centres (B, 3) placed
-        (:func:`points_on_joints`): the obstacle pairs first, then the self pairs; nrm (3,) work."""
-        n_obstacle = obstacle_pairs.shape[0]
-        for q in range(n_obstacle):
-            body, ob = obstacle_pairs[q, 0], obstacle_pairs[q, 1]
-            best = np.inf
-            for b in range(body_start[body], body_start[body + 1]):
-                d = ball_to_obstacle(centres[b, 0], centres[b, 1], centres[b, 2], ball_radius[b], kinds[ob], params[ob], nrm)
-                best = min(best, d)
-            out[q] = best
-        for q in range(self_pairs.shape[0]):
-            A, B = self_pairs[q, 0], self_pairs[q, 1]
-            best = np.inf
-            for ia in range(body_start[A], body_start[A + 1]):
-                for ib in range(body_start[B], body_start[B + 1]):
-                    d = ball_to_ball(centres[ia, 0], centres[ia, 1], centres[ia, 2], ball_radius[ia],
-                                     centres[ib, 0], centres[ib, 1], centres[ib, 2], ball_radius[ib], nrm)
-                    best = min(best, d)
-            out[n_obstacle + q] = best
 
     @njit(cache=True, error_model="numpy")
     def ball_clearances(thetas, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
@@ -138,20 +124,36 @@ if compiled.available():
         R, p = np.empty((n_tree, 3, 3)), np.empty((n_tree, 3))
         x, J, M, Rj = np.empty(nx), np.empty((nx, nj)), np.empty((3, 3)), np.empty((3, 3))
         centres, nrm = np.empty((ball_joint.shape[0], 3)), np.empty(3)
+        n_obstacle = obstacle_pairs.shape[0]
         for k in range(thetas.shape[0]):
             hand_kinematics(thetas[k], parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
                             ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
             points_on_joints(R, p, ball_joint, ball_centre, centres)
-            pair_clearances(centres, ball_radius, body_start, obstacle_pairs, kinds, params, self_pairs, nrm, out[k])
+            for q in range(n_obstacle):
+                body, ob = obstacle_pairs[q, 0], obstacle_pairs[q, 1]
+                best = np.inf
+                for b in range(body_start[body], body_start[body + 1]):
+                    d = ball_to_obstacle(centres[b, 0], centres[b, 1], centres[b, 2], ball_radius[b], kinds[ob], params[ob], nrm)
+                    best = min(best, d)
+                out[k, q] = best
+            for q in range(self_pairs.shape[0]):
+                A, B = self_pairs[q, 0], self_pairs[q, 1]
+                best = np.inf
+                for ia in range(body_start[A], body_start[A + 1]):
+                    for ib in range(body_start[B], body_start[B + 1]):
+                        d = ball_to_ball(centres[ia, 0], centres[ia, 1], centres[ia, 2], ball_radius[ia],
+                                         centres[ib, 0], centres[ib, 1], centres[ib, 2], ball_radius[ib], nrm)
+                        best = min(best, d)
+                out[k, n_obstacle + q] = best
 
     @njit(cache=True, error_model="numpy")
     def distance_gradients(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
                            hand_rotation, held, reference, length, ball_joint, ball_centre, ball_radius, body_start, body_joint,
-                           body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, activation, g, d):
+                           body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, activation, g, d, which):
         """g (m, n_joints) ← ∂d/∂θ and d (m,) ← d, metres, of every distance closer than
         ``activation`` at one θ (n_joints,): :func:`distance_rows` with S = I, no hold and no
         margin, in the order of :meth:`pbdqp.qp.Collisions.rows`; g and d hold at least
-        :func:`distance_count` rows. Returns m."""
+        :func:`distance_count` rows, which (≥ m, 2) int ← their pairs (:func:`distance_rows`). Returns m."""
         n, n_tree = theta.shape[0], parent.shape[0]
         nx = 3 * hand_joint.shape[0] + 3 * held.shape[0]
         R, p = np.empty((n_tree, 3, 3)), np.empty((n_tree, 3))
@@ -162,8 +164,54 @@ if compiled.available():
         m = distance_rows(R, p, parent, axis, revolute, column, np.eye(n), ball_joint, ball_centre, ball_radius, body_start,
                           body_joint, body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, np.zeros(n),
                           False, np.empty((ball_joint.shape[0], 3)), np.empty((body_joint.shape[0], 3)), np.empty(n),
-                          np.empty(3), g, d, 0)
+                          np.empty(3), g, d, which, np.empty(d.shape[0]), 0)
         for r in range(m):  # the rows are −(∂d/∂θ) u ≤ d
             for i in range(n):
                 g[r, i] = -g[r, i]
         return m
+
+    @njit(cache=True, error_model="numpy")
+    def arc_corrections(th, u, S, tree, ball_joint, ball_centre, ball_radius, kinds, params, limits, which, dist, G, h, start,
+                        stop, R, p, x, J, M, Rj, centres, nrm, theta_new):
+        """The distance rows start … stop − 1 of G u ≤ h (:func:`distance_rows` wrote them at θ = th
+        with ``which`` and ``dist``) tightened by what the step u (n_u,) missed. The rows are linear
+        in u, and a joint turning carries a ball on an arc, so the distance reached can fall short of
+        the rows' prediction d − G[i] u; at every step in contact the shortfall adds up (a ball held
+        at its margin while the arm sweeps along the obstacle creeps in by ~0.5 mm a step). A row
+        whose pair ends within the margin (limits[0] − limits[3]) and closer than it was gets its
+        bound lowered by the shortfall (h[i] −= prediction − reached, and 1 µm), so that the step
+        solved again keeps the margin (or goes no deeper) at the posture it reaches.
+        ``tree``: the 14 arrays of :meth:`pbdqp.kinematics.tree.KinematicTree.arrays`; R, p, x, J,
+        M, Rj, centres (B, 3), nrm (3,), theta_new (n,) work arrays (overwritten). Returns the
+        number of rows tightened."""
+        if stop <= start:
+            return 0
+        parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, \
+            reference, length = tree
+        for i in range(th.shape[0]):
+            s = th[i]
+            for a in range(u.shape[0]):
+                s += S[i, a] * u[a]
+            theta_new[i] = s
+        hand_kinematics(theta_new, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
+                        ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
+        points_on_joints(R, p, ball_joint, ball_centre, centres)
+        margin = limits[0] - limits[3]
+        tightened = 0
+        for i in range(start, stop):
+            a, b = which[i, 0], which[i, 1]
+            if b < 0:
+                reached = ball_to_obstacle(centres[a, 0], centres[a, 1], centres[a, 2], ball_radius[a], kinds[-1 - b],
+                                           params[-1 - b], nrm)
+            else:
+                reached = ball_to_ball(centres[a, 0], centres[a, 1], centres[a, 2], ball_radius[a],
+                                       centres[b, 0], centres[b, 1], centres[b, 2], ball_radius[b], nrm)
+            if reached >= margin or reached >= dist[i]:
+                continue
+            predicted = dist[i]
+            for k in range(u.shape[0]):
+                predicted -= G[i, k] * u[k]
+            if predicted > reached:
+                h[i] -= predicted - reached + 1e-6
+                tightened += 1
+        return tightened

@@ -21,7 +21,9 @@ keeps the motion's speed and turns its part into the obstacle along the surface)
 4. the cost gets ½ w (aᵀu − cut)², a = tᵀ J_b S (the ball's motion along t), w = β aᵀPa / |a|⁴
    (β times the step cost's own curvature along a): the blocked motion turned along the surface.
 
-The QP is then solved again with the same rows, so the margin is kept exactly as before. Local by
+The QP is then solved again with the same rows, so the margin is kept as before (a pushed step is
+long: the rows' shortfall on its arcs is corrected as every step's is,
+:func:`pbdqp.kinematics.clearance.arc_corrections`). Local by
 nature: between two obstacles whose ways round point at each other, or in a concave corner, the
 pushes cancel and the step stays held (the reproduction then says ``blocked``).
 """
@@ -38,15 +40,12 @@ WEIGHT = 10.0
 #: the tangential part of the constrained step, as a fraction of ``cut``, taken as the way the task leans
 LEAN = 0.1
 
-#: how often a pushed step whose posture comes within the margin is halved towards the step without push
-HALVINGS = 3
 
 if compiled.available():
     from numba import njit
 
     from ..geometry.distance import ball_to_obstacle
     from ..geometry.tangents import way_round
-    from .clearance import pair_clearances
     from .compiled import add_point_gradient, hand_kinematics, points_on_joints
 
     @njit(cache=True, error_model="numpy")
@@ -170,49 +169,3 @@ if compiled.available():
         return add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, body_start, body_radius,
                           obstacle_pairs, kinds, params, limits, centres, bounds, u_star, u, P, q, np.empty(n), np.empty(3),
                           np.empty(15))
-
-    @njit(cache=True, error_model="numpy")
-    def accept_push(th, u, u_held, S, tree, ball_joint, ball_centre, ball_radius, body_start, obstacle_pairs, kinds, params,
-                    self_pairs, limits, R, p, x, J, M, Rj, centres, nrm, theta_new):
-        """u (n_u,) ← the pushed step u, halved towards the step without push u_held up to
-        ``HALVINGS`` times, until the posture θ + S u keeps the margin (limits[0] − limits[3]) on
-        every pair of the fitted balls (:func:`pbdqp.kinematics.clearance.pair_clearances`: the
-        rows are linear in the step, a pushed step is long, and a joint turning carries a ball on an
-        arc); u_held when none does. ``tree``: the 14 arrays of
-        :meth:`pbdqp.kinematics.tree.KinematicTree.arrays`; R, p, x, J, M, Rj, centres (B, 3), nrm
-        (3,), theta_new (n,) work arrays (overwritten). Returns the fraction of the push kept (1, ½,
-        ¼, …; 0: none)."""
-        parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, \
-            reference, length = tree
-        margin = limits[0] - limits[3]
-        clear = np.empty(obstacle_pairs.shape[0] + self_pairs.shape[0])
-        kept = 1.0
-        for _ in range(HALVINGS + 1):
-            for i in range(th.shape[0]):
-                s = th[i]
-                for a in range(u.shape[0]):
-                    s += S[i, a] * u[a]
-                theta_new[i] = s
-            hand_kinematics(theta_new, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
-                            ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
-            points_on_joints(R, p, ball_joint, ball_centre, centres)
-            pair_clearances(centres, ball_radius, body_start, obstacle_pairs, kinds, params, self_pairs, nrm, clear)
-            if clear.shape[0] == 0 or clear.min() >= margin:
-                return kept
-            kept *= 0.5
-            for a in range(u.shape[0]):
-                u[a] = u_held[a] + 0.5 * (u[a] - u_held[a])
-        for a in range(u.shape[0]):
-            u[a] = u_held[a]
-        return 0.0
-
-    @njit(cache=True, error_model="numpy")
-    def accepted_push(theta, tree, ball_joint, ball_centre, ball_radius, body_start, obstacle_pairs, kinds, params, self_pairs,
-                      limits, S, u, u_held):
-        """:func:`accept_push` with its work arrays made here (what the Python step calls, through
-        :meth:`pbdqp.qp.Collisions.accepted_push`)."""
-        n, n_tree, nx = theta.shape[0], tree[0].shape[0], 3 * tree[7].shape[0] + 3 * tree[11].shape[0]
-        return accept_push(theta, u, u_held, S, tree, ball_joint, ball_centre, ball_radius, body_start, obstacle_pairs, kinds,
-                           params, self_pairs, limits, np.empty((n_tree, 3, 3)), np.empty((n_tree, 3)), np.empty(nx),
-                           np.empty((nx, n)), np.empty((3, 3)), np.empty((3, 3)), np.empty((ball_joint.shape[0], 3)), np.empty(3),
-                           np.empty(n))

@@ -188,7 +188,7 @@ class Collisions(Constraint):
             theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
             m_max = clearance.distance_count(arrays[17], arrays[21], arrays[24])
             g, d = np.empty((m_max, self.robot.n_joints)), np.empty(m_max)
-            m = clearance.distance_gradients(theta, *arrays[:25], self.activation, g, d)
+            m = clearance.distance_gradients(theta, *arrays[:25], self.activation, g, d, np.empty((m_max, 2), dtype=np.int64))
             return g[:m], d[:m]
         found, (R, p, J) = self.witnesses(theta, jacobian=True)
         bodies = self.model.bodies
@@ -230,17 +230,6 @@ class Collisions(Constraint):
         theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
         return sliding.pushes_at(theta, *arrays[:26], kernel_array(S, float), kernel_array(u_star, float), kernel_array(u, float), P, q)
 
-    def accepted_push(self, theta, S, u, u_held) -> np.ndarray:
-        """The pushed step u (n_u,) kept where the posture θ + S u keeps the margin on every pair of
-        the fitted balls, else halved towards the step without push u_held
-        (:func:`pbdqp.kinematics.sliding.accept_push`, the compiled rollout's own): a new array."""
-        arrays = self._kernel_arrays()
-        theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
-        u = np.array(u, float)
-        sliding.accepted_push(theta, arrays[:14], arrays[14], arrays[15], arrays[16], arrays[17], arrays[21], arrays[22],
-                              arrays[23], arrays[24], arrays[25], kernel_array(S, float), u, kernel_array(u_held, float))
-        return u
-
     def inequalities(self, state):
         """−(∂d/∂θ) S u ≤ d − margin − allowance for each distance under ``activation`` at θ_{j−1}.
 
@@ -255,3 +244,25 @@ class Collisions(Constraint):
         if state.hold:
             h = np.maximum(h, g @ state.lag)
         return -g @ state.S, h
+
+    def arc_corrected(self, theta, S, u, G, h) -> int:
+        """The rows of this constraint in a step at θ (n_joints,), G (m, n_u) u ≤ h (m,) as
+        :meth:`inequalities` gave them, tightened in place by what the step u (n_u,) missed on the
+        balls' arcs (:func:`pbdqp.kinematics.clearance.arc_corrections`, the compiled rollout's
+        own). Returns how many rows were tightened (0 with ``geometry="meshes"``: coal's rows)."""
+        if self.geometry != "spheres" or not len(h):
+            return 0
+        arrays = self._kernel_arrays()
+        n = self.robot.n_joints
+        theta = kernel_array(np.asarray(theta, float).reshape(n))
+        m_max = clearance.distance_count(arrays[17], arrays[21], arrays[24])
+        g, d, which = np.empty((m_max, n)), np.empty(m_max), np.empty((m_max, 2), dtype=np.int64)
+        m = clearance.distance_gradients(theta, *arrays[:25], self.activation, g, d, which)
+        if m != len(h):
+            raise ValueError(f"{self.name}: {len(h)} rows given for the {m} this posture has")
+        tree, n_tree = arrays[:14], len(arrays[0])
+        nx = self.robot.n_x
+        return clearance.arc_corrections(theta, kernel_array(u, float), kernel_array(S, float), tree, arrays[14], arrays[15],
+                                         arrays[16], arrays[22], arrays[23], arrays[25], which, d, G, h, 0, m,
+                                         np.empty((n_tree, 3, 3)), np.empty((n_tree, 3)), np.empty(nx), np.empty((nx, n)),
+                                         np.empty((3, 3)), np.empty((3, 3)), np.empty((len(arrays[14]), 3)), np.empty(3), np.empty(n))

@@ -76,6 +76,12 @@ class Constraint:
         sliding step)."""
         return 0
 
+    def arc_corrected(self, theta, S, u, G, h) -> int:
+        """Tighten in place this constraint's rows G u ≤ h of a greedy step at θ by what the step u
+        missed at the posture it reaches (rows linear in u, a motion that is not); returns how many
+        rows (0: none, the step stands). :class:`pbdqp.qp.Collisions`'s distance rows do."""
+        return 0
+
     def inequalities(self, state):
         """(G, h) with G u ≤ h, or None."""
         return None

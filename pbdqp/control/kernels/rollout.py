@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...kinematics import compiled
+from ...kinematics.clearance import CORRECTIONS
 from ...qp.solvers.active_set import NOT_PD, TOL
 
 #: iteration limit of the compiled QP of one step
@@ -24,8 +25,8 @@ if compiled.available():
     from ...qp.solvers.active_set import solve as active_set_solve
     from .algebra import cholesky_solve, matmul, project, quad_diff, step_normal_equations
     from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split
-    from ...kinematics.clearance import distance_count, distance_rows
-    from ...kinematics.sliding import accept_push, add_pushes
+    from ...kinematics.clearance import arc_corrections, distance_count, distance_rows
+    from ...kinematics.sliding import add_pushes
     from .rows import fill_rows, row_count, within_joint_bounds
 
     @njit(cache=True, error_model="numpy", nogil=True)
@@ -70,11 +71,12 @@ if compiled.available():
         c1, c2, c4 = np.empty(Dt), np.empty(Dx), np.empty(Dy)
         M, Rj = np.empty((3, 3)), np.empty((3, 3))
         G, h, lam, act = np.empty((m, nu)), np.empty(m), np.empty(m), np.empty(m, dtype=np.bool_)
+        which, dist = np.empty((m, 2), dtype=np.int64), np.empty(m)  # the distance rows' pairs and distances
         Y, Sm, Ls = np.empty((nu, nu)), np.empty((nu, nu)), np.empty((nu, nu))
         d, r, w, tmp, idx = np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu, dtype=np.int64)
         negq = np.empty(nu)
         sliding = limits[2] > 0.0 and obstacle_pairs.shape[0] > 0  # Collisions(slide=True): the sliding step
-        u_star, u_held, slide_work, slide_theta = np.empty(nu), np.empty(nu), np.empty(15), np.empty(n)
+        u_star, u_held, slide_work, theta_new = np.empty(nu), np.empty(nu), np.empty(15), np.empty(n)
         # the targets between two whole steps (interpolated; a whole step reads its rows directly)
         bx_th, bx_x, bx_y = np.empty(Dt), np.empty(Dx), np.empty(Dy)
         bW_th, bW_x, bW_y = np.empty((Dt, Dt)), np.empty((Dx, Dx)), np.empty((Dy, Dy))
@@ -167,9 +169,10 @@ if compiled.available():
                         code, its, na = 0, 0, 0  # it keeps every joint row: the QP's own answer, no row written
                     else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
                         mm = fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h)
+                        m0 = mm  # the distance rows from here on
                         mm = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start,
                                            body_joint, body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag,
-                                           True, centres, bounds, grad, nrm, G, h, mm)
+                                           True, centres, bounds, grad, nrm, G, h, which, dist, mm)
                         for a2 in range(nu):
                             negq[a2] = -q[a2]
                         code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp, idx, TOL,
@@ -184,12 +187,23 @@ if compiled.available():
                             code2, its2 = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
                                                            idx, TOL, MAX_ITER, False)
                             its += its2
-                            if code2 != 0:
+                            if code2 != 0:  # no pushed step keeps the rows: the step as it was
                                 for a2 in range(nu):
                                     u[a2] = u_held[a2]
-                            else:  # kept where the posture it reaches keeps the margin (R, p, centres reused: this step's are done)
-                                accept_push(th, u, u_held, S, tree, ball_joint, ball_centre, ball_radius, body_start, obstacle_pairs,
-                                            kinds, params, self_pairs, limits, R, p, x, J, M, Rj, centres, nrm, slide_theta)
+                        # the distance rows tightened by what the step's arcs missed, and the QP again (R, p, x, J, centres reused)
+                        for _ in range(CORRECTIONS if code == 0 else 0):
+                            if arc_corrections(th, u, S, tree, ball_joint, ball_centre, ball_radius, kinds, params, limits, which, dist,
+                                               G, h, m0, mm, R, p, x, J, M, Rj, centres, nrm, theta_new) == 0:
+                                break
+                            for a2 in range(nu):
+                                u_held[a2] = u[a2]
+                            code2, its2 = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
+                                                           idx, TOL, MAX_ITER, False)
+                            its += its2
+                            if code2 != 0:  # no step keeps the tightened rows: the step as it was
+                                for a2 in range(nu):
+                                    u[a2] = u_held[a2]
+                                break
                         na = 0
                         for i in range(mm):
                             na += act[i]
