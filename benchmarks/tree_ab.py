@@ -6,7 +6,8 @@ The old commit's package, robots and tasks are extracted (``git archive``) into 
 as the package ``pbdqp_old`` (every import inside pbdqp is relative, so both load side by side;
 numba compiles the old kernels once, into that folder's cache). Each package learns its own chess
 skill from its own task and times: one reproduce() call (defaults), one with limits=False and a
-user's JointLimits, a Controller's 99 ticks, and reproduce_batch of 256 contexts.
+user's JointLimits, a Controller's 99 ticks, and reproduce_batch of 256 contexts; and its own
+panda_wall skill: one reproduce() call with Collisions (the wall, 1 cm margin, the fitted balls).
 
 Run: python benchmarks/tree_ab.py COMMIT   (e.g. a commit before a change; about two minutes)
 """
@@ -27,7 +28,7 @@ from _common import machine, table
 
 HERE = Path(__file__).resolve().parent
 CALLS = {"reproduce(), defaults": 1500, "reproduce(), limits=False + JointLimits": 1500, "Controller, 99 ticks": 200,
-         "reproduce_batch, 256 contexts": 30}
+         "reproduce_batch, 256 contexts": 30, "reproduce(), panda_wall + Collisions": 300}
 
 
 def extract(commit: str, folder: Path) -> None:
@@ -53,8 +54,12 @@ def calls(package: str) -> dict:
         while not controller.done:
             theta = controller.step(theta)
 
+    wall = scenes.load("panda_wall")
+    wall_skill, wall_o = P.learn(wall.demos), np.array(wall.scene["object"]["position"])
+    walls = [qp.Collisions(wall.robot, wall.obstacles, margin=0.01)]
     out = dict(zip(CALLS, (lambda: P.reproduce(skill, robot, o), lambda: P.reproduce(skill, robot, o, limits=False, constraints=user),
-                           ticks, lambda: P.reproduce_batch(skill, robot, many))))
+                           ticks, lambda: P.reproduce_batch(skill, robot, many),
+                           lambda: P.reproduce(wall_skill, wall.robot, wall_o, constraints=walls))))
     for fn in out.values():
         fn()
     return out

@@ -21,6 +21,11 @@ from . import compiled
 #: (:func:`arc_corrections`), each time followed by the QP again
 CORRECTIONS = 2
 
+#: metres: a step whose rows predict every distance at least this far beyond the margin is not
+#: checked at the posture it reaches (:func:`arc_corrections`): its arcs cannot bring a ball in
+#: (the largest shortfall measured, a pushed step of the Panda at its speed limits: 2.8 mm)
+ARC_BAND = 0.005
+
 if compiled.available():
     from numba import njit
 
@@ -182,9 +187,16 @@ if compiled.available():
         bound lowered by the shortfall (h[i] −= prediction − reached, and 1 µm), so that the step
         solved again keeps the margin (or goes no deeper) at the posture it reaches.
         ``tree``: the 14 arrays of :meth:`pbdqp.kinematics.tree.KinematicTree.arrays`; R, p, x, J,
-        M, Rj, centres (B, 3), nrm (3,), theta_new (n,) work arrays (overwritten). Returns the
-        number of rows tightened."""
-        if stop <= start:
+        M, Rj, centres (B, 3), nrm (3,), theta_new (n,) work arrays (overwritten). A step whose rows
+        predict every distance ``ARC_BAND`` or more beyond the margin is not checked (no
+        kinematics). Returns the number of rows tightened."""
+        nearest = np.inf  # the least distance the rows predict: far enough beyond the margin, no arc can bring it in
+        for i in range(start, stop):
+            predicted = dist[i]
+            for k in range(u.shape[0]):
+                predicted -= G[i, k] * u[k]
+            nearest = min(nearest, predicted)
+        if nearest >= limits[0] - limits[3] + ARC_BAND:
             return 0
         parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, \
             reference, length = tree
