@@ -255,12 +255,13 @@ def _refuse_far(robot, task, contexts) -> None:
                            f"positions are in metres (millimetres typed?)")
 
 
-def _obstacle_rows(task, robot) -> list:
+def _obstacle_rows(task, robot, slide: bool = False) -> list:
     """The constraint that keeps the robot clear of the scene's obstacles and of itself
-    (:class:`pbdqp.qp.Collisions`), or [] for a scene without obstacles."""
+    (:class:`pbdqp.qp.Collisions`; with ``slide``, the greedy step slides along an obstacle that
+    holds it back), or [] for a scene without obstacles."""
     from .qp import Collisions
 
-    return [Collisions(robot, task.obstacles)] if task.obstacles else []
+    return [Collisions(robot, task.obstacles, slide=slide)] if task.obstacles else []
 
 
 def _reproduce_all(skill, robot, task, contexts, args):
@@ -272,7 +273,7 @@ def _reproduce_all(skill, robot, task, contexts, args):
 
     results, reps = [], []
     scene_obstacles = task.obstacles
-    collisions = _obstacle_rows(task, robot) if getattr(args, "obstacles", True) else []
+    collisions = _obstacle_rows(task, robot, getattr(args, "slide", False)) if getattr(args, "obstacles", True) else []
     judge = (collisions[0] if collisions else Collisions(robot, scene_obstacles)) if scene_obstacles else None
     for p, frames in contexts:
         yaw = yaw_of(frames["object"]) if frames else 0.0
@@ -427,6 +428,7 @@ def _run(args, task, robot, contexts, out, t_start):
                "space": args.space, "limits": bool(args.limits), "phase": bool(getattr(args, "phase", True)),
                "obstacles": [o.to_dict() for o in task.obstacles],
                "obstacles_avoided": bool(args.obstacles) if task.obstacles else None,  # null: no obstacle to avoid
+               "sliding": bool(getattr(args, "slide", False)) if task.obstacles else None,
                "table2": [dict(zip(("variable", "n", "T", "d-1", "D-1", "K"), r)) for r in table2_rows(skill)],
                "constraint_ratios": ratios, "results": results, "figures": written,
                "playback": None if playback is None else playback.name}
@@ -782,6 +784,10 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--no-obstacles", dest="obstacles", action="store_false",
                            help="do not keep clear of the scene's [[obstacles]] (they are still drawn and the clearance reported)")
             if name == "run":
+                p.add_argument("--slide", action="store_true",
+                               help="slide along an obstacle that holds the reproduction back (a push of the blocked body "
+                                    "along the obstacle's surface, the way round: pbdqp.qp.Collisions(slide=True)); a "
+                                    "detour is planned only where the sliding motion is still blocked")
                 p.add_argument("--no-detour", dest="detour", action="store_false",
                                help="where an obstacle blocks the reproduction, say so and stop there (default: plan a detour "
                                     "around it with OMPL and refine it under the learned cost, in the joint space whatever "

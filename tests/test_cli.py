@@ -207,7 +207,8 @@ def test_cli_run_goes_round_a_wall_that_blocks_the_learned_motion(tmp_path):
     """A copy of panda_wall whose wall stands across the transport, 20 cm tall: the greedy
     reproduction is blocked, `pbdqp run` says so on stderr, plans a detour and meets every moment
     ("yes (detour)", results.json's "detour"), clear of the wall on the URDF's meshes; with
-    --no-detour it stops at the wall and says blocked. The shipped panda_wall needs none."""
+    --no-detour it stops at the wall and says blocked; with --slide it slides over it by itself (no
+    detour). The shipped panda_wall needs none."""
     root = tmp_path / "tasks"
     shutil.copytree(Path(__file__).parent.parent / "tasks" / "panda_wall", root / "panda_tall")
     scene = root / "panda_tall" / "scene.toml"
@@ -225,3 +226,9 @@ def test_cli_run_goes_round_a_wall_that_blocks_the_learned_motion(tmp_path):
     proc = run_cli("run", "panda_tall", "--tasks", root, "--out", tmp_path / "stopped", "--no-detour", *where)
     result = json.loads((tmp_path / "stopped" / "panda_tall" / "results.json").read_text())["results"][0]
     assert not result["reached"] and result["blocked"] and "detour" not in result and "no (blocked)" in proc.stdout
+    # --slide: the greedy step slides over the wall by itself, nothing to plan
+    proc = run_cli("run", "panda_tall", "--tasks", root, "--out", tmp_path / "slid", "--slide", "--no-detour", *where)
+    payload = json.loads((tmp_path / "slid" / "panda_tall" / "results.json").read_text())
+    result = payload["results"][0]
+    assert payload["sliding"] and result["reached"] and not result["blocked"] and "detour" not in result
+    assert result["clearance"] >= 0.01 and "detour" not in proc.stderr
