@@ -5,8 +5,9 @@ Same skill (panda_wall: the Panda's cube task, a wall across the transport), sam
 start, same warm-up, side by side in one run: the compiled rollout (pbdqp.reproduce, one context;
 pbdqp.reproduce_batch, 64 contexts over the cores) with JointLimits only, with the robot's limits
 (limits=True), with those and Collisions (the wall, 1 cm margin, the fitted balls), and with the
-self-collision pairs as well. Medians and p90 of 15 runs; the per-step time is the call's time over
-its T − 1 steps (and contexts).
+self-collision pairs as well, the four timed in alternating rounds (``paired_times``: 15 rounds,
+so every ratio shares the machine's state). Medians and p90; the per-step time is the call's time
+over its T − 1 steps (and contexts).
 
 Beside placo (``pip install "pbdqp[bench]"``, its own environment: placo pins pinocchio 3.8): the
 same Panda URDF (its collision meshes), the same 80 self-collision pairs (given to placo by link
@@ -28,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import machine, table, timeit
+from _common import machine, paired_times, table, timeit
 from pbdqp import learn, reproduce, reproduce_batch
 from pbdqp.kinematics.packages import resolve
 from pbdqp.qp import Collisions, JointLimits
@@ -86,17 +87,23 @@ def main():
             "limits=True + wall": dict(limits=True, constraints=[wall]),
             "limits=True + wall + self-collision": dict(limits=True, constraints=[both])}
     rows, medians = [], {}
+    clearance = {}
     for name, kw in runs.items():
         rep = reproduce(skill, robot, O[0], **kw)  # warm-up (and the compile)
         reproduce_batch(skill, robot, O, engine="numba", **kw)
-        clearance = wall.clearances(rep.theta, geometry="meshes").min()
-        for what, fn, number, contexts in (("reproduce, 1 context", lambda: reproduce(skill, robot, O[0], **kw), 5, 1),
-                                           (f"reproduce_batch, {B} contexts", lambda: reproduce_batch(skill, robot, O, engine="numba", **kw), 1, B)):
-            m, p = timeit(fn, repeat=15, number=number)
+        clearance[name] = wall.clearances(rep.theta, geometry="meshes").min()
+    for what, contexts, calls in (("reproduce, 1 context", 1, 10), (f"reproduce_batch, {B} contexts", B, 4)):
+        if contexts == 1:
+            fns = {name: (lambda kw=kw: reproduce(skill, robot, O[0], **kw)) for name, kw in runs.items()}
+        else:
+            fns = {name: (lambda kw=kw: reproduce_batch(skill, robot, O, engine="numba", **kw)) for name, kw in runs.items()}
+        for name, (m, p) in paired_times(fns, rounds=15, calls=calls).items():
             medians[name, what] = m
-            rows.append((name, what, m * 1e3, p * 1e3, m / (contexts * (skill.T - 1)) * 1e6, f"{1e3 * clearance:.1f}"))
+            rows.append((name, what, m * 1e3, p * 1e3, m / (contexts * (skill.T - 1)) * 1e6, f"{1e3 * clearance[name]:.1f}"))
+    rows.sort(key=lambda r: list(runs).index(r[0]))
     print(f"panda_wall: {len(both.obstacle_pairs)} body–wall pairs ({len(robot.collision.ball_radius)} balls), "
           f"{len(both.self_pairs)} self-collision pairs ({len(both.left_out)} left out: adjacent, touching at rest or in the demonstrations)")
+    print()
     print(table(("constraints", "rollout", "median ms", "p90 ms", "µs / step", "wall clearance, meshes [mm]"), rows))
     print()
     for what in ("reproduce, 1 context", f"reproduce_batch, {B} contexts"):
@@ -106,10 +113,10 @@ def main():
     self_only = Collisions(robot, margin=0.01, self_collision=True, postures=task.demos.theta.reshape(-1, robot.n_joints))
     rep = reproduce(skill, robot, O[0], limits=False, constraints=[JointLimits(robot), self_only])
     peers = []
-    for label, kw in (("joint limits only", dict(constraints=[JointLimits(robot)])),
-                      ("joint limits + self-collision", dict(constraints=[JointLimits(robot), self_only]))):
-        reproduce(skill, robot, O[0], limits=False, **kw)
-        m, p = timeit(lambda: reproduce(skill, robot, O[0], limits=False, **kw), repeat=15, number=5)
+    own = {"joint limits only": dict(constraints=[JointLimits(robot)]),
+           "joint limits + self-collision": dict(constraints=[JointLimits(robot), self_only])}
+    for label, (m, p) in paired_times({label: (lambda kw=kw: reproduce(skill, robot, O[0], limits=False, **kw))
+                                       for label, kw in own.items()}).items():
         peers.append(("pbdqp reproduce (compiled, fitted balls)", label, m / (skill.T - 1) * 1e6, p / (skill.T - 1) * 1e6))
     import importlib.util
     if importlib.util.find_spec("placo") is None:
@@ -121,10 +128,11 @@ def main():
                 m, p = placo_steps(robot, rep.x[:, :3], [list(q) for q in pairs], on, Path(folder))
                 peers.append(("placo KinematicsSolver (coal, meshes)", label, m * 1e6, p * 1e6))
         print(f"\nBeside placo: {len(pairs)} link pairs ({len(self_only.self_pairs)} geometry pairs) on both sides, 1 cm margin, 10 cm activation, one step:")
+        print()
         print(table(("controller", "constraints", "median µs / step", "p90 µs / step"), peers))
         for who in ("pbdqp reproduce (compiled, fitted balls)", "placo KinematicsSolver (coal, meshes)"):
             base, withc = (r[2] for r in peers if r[0] == who)
-            print(f"{who}: self-collision {withc / base:.2f}× its joint-limits-only step")
+            print(f"\n{who}: self-collision {withc / base:.2f}× its joint-limits-only step")
     print(f"\n{machine()}. Rerun: python benchmarks/collisions.py")
 
 

@@ -8,8 +8,8 @@ docs/benchmarks.md and README.md hold a section between the lines ``<!-- benchma
 and ``<!-- benchmarks:end -->``; this script replaces the page's with every script's own output
 (its tables and the line saying how to rerun it), one ``## title`` part per script, and README's
 with the first script's (the step beside pink and placo); README's section between
-``<!-- safety:begin -->`` and ``<!-- safety:end -->`` gets the scripts of SAFETY. So no number in
-either is typed by hand. Scripts named on the command line are rerun alone: their parts are
+``<!-- safety:begin -->`` and ``<!-- safety:end -->`` gets the scripts of SAFETY, and the scripts of
+README_ONLY (collisions.py) their own sections of README alone. So no number in either is typed by hand. Scripts named on the command line are rerun alone: their parts are
 replaced and the others kept as they are.
 """
 
@@ -27,6 +27,7 @@ SCRIPTS = [
     ("Learning", "learning.py"),
     ("Kinematics", "kinematics.py"),
     ("A detour around an obstacle that blocks the learned motion", "detour.py"),
+    ("Sliding along an obstacle, beside the held step", "sliding.py"),
     ("Whole-horizon optimisation", "horizon.py"),
     ("The PCA rule on small and large robots", "pca_rule.py"),
     ("GMR output covariance: moment matching vs the paper's β²", "gmr_rules.py"),
@@ -39,6 +40,8 @@ SCRIPTS = [
 ]
 #: The scripts whose output README's safety section holds.
 SAFETY = ["limits.py", "default_controller.py"]
+#: Scripts whose output README alone holds (not the benchmark page), between their own markers.
+README_ONLY = {"collisions.py": ("<!-- collisions:begin -->", "<!-- collisions:end -->")}
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 SAFETY_BEGIN, SAFETY_END = "<!-- safety:begin -->", "<!-- safety:end -->"
 
@@ -71,9 +74,17 @@ def run(script: str) -> str:
 
 
 def main(only=()):
-    unknown = sorted(set(only) - {s for _, s in SCRIPTS})
+    unknown = sorted(set(only) - {s for _, s in SCRIPTS} - set(README_ONLY))
     if unknown:
         raise SystemExit(f"unknown benchmark scripts {unknown}; they are {[s for _, s in SCRIPTS]}")
+    for script, (begin, end) in README_ONLY.items():
+        if not only or script in only:
+            replace_section(README, "\n".join([begin, run(script), end]), begin, end)
+    page_only = [s for s in only if s not in README_ONLY]
+    if only and not page_only:
+        print(f"wrote {README}'s sections of {', '.join(only)}", file=sys.stderr)
+        return
+    only = page_only
     kept = kept_parts() if only else {}
     outputs, parts = {}, [BEGIN, ""]
     for title, script in SCRIPTS:

@@ -225,8 +225,5 @@ class PythonStep:
         for _ in range(CORRECTIONS):
             if not sum(c.arc_corrected(th, S, sol.u[:n_u], plain.G[start:stop], h[start:stop]) for c, start, stop in rows):
                 break
-            found = again()
-            if found is sol:
-                break
-            sol = found
+            sol = again()  # (as it was when the QP finds no step: the next round tightens further, as the compiled step)
         return sol

@@ -46,7 +46,8 @@ if compiled.available():
 
     from ..geometry.distance import ball_to_obstacle
     from ..geometry.tangents import way_round
-    from .compiled import add_point_gradient, hand_kinematics, points_on_joints
+    from .clearance import distance_count, distance_rows
+    from .compiled import add_point_gradient, hand_kinematics
 
     @njit(cache=True, error_model="numpy")
     def _ball_motion(k, c, R, p, parent, axis, revolute, column, S, u, e, grad, out):
@@ -64,48 +65,37 @@ if compiled.available():
             out[a] = s
 
     @njit(cache=True, error_model="numpy")
-    def add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, body_start, body_radius, obstacle_pairs,
-                   kinds, params, limits, centres, bounds, u_star, u, P, q, grad, nrm, work):
+    def add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, kinds, params, limits, centres, which, dist,
+                   G, start, stop, u_star, u, P, q, grad, nrm, work):
         """Adds the rule's push (module docstring) of each obstacle to the step's cost ½uᵀPu − qᵀu:
-        P (n_u, n_u) += w a aᵀ, q (n_u,) += w cut a. R, p: the joint frames at the step's posture;
-        centres (B, 3), bounds (n_bodies, 3): the balls' and the bodies' bounding balls' centres
-        there (as :func:`pbdqp.kinematics.clearance.distance_rows` leaves them); limits (margin,
-        activation, β; β = 0: no push); u_star, u (n_u,): the unconstrained and the constrained
-        step; grad (n,), nrm (3,), work (15,) work arrays. Returns the number of pushes added."""
+        P (n_u, n_u) += w a aᵀ, q (n_u,) += w cut a. The step's distance rows start … stop − 1 of G
+        (−(∂d/∂θ) S, with their pairs ``which`` and distances ``dist``) as
+        :func:`pbdqp.kinematics.clearance.distance_rows` wrote them at the joint frames R, p and the
+        balls' centres (B, 3); limits (margin, activation, β, allowance; β = 0: no push); u_star, u
+        (n_u,): the unconstrained and the constrained step; grad (n,), nrm (3,), work (15,) work
+        arrays. Returns the number of pushes added."""
         beta = limits[2]
         if beta <= 0.0:
             return 0
-        margin, activation = limits[0], limits[1]
-        n_obstacles = params.shape[0]
+        margin = limits[0]
         v, wc, t, e, best_n = work[0:3], work[3:6], work[6:9], work[9:12], work[12:15]
         pushes = 0
-        for ob in range(n_obstacles):
+        for ob in range(params.shape[0]):
             best_cut, best_b = 0.0, -1
-            for q_ in range(obstacle_pairs.shape[0]):
-                if obstacle_pairs[q_, 1] != ob:
+            for i in range(start, stop):
+                if which[i, 1] != -1 - ob:
                     continue
-                body = obstacle_pairs[q_, 0]
-                if ball_to_obstacle(bounds[body, 0], bounds[body, 1], bounds[body, 2], body_radius[body], kinds[ob], params[ob],
-                                    nrm) > activation:
-                    continue
-                for b in range(body_start[body], body_start[body + 1]):
-                    d = ball_to_obstacle(centres[b, 0], centres[b, 1], centres[b, 2], ball_radius[b], kinds[ob], params[ob], nrm)
-                    if d > activation:
-                        continue
-                    grad[:] = 0.0
-                    add_point_gradient(ball_joint[b], centres[b], nrm, 1.0, R, p, parent, axis, revolute, column, grad)
-                    vn = 0.0
-                    for i in range(grad.shape[0]):
-                        for j in range(u_star.shape[0]):
-                            vn += grad[i] * S[i, j] * u_star[j]
-                    cut = -(d - margin + vn)
-                    if cut > best_cut:
-                        best_cut, best_b = cut, b
-                        best_n[0], best_n[1], best_n[2] = nrm[0], nrm[1], nrm[2]
+                vn = 0.0  # the ball's motion along the normal by u*: (∂d/∂θ) S u* = −G[i] u*
+                for k in range(u_star.shape[0]):
+                    vn -= G[i, k] * u_star[k]
+                cut = -(dist[i] - margin + vn)
+                if cut > best_cut:
+                    best_cut, best_b = cut, which[i, 0]
             if best_b < 0:
                 continue
             b, cut = best_b, best_cut
             c = centres[b]
+            ball_to_obstacle(c[0], c[1], c[2], ball_radius[b], kinds[ob], params[ob], best_n)
             _ball_motion(ball_joint[b], c, R, p, parent, axis, revolute, column, S, u_star, e, grad, v)
             _ball_motion(ball_joint[b], c, R, p, parent, axis, revolute, column, S, u, e, grad, wc)
             s = wc[0] * best_n[0] + wc[1] * best_n[1] + wc[2] * best_n[2]
@@ -155,17 +145,20 @@ if compiled.available():
     def pushes_at(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
                   hand_rotation, held, reference, length, ball_joint, ball_centre, ball_radius, body_start, body_joint,
                   body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, S, u_star, u, P, q):
-        """:func:`add_pushes` at the posture θ (n_joints,): the kinematics and the balls' centres
-        computed first (what the Python step calls, through :meth:`pbdqp.qp.Collisions.slide`)."""
-        n, n_tree = theta.shape[0], parent.shape[0]
+        """:func:`add_pushes` at the posture θ (n_joints,): the kinematics and the step's distance rows
+        (:func:`pbdqp.kinematics.clearance.distance_rows`) computed first (what the Python step
+        calls, through :meth:`pbdqp.qp.Collisions.pushes`)."""
+        n, n_tree, nu = theta.shape[0], parent.shape[0], S.shape[1]
         nx = 3 * hand_joint.shape[0] + 3 * held.shape[0]
         R, p = np.empty((n_tree, 3, 3)), np.empty((n_tree, 3))
         x, J, M, Rj = np.empty(nx), np.empty((nx, n)), np.empty((3, 3)), np.empty((3, 3))
         hand_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
                         ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
-        centres, bounds = np.empty((ball_joint.shape[0], 3)), np.empty((body_joint.shape[0], 3))
-        points_on_joints(R, p, ball_joint, ball_centre, centres)
-        points_on_joints(R, p, body_joint, body_centre, bounds)
-        return add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, body_start, body_radius,
-                          obstacle_pairs, kinds, params, limits, centres, bounds, u_star, u, P, q, np.empty(n), np.empty(3),
-                          np.empty(15))
+        m = distance_count(body_start, obstacle_pairs, self_pairs)
+        G, h, which, dist = np.empty((m, nu)), np.empty(m), np.empty((m, 2), dtype=np.int64), np.empty(m)
+        centres, grad, nrm = np.empty((ball_joint.shape[0], 3)), np.empty(n), np.empty(3)
+        m = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
+                          body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, np.zeros(n), False, centres,
+                          np.empty((body_joint.shape[0], 3)), grad, nrm, G, h, which, dist, 0)
+        return add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, kinds, params, limits, centres, which,
+                          dist, G, 0, m, u_star, u, P, q, grad, nrm, np.empty(15))

@@ -30,6 +30,20 @@ if compiled.available():
     from .rows import fill_rows, row_count, within_joint_bounds
 
     @njit(cache=True, error_model="numpy", nogil=True)
+    def solve_again(P, q, negq, G, h, u, u_held, lam, act, L, Y, Sm, Ls, d, r, w, tmp, idx):
+        """The step's QP min ½uᵀPu − qᵀu s.t. G u ≤ h solved again (its cost or rows changed: the
+        sliding step's pushes, the arcs' corrections) from scratch, u (n_u,) ← its answer, or left as
+        it was (kept in u_held) when it finds none. Returns the iterations."""
+        for a in range(u.shape[0]):
+            negq[a] = -q[a]
+            u_held[a] = u[a]
+        code, its = active_set_solve(P, negq, G, h, u, lam, act, L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER, False)
+        if code != 0:
+            for a in range(u.shape[0]):
+                u[a] = u_held[a]
+        return its
+
+    @njit(cache=True, error_model="numpy", nogil=True)
     def rollout_serial(s0, advance, n_steps, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th,
                        xi_hat_x, xi_hat_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons, pace,
                        theta, X, H, phases, lengths, failed, codes, n_active, iters):
@@ -178,32 +192,17 @@ if compiled.available():
                         code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp, idx, TOL,
                                                      MAX_ITER, factored)
                         if sliding and code == 0 and cholesky_solve(P, q, Ls, z, u_star) and \
-                                add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, body_start, body_radius,
-                                           obstacle_pairs, kinds, params, limits, centres, bounds, u_star, u, P, q, grad, nrm,
-                                           slide_work) > 0:
-                            for a2 in range(nu):  # the pushes added to the cost: the QP again, the same rows
-                                negq[a2] = -q[a2]
-                                u_held[a2] = u[a2]
-                            code2, its2 = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
-                                                           idx, TOL, MAX_ITER, False)
-                            its += its2
-                            if code2 != 0:  # no pushed step keeps the rows: the step as it was
-                                for a2 in range(nu):
-                                    u[a2] = u_held[a2]
+                                add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, kinds, params, limits,
+                                           centres, which, dist, G, m0, mm, u_star, u, P, q, grad, nrm, slide_work) > 0:
+                            its += solve_again(P, q, negq, G[:mm], h[:mm], u, u_held, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
+                                               idx)  # the pushes added to the cost, the same rows
                         # the distance rows tightened by what the step's arcs missed, and the QP again (R, p, x, J, centres reused)
                         for _ in range(CORRECTIONS if code == 0 else 0):
                             if arc_corrections(th, u, S, tree, ball_joint, ball_centre, ball_radius, kinds, params, limits, which, dist,
                                                G, h, m0, mm, R, p, x, J, M, Rj, centres, nrm, theta_new) == 0:
                                 break
-                            for a2 in range(nu):
-                                u_held[a2] = u[a2]
-                            code2, its2 = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
-                                                           idx, TOL, MAX_ITER, False)
-                            its += its2
-                            if code2 != 0:  # no step keeps the tightened rows: the step as it was
-                                for a2 in range(nu):
-                                    u[a2] = u_held[a2]
-                                break
+                            its += solve_again(P, q, negq, G[:mm], h[:mm], u, u_held, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
+                                               idx)
                         na = 0
                         for i in range(mm):
                             na += act[i]
