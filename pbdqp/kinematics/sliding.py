@@ -18,7 +18,7 @@ keeps the motion's speed and turns its part into the obstacle along the surface)
 3. otherwise the direction t is that tangential part when it is at least a tenth of ``cut`` (the
    way the task itself leans), else :func:`~pbdqp.geometry.tangents.way_round` (the saddle: the
    task pulls straight in);
-4. the cost gets ½ w (aᵀu − cut)², a = tᵀ J_b S (the ball's motion along t), w = β aᵀPa / |a|⁴
+4. the cost gets ½ w (aᵀu − cut)², a = tᵀ J_b S (the ball's motion along t), w = β aᵀPa / ‖a‖⁴
    (β times the step cost's own curvature along a): the blocked motion turned along the surface.
 
 The QP is then solved again with the same rows, so the margin is kept as before (a pushed step is
@@ -118,7 +118,7 @@ if compiled.available():
     @njit(cache=True, error_model="numpy")
     def _add_push(grad, S, P, q, beta, cut):
         """P += w a aᵀ, q += w cut a with a = gradᵀ S (grad = tᵀ J_b, the ball's motion along t) and
-        w = β aᵀPa / |a|⁴. Returns 1, or 0 (nothing added) when the ball cannot move along t (a = 0)."""
+        w = β aᵀPa / ‖a‖⁴. Returns 1, or 0 (nothing added) when the ball cannot move along t (a = 0)."""
         nu = S.shape[1]
         a = np.empty(nu)
         aa = 0.0
