@@ -182,7 +182,7 @@ class PythonStep:
             qp = with_slack(qp, self.slack)
         n_u = S.shape[1]
         sol = self._solve(qp, j, T)
-        if self.weights is not None and plain.G is not None:
+        if plain.G is not None:
             sol = self._pushed_and_corrected(plain, sol, th, S, j, T, slacked)
         violation = float(np.max(sol.u[n_u:], initial=0.0)) if slacked else 0.0
         return Tick(th + S @ sol.u[:n_u], H, x, sol.iterations, sol.solve_time, len(sol.active), sol.active, sol.status,
@@ -218,8 +218,11 @@ class PythonStep:
 
         sliding = [c for c in self.constraints if c.slide]
         if sliding:
-            u_star = cholesky_solve(P, b)
-            if sum(c.pushes(th, S, u_star, sol.u[:n_u], P, b) for c in sliding):
+            try:
+                u_star = cholesky_solve(P, b)
+            except NotPositiveDefiniteError:  # your own tasks may leave directions free: no unconstrained step, no push
+                u_star = None
+            if u_star is not None and sum(c.pushes(th, S, u_star, sol.u[:n_u], P, b) for c in sliding):
                 sol = again()
         rows = [(c, start, stop) for c in self.constraints for name, start, stop in plain.constraint_rows if name == c.name]
         for _ in range(CORRECTIONS):

@@ -178,3 +178,22 @@ def test_bad_slide_arguments():
         Collisions(robot, [obstacle], slide=True, geometry="meshes")
     with pytest.raises(ValueError, match="needs obstacles to slide along"):
         Collisions(robot, self_collision=True, slide=True)
+
+
+def test_a_step_with_tasks_of_ones_own_keeps_the_margin_too():
+    """The arcs' corrections also in the Python step of a user's own tasks (here the defaults and a
+    task of no weight: the step the compiled one would take, built from the tasks in Python): the U
+    of walls, without sliding, keeps the margin."""
+    from pbdqp.qp import Task
+
+    class Nothing(Task):
+        name = "nothing"
+
+        def residual(self, state):
+            return state.S[:1].copy(), np.zeros(1), np.array([[0.0]])
+
+    task, skill, robot, o, free, _ = transport()
+    walls = Collisions(robot, u_of_walls(0.3))
+    rep = _quietly(skill, robot, o, constraints=[walls], extra_tasks=[Nothing()])
+    assert "engine" not in rep.stats and not rep.reached  # the Python path
+    assert walls.clearances(rep.theta).min() >= walls.margin - 1e-6
