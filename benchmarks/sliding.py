@@ -7,7 +7,9 @@ Side by side in one run, in alternating rounds (the same skill, context, start a
 compiled reproduce() call with Collisions held (slide=False) and with sliding. The motions differ
 (a held motion waits at the obstacle until the skill's time runs out; a sliding one goes round),
 so the step is compared per step: a call's median time over its T − 1 steps; the ratio is
-sliding / held per step. Also the Controller's tick (dt = one skill step) on one placement.
+sliding / held per step. Also the Controller's tick (dt = one skill step) on one placement, and how
+surely each placement is passed: reached or not at nine margins from 8 to 12 mm (a greedy motion
+in contact is sensitive to small changes: a tenth of a millimetre of margin can decide it).
 
 Run: python benchmarks/sliding.py
 """
@@ -37,6 +39,7 @@ PLACEMENTS = {
     "short tall wall near the grasp": lambda: wall(0.4, 0.06, 0.16),
     "6 cm box on the path halfway": lambda: box_on_path(0.5, 0.06),
     "long wall early (passed either way)": lambda: wall(0.35, 0.03, 0.4),
+    "8 cm box on the path early (passed either way)": lambda: box_on_path(0.4, 0.08),
 }
 
 
@@ -93,6 +96,15 @@ def main():
     print("\nController tick (short wall, dt = one skill step): held median "
           f"{tick[False][0]:.1f} µs (p90 {tick[False][1]:.1f}), sliding {tick[True][0]:.1f} µs (p90 {tick[True][1]:.1f}); "
           f"sliding / held {tick[True][0] / tick[False][0]:.2f}")
+    margins = np.linspace(0.008, 0.012, 9)
+    sweep = []
+    for name, make in PLACEMENTS.items():
+        obstacle = make()
+        counts = [sum(reproduce(skill, robot, o, constraints=[Collisions(robot, [obstacle], margin=float(m), slide=slide)]).reached
+                      for m in margins) for slide in (False, True)]
+        sweep.append((name, f"{counts[0]}/{len(margins)}", f"{counts[1]}/{len(margins)}"))
+    print(f"\nReached at {len(margins)} margins, {1e3 * margins[0]:g}–{1e3 * margins[-1]:g} mm:\n")
+    print(table(("obstacle", "held", "sliding"), sweep))
     print(f"\n{machine()}. Rerun: python benchmarks/sliding.py")
 
 

@@ -2,7 +2,9 @@
 blocks the learned motion by itself where the obstacle is convex and a way round is near, keeps the
 margin while it slides, and says ``blocked`` where there is none (a wall too tall and long to pass,
 a U of three walls). The obstacles are placed across the Panda cube task's transport from its free
-reproduction (tests/transport.py), independently of the controller."""
+reproduction (tests/transport.py), independently of the controller. (At the 1 cm margin tested
+here; how surely each is passed over nine margins of 8–12 mm — a motion in contact is sensitive —
+is measured by benchmarks/sliding.py.)"""
 
 import warnings
 
