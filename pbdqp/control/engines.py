@@ -155,12 +155,12 @@ class PythonStep:
             c4 = aim[2] - xi["y"] + odot @ tg.A["y"]
             P, b = normal_equations(*nxt[6:11], self.weights.hand_map(J_tilde), aim[0] - xi["theta"], aim[1] - xi["x"], c4)
             G = h = Aeq = beq = None
-            rows = eq_rows = []
+            rows, eq_rows, owners = [], [], []
             if self.constraints:
-                G, h, rows = self.step_problem.inequalities(state)
+                G, h, rows = self.step_problem.inequalities(state, owners)
                 Aeq, beq, eq_rows = self.step_problem.equalities(state)
             qp = qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, Aeq, beq)
-            qp.constraint_rows, qp.equality_rows = rows, eq_rows
+            qp.constraint_rows, qp.constraint_owners, qp.equality_rows = rows, owners, eq_rows
         else:
             if abs(tau - j) >= 1e-12:
                 raise ValueError("a dt between skill steps needs the tasks of eq. 13 (tasks=None)")
@@ -224,7 +224,7 @@ class PythonStep:
                 u_star = None
             if u_star is not None and sum(c.pushes(th, S, u_star, sol.u[:n_u], P, b) for c in sliding):
                 sol = again()
-        rows = [(c, start, stop) for c in self.constraints for name, start, stop in plain.constraint_rows if name == c.name]
+        rows = [(c, start, stop) for c, (_, start, stop) in zip(plain.constraint_owners, plain.constraint_rows)]
         for _ in range(CORRECTIONS):
             if not sum(c.arc_corrected(th, S, sol.u[:n_u], plain.G[start:stop], h[start:stop]) for c, start, stop in rows):
                 break

@@ -3,7 +3,7 @@ robot into an obstacle that its distance row holds it back from, and the constra
 carry the ball along the obstacle's surface by itself, the step's cost gets a push of that ball
 along the surface, the way round (:func:`pbdqp.geometry.tangents.way_round`). One home for the
 compiled rollout (:mod:`pbdqp.control.kernels.rollout`) and the Python step
-(:meth:`pbdqp.qp.Collisions.slide`).
+(:meth:`pbdqp.qp.Collisions.pushes`).
 
 The rule, per obstacle, at the step's linearisation posture (the anchor: the modulation of a
 dynamical system round a convex obstacle, Khansari-Zadeh & Billard, Autonomous Robots 2012, which

@@ -8,10 +8,11 @@ import qpsolvers
 from .tasks import imitation_tasks
 
 
-def stack_constraints(constraints, state, kind: str):
+def stack_constraints(constraints, state, kind: str, owners: list | None = None):
     """Stack the rows of ``constraints`` at ``state``: (G, h, rows) for ``kind="inequalities"``
     (G u ≤ h) or (A, b, rows) for ``"equalities"`` (A u = b); rows lists (name, start, stop) of each
-    constraint's rows; (None, None, []) when no constraint gives any."""
+    constraint's rows; (None, None, []) when no constraint gives any. ``owners``, a list, gets the
+    constraint of each entry of rows appended (names may repeat: two constraints of one kind)."""
     blocks, rhs, rows = [], [], []
     start = 0
     for con in constraints:
@@ -24,6 +25,8 @@ def stack_constraints(constraints, state, kind: str):
         blocks.append(G)
         rhs.append(h)
         rows.append((con.name, start, start + len(h)))
+        if owners is not None:
+            owners.append(con)
         start += len(h)
     if not blocks:
         return None, None, []
@@ -75,9 +78,10 @@ class StepProblem:
             q -= MW @ c
         return 2.0 * (P + P.T) / 2.0, 2.0 * q
 
-    def inequalities(self, state):
-        """(G, h, rows): stacked G u ≤ h and which rows belong to which constraint (name, start, stop)."""
-        return stack_constraints(self.constraints, state, "inequalities")
+    def inequalities(self, state, owners: list | None = None):
+        """(G, h, rows): stacked G u ≤ h and which rows belong to which constraint (name, start, stop);
+        ``owners`` gets each entry's constraint (:func:`stack_constraints`)."""
+        return stack_constraints(self.constraints, state, "inequalities", owners)
 
     def equalities(self, state):
         """(A, b, rows): stacked A u = b."""
@@ -92,9 +96,11 @@ class StepProblem:
         ξ̇^y = A^z ξ̇^x for the tasks of eq. 13): z = (u, v_2, …, v_m). The first ``state.n_u``
         entries of its solution are u.
 
-        The returned problem carries ``constraint_rows``: a list of (name, start, stop) of its G rows.
+        The returned problem carries ``constraint_rows``: a list of (name, start, stop) of its G rows,
+        and ``constraint_owners``: the constraint of each.
         """
-        G, h, rows = self.inequalities(state)
+        owners = []
+        G, h, rows = self.inequalities(state, owners)
         A, b, eq_rows = self.equalities(state)
         if not explicit:
             P, q = self.cost(state)
@@ -129,6 +135,6 @@ class StepProblem:
             A_all = np.vstack(A_rows) if A_rows else None
             b_all = np.concatenate(b_rows) if b_rows else None
             problem = qpsolvers.Problem(P, q, G, h, A_all, b_all)
-        problem.constraint_rows = rows
+        problem.constraint_rows, problem.constraint_owners = rows, owners
         problem.equality_rows = eq_rows
         return problem

@@ -199,3 +199,15 @@ def test_a_step_with_tasks_of_ones_own_keeps_the_margin_too():
     rep = _quietly(skill, robot, o, constraints=[walls], extra_tasks=[Nothing()])
     assert "engine" not in rep.stats and not rep.reached  # the Python path
     assert walls.clearances(rep.theta).min() >= walls.margin - 1e-6
+
+
+def test_two_collision_constraints_of_one_name_are_corrected_each_on_its_own_rows():
+    """Two Collisions (two walls, the same name: one obstacle each) take the Python path (the
+    compiled step has one distance model); each one's rows are corrected by that constraint, found
+    by which constraint gave them, not by name (which had handed each the other's rows too)."""
+    task, skill, robot, o, free, _ = transport()
+    a, b = Collisions(robot, [wall(0.5, 0.03, 0.12, name="a")]), Collisions(robot, [wall(0.45, 0.5, 0.05, name="b")])
+    assert a.name == b.name
+    rep = _quietly(skill, robot, o, constraints=[a, b])
+    assert "engine" not in rep.stats
+    assert min(a.clearances(rep.theta).min(), b.clearances(rep.theta).min()) >= a.margin - 1e-6

@@ -17,7 +17,6 @@ from ...qp.solvers.active_set import NOT_PD, TOL
 #: iteration limit of the compiled QP of one step
 MAX_ITER = 1000
 
-
 if compiled.available():
     from numba import njit
 
