@@ -33,25 +33,41 @@ if compiled.available():
 
     @njit(cache=True, error_model="numpy")
     def matmul(A, B, out, transpose_a):
-        """out = A B, or Aᵀ B when ``transpose_a``, without temporaries."""
-        rows, inner = (A.shape[1], A.shape[0]) if transpose_a else (A.shape[0], A.shape[1])
+        """out = A B, or Aᵀ B when ``transpose_a``, without temporaries. Written as rows of B scaled
+        and added (out[i] += A[i, m] B[m]): the innermost loop runs over independent entries, which
+        the processor pipelines, where a dot product per entry waits on its own sum. Each entry is
+        summed over m in the same order either way."""
+        rows, inner, cols = (A.shape[1], A.shape[0], B.shape[1]) if transpose_a else (A.shape[0], A.shape[1], B.shape[1])
         for i in range(rows):
-            for k in range(B.shape[1]):
-                s = 0.0
-                for m in range(inner):
-                    s += (A[m, i] if transpose_a else A[i, m]) * B[m, k]
-                out[i, k] = s
+            for k in range(cols):
+                out[i, k] = 0.0
+            for m in range(inner):
+                a = A[m, i] if transpose_a else A[i, m]
+                for k in range(cols):
+                    out[i, k] += a * B[m, k]
+
+    @njit(cache=True, error_model="numpy")
+    def add_product(M, v, transposed, out):
+        """out += op(M) v, op = transpose or not, each entry summed in the order of v (a transposed M
+        as its rows scaled and added, a plain one as dot products: both read M along its rows)."""
+        if transposed:
+            for m in range(v.shape[0]):
+                for i in range(out.shape[0]):
+                    out[i] += M[m, i] * v[m]
+        else:
+            for i in range(out.shape[0]):
+                s = out[i]
+                for m in range(v.shape[0]):
+                    s += M[i, m] * v[m]
+                out[i] = s
 
     @njit(cache=True, error_model="numpy")
     def two_products(A, x, transpose_a, B, y, transpose_b, out):
         """out = op(A) x + op(B) y, op = transpose or not."""
         for i in range(out.shape[0]):
-            s = 0.0
-            for m in range(x.shape[0]):
-                s += (A[m, i] if transpose_a else A[i, m]) * x[m]
-            for m in range(y.shape[0]):
-                s += (B[m, i] if transpose_b else B[i, m]) * y[m]
-            out[i] = s
+            out[i] = 0.0
+        add_product(A, x, transpose_a, out)
+        add_product(B, y, transpose_b, out)
 
     @njit(cache=True, error_model="numpy")
     def step_normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, g, WMx, P, q):
@@ -61,13 +77,17 @@ if compiled.available():
         two_products(W_x, c2, True, AzW_y, c4, False, g)  # g = W^x c2 + A^zᵀW^y c4 (W^x symmetric)
         two_products(WM_theta, c1, True, Mx, g, True, q)  # q = M_θᵀW^θc1 + Mxᵀ g
         matmul(W_hand, Mx, WMx, False)
-        for a in range(nu):
+        for a in range(nu):  # P = P_const + Mxᵀ W_hand Mx: its upper triangle, rows of WMx scaled and added
             for bb in range(a, nu):
-                s = P_const[a, bb]
-                for d in range(Dx):
-                    s += Mx[d, a] * WMx[d, bb]
-                P[a, bb] = s
-                P[bb, a] = s
+                P[a, bb] = P_const[a, bb]
+        for d in range(Dx):
+            for a in range(nu):
+                m = Mx[d, a]
+                for bb in range(a, nu):
+                    P[a, bb] += m * WMx[d, bb]
+        for a in range(nu):
+            for bb in range(a + 1, nu):
+                P[bb, a] = P[a, bb]
 
     @njit(cache=True, error_model="numpy")
     def cholesky_solve(P, q, L, z, u):
