@@ -443,9 +443,11 @@ def _to_casadi(M):
 
 def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose, feasible=None):
     """Sequential QP from z; a trial step is accepted where it lowers the exact objective (and passes
-    ``feasible``, when given), halving it otherwise; an iteration whose QP the backend finds no
-    solution of is given to :data:`FALLBACK` (said in the status). Returns (z, status)."""
-    status, fallbacks = "iteration limit", 0
+    ``feasible``, when given), halving it otherwise. An iteration whose QP the backend finds no
+    solution of is given to :data:`FALLBACK`, and so are the iterations after it (their QPs differ
+    little: piqp, failing, spends its whole iteration budget, 2 s a QP on chess with a task of one's
+    own weighted 1e5, where clarabel answers in 0.4 s); the status says so. Returns (z, status)."""
+    status, fallbacks, backend = "iteration limit", 0, qp_solver
     for it in range(iterations):
         P, q, theta, x, J = _quadratic_model(hz, z)
         A, lba, uba = _linear_constraints(hz, constraints, z, theta, x, J)
@@ -455,14 +457,15 @@ def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose, feasi
         elif qp_solver in REGISTRY:  # pbdqp's own backends (qpsolvers' sparse ones take P, G and A as they are)
             problem = _problem(P, q, A, lba, uba)
             try:
-                delta = Solver(qp_solver, settings=HORIZON_SETTINGS.get(qp_solver)).solve(problem).u
+                delta = Solver(backend, settings=HORIZON_SETTINGS.get(backend)).solve(problem).u
+                fallbacks += backend != qp_solver
             except SolverError as exc:
-                if qp_solver == FALLBACK or FALLBACK not in REGISTRY:
+                if backend == FALLBACK or FALLBACK not in REGISTRY:
                     status = f"QP failed at iteration {it}: {exc}"
                     break
                 try:  # a second interior point: piqp at 1e-11 now and then finds no solution of an ill-scaled step
                     delta = Solver(FALLBACK, settings=HORIZON_SETTINGS.get(FALLBACK)).solve(problem).u
-                    fallbacks += 1
+                    fallbacks, backend, first_failure = fallbacks + 1, FALLBACK, it
                 except SolverError:
                     status = f"QP failed at iteration {it}: {exc} (and {FALLBACK}'s)"
                     break
@@ -499,7 +502,8 @@ def _sqp(hz, z, constraints, iterations, qp_solver, tol, history, verbose, feasi
             status = f"converged at iteration {it}"
             break
     if fallbacks:
-        status = f"{status} ({FALLBACK} answered {fallbacks} of the QPs {qp_solver} found no solution of)"
+        status = (f"{status} ({qp_solver} found no solution of the QP of iteration {first_failure}; {FALLBACK} answered it "
+                  f"and the {fallbacks - 1} after it)")
     return z, status
 
 
