@@ -127,49 +127,55 @@ def test_the_installed_command_starts():
     assert proc.returncode == 0 and "usage: pbdqp run" in proc.stdout, proc.stderr
 
 
+def background_compiles(cache) -> list[int]:
+    """The pids of the ``python -m pbdqp compile`` processes running with NUMBA_CACHE_DIR ``cache``
+    (read from /proc: their command line and environment)."""
+    import os
+    found = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/cmdline", "rb") as fh:
+                argv = fh.read().split(b"\0")
+            with open(f"/proc/{entry}/environ", "rb") as fh:
+                environ = fh.read().split(b"\0")
+        except OSError:  # ended meanwhile, or not ours to read
+            continue
+        if argv[1:4] == [b"-m", b"pbdqp", b"compile"] and f"NUMBA_CACHE_DIR={cache}".encode() in environ:
+            found.append(int(entry))
+    return found
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the background process's command line in /proc")
 def test_a_first_run_does_not_wait_for_the_kernels_compile(tmp_path):
     """An installation's first `pbdqp run` (numba's cache empty: NUMBA_CACHE_DIR a new folder) says
     that the kernel is not compiled yet, reproduces in numpy (results.json's engine) with the moments
-    met, and leaves `pbdqp compile` compiling the kernel in a process of its own, which holds the
-    compile lock (so that every other process waits for its cache instead of compiling too:
-    tests/control/test_cache_lock.py) and is stopped here (its compile is an installation's first
-    compile, which the suite's first kernel call in a fresh checkout does as well: 20–45 s of a
+    met, and leaves `pbdqp compile` compiling the kernel in a process of its own (found by its command
+    line and cache folder, and stopped here: its compile is an installation's first, 20–45 s of a
     core), or, on a machine so busy that it finished before the run did, has written the rollout
-    kernel into the cache."""
+    kernel into the cache. That process compiles through reproduce(), whose kernel call holds the
+    compile lock, so that every other process waits for its cache instead of compiling too
+    (tests/control/test_cache_lock.py: a second holder waits for the first); the test no longer
+    waits here for it to reach that call (10–20 s of the suite's time, nothing the test showed more)."""
     import os
     import signal
-    import time
 
-    from pbdqp.control.kernels.cache_lock import LOCK_NAME, holder
-
-    env = {**python_env(), "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    cache = tmp_path / "numba"
+    env = {**python_env(), "NUMBA_CACHE_DIR": str(cache)}
     run = subprocess.run([sys.executable, "-m", "pbdqp", "run", "chess", "--object", "0.13", "-0.07", "-0.05", "--out", "out"],
                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert "this run steps in numpy" in run.stderr and "compiles the kernel in the background" in run.stderr
     payload = json.loads((tmp_path / "out" / "chess" / "results.json").read_text())
     assert payload["engine"] == ["python"] and payload["results"][0]["reached"]
-    cache = tmp_path / "numba"
-    deadline = time.monotonic() + 180
-    while True:  # it takes the lock at its first kernel call and writes the cache at the end of its compile
-        assert time.monotonic() < deadline, "no process compiled the kernel in the background"
-        locks = list(cache.rglob(LOCK_NAME))
-        pid = holder(locks[0]) if locks else None
-        if pid is not None:  # compiling now: it is `pbdqp compile`; stopped, its end releases the lock
-            try:
-                with open(f"/proc/{pid}/cmdline", "rb") as fh:
-                    assert fh.read().split(b"\0")[1:4] == [b"-m", b"pbdqp", b"compile"]
-                os.kill(pid, signal.SIGTERM)
-            except (FileNotFoundError, ProcessLookupError):  # it ended meanwhile
-                pass
-            while holder(locks[0]) is not None and time.monotonic() < deadline:
-                time.sleep(0.1)
-            assert holder(locks[0]) is None
-            break
-        if list(cache.rglob("rollout.rollout_serial-*.nbi")):  # on a busy machine it may have finished first
-            break
-        time.sleep(0.2)
+    compiling = background_compiles(cache)
+    assert len(compiling) == 1 or list(cache.rglob("rollout.rollout_serial-*.nbi")), "no process compiles the kernel in the background"
+    for pid in compiling:
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except ProcessLookupError:  # it ended meanwhile
+            pass
 
 
 def test_cli_with_a_users_own_task_folder(tmp_path):

@@ -17,6 +17,7 @@ from pbdqp.recordings.importer import import_recordings
 from pbdqp.recordings.synthetic import write_reaching_set
 from pbdqp.scenes import grasp_points, load
 from pbdqp.scenes.folders import evaluation_contexts
+from learned import learned
 
 SLACK = 1e-8  # rad/s: the bounds are widened by ROUNDOFF (1e-9 rad/s), plus round-off
 
@@ -145,9 +146,8 @@ def test_optimize_trajectory_keeps_the_limits(reach):
 
 
 def test_shipped_tasks_keep_the_limits_at_their_test_positions():
-    task = load("chess")
+    task, skill = learned("chess")
     robot = task.robot
-    skill = learn(task.demos)
     O = np.array([grasp_points(task.scene, p, robot) for p, _ in evaluation_contexts(task.scene)])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

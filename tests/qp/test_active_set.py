@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from pbdqp import learn, reproduce
+from pbdqp import reproduce
 from pbdqp.control.metric import targets
 from pbdqp.qp import (DecisionSpace, JointLimits, SolverError, StepProblem, StepState, controller_tasks,
                       Solver, VelocityLimits)
-from pbdqp.scenes import grasp_points, load
+from pbdqp.scenes import grasp_points
+from learned import learned
 
 pytest.importorskip("numba")
 
@@ -73,9 +74,8 @@ def test_infeasible_problems_are_reported():
 def test_every_step_of_the_shipped_tasks(name):
     """Each step QP of a joint-space rollout with (narrowed) joint limits and a velocity limit:
     the same u (1e-8) and the same active rows as daqp."""
-    task = load(name)
+    task, skill = learned(name)
     robot = task.robot
-    skill = learn(task.demos)
     free = reproduce(skill, robot, grasp_points(task.scene, task.scene["object"]["position"], robot), space="joint")
     span = free.theta.max(0) - free.theta.min(0)
     lower = np.maximum(robot.lower, free.theta.min(0) + 0.2 * span)

@@ -7,6 +7,7 @@ from steps import FakeState, FixedTask, step_problem
 
 from pbdqp.qp import SolverError
 from pbdqp.qp import LinearInequality, Solver, StepProblem, available_solvers, lagrange_step, solve
+from learned import learned
 
 QP_BACKENDS = ["proxsuite"] + sorted(qpsolvers.available_solvers)
 
@@ -80,12 +81,12 @@ def test_a_backend_error_is_a_failed_step(random_steps, monkeypatch):
 
 
 def test_the_robots_own_velocity_limits_hold_in_the_compiled_and_the_python_step():
-    from pbdqp import learn, reproduce
+    from pbdqp import reproduce
     from pbdqp.qp import JointLimits, VelocityLimits
     from pbdqp.scenes import grasp_points, load
 
-    task = load("panda_cube")
-    robot, skill = task.robot, learn(task.demos)
+    task, skill = learned("panda_cube")
+    robot = task.robot
     limits = VelocityLimits.from_robot(robot, fraction=0.3)  # 0.65–0.78 rad/s: active on this task
     np.testing.assert_allclose(limits.step_bounds(robot), 0.3 * robot.max_velocity)
     o = grasp_points(task.scene, [0.53, 0.03, 0.10], robot)

@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 from commands import run_cli
-from pbdqp import Robot, Skill, learn, reproduce
+from pbdqp import Robot, Skill, reproduce
 from pbdqp.kinematics.packages import resolve
 from pbdqp.qp import JointLimits
 from pbdqp.scenes import grasp_points, load, teach
 from pbdqp.scenes.evaluate import outcome
 from pbdqp.scenes.folders import scene_robot
 from pbdqp.scenes.teacher import mirror_demos
+from learned import learned
 
 pytest.importorskip("cmeel", reason="example-robot-data is not installed (pip install \"pbdqp[robots]\")")
 
@@ -127,7 +128,7 @@ def test_a_skill_is_refused_by_another_robot(taught):
 def test_a_skill_file_without_a_robot_record_is_checked_by_counts(tmp_path, hoap2):
     from pbdqp.util.npzio import load_npz, save_npz
 
-    skill = learn(load("chess").demos)
+    _, skill = learned("chess")
     path = skill.save(tmp_path / "skill.npz")
     arrays, meta = load_npz(path, "Skill", 1)
     meta.pop("robot", None)

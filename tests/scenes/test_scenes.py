@@ -20,6 +20,14 @@ def skills():
     return {name: learned(name) for name in ("chess", "bucket", "sugar_right", "sugar_left")}
 
 
+@pytest.fixture(scope="module")
+def papers_pca(skills):
+    """name → the skill learned with the paper's PCA rule (variance 0.98 alone: length=None,
+    angle=None), once per task for the two tests that read it (angle changes θ's PCA only; the x,
+    y and h models the constraint ratios read are the same as with length=None alone)."""
+    return {name: learn(task.demos, length=None, angle=None) for name, (task, _) in skills.items()}
+
+
 def inside(task, p):
     centre = np.array(task.scene["object"]["position"])
     spread = np.array(task.scene["object"]["spread"])
@@ -108,12 +116,12 @@ def test_sugar_selection_boundary_on_the_symmetry_plane(skills, hoap2):
     assert np.all(left_better[:, ys > 0.02]) and not np.any(left_better[:, ys < -0.02])
 
 
-def test_learned_constraints_have_the_papers_shape(skills, hoap2):
+def test_learned_constraints_have_the_papers_shape(skills, papers_pca, hoap2):
     """With the paper's PCA rule (variance 0.98 alone) the covariances show the paper's constraints.
     (pbdqp's length floor keeps, for sugar, a fourth x component — the idle hand's spread of start
     positions — whose constant covariance leaks into the active hand's block and hides the ratio.)"""
     for name, (task, _) in skills.items():
-        skill = learn(task.demos, length=None)
+        skill = papers_pca[name]
         active = [hoap2.hand_names.index(h) for h in task.scene["active_hands"]]
         ratios = constraint_ratios(skill, hoap2, active)
         assert ratios["hand_object_at_grasp"] < 0.5, (name, ratios)  # relative constraint at the grasp
@@ -121,10 +129,9 @@ def test_learned_constraints_have_the_papers_shape(skills, hoap2):
             assert ratios["hand_at_end"] < 0.2, (name, ratios)
 
 
-def test_table2_dimensions(skills):
+def test_table2_dimensions(papers_pca):
     """With the paper's PCA rule the dimensions fall in the range of the paper's Table II."""
-    for name, (task, _) in skills.items():
-        skill = learn(task.demos, length=None, angle=None)
+    for name, skill in papers_pca.items():
         for variable, n, T, d, D, K in skill.table()[:3]:
             bic = skill.models[variable].bic_scores
             assert 2 <= D <= 5, (name, variable, D)

@@ -17,6 +17,7 @@ from pbdqp.scenes import grasp_points, load, teach
 from pbdqp.scenes.evaluate import outcome
 from pbdqp.scenes.folders import draw_contexts, evaluation_contexts, load_scene
 from pbdqp.scenes.teacher import demonstrate
+from learned import learned
 
 CONTROLLERS = {"paper (latent, analytic)": dict(space="latent"), "joint QP with limits": dict(space="joint", limits=True)}
 
@@ -50,8 +51,7 @@ def test_hidden_poses_are_grasped_and_placed(name, rng):
 
 def test_the_push_follows_the_pieces_own_axis(rng):
     """chess_turned: the piece ends 8 cm along its own forward axis, not along the world's x."""
-    task = load("chess_turned")
-    skill = learn(task.demos)
+    task, skill = learned("chess_turned")
     p = np.array(task.scene["object"]["position"])
     yaw = 0.28
     frames = {"object": yaw_transform(p, yaw)}

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import urdfs
-from pbdqp import Controller, Robot, learn
+from pbdqp import Controller, Robot
 from pbdqp.qp import JointLimits
 from pbdqp.learning.frames import yaw_transform
 from pbdqp.scenes import load
@@ -160,8 +160,8 @@ def test_the_wall_task_makes_no_contact_in_the_simulation():
     the wall: the controller without Collisions drives the gripper into the wall; with Collisions
     (a 3 cm margin: the servos lag the commands by up to ~5 cm at the hand) no contact is made."""
     from pbdqp.qp import Collisions
-    task = load("panda_wall")
-    robot, skill = task.robot, learn(task.demos)
+    task, skill = learned("panda_wall")
+    robot = task.robot
     o = task.scene["object"]["position"]
     free = MujocoScene(robot, task.scene, o).run(Controller(skill, robot))
     assert free.obstacle_contacts > 0 and free.obstacle_distance < 0

@@ -5,6 +5,7 @@ import shutil
 import numpy as np
 
 from pbdqp.viz import figures as plots
+from learned import learned
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -42,11 +43,11 @@ def test_orientation_figure_draws_the_rotation_coordinates(tmp_path):
     pytest.importorskip("cmeel", reason="example-robot-data is not installed")
     from scipy.spatial.transform import Rotation
 
-    from pbdqp import learn, reproduce
+    from pbdqp import reproduce
     from pbdqp.scenes import load
 
-    task = load("panda_down")
-    robot, skill = task.robot, learn(task.demos)
+    task, skill = learned("panda_down")
+    robot = task.robot
     rep = reproduce(skill, robot, [0.5, 0.0, 0.1])
     fig = plots.hand_orientations(skill, robot, [rep])
     assert len(fig.axes) == 3

@@ -13,6 +13,7 @@ from processes import python_env
 from pbdqp import learn, reproduce
 from pbdqp.scenes import load
 from pages import page_commands
+from learned import learned
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -147,8 +148,7 @@ def test_task_frames_are_drawn_as_axes_and_the_turned_object_turns(hoap2, tmp_pa
     from pbdqp.learning.frames import yaw_transform
     from pbdqp.viz import Playback
 
-    task = load("chess_goal")
-    skill = learn(task.demos)
+    task, skill = learned("chess_goal")
     frames = {"object": yaw_transform([0.12, -0.08, -0.05], 0.3), "goal": yaw_transform([0.19, -0.07, -0.05], -0.2)}
     rep = reproduce(skill, hoap2, None, space="joint", frames=frames)
     with Playback(hoap2) as pb:
