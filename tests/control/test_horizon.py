@@ -134,3 +134,31 @@ def test_the_horizon_qp_is_the_first_sqp_step(skills, hoap2):
     one = optimize_trajectory(skill, hoap2, o, iterations=1)
     np.testing.assert_allclose(one.theta[1:] - greedy.theta[1:], delta.reshape(-1, n), atol=5e-6)  # 8.5e-7 here
     assert np.abs(delta).max() > 1e-3  # the step is not nothing: the comparison has teeth
+
+
+def test_once_piqp_finds_no_solution_the_later_iterations_go_to_the_fallback(skills, hoap2, monkeypatch):
+    """piqp given one interior-point iteration (real piqp, a real failure: its status is not
+    solved) finds no solution of the first SQP iteration's QP; clarabel answers it and every
+    iteration's QP after it: piqp is asked once (each backend the SQP asks is recorded, the real one
+    then solving), where it would spend its whole budget on every QP; the status says so, and the
+    motion is clarabel's own from the start (the same objective, 1e-6 relative)."""
+    from pbdqp.control import horizon
+
+    asked = []
+
+    class Recorded(horizon.Solver):
+        def __init__(self, name, *args, **kwargs):
+            asked.append(name)
+            super().__init__(name, *args, **kwargs)
+
+    task, skill = skills["chess"]
+    o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
+    monkeypatch.setitem(horizon.HORIZON_SETTINGS, "piqp", {"max_iter": 1})
+    monkeypatch.setattr(horizon, "Solver", Recorded)
+    rep = optimize_trajectory(skill, hoap2, o, solver="piqp")
+    n = len(asked) - 1  # the QPs clarabel answered
+    assert asked == ["piqp"] + ["clarabel"] * n and n >= 2, asked
+    assert f"piqp found no solution of the QP of iteration 0; clarabel answered it and the {n - 1} after it" in rep.stats["status"]
+    monkeypatch.undo()
+    by_clarabel = optimize_trajectory(skill, hoap2, o, solver="clarabel")
+    assert rep.stats["objective"] == pytest.approx(by_clarabel.stats["objective"], rel=1e-6)
