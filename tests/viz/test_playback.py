@@ -36,11 +36,20 @@ def page(chess, hoap2, tmp_path_factory):
 
 
 def screenshot(url, path, virtual_ms, profile):
-    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-           "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
-           "--disable-quic", f"--user-data-dir={profile}", "--window-size=640,480",
-           f"--virtual-time-budget={virtual_ms}", f"--screenshot={path}", url]
-    subprocess.run(cmd, capture_output=True, timeout=120)
+    """Headless chromium's screenshot of ``url`` after ``virtual_ms`` of virtual time. A chromium
+    that hangs (seen once in a suite on a heavily loaded machine: no screenshot after 120 s, where
+    it takes 5-15 s) is stopped and started once more with a fresh profile; a second hang fails."""
+    for attempt in range(2):
+        cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+               "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run",
+               "--disable-quic", f"--user-data-dir={profile}{'-again' if attempt else ''}", "--window-size=640,480",
+               f"--virtual-time-budget={virtual_ms}", f"--screenshot={path}", url]
+        try:
+            subprocess.run(cmd, capture_output=True, timeout=120)
+            break
+        except subprocess.TimeoutExpired:
+            if attempt:
+                raise
     import matplotlib.image as mpimg
 
     return mpimg.imread(str(path))[:, :, :3]
