@@ -33,9 +33,9 @@ def run(skill, robot, task, p, yaw, frames, kw):
 
 @pytest.mark.parametrize("name", ["chess_turned", "chess_goal"])
 def test_hidden_poses_are_grasped_and_placed(name, rng):
-    task = load(name)
+    task, tp = learned(name)
     robot = task.robot
-    tp, paper = learn(task.demos), learn(task.demos.replace(frames={}))
+    paper = learn(task.demos.replace(frames={}))
     assert tp.frames is not None and paper.frames is None
     tol = task.scene["goal"]["tolerance"]
     paper_misses = 0

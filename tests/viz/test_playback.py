@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from processes import python_env
-from pbdqp import learn, reproduce
+from pbdqp import reproduce
 from pbdqp.scenes import load
 from pages import page_commands
 from learned import learned
@@ -184,9 +184,9 @@ def test_hands_held_in_orientation_show_their_axes(tmp_path):
 
     from pbdqp.viz import Playback
 
-    task = load("panda_down")
+    task, skill = learned("panda_down")
     robot = task.robot
-    rep = reproduce(learn(task.demos), robot, [0.52, 0.02, 0.10])
+    rep = reproduce(skill, robot, [0.52, 0.02, 0.10])
     with Playback(robot) as pb:
         pb.add_scene(task.scene)
         pb.add(rep)
