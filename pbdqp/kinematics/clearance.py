@@ -31,7 +31,7 @@ if compiled.available():
 
     from .compiled import add_point_gradient, hand_kinematics, points_on_joints
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def write_distance_row(grad, S, lag, gap, hold, G, h, m):
         """Row m of G u ≤ h from a distance's gradient grad = ∂d/∂θ (n,): G[m] = −gradᵀ S and
         h[m] = gap (gap = d − margin), in a controller step (``hold``) max(gap, grad · lag): a
@@ -50,7 +50,7 @@ if compiled.available():
             s += grad[i] * lag[i]
         h[m] = max(gap, s)
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def distance_count(body_start, obstacle_pairs, self_pairs):
         """The most rows :func:`distance_rows` can write: a ball per obstacle pair, a pair of balls per self pair."""
         m = 0
@@ -61,7 +61,7 @@ if compiled.available():
             m += (body_start[A + 1] - body_start[A]) * (body_start[B + 1] - body_start[B])
         return m
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
                       body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, hold, centres, bounds, grad,
                       nrm, G, h, which, dist, m):
@@ -175,7 +175,7 @@ if compiled.available():
                 g[r, i] = -g[r, i]
         return m
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def arc_corrections(th, u, S, tree, ball_joint, ball_centre, ball_radius, kinds, params, limits, which, dist, G, h, start,
                         stop, R, p, x, J, M, Rj, centres, nrm, theta_new):
         """The distance rows start … stop − 1 of G u ≤ h (:func:`distance_rows` wrote them at θ = th

@@ -30,7 +30,17 @@ def kernel_array(a, dtype=None) -> np.ndarray:
 
 if numba is not None:
 
-    @njit(cache=True, error_model="numpy")
+    #: numba's options for a compiled function that creates no array (it reads and writes the arrays
+    #: it is given, as every function of the controller's step does): cached, numpy's error model,
+    #: and no reference counting. numba counts the references to every array a function holds with
+    #: atomic increments and decrements, and its pruning pass leaves the pairs that a branch splits
+    #: (numba issue #2350): before, they took 15 % of one reproduce() call (perf) and half a
+    #: microsecond of each step's check of the nine joints' bounds. ``_nrt`` is numba's own flag for
+    #: it (not documented, present since numba 0.19); were it gone, these compile with the counting.
+    #: A function that allocates keeps numba's default (it must count).
+    IN_PLACE = dict(cache=True, error_model="numpy", **({"_nrt": False} if hasattr(numba.core.cpu.CPUTargetOptions, "_nrt") else {}))
+
+    @njit(**IN_PLACE)
     def log(M):
         """Log(M) of one rotation matrix M (3, 3) as three floats (the branches of
         :func:`pbdqp.kinematics.so3.log`, tested equal to it)."""
@@ -54,7 +64,7 @@ if numba is not None:
         scale = a / (2.0 * np.sin(a))
         return scale * w0, scale * w1, scale * w2
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**IN_PLACE)
     def left_jacobian_inverse(p0, p1, p2, out):
         """J_l(φ)⁻¹ (3, 3) of φ = (p0, p1, p2) into ``out``: (1 − D a²) I − ½[φ]ₓ + D φφᵀ (the formula of
         :func:`pbdqp.kinematics.so3.left_jacobian_inverse` with [φ]ₓ² = φφᵀ − a² I)."""
@@ -72,7 +82,7 @@ if numba is not None:
         out[1, 2] += 0.5 * p0
         out[2, 1] -= 0.5 * p0
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**IN_PLACE)
     def orientation_row(Rh, ref, length, x, row, T):
         """The orientation coordinates of one hand, x[row:row + 3] = L Log(refᵀ Rh), and T (3, 3) =
         L J_l(φ)⁻¹ refᵀ, the map from the hand's angular velocity (world axes) to their rates: the
@@ -88,7 +98,7 @@ if numba is not None:
             for b in range(3):
                 T[a, b] = length * (Rh[a, 0] * ref[b, 0] + Rh[a, 1] * ref[b, 1] + Rh[a, 2] * ref[b, 2])
 
-    @njit(cache=True, error_model="numpy")
+    @njit(cache=True, error_model="numpy")  # it allocates its work arrays
     def coordinates(R, Jw, reference, length, x, J):
         """:func:`pbdqp.kinematics.so3.coordinates` for one configuration, written into x (3 m,) and
         J (3 m, n_joints): R (m, 3, 3) hand rotations, Jw (m, 3, n_joints) their angular rows,
@@ -103,7 +113,7 @@ if numba is not None:
                 for c in range(Jw.shape[2]):
                     J[3 * i + a, c] = T[a, 0] * Jw[i, 0, c] + T[a, 1] * Jw[i, 1, c] + T[a, 2] * Jw[i, 2, c]
 
-    @njit(cache=True, error_model="numpy", fastmath=False)
+    @njit(**IN_PLACE, fastmath=False)
     def hand_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
                         ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj):
         """Hand coordinates x (n_x,) and Jacobian J (n_x, n_joints) of one θ, written into the work
@@ -205,7 +215,7 @@ if numba is not None:
                 for a in range(3):
                     J[row + a, column[k]] = M[a, 0] * w0 + M[a, 1] * w1 + M[a, 2] * w2
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**IN_PLACE)
     def points_on_joints(R, p, joint, local, out):
         """World positions out (B, 3) of points given in their joints' frames, local (B, 3), from the
         joint frames R (n_tree, 3, 3), p (n_tree, 3) :func:`hand_kinematics` leaves; joint −1: the world."""
@@ -217,7 +227,7 @@ if numba is not None:
                 else:
                     out[b, a] = p[k, a] + R[k, a, 0] * local[b, 0] + R[k, a, 1] * local[b, 1] + R[k, a, 2] * local[b, 2]
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**IN_PLACE)
     def add_point_gradient(k, c, nrm, scale, R, p, parent, axis, revolute, column, g):
         """g (n_joints,) += scale · nᵀ ∂c/∂θ for a world point c (3,) carried by tree joint k (−1: the
         world, nothing added): each joint j of θ on the way to the root turns c about its axis

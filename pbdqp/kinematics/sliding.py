@@ -49,7 +49,7 @@ if compiled.available():
     from .clearance import distance_count, distance_rows
     from .compiled import add_point_gradient, hand_kinematics
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def _ball_motion(k, c, R, p, parent, axis, revolute, column, S, u, e, grad, out):
         """out (3,) ← J_b S u, the motion of the point c (3,) carried by tree joint k for the step u
         (n_u,); e (3,), grad (n,) work arrays."""
@@ -64,7 +64,7 @@ if compiled.available():
                     s += grad[i] * S[i, j] * u[j]
             out[a] = s
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, kinds, params, limits, centres, which, dist,
                    G, start, stop, u_star, u, P, q, grad, nrm, work):
         """Adds the rule's push (module docstring) of each obstacle to the step's cost ½uᵀPu − qᵀu:
@@ -72,13 +72,13 @@ if compiled.available():
         (−(∂d/∂θ) S, with their pairs ``which`` and distances ``dist``) as
         :func:`pbdqp.kinematics.clearance.distance_rows` wrote them at the joint frames R, p and the
         balls' centres (B, 3); limits (margin, activation, β, allowance; β = 0: no push); u_star, u
-        (n_u,): the unconstrained and the constrained step; grad (n,), nrm (3,), work (15,) work
+        (n_u,): the unconstrained and the constrained step; grad (n,), nrm (3,), work (15 + n_u,) work
         arrays. Returns the number of pushes added."""
         beta = limits[2]
         if beta <= 0.0:
             return 0
         margin = limits[0]
-        v, wc, t, e, best_n = work[0:3], work[3:6], work[6:9], work[9:12], work[12:15]
+        v, wc, t, e, best_n, push_row = work[0:3], work[3:6], work[6:9], work[9:12], work[12:15], work[15:]  # push_row: a of _add_push
         pushes = 0
         for ob in range(params.shape[0]):
             best_cut, best_b = 0.0, -1
@@ -112,15 +112,15 @@ if compiled.available():
             # a = tᵀ J_b S: the ball's motion along t per unit of u
             grad[:] = 0.0
             add_point_gradient(ball_joint[b], c, t, 1.0, R, p, parent, axis, revolute, column, grad)
-            pushes += _add_push(grad, S, P, q, beta, cut)
+            pushes += _add_push(grad, S, P, q, beta, cut, push_row)
         return pushes
 
-    @njit(cache=True, error_model="numpy")
-    def _add_push(grad, S, P, q, beta, cut):
+    @njit(**compiled.IN_PLACE)
+    def _add_push(grad, S, P, q, beta, cut, a):
         """P += w a aᵀ, q += w cut a with a = gradᵀ S (grad = tᵀ J_b, the ball's motion along t) and
-        w = β aᵀPa / ‖a‖⁴. Returns 1, or 0 (nothing added) when the ball cannot move along t (a = 0)."""
+        w = β aᵀPa / ‖a‖⁴ (a (n_u,): written here). Returns 1, or 0 (nothing added) when the ball
+        cannot move along t (a = 0)."""
         nu = S.shape[1]
-        a = np.empty(nu)
         aa = 0.0
         for j in range(nu):
             s = 0.0
@@ -161,4 +161,4 @@ if compiled.available():
                           body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, np.zeros(n), False, centres,
                           np.empty((body_joint.shape[0], 3)), grad, nrm, G, h, which, dist, 0)
         return add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, kinds, params, limits, centres, which,
-                          dist, G, 0, m, u_star, u, P, q, grad, nrm, np.empty(15))
+                          dist, G, 0, m, u_star, u, P, q, grad, nrm, np.empty(15 + nu))

@@ -12,7 +12,7 @@ if compiled.available():
 
     from ...qp.solvers.active_set import cholesky_factor, solve_lower, solve_upper
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def quad_diff(v, ref, W):
         """(v − ref)ᵀ W (v − ref) without temporaries (one term of eq. 12)."""
         s = 0.0
@@ -23,7 +23,7 @@ if compiled.available():
             s += (v[a] - ref[a]) * t
         return s
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def project(v, mean, A, out):
         for a in range(A.shape[1]):
             s = 0.0
@@ -31,7 +31,7 @@ if compiled.available():
                 s += A[i, a] * (v[i] - mean[i])
             out[a] = s
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def matmul(A, B, out, transpose_a):
         """out = A B, or Aᵀ B when ``transpose_a``, without temporaries. Written as rows of B scaled
         and added (out[i] += A[i, m] B[m]): the innermost loop runs over independent entries, which
@@ -46,7 +46,7 @@ if compiled.available():
                 for k in range(cols):
                     out[i, k] += a * B[m, k]
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def add_product(M, v, transposed, out):
         """out += op(M) v, op = transpose or not, each entry summed in the order of v (a transposed M
         as its rows scaled and added, a plain one as dot products: both read M along its rows)."""
@@ -61,7 +61,7 @@ if compiled.available():
                     s += M[i, m] * v[m]
                 out[i] = s
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def two_products(A, x, transpose_a, B, y, transpose_b, out):
         """out = op(A) x + op(B) y, op = transpose or not."""
         for i in range(out.shape[0]):
@@ -69,7 +69,7 @@ if compiled.available():
         add_product(A, x, transpose_a, out)
         add_product(B, y, transpose_b, out)
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def step_normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, g, WMx, P, q):
         """P, q (written in place) of :func:`pbdqp.qp.lagrange.normal_equations` for one step;
         g (D_x,) and WMx (D_x, n_u) are work arrays."""
@@ -89,7 +89,7 @@ if compiled.available():
             for bb in range(a + 1, nu):
                 P[bb, a] = P[a, bb]
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def cholesky_solve(P, q, L, z, u):
         """Solve P u = q by Cholesky into u; False (u untouched) when a pivot is not positive."""
         n = q.shape[0]

@@ -140,8 +140,8 @@ def box_distances_py(points, first, lo, hi, out):
 if compiled.available():
     from numba import njit
 
-    limited = njit(cache=True, error_model="numpy")(limited_py)
-    judge = njit(cache=True, error_model="numpy")(judge_py)
-    box_distances = njit(cache=True, error_model="numpy")(box_distances_py)
+    limited = njit(**compiled.IN_PLACE)(limited_py)
+    judge = njit(**compiled.IN_PLACE)(judge_py)
+    box_distances = njit(**compiled.IN_PLACE)(box_distances_py)
 else:
     limited, judge, box_distances = limited_py, judge_py, box_distances_py

@@ -78,12 +78,12 @@ def blend_blocks_py(arr, k, a, out):
 if compiled.available():
     from numba import njit
 
-    split = njit(cache=True, error_model="numpy")(split_py)
-    advanced = njit(cache=True, error_model="numpy")(advanced_py)
-    lag_ratio = njit(cache=True, error_model="numpy")(lag_ratio_py)
-    rate = njit(cache=True, error_model="numpy")(rate_py)
-    blend_rows = njit(cache=True, error_model="numpy")(blend_rows_py)
-    blend_blocks = njit(cache=True, error_model="numpy")(blend_blocks_py)
+    split = njit(**compiled.IN_PLACE)(split_py)
+    advanced = njit(**compiled.IN_PLACE)(advanced_py)
+    lag_ratio = njit(**compiled.IN_PLACE)(lag_ratio_py)
+    rate = njit(**compiled.IN_PLACE)(rate_py)
+    blend_rows = njit(**compiled.IN_PLACE)(blend_rows_py)
+    blend_blocks = njit(**compiled.IN_PLACE)(blend_blocks_py)
 else:
     split, advanced, lag_ratio, rate, blend_rows, blend_blocks = split_py, advanced_py, lag_ratio_py, rate_py, blend_rows_py, \
         blend_blocks_py

@@ -89,7 +89,7 @@ if compiled.available():
         d, r, w, tmp, idx = np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu, dtype=np.int64)
         negq = np.empty(nu)
         sliding = limits[2] > 0.0 and obstacle_pairs.shape[0] > 0  # Collisions(slide=True): the sliding step
-        u_star, u_held, slide_work, theta_new = np.empty(nu), np.empty(nu), np.empty(15), np.empty(n)
+        u_star, u_held, slide_work, theta_new = np.empty(nu), np.empty(nu), np.empty(15 + nu), np.empty(n)
         # the targets between two whole steps (interpolated; a whole step reads its rows directly)
         bx_th, bx_x, bx_y = np.empty(Dt), np.empty(Dx), np.empty(Dy)
         bW_th, bW_x, bW_y = np.empty((Dt, Dt)), np.empty((Dx, Dx)), np.empty((Dy, Dy))

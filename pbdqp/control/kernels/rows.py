@@ -16,7 +16,7 @@ if compiled.available():
     from ...qp.solvers.active_set import scaled_violation
 
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def row_count(lo, hi, vel, acc, C, Gf):
         """The number of rows :func:`fill_rows` writes for these constraint arrays."""
         m = C.shape[0] + Gf.shape[0]
@@ -25,7 +25,7 @@ if compiled.available():
             m += (hi[i] < 1e10 or rate) + (lo[i] > -1e10 or rate)
         return m
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def joint_bounds(i, th, lo, hi, vel, acc, v, lag, dt):
         """(up, down): joint i's row bounds S_i u ≤ up and −S_i u ≤ down of :func:`fill_rows` (the
         tighter of the posture bound and the step bound on the command's velocity; inf: none)."""
@@ -44,7 +44,7 @@ if compiled.available():
             down = min(down, step_down + lag[i])
         return up, down
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def within_joint_bounds(u, th, lo, hi, vel, acc, v, lag, dt, tol):
         """Whether the step u (n,) of the joint space (S = I) violates none of :func:`fill_rows`'s
         joint rows, as the active-set QP judges a row violated (:func:`scaled_violation` > tol): then u,
@@ -58,7 +58,7 @@ if compiled.available():
                 return False
         return True
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def fill_rows(th, x, S, JS, lo, hi, vel, acc, v, lag, dt, C, dh, Gf, hf, G, h):
         """The rows G u ≤ h of the built-in constraints at θ, the same feasible set as their
         ``inequalities``: posture bounds lo ≤ θ + S u ≤ hi, step bounds on the command's velocity

@@ -33,7 +33,7 @@ TOL = 1e-12
 if compiled.available():
     from numba import njit
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def cholesky_factor(A, L, n):
         """L (lower) with L Lᵀ = A[:n, :n]; False at a pivot that is not positive (NaN included)."""
         for a in range(n):
@@ -51,7 +51,7 @@ if compiled.available():
                 L[r_, a] = s / dd
         return True
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def solve_lower(L, b, out, n):
         """out = L⁻¹ b."""
         for a in range(n):
@@ -60,7 +60,7 @@ if compiled.available():
                 s -= L[a, c] * out[c]
             out[a] = s / L[a, a]
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def solve_upper(L, b, out, n):
         """out = L⁻ᵀ b."""
         for a in range(n - 1, -1, -1):
@@ -69,13 +69,13 @@ if compiled.available():
                 s -= L[c, a] * out[c]
             out[a] = s / L[a, a]
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def scaled_violation(excess, bound):
         """A row's violation as the solver judges it: its excess g·x − h over 1 + |h| (a row is
         violated where this exceeds ``tol``, :data:`TOL`)."""
         return excess / (1.0 + abs(bound))
 
-    @njit(cache=True, error_model="numpy")
+    @njit(**compiled.IN_PLACE)
     def solve(P, q, G, h, x, lam, active, L, Y, S, Ls, d, r, w, tmp, idx, tol, max_iter, factored=False):
         """Solve min ½xᵀPx + qᵀx s.t. G x ≤ h into x (n,), multipliers lam (m,) and active (m,) flags.
 
