@@ -125,23 +125,21 @@ if numba is not None:
         for k in range(nj):
             q = theta[column[k]] if column[k] >= 0 else fixed[k]
             par = parent[k]
-            # Rp @ R_place, pp + Rp @ t
-            for a in range(3):
-                if par >= 0:
+            if par >= 0:  # pp + Rp @ t, Rp @ R_place
+                for a in range(3):
                     s = p[par, a]
                     for b in range(3):
                         s += R[par, a, b] * t_place[k, b]
                     p[k, a] = s
-                else:
-                    p[k, a] = t_place[k, a]
-            for a in range(3):
-                for b in range(3):
-                    if par >= 0:
+                    for b in range(3):
                         s = 0.0
                         for c in range(3):
                             s += R[par, a, c] * R_place[k, c, b]
                         M[a, b] = s
-                    else:
+            else:
+                for a in range(3):
+                    p[k, a] = t_place[k, a]
+                    for b in range(3):
                         M[a, b] = R_place[k, a, b]
             if revolute[k]:
                 ux, uy, uz = axis[k, 0], axis[k, 1], axis[k, 2]

@@ -36,15 +36,24 @@ if compiled.available():
         """out = A B, or Aᵀ B when ``transpose_a``, without temporaries. Written as rows of B scaled
         and added (out[i] += A[i, m] B[m]): the innermost loop runs over independent entries, which
         the processor pipelines, where a dot product per entry waits on its own sum. Each entry is
-        summed over m in the same order either way."""
-        rows, inner, cols = (A.shape[1], A.shape[0], B.shape[1]) if transpose_a else (A.shape[0], A.shape[1], B.shape[1])
-        for i in range(rows):
-            for k in range(cols):
-                out[i, k] = 0.0
-            for m in range(inner):
-                a = A[m, i] if transpose_a else A[i, m]
-                for k in range(cols):
-                    out[i, k] += a * B[m, k]
+        summed over m in the same order either way; the two cases are two loops (a test of
+        ``transpose_a`` inside the innermost loop cost 15 % of the two products of a step)."""
+        if transpose_a:
+            for i in range(A.shape[1]):
+                for k in range(B.shape[1]):
+                    out[i, k] = 0.0
+                for m in range(A.shape[0]):
+                    a = A[m, i]
+                    for k in range(B.shape[1]):
+                        out[i, k] += a * B[m, k]
+        else:
+            for i in range(A.shape[0]):
+                for k in range(B.shape[1]):
+                    out[i, k] = 0.0
+                for m in range(A.shape[1]):
+                    a = A[i, m]
+                    for k in range(B.shape[1]):
+                        out[i, k] += a * B[m, k]
 
     @njit(**compiled.IN_PLACE)
     def add_product(M, v, transposed, out):
@@ -77,17 +86,13 @@ if compiled.available():
         two_products(W_x, c2, True, AzW_y, c4, False, g)  # g = W^x c2 + A^zᵀW^y c4 (W^x symmetric)
         two_products(WM_theta, c1, True, Mx, g, True, q)  # q = M_θᵀW^θc1 + Mxᵀ g
         matmul(W_hand, Mx, WMx, False)
-        for a in range(nu):  # P = P_const + Mxᵀ W_hand Mx: its upper triangle, rows of WMx scaled and added
+        for a in range(nu):  # P = P_const + Mxᵀ W_hand Mx: its upper triangle, mirrored (each sum in a register)
             for bb in range(a, nu):
-                P[a, bb] = P_const[a, bb]
-        for d in range(Dx):
-            for a in range(nu):
-                m = Mx[d, a]
-                for bb in range(a, nu):
-                    P[a, bb] += m * WMx[d, bb]
-        for a in range(nu):
-            for bb in range(a + 1, nu):
-                P[bb, a] = P[a, bb]
+                s = P_const[a, bb]
+                for d in range(Dx):
+                    s += Mx[d, a] * WMx[d, bb]
+                P[a, bb] = s
+                P[bb, a] = s
 
     @njit(**compiled.IN_PLACE)
     def cholesky_solve(P, q, L, z, u):
