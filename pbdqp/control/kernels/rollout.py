@@ -105,6 +105,7 @@ if compiled.available():
                             identity = False
             # only joint rows (±u_i ≤ bound): a step whose unconstrained minimiser keeps them needs no QP
             joint_rows_only = identity and C.shape[0] == 0 and Gf.shape[0] == 0 and ball_joint.shape[0] == 0
+            JSb = J if identity else JS  # J̃ S: J̃ itself in the joint space
             th, vp, lag = theta0.copy(), prior[0].copy(), prior[1].copy()
             ph = s0
             for jo in range(n_steps + 1):  # jo: the outputs' index
@@ -118,8 +119,9 @@ if compiled.available():
                                 ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
                 for i in range(nh3):
                     X[b, jo, i] = x[i]
-                for i in range(ny):  # y = E x − O: the hands seen from each frame's origin (one frame: x − o)
-                    y[i] = x[i % nh3] - O[b, i]
+                for f in range(ny // nh3):  # y = E x − O: the hands seen from each frame's origin (one frame: x − o)
+                    for i in range(nh3):
+                        y[f * nh3 + i] = x[i] - O[b, f * nh3 + i]
                 project(th, m_th, A_th, xt)
                 project(x, m_x, A_x, xx)
                 project(y, m_y, A_y, xy)
@@ -155,13 +157,9 @@ if compiled.available():
                     for c in range(ny):
                         s += A_y[c, i] * Odot[b, c]
                     c4[i] = s
-                if identity:
-                    for i in range(nh3):
-                        for a2 in range(nu):
-                            JS[i, a2] = J[i, a2]
-                else:
+                if not identity:
                     matmul(J, S, JS, False)  # J̃ S
-                matmul(A_x, JS, Mx, True)  # Mx = A^xᵀ J̃ S (eq. 6)
+                matmul(A_x, JSb, Mx, True)  # Mx = A^xᵀ J̃ S (eq. 6)
                 if ak == 0.0:
                     step_normal_equations(P_const[k], WM_theta[k], Wx_step[k], W_hand[k], AzW_y[k], Mx, c1, c2, c4, g, WMx, P, q)
                 else:
@@ -181,7 +179,7 @@ if compiled.available():
                     if factored and within_joint_bounds(u, th, lo, hi, vel, acc, vp, lag, dt, TOL):
                         code, its, na = 0, 0, 0  # it keeps every joint row: the QP's own answer, no row written
                     else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
-                        mm = fill_rows(th, x, S, JS, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h)
+                        mm = fill_rows(th, x, S, JSb, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h)
                         m0 = mm  # the distance rows from here on
                         mm = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start,
                                            body_joint, body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag,
@@ -218,9 +216,10 @@ if compiled.available():
                     lengths[b] = theta.shape[1]
                     break  # the context failed: the next one
                 for i in range(n):
-                    s = 0.0
-                    for a2 in range(nu):
-                        s += S[i, a2] * u[a2]
+                    s = u[i] if identity else 0.0  # S u (S = I: u, the same number as the sum of its one term)
+                    if not identity:
+                        for a2 in range(nu):
+                            s += S[i, a2] * u[a2]
                     th[i] += s
                     vp[i] = (s + lag[i]) / dt if dt > 0 else 0.0  # the command's velocity
                     lag[i] = 0.0
