@@ -25,11 +25,14 @@ if compiled.available():
 
     @njit(**compiled.IN_PLACE)
     def project(v, mean, A, out):
+        """out = Aᵀ (v − mean), the latent coordinates ξ of eq. 2 (X − X̄ = A ξ): A's rows scaled by the
+        difference and added, each entry summed over i in order (v − mean taken once per i)."""
         for a in range(A.shape[1]):
-            s = 0.0
-            for i in range(A.shape[0]):
-                s += A[i, a] * (v[i] - mean[i])
-            out[a] = s
+            out[a] = 0.0
+        for i in range(A.shape[0]):
+            d = v[i] - mean[i]
+            for a in range(A.shape[1]):
+                out[a] += A[i, a] * d
 
     @njit(**compiled.IN_PLACE)
     def matmul(A, B, out, transpose_a):
