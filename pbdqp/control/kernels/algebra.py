@@ -39,8 +39,10 @@ if compiled.available():
         """out = A B, or Aᵀ B when ``transpose_a``, without temporaries. Written as rows of B scaled
         and added (out[i] += A[i, m] B[m]): the innermost loop runs over independent entries, which
         the processor pipelines, where a dot product per entry waits on its own sum. Each entry is
-        summed over m in the same order either way; the two cases are two loops (a test of
-        ``transpose_a`` inside the innermost loop cost 15 % of the two products of a step)."""
+        summed over m in the same order either way. The two cases are two loop nests: choosing the
+        entry of A by ``transpose_a`` inside the loop over m cost 15 % of a step's two products
+        (383 against 326 ns), and one nest reading A through its flat view with the case's two
+        strides was 5–10 % slower than the two."""
         if transpose_a:
             for i in range(A.shape[1]):
                 for k in range(B.shape[1]):

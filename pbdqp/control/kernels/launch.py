@@ -120,19 +120,19 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     theta, X, H, phases = np.empty((B, N, n)), np.empty((B, N, nh3)), np.empty((B, N)), np.empty((B, N))
     failed, codes, lengths = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.int64)
     n_active, iters = np.zeros((B, N - 1), dtype=np.int64), np.zeros((B, N - 1), dtype=np.int64)
-    args = (0.0, 1.0, N - 1, True, kernel_array(start, float), np.zeros((2, n)), O, Odot, tree.arrays(), *skill_arrays(tg, weights),
-            constraints, pace)
+    args = (0.0, 1.0, N - 1, True, kernel_array(start, float), np.zeros((2, n)))
+    shared = (tree.arrays(), *skill_arrays(tg, weights), constraints, pace)
     outputs = (theta, X, H, phases, lengths, failed, codes, n_active, iters)
 
     def run(b: slice) -> None:  # the contexts b: their rows of the inputs and outputs (C-contiguous views)
-        rollout_serial(*args[:6], O[b], Odot[b], *args[8:], *(a[b] for a in outputs))
+        rollout_serial(*args, O[b], Odot[b], *shared, *(a[b] for a in outputs))
 
     workers = threads() if (B > 1 if parallel is None else parallel) else 1
     with contextlib.nullcontext() if compiled_yet() else compiling():  # a first call: one process compiles, others load its cache
         if workers > 1 and B > 1:
             list(_pool().map(run, chunks(B, workers)))  # list(): a failed thread's error is raised here
         else:
-            rollout_serial(*args, *outputs)  # every context on this thread: the arrays themselves
+            rollout_serial(*args, O, Odot, *shared, *outputs)  # every context on this thread: the arrays themselves
     if (failed[0] if B == 1 else failed.max()) >= 0:
         b = int(np.argmax(failed >= 0))
         raise failure(f"context {b if index is None else int(index[b])}, step {int(failed[b])} of {T - 1}", int(codes[b]))

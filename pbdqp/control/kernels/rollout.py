@@ -216,8 +216,10 @@ if compiled.available():
                     lengths[b] = theta.shape[1]
                     break  # the context failed: the next one
                 for i in range(n):
-                    s = u[i] if identity else 0.0  # S u (S = I: u, the same number as the sum of its one term)
-                    if not identity:
+                    if identity:  # S u with S = I: u, the same number as the sum of its one term
+                        s = u[i]
+                    else:
+                        s = 0.0
                         for a2 in range(nu):
                             s += S[i, a2] * u[a2]
                     th[i] += s
