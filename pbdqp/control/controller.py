@@ -333,16 +333,17 @@ class Controller:
         log["solve_time"].append(solve_time)
         log["n_active"].append(n_active)
         log["status"].append(status)
-        log["active"].append(list(active))
+        log["active"].append(tuple(active))
         log["violation"].append(violation)
         log["H"].append(self.H)
 
     def stats(self) -> dict:
         """Per-step records since :meth:`reset`: "iterations", "solve_time" (s), "n_active",
-        "violation" (slack mode) and "H" (eq. 12 at each measured state) as arrays, "status" and
-        "active" as lists (the compiled engine counts the active rows, it does not name them)."""
+        "violation" (slack mode) and "H" (eq. 12 at each measured state) as arrays,
+        "status" a list, "active" a list of tuples of the active rows' names (the compiled engine
+        counts the active rows, it does not name them: empty tuples)."""
         out = {k: np.array(v) for k, v in self._log.items() if k not in ("status", "active")}
         out["iterations"] = out["iterations"].astype(int)
         out["n_active"] = out["n_active"].astype(int)
-        out["status"], out["active"] = list(self._log["status"]), [list(a) for a in self._log["active"]]
+        out["status"], out["active"] = list(self._log["status"]), list(self._log["active"])
         return out

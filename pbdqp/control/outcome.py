@@ -31,6 +31,8 @@ and :class:`pbdqp.Controller`:
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
+import operator
 
 import numpy as np
 
@@ -95,38 +97,40 @@ def divergence_steps(T: int) -> int:
     return max(10, T // 10)
 
 
-def _outside_box(points, first: int, box):
-    """(outside (B,), spread): the distance (B,) of points[:, first:first + 3] (B, ≥ first + 3) to
-    the axis-aligned ``box`` (lo (3,), hi (3,), spread), metres (:func:`judging.box_distances`), and
-    the box's spread."""
-    lo, hi, spread = box
-    out = np.empty(points.shape[0])
-    judging.box_distances(kernel_array(points, float), first, lo, hi, out)
-    return out, spread
+def _outside_box(points, box):
+    """(outside (B, K), spreads (K,), one point): the distances of the points points[:, 3k:3k + 3]
+    (B, 3K) to the axis-aligned boxes ``box`` = (lo (K, 3), hi (K, 3), spreads), metres
+    (:func:`judging.box_distances`), the boxes' spreads, and whether each context's K points are one."""
+    lo, hi, spreads = box
+    if points.shape[1] < 3 * lo.shape[0]:
+        raise ValueError(f"{lo.shape[0]} points of 3 coordinates each are compared with the demonstrated ones, got {points.shape[1]} coordinates")
+    out = np.empty((points.shape[0], lo.shape[0]))
+    same = judging.box_distances(kernel_array(points, float), lo, hi, out)
+    return out, spreads, bool(same)
 
 
 def _box(points) -> tuple:
-    """(lo (3,), hi (3,), spread) of points (D, 3): the axis-aligned box and its largest extent
-    (floored at MIN_SPREAD)."""
+    """(lo (K, 3), hi (K, 3), spreads (K,) list) of the points points[:, 3k:3k + 3] (D, 3K): their
+    axis-aligned boxes and each box's largest extent (floored at MIN_SPREAD)."""
+    points = np.asarray(points, float).reshape(len(points), -1, 3)
     lo, hi = kernel_array(points.min(axis=0), float), kernel_array(points.max(axis=0), float)
-    return lo, hi, max(float((hi - lo).max()), MIN_SPREAD)
+    return lo, hi, np.maximum((hi - lo).max(axis=1), MIN_SPREAD).tolist()
 
 
-def _say_outside(out: list, found: tuple, name: str) -> None:
-    """Write into each context's dict of ``out`` the entry ``name`` where ``found`` = (outside (B,)
-    metres, spread) is beyond OUTSIDE_MARGIN."""
-    outside, spread = found
-    for b in range(len(outside)):
-        if outside[b] > OUTSIDE_MARGIN:
-            out[b][name] = {"outside": float(outside[b]), "spread": spread, "times": float(outside[b]) / spread, "unit": "m"}
+def _say_outside(out: list, outside, spread: float, name: str) -> None:
+    """Write into each context's dict of ``out`` the entry ``name`` where ``outside`` (B,) metres
+    (of a box of this spread) is beyond OUTSIDE_MARGIN."""
+    for b, gap in enumerate(outside.tolist()):
+        if gap > OUTSIDE_MARGIN:
+            out[b][name] = {"outside": gap, "spread": spread, "times": gap / spread, "unit": "m"}
 
 
 def demonstrated_boxes(skill) -> dict | None:
     """The boxes a context is compared with, made once per skill from its demonstrations (None
     without them): "one point" (the demonstrations gave one object point for every hand), "object"
-    a list per hand of (lo (3,), hi (3,), spread) of the demonstrated object points, "frames" name →
-    that box of the frame's demonstrated origins, "starts" (lo (n,), hi (n,)) of the demonstrated
-    start postures."""
+    the boxes of every hand's demonstrated object points (lo (n_hands, 3), hi (n_hands, 3), spreads
+    (n_hands,): :func:`_box`), "frames" name → the box of the frame's demonstrated origins (K = 1),
+    "starts" (lo (n,), hi (n,)) of the demonstrated start postures."""
     demos = skill.demos
     if demos is None:
         return None
@@ -137,7 +141,7 @@ def demonstrated_boxes(skill) -> dict | None:
         starts = np.asarray(demos.theta, float)[:, 0]
         skill.__dict__["_demonstrated_boxes"] = {
             "one point": all(np.array_equal(p, points[0]) for p in points),
-            "object": [_box(p) for p in points],
+            "object": _box(objects),
             "frames": {name: _box(T[:, :3, 3]) for name, T in demos.frames.items()},
             "starts": (starts.min(axis=0), starts.max(axis=0))}
     return skill.__dict__["_demonstrated_boxes"]
@@ -163,13 +167,15 @@ def extrapolation(skill, o, frames=None, theta0=None, joint_names=None, hand_nam
     B, n_hands = o.shape[0], o.shape[1] // 3
     hand_names = hand_names or [str(k) for k in range(n_hands)]
     out = [{} for _ in range(B)]
-    one_point = boxes["one point"] and (n_hands == 1 or bool((o.reshape(B, n_hands, 3) == o[:, None, :3]).all()))
+    outside, spreads, same = _outside_box(o, boxes["object"])
+    one_point = boxes["one point"] and same
     for k in range(1 if one_point else n_hands):  # the paper's one point for every hand is said once
-        _say_outside(out, _outside_box(o, 3 * k, boxes["object"][k]), "object" if one_point else f"object (hand {hand_names[k]})")
+        _say_outside(out, outside[:, k], spreads[k], "object" if one_point else f"object (hand {hand_names[k]})")
     for name, poses in (frames or {}).items():
         if name == OBJECT or name not in boxes["frames"]:
             continue
-        _say_outside(out, _outside_box(np.asarray(poses, float)[:, :3, 3], 0, boxes["frames"][name]), f"frame {name}")
+        outside, spreads, _ = _outside_box(np.asarray(poses, float)[:, :3, 3], boxes["frames"][name])
+        _say_outside(out, outside[:, 0], spreads[0], f"frame {name}")
     if theta0 is not None:
         lo, hi = boxes["starts"]
         theta0 = np.asarray(theta0, float)
@@ -283,7 +289,7 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
     x, y = np.asarray(x, float), np.asarray(y, float)
     batch = x.shape[:-2]
     T = x.shape[-2]
-    x, y = kernel_array(x.reshape((-1, T, x.shape[-1]))), kernel_array(y.reshape((-1, T, y.shape[-1])))
+    x, y = (kernel_array(v[None] if not batch else v.reshape((-1, T, v.shape[-1]))) for v in (x, y))
     at = J.clock_steps[:T] if steps is None else kernel_array(steps, np.int64)
     if at.shape != (T,) or (T and not 0 <= at[0] <= at[-1] < len(J.clock_steps)):  # the compiled pass reads mean[steps]
         raise ValueError(f"judge takes {T} postures at skill steps 0 … {len(J.clock_steps) - 1} in order, got "
@@ -295,9 +301,9 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
                   J.moment_targets, errors, whole, run, last, moment_error)
     if not batch:  # one context: Python numbers from one .tolist() per array, the entries from the judgement's
         errors_at = moment_error[0].tolist()
-        met = [e <= tol for e, tol in zip(errors_at, J.moment_tolerance_list)]  # NaN: not met
+        met = list(map(operator.le, errors_at, J.moment_tolerance_list))  # NaN: not met
         final = {name: {"error": e, "tolerance": tol} for name, e, tol in zip(J.keep_names, last[0].tolist(), J.final_tolerances)}
-        found = [{**entry, "error": e, "met": m} for entry, e, m in zip(J.moment_entries, errors_at, met)]
+        found = [dict(entry, error=e, met=m) for entry, e, m in zip(J.moment_entries, errors_at, met)]
         k, i = run[0].tolist()
         return all(met), final, found, None if k < 0 else diverged_at(J, errors[0], at, whole, k, i)
     met = moment_error <= J.moment_tolerances  # NaN: not met
@@ -364,7 +370,8 @@ def limited_steps(theta, t, constraints=None, robot=None, bounds=None) -> tuple:
     theta = np.asarray(theta, float)
     if np.shape(t) != theta.shape[-2:-1]:  # the compiled pass reads t at every posture
         raise ValueError(f"limited_steps takes one time per posture: θ has {theta.shape[-2]} postures, t has shape {np.shape(t)}")
-    out, seconds = np.empty(theta.shape[:-2] + (theta.shape[-2] - 1,), bool), np.empty(theta.shape[:-2])
-    judging.limited(kernel_array(theta.reshape((-1,) + theta.shape[-2:])), kernel_array(t, float), kernel_array(vel, float),
-                    kernel_array(acc, float), out.reshape((-1, out.shape[-1])), seconds.reshape(-1))
-    return out, seconds[()]
+    batch = theta.shape[:-2]
+    out, seconds = np.empty((math.prod(batch), theta.shape[-2] - 1), bool), np.empty(math.prod(batch))
+    judging.limited(kernel_array(theta.reshape((-1,) + theta.shape[-2:]) if batch else theta[None]), kernel_array(t, float),
+                    kernel_array(vel, float), kernel_array(acc, float), out, seconds)
+    return (out.reshape(batch + out.shape[-1:]), seconds.reshape(batch)) if batch else (out[0], seconds[0])

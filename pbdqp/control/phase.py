@@ -37,6 +37,8 @@ The gripper's commands follow the phase: the hand closes when the phase reaches 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..kinematics.compiled import kernel_array
@@ -105,7 +107,7 @@ def max_steps(T: int, max_duration: float | None) -> int:
         return T - 1
     if not max_duration >= 1.0:
         raise ValueError(f"max_duration must be ≥ 1 (times the skill's duration), got {max_duration}")
-    return int(np.ceil(max_duration * (T - 1)))
+    return math.ceil(max_duration * (T - 1))
 
 
 def clock_times(t, phases) -> np.ndarray:

@@ -10,6 +10,9 @@ spaces and step weights kept with the skill), so a call pays only for what its c
 
 from __future__ import annotations
 
+import itertools
+import operator
+
 import numpy as np
 
 from ..qp.constraints import robot_limits
@@ -52,13 +55,16 @@ def given_start(robot, theta0):
 
 
 def learned_start(skill, robot, constraints=()) -> np.ndarray:
-    """The generalised θ̂_0 = A^θ ξ̂^θ_0 + θ̄ clipped into the posture bounds among ``constraints``."""
-    tg = targets(skill)
-    theta = tg.A["theta"] @ tg.xi_hat["theta"][0] + tg.mean["theta"]
+    """The generalised θ̂_0 = A^θ ξ̂^θ_0 + θ̄ (made once per skill) clipped into the posture bounds
+    among ``constraints`` (a new array)."""
+    if "_generalised_start" not in skill.__dict__:
+        tg = targets(skill)
+        skill.__dict__["_generalised_start"] = tg.A["theta"] @ tg.xi_hat["theta"][0] + tg.mean["theta"]
+    theta = skill.__dict__["_generalised_start"].copy()
     for c in constraints:
         box = c.posture_bounds(robot)
         if box is not None:
-            theta = np.clip(theta, *box)
+            theta = np.minimum(np.maximum(theta, box[0]), box[1])  # np.clip's numbers, without its Python wrapper
     return theta
 
 
@@ -108,8 +114,8 @@ def constraint_rows(constraints, robot, n_u: int, t):
     :data:`KEPT_ROWS` sets; not for a distance model, whose state is its own)."""
     key = (n_u, np.asarray(t, float).tobytes())
     if own_limits(robot, constraints):
-        return kept(robot.__dict__.setdefault("_constraint_rows", {}), robot, constraints, key,
-                    lambda: kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
+        return kept_own(robot.__dict__.setdefault("_constraint_rows", {}), robot, constraints, key,
+                        lambda: kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
     parts = constraint_parts(constraints, robot, n_u)
     if parts is None or any(kind == "distance" for kind, _ in parts):
         return kernels.constraint_arrays(constraints, robot, n_u, np.diff(t), parts=parts)
@@ -133,7 +139,12 @@ def kept(store: dict, robot, constraints, key: tuple, make):
     value, so their ids cannot be taken by others), made anew at every call otherwise."""
     if not own_limits(robot, constraints):
         return make()
-    key = key + tuple(id(c) for c in constraints)
+    return kept_own(store, robot, constraints, key, make)
+
+
+def kept_own(store: dict, robot, constraints, key: tuple, make):
+    """:func:`kept` for constraints already known to be the robot's own limits."""
+    key = key + tuple(map(id, constraints))
     if key not in store:
         store[key] = (robot, list(constraints), make())
     return store[key][2]
@@ -143,7 +154,6 @@ def own_limits(robot, constraints) -> bool:
     """Whether ``constraints`` are all among the robot's own limits (:func:`pbdqp.qp.robot_limits`, made once per robot)."""
     made = robot.__dict__.get("_robot_limits", {}).values()
     for own in made:  # the common case: robot_limits(robot) itself, object by object
-        if len(constraints) <= len(own) and all(c is o for c, o in zip(constraints, own)):
+        if len(constraints) <= len(own) and all(map(operator.is_, constraints, own)):
             return True
-    ids = {id(c) for own in made for c in own}
-    return all(id(c) in ids for c in constraints)
+    return set(map(id, itertools.chain.from_iterable(made))).issuperset(map(id, constraints))

@@ -58,7 +58,8 @@ class Reproduction(Motion):
     object_position : (3 n_hands,) metres, the object's point for each hand
     frames : dict name → (4, 4), the task frames' poses (world ← frame); {} for the paper's skill
     stats : dict of per-step solver statistics, arrays of length T − 1: "iterations", "solve_time" (s),
-        "n_active" and lists "status", "active"; and "limited_time", the seconds during which a joint
+        "n_active", the list "status" and the list "active" of tuples of the active rows' names (the
+        compiled kernel counts them only: empty tuples); and "limited_time", the seconds during which a joint
         moved at a velocity bound or sped up at an acceleration bound (what joining a start posture
         away from the learned one costs)
     extrapolation : dict, what of the context lies outside the demonstrated ones (name → "outside",
@@ -223,7 +224,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         N = int(lengths)
         theta, X, H, phases = theta[:N], X[:N], H[:N], phases[:N]
         stats = {"iterations": iters[:N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[:N - 1],
-                 "status": ["solved"] * (N - 1), "active": [[] for _ in range(N - 1)], "engine": "numba"}
+                 "status": ["solved"] * (N - 1), "active": [()] * (N - 1), "engine": "numba"}
         return finish(paced_reproduction(skill, theta, X, frame_views(X, ctx), H, phases, o, solver, space, stats, ctx.one(), outside),
                       skill, robot, max_precision, constraints, bounds=rows[2:4])
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,

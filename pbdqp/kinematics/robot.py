@@ -16,6 +16,7 @@ are built from the same tree.
 from __future__ import annotations
 
 import hashlib
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -397,11 +398,14 @@ class Robot:
         if self._reach is None:
             self.reach()
         base, reach = self._reach
-        return np.sqrt(((np.asarray(points, float).reshape(-1, 3) - base) ** 2).sum(axis=1)), reach
+        points = np.asarray(points, float).reshape(-1, 3).tolist()  # a few points: Python floats, no numpy calls
+        if len(points) != len(base):
+            raise ValueError(f"reach_distances takes one point per hand ({3 * len(base)} coordinates), got {3 * len(points)}")
+        return np.array([math.dist(p, b) for p, b in zip(points, base.tolist())]), reach
 
     def unreachable(self, points) -> list[str]:
         """Plain sentences for the hands whose point in ``points`` (3 n_hands,) lies beyond their reach."""
-        distance, reach = self.reach_distances(points)
+        distance, reach = (a.tolist() for a in self.reach_distances(points))
         return [f"the point for hand {name!r} is {distance[h]:.3f} m from the base of its chain, "
                 f"beyond its reach of {reach[h]:.3f} m"
                 for h, name in enumerate(self.hand_names) if distance[h] > reach[h]]

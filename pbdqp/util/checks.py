@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+#: Up to this many values, finiteness is checked on Python floats (a numpy reduction costs ~1.5 µs
+#: whatever its size: most of a reproduce() call's input checks).
+SMALL = 32
 
 
 def finite_array(name: str, value, ndim: int | tuple[int, ...] | None = None, dtype=float) -> np.ndarray:
@@ -18,7 +24,8 @@ def finite_array(name: str, value, ndim: int | tuple[int, ...] | None = None, dt
         allowed = (ndim,) if isinstance(ndim, int) else ndim
         if arr.ndim not in allowed:
             raise ValueError(f"{name} must have {' or '.join(map(str, allowed))} dimensions, got shape {arr.shape}")
-    if arr.size and not np.isfinite(arr).all():
+    if arr.size and not (all(map(math.isfinite, arr.ravel().tolist())) if arr.size <= SMALL and arr.dtype.kind in "fiub"
+                         else np.isfinite(arr).all()):
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise ValueError(f"{name} contains {bad} NaN or infinite value(s)")
     return arr

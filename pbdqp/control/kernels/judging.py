@@ -125,16 +125,22 @@ def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, moment
     return n_whole
 
 
-def box_distances_py(points, first, lo, hi, out):
-    """out (B,) = the distance of points[b, first:first + 3] (metres) to the axis-aligned box lo (3,)
-    ≤ p ≤ hi (3,) (0 inside)."""
+def box_distances_py(points, lo, hi, out):
+    """out (B, K) = the distance of the point points[b, 3k:3k + 3] (metres) to the axis-aligned box
+    lo[k] ≤ p ≤ hi[k] (lo, hi (K, 3); 0 inside). Returns whether every context's K points are one
+    (points[b, 3k:3k + 3] = points[b, :3] for every b and k)."""
+    same = True
     for b in range(points.shape[0]):
-        s = 0.0
-        for c in range(3):
-            v = points[b, first + c]
-            d = lo[c] - v if v < lo[c] else (v - hi[c] if v > hi[c] else 0.0)
-            s += d * d
-        out[b] = np.sqrt(s)
+        for k in range(lo.shape[0]):
+            s = 0.0
+            for c in range(3):
+                v = points[b, 3 * k + c]
+                if v != points[b, c]:
+                    same = False
+                d = lo[k, c] - v if v < lo[k, c] else (v - hi[k, c] if v > hi[k, c] else 0.0)
+                s += d * d
+            out[b, k] = np.sqrt(s)
+    return same
 
 
 if compiled.available():

@@ -118,7 +118,8 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
         constraints = no_constraints(n, nh3, weights.S.shape[1], T - 1)
     N = (T - 1 if n_steps is None else int(n_steps)) + 1
     theta, X, H, phases = np.empty((B, N, n)), np.empty((B, N, nh3)), np.empty((B, N)), np.empty((B, N))
-    failed, codes, lengths = np.full(B, -1, dtype=np.int64), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.int64)
+    failed, codes, lengths = np.empty(B, dtype=np.int64), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.int64)
+    failed[:] = -1  # (np.full is a Python function: a microsecond more)
     n_active, iters = np.zeros((B, N - 1), dtype=np.int64), np.zeros((B, N - 1), dtype=np.int64)
     args = (0.0, 1.0, N - 1, True, kernel_array(start, float), np.zeros((2, n)))
     shared = (tree.arrays(), *skill_arrays(tg, weights), constraints, pace)
