@@ -42,6 +42,16 @@ def normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4):
     return P, b
 
 
+def hand_factor(W_hand, A_x):
+    """R A^xᵀ (..., D_x, n_x) with Rᵀ R = W_hand (..., D_x, D_x), A^x (n_x, D_x): with
+    K = R A^xᵀ J̃ S = R Mₓ, the hand term of P is Mₓᵀ W_hand Mₓ = Kᵀ K — the compiled step's form
+    of :func:`normal_equations` (one product of the step fewer; tested equal to it). R = Λ^½ Vᵀ from
+    the symmetric eigendecomposition W_hand = V Λ Vᵀ (W_hand, a sum of precisions, is positive
+    semidefinite: an eigenvalue below 0 by round-off counts as 0)."""
+    lam, V = np.linalg.eigh(W_hand)
+    return (np.sqrt(np.maximum(lam, 0.0))[..., :, None] * np.swapaxes(V, -1, -2)) @ np.asarray(A_x).T
+
+
 class StepWeights:
     """The t-only products of a skill's targets for one decision space (computed once per skill).
 
@@ -56,6 +66,7 @@ class StepWeights:
     P_const : (T, n_u, n_u) M_θᵀW^θM_θ + w NᵀN
     WM_theta : (T, D_θ, n_u) W^θM_θ (so that c1 @ WM_theta[j] = M_θᵀW^θc1)
     W_x : (T, D_x, D_x); W_hand : (T, D_x, D_x) W^x + A^zᵀW^yA^z; AzW_y : (T, D_x, D_y) A^zᵀW^y
+    RA_hand : (T, D_x, n_x) :func:`hand_factor` of W_hand (made at its first use: the compiled step's)
     xi_hat : dict name → (T, D), the ξ̂ the step tracks (c1 = ξ̂^θ_j − ξ^θ, c2, c4 from it): the
         targets' own (the controller's, :func:`pbdqp.control.agreement.agreed_targets`, which may
         differ from the metric's at the moments of agreement)
@@ -74,6 +85,13 @@ class StepWeights:
         self.AzW_y = np.swapaxes(tg.W["y"] @ tg.Az, 1, 2)  # (A^zᵀ W^y) = (W^y A^z)ᵀ
         self.W_x = tg.W["x"]
         self.W_hand = tg.W["x"] + self.AzW_y @ tg.Az
+
+    @property
+    def RA_hand(self) -> np.ndarray:
+        """:func:`hand_factor` of W_hand, (T, D_x, n_x), made once."""
+        if "_RA_hand" not in self.__dict__:
+            self.__dict__["_RA_hand"] = hand_factor(self.W_hand, self.A_x)
+        return self.__dict__["_RA_hand"]
 
     @property
     def S(self) -> np.ndarray:

@@ -20,21 +20,36 @@ def test_reproduce_kernel_equals_python_steps(bucket, hoap2, rng, space, draw_co
 
 
 def test_kernel_normal_equations_equal_the_one_formula(rng):
-    """The compiled step (kernels.step_normal_equations) = pbdqp.qp.lagrange.normal_equations."""
+    """The compiled step (kernels.step_normal_equations: P's hand term as KᵀK through the factor of
+    W_hand, b's through A^x g) = pbdqp.qp.lagrange.normal_equations with Mₓ = A^xᵀ J̃S formed, at a
+    whole step and between two (W_hand blended, its two factors stacked)."""
     from pbdqp.control.kernels.algebra import step_normal_equations
-    from pbdqp.qp.lagrange import normal_equations
+    from pbdqp.control.kernels.phase import stack_factors
+    from pbdqp.qp.lagrange import hand_factor, normal_equations
 
     for _ in range(50):
         Dt, Dx, Dy, nu = rng.integers(1, 6, 4)
+        nx = Dx + int(rng.integers(0, 3))  # the latent hand space may be smaller than the hands'
         spd = lambda d: (lambda A: A @ A.T + np.eye(d))(rng.normal(size=(d, d)))
-        P_const, W_x, W_hand = spd(nu), spd(Dx), spd(Dx)
-        WM_theta, AzW_y, Mx = rng.normal(size=(Dt, nu)), rng.normal(size=(Dx, Dy)), rng.normal(size=(Dx, nu))
+        P_const, W_x, W_hands = spd(nu), spd(Dx), np.stack([spd(Dx), spd(Dx)])
+        W_hands[1] = W_hands[1] - np.linalg.eigvalsh(W_hands[1])[0] * np.eye(Dx)  # semidefinite: a zero eigenvalue
+        A_x = np.linalg.qr(rng.normal(size=(nx, Dx)))[0]
+        WM_theta, AzW_y, JS = rng.normal(size=(Dt, nu)), rng.normal(size=(Dx, Dy)), rng.normal(size=(nx, nu))
         c1, c2, c4 = rng.normal(size=Dt), rng.normal(size=Dx), rng.normal(size=Dy)
-        P, q = np.empty((nu, nu)), np.empty(nu)
-        step_normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, np.empty(Dx), np.empty((Dx, nu)), P, q)
-        P_ref, q_ref = normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4)
-        np.testing.assert_allclose(P, P_ref, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(q, q_ref, rtol=1e-12, atol=1e-12)
+        RA = np.ascontiguousarray(hand_factor(W_hands, A_x))
+        Mx = A_x.T @ JS
+        for a in (0.0, float(rng.uniform(0.01, 0.99))):
+            P, q = np.empty((nu, nu)), np.empty(nu)
+            if a == 0.0:
+                factor = RA[0]
+            else:
+                factor = np.empty((2 * Dx, nx))
+                stack_factors(RA, 0, a, factor)
+            step_normal_equations(P_const, WM_theta, W_x, AzW_y, np.ascontiguousarray(A_x), factor, JS, c1, c2, c4, np.empty(Dx),
+                                  np.empty(nx), np.empty((2 * Dx, nu)), P, q)
+            P_ref, q_ref = normal_equations(P_const, WM_theta, W_x, (1 - a) * W_hands[0] + a * W_hands[1], AzW_y, Mx, c1, c2, c4)
+            np.testing.assert_allclose(P, P_ref, rtol=1e-12, atol=1e-11)
+            np.testing.assert_allclose(q, q_ref, rtol=1e-12, atol=1e-11)
 
 
 def test_kernel_refuses_an_indefinite_step_like_the_python_path(bucket, hoap2, rng, monkeypatch, tmp_path, draw_contexts):

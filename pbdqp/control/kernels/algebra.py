@@ -84,18 +84,24 @@ if compiled.available():
         add_product(B, y, transpose_b, out)
 
     @njit(**compiled.IN_PLACE)
-    def step_normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, g, WMx, P, q):
-        """P, q (written in place) of :func:`pbdqp.qp.lagrange.normal_equations` for one step;
-        g (D_x,) and WMx (D_x, n_u) are work arrays."""
-        Dx, nu = c2.shape[0], Mx.shape[1]
+    def step_normal_equations(P_const, WM_theta, W_x, AzW_y, A_x, RA, JS, c1, c2, c4, g, Ag, K, P, q):
+        """P, q (written in place) of :func:`pbdqp.qp.lagrange.normal_equations` for one step, its
+        hand term as Kᵀ K with K = RA J̃S (RA (r, n_x): :func:`pbdqp.qp.lagrange.hand_factor` of
+        W_hand, r = D_x; or two such factors stacked, r = 2 D_x, for targets between two steps) and
+        b's as J̃Sᵀ (A^x g): Mₓ = A^xᵀ J̃S is never formed. g (D_x,), Ag (n_x,) and K (≥ r, n_u) are
+        work arrays."""
+        r, nu = RA.shape[0], JS.shape[1]
+        matmul(RA, JS, K, False)  # K = R A^xᵀ J̃ S (its first r rows)
         two_products(W_x, c2, True, AzW_y, c4, False, g)  # g = W^x c2 + A^zᵀW^y c4 (W^x symmetric)
-        two_products(WM_theta, c1, True, Mx, g, True, q)  # q = M_θᵀW^θc1 + Mxᵀ g
-        matmul(W_hand, Mx, WMx, False)
-        for a in range(nu):  # P = P_const + Mxᵀ W_hand Mx: its upper triangle, mirrored (each sum in a register)
+        for i in range(Ag.shape[0]):
+            Ag[i] = 0.0
+        add_product(A_x, g, False, Ag)  # A^x g
+        two_products(WM_theta, c1, True, JS, Ag, True, q)  # q = M_θᵀW^θc1 + (J̃S)ᵀ A^x g = M_θᵀW^θc1 + Mₓᵀ g
+        for a in range(nu):  # P = P_const + Kᵀ K: its upper triangle, mirrored (each sum in a register)
             for bb in range(a, nu):
                 s = P_const[a, bb]
-                for d in range(Dx):
-                    s += Mx[d, a] * WMx[d, bb]
+                for d in range(r):
+                    s += K[d, a] * K[d, bb]
                 P[a, bb] = s
                 P[bb, a] = s
 

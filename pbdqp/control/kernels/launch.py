@@ -142,14 +142,14 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
 
 def skill_arrays(tg, weights):
     """The kernel's arguments from the skill: latent bases and means, S, ξ̂ and W per step (of the
-    metric H), and the step weights (P_const, WM_θ, W_hand, A^zᵀW^y, W^x: the controller's, which
+    metric H), and the step weights (P_const, WM_θ, R_hand A^xᵀ, A^zᵀW^y, W^x: the controller's, which
     may differ from H's, :mod:`pbdqp.control.agreement`); last, the ξ̂ the step tracks (the
     weights', :class:`pbdqp.qp.lagrange.StepWeights`). Made once per targets and weights, kept with
     the weights."""
     cache = weights.__dict__.setdefault("_kernel_arrays", {})
     if id(tg) not in cache or cache[id(tg)][0] is not tg:
         arrays = (tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
-                  weights.P_const, weights.WM_theta, weights.W_hand, weights.AzW_y, weights.W_x,
+                  weights.P_const, weights.WM_theta, weights.RA_hand, weights.AzW_y, weights.W_x,
                   weights.xi_hat["theta"], weights.xi_hat["x"], weights.xi_hat["y"])
         cache[id(tg)] = (tg, tuple(kernel_array(a, float) for a in (tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"],
                                                                      tg.mean["y"], weights.S, *arrays)))

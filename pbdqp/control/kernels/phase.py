@@ -75,6 +75,18 @@ def blend_blocks_py(arr, k, a, out):
             out[i, c] = arr[k, i, c] if a == 0.0 else (1.0 - a) * arr[k, i, c] + a * arr[k + 1, i, c]
 
 
+def stack_factors_py(arr, k, a, out):
+    """out (2D, E) = [√(1 − a) arr[k]; √a arr[k + 1]] for arr (T, D, E): outᵀ out = (1 − a)
+    arr[k]ᵀ arr[k] + a arr[k + 1]ᵀ arr[k + 1], the blend of the matrices whose factors arr holds
+    (as :func:`blend_blocks_py` blends the matrices themselves)."""
+    D = arr.shape[1]
+    wk, wn = np.sqrt(1.0 - a), np.sqrt(a)
+    for i in range(D):
+        for c in range(arr.shape[2]):
+            out[i, c] = wk * arr[k, i, c]
+            out[D + i, c] = wn * arr[k + 1, i, c]
+
+
 if compiled.available():
     from numba import njit
 
@@ -84,6 +96,7 @@ if compiled.available():
     rate = njit(**compiled.IN_PLACE)(rate_py)
     blend_rows = njit(**compiled.IN_PLACE)(blend_rows_py)
     blend_blocks = njit(**compiled.IN_PLACE)(blend_blocks_py)
+    stack_factors = njit(**compiled.IN_PLACE)(stack_factors_py)
 else:
-    split, advanced, lag_ratio, rate, blend_rows, blend_blocks = split_py, advanced_py, lag_ratio_py, rate_py, blend_rows_py, \
-        blend_blocks_py
+    split, advanced, lag_ratio, rate, blend_rows, blend_blocks, stack_factors = split_py, advanced_py, lag_ratio_py, rate_py, \
+        blend_rows_py, blend_blocks_py, stack_factors_py

@@ -23,7 +23,7 @@ if compiled.available():
     from ...kinematics.compiled import hand_kinematics
     from ...qp.solvers.active_set import solve as active_set_solve
     from .algebra import cholesky_solve, matmul, project, quad_diff, step_normal_equations
-    from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split
+    from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split, stack_factors
     from ...kinematics.clearance import arc_corrections, distance_count, distance_rows
     from ...kinematics.sliding import add_pushes
     from .rows import fill_rows, row_count, within_joint_bounds
@@ -44,7 +44,7 @@ if compiled.available():
 
     @njit(cache=True, error_model="numpy", nogil=True)
     def rollout_serial(s0, advance, n_steps, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th,
-                       xi_hat_x, xi_hat_y, W_th, W_x, W_y, P_const, WM_theta, W_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons, pace,
+                       xi_hat_x, xi_hat_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons, pace,
                        theta, X, H, phases, lengths, failed, codes, n_active, iters):
         """Every context b of O, one after the other on the calling thread, from theta0 at the
         phase s0 (a skill step, fractional between whole steps) for at most ``n_steps`` steps, or
@@ -78,7 +78,7 @@ if compiled.available():
         R, p = np.empty((nj, 3, 3)), np.empty((nj, 3))
         x, J, y = np.empty(nh3), np.empty((nh3, n)), np.empty(ny)
         xt, xx, xy = np.empty(Dt), np.empty(Dx), np.empty(Dy)
-        Mx, WMx, JS = np.empty((Dx, nu)), np.empty((Dx, nu)), np.empty((nh3, nu))
+        K, Ag, JS = np.empty((2 * Dx, nu)), np.empty(nh3), np.empty((nh3, nu))  # K = R A^xᵀ J̃S: one factor's rows, or two stacked
         P, L, q, g = np.empty((nu, nu)), np.empty((nu, nu)), np.empty(nu), np.empty(Dx)
         z, u = np.empty(nu), np.empty(nu)
         c1, c2, c4 = np.empty(Dt), np.empty(Dx), np.empty(Dy)
@@ -95,7 +95,7 @@ if compiled.available():
         bW_th, bW_x, bW_y = np.empty((Dt, Dt)), np.empty((Dx, Dx)), np.empty((Dy, Dy))
         b_aim_th, b_aim_x, b_aim_y = np.empty(Dt), np.empty(Dx), np.empty(Dy)
         bP, bWM = np.empty_like(P_const[0]), np.empty_like(WM_theta[0])
-        bWh, bAzW, bWx = np.empty_like(W_hand[0]), np.empty_like(AzW_y[0]), np.empty_like(Wx_step[0])
+        bRA, bAzW, bWx = np.empty((2 * RA_hand.shape[1], RA_hand.shape[2])), np.empty_like(AzW_y[0]), np.empty_like(Wx_step[0])
         for b in range(O.shape[0]):
             identity = nu == n  # the joint space: S = I, so J̃ S = J̃
             if identity:
@@ -159,16 +159,16 @@ if compiled.available():
                     c4[i] = s
                 if not identity:
                     matmul(J, S, JS, False)  # J̃ S
-                matmul(A_x, JSb, Mx, True)  # Mx = A^xᵀ J̃ S (eq. 6)
-                if ak == 0.0:
-                    step_normal_equations(P_const[k], WM_theta[k], Wx_step[k], W_hand[k], AzW_y[k], Mx, c1, c2, c4, g, WMx, P, q)
+                if ak == 0.0:  # Mₓ = A^xᵀ J̃ S (eq. 6) enters through the factor R A^xᵀ of W_hand
+                    step_normal_equations(P_const[k], WM_theta[k], Wx_step[k], AzW_y[k], A_x, RA_hand[k], JSb, c1, c2, c4, g, Ag, K, P,
+                                          q)
                 else:
                     blend_blocks(P_const, k, ak, bP)
                     blend_blocks(WM_theta, k, ak, bWM)
                     blend_blocks(Wx_step, k, ak, bWx)
-                    blend_blocks(W_hand, k, ak, bWh)
+                    stack_factors(RA_hand, k, ak, bRA)  # W_hand blended as its two factors stacked
                     blend_blocks(AzW_y, k, ak, bAzW)
-                    step_normal_equations(bP, bWM, bWx, bWh, bAzW, Mx, c1, c2, c4, g, WMx, P, q)
+                    step_normal_equations(bP, bWM, bWx, bAzW, A_x, bRA, JSb, c1, c2, c4, g, Ag, K, P, q)
                 dt = dts[min(j, dts.shape[0] - 1)]  # the step's period, seconds
                 if m == 0:
                     code = 0 if cholesky_solve(P, q, L, z, u) else NOT_PD
