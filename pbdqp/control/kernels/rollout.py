@@ -106,6 +106,10 @@ if compiled.available():
             # only joint rows (±u_i ≤ bound): a step whose unconstrained minimiser keeps them needs no QP
             joint_rows_only = identity and C.shape[0] == 0 and Gf.shape[0] == 0 and ball_joint.shape[0] == 0
             JSb = J if identity else JS  # J̃ S: J̃ itself in the joint space
+            moving = False  # whether the object moves (ȯ ≠ 0; 0 in the paper): else A^yᵀȯ is not summed
+            for c in range(ny):
+                if Odot[b, c] != 0.0:
+                    moving = True
             th, vp, lag = theta0.copy(), prior[0].copy(), prior[1].copy()
             ph = s0
             for jo in range(n_steps + 1):  # jo: the outputs' index
@@ -154,8 +158,9 @@ if compiled.available():
                     c2[i] = at_x[i] - xx[i]
                 for i in range(Dy):  # c4 = ξ̂^y − ξ^y + A^yᵀȯ, ȯ the object's motion over the step
                     s = at_y[i] - xy[i]
-                    for c in range(ny):
-                        s += A_y[c, i] * Odot[b, c]
+                    if moving:
+                        for c in range(ny):
+                            s += A_y[c, i] * Odot[b, c]
                     c4[i] = s
                 if not identity:
                     matmul(J, S, JS, False)  # J̃ S

@@ -44,11 +44,12 @@ if compiled.available():
                 return False
             dd = np.sqrt(s)
             L[a, a] = dd
+            inv = 1.0 / dd  # one division per column, the column's entries multiplied by it
             for r_ in range(a + 1, n):
                 s = A[r_, a]
                 for c in range(a):
                     s -= L[r_, c] * L[a, c]
-                L[r_, a] = s / dd
+                L[r_, a] = s * inv
         return True
 
     @njit(**compiled.IN_PLACE)
