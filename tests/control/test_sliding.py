@@ -87,7 +87,7 @@ def test_the_greedy_controller_slides_round_a_convex_obstacle(name):
         errors = _errors(rep)
         assert set(errors) == {"grasp", "release"} and max(errors.values()) <= TOLERANCE, errors
     else:
-        assert rep.blocked is not None and rep.blocked["obstacle"] == obstacle.name and rep.missed.startswith("blocked"), rep.missed
+        assert rep.blocked is not None and rep.blocked["obstacle"] == obstacle.name and "blocked by the obstacle" in rep.missed, rep.missed
     clear = sliding.clearances(rep.theta, geometry="meshes").min(axis=1)
     assert clear.min() >= sliding.margin, clear.min()
 
