@@ -103,7 +103,8 @@ def _outside_box(points, box):
     (:func:`judging.box_distances`), the boxes' spreads, and whether each context's K points are one."""
     lo, hi, spreads = box
     if points.shape[1] < 3 * lo.shape[0]:
-        raise ValueError(f"{lo.shape[0]} points of 3 coordinates each are compared with the demonstrated ones, got {points.shape[1]} coordinates")
+        raise ValueError(f"{lo.shape[0]} points of 3 coordinates each are compared with the demonstrated ones, "
+                         f"got {points.shape[1]} coordinates")
     out = np.empty((points.shape[0], lo.shape[0]))
     same = judging.box_distances(kernel_array(points, float), lo, hi, out)
     return out, spreads, bool(same)
