@@ -31,12 +31,18 @@ from .metric import targets
 DEFAULT_SPACE = "joint"
 
 
-def start_posture(skill, robot, theta0, constraints=()):
+def start_posture(skill, robot, theta0, constraints=(), bounds=None):
     """θ at t_0: the generalised θ̂_0 by default (clipped into any JointLimits among ``constraints``,
     since the generalised posture may sit just outside a limit the demonstrations touched); a given
     θ0 — where the arm is — is used as it is, in both spaces (the latent controller's steps
-    θ̇ = A^θ u keep its part off the latent subspace)."""
+    θ̇ = A^θ u keep its part off the latent subspace). ``bounds`` (lower (n,), upper (n,)) radians,
+    when given, are the posture bounds of ``constraints`` already intersected (the compiled rows'
+    lo and hi, ±inf where none): θ̂_0 is clipped into them without asking the constraints again,
+    the same numbers (clipping into each box in turn is clipping into their intersection when it is
+    not empty; when it is, the first step is infeasible either way)."""
     if theta0 is None:
+        if bounds is not None:
+            return np.minimum(np.maximum(generalised_start(skill), bounds[0]), bounds[1])
         return kept(skill.__dict__.setdefault("_learned_starts", {}), robot, constraints, (id(robot),),
                     lambda: learned_start(skill, robot, constraints)).copy()
     return given_start(robot, theta0).copy()
@@ -54,13 +60,18 @@ def given_start(robot, theta0):
     return theta0
 
 
-def learned_start(skill, robot, constraints=()) -> np.ndarray:
-    """The generalised θ̂_0 = A^θ ξ̂^θ_0 + θ̄ (made once per skill) clipped into the posture bounds
-    among ``constraints`` (a new array)."""
+def generalised_start(skill) -> np.ndarray:
+    """The generalised θ̂_0 = A^θ ξ̂^θ_0 + θ̄ (n,) radians, made once per skill and kept with it (not
+    to be written into)."""
     if "_generalised_start" not in skill.__dict__:
         tg = targets(skill)
         skill.__dict__["_generalised_start"] = tg.A["theta"] @ tg.xi_hat["theta"][0] + tg.mean["theta"]
-    theta = skill.__dict__["_generalised_start"].copy()
+    return skill.__dict__["_generalised_start"]
+
+
+def learned_start(skill, robot, constraints=()) -> np.ndarray:
+    """The :func:`generalised_start` clipped into the posture bounds among ``constraints`` (a new array)."""
+    theta = generalised_start(skill).copy()
     for c in constraints:
         box = c.posture_bounds(robot)
         if box is not None:

@@ -215,7 +215,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         paced = pace(skill, tc, robot.hand_names, max_precision, PHASE_GAIN if phase else None)
         try:
             theta, X, H, n_active, iters, phases, lengths = (a[0] for a in kernels.rollout_contexts(
-                tg, weights, robot.tree, start_posture(skill, robot, theta0, constraints), origins[None],
+                tg, weights, robot.tree, start_posture(skill, robot, theta0, constraints, bounds=rows[:2]), origins[None],
                 constraints=rows, Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
                 pace=paced, n_steps=max_steps(T, max_duration if phase else None)))
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:

@@ -125,6 +125,8 @@ class JointLimits(Constraint):
         upper = robot.upper if self.upper is None else self.upper
         if lower.shape != (robot.n_joints,) or upper.shape != (robot.n_joints,):
             raise ValueError(f"joint limits must have {robot.n_joints} values, got {lower.shape} and {upper.shape}")
+        if self.margin == 0.0:  # new arrays as with a margin, without numpy's ~0.6 µs per Python scalar of lower + 0.0
+            return lower.copy(), upper.copy()
         return lower + self.margin, upper - self.margin
 
     def inequalities(self, state):

@@ -154,3 +154,27 @@ def test_a_changed_user_constraint_is_seen_at_the_next_call():
     limits.lower[0], limits.upper[0] = lower0, upper0
     again = reproduce(skill, robot, o, constraints=[limits], limits=False)
     np.testing.assert_array_equal(again.theta, wide.theta)
+
+
+def test_a_users_posture_bounds_clip_the_learned_start():
+    """The learned start θ̂_0 = A^θ ξ̂^θ_0 + θ̄ is clipped into each user's JointLimits in turn (the
+    compiled path clips into the rows' intersection: the same numbers), on both engines; a given
+    θ0 is used as it is."""
+    from pbdqp.qp import JointLimits
+
+    task, skill = learned("chess")
+    robot = task.robot
+    o = grasp_points(task.scene, task.scene["object"]["position"], robot)
+    tg = targets(skill)
+    start = tg.A["theta"] @ tg.xi_hat["theta"][0] + tg.mean["theta"]
+    upper, lower = robot.upper.copy(), robot.lower.copy()
+    upper[1] = max(start[1] - 0.05, robot.lower[1] + 0.01)  # below the learned start: clipped down
+    lower[6] = min(start[6] + 0.03, robot.upper[6] - 0.01)  # above it: clipped up
+    boxes = [JointLimits(upper=upper), JointLimits(lower=lower)]
+    expected = np.clip(np.clip(start, robot.lower, upper), lower, robot.upper)
+    assert abs(expected[1] - start[1]) > 0.01 and abs(expected[6] - start[6]) > 0.01
+    for engine in ("auto", "python"):
+        rep = reproduce(skill, robot, o, constraints=boxes, limits=False, engine=engine)
+        np.testing.assert_array_equal(rep.theta[0], expected)
+    given = robot.clip(start + 0.01)
+    np.testing.assert_array_equal(reproduce(skill, robot, o, constraints=boxes, limits=False, theta0=given).theta[0], given)
