@@ -11,6 +11,8 @@ is never more than the distance from the body (the model can only be more cautio
 
 from __future__ import annotations
 
+import hashlib
+
 import coal
 import numpy as np
 
@@ -18,6 +20,10 @@ import numpy as np
 SPACING = 0.04
 #: at most this many balls per body
 MAX_BALLS = 16
+#: the most fits kept in a process (:func:`fit` answers a surface it has fitted from its record)
+KEPT_FITS = 512
+
+_FITTED: dict = {}
 
 
 def box_triangles(half) -> tuple[np.ndarray, np.ndarray]:
@@ -111,6 +117,31 @@ def fit(geometry, placement=None, spacing: float = SPACING, max_balls: int = MAX
     if found is None:
         return M[:3, 3][None].copy(), np.array([float(geometry.radius)])
     corners, tris = found
+    key = fit_key(corners, tris, M, spacing, max_balls)
+    if key in _FITTED:  # the same surface, placement and parameters: the same balls (fit is deterministic)
+        centres, radii = _FITTED[key]
+        return centres.copy(), radii.copy()
+    centres, radii = fit_surface(corners, tris, M, spacing, max_balls)
+    if len(_FITTED) >= KEPT_FITS:
+        _FITTED.pop(next(iter(_FITTED)))
+    _FITTED[key] = (centres.copy(), radii.copy())
+    return centres, radii
+
+
+def fit_key(corners, tris, M, spacing, max_balls) -> bytes:
+    """A digest of everything :func:`fit_surface` reads: the corners, the triangles, the placement
+    and the parameters, with the arrays' shapes and types (a robot built again in one process, e.g.
+    one ``pbdqp run`` after another, fits its meshes once: 1.4 s for the Panda's 17 bodies)."""
+    head = repr((corners.shape, corners.dtype.str, tris.shape, tris.dtype.str, float(spacing), int(max_balls))).encode()
+    digest = hashlib.blake2b(head, digest_size=32)
+    for a in (corners, tris, M):
+        digest.update(np.ascontiguousarray(a).tobytes())
+    return digest.digest()
+
+
+def fit_surface(corners, tris, M, spacing: float, max_balls: int) -> tuple[np.ndarray, np.ndarray]:
+    """The balls of :func:`fit` for the surface's corners (V, 3) and triangles (F, 3) (corner
+    indices) placed by M (4, 4)."""
     corners = corners @ M[:3, :3].T + M[:3, 3]
     extent = float(np.max(corners.max(axis=0) - corners.min(axis=0)))
     k = int(min(max_balls, max(1, np.ceil(extent / spacing))))

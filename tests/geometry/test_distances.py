@@ -78,3 +78,27 @@ def test_obstacle_entries_are_checked():
     wall = load("panda_wall").obstacles
     assert [o.name for o in wall] == ["wall"] and wall[0].size.tolist() == [0.4, 0.02, 0.14]
     assert load("panda_cube").obstacles == []
+
+
+def test_a_surface_fitted_again_gets_the_same_balls_and_a_moved_one_moved_balls():
+    """fit keeps what it fitted in the process (a robot built again, e.g. by the next `pbdqp run`,
+    fits its meshes once): the same mesh and placement give the same balls as a fit from scratch,
+    returned as new arrays; the mesh placed 10 cm further gets its balls 10 cm further, and a
+    changed spacing is fitted anew."""
+    from pbdqp.geometry import spheres
+
+    body = next(b for b in load("panda_cube").robot.collision.bodies if isinstance(b.shape, coal.BVHModelBase))
+    spheres._FITTED.clear()
+    fresh = spheres.fit(body.shape, body.placement)
+    again = spheres.fit(body.shape, body.placement)
+    np.testing.assert_array_equal(again[0], fresh[0])
+    np.testing.assert_array_equal(again[1], fresh[1])
+    again[0][:] = 0.0  # the caller's arrays: the record is not theirs
+    np.testing.assert_array_equal(spheres.fit(body.shape, body.placement)[0], fresh[0])
+    moved = body.placement.copy()
+    moved[:3, 3] += [0.1, 0.0, 0.0]
+    shifted = spheres.fit(body.shape, moved)
+    np.testing.assert_allclose(shifted[0], fresh[0] + [0.1, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(shifted[1], fresh[1], atol=1e-12)
+    coarse = spheres.fit(body.shape, body.placement, spacing=1.0)
+    assert len(coarse[1]) == 1 < len(fresh[1])
