@@ -133,13 +133,19 @@ def expectation_maximization(family, data: tuple, resp0: np.ndarray, max_iter: i
 
 
 # ---------------------------------------------------------------------------- Gaussian family
-def gaussian_log_pdf(X: np.ndarray, means: np.ndarray, covariances: np.ndarray) -> np.ndarray:
-    """log N(x_n; μ_k, Σ_k) for X (N, D), means (K, D), covariances (K, D, D) → (N, K)."""
+def gaussian_log_pdf(X: np.ndarray, means: np.ndarray, covariances: np.ndarray, XT: np.ndarray | None = None) -> np.ndarray:
+    """log N(x_n; μ_k, Σ_k) for X (N, D), means (K, D), covariances (K, D, D) → (N, K); ``XT`` (D, N)
+    is X transposed, C-contiguous, when the caller keeps it (EM's data).
+
+    With Σ_k = L_k L_kᵀ: z = L_k⁻¹ (x − μ_k), log N = −½ (D log 2π + log |Σ_k| + zᵀz). The differences
+    are formed as (K, D, N), the points along the contiguous axis: numpy broadcasts μ_k over N points
+    there at the speed of a plain subtraction, where (K, N, D) with D ≈ 10 innermost was 2–3 times
+    slower (and so was each reduction over D)."""
+    XT = np.ascontiguousarray(X.T) if XT is None else XT
     L = np.linalg.cholesky(covariances)
     Linv = np.linalg.inv(L)
-    diff = X[None, :, :] - means[:, None, :]  # (K, N, D)
-    z = diff @ np.transpose(Linv, (0, 2, 1))
-    maha = (z ** 2).sum(2)
+    z = Linv @ (XT[None] - means[:, :, None])  # (K, D, N)
+    maha = np.einsum("kdn,kdn->kn", z, z)
     logdet = 2 * np.log(np.diagonal(L, axis1=1, axis2=2)).sum(1)
     return (-0.5 * (X.shape[1] * LOG_2PI + logdet[:, None] + maha)).T
 
@@ -147,26 +153,32 @@ def gaussian_log_pdf(X: np.ndarray, means: np.ndarray, covariances: np.ndarray) 
 class GaussianFamily:
     """The EM hooks of a full-covariance Gaussian mixture (V-A), for :func:`expectation_maximization`.
 
-    ``m_step(data, resp)``: data = (X (N, d),), resp (N, K) → {"priors" (K,), "means" (K, d),
-    "covariances" (K, d, d)}, each covariance floored by ``reg`` on its diagonal (absolute, X's units²).
-    ``log_joint(data, params)`` → (N, K) log π_k + log N(x | μ_k, Σ_k).
+    ``m_step(data, resp)``: data = :meth:`data` of X (N, d), resp (N, K) → {"priors" (K,), "means"
+    (K, d), "covariances" (K, d, d)}, each covariance floored by ``reg`` on its diagonal (absolute,
+    X's units²). ``log_joint(data, params)`` → (N, K) log π_k + log N(x | μ_k, Σ_k).
     """
 
     def __init__(self, reg: float):
         self.reg = reg
 
+    @staticmethod
+    def data(X) -> tuple:
+        """EM's data: X (N, d) and its transpose (d, N), C-contiguous, made once for every iteration
+        (:func:`gaussian_log_pdf`)."""
+        return X, np.ascontiguousarray(X.T)
+
     def m_step(self, data, resp):
-        (X,) = data
+        X, XT = data
         mass = resp.sum(0) + 10 * np.finfo(float).eps
         means = resp.T @ X / mass[:, None]
-        diff = X[None, :, :] - means[:, None, :]
-        cov = np.transpose(diff * resp.T[:, :, None], (0, 2, 1)) @ diff / mass[:, None, None]
+        diff = XT[None] - means[:, :, None]  # (K, d, N): the points along the contiguous axis
+        cov = (diff * resp.T[:, None, :]) @ np.transpose(diff, (0, 2, 1)) / mass[:, None, None]
         cov += np.diag(np.broadcast_to(self.reg, (X.shape[1],)))
         return {"priors": mass / mass.sum(), "means": means, "covariances": cov}
 
     def log_joint(self, data, params):
-        (X,) = data
-        return np.log(params["priors"]) + gaussian_log_pdf(X, params["means"], params["covariances"])
+        X, XT = data
+        return np.log(params["priors"]) + gaussian_log_pdf(X, params["means"], params["covariances"], XT)
 
 
 # ---------------------------------------------------------------------------- GMM
@@ -240,6 +252,7 @@ class GMM:
             raise ValueError(f"reg must be a number ≥ 0 or {X.shape[1]} of them, got {reg}")
         rng = np.random.default_rng(seed)
         family = GaussianFamily(reg)
+        data = family.data(X)
         best = None
         if init_labels is not None:
             init_labels = np.asarray(init_labels)
@@ -249,7 +262,7 @@ class GMM:
             labels = init_labels if init_labels is not None else kmeans(X, K, rng)
             resp0 = labels_to_responsibilities(labels, K)
             try:
-                result = expectation_maximization(family, (X,), resp0, max_iter, tol)
+                result = expectation_maximization(family, data, resp0, max_iter, tol)
             except np.linalg.LinAlgError:
                 raise ValueError(f"a covariance became singular fitting K = {K} components to {N} points; increase reg (now {reg})") from None
             if best is None or result.log_likelihood > best.log_likelihood:

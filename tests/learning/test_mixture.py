@@ -34,7 +34,7 @@ def test_em_reaches_sklearn_likelihood_from_the_same_start(trajectory_data, K):
 
     X = trajectory_data
     labels = kmeans(X, K, np.random.default_rng(K))
-    start = GaussianFamily(1e-6).m_step((X,), labels_to_responsibilities(labels, K))
+    start = GaussianFamily(1e-6).m_step(GaussianFamily.data(X), labels_to_responsibilities(labels, K))
     sk = GaussianMixture(K, covariance_type="full", reg_covar=1e-6, max_iter=1000, tol=1e-6,
                          weights_init=start["priors"], means_init=start["means"],
                          precisions_init=np.linalg.inv(start["covariances"])).fit(X)
@@ -75,7 +75,7 @@ def test_em_increases_likelihood_monotonically(trajectory_data):
 
     X = trajectory_data
     resp0 = labels_to_responsibilities(kmeans(X, 5, np.random.default_rng(0)), 5)
-    result = expectation_maximization(GaussianFamily(1e-6), (X,), resp0, max_iter=200, tol=0)
+    result = expectation_maximization(GaussianFamily(1e-6), GaussianFamily.data(X), resp0, max_iter=200, tol=0)
     assert np.all(np.diff(result.history) >= -1e-8 * np.abs(result.history[1:]))
 
 

@@ -99,7 +99,7 @@ def test_collapsing_component_is_reseeded(rng):
     resp0 = np.zeros((len(X), 3))
     resp0[:100, 0] = 1.0
     resp0[100:, 1] = 1.0  # component 2 starts empty
-    result = expectation_maximization(GaussianFamily(1e-6), (X,), resp0, max_iter=200, tol=1e-10)
+    result = expectation_maximization(GaussianFamily(1e-6), GaussianFamily.data(X), resp0, max_iter=200, tol=1e-10)
     assert result.n_reseeds >= 1
     assert np.all(result.params["priors"] * len(X) >= MIN_MASS)
     assert np.all(np.linalg.eigvalsh(result.params["covariances"]) > 0)
