@@ -162,13 +162,13 @@ class GaussianFamily:
         self.reg = reg
 
     @staticmethod
-    def data(X) -> tuple:
+    def data(X, XT=None) -> tuple:
         """EM's data: X (N, d) and its transpose (d, N), C-contiguous, made once for every iteration
-        (:func:`gaussian_log_pdf`)."""
-        return X, np.ascontiguousarray(X.T)
+        (:func:`gaussian_log_pdf`); ``(X,)`` alone is taken too (its transpose made at each call)."""
+        return X, np.ascontiguousarray(X.T) if XT is None else XT
 
     def m_step(self, data, resp):
-        X, XT = data
+        X, XT = self.data(*data)
         mass = resp.sum(0) + 10 * np.finfo(float).eps
         means = resp.T @ X / mass[:, None]
         diff = XT[None] - means[:, :, None]  # (K, d, N): the points along the contiguous axis
@@ -177,7 +177,7 @@ class GaussianFamily:
         return {"priors": mass / mass.sum(), "means": means, "covariances": cov}
 
     def log_joint(self, data, params):
-        X, XT = data
+        X, XT = self.data(*data)
         return np.log(params["priors"]) + gaussian_log_pdf(X, params["means"], params["covariances"], XT)
 
 
