@@ -157,25 +157,42 @@ def test_a_first_run_does_not_wait_for_the_kernels_compile(tmp_path):
     kernel into the cache. That process compiles through reproduce(), whose kernel call holds the
     compile lock, so that every other process waits for its cache instead of compiling too
     (tests/control/test_cache_lock.py: a second holder waits for the first); the test no longer
-    waits here for it to reach that call (10–20 s of the suite's time, nothing the test showed more)."""
+    waits here for it to reach that call (10–20 s of the suite's time, nothing the test showed more),
+    and stops it as soon as it is found, while the run goes on (it held the core the other tests
+    run on for the rest of the run)."""
     import os
     import signal
+    import time
+
+    def stop(pids):
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:  # it ended meanwhile
+                pass
 
     cache = tmp_path / "numba"
     env = {**python_env(), "NUMBA_CACHE_DIR": str(cache)}
-    run = subprocess.run([sys.executable, "-m", "pbdqp", "run", "chess", "--object", "0.13", "-0.07", "-0.05", "--out", "out"],
-                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stderr
-    assert "this run steps in numpy" in run.stderr and "compiles the kernel in the background" in run.stderr
+    seen = set()
+    with open(tmp_path / "stdout.txt", "w") as out, open(tmp_path / "stderr.txt", "w") as err:
+        run = subprocess.Popen([sys.executable, "-m", "pbdqp", "run", "chess", "--object", "0.13", "-0.07", "-0.05", "--out", "out"],
+                               cwd=tmp_path, env=env, stdout=out, stderr=err, text=True)
+        deadline = time.monotonic() + 300
+        while run.poll() is None and time.monotonic() < deadline:
+            found = background_compiles(cache)
+            seen.update(found)
+            stop(found)
+            time.sleep(0.2)
+        returncode = run.wait(timeout=max(1.0, deadline - time.monotonic()))
+    found = background_compiles(cache)  # started at the run's very end
+    seen.update(found)
+    stop(found)
+    stderr = (tmp_path / "stderr.txt").read_text()
+    assert returncode == 0, stderr
+    assert "this run steps in numpy" in stderr and "compiles the kernel in the background" in stderr
     payload = json.loads((tmp_path / "out" / "chess" / "results.json").read_text())
     assert payload["engine"] == ["python"] and payload["results"][0]["reached"]
-    compiling = background_compiles(cache)
-    assert len(compiling) == 1 or list(cache.rglob("rollout.rollout_serial-*.nbi")), "no process compiles the kernel in the background"
-    for pid in compiling:
-        try:
-            os.kill(pid, signal.SIGTERM)
-        except ProcessLookupError:  # it ended meanwhile
-            pass
+    assert len(seen) == 1 or list(cache.rglob("rollout.rollout_serial-*.nbi")), "no process compiles the kernel in the background"
 
 
 def test_cli_with_a_users_own_task_folder(tmp_path):
