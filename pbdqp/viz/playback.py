@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import copy
 import io
 import weakref
 import xml.etree.ElementTree as ET
@@ -27,14 +28,28 @@ COLORS = {"demo": 0x999999, "generalised": 0x1f77b4, "reproduced": 0x111111, "ob
 _OPEN = weakref.WeakSet()
 
 
+#: the visual models read in this process: (URDF file, its mtime and size, the folders searched,
+#: the model's joints) → pinocchio's GeometryModel (:func:`_visual_model`)
+_VISUAL_MODELS: dict = {}
+
+
 def _visual_model(robot):
-    """pinocchio's visual geometry model of the robot, meshes found through ``package://`` search."""
+    """pinocchio's visual geometry model of the robot, meshes found through ``package://`` search:
+    a copy of its own for every caller (its geometry objects' placements, paths and colours are
+    what playback reads; it draws the meshes from their files). pinocchio loads every visual mesh
+    to build it (0.7–1 s for the Panda), so it is read once per URDF file as it is on disk, search
+    folders and model (a locked joint makes another model) in a process."""
     dirs = [str(d) for d in search_dirs(robot.package_dirs)]
-    try:
-        return pin.buildGeomFromUrdf(robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL, package_dirs=dirs)
-    except (RuntimeError, ValueError) as exc:
-        raise FileNotFoundError(f"{robot.urdf_path.name}: {exc} (folders searched for package:// URIs: "
-                                f"{', '.join(dirs) or 'none'})") from None
+    path = Path(robot.urdf_path)
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size, tuple(dirs), tuple(robot.model.names), robot.model.nq)
+    if key not in _VISUAL_MODELS:
+        try:
+            _VISUAL_MODELS[key] = pin.buildGeomFromUrdf(robot.model, str(path), pin.GeometryType.VISUAL, package_dirs=dirs)
+        except (RuntimeError, ValueError) as exc:
+            raise FileNotFoundError(f"{robot.urdf_path.name}: {exc} (folders searched for package:// URIs: "
+                                    f"{', '.join(dirs) or 'none'})") from None
+    return copy.deepcopy(_VISUAL_MODELS[key])
 
 
 def _color(go) -> int:

@@ -5,6 +5,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -222,3 +223,29 @@ def test_a_scenes_obstacles_are_drawn_where_they_stand(hoap2, tmp_path):
     np.testing.assert_allclose(placed["/meshcat/scene/obstacles/0"][:2, 0], [np.cos(0.4), np.sin(0.4)], atol=1e-6)
     assert any(c["type"] == "set_object" and c["path"] == "/meshcat/scene/obstacles/1/body" for c in commands)
     np.testing.assert_allclose(placed["/meshcat/scene/obstacles/1"][:3, 3], [0.0, 0.0, 0.1])
+
+
+def test_visuals_read_once_per_urdf_each_playback_its_own_copy(tmp_path):
+    """Robots built again from one URDF file get the same visual geometry (placements, shapes) in
+    every Playback, each its own copy (a placement moved in one is not moved in the other); the
+    file changed on disk is read again."""
+    from pbdqp import Robot
+    from pbdqp.viz import Playback
+
+    urdf = tmp_path / "hoap2.urdf"
+    shutil.copy(Path(load("chess").robot.urdf_path), urdf)
+    rest = [0.0, np.pi / 2, -0.15, 0.0, -0.3, np.pi / 2, 0.15, 0.0, -0.3]
+    with Playback(Robot.from_urdf(urdf, rest=rest)) as first, Playback(Robot.from_urdf(urdf, rest=rest)) as second:
+        a, b = first.geom_model, second.geom_model
+        assert a.ngeoms == b.ngeoms == 13
+        for ga, gb in zip(a.geometryObjects, b.geometryObjects):
+            np.testing.assert_array_equal(ga.placement.homogeneous, gb.placement.homogeneous)
+        moved = a.geometryObjects[0].placement
+        moved.translation = np.array([1.0, 2.0, 3.0])
+        a.geometryObjects[0].placement = moved
+        np.testing.assert_allclose(b.geometryObjects[0].placement.translation, [-0.02, 0.0, -0.04])
+    text = urdf.read_text().replace('<origin xyz="-0.02 0 -0.04" rpy="0 0 0"/>', '<origin xyz="-0.02 0 -0.05" rpy="0 0 0"/>', 1)
+    urdf.write_text(text)
+    os.utime(urdf, ns=(urdf.stat().st_atime_ns, urdf.stat().st_mtime_ns + 10**9))  # a later mtime, whatever the clock's grain
+    with Playback(Robot.from_urdf(urdf, rest=rest)) as third:
+        np.testing.assert_allclose(third.geom_model.geometryObjects[0].placement.translation, [-0.02, 0.0, -0.05])
