@@ -69,7 +69,7 @@ PAD = 0.05
 def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constraints: Sequence = (),
            planner: str = "RRTConnect", plan_time: float = PLAN_TIME, limits: bool = True, solver: str = "piqp",
            iterations: int = 20, tol: float = 1e-6, attempts: int = ATTEMPTS, pace: float | None = PACE,
-           frames: dict | None = None, max_precision: float = MAX_PRECISION, verbose: bool = False) -> Reproduction:
+           frames: dict | None = None, max_precision: float = MAX_PRECISION, verbose: bool = False, seed: int = 0) -> Reproduction:
     """Reproduce ``skill``, going around the obstacles that block the greedy controller (module docstring).
 
     Parameters
@@ -91,6 +91,10 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         demonstrations went, not at the robot's limits, which a servo lags by centimetres at the
         hand); None: the robot's limits only
     verbose : print the refine's iterations
+    seed : whole number ≥ 0 seeding OMPL's sampling: a call with the same seed plans the same paths
+        (OMPL draws every planner's random seeds from one generator, reseeded here with seed + 1,
+        as it takes no 0; that generator is the process's: OMPL planning of your own after a detour
+        draws from it too); another seed, other paths
 
     Returns
     -------
@@ -106,7 +110,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     ------
     ValueError
         No Collisions among the constraints, an unknown planner, a plan_time that is not > 0,
-        attempts not a whole number ≥ 1.
+        attempts not a whole number ≥ 1, a seed not a whole number ≥ 0.
     ImportError
         OMPL is not installed (``pip install ompl``; wheels for Linux).
     """
@@ -116,6 +120,8 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         raise ValueError(f"plan_time must be seconds > 0, got {plan_time!r}")
     if not (isinstance(attempts, (int, np.integer)) and attempts >= 1):
         raise ValueError(f"attempts must be a whole number ≥ 1, got {attempts!r}")
+    if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+        raise ValueError(f"seed must be a whole number ≥ 0, got {seed!r}")
     if pace is not None and not (isinstance(pace, (int, float)) and pace > 0):
         raise ValueError(f"pace must be a number > 0 (or None), got {pace!r}")
     constraints = motion_constraints(robot, constraints, limits)
@@ -129,6 +135,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         greedy.stats["detour"] = None
         return greedy
     said = {"planned": False, "planner": planner, "blocked": greedy.blocked, "plan_time": 0.0, "states": 0}
+    seed_planners(seed)
     others = [c for c in constraints if not isinstance(c, Collisions)]
     free = reproduce(skill, robot, object_position, constraints=others, limits=False, frames=frames,
                      max_precision=max_precision, phase=False)
@@ -304,15 +311,35 @@ def _bounds(robot, constraints):
     return lower, upper
 
 
-def _plan(robot, start, goal, collisions, bounds, planner, plan_time):
-    """A joint-space path (m, n_joints) from ``start`` to ``goal`` whose states and edges keep
-    :data:`BUFFER` beyond every Collisions' margin + allowance, within ``bounds``; None if the
-    planner finds none in ``plan_time`` s."""
+def ompl_modules():
+    """OMPL's (base, geometric, util) modules, its log at warnings; an ImportError that says how to
+    install it on a platform without its wheels."""
     try:
         from ompl import base as ob, geometric as og, util as ou
     except ImportError as exc:  # a platform without OMPL's wheels
         raise ImportError("detour plans with OMPL: pip install ompl (wheels for Linux, x86_64 and aarch64)") from exc
     ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    return ob, og, ou
+
+
+def seed_planners(seed: int) -> None:
+    """Reseed the generator OMPL draws every new planner's and sampler's random seed from (seed + 1:
+    OMPL takes no 0), so that the plans made after it are the same for the same seed. OMPL says
+    that generation had started when an earlier plan drew from it: those earlier instances are not
+    used again, so the message is silenced."""
+    _, _, ou = ompl_modules()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) + 1)
+    finally:
+        ou.setLogLevel(ou.LogLevel.LOG_WARN)
+
+
+def _plan(robot, start, goal, collisions, bounds, planner, plan_time):
+    """A joint-space path (m, n_joints) from ``start`` to ``goal`` whose states and edges keep
+    :data:`BUFFER` beyond every Collisions' margin + allowance, within ``bounds``; None if the
+    planner finds none in ``plan_time`` s."""
+    ob, og, _ = ompl_modules()
     n = robot.n_joints
     lower, upper = bounds
     space = ob.RealVectorStateSpace(n)

@@ -63,17 +63,21 @@ def test_the_detour_goes_round_and_the_greedy_controller_says_blocked(name):
 
 def test_the_refine_brings_the_planned_motion_back_towards_the_demonstrations():
     """The planned path alone (iterations=0) keeps clear; refined, the total H falls to less than
-    half its plan's (measured: 0.05–0.3 of it in 10 runs, mostly ~1e-3) and the margin still holds
-    at every posture (the fitted balls)."""
+    half its plan's (measured: 0.05–0.3 of it in 10 runs of other seeds, mostly ~1e-3) and the
+    margin still holds at every posture (the fitted balls). A plan is the seed's: the same seed
+    plans the same path, another seed another."""
     task, skill, robot, o, free, _ = transport()
     walls = Collisions(robot, [wall(0.5, 0.08, 0.4)])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         planned = detour(skill, robot, o, [walls], iterations=0)
+        again, other = (detour(skill, robot, o, [walls], iterations=0, seed=seed) for seed in (0, 1))
         refined = detour(skill, robot, o, [walls])
+    np.testing.assert_array_equal(again.theta, planned.theta)
+    assert other.theta.shape != planned.theta.shape or not np.array_equal(other.theta, planned.theta)
     assert walls.clearances(planned.theta).min() >= walls.margin + walls.allowance  # the planner's BUFFER beyond
     assert planned.stats["H_total"] == planned.stats["H_start"]  # iterations=0: the plan itself
-    assert refined.stats["H_total"] < 0.5 * refined.stats["H_start"]  # its own plan (each detour plans anew)
+    assert refined.stats["H_total"] < 0.5 * refined.stats["H_start"]  # the plan it refined
     assert walls.clearances(refined.theta).min() >= walls.margin
     assert np.all(refined.H[1:] >= 0)
 
@@ -99,6 +103,9 @@ def test_a_goal_inside_the_margin_and_misuse_are_said():
         detour(skill, robot, o, [walls], attempts=0)
     with pytest.raises(ValueError, match="pace"):
         detour(skill, robot, o, [walls], pace=-1.0)
+    for seed in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="seed must be a whole number"):
+            detour(skill, robot, o, [walls], seed=seed)
 
 
 def test_postures_are_spread_along_the_path_by_its_length():
