@@ -44,14 +44,15 @@ def main():
         refine = np.array([r.stats["detour"]["refine_time"] for r in reps])
         errors = [max(m["error"] for m in r.moments if m["kind"] in ("grasp", "release")) for r in reps]
         clear = min(walls.clearances(r.theta, geometry="meshes").min() for r in reps)
-        for key, value in (("greedy", 1e3 * float(np.median(greedy))), ("median", np.median(times)), ("p90", np.percentile(times, 90)),
-                           ("plan", np.median(plan)), ("error", 1e3 * max(errors)), ("clear", 1e3 * clear)):
-            seen[key].append(float(value))
-        seen["reached"] += sum(r.reached for r in reps)
-        rows.append((name, "blocked" if blocked else "reached", 1e3 * float(np.median(greedy)),
-                     f"{np.median(times):.2f} / {np.percentile(times, 90):.2f}", f"{np.median(plan):.2f}", f"{np.median(refine):.2f}",
-                     f"{np.mean([r.stats['detour']['attempts'] for r in reps]):.1f}", f"{sum(r.reached for r in reps)}/{RUNS}",
-                     f"{1e3 * max(errors):.1f}", f"{1e3 * clear:.1f}"))
+        row = {"greedy": 1e3 * float(np.median(greedy)), "median": float(np.median(times)), "p90": float(np.percentile(times, 90)),
+               "plan": float(np.median(plan)), "error": 1e3 * max(errors), "clear": 1e3 * float(clear)}
+        for key, value in row.items():
+            seen[key].append(value)
+        reached = sum(r.reached for r in reps)
+        seen["reached"] += reached
+        rows.append((name, "blocked" if blocked else "reached", row["greedy"], f"{row['median']:.2f} / {row['p90']:.2f}",
+                     f"{row['plan']:.2f}", f"{np.median(refine):.2f}", f"{np.mean([r.stats['detour']['attempts'] for r in reps]):.1f}",
+                     f"{reached}/{RUNS}", f"{row['error']:.1f}", f"{row['clear']:.1f}"))
     print(table(("obstacle", "greedy", "greedy ms", "detour s (median / p90)", "plan s", "refine s", "plans",
                  "reached", "grasp/release err max [mm]", "mesh clearance min [mm]"), rows))
     print(f"\nPanda cube task, margin 10 mm, {RUNS} detours per obstacle, seeds 0–{RUNS - 1} (plan: OMPL RRT-Connect; refine: "
