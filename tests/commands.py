@@ -2,7 +2,7 @@
 
 ``python -m pbdqp ARGS`` in a subprocess pays an interpreter start, pbdqp's import and the compiled
 kernels' cache load on every call (4–6 s here) and learns the task again; in the test's process
-those are paid once. :func:`run_cli` calls :func:`pbdqp.cli.main` with stdout and stderr captured
+those are paid once (the learning too: :func:`learned.learning_shared`). :func:`run_cli` calls :func:`pbdqp.cli.main` with stdout and stderr captured
 and the warnings shown on stderr as a fresh interpreter shows them (pytest's own warning capture
 and its ``error`` filters left out), so the output tested is what the user reads. The installed
 entry point itself is tested by the few tests that still start a process (tests/test_cli.py).
@@ -15,6 +15,8 @@ import sys
 import warnings
 
 from pbdqp import cli
+
+from learned import learning_shared
 
 
 def _show(message, category, filename, lineno, file=None, line=None):
@@ -31,6 +33,7 @@ def run_cli(*args, cwd=None) -> subprocess.CompletedProcess:
             stack.enter_context(contextlib.chdir(cwd))
         stack.enter_context(contextlib.redirect_stdout(out))
         stack.enter_context(contextlib.redirect_stderr(err))
+        stack.enter_context(learning_shared())  # each task's demonstrations learned once per test process
         stack.enter_context(warnings.catch_warnings())
         warnings.resetwarnings()  # an interpreter's default filters: deprecations hidden, the rest shown once
         for category in (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning):

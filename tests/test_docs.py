@@ -9,6 +9,8 @@ import numpy as np
 from pbdqp import Robot
 from pbdqp.scenes import load, teach_task
 
+from learned import learning_shared
+
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
@@ -81,12 +83,14 @@ def _run_snippets(path):
 
 def test_readme_tour_runs_and_its_comments_are_what_the_calls_return(tmp_path, monkeypatch):
     """README's python blocks run as written, and every commented line's claim is checked against
-    what the call returned (CLAIMS); getting-started's first script is README's opening, checked the same."""
+    what the call returned (CLAIMS); getting-started's first script is README's opening, checked the same.
+    (The shipped tasks' demonstrations are learned once per test process: :func:`learned.learning_shared`.)"""
     monkeypatch.chdir(tmp_path)
-    checked = _run_snippets(README)
-    assert sorted(set(checked)) == sorted(piece for piece, _ in CLAIMS), "every claim is checked on README"
-    assert set(_run_snippets(GETTING_STARTED)) >= {"pbdqp.learn(task.demos)", "print(rep.H_mean)",
-                                                    "rep = pbdqp.reproduce(skill, robot, o)  "}
+    with learning_shared():
+        checked = _run_snippets(README)
+        assert sorted(set(checked)) == sorted(piece for piece, _ in CLAIMS), "every claim is checked on README"
+        assert set(_run_snippets(GETTING_STARTED)) >= {"pbdqp.learn(task.demos)", "print(rep.H_mean)",
+                                                        "rep = pbdqp.reproduce(skill, robot, o)  "}
 
 
 def test_readme_commands_are_the_ci_commands():

@@ -4,7 +4,8 @@ Each runs in the test's own process as the interpreter runs a script (``runpy.ru
 ``__main__``, its arguments in sys.argv, its folder first on sys.path, a fresh working folder):
 a subprocess would add an interpreter start, pbdqp's import and the kernels' cache load (2–3 s
 each) and nothing the example's output could show; the installed entry points are tested in
-tests/test_cli.py.
+tests/test_cli.py. A task's demonstrations are learned once per test process
+(:func:`learned.learning_shared`): the examples learn the shipped tasks other tests learn too.
 """
 
 import contextlib
@@ -15,6 +16,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from learned import learning_shared
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -38,7 +41,7 @@ def run_example(name: str, args: list, cwd: Path) -> str:
     """``python examples/NAME ARGS`` in this process, in folder ``cwd``: what it printed."""
     path = EXAMPLES / name
     out = io.StringIO()
-    with contextlib.chdir(cwd), contextlib.redirect_stdout(out), pytest.MonkeyPatch.context() as patch:
+    with contextlib.chdir(cwd), contextlib.redirect_stdout(out), pytest.MonkeyPatch.context() as patch, learning_shared():
         patch.setattr(sys, "argv", [str(path), *args])
         patch.setattr(sys, "path", [str(EXAMPLES), *sys.path])
         try:

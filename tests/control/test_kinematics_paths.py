@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import urdfs
-from pbdqp import Controller, DemoSet, Robot, learn, optimize_trajectory, reproduce, reproduce_batch
+from learned import learn_once
+from pbdqp import Controller, DemoSet, Robot, optimize_trajectory, reproduce, reproduce_batch
 from pbdqp.qp import JointLimits
 
 
@@ -42,7 +43,7 @@ def case(request, tmp_path_factory):
     assert robot.n_x == 3 * len(hands) + 3 * held
     rng = np.random.default_rng(3)
     demos = synthetic_demos(robot, rng)
-    return robot, demos, learn(demos)
+    return robot, demos, learn_once(demos)  # a param's fixture is set up again when the tests' order returns to it
 
 
 def test_demonstrations_x_is_pinocchio_fk(case):

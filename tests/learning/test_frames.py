@@ -8,6 +8,8 @@ from pbdqp import DemoSet, Skill, learn, reproduce
 from pbdqp.learning.frames import check_transforms, hand_views, rotate_hands, yaw_of, yaw_transform
 from pbdqp.scenes import grasp_points, load
 
+from learned import learn_once
+
 
 def test_a_hand_seen_from_a_turned_frame_hand_worked():
     T = yaw_transform([1.0, 2.0, 0.5], np.pi / 2)  # x of the frame points along world y
@@ -81,7 +83,7 @@ def test_frames_that_add_nothing_keep_the_papers_model(hoap2):
 
 
 def test_a_task_parameterized_skill_round_trips(turned, tmp_path):
-    skill = learn(turned.demos)
+    skill = learn_once(turned.demos)  # the skill the task frames' tests learn from these demonstrations
     assert skill.frames == ["object"] and skill.frame_models == ["y"]
     path = skill.save(tmp_path / "skill.npz")
     again = Skill.load(path)

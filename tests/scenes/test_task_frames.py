@@ -17,7 +17,7 @@ from pbdqp.scenes import grasp_points, load, teach
 from pbdqp.scenes.evaluate import outcome
 from pbdqp.scenes.folders import draw_contexts, evaluation_contexts, load_scene
 from pbdqp.scenes.teacher import demonstrate
-from learned import learned
+from learned import learn_once, learned
 
 CONTROLLERS = {"paper (latent, analytic)": dict(space="latent"), "joint QP with limits": dict(space="joint", limits=True)}
 
@@ -35,7 +35,7 @@ def run(skill, robot, task, p, yaw, frames, kw):
 def test_hidden_poses_are_grasped_and_placed(name, rng):
     task, tp = learned(name)
     robot = task.robot
-    paper = learn(task.demos.replace(frames={}))
+    paper = learn_once(task.demos.replace(frames={}))  # the paper's skill of the same demonstrations
     assert tp.frames is not None and paper.frames is None
     tol = task.scene["goal"]["tolerance"]
     paper_misses = 0
@@ -87,7 +87,7 @@ def test_scene_frames_are_checked(tmp_path):
     assert yaw_of(evaluation_contexts(load("chess_turned").scene)[2][1]["object"]) == pytest.approx(-0.25)
 
 
-def test_the_command_line_takes_yaw_and_frames(tmp_path, capsys):
+def test_the_command_line_takes_yaw_and_frames(tmp_path, capsys, shared_learning):
     assert main(["run", "chess_turned", "--object", "0.12", "-0.08", "-0.05", "--yaw", "0.2", "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
     row = next(line for line in printed.splitlines() if line.split()[:3] == ["0.12", "-0.08", "-0.05"])
