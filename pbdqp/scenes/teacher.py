@@ -85,30 +85,40 @@ class InverseKinematics:
         self.posture_gain = posture_gain
 
     def step(self, theta, target, preferred, gain: float = 1.0):
-        """One damped least-squares step toward ``target`` with the null space pulled to ``preferred``.
+        """One damped least-squares step toward ``target`` with the null space pulled to ``preferred``:
+        dθ = J⁺ e + (I − J⁺J) v with J⁺ = Jᵀ(JJᵀ + λI)⁻¹, e the gained error and v the posture pull,
+        computed as J⁺(e − J v) + v (one solve of the hands' n_x × n_x system, no inverse and no
+        null-space projector formed).
 
         Joints that would cross a limit are clamped there and removed from the step, which is then
         recomputed for the others (a clamping IK), so the hands keep tracking along the limits.
         """
         x, J = self.robot.hands_and_jacobian_unchecked(theta)
         err = gain * (target - x)
-        free = np.ones(len(theta), dtype=bool)
         lo, hi = self.robot.lower, self.robot.upper
+        pull = self.posture_gain * (preferred - theta)
+        free = None  # every joint, until one is clamped
         for _ in range(len(theta)):
-            Jf = J[:, free]
-            Jpinv = Jf.T @ np.linalg.inv(Jf @ Jf.T + self.damping * np.eye(len(x)))
-            null = np.eye(Jf.shape[1]) - Jpinv @ Jf
-            dq = np.zeros(len(theta))
-            dq[free] = Jpinv @ err + null @ (self.posture_gain * (preferred - theta)[free])
+            Jf, v = (J, pull) if free is None else (J[:, free], pull[free])
+            A = Jf @ Jf.T
+            A.flat[::A.shape[0] + 1] += self.damping
+            move = Jf.T @ np.linalg.solve(A, err - Jf @ v) + v
+            if free is None:
+                dq = move
+            else:
+                dq = np.zeros(len(theta))
+                dq[free] = move
             new = theta + dq
-            over = free & ((new < lo) | (new > hi))
+            over = (new < lo) | (new > hi)
+            if free is not None:
+                over &= free
             if not over.any():
                 break
-            free &= ~over
+            free = ~over if free is None else free & ~over
             clamped = np.clip(new, lo, hi)
             err = err - J[:, over] @ (clamped[over] - theta[over])
             theta = np.where(over, clamped, theta)
-        return np.clip(theta + np.where(free, dq, 0.0), lo, hi), x
+        return np.clip(theta + (dq if free is None else np.where(free, dq, 0.0)), lo, hi), x
 
     def solve(self, theta, target, preferred, iterations: int = 300, tol: float = 1e-5):
         """Converge to ``target`` from ``theta``; returns (θ, residual norm in metres)."""
