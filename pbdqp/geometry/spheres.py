@@ -97,6 +97,29 @@ def box_centre(points) -> np.ndarray:
     return (points.min(axis=0) + points.max(axis=0)) / 2
 
 
+def nearest(points, centres) -> np.ndarray:
+    """The index (N,) of the nearest of ``centres`` (k, 3) to each of ``points`` (N, 3): the least
+    squared distance (x − c_x)² + (y − c_y)² + (z − c_z)², summed in that order (the first centre
+    of a tie)."""
+    d = (points[:, 0, None] - centres[None, :, 0]) ** 2
+    d += (points[:, 1, None] - centres[None, :, 1]) ** 2
+    d += (points[:, 2, None] - centres[None, :, 2]) ** 2
+    return np.argmin(d, axis=1)
+
+
+def cluster_boxes(low, high, label, centres) -> np.ndarray:
+    """The bounding-box centre (k, 3) of each cluster's points, from the boxes (low (N, 3), high
+    (N, 3)) of the members ``label`` (N,) gathers (:func:`box_centre` of all their points: the
+    same minima and maxima); ``centres`` (k, 3) where a cluster has no member."""
+    order = np.argsort(label, kind="stable")
+    counts = np.bincount(label, minlength=len(centres))
+    filled = np.flatnonzero(counts)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])[filled]
+    out = centres.copy()
+    out[filled] = (np.minimum.reduceat(low[order], starts) + np.maximum.reduceat(high[order], starts)) / 2
+    return out
+
+
 def fit(geometry, placement=None, spacing: float = SPACING, max_balls: int = MAX_BALLS) -> tuple[np.ndarray, np.ndarray]:
     """Balls that together contain the surface of a coal geometry (module docstring).
 
@@ -147,18 +170,18 @@ def fit_surface(corners, tris, M, spacing: float, max_balls: int) -> tuple[np.nd
     k = int(min(max_balls, max(1, np.ceil(extent / spacing))))
     T = split(corners, tris, max(extent / (2 * k), 1e-3))
     mid = T.mean(axis=1)
+    low, high = T.min(axis=1), T.max(axis=1)  # each triangle's box: a cluster's box is the box of its triangles' boxes
     # k-means from centres spread along the principal axis (deterministic)
     mean = mid.mean(axis=0)
     axis = np.linalg.svd(mid - mean, full_matrices=False)[2][0]
     s = (mid - mean) @ axis
     centres = mean + np.outer(np.quantile(s, (np.arange(k) + 0.5) / k), axis)
     for _ in range(20):
-        label = np.argmin(((mid[:, None, :] - centres[None]) ** 2).sum(axis=2), axis=1)
-        moved = np.array([box_centre(T[label == c].reshape(-1, 3)) if np.any(label == c) else centres[c] for c in range(k)])
+        moved = cluster_boxes(low, high, nearest(mid, centres), centres)
         if np.allclose(moved, centres, atol=1e-6):
             break
         centres = moved
-    label = np.argmin(((mid[:, None, :] - centres[None]) ** 2).sum(axis=2), axis=1)
+    label = nearest(mid, centres)
     out_c, out_r = [], []
     for c in range(k):
         pts = T[label == c].reshape(-1, 3)

@@ -102,3 +102,23 @@ def test_a_surface_fitted_again_gets_the_same_balls_and_a_moved_one_moved_balls(
     np.testing.assert_allclose(shifted[1], fresh[1], atol=1e-12)
     coarse = spheres.fit(body.shape, body.placement, spacing=1.0)
     assert len(coarse[1]) == 1 < len(fresh[1])
+
+
+def test_the_k_means_steps_of_a_fit_equal_their_brute_force_forms(rng):
+    """spheres.nearest and spheres.cluster_boxes (the fit's k-means: the nearest centre of each
+    triangle, each cluster's bounding-box centre from its triangles' boxes) give exactly what the
+    forms written out here give: argmin over the (N, k, 3) squared differences summed, and
+    box_centre of every corner of a cluster's triangles, a cluster without a member kept where it
+    was; with ties (points on a grid, centres at equal distances) and an empty cluster."""
+    from pbdqp.geometry import spheres
+
+    T = np.round(rng.uniform(-1, 1, (300, 3, 3)), 1)  # a 0.1 grid: many equal distances
+    mid = T.mean(axis=1)
+    centres = np.array([[0.0, 0, 0], [0.5, 0, 0], [-0.5, 0, 0], [0.25, 0, 0], [9.0, 9, 9]])  # the last is nobody's
+    label = spheres.nearest(mid, centres)
+    np.testing.assert_array_equal(label, np.argmin(((mid[:, None, :] - centres[None]) ** 2).sum(axis=2), axis=1))
+    assert 4 not in label
+    boxes = spheres.cluster_boxes(T.min(axis=1), T.max(axis=1), label, centres)
+    expected = np.array([spheres.box_centre(T[label == c].reshape(-1, 3)) if np.any(label == c) else centres[c]
+                         for c in range(len(centres))])
+    np.testing.assert_array_equal(boxes, expected)
