@@ -92,13 +92,15 @@ def test_the_greedy_controller_slides_round_a_convex_obstacle(name):
     assert clear.min() >= sliding.margin, clear.min()
 
 
-@pytest.mark.parametrize("obstacles", [[wall(0.5, 0.4, 1.2)], u_of_walls(0.3)], ids=["a wall 1.2 m long, 40 cm over the hand", "a U of three walls"])
-def test_where_there_is_no_way_round_it_says_blocked_and_keeps_the_margin(obstacles):
+@pytest.mark.parametrize("make", [lambda: [wall(0.5, 0.4, 1.2)], lambda: u_of_walls(0.3)],
+                         ids=["a wall 1.2 m long, 40 cm over the hand", "a U of three walls"])  # made when run, not collected
+def test_where_there_is_no_way_round_it_says_blocked_and_keeps_the_margin(make):
     """Local by nature: a wall the arm cannot pass over nor round, and a U of walls it is driven
     into, hold the arm; it is reported blocked (never reached) and the margin holds at every
     posture (the fitted balls, which contain the meshes) also without sliding, where the arm swept
     along the U's walls and crept into them by ~0.5 mm a step before the distance rows were
     corrected by what the steps' arcs missed (-1.4 mm: inside)."""
+    obstacles = make()
     task, skill, robot, o, free, _ = transport()
     for slide in (True, False):
         walls = Collisions(robot, obstacles, slide=slide)
