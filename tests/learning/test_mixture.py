@@ -1,9 +1,11 @@
-"""GMM/BMM against scikit-learn (oracle), closed forms and hand-worked formulas (paper V)."""
+"""GMM/BMM against scikit-learn (oracle), closed forms and hand-worked formulas (paper V).
+
+scikit-learn and scipy.stats are imported by the tests that use them: every test process collects
+every module, and the two imports took 1.2 s of each one's collection (the test itself runs in one).
+"""
 
 import numpy as np
 import pytest
-from scipy.stats import multivariate_normal, norm
-from sklearn.mixture import GaussianMixture
 
 from pbdqp import GMM, PCA, TimedBMM, TrajectoryModel, select_by_bic
 from pbdqp.scenes import load
@@ -30,6 +32,7 @@ def sample_mixture(rng, K, N):
 @pytest.mark.parametrize("K", range(1, 11))
 def test_em_reaches_sklearn_likelihood_from_the_same_start(trajectory_data, K):
     """Same data, same k-means start, same regularisation: our EM ends at least as high as sklearn's."""
+    from sklearn.mixture import GaussianMixture
     from pbdqp.learning.mixture import GaussianFamily, labels_to_responsibilities, kmeans
 
     X = trajectory_data
@@ -53,6 +56,7 @@ def test_kmeans_initialised_fit_is_competitive_with_sklearn(trajectory_data):
     """From its own k-means starts (best of 5 restarts each), GMM.fit is within 5 % of sklearn's
     log-likelihood for every K: EM on this data has several local optima, and which one a start
     reaches is luck, so this checks the initialisation is not systematically worse."""
+    from sklearn.mixture import GaussianMixture
     X = trajectory_data
     for K in (2, 4, 6, 8):
         L = GMM.fit(X, K, n_init=5).log_likelihood(X)
@@ -61,6 +65,7 @@ def test_kmeans_initialised_fit_is_competitive_with_sklearn(trajectory_data):
 
 
 def test_bic_formula_by_hand(trajectory_data):
+    from scipy.stats import multivariate_normal
     X = trajectory_data
     g = GMM.fit(X, 3)
     N, D = X.shape
@@ -102,6 +107,7 @@ def test_gmr_single_component_is_gaussian_conditional(rng):
 
 @pytest.mark.parametrize("rule", ["beta2", "total"])
 def test_gmr_matches_per_component_computation(trajectory_data, rule):
+    from scipy.stats import norm
     g = GMM.fit(trajectory_data, 5)
     t = np.linspace(trajectory_data[:, 0].min() - 0.2, trajectory_data[:, 0].max() + 0.2, 40)
     m, C = g.regress(t, covariance=rule)
@@ -159,6 +165,7 @@ def test_bmm_regression_gives_hand_state_over_time(rng):
 
 
 def test_bmm_log_likelihood_by_hand():
+    from scipy.stats import norm
     bmm = TimedBMM([0.4, 0.6], [0.2, 0.8], [0.01, 0.02], [[0.9, 0.2], [0.1, 0.7]])
     t = np.array([0.1, 0.5, 0.9])
     H = np.array([[1, 0], [0, 1], [1, 1]], float)
