@@ -1,7 +1,7 @@
 """GMM/BMM against scikit-learn (oracle), closed forms and hand-worked formulas (paper V).
 
 scikit-learn and scipy.stats are imported by the tests that use them: every test process collects
-every module, and the two imports took 1.2 s of each one's collection (the test itself runs in one).
+every module, and the two imports took 0.9 s of each one's collection (the tests run in one).
 """
 
 import numpy as np
