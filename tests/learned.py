@@ -13,6 +13,7 @@ What each shared learning stands for is tested where it is learned first and in 
 """
 
 import contextlib
+from functools import cache
 import hashlib
 import json
 
@@ -62,13 +63,9 @@ def learning_shared():
         yield
 
 
+@cache
 def learned(name: str):
     """(task, skill): the shipped task ``name`` (:func:`pbdqp.scenes.load`) and its skill learned
     from its demonstrations with the defaults (the one :func:`learning_shared` gives for them)."""
-    if name not in _TASKS:
-        task = load(name)
-        _TASKS[name] = task, learn_once(task.demos)
-    return _TASKS[name]
-
-
-_TASKS: dict = {}
+    task = load(name)
+    return task, learn_once(task.demos)
