@@ -164,7 +164,9 @@ def extrapolation(skill, o, frames=None, theta0=None, joint_names=None, hand_nam
     boxes = demonstrated_boxes(skill)
     if boxes is None:
         return None
-    o = np.atleast_2d(np.asarray(o, float))
+    o = np.asarray(o, float)
+    if o.ndim == 1:
+        o = o[None]
     B, n_hands = o.shape[0], o.shape[1] // 3
     hand_names = hand_names or [str(k) for k in range(n_hands)]
     out = [{} for _ in range(B)]
@@ -290,14 +292,17 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
     x, y = np.asarray(x, float), np.asarray(y, float)
     batch = x.shape[:-2]
     T = x.shape[-2]
-    x, y = (kernel_array(v[None] if not batch else v.reshape((-1, T, v.shape[-1]))) for v in (x, y))
+    if batch:
+        x, y = kernel_array(x.reshape((-1, T, x.shape[-1]))), kernel_array(y.reshape((-1, T, y.shape[-1])))
+    else:
+        x, y = kernel_array(x[None]), kernel_array(y[None])
     at = J.clock_steps[:T] if steps is None else kernel_array(steps, np.int64)
     if at.shape != (T,) or (T and not 0 <= at[0] <= at[-1] < len(J.clock_steps)):  # the compiled pass reads mean[steps]
         raise ValueError(f"judge takes {T} postures at skill steps 0 … {len(J.clock_steps) - 1} in order, got "
                          f"{'no steps' if steps is None else f'steps of shape {at.shape}'} for them")
-    N, R, K, M = x.shape[0], len(J.relations), len(J.keep), len(J.moment_steps)
-    errors, whole, run = np.empty((N, T, R)), np.empty(T, dtype=np.int64), np.empty((N, 2), dtype=np.int64)
-    last, moment_error = np.empty((N, K)), np.empty((N, M))
+    N = x.shape[0]
+    errors, whole, run = np.empty((N, T, len(J.relations))), np.empty(T, dtype=np.int64), np.empty((N, 2), dtype=np.int64)
+    last, moment_error = np.empty((N, len(J.keep))), np.empty((N, len(J.moment_steps)))
     judging.judge(x, y, J.columns, at, J.mean, J.tolerance, J.keep, J.steps, J.end, J.moment_relations, J.moment_steps,
                   J.moment_targets, errors, whole, run, last, moment_error)
     if not batch:  # one context: Python numbers from one .tolist() per array, the entries from the judgement's
@@ -372,7 +377,8 @@ def limited_steps(theta, t, constraints=None, robot=None, bounds=None) -> tuple:
     if np.shape(t) != theta.shape[-2:-1]:  # the compiled pass reads t at every posture
         raise ValueError(f"limited_steps takes one time per posture: θ has {theta.shape[-2]} postures, t has shape {np.shape(t)}")
     batch = theta.shape[:-2]
-    out, seconds = np.empty((math.prod(batch), theta.shape[-2] - 1), bool), np.empty(math.prod(batch))
+    B = math.prod(batch) if batch else 1
+    out, seconds = np.empty((B, theta.shape[-2] - 1), bool), np.empty(B)
     judging.limited(kernel_array(theta.reshape((-1,) + theta.shape[-2:]) if batch else theta[None]), kernel_array(t, float),
                     kernel_array(vel, float), kernel_array(acc, float), out, seconds)
     return (out.reshape(batch + out.shape[-1:]), seconds.reshape(batch)) if batch else (out[0], seconds[0])

@@ -10,16 +10,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError
-from ..qp.lagrange import step_weights
-from ..qp.space import decision_space
 from . import blocking, kernels
 from .context import context, frame_velocity, frame_views
 from .controller import Controller
-from .agreement import agreed_targets
 from .metric import MAX_PRECISION, step_costs, targets
-from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
+from .plan import rollout_plan, rows_state
+from .prepared import DEFAULT_SPACE, compiled_rows, generalised_start, given_start, motion_constraints, resolve_solver
 from .outcome import describe, extrapolation, judge, limited_steps, missed
-from .phase import MAX_DURATION, PHASE_GAIN, at_phases, clock_times, max_steps, on_clock, pace, summary
+from .phase import MAX_DURATION, at_phases, clock_times, on_clock, summary
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -198,9 +196,8 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     solver = resolve_solver(solver, constraints)
     ctx = context(skill, robot.n_hands, object_position, frames)
     o, origins = ctx.o[0], ctx.origins[0]
-    tg = targets(skill, max_precision).posed(ctx.rotations[0])  # the metric H
-    tc = agreed_targets(skill, max_precision).posed(ctx.rotations[0])  # the controller's weights
-    decision = decision_space(tc, space, damping)
+    plan = rollout_plan(skill, robot, ctx.rotations[0], space, damping, max_precision, phase, max_duration)
+    decision = plan.decision  # the controller's targets' (plan.tc: the weights), H's are plan.tg
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
     theta0 = given_start(robot, theta0)  # its shape said before anything is computed from it
@@ -208,16 +205,15 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     outside = None if outside is None else outside[0]
     if outside:
         warnings.warn(f"extrapolating: {describe(outside)}", ExtrapolationWarning, stacklevel=2)
-    T = skill.T
     rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings, extra_tasks)
-    if rows is not None:
-        weights = step_weights(tc, decision)  # the tasks of eq. 13: the hoisted normal equations of StepWeights
-        paced = pace(skill, tc, robot.hand_names, max_precision, PHASE_GAIN if phase else None)
+    if rows is not None:  # the tasks of eq. 13 (the hoisted normal equations of plan.weights) in the compiled rollout
+        start, bounded = rows_state(plan, generalised_start(skill), rows)
+        start = start if theta0 is None else theta0
         try:
             theta, X, H, n_active, iters, phases, lengths = (a[0] for a in kernels.rollout_contexts(
-                tg, weights, robot.tree, start_posture(skill, robot, theta0, constraints, bounds=rows[:2]), origins[None],
-                constraints=rows, Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
-                pace=paced, n_steps=max_steps(T, max_duration if phase else None)))
+                plan.tg, plan.weights, robot.tree, start, origins[None], constraints=rows,
+                Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
+                pace=plan.pace, n_steps=plan.n_steps, arrays=plan.kernel_arrays))
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             names = ", ".join(c.name for c in constraints) or "no constraints"
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
@@ -226,7 +222,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         stats = {"iterations": iters[:N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[:N - 1],
                  "status": ["solved"] * (N - 1), "active": [()] * (N - 1), "engine": "numba"}
         return finish(paced_reproduction(skill, theta, X, frame_views(X, ctx), H, phases, o, solver, space, stats, ctx.one(), outside),
-                      skill, robot, max_precision, constraints, bounds=rows[2:4])
+                      skill, robot, max_precision, constraints, bounds=rows[2:4] if bounded else ())
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
                             damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
                             engine=engine, limits=False, phase=phase, max_duration=max_duration)  # the limits: in constraints
@@ -264,11 +260,12 @@ def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bound
     """The reproduction with its outcome judged (reached, final errors, divergence: :func:`judge`)
     and the time the limits among ``constraints`` shaped (``stats["limited_time"]``, seconds:
     :func:`pbdqp.control.outcome.limited_steps`; ``bounds``, their speed and speed-up bounds when
-    already known, e.g. the compiled kernel's); a divergence is warned about."""
+    already known, e.g. the compiled kernel's, or () when they are known to bound neither: no time
+    is limited); a divergence is warned about."""
     steps = None if on_clock(rep.phase, skill.T) else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
     rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision, steps=steps)
-    rep.stats["limited_time"] = float(limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)[1])
-    rep.blocked = blocking.blocked(rep.moments, rep.theta, rep.t, rep.phase, constraints, skill.T)
+    rep.stats["limited_time"] = 0.0 if bounds == () else float(limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)[1])
+    rep.blocked = None if rep.reached else blocking.blocked(rep.moments, rep.theta, rep.t, rep.phase, constraints, skill.T)
     if rep.diverged:
         warnings.warn(f"diverged: {rep.diverged}", DivergenceWarning, stacklevel=3)
     return rep

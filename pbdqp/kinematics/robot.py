@@ -397,15 +397,24 @@ class Robot:
         from the base of its chain, and that chain's reach (:meth:`reach`)."""
         if self._reach is None:
             self.reach()
-        base, reach = self._reach
-        points = np.asarray(points, float).reshape(-1, 3).tolist()  # a few points: Python floats, no numpy calls
+        return np.array(self._reach_lists(points)[0]), self._reach[1]
+
+    def _reach_lists(self, points) -> tuple[list, list]:
+        """:meth:`reach_distances` as lists of Python floats (a few points: no numpy call per point)."""
+        if self._reach is None:
+            self.reach()
+        kept = self.__dict__.get("_reach_floats")
+        if kept is None or kept[0] is not self._reach:  # made from this very reach
+            kept = self.__dict__["_reach_floats"] = (self._reach, self._reach[0].tolist(), self._reach[1].tolist())
+        _, base, reach = kept
+        points = np.asarray(points, float).reshape(-1, 3).tolist()
         if len(points) != len(base):
             raise ValueError(f"reach_distances takes one point per hand ({3 * len(base)} coordinates), got {3 * len(points)}")
-        return np.array([math.dist(p, b) for p, b in zip(points, base.tolist())]), reach
+        return list(map(math.dist, points, base)), reach
 
     def unreachable(self, points) -> list[str]:
         """Plain sentences for the hands whose point in ``points`` (3 n_hands,) lies beyond their reach."""
-        distance, reach = (a.tolist() for a in self.reach_distances(points))
+        distance, reach = self._reach_lists(points)
         return [f"the point for hand {name!r} is {distance[h]:.3f} m from the base of its chain, "
                 f"beyond its reach of {reach[h]:.3f} m"
                 for h, name in enumerate(self.hand_names) if distance[h] > reach[h]]

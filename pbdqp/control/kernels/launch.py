@@ -53,6 +53,9 @@ def cached_on_disk() -> bool:
         return False
 
 
+#: The context of a call once the kernel is compiled or loaded (no lock to take; reusable).
+NO_LOCK = contextlib.nullcontext()
+
 _POOL: list = []  # the threads a batch is spread over, started at the first batch
 _POOL_LOCK = threading.Lock()
 
@@ -83,7 +86,7 @@ CLOCK = (-1.0, np.zeros((1, 0, 3)), np.ones((1, 0)), np.zeros(0, dtype=np.int64)
 
 
 def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None, Odot=None, index=None,
-                     pace=CLOCK, n_steps: int | None = None):
+                     pace=CLOCK, n_steps: int | None = None, arrays: tuple | None = None):
     """θ (B, N, n), x (B, N, 3h), H (B, N), active rows (B, N − 1), solver iterations (B, N − 1), the
     phase (B, N) (skill steps) and the number of postures of each context (B,) of the rollout of the
     contexts O (B, 3h): the analytic step, or with ``constraints`` (the arrays of
@@ -102,6 +105,8 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
         when B > 1; :func:`threads` of them)
     Odot : (B, 3 n_hands · P) the origins' motion per step ȯ, metres (default 0, as in the paper)
     index : (B,) the contexts' numbers in error messages (default 0 … B − 1)
+    arrays : the tree's and the skill's kernel arrays, ``(tree.arrays(), *skill_arrays(tg, weights))``, when
+        already made (:attr:`pbdqp.control.plan.RolloutPlan.kernel_arrays`)
 
     Raises
     ------
@@ -122,14 +127,14 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     failed[:] = -1  # (np.full is a Python function: a microsecond more)
     n_active, iters = np.zeros((B, N - 1), dtype=np.int64), np.zeros((B, N - 1), dtype=np.int64)
     args = (0.0, 1.0, N - 1, True, kernel_array(start, float), np.zeros((2, n)))
-    shared = (tree.arrays(), *skill_arrays(tg, weights), constraints, pace)
+    shared = (*((tree.arrays(), *skill_arrays(tg, weights)) if arrays is None else arrays), constraints, pace)
     outputs = (theta, X, H, phases, lengths, failed, codes, n_active, iters)
 
     def run(b: slice) -> None:  # the contexts b: their rows of the inputs and outputs (C-contiguous views)
         rollout_serial(*args, O[b], Odot[b], *shared, *(a[b] for a in outputs))
 
     workers = threads() if (B > 1 if parallel is None else parallel) else 1
-    with contextlib.nullcontext() if compiled_yet() else compiling():  # a first call: one process compiles, others load its cache
+    with NO_LOCK if rollout_serial.overloads else compiling():  # a first call: one process compiles, others load its cache
         if workers > 1 and B > 1:
             list(_pool().map(run, chunks(B, workers)))  # list(): a failed thread's error is raised here
         else:
