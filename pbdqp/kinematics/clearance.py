@@ -118,7 +118,7 @@ if compiled.available():
 
     @njit(cache=True, error_model="numpy")
     def ball_clearances(thetas, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
-                        hand_rotation, held, reference, length, ball_joint, ball_centre, ball_radius, body_start,
+                        hand_rotation, held, reference, length, shortcut, ball_joint, ball_centre, ball_radius, body_start,
                         obstacle_pairs, kinds, params, self_pairs, out):
         """out (N, n_pairs) ← each pair's least ball distance at each θ of thetas (N, n_joints),
         metres (negative: the depth of penetration); the obstacle pairs first, then the self pairs
@@ -132,7 +132,7 @@ if compiled.available():
         n_obstacle = obstacle_pairs.shape[0]
         for k in range(thetas.shape[0]):
             hand_kinematics(thetas[k], parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
-                            ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
+                            ancestors, hand_rotation, held, reference, length, shortcut, R, p, x, J, M, Rj)
             points_on_joints(R, p, ball_joint, ball_centre, centres)
             for q in range(n_obstacle):
                 body, ob = obstacle_pairs[q, 0], obstacle_pairs[q, 1]
@@ -153,7 +153,7 @@ if compiled.available():
 
     @njit(cache=True, error_model="numpy")
     def distance_gradients(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
-                           hand_rotation, held, reference, length, ball_joint, ball_centre, ball_radius, body_start, body_joint,
+                           hand_rotation, held, reference, length, shortcut, ball_joint, ball_centre, ball_radius, body_start, body_joint,
                            body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, activation, g, d, which):
         """g (m, n_joints) ← ∂d/∂θ and d (m,) ← d, metres, of every distance closer than
         ``activation`` at one θ (n_joints,): :func:`distance_rows` with S = I, no hold and no
@@ -164,7 +164,7 @@ if compiled.available():
         R, p = np.empty((n_tree, 3, 3)), np.empty((n_tree, 3))
         x, J, M, Rj = np.empty(nx), np.empty((nx, n)), np.empty((3, 3)), np.empty((3, 3))
         hand_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
-                        ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
+                        ancestors, hand_rotation, held, reference, length, shortcut, R, p, x, J, M, Rj)
         limits = np.array([0.0, activation])
         m = distance_rows(R, p, parent, axis, revolute, column, np.eye(n), ball_joint, ball_centre, ball_radius, body_start,
                           body_joint, body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, np.zeros(n),
@@ -186,7 +186,7 @@ if compiled.available():
         whose pair ends within the margin (limits[0] − limits[3]) and closer than it was gets its
         bound lowered by the shortfall (h[i] −= prediction − reached, and 1 µm), so that the step
         solved again keeps the margin (or goes no deeper) at the posture it reaches.
-        ``tree``: the 14 arrays of :meth:`pbdqp.kinematics.tree.KinematicTree.arrays`; R, p, x, J,
+        ``tree``: the 15 arrays of :meth:`pbdqp.kinematics.tree.KinematicTree.arrays`; R, p, x, J,
         M, Rj, centres (B, 3), nrm (3,), theta_new (n,) work arrays (overwritten). A step whose rows
         predict every distance ``ARC_BAND`` or more beyond the margin is not checked (no
         kinematics). Returns the number of rows tightened."""
@@ -199,14 +199,14 @@ if compiled.available():
         if nearest >= limits[0] - limits[3] + ARC_BAND:
             return 0
         parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, \
-            reference, length = tree
+            reference, length, shortcut = tree
         for i in range(th.shape[0]):
             s = th[i]
             for a in range(u.shape[0]):
                 s += S[i, a] * u[a]
             theta_new[i] = s
         hand_kinematics(theta_new, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
-                        ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
+                        ancestors, hand_rotation, held, reference, length, shortcut, R, p, x, J, M, Rj)
         points_on_joints(R, p, ball_joint, ball_centre, centres)
         margin = limits[0] - limits[3]
         tightened = 0

@@ -115,12 +115,15 @@ if numba is not None:
 
     @njit(**IN_PLACE, fastmath=False)
     def hand_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
-                        ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj):
+                        ancestors, hand_rotation, held, reference, length, shortcut, R, p, x, J, M, Rj):
         """Hand coordinates x (n_x,) and Jacobian J (n_x, n_joints) of one θ, written into the work
         arrays R (n_tree, 3, 3), p (n_tree, 3), x, J, M (3, 3), Rj (3, 3); the tree as
         :meth:`KinematicTree.arrays` gives it. General axes (Rodrigues), any sign; prismatic joints;
         the orientation rows of the hands ``held`` in orientation after the positions
-        (:func:`pbdqp.kinematics.so3.coordinates`)."""
+        (:func:`pbdqp.kinematics.so3.coordinates`). The joints whose placement rotation is the
+        identity, or whose axis is a coordinate axis (``shortcut``, :meth:`KinematicTree.shortcuts`),
+        skip that product or turn two columns of the rotation (a third of the step's kinematics on
+        HOAP-2, whose joints are all so)."""
         nj = parent.shape[0]
         for k in range(nj):
             q = theta[column[k]] if column[k] >= 0 else fixed[k]
@@ -131,17 +134,32 @@ if numba is not None:
                     for b in range(3):
                         s += R[par, a, b] * t_place[k, b]
                     p[k, a] = s
-                    for b in range(3):
-                        s = 0.0
-                        for c in range(3):
-                            s += R[par, a, c] * R_place[k, c, b]
-                        M[a, b] = s
+                if shortcut[k, 0] == 1:  # R_place = I: Rp itself
+                    for a in range(3):
+                        for b in range(3):
+                            M[a, b] = R[par, a, b]
+                else:
+                    for a in range(3):
+                        for b in range(3):
+                            s = 0.0
+                            for c in range(3):
+                                s += R[par, a, c] * R_place[k, c, b]
+                            M[a, b] = s
             else:
                 for a in range(3):
                     p[k, a] = t_place[k, a]
                     for b in range(3):
                         M[a, b] = R_place[k, a, b]
-            if revolute[k]:
+            ax = shortcut[k, 1]
+            if ax >= 0:  # about ±e_ax: column ax kept, the other two turned by ±q
+                c, s_ = np.cos(q), shortcut[k, 2] * np.sin(q)
+                i1, i2 = (ax + 1) % 3, (ax + 2) % 3
+                for a in range(3):
+                    m1, m2 = M[a, i1], M[a, i2]
+                    R[k, a, ax] = M[a, ax]
+                    R[k, a, i1] = c * m1 + s_ * m2
+                    R[k, a, i2] = c * m2 - s_ * m1
+            elif revolute[k]:
                 ux, uy, uz = axis[k, 0], axis[k, 1], axis[k, 2]
                 c, s_ = np.cos(q), np.sin(q)
                 C = 1.0 - c
@@ -180,9 +198,14 @@ if numba is not None:
                 k = ancestors[h, i]
                 if k < 0 or column[k] < 0:
                     continue
-                w0 = R[k, 0, 0] * axis[k, 0] + R[k, 0, 1] * axis[k, 1] + R[k, 0, 2] * axis[k, 2]
-                w1 = R[k, 1, 0] * axis[k, 0] + R[k, 1, 1] * axis[k, 1] + R[k, 1, 2] * axis[k, 2]
-                w2 = R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2]
+                ax = shortcut[k, 1]
+                if ax >= 0:  # R a for a = ±e_ax: ± its column
+                    sg = float(shortcut[k, 2])
+                    w0, w1, w2 = sg * R[k, 0, ax], sg * R[k, 1, ax], sg * R[k, 2, ax]
+                else:
+                    w0 = R[k, 0, 0] * axis[k, 0] + R[k, 0, 1] * axis[k, 1] + R[k, 0, 2] * axis[k, 2]
+                    w1 = R[k, 1, 0] * axis[k, 0] + R[k, 1, 1] * axis[k, 1] + R[k, 1, 2] * axis[k, 2]
+                    w2 = R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2]
                 col = column[k]
                 if revolute[k]:
                     r0 = x[3 * h] - p[k, 0]

@@ -143,7 +143,7 @@ if compiled.available():
 
     @njit(cache=True, error_model="numpy")
     def pushes_at(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
-                  hand_rotation, held, reference, length, ball_joint, ball_centre, ball_radius, body_start, body_joint,
+                  hand_rotation, held, reference, length, shortcut, ball_joint, ball_centre, ball_radius, body_start, body_joint,
                   body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, S, u_star, u, P, q):
         """:func:`add_pushes` at the posture θ (n_joints,): the kinematics and the step's distance rows
         (:func:`pbdqp.kinematics.clearance.distance_rows`) computed first (what the Python step
@@ -153,7 +153,7 @@ if compiled.available():
         R, p = np.empty((n_tree, 3, 3)), np.empty((n_tree, 3))
         x, J, M, Rj = np.empty(nx), np.empty((nx, n)), np.empty((3, 3)), np.empty((3, 3))
         hand_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
-                        ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
+                        ancestors, hand_rotation, held, reference, length, shortcut, R, p, x, J, M, Rj)
         m = distance_count(body_start, obstacle_pairs, self_pairs)
         G, h, which, dist = np.empty((m, nu)), np.empty(m), np.empty((m, 2), dtype=np.int64), np.empty(m)
         centres, grad, nrm = np.empty((ball_joint.shape[0], 3)), np.empty(n), np.empty(3)

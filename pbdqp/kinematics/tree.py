@@ -140,15 +140,33 @@ class KinematicTree:
         return 3 * self.n_hands + 3 * len(self.orientation_hands)
 
     def arrays(self) -> tuple:
-        """The tree as the tuple of contiguous arrays the compiled evaluator takes (order of the fields,
-        the orientation length as a (1,) array; made once)."""
+        """The tree as the tuple of the 15 contiguous arrays the compiled evaluator takes (order of the
+        fields, the orientation length as a (1,) array, then :meth:`shortcuts`; made once)."""
         if "_arrays" not in self.__dict__:
             rotation = self.hand_rotation if self.hand_rotation is not None else np.tile(np.eye(3), (self.n_hands, 1, 1))
             self.__dict__["_arrays"] = tuple(kernel_array(a) for a in (
                 self.parent, self.R_place, self.t_place, self.axis, self.revolute, self.column, self.fixed,
                 self.hand_joint, self.hand_offset, self.ancestors, rotation, self.orientation_hands,
-                self.orientation_reference, np.array([self.orientation_length])))
+                self.orientation_reference, np.array([self.orientation_length]), self.shortcuts()))
         return self.__dict__["_arrays"]
+
+    def shortcuts(self) -> np.ndarray:
+        """(n_tree, 3) int: for each joint, 1 when its placement rotation is exactly the identity
+        (else 0); the coordinate axis i it turns about when it is revolute and its axis is exactly
+        ±e_i (else −1); and that sign (±1; 1 when no coordinate axis). The compiled evaluator then
+        takes the parent's rotation as it is and turns two of its columns by the joint's angle,
+        instead of the general products and Rodrigues' formula (the same rotation: the general
+        formula's entries for a coordinate axis are these, up to its rounding of c + (1 − c) to 1)."""
+        out = np.zeros((len(self.parent), 3), dtype=np.int64)
+        out[:, 1], out[:, 2] = -1, 1
+        eye = np.eye(3)
+        for k in range(len(self.parent)):
+            out[k, 0] = int(np.array_equal(self.R_place[k], eye))
+            for i in range(3):
+                for sign in (1, -1):
+                    if self.revolute[k] and np.array_equal(self.axis[k], sign * eye[i]):
+                        out[k, 1], out[k, 2] = i, sign
+        return out
 
     def aligned_axis(self, k: int) -> tuple[int, float]:
         """(i, σ) when joint k's axis is σ e_i exactly (σ = ±1, to 1e-12), else (−1, 0.0).

@@ -164,14 +164,14 @@ class Collisions(Constraint):
             thetas = kernel_array(theta.reshape(-1, self.robot.n_joints))
             out = np.empty((len(thetas), len(self.obstacle_pairs) + len(self.self_pairs)))
             arrays = self._kernel_arrays()  # the tree, then ball_joint, ball_centre, ball_radius, body_start, …
-            clearance.ball_clearances(thetas, *arrays[:18], arrays[21], arrays[22], arrays[23], arrays[24], out)
+            clearance.ball_clearances(thetas, *arrays[:19], arrays[22], arrays[23], arrays[24], arrays[25], out)
             return out if theta.ndim == 2 else out[0]
         if theta.ndim == 2:
             return np.array([self.clearances(t, geometry, compiled) for t in theta]).reshape(len(theta), -1)
         return np.array([min(w[0] for w in pair) for pair in self.witnesses(theta, geometry)[0]])
 
     def _kernel_arrays(self) -> tuple:
-        """The robot's tree (:meth:`pbdqp.kinematics.tree.KinematicTree.arrays`, 14 arrays) and the
+        """The robot's tree (:meth:`pbdqp.kinematics.tree.KinematicTree.arrays`, 15 arrays) and the
         balls and pairs of :meth:`distance_model` (12) as the compiled passes take them (made once)."""
         if "_kernel" not in self.__dict__:
             self.__dict__["_kernel"] = self.robot.tree.arrays() + tuple(kernel_array(a) for a in self.distance_model(self.robot))
@@ -186,9 +186,9 @@ class Collisions(Constraint):
         if self.geometry == "spheres" and compiled and clearance.compiled.available():
             arrays = self._kernel_arrays()
             theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
-            m_max = clearance.distance_count(arrays[17], arrays[21], arrays[24])
+            m_max = clearance.distance_count(arrays[18], arrays[22], arrays[25])
             g, d = np.empty((m_max, self.robot.n_joints)), np.empty(m_max)
-            m = clearance.distance_gradients(theta, *arrays[:25], self.activation, g, d, np.empty((m_max, 2), dtype=np.int64))
+            m = clearance.distance_gradients(theta, *arrays[:26], self.activation, g, d, np.empty((m_max, 2), dtype=np.int64))
             return g[:m], d[:m]
         found, (R, p, J) = self.witnesses(theta, jacobian=True)
         bodies = self.model.bodies
@@ -228,7 +228,7 @@ class Collisions(Constraint):
             return 0
         arrays = self._kernel_arrays()
         theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
-        return sliding.pushes_at(theta, *arrays[:26], kernel_array(S, float), kernel_array(u_star, float), kernel_array(u, float), P, q)
+        return sliding.pushes_at(theta, *arrays[:27], kernel_array(S, float), kernel_array(u_star, float), kernel_array(u, float), P, q)
 
     def inequalities(self, state):
         """−(∂d/∂θ) S u ≤ d − margin − allowance for each distance under ``activation`` at θ_{j−1}.
@@ -255,14 +255,14 @@ class Collisions(Constraint):
         arrays = self._kernel_arrays()
         n = self.robot.n_joints
         theta = kernel_array(np.asarray(theta, float).reshape(n))
-        m_max = clearance.distance_count(arrays[17], arrays[21], arrays[24])
+        m_max = clearance.distance_count(arrays[18], arrays[22], arrays[25])
         g, d, which = np.empty((m_max, n)), np.empty(m_max), np.empty((m_max, 2), dtype=np.int64)
-        m = clearance.distance_gradients(theta, *arrays[:25], self.activation, g, d, which)
+        m = clearance.distance_gradients(theta, *arrays[:26], self.activation, g, d, which)
         if m != len(h):
             raise ValueError(f"{self.name}: {len(h)} rows given for the {m} this posture has")
-        tree, n_tree = arrays[:14], len(arrays[0])
+        tree, n_tree = arrays[:15], len(arrays[0])
         nx = self.robot.n_x
-        return clearance.arc_corrections(theta, kernel_array(u, float), kernel_array(S, float), tree, arrays[14], arrays[15],
-                                         arrays[16], arrays[22], arrays[23], arrays[25], which, d, G, h, 0, m,
+        return clearance.arc_corrections(theta, kernel_array(u, float), kernel_array(S, float), tree, arrays[15], arrays[16],
+                                         arrays[17], arrays[23], arrays[24], arrays[26], which, d, G, h, 0, m,
                                          np.empty((n_tree, 3, 3)), np.empty((n_tree, 3)), np.empty(nx), np.empty((nx, n)),
-                                         np.empty((3, 3)), np.empty((3, 3)), np.empty((len(arrays[14]), 3)), np.empty(3), np.empty(n))
+                                         np.empty((3, 3)), np.empty((3, 3)), np.empty((len(arrays[15]), 3)), np.empty(3), np.empty(n))

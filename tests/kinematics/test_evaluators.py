@@ -64,6 +64,31 @@ def test_compiled_evaluator_equals_pinocchio(robot, rng):
         np.testing.assert_allclose(work[3], J_ref[k], atol=1e-10)
 
 
+@pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
+def test_compiled_shortcuts_equal_the_general_formulas(tmp_path, rng):
+    """The compiled evaluator's shortcuts (a placement rotation that is the identity, an axis ±e_i:
+    KinematicTree.shortcuts) give what its general products and Rodrigues' formula give, to the
+    rounding of c + (1 − c), on every robot; and they are taken where they should be."""
+    taken = {}
+    for name in NAMES:
+        robot = make_robot(name, tmp_path)
+        arrays = robot.tree.arrays()
+        general = arrays[:-1] + (np.array([[0, -1, 1]] * len(arrays[0]), dtype=np.int64),)  # no shortcut anywhere
+        nt, m = len(arrays[0]), robot.n_x
+        fast, slow = ([np.empty((nt, 3, 3)), np.empty((nt, 3)), np.empty(m), np.empty((m, robot.n_joints)),
+                       np.empty((3, 3)), np.empty((3, 3))] for _ in range(2))
+        for th in samples(robot, rng, 20):
+            compiled.hand_kinematics(th, *arrays, *fast)
+            compiled.hand_kinematics(th, *general, *slow)
+            for a, b in zip(fast[:4], slow[:4]):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-14)
+        taken[name] = arrays[-1]
+    hoap2 = taken["hoap2"]
+    assert hoap2[:, 0].all() and (hoap2[:, 1] >= 0).all()  # every HOAP-2 joint: placed without rotation, about a coordinate axis
+    every = np.concatenate(list(taken.values()))
+    assert (every[:, 0] == 0).any() and (every[:, 1] < 0).any() and (every[:, 2] == -1).any()  # the general paths and −e_i run too
+
+
 def test_casadi_evaluator_equals_pinocchio(robot, rng):
     f = casadi_kinematics(robot)
     thetas = samples(robot, rng, 15)

@@ -65,7 +65,7 @@ if compiled.available():
         goes on. (One function, not a call per context: numba would optimise a called step again
         inside its caller, some 9 s more at an installation's first run.) H is eq. 12's against ξ̂
         (xi_hat_*) and W; the step tracks aim_* (the controller's ξ̂)."""
-        parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, reference, length = tree
+        parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, reference, length, shortcut = tree
         lo, hi, vel, acc, dts, C, dh, Gf, hf, ball_joint, ball_centre, ball_radius, body_start, body_joint, body_centre, body_radius, \
             obstacle_pairs, kinds, params, self_pairs, limits = cons
         gain, aims, tolerances, columns = pace
@@ -120,7 +120,7 @@ if compiled.available():
                 if jo == n_steps and not end_state:
                     break
                 hand_kinematics(th, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
-                                ancestors, hand_rotation, held, reference, length, R, p, x, J, M, Rj)
+                                ancestors, hand_rotation, held, reference, length, shortcut, R, p, x, J, M, Rj)
                 for i in range(nh3):
                     X[b, jo, i] = x[i]
                 for f in range(ny // nh3):  # y = E x − O: the hands seen from each frame's origin (one frame: x − o)
