@@ -373,12 +373,12 @@ def limited_steps(theta, t, constraints=None, robot=None, bounds=None) -> tuple:
     T, n_joints) radians, t (T,) seconds. A joint is at a bound of several constraints exactly when
     it is at the tightest of them, so the tightest are tested."""
     vel, acc = motion_bounds(constraints, robot) if bounds is None else bounds
-    theta = np.asarray(theta, float)
-    if np.shape(t) != theta.shape[-2:-1]:  # the compiled pass reads t at every posture
-        raise ValueError(f"limited_steps takes one time per posture: θ has {theta.shape[-2]} postures, t has shape {np.shape(t)}")
+    theta, t = np.asarray(theta, float), np.asarray(t, float)
+    if t.shape != theta.shape[-2:-1]:  # the compiled pass reads t at every posture
+        raise ValueError(f"limited_steps takes one time per posture: θ has {theta.shape[-2]} postures, t has shape {t.shape}")
     batch = theta.shape[:-2]
     B = math.prod(batch) if batch else 1
     out, seconds = np.empty((B, theta.shape[-2] - 1), bool), np.empty(B)
-    judging.limited(kernel_array(theta.reshape((-1,) + theta.shape[-2:]) if batch else theta[None]), kernel_array(t, float),
+    judging.limited(kernel_array(theta.reshape((-1,) + theta.shape[-2:]) if batch else theta[None]), kernel_array(t),
                     kernel_array(vel, float), kernel_array(acc, float), out, seconds)
     return (out.reshape(batch + out.shape[-1:]), seconds.reshape(batch)) if batch else (out[0], seconds[0])

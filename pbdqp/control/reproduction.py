@@ -210,16 +210,16 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         start, bounded = rows_state(plan, generalised_start(skill), rows)
         start = start if theta0 is None else theta0
         try:
-            theta, X, H, n_active, iters, phases, lengths = (a[0] for a in kernels.rollout_contexts(
+            theta, X, H, n_active, iters, phases, lengths = kernels.rollout_contexts(
                 plan.tg, plan.weights, robot.tree, start, origins[None], constraints=rows,
                 Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
-                pace=plan.pace, n_steps=plan.n_steps, arrays=plan.kernel_arrays))
+                pace=plan.pace, n_steps=plan.n_steps, arrays=plan.kernel_arrays)
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             names = ", ".join(c.name for c in constraints) or "no constraints"
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
-        N = int(lengths)
-        theta, X, H, phases = theta[:N], X[:N], H[:N], phases[:N]
-        stats = {"iterations": iters[:N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[:N - 1],
+        N = int(lengths[0])  # context 0's postures
+        theta, X, H, phases = theta[0, :N], X[0, :N], H[0, :N], phases[0, :N]
+        stats = {"iterations": iters[0, :N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[0, :N - 1],
                  "status": ["solved"] * (N - 1), "active": [()] * (N - 1), "engine": "numba"}
         return finish(paced_reproduction(skill, theta, X, frame_views(X, ctx), H, phases, o, solver, space, stats, ctx.one(), outside),
                       skill, robot, max_precision, constraints, bounds=rows[2:4] if bounded else ())
