@@ -90,3 +90,32 @@ def test_a_users_constraint_takes_the_python_path_with_the_same_solver(chess, ho
     rep = reproduce(skill, hoap2, o, space="joint", constraints=[JointLimits(hoap2), Elbow()], limits=False)
     assert rep.solver == "active_set" and "engine" not in rep.stats
     assert rep.theta[1:, 4].min() >= -0.5 - 1e-9
+
+
+def test_the_kernel_asks_each_constraint_what_its_class_answers(hoap2):
+    """constraint_parts asks only the protocol methods a Constraint subclass overrides (the base
+    answers None to each), every method of an object that is not a Constraint, and finds the same
+    parts either way; a subclass answering two of them needs the Python path (None)."""
+    from pbdqp.control.kernels.rows import PROTOCOL, constraint_parts, protocol_of
+
+    class Slow(Constraint):  # a user's speed bound, answered through the protocol
+        def step_bounds(self, robot):
+            return np.full(robot.n_joints, 0.5)
+
+    class Duck:  # not a Constraint: every method is asked
+        name = "duck"
+
+        def __getattr__(self, method):
+            return (lambda robot: (hoap2.lower, hoap2.upper)) if method == "posture_bounds" else (lambda arg: None)
+
+    class Both(JointLimits):
+        def step_bounds(self, robot):
+            return np.full(robot.n_joints, 0.5)
+
+    assert protocol_of(Slow) == (("step", "step_bounds"),) and protocol_of(Duck) == PROTOCOL
+    assert protocol_of(JointLimits) == (("posture", "posture_bounds"),)
+    (kind, value), = constraint_parts([Slow()], hoap2, 9)
+    assert kind == "step" and np.array_equal(value, np.full(9, 0.5))
+    (kind, value), = constraint_parts([Duck()], hoap2, 9)
+    assert kind == "posture" and value[0] is hoap2.lower
+    assert constraint_parts([Both(hoap2)], hoap2, 9) is None

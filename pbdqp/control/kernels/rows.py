@@ -8,7 +8,7 @@ import numpy as np
 
 from ...kinematics import compiled
 from ...kinematics.compiled import kernel_array
-from ...qp.constraints import ROUNDOFF
+from ...qp.constraints import ROUNDOFF, Constraint
 
 if compiled.available():
     from numba import njit
@@ -114,6 +114,26 @@ def no_distances():
             np.zeros(0, dtype=np.int64), np.zeros((0, 15)), np.zeros((0, 2), dtype=np.int64), np.array([0.0, np.inf, 0.0, 0.0]))
 
 
+#: The kernel's kinds of constraint parts and the protocol method that gives each.
+PROTOCOL = (("posture", "posture_bounds"), ("step", "step_bounds"), ("acceleration", "acceleration_bounds"),
+            ("hand", "hand_rows"), ("fixed", "fixed_rows"), ("distance", "distance_model"))
+
+
+def protocol_of(kind: type) -> tuple:
+    """The (kind, method) pairs of :data:`PROTOCOL` a constraint class answers otherwise than
+    :class:`pbdqp.qp.Constraint`, whose answer to each is None (every pair for a class that is not
+    a Constraint); made once per class."""
+    found = _PROTOCOLS.get(kind)
+    if found is None:
+        base = Constraint if issubclass(kind, Constraint) else None
+        found = _PROTOCOLS[kind] = tuple((part, method) for part, method in PROTOCOL
+                                         if base is None or getattr(kind, method, None) is not getattr(base, method))
+    return found
+
+
+_PROTOCOLS: dict = {}
+
+
 def constraint_parts(constraints, robot, n_u: int):
     """What each constraint gives through the public protocol (``posture_bounds``, ``step_bounds``,
     ``acceleration_bounds``, ``hand_rows``, ``fixed_rows``, ``distance_model``): a list of (kind,
@@ -122,9 +142,11 @@ def constraint_parts(constraints, robot, n_u: int):
     distance models: they then need the Python path."""
     parts, distances = [], 0
     for c in constraints:
-        found = [("posture", c.posture_bounds(robot)), ("step", c.step_bounds(robot)), ("acceleration", c.acceleration_bounds(robot)),
-                 ("hand", c.hand_rows(robot)), ("fixed", c.fixed_rows(n_u)), ("distance", c.distance_model(robot))]
-        found = [(kind, value) for kind, value in found if value is not None]
+        found = []
+        for kind, method in protocol_of(type(c)):  # what the base class answers is None: not asked
+            value = getattr(c, method)(n_u if kind == "fixed" else robot)
+            if value is not None:
+                found.append((kind, value))
         if len(found) != 1:
             return None
         distances += found[0][0] == "distance"
