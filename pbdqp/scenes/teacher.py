@@ -12,8 +12,9 @@ to T steps by :meth:`DemoSet.from_recordings`, exactly as a user's own recording
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
-from ..kinematics import so3
+from ..kinematics import compiled, so3
 from ..learning.demos import DemoSet
 from ..learning.frames import OBJECT, yaw_of, yaw_transform
 from .folders import grasp_points, load, nominal_frames, scene_frames, task_parameterized
@@ -83,6 +84,19 @@ class InverseKinematics:
         self.robot = robot
         self.damping = damping
         self.posture_gain = posture_gain
+        self.work = None
+        if compiled.available():  # the compiled evaluator of the robot's tree (tested equal to pinocchio), into these arrays
+            nt, nx = len(robot.tree.parent), robot.n_x
+            self.work = (np.empty((nt, 3, 3)), np.empty((nt, 3)), np.empty(nx), np.empty((nx, robot.n_joints)),
+                         np.empty((3, 3)), np.empty((3, 3)))
+
+    def kinematics(self, theta):
+        """(x (n_x,), J (n_x, n_joints)) at θ: the compiled evaluator (:func:`pbdqp.kinematics.compiled.hand_kinematics`)
+        when numba imports, else pinocchio's (J is a work array, overwritten at the next call)."""
+        if self.work is None:
+            return self.robot.hands_and_jacobian_unchecked(theta)
+        compiled.hand_kinematics(theta, *self.robot.tree.arrays(), *self.work)
+        return self.work[2].copy(), self.work[3]
 
     def step(self, theta, target, preferred, gain: float = 1.0):
         """One damped least-squares step toward ``target`` with the null space pulled to ``preferred``:
@@ -93,7 +107,7 @@ class InverseKinematics:
         Joints that would cross a limit are clamped there and removed from the step, which is then
         recomputed for the others (a clamping IK), so the hands keep tracking along the limits.
         """
-        x, J = self.robot.hands_and_jacobian_unchecked(theta)
+        x, J = self.kinematics(theta)
         err = gain * (target - x)
         lo, hi = self.robot.lower, self.robot.upper
         pull = self.posture_gain * (preferred - theta)
@@ -102,7 +116,7 @@ class InverseKinematics:
             Jf, v = (J, pull) if free is None else (J[:, free], pull[free])
             A = Jf @ Jf.T
             A.flat[::A.shape[0] + 1] += self.damping
-            move = Jf.T @ np.linalg.solve(A, err - Jf @ v) + v
+            move = Jf.T @ lapack.dgesv(A, err - Jf @ v)[2] + v  # LAPACK's LU solve itself (np.linalg.solve's, without its wrapper)
             if free is None:
                 dq = move
             else:
@@ -112,13 +126,13 @@ class InverseKinematics:
             over = (new < lo) | (new > hi)
             if free is not None:
                 over &= free
-            if not over.any():
+            if not np.count_nonzero(over):  # (ndarray.any is a Python function: microseconds)
                 break
             free = ~over if free is None else free & ~over
-            clamped = np.clip(new, lo, hi)
+            clamped = np.minimum(np.maximum(new, lo), hi)  # np.clip's numbers, without its Python wrapper
             err = err - J[:, over] @ (clamped[over] - theta[over])
             theta = np.where(over, clamped, theta)
-        return np.clip(theta + (dq if free is None else np.where(free, dq, 0.0)), lo, hi), x
+        return np.minimum(np.maximum(theta + (dq if free is None else np.where(free, dq, 0.0)), lo), hi), x
 
     def solve(self, theta, target, preferred, iterations: int = 300, tol: float = 1e-5):
         """Converge to ``target`` from ``theta``; returns (θ, residual norm in metres)."""
