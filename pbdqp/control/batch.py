@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike
 from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from ..kinematics import batch as batch_kinematics
 from ..qp.collisions import Collisions
-from ..qp.lagrange import cholesky_solve, step_weights
+from ..qp.lagrange import cholesky_solve
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
 from ..qp.space import decision_space
@@ -28,13 +28,13 @@ from tqdm.auto import tqdm
 
 from . import blocking, kernels
 from .context import contexts, frame_views
-from .agreement import agreed_targets
 from .metric import MAX_PRECISION, step_costs, targets
 from .outcome import describe, extrapolation, judge
 from .prepared import DEFAULT_SPACE, constraint_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .controller import Controller
 from .kernels.phase import lag_ratio
-from .phase import MAX_DURATION, PHASE_GAIN, at_phases, clock_times, max_steps, on_clock, pace, summary
+from .phase import MAX_DURATION, at_phases, clock_times, max_steps, on_clock, summary
+from .plan import rollout_plan
 from .reproduction import Motion
 
 if TYPE_CHECKING:
@@ -132,7 +132,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     if engine not in ("auto", "numba", "numpy"):
         raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
     qp_solver = Solver(solver, settings=settings)  # also checks the settings when no constraint needs it
-    unposed, agreed = targets(skill, max_precision), agreed_targets(skill, max_precision)
+    unposed = targets(skill, max_precision)
     compiled_rows = None
     if solver in ("analytic", "active_set") and not settings and kernels.available() and engine in ("auto", "numba") \
             and not extra_tasks:
@@ -162,17 +162,15 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     keys = [R.tobytes() for R in ctx.rotations]
     for key in dict.fromkeys(keys):  # the contexts whose frames turn alike, in order of appearance
         group = np.array([b for b, k in enumerate(keys) if k == key])
-        tg = unposed.posed(ctx.rotations[group[0]])  # the metric H
-        tc = agreed.posed(ctx.rotations[group[0]])  # the controller's weights (pbdqp.control.agreement)
-        decision = decision_space(tc, space, damping)
-        weights = step_weights(tc, decision)
+        plan = rollout_plan(skill, robot, ctx.rotations[group[0]], space, damping, max_precision, phase, max_duration)
+        tg, tc, decision, weights, paced = plan.tg, plan.tc, plan.decision, plan.weights, plan.pace  # H's targets, the controller's
         O = ctx.origins[group]
-        paced = pace(skill, tc, robot.hand_names, max_precision, PHASE_GAIN if phase else None)
         if compiled_rows is not None:
             names = ", ".join(c.name for c in constraints) or "no constraints"
             try:
                 th, x, cost, n_active, _, phases, lengths = kernels.rollout_contexts(
-                    tg, weights, robot.tree, start, O, constraints=compiled_rows, index=group, pace=paced, n_steps=n_steps)
+                    tg, weights, robot.tree, start, O, constraints=compiled_rows, index=group, pace=paced, n_steps=n_steps,
+                    arrays=plan.kernel_arrays)
             except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
                 raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
             n_constrained += (n_active > 0).sum(axis=0)

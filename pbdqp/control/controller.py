@@ -17,7 +17,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ExtrapolationWarning
-from ..qp.lagrange import step_weights
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
 from ..qp.space import decision_space
@@ -30,7 +29,8 @@ from .engines import CompiledTick, PythonStep
 from .metric import MAX_PRECISION, targets
 from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge
-from .phase import MAX_DURATION, PHASE_GAIN, max_steps, pace
+from .phase import MAX_DURATION, max_steps
+from .plan import rollout_plan
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -124,14 +124,14 @@ class Controller:
         the controller's (:func:`pbdqp.control.agreement.agreed_targets`)."""
         key = np.asarray(rotations, float).tobytes()
         if key not in self._poses:
-            tg, tc = self._unposed.posed(rotations), self._agreed.posed(rotations)
-            decision = decision_space(tc, self.space, self.damping)
+            plan = rollout_plan(self.skill, self.robot, rotations, self.space, self.damping, self._unposed.max_precision, self.phase,
+                                self.max_duration)  # the posed targets, decision space, step weights and pace
+            tg, tc, decision = plan.tg, plan.tc, plan.decision
             own = self.tasks is None and not self.extra_tasks  # eq. 13's tasks: the hoisted normal equations
-            weights = step_weights(tc, decision) if own else None
+            weights = plan.weights if own else None
             python = self._python_step(tg, tc, decision, weights, own)
             engine = CompiledTick(tg, weights, self.robot.tree, self._rows, self.constraints) if self._rows is not None else python
-            paced = pace(self.skill, tc, self.robot.hand_names, self._unposed.max_precision, PHASE_GAIN if self.phase else None)
-            self._poses[key] = (tg, decision, engine, python, paced)
+            self._poses[key] = (tg, decision, engine, python, plan.pace)
         self.tg, self.decision, self._engine, self._python, self._pace = self._poses[key]
 
     def _python_step(self, tg, tc, decision, weights, own) -> PythonStep:

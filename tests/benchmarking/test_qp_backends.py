@@ -3,6 +3,7 @@ solvers`): the problems are the controller's, the reference is its step, the sum
 is worked by hand, results.csv has qpbenchmark's columns."""
 
 import csv
+import shutil
 
 import numpy as np
 import pytest
@@ -80,9 +81,14 @@ def test_the_command_prints_the_table_and_writes_results_csv(tmp_path):
     report = (out / "report.md").read_text()
     assert "versions: pbdqp" in report and "qpsolvers" in report and "active_set" in report
     assert "python pbdqp_steps.py run" in report and "latency.png" in report
-    again = run_cli("solvers", "--problems", str(out), "--solvers", "daqp", "--out", str(tmp_path / "again"))
+    steps_only = tmp_path / "steps"  # the folder read back without its whole-horizon QP (daqp takes a second for it, twice)
+    steps_only.mkdir()
+    for path in (out / "problems").glob("*.npz"):
+        if "horizon" not in path.name:
+            shutil.copy(path, steps_only / path.name)
+    again = run_cli("solvers", "--problems", str(steps_only), "--solvers", "daqp", "--out", str(tmp_path / "again"))
     assert again.returncode == 0, again.stderr
-    assert "199 problems of" in again.stdout and "reference: daqp's solution" in again.stdout
+    assert "198 problems of" in again.stdout and "reference: daqp's solution" in again.stdout
     import qpsolvers
 
     from pbdqp.benchmarking import uninstalled_backends
