@@ -18,7 +18,6 @@ import hashlib
 import json
 
 import numpy as np
-import pytest
 
 import pbdqp
 from pbdqp.scenes import load
@@ -58,6 +57,8 @@ def learning_shared():
     """While inside, ``pbdqp.learn`` is :func:`learn_once` (the code under it that reads
     ``pbdqp.learn`` when it runs: the command line's ``from . import learn``, an example's
     ``pbdqp.learn`` or ``from pbdqp import learn``)."""
+    import pytest  # here: the benchmarks import this module (tests/transport.py) without pytest installed
+
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(pbdqp, "learn", learn_once)
         yield
