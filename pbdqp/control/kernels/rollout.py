@@ -29,14 +29,14 @@ if compiled.available():
     from .rows import fill_rows, row_count, within_joint_bounds
 
     @njit(cache=True, error_model="numpy", nogil=True)
-    def solve_again(P, q, negq, G, h, u, u_held, lam, act, L, Y, Sm, Ls, d, r, w, tmp, idx, unit):
+    def solve_again(P, q, negq, G, h, u, u_held, lam, act, L, Y, Sm, Ls, d, r, w, tmp, idx):
         """The step's QP min ½uᵀPu − qᵀu s.t. G u ≤ h solved again (its cost or rows changed: the
         sliding step's pushes, the arcs' corrections) from scratch, u (n_u,) ← its answer, or left as
         it was (kept in u_held) when it finds none. Returns the iterations."""
         for a in range(u.shape[0]):
             negq[a] = -q[a]
             u_held[a] = u[a]
-        code, its = active_set_solve(P, negq, G, h, u, lam, act, L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER, False, unit)
+        code, its = active_set_solve(P, negq, G, h, u, lam, act, L, Y, Sm, Ls, d, r, w, tmp, idx, TOL, MAX_ITER, False)
         if code != 0:
             for a in range(u.shape[0]):
                 u[a] = u_held[a]
@@ -85,7 +85,6 @@ if compiled.available():
         M, Rj = np.empty((3, 3)), np.empty((3, 3))
         G, h, lam, act = np.empty((m, nu)), np.empty(m), np.empty(m), np.empty(m, dtype=np.bool_)
         which, dist = np.empty((m, 2), dtype=np.int64), np.empty(m)  # the distance rows' pairs and distances
-        unit = np.empty(m, dtype=np.int64)  # each row's one nonzero column (−1: dense; fill_rows)
         Y, Sm, Ls = np.empty((nu, nu)), np.empty((nu, nu)), np.empty((nu, nu))
         d, r, w, tmp, idx = np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu, dtype=np.int64)
         negq = np.empty(nu)
@@ -185,29 +184,27 @@ if compiled.available():
                     if factored and within_joint_bounds(u, th, lo, hi, vel, acc, vp, lag, dt, TOL):
                         code, its, na = 0, 0, 0  # it keeps every joint row: the QP's own answer, no row written
                     else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
-                        mm = fill_rows(th, x, S, JSb, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h, identity, unit)
+                        mm = fill_rows(th, x, S, JSb, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h)
                         m0 = mm  # the distance rows from here on
                         mm = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start,
                                            body_joint, body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag,
                                            True, centres, bounds, grad, nrm, G, h, which, dist, mm)
-                        for i in range(m0, mm):
-                            unit[i] = -1
                         for a2 in range(nu):
                             negq[a2] = -q[a2]
                         code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp, idx, TOL,
-                                                     MAX_ITER, factored, unit[:mm])
+                                                     MAX_ITER, factored)
                         if sliding and code == 0 and cholesky_solve(P, q, Ls, z, u_star) and \
                                 add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, kinds, params, limits,
                                            centres, which, dist, G, m0, mm, u_star, u, P, q, grad, nrm, slide_work) > 0:
                             its += solve_again(P, q, negq, G[:mm], h[:mm], u, u_held, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
-                                               idx, unit[:mm])  # the pushes added to the cost, the same rows
+                                               idx)  # the pushes added to the cost, the same rows
                         # the distance rows tightened by what the step's arcs missed, and the QP again (R, p, x, J, centres reused)
                         for _ in range(CORRECTIONS if code == 0 else 0):
                             if arc_corrections(th, u, S, tree, ball_joint, ball_centre, ball_radius, kinds, params, limits, which, dist,
                                                G, h, m0, mm, R, p, x, J, M, Rj, centres, nrm, theta_new) == 0:
                                 break
                             its += solve_again(P, q, negq, G[:mm], h[:mm], u, u_held, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
-                                               idx, unit[:mm])
+                                               idx)
                         na = 0
                         for i in range(mm):
                             na += act[i]

@@ -59,17 +59,15 @@ if compiled.available():
         return True
 
     @njit(**compiled.IN_PLACE)
-    def fill_rows(th, x, S, JS, lo, hi, vel, acc, v, lag, dt, C, dh, Gf, hf, G, h, identity, unit):
+    def fill_rows(th, x, S, JS, lo, hi, vel, acc, v, lag, dt, C, dh, Gf, hf, G, h):
         """The rows G u ≤ h of the built-in constraints at θ, the same feasible set as their
         ``inequalities``: posture bounds lo ≤ θ + S u ≤ hi, step bounds on the command's velocity
         (S u + lag) / dt (lag: θ less the last command, 0 in a rollout): |·| ≤ vel and, after the last
         command's velocity v, within [min(v − acc dt, 0) − ROUNDOFF, max(v + acc dt, 0) + ROUNDOFF];
         hand rows C (x + J̃ S u) ≤ d, fixed rows Gf u ≤ hf; an infinite bound (beyond 1e10) gives no
         row. The posture and step bounds of a joint share its row S_i u (one row per side, its bound
-        the tighter of the two), so the QP is no larger than with joint limits alone. ``unit`` (≥ m,)
-        int ← each row's one nonzero column for the active-set solver
-        (:func:`pbdqp.qp.solvers.active_set.solve`): joint i's rows ±e_i when S is the identity
-        (``identity``: the joint space), −1 (dense) for the others. Returns the row count."""
+        the tighter of the two), so the QP is no larger than with joint limits alone. Returns the row
+        count."""
         n, nu, nh3 = lo.shape[0], S.shape[1], x.shape[0]
         m = 0
         for i in range(n):
@@ -78,16 +76,12 @@ if compiled.available():
                 for a in range(nu):
                     G[m, a] = S[i, a]
                 h[m] = up
-                unit[m] = i if identity else -1
                 m += 1
             if down < np.inf:
                 for a in range(nu):
                     G[m, a] = -S[i, a]
                 h[m] = down
-                unit[m] = i if identity else -1
                 m += 1
-        for r_ in range(C.shape[0] + Gf.shape[0]):
-            unit[m + r_] = -1
         for r_ in range(C.shape[0]):
             s = dh[r_]
             for c in range(nh3):

@@ -77,44 +77,13 @@ if compiled.available():
         return excess / (1.0 + abs(bound))
 
     @njit(**compiled.IN_PLACE)
-    def row_excess(G, h, i, c, x, n):
-        """G_i x − h_i, summed from −h_i over the row's entries in order; a row whose one nonzero
-        entry is column c (G_i = G[i, c] e_c) is read at that entry alone (c < 0: a dense row). The
-        same number: the other entries add exact zeros."""
-        v = -h[i]
-        if c >= 0:
-            return v + G[i, c] * x[c]
-        for a in range(n):
-            v += G[i, a] * x[a]
-        return v
-
-    @njit(**compiled.IN_PLACE)
-    def lower_row(L, G, i, c, out, n):
-        """out = L⁻¹ G_iᵀ (:func:`solve_lower` of row i), for a row whose one nonzero entry is column c
-        from entry c on (the entries before it are 0; c < 0: a dense row). The same numbers."""
-        if c < 0:
-            solve_lower(L, G[i], out, n)
-            return
-        for a in range(c):
-            out[a] = 0.0
-        out[c] = G[i, c] / L[c, c]
-        for a in range(c + 1, n):
-            s = 0.0
-            for b in range(c, a):
-                s -= L[a, b] * out[b]
-            out[a] = s / L[a, a]
-
-    @njit(**compiled.IN_PLACE)
-    def solve(P, q, G, h, x, lam, active, L, Y, S, Ls, d, r, w, tmp, idx, tol, max_iter, factored, unit):
+    def solve(P, q, G, h, x, lam, active, L, Y, S, Ls, d, r, w, tmp, idx, tol, max_iter, factored=False):
         """Solve min ½xᵀPx + qᵀx s.t. G x ≤ h into x (n,), multipliers lam (m,) and active (m,) flags.
 
         Work arrays: L, Y, S, Ls (n, n); d, r, w, tmp (n,); idx (n,) int. Returns (status, iterations)
         with status SOLVED, INFEASIBLE, MAX_ITER or NOT_PD. ``factored``: L already holds P's
         Cholesky factor and x the unconstrained minimiser −P⁻¹q (the caller solved that step), the
-        start this solver would compute (the same numbers). ``unit`` (m,) int: for a row with one
-        nonzero entry (a bound on one unknown, ±e_c: the joint rows of a joint-space step), its
-        column c, read there alone (:func:`row_excess`, :func:`lower_row`: the same numbers, without
-        the products by zero); −1 for a dense row.
+        start this solver would compute (the same numbers).
         """
         n, m = q.shape[0], h.shape[0]
         for i in range(m):
@@ -133,7 +102,10 @@ if compiled.available():
             for i in range(m):
                 if active[i]:
                     continue
-                v = scaled_violation(row_excess(G, h, i, unit[i], x, n), h[i])
+                v = -h[i]
+                for a in range(n):
+                    v += G[i, a] * x[a]
+                v = scaled_violation(v, h[i])
                 if v > tol and v > worst:
                     worst, p = v, i
             if p < 0:
@@ -146,7 +118,7 @@ if compiled.available():
                     return MAX_ITER, it
                 if changed:  # Y = L⁻¹ G_Aᵀ and the Cholesky factor of S = YᵀY
                     for j in range(k):
-                        lower_row(L, G, idx[j], unit[idx[j]], tmp, n)
+                        solve_lower(L, G[idx[j]], tmp, n)
                         for a in range(n):
                             Y[a, j] = tmp[a]
                     for i in range(k):
@@ -159,7 +131,7 @@ if compiled.available():
                     if k > 0 and not cholesky_factor(S, Ls, k):
                         return NOT_PD, it
                     changed = False
-                lower_row(L, G, p, unit[p], d, n)
+                solve_lower(L, G[p], d, n)
                 for j in range(k):  # r = S⁻¹ Yᵀ d
                     s = 0.0
                     for a in range(n):
@@ -176,7 +148,9 @@ if compiled.available():
                     w[a] = s
                     zz += s * s
                     dd += d[a] * d[a]
-                v = row_excess(G, h, p, unit[p], x, n)
+                v = -h[p]
+                for a in range(n):
+                    v += G[p, a] * x[a]
                 t2 = v / zz if zz > 1e-14 * dd else np.inf
                 t1, l = np.inf, -1
                 for j in range(k):
@@ -234,8 +208,7 @@ class ActiveSetBackend(Backend):
         h = np.zeros(0) if h is None else np.ascontiguousarray(h, float)
         x, lam, active = np.empty(n), np.empty(len(h)), np.empty(len(h), dtype=np.bool_)
         start = time.perf_counter()
-        status, iterations = solve(P, q, G, h, x, lam, active, *workspace(n), float(settings["tol"]), int(settings["max_iter"]), False,
-                                   np.full(len(h), -1, dtype=np.int64))  # every row read whole
+        status, iterations = solve(P, q, G, h, x, lam, active, *workspace(n), float(settings["tol"]), int(settings["max_iter"]))
         elapsed = time.perf_counter() - start
         if status != SOLVED:
             out = not_found(n, STATUS[status])
