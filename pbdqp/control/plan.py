@@ -66,7 +66,7 @@ def rollout_plan(skill, robot, rotations, space: str, damping: float, max_precis
     (P, 3, 3) (identities for the paper's skill), kept with the posed controller targets under the
     robot's identity and the options (``space``, ``damping`` rad⁻², ``max_precision``, ``phase``
     True: paced by :data:`pbdqp.control.phase.PHASE_GAIN`, ``max_duration`` × the skill's duration)."""
-    key = (id(robot), space, float(damping), float(max_precision), bool(phase), float(max_duration))
+    key = (id(robot), space, float(damping), float(max_precision), bool(phase), max_duration if phase else None)
     if skill.frames is None:  # the paper's skill: its one frame never turns, one plan per options
         plans = skill.__dict__.setdefault("_rollout_plans", {})
     else:
