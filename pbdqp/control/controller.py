@@ -24,7 +24,6 @@ from ..qp.tasks import controller_tasks, replaced
 from ..util.checks import finite_array
 from ..learning.frames import OBJECT
 from .context import Contexts, context, frame_velocity, frame_views, object_vector
-from .agreement import agreed_targets
 from .engines import CompiledTick, PythonStep
 from .metric import MAX_PRECISION, targets
 from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
@@ -101,7 +100,6 @@ class Controller:
         self.runner = Solver(self.solver, fallback=fallback, settings=settings)
         self.slack = slack
         self._unposed = targets(skill, max_precision)  # the metric H (eq. 12)
-        self._agreed = agreed_targets(skill, max_precision)  # the step: the weights that meet what the demonstrations agree on
         self._rows = compiled_rows(skill, robot, self.solver, self.constraints, decision_space(self._unposed, space, damping).n_u,
                                    self.tasks, engine, slack, fallback, settings, self.extra_tasks)
         self.engine = CompiledTick.name if self._rows is not None else PythonStep.name

@@ -29,6 +29,7 @@ from .agreement import agreed_targets
 from .metric import targets
 from .outcome import Judgement, judgement
 from .phase import PHASE_GAIN, max_steps, pace
+from .prepared import start_posture
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,13 +68,15 @@ def rollout_plan(skill, robot, rotations, space: str, damping: float, max_precis
     robot's identity and the options (``space``, ``damping`` rad⁻², ``max_precision``, ``phase``
     True: paced by :data:`pbdqp.control.phase.PHASE_GAIN`, ``max_duration`` × the skill's duration)."""
     key = (id(robot), space, float(damping), float(max_precision), bool(phase), max_duration if phase else None)
+    tc = None
     if skill.frames is None:  # the paper's skill: its one frame never turns, one plan per options
         plans = skill.__dict__.setdefault("_rollout_plans", {})
     else:
-        plans = agreed_targets(skill, max_precision).posed(rotations).__dict__.setdefault("_rollout_plans", {})
+        tc = agreed_targets(skill, max_precision).posed(rotations)
+        plans = tc.__dict__.setdefault("_rollout_plans", {})
     plan = plans.get(key)
     if plan is None or plan.robot is not robot:
-        tc = agreed_targets(skill, max_precision).posed(rotations)
+        tc = agreed_targets(skill, max_precision).posed(rotations) if tc is None else tc
         tg = targets(skill, max_precision).posed(rotations)
         decision = decision_space(tc, space, damping)
         weights = step_weights(tc, decision)
@@ -84,20 +87,20 @@ def rollout_plan(skill, robot, rotations, space: str, damping: float, max_precis
     return plan
 
 
-def rows_state(plan: RolloutPlan, start: np.ndarray, rows: tuple) -> tuple:
+def rows_state(plan: RolloutPlan, skill, rows: tuple) -> tuple:
     """(θ̂_0, bounded) of the compiled constraint rows ``rows``
-    (:func:`pbdqp.control.kernels.constraint_arrays`): the generalised start θ̂_0 ``start`` (n,)
-    clipped into their posture bounds lo, hi (:func:`pbdqp.control.prepared.start_posture`'s
-    numbers), and whether they bound some joint's speed or speed-up (else no step can be at such
-    a bound: :func:`pbdqp.control.outcome.limited_steps` has nothing to find). Kept with the plan
-    for the rows object (the rows of the robot's own limits are one object per robot; a user's, one
-    per set of values: the last eight are kept)."""
+    (:func:`pbdqp.control.kernels.constraint_arrays`): the learned start clipped into their posture
+    bounds lo, hi (:func:`pbdqp.control.prepared.start_posture` with those bounds), and whether they
+    bound some joint's speed or speed-up (else no step can be at such a bound:
+    :func:`pbdqp.control.outcome.limited_steps` has nothing to find). Kept with the plan for the
+    rows object (the rows of the robot's own limits are one object per robot; a user's, one per set
+    of values: the last eight are kept)."""
     states = plan.__dict__.setdefault("_rows_states", {})
     kept = states.get(id(rows))
     if kept is None or kept[0] is not rows:
         if len(states) >= 8:
             states.pop(next(iter(states)))
         lo, hi, vel, acc = rows[:4]
-        kept = states[id(rows)] = (rows, np.minimum(np.maximum(start, lo), hi),
+        kept = states[id(rows)] = (rows, start_posture(skill, plan.robot, None, bounds=(lo, hi)),
                                    bool(np.isfinite(vel).any() or np.isfinite(acc).any()))
     return kept[1], kept[2]

@@ -15,7 +15,7 @@ from .context import context, frame_velocity, frame_views
 from .controller import Controller
 from .metric import MAX_PRECISION, step_costs, targets
 from .plan import rollout_plan, rows_state
-from .prepared import DEFAULT_SPACE, compiled_rows, generalised_start, given_start, motion_constraints, resolve_solver
+from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver
 from .outcome import describe, extrapolation, judge, limited_steps, missed
 from .phase import MAX_DURATION, at_phases, clock_times, on_clock, summary
 
@@ -207,7 +207,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         warnings.warn(f"extrapolating: {describe(outside)}", ExtrapolationWarning, stacklevel=2)
     rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings, extra_tasks)
     if rows is not None:  # the tasks of eq. 13 (the hoisted normal equations of plan.weights) in the compiled rollout
-        start, bounded = rows_state(plan, generalised_start(skill), rows)
+        start, bounded = rows_state(plan, skill, rows)
         start = start if theta0 is None else theta0
         try:
             theta, X, H, n_active, iters, phases, lengths = kernels.rollout_contexts(

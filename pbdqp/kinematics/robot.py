@@ -395,9 +395,8 @@ class Robot:
     def reach_distances(self, points) -> tuple[np.ndarray, np.ndarray]:
         """(distance (n_hands,), reach (n_hands,)) metres: each hand's point in ``points`` (3 n_hands,)
         from the base of its chain, and that chain's reach (:meth:`reach`)."""
-        if self._reach is None:
-            self.reach()
-        return np.array(self._reach_lists(points)[0]), self._reach[1]
+        distance, _ = self._reach_lists(points)  # (makes the reach when not made yet)
+        return np.array(distance), self._reach[1]
 
     def _reach_lists(self, points) -> tuple[list, list]:
         """:meth:`reach_distances` as lists of Python floats (a few points: no numpy call per point)."""

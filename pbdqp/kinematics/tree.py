@@ -152,20 +152,19 @@ class KinematicTree:
 
     def shortcuts(self) -> np.ndarray:
         """(n_tree, 3) int: for each joint, 1 when its placement rotation is exactly the identity
-        (else 0); the coordinate axis i it turns about when it is revolute and its axis is exactly
-        ±e_i (else −1); and that sign (±1; 1 when no coordinate axis). The compiled evaluator then
-        takes the parent's rotation as it is and turns two of its columns by the joint's angle,
-        instead of the general products and Rodrigues' formula (the same rotation: the general
+        (else 0); the coordinate axis i it turns about when it is revolute and its axis is ±e_i
+        (:meth:`aligned_axis`, else −1); and that sign (±1; 1 when no coordinate axis). The compiled
+        evaluator then takes the parent's rotation as it is and turns two of its columns by the
+        joint's angle, instead of the general products and Rodrigues' formula, as the numpy batch
+        evaluator does (:func:`pbdqp.kinematics.batch.forward`; the same rotation: the general
         formula's entries for a coordinate axis are these, up to its rounding of c + (1 − c) to 1)."""
         out = np.zeros((len(self.parent), 3), dtype=np.int64)
         out[:, 1], out[:, 2] = -1, 1
-        eye = np.eye(3)
         for k in range(len(self.parent)):
-            out[k, 0] = int(np.array_equal(self.R_place[k], eye))
-            for i in range(3):
-                for sign in (1, -1):
-                    if self.revolute[k] and np.array_equal(self.axis[k], sign * eye[i]):
-                        out[k, 1], out[k, 2] = i, sign
+            out[k, 0] = int(np.array_equal(self.R_place[k], np.eye(3)))
+            i, sign = self.aligned_axis(k)
+            if self.revolute[k] and i >= 0:
+                out[k, 1], out[k, 2] = i, int(sign)
         return out
 
     def aligned_axis(self, k: int) -> tuple[int, float]:

@@ -163,18 +163,19 @@ class Collisions(Constraint):
         if geometry == "spheres" and compiled and clearance.compiled.available():
             thetas = kernel_array(theta.reshape(-1, self.robot.n_joints))
             out = np.empty((len(thetas), len(self.obstacle_pairs) + len(self.self_pairs)))
-            arrays = self._kernel_arrays()  # the tree, then ball_joint, ball_centre, ball_radius, body_start, …
-            clearance.ball_clearances(thetas, *arrays[:19], arrays[22], arrays[23], arrays[24], arrays[25], out)
+            tree, model = self._kernel_arrays()  # model: ball_joint, ball_centre, ball_radius, body_start, …
+            clearance.ball_clearances(thetas, *tree, *model[:4], *model[7:11], out)
             return out if theta.ndim == 2 else out[0]
         if theta.ndim == 2:
             return np.array([self.clearances(t, geometry, compiled) for t in theta]).reshape(len(theta), -1)
         return np.array([min(w[0] for w in pair) for pair in self.witnesses(theta, geometry)[0]])
 
     def _kernel_arrays(self) -> tuple:
-        """The robot's tree (:meth:`pbdqp.kinematics.tree.KinematicTree.arrays`, 15 arrays) and the
-        balls and pairs of :meth:`distance_model` (12) as the compiled passes take them (made once)."""
+        """(tree, model): the robot's tree (:meth:`pbdqp.kinematics.tree.KinematicTree.arrays`) and the
+        12 arrays of the balls and pairs of :meth:`distance_model`, as the compiled passes take them
+        (made once; the model's entries are named by their place in :meth:`distance_model`)."""
         if "_kernel" not in self.__dict__:
-            self.__dict__["_kernel"] = self.robot.tree.arrays() + tuple(kernel_array(a) for a in self.distance_model(self.robot))
+            self.__dict__["_kernel"] = (self.robot.tree.arrays(), tuple(kernel_array(a) for a in self.distance_model(self.robot)))
         return self.__dict__["_kernel"]
 
     def rows(self, theta, compiled: bool = True):
@@ -184,11 +185,11 @@ class Collisions(Constraint):
         (:func:`pbdqp.kinematics.clearance.distance_gradients`) unless ``compiled=False``, which
         asks coal for the witness points of the same balls."""
         if self.geometry == "spheres" and compiled and clearance.compiled.available():
-            arrays = self._kernel_arrays()
+            tree, model = self._kernel_arrays()
             theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
-            m_max = clearance.distance_count(arrays[18], arrays[22], arrays[25])
+            m_max = clearance.distance_count(model[3], model[7], model[10])  # body_start, obstacle_pairs, self_pairs
             g, d = np.empty((m_max, self.robot.n_joints)), np.empty(m_max)
-            m = clearance.distance_gradients(theta, *arrays[:26], self.activation, g, d, np.empty((m_max, 2), dtype=np.int64))
+            m = clearance.distance_gradients(theta, *tree, *model[:11], self.activation, g, d, np.empty((m_max, 2), dtype=np.int64))
             return g[:m], d[:m]
         found, (R, p, J) = self.witnesses(theta, jacobian=True)
         bodies = self.model.bodies
@@ -226,9 +227,9 @@ class Collisions(Constraint):
         the decision space S (n_joints, n_u). Returns how many were added (0 without ``slide``)."""
         if not self.slide:
             return 0
-        arrays = self._kernel_arrays()
+        tree, model = self._kernel_arrays()
         theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
-        return sliding.pushes_at(theta, *arrays[:27], kernel_array(S, float), kernel_array(u_star, float), kernel_array(u, float), P, q)
+        return sliding.pushes_at(theta, *tree, *model, kernel_array(S, float), kernel_array(u_star, float), kernel_array(u, float), P, q)
 
     def inequalities(self, state):
         """−(∂d/∂θ) S u ≤ d − margin − allowance for each distance under ``activation`` at θ_{j−1}.
@@ -252,17 +253,16 @@ class Collisions(Constraint):
         own). Returns how many rows were tightened (0 with ``geometry="meshes"``: coal's rows)."""
         if self.geometry != "spheres" or not len(h):
             return 0
-        arrays = self._kernel_arrays()
+        tree, model = self._kernel_arrays()
         n = self.robot.n_joints
         theta = kernel_array(np.asarray(theta, float).reshape(n))
-        m_max = clearance.distance_count(arrays[18], arrays[22], arrays[25])
+        m_max = clearance.distance_count(model[3], model[7], model[10])  # body_start, obstacle_pairs, self_pairs
         g, d, which = np.empty((m_max, n)), np.empty(m_max), np.empty((m_max, 2), dtype=np.int64)
-        m = clearance.distance_gradients(theta, *arrays[:26], self.activation, g, d, which)
+        m = clearance.distance_gradients(theta, *tree, *model[:11], self.activation, g, d, which)
         if m != len(h):
             raise ValueError(f"{self.name}: {len(h)} rows given for the {m} this posture has")
-        tree, n_tree = arrays[:15], len(arrays[0])
-        nx = self.robot.n_x
-        return clearance.arc_corrections(theta, kernel_array(u, float), kernel_array(S, float), tree, arrays[15], arrays[16],
-                                         arrays[17], arrays[23], arrays[24], arrays[26], which, d, G, h, 0, m,
+        n_tree, nx = len(tree[0]), self.robot.n_x
+        return clearance.arc_corrections(theta, kernel_array(u, float), kernel_array(S, float), tree, model[0], model[1],
+                                         model[2], model[8], model[9], model[11], which, d, G, h, 0, m,
                                          np.empty((n_tree, 3, 3)), np.empty((n_tree, 3)), np.empty(nx), np.empty((nx, n)),
-                                         np.empty((3, 3)), np.empty((3, 3)), np.empty((len(arrays[15]), 3)), np.empty(3), np.empty(n))
+                                         np.empty((3, 3)), np.empty((3, 3)), np.empty((len(model[0]), 3)), np.empty(3), np.empty(n))
