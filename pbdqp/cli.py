@@ -96,7 +96,8 @@ def cmd_compile(args):
     robot = scene_robot(task.scene, task.path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        reproduce(learn(task.demos), robot, grasp_points(task.scene, task.scene["object"]["position"], robot))
+        rep = reproduce(learn(task.demos), robot, grasp_points(task.scene, task.scene["object"]["position"], robot))
+        rep.H  # its metric's kernel too (H is computed at its first read)
     print(f"compiled the rollout kernel into numba's cache in {time.perf_counter() - start:.1f} s")
 
 

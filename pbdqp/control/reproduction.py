@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 import warnings
 
 import numpy as np
@@ -24,6 +24,39 @@ if TYPE_CHECKING:
     from ..learning.model import Skill
 
 
+@dataclass(frozen=True)
+class OnRead:
+    """A value computed at its first read: ``function(*arguments)`` (see :class:`ComputedOnRead`)."""
+
+    function: Callable
+    arguments: tuple
+
+    def __call__(self):
+        return self.function(*self.arguments)
+
+
+class ComputedOnRead:
+    """A dataclass field that takes its value, or an :class:`OnRead` computing it at the field's first
+    read (the result is kept). :func:`reproduce`'s compiled rollout gives H so: eq. 12 at every
+    posture (:func:`pbdqp.control.kernels.postures_metric`, the rollout's own arithmetic) is computed
+    when H is read, not in the rollout of every call (a control loop or a map of outcomes that never
+    reads it pays nothing for it)."""
+
+    def __set_name__(self, owner, name):
+        self.key = f"_{name}"
+
+    def __get__(self, obj, owner=None):
+        if obj is None:  # the class's attribute: no default (the dataclass's rule for descriptor fields)
+            raise AttributeError(self.key[1:])
+        value = obj.__dict__[self.key]
+        if isinstance(value, OnRead):
+            value = obj.__dict__[self.key] = value()
+        return value
+
+    def __set__(self, obj, value):
+        obj.__dict__[self.key] = value
+
+
 @dataclass(eq=False)
 class Motion:
     """Fields shared by one reproduction and a batch of them (a batch adds a leading axis)."""
@@ -34,7 +67,7 @@ class Motion:
     y: np.ndarray
     h: np.ndarray
     h_proba: np.ndarray
-    H: np.ndarray
+    H: np.ndarray = ComputedOnRead()
 
 
 @dataclass(eq=False)
@@ -48,7 +81,8 @@ class Reproduction(Motion):
         for a task-parameterized skill (N, 3 n_hands · P): the hands seen from each frame
     h : (N, n_hands) hand commands in {0, 1} (P(h = 1 | t) > 0.5 from the BMM) at each posture's
         phase; h_proba : (N, n_hands)
-    H : (N,) imitation metric at every step (eq. 12), against the targets at its phase
+    H : (N,) imitation metric at every step (eq. 12), against the targets at its phase (computed at its
+        first read when the compiled rollout made the reproduction: :class:`ComputedOnRead`)
     phase : (N,) the skill step each posture was aimed at (:mod:`pbdqp.control.phase`; 0 … T − 1
         on the clock)
     finished : bool, whether the phase reached the skill's last step (False: max_duration ran out)
@@ -210,15 +244,17 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         start, bounded = rows_state(plan, skill, rows)
         start = start if theta0 is None else theta0
         try:
-            theta, X, H, n_active, iters, phases, lengths = kernels.rollout_contexts(
+            theta, X, _, n_active, iters, phases, lengths = kernels.rollout_contexts(
                 plan.tg, plan.weights, robot.tree, start, origins[None], constraints=rows,
                 Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
-                pace=plan.pace, n_steps=plan.n_steps, arrays=plan.kernel_arrays)
+                pace=plan.pace, n_steps=plan.n_steps, arrays=plan.kernel_arrays, metric=False)
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             names = ", ".join(c.name for c in constraints) or "no constraints"
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
         N = int(lengths[0])  # context 0's postures
-        theta, X, H, phases = theta[0, :N], X[0, :N], H[0, :N], phases[0, :N]
+        theta, X, phases = theta[0, :N], X[0, :N], phases[0, :N]
+        # eq. 12 at the first read of H, of these postures as they are now (copies: the caller may change the fields)
+        H = OnRead(kernels.postures_metric, (plan.kernel_arrays, theta.copy(), X.copy(), origins.copy(), phases.copy()))
         stats = {"iterations": iters[0, :N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[0, :N - 1],
                  "status": ["solved"] * (N - 1), "active": [()] * (N - 1), "engine": "numba"}
         return finish(paced_reproduction(skill, theta, X, frame_views(X, ctx), H, phases, o, solver, space, stats, ctx.one(), outside),

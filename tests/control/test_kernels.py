@@ -89,3 +89,37 @@ def test_serial_and_parallel_kernels_agree(bucket, hoap2, rng, draw_contexts):
     parallel = kernels.rollout_contexts(tg, weights, hoap2.tree, start, O, parallel=True)
     for a, b in zip(serial, parallel):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("name", ["chess", "chess_goal"])
+def test_H_read_after_the_rollout_is_the_one_the_rollout_writes(name):
+    """reproduce()'s compiled rollout leaves H to its first read (pbdqp.control.kernels.postures_metric):
+    read, it is the H the same rollout writes when asked to (reproduce_batch's, metric=True), bit for
+    bit, for an object 5 cm beyond the farthest test position (paced: the phase waits, targets between
+    whole steps) on the paper's skill and on a task-frames one; the numpy formula of eq. 12
+    (step_costs) agrees; and postures the caller changed before reading it do not change it."""
+    import warnings
+
+    from learned import learned
+    from pbdqp.control.metric import step_costs, targets
+    from pbdqp.control.reproduction import OnRead
+    from pbdqp.scenes import grasp_points
+
+    task, skill = learned(name)
+    robot = task.robot
+    o = grasp_points(task.scene, np.add(task.scene["test"]["positions"][-1], [0.05, 0.0, 0.0]), robot)
+    frames = {"goal": task.demos.frames["goal"][0]} if skill.frames is not None else None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # outside the demonstrations: said, expected
+        rep = reproduce(skill, robot, o, frames=frames)
+        batch = reproduce_batch(skill, robot, o[None], frames=None if frames is None else {"goal": frames["goal"][None]})
+    assert rep.stats["engine"] == "numba" and isinstance(rep.__dict__["_H"], OnRead)  # not computed yet
+    assert not np.all(rep.phase == np.rint(rep.phase))  # the phase waited: targets between whole steps
+    numpy_H = step_costs(targets(skill).at(rep.phase), rep.theta, rep.x, rep.y)
+    rep.theta[:] = 0.0  # the caller's own use of the arrays
+    rep.x[:] = 0.0
+    N = len(rep.phase)
+    np.testing.assert_array_equal(batch.phase[0, :N], rep.phase)
+    np.testing.assert_array_equal(rep.H, batch.H[0, :N])
+    np.testing.assert_allclose(rep.H, numpy_H, rtol=1e-12, atol=1e-12)
+    assert rep.H is rep.H  # computed once, then kept

@@ -8,16 +8,16 @@ H of eq. 12. One context runs serially (:func:`rollout_serial`, no parallel laun
 a second core under load); a batch spreads its contexts over the cores (threads running the serial kernel, GIL released).
 With constraints every step is the dual active-set QP (:mod:`pbdqp.qp.solvers.active_set`).
 
-The modules: :mod:`.algebra` (the step's linear algebra), :mod:`.rows` (the constraints' arrays
-and rows), :mod:`.rollout` (the compiled rollout over contexts and steps), :mod:`.launch` (the
+The modules: :mod:`.algebra` (the step's linear algebra), :mod:`.metric` (H of eq. 12 at a
+posture), :mod:`.rows` (the constraints' arrays and rows), :mod:`.rollout` (the compiled rollout over contexts and steps), :mod:`.launch` (the
 rollout called from Python, one context or spread over the cores), :mod:`.tick` (one step from a
 measured posture).
 """
 
-from .launch import CLOCK, available, cached_on_disk, compiled_yet, failure, rollout_contexts, skill_arrays
+from .launch import CLOCK, available, cached_on_disk, compiled_yet, failure, postures_metric, rollout_contexts, skill_arrays
 from .rollout import MAX_ITER
 from .rows import constraint_arrays, no_constraints
 from .tick import CompiledStep
 
-__all__ = ["CLOCK", "MAX_ITER", "available", "cached_on_disk", "compiled_yet", "failure", "rollout_contexts", "skill_arrays",
+__all__ = ["CLOCK", "MAX_ITER", "available", "cached_on_disk", "compiled_yet", "failure", "postures_metric", "rollout_contexts", "skill_arrays",
            "constraint_arrays", "no_constraints", "CompiledStep"]

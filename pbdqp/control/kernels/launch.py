@@ -27,6 +27,7 @@ from .cache_lock import compiling
 from .rows import no_constraints
 
 if compiled.available():
+    from .metric import posture_metric
     from .rollout import rollout_serial
 
 
@@ -86,7 +87,7 @@ CLOCK = (-1.0, np.zeros((1, 0, 3)), np.ones((1, 0)), np.zeros(0, dtype=np.int64)
 
 
 def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None, Odot=None, index=None,
-                     pace=CLOCK, n_steps: int | None = None, arrays: tuple | None = None):
+                     pace=CLOCK, n_steps: int | None = None, arrays: tuple | None = None, metric: bool = True):
     """θ (B, N, n), x (B, N, 3h), H (B, N), active rows (B, N − 1), solver iterations (B, N − 1), the
     phase (B, N) (skill steps) and the number of postures of each context (B,) of the rollout of the
     contexts O (B, 3h): the analytic step, or with ``constraints`` (the arrays of
@@ -107,6 +108,8 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     index : (B,) the contexts' numbers in error messages (default 0 … B − 1)
     arrays : the tree's and the skill's kernel arrays, ``(tree.arrays(), *skill_arrays(tg, weights))``, when
         already made (:attr:`pbdqp.control.plan.RolloutPlan.kernel_arrays`)
+    metric : False leaves H out (its array unwritten): the caller computes it when it is needed
+        (:func:`postures_metric`, the same arithmetic)
 
     Raises
     ------
@@ -126,7 +129,7 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     failed, codes, lengths = np.empty(B, dtype=np.int64), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.int64)
     failed[:] = -1  # (np.full is a Python function: a microsecond more)
     n_active, iters = np.zeros((B, N - 1), dtype=np.int64), np.zeros((B, N - 1), dtype=np.int64)
-    args = (0.0, 1.0, N - 1, True, kernel_array(start, float), np.zeros((2, n)))
+    args = (0.0, 1.0, N - 1, True, bool(metric), kernel_array(start, float), np.zeros((2, n)))
     shared = (*((tree.arrays(), *skill_arrays(tg, weights)) if arrays is None else arrays), constraints, pace)
     outputs = (theta, X, H, phases, lengths, failed, codes, n_active, iters)
 
@@ -143,6 +146,19 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
         b = int(np.argmax(failed >= 0))
         raise failure(f"context {b if index is None else int(index[b])}, step {int(failed[b])} of {T - 1}", int(codes[b]))
     return theta, X, H, n_active, iters, phases, lengths
+
+
+def postures_metric(arrays: tuple, theta, X, origins, phases) -> np.ndarray:
+    """H (N,) of eq. 12 at the N postures θ (N, n) of a rollout, their hands x (N, n_x) and phases
+    (N,) (skill steps), for the frames' origins (n_y,) metres: what :func:`rollout_contexts` writes
+    with ``metric`` (the same compiled arithmetic, :func:`pbdqp.control.kernels.metric.step_metric`),
+    computed after it. ``arrays``: the rollout's kernel arrays, ``(tree.arrays(), *skill_arrays(tg,
+    weights))``."""
+    A_th, m_th, A_x, m_x, A_y, m_y, _, xi_th, xi_x, xi_y, W_th, W_x, W_y = arrays[1:14]
+    H = np.empty(len(theta))
+    posture_metric(kernel_array(theta, float), kernel_array(X, float), kernel_array(origins, float), kernel_array(phases, float),
+                   A_th, m_th, A_x, m_x, A_y, m_y, xi_th, xi_x, xi_y, W_th, W_x, W_y, H)
+    return H
 
 
 def skill_arrays(tg, weights):

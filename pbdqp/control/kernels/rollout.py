@@ -22,7 +22,8 @@ if compiled.available():
 
     from ...kinematics.compiled import hand_kinematics
     from ...qp.solvers.active_set import solve as active_set_solve
-    from .algebra import cholesky_solve, matmul, project, quad_diff, step_normal_equations
+    from .algebra import cholesky_solve, matmul, project, step_normal_equations
+    from .metric import step_metric
     from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split, stack_factors
     from ...kinematics.clearance import arc_corrections, distance_count, distance_rows
     from ...kinematics.sliding import add_pushes
@@ -43,20 +44,21 @@ if compiled.available():
         return its
 
     @njit(cache=True, error_model="numpy", nogil=True)
-    def rollout_serial(s0, advance, n_steps, end_state, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th,
+    def rollout_serial(s0, advance, n_steps, end_state, metric, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th,
                        xi_hat_x, xi_hat_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons, pace,
                        theta, X, H, phases, lengths, failed, codes, n_active, iters):
         """Every context b of O, one after the other on the calling thread, from theta0 at the
         phase s0 (a skill step, fractional between whole steps) for at most ``n_steps`` steps, or
         until the phase reaches the skill's last step T − 1: θ, x, H, the phase and the step's
         records written at the step's index of the outputs (x and H of the last posture only when
-        ``end_state``), the number of postures written in ``lengths``; the object O[b] moves by
+        ``end_state``; H not at all without ``metric``: the caller computes it when it is read,
+        :func:`pbdqp.control.kernels.metric.posture_metric`), the number of postures written in ``lengths``; the object O[b] moves by
         Odot[b] per step; prior (2, n) holds the last command's joint velocity before the first step
         (rad/s; 0: at rest) and the lag θ0 − the last command (radians; 0 in a rollout, after the
         first step).
 
-        The step: kinematics, H of eq. 12 against the targets at the phase s, the phase's advance
-        (:mod:`pbdqp.control.phase`: s' = min(s + rate · advance, T − 1), the rate from how far the
+        The step: kinematics, H of eq. 12 against the targets at the phase s (:func:`step_metric`),
+        the phase's advance (:mod:`pbdqp.control.phase`: s' = min(s + rate · advance, T − 1), the rate from how far the
         hands lag their aims at s, ``pace`` = (gain, aims (T, R, 3), tolerances (T, R), columns
         (3R,)); gain < 0: the clock, rate 1), the normal equations towards the targets at s', the
         analytic solve or the QP, the integration θ + S u. Targets between whole steps are
@@ -130,16 +132,9 @@ if compiled.available():
                 project(x, m_x, A_x, xx)
                 project(y, m_y, A_y, xy)
                 j, a = split(ph, last)  # the phase: step j, a of the way to j + 1
-                if a == 0.0:
-                    H[b, jo] = quad_diff(xt, xi_hat_th[j], W_th[j]) + quad_diff(xx, xi_hat_x[j], W_x[j]) + quad_diff(xy, xi_hat_y[j], W_y[j])
-                else:
-                    blend_rows(xi_hat_th, j, a, bx_th)
-                    blend_rows(xi_hat_x, j, a, bx_x)
-                    blend_rows(xi_hat_y, j, a, bx_y)
-                    blend_blocks(W_th, j, a, bW_th)
-                    blend_blocks(W_x, j, a, bW_x)
-                    blend_blocks(W_y, j, a, bW_y)
-                    H[b, jo] = quad_diff(xt, bx_th, bW_th) + quad_diff(xx, bx_x, bW_x) + quad_diff(xy, bx_y, bW_y)
+                if metric:
+                    H[b, jo] = step_metric(xt, xx, xy, j, a, xi_hat_th, xi_hat_x, xi_hat_y, W_th, W_x, W_y, bx_th, bx_x, bx_y, bW_th, bW_x,
+                                           bW_y)
                 if jo == n_steps or ph >= last:
                     break
                 pace_rate = 1.0 if gain < 0.0 else rate(lag_ratio(x, y, aims, tolerances, columns, j, a), gain)

@@ -59,7 +59,7 @@ if compiled.available():
         args.failed[0] = -1
         A_th, m_th, A_x, m_x, A_y, m_y, S, xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, \
             aim_th, aim_x, aim_y = args.skill
-        rollout_serial(phase, advance, 1, False, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
+        rollout_serial(phase, advance, 1, False, True, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
                        xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons,
                        pace, args.theta, args.X, args.H, args.phases, args.lengths, args.failed, args.codes, args.n_active, args.iters)
         return True, args.H[0, 0], args.iters[0, 0], args.n_active[0, 0], args.phases[0, 1]
