@@ -3,7 +3,15 @@ import pytest
 
 from pbdqp import Robot
 
-from learned import learning_shared
+from learned import keep_on_disk, learning_shared
+
+
+def pytest_configure(config):
+    """Learned skills kept in pytest's cache folder (tests/learned.py), when pytest has its cache; the
+    controlling process (not a test worker) removes the skills of former code."""
+    cache = getattr(config, "cache", None)
+    if cache is not None:
+        keep_on_disk(cache.mkdir("pbdqp-skills"), prune=not hasattr(config, "workerinput"))
 
 
 @pytest.fixture(scope="session")
