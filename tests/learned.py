@@ -3,8 +3,11 @@
 Learning is deterministic (``learn(..., seed=0)``), and the tests only read a skill (what they
 cache on it, its targets and weights, is what every reproduction caches on it in a user's process
 too), so one learning per set of demonstrations serves them all: :func:`learned` for the shipped
-tasks, and :func:`learning_shared` for code that calls :func:`pbdqp.learn` itself — the command
-line run in the test's process (tests/commands.py), the examples, README's tour. Without it, the
+tasks, :func:`learn_once` for a test's own demonstrations (the folds of written recordings, a
+taught variant of a scene), and :func:`learning_shared` for code that calls :func:`pbdqp.learn`
+itself — the command line run in the test's process (tests/commands.py), the examples, README's
+tour. (``pbdqp.evaluate``'s own learning, and every test of :mod:`pbdqp.learning`, stay the real
+``learn``: tests/evaluation compares the evaluation with folds learned here.) Without it, the
 same demonstrations were learned up to nine times in one test process (measured on 2026-12-24:
 60 s of the suite's 118 s of learning, its two workers summed).
 

@@ -11,13 +11,13 @@ import warnings
 import numpy as np
 import pytest
 
-from pbdqp import Controller, learn, optimize_trajectory, reproduce, reproduce_batch
+from pbdqp import Controller, optimize_trajectory, reproduce, reproduce_batch
 from pbdqp.qp import AccelerationLimits, robot_limits
 from pbdqp.recordings.importer import import_recordings
 from pbdqp.recordings.synthetic import write_reaching_set
 from pbdqp.scenes import grasp_points, load
 from pbdqp.scenes.folders import evaluation_contexts
-from learned import learned
+from learned import learn_once, learned
 
 SLACK = 1e-8  # rad/s: the bounds are widened by ROUNDOFF (1e-9 rad/s), plus round-off
 
@@ -30,7 +30,7 @@ def reach(tmp_path_factory):
     folder = tmp_path_factory.mktemp("recordings")
     write_reaching_set(folder, robot, n=8, seed=11, fmt="csv", far_end=False, cut_short=False, extra_topics=False)
     demos = import_recordings("reach", sorted(folder.glob("*.csv")), robot, write=False).demos
-    skill = learn(demos)
+    skill = learn_once(demos)
     learned = reproduce(skill, robot, demos.objects[0], limits=False).theta[0]
     signs = np.where(np.arange(robot.n_joints) % 2 == 0, 1.0, -1.0)
     away = learned + 0.3 * signs

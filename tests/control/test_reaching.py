@@ -7,13 +7,15 @@ import warnings
 import numpy as np
 import pytest
 
-from pbdqp import learn, reproduce
+from pbdqp import reproduce
 from pbdqp.control.agreement import agreed_at_end, agreed_targets, moment_steps
 from pbdqp.control.metric import targets
 from pbdqp.learning.demos import DemoSet
 from pbdqp.recordings.importer import import_recordings
 from pbdqp.recordings.synthetic import write_reaching_set
 from pbdqp.scenes import load
+
+from learned import learn_once
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +46,7 @@ def test_leave_one_out_end_errors(recorded):
         warnings.simplefilter("ignore")  # held-out starts and pushed targets lie outside: said, expected
         for k in range(0, n, 2):
             keep = [i for i in range(n) if i != k]
-            skill = learn(DemoSet(demos.t, demos.theta[keep], demos.x[keep], demos.h[keep], demos.objects[keep]))
+            skill = learn_once(DemoSet(demos.t, demos.theta[keep], demos.x[keep], demos.h[keep], demos.objects[keep]))
             centre = demos.objects[keep, :3].mean(axis=0)
             for scale in (1, 2):
                 target = centre + scale * (ends[k] - centre)
@@ -63,7 +65,7 @@ def test_the_weights_at_the_end_are_the_demonstrations_own(recorded):
     """At the last steps the hand–target relation's covariance is the demonstrations' (+ (1 mm)²),
     worked out here from the recordings; earlier steps and the joint weights are the learned ones."""
     robot, demos = recorded
-    skill = learn(demos)
+    skill = learn_once(demos)
     learned, agreed = targets(skill), agreed_targets(skill)
     assert agreed_at_end(skill).tolist() == [False, True]  # the hand in the world varies; seen from the target it does not
     last = skill.T - 1

@@ -9,12 +9,14 @@ import numpy as np
 import pytest
 
 from commands import run_cli
-from pbdqp import evaluate, learn, reproduce
+from pbdqp import evaluate, reproduce
 from pbdqp.evaluation import closest_point_distance, fold_indices
 from pbdqp.learning.demos import DemoSet
 from pbdqp.recordings import import_recordings
 from pbdqp.recordings.synthetic import write_reaching_set
 from pbdqp.scenes import load
+
+from learned import learn_once
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +39,7 @@ def test_leave_one_out_equals_one_written_out_by_hand(reaches):
         by_hand = []
         for k in range(demos.n):
             keep = [i for i in range(demos.n) if i != k]
-            skill = learn(DemoSet(demos.t, demos.theta[keep], demos.x[keep], demos.h[keep], demos.objects[keep]))
+            skill = learn_once(DemoSet(demos.t, demos.theta[keep], demos.x[keep], demos.h[keep], demos.objects[keep]))
             rep = reproduce(skill, robot, demos.objects[k], theta0=demos.theta[k, 0])
             by_hand.append((np.linalg.norm(rep.x[-1, :3] - demos.x[k, -1, :3]),
                             np.mean([np.linalg.norm(demos.x[k, :, :3] - p, axis=1).min() for p in rep.x[:, :3]])))

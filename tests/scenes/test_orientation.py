@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from commands import run_cli
-from pbdqp import Controller, DemoSet, Skill, learn, optimize_trajectory, reproduce, reproduce_batch
+from pbdqp import Controller, DemoSet, Skill, optimize_trajectory, reproduce, reproduce_batch
 from pbdqp.control.metric import imitation_cost
 from pbdqp.kinematics import so3
 from pbdqp.qp import JointLimits
@@ -18,7 +18,7 @@ from pbdqp.scenes import load, teach
 from pbdqp.scenes.evaluate import closed_interval, outcome
 from pbdqp.scenes.folders import scene_robot
 from pbdqp.scenes.teacher import demonstrate
-from learned import learned
+from learned import learn_once, learned
 
 pytest.importorskip("cmeel", reason="example-robot-data is not installed (pip install \"pbdqp[robots]\")")
 
@@ -191,7 +191,7 @@ def test_refusals(task, tmp_path):
     turned["object"][:, :3, :3] = so3.exp(np.array([0.0, 0.0, 0.2]))
     with pytest.raises(ValueError, match="orientation with task frames that turn"):
         demos.replace(frames=turned)
-    tp = learn(demos.replace(frames={**frames, "goal": frames["object"].copy()}))
+    tp = learn_once(demos.replace(frames={**frames, "goal": frames["object"].copy()}))
     pose = np.eye(4)
     pose[:3, :3] = so3.exp(np.array([0.0, 0.0, 0.2]))
     pose[:3, 3] = [0.5, 0.0, 0.1]
@@ -204,7 +204,7 @@ def test_refusals(task, tmp_path):
         DemoSet.from_recordings([(np.linspace(0, 1, 20), np.tile(robot.rest, (20, 1)), np.zeros((20, 1)))] * 2,
                                 np.zeros((2, 3)), upside, T=10)
     # a skill without a robot record is still checked by its hand coordinates
-    anonymous = learn(DemoSet(demos.t, demos.theta, demos.x, demos.h, demos.objects))
+    anonymous = learn_once(DemoSet(demos.t, demos.theta, demos.x, demos.h, demos.objects))
     with pytest.raises(ValueError, match=r"made for 1 hands held in orientation \(6 hand coordinates\); the robot holds none"):
         reproduce(anonymous, plain, [0.5, 0.0, 0.1])
     # x with orientation rows that the recorded robot does not have

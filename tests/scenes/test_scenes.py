@@ -6,13 +6,13 @@ import pytest
 
 from pbdqp.errors import ExtrapolationWarning
 
-from pbdqp import learn, reproduce
+from pbdqp import reproduce
 from pbdqp.scenes.evaluate import outcome
 from pbdqp.scenes.maps import boundary_y, cost_map, selection
 from pbdqp.scenes.report import constraint_ratios
 from pbdqp.scenes import available, grasp_points, load
 from pbdqp.scenes.teacher import demonstrate, mirror_demos, teach
-from learned import learned
+from learned import learn_once, learned
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +25,7 @@ def papers_pca(skills):
     """name → the skill learned with the paper's PCA rule (variance 0.98 alone: length=None,
     angle=None), once per task for the two tests that read it (angle changes θ's PCA only; the x,
     y and h models the constraint ratios read are the same as with length=None alone)."""
-    return {name: learn(task.demos, length=None, angle=None) for name, (task, _) in skills.items()}
+    return {name: learn_once(task.demos, length=None, angle=None) for name, (task, _) in skills.items()}
 
 
 def inside(task, p):

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from pbdqp import learn, reproduce
+from pbdqp import reproduce
 from pbdqp.cli import main
 from pbdqp.control.context import context
 from pbdqp.learning.frames import yaw_of, yaw_transform
@@ -118,7 +118,7 @@ def test_a_two_handed_object_with_grasp_offsets_turns(tmp_path):
     demos = teach(task.scene, task.robot, n=6)
     offsets = task.scene["object"]["offsets"]
     np.testing.assert_allclose(demos.object_offsets(), [offsets["r_hand"], offsets["l_hand"]], atol=1e-12)
-    skill = learn(demos)
+    skill = learn_once(demos)
     p = np.array(task.scene["object"]["position"])
     pose = yaw_transform(p, 0.12)
     handles = context(skill, 2, None, {"object": pose}).o[0]
