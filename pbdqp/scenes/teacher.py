@@ -116,7 +116,10 @@ class InverseKinematics:
             Jf, v = (J, pull) if free is None else (J[:, free], pull[free])
             A = Jf @ Jf.T
             A.flat[::A.shape[0] + 1] += self.damping
-            move = Jf.T @ lapack.dgesv(A, err - Jf @ v)[2] + v  # LAPACK's LU solve itself (np.linalg.solve's, without its wrapper)
+            _, _, solved, info = lapack.dgesv(A, err - Jf @ v)  # LAPACK's LU solve itself (np.linalg.solve's, without its wrapper)
+            if info != 0:  # a zero pivot: what np.linalg.solve raises (damping 0 and a singular J Jᵀ)
+                raise np.linalg.LinAlgError("Singular matrix")
+            move = Jf.T @ solved + v
             if free is None:
                 dq = move
             else:

@@ -9,9 +9,9 @@ a second core under load); a batch spreads its contexts over the cores (threads 
 With constraints every step is the dual active-set QP (:mod:`pbdqp.qp.solvers.active_set`).
 
 The modules: :mod:`.algebra` (the step's linear algebra), :mod:`.metric` (H of eq. 12 at a
-posture), :mod:`.rows` (the constraints' arrays and rows), :mod:`.rollout` (the compiled rollout over contexts and steps), :mod:`.launch` (the
-rollout called from Python, one context or spread over the cores), :mod:`.tick` (one step from a
-measured posture).
+posture), :mod:`.rows` (the constraints' arrays and rows), :mod:`.rollout` (the compiled rollout
+over contexts and steps), :mod:`.launch` (the rollout called from Python, one context or spread
+over the cores), :mod:`.tick` (one step from a measured posture).
 """
 
 from .launch import CLOCK, available, cached_on_disk, compiled_yet, failure, postures_metric, rollout_contexts, skill_arrays
@@ -19,5 +19,5 @@ from .rollout import MAX_ITER
 from .rows import constraint_arrays, no_constraints
 from .tick import CompiledStep
 
-__all__ = ["CLOCK", "MAX_ITER", "available", "cached_on_disk", "compiled_yet", "failure", "postures_metric", "rollout_contexts", "skill_arrays",
-           "constraint_arrays", "no_constraints", "CompiledStep"]
+__all__ = ["CLOCK", "MAX_ITER", "available", "cached_on_disk", "compiled_yet", "failure", "postures_metric", "rollout_contexts",
+           "skill_arrays", "constraint_arrays", "no_constraints", "CompiledStep"]

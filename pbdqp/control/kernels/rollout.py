@@ -52,14 +52,14 @@ if compiled.available():
         until the phase reaches the skill's last step T − 1: θ, x, H, the phase and the step's
         records written at the step's index of the outputs (x and H of the last posture only when
         ``end_state``; H not at all without ``metric``: the caller computes it when it is read,
-        :func:`pbdqp.control.kernels.metric.posture_metric`), the number of postures written in ``lengths``; the object O[b] moves by
-        Odot[b] per step; prior (2, n) holds the last command's joint velocity before the first step
+        :func:`pbdqp.control.kernels.metric.posture_metric`), the number of postures written in
+        ``lengths``; the object O[b] moves by Odot[b] per step; prior (2, n) holds the last command's joint velocity before the first step
         (rad/s; 0: at rest) and the lag θ0 − the last command (radians; 0 in a rollout, after the
         first step).
 
         The step: kinematics, H of eq. 12 against the targets at the phase s (:func:`step_metric`),
-        the phase's advance (:mod:`pbdqp.control.phase`: s' = min(s + rate · advance, T − 1), the rate from how far the
-        hands lag their aims at s, ``pace`` = (gain, aims (T, R, 3), tolerances (T, R), columns
+        the phase's advance (:mod:`pbdqp.control.phase`: s' = min(s + rate · advance, T − 1), the
+        rate from how far the hands lag their aims at s, ``pace`` = (gain, aims (T, R, 3), tolerances (T, R), columns
         (3R,)); gain < 0: the clock, rate 1), the normal equations towards the targets at s', the
         analytic solve or the QP, the integration θ + S u. Targets between whole steps are
         interpolated linearly (ξ̂ and W, and the step weights, linear in W). A context whose step
