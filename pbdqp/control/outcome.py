@@ -38,6 +38,7 @@ import numpy as np
 
 from ..kinematics.compiled import kernel_array
 from ..learning.frames import OBJECT
+from ..util.on_read import OnRead
 from .agreement import SIGMAS, learned_spread, moments, relation_rows
 from .kernels import judging
 from .metric import targets
@@ -269,7 +270,7 @@ def judgement(skill, hand_names, max_precision) -> Judgement:
     return cache[key]
 
 
-def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
+def judge(skill, hand_names, x, y, max_precision, steps=None, on_read: bool = False) -> tuple:
     """(reached, final errors, moments, divergence) of reproductions x (..., T', n_x), y (..., T',
     n_x · P) (y in the frames' axes, as :attr:`Reproduction.y`) at the skill's ``steps`` (T',)
     (default 0 … T' − 1).
@@ -287,7 +288,10 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
 
     What depends on the skill alone is its :func:`judgement`, made once; every error, the moments'
     postures and the runs of growing error are found in one compiled pass
-    (:func:`pbdqp.control.kernels.judging.judge`)."""
+    (:func:`pbdqp.control.kernels.judging.judge`). With ``on_read``, one context's final errors and
+    moments are :class:`pbdqp.util.on_read.OnRead` of :func:`final_errors` and :func:`moment_entries`
+    (for fields computed at their first read: a loop of reproductions that reads only ``reached``
+    does not build their dicts); reached and the divergence are computed as always."""
     J = judgement(skill, hand_names, max_precision)
     x, y = np.asarray(x, float), np.asarray(y, float)
     batch = x.shape[:-2]
@@ -308,10 +312,11 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
     if not batch:  # one context: Python numbers from one .tolist() per array, the entries from the judgement's
         errors_at = moment_error[0].tolist()
         met = list(map(operator.le, errors_at, J.moment_tolerance_list))  # NaN: not met
-        final = {name: {"error": e, "tolerance": tol} for name, e, tol in zip(J.keep_names, last[0].tolist(), J.final_tolerances)}
-        found = [dict(entry, error=e, met=m) for entry, e, m in zip(J.moment_entries, errors_at, met)]
         k, i = run[0].tolist()
-        return all(met), final, found, None if k < 0 else diverged_at(J, errors[0], at, whole, k, i)
+        diverged = None if k < 0 else diverged_at(J, errors[0], at, whole, k, i)
+        if on_read:
+            return all(met), OnRead(final_errors, (J, last[0])), OnRead(moment_entries, (J, errors_at, met)), diverged
+        return all(met), final_errors(J, last[0]), moment_entries(J, errors_at, met), diverged
     met = moment_error <= J.moment_tolerances  # NaN: not met
     ok = met.all(axis=-1)
     reasons = [None] * N if run[:, 0].max() < 0 else \
@@ -321,6 +326,18 @@ def judge(skill, hand_names, x, y, max_precision, steps=None) -> tuple:
              "error": moment_error.reshape(batch + (-1,)), "tolerance": J.moment_tolerances,
              "met": met.reshape(batch + (-1,))}
     return ok.reshape(batch), final, found, reasons
+
+
+def final_errors(J: Judgement, last) -> dict:
+    """One context's final errors (relation name → {"error", "tolerance"}, metres) of the relations
+    agreed at the end, from their errors ``last`` (K,) at the last posture (:func:`judge`)."""
+    return {name: {"error": e, "tolerance": tol} for name, e, tol in zip(J.keep_names, last.tolist(), J.final_tolerances)}
+
+
+def moment_entries(J: Judgement, errors: list, met: list) -> list:
+    """One context's moments (a list of dicts, :func:`judge`): the judgement's entries with each
+    moment's error (metres, NaN where not come to) and whether it was met."""
+    return [dict(entry, error=e, met=m) for entry, e, m in zip(J.moment_entries, errors, met)]
 
 
 def missed(found) -> str | None:

@@ -123,15 +123,17 @@ def constraint_rows(constraints, robot, n_u: int, t):
     what they give (:func:`pbdqp.control.kernels.rows.constraint_parts`) is asked anew, and only
     its assembly into the kernel's arrays is kept, under those very values (the last
     :data:`KEPT_ROWS` sets; not for a distance model, whose state is its own)."""
-    key = (n_u, np.asarray(t, float).tobytes())
+    key = [n_u, np.asarray(t, float).tobytes()]
     if own_limits(robot, constraints):
-        return kept_own(robot.__dict__.setdefault("_constraint_rows", {}), robot, constraints, key,
+        return kept_own(robot.__dict__.setdefault("_constraint_rows", {}), robot, constraints, tuple(key),
                         lambda: kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
     parts = constraint_parts(constraints, robot, n_u)
     if parts is None or any(kind == "distance" for kind, _ in parts):
         return kernels.constraint_arrays(constraints, robot, n_u, np.diff(t), parts=parts)
-    key += tuple((kind, tuple(np.asarray(v, float).tobytes() for v in (value if isinstance(value, tuple) else (value,))))
-                 for kind, value in parts)
+    for kind, value in parts:  # each part's kind, then the bytes of its arrays (one flat tuple: no generator per part)
+        key.append(kind)
+        key.extend(np.asarray(v, float).tobytes() for v in (value if isinstance(value, tuple) else (value,)))
+    key = tuple(key)
     store = robot.__dict__.setdefault("_user_rows", {})
     if key not in store:
         if len(store) >= KEPT_ROWS:

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import TYPE_CHECKING, Sequence
 import warnings
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError
+from ..util.on_read import ComputedOnRead, OnRead
 from . import blocking, kernels
 from .context import context, frame_velocity, frame_views
 from .controller import Controller
@@ -22,39 +23,6 @@ from .phase import MAX_DURATION, at_phases, clock_times, on_clock, summary
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
     from ..learning.model import Skill
-
-
-@dataclass(frozen=True)
-class OnRead:
-    """A value computed at its first read: ``function(*arguments)`` (see :class:`ComputedOnRead`)."""
-
-    function: Callable
-    arguments: tuple
-
-    def __call__(self):
-        return self.function(*self.arguments)
-
-
-class ComputedOnRead:
-    """A dataclass field that takes its value, or an :class:`OnRead` computing it at the field's first
-    read (the result is kept). :func:`reproduce`'s compiled rollout gives H so: eq. 12 at every
-    posture (:func:`pbdqp.control.kernels.postures_metric`, the rollout's own arithmetic) is computed
-    when H is read, not in the rollout of every call (a control loop or a map of outcomes that never
-    reads it pays nothing for it)."""
-
-    def __set_name__(self, owner, name):
-        self.key = f"_{name}"
-
-    def __get__(self, obj, owner=None):
-        if obj is None:  # the class's attribute: no default (the dataclass's rule for descriptor fields)
-            raise AttributeError(self.key[1:])
-        value = obj.__dict__[self.key]
-        if isinstance(value, OnRead):
-            value = obj.__dict__[self.key] = value()
-        return value
-
-    def __set__(self, obj, value):
-        obj.__dict__[self.key] = value
 
 
 @dataclass(eq=False)
@@ -82,7 +50,7 @@ class Reproduction(Motion):
     h : (N, n_hands) hand commands in {0, 1} (P(h = 1 | t) > 0.5 from the BMM) at each posture's
         phase; h_proba : (N, n_hands)
     H : (N,) imitation metric at every step (eq. 12), against the targets at its phase (computed at its
-        first read when the compiled rollout made the reproduction: :class:`ComputedOnRead`)
+        first read when the compiled rollout made the reproduction: :class:`pbdqp.util.on_read.ComputedOnRead`)
     phase : (N,) the skill step each posture was aimed at (:mod:`pbdqp.control.phase`; 0 … T − 1
         on the clock)
     finished : bool, whether the phase reached the skill's last step (False: max_duration ran out)
@@ -101,9 +69,10 @@ class Reproduction(Motion):
         via-point, the end: :func:`pbdqp.control.agreement.moments`) met at its step, the relation
         within 1 cm (or the demonstrations' 3 σ where wider) of their mean (:mod:`pbdqp.control.outcome`)
     final_error : dict relation → {"error", "tolerance"} (m) at the last step, of the relations
-        agreed at the end
+        agreed at the end (built at its first read, from the errors judged with ``reached``)
     moments : list of dicts, one per moment: "relation", "kind" (grasp, release, via-point, end),
         "step", "time" (s), "error" and "tolerance" (m), "met" (bool); :attr:`missed` says the misses
+        (built at its first read, as ``final_error``)
     diverged : None, or why the reproduction was flagged: a relation's error grew for many steps in
         a row and ended outside its tolerance
     blocked : None, or the obstacle that stopped it (:func:`pbdqp.control.blocking.blocked`): its
@@ -119,9 +88,9 @@ class Reproduction(Motion):
     frames: dict = field(default_factory=dict)
     extrapolation: dict | None = None
     reached: bool | None = None
-    final_error: dict = field(default_factory=dict)
+    final_error: dict = ComputedOnRead(OnRead(dict))
     diverged: str | None = None
-    moments: list = field(default_factory=list)
+    moments: list = ComputedOnRead(OnRead(list))
     phase: np.ndarray | None = None
     finished: bool = True
     delay: float = 0.0
@@ -299,7 +268,8 @@ def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bound
     already known, e.g. the compiled kernel's, or () when they are known to bound neither: no time
     is limited); a divergence is warned about."""
     steps = None if on_clock(rep.phase, skill.T) else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
-    rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision, steps=steps)
+    rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, max_precision, steps=steps,
+                                                                    on_read=True)
     rep.stats["limited_time"] = 0.0 if bounds == () else float(limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)[1])
     rep.blocked = None if rep.reached else blocking.blocked(rep.moments, rep.theta, rep.t, rep.phase, constraints, skill.T)
     if rep.diverged:

@@ -102,8 +102,8 @@ def test_H_read_after_the_rollout_is_the_one_the_rollout_writes(name):
 
     from learned import learned
     from pbdqp.control.metric import step_costs, targets
-    from pbdqp.control.reproduction import OnRead
     from pbdqp.scenes import grasp_points
+    from pbdqp.util.on_read import OnRead
 
     task, skill = learned(name)
     robot = task.robot

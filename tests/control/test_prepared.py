@@ -16,6 +16,7 @@ from pbdqp.control.metric import targets
 from pbdqp.control.outcome import OUTSIDE_MARGIN, START_MARGIN, divergence_steps, relations
 from pbdqp.qp import robot_limits
 from pbdqp.scenes import grasp_points
+from pbdqp.util.on_read import OnRead
 
 
 def plain_limited(theta, t, constraints, robot):
@@ -107,9 +108,12 @@ def test_the_outcome_is_the_plain_per_call_one(name, tmp_path):
                 frames = {"goal": task.demos.frames["goal"][0]}
             first = reproduce(fresh, robot, o, theta0=start, frames=frames, phase=False)
             again = reproduce(skill, robot, o, theta0=start, frames=frames, phase=False)  # all kept by now
+            # the moments and final errors are built at their first read (a miss reads the moments to say what blocked it)
+            assert isinstance(again.__dict__["_final_error"], OnRead)
+            assert isinstance(again.__dict__["_moments"], OnRead) or not again.reached
             assert_same(first, again)
             ok, final, errors_at, reason = plain_judge(skill, robot, again.x, again.y)
-            assert again.reached == ok and again.final_error.keys() == final.keys()
+            assert again.reached == ok and again.final_error.keys() == final.keys() and again.moments is again.moments
             for rel, f in final.items():
                 assert again.final_error[rel] == pytest.approx(f, abs=1e-15)
             assert [m["error"] for m in again.moments] == pytest.approx(errors_at, abs=1e-15)
