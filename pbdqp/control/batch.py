@@ -168,7 +168,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
         if compiled_rows is not None:
             names = ", ".join(c.name for c in constraints) or "no constraints"
             try:
-                th, x, cost, n_active, _, phases, lengths = kernels.rollout_contexts(
+                th, x, _, cost, n_active, _, phases, lengths = kernels.rollout_contexts(
                     tg, weights, robot.tree, start, O, constraints=compiled_rows, index=group, pace=paced, n_steps=n_steps,
                     arrays=plan.kernel_arrays)
             except (NotPositiveDefiniteError, InfeasibleStepError) as exc:

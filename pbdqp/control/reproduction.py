@@ -213,7 +213,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         start, bounded = rows_state(plan, skill, rows)
         start = start if theta0 is None else theta0
         try:
-            theta, X, _, n_active, iters, phases, lengths = kernels.rollout_contexts(
+            theta, X, Y, _, n_active, iters, phases, lengths = kernels.rollout_contexts(
                 plan.tg, plan.weights, robot.tree, start, origins[None], constraints=rows,
                 Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
                 pace=plan.pace, n_steps=plan.n_steps, arrays=plan.kernel_arrays, metric=False)
@@ -222,11 +222,13 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
             raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
         N = int(lengths[0])  # context 0's postures
         theta, X, phases = theta[0, :N], X[0, :N], phases[0, :N]
+        # the rollout's y = x − o is the paper's y (eq. 1); the task frames' are seen in their own axes
+        Y = Y[0, :N] if not ctx.frames else frame_views(X, ctx)
         # eq. 12 at the first read of H, of these postures as they are now (copies: the caller may change the fields)
         H = OnRead(kernels.postures_metric, (plan.kernel_arrays, theta.copy(), X.copy(), origins.copy(), phases.copy()))
         stats = {"iterations": iters[0, :N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[0, :N - 1],
                  "status": ["solved"] * (N - 1), "active": [()] * (N - 1), "engine": "numba"}
-        return finish(paced_reproduction(skill, theta, X, frame_views(X, ctx), H, phases, o, solver, space, stats, ctx.one(), outside),
+        return finish(paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
                       skill, robot, max_precision, constraints, bounds=rows[2:4] if bounded else ())
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
                             damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,

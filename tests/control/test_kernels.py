@@ -101,6 +101,7 @@ def test_H_read_after_the_rollout_is_the_one_the_rollout_writes(name):
     import warnings
 
     from learned import learned
+    from pbdqp.control.context import context, frame_views
     from pbdqp.control.metric import step_costs, targets
     from pbdqp.scenes import grasp_points
     from pbdqp.util.on_read import OnRead
@@ -116,6 +117,8 @@ def test_H_read_after_the_rollout_is_the_one_the_rollout_writes(name):
     assert rep.stats["engine"] == "numba" and isinstance(rep.__dict__["_H"], OnRead)  # not computed yet
     assert not np.all(rep.phase == np.rint(rep.phase))  # the phase waited: targets between whole steps
     numpy_H = step_costs(targets(skill).at(rep.phase), rep.theta, rep.x, rep.y)
+    # y: the rollout's own x − o for the paper's skill, the frames' views of x otherwise (eq. 1), bit for bit
+    np.testing.assert_array_equal(rep.y, frame_views(rep.x, context(skill, robot.n_hands, o, frames)))
     rep.theta[:] = 0.0  # the caller's own use of the arrays
     rep.x[:] = 0.0
     N = len(rep.phase)

@@ -88,8 +88,9 @@ CLOCK = (-1.0, np.zeros((1, 0, 3)), np.ones((1, 0)), np.zeros(0, dtype=np.int64)
 
 def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, constraints=None, Odot=None, index=None,
                      pace=CLOCK, n_steps: int | None = None, arrays: tuple | None = None, metric: bool = True):
-    """θ (B, N, n), x (B, N, 3h), H (B, N), active rows (B, N − 1), solver iterations (B, N − 1), the
-    phase (B, N) (skill steps) and the number of postures of each context (B,) of the rollout of the
+    """θ (B, N, n), x (B, N, 3h), y (B, N, 3h · P) (the hands seen from the frames' origins, x − o
+    for each frame in the world's axes: eq. 1's y for the paper's skill), H (B, N), active rows (B, N − 1),
+    solver iterations (B, N − 1), the phase (B, N) (skill steps) and the number of postures of each context (B,) of the rollout of the
     contexts O (B, 3h): the analytic step, or with ``constraints`` (the arrays of
     :func:`constraint_arrays`) the dual active-set QP of every step. On the clock (``pace``
     :data:`CLOCK`) N = T and the phase is 0 … T − 1; with a phase's ``pace``
@@ -125,13 +126,13 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     if constraints is None:  # no rows: the analytic step
         constraints = no_constraints(n, nh3, weights.S.shape[1], T - 1)
     N = (T - 1 if n_steps is None else int(n_steps)) + 1
-    theta, X, H, phases = np.empty((B, N, n)), np.empty((B, N, nh3)), np.empty((B, N)), np.empty((B, N))
+    theta, X, Y, H, phases = np.empty((B, N, n)), np.empty((B, N, nh3)), np.empty((B, N, O.shape[1])), np.empty((B, N)), np.empty((B, N))
     failed, codes, lengths = np.empty(B, dtype=np.int64), np.zeros(B, dtype=np.int64), np.zeros(B, dtype=np.int64)
     failed[:] = -1  # (np.full is a Python function: a microsecond more)
     n_active, iters = np.zeros((B, N - 1), dtype=np.int64), np.zeros((B, N - 1), dtype=np.int64)
     args = (0.0, 1.0, N - 1, True, bool(metric), kernel_array(start, float), np.zeros((2, n)))
     shared = (*((tree.arrays(), *skill_arrays(tg, weights)) if arrays is None else arrays), constraints, pace)
-    outputs = (theta, X, H, phases, lengths, failed, codes, n_active, iters)
+    outputs = (theta, X, Y, H, phases, lengths, failed, codes, n_active, iters)
 
     def run(b: slice) -> None:  # the contexts b: their rows of the inputs and outputs (C-contiguous views)
         rollout_serial(*args, O[b], Odot[b], *shared, *(a[b] for a in outputs))
@@ -145,7 +146,7 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     if (failed[0] if B == 1 else failed.max()) >= 0:
         b = int(np.argmax(failed >= 0))
         raise failure(f"context {b if index is None else int(index[b])}, step {int(failed[b])} of {T - 1}", int(codes[b]))
-    return theta, X, H, n_active, iters, phases, lengths
+    return theta, X, Y, H, n_active, iters, phases, lengths
 
 
 def postures_metric(arrays: tuple, theta, X, origins, phases) -> np.ndarray:

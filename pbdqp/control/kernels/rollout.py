@@ -46,11 +46,12 @@ if compiled.available():
     @njit(cache=True, error_model="numpy", nogil=True)
     def rollout_serial(s0, advance, n_steps, end_state, metric, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th,
                        xi_hat_x, xi_hat_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons, pace,
-                       theta, X, H, phases, lengths, failed, codes, n_active, iters):
+                       theta, X, Y, H, phases, lengths, failed, codes, n_active, iters):
         """Every context b of O, one after the other on the calling thread, from theta0 at the
         phase s0 (a skill step, fractional between whole steps) for at most ``n_steps`` steps, or
-        until the phase reaches the skill's last step T − 1: θ, x, H, the phase and the step's
-        records written at the step's index of the outputs (x and H of the last posture only when
+        until the phase reaches the skill's last step T − 1: θ, x, y (the hands seen from each frame's
+        origin, E x − o in the world's axes: the y of eq. 1 for the paper's skill), H, the phase and the
+        step's records written at the step's index of the outputs (x, y and H of the last posture only when
         ``end_state``; H not at all without ``metric``: the caller computes it when it is read,
         :func:`pbdqp.control.kernels.metric.posture_metric`), the number of postures written in
         ``lengths``; the object O[b] moves by Odot[b] per step; prior (2, n) holds the last command's joint velocity before the first step
@@ -87,7 +88,7 @@ if compiled.available():
         M, Rj = np.empty((3, 3)), np.empty((3, 3))
         G, h, lam, act = np.empty((m, nu)), np.empty(m), np.empty(m), np.empty(m, dtype=np.bool_)
         which, dist = np.empty((m, 2), dtype=np.int64), np.empty(m)  # the distance rows' pairs and distances
-        Y, Sm, Ls = np.empty((nu, nu)), np.empty((nu, nu)), np.empty((nu, nu))
+        Yq, Sm, Ls = np.empty((nu, nu)), np.empty((nu, nu)), np.empty((nu, nu))  # the QP's work arrays
         d, r, w, tmp, idx = np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu), np.empty(nu, dtype=np.int64)
         negq = np.empty(nu)
         sliding = limits[2] > 0.0 and obstacle_pairs.shape[0] > 0  # Collisions(slide=True): the sliding step
@@ -128,6 +129,8 @@ if compiled.available():
                 for f in range(ny // nh3):  # y = E x − O: the hands seen from each frame's origin (one frame: x − o)
                     for i in range(nh3):
                         y[f * nh3 + i] = x[i] - O[b, f * nh3 + i]
+                for i in range(ny):
+                    Y[b, jo, i] = y[i]
                 project(th, m_th, A_th, xt)
                 project(x, m_x, A_x, xx)
                 project(y, m_y, A_y, xy)
@@ -186,19 +189,19 @@ if compiled.available():
                                            True, centres, bounds, grad, nrm, G, h, which, dist, mm)
                         for a2 in range(nu):
                             negq[a2] = -q[a2]
-                        code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp, idx, TOL,
+                        code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Yq, Sm, Ls, d, r, w, tmp, idx, TOL,
                                                      MAX_ITER, factored)
                         if sliding and code == 0 and cholesky_solve(P, q, Ls, z, u_star) and \
                                 add_pushes(R, p, parent, axis, revolute, column, S, ball_joint, ball_radius, kinds, params, limits,
                                            centres, which, dist, G, m0, mm, u_star, u, P, q, grad, nrm, slide_work) > 0:
-                            its += solve_again(P, q, negq, G[:mm], h[:mm], u, u_held, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
+                            its += solve_again(P, q, negq, G[:mm], h[:mm], u, u_held, lam[:mm], act[:mm], L, Yq, Sm, Ls, d, r, w, tmp,
                                                idx)  # the pushes added to the cost, the same rows
                         # the distance rows tightened by what the step's arcs missed, and the QP again (R, p, x, J, centres reused)
                         for _ in range(CORRECTIONS if code == 0 else 0):
                             if arc_corrections(th, u, S, tree, ball_joint, ball_centre, ball_radius, kinds, params, limits, which, dist,
                                                G, h, m0, mm, R, p, x, J, M, Rj, centres, nrm, theta_new) == 0:
                                 break
-                            its += solve_again(P, q, negq, G[:mm], h[:mm], u, u_held, lam[:mm], act[:mm], L, Y, Sm, Ls, d, r, w, tmp,
+                            its += solve_again(P, q, negq, G[:mm], h[:mm], u, u_held, lam[:mm], act[:mm], L, Yq, Sm, Ls, d, r, w, tmp,
                                                idx)
                         na = 0
                         for i in range(mm):
@@ -211,6 +214,7 @@ if compiled.available():
                     for jj in range(jo + 1, theta.shape[1]):
                         theta[b, jj] = np.nan
                         X[b, jj] = np.nan
+                        Y[b, jj] = np.nan
                         H[b, jj] = np.nan
                         phases[b, jj] = np.nan
                     lengths[b] = theta.shape[1]

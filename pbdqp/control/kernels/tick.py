@@ -29,8 +29,8 @@ if compiled.available():
         instead of some fifty arrays (their unboxing would cost more than the step). The arrays are
         shared with Python: write the posture into ``th`` and read the command from ``theta``."""
 
-    structref.define_proxy(StepArgs, StepArgsType, ["th", "prior", "O", "Odot", "tree", "skill", "cons", "theta", "X", "H",
-                                                    "phases", "lengths", "failed", "codes", "n_active", "iters"])
+    structref.define_proxy(StepArgs, StepArgsType, ["th", "prior", "O", "Odot", "tree", "skill", "cons", "theta", "X", "Y",
+                                                    "H", "phases", "lengths", "failed", "codes", "n_active", "iters"])
 
     @njit(cache=True, error_model="numpy")
     def step_from(args, o, odot, velocity, lag, dt, phase, advance, pace):
@@ -61,7 +61,7 @@ if compiled.available():
             aim_th, aim_x, aim_y = args.skill
         rollout_serial(phase, advance, 1, False, True, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
                        xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons,
-                       pace, args.theta, args.X, args.H, args.phases, args.lengths, args.failed, args.codes, args.n_active, args.iters)
+                       pace, args.theta, args.X, args.Y, args.H, args.phases, args.lengths, args.failed, args.codes, args.n_active, args.iters)
         return True, args.H[0, 0], args.iters[0, 0], args.n_active[0, 0], args.phases[0, 1]
 
 
@@ -86,11 +86,12 @@ class CompiledStep:
         self.cons = arrays[:4] + (self.dts,) + tuple(arrays[5:])
         self.O, self.Odot, self.th, self.prior = np.empty((1, ny)), np.empty((1, ny)), np.empty(n), np.zeros((2, n))
         self.zero = np.zeros(n)  # a velocity or lag not given: 0
-        self.theta, self.X, self.H, self.phases = np.empty((1, 2, n)), np.empty((1, 2, nh3)), np.empty((1, 2)), np.empty((1, 2))
+        self.theta, self.X, self.Y = np.empty((1, 2, n)), np.empty((1, 2, nh3)), np.empty((1, 2, ny))
+        self.H, self.phases = np.empty((1, 2)), np.empty((1, 2))
         self.lengths = np.zeros(1, dtype=np.int64)
         self.failed, self.codes = np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.int64)
         self.n_active, self.iters = np.zeros((1, 1), dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
-        self.outputs = (self.theta, self.X, self.H, self.phases, self.lengths, self.failed, self.codes, self.n_active, self.iters)
+        self.outputs = (self.theta, self.X, self.Y, self.H, self.phases, self.lengths, self.failed, self.codes, self.n_active, self.iters)
         self.args = StepArgs(self.th, self.prior, self.O, self.Odot, self.tree, self.skill, self.cons, *self.outputs)
 
     def __call__(self, o, odot, phase: float, advance: float, dt: float, velocity=None, lag=None, pace=CLOCK):
