@@ -54,8 +54,19 @@ def table(headers, rows):
     return "\n".join(lines)
 
 
+def reference_loop() -> float:
+    """Seconds a fixed pure-Python loop takes (the sum of the squares of 0 … 10⁷ − 1, one core): the
+    machine's state at the moment it runs. These machines are shared: the loop reads about 0.65 s
+    when the other tenants are idle and 0.8–1.5 s when they are busy, and every figure of a run
+    moves with it."""
+    t0 = time.perf_counter()
+    sum(i * i for i in range(10**7))
+    return time.perf_counter() - t0
+
+
 def machine() -> str:
-    """One line naming the machine, the cores and the date of the run."""
+    """One line naming the machine, the cores, the date of the run and the :func:`reference_loop`
+    at the time of the call."""
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as fh:
@@ -63,4 +74,5 @@ def machine() -> str:
         cpu = names[0] if names else cpu
     except OSError:
         pass
-    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {datetime.date.today().isoformat()}"
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, {datetime.date.today().isoformat()}; "
+            f"reference loop {reference_loop():.2f} s")

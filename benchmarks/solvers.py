@@ -20,6 +20,10 @@ Controller.step is the same step called once per tick from Python with the measu
 compiled tick runs reproduce's kernel over one step (the call from Python included); the Python step
 (pinocchio kinematics, the step's problem, the backend) is what every other configuration pays.
 
+The machine's state is read with a fixed pure-Python loop (``_common.reference_loop``: about 0.65 s
+when the machine's other tenants are idle, 0.8–1.5 s when they are busy) just before and after the
+alternating rounds, and once more on the machine line.
+
 The last section measures latency under load: 100 single-context reproduce() calls with another
 process keeping one core busy, beside the quiet median.
 """
@@ -30,7 +34,7 @@ import time
 
 import numpy as np
 
-from _common import machine, paired_times, table
+from _common import machine, paired_times, reference_loop, table
 from pbdqp import Controller, Robot, learn, reproduce
 from pbdqp.qp import JointLimits
 from pbdqp.scenes import grasp_points, load
@@ -131,7 +135,9 @@ def main():
         placo_missing = None
     except ImportError as exc:
         placo_missing = f"placo unavailable ({exc}; pip install \".[bench]\")"
+    loop_before = reference_loop()
     timed = {name: (m / STEPS, p / STEPS) for name, (m, p) in paired_times(calls).items()}  # per step
+    loop_after = reference_loop()
     us = {k: (m * 1e6, p * 1e6) for k, (m, p) in timed.items()}
     rows = [
         ("pbdqp reproduce(), compiled analytic step", "none", *us["free"], us["free"][0] * STEPS / 1e3),
@@ -175,6 +181,7 @@ def main():
         print(f"placo / pbdqp, medians of alternating rounds: no limits {timed['placo free'][0] / ours_free[0]:.2f}, "
               f"joint limits {timed['placo joint limits'][0] / ours_lim[0]:.2f}, pbdqp's defaults (joint, velocity, "
               f"acceleration) against placo's joint and velocity limits {timed['placo joint and velocity limits'][0] / timed['default'][0]:.2f}")
+    print(f"reference loop just before and after the alternating rounds: {loop_before:.2f} s, {loop_after:.2f} s")
     print(f"compiled constrained rollout vs daqp: max |Δθ| = {agree:.1e} rad; limits active at {active} of {STEPS} steps")
 
     def one_call():

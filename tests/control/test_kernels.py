@@ -124,5 +124,5 @@ def test_H_read_after_the_rollout_is_the_one_the_rollout_writes(name):
     N = len(rep.phase)
     np.testing.assert_array_equal(batch.phase[0, :N], rep.phase)
     np.testing.assert_array_equal(rep.H, batch.H[0, :N])
-    np.testing.assert_allclose(rep.H, numpy_H, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(rep.H, numpy_H, rtol=1e-11, atol=1e-11)  # two orders of summation of the quadratic forms
     assert rep.H is rep.H  # computed once, then kept

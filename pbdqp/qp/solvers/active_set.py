@@ -35,16 +35,18 @@ if compiled.available():
 
     @njit(**compiled.IN_PLACE)
     def cholesky_factor(A, L, n):
-        """L (lower) with L Lᵀ = A[:n, :n]; False at a pivot that is not positive (NaN included)."""
+        """The Cholesky factor L (lower, L Lᵀ = A[:n, :n]) with the reciprocals of its pivots on the
+        diagonal (L[a, a] holds 1 / L_aa: :func:`solve_lower` and :func:`solve_upper` multiply by
+        them, no division on their critical path); False at a pivot that is not positive (NaN
+        included)."""
         for a in range(n):
             s = A[a, a]
             for c in range(a):
                 s -= L[a, c] * L[a, c]
             if not s > 0.0:
                 return False
-            dd = np.sqrt(s)
-            L[a, a] = dd
-            inv = 1.0 / dd  # one division per column, the column's entries multiplied by it
+            inv = 1.0 / np.sqrt(s)  # one division per column, the column's entries multiplied by it
+            L[a, a] = inv
             for r_ in range(a + 1, n):
                 s = A[r_, a]
                 for c in range(a):
@@ -54,21 +56,21 @@ if compiled.available():
 
     @njit(**compiled.IN_PLACE)
     def solve_lower(L, b, out, n):
-        """out = L⁻¹ b."""
+        """out = L⁻¹ b (L from :func:`cholesky_factor`: its diagonal holds the pivots' reciprocals)."""
         for a in range(n):
             s = b[a]
             for c in range(a):
                 s -= L[a, c] * out[c]
-            out[a] = s / L[a, a]
+            out[a] = s * L[a, a]
 
     @njit(**compiled.IN_PLACE)
     def solve_upper(L, b, out, n):
-        """out = L⁻ᵀ b."""
+        """out = L⁻ᵀ b (L from :func:`cholesky_factor`)."""
         for a in range(n - 1, -1, -1):
             s = b[a]
             for c in range(a + 1, n):
                 s -= L[c, a] * out[c]
-            out[a] = s / L[a, a]
+            out[a] = s * L[a, a]
 
     @njit(**compiled.IN_PLACE)
     def scaled_violation(excess, bound):
