@@ -8,9 +8,11 @@ from dataclasses import dataclass
 from typing import Callable
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True, eq=False)
 class OnRead:
-    """A value computed at its first read: ``function(*arguments)`` (see :class:`ComputedOnRead`)."""
+    """A value computed at its first read: ``function(*arguments)`` (see :class:`ComputedOnRead`).
+    (Slots, not frozen: one is made per deferred field of every call, and a frozen dataclass's
+    ``__init__`` costs three times a plain one's.)"""
 
     function: Callable
     arguments: tuple = ()
