@@ -10,8 +10,6 @@ spaces and step weights kept with the skill), so a call pays only for what its c
 
 from __future__ import annotations
 
-import itertools
-import operator
 
 import numpy as np
 
@@ -128,18 +126,24 @@ def constraint_rows(constraints, robot, n_u: int, t):
         return kept_own(robot.__dict__.setdefault("_constraint_rows", {}), robot, constraints, tuple(key),
                         lambda: kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
     parts = constraint_parts(constraints, robot, n_u)
-    if parts is None or any(kind == "distance" for kind, _ in parts):
-        return kernels.constraint_arrays(constraints, robot, n_u, np.diff(t), parts=parts)
-    for kind, value in parts:  # each part's kind, then the bytes of its arrays (one flat tuple: no generator per part)
+    if parts is None:
+        return None
+    for kind, value in parts:  # each part's kind, then the bytes of its arrays (one flat tuple)
+        if kind == "distance":
+            return kernels.constraint_arrays(constraints, robot, n_u, np.diff(t), parts=parts)
         key.append(kind)
-        key.extend(np.asarray(v, float).tobytes() for v in (value if isinstance(value, tuple) else (value,)))
+        if isinstance(value, tuple):
+            key.extend([np.asarray(v, float).tobytes() for v in value])
+        else:
+            key.append(np.asarray(value, float).tobytes())
     key = tuple(key)
     store = robot.__dict__.setdefault("_user_rows", {})
-    if key not in store:
+    rows = store.get(key)
+    if rows is None:
         if len(store) >= KEPT_ROWS:
             store.pop(next(iter(store)))
-        store[key] = kernels.constraint_arrays(constraints, robot, n_u, np.diff(t), parts=parts)
-    return store[key]
+        rows = store[key] = kernels.constraint_arrays(constraints, robot, n_u, np.diff(t), parts=parts)
+    return rows
 
 
 #: How many assemblies of a user's own constraints are kept per robot (the most recent).
@@ -164,9 +168,6 @@ def kept_own(store: dict, robot, constraints, key: tuple, make):
 
 
 def own_limits(robot, constraints) -> bool:
-    """Whether ``constraints`` are all among the robot's own limits (:func:`pbdqp.qp.robot_limits`, made once per robot)."""
-    made = robot.__dict__.get("_robot_limits", {}).values()
-    for own in made:  # the common case: robot_limits(robot) itself, object by object
-        if len(constraints) <= len(own) and all(map(operator.is_, constraints, own)):
-            return True
-    return set(map(id, itertools.chain.from_iterable(made))).issuperset(map(id, constraints))
+    """Whether ``constraints`` are all among the robot's own limits (:func:`pbdqp.qp.robot_limits`, made once per robot,
+    which keeps their identities with the robot)."""
+    return robot.__dict__.get("_robot_limit_ids", frozenset()).issuperset(map(id, constraints))

@@ -230,6 +230,8 @@ def robot_limits(robot, acceleration_time: float = 0.2) -> list:
     key = float(acceleration_time)
     if key not in cache:
         cache[key] = (JointLimits(robot), VelocityLimits.from_robot(robot), AccelerationLimits.from_robot(robot, key))
+        # the identities of every limit made here (kept alive by the cache: no other object takes one)
+        robot.__dict__["_robot_limit_ids"] = frozenset(id(c) for made in cache.values() for c in made)
     return list(cache[key])
 
 
