@@ -3,7 +3,7 @@ what may be dropped (pbdqp's default: 1 cm RMS of the hand variables x and y, 0.
 measured by the latent dimensions kept, the hand motion that the θ reconstruction loses (FK of the
 demonstrated postures rebuilt from the latent θ, worst hand, RMS), and the grasp and goal errors of
 the paper's controller (analytic, latent) and of the joint-space QP with joint limits (daqp) at the
-scene's inside test positions.
+scene's inside test positions (a hand the skill never closes has no grasp error: only its goal's counts).
 
 Run: python benchmarks/pca_rule.py
 """
@@ -42,7 +42,8 @@ def main():
                 worst = 0.0
                 for p in positions:
                     res = outcome(reproduce(skill, robot, grasp_points(task.scene, p, robot), **kw), task.scene, robot)
-                    worst = max([worst] + list(res["grasp_distance"].values()) + list(res["goal_distance"].values()))
+                    distances = list(res["grasp_distance"].values()) + list(res["goal_distance"].values())
+                    worst = max([worst] + [d for d in distances if d is not None])  # None: a hand the skill never closes
                 errors.append(1000 * worst)
             rows.append((name, robot.identity()["name"], label, dims, 1000 * theta_loss(skill, task.demos, robot), *errors))
     print(table(("task", "robot", "PCA rule", "D θ/x/y", "θ drop at hands mm", "paper worst mm", "joint QP worst mm"), rows))
