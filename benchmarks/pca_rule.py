@@ -38,7 +38,7 @@ def main():
             skill = learn(task.demos, **rule)
             dims = "/".join(str(skill.models[v].pca.n_components) for v in ("theta", "x", "y"))
             errors = []
-            for kw in ({"limits": False}, dict(solver="daqp", space="joint", constraints=[JointLimits(robot)], limits=False)):
+            for kw in (dict(space="latent", limits=False), dict(solver="daqp", space="joint", constraints=[JointLimits(robot)], limits=False)):
                 worst = 0.0
                 for p in positions:
                     res = outcome(reproduce(skill, robot, grasp_points(task.scene, p, robot), **kw), task.scene, robot)
