@@ -10,7 +10,6 @@ spaces and step weights kept with the skill), so a call pays only for what its c
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from ..qp.constraints import robot_limits
