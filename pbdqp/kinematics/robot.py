@@ -45,6 +45,12 @@ def _urdf_movable_joints(path: Path) -> list[str]:
     return [j.get("name") for j in root.iter("joint") if j.get("type") in ("revolute", "prismatic")]
 
 
+#: Degrees: how far apart two records' reference orientations may be and still be one robot's. Log
+#: near a half turn reads the angle through arccos, whose round-off there is ~1e-8 rad (6e-7°): a
+#: record of a hand that points down at rest (Panda, iCub) came back 1.2e-6° from itself.
+REFERENCE_TOLERANCE = 1e-4
+
+
 class Robot:
     """Kinematics of a fixed-base robot with hand frames held in position (and, for those named in
     ``orientation``, in orientation too).
@@ -221,7 +227,7 @@ class Robot:
             if abs(float(theirs["length"]) - ours["length"]) > 1e-12:
                 out.append(f"orientation length {theirs['length']} m/rad (recorded) vs {ours['length']} (this robot)")
             turn = np.degrees(so3.angle(so3.exp(np.array(theirs["reference"], float)), self.tree.orientation_reference)).max()
-            if turn > 1e-6:
+            if turn > REFERENCE_TOLERANCE:
                 out.append(f"reference orientations (the hands at rest) {turn:.3g}° apart: the rest postures differ")
         if record.get("urdf_sha256", mine["urdf_sha256"]) != mine["urdf_sha256"]:
             out.append(f"URDF {record.get('name') or '?'} sha256 {record['urdf_sha256'][:12]}… (recorded) vs "

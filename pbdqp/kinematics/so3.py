@@ -120,5 +120,9 @@ def rotations(x_phi, reference, length: float) -> np.ndarray:
 
 def angle(R_a, R_b) -> np.ndarray:
     """The angle (radians) of the rotation between R_a and R_b (..., 3, 3): ‖Log(R_aᵀ R_b)‖."""
-    c = (np.trace(np.swapaxes(R_a, -1, -2) @ R_b, axis1=-2, axis2=-1) - 1.0) / 2.0
-    return np.arccos(np.clip(c, -1.0, 1.0))
+    R = np.swapaxes(R_a, -1, -2) @ R_b
+    c = (np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0
+    w = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    # atan2(sin, cos) with sin a = ‖skew part‖ / 2: exact to round-off at 0 and at π, where arccos
+    # alone loses half the digits (1e-8 rad)
+    return np.arctan2(np.linalg.norm(w, axis=-1) / 2.0, c)
