@@ -66,10 +66,11 @@ def test_cli_says_when_the_object_is_out_of_reach(tmp_path):
     header = next(line for line in far.stdout.splitlines() if "reached" in line and "outside" in line)
     row = next(line for line in far.stdout.splitlines() if line.split()[:3] == ["0.6", "-0.6", "0.2"])
     assert header.split()[-5:] == ["reached", "delay", "[s]", "outside", "arm"]
-    assert row.split()[-5:-3] == ["no", "(unfinished)"]  # the skill waited for a hand that never got there
-    assert float(row.split()[-3]) > 7.0  # the delay: max_duration (3× the skill's 3.97 s) ran out
-    said = next(line for line in far.stdout.splitlines() if line.startswith("not reached (0.6, -0.6, 0.2): did not finish: "))
-    assert "the grasp at step 40 (1.60 s): not come to" in said
+    assert row.split()[-5:-3] == ["no", "(grasp)"]  # the hand never got there, and the moment is named
+    # waiting could not bring the hand closer: the phase went on within half the skill's 3.97 s more
+    assert 0.0 < float(row.split()[-3]) < 0.5 * 3.97
+    said = next(line for line in far.stdout.splitlines() if line.startswith("not reached (0.6, -0.6, 0.2): missed "))
+    assert "the grasp at step 40 (1.60 s): hand r_hand from the object" in said and "did not finish" not in said
     assert row.split()[-2].endswith("×")
     assert far.stdout.count("legend: ") == 1 and "limits ok, every posture within the URDF's position limits" in far.stdout
 

@@ -14,11 +14,18 @@ from pbdqp.scenes import grasp_points
 @cache
 def transport():
     """(task, skill, robot, o, free, (grasp, release)): the Panda cube task, its free reproduction
-    at the centre (the robot's limits, no obstacle) and the steps its hand closes and opens."""
+    at the centre (the robot's limits, no obstacle in reach) and the steps its hand closes and opens.
+
+    The free reproduction is the one of the controller that meets the obstacles placed across it: a
+    controller with :class:`pbdqp.qp.Collisions` only damps the undemonstrated directions
+    (``homing=0``, :func:`pbdqp.qp.space.homing_of`). The placements below were drawn on that path;
+    the default controller's path (homing 1) differs from it by at most 1.4 mm, and placed on it
+    three of the placements turn (measured 2026-12-24): these are the project's own placements,
+    not a distribution."""
     task, skill = learned("panda_cube")
     robot = task.robot
     o = grasp_points(task.scene, task.scene["object"]["position"], robot)
-    free = reproduce(skill, robot, o)
+    free = reproduce(skill, robot, o, homing=0.0)
     h = free.h[:, 0]
     grasp = int(np.argmax(h > 0.5))
     release = grasp + int(np.argmax(h[grasp:] < 0.5))

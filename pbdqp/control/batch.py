@@ -21,7 +21,7 @@ from ..qp.collisions import Collisions
 from ..qp.lagrange import cholesky_solve
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
-from ..qp.space import decision_space
+from ..qp.space import decision_space, homing_of
 from ..qp.state import StepState
 from ..qp.tasks import controller_tasks
 from tqdm.auto import tqdm
@@ -91,7 +91,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
                     damping: float = 1e4, max_precision: float = MAX_PRECISION, progress: bool = False,
                     engine: str = "auto", settings: dict | None = None, frames: dict | None = None,
                     limits: bool = True, extra_tasks: Sequence = (), phase: bool = True,
-                    max_duration: float = MAX_DURATION) -> BatchReproduction:
+                    max_duration: float = MAX_DURATION, homing: float | None = None) -> BatchReproduction:
     """:func:`pbdqp.reproduce` for B object positions at once.
 
     Parameters
@@ -154,15 +154,16 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
                       f"the farthest, context {worst}: {describe(outside[worst])}", ExtrapolationWarning, stacklevel=2)
     B, T = ctx.B, skill.T
     start = start_posture(skill, robot, theta0, constraints)
+    homing = homing_of(constraints, homing)
     n_steps = max_steps(T, max_duration if phase else None)
     runs = [None] * B  # per context: (θ (N_b, n), x, H, phase (N_b,))
     n_constrained = np.zeros(n_steps, int)
-    options = dict(solver=solver, space=space, constraints=constraints, extra_tasks=extra_tasks, damping=damping,
+    options = dict(solver=solver, space=space, constraints=constraints, extra_tasks=extra_tasks, damping=damping, homing=homing,
                    max_precision=max_precision, settings=settings, limits=False, phase=phase, max_duration=max_duration)
     keys = [R.tobytes() for R in ctx.rotations]
     for key in dict.fromkeys(keys):  # the contexts whose frames turn alike, in order of appearance
         group = np.array([b for b, k in enumerate(keys) if k == key])
-        plan = rollout_plan(skill, robot, ctx.rotations[group[0]], space, damping, max_precision, phase, max_duration)
+        plan = rollout_plan(skill, robot, ctx.rotations[group[0]], space, damping, max_precision, phase, max_duration, homing)
         tg, tc, decision, weights, paced = plan.tg, plan.tc, plan.decision, plan.weights, plan.pace  # H's targets, the controller's
         O = ctx.origins[group]
         if compiled_rows is not None:
@@ -292,7 +293,7 @@ def _numpy_rollout(skill, robot, tg, tc, decision, weights, start, O, constraint
         xi = tg.latent(th, x, O)
         aim = weights.xi_hat  # the controller's ξ̂
         P, b = weights.normal_equations(j, weights.hand_map(Jt), aim["theta"][j] - xi["theta"],
-                                        aim["x"][j] - xi["x"], aim["y"][j] - xi["y"])
+                                        aim["x"][j] - xi["x"], aim["y"][j] - xi["y"], th)
         try:
             u = cholesky_solve(P, b)
         except NotPositiveDefiniteError as exc:

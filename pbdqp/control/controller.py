@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 from ..errors import ExtrapolationWarning
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
-from ..qp.space import decision_space
+from ..qp.space import decision_space, homing_of
 from ..qp.tasks import controller_tasks, replaced
 from ..util.checks import finite_array
 from ..learning.frames import OBJECT
@@ -28,7 +28,7 @@ from .engines import CompiledTick, PythonStep
 from .metric import MAX_PRECISION, targets
 from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge
-from .phase import MAX_DURATION, max_steps
+from .phase import MAX_DURATION, max_steps, new_wait
 from .plan import rollout_plan
 
 if TYPE_CHECKING:
@@ -41,7 +41,7 @@ class Controller:
 
     Parameters
     ----------
-    skill, robot, solver, space, constraints, tasks, extra_tasks, damping, fallback, max_precision,
+    skill, robot, solver, space, constraints, tasks, extra_tasks, damping, homing, fallback, max_precision,
     slack, settings, limits : as :func:`pbdqp.reproduce` (the limits' velocity and acceleration
     bounds hold per tick at the tick's dt; ``tasks`` or ``extra_tasks`` run the Python engine)
     engine : "auto" runs each step in the compiled rollout kernel (:class:`pbdqp.control.kernels.CompiledStep`,
@@ -85,7 +85,7 @@ class Controller:
                  tasks: Sequence | None = None, damping: float = 1e4, fallback: str | None = None,
                  max_precision: float = MAX_PRECISION, slack: float | None = None, settings: dict | None = None,
                  engine: str = "auto", limits: bool = True, extra_tasks: Sequence = (), phase: bool = True,
-                 max_duration: float = MAX_DURATION) -> None:
+                 max_duration: float = MAX_DURATION, homing: float | None = None) -> None:
         skill.check_robot(robot)
         if engine not in ("auto", "python"):
             raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
@@ -94,6 +94,7 @@ class Controller:
         self.constraints = motion_constraints(robot, constraints, limits)
         self.solver = resolve_solver(solver, self.constraints)
         self.space, self.damping = space, damping
+        self.homing = homing_of(self.constraints, homing)
         self.tasks = None if tasks is None else list(tasks)
         self.extra_tasks = list(extra_tasks)
         replaced(tasks, space, damping)
@@ -106,6 +107,7 @@ class Controller:
         self._poses = {}
         self._pose(self._unposed.rotations)
         self.j, self.o, self.origins, self.odot, self.frames = 0.0, None, None, None, {}
+        self.wait = new_wait()  # the phase's wait (pbdqp.control.phase.next_phase), reset by reset()
         self._last, self._step_dt = skill.T - 1, float(skill.t[1] - skill.t[0])
         self._deadline = max_steps(skill.T, self.max_duration if self.phase else None) * self._step_dt  # seconds
         self.elapsed = 0.0
@@ -123,7 +125,7 @@ class Controller:
         key = np.asarray(rotations, float).tobytes()
         if key not in self._poses:
             plan = rollout_plan(self.skill, self.robot, rotations, self.space, self.damping, self._unposed.max_precision, self.phase,
-                                self.max_duration)  # the posed targets, decision space, step weights and pace
+                                self.max_duration, self.homing)  # the posed targets, decision space, step weights and pace
             tg, tc, decision = plan.tg, plan.tc, plan.decision
             own = self.tasks is None and not self.extra_tasks  # eq. 13's tasks: the hoisted normal equations
             weights = plan.weights if own else None
@@ -137,7 +139,7 @@ class Controller:
         tasks = (controller_tasks(decision) if self.tasks is None else self.tasks) + self.extra_tasks
         # the targets of whole steps, made once per pose, decision space and tasks and kept with the targets
         store = tc.__dict__.setdefault("_controller_steps", {})
-        cache = store.setdefault((decision.name, decision.damping, own), [None] * self.skill.T)
+        cache = store.setdefault((decision.name, decision.damping, decision.homing, own), [None] * self.skill.T)
         return PythonStep(self.robot, tg, tc, decision, weights, StepProblem(tasks, self.constraints), self.runner,
                           self.solver, self.constraints, self.slack, cache)
 
@@ -157,7 +159,8 @@ class Controller:
         python = self._python
         self._write_posture(python.posture, theta_measured)
         state, problem, _, _, _ = python.problem(self.origins, self.odot, self.j, advance, self._step_dt * advance,
-                                                 self.velocity, python.posture - self.command, self._pace)
+                                                 self.velocity, python.posture - self.command, self._pace,
+                                                 self.wait.copy())  # not taken: the wait is left as it is
         return state, problem
 
     def _running(self, call: str) -> None:
@@ -215,6 +218,7 @@ class Controller:
         self._set_context(ctx)
         self.odot = frame_velocity(object_velocity, ctx, self.robot.n_hands)
         self.j, self.elapsed = 0.0, 0.0
+        self.wait = new_wait()
         for values in self._log.values():
             values.clear()
         self._hands.clear()
@@ -264,7 +268,8 @@ class Controller:
         if self._engine is not engine:  # the context re-posed the targets: the posture goes to the new pose's engine
             self._engine.posture[:] = th
             engine = self._engine
-        tick = engine(self.origins, odot, self.j, advance, seconds, self.velocity, engine.posture - self.command, self._pace)
+        tick = engine(self.origins, odot, self.j, advance, seconds, self.velocity, engine.posture - self.command, self._pace,
+                      self.wait)
         self.H = tick.H
         self._record(tick.iterations, tick.solve_time, tick.n_active, tick.active, tick.status, tick.violation)
         self._measured(tick.x)

@@ -1,13 +1,14 @@
 """The two engines of one controller step, behind one interface.
 
 An engine is made for one pose of the targets (the frames' rotations) and called once per tick:
-``engine(origins, odot, j, advance, seconds, velocity, lag, pace)`` computes the step from the
+``engine(origins, odot, j, advance, seconds, velocity, lag, pace, wait)`` computes the step from the
 posture written into ``engine.posture`` (the measured θ, radians) at the (fractional) skill step j
 (the phase) towards the phase that posture lets the skill go to, at most ``advance`` skill steps
 further (:mod:`pbdqp.control.phase`; exactly ``advance`` on the clock's ``pace``), ``seconds``
 long, after a last command of joint velocity ``velocity`` (rad/s) that the measured posture lags by
 ``lag`` (θ less that command, radians), the frames' origins ``origins`` moving by ``odot`` per
-step. It returns a :class:`Tick`.
+step, the phase's wait state ``wait`` (4,) updated in place (:func:`pbdqp.control.phase.new_wait`).
+It returns a :class:`Tick`.
 
 - :class:`CompiledTick`: the rollout kernel run over one step (:class:`pbdqp.control.kernels.CompiledStep`),
   for the tasks of eq. 13 and the constraints that compile;
@@ -77,9 +78,9 @@ class CompiledTick:
         self.posture = self.kernel.th
         self.constraints = constraints
 
-    def __call__(self, origins, odot, j, advance, seconds, velocity, lag, pace) -> Tick:
+    def __call__(self, origins, odot, j, advance, seconds, velocity, lag, pace, wait) -> Tick:
         try:
-            out = self.kernel(origins, odot, j, advance, seconds, velocity, lag, pace)
+            out = self.kernel(origins, odot, j, advance, seconds, velocity, lag, pace, wait)
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             raise InfeasibleStepError(f"{exc}; constraints: {constraint_names(self.constraints)}") from None
         if out is None:
@@ -127,7 +128,7 @@ class PythonStep:
             return cache[k]
         return tuple((1 - a) * arr[k] + a * arr[k + 1] for arr in arrays)
 
-    def problem(self, origins, odot, tau_now, advance, dt, velocity, lag, pace) -> tuple:
+    def problem(self, origins, odot, tau_now, advance, dt, velocity, lag, pace, wait) -> tuple:
         """(state, qp, H, x, tau) of the step from the posture in :attr:`posture` at the fractional
         step tau_now to the phase tau it lets the skill go to (at most ``advance`` steps further:
         :func:`pbdqp.control.phase.next_phase`): its :class:`pbdqp.qp.state.StepState` (the
@@ -143,7 +144,7 @@ class PythonStep:
         now = self.targets_at(tau_now)
         H = float(quadratic_cost((xi["theta"] - now[0], xi["x"] - now[1], xi["y"] - now[2]), now[3:6]))
         last = len(self.cache) - 1
-        tau = next_phase(pace, x, tg.y(x, origins), tau_now, advance, last)
+        tau = next_phase(pace, x, tg.y(x, origins), tau_now, advance, last, wait, lag)
         if self.weights is None and pace[0] >= 0 and abs(tau - round(tau)) >= 1e-12:
             whole = int(round(tau_now))  # own tasks: a whole step, or the same one again
             tau = float(min(whole + 1, last)) if tau - tau_now >= 0.5 * advance else float(whole)
@@ -153,7 +154,8 @@ class PythonStep:
             nxt = self.targets_at(tau)
             aim = nxt[11:14]  # the ξ̂ the step tracks (the controller's)
             c4 = aim[2] - xi["y"] + odot @ tg.A["y"]
-            P, b = normal_equations(*nxt[6:11], self.weights.hand_map(J_tilde), aim[0] - xi["theta"], aim[1] - xi["x"], c4)
+            P, b = normal_equations(*nxt[6:11], self.weights.hand_map(J_tilde), aim[0] - xi["theta"], aim[1] - xi["x"], c4,
+                                    self.weights.homing, self.weights.theta_mean - th)
             G = h = Aeq = beq = None
             rows, eq_rows, owners = [], [], []
             if self.constraints:
@@ -167,8 +169,8 @@ class PythonStep:
             qp = self.step_problem.qp(state)
         return state, qp, H, x, tau
 
-    def __call__(self, origins, odot, tau_now, advance, dt, velocity, lag, pace) -> Tick:
-        state, qp, H, x, tau = self.problem(origins, odot, tau_now, advance, dt, velocity, lag, pace)
+    def __call__(self, origins, odot, tau_now, advance, dt, velocity, lag, pace, wait) -> Tick:
+        state, qp, H, x, tau = self.problem(origins, odot, tau_now, advance, dt, velocity, lag, pace, wait)
         th, S, j, T = state.theta, self.decision.S, state.j, len(self.cache)
         if self.weights is not None and self.solver == "analytic":
             try:

@@ -48,7 +48,7 @@ from ..kinematics.symbolic import casadi_kinematics
 from ..errors import SolverError
 from ..qp.problem import StepProblem, stack_constraints
 from ..qp.solvers import REGISTRY, Solver
-from ..qp.space import DecisionSpace
+from ..qp.space import HOMING, DecisionSpace, homing_of
 from ..qp.state import StepState
 from ..qp.collisions import Collisions
 from ..util.checks import finite_array
@@ -82,7 +82,8 @@ FALLBACK = "clarabel"
 class _Horizon:
     """Objective pieces of the whole trajectory, in the decision variables z = (u_1 … u_{T−1})."""
 
-    def __init__(self, skill, robot, ctx, space, damping, theta0, max_precision, extra_tasks=(), phases=None, t=None):
+    def __init__(self, skill, robot, ctx, space, damping, theta0, max_precision, extra_tasks=(), phases=None, t=None,
+                 homing=HOMING):
         # the paper's metric H (eq. 12) summed over the horizon; the greedy start is the controller's
         # (with the weights of pbdqp.control.agreement at the end), its phase the horizon's timing:
         # the targets at the greedy start's phases (the skill's steps when nothing held it back)
@@ -91,7 +92,7 @@ class _Horizon:
         self.tg = tg = tg.at(phases) if paced else tg
         self.o = ctx.origins[0]  # the frames' origins per hand: y = E x − o in the posed targets
         self.robot, self.space, self.T, self.t = robot, space, tg.T, skill.t if t is None else np.asarray(t, float)
-        self.decision = DecisionSpace(space, tg.A["theta"], damping)
+        self.decision = DecisionSpace(space, tg.A["theta"], damping, homing)
         self.S = self.decision.S
         # θ = S z + offset; in the latent space the offset keeps θ_0's part off the latent subspace
         # (a measured start posture is not projected: the whole trajectory carries it)
@@ -101,6 +102,10 @@ class _Horizon:
         self.theta0 = np.asarray(theta0, float)
         self.damping = self.decision.damping
         self.N = self.decision.null_projector if self.damping > 0 else None
+        # the damping's residual per step: N θ_j − (1 − g) N θ_{j−1} − g N θ̄ (g the homing: the greedy
+        # step's N θ̇ − g N(θ̄ − θ_{j−1}), :class:`pbdqp.qp.tasks.DampingTask`, with θ_j free as well)
+        self.keep = 1.0 - self.decision.homing
+        self.home = self.decision.homing * tg.mean["theta"]
         self.extra = StepProblem(list(extra_tasks)) if extra_tasks else None
 
     def theta(self, z):
@@ -138,7 +143,7 @@ class _Horizon:
         H = step_costs(self.tg, th, x, self.tg.y(x, self.o))
         rest = 0.0
         if self.N is not None:
-            d = np.diff(th, axis=0) @ self.N.T
+            d = (th[1:] - self.keep * th[:-1] - self.home) @ self.N.T
             rest = self.damping * float((d ** 2).sum())
         if self.extra is not None:
             residuals, U = self.extra_residuals(z)
@@ -230,7 +235,7 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
         ctx = context(skill, robot.n_hands, object_position, frames)
         dt = float(skill.t[1] - skill.t[0])
         hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, start[0], max_precision, extra_tasks, phases,
-                      skill.t[0] + dt * np.arange(len(phases)))
+                      skill.t[0] + dt * np.arange(len(phases)), homing_of(constraints))
         z = hz.z_of(start)
         outside = extrapolation(skill, ctx.o, ctx.frames, start[0], robot.joint_names, robot.hand_names)
         outside, begun = (None if outside is None else outside[0]), "start"
@@ -275,7 +280,7 @@ def _greedy_start(skill, robot, object_position, constraints, space, theta0, dam
                        damping=damping, max_precision=max_precision, frames=frames, limits=False, extra_tasks=extra_tasks,
                        phase=phase, max_duration=max_duration)
     hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision, extra_tasks,
-                  greedy.phase, greedy.t)
+                  greedy.phase, greedy.t, homing_of(constraints))
     return constraints, ctx, greedy, hz, hz.z_of(greedy.theta)
 
 
@@ -404,10 +409,10 @@ def _quadratic_model(hz, z):
         P_blocks.append(0.5 * (P + P.T))
     P = sp.block_diag(P_blocks, format="csc")
     if hz.N is not None:
-        D = sp.kron(sp.eye(T1) - sp.eye(T1, k=-1), sp.csr_matrix(hz.N))
+        D = sp.kron(sp.eye(T1) - hz.keep * sp.eye(T1, k=-1), sp.csr_matrix(hz.N))
         P = P + 2 * hz.damping * (D.T @ D)
         th_all = np.vstack([hz.theta0, theta])
-        d = np.diff(th_all, axis=0) @ hz.N.T
+        d = (th_all[1:] - hz.keep * th_all[:-1] - hz.home) @ hz.N.T
         q = q + 2 * hz.damping * (D.T @ d.ravel())
     if hz.extra is not None:
         P_extra, q_extra = _extra_model(hz, z)
@@ -523,7 +528,8 @@ def _nlp(hz, z0, constraints, verbose, rounds: int = 6, tol: float = 1e-9):
             cost += ca.bilin(ca.DM(tg.W[name][j + 1]), R[:, j], R[:, j])
     if hz.N is not None:
         TH_all = ca.horzcat(ca.DM(hz.theta0), TH)
-        cost += hz.damping * ca.sumsqr(ca.mtimes(ca.DM(hz.N), TH_all[:, 1:] - TH_all[:, :-1]))
+        cost += hz.damping * ca.sumsqr(ca.mtimes(ca.DM(hz.N), TH_all[:, 1:] - hz.keep * TH_all[:, :-1]
+                                                 - ca.repmat(ca.DM(hz.home), 1, T1)))
     opts = {"ipopt.print_level": 5 if verbose else 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": 1e-10,
             "ipopt.max_iter": 300, "ipopt.warm_start_init_point": "yes", "ipopt.mu_strategy": "adaptive",
             "ipopt.bound_relax_factor": IPOPT_BOUND_RELAX}

@@ -32,6 +32,13 @@ and nearly stops it (rate 0.2) at 2. The phase never advances more than the cloc
 at most at the learned pace: the skill's own speeds are never exceeded), and stops at the last
 step; a reproduction gives up after MAX_DURATION times the skill's steps and says it did not finish.
 
+Waiting is for an arm that gets there (:func:`pbdqp.control.kernels.phase.waited_rate`): a wait
+whose lag has not shrunk by STALL_PROGRESS = 10 % of its excess over the tolerance within a window of
+STALL_WINDOW = 0.2 of the skill's steps ends, the phase goes on at the learned pace and the moment is
+judged missed, with its error; and the waits of one reproduction add up to at most WAIT_BUDGET = ½ of
+the skill's steps. Ticks where the measured posture lags its command by more than HELD = 1 mrad
+(an arm held back) count in neither: a held arm is waited for, up to MAX_DURATION.
+
 The gripper's commands follow the phase: the hand closes when the phase reaches the grasp.
 """
 
@@ -82,14 +89,24 @@ def pace(skill, tc, hand_names, max_precision, gain: float = PHASE_GAIN) -> tupl
 CLOCK = kernels.CLOCK
 
 
-def next_phase(pace_args, x, y, phase: float, advance: float, last: int) -> float:
+#: The phase's wait state before any wait: :func:`pbdqp.control.kernels.phase.new_wait`.
+new_wait = compiled.new_wait
+
+
+def next_phase(pace_args, x, y, phase: float, advance: float, last: int, wait=None, lag=None) -> float:
     """The phase after a step of ``advance`` skill steps from the posture whose hands are x (n_x,)
     and y (the hands less the frames' origins, (n_x · P,), in the targets' axes) at ``phase``:
-    the rule of the module docstring, the kernel's own functions."""
+    the rule of the module docstring, the kernel's own functions. ``wait`` (4,) the wait state
+    (:func:`new_wait`; updated in place; None: a new one, not kept) and ``lag`` (n,) the measured
+    posture less the last command (radians; None: 0)."""
     gain, aims, tolerances, columns = pace_args
     k, a = compiled.split(float(phase), int(last))
-    rate = 1.0 if gain < 0 else compiled.rate(compiled.lag_ratio(np.ascontiguousarray(x, float), np.ascontiguousarray(y, float),
-                                                                 aims, tolerances, columns, k, a), gain)
+    if gain < 0:
+        rate = 1.0
+    else:
+        ratio = compiled.lag_ratio(np.ascontiguousarray(x, float), np.ascontiguousarray(y, float), aims, tolerances, columns, k, a)
+        rate = compiled.waited_rate(ratio, compiled.rate(ratio, gain), new_wait() if wait is None else wait,
+                                    np.zeros(1) if lag is None else np.ascontiguousarray(lag, float), float(advance), int(last))
     return compiled.advanced(float(phase), rate, float(advance), int(last))
 
 

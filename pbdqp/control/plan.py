@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..qp.lagrange import step_weights
-from ..qp.space import decision_space
+from ..qp.space import HOMING, decision_space
 from . import kernels
 from .agreement import agreed_targets
 from .metric import targets
@@ -62,12 +62,13 @@ class RolloutPlan:
 
 
 def rollout_plan(skill, robot, rotations, space: str, damping: float, max_precision: float, phase: bool,
-                 max_duration: float) -> RolloutPlan:
+                 max_duration: float, homing: float = HOMING) -> RolloutPlan:
     """The :class:`RolloutPlan` of ``skill`` on ``robot`` with its frames turned by ``rotations``
     (P, 3, 3) (identities for the paper's skill), kept with the posed controller targets under the
     robot's identity and the options (``space``, ``damping`` rad⁻², ``max_precision``, ``phase``
-    True: paced by :data:`pbdqp.control.phase.PHASE_GAIN`, ``max_duration`` × the skill's duration)."""
-    key = (id(robot), space, float(damping), float(max_precision), bool(phase), max_duration if phase else None)
+    True: paced by :data:`pbdqp.control.phase.PHASE_GAIN`, ``max_duration`` × the skill's duration,
+    ``homing``: :func:`pbdqp.qp.space.homing_of` the constraints)."""
+    key = (id(robot), space, float(damping), float(max_precision), bool(phase), max_duration if phase else None, float(homing))
     tc = None
     if skill.frames is None:  # the paper's skill: its one frame never turns, one plan per options
         plans = skill.__dict__.setdefault("_rollout_plans", {})
@@ -78,7 +79,7 @@ def rollout_plan(skill, robot, rotations, space: str, damping: float, max_precis
     if plan is None or plan.robot is not robot:
         tc = agreed_targets(skill, max_precision).posed(rotations) if tc is None else tc
         tg = targets(skill, max_precision).posed(rotations)
-        decision = decision_space(tc, space, damping)
+        decision = decision_space(tc, space, damping, homing)
         weights = step_weights(tc, decision)
         paced = pace(skill, tc, robot.hand_names, max_precision, PHASE_GAIN if phase else None)
         arrays = (robot.tree.arrays(), *kernels.skill_arrays(tg, weights)) if kernels.available() else ()

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError
+from ..qp.space import homing_of
 from ..util.on_read import ComputedOnRead, OnRead
 from . import blocking, kernels
 from .context import context, frame_velocity, frame_views
@@ -126,7 +127,8 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
               damping: float = 1e4, object_velocity: ArrayLike | None = None, fallback: str | None = None,
               max_precision: float = MAX_PRECISION, engine: str = "auto", slack: float | None = None,
               settings: dict | None = None, frames: dict | None = None, limits: bool = True,
-              extra_tasks: Sequence = (), phase: bool = True, max_duration: float = MAX_DURATION) -> Reproduction:
+              extra_tasks: Sequence = (), phase: bool = True, max_duration: float = MAX_DURATION,
+              homing: float | None = None) -> Reproduction:
     """Reproduce a skill for an object position with the greedy optimal controller of VI-C.
 
     At every step j the unknown u minimises the step cost of eq. 13 (tasks from
@@ -175,6 +177,9 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         False: the paper's clock (step j aims at time j)
     max_duration : the longest a paced reproduction runs, × the skill's duration (default 3): past it
         the reproduction stops and says it did not finish (``finished``, ``missed``)
+    homing : share of the posture's offset from the demonstrated subspace a joint-space step takes
+        back (:class:`pbdqp.qp.tasks.DampingTask`); None (default): 1, or 0 (those directions only
+        damped) with a :class:`pbdqp.qp.Collisions` among the constraints (:func:`pbdqp.qp.space.homing_of`)
     engine : "auto" runs the whole rollout in the compiled kernel of :mod:`pbdqp.control.kernels`
         (when numba imports) for the "analytic" and "active_set" solvers with the tasks of eq. 13,
         no slack and no fallback, and constraints that compile (JointLimits, VelocityLimits,
@@ -199,7 +204,8 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     solver = resolve_solver(solver, constraints)
     ctx = context(skill, robot.n_hands, object_position, frames)
     o, origins = ctx.o[0], ctx.origins[0]
-    plan = rollout_plan(skill, robot, ctx.rotations[0], space, damping, max_precision, phase, max_duration)
+    homing = homing_of(constraints, homing)
+    plan = rollout_plan(skill, robot, ctx.rotations[0], space, damping, max_precision, phase, max_duration, homing)
     decision = plan.decision  # the controller's targets' (plan.tc: the weights), H's are plan.tg
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
@@ -231,7 +237,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         return finish(paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
                       skill, robot, max_precision, constraints, bounds=rows[2:4] if bounded else ())
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
-                            damping=damping, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
+                            damping=damping, homing=homing, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
                             engine=engine, limits=False, phase=phase, max_duration=max_duration)  # the limits: in constraints
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)  # warned above

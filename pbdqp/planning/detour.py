@@ -39,6 +39,7 @@ from ..control.prepared import motion_constraints
 from ..control.reproduction import Reproduction, reproduce
 from ..qp.collisions import Collisions
 from ..qp.constraints import VelocityLimits
+from ..qp.space import homing_of
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -138,7 +139,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     seed_planners(seed)
     others = [c for c in constraints if not isinstance(c, Collisions)]
     free = reproduce(skill, robot, object_position, constraints=others, limits=False, frames=frames,
-                     max_precision=max_precision, phase=False)
+                     max_precision=max_precision, phase=False, homing=homing_of(constraints))  # the collisions' controller's
     bounds = _bounds(robot, constraints)
     dt = float(skill.t[1] - skill.t[0])
     speed = np.full(robot.n_joints, np.inf)  # rad/s, each joint's cap in the detour

@@ -1,11 +1,14 @@
 """The step's normal equations, written once (paper VI-C), and their Cholesky solve.
 
-For the tasks of eq. 13 (and the joint-space damping) a step's cost is
-Σ (M_i u − c_i)ᵀ W_i (M_i u − c_i) with M_θ = A^θᵀS, Mₓ = A^xᵀJ̃S (eq. 6) and A^zMₓ (eq. 7), so its
-minimiser solves P u = b with
+For the tasks of eq. 13 (and the joint space's task on the undemonstrated directions) a step's cost is
+Σ (M_i u − c_i)ᵀ W_i (M_i u − c_i) with M_θ = A^θᵀS, Mₓ = A^xᵀJ̃S (eq. 6) and A^zMₓ (eq. 7), and in
+the joint space N = (I − A^θA^θᵀ)S with c0 = (I − A^θA^θᵀ)(θ̄ − θ_{j−1}) (:class:`pbdqp.qp.tasks.DampingTask`:
+those directions held at the demonstrations' mean posture θ̄), so its minimiser solves P u = b with
 
     P = M_θᵀW^θM_θ + w NᵀN + Mₓᵀ(W^x + A^zᵀW^yA^z)Mₓ,
-    b = M_θᵀW^θc1 + Mₓᵀ(W^x c2 + A^zᵀW^y c4).
+    b = M_θᵀW^θc1 + w Nᵀ(θ̄ − θ_{j−1}) + Mₓᵀ(W^x c2 + A^zᵀW^y c4)
+
+(Nᵀ c0 = Nᵀ(θ̄ − θ_{j−1}): I − A^θA^θᵀ is a projector).
 
 Everything but Mₓ and the c's depends on t only: :class:`StepWeights` computes it once per skill.
 :func:`normal_equations` takes an optional leading batch axis; every path (the paper's
@@ -22,14 +25,16 @@ from ..errors import NotPositiveDefiniteError
 from .space import DecisionSpace
 
 
-def normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4):
+def normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, homing=None, offset=None):
     """(P, b) of a step's normal equations P u = b (module docstring).
 
     Parameters
     ----------
-    P_const : (n_u, n_u) M_θᵀW^θM_θ (+ damping); WM_theta : (D_θ, n_u) W^θM_θ
+    P_const : (n_u, n_u) M_θᵀW^θM_θ (+ w NᵀN); WM_theta : (D_θ, n_u) W^θM_θ
     W_x : (D_x, D_x); W_hand : (D_x, D_x) W^x + A^zᵀW^yA^z; AzW_y : (D_x, D_y) A^zᵀW^y
     Mx : (..., D_x, n_u) latent hand map; c1 : (..., D_θ); c2 : (..., D_x); c4 : (..., D_y)
+    homing : (n_u, n_joints) w Nᵀ (:attr:`StepWeights.homing`), or None (the latent space)
+    offset : (..., n_joints) θ̄ − θ_{j−1}, radians (with ``homing``)
 
     Returns
     -------
@@ -39,6 +44,8 @@ def normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4):
     P = P_const + MxT @ (W_hand @ Mx)
     g = c2 @ W_x + c4 @ AzW_y.T  # W^x c2 + A^zᵀW^y c4 (W^x symmetric)
     b = c1 @ WM_theta + (MxT @ g[..., None])[..., 0]
+    if homing is not None:
+        b = b + offset @ homing.T
     return P, b
 
 
@@ -64,6 +71,10 @@ class StepWeights:
     ----------
     space : DecisionSpace
     P_const : (T, n_u, n_u) M_θᵀW^θM_θ + w NᵀN
+    homing : (n_u, n_joints) w g Nᵀ with N = (I − A^θA^θᵀ)S and g the space's homing, so that b gains homing (θ̄ − θ_{j−1})
+        (the undemonstrated directions held at the mean posture θ̄, :class:`pbdqp.qp.tasks.DampingTask`);
+        None without a damping or a homing (the latent space)
+    theta_mean : (n_joints,) θ̄, the PCA mean of θ
     WM_theta : (T, D_θ, n_u) W^θM_θ (so that c1 @ WM_theta[j] = M_θᵀW^θc1)
     W_x : (T, D_x, D_x); W_hand : (T, D_x, D_x) W^x + A^zᵀW^yA^z; AzW_y : (T, D_x, D_y) A^zᵀW^y
     RA_hand : (T, D_x, n_x) :func:`hand_factor` of W_hand (made at its first use: the compiled step's)
@@ -79,8 +90,12 @@ class StepWeights:
         M_theta = tg.A["theta"].T @ space.S
         self.WM_theta = tg.W["theta"] @ M_theta
         self.P_const = M_theta.T @ self.WM_theta
+        self.theta_mean = tg.mean["theta"]
+        self.homing = None
         if space.damping > 0:
             N = space.null_projector
+            if space.homing > 0:
+                self.homing = space.damping * space.homing * N.T
             self.P_const = self.P_const + space.damping * (N.T @ N)[None]
         self.AzW_y = np.swapaxes(tg.W["y"] @ tg.Az, 1, 2)  # (A^zᵀ W^y) = (W^y A^z)ᵀ
         self.W_x = tg.W["x"]
@@ -102,17 +117,18 @@ class StepWeights:
         """Mₓ = A^xᵀ J̃ S for one (3h, n) or a batch (B, 3h, n) of hand Jacobians."""
         return self.space.hand_map(self.A_x, J_tilde)
 
-    def normal_equations(self, j: int, Mx, c1, c2, c4):
-        """(P, b) of step j (:func:`normal_equations` with this skill's weights at t_j)."""
+    def normal_equations(self, j: int, Mx, c1, c2, c4, theta):
+        """(P, b) of step j from the posture(s) θ_{j−1} ``theta`` (..., n_joints) (:func:`normal_equations`
+        with this skill's weights at t_j)."""
         return normal_equations(self.P_const[j], self.WM_theta[j], self.W_x[j], self.W_hand[j], self.AzW_y[j],
-                                Mx, c1, c2, c4)
+                                Mx, c1, c2, c4, self.homing, self.theta_mean - theta)
 
 
 def step_weights(tg, space: DecisionSpace) -> StepWeights:
-    """The :class:`StepWeights` of targets ``tg`` in ``space``, computed once per (space, damping)
+    """The :class:`StepWeights` of targets ``tg`` in ``space``, computed once per (space, damping, homing)
     and kept with the targets (they depend on the skill only)."""
     cache = tg.__dict__.setdefault("_step_weights", {})
-    key = (space.name, space.damping)
+    key = (space.name, space.damping, space.homing)
     if key not in cache:
         cache[key] = StepWeights(tg, space)
     return cache[key]

@@ -52,8 +52,12 @@ class HandObjectTask(Task):
 
 
 class DampingTask(Task):
-    """w ‖(I − A^θ A^θᵀ) θ̇‖²: damps joint motion in the directions the demonstrations never used.
+    """w ‖N θ̇ − (I − A^θA^θᵀ)(θ̄ − θ_{j−1})‖², N = (I − A^θA^θᵀ) S: the directions the
+    demonstrations never used, held at the demonstrations' mean posture θ̄ (the PCA mean of θ).
 
+    A posture on the demonstrated subspace (θ − θ̄ in the span of A^θ) stays on it: the task then
+    damps the motion out of it. A posture off it (a far start, a limit or an obstacle that pushed
+    it out) is pulled back, as the joint task of eq. 13 pulls the demonstrated directions to ξ̂^θ.
     Zero in the latent space (there θ̇ = A^θ u has no such component).
 
     Parameters
@@ -70,7 +74,11 @@ class DampingTask(Task):
 
     def residual(self, state):
         M = state.space.null_projector
-        return M, np.zeros(M.shape[0]), self.weight * np.eye(M.shape[0])
+        if state.targets is None:  # a step built by hand, without a skill: no mean posture to hold
+            return M, np.zeros(M.shape[0]), self.weight * np.eye(M.shape[0])
+        offset = state.targets.mean["theta"] - state.theta
+        c = state.space.homing * (offset - state.space.A_theta @ (state.space.A_theta.T @ offset))
+        return M, c, self.weight * np.eye(M.shape[0])
 
 
 def imitation_tasks():

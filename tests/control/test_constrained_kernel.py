@@ -62,7 +62,9 @@ def test_compiled_batch_with_limits_equals_per_context(chess, hoap2, rng):
     assert batch.n_constrained.sum() > 0
     for b in range(0, 12, 3):
         one = reproduce(skill, hoap2, O[b], solver="daqp", space="joint", constraints=[narrow], limits=False)
-        np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-6)
+        N = len(one.theta)  # a context that ended before the longest holds its last posture
+        np.testing.assert_allclose(batch.theta[b, :N], one.theta, atol=1e-6)
+        np.testing.assert_array_equal(batch.theta[b, N:], np.broadcast_to(batch.theta[b, N - 1], batch.theta[b, N:].shape))
     numpy = reproduce_batch(skill, hoap2, O, solver="daqp", space="joint", constraints=[narrow], engine="numpy", limits=False)
     np.testing.assert_allclose(batch.theta, numpy.theta, atol=1e-6)
 

@@ -110,8 +110,10 @@ def test_the_batch_takes_extra_tasks_context_by_context_and_says_so():
         batch = reproduce_batch(skill, robot, O, extra_tasks=[HoldJoint(1e6)])
     for b in range(2):
         one = reproduce(skill, robot, O[b], extra_tasks=[HoldJoint(1e6)])
-        np.testing.assert_allclose(batch.theta[b], one.theta, atol=1e-12)
-        np.testing.assert_allclose(batch.H[b], one.H, rtol=1e-9, atol=1e-12)
+        n = len(one.theta)  # the batch pads a context that ended early with its last posture
+        np.testing.assert_allclose(batch.theta[b, :n], one.theta, atol=1e-12)
+        np.testing.assert_allclose(batch.theta[b, n:], np.broadcast_to(one.theta[-1], batch.theta[b, n:].shape), atol=1e-12)
+        np.testing.assert_allclose(batch.H[b, : len(one.H)], one.H, rtol=1e-9, atol=1e-12)
         assert batch.reached[b] == one.reached
     with pytest.raises(ValueError, match="the numba engine holds eq. 13's tasks only"):
         reproduce_batch(skill, robot, O, extra_tasks=[HoldJoint(1.0)], engine="numba")

@@ -119,7 +119,8 @@ def test_the_horizon_qp_is_the_first_sqp_step(skills, hoap2):
     """horizon_qp (the whole-horizon QP a user can hand to any backend, `pbdqp solvers`) is the QP of
     optimize_trajectory's first SQP iteration: solved by daqp (the dual active set, not the horizon's
     own interior point, piqp), its step from the greedy start is optimize_trajectory's after one
-    iteration (a full step, accepted by the line search) to 5e-6 rad; the rows hold at its solution."""
+    iteration (a full step, accepted by the line search) to 1e-4 rad (piqp's interior point at 1e-11 and daqp
+    4.3e-5 apart here, proxqp within 7e-7 of daqp: 2026-12-24); the rows hold at its solution."""
     from pbdqp.control.horizon import horizon_qp
     from pbdqp.qp.solvers import Solver
 
@@ -132,7 +133,7 @@ def test_the_horizon_qp_is_the_first_sqp_step(skills, hoap2):
     delta = Solver("daqp").solve(problem).u
     assert np.max(problem.G @ delta - problem.h) <= 1e-9
     one = optimize_trajectory(skill, hoap2, o, iterations=1)
-    np.testing.assert_allclose(one.theta[1:] - greedy.theta[1:], delta.reshape(-1, n), atol=5e-6)  # 8.5e-7 here
+    np.testing.assert_allclose(one.theta[1:] - greedy.theta[1:], delta.reshape(-1, n), atol=1e-4)
     assert np.abs(delta).max() > 1e-3  # the step is not nothing: the comparison has teeth
 
 

@@ -61,8 +61,9 @@ def test_an_object_outside_is_said_in_mm_and_in_spreads(chess):
     assert final["error"] > final["tolerance"] and rep.reached is False
     assert rep.diverged and "hand r_hand from the object moved away" in rep.diverged
     assert [w for w in caught if issubclass(w.category, DivergenceWarning)]
-    paced, _ = recorded(skill, robot, o, space="joint")  # paced: the skill waits for the piece instead, and says so
-    assert not paced.finished and not paced.reached and paced.missed.startswith("did not finish")
+    paced, _ = recorded(skill, robot, o, space="joint")  # paced: the skill waits for the piece, sees waiting no longer helps, goes on
+    assert paced.finished and not paced.reached
+    assert "hand r_hand from the object" in paced.missed and "did not finish" not in paced.missed
 
 
 def test_a_start_posture_outside_is_said(chess):

@@ -8,7 +8,7 @@ import pytest
 
 from learned import learned
 from pbdqp import Controller, optimize_trajectory, reproduce, reproduce_batch
-from pbdqp.qp import HalfSpace
+from pbdqp.qp import HalfSpace, VelocityLimits
 from pbdqp.scenes import grasp_points, outcome
 
 
@@ -35,13 +35,18 @@ def grasp_and_goal(rep, task):
     return max(grasp) if grasp else np.inf, max(res["goal_distance"].values())
 
 
+#: An arm slowed to 0.5 rad/s in every joint: from a far start it lags the skill (the joint space
+#: joins a far start within the first steps at the URDF's speeds, :class:`pbdqp.qp.tasks.DampingTask`).
+SLOW = (VelocityLimits(0.5),)
+
+
 @pytest.mark.parametrize("name", ["bucket", "panda_cube", "baxter_box"])
 def test_from_a_far_start_the_skill_waits_and_meets_grasp_and_goal(name):
-    """From 0.3 rad away in every joint, the default limits: grasp and goal within 1 cm at the centre
-    and 3 random inside positions, the delay reported; bucket's clock-driven reproductions miss the
-    goal from the same starts (by 79–108 mm: the grasp happens on time, before the hands are there).
-    (The Panda and Baxter meet them on the clock too since the moments of agreement: their skills
-    wait 0–0.04 s.)"""
+    """From 0.3 rad away in every joint: grasp and goal within 1 cm at the centre and 3 random
+    inside positions, the delay reported (with the default limits the joint space joins the
+    start within the first steps: the skill need not wait). The Panda slowed to 0.5 rad/s: the
+    skill waits 1.5–1.9 s and meets them; on the clock it misses them by 24–30 cm (the grasp
+    happens on time, before the hand is there)."""
     task, skill = learned(name)
     robot, start = task.robot, away_start(task, skill)
     clock_misses, delays = 0, []
@@ -58,16 +63,24 @@ def test_from_a_far_start_the_skill_waits_and_meets_grasp_and_goal(name):
             np.testing.assert_allclose(np.diff(rep.t), skill.t[1] - skill.t[0])  # one control period per step
             clock = reproduce(skill, robot, o, theta0=start, phase=False)
             clock_misses += max(grasp_and_goal(clock, task)) > 0.01
-    if name == "bucket":  # the test has teeth: here the skill waited, 2.7–3.0 s
-        assert clock_misses == 4 and min(delays) > 1.0
+    if name == "panda_cube":  # the test has teeth: a slow arm, where the skill waits
+        for p in inside_positions(task):
+            o = grasp_points(task.scene, p, robot)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                rep = reproduce(skill, robot, o, theta0=start, constraints=SLOW)
+                clock = reproduce(skill, robot, o, theta0=start, constraints=SLOW, phase=False)
+            assert max(grasp_and_goal(rep, task)) <= 0.01 and rep.delay > 1.0 and rep.finished
+            assert max(grasp_and_goal(clock, task)) > 0.1
 
 
 def test_the_gripper_follows_the_phase():
-    """The hand closes when the phase reaches the learned closing, not when the clock does."""
+    """The hand closes when the phase reaches the learned closing, not when the clock does (a slow
+    arm from a far start, where the phase waits)."""
     task, skill = learned("bucket")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rep = reproduce(skill, task.robot, task.demos.objects[0], theta0=away_start(task, skill), phase=True)
+        rep = reproduce(skill, task.robot, task.demos.objects[0], theta0=away_start(task, skill), phase=True, constraints=SLOW)
     learned_close = skill.hand_commands()[:, 0].argmax()
     close = rep.h[:, 0].argmax()
     assert close > learned_close  # later on the clock: the phase waited
@@ -139,33 +152,57 @@ def test_paced_batches_are_the_paced_reproductions():
             assert batch.reached[b] == one.reached and np.array_equal(batch.h[b, :N], one.h)
 
 
-def test_a_skill_that_cannot_go_on_stops_and_says_so():
-    """A half-space that keeps the hand 5 cm above the grasp: the phase waits at the grasp until
-    max_duration ran out; the reproduction says it did not finish."""
+def test_where_waiting_cannot_help_the_phase_goes_on_and_says_what_it_missed():
+    """A half-space that keeps the hand 5 cm above the grasp: the lag stops shrinking, so after a
+    fifth of the skill of no progress (STALL_WINDOW) the phase goes on at its pace; the reproduction
+    finishes within 1.5 × the skill's duration, not reached, the grasp missed by the half-space's
+    5 cm. (Before the rule it waited until max_duration ran out: 3 × the duration, "did not finish".)"""
+    from pbdqp.control.kernels.phase import STALL_WINDOW
+
     task, skill = learned("panda_cube")
     robot, o = task.robot, task.demos.objects[0]
     above = HalfSpace(robot.hand_names[0], [0, 0, 1], float(o[2]) + 0.05)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rep = reproduce(skill, robot, o, constraints=[above], phase=True, max_duration=1.5)
-    assert not rep.finished and not rep.reached
-    assert len(rep.t) == int(np.ceil(1.5 * (skill.T - 1))) + 1 and rep.phase[-1] < skill.T - 1
-    assert rep.missed.startswith("did not finish: the phase reached step")
+        rep = reproduce(skill, robot, o, constraints=[above], phase=True)
+    duration = skill.t[-1] - skill.t[0]
+    assert rep.finished and not rep.reached and rep.phase[-1] == skill.T - 1
+    assert STALL_WINDOW * duration <= rep.delay <= 0.5 * duration
+    grasp = next(m for m in rep.moments if m["kind"] == "grasp")
+    assert not grasp["met"] and grasp["error"] >= 0.045 and "missed the grasp" in rep.missed
     with pytest.raises(ValueError, match="max_duration must be ≥ 1"):
         reproduce(skill, robot, o, phase=True, max_duration=0.5)
 
 
+def test_an_arm_held_for_good_makes_the_controller_wait_until_max_duration():
+    """The Controller fed a measured posture frozen from step 40 on (an arm held for good): the
+    skill waits for it — a held arm is no reason to go on — until max_duration, then is done
+    without having finished."""
+    task, skill = learned("panda_cube")
+    robot, o = task.robot, task.demos.objects[0]
+    controller = Controller(skill, robot, max_duration=1.5)
+    command = measured = controller.reset(o)
+    tick = 0
+    while not controller.done:
+        if tick < 40:
+            measured = command
+        command = controller.step(measured)
+        tick += 1
+    assert not controller.finished and controller.j < 50  # held before the grasp (step 50)
+    assert controller.elapsed == pytest.approx(1.5 * (skill.t[-1] - skill.t[0]), abs=skill.t[1] - skill.t[0])
+
+
 def test_the_whole_horizon_keeps_the_greedy_starts_phase():
-    """optimize_trajectory from a far start: the paced greedy start's N postures and phases, the
-    plan never worse than it, and the phase=False plan the clock's T postures."""
+    """optimize_trajectory from a far start with a slow arm: the paced greedy start's N postures and
+    phases, the plan never worse than it, and the phase=False plan the clock's T postures."""
     task, skill = learned("bucket")
     robot, o = task.robot, task.demos.objects[0]
     start = away_start(task, skill)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        greedy = reproduce(skill, robot, o, theta0=start, solver="daqp")
-        plan = optimize_trajectory(skill, robot, o, theta0=start)
-        clock = optimize_trajectory(skill, robot, o, theta0=start, phase=False)
+        greedy = reproduce(skill, robot, o, theta0=start, solver="daqp", constraints=SLOW)
+        plan = optimize_trajectory(skill, robot, o, theta0=start, constraints=SLOW)
+        clock = optimize_trajectory(skill, robot, o, theta0=start, phase=False, constraints=SLOW)
     assert len(greedy.t) > skill.T and plan.theta.shape == greedy.theta.shape and clock.theta.shape[0] == skill.T
     np.testing.assert_array_equal(plan.phase, greedy.phase)
     assert plan.stats["objective"] <= plan.stats["objective_greedy"] * (1 + 1e-9)

@@ -25,9 +25,11 @@ def test_unreachable_object_is_reported_not_crashed(chess, hoap2):
     from pbdqp.scenes.evaluate import outcome
 
     res = outcome(rep, task.scene, hoap2)
-    # the skill waited before the grasp until max_duration ran out: the hand never closed, and it says so
-    assert not res["grasp_reached"] and res["grasp_distance"]["r_hand"] is None
-    assert not rep.finished and rep.missed.startswith("did not finish")
+    # the skill waited before the grasp while waiting brought the hand closer, then went on: the hand
+    # closed far from the object, and the reproduction says which moment it missed and by how much
+    assert not res["grasp_reached"] and res["grasp_distance"]["r_hand"] > 0.1
+    assert rep.finished and not rep.reached and "the grasp at step" in rep.missed and " mm off" in rep.missed
+    assert rep.t[-1] - rep.t[0] <= 1.5 * (skill.t[-1] - skill.t[0])
     clock = reproduce(skill, hoap2, grasp_points(task.scene, [0.6, -0.5, 0.3], hoap2), space="joint", limits=False, phase=False)
     assert outcome(clock, task.scene, hoap2)["grasp_distance"]["r_hand"] > 0.1  # on the clock it closes far from it
 

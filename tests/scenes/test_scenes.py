@@ -151,7 +151,7 @@ def test_a_far_object_stays_put_and_is_reported(skills, hoap2):
 
 def test_limits_ok_covers_the_velocity_limits(skills, hoap2):
     """`limits ok` (limits_respected) checks the URDF's speeds too: the paper's unconstrained
-    controller (limits=False) joining a start 0.3 rad away breaks them and says no; with the
+    controller (latent space, limits=False) joining a start 0.3 rad away breaks them and says no; with the
     limits the same start says yes."""
     import warnings
 
@@ -160,7 +160,7 @@ def test_limits_ok_covers_the_velocity_limits(skills, hoap2):
     start = hoap2.clip(skill.demos.theta[0, 0] + 0.3 * (-1.0) ** np.arange(hoap2.n_joints))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the start lies outside the demonstrated ones: said
-        free = reproduce(skill, hoap2, o, theta0=start, limits=False, solver="analytic")
+        free = reproduce(skill, hoap2, o, theta0=start, space="latent", limits=False, solver="analytic")
         kept = reproduce(skill, hoap2, o, theta0=start)
     speed = np.abs(np.diff(free.theta, axis=0)) / np.diff(free.t)[:, None]
     assert (speed > hoap2.max_velocity).any()  # the free join is faster than the URDF allows

@@ -24,6 +24,7 @@ from ...kinematics import compiled
 from ...kinematics.compiled import kernel_array
 from ...qp.solvers.active_set import NOT_PD, STATUS
 from .cache_lock import compiling
+from .phase import new_wait
 from .rows import no_constraints
 
 if compiled.available():
@@ -132,17 +133,18 @@ def rollout_contexts(tg, weights, tree, start, O, parallel: bool | None = None, 
     n_active, iters = np.zeros((B, N - 1), dtype=np.int64), np.zeros((B, N - 1), dtype=np.int64)
     args = (0.0, 1.0, N - 1, True, bool(metric), kernel_array(start, float), np.zeros((2, n)))
     shared = (*((tree.arrays(), *skill_arrays(tg, weights)) if arrays is None else arrays), constraints, pace)
+    wait = new_wait(B)  # the phase's wait per context (pbdqp.control.kernels.phase.waited_rate): none yet
     outputs = (theta, X, Y, H, phases, lengths, failed, codes, n_active, iters)
 
     def run(b: slice) -> None:  # the contexts b: their rows of the inputs and outputs (C-contiguous views)
-        rollout_serial(*args, O[b], Odot[b], *shared, *(a[b] for a in outputs))
+        rollout_serial(*args, O[b], Odot[b], *shared, wait[b], *(a[b] for a in outputs))
 
     workers = threads() if (B > 1 if parallel is None else parallel) else 1
     with NO_LOCK if rollout_serial.overloads else compiling():  # a first call: one process compiles, others load its cache
         if workers > 1 and B > 1:
             list(_pool().map(run, chunks(B, workers)))  # list(): a failed thread's error is raised here
         else:
-            rollout_serial(*args, O, Odot, *shared, *outputs)  # every context on this thread: the arrays themselves
+            rollout_serial(*args, O, Odot, *shared, wait, *outputs)  # every context on this thread: the arrays themselves
     if (failed[0] if B == 1 else failed.max()) >= 0:
         b = int(np.argmax(failed >= 0))
         raise failure(f"context {b if index is None else int(index[b])}, step {int(failed[b])} of {T - 1}", int(codes[b]))
@@ -165,14 +167,16 @@ def postures_metric(arrays: tuple, theta, X, origins, phases) -> np.ndarray:
 def skill_arrays(tg, weights):
     """The kernel's arguments from the skill: latent bases and means, S, ξ̂ and W per step (of the
     metric H), and the step weights (P_const, WM_θ, R_hand A^xᵀ, A^zᵀW^y, W^x: the controller's, which
-    may differ from H's, :mod:`pbdqp.control.agreement`); last, the ξ̂ the step tracks (the
-    weights', :class:`pbdqp.qp.lagrange.StepWeights`). Made once per targets and weights, kept with
+    may differ from H's, :mod:`pbdqp.control.agreement`); then the ξ̂ the step tracks (the
+    weights', :class:`pbdqp.qp.lagrange.StepWeights`); last, the weights' ``homing`` w Nᵀ (n_u, n), or
+    (0, n) in the latent space. Made once per targets and weights, kept with
     the weights."""
     cache = weights.__dict__.setdefault("_kernel_arrays", {})
     if id(tg) not in cache or cache[id(tg)][0] is not tg:
         arrays = (tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
                   weights.P_const, weights.WM_theta, weights.RA_hand, weights.AzW_y, weights.W_x,
-                  weights.xi_hat["theta"], weights.xi_hat["x"], weights.xi_hat["y"])
+                  weights.xi_hat["theta"], weights.xi_hat["x"], weights.xi_hat["y"],
+                  np.zeros((0, len(tg.mean["theta"]))) if weights.homing is None else weights.homing)
         cache[id(tg)] = (tg, tuple(kernel_array(a, float) for a in (tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"],
                                                                      tg.mean["y"], weights.S, *arrays)))
     return cache[id(tg)][1]

@@ -48,6 +48,84 @@ def rate_py(ratio, gain):
     return 1.0 / (1.0 + gain * e * e)
 
 
+#: The window (a fraction of the skill's T − 1 steps) over which a wait must make progress:
+#: :func:`waited_rate_py`.
+STALL_WINDOW = 0.2
+#: The share of its excess over the tolerance (ratio − 1) by which the lag ratio must fall within a
+#: window for the wait to go on.
+STALL_PROGRESS = 0.1
+#: Radians: a measured posture farther than this from the last command in some joint is held back
+#: (the arm did not follow its command): its steps do not count in the window nor in the budget.
+HELD = 1e-3
+#: The most the phase waits in all, over every moment of one reproduction, for an arm that follows
+#: its commands: a fraction of the skill's T − 1 steps (the reproduction then lasts at most
+#: 1 + WAIT_BUDGET × the skill's duration, plus the ticks it waited for a held arm).
+WAIT_BUDGET = 0.5
+#: The length of :func:`waited_rate_py`'s state.
+WAIT_STATE = 4
+
+
+def new_wait(count=None):
+    """The phase's wait state before any wait: (4,), or (count, 4) for ``count`` contexts
+    (:func:`waited_rate_py`)."""
+    wait = np.zeros(WAIT_STATE if count is None else (count, WAIT_STATE))
+    wait[..., 0] = np.inf
+    wait[..., 2] = np.inf
+    return wait
+
+
+def waited_rate_py(ratio, rate, wait, lag, advance, last):
+    """The phase's rate after its wait is looked at: ``rate`` (:func:`rate_py` of ``ratio``) while
+    waiting helps, 1 (the learned pace) once it does not. A wait (ratio > 1) is looked at per window
+    of :data:`STALL_WINDOW` × ``last`` skill steps of the arm following its commands: where the
+    window's smallest lag ratio has not brought the excess over the tolerance (ratio − 1) below
+    1 − :data:`STALL_PROGRESS` of the wait's best before the window, the controller's own steps
+    have stopped bringing the hands closer, and the phase goes on at its pace until every relation
+    is back within its tolerance at a moment (the moment then judged missed, with its error; a
+    later moment's wait starts given up while none has been met since). Steps where the
+    measured posture lags its last command by more than :data:`HELD` in some joint (an arm held
+    back: ``lag`` (n,) θ less the command, radians) do not count: a held arm is waited for.
+    Whatever the windows show, the waits of one reproduction for an arm that follows its commands
+    add up to at most :data:`WAIT_BUDGET` × ``last`` skill steps (the steps the phase fell behind
+    the clock); past that the phase goes on unless the arm is held.
+    ``wait`` (4,) holds (the best ratio before the window, ∞: no wait; the steps into the window,
+    −1: waiting given up; the best ratio in the window; the skill steps waited so far, the held
+    arm's excepted) and is updated in place (:func:`new_wait`)."""
+    if ratio == 0.0:  # no moment's window here (every tolerance ∞): nothing to wait for, the wait kept
+        return rate
+    if ratio <= 1.0:
+        wait[0] = np.inf
+        wait[1] = 0.0
+        wait[2] = np.inf
+        return rate
+    if wait[1] < 0.0:
+        return 1.0
+    held = False
+    for i in range(lag.shape[0]):
+        if abs(lag[i]) > HELD:
+            held = True
+    if held:  # waited for, whatever the window or the budget say
+        return rate
+    if wait[3] >= WAIT_BUDGET * last:
+        return 1.0
+    if wait[0] == np.inf:
+        wait[0] = ratio
+        wait[1] = 0.0
+        wait[2] = ratio
+    else:
+        if ratio < wait[2]:
+            wait[2] = ratio
+        wait[1] += advance
+        if wait[1] >= STALL_WINDOW * last:
+            if wait[2] - 1.0 > (1.0 - STALL_PROGRESS) * (wait[0] - 1.0):
+                wait[1] = -1.0
+                return 1.0
+            wait[0] = wait[2]
+            wait[1] = 0.0
+    wait[3] += (1.0 - rate) * advance
+    return rate
+
+
 def split_py(ph, last):
     """(k, a): the whole step k ≤ ``last`` of the phase ``ph`` and its fraction a of the way to
     k + 1 (0 at the last step)."""
@@ -97,6 +175,8 @@ if compiled.available():
     blend_rows = njit(**compiled.IN_PLACE)(blend_rows_py)
     blend_blocks = njit(**compiled.IN_PLACE)(blend_blocks_py)
     stack_factors = njit(**compiled.IN_PLACE)(stack_factors_py)
+    waited_rate = njit(**compiled.IN_PLACE)(waited_rate_py)
 else:
     split, advanced, lag_ratio, rate, blend_rows, blend_blocks, stack_factors = split_py, advanced_py, lag_ratio_py, rate_py, \
         blend_rows_py, blend_blocks_py, stack_factors_py
+    waited_rate = waited_rate_py

@@ -24,7 +24,7 @@ if compiled.available():
     from ...qp.solvers.active_set import solve as active_set_solve
     from .algebra import cholesky_solve, matmul, project, step_normal_equations
     from .metric import step_metric
-    from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split, stack_factors
+    from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split, stack_factors, waited_rate
     from ...kinematics.clearance import arc_corrections, distance_count, distance_rows
     from ...kinematics.sliding import add_pushes
     from .rows import fill_rows, row_count, within_joint_bounds
@@ -45,8 +45,8 @@ if compiled.available():
 
     @njit(cache=True, error_model="numpy", nogil=True)
     def rollout_serial(s0, advance, n_steps, end_state, metric, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th,
-                       xi_hat_x, xi_hat_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, cons, pace,
-                       theta, X, Y, H, phases, lengths, failed, codes, n_active, iters):
+                       xi_hat_x, xi_hat_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, homing, cons,
+                       pace, wait, theta, X, Y, H, phases, lengths, failed, codes, n_active, iters):
         """Every context b of O, one after the other on the calling thread, from theta0 at the
         phase s0 (a skill step, fractional between whole steps) for at most ``n_steps`` steps, or
         until the phase reaches the skill's last step T − 1: θ, x, y (the hands seen from each frame's
@@ -61,7 +61,10 @@ if compiled.available():
         The step: kinematics, H of eq. 12 against the targets at the phase s (:func:`step_metric`),
         the phase's advance (:mod:`pbdqp.control.phase`: s' = min(s + rate · advance, T − 1), the
         rate from how far the hands lag their aims at s, ``pace`` = (gain, aims (T, R, 3), tolerances (T, R), columns
-        (3R,)); gain < 0: the clock, rate 1), the normal equations towards the targets at s', the
+        (3R,)); gain < 0: the clock, rate 1; the rate 1 again once the wait stops making progress,
+        :func:`pbdqp.control.kernels.phase.waited_rate`, its state wait[b] (4,) kept across calls), the normal equations towards the targets at s' (with
+        ``homing`` w Nᵀ (n_u, n), b + w Nᵀ(θ̄ − θ): the undemonstrated directions held at the mean
+        posture m_th, :func:`pbdqp.qp.lagrange.normal_equations`; (0, n): none), the
         analytic solve or the QP, the integration θ + S u. Targets between whole steps are
         interpolated linearly (ξ̂ and W, and the step weights, linear in W). A context whose step
         fails gets its step in ``failed``, its code in ``codes`` and NaN after it; the next context
@@ -140,7 +143,11 @@ if compiled.available():
                                            bW_y)
                 if jo == n_steps or ph >= last:
                     break
-                pace_rate = 1.0 if gain < 0.0 else rate(lag_ratio(x, y, aims, tolerances, columns, j, a), gain)
+                if gain < 0.0:
+                    pace_rate = 1.0
+                else:
+                    ratio = lag_ratio(x, y, aims, tolerances, columns, j, a)
+                    pace_rate = waited_rate(ratio, rate(ratio, gain), wait[b], lag, advance, last)
                 nxt = advanced(ph, pace_rate, advance, last)
                 k, ak = split(nxt, last)
                 if ak == 0.0:
@@ -172,6 +179,11 @@ if compiled.available():
                     stack_factors(RA_hand, k, ak, bRA)  # W_hand blended as its two factors stacked
                     blend_blocks(AzW_y, k, ak, bAzW)
                     step_normal_equations(bP, bWM, bWx, bAzW, A_x, bRA, JSb, c1, c2, c4, g, Ag, K, P, q)
+                for a2 in range(homing.shape[0]):  # b + w Nᵀ(θ̄ − θ) (joint space)
+                    s = 0.0
+                    for i in range(n):
+                        s += homing[a2, i] * (m_th[i] - th[i])
+                    q[a2] += s
                 dt = dts[min(j, dts.shape[0] - 1)]  # the step's period, seconds
                 if m == 0:
                     code = 0 if cholesky_solve(P, q, L, z, u) else NOT_PD
