@@ -47,9 +47,24 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def variant(text: str) -> tuple[str, dict]:
+    """A controller given as NAME:key=value,... (values read as Python literals), e.g. "d1e6:damping=1e6"."""
+    import ast
+
+    name, _, spec = text.partition(":")
+    kw = {}
+    for item in filter(None, spec.split(",")):
+        key, _, value = item.partition("=")
+        try:
+            kw[key.strip()] = ast.literal_eval(value.strip())
+        except (ValueError, SyntaxError):
+            kw[key.strip()] = value.strip()
+    return name, kw
+
+
 def run_scene(args):
     """Rows (robot, label, condition, controller, success, reached, false reached, duration ratio) of one scene."""
-    robot_kind, seed, n_positions = args
+    robot_kind, seed, n_positions, controllers, conditions = args
     warnings.simplefilter("ignore")
     import pbdqp
     from pbdqp.scenes import grasp_points, outcome
@@ -60,7 +75,7 @@ def run_scene(args):
     duration = float(skill.t[-1] - skill.t[0]) if hasattr(skill, "t") else float(demos.t[-1] - demos.t[0])
     rng = np.random.default_rng([seed, 1])
     rows = []
-    for condition in CONDITIONS:
+    for condition in conditions:
         where = "outside" if condition == "outside" else "inside"
         for p, frames in draw_positions(gen, rng, n_positions, where):
             o = None if frames else grasp_points(gen.scene, p, robot)
@@ -68,7 +83,7 @@ def run_scene(args):
             if condition == "far start":
                 base = pbdqp.reproduce(skill, robot, o, frames=frames or None, limits=False, phase=False).theta[0]
                 theta0 = far_start(robot, base)
-            for name, kw in CONTROLLERS.items():
+            for name, kw in controllers.items():
                 try:
                     rep = pbdqp.reproduce(skill, robot, o, frames=frames or None, theta0=theta0, **kw)
                 except (ValueError, RuntimeError) as exc:  # an infeasible step or an unreachable object: a failure
@@ -89,13 +104,19 @@ def main():
     parser.add_argument("--seed", type=int, default=1000, help="the first scene seed")
     parser.add_argument("--jobs", type=int, default=os.cpu_count(), help="processes")
     parser.add_argument("--robots", default=None, help="comma-separated robots (default: all)")
+    parser.add_argument("--variant", action="append", default=[], help="another controller, NAME:key=value,... "
+                        "(reproduce's keywords, e.g. d1e6:damping=1e6); repeatable")
+    parser.add_argument("--conditions", default=",".join(CONDITIONS), help="comma-separated, of: " + ", ".join(CONDITIONS))
     args = parser.parse_args()
     from pbdqp.scenes.generator import ROBOTS
 
     from tqdm import tqdm
 
     robots = args.robots.split(",") if args.robots else list(ROBOTS)
-    work = [(r, args.seed + k, args.positions) for r in robots for k in range(args.scenes)]
+    controllers = dict(CONTROLLERS)
+    controllers.update(variant(v) for v in args.variant)
+    conditions = args.conditions.split(",")
+    work = [(r, args.seed + k, args.positions, controllers, conditions) for r in robots for k in range(args.scenes)]
     start = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
@@ -104,8 +125,8 @@ def main():
     elapsed = time.perf_counter() - start
     out = []
     for r in robots:
-        for condition in CONDITIONS:
-            for name in CONTROLLERS:
+        for condition in conditions:
+            for name in controllers:
                 sel = [x for x in rows if x[0] == r and x[2] == condition and x[3] == name]
                 n, k = len(sel), sum(x[4] for x in sel)
                 lo, hi = wilson(k, n)
