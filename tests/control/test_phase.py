@@ -174,6 +174,36 @@ def test_where_waiting_cannot_help_the_phase_goes_on_and_says_what_it_missed():
         reproduce(skill, robot, o, phase=True, max_duration=0.5)
 
 
+def waited_in_all(ratios, lag=0.0, last=100, gain=1.0):
+    """Skill steps the phase falls behind the clock (Σ (1 − rate) · advance, advance 1) over a
+    sequence of lag ratios, one per tick, with the compiled rule and the plain one (asserted equal)."""
+    from pbdqp.control.kernels import phase
+
+    out = []
+    for waited_rate, rate in ((phase.waited_rate, phase.rate), (phase.waited_rate_py, phase.rate_py)):
+        wait, behind, lags = phase.new_wait(), 0.0, np.full(3, lag)
+        for ratio in ratios:
+            behind += 1.0 - waited_rate(ratio, rate(ratio, gain), wait, lags, 1.0, last)
+        out.append(behind)
+    assert out[0] == pytest.approx(out[1], abs=1e-12)
+    return out[0]
+
+
+def test_the_waits_of_a_reproduction_add_up_to_half_the_skill_at_most():
+    """Hand-worked: a lag ratio of 3 (rate 1/5 at gain 1) that never falls is given up after one
+    window of STALL_WINDOW × 100 skill steps: the phase fell (1 − 1/5) × 20 = 16 steps behind over
+    the 25 ticks it took. A ratio whose excess halves every window (progress, so the windows go on)
+    is cut at WAIT_BUDGET × 100 = 50 steps, exactly; the same ratios with the arm held back (lag
+    above HELD) are waited for, beyond the budget."""
+    from pbdqp.control.kernels.phase import HELD, STALL_WINDOW, WAIT_BUDGET
+
+    assert STALL_WINDOW == 0.2 and WAIT_BUDGET == 0.5  # the hand-worked numbers below
+    assert waited_in_all([3.0] * 400) == pytest.approx(16.0, abs=1.0)  # the window's last tick may add one fraction
+    slow = [1.0 + 2.0 * 0.5 ** (i / 60.0) for i in range(2000)]  # excess halving every 60 ticks
+    assert waited_in_all(slow) == pytest.approx(50.0, abs=1e-9)
+    assert waited_in_all(slow, lag=2 * HELD) > 60.0  # all of it: 70 steps
+
+
 def test_an_arm_held_for_good_makes_the_controller_wait_until_max_duration():
     """The Controller fed a measured posture frozen from step 40 on (an arm held for good): the
     skill waits for it — a held arm is no reason to go on — until max_duration, then is done

@@ -122,6 +122,9 @@ def waited_rate_py(ratio, rate, wait, lag, advance, last):
                 return 1.0
             wait[0] = wait[2]
             wait[1] = 0.0
+    room = WAIT_BUDGET * last - wait[3]  # the budget's last step waits only what is left of it
+    if (1.0 - rate) * advance > room:
+        rate = 1.0 - room / advance
     wait[3] += (1.0 - rate) * advance
     return rate
 
