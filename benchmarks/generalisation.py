@@ -63,7 +63,8 @@ def variant(text: str) -> tuple[str, dict]:
 
 
 def run_scene(args):
-    """Rows (robot, label, condition, controller, success, reached, false reached, duration ratio) of one scene."""
+    """Rows (robot, label, condition, controller, success, reached, false reached, duration ratio,
+    error, seed, position index) of one scene."""
     robot_kind, seed, n_positions, controllers, conditions = args
     warnings.simplefilter("ignore")
     import pbdqp
@@ -77,7 +78,7 @@ def run_scene(args):
     rows = []
     for condition in conditions:
         where = "outside" if condition == "outside" else "inside"
-        for p, frames in draw_positions(gen, rng, n_positions, where):
+        for i, (p, frames) in enumerate(draw_positions(gen, rng, n_positions, where)):
             o = None if frames else grasp_points(gen.scene, p, robot)
             theta0 = None
             if condition == "far start":
@@ -87,13 +88,13 @@ def run_scene(args):
                 try:
                     rep = pbdqp.reproduce(skill, robot, o, frames=frames or None, theta0=theta0, **kw)
                 except (ValueError, RuntimeError) as exc:  # an infeasible step or an unreachable object: a failure
-                    rows.append((robot_kind, gen.label, condition, name, False, False, False, np.nan, type(exc).__name__))
+                    rows.append((robot_kind, gen.label, condition, name, False, False, False, np.nan, type(exc).__name__, seed, i))
                     continue
                 res = outcome(rep, gen.scene, robot)
                 ok = succeeded(res, gen.scene)
                 reached = bool(rep.reached)
                 rows.append((robot_kind, gen.label, condition, name, ok, reached, reached and not ok,
-                             float(rep.t[-1] - rep.t[0]) / duration, ""))
+                             float(rep.t[-1] - rep.t[0]) / duration, "", seed, i))
     return rows
 
 
@@ -147,6 +148,12 @@ def main():
         print("inside misses of the default controller by scene:")
         for (r, label), k in sorted(worst.items(), key=lambda kv: -kv[1]):
             print(f"  {r}: {label}: {k}")
+        print()
+    false = [x for x in rows if x[6]]
+    if false:
+        print("false reached (robot seed condition position controller):")
+        for x in false:
+            print(f"  {x[0]} {x[9]} {x[2]!r} {x[10]} {x[3]}: {x[1]}")
         print()
     print(f"{len(work)} scenes (seeds {args.seed}…{args.seed + args.scenes - 1} per robot), {args.positions} positions per "
           f"scene and condition, {elapsed:.0f} s. {machine()}.")

@@ -160,20 +160,26 @@ def switches(commands: np.ndarray) -> list[tuple[int, str]]:
     return [(int(j), "grasp" if commands[j] > 0.5 else "release") for j in np.flatnonzero(np.diff(commands) != 0) + 1]
 
 
+def own_switches(skill, hand: int, c: int, kind: str, M: int) -> np.ndarray | None:
+    """(n,) each demonstration's own switch of ``kind`` ("grasp" or "release") of ``hand`` nearest
+    to step c (within 2 M steps), or None when some demonstration has none there."""
+    at = []
+    for own in np.asarray(skill.demos.h, float)[:, :, hand] > 0.5:
+        near = [j for j, k in switches(own.astype(float)) if k == kind and abs(j - c) <= 2 * M]
+        if not near:
+            return None
+        at.append(min(near, key=lambda j: abs(j - c)))
+    return np.array(at, int)
+
+
 def gripper_moments(skill, r: int, hand: int, values, M: int) -> list[Moment]:
     """The grasp and release moments of relation r (of ``hand``): at every switch c of the learned
     command, each demonstration's value of the relation (n, T, 3) ``values`` at its own switch of
     that kind nearest to c (within 2 M steps); a moment at c where they agree (3 σ ≤ AGREEMENT)."""
     out = []
-    demonstrated = np.asarray(skill.demos.h, float)[:, :, hand] > 0.5
     for c, kind in switches(skill.hand_commands()[:, hand]):
-        at = []
-        for own in demonstrated:
-            near = [j for j, k in switches(own.astype(float)) if k == kind and abs(j - c) <= 2 * M]
-            if not near:
-                break
-            at.append(min(near, key=lambda j: abs(j - c)))
-        if len(at) < len(demonstrated):
+        at = own_switches(skill, hand, c, kind, M)
+        if at is None:
             continue  # not every demonstration switched there
         v = values[np.arange(len(at)), at]  # (n, 3)
         d = v - v.mean(axis=0)
@@ -182,6 +188,69 @@ def gripper_moments(skill, r: int, hand: int, values, M: int) -> list[Moment]:
         if SIGMAS * sigma <= AGREEMENT:
             window = tuple(range(max(0, c - M + 1), min(skill.T, c + M)))
             out.append(Moment(r, c, kind, v.mean(axis=0), sigma, window, cov))
+    return out
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where the demonstrations put down what a hand carried: the object's point o of hand ``hand``
+    moved with the hand from the grasp at step ``grasp`` to the release at step ``release`` (the
+    last step when the hand holds on to the end), seen in relation ``relation``'s frame: in the
+    world (``world`` True, the relation the hand in the world) o + x(release) − x(grasp), from the
+    object's own start (the hand seen from the object) y(release) − y(grasp); the demonstrations'
+    mean ``target`` (3,) metres of largest standard deviation ``sigma`` metres (each demonstration
+    at its own switches)."""
+
+    relation: int
+    hand: int
+    grasp: int
+    release: int
+    target: np.ndarray
+    sigma: float
+    world: bool
+
+
+def placements(skill) -> list[Placement]:
+    """The placements the demonstrations agree on (3 σ ≤ AGREEMENT), in the world and from the
+    object's start, hand by hand in time order: for every grasp of a hand's learned command, the
+    object carried to the next release (or to the end), where every demonstration grasps and
+    releases within 2 M steps of them; [] for a skill that kept no demonstrations or no gripper
+    signals. (Seen from another task frame it is not judged.) Made once per skill.
+
+    A moment judges each relation at one step; where the object ends is not one of them: it is
+    where the hand took it, carried by the hand's motion since, o + x(release) − x(grasp), so a
+    grasp a few millimetres off and a release a few millimetres off can each be met while the
+    object lands beyond both (the scene's evaluation moves the object with the hand in the same way,
+    :func:`pbdqp.scenes.evaluate.object_path`)."""
+    if "_placements" in skill.__dict__:
+        return skill.__dict__["_placements"]
+    values, demos, out = demonstrated_values(skill), skill.demos, []
+    if values is not None and demos.h is not None:
+        M, T = moment_steps(skill.T), skill.T
+        commands, frames, n_x = skill.hand_commands(), skill.frames or [OBJECT], skill.n_x
+        for r, (var, start, hand) in enumerate(relation_rows(skill)):
+            world = var == "x"
+            if not world and frames[start // n_x] != OBJECT:
+                continue
+            found = switches(commands[:, hand])
+            for i, (c, kind) in enumerate(found):
+                if kind != "grasp":
+                    continue
+                c_end = found[i + 1][0] if i + 1 < len(found) else T - 1
+                grasps = own_switches(skill, hand, c, "grasp", M)
+                releases = own_switches(skill, hand, c_end, "release", M) if i + 1 < len(found) else np.full(demos.n, T - 1)
+                if grasps is None or releases is None:
+                    continue
+                n = np.arange(demos.n)
+                own = values[var][:, :, start:start + 3]
+                v = own[n, releases] - own[n, grasps]
+                if world:
+                    v = v + np.asarray(demos.objects, float)[:, 3 * hand:3 * hand + 3]
+                d = v - v.mean(axis=0)
+                sigma = float(largest_sigma(d.T @ d / max(len(v) - 1, 1)))
+                if SIGMAS * sigma <= AGREEMENT:
+                    out.append(Placement(r, hand, c, c_end, v.mean(axis=0), sigma, world))
+    skill.__dict__["_placements"] = out
     return out
 
 

@@ -197,9 +197,9 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     Y = frame_views(X, ctx)
     clock = all(on_clock(r[3], T) for r in runs)
     if clock:
-        reached, final, found, diverged = judge(skill, robot.hand_names, X, Y, max_precision)
+        reached, final, found, diverged = judge(skill, robot.hand_names, X, Y, ctx.o, max_precision)
     else:  # each context at its own phases
-        reached, final, found, diverged = _judge_each(skill, robot.hand_names, X, Y, max_precision, runs)
+        reached, final, found, diverged = _judge_each(skill, robot.hand_names, X, Y, ctx.o, max_precision, runs)
     if any(diverged):
         first = next(b for b, d in enumerate(diverged) if d)
         warnings.warn(f"diverged: {sum(map(bool, diverged))} of {B} contexts; context {first}: {diverged[first]}",
@@ -241,9 +241,9 @@ def _lags(paced, x, y, T: int) -> bool:
     return any(lag_ratio(x[j], y[j], aims, tolerances, columns, j, 0.0) > 1.0 for j in range(T - 1))
 
 
-def _judge_each(skill, hand_names, X, Y, max_precision, runs):
+def _judge_each(skill, hand_names, X, Y, O, max_precision, runs):
     """judge's batch outputs from each context judged at its own phases."""
-    each = [judge(skill, hand_names, X[b, :len(r[3])], Y[b, :len(r[3])], max_precision, steps=np.rint(r[3]).astype(int))
+    each = [judge(skill, hand_names, X[b, :len(r[3])], Y[b, :len(r[3])], O[b], max_precision, steps=np.rint(r[3]).astype(int))
             for b, r in enumerate(runs)]
     B = len(each)
     names = list(each[0][1])

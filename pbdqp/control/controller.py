@@ -315,8 +315,8 @@ class Controller:
             views.append(self._view(records[-1]))
         if not records:
             return None, {}, [], None
-        steps, x = np.array([r[0] for r in records]), np.array([r[1] for r in records])
-        return judge(self.skill, self.robot.hand_names, x, np.array(views), self._unposed.max_precision, steps=steps)
+        steps, x, o = np.array([r[0] for r in records]), np.array([r[1] for r in records]), np.array([r[2] for r in records])
+        return judge(self.skill, self.robot.hand_names, x, np.array(views), o, self._unposed.max_precision, steps=steps)
 
     @staticmethod
     def _view(record) -> np.ndarray:

@@ -39,7 +39,7 @@ import numpy as np
 from ..kinematics.compiled import kernel_array
 from ..learning.frames import OBJECT
 from ..util.on_read import OnRead
-from .agreement import SIGMAS, learned_spread, moments, relation_rows
+from .agreement import SIGMAS, learned_spread, moments, placements, relation_rows
 from .kernels import judging
 from .metric import targets
 
@@ -214,12 +214,15 @@ class Judgement:
     learned means (T, R, 3) (:func:`pbdqp.control.agreement.learned_spread`) and divergence
     tolerances REACH_TOLERANCE + SIGMAS σ (T, R) at every step; the relations agreed at the end
     ``keep`` (K,) with their demonstrated end (K, 3) and final tolerances (K,) (:func:`judged`);
-    the moments (:func:`pbdqp.control.agreement.moments`): their relations (M,), steps (M,), times
-    (M,) seconds, targets (M, 3), tolerances (M,) (:func:`tolerance`) and kinds; the steps in
-    a row that count as divergence (:func:`divergence_steps`); the names of the watched relations
-    and of the moments' relations, the clock's steps 0 … T − 1, and each moment's entry of
-    a reproduction's ``moments`` but its error and met (``moment_entries``), the tolerances as
-    Python floats (``final_tolerances``, ``moment_tolerance_list``)."""
+    the moments (:func:`pbdqp.control.agreement.moments`): their relations (M,), steps (M,) and
+    targets (M, 3); the placements (:func:`pbdqp.control.agreement.placements`): their relations,
+    hands, grasp and release steps, in the world or not (P,) and targets (P, 3); of the M + P judged (the moments, then
+    the placements at their release): steps (``judged_steps``), times seconds, tolerances
+    (:func:`tolerance`), kinds and relation names; the steps in a row that count as divergence
+    (:func:`divergence_steps`); the names of the watched relations, the clock's steps 0 … T − 1,
+    and each judged entry of a reproduction's ``moments`` but its error and met
+    (``moment_entries``), the tolerances as Python floats (``final_tolerances``,
+    ``moment_tolerance_list``)."""
 
     relations: list
     columns: np.ndarray
@@ -230,8 +233,15 @@ class Judgement:
     final_tolerance: np.ndarray
     moment_relations: np.ndarray
     moment_steps: np.ndarray
-    moment_times: np.ndarray
     moment_targets: np.ndarray
+    placement_relations: np.ndarray
+    placement_hands: np.ndarray
+    placement_grasps: np.ndarray
+    placement_releases: np.ndarray
+    placement_world: np.ndarray
+    placement_targets: np.ndarray
+    judged_steps: np.ndarray
+    moment_times: np.ndarray
     moment_tolerances: np.ndarray
     moment_kinds: list
     steps: int
@@ -253,31 +263,43 @@ def judgement(skill, hand_names, max_precision) -> Judgement:
         keep, end, final_tolerance = judged(skill)
         mean, sigma = learned_spread(tg, skill)
         columns = np.array([rel.start + (0 if rel.variable == "x" else skill.n_x) + c for rel in rels for c in range(3)], int)
-        found = moments(skill)
+        found, placed = moments(skill), placements(skill)
         moment_relations = np.array([m.relation for m in found], np.int64)
-        steps, times = np.array([m.step for m in found], np.int64), np.array([skill.t[m.step] for m in found], float)
-        tolerances, kinds = np.array([tolerance(m.sigma) for m in found], float), [m.kind for m in found]
-        names = tuple(rels[r].name for r in moment_relations)
+        steps = np.array([m.step for m in found] + [p.release for p in placed], np.int64)
+        times = np.array([skill.t[j] for j in steps], float)
+        tolerances = np.array([tolerance(m.sigma) for m in found] + [tolerance(p.sigma) for p in placed], float)
+        kinds = [m.kind for m in found] + ["placement"] * len(placed)
+        names = tuple(rels[r].name for r in moment_relations) + tuple(f"the object hand {hand_names[p.hand]} carried"
+                                                                     + ("" if p.world else ", from its start") for p in placed)
         entries = tuple({"relation": name, "kind": kind, "step": step, "time": time, "error": None, "tolerance": tol, "met": None}
                         for name, kind, step, time, tol in zip(names, kinds, steps.tolist(), times.tolist(), tolerances.tolist()))
         cache[key] = Judgement(rels, kernel_array(columns, np.int64), kernel_array(mean, float),
                                kernel_array(REACH_TOLERANCE + SIGMAS * sigma, float), kernel_array(keep, np.int64),
-                               kernel_array(end, float), final_tolerance, moment_relations, steps, times,
-                               kernel_array(np.array([m.target for m in found], float).reshape(-1, 3)), tolerances, kinds,
+                               kernel_array(end, float), final_tolerance, moment_relations, steps[:len(found)].copy(),
+                               kernel_array(np.array([m.target for m in found], float).reshape(-1, 3)),
+                               np.array([p.relation for p in placed], np.int64), np.array([p.hand for p in placed], np.int64),
+                               np.array([p.grasp for p in placed], np.int64), np.array([p.release for p in placed], np.int64),
+                               np.array([p.world for p in placed], np.int64),
+                               kernel_array(np.array([p.target for p in placed], float).reshape(-1, 3)),
+                               steps, times, tolerances, kinds,
                                divergence_steps(skill.T), tuple(rels[r].name for r in keep), names,
                                np.arange(skill.T, dtype=np.int64), entries, tuple(np.asarray(final_tolerance, float).tolist()),
                                tuple(tolerances.tolist()))
     return cache[key]
 
 
-def judge(skill, hand_names, x, y, max_precision, steps=None, on_read: bool = False) -> tuple:
+def judge(skill, hand_names, x, y, objects, max_precision, steps=None, on_read: bool = False) -> tuple:
     """(reached, final errors, moments, divergence) of reproductions x (..., T', n_x), y (..., T',
     n_x · P) (y in the frames' axes, as :attr:`Reproduction.y`) at the skill's ``steps`` (T',)
-    (default 0 … T' − 1).
+    (default 0 … T' − 1), with the object's point per hand ``objects`` (..., 3 n_hands), or per
+    posture (..., T', 3 n_hands) (an object tracked while it moves), metres.
 
     - reached (...) bool: every moment of agreement (:func:`pbdqp.control.agreement.moments`) met,
       its relation within its tolerance of the demonstrations' mean at its step (a moment the
-      steps have not come to is not met);
+      steps have not come to is not met), and every placement
+      (:func:`pbdqp.control.agreement.placements`: kind "placement", at the release's step) met,
+      the object's point at the grasp carried by the hand to the release within its tolerance of
+      where the demonstrations put it;
     - final errors, of the relations agreed at the end, at the last step against the demonstrated
       end (one context: relation name → {"error": m, "tolerance": m}; a batch: {"relations": names,
       "error": (B, K), "tolerance": (K,)});
@@ -305,10 +327,18 @@ def judge(skill, hand_names, x, y, max_precision, steps=None, on_read: bool = Fa
         raise ValueError(f"judge takes {T} postures at skill steps 0 … {len(J.clock_steps) - 1} in order, got "
                          f"{'no steps' if steps is None else f'steps of shape {at.shape}'} for them")
     N = x.shape[0]
+    objects = np.asarray(objects, float)
+    if objects.ndim == len(batch) + 1:  # one point per context: the same at every posture
+        objects = objects[..., None, :]
+    objects = kernel_array(np.broadcast_to(objects, batch + (T, objects.shape[-1])).reshape(N, T, -1))
     errors, whole, run = np.empty((N, T, len(J.relations))), np.empty(T, dtype=np.int64), np.empty((N, 2), dtype=np.int64)
-    last, moment_error = np.empty((N, len(J.keep))), np.empty((N, len(J.moment_steps)))
+    last, moment_error, placement_error = np.empty((N, len(J.keep))), np.empty((N, len(J.moment_steps))), \
+        np.empty((N, len(J.placement_relations)))
     judging.judge(x, y, J.columns, at, J.mean, J.tolerance, J.keep, J.steps, J.end, J.moment_relations, J.moment_steps,
-                  J.moment_targets, errors, whole, run, last, moment_error)
+                  J.moment_targets, objects, J.placement_relations, J.placement_hands, J.placement_grasps,
+                  J.placement_releases, J.placement_world, J.placement_targets, errors, whole, run, last, moment_error, placement_error)
+    if placement_error.shape[1]:  # the placements are judged after the moments
+        moment_error = np.concatenate([moment_error, placement_error], axis=1)
     if not batch:  # one context: Python numbers from one .tolist() per array, the entries from the judgement's
         errors_at = moment_error[0].tolist()
         met = list(map(operator.le, errors_at, J.moment_tolerance_list))  # NaN: not met
@@ -322,7 +352,7 @@ def judge(skill, hand_names, x, y, max_precision, steps=None, on_read: bool = Fa
     reasons = [None] * N if run[:, 0].max() < 0 else \
         [None if k < 0 else diverged_at(J, errors[b], at, whole, int(k), int(i)) for b, (k, i) in enumerate(run)]
     final = {"relations": list(J.keep_names), "error": last.reshape(batch + (-1,)), "tolerance": J.final_tolerance}
-    found = {"relations": list(J.moment_names), "kinds": list(J.moment_kinds), "steps": J.moment_steps, "times": J.moment_times,
+    found = {"relations": list(J.moment_names), "kinds": list(J.moment_kinds), "steps": J.judged_steps, "times": J.moment_times,
              "error": moment_error.reshape(batch + (-1,)), "tolerance": J.moment_tolerances,
              "met": met.reshape(batch + (-1,))}
     return ok.reshape(batch), final, found, reasons

@@ -160,3 +160,39 @@ def test_a_controller_says_an_extrapolated_context_at_reset(chess):
     with pytest.warns(ExtrapolationWarning, match="mm outside the demonstrated ones"):
         controller.reset(task.demos.objects[:, :3].mean(axis=0) + [0.2, 0.0, 0.0])
     assert controller.extrapolation["object"]["outside"] > 0.1
+
+
+def test_a_grasp_and_a_release_each_met_can_still_put_the_object_down_beyond_its_tolerance():
+    """Hand-worked from a demonstration (pbdqp.control.agreement.placements): where the
+    demonstrations put the sugar box, o + x(release) − x(grasp), is the scene's goal within 1 mm;
+    the first demonstration judged as a reproduction places it. The same hand path with the box
+    6 mm off along x (the grasp and the via-points seen from the box 6 mm off: met) and the hand
+    moved a further 6 mm along x from halfway to the release on (the release 6 mm off: met) puts the box 12 mm from where the
+    demonstrations put it: the placement is missed, and reached is False; the scene's own
+    evaluation (the box moved with the hand) finds it 12 mm from the goal too."""
+    from pbdqp.control.agreement import demonstrated_values, placements
+    from pbdqp.control.outcome import judge
+    from pbdqp.learning.frames import with_orientation_rows
+
+    task, skill = learned("sugar_right")
+    robot = task.robot
+    (placed,) = placements(skill)
+    goal = np.array(task.scene["goal"]["position"], float)
+    assert np.linalg.norm(placed.target - goal) < 1e-3 and placed.world
+    values = demonstrated_values(skill)
+    x, y, o = values["x"][0].copy(), values["y"][0].copy(), skill.demos.objects[0].copy()
+    np.testing.assert_allclose(y, x - with_orientation_rows(o, x.shape[1]))  # one frame, the object's: y = x − o
+    ok, _, found, _ = judge(skill, robot.hand_names, x, y, o, 1e6)
+    assert ok and found[-1]["kind"] == "placement" and found[-1]["error"] < 0.002
+    h = 3 * placed.hand
+    o[h] += 0.006
+    later = (placed.grasp + placed.release) // 2
+    assert not [m for m in found if later <= m["step"] < placed.release]  # no moment where the hand moved alone
+    x[later:, h] += 0.006
+    y = x - with_orientation_rows(o, x.shape[1])
+    ok, _, found, _ = judge(skill, robot.hand_names, x, y, o, 1e6)
+    moments, (placement,) = found[:-1], found[-1:]
+    assert all(m["met"] for m in moments) and not ok
+    assert placement["error"] == pytest.approx(0.012, abs=0.002) and not placement["met"]
+    carried = o[h:h + 3] + x[placed.release, h:h + 3] - x[placed.grasp, h:h + 3]  # the box moved with the hand
+    assert np.linalg.norm(carried - goal) > 0.01

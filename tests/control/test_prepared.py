@@ -11,7 +11,7 @@ import pytest
 
 from learned import learned
 from pbdqp import Skill, reproduce, reproduce_batch
-from pbdqp.control.agreement import demonstrated_values, moments
+from pbdqp.control.agreement import demonstrated_values, moments, placements
 from pbdqp.control.metric import targets
 from pbdqp.control.outcome import OUTSIDE_MARGIN, START_MARGIN, divergence_steps, relations
 from pbdqp.qp import robot_limits
@@ -36,9 +36,10 @@ def plain_limited(theta, t, constraints, robot):
     return out
 
 
-def plain_judge(skill, robot, x, y):
+def plain_judge(skill, robot, x, y, o):
     """(reached, final errors, moment errors, divergence) relation by relation, moment by moment
-    and step by step, from the demonstrations' raw arrays."""
+    (then placement by placement: the object o carried by the hand from grasp to release) and step
+    by step, from the demonstrations' raw arrays."""
     tg = targets(skill)
     rels = relations(skill, robot.hand_names)
     values = demonstrated_values(skill)
@@ -53,6 +54,15 @@ def plain_judge(skill, robot, x, y):
             end = values[rel.variable][:, -1, rel.rows].mean(axis=0)
             final[rel.name] = {"error": float(np.linalg.norm((x if rel.variable == "x" else y)[-1, rel.rows] - end)),
                                "tolerance": max(0.01, 3 * moment.sigma)}
+    for placed in placements(skill):
+        rel = rels[placed.relation]
+        v = x if rel.variable == "x" else y
+        carried = v[placed.release, rel.rows] - v[placed.grasp, rel.rows]
+        if placed.world:
+            carried = carried + o[3 * placed.hand:3 * placed.hand + 3]
+        error = float(np.linalg.norm(carried - placed.target))
+        errors_at.append(error)
+        ok &= error <= max(0.01, 3 * placed.sigma)
     run_length = divergence_steps(skill.T)
     for name in final:
         rel = next(r for r in rels if r.name == name)
@@ -112,7 +122,7 @@ def test_the_outcome_is_the_plain_per_call_one(name, tmp_path):
             assert isinstance(again.__dict__["_final_error"], OnRead)
             assert isinstance(again.__dict__["_moments"], OnRead) or not again.reached
             assert_same(first, again)
-            ok, final, errors_at, reason = plain_judge(skill, robot, again.x, again.y)
+            ok, final, errors_at, reason = plain_judge(skill, robot, again.x, again.y, again.object_position)
             assert again.reached == ok and again.final_error.keys() == final.keys() and again.moments is again.moments
             for rel, f in final.items():
                 assert again.final_error[rel] == pytest.approx(f, abs=1e-15)

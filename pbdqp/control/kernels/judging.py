@@ -44,8 +44,22 @@ def limited_py(theta, t, vel, acc, out, seconds):
                 seconds[b] += dt
 
 
+def posture_at_py(steps, step):
+    """The index of the posture that stands for skill step ``step`` among postures at ``steps``
+    (T',) (non-decreasing): the last at it, else the first after it; −1 when none has come to it."""
+    at, after = -1, -1
+    for j in range(steps.shape[0]):
+        if steps[j] == step:
+            at = j
+        if after < 0 and steps[j] >= step:
+            after = j
+    return at if at >= 0 else after
+
+
 def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, moment_relations, moment_steps, moment_targets,
-             errors, whole, run, last, moment_error):
+             objects, placement_relations, placement_hands, placement_grasps, placement_releases, placement_world,
+             placement_targets,
+             errors, whole, run, last, moment_error, placement_error):
     """The numbers of :func:`pbdqp.control.outcome.judge` for N reproductions, in one pass.
 
     Inputs: x (N, T', n_x) the hands in the world and y (N, T', n_y) seen from the frames' origins,
@@ -54,7 +68,11 @@ def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, moment
     in [x, y]; mean (T, R, 3) the relations' learned means and tolerance (T, R) their divergence
     tolerances at every skill step; keep (K,) the relations watched for divergence and end (K, 3)
     their demonstrated end; ``run_steps`` the run that counts as divergence; the moments'
-    relations (M,), steps (M,) and targets (M, 3).
+    relations (M,), steps (M,) and targets (M, 3); objects (N, T', 3 H) each posture's object
+    point per hand, metres; the placements' relations (P,), hands (P,), grasp and release steps
+    (P,), whether each is in the world (P,) (1: o added; 0: seen from the object's start) and
+    targets (P, 3)
+    (:func:`pbdqp.control.agreement.placements`).
 
     Writes errors (N, T', R) = ‖v_r − mean[steps]‖ at every posture; whole (T',) the postures that
     stand for their step (the first ``n`` entries, n returned); run (N, 2) = (k, i): the first
@@ -63,7 +81,9 @@ def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, moment
     last (N, K) the watched relations' distance to their demonstrated end at the last posture;
     moment_error (N, M) each moment's relation's distance to its target at the moment's posture
     (the last posture at its step, else the first after it; NaN when the postures have not come
-    to it)."""
+    to it); placement_error (N, P) the distance of v(release) − v(grasp) (+ o in the world, the
+    object's point at the grasp posture), v the placement's relation, to its target (NaN when the
+    postures have not come to the release)."""
     N, T, nx = x.shape[0], x.shape[1], x.shape[2]
     R = columns.shape[0] // 3
     n_whole = 0
@@ -89,13 +109,7 @@ def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, moment
                 s += d * d
             last[b, k] = np.sqrt(s)
         for m in range(moment_steps.shape[0]):
-            at, after = -1, -1
-            for j in range(T):
-                if steps[j] == moment_steps[m]:
-                    at = j
-                if after < 0 and steps[j] >= moment_steps[m]:
-                    after = j
-            j = at if at >= 0 else after
+            j = posture_at(steps, moment_steps[m])
             if j < 0:
                 moment_error[b, m] = np.nan
                 continue
@@ -105,6 +119,24 @@ def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, moment
                 d = (x[b, j, col] if col < nx else y[b, j, col - nx]) - moment_targets[m, c]
                 s += d * d
             moment_error[b, m] = np.sqrt(s)
+        for m in range(placement_relations.shape[0]):
+            jg, jr = posture_at(steps, placement_grasps[m]), posture_at(steps, placement_releases[m])
+            if jg < 0 or jr < 0:
+                placement_error[b, m] = np.nan
+                continue
+            s = 0.0
+            h = placement_hands[m]
+            for c in range(3):
+                col = columns[3 * placement_relations[m] + c]
+                if col < nx:
+                    d = x[b, jr, col] - x[b, jg, col]
+                else:
+                    d = y[b, jr, col - nx] - y[b, jg, col - nx]
+                if placement_world[m] != 0:
+                    d += objects[b, jg, 3 * h + c]
+                d -= placement_targets[m, c]
+                s += d * d
+            placement_error[b, m] = np.sqrt(s)
         run[b, 0], run[b, 1] = -1, -1
         if n_whole <= run_steps:
             continue
@@ -146,8 +178,9 @@ def box_distances_py(points, lo, hi, out):
 if compiled.available():
     from numba import njit
 
+    posture_at = njit(**compiled.IN_PLACE)(posture_at_py)
     limited = njit(**compiled.IN_PLACE)(limited_py)
     judge = njit(**compiled.IN_PLACE)(judge_py)
     box_distances = njit(**compiled.IN_PLACE)(box_distances_py)
 else:
-    limited, judge, box_distances = limited_py, judge_py, box_distances_py
+    posture_at, limited, judge, box_distances = posture_at_py, limited_py, judge_py, box_distances_py
