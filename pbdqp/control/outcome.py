@@ -15,7 +15,8 @@ and :class:`pbdqp.Controller`:
   closing, the release, a via-point, the end (:func:`pbdqp.control.agreement.moments`: 3 σ ≤ 2 cm
   where σ is narrowest, σ the largest standard deviation of the demonstrations' own values) — is
   judged at its step: met when the relation is within :func:`tolerance` (:data:`REACH_TOLERANCE`,
-  1 cm, or the demonstrations' own 3 σ where wider) of the demonstrations' mean there. ``reached``
+  1 cm, or the demonstrations' own 3 σ where wider) of the demonstrations' mean there; and where a hand carried the object, where the object lands
+  (:func:`pbdqp.control.agreement.placements`). ``reached``
   is True when every moment is met (and when there is none); the moments missed are said with
   their relation, step, time and error (:func:`missed`). A hand that never took the object is a
   miss at the grasp even when it ends where the demonstrations end. Relations the demonstrations
@@ -89,7 +90,13 @@ def judged(skill):
 
 def tolerance(sigma):
     """Metres: a relation is met at a moment within REACH_TOLERANCE of the demonstrations' mean,
-    or within their own SIGMAS σ where that is wider (σ metres; a float, or an array of σ's)."""
+    or within their own SIGMAS σ where that is wider (σ metres; a float, or an array of σ's).
+
+    The demonstrations' mean is itself an estimate of the point they aim at; taking its
+    uncertainty off (1.96 σ / √n) was measured on the generated scenes and not taken: it turned
+    the one row of 1,500 outside the spread that said reached 0.08 mm beyond the scene's goal
+    (9.97 mm from the mean, 10.05 mm from the goal) into a miss, and 45 rows whose grasp and goal
+    the scene found met into misses too (iCub outside 19 → 55 of 300, HOAP-2 84 → 93)."""
     return np.maximum(REACH_TOLERANCE, SIGMAS * np.asarray(sigma, float))[()]
 
 

@@ -44,16 +44,20 @@ def plain_judge(skill, robot, x, y, o):
     rels = relations(skill, robot.hand_names)
     values = demonstrated_values(skill)
     final, ok, reason, errors_at = {}, True, None, []
+
+    def within(sigma):  # 1 cm, or 3 σ where wider
+        return max(0.01, 3 * sigma)
+
     for moment in moments(skill):
         rel = rels[moment.relation]
         v = (x if rel.variable == "x" else y)[moment.step, rel.rows]
         error = float(np.linalg.norm(v - moment.target))
         errors_at.append(error)
-        ok &= error <= max(0.01, 3 * moment.sigma)
+        ok &= error <= within(moment.sigma)
         if moment.step == skill.T - 1:
             end = values[rel.variable][:, -1, rel.rows].mean(axis=0)
             final[rel.name] = {"error": float(np.linalg.norm((x if rel.variable == "x" else y)[-1, rel.rows] - end)),
-                               "tolerance": max(0.01, 3 * moment.sigma)}
+                               "tolerance": within(moment.sigma)}
     for placed in placements(skill):
         rel = rels[placed.relation]
         v = x if rel.variable == "x" else y
@@ -62,7 +66,7 @@ def plain_judge(skill, robot, x, y, o):
             carried = carried + o[3 * placed.hand:3 * placed.hand + 3]
         error = float(np.linalg.norm(carried - placed.target))
         errors_at.append(error)
-        ok &= error <= max(0.01, 3 * placed.sigma)
+        ok &= error <= within(placed.sigma)
     run_length = divergence_steps(skill.T)
     for name in final:
         rel = next(r for r in rels if r.name == name)
