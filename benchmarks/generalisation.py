@@ -17,6 +17,10 @@ whose own judgement (``rep.reached``) disagrees with the evaluation; "false reac
 say reached while a grasp or goal is beyond tolerance; "longest" the longest reproduction, × the
 skill's duration.
 
+The first table is the summary (success rates with their 95 % interval in brackets; the default
+controller's false reached over all its rows and its longest reproduction); then every condition
+and controller.
+
 Run: python benchmarks/generalisation.py [--scenes N] [--positions P] [--seed S] [--jobs J]
 (defaults 10 scenes per robot, 30 positions per scene and condition: 300 pairs per robot)
 """
@@ -124,6 +128,30 @@ def main():
         for part in tqdm(pool.map(run_scene, work), total=len(work), desc="scenes", unit="scene"):
             rows.extend(part)
     elapsed = time.perf_counter() - start
+    def rate(sel):
+        n, k = len(sel), sum(x[4] for x in sel)
+        lo, hi = wilson(k, n)
+        return f"{100 * k / max(n, 1):.1f} % ({100 * lo:.0f}–{100 * hi:.0f})"
+
+    summary = []
+    for r in robots:
+        mine = [x for x in rows if x[0] == r]
+        cells = [r, str(len({x[9] for x in mine}))]
+        for condition, name in (("inside", "default"), ("inside", "paper"), ("far start", "default"), ("outside", "default")):
+            sel = [x for x in mine if x[2] == condition and x[3] == name]
+            cells.append(rate(sel) if sel else "-")
+        default = [x for x in mine if x[3] == "default"]
+        cells += [f"{sum(x[6] for x in default)}/{len(default)}", f"{np.nanmax([x[7] for x in default]):.3f}×" if default else "-"]
+        summary.append(cells)
+    print(table(("robot", "scenes", "inside: default", "inside: paper", "far start: default", "outside: default",
+                 "default: false reached", "default: longest"), summary))
+    print()
+    print(f"{len(work)} scenes (seeds {args.seed}…{args.seed + args.scenes - 1} per robot), {args.positions} positions per "
+          f"scene and condition, {elapsed:.0f} s. {machine()}.")
+    print(f"Rerun: python benchmarks/generalisation.py --scenes {args.scenes} --positions {args.positions} --seed {args.seed}")
+    print()
+    print("Every condition and controller (success: grasp and goal within tolerance by the scene's evaluation):")
+    print()
     out = []
     for r in robots:
         for condition in conditions:
@@ -135,7 +163,7 @@ def main():
                 false = sum(x[6] for x in sel)
                 longest = np.nanmax([x[7] for x in sel]) if sel else np.nan
                 out.append((r, condition, name, f"{k}/{n}", f"{100 * k / max(n, 1):.1f} %", f"{100 * lo:.1f}–{100 * hi:.1f} %",
-                            f"{disagree}/{n}", f"{false}/{n}", f"{longest:.2f}×"))
+                            f"{disagree}/{n}", f"{false}/{n}", f"{longest:.3f}×"))
     print(table(("robot", "positions", "controller", "success", "rate", "Wilson 95 %", "reached ≠ success",
                  "false reached", "longest"), out))
     print()
@@ -151,13 +179,12 @@ def main():
         print()
     false = [x for x in rows if x[6]]
     if false:
-        print("false reached (robot seed condition position controller):")
+        print("false reached, by scene (robot, seed, condition: position and controller):")
+        grouped = {}
         for x in false:
-            print(f"  {x[0]} {x[9]} {x[2]!r} {x[10]} {x[3]}: {x[1]}")
-        print()
-    print(f"{len(work)} scenes (seeds {args.seed}…{args.seed + args.scenes - 1} per robot), {args.positions} positions per "
-          f"scene and condition, {elapsed:.0f} s. {machine()}.")
-    print(f"Rerun: python benchmarks/generalisation.py --scenes {args.scenes} --positions {args.positions} --seed {args.seed}")
+            grouped.setdefault((x[0], x[9], x[2], x[1]), []).append(f"{x[10]} {x[3]}")
+        for (r, seed, condition, label), cases in grouped.items():
+            print(f"  {r} {seed} {condition} ({label}): {', '.join(cases)}")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 """Run every benchmark script and write their output into the documentation's benchmark page and
-README.md's headline table.
+README.md's one table.
 
 Run: python benchmarks/readme.py   (several minutes; the bench extra gives the peers)
      python benchmarks/readme.py limits.py default_controller.py   (only these; the other sections stay)
@@ -7,10 +7,9 @@ Run: python benchmarks/readme.py   (several minutes; the bench extra gives the p
 docs/benchmarks.md and README.md hold a section between the lines ``<!-- benchmarks:begin -->``
 and ``<!-- benchmarks:end -->``; this script replaces the page's with every script's own output
 (its tables and the line saying how to rerun it), one ``## title`` part per script, and README's
-with the first script's (the step beside pink and placo); README's section between
-``<!-- safety:begin -->`` and ``<!-- safety:end -->`` gets the scripts of SAFETY, and the scripts of
-README_ONLY (collisions.py) their own sections of README alone. So no number in either is typed by hand. Scripts named on the command line are rerun alone: their parts are
-replaced and the others kept as they are.
+with the head of README_SCRIPT's (generalisation.py: its summary table, up to its first "Rerun:"
+line). So no number in either is typed by hand. Scripts named on the command line are rerun
+alone: their parts are replaced and the others kept as they are.
 """
 
 import subprocess
@@ -37,19 +36,25 @@ SCRIPTS = [
     ("The robot's limits in the compiled rollout", "limits.py"),
     ("The default controller: joint space beside latent space", "default_controller.py"),
     ("Every QP backend on the controller's own step problems, cold and warm", "qp_backends.py"),
+    ("Obstacles and self-collision: the compiled step, and beside placo", "collisions.py"),
+    ("Generalisation on generated scenes", "generalisation.py"),
 ]
-#: The scripts whose output README's safety section holds.
-SAFETY = ["limits.py", "default_controller.py"]
-#: Scripts whose output README alone holds (not the benchmark page), between their own markers.
-README_ONLY = {"collisions.py": ("<!-- collisions:begin -->", "<!-- collisions:end -->")}
+#: The script whose output's head is README's one table.
+README_SCRIPT = "generalisation.py"
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
-SAFETY_BEGIN, SAFETY_END = "<!-- safety:begin -->", "<!-- safety:end -->"
 
 
 def replace_section(path: Path, body: str, begin: str = BEGIN, end: str = END) -> None:
     text = path.read_text()
     start, stop = text.index(begin), text.index(end) + len(end)
     path.write_text(text[:start] + body + text[stop:])
+
+
+def head(output: str) -> str:
+    """A script's output up to and including its first "Rerun:" line."""
+    lines = output.splitlines()
+    last = next(i for i, line in enumerate(lines) if line.startswith("Rerun:"))
+    return "\n".join(lines[:last + 1])
 
 
 def part(title: str, script: str, output: str) -> str:
@@ -74,17 +79,9 @@ def run(script: str) -> str:
 
 
 def main(only=()):
-    unknown = sorted(set(only) - {s for _, s in SCRIPTS} - set(README_ONLY))
+    unknown = sorted(set(only) - {s for _, s in SCRIPTS})
     if unknown:
         raise SystemExit(f"unknown benchmark scripts {unknown}; they are {[s for _, s in SCRIPTS]}")
-    for script, (begin, end) in README_ONLY.items():
-        if not only or script in only:
-            replace_section(README, "\n".join([begin, run(script), end]), begin, end)
-    page_only = [s for s in only if s not in README_ONLY]
-    if only and not page_only:
-        print(f"wrote {README}'s sections of {', '.join(only)}", file=sys.stderr)
-        return
-    only = page_only
     kept = kept_parts() if only else {}
     outputs, parts = {}, [BEGIN, ""]
     for title, script in SCRIPTS:
@@ -95,18 +92,9 @@ def main(only=()):
         parts.append(part(title, script, outputs[script]))
     parts.append(END)
     replace_section(PAGE, "\n".join(parts))
-    first = SCRIPTS[0][1]
-    if first in outputs:
-        replace_section(README, "\n".join([BEGIN, "", f"`python benchmarks/{first}`:", "", outputs[first], "", END]))
-    if any(s in outputs for s in SAFETY):
-        pages = {script: kept.get(script, "") for script in SAFETY}
-        body = [SAFETY_BEGIN, ""]
-        for script in SAFETY:
-            text = outputs.get(script)
-            if text is None:  # kept: its output is the part without its heading lines
-                text = pages[script].split("`:\n\n", 1)[1].strip()
-            body += [f"`python benchmarks/{script}`:", "", text, ""]
-        replace_section(README, "\n".join(body + [SAFETY_END]), SAFETY_BEGIN, SAFETY_END)
+    if README_SCRIPT in outputs:
+        body = ["", f"`python benchmarks/{README_SCRIPT}`:", "", head(outputs[README_SCRIPT]), ""]
+        replace_section(README, "\n".join([BEGIN, *body, END]))
     print(f"wrote the benchmark sections of {PAGE} and {README}", file=sys.stderr)
 
 

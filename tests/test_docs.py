@@ -136,13 +136,14 @@ def test_version_comes_from_the_package_metadata():
 
 
 def test_readme_benchmarks_are_the_scripts_output():
-    """README's benchmark and safety sections hold each script's output as benchmarks/readme.py
-    wrote it into the documentation's benchmark page (so a hand-edited number in either breaks the
-    equality), each with the machine and date line and the rerun line its script prints."""
+    """README's benchmark section holds the head of a script's output (its summary, up to its rerun
+    line) as benchmarks/readme.py wrote it into the documentation's benchmark page (so a
+    hand-edited number in either breaks the equality), with the machine and date line and the
+    rerun line its script prints."""
     readme, page = README.read_text(), (README.parent / "docs" / "benchmarks.md").read_text()
     machine_line = re.compile(r"(?m)^(machine: )?.+, \d+ cores, Python \d+\.\d+\.\d+, \d{4}-\d{2}-\d{2}")
     found = 0
-    for begin, end in (("<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"), ("<!-- safety:begin -->", "<!-- safety:end -->")):
+    for begin, end in (("<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"),):
         section = readme[readme.index(begin) + len(begin):readme.index(end)]
         for script, output in re.findall(r"`python benchmarks/(\w+\.py)`:\n\n(.*?)(?=\n`python benchmarks/|\Z)", section, re.S):
             output = output.strip()
@@ -150,7 +151,7 @@ def test_readme_benchmarks_are_the_scripts_output():
             assert f"Rerun: python benchmarks/{script}" in output, script
             assert f"`python benchmarks/{script}`:\n\n{output}\n" in page, f"{script}: README differs from docs/benchmarks.md"
             found += 1
-    assert found >= 3
+    assert found == 1
 
 
 def test_every_part_of_the_benchmark_page_is_a_script_readme_py_reruns():
