@@ -69,14 +69,14 @@ def variant(text: str) -> tuple[str, dict]:
 def run_scene(args):
     """Rows (robot, label, condition, controller, success, reached, false reached, duration ratio,
     error, seed, position index) of one scene."""
-    robot_kind, seed, n_positions, controllers, conditions = args
+    robot_kind, seed, n_positions, controllers, conditions, learn_kw = args
     warnings.simplefilter("ignore")
     import pbdqp
     from pbdqp.scenes import grasp_points, outcome
     from pbdqp.scenes.generator import draw_positions, far_start, succeeded, teach_scene
 
     gen, robot, demos = teach_scene(seed, robot=robot_kind)
-    skill = pbdqp.learn(demos)
+    skill = pbdqp.learn(demos, **learn_kw)
     duration = float(skill.t[-1] - skill.t[0]) if hasattr(skill, "t") else float(demos.t[-1] - demos.t[0])
     rng = np.random.default_rng([seed, 1])
     rows = []
@@ -111,6 +111,7 @@ def main():
     parser.add_argument("--robots", default=None, help="comma-separated robots (default: all)")
     parser.add_argument("--variant", action="append", default=[], help="another controller, NAME:key=value,... "
                         "(reproduce's keywords, e.g. d1e6:damping=1e6); repeatable")
+    parser.add_argument("--learn", default="", help="learn()'s keywords, key=value,... (e.g. length=0.003)")
     parser.add_argument("--conditions", default=",".join(CONDITIONS), help="comma-separated, of: " + ", ".join(CONDITIONS))
     args = parser.parse_args()
     from pbdqp.scenes.generator import ROBOTS
@@ -121,7 +122,8 @@ def main():
     controllers = dict(CONTROLLERS)
     controllers.update(variant(v) for v in args.variant)
     conditions = args.conditions.split(",")
-    work = [(r, args.seed + k, args.positions, controllers, conditions) for r in robots for k in range(args.scenes)]
+    learn_kw = variant(":" + args.learn)[1]
+    work = [(r, args.seed + k, args.positions, controllers, conditions, learn_kw) for r in robots for k in range(args.scenes)]
     start = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:

@@ -47,7 +47,7 @@ CLAIMS = [
     ("theta0=robot.rest)", lambda ns, out: np.array_equal(ns["rep"].theta[0], ns["robot"].rest)),
     ("VelocityLimits(1.0)])", lambda ns, out: (_speeds(ns["rep"]) <= 1.0 + 1e-6).all()
      and ns["rep"].x[:, 2].min() >= -0.06 - 2e-3),  # the half-space linearised: within 2 mm (the how-to's bound)
-    ("reproduce_batch(", lambda ns, out: ns["batch"].theta.shape[:2] == (50, ns["skill"].T)),
+    ("reproduce_batch(", lambda ns, out: ns["batch"].theta.shape[0] == 50 and ns["batch"].theta.shape[1] >= ns["skill"].T),
     ('method="qp")', lambda ns, out: ns["best"].stats["H_total"] <= ns["best"].stats["H_greedy"] * (1 + 1e-9)),
     ("controller.step_problem(", lambda ns, out: type(ns["state"]).__name__ == "StepState"
      and type(ns["problem"]).__name__ == "Problem" and ns["state"].j == 1),

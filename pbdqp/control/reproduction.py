@@ -224,8 +224,13 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
                 Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
                 pace=plan.pace, n_steps=plan.n_steps, arrays=plan.kernel_arrays, metric=False)
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
-            names = ", ".join(c.name for c in constraints) or "no constraints"
-            raise InfeasibleStepError(f"{str(exc).removeprefix('context 0, ')}; constraints: {names}") from None
+            # the compiled step works on the factored normal equations: where they are ill-conditioned
+            # (an object metres out of reach) its active set can call a feasible step infeasible; the
+            # Python step (the same solver on P itself) decides, and raises if it fails too
+            compiled_failure = str(exc).removeprefix("context 0, ")
+        else:
+            compiled_failure = None
+    if rows is not None and compiled_failure is None:
         N = int(lengths[0])  # context 0's postures
         theta, X, phases = theta[0, :N], X[0, :N], phases[0, :N]
         # the rollout's y = x − o is the paper's y (eq. 1); the task frames' are seen in their own axes
@@ -238,7 +243,8 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
                       skill, robot, max_precision, constraints, bounds=rows[2:4] if bounded else ())
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
                             damping=damping, homing=homing, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
-                            engine=engine, limits=False, phase=phase, max_duration=max_duration)  # the limits: in constraints
+                            engine="python" if rows is not None else engine, limits=False, phase=phase,
+                            max_duration=max_duration)  # the limits: in constraints
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)  # warned above
         theta, phases = [controller.reset(object_position, theta0=theta0, object_velocity=object_velocity, frames=frames)], [0.0]
@@ -252,6 +258,8 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     stats = controller.stats()
     if slack is None:
         stats.pop("violation")
+    if rows is not None:  # the compiled step failed where the Python step did not
+        stats["compiled"] = f"the compiled step failed ({compiled_failure}); these are the Python step's"
     return finish(paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
                   skill, robot, max_precision, constraints)
 

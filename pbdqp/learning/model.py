@@ -292,7 +292,13 @@ class Skill:
 
 
 #: Default of ``learn(length=...)``: the most hand motion (metres, RMS) the PCA of x and y may drop.
-PCA_LENGTH = 0.01
+#: 3 mm, below the 1 cm a moment is judged with: what the PCA drops no task weighs, and the end of a
+#: reach can lie off in it. Measured on the generated scenes (benchmarks/generalisation.py, seeds
+#: 5000–5009 held out, 300 inside positions per robot): with 1 cm the default controller met grasp
+#: and goal at 87.7 % of the Panda's, 94.0 % of the UR5's, 96.7 % of Baxter's, 97.0 % of HOAP-2's
+#: (reaches of wide posture spread ending 14–21 mm off along the dropped direction of y); with 3 mm,
+#: 100 % on every robot (outside the spread 56.7–92.7 % → 95.3–100 %).
+PCA_LENGTH = 0.003
 #: Default of ``learn(angle=...)``: the most joint motion (radians, RMS) the PCA of θ may drop.
 PCA_ANGLE = 0.02
 

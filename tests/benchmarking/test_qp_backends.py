@@ -211,16 +211,17 @@ def test_without_fork_the_comparison_runs_in_process_and_says_so(chess_steps, mo
 
 def test_on_unconstrained_steps_every_backend_is_the_analytic_step(chess_steps):
     """Where no limit row is active at the reference, every QP backend's step equals the closed form
-    −P⁻¹q (the analytic-vs-QP equivalence, a column of the table) to 1e-6 rad, osqp to 1e-5: ADMM
-    stops on its residuals (1e-10 here), which the steps' conditioning turns into up to 1.1e-6 rad
-    of u on this far start (measured 2026-12-24)."""
+    −P⁻¹q (the analytic-vs-QP equivalence, a column of the table) to 1e-6 rad, osqp to 5e-5: ADMM
+    stops on its residuals (1e-10 here), which the steps' conditioning turns into up to 2.3e-5 rad
+    of u on this far start (measured 2026-12-24, the PCA keeping all of chess's x and y; 1.1e-6
+    with one dimension of each dropped)."""
     result = compare_solvers({"chess": chess_steps}, ["daqp", "active_set", "proxqp", "osqp"], progress=False)
     free = [r for r in result.results if np.isfinite(r["analytic_error"])]
     assert len({r["problem"] for r in free}) >= 20  # most steps have no active row
     for r in free:
-        assert r["analytic_error"] <= (1e-5 if r["solver"] == "osqp" else 1e-6), r["solver"]
+        assert r["analytic_error"] <= (5e-5 if r["solver"] == "osqp" else 1e-6), r["solver"]
     for r in result.summary():
-        assert r["analytic"] <= (1e-5 if r["solver"] == "osqp" else 1e-6)
+        assert r["analytic"] <= (5e-5 if r["solver"] == "osqp" else 1e-6)
 
 
 def test_the_problems_written_are_the_problems_compared(chess_steps, tmp_path):

@@ -154,7 +154,9 @@ def test_shipped_tasks_keep_the_limits_at_their_test_positions():
         batch = reproduce_batch(skill, robot, O, space="joint")
     assert speed_ratio(batch.theta, batch.t, robot) <= 1 + SLACK
     single = reproduce(skill, robot, O[0], space="joint")
-    assert single.stats["limited_time"] == 0.0  # HOAP-2's 6 rad/s never bind on chess
+    # HOAP-2's 6 rad/s never bind on chess; the acceleration bound does for one step where the phase
+    # waited a tick (the hand 1.0037 tolerances from its aim) and the arm takes up its pace again
+    assert single.stats["limited_time"] <= single.t[1] + 1e-9
     names = [c.name for c in robot_limits(robot)]
     assert names[0] == "JointLimits" and names[1].startswith("VelocityLimits") and names[2].startswith("AccelerationLimits")
 
