@@ -242,19 +242,38 @@ def _lags(paced, x, y, T: int) -> bool:
 
 
 def _judge_each(skill, hand_names, X, Y, O, max_precision, runs):
-    """judge's batch outputs from each context judged at its own phases."""
-    each = [judge(skill, hand_names, X[b, :len(r[3])], Y[b, :len(r[3])], O[b], max_precision, steps=np.rint(r[3]).astype(int))
-            for b, r in enumerate(runs)]
-    B = len(each)
-    names = list(each[0][1])
-    final = {"relations": names, "error": np.array([[e[1][k]["error"] for k in names] for e in each]).reshape(B, -1),
-             "tolerance": np.array([each[0][1][k]["tolerance"] for k in names])}
-    m = each[0][2]
-    found = {"relations": [d["relation"] for d in m], "kinds": [d["kind"] for d in m], "steps": np.array([d["step"] for d in m], int),
-             "times": np.array([d["time"] for d in m]), "error": np.array([[d["error"] for d in e[2]] for e in each]).reshape(B, -1),
-             "tolerance": np.array([d["tolerance"] for d in m]),
-             "met": np.array([[d["met"] for d in e[2]] for e in each], bool).reshape(B, -1)}
-    return np.array([e[0] for e in each]), final, found, [e[3] for e in each]
+    """judge's batch outputs from each context judged at its own phases: those on the clock in one
+    call (their steps are the clock's), each other one alone."""
+    B, T = len(runs), skill.T
+    clock = [b for b, r in enumerate(runs) if on_clock(r[3], T)]
+    on = set(clock)
+    reached, reasons = np.zeros(B, bool), [None] * B
+    final = found = None
+    if clock:
+        ok, final, found, why = judge(skill, hand_names, X[clock, :T], Y[clock, :T], O[clock], max_precision)
+        final_error, moment_error, met = (np.empty((B,) + a.shape[1:], a.dtype) for a in (final["error"], found["error"], found["met"]))
+        final_error[clock], moment_error[clock], met[clock], reached[clock] = final["error"], found["error"], found["met"], ok
+        for b, reason in zip(clock, why):
+            reasons[b] = reason
+    for b, r in enumerate(runs):
+        if b in on:
+            continue
+        ok, last, moments, reason = judge(skill, hand_names, X[b, :len(r[3])], Y[b, :len(r[3])], O[b], max_precision,
+                                          steps=np.rint(r[3]).astype(int))
+        if final is None:  # the relations and moments, from the first context judged
+            names = list(last)
+            final = {"relations": names, "tolerance": np.array([last[k]["tolerance"] for k in names])}
+            found = {"relations": [d["relation"] for d in moments], "kinds": [d["kind"] for d in moments],
+                     "steps": np.array([d["step"] for d in moments], int), "times": np.array([d["time"] for d in moments]),
+                     "tolerance": np.array([d["tolerance"] for d in moments])}
+            final_error, moment_error, met = np.empty((B, len(names))), np.empty((B, len(moments))), np.empty((B, len(moments)), bool)
+        final_error[b] = [last[k]["error"] for k in final["relations"]]
+        moment_error[b] = [d["error"] for d in moments]
+        met[b] = [d["met"] for d in moments]
+        reached[b], reasons[b] = ok, reason
+    final = dict(final, error=final_error)
+    found = dict(found, error=moment_error, met=met)
+    return reached, final, found, reasons
 
 
 def _controller_rollout(skill, robot, ctx, b, start, options, n_constrained) -> tuple:
