@@ -193,7 +193,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
             x_b = batch_kinematics.forward(robot.tree, th_b)[0]
             runs[b] = (th_b, x_b, step_costs(tg.at(ph_b), th_b, x_b, tg.y(x_b, O[i])), ph_b)
     N = max(len(r[3]) for r in runs)
-    theta, X, H, phases = (np.stack([_hold(r[k], N) for r in runs]) for k in range(4))
+    theta, X, H, phases = (_held(runs, k, N) for k in range(4))
     Y = frame_views(X, ctx)
     clock = all(on_clock(r[3], T) for r in runs)
     if clock:
@@ -226,11 +226,15 @@ def _blocked_each(runs, found, reached, constraints, skill) -> list:
     return out
 
 
-def _hold(values, N: int) -> np.ndarray:
-    """values (N_b, ...) held at their last row up to N rows."""
-    if len(values) == N:
-        return values
-    return np.concatenate([values, np.repeat(values[-1:], N - len(values), axis=0)])
+def _held(runs, k: int, N: int) -> np.ndarray:
+    """(B, N, ...) the k-th array (N_b, ...) of every run, each held at its last row up to N rows."""
+    first = runs[0][k]
+    out = np.empty((len(runs), N) + first.shape[1:], first.dtype)
+    for b, r in enumerate(runs):
+        values = r[k]
+        out[b, :len(values)] = values
+        out[b, len(values):] = values[-1]
+    return out
 
 
 def _lags(paced, x, y, T: int) -> bool:
