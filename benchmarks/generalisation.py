@@ -53,9 +53,14 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 def variant(text: str) -> tuple[str, dict]:
     """A controller given as NAME:key=value,... (values read as Python literals), e.g. "d1e6:damping=1e6"."""
+    name, _, spec = text.partition(":")
+    return name, keywords(spec)
+
+
+def keywords(spec: str) -> dict:
+    """Keywords given as key=value,... (values read as Python literals where they are, else strings)."""
     import ast
 
-    name, _, spec = text.partition(":")
     kw = {}
     for item in filter(None, spec.split(",")):
         key, _, value = item.partition("=")
@@ -63,7 +68,7 @@ def variant(text: str) -> tuple[str, dict]:
             kw[key.strip()] = ast.literal_eval(value.strip())
         except (ValueError, SyntaxError):
             kw[key.strip()] = value.strip()
-    return name, kw
+    return kw
 
 
 def run_scene(args):
@@ -122,7 +127,7 @@ def main():
     controllers = dict(CONTROLLERS)
     controllers.update(variant(v) for v in args.variant)
     conditions = args.conditions.split(",")
-    learn_kw = variant(":" + args.learn)[1]
+    learn_kw = keywords(args.learn)
     work = [(r, args.seed + k, args.positions, controllers, conditions, learn_kw) for r in robots for k in range(args.scenes)]
     start = time.perf_counter()
     rows = []

@@ -232,17 +232,19 @@ def placements(skill) -> list[Placement]:
             world = var == "x"
             if not world and frames[start // n_x] != OBJECT:
                 continue
+            own, n = values[var][:, :, start:start + 3], np.arange(demos.n)
             found = switches(commands[:, hand])
             for i, (c, kind) in enumerate(found):
                 if kind != "grasp":
                     continue
-                c_end = found[i + 1][0] if i + 1 < len(found) else T - 1
+                if i + 1 < len(found):  # carried to the next release
+                    c_end = found[i + 1][0]
+                    releases = own_switches(skill, hand, c_end, "release", M)
+                else:  # held to the end
+                    c_end, releases = T - 1, np.full(demos.n, T - 1)
                 grasps = own_switches(skill, hand, c, "grasp", M)
-                releases = own_switches(skill, hand, c_end, "release", M) if i + 1 < len(found) else np.full(demos.n, T - 1)
                 if grasps is None or releases is None:
                     continue
-                n = np.arange(demos.n)
-                own = values[var][:, :, start:start + 3]
                 v = own[n, releases] - own[n, grasps]
                 if world:
                     v = v + np.asarray(demos.objects, float)[:, 3 * hand:3 * hand + 3]

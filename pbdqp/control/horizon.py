@@ -102,11 +102,16 @@ class _Horizon:
         self.theta0 = np.asarray(theta0, float)
         self.damping = self.decision.damping
         self.N = self.decision.null_projector if self.damping > 0 else None
-        # the damping's residual per step: N θ_j − (1 − g) N θ_{j−1} − g N θ̄ (g the homing: the greedy
-        # step's N θ̇ − g N(θ̄ − θ_{j−1}), :class:`pbdqp.qp.tasks.DampingTask`, with θ_j free as well)
+        # the damping's residual per step (:meth:`damping_residuals`; g the homing,
+        # :class:`pbdqp.qp.tasks.DampingTask`, with θ_j free as well)
         self.keep = 1.0 - self.decision.homing
         self.home = self.decision.homing * tg.mean["theta"]
         self.extra = StepProblem(list(extra_tasks)) if extra_tasks else None
+
+    def damping_residuals(self, th):
+        """(T − 1, n_joints) the damping task's residual at every step of the postures θ_0..θ_{T−1}
+        (T, n_joints): N θ_j − (1 − g) N θ_{j−1} − g N θ̄ (the greedy step's N θ̇ − g N(θ̄ − θ_{j−1}))."""
+        return (th[1:] - self.keep * th[:-1] - self.home) @ self.N.T
 
     def theta(self, z):
         """Postures θ_1..θ_{T−1} (T − 1, n_joints) of the decision vector z."""
@@ -143,8 +148,7 @@ class _Horizon:
         H = step_costs(self.tg, th, x, self.tg.y(x, self.o))
         rest = 0.0
         if self.N is not None:
-            d = (th[1:] - self.keep * th[:-1] - self.home) @ self.N.T
-            rest = self.damping * float((d ** 2).sum())
+            rest = self.damping * float((self.damping_residuals(th) ** 2).sum())
         if self.extra is not None:
             residuals, U = self.extra_residuals(z)
             for terms, u in zip(residuals, U):
@@ -411,8 +415,7 @@ def _quadratic_model(hz, z):
     if hz.N is not None:
         D = sp.kron(sp.eye(T1) - hz.keep * sp.eye(T1, k=-1), sp.csr_matrix(hz.N))
         P = P + 2 * hz.damping * (D.T @ D)
-        th_all = np.vstack([hz.theta0, theta])
-        d = (th_all[1:] - hz.keep * th_all[:-1] - hz.home) @ hz.N.T
+        d = hz.damping_residuals(np.vstack([hz.theta0, theta]))
         q = q + 2 * hz.damping * (D.T @ d.ravel())
     if hz.extra is not None:
         P_extra, q_extra = _extra_model(hz, z)

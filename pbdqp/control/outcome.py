@@ -273,7 +273,7 @@ def judgement(skill, hand_names, max_precision) -> Judgement:
         found, placed = moments(skill), placements(skill)
         moment_relations = np.array([m.relation for m in found], np.int64)
         steps = np.array([m.step for m in found] + [p.release for p in placed], np.int64)
-        times = np.array([skill.t[j] for j in steps], float)
+        times = np.asarray(skill.t, float)[steps]
         tolerances = np.array([tolerance(m.sigma) for m in found] + [tolerance(p.sigma) for p in placed], float)
         kinds = [m.kind for m in found] + ["placement"] * len(placed)
         names = tuple(rels[r].name for r in moment_relations) + tuple(f"the object hand {hand_names[p.hand]} carried"

@@ -215,6 +215,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     if outside:
         warnings.warn(f"extrapolating: {describe(outside)}", ExtrapolationWarning, stacklevel=2)
     rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings, extra_tasks)
+    compiled_failure = None
     if rows is not None:  # the tasks of eq. 13 (the hoisted normal equations of plan.weights) in the compiled rollout
         start, bounded = rows_state(plan, skill, rows)
         start = start if theta0 is None else theta0
@@ -228,8 +229,6 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
             # (an object metres out of reach) its active set can call a feasible step infeasible; the
             # Python step (the same solver on P itself) decides, and raises if it fails too
             compiled_failure = str(exc).removeprefix("context 0, ")
-        else:
-            compiled_failure = None
     if rows is not None and compiled_failure is None:
         N = int(lengths[0])  # context 0's postures
         theta, X, phases = theta[0, :N], X[0, :N], phases[0, :N]
@@ -243,7 +242,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
                       skill, robot, max_precision, constraints, bounds=rows[2:4] if bounded else ())
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
                             damping=damping, homing=homing, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
-                            engine="python" if rows is not None else engine, limits=False, phase=phase,
+                            engine="python" if compiled_failure else engine, limits=False, phase=phase,
                             max_duration=max_duration)  # the limits: in constraints
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)  # warned above
@@ -258,7 +257,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     stats = controller.stats()
     if slack is None:
         stats.pop("violation")
-    if rows is not None:  # the compiled step failed where the Python step did not
+    if compiled_failure:  # the compiled step failed where the Python step did not
         stats["compiled"] = f"the compiled step failed ({compiled_failure}); these are the Python step's"
     return finish(paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
                   skill, robot, max_precision, constraints)
