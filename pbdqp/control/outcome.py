@@ -221,10 +221,10 @@ class Judgement:
     learned means (T, R, 3) (:func:`pbdqp.control.agreement.learned_spread`) and divergence
     tolerances REACH_TOLERANCE + SIGMAS σ (T, R) at every step; the relations agreed at the end
     ``keep`` (K,) with their demonstrated end (K, 3) and final tolerances (K,) (:func:`judged`);
-    the moments (:func:`pbdqp.control.agreement.moments`): their relations (M,), steps (M,) and
-    targets (M, 3); the placements (:func:`pbdqp.control.agreement.placements`): their relations,
-    hands, grasp and release steps, in the world or not (P,) and targets (P, 3); of the M + P judged (the moments, then
-    the placements at their release): steps (``judged_steps``), times seconds, tolerances
+    the M + P checks, the moments (:func:`pbdqp.control.agreement.moments`) then the placements
+    (:func:`pbdqp.control.agreement.placements`), as the compiled pass reads them (``checks`` (M + P,
+    5): relation, step, grasp step or −1, hand, in the world; ``check_targets`` (M + P, 3),
+    :func:`pbdqp.control.kernels.judging.judge`); of the M + P judged (the placements at their release): steps (``judged_steps``), times seconds, tolerances
     (:func:`tolerance`), kinds and relation names; the steps in a row that count as divergence
     (:func:`divergence_steps`); the names of the watched relations, the clock's steps 0 … T − 1,
     and each judged entry of a reproduction's ``moments`` but its error and met
@@ -238,15 +238,8 @@ class Judgement:
     keep: np.ndarray
     end: np.ndarray
     final_tolerance: np.ndarray
-    moment_relations: np.ndarray
-    moment_steps: np.ndarray
-    moment_targets: np.ndarray
-    placement_relations: np.ndarray
-    placement_hands: np.ndarray
-    placement_grasps: np.ndarray
-    placement_releases: np.ndarray
-    placement_world: np.ndarray
-    placement_targets: np.ndarray
+    checks: np.ndarray
+    check_targets: np.ndarray
     judged_steps: np.ndarray
     moment_times: np.ndarray
     moment_tolerances: np.ndarray
@@ -280,15 +273,12 @@ def judgement(skill, hand_names, max_precision) -> Judgement:
                                                                      + ("" if p.world else ", from its start") for p in placed)
         entries = tuple({"relation": name, "kind": kind, "step": step, "time": time, "error": None, "tolerance": tol, "met": None}
                         for name, kind, step, time, tol in zip(names, kinds, steps.tolist(), times.tolist(), tolerances.tolist()))
+        checks = np.array([(m.relation, m.step, -1, -1, 0) for m in found]
+                          + [(p.relation, p.release, p.grasp, p.hand, int(p.world)) for p in placed], np.int64).reshape(-1, 5)
+        check_targets = np.array([m.target for m in found] + [p.target for p in placed], float).reshape(-1, 3)
         cache[key] = Judgement(rels, kernel_array(columns, np.int64), kernel_array(mean, float),
                                kernel_array(REACH_TOLERANCE + SIGMAS * sigma, float), kernel_array(keep, np.int64),
-                               kernel_array(end, float), final_tolerance, moment_relations, steps[:len(found)].copy(),
-                               kernel_array(np.array([m.target for m in found], float).reshape(-1, 3)),
-                               np.array([p.relation for p in placed], np.int64), np.array([p.hand for p in placed], np.int64),
-                               np.array([p.grasp for p in placed], np.int64), np.array([p.release for p in placed], np.int64),
-                               np.array([p.world for p in placed], np.int64),
-                               kernel_array(np.array([p.target for p in placed], float).reshape(-1, 3)),
-                               steps, times, tolerances, kinds,
+                               kernel_array(end, float), final_tolerance, checks, check_targets, steps, times, tolerances, kinds,
                                divergence_steps(skill.T), tuple(rels[r].name for r in keep), names,
                                np.arange(skill.T, dtype=np.int64), entries, tuple(np.asarray(final_tolerance, float).tolist()),
                                tuple(tolerances.tolist()))
@@ -337,15 +327,11 @@ def judge(skill, hand_names, x, y, objects, max_precision, steps=None, on_read: 
     objects = np.asarray(objects, float)
     if objects.ndim == len(batch) + 1:  # one point per context: the same at every posture
         objects = objects[..., None, :]
-    objects = kernel_array(np.broadcast_to(objects, batch + (T, objects.shape[-1])).reshape(N, T, -1))
+    objects = kernel_array(objects.reshape((N,) + objects.shape[-2:]))  # (N, T or 1, 3 H): the compiled pass reads both
     errors, whole, run = np.empty((N, T, len(J.relations))), np.empty(T, dtype=np.int64), np.empty((N, 2), dtype=np.int64)
-    last, moment_error, placement_error = np.empty((N, len(J.keep))), np.empty((N, len(J.moment_steps))), \
-        np.empty((N, len(J.placement_relations)))
-    judging.judge(x, y, J.columns, at, J.mean, J.tolerance, J.keep, J.steps, J.end, J.moment_relations, J.moment_steps,
-                  J.moment_targets, objects, J.placement_relations, J.placement_hands, J.placement_grasps,
-                  J.placement_releases, J.placement_world, J.placement_targets, errors, whole, run, last, moment_error, placement_error)
-    if placement_error.shape[1]:  # the placements are judged after the moments
-        moment_error = np.concatenate([moment_error, placement_error], axis=1)
+    last, moment_error = np.empty((N, len(J.keep))), np.empty((N, len(J.checks)))
+    judging.judge(x, y, J.columns, at, J.mean, J.tolerance, J.keep, J.steps, J.end, J.checks, J.check_targets, objects, errors,
+                  whole, run, last, moment_error)
     if not batch:  # one context: Python numbers from one .tolist() per array, the entries from the judgement's
         errors_at = moment_error[0].tolist()
         met = list(map(operator.le, errors_at, J.moment_tolerance_list))  # NaN: not met

@@ -56,10 +56,8 @@ def posture_at_py(steps, step):
     return at if at >= 0 else after
 
 
-def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, moment_relations, moment_steps, moment_targets,
-             objects, placement_relations, placement_hands, placement_grasps, placement_releases, placement_world,
-             placement_targets,
-             errors, whole, run, last, moment_error, placement_error):
+def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, checks, targets, objects, errors, whole, run, last,
+             checked):
     """The numbers of :func:`pbdqp.control.outcome.judge` for N reproductions, in one pass.
 
     Inputs: x (N, T', n_x) the hands in the world and y (N, T', n_y) seen from the frames' origins,
@@ -67,23 +65,21 @@ def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, moment
     phase waited; the last of them stands for the step); columns (3 R,) each relation's coordinates
     in [x, y]; mean (T, R, 3) the relations' learned means and tolerance (T, R) their divergence
     tolerances at every skill step; keep (K,) the relations watched for divergence and end (K, 3)
-    their demonstrated end; ``run_steps`` the run that counts as divergence; the moments'
-    relations (M,), steps (M,) and targets (M, 3); objects (N, T', 3 H) each posture's object
-    point per hand, metres; the placements' relations (P,), hands (P,), grasp and release steps
-    (P,), whether each is in the world (P,) (1: o added; 0: seen from the object's start) and
-    targets (P, 3)
-    (:func:`pbdqp.control.agreement.placements`).
+    their demonstrated end; ``run_steps`` the run that counts as divergence; the C checks (the
+    moments, then the placements: :func:`pbdqp.control.agreement.moments`,
+    :func:`pbdqp.control.agreement.placements`), each a row of ``checks`` (C, 5) = (relation r,
+    step, from-step or −1, hand, in the world 0/1) and its target (C, 3): v_r(step) − target, less
+    v_r(from) when there is a from-step (a placement: what the hand carried from the grasp to the
+    release), plus the hand's object point at the from-step when in the world; objects (N, T'', 3 H)
+    each posture's object point per hand, metres (T'' = T', or 1: the same at every posture).
 
     Writes errors (N, T', R) = ‖v_r − mean[steps]‖ at every posture; whole (T',) the postures that
     stand for their step (the first ``n`` entries, n returned); run (N, 2) = (k, i): the first
     watched relation keep[k] (in the order of ``keep``) whose error grew over ``run_steps`` whole
     steps in a row while outside its tolerance, the run ending at whole[i + 1]; (−1, −1) when none;
     last (N, K) the watched relations' distance to their demonstrated end at the last posture;
-    moment_error (N, M) each moment's relation's distance to its target at the moment's posture
-    (the last posture at its step, else the first after it; NaN when the postures have not come
-    to it); placement_error (N, P) the distance of v(release) − v(grasp) (+ o in the world, the
-    object's point at the grasp posture), v the placement's relation, to its target (NaN when the
-    postures have not come to the release)."""
+    checked (N, C) each check's distance (metres) at the posture of its step (the last posture at
+    the step, else the first after it; NaN when the postures have not come to its steps)."""
     N, T, nx = x.shape[0], x.shape[1], x.shape[2]
     R = columns.shape[0] // 3
     n_whole = 0
@@ -108,35 +104,23 @@ def judge_py(x, y, columns, steps, mean, tolerance, keep, run_steps, end, moment
                 d = (x[b, T - 1, col] if col < nx else y[b, T - 1, col - nx]) - end[k, c]
                 s += d * d
             last[b, k] = np.sqrt(s)
-        for m in range(moment_steps.shape[0]):
-            j = posture_at(steps, moment_steps[m])
-            if j < 0:
-                moment_error[b, m] = np.nan
+        for m in range(checks.shape[0]):
+            r, jv, jf, h = checks[m, 0], posture_at(steps, checks[m, 1]), -1, checks[m, 3]
+            if checks[m, 2] >= 0:
+                jf = posture_at(steps, checks[m, 2])
+            if jv < 0 or (checks[m, 2] >= 0 and jf < 0):
+                checked[b, m] = np.nan
                 continue
             s = 0.0
             for c in range(3):
-                col = columns[3 * moment_relations[m] + c]
-                d = (x[b, j, col] if col < nx else y[b, j, col - nx]) - moment_targets[m, c]
+                col = columns[3 * r + c]
+                d = (x[b, jv, col] if col < nx else y[b, jv, col - nx]) - targets[m, c]
+                if jf >= 0:
+                    d -= x[b, jf, col] if col < nx else y[b, jf, col - nx]
+                    if checks[m, 4] != 0:
+                        d += objects[b, min(jf, objects.shape[1] - 1), 3 * h + c]
                 s += d * d
-            moment_error[b, m] = np.sqrt(s)
-        for m in range(placement_relations.shape[0]):
-            jg, jr = posture_at(steps, placement_grasps[m]), posture_at(steps, placement_releases[m])
-            if jg < 0 or jr < 0:
-                placement_error[b, m] = np.nan
-                continue
-            s = 0.0
-            h = placement_hands[m]
-            for c in range(3):
-                col = columns[3 * placement_relations[m] + c]
-                if col < nx:
-                    d = x[b, jr, col] - x[b, jg, col]
-                else:
-                    d = y[b, jr, col - nx] - y[b, jg, col - nx]
-                if placement_world[m] != 0:
-                    d += objects[b, jg, 3 * h + c]
-                d -= placement_targets[m, c]
-                s += d * d
-            placement_error[b, m] = np.sqrt(s)
+            checked[b, m] = np.sqrt(s)
         run[b, 0], run[b, 1] = -1, -1
         if n_whole <= run_steps:
             continue
