@@ -16,6 +16,7 @@ import numpy as np
 from .benchmarking.qp_backends import TIME_LIMIT
 from .control.prepared import DEFAULT_SPACE
 from .errors import PbdqpError
+from .util.files import check_writable, save_figure, write_text
 
 
 class CLIError(Exception):
@@ -125,10 +126,7 @@ def _out_dir(base, task_name: str, force: bool) -> Path:
         if previous not in (None, task_name):
             raise CLIError(f"{out} holds results of task {previous!r}; choose another --out or pass --force")
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
+        check_writable(out)
     except OSError as exc:
         raise CLIError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
     return out
@@ -409,7 +407,7 @@ def _run(args, task, robot, contexts, out, t_start):
     if robot.orientation:
         drawn.append(("hand_orientation.png", figures.hand_orientations(skill, robot, reps)))
     for name, fig in drawn:
-        fig.savefig(out / name, dpi=110)
+        save_figure(fig, out / name)
         figures.plt.close(fig)
         written.append(name)
     skill.save(out / "skill.npz")
@@ -433,8 +431,8 @@ def _run(args, task, robot, contexts, out, t_start):
                "table2": [dict(zip(("variable", "n", "T", "d-1", "D-1", "K"), r)) for r in table2_rows(skill)],
                "constraint_ratios": ratios, "results": results, "figures": written,
                "playback": None if playback is None else playback.name}
-    (out / "results.json").write_text(json.dumps(payload, indent=2))
-    (out / "report.md").write_text(markdown(args.task, skill, results, ratios, written))
+    write_text(out / "results.json", json.dumps(payload, indent=2))
+    write_text(out / "report.md", markdown(args.task, skill, results, ratios, written))
     print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and {len(written)} figures in {time.perf_counter() - t_start:.1f} s")
 
 
@@ -469,9 +467,9 @@ def cmd_evaluate(args):
     print("legend: end err, the hands' last positions against the held-out demonstration's own; grasp err, where the "
           "hand is when it closes against where the demonstration's was; path dist, the mean distance to the closest "
           "point of the demonstration's path; fastest, the fastest joint against its URDF speed limit")
-    (out / "evaluation.json").write_text(json.dumps({"task": args.task, "folds_rule": args.folds, **result.to_dict()}, indent=2))
+    write_text(out / "evaluation.json", json.dumps({"task": args.task, "folds_rule": args.folds, **result.to_dict()}, indent=2))
     fig = figures.held_out_paths(result, view=_view(robot))
-    fig.savefig(out / "held_out_paths.png", dpi=110)
+    save_figure(fig, out / "held_out_paths.png")
     figures.plt.close(fig)
     print(f"\nwrote {out / 'evaluation.json'} and {out / 'held_out_paths.png'} in {time.perf_counter() - t_start:.1f} s")
 
@@ -480,13 +478,18 @@ def cmd_solvers(args):
     from . import learn
     from .benchmarking import (away_start, check_solvers, compare_solvers, crossing_half_space, horizon_problems, read_problems,
                                step_problems, uninstalled_backends, write_problems)
-    from .benchmarking.qp_backends import HEADERS, HORIZON, HORIZON_REFERENCE
+    from .benchmarking import report as solvers_report
+    from .benchmarking.qp_backends import HORIZON, HORIZON_REFERENCE
     from .benchmarking.settings import check_settings
     from .scenes import available
-    from .scenes.report import format_table
 
     t_start = time.perf_counter()
+    if args.solvers is not None and not [s for s in args.solvers.split(",") if s]:
+        raise CLIError(f"--solvers {args.solvers!r} names no solver (give them as A,B,...)")
     solvers = check_solvers(None if args.solvers is None else [s for s in args.solvers.split(",") if s])
+    if "analytic" in solvers and args.problems is None:
+        raise CLIError("--solvers: analytic (the closed form −P⁻¹q) takes no constraint, and every step problem "
+                       "holds the robot's limits as rows; leave it out")
     if not args.away >= 0:
         raise CLIError(f"--away must be ≥ 0 radians, got {args.away}")
     if not args.time_limit > 0:
@@ -543,53 +546,25 @@ def cmd_solvers(args):
     if missing and args.solvers is None:
         head += f"; not installed here, so not compared (qpsolvers knows them): {', '.join(missing)}"
     print(head + ":")
-    tables = []
+    horizons = any(k.endswith(HORIZON) for k in sets)
+    for title, text in solvers_report.tables(result, horizons):
+        print(f"\n{title}\n\n{text}")
+    print("\ncolumns:\n" + solvers_report.legend(result.headers(chosen[0])))
     for name in chosen:
-        tables.append(f"settings: {name}\n\n" + format_table(result.rows(name), HEADERS))
-        print("\n" + tables[-1])
-        if any(k.endswith(HORIZON) for k in sets):
-            tables.append(f"settings: {name}, whole-horizon QPs\n\n" + format_table(result.rows(name, horizon=True), HEADERS))
-            print("\n" + tables[-1])
-    table = "\n\n".join(tables)
-    print(SOLVERS_LEGEND)
+        print(f"\nwhich to pick (settings {name}; the fastest that solved every problem, cold and warm):\n"
+              + solvers_report.picks_text(result, name))
+        print(f"\nnot solved, by status (settings {name}):\n" + solvers_report.failures_text(result, name))
     try:
         out.mkdir(parents=True, exist_ok=True)
         result.write_csv(out / "results.csv")
         files = write_problems(sets, out)
         figure = result.plot(out / "latency.png")
-        (out / "report.md").write_text(solvers_report(head, table, result, files, figure))
+        write_text(out / "report.md", solvers_report.markdown(head, result, horizons, files, figure))
     except OSError as exc:
         raise CLIError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
     print(f"\nwrote {out / 'results.csv'} ({len(result.results)} rows), {out / 'report.md'}, {out / 'latency.png'}, "
           f"{len(files)} problems in {out / 'problems'} and {out / 'pbdqp_steps.py'} (python pbdqp_steps.py run --author NAME: qpbenchmark on them) "
           f"in {time.perf_counter() - t_start:.1f} s")
-
-
-SOLVERS_LEGEND = ("legend: valid, found with the primal and dual residuals and the duality gap below qpbenchmark's "
-                  "tolerances of the settings (-: qpbenchmark not installed); sgm, shifted geometric mean (shift 1e-5 s for runtime, 1e-9 for residuals and gap; nan: the "
-                  "backend gives none); cold, a fresh solver per problem; warm, one solver over a set's problems in order "
-                  "(proxsuite warm-starts its QP object); warm/cold, the ratio of medians and of maxima; over 1 ms, the "
-                  "problems cold / warm past a 1 ms deadline (or failed); vs analytic, the step's largest distance to the "
-                  "closed form where no constraint is active at the reference")
-
-
-def solvers_report(head, table, result, files, figure) -> str:
-    """report.md of ``pbdqp solvers``: what was run, the machine and versions, the tolerance, the table."""
-    import platform
-
-    import qpsolvers
-
-    from . import __version__
-
-    lines = ["# pbdqp solvers", "", head, "", f"- machine: {platform.processor() or platform.machine()}, "
-             f"{os.cpu_count()} cores, {platform.system()} {platform.release()}; Python {platform.python_version()}",
-             f"- versions: pbdqp {__version__}, qpsolvers {qpsolvers.__version__}, numpy {np.__version__}",
-             f"- solved: the backend found a step within {result.tolerance:g} rad (max-abs) of the reference; settings: "
-             "pbdqp's defaults (pbdqp.qp.DEFAULT_SETTINGS), the cost scaled by its largest diagonal entry",
-             f"- problems: {len(files)} files in problems/ (qpsolvers Problem.save); `python pbdqp_steps.py run --author NAME` "
-             "runs them with qpbenchmark itself (results/qpbenchmark.csv)", "", table, "", SOLVERS_LEGEND.replace("legend: ", "Legend: ", 1), "",
-             f"![per-problem latency]({figure.name})", ""]
-    return "\n".join(lines)
 
 
 def _fold_count(text: str) -> int:
@@ -621,7 +596,7 @@ def cmd_map(args):
     extra = {}
     fig = figures.plot_cost_map(cmap.xs, cmap.ys, cmap.H, title=f"{args.task}: mean H", positions=[task.scene["object"]["position"]],
                                  view=_view(robot))
-    fig.savefig(out / "cost_map.png", dpi=110)
+    save_figure(fig, out / "cost_map.png")
     figures.plt.close(fig)
     pair = task.scene.get("pair")
     if pair:
@@ -631,7 +606,7 @@ def cmd_map(args):
         left, right = (cmap, omap) if own_left else (omap, cmap)
         left_better = selection(left, right)
         fig = figures.plot_selection_map(cmap.xs, cmap.ys, left_better, view=_view(robot))
-        fig.savefig(out / "selection_map.png", dpi=110)
+        save_figure(fig, out / "selection_map.png")
         figures.plt.close(fig)
         extra = {"H_left": left.H, "H_right": right.H, "left_better": left_better}
         b = boundary_y(cmap.xs, cmap.ys, left_better)

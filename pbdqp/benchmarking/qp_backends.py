@@ -34,6 +34,8 @@ from ..control.horizon import horizon_qp
 from ..control.reproduction import reproduce
 from ..qp.constraints import HalfSpace
 from ..qp.solvers import Solver, SolverError, available_solvers, scaled_cost
+from ..util.files import atomic_write
+from .problem_files import problem_names
 from .settings import backend_settings, check_settings, tolerances
 
 #: Shifts of the shifted geometric means (runtime in seconds; residuals and gap)
@@ -51,13 +53,38 @@ HEADERS = ("solver", "solved", "valid", "runtime sgm [ms]", "cold p50 [ms]", "co
            "warm p90 [ms]", "warm/cold p50", "warm/cold max", "over 1 ms", "largest error [rad]", "vs analytic [rad]",
            "primal residual sgm", "dual residual sgm", "duality gap sgm")
 CSV_COLUMNS = ("problem", "solver", "settings", "runtime", "found", "primal_residual", "dual_residual", "duality_gap",
-               "start", "error", "analytic_error", "status")
+               "start", "error", "analytic_error", "status", "set")
+#: The problem families of :meth:`Comparison.picks`, by the suffix of a problem set's name
+FAMILIES = {"+horizon": "whole-horizon QPs", "+half-space": "steps with a half-space", "": "steps"}
+
+
+def percent(fraction: float) -> str:
+    """A share as a percentage with one decimal that never rounds a failure away: 3334 of 3348 is
+    "99.5 %" (floored where rounding would say 100 %), 1 of 10⁴ "0.1 %"; exactly all "100 %", none "0 %"."""
+    if fraction != fraction:
+        return "-"
+    if fraction >= 1.0:
+        return "100 %"
+    if fraction <= 0.0:
+        return "0 %"
+    value = round(100 * fraction, 1)
+    value = min(max(value, 0.1), 99.9)
+    return f"{value:.1f} %"
+
+
+def family(set_name: str) -> str:
+    """The family of a problem set of :func:`step_problems` and :func:`horizon_problems` by its
+    name's suffix (:data:`FAMILIES`)."""
+    return next(f for suffix, f in FAMILIES.items() if set_name.endswith(suffix))
 
 
 def shifted_geometric_mean(values, shift: float) -> float:
     """exp(mean(log(v + shift))) − shift of the finite values (nan when there is none)."""
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
-    return float(np.exp(np.mean(np.log(v + shift))) - shift) if v.size else float("nan")
+    if not v.size:
+        return float("nan")
+    mean = float(np.exp(np.mean(np.log(v + shift))) - shift)
+    return max(mean, 0.0) if v.min() >= 0 else mean  # of values ≥ 0: ≥ 0 (exp∘log can round 1e-9 − 1e-9 below)
 
 
 def away_start(skill, robot, away: float) -> np.ndarray | None:
@@ -80,6 +107,8 @@ def check_solvers(solvers) -> list[str]:
     """The backends to compare: ``solvers`` (names), or every installed one but "analytic" (it
     refuses inequality constraints) for None; a ValueError names an unknown or uninstalled one."""
     names = [s for s in available_solvers() if s != "analytic"] if solvers is None else list(solvers)
+    if not names:
+        raise ValueError(f"no solver named; available: {', '.join(available_solvers())}")
     unknown = [s for s in names if s not in available_solvers()]
     if unknown:
         raise ValueError(f"unknown or uninstalled solver(s) {', '.join(unknown)}; available: {', '.join(available_solvers())}")
@@ -149,6 +178,8 @@ class Comparison:
     solvers: list = field(default_factory=list)
     tolerance: float = TOLERANCE
     settings: list = field(default_factory=lambda: ["default"])
+    #: problem set → its family (:func:`family`; a folder's problems: the folder's name)
+    families: dict = field(default_factory=dict)
 
     def summary(self, settings: str = "default", horizon: bool = False) -> list[dict]:
         """Per solver, in ``settings``: solved (fraction, cold), valid (the fraction found with the
@@ -163,7 +194,7 @@ class Comparison:
             row = {"solver": name, "settings": settings}
             for start in ("cold", "warm"):
                 rs = [r for r in self.results if r["solver"] == name and r["start"] == start and r["settings"] == settings
-                      and (HORIZON + "/" in r["problem"]) == horizon]
+                      and r["set"].endswith(HORIZON) == horizon]
                 t = np.array([r["runtime"] for r in rs if r["found"]], float)
                 row[start] = {"p50": float(np.median(t)) if t.size else float("nan"),
                               "p90": float(np.percentile(t, 90)) if t.size else float("nan"),
@@ -183,16 +214,57 @@ class Comparison:
             out.append(row)
         return out
 
+    def headers(self, settings: str = "default") -> tuple:
+        """:data:`HEADERS`, without "valid" when qpbenchmark is not there to give its tolerances."""
+        return HEADERS if tolerances(settings) is not None else tuple(h for h in HEADERS if h != "valid")
+
     def rows(self, settings: str = "default", horizon: bool = False) -> list[tuple]:
-        """The table of :data:`HEADERS`, one row per solver from :meth:`summary` (milliseconds, radians;
-        "over 1 ms" cold / warm steps past :data:`DEADLINE`)."""
-        return [(r["solver"], f"{100 * r['solved']:.0f} %", "-" if r["valid"] != r["valid"] else f"{100 * r['valid']:.0f} %",
+        """The table of :meth:`headers`, one row per solver from :meth:`summary` (milliseconds, radians;
+        "over 1 ms" cold / warm steps past :data:`DEADLINE`; shares by :func:`percent`)."""
+        valid = tolerances(settings) is not None
+        return [(r["solver"], percent(r["solved"])) + ((percent(r["valid"]),) if valid else ()) + (
                  f"{1e3 * r['runtime']:.3f}", f"{1e3 * r['cold']['p50']:.3f}",
                  f"{1e3 * r['cold']['p90']:.3f}", f"{1e3 * r['cold']['max']:.2f}", f"{1e3 * r['warm']['p50']:.3f}",
                  f"{1e3 * r['warm']['p90']:.3f}", f"{r['warm']['p50'] / r['cold']['p50']:.2f}",
                  f"{r['warm']['max'] / r['cold']['max']:.2f}", f"{r['cold']['over']} / {r['warm']['over']}",
                  f"{r['error']:.1e}", f"{r['analytic']:.1e}", f"{r['primal_residual']:.1e}",
                  f"{r['dual_residual']:.1e}", f"{r['duality_gap']:.1e}") for r in self.summary(settings, horizon)]
+
+    def solved(self, row: dict) -> bool:
+        """Whether a result row is a solved problem: found, and within :attr:`tolerance` of the reference."""
+        return bool(row["found"]) and row["error"] <= self.tolerance
+
+    def failures(self, settings: str = "default") -> dict:
+        """solver → {status: count} of its rows (cold and warm) in ``settings`` that are not solved:
+        the backend's own status where it found nothing (a time limit, an exception, "found no
+        solution"), "beyond TOL rad of the reference" where it found a step too far off."""
+        out = {name: {} for name in self.solvers}
+        for r in self.results:
+            if r["settings"] != settings or self.solved(r):
+                continue
+            why = r["status"] if not r["found"] else f"found, beyond {self.tolerance:g} rad of the reference"
+            out[r["solver"]][why] = out[r["solver"]].get(why, 0) + 1
+        return out
+
+    def picks(self, settings: str = "default") -> list[dict]:
+        """Per problem family (:attr:`families`): its problem count and the backends ranked for it —
+        those that solved every problem (cold and warm) first, fastest first by the cold runtime's
+        shifted geometric mean (qpbenchmark's ranking), then the others by their share solved:
+        dicts of family, problems, and ranked [(solver, share solved, runtime sgm in seconds)]."""
+        out = []
+        for fam in dict.fromkeys(self.families.values()):
+            sets = {k for k, f in self.families.items() if f == fam}
+            ranked = []
+            for name in self.solvers:
+                rs = [r for r in self.results if r["solver"] == name and r["settings"] == settings and r["set"] in sets]
+                if rs:
+                    share = sum(map(self.solved, rs)) / len(rs)
+                    sgm = shifted_geometric_mean([r["runtime"] for r in rs if r["start"] == "cold"], RUNTIME_SHIFT)
+                    ranked.append((name, share, sgm))
+            ranked.sort(key=lambda t: (0, 0.0, t[2]) if t[1] == 1.0 else (1, -t[1], t[2]))
+            n = len({r["problem"] for r in self.results if r["set"] in sets})
+            out.append({"family": fam, "problems": n, "ranked": ranked})
+        return out
 
     def plot(self, path):
         """The per-problem latencies of every backend, cold and warm (:func:`pbdqp.viz.figures.latency_profile`): a PNG."""
@@ -201,8 +273,8 @@ class Comparison:
         return latency_profile(self.results, self.solvers, path)
 
     def write_csv(self, path) -> None:
-        """results.csv: qpbenchmark's columns, then ``start`` and ``error``."""
-        with open(path, "w", newline="") as fh:
+        """results.csv: qpbenchmark's columns, then ``start`` and ``error`` (written atomically)."""
+        with atomic_write(path, newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
             writer.writeheader()
             for r in self.results:
@@ -252,14 +324,21 @@ def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERAN
     settings = check_settings(settings)
     if not problem_sets or not any(problem_sets.values()):
         raise ValueError("no step problems to compare the solvers on")
+    constrained = sum(p.G is not None or p.A is not None or p.lb is not None or p.ub is not None
+                      for steps in problem_sets.values() for _, p, _ in steps)
+    if "analytic" in names and constrained:
+        raise ValueError(f"the solver analytic (the closed form −P⁻¹q) takes no constraint, and {constrained} of the "
+                         f"{sum(map(len, problem_sets.values()))} problems have some; leave it out of the solvers")
     if time_limit is not None and not time_limit > 0:
         raise ValueError(f"time_limit must be > 0 seconds or None, got {time_limit}")
     if time_limit is not None and "fork" not in multiprocessing.get_all_start_methods():
         warnings.warn("this platform cannot fork a process: the backends run without a time limit", UserWarning, stacklevel=2)
         time_limit = None
-    out = Comparison(solvers=names, tolerance=tolerance, settings=settings)
-    jobs = [(task, j, problem, reference, unconstrained_step(problem, reference))  # the closed form once per problem
-            for task, steps in problem_sets.items() for j, (_, problem, reference) in enumerate(steps)]
+    families = {task: task if getattr(steps, "files", None) is not None else family(task) for task, steps in problem_sets.items()}
+    out = Comparison(solvers=names, tolerance=tolerance, settings=settings, families=families)
+    jobs = [(task, name, problem, reference, unconstrained_step(problem, reference))  # the closed form once per problem
+            for task, steps in problem_sets.items()
+            for name, (_, problem, reference) in zip(problem_names(task, steps), steps)]
     smallest = min((job[2] for job in jobs), key=lambda problem: len(problem.q))
     bar = tqdm(total=2 * len(names) * len(settings) * len(jobs), desc="solving", unit="problem", disable=not progress)
 
@@ -285,13 +364,13 @@ def compare_solvers(problem_sets: dict, solvers=None, tolerance: float = TOLERAN
 
 
 def _series(jobs, first: int, name: str, chosen: str, params: dict, start: str):
-    """The rows of one backend's series over ``jobs`` (task, step, problem, u*, the closed-form step
-    or None) from ``first`` on: cold, a fresh Solver per problem; warm, one Solver per task, its
+    """The rows of one backend's series over ``jobs`` (set, problem name, problem, u*, the closed-form
+    step or None) from ``first`` on: cold, a fresh Solver per problem; warm, one Solver per task, its
     problems in order."""
     kept = {}
-    for task, j, problem, reference, free in jobs[first:]:
+    for task, problem_id, problem, reference, free in jobs[first:]:
         solver = kept.setdefault(task, Solver(name, settings=params)) if start == "warm" else Solver(name, settings=params)
-        row = _row_head(task, j, name, chosen, start)
+        row = _row_head(task, problem_id, name, chosen, start)
         try:
             sol = solver.solve(problem)
             u = np.asarray(sol.u, float)
@@ -306,9 +385,10 @@ def _series(jobs, first: int, name: str, chosen: str, params: dict, start: str):
         yield row
 
 
-def _row_head(task: str, j: int, name: str, chosen: str, start: str) -> dict:
-    """The naming columns of one (problem, solver, settings, start) row."""
-    return {"problem": f"{task}/step {j + 1}", "solver": name, "settings": chosen, "start": start}
+def _row_head(task: str, problem: str, name: str, chosen: str, start: str) -> dict:
+    """The naming columns of one (problem, solver, settings, start) row: the problem by its file's
+    stem (:func:`~pbdqp.benchmarking.problem_files.problem_names`, as qpbenchmark names it), its set."""
+    return {"problem": problem, "solver": name, "settings": chosen, "start": start, "set": task}
 
 
 def failed_row(status: str, runtime: float = float("nan")) -> dict:

@@ -11,8 +11,6 @@ succeeds.
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
-import tempfile
 import warnings
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -23,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..learning.demos import DemoSet
+from ..util.files import write_text
 from . import cleaning, readers
 from .hands import Gripper
 from .joints import clean_time, joint_columns, parse_renames
@@ -363,8 +362,5 @@ def write_task(root: Path, name: str, demos: DemoSet, scene: dict) -> Path:
     demos.save(folder / "demos.npz")
     text = to_toml(scene, comment=f"Imported by `pbdqp import` from {len(scene['recordings'])} recordings. "
                                   "Metres, radians, the robot's base frame.")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".scene-", suffix=".toml")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, folder / "scene.toml")
+    write_text(folder / "scene.toml", text)
     return folder

@@ -38,6 +38,13 @@ def format_table(rows, headers) -> str:
     return "\n".join(lines)
 
 
+def markdown_table(rows, headers) -> str:
+    """A Markdown table (cells as :func:`format_table` writes them)."""
+    cells = [[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r] for r in rows]
+    lines = ["| " + " | ".join(map(str, headers)) + " |", "|" + "---|" * len(headers)]
+    return "\n".join(lines + ["| " + " | ".join(c) + " |" for c in cells])
+
+
 def table2_rows(skill):
     return [(name, n, T, d, D, K) for name, n, T, d, D, K in skill.table()]
 

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
+
+from .files import atomic_write
 
 META_KEY = "__meta__"
 
@@ -40,20 +40,8 @@ def save_npz(path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
         payload[META_KEY] = np.array(json.dumps(meta, sort_keys=True, default=_json_default))
     except TypeError as exc:
         raise ValueError(f"metadata must be JSON-serialisable: {exc}") from None
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **payload)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_write(path, binary=True) as fh:
+        np.savez(fh, **payload)
     return path
 
 

@@ -15,6 +15,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Ellipse  # noqa: E402
 
+from ..util.files import save_figure  # noqa: E402
+
 NAMES = {"theta": "θ (joint angles)", "x": "x (hand paths)", "y": "y (hand–object vectors)"}
 
 
@@ -256,6 +258,6 @@ def latency_profile(results, solvers, path):
     ax.set_title("per-problem latency (solid: cold, dashed: warm; grey: 1 ms)")
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
     plt.close(fig)
     return path

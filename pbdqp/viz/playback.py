@@ -22,6 +22,7 @@ import pinocchio as pin
 from ..geometry.shapes import obstacles_from_scene
 from ..kinematics.packages import search_dirs
 from ..scenes.evaluate import GRASP_TOLERANCE, object_path
+from ..util.files import write_text
 
 COLORS = {"demo": 0x999999, "generalised": 0x1f77b4, "reproduced": 0x111111, "object": 0xff7f0e, "table": 0x8b6b4a, "obstacle": 0xc0392b,
           "ellipsoid": 0xd62728}
@@ -341,7 +342,7 @@ class Playback:
         """Write the scene and its animation as one standalone HTML page (works offline)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(self.vis.static_html())
+        write_text(path, self.vis.static_html())
         return path
 
     def close(self):

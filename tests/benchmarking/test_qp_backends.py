@@ -59,43 +59,109 @@ def test_two_backends_on_the_controllers_steps(chess_steps, tmp_path):
     result.write_csv(tmp_path / "results.csv")
     with open(tmp_path / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert tuple(rows[0]) == CSV_COLUMNS[:8] + ("start", "error", "analytic_error", "status") and len(rows) == 4 * n
+    assert tuple(rows[0]) == CSV_COLUMNS[:8] + ("start", "error", "analytic_error", "status", "set") and len(rows) == 4 * n
     assert CSV_COLUMNS[:8] == ("problem", "solver", "settings", "runtime", "found", "primal_residual", "dual_residual",
                                "duality_gap")  # qpbenchmark's own schema first
     with pytest.raises(ValueError, match="unknown or uninstalled solver"):
         compare_solvers({"chess": chess_steps}, ["nosuch"], progress=False)
 
 
+def _report_table(report: str, title: str) -> dict:
+    """solver → {column: cell} of the Markdown table under ``## title`` in report.md."""
+    block = report.split(f"## {title}\n\n", 1)[1].split("\n\n", 1)[0].splitlines()
+    split = lambda line: [c.strip() for c in line.strip().strip("|").split("|")]  # noqa: E731
+    headers = split(block[0])
+    return {cells[0]: dict(zip(headers, cells)) for cells in map(split, block[2:])}
+
+
 def test_the_command_prints_the_table_and_writes_results_csv(tmp_path):
+    """End to end: the tables, every column in the legend, report.md's numbers recomputed from
+    results.csv (solved shares, cold medians, failures by status), problems named by their files;
+    a second run from a folder of problems keeps their names and leaves only its own problems."""
     proc = run_cli("solvers", "chess", "--solvers", "daqp,active_set", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     for word in ("198 step problems", "joint space", "'TASK+half-space'", "time limit 2 s per problem", "whole-horizon QP of optimize_trajectory on chess",
                  "settings: default, whole-horizon QPs", "runtime sgm [ms]", "warm p50 [ms]", "warm/cold p50", "over 1 ms", "vs analytic [rad]",
-                 "legend: valid", "settings: default", "active_set", "daqp"):
+                 "settings: default", "active_set", "daqp", "which to pick", "not solved, by status"):
         assert word in proc.stdout, word
+    from pbdqp.benchmarking.qp_backends import HEADERS
+    for header in HEADERS:
+        if header != "valid" or "valid  " in proc.stdout:  # valid: only where qpbenchmark gives its tolerances
+            assert f"- {header}: " in proc.stdout, header
     out = tmp_path / "solvers"
     assert (out / "results.csv").is_file() and (out / "latency.png").stat().st_size > 10_000
     assert len(list((out / "problems").glob("*.npz"))) == 199 and "class PbdqpSteps(TestSet)" in (out / "pbdqp_steps.py").read_text()
     with open(out / "results.csv") as fh:
-        assert {r["problem"].split("/")[0] for r in csv.DictReader(fh)} == {"chess", "chess+half-space", "chess+horizon"}
+        rows = list(csv.DictReader(fh))
+    assert {r["set"] for r in rows} == {"chess", "chess+half-space", "chess+horizon"}
+    assert {r["problem"] + ".npz" for r in rows} == {p.name for p in (out / "problems").glob("*.npz")}  # named by their files
     report = (out / "report.md").read_text()
     assert "versions: pbdqp" in report and "qpsolvers" in report and "active_set" in report
     assert "python pbdqp_steps.py run" in report and "latency.png" in report
+    table = _report_table(report, "settings: default")
+    for solver in ("daqp", "active_set"):  # every number of the report's row from the CSV, by hand
+        mine = [r for r in rows if r["solver"] == solver and not r["set"].endswith("+horizon")]
+        cold = [r for r in mine if r["start"] == "cold"]
+        solved = sum(r["found"] == "True" and float(r["error"]) <= 1e-6 for r in cold)
+        share = "100 %" if solved == len(cold) else f"{min(round(100 * solved / len(cold), 1), 99.9):.1f} %"
+        assert table[solver]["solved"] == share
+        assert float(table[solver]["cold p50 [ms]"]) == pytest.approx(
+            1e3 * np.median([float(r["runtime"]) for r in cold if r["found"] == "True"]), abs=6e-4)
+        assert float(table[solver]["largest error [rad]"]) == pytest.approx(
+            max(float(r["error"]) for r in cold if r["found"] == "True"), rel=0.06, abs=1e-30)
+        failed = sum(not (r["found"] == "True" and float(r["error"]) <= 1e-6) for r in rows if r["solver"] == solver)
+        line = next(x for x in report.split("## Not solved, by status")[1].splitlines() if x.startswith(f"- {solver}: "))
+        assert line.startswith(f"- {solver}: none of") if failed == 0 else line.startswith(f"- {solver}: {failed} of"), line
+    assert "## Which to pick" in report and "- steps (" in report and "- whole-horizon QPs (1 problem)" in report
     steps_only = tmp_path / "steps"  # the folder read back without its whole-horizon QP (daqp takes a second for it, twice)
     steps_only.mkdir()
     for path in (out / "problems").glob("*.npz"):
         if "horizon" not in path.name:
             shutil.copy(path, steps_only / path.name)
-    again = run_cli("solvers", "--problems", str(steps_only), "--solvers", "daqp", "--out", str(tmp_path / "again"))
+    again = run_cli("solvers", "--problems", str(steps_only), "--solvers", "daqp", "--out", str(tmp_path))
     assert again.returncode == 0, again.stderr
     assert "198 problems of" in again.stdout and "reference: daqp's solution" in again.stdout
+    assert sorted(p.name for p in (out / "problems").glob("*.npz")) == sorted(p.name for p in steps_only.glob("*.npz"))
+    with open(out / "results.csv") as fh:
+        assert {r["problem"] + ".npz" for r in csv.DictReader(fh)} == {p.name for p in steps_only.glob("*.npz")}
     import qpsolvers
 
     from pbdqp.benchmarking import uninstalled_backends
     missing = uninstalled_backends()  # what the default run's head line names as not compared
     assert "daqp" not in missing and set(missing).isdisjoint(qpsolvers.available_solvers)
-    bad = run_cli("solvers", "chess", "--solvers", "nosuch", "--out", str(tmp_path))
-    assert bad.returncode == 2 and "unknown or uninstalled solver(s) nosuch" in bad.stderr
+    for given, said in (("nosuch", "unknown or uninstalled solver(s) nosuch"), (",", "--solvers ',' names no solver"),
+                        ("daqp,analytic", "analytic (the closed form −P⁻¹q) takes no constraint")):
+        bad = run_cli("solvers", "chess", "--solvers", given, "--out", str(tmp_path / "bad"))
+        assert bad.returncode == 2 and said in bad.stderr, bad.stderr
+        assert not (tmp_path / "bad").exists()
+
+
+def test_shares_never_round_a_failure_away_and_a_folders_analytic_run_is_refused(chess_steps):
+    from pbdqp.benchmarking.qp_backends import percent
+
+    assert [percent(x) for x in (1.0, 3334 / 3348, 0.9996, 1e-4, 0.0, 0.5)] == ["100 %", "99.6 %", "99.9 %", "0.1 %", "0 %",
+                                                                                  "50.0 %"]
+    with pytest.raises(ValueError, match="analytic .* takes no constraint, and 3 of the 3 problems"):
+        compare_solvers({"chess": chess_steps[:3]}, ["analytic"], progress=False)
+    assert shifted_geometric_mean([1e-24, 0.0], 1e-9) >= 0.0  # of values ≥ 0 never below 0 by round-off
+
+
+def test_the_picks_rank_who_solved_every_problem_by_runtime(chess_steps):
+    """Hand-made results: the fastest that solved all first, the one that missed one last."""
+    from pbdqp.benchmarking.qp_backends import Comparison
+    from pbdqp.benchmarking.report import failures_text, picks_text
+
+    def row(solver, k, runtime, found=True, error=0.0, status="solved"):
+        return {"problem": f"a__{k}", "solver": solver, "settings": "default", "start": "cold", "set": "a",
+                "runtime": runtime, "found": found, "error": error, "status": status}
+
+    results = [row("fast", k, 1e-4) for k in range(4)] + [row("slow", k, 4e-4) for k in range(4)] + \
+        [row("fastest", k, 1e-5, found=k > 0, status="solved" if k else "found no solution") for k in range(4)]
+    comparison = Comparison(results=results, solvers=["fastest", "slow", "fast"], families={"a": "steps"})
+    (pick,) = comparison.picks()
+    assert [r[0] for r in pick["ranked"]] == ["fast", "slow", "fastest"] and pick["problems"] == 4
+    assert "fast, the fastest that solved every one (runtime sgm 0.1 ms); runner-up slow (0.4 ms, 4× as long)" in picks_text(comparison)
+    assert "- fastest: 1 of 4 — found no solution ×1" in failures_text(comparison) and "- fast: none of 4" in failures_text(comparison)
 
 
 def test_the_default_backend_solves_every_step_daqp_solves():
@@ -187,7 +253,7 @@ def test_a_stalling_or_crashing_backend_is_stopped_at_the_time_limit(chess_steps
     assert time.perf_counter() - started < 20  # two stalls of 0.5 s, not two of 30 s
     for start in ("cold", "warm"):
         rows = {r["solver"]: [x for x in result.results if x["solver"] == r["solver"] and x["start"] == start] for r in result.results}
-        assert [r["problem"] for r in rows["stalling"]] == [f"chess/step {j + 1}" for j in range(8)]
+        assert [r["problem"] for r in rows["stalling"]] == [f"chess__{j + 1:04d}" for j in range(8)]
         assert [r["found"] for r in rows["stalling"]] == [j != 3 for j in range(8)]
         assert rows["stalling"][3]["status"] == "time limit: no answer within 0.5 s" and rows["stalling"][3]["runtime"] == 0.5
         assert [r["found"] for r in rows["crashing"]] == [j != 5 for j in range(8)]
@@ -268,8 +334,7 @@ def test_qpbenchmark_reads_the_test_set_written(chess_steps, tmp_path):
 
     for r in ours.results:
         if r["start"] == "cold":
-            k = int(r["problem"].split()[-1])
-            assert success(r) == success(theirs[(f"chess__{k:04d}", r["solver"])]), r
+            assert success(r) == success(theirs[(r["problem"], r["solver"])]), r  # joined on the problem's own name
 
 
 def test_qpbenchmarks_settings_are_its_own(chess_steps, monkeypatch):
