@@ -367,13 +367,14 @@ def _run(args, task, robot, contexts, out, t_start):
     """cmd_run after its checks: learn, reproduce, print and write into ``out``."""
     from . import learn
     from .viz import figures
-    from .scenes.report import (LEGEND, TABLE2_HEADERS, constraint_ratios, format_table, markdown, result_headers,
-                                result_rows, table2_rows)
+    from .scenes.report import (TABLE2_COLUMNS, TABLE2_HEADERS, columns, constraint_ratios, format_table, legend, markdown,
+                                result_headers, result_rows, table2_rows)
 
     args.engine = _run_engine()  # before learning: a background compile starts at once
     skill = learn(task.demos)
     print(f"Table II, {args.task}:")
     print(format_table(table2_rows(skill), TABLE2_HEADERS))
+    print("columns:\n" + legend(TABLE2_HEADERS, TABLE2_COLUMNS))
     demonstrated = list(task.scene["object"]["position"])
     results, reps = _reproduce_all(skill, robot, task, contexts, args)
     active = [robot.hand_names.index(h) for h in task.scene.get("active_hands", robot.hand_names)]
@@ -393,8 +394,9 @@ def _run(args, task, robot, contexts, out, t_start):
             r["selected_arm"] = own_arm if r["H_mean"] <= o["H_mean"] else other_arm
     ratios = constraint_ratios(skill, robot, active)
     print(f"\nReproductions ({args.space} space, solver {args.solver}):")
-    print(format_table(result_rows(results), result_headers(results)))
-    print(LEGEND)
+    headers = result_headers(results)
+    print(format_table(result_rows(results), headers))
+    print("columns:\n" + legend(headers, columns(skill)))
     for r in results:
         where = ', '.join(f'{v:g}' for v in r['object_position'][:3])
         if r.get("missed"):
@@ -411,6 +413,7 @@ def _run(args, task, robot, contexts, out, t_start):
         figures.plt.close(fig)
         written.append(name)
     skill.save(out / "skill.npz")
+    written.append("skill.npz")
     playback = None
     try:
         from .viz.playback import Playback
@@ -421,6 +424,7 @@ def _run(args, task, robot, contexts, out, t_start):
             pb.add_scene(task.scene)
             pb.add(reps[0], demos=skill.demos, skill=skill)
             playback = pb.save_html(out / "playback.html")
+        written.append(playback.name)
     payload = {"task": args.task, "solver": args.solver, "solver_used": sorted({rep.solver for rep in reps}),
                # numba: the compiled kernel; python: the numpy step (an installation's first run, or a solver the kernel has not)
                "engine": sorted({rep.stats.get("engine", "python") for rep in reps}),
@@ -429,16 +433,31 @@ def _run(args, task, robot, contexts, out, t_start):
                "obstacles_avoided": bool(args.obstacles) if task.obstacles else None,  # null: no obstacle to avoid
                "sliding": bool(getattr(args, "slide", False)) if task.obstacles else None,
                "table2": [dict(zip(("variable", "n", "T", "d-1", "D-1", "K"), r)) for r in table2_rows(skill)],
-               "constraint_ratios": ratios, "results": results, "figures": written,
+               "constraint_ratios": ratios, "results": results, "figures": [f for f in written if f.endswith(".png")],
                "playback": None if playback is None else playback.name}
     write_text(out / "results.json", json.dumps(payload, indent=2))
-    write_text(out / "report.md", markdown(args.task, skill, results, ratios, written))
-    print(f"\nwrote {out / 'results.json'}, {out / 'report.md'} and {len(written)} figures in {time.perf_counter() - t_start:.1f} s")
+    figures_written = [f for f in written if f.endswith(".png")]
+    write_text(out / "report.md", markdown(args.task, skill, results, ratios, figures_written))
+    print(f"\nwrote into {out}: results.json, report.md, {', '.join(written)} in {time.perf_counter() - t_start:.1f} s")
+
+
+#: The columns of ``pbdqp evaluate``'s table and what each holds
+EVALUATE_COLUMNS = {
+    "held out": "the demonstration left out of the learning and reproduced from its own start and object",
+    "fold": "the fold it was held out in",
+    "end err [mm]": "the hands' last positions against the held-out demonstration's own, mm",
+    "grasp err [mm]": "where the hand is when its command closes against where the demonstration's was, mm (-: no grasp)",
+    "path dist [mm]": "the mean distance of the hand's path to the closest point of the demonstration's path, mm",
+    "fastest / URDF": "the fastest joint speed over its URDF limit (1.00: at the limit, which the controller holds; the "
+                      "step is cut to it)",
+    "reached": "every moment the demonstrations agree on met, judged by the reproduction itself (as in pbdqp run)",
+    "outside": "how far the held-out context lies beyond the others' range, in multiples of their spread (-: inside)",
+}
 
 
 def cmd_evaluate(args):
     from .evaluation import evaluate
-    from .scenes.report import format_table
+    from .scenes.report import format_table, legend, outside_cell
     from .viz import figures
 
     t_start = time.perf_counter()
@@ -453,20 +472,17 @@ def cmd_evaluate(args):
         result = evaluate(task.demos, robot, folds=folds)
     rows = [(f.demonstration, f.fold, round(1e3 * f.end_error, 2), "-" if f.grasp_error is None else round(1e3 * f.grasp_error, 2),
              round(1e3 * f.path_distance, 1), round(f.fastest, 2), "-" if f.reached is None else ("yes" if f.reached else "no"),
-             "yes" if f.extrapolation else "-") for f in result.folds]
+             outside_cell(f.extrapolation)) for f in result.folds]
     print(f"Cross-validation of {args.task} ({'leave one out' if folds == 'loo' else f'{folds} folds'}, "
           f"{len(result.folds)} demonstrations, joint space with the robot's limits):")
-    print(format_table(rows, ("held out", "fold", "end err [mm]", "grasp err [mm]", "path dist [mm]", "fastest / URDF",
-                              "reached", "outside")))
+    print(format_table(rows, tuple(EVALUATE_COLUMNS)))
     summary = result.summary()
     line = f"\nend error median {1e3 * summary['end_error']['median']:.2f} mm, max {1e3 * summary['end_error']['max']:.2f} mm"
     if summary["grasp_error"]:
         line += f"; grasp error median {1e3 * summary['grasp_error']['median']:.2f} mm, max {1e3 * summary['grasp_error']['max']:.2f} mm"
     print(line + f"; path distance median {1e3 * summary['path_distance']['median']:.1f} mm (the demonstrations lie "
                  f"{1e3 * summary['demonstration_distance']:.1f} mm from each other); reached {summary['reached']} of {summary['folds']}")
-    print("legend: end err, the hands' last positions against the held-out demonstration's own; grasp err, where the "
-          "hand is when it closes against where the demonstration's was; path dist, the mean distance to the closest "
-          "point of the demonstration's path; fastest, the fastest joint against its URDF speed limit")
+    print("columns:\n" + legend(EVALUATE_COLUMNS, EVALUATE_COLUMNS))
     write_text(out / "evaluation.json", json.dumps({"task": args.task, "folds_rule": args.folds, **result.to_dict()}, indent=2))
     fig = figures.held_out_paths(result, view=_view(robot))
     save_figure(fig, out / "held_out_paths.png")

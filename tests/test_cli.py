@@ -26,9 +26,58 @@ def test_cli_run_writes_results(tmp_path):
         assert key in first
     assert any(not r["inside_demonstrated_range"] for r in data["results"])  # reported, not hidden
     assert all(r["limits_respected"] for r in data["results"])
-    assert (tmp_path / "chess" / "report.md").read_text().startswith("# pbdqp run chess")
     for fig in data["figures"]:
         assert (tmp_path / "chess" / fig).stat().st_size > 1000
+    wrote = next(line for line in proc.stdout.splitlines() if line.startswith("wrote into "))
+    written = sorted(p.name for p in (tmp_path / "chess").iterdir())
+    assert all(name in wrote for name in written), (wrote, written)  # every file it wrote, said
+    check_report_against_results((tmp_path / "chess" / "report.md").read_text(), data)
+
+
+def markdown_tables(text: str) -> list[list[dict]]:
+    """Every Markdown table of ``text``: its rows as {header: cell}."""
+    tables, lines = [], text.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith("|") and i + 1 < len(lines) and lines[i + 1].startswith("|---") and not lines[i - 1].startswith("|"):
+            split = lambda row: [c.strip() for c in row.strip().strip("|").split("|")]  # noqa: E731
+            headers, rows = split(line), []
+            for row in lines[i + 2:]:
+                if not row.startswith("|"):
+                    break
+                rows.append(dict(zip(headers, split(row))))
+            tables.append(rows)
+    return tables
+
+
+def check_report_against_results(report: str, data: dict) -> None:
+    """report.md's every number recomputed from results.json (and the scene's tolerance), every
+    column explained under its table."""
+    import re
+
+    from pbdqp import scenes
+    assert report.startswith(f"# pbdqp run {data['task']}")
+    table2, reproductions = markdown_tables(report)
+    assert [[r[h] for h in ("variable", "n", "T", "d-1", "D-1", "K")] for r in table2] == \
+        [[str(row[k]) for k in ("variable", "n", "T", "d-1", "D-1", "K")] for row in data["table2"]]
+    for header in list(table2[0]) + [h for h in reproductions[0] if h not in ("y [m]", "z [m]")]:
+        assert f"\n- {header}: " in report, header  # explained
+    ratios = data["constraint_ratios"]
+    assert f"(step {ratios['grasp_step']} of 100, " in report
+    assert f" is {ratios['hand_object_at_grasp']:.3g} of its average" in report and f" is {ratios['hand_at_end']:.3g} of its average" in report
+    tol = scenes.load(data["task"]).scene["goal"].get("tolerance", 0.01)
+    for row, r in zip(reproductions, data["results"], strict=True):
+        assert [float(row[h]) for h in ("object x [m]", "y [m]", "z [m]")] == pytest.approx(r["object_position"][:3], abs=5e-5)
+        assert float(row["mean H"]) == pytest.approx(r["H_mean"], rel=1e-3)
+        grasp = [g for g in r["grasp_distance"].values() if g is not None]
+        assert float(row["grasp err [mm]"]) == pytest.approx(1e3 * max(grasp), abs=0.05)
+        assert row["grasp ok"] == ("yes" if max(grasp) <= tol else "no")
+        goal = 1e3 * max(r["goal_distance"].values())
+        assert float(row["goal err [mm]"]) == pytest.approx(goal, abs=0.05) and row["goal ok"] == ("yes" if goal <= 1e3 * tol else "no")
+        assert row["limits ok"] == ("yes" if r["limits_respected"] else "no") and row["reached"].startswith("yes" if r["reached"] else "no")
+        assert float(row["delay [s]"]) == pytest.approx(r.get("delay", 0.0), abs=5e-3)
+        times = [e["times"] for e in (r["extrapolation"] or {}).values()]
+        assert row["outside"] == (f"{max(times):.1f}×" if times else "-")
+        assert re.fullmatch(r"[-yesno ()a-z]+", row["reached"])
 
 
 def test_cli_sugar_reports_the_selected_arm(tmp_path):
@@ -65,14 +114,15 @@ def test_cli_says_when_the_object_is_out_of_reach(tmp_path):
     assert result["reached"] is False
     header = next(line for line in far.stdout.splitlines() if "reached" in line and "outside" in line)
     row = next(line for line in far.stdout.splitlines() if line.split()[:3] == ["0.6", "-0.6", "0.2"])
-    assert header.split()[-5:] == ["reached", "delay", "[s]", "outside", "arm"]
-    assert row.split()[-5:-3] == ["no", "(grasp)"]  # the hand never got there, and the moment is named
+    assert header.split()[-4:] == ["reached", "delay", "[s]", "outside"]  # no arm column: not a paired task
+    assert row.split()[-4:-2] == ["no", "(grasp)"]  # the hand never got there, and the moment is named
     # waiting could not bring the hand closer: the phase went on within half the skill's 3.97 s more
-    assert 0.0 < float(row.split()[-3]) < 0.5 * 3.97
+    assert 0.0 < float(row.split()[-2]) < 0.5 * 3.97
     said = next(line for line in far.stdout.splitlines() if line.startswith("not reached (0.6, -0.6, 0.2): missed "))
     assert "the grasp at step 40 (1.60 s): hand r_hand from the object" in said and "did not finish" not in said
-    assert row.split()[-2].endswith("×")
-    assert far.stdout.count("legend: ") == 1 and "limits ok, every posture within the URDF's position limits" in far.stdout
+    assert row.split()[-1].endswith("×")
+    assert far.stdout.count("\n- limits ok: every posture within the URDF's position limits") == 1
+    assert "\n- arm: " not in far.stdout and "clearance" not in far.stdout  # only the columns printed are explained
 
 
 def test_millimetres_typed_for_metres_are_refused_and_nothing_is_written(tmp_path):

@@ -90,7 +90,8 @@ def outcome(rep, scene: dict, robot) -> dict:
     """The per-position results of a reproduction (plain floats and lists, JSON-ready).
 
     Keys: object_position, reachable (False when a grasp point lies beyond the robot's reach),
-    H_mean, grasp_distance (per active hand, metres, at the step the hand closes), grasp_reached,
+    H_mean, grasp_distance (per active hand, metres, at the step the hand closes), grasp_reached (None
+    when no active hand closes),
     object_moved (per active hand: did it close within the grasp tolerance, so that the object
     followed it), object_final, goal_distance (metres), goal_reached, limits_respected (every
     posture within the URDF's position limits and every step within its velocity limits); from the
@@ -135,7 +136,8 @@ def outcome(rep, scene: dict, robot) -> dict:
         "reachable": not robot.unreachable(rep.object_position),
         "H_mean": rep.H_mean,
         "grasp_distance": grasp,
-        "grasp_reached": all(d is not None and d <= tol for d in grasp.values()),
+        # None: no active hand closes (a reach), so there is no grasp to meet
+        "grasp_reached": None if all(d is None for d in grasp.values()) else all(d is not None and d <= tol for d in grasp.values()),
         "object_moved": moved,
         "object_final": finals,
         "goal_distance": goal_d,

@@ -8,11 +8,12 @@ from .evaluate import closed_interval
 
 
 def constraint_ratios(skill, robot, active_hands) -> dict:
-    """How strongly the learned covariances constrain the task (DESIGN.md §4, paper Fig. 4).
+    """How strongly the learned covariances constrain the task (paper Fig. 4): ratios, no unit.
 
     - ``hand_object_at_grasp``: the smallest trace of the hand–object covariance Σ̂^y of the active
       hands over the 10 steps from the grasp (the hand closing), divided by its time average
       (small: a relative constraint at the grasp);
+    - ``grasp_step``: the step (0-based, of T) where the first active hand's command closes;
     - ``hand_at_end``: trace of the hand-path covariance Σ̂^x of the active hands at the last step,
       divided by its time average (small: an absolute constraint at the goal).
     """
@@ -26,6 +27,19 @@ def constraint_ratios(skill, robot, active_hands) -> dict:
         out["hand_object_at_grasp"] = float(cy[steps[0]: steps[0] + 10].min() / cy.mean())
         out["grasp_step"] = int(steps[0])
     out["hand_at_end"] = float(cx[-1] / cx.mean())
+    return out
+
+
+def constraint_lines(ratios: dict, skill) -> list[str]:
+    """The learned constraints of :func:`constraint_ratios` in words, each with its number."""
+    out = []
+    if "hand_object_at_grasp" in ratios:
+        k = ratios["grasp_step"]
+        out.append(f"- at the grasp (step {k} of {skill.T}, t = {skill.t[k]:.2f} s): the hand–object spread Σ̂^y is "
+                   f"{ratios['hand_object_at_grasp']:.3g} of its average over the skill (hand_object_at_grasp; well below 1: "
+                   "the hand is held relative to the object there)")
+    out.append(f"- at the end: the hand-path spread Σ̂^x is {ratios['hand_at_end']:.3g} of its average over the skill "
+               "(hand_at_end; well below 1: the hand is held at an absolute place there, the goal)")
     return out
 
 
@@ -50,31 +64,79 @@ def table2_rows(skill):
 
 
 TABLE2_HEADERS = ("variable", "n", "T", "d-1", "D-1", "K")
-RESULT_HEADERS = ("object x", "y", "z", "mean H", "grasp err [mm]", "goal err [mm]", "limits ok", "reached", "delay [s]", "outside",
-                  "arm")
+#: Table II's columns (the paper's Table II)
+TABLE2_COLUMNS = {
+    "variable": "theta, the joint angles; x, the hands' positions; y, the hands' positions relative to the object "
+                "(per task frame, a task-parameterized skill); h, the hands' open/close commands",
+    "n": "the demonstrations learned from",
+    "T": "the time steps of each, after the temporal alignment (DTW)",
+    "d-1": "the variable's dimension in the data (time not counted)",
+    "D-1": "its dimension in the latent space the PCA keeps",
+    "K": "the Gaussians of its GMM, chosen by BIC (0: the variable is the same in every demonstration at every step, "
+         "used as it is, no GMM)",
+}
+RESULT_HEADERS = ("object x [m]", "y [m]", "z [m]", "mean H", "grasp err [mm]", "goal err [mm]", "limits ok", "reached",
+                  "delay [s]", "outside")
 
 
-#: what every column of the reproductions' table means (printed under it and in report.md)
-LEGEND = ("legend: mean H, eq. 12 averaged over the steps; grasp err, the hand's distance from its grasp point when "
-          "its command closes; goal err, the object's (a reach: the hand's) final distance from the goal; limits ok, "
-          "every posture within the URDF's position limits and every step within its velocity limits; reached, every "
-          "moment the demonstrations agree on met (yes (detour): by a detour planned around an obstacle that blocked the "
-          "learned motion; no (KIND): the moment missed, listed below); delay, the seconds the "
-          "skill's phase waited for the arm beyond the skill's duration (no (unfinished): it gave up; no (blocked): an "
-          "obstacle held the arm at its margin, named below); outside, how far the "
-          "context lies outside the demonstrated ones, in multiples of their spread; arm, the arm chosen (paired "
-          "tasks); clearance, the least distance kept from the scene's obstacles (URDF meshes)")
+def columns(skill) -> dict:
+    """What each column of the reproductions' tables holds and its unit, for ``skill`` (mean H's
+    reference value is its latent dimension)."""
+    D = sum(m.n_latent for m in skill.models.values())
+    return {
+        "object x [m]": "the object's position (x, y, z) in the robot's base frame, metres",
+        "yaw [rad]": "the object's turn about the vertical from its demonstrated yaw, radians",
+        "frame": "a task frame's position (x, y, z), metres",
+        "mean H": f"eq. 12 averaged over the steps: the squared Mahalanobis distance of θ, x and y from the learned "
+                  f"trajectories (no unit); a trajectory drawn like the demonstrations scores about their latent "
+                  f"dimension, here {D} (the D-1 of θ, x and y); well below: as close as their mean; far above: unlike "
+                  "what was shown",
+        "grasp err [mm]": "the active hands' largest distance from their grasp points at the step their command closes, "
+                          "mm (-: no hand closes, a reach)",
+        "grasp turn [deg]": "the hand's turn away from the grasp's orientation at that step, degrees",
+        "goal err [mm]": "the object's final distance from the goal (a reach: the hand's), mm",
+        "grasp ok": "the grasp error within the scene's tolerance, its [goal] tolerance (-: no hand closes)",
+        "goal ok": "the goal error within the scene's tolerance",
+        "limits ok": "every posture within the URDF's position limits and every step within its velocity limits",
+        "reached": "every moment the demonstrations agree on met, judged by the reproduction itself — yes; yes (detour): by "
+                   "a detour planned around an obstacle that blocked the learned motion; no (grasp / release / end / "
+                   "via-point): that moment missed, listed below the table; no (unfinished): the skill's phase ended before "
+                   "its end; no (blocked): an obstacle held the arm at its margin; no (diverged): flagged, listed below",
+        "delay [s]": "the seconds the skill's phase waited for the arm beyond the skill's duration (0: on the clock)",
+        "outside": "how far the context lies beyond the demonstrated range, in multiples of its spread (0.6×: 0.6 spreads "
+                   "past its edge; -: inside)",
+        "arm": "the arm chosen of a paired task: the one whose reproduction has the lower mean H",
+        "clearance [mm]": "the least distance kept from the scene's obstacles (URDF meshes), mm",
+    }
+
+
+def legend(headers, meanings: dict) -> str:
+    """One line per column of ``headers`` (a task frame's "NAME x/y/z" once as "NAME x, y, z")."""
+    lines, seen = [], set()
+    for h in headers:
+        if h in ("y [m]", "z [m]"):
+            continue
+        if h in meanings:
+            lines.append(f"- {h}: {meanings[h]}")
+            continue
+        name = h.rsplit(" ", 1)[0]  # a task frame's coordinate
+        if name not in seen:
+            seen.add(name)
+            lines.append(f"- {name} x, y, z: {meanings['frame']}")
+    return "\n".join(lines)
 
 
 def result_headers(results) -> tuple:
     """The headers of :func:`result_rows`: RESULT_HEADERS, with the object's yaw and each task
-    frame's position after z when the results have them."""
+    frame's position after z, the grasp's turn, the arm (paired tasks) and the clearance when the
+    results have them."""
     names = sorted({n for r in results for n in r.get("frames", {})})
     extra = (("yaw [rad]",) if any("object_yaw" in r for r in results) else ()) + \
         tuple(f"{n} {c}" for n in names for c in ("x", "y", "z"))
     turn = ("grasp turn [deg]",) if any("grasp_angle" in r for r in results) else ()
+    arm = ("arm",) if any("selected_arm" in r for r in results) else ()
     clearance = ("clearance [mm]",) if any("clearance" in r for r in results) else ()
-    return RESULT_HEADERS[:3] + extra + RESULT_HEADERS[3:5] + turn + RESULT_HEADERS[5:] + clearance
+    return RESULT_HEADERS[:3] + extra + RESULT_HEADERS[3:5] + turn + RESULT_HEADERS[5:] + arm + clearance
 
 
 def result_rows(results):
@@ -83,6 +145,7 @@ def result_rows(results):
     with_yaw = any("object_yaw" in r for r in results)
     with_turn = any("grasp_angle" in r for r in results)
     with_clearance = any("clearance" in r for r in results)
+    with_arm = any("selected_arm" in r for r in results)
     rows = []
     for r in results:
         p = r["object_position"][:3]
@@ -92,8 +155,9 @@ def result_rows(results):
         turn = (("-" if not r.get("grasp_angle") else round(max(r["grasp_angle"].values()), 2)),) if with_turn else ()
         rows.append((round(p[0], 4), round(p[1], 4), round(p[2], 4)) + extra + (r["H_mean"],
                      "-" if not g else round(1000 * max(g), 1)) + turn + (round(1000 * max(r["goal_distance"].values()), 1),
-                     "yes" if r["limits_respected"] else "no", reached_cell(r), round(r.get("delay", 0.0), 2), outside_cell(r),
-                     r.get("selected_arm", "-")) +
+                     "yes" if r["limits_respected"] else "no", reached_cell(r), round(r.get("delay", 0.0), 2),
+                     outside_cell(r.get("extrapolation"))) +
+                    ((r.get("selected_arm", "-"),) if with_arm else ()) +
                     ((round(1000 * r["clearance"], 1) if "clearance" in r else "-",) if with_clearance else ()))
     return rows
 
@@ -116,31 +180,28 @@ def reached_cell(r) -> str:
     return f"no ({first})" if first else ("no (diverged)" if r.get("diverged") else "no")
 
 
-def outside_cell(r) -> str:
-    """How far the context lies outside the demonstrated ones, in multiples of their spread ("-": inside)."""
-    extrapolation = r.get("extrapolation")
+def outside_cell(extrapolation) -> str:
+    """How far a context lies outside the demonstrated ones, in multiples of their spread, from a
+    reproduction's ``extrapolation`` ("-": inside)."""
     if not extrapolation:
         return "-"
     return f"{max(e['times'] for e in extrapolation.values()):.1f}×"
 
 
 def markdown(task_name: str, skill, results, ratios, figures) -> str:
-    """report.md: the task's Table II, per-position results and the figures."""
+    """report.md: the task's Table II, the learned constraints in words, per-position results with
+    every column explained, and the figures."""
     lines = [f"# pbdqp run {task_name}", "", "## Table II (automatic model selection)", "",
-             "| variable | n | T | d−1 | D−1 | K |", "|---|---|---|---|---|---|"]
-    lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} |" for r in table2_rows(skill)]
-    lines += ["", "## Learned constraints", ""]
-    lines += [f"- {k}: {v:.3g}" for k, v in ratios.items()]
-    lines += ["", "## Reproductions", "", "| object (x, y, z) [m] | mean H | grasp error [mm] | goal error [mm] | grasp ok | goal ok | "
-              "limits ok | reached | delay [s] | outside the demonstrations | arm |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in results:
-        g = [v for v in r["grasp_distance"].values() if v is not None]
-        lines.append(f"| {tuple(round(v, 4) for v in r['object_position'][:3])} | {r['H_mean']:.4g} | "
-                     f"{'-' if not g else f'{1000 * max(g):.1f}'} | {1000 * max(r['goal_distance'].values()):.1f} | "
-                     f"{'yes' if r['grasp_reached'] else 'no'} | {'yes' if r['goal_reached'] else 'no'} | "
-                     f"{'yes' if r['limits_respected'] else 'no'} | {reached_cell(r)} | {r.get('delay', 0.0):.2f} | {outside_cell(r)} | "
-                     f"{r.get('selected_arm', '-')} |")
-    lines += ["", LEGEND.replace("legend: ", "Legend: ", 1)]
+             markdown_table(table2_rows(skill), TABLE2_HEADERS), "", legend(TABLE2_HEADERS, TABLE2_COLUMNS)]
+    lines += ["", "## Learned constraints", ""] + constraint_lines(ratios, skill)
+    headers = result_headers(results)
+    at = headers.index("goal err [mm]") + 1
+    headers = headers[:at] + ("grasp ok", "goal ok") + headers[at:]
+    rows = []
+    for r, row in zip(results, result_rows(results)):
+        ok = ("-" if r["grasp_reached"] is None else "yes" if r["grasp_reached"] else "no", "yes" if r["goal_reached"] else "no")
+        rows.append(row[:at] + ok + row[at:])
+    lines += ["", "## Reproductions", "", markdown_table(rows, headers), "", legend(headers, columns(skill))]
     missed = [(r, r["missed"]) for r in results if r.get("missed")]
     if missed:
         lines += ["", "## Not reached", ""] + [f"- {tuple(round(v, 4) for v in r['object_position'][:3])}: {why}" for r, why in missed]

@@ -74,8 +74,11 @@ def test_the_command_writes_its_table_json_and_figure(reaches):
     _, demos, root = reaches
     proc = run_cli("evaluate", "reach", "--tasks", str(root / "tasks"), "--folds", "2", "--out", str(root / "out"))
     assert proc.returncode == 0, proc.stderr
-    for word in ("held out", "end err [mm]", "path dist [mm]", "fastest / URDF", "legend:", "2 folds"):
+    for word in ("held out", "end err [mm]", "path dist [mm]", "fastest / URDF", "2 folds"):
         assert word in proc.stdout, word
+    header = next(line for line in proc.stdout.splitlines() if line.strip().startswith("held out"))
+    for column in ("held out", "fold", "end err [mm]", "grasp err [mm]", "path dist [mm]", "fastest / URDF", "reached", "outside"):
+        assert column in header and f"\n- {column}: " in proc.stdout, column  # every column printed is explained
     data = json.loads((root / "out" / "reach" / "evaluation.json").read_text())
     assert [f["demonstration"] for f in data["folds"]] == demos.meta["files"]
     assert all({"end_error", "path_distance", "fold"} <= set(f) for f in data["folds"])
