@@ -194,8 +194,10 @@ def _frame_args(task, args) -> dict:
     given = {}
     for entry in args.frame or []:
         name, values = entry[0], entry[1:]
+        if not declared:
+            raise CLIError(f"--frame {name}: task {args.task!r} has no task frames (its object never turns), so --frame does not apply")
         if name not in declared:
-            raise CLIError(f"--frame {name}: the task declares the frames {sorted(declared) or 'none'}")
+            raise CLIError(f"--frame {name}: task {args.task!r} has no frame {name!r}; its frames are {', '.join(sorted(declared))}")
         try:
             given[name] = frame_pose([float(v) for v in values])
         except ValueError:
@@ -221,6 +223,8 @@ def _contexts(task, args) -> list:
             contexts.insert(0, (centre, nominal_frames(task.scene, centre) if task_parameterized(task.scene) else {}))
         return contexts
     p = np.array(args.object, float)
+    if not np.all(np.isfinite(p)):
+        raise CLIError(f"--object takes three finite numbers X Y Z (metres), got {' '.join(f'{v:g}' for v in args.object)}")
     if not task_parameterized(task.scene):
         return [(p, {})]
     frames = {"object": yaw_transform(p, args.yaw or 0.0)}

@@ -32,6 +32,8 @@ def test_import_then_run_reproduces_at_the_demonstrated_targets(reaching_set, pa
     assert reaching_set["far"] not in task.scene["recordings"]
     with open(tmp_path / "tasks" / "reach" / "scene.toml", "rb") as fh:
         assert tomllib.load(fh)["robot"]["joints"] == panda.joint_names
+    mode = lambda name: (tmp_path / "tasks" / "reach" / name).stat().st_mode & 0o777  # noqa: E731
+    assert mode("scene.toml") == mode("demos.npz") == 0o666 & ~current_umask()  # as open() would, not mkstemp's 0o600
     proc = run("run", "reach", "--tasks", "tasks", "--out", "out", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     data = json.loads((tmp_path / "out" / "reach" / "results.json").read_text())
@@ -44,3 +46,10 @@ def test_import_then_run_reproduces_at_the_demonstrated_targets(reaching_set, pa
     drawn = {c["path"] for c in page_commands(html) if c["type"] == "set_object"}
     for i in range(8):  # the playback shows the imported demonstrations
         assert f"/meshcat/reproduction/demos/0/{i}" in drawn
+
+
+def current_umask() -> int:
+    import os
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

@@ -42,9 +42,12 @@ def read(path, select=None) -> Recording:
 
 def expand(paths) -> list[Path]:
     """The recordings named by ``paths``: files and ROS 2 bag folders as given, and for any other
-    folder every recording inside it (sorted by name; not recursive beyond bag folders)."""
+    folder every recording inside it (sorted by name; not recursive beyond bag folders). A path
+    that does not exist is refused here, before anything is read."""
     out = []
     for p in map(Path, paths):
+        if not p.exists():
+            raise RecordingError(f"{p}: no such file or folder")
         if p.is_dir() and not rosbag2_.accepts(p):
             inside = sorted(q for q in p.iterdir() if any(r.accepts(q) for r in READERS.values()))
             if not inside:
