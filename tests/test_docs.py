@@ -5,6 +5,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from pbdqp import Robot
 from pbdqp.scenes import load, teach_task
@@ -81,6 +82,7 @@ def _run_snippets(path):
     return checked
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_readme_tour_runs_and_its_comments_are_what_the_calls_return(tmp_path, monkeypatch):
     """README's python blocks run as written, and every commented line's claim is checked against
     what the call returned (CLAIMS); getting-started's first script is README's opening, checked the same.

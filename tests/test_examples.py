@@ -52,6 +52,8 @@ def run_example(name: str, args: list, cwd: Path) -> str:
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
+@pytest.mark.filterwarnings("ignore::pbdqp.DivergenceWarning")  # expected: a hand held off its learned relation
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_example_runs(name, tmp_path):
     args, pattern, bound = CASES[name]
     printed = run_example(name, args, tmp_path)

@@ -10,6 +10,7 @@ from pbdqp.control.batch import reproduce_batch
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_batch_equals_per_context(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
     O = draw_contexts(task, hoap2, 6, rng)
@@ -24,6 +25,7 @@ def test_batch_equals_per_context(bucket, hoap2, rng, space, draw_contexts):
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_batch_with_active_limits_equals_per_context_qp(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
     O = draw_contexts(task, hoap2, 8, rng)
@@ -49,6 +51,7 @@ def test_batch_bad_shapes(bucket, hoap2):
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_numba_engine_equals_numpy_engine(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
     O = draw_contexts(task, hoap2, 40, rng)

@@ -35,6 +35,7 @@ def constraint_sets(hoap2, narrow, free_min_z):
 
 
 @pytest.mark.parametrize("which", ["robot limits", "narrowed limits", "limits + velocity", "limits + table + elbow step"])
+@pytest.mark.filterwarnings("ignore::pbdqp.DivergenceWarning")  # expected: a hand held off its learned relation
 def test_compiled_rollout_equals_daqp(chess, hoap2, which):
     task, skill, narrow = chess
     o = grasp_points(task.scene, task.scene["test"]["positions"][1], hoap2)
@@ -52,6 +53,7 @@ def test_compiled_rollout_equals_daqp(chess, hoap2, which):
         assert start_ok
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.DivergenceWarning")  # expected: a hand held off its learned relation
 def test_compiled_batch_with_limits_equals_per_context(chess, hoap2, rng):
     task, skill, narrow = chess
     centre = np.array(task.scene["object"]["position"])

@@ -100,6 +100,7 @@ def test_a_step_built_by_hand_is_the_controllers_own():
         own.step_problem(theta)
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.DivergenceWarning")  # expected: a hand held off its learned relation
 def test_the_batch_takes_extra_tasks_context_by_context_and_says_so():
     from pbdqp import reproduce_batch
 

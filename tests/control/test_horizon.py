@@ -15,6 +15,7 @@ def skills():
 
 
 @pytest.mark.parametrize("name", ["chess", "bucket"])
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_horizon_never_worse_than_greedy(skills, hoap2, name):
     """One hand (chess) and two (bucket), each at its centre and its farthest test position (bucket's
     lies outside the demonstrations, where the greedy controller misses the grasp by 35 mm);
@@ -115,6 +116,7 @@ def test_bad_method(skills, hoap2):
         optimize_trajectory(skill, hoap2, [0.1, -0.08, -0.05], method="magic")
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_the_horizon_qp_is_the_first_sqp_step(skills, hoap2):
     """horizon_qp (the whole-horizon QP a user can hand to any backend, `pbdqp solvers`) is the QP of
     optimize_trajectory's first SQP iteration: solved by daqp (the dual active set, not the horizon's

@@ -8,6 +8,7 @@ from pbdqp.control.batch import reproduce_batch
 
 
 @pytest.mark.parametrize("space", ["latent", "joint"])
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_reproduce_kernel_equals_python_steps(bucket, hoap2, rng, space, draw_contexts):
     task, skill = bucket
     for o in draw_contexts(task, hoap2, 5, rng):
@@ -52,6 +53,7 @@ def test_kernel_normal_equations_equal_the_one_formula(rng):
             np.testing.assert_allclose(q, q_ref, rtol=1e-12, atol=1e-11)
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_kernel_refuses_an_indefinite_step_like_the_python_path(bucket, hoap2, rng, monkeypatch, tmp_path, draw_contexts):
     """A non-positive pivot is an InfeasibleStepError naming the step in both engines, never NaN."""
     from pbdqp import InfeasibleStepError, Skill

@@ -84,6 +84,7 @@ def test_chess_inside_rows_are_reached_and_grasped_within_millimetres():
 
 
 @pytest.mark.parametrize("name", ["baxter_box", "panda_cube"])
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_grasp_and_goal_within_a_centimetre_at_random_inside_positions(name):
     """Baxter's two-handed box lift and the Panda's cube, the default controller (joint space, the
     robot's limits) at 10 object positions drawn uniformly inside the demonstrated spread: grasp

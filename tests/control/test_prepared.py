@@ -174,6 +174,7 @@ def test_a_changed_user_constraint_is_seen_at_the_next_call():
     np.testing.assert_array_equal(again.theta, wide.theta)
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_a_users_posture_bounds_clip_the_learned_start():
     """The learned start θ̂_0 = A^θ ξ̂^θ_0 + θ̄ is clipped into each user's JointLimits in turn (the
     compiled path clips into the rows' intersection: the same numbers), on both engines; a given

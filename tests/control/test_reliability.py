@@ -17,6 +17,8 @@ def chess():
     return learned("chess")
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
+@pytest.mark.filterwarnings("ignore:unreachable object:UserWarning")  # expected: the object out of reach
 def test_unreachable_object_is_reported_not_crashed(chess, hoap2):
     task, skill = chess
     with pytest.warns(UserWarning, match="unreachable object"):
@@ -34,6 +36,7 @@ def test_unreachable_object_is_reported_not_crashed(chess, hoap2):
     assert outcome(clock, task.scene, hoap2)["grasp_distance"]["r_hand"] > 0.1  # on the clock it closes far from it
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_start_posture_at_the_limits(chess, hoap2):
     task, skill = chess
     theta0 = hoap2.upper.copy()
@@ -63,6 +66,7 @@ def test_infeasible_step_names_step_and_constraints(chess, hoap2):
         reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=[JointLimits(hoap2), never], limits=False)
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_wrong_object_and_robot_shapes(chess, hoap2, tmp_path):
     task, skill = chess
     with pytest.raises(ValueError, match="object_position must have 3 values"):

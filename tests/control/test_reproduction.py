@@ -74,6 +74,7 @@ def test_reproduction_of_every_backend_equals_analytic(chess, hoap2, solver, spa
 
 
 @pytest.mark.parametrize("solver", QP_BACKENDS)
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_limits_respected_and_kkt_hold(limited, hoap2, solver):
     skill, o, lower, upper, theta0 = limited
     limits = JointLimits(lower=lower, upper=upper)
@@ -100,6 +101,7 @@ def test_limits_respected_and_kkt_hold(limited, hoap2, solver):
     assert worst < 1e-6
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_two_backends_agree_and_beat_clipping(limited, hoap2):
     skill, o, lower, upper, theta0 = limited
     limits = [JointLimits(lower=lower, upper=upper)]
@@ -131,6 +133,7 @@ def test_infeasible_constraints_are_named(chess, hoap2):
         reproduce(skill, hoap2, o, solver="proxsuite", space="joint", constraints=[impossible], limits=False)
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.DivergenceWarning")  # expected: a hand held off its learned relation
 def test_half_space_keeps_hand_above_table(chess, hoap2):
     task, skill = chess
     o = grasp_points(task.scene, task.scene["object"]["position"], hoap2)

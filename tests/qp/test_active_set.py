@@ -71,6 +71,8 @@ def test_infeasible_problems_are_reported():
 
 
 @pytest.mark.parametrize("name", ["chess", "bucket", "sugar_right", "panda_cube", "baxter_box"])
+@pytest.mark.filterwarnings("ignore::pbdqp.DivergenceWarning")  # expected: a hand held off its learned relation
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_every_step_of_the_shipped_tasks(name):
     """Each step QP of a joint-space rollout with (narrowed) joint limits and a velocity limit:
     the same u (1e-8) and the same active rows as daqp."""

@@ -67,6 +67,7 @@ def test_the_command_line_uses_the_scenes_robot(taught):
 
 
 @pytest.mark.parametrize("controller", ["default", "paper", "joint QP with limits, daqp"])
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_grasp_and_goal_within_1cm_at_random_inside_positions(taught, controller):
     """The default (pbdqp run's: joint space, the robot's limits), the paper's (latent space, no
     limits) and the default with another backend, at 5 random positions inside the spread."""

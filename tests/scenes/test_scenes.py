@@ -102,6 +102,8 @@ def test_sugar_reaches_the_mouth(skills, hoap2):
             assert np.linalg.norm(final - [0.03, 0.0, 0.15]) <= 0.01, (name, p, final)
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.DivergenceWarning")  # expected: a hand held off its learned relation
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_sugar_selection_boundary_on_the_symmetry_plane(skills, hoap2):
     right_task, right = skills["sugar_right"]
     left_task, left = skills["sugar_left"]
@@ -139,6 +141,8 @@ def test_table2_dimensions(papers_pca):
             assert K >= 2 and K == min(bic, key=bic.get) and bic[K] < bic[1], (name, variable, K)
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.DivergenceWarning")  # expected: a hand held off its learned relation
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_a_far_object_stays_put_and_is_reported(skills, hoap2):
     task, skill = skills["chess"]
     o = grasp_points(task.scene, [10.0, 10.0, 10.0], hoap2)

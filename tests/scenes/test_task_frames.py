@@ -87,6 +87,8 @@ def test_scene_frames_are_checked(tmp_path):
     assert yaw_of(evaluation_contexts(load("chess_turned").scene)[2][1]["object"]) == pytest.approx(-0.25)
 
 
+@pytest.mark.filterwarnings("ignore::pbdqp.DivergenceWarning")  # expected: a hand held off its learned relation
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_the_command_line_takes_yaw_and_frames(tmp_path, capsys, shared_learning):
     assert main(["run", "chess_turned", "--object", "0.12", "-0.08", "-0.05", "--yaw", "0.2", "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
