@@ -51,6 +51,8 @@ class Imported:
     trim : cleaning.Trim
     samples : int, the samples in the file's joint-state topic
     notes : list of str (sorted stamps, repeated stamps, gaps)
+    cut_travel : (start, end) metres: the hands' largest distance, over the part cut at each end,
+        from the sample kept next to it (what trimming removed, as hand motion)
     """
 
     name: str
@@ -62,6 +64,7 @@ class Imported:
     trim: cleaning.Trim
     samples: int
     notes: list = field(default_factory=list)
+    cut_travel: tuple = (0.0, 0.0)
 
 
 @dataclass
@@ -95,10 +98,12 @@ class ImportResult:
                 flag = "dropped" + (f": {flag}" if flag else "")
             end = r.x[-1, :3]
             out.append((r.name, round(float(r.t[-1]), 2), round(r.trim.still_start, 2), round(r.trim.still_end, 2),
-                        r.samples, f"({end[0]:.3f}, {end[1]:.3f}, {end[2]:.3f})", flag or "-"))
+                        round(1e3 * r.cut_travel[0], 2), round(1e3 * r.cut_travel[1], 2), r.samples,
+                        f"({end[0]:.3f}, {end[1]:.3f}, {end[2]:.3f})", flag or "-"))
         return out
 
-    HEADERS = ("file", "duration [s]", "trimmed start [s]", "trimmed end [s]", "samples", "end point [m]", "flag")
+    HEADERS = ("file", "duration [s]", "trimmed start [s]", "trimmed end [s]", "hand in cut start [mm]",
+               "hand in cut end [mm]", "samples", "end point [m]", "flag")
 
 
 def _object_specs(objects, n_hands: int) -> list:
@@ -182,6 +187,9 @@ def clean(recording, joint_topic: str, robot, *, specs, grippers=(), renames=Non
         if len(t) < 2:
             raise RecordingError(f"{where}: a recording needs at least 2 samples, got {len(t)}")
         cut = cleaning.Trim(0, len(t) - 1, 0.0, 0.0)
+    hands = x[:, :3 * robot.n_hands].reshape(len(x), robot.n_hands, 3)
+    travel = tuple(float(np.linalg.norm(part - hands[at], axis=-1).max())
+                   for part, at in ((hands[:cut.start + 1], cut.start), (hands[cut.stop:], cut.stop)))
     keep = slice(cut.start, cut.stop + 1)
     t, theta, h, x = t[keep], theta[keep], h[keep], x[keep]
     points = []
@@ -189,7 +197,7 @@ def clean(recording, joint_topic: str, robot, *, specs, grippers=(), renames=Non
         closes = np.flatnonzero(h[:, k] > 0.5)
         when = t[closes[0]] if closes.size else t[0]
         points.append(object_point(spec, recording, when, x[:, 3 * k: 3 * k + 3]))
-    return Imported(where, t - t[0], theta, h, x, np.concatenate(points), cut, len(js.t), notes)
+    return Imported(where, t - t[0], theta, h, x, np.concatenate(points), cut, len(js.t), notes, travel)
 
 
 def read_one(path, robot, *, topic=None, objects=END, grippers=(), renames=None,
