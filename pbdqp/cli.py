@@ -142,7 +142,7 @@ def _numbers(values):
 def cmd_import(args):
     from .kinematics.robot import Robot
     from .recordings import import_recordings
-    from .recordings.cleaning import HAND_STILL
+    from .recordings.cleaning import HAND_STILL, NOISE_FACTOR
     from .scenes.report import format_table
 
     hands = [h for h in args.hands.split(",") if h]
@@ -168,7 +168,9 @@ def cmd_import(args):
         print("\n".join(["", "timing:"] + notes))
     if args.trim:
         print(f"\nstill periods trimmed: the hands within {1e3 * HAND_STILL:g} mm of where they rest and every joint "
-              f"within {args.still:g} rad of its resting posture, {args.margin:g} s kept before the motion and after it")
+              f"within {args.still:g} rad of its resting posture (or {NOISE_FACTOR:g}× the recording's own noise where "
+              f"more), {args.margin:g} s kept before the motion and after it; hand in cut [mm]: how far the hands moved "
+              "in what was cut")
     flagged = sorted(set(result.flags) - set(result.dropped))
     if flagged:
         print(f"flagged (kept; leave out with --drop): {', '.join(flagged)}")

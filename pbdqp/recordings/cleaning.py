@@ -1,15 +1,23 @@
 """Still periods at the start and end of a recording, found and trimmed (said, not silent).
 
-A person teaching kinesthetically holds the arm still for seconds before and after the motion. The
-arm is *still* while its hands stay within :data:`HAND_STILL` (1 mm) of where they rest at that end
-and every joint within ``still_distance`` (0.01 rad, the second check: a motion in the joints' null
-space moves no hand) of the posture it holds there (the medians of its first, or last,
-``reference_time`` seconds), and no hand opens or closes. Judged by the hands in metres, the slow
-final approach of a reach is motion, not stillness (a joint threshold alone, 0.01 rad ≈ 1 cm at the
-hand, dropped up to 11.5 mm of it on real recordings). Motion begins where the arm leaves that
-rest; the onset is taken back to where it was still within a tenth of both thresholds (or four times
-the noise measured at rest, if more), and ``margin`` seconds before the onset are kept. The same
-from the end.
+A person teaching kinesthetically holds the arm still before and after the motion. The arm is
+*still* while its hands stay within a threshold of where they rest at that end and every joint
+within another of the posture it holds there (the medians of its first, or last,
+``reference_time`` seconds), and no hand opens or closes. The thresholds are the larger of a floor
+and the recording's own noise: :data:`HAND_STILL` (1 mm, the drift of an arm a person holds still)
+and ``still_distance`` (0.01 rad, the second check: a motion in the joints' null space moves no
+hand), raised to :data:`NOISE_FACTOR` times the noise measured in the recording itself — the
+robust spread of its second differences (1.4826 MAD / √6 of x_{i+1} − 2 x_i + x_{i−1}: white noise
+of that standard deviation, what a smooth motion sampled at hundreds of hertz does not produce), so
+a noisy sensor's jitter is never taken for motion. On the real KUKA LWR recordings that noise is
+1–3 µm at the hand and 1e-6 rad at the joints (their resolution), so there the floors decide. Judged
+by the hands in metres, the slow final approach of a reach is motion, not stillness (a joint
+threshold alone, 0.01 rad ≈ 1 cm at the hand, dropped up to 11.5 mm of it on real recordings).
+Motion begins where the arm leaves that rest; the onset is taken back to where it was as still as it
+rests (a tenth of the thresholds, or :data:`NOISE_FACTOR` times the spread of its first
+``reference_time`` seconds or the noise, if more; half the thresholds at most), and ``margin``
+seconds before the onset are kept. The same from the end. What was cut is said: the seconds, and how far
+the hand moved in them (:attr:`pbdqp.recordings.importer.Imported.cut_travel`).
 """
 
 from __future__ import annotations
@@ -32,6 +40,8 @@ REFERENCE_TIME = 0.2
 MIN_DURATION = 0.5
 #: the fewest samples a trimmed recording may hold
 MIN_SAMPLES = 10
+#: a threshold of stillness is at least this many times the recording's own noise
+NOISE_FACTOR = 4.0
 
 
 @dataclass(frozen=True)
@@ -45,37 +55,52 @@ class Trim:
     still_end: float
 
 
+def noise(values, groups: int = 1) -> float:
+    """The white noise in ``values`` (L, m) as one standard deviation: 1.4826 MAD / √6 of the second
+    differences, the largest per coordinate (groups = 1) or of the per-group norms (groups of 3
+    coordinates, a hand's position). A smooth motion sampled fast adds next to nothing to it."""
+    if len(values) < 3:
+        return 0.0
+    d2 = values[2:] - 2 * values[1:-1] + values[:-2]
+    if groups == 1:
+        return float(1.4826 * np.median(np.abs(d2), axis=0).max() / np.sqrt(6))
+    per = np.linalg.norm(d2.reshape(len(d2), groups, 3), axis=2)
+    return float(1.4826 * np.median(per, axis=0).max() / np.sqrt(6))
+
+
 def _rest_distance(values, ref_n: int, scale: float, groups: int = 1):
-    """(distance (L,), noise): each sample's distance from the resting value (the median of the first
-    ref_n samples) in units of ``scale`` — the largest per coordinate (groups = 1) or per group of 3
-    coordinates (a hand's position, groups = number of hands) — and the robust noise at rest in the
-    same units."""
+    """(distance (L,), rest, noise): each sample's distance from the resting value (the median of the
+    first ref_n samples) in units of ``scale`` — the largest per coordinate (groups = 1) or per group
+    of 3 coordinates (a hand's position, groups = number of hands) —, how still it rests (the robust
+    spread of those distances over the ref_n samples) and the recording's noise (:func:`noise`), in
+    the same units."""
     ref = np.median(values[:ref_n], axis=0)
     gap = values - ref
     if groups == 1:
         d = np.abs(gap).max(axis=1)
-        noise = 1.4826 * np.median(np.abs(gap[:ref_n]), axis=0).max()
+        rest = 1.4826 * np.median(np.abs(gap[:ref_n]), axis=0).max()
     else:
         per = np.linalg.norm(gap.reshape(len(values), groups, 3), axis=2)
         d = per.max(axis=1)
-        noise = 1.4826 * np.median(per[:ref_n], axis=0).max()
-    return d / scale, noise / scale
+        rest = 1.4826 * np.median(per[:ref_n], axis=0).max()
+    return d / scale, rest / scale, noise(values, groups) / scale
 
 
 def _onset(t, theta, h, still_distance: float, reference_time: float, x=None, hand_still: float = HAND_STILL) -> int | None:
     """Index of the first sample of motion from the start (None: the arm never moves)."""
     ref_n = max(1, int(np.searchsorted(t, t[0] + reference_time)))
-    d, noise = _rest_distance(theta, ref_n, still_distance)
+    d, rest, sigma = _rest_distance(theta, ref_n, still_distance)
     if x is not None:
-        dx, noise_x = _rest_distance(x, ref_n, hand_still, x.shape[1] // 3)
-        d, noise = np.maximum(d, dx), max(noise, noise_x)
-    leaving = np.flatnonzero(d > 1.0)
+        dx, rest_x, sigma_x = _rest_distance(x, ref_n, hand_still, x.shape[1] // 3)
+        d, rest, sigma = np.maximum(d, dx), max(rest, rest_x), max(sigma, sigma_x)
+    leave = max(1.0, NOISE_FACTOR * sigma)  # the threshold, in units of the floors: never within the sensor's noise
+    leaving = np.flatnonzero(d > leave)
     changing = np.flatnonzero(np.any(h != h[0], axis=1)) if h.size else np.zeros(0, int)
     first = min([int(a[0]) for a in (leaving, changing) if a.size], default=None)
     if first is None:
         return None
-    if leaving.size and first == leaving[0]:
-        calm = np.flatnonzero(d[:first] <= min(max(0.1, 4 * noise), 0.5))
+    if leaving.size and first == leaving[0]:  # back to where it was as still as it rests (a tenth at least, half at most)
+        calm = np.flatnonzero(d[:first] <= min(max(0.1, NOISE_FACTOR * max(rest, sigma)), 0.5 * leave))
         first = int(calm[-1]) + 1 if calm.size else 0
     return first
 

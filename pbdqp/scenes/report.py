@@ -185,7 +185,8 @@ def outside_cell(extrapolation) -> str:
     reproduction's ``extrapolation`` ("-": inside)."""
     if not extrapolation:
         return "-"
-    return f"{max(e['times'] for e in extrapolation.values()):.1f}×"
+    times = max(e["times"] for e in extrapolation.values())
+    return f"{times:.1f}×" if times >= 0.1 else f"{times:.2f}×"  # just outside: not "0.0×"
 
 
 def markdown(task_name: str, skill, results, ratios, figures) -> str:

@@ -100,3 +100,22 @@ def test_trimming_cuts_only_stillness_and_says_how_far_the_hand_moved_in_what_it
     theta_slow = np.vstack([theta[t <= stop], theta[t <= stop][-1] + tail[:, None] * direction])
     r = read_one(write_like(tmp_path / "slow.bag", t_slow, theta_slow, panda), panda)
     assert np.linalg.norm(r.x[-1, :3] - panda.hands(theta_slow[-1])[:3]) < 2e-3  # the approach kept to its end
+
+
+def test_a_noisy_sensors_jitter_is_not_taken_for_motion(clean_set, panda, tmp_path):
+    """Joint noise of 1.5 mrad (about a millimetre at the hand, beyond the 1 mm floor): the thresholds
+    rise to four times the noise the recording itself shows, so its still periods are still cut
+    (with fixed thresholds nothing would be: every sample would leave the rest), and the kept part
+    starts and ends where the hand is at the motion's true onset and end within that noise."""
+    rng = np.random.default_rng(4)
+    start, end = clean_set[2][2][0], clean_set[2][2][-1]
+    t, theta, onset, stop = recording_samples(rng, start, end, duration=4.0, still=(1.0, 1.0), noise=1.5e-3)
+    order = np.argsort(t, kind="stable")
+    t, theta = t[order], theta[order]
+    x = panda.hands(theta)[:, :3]
+    jitter = float(np.linalg.norm(x[t < 0.9] - x[t < 0.9].mean(axis=0), axis=1).std())  # at rest, by hand
+    assert 4 * jitter > 1e-3  # beyond the 1 mm floor
+    r = read_one(write_like(tmp_path / "noisy.bag", t, theta, panda), panda)
+    assert r.trim.still_start > 0.4 and r.trim.still_end > 0.4  # the still periods (1 s each) cut
+    clean = lambda when: panda.hands(start + (end - start) * float(np.clip((when - onset) / (stop - onset), 0, 1)))[:3]  # noqa: E731
+    assert np.linalg.norm(r.x[0, :3] - clean(onset)) < 8 * jitter and np.linalg.norm(r.x[-1, :3] - clean(stop)) < 8 * jitter
