@@ -127,7 +127,8 @@ def main():
             for label, on in (("joint limits only", False), ("joint limits + self-collision", True)):
                 m, p = placo_steps(robot, rep.x[:, :3], [list(q) for q in pairs], on, Path(folder))
                 peers.append(("placo KinematicsSolver (coal, meshes)", label, m * 1e6, p * 1e6))
-        print(f"\nBeside placo: {len(pairs)} link pairs ({len(self_only.self_pairs)} geometry pairs) on both sides, 1 cm margin, 10 cm activation, one step:")
+        print(f"\nBeside placo: {len(pairs)} link pairs ({len(self_only.self_pairs)} geometry pairs) on both sides, "
+              "1 cm margin, 10 cm activation, one step:")
         print()
         print(table(("controller", "constraints", "median µs / step", "p90 µs / step"), peers))
         for who in ("pbdqp reproduce (compiled, fitted balls)", "placo KinematicsSolver (coal, meshes)"):

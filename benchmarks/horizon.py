@@ -24,7 +24,8 @@ def main():
         lower, upper = robot.lower.copy(), robot.upper.copy()
         j = int(np.argmax(np.ptp(free.theta, axis=0)))
         upper[j] = np.percentile(free.theta[:, j], 60)
-        for label, constraints in (("no limits", []), (f"joint {j} limited, |θ̇| ≤ 2 rad/s", [JointLimits(lower=lower, upper=upper), VelocityLimits(2.0)])):
+        limited = [JointLimits(lower=lower, upper=upper), VelocityLimits(2.0)]
+        for label, constraints in (("no limits", []), (f"joint {j} limited, |θ̇| ≤ 2 rad/s", limited)):
             t0 = time.perf_counter()
             greedy = reproduce(skill, robot, o, solver="daqp" if constraints else "analytic", space="joint", constraints=constraints,
                                limits=False)

@@ -13,7 +13,8 @@ tracks positions only): what a user gets without orientation, judged by the same
 positions are drawn inside 80 % of the demonstrated spread, and N more up to 2.5 times it (beyond
 the demonstrations: how the models extrapolate), seed 2026. A success is a grasp
 within 1 cm and 5° of the demonstrated orientation (pointing down) and the cube within 1 cm of
-its goal. "x: d → D" is the PCA of the hand coordinates x (d coordinates, D latent). Controllers: the paper's (latent space, analytic step) and the joint-space QP with joint
+its goal. "x: d → D" is the PCA of the hand coordinates x (d coordinates, D latent). Controllers: the
+paper's (latent space, analytic step) and the joint-space QP with joint
 limits (compiled active-set QP).
 """
 
@@ -75,7 +76,8 @@ def main():
                     turn.append(np.degrees(so3.angle(R, wanted)))
                 grasp, turn, goal = np.array(grasp) * 1e3, np.array(turn), np.array(goal) * 1e3
                 ok = int(((grasp <= 10) & (turn <= 5) & (goal <= 10)).sum())
-                rows.append((where, label, controller, f"{skill.x.d} → {skill.x.pca.A.shape[1]}", f"{ok}/{N}", float(np.median(grasp)), float(np.median(turn)),
+                rows.append((where, label, controller, f"{skill.x.d} → {skill.x.pca.A.shape[1]}", f"{ok}/{N}",
+                             float(np.median(grasp)), float(np.median(turn)),
                              float(turn.max()), float(np.median(goal)), float(np.percentile(goal, 90))))
         if label.startswith("position only") or "default" in label:
             o = positions[0]

@@ -20,7 +20,7 @@ HERE = Path(__file__).resolve().parent
 README = HERE.parent / "README.md"
 PAGE = HERE.parent / "docs" / "benchmarks.md"
 SCRIPTS = [
-    ("One controller step, beside pink and placo (same robot, same constraints)", "solvers.py"),
+    ("One controller step, beside pink and placo (same robot, same constraints)", "peers.py"),
     ("Cost maps: 2500 contexts × 100 steps", "maps.py"),
     ("The whole command", "cli.py"),
     ("Learning", "learning.py"),

@@ -693,7 +693,8 @@ def build_parser() -> argparse.ArgumentParser:
     from .qp.solvers import available_solvers
     from .recordings import cleaning
 
-    parser = _Parser(prog="pbdqp", description="Robot programming by demonstration with a QP controller weighted by learned inverse covariances (Calinon, Guenter & Billard 2007).")
+    parser = _Parser(prog="pbdqp", description="Robot programming by demonstration with a QP controller weighted by learned "
+                                               "inverse covariances (Calinon, Guenter & Billard 2007).")
     sub = parser.add_subparsers(dest="command", required=True)
     robot_help = "URDF file (or package:// URI) replacing the scene's robot file; the scene's joints, hands and rest are kept"
     p = sub.add_parser("import", help="import recorded demonstrations (ROS bags, MCAP, CSV) as a task",

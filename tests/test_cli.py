@@ -96,7 +96,8 @@ def test_cli_sugar_reports_the_selected_arm(tmp_path):
     (("run", "chess", "--object", "nan", "0", "0"), "--object takes three finite numbers X Y Z (metres), got nan 0 0"),
     (("run", "chess", "--object", "0.1", "0", "0", "--frame", "goal", "1", "2", "3"), "--frame goal: task 'chess' has no task frames"),
     (("run", "chess_goal", "--object", "0.1", "0", "0", "--frame", "nosuch", "1", "2", "3"), "has no frame 'nosuch'; its frames are goal"),
-    (("import", "x", "/nonexistent/dir", "--robot", str(Path(__file__).resolve().parents[1] / "robots" / "hoap2.urdf"), "--hands", "r_hand", "--tasks", "/nonexistent/tasks"),
+    (("import", "x", "/nonexistent/dir", "--robot", str(Path(__file__).resolve().parents[1] / "robots" / "hoap2.urdf"), "--hands", "r_hand",
+      "--tasks", "/nonexistent/tasks"),
      "/nonexistent/dir: no such file or folder"),  # one line: no progress bar drawn before it
 ])
 def test_cli_errors_are_one_line(args, words):

@@ -159,7 +159,8 @@ class _Horizon:
 
 
 def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike | None, constraints: Sequence = (),
-                        method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4, iterations: int = 30, solver: str = "piqp",
+                        method: str = "qp", space: str = DEFAULT_SPACE, theta0: ArrayLike | None = None, damping: float = 1e4,
+                        iterations: int = 30, solver: str = "piqp",
                         max_precision: float = MAX_PRECISION, tol: float = 1e-9, verbose: bool = False,
                         frames: dict | None = None, limits: bool = True, qp_solver: str | None = None,
                         extra_tasks: Sequence = (), phase: bool = True, max_duration: float = MAX_DURATION,
@@ -280,7 +281,8 @@ def _greedy_start(skill, robot, object_position, constraints, space, theta0, dam
     where the whole-horizon optimisation starts."""
     constraints = motion_constraints(robot, constraints, limits)
     ctx = context(skill, robot.n_hands, object_position, frames)
-    greedy = reproduce(skill, robot, object_position, solver="daqp" if constraints else "analytic", space=space, constraints=constraints, theta0=theta0,
+    greedy = reproduce(skill, robot, object_position, solver="daqp" if constraints else "analytic", space=space, constraints=constraints,
+                       theta0=theta0,
                        damping=damping, max_precision=max_precision, frames=frames, limits=False, extra_tasks=extra_tasks,
                        phase=phase, max_duration=max_duration)
     hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, greedy.theta[0], max_precision, extra_tasks,

@@ -224,7 +224,8 @@ class Judgement:
     the M + P checks, the moments (:func:`pbdqp.control.agreement.moments`) then the placements
     (:func:`pbdqp.control.agreement.placements`), as the compiled pass reads them (``checks`` (M + P,
     5): relation, step, grasp step or −1, hand, in the world; ``check_targets`` (M + P, 3),
-    :func:`pbdqp.control.kernels.judging.judge`); of the M + P judged (the placements at their release): steps (``judged_steps``), times seconds, tolerances
+    :func:`pbdqp.control.kernels.judging.judge`); of the M + P judged (the placements at their release): steps (``judged_steps``),
+    times seconds, tolerances
     (:func:`tolerance`), kinds and relation names; the steps in a row that count as divergence
     (:func:`divergence_steps`); the names of the watched relations, the clock's steps 0 … T − 1,
     and each judged entry of a reproduction's ``moments`` but its error and met

@@ -283,7 +283,8 @@ def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bound
     already known, e.g. the compiled kernel's, or () when they are known to bound neither: no time
     is limited); a divergence is warned about."""
     steps = None if on_clock(rep.phase, skill.T) else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
-    rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, rep.object_position, max_precision, steps=steps,
+    rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, rep.object_position, max_precision,
+                                                                    steps=steps,
                                                                     on_read=True)
     rep.stats["limited_time"] = 0.0 if bounds == () else float(limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)[1])
     rep.blocked = None if rep.reached else blocking.blocked(rep.moments, rep.theta, rep.t, rep.phase, constraints, skill.T)

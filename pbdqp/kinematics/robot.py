@@ -238,7 +238,8 @@ class Robot:
     def _check_theta(self, theta) -> np.ndarray:
         theta = finite_array("theta", theta, ndim=(1, 2))
         if theta.shape[-1] != self.n_joints:
-            raise ValueError(f"theta must have {self.n_joints} joint values ({', '.join(self.joint_names)}) per configuration, got shape {theta.shape}")
+            raise ValueError(f"theta must have {self.n_joints} joint values ({', '.join(self.joint_names)}) per configuration, "
+                             f"got shape {theta.shape}")
         return theta
 
     def _update(self, theta: np.ndarray, jacobian: bool):

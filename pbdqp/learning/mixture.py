@@ -207,7 +207,8 @@ class GMM:
         self.covariances = finite_array("covariances", covariances, ndim=3)
         K, D = self.means.shape
         if self.priors.shape != (K,) or self.covariances.shape != (K, D, D):
-            raise ValueError(f"priors (K,), means (K, D), covariances (K, D, D) disagree: {self.priors.shape}, {self.means.shape}, {self.covariances.shape}")
+            raise ValueError(f"priors (K,), means (K, D), covariances (K, D, D) disagree: {self.priors.shape}, {self.means.shape}, "
+                             f"{self.covariances.shape}")
         if np.any(self.priors < 0) or not np.isclose(self.priors.sum(), 1.0):
             raise ValueError("priors must be non-negative and sum to 1")
         try:
@@ -290,7 +291,7 @@ class GMM:
     def regress(self, x_in, in_dims=(0,), covariance: str = "beta2"):
         """Gaussian mixture regression (V-D, eqs. 10–11).
 
-        β_k(x_in) ∝ π_k N(x_in; μ_in,k, Σ_in,k) (priors included, DESIGN.md §1).
+        β_k(x_in) ∝ π_k N(x_in; μ_in,k, Σ_in,k): the priors included, as the authors' own code does (eq. 11 leaves π_k out).
 
         Parameters
         ----------

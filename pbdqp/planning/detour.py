@@ -223,7 +223,7 @@ def _steps(path, learned, step) -> int:
     and at least as many as keep every joint's move per step within ``step`` (n_joints,) radians
     along the path: a detour longer than the learned motion goes at the learned motion's pace."""
     n = len(learned) - 1
-    length = lambda p: float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+    length = lambda p: float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())  # noqa: E731
     n = int(np.ceil(n * min(max(length(path) / max(length(learned), 1e-9), 1.0), SLOWER)))
     while n < SLOWER * (len(learned) - 1) and np.any(np.abs(np.diff(along(path, n + 1), axis=0)) > step):
         n = int(np.ceil(1.25 * n))

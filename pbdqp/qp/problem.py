@@ -1,4 +1,4 @@
-"""The step problem: tasks and constraints stacked into one QP in the step unknown u (DESIGN.md §2)."""
+"""The step problem: tasks and constraints stacked into one QP in the step unknown u (the formulation of docs/concepts.md)."""
 
 from __future__ import annotations
 

@@ -132,7 +132,8 @@ def outcome(rep, scene: dict, robot) -> dict:
     inside = bool(np.all(rep.theta >= robot.lower - 1e-9) and np.all(rep.theta <= robot.upper + 1e-9)
                   and np.all(speed <= robot.max_velocity * (1 + 1e-6)))
     return {
-        "object_position": rep.object_position[:3].tolist() if np.allclose(rep.object_position, np.tile(rep.object_position[:3], robot.n_hands)) else rep.object_position.tolist(),
+        "object_position": (rep.object_position[:3].tolist() if np.allclose(rep.object_position, np.tile(rep.object_position[:3], robot.n_hands))
+                            else rep.object_position.tolist()),
         "reachable": not robot.unreachable(rep.object_position),
         "H_mean": rep.H_mean,
         "grasp_distance": grasp,

@@ -164,7 +164,8 @@ def result_rows(results):
 
 def reached_cell(r) -> str:
     """"yes" ("yes (detour)" when met by a planned detour, :mod:`pbdqp.planning`), or "no (KIND)"
-    of a result's own judgement (:mod:`pbdqp.control.outcome`): "no (blocked)" when an obstacle held the arm (:mod:`pbdqp.control.blocking`), "no (unfinished)"
+    of a result's own judgement (:mod:`pbdqp.control.outcome`): "no (blocked)" when an obstacle held the arm
+    (:mod:`pbdqp.control.blocking`), "no (unfinished)"
     when the phase gave up, else the kind of moment missed that matters most (a grasp, else a
     release, the end, a via-point), "no (diverged)" when flagged, "-" when not judged."""
     if r.get("reached") is None:

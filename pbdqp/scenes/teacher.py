@@ -1,4 +1,4 @@
-"""A synthetic kinesthetic teacher that stands in for the human demonstrator (DESIGN.md §4).
+"""A synthetic kinesthetic teacher that stands in for the human demonstrator (the teaching of docs/concepts.md).
 
 The teacher moves the robot's hands through scripted keyframes, relative to the object (approach,
 grasp) or absolute (goal), along minimum-jerk segments, and records the joint angles that a

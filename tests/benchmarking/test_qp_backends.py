@@ -80,7 +80,8 @@ def test_the_command_prints_the_table_and_writes_results_csv(tmp_path):
     a second run from a folder of problems keeps their names and leaves only its own problems."""
     proc = run_cli("solvers", "chess", "--solvers", "daqp,active_set", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
-    for word in ("198 step problems", "joint space", "'TASK+half-space'", "time limit 2 s per problem", "whole-horizon QP of optimize_trajectory on chess",
+    for word in ("198 step problems", "joint space", "'TASK+half-space'", "time limit 2 s per problem",
+                 "whole-horizon QP of optimize_trajectory on chess",
                  "settings: default, whole-horizon QPs", "runtime sgm [ms]", "warm p50 [ms]", "warm/cold p50", "over 1 ms", "vs analytic [rad]",
                  "settings: default", "active_set", "daqp", "which to pick", "not solved, by status"):
         assert word in proc.stdout, word

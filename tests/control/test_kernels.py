@@ -31,7 +31,7 @@ def test_kernel_normal_equations_equal_the_one_formula(rng):
     for _ in range(50):
         Dt, Dx, Dy, nu = rng.integers(1, 6, 4)
         nx = Dx + int(rng.integers(0, 3))  # the latent hand space may be smaller than the hands'
-        spd = lambda d: (lambda A: A @ A.T + np.eye(d))(rng.normal(size=(d, d)))
+        spd = lambda d: (lambda A: A @ A.T + np.eye(d))(rng.normal(size=(d, d)))  # noqa: E731
         P_const, W_x, W_hands = spd(nu), spd(Dx), np.stack([spd(Dx), spd(Dx)])
         W_hands[1] = W_hands[1] - np.linalg.eigvalsh(W_hands[1])[0] * np.eye(Dx)  # semidefinite: a zero eigenvalue
         A_x = np.linalg.qr(rng.normal(size=(nx, Dx)))[0]

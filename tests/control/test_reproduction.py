@@ -114,7 +114,7 @@ def test_two_backends_agree_and_beat_clipping(limited, hoap2):
         u_free = solve(problem, "analytic").u
         u_clip = np.clip(a.theta[j - 1] + u_free, lower, upper) - a.theta[j - 1]
         u_qp = a.theta[j] - a.theta[j - 1]
-        cost = lambda u: 0.5 * u @ problem.P @ u + problem.q @ u
+        cost = lambda u: 0.5 * u @ problem.P @ u + problem.q @ u  # noqa: E731
         assert cost(u_qp) <= cost(u_clip) + 1e-9 * (1 + abs(cost(u_clip)))
     # and the metric H of the whole QP rollout is not above the clipped rollout's
     clipped = reproduce_clipped(skill, hoap2, o, lower, upper, theta0)

@@ -5,7 +5,7 @@ import pytest
 
 from pbdqp import Robot
 
-SHOULDER_R = np.array([-0.034, -0.0995, 0.090])  # DESIGN.md section 3
+SHOULDER_R = np.array([-0.034, -0.0995, 0.090])  # the URDF's shoulder (Webots HOAP-2 model)
 UPPER_ARM, FOREARM = 0.101, 0.120
 
 

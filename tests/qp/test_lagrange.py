@@ -40,7 +40,7 @@ def test_explicit_lagrangian_form_equals_reduced_form(random_steps):
 
 def test_lagrange_step_shape_errors():
     J, Az = np.ones((3, 2)), np.ones((4, 3))
-    W = lambda d: np.eye(d)
+    W = lambda d: np.eye(d)  # noqa: E731
     with pytest.raises(ValueError, match="c2 must have shape"):
         lagrange_step(J, Az, np.zeros(2), np.zeros(2), np.zeros(4), W(2), W(3), W(4))
     with pytest.raises(ValueError, match="Az"):

@@ -106,7 +106,8 @@ def test_playback_holds_one_mesh_per_visual_geometry(taught, tmp_path):
             if kind == "_meshfile_object":
                 assert obj["object"]["format"] in ("dae", "obj", "stl") and len(obj["object"]["data"]) > 1000
             else:
-                assert obj["geometries"] and obj["geometries"][0]["type"] in ("_meshfile_geometry", "BoxGeometry", "CylinderGeometry", "SphereGeometry")
+                assert obj["geometries"] and obj["geometries"][0]["type"] in ("_meshfile_geometry", "BoxGeometry", "CylinderGeometry",
+                                                                                "SphereGeometry")
             meshes[c["path"]] = kind
     assert len(meshes) == n_visuals > 5
 

@@ -13,7 +13,7 @@ from pbdqp.scenes import load
 
 mujoco = pytest.importorskip("mujoco")
 from pbdqp.sim.mujoco_scene import MujocoScene  # noqa: E402
-from learned import learned
+from learned import learned  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -136,7 +136,8 @@ def test_view_serves_live_and_stops_cleanly(task):
     import time
     import urllib.request
 
-    proc = subprocess.Popen([sys.executable, "-m", "pbdqp", "view", task], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=python_env())
+    proc = subprocess.Popen([sys.executable, "-m", "pbdqp", "view", task], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=python_env())
     try:
         line = proc.stdout.readline()
         url = line.split(": ", 1)[1].split()[0]

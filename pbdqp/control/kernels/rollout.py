@@ -62,7 +62,8 @@ if compiled.available():
         the phase's advance (:mod:`pbdqp.control.phase`: s' = min(s + rate · advance, T − 1), the
         rate from how far the hands lag their aims at s, ``pace`` = (gain, aims (T, R, 3), tolerances (T, R), columns
         (3R,)); gain < 0: the clock, rate 1; the rate 1 again once the wait stops making progress,
-        :func:`pbdqp.control.kernels.phase.waited_rate`, its state wait[b] (4,) kept across calls), the normal equations towards the targets at s' (with
+        :func:`pbdqp.control.kernels.phase.waited_rate`, its state wait[b] (4,) kept across calls), the normal
+        equations towards the targets at s' (with
         ``homing`` w Nᵀ (n_u, n), b + w Nᵀ(θ̄ − θ): the undemonstrated directions held at the mean
         posture m_th, :func:`pbdqp.qp.lagrange.normal_equations`; (0, n): none), the
         analytic solve or the QP, the integration θ + S u. Targets between whole steps are
@@ -71,7 +72,8 @@ if compiled.available():
         goes on. (One function, not a call per context: numba would optimise a called step again
         inside its caller, some 9 s more at an installation's first run.) H is eq. 12's against ξ̂
         (xi_hat_*) and W; the step tracks aim_* (the controller's ξ̂)."""
-        parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, reference, length, shortcut = tree
+        (parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held, reference, length,
+         shortcut) = tree
         lo, hi, vel, acc, dts, C, dh, Gf, hf, ball_joint, ball_centre, ball_radius, body_start, body_joint, body_centre, body_radius, \
             obstacle_pairs, kinds, params, self_pairs, limits = cons
         gain, aims, tolerances, columns = pace

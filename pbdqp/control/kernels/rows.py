@@ -156,7 +156,8 @@ def constraint_arrays(constraints, robot, n_u: int, dt, parts=None):
     Python path.
 
     Returns (lo, hi, vel, acc, dt, C, d, Gf, hf, *distances): joint bounds (n,) (±inf: none), step bounds (n,)
-    rad/s (inf: none), acceleration bounds (n,) rad/s² (inf: none), dt (T − 1,) seconds, hand rows C (m_h, 3 n_hands) and d (m_h,), fixed rows Gf (m_f, n_u)
+    rad/s (inf: none), acceleration bounds (n,) rad/s² (inf: none), dt (T − 1,) seconds, hand rows C (m_h, 3 n_hands) and d (m_h,),
+    fixed rows Gf (m_f, n_u)
     and hf (m_f,), then the twelve arrays of :func:`pbdqp.kinematics.clearance.distance_rows` (:func:`no_distances` without
     one); several constraints of one kind are intersected or stacked.
     """

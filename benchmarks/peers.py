@@ -1,6 +1,6 @@
 """One controller step on HOAP-2, pbdqp beside pink and placo doing the same work.
 
-Run: python benchmarks/solvers.py   (peers from the bench extra: pip install ".[bench]")
+Run: python benchmarks/peers.py   (peers from the bench extra: pip install ".[bench]")
 
 Every row times whole rollouts of the Chess task (99 steps: kinematics, the step's problem, its
 solution, the integration) after a warm-up, and reports the median and p90 per step over repeated
@@ -11,7 +11,8 @@ machine's state. Pairs that are compared do the same work: the same robot (HOAP-
 joints, both hands as tasks, and the same constraints — none, or the robot's joint limits (pink's
 ConfigurationLimit, placo's joint limits, pbdqp's JointLimits), with the joint limits active at some
 steps of the Chess rollout; pbdqp's defaults (joint, velocity and acceleration limits) beside
-placo's joint and velocity limits (the URDF's, at the skill's time step). pink and placo track two hand-position targets with a posture regulariser (their frame
+placo's joint and velocity limits (the URDF's, at the skill's time step). pink and placo track two
+hand-position targets with a posture regulariser (their frame
 tasks with scalar weights); pbdqp's step is the learned one (joint, hand and hand–object tasks with
 full-matrix weights, eq. 13, in the joint space with the damping of never-demonstrated directions).
 The compiled constrained rollout is checked equal to daqp's (θ to 1e-6 rad).
@@ -145,7 +146,8 @@ def main():
         ("pbdqp reproduce(), defaults (compiled active-set QP)", "joint, velocity, acceleration limits", *us["default"],
          us["default"][0] * STEPS / 1e3),
     ]
-    daqp_lim = rollout_times(lambda: reproduce(skill, robot, o, solver="daqp", space="joint", constraints=limits, engine="python", limits=False), repeat=5)
+    daqp_lim = rollout_times(lambda: reproduce(skill, robot, o, solver="daqp", space="joint", constraints=limits, engine="python",
+                                               limits=False), repeat=5)
     rows.append(("pbdqp reproduce(), Python steps + daqp", "joint limits", *[v * 1e6 for v in daqp_lim], daqp_lim[0] * STEPS * 1e3))
     for engine in ("auto", "python"):
         for label, kw in (("none", {}), ("joint limits", dict(constraints=limits))):
@@ -192,7 +194,7 @@ def main():
     quiet, loaded, p90 = under_load(one_call)
     print(table(("single-context reproduce(), joint limits, 100 calls", "ms"),
                 [("quiet median", quiet * 1e3), ("one core busy: median", loaded * 1e3), ("one core busy: p90", p90 * 1e3)]))
-    print(f"p90 under load / quiet median = {p90 / quiet:.2f}.  Rerun: python benchmarks/solvers.py")
+    print(f"p90 under load / quiet median = {p90 / quiet:.2f}.  Rerun: python benchmarks/peers.py")
 
 
 if __name__ == "__main__":
