@@ -238,20 +238,13 @@ def _contexts(task, args) -> list:
 FAR_FACTOR = 10.0
 
 
-def _grasp_point(task, robot, p, frames) -> np.ndarray:
-    """The object's point for each hand (3 n_hands,) of a context: position p (3,) and frames (the
-    object's yaw from frames["object"]; {} for a scene without task frames)."""
-    from .learning.frames import yaw_of
-    from .scenes.folders import grasp_points
-
-    return grasp_points(task.scene, p, robot, yaw=yaw_of(frames["object"]) if frames else 0.0)
-
-
 def _refuse_far(robot, task, contexts) -> None:
     """A CLIError for an object farther than FAR_FACTOR × a hand's reach: positions are metres,
     and such a number is usually millimetres typed for metres."""
+    from .scenes.runs import grasp_point
+
     for p, frames in contexts:
-        distance, reach = robot.reach_distances(_grasp_point(task, robot, p, frames))
+        distance, reach = robot.reach_distances(grasp_point(task, robot, p, frames))
         far = np.flatnonzero(distance > FAR_FACTOR * reach)
         if far.size:
             h = int(far[0])
@@ -260,94 +253,14 @@ def _refuse_far(robot, task, contexts) -> None:
                            f"positions are in metres (millimetres typed?)")
 
 
-def _obstacle_rows(task, robot, slide: bool = False) -> list:
-    """The constraint that keeps the robot clear of the scene's obstacles and of itself
-    (:class:`pbdqp.qp.Collisions`; with ``slide``, the greedy step slides along an obstacle that
-    holds it back), or [] for a scene without obstacles."""
-    from .qp import Collisions
-
-    return [Collisions(robot, task.obstacles, slide=slide)] if task.obstacles else []
-
-
 def _reproduce_all(skill, robot, task, contexts, args):
-    from . import reproduce
-    from .errors import DivergenceWarning, ExtrapolationWarning
-    from .qp import Collisions
-    from .learning.frames import yaw_of
-    from .scenes.evaluate import outcome
+    """:func:`pbdqp.scenes.runs.run_contexts` with the command line's options, told on stderr."""
+    from .scenes.runs import run_contexts
 
-    results, reps = [], []
-    scene_obstacles = task.obstacles
-    collisions = _obstacle_rows(task, robot, getattr(args, "slide", False)) if getattr(args, "obstacles", True) else []
-    judge = (collisions[0] if collisions else Collisions(robot, scene_obstacles)) if scene_obstacles else None
-    for p, frames in contexts:
-        yaw = yaw_of(frames["object"]) if frames else 0.0
-        o = _grasp_point(task, robot, p, frames)
-        far = robot.unreachable(o)
-        if far:
-            print(f"warning: the object at ({', '.join(f'{v:g}' for v in p)}) is out of reach: {far[0]}", file=sys.stderr)
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="unreachable object", category=UserWarning)  # said above, once
-            warnings.filterwarnings("ignore", category=ExtrapolationWarning)  # the table's "outside" column
-            warnings.filterwarnings("ignore", category=DivergenceWarning)  # the table's "reached" column, report.md
-            rep = reproduce(skill, robot, o, solver=args.solver, space=args.space, limits=args.limits,
-                            frames=frames or None, constraints=collisions, phase=getattr(args, "phase", True),
-                            engine=getattr(args, "engine", "auto"))
-            went = None
-            if rep.blocked is not None and getattr(args, "detour", True):
-                went = _detour(skill, robot, o, collisions, args, frames, p, rep)
-                rep = went if went.stats["detour"]["planned"] else rep
-        res = outcome(rep, task.scene, robot)
-        if went is not None:
-            res["detour"] = _detour_summary(went.stats["detour"])
-        if judge is not None:  # the clearance the motion kept from the scene's obstacles (coal, the URDF's collision meshes)
-            clear = judge.clearances(rep.theta, geometry="meshes")
-            worst = np.unravel_index(np.argmin(clear), clear.shape)
-            res["clearance"] = float(clear[worst])
-            res["clearance_pair"] = judge.pair_names()[worst[1]]
-            res["obstacles_avoided"] = bool(collisions)
-        res["object_position"] = [float(v) for v in p]
-        if frames:
-            res["object_yaw"] = yaw
-            res["frames"] = {name: {"position": T[:3, 3].tolist(), "yaw": yaw_of(T)} for name, T in frames.items() if name != "object"}
-        results.append(res)
-        reps.append(rep)
-    return results, reps
-
-
-def _detour(skill, robot, o, collisions, args, frames, p, greedy):
-    """The reproduction around what blocked ``greedy`` (:func:`pbdqp.planning.detour`), said on stderr."""
-    from .control.blocking import sentence
-    from .planning import detour
-
-    where = ', '.join(f'{v:g}' for v in p)
-    space = "" if args.space == "joint" else " (in the joint space: a detour leaves the latent one)"
-    print(f"({where}): {sentence(greedy.blocked)}; planning a detour{space} ...", file=sys.stderr)
-    try:
-        went = detour(skill, robot, o, collisions, limits=args.limits, frames=frames or None)
-    except ImportError as exc:  # no OMPL on this platform: the blocked motion, said
-        print(f"({where}): no detour: {exc}", file=sys.stderr)
-        greedy.stats["detour"] = {"planned": False, "why": str(exc)}
-        return greedy
-    d = went.stats["detour"]
-    if d is None:  # detour's own greedy reproduction was not blocked (another solver or space than the run's)
-        went.stats["detour"] = d = {"planned": False, "why": "the default greedy reproduction was not blocked"}
-    if d["planned"]:
-        print(f"({where}): detour planned by {d['planner']} in {d['plan_time']:.2f} s (steps {', '.join(f'{a}–{b}' for a, b in d['stretches'])}), "
-              f"refined in {d['refine_time']:.2f} s: {'reached' if went.reached else 'not reached'}", file=sys.stderr)
-    else:
-        print(f"({where}): no detour: {d['why']}", file=sys.stderr)
-    return went
-
-
-def _detour_summary(d: dict) -> dict:
-    """results.json's "detour" of one context: what was planned and what blocked the greedy motion."""
-    from .control.blocking import sentence
-
-    out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items() if k != "blocked"}
-    if d.get("blocked"):
-        out["greedy_blocked"] = sentence(d["blocked"])
-    return out
+    return run_contexts(skill, robot, task, contexts, solver=args.solver, space=args.space, limits=args.limits,
+                        phase=getattr(args, "phase", True), engine=getattr(args, "engine", "auto"),
+                        obstacles=getattr(args, "obstacles", True), slide=getattr(args, "slide", False),
+                        detour=getattr(args, "detour", True), say=lambda text: print(text, file=sys.stderr))
 
 
 def cmd_run(args):
@@ -497,11 +410,10 @@ def cmd_evaluate(args):
 
 
 def cmd_solvers(args):
-    from . import learn
-    from .benchmarking import (away_start, check_solvers, compare_solvers, crossing_half_space, horizon_problems, read_problems,
-                               step_problems, uninstalled_backends, write_problems)
+    from .benchmarking import check_solvers, compare_solvers, read_problems, uninstalled_backends, write_problems
     from .benchmarking import report as solvers_report
-    from .benchmarking.qp_backends import HORIZON, HORIZON_REFERENCE
+    from .benchmarking.qp_backends import HORIZON
+    from .benchmarking.task_problems import task_problem_sets
     from .benchmarking.settings import check_settings
     from .scenes import available
 
@@ -531,32 +443,8 @@ def cmd_solvers(args):
         else:  # every taught task, each read once
             tasks = {name: task for name in available(args.tasks)
                      if (task := _load_task(name, args.tasks, taught=False)).demos is not None}
-        from .scenes.folders import nominal_frames, task_parameterized
-
-        sets, horizons = {}, {}
-        for name, task in tasks.items():
-            robot = _robot(task, args)
-            skill = learn(task.demos)
-            centre = np.array(task.scene["object"]["position"], float)
-            frames = nominal_frames(task.scene, centre) if task_parameterized(task.scene) else {}  # the scene's poses
-            o, theta0, obstacles = _grasp_point(task, robot, centre, frames), away_start(skill, robot, args.away), _obstacle_rows(task, robot)
-            sets[name] = step_problems(skill, robot, o, theta0=theta0, frames=frames or None, constraints=obstacles, space=args.space)
-            hand = robot.hand_names.index(task.scene.get("active_hands", robot.hand_names)[0])
-            plane = crossing_half_space(skill, robot, o, theta0, frames or None, hand)
-            if plane is not None:  # the same steps with a plane across the hand's path that the motion meets
-                sets[f"{name}+half-space"] = step_problems(skill, robot, o, theta0=theta0, frames=frames or None,
-                                                           constraints=obstacles + [plane], space=args.space)
-            urdf = robot.identity()["urdf_sha256"]
-            if urdf not in horizons:  # one whole-horizon QP per robot (a dense backend may take its time limit on it)
-                horizons[urdf] = name
-                sets[name + HORIZON] = horizon_problems(skill, robot, o, theta0=theta0, frames=frames or None,
-                                                        constraints=obstacles, space=args.space)
+        sets, what = task_problem_sets(tasks, lambda task: _robot(task, args), away=args.away, space=args.space)
         _say_kernel()
-        steps = sum(len(v) for k, v in sets.items() if not k.endswith(HORIZON))
-        what = (f"{steps} step problems of the default controller ({', '.join(tasks)}; {args.space} "
-                f"space; start {args.away:g} rad away; each also with a plane across its hand's path "
-                f"that the motion meets, 'TASK+half-space'; reference: the controller's daqp step) and the whole-horizon QP "
-                f"of optimize_trajectory on {', '.join(horizons.values())} ('TASK+horizon'; reference: {HORIZON_REFERENCE[0]})")
     try:
         chosen = check_settings(None if args.settings is None else [s for s in args.settings.split(",") if s])
     except ValueError as exc:
