@@ -8,7 +8,8 @@ measured: the hand's largest displacement over each cut part from the first / la
 task, ``--draws`` sets in which one recording is made wrong (pbdqp.recordings.perturbations): cut
 short at 40–70 % of its hand's path, its end moved 0.3–0.5 m (a random direction), time-stretched 2×,
 or a recording of another task mixed in — each set imported, the perturbed recording flagged or
-not (and which evidence named it), any other flagged (a false flag).
+not (and which evidence named it), any other flagged (a false flag). With ``--synthetic N``, also N
+clean synthetic task sets (pbdqp.recordings.synthetic), whose every flag is a false one.
 
 Run: python benchmarks/recording_outliers.py --recordings DIR/kuka_lwr4 --urdf DIR/kuka_lwr4/lwr4plus.urdf \\
        --hand tool --topic /KUKA/joint_states [--draws 5] [--aborted demo_x_2016-08-10-11-34-55.bag]
@@ -79,6 +80,38 @@ def near_miss(result, name: str) -> str:
             f"{robust_z(np.log(durations))[k]:.1f}, peak speed z {robust_z(np.log(peak))[k]:.1f}")
 
 
+def synthetic_false_flags(sets: int, seed: int = 0) -> tuple:
+    """Clean real-like task sets of the Panda (pbdqp.recordings.synthetic: one reach per set, 5–12
+    recordings, starts and ends spread 0.02–0.15 rad per joint, durations 3–5.5 s, 500 Hz, noise),
+    nothing made wrong: (false flags, recordings, sets with a flag, the flags)."""
+    from pbdqp.recordings.synthetic import recording_samples
+    from pbdqp.scenes import load
+
+    robot = load("panda_cube").robot
+    total = sets_with = 0
+    said = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(sets):
+            rng = np.random.default_rng(seed + k)
+            n = int(rng.integers(5, 13))
+            target = robot.clip(robot.rest + rng.uniform(-0.6, 0.6, robot.n_joints))
+            start = robot.clip(robot.rest + rng.uniform(-0.3, 0.3, robot.n_joints))
+            spread_start, spread_end = rng.uniform(0.02, 0.15), rng.uniform(0.02, 0.1)
+            recs = []
+            for j in range(n):
+                a = robot.clip(start + rng.uniform(-spread_start, spread_start, robot.n_joints))
+                b = robot.clip(target + rng.uniform(-spread_end, spread_end, robot.n_joints))
+                t, theta, *_ = recording_samples(rng, a, b, duration=rng.uniform(3.0, 5.5),
+                                                 still=(rng.uniform(0.2, 1.5), rng.uniform(0.0, 1.5)))
+                order = np.argsort(t, kind="stable")
+                recs.append((f"set{k}_{j}.bag", t[order], theta[order]))
+            result = import_set(recs, robot, Path(tmp) / f"set{k}")
+            total += n
+            sets_with += bool(result.flags)
+            said += [f"set {k} ({n} recordings) {name}: {'; '.join(v)}" for name, v in result.flags.items()]
+    return len(said), total, sets_with, said
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--recordings", required=True, type=Path, help="a folder of task folders of .bag recordings")
@@ -88,6 +121,7 @@ def main(argv=None) -> int:
     parser.add_argument("--draws", type=int, default=5, help="perturbed sets per task and kind")
     parser.add_argument("--aborted", action="append", default=[], help="a recording known to be a true outlier")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--synthetic", type=int, default=0, help="also this many clean synthetic sets: their false flags")
     args = parser.parse_args(argv)
     robot = Robot.from_urdf(args.urdf, hands=[args.hand])
     tasks = {p.name: raw_recordings(p, robot, args.topic) for p in sorted(args.recordings.iterdir()) if any(p.glob("*.bag"))}
@@ -137,6 +171,11 @@ def main(argv=None) -> int:
                 [(a, b, f"{c:.2f}", f"{d:.2f}", f"{e:.2f}", f"{f:.2f}", g) for a, b, c, d, e, f, g in trims]))
     if misses:
         print("\nmissed: " + "; ".join(f"{t} {k} #{d} ({n}: {why})" for t, k, d, n, why in misses))
+    if args.synthetic:
+        false, total, sets_with, said = synthetic_false_flags(args.synthetic, args.seed)
+        print(f"\nClean synthetic sets (nothing made wrong): {false} false flags of {total} recordings, in {sets_with} of "
+              f"{args.synthetic} sets:")
+        print("\n".join(f"- {line}" for line in said) or "- none")
     print("\n" + machine())
     print("Rerun: python benchmarks/recording_outliers.py " + " ".join(sys.argv[1:]))
     return 0
