@@ -47,6 +47,7 @@ import numpy as np
 
 from ..learning.frames import OBJECT
 from .metric import MAX_PRECISION, Targets, precision, targets
+from ..util.derived import derived_of
 
 #: Metres: a relation whose demonstrations' 3 σ at a step is at most this is one they agree on there.
 AGREEMENT = 0.02
@@ -77,7 +78,7 @@ def demonstrated_values(skill) -> dict | None:
     demos = skill.demos
     if demos is None:
         return None
-    cache = skill.__dict__
+    cache = derived_of(skill)
     if "_demonstrated_values" not in cache:  # made once per skill: every reproduction's outcome asks
         views = demos.frame_views()
         cache["_demonstrated_values"] = {"x": np.asarray(demos.x, float),
@@ -94,8 +95,8 @@ def demonstrated_spread(skill):
     """(mean (T, R, 3), covariances (T, R, 3, 3), sigma (T, R)) of the demonstrations' values of
     every relation (:func:`relation_rows`) at every step, or None without demonstrations (made once
     per skill and kept with it)."""
-    if "_demonstrated_spread" in skill.__dict__:
-        return skill.__dict__["_demonstrated_spread"]
+    if "_demonstrated_spread" in derived_of(skill):
+        return derived_of(skill)["_demonstrated_spread"]
     values = demonstrated_values(skill)
     if values is None:
         return None
@@ -105,14 +106,14 @@ def demonstrated_spread(skill):
     d = v - mean
     cov = np.einsum("ntrc,ntrd->trcd", d, d) / max(len(v) - 1, 1)
     spread = (mean, cov, largest_sigma(cov))
-    skill.__dict__["_demonstrated_spread"] = spread  # made once per skill
+    derived_of(skill)["_demonstrated_spread"] = spread  # made once per skill
     return spread
 
 
 def learned_spread(tg: Targets, skill):
     """(mean (T, R, 3), sigma (T, R)) of every relation as learned: r̂ = A ξ̂ + v̄ (GMR) and the
     largest standard deviation of A Σ̂ Aᵀ at every step (cached on the targets)."""
-    if "_learned_spread" not in tg.__dict__:
+    if "_learned_spread" not in derived_of(tg):
         rows = relation_rows(skill)
         mean, sigma = np.empty((tg.T, len(rows), 3)), np.empty((tg.T, len(rows)))
         covariances = {v: np.linalg.inv(tg.W[v]) if tg.W[v].shape[-1] else tg.W[v] for v in ("x", "y")}
@@ -120,8 +121,8 @@ def learned_spread(tg: Targets, skill):
             A = tg.A[var][start:start + 3]
             mean[:, r] = tg.xi_hat[var] @ A.T + tg.mean[var][start:start + 3]
             sigma[:, r] = largest_sigma(A @ covariances[var] @ A.T)
-        tg.__dict__["_learned_spread"] = (mean, sigma)
-    return tg.__dict__["_learned_spread"]
+        derived_of(tg)["_learned_spread"] = (mean, sigma)
+    return derived_of(tg)["_learned_spread"]
 
 
 @dataclass(frozen=True)
@@ -222,8 +223,8 @@ def placements(skill) -> list[Placement]:
     grasp a few millimetres off and a release a few millimetres off can each be met while the
     object lands beyond both (the scene's evaluation moves the object with the hand in the same way,
     :func:`pbdqp.scenes.evaluate.object_path`)."""
-    if "_placements" in skill.__dict__:
-        return skill.__dict__["_placements"]
+    if "_placements" in derived_of(skill):
+        return derived_of(skill)["_placements"]
     values, demos, out = demonstrated_values(skill), skill.demos, []
     if values is not None and demos.h is not None:
         M, T = moment_steps(skill.T), skill.T
@@ -252,15 +253,15 @@ def placements(skill) -> list[Placement]:
                 sigma = float(largest_sigma(d.T @ d / max(len(v) - 1, 1)))
                 if SIGMAS * sigma <= AGREEMENT:
                     out.append(Placement(r, hand, c, c_end, v.mean(axis=0), sigma, world))
-    skill.__dict__["_placements"] = out
+    derived_of(skill)["_placements"] = out
     return out
 
 
 def moments(skill) -> list[Moment]:
     """The moments of agreement of a skill (module docstring), relation by relation, in time order
     within each; made once per skill."""
-    if "_moments" in skill.__dict__:
-        return skill.__dict__["_moments"]
+    if "_moments" in derived_of(skill):
+        return derived_of(skill)["_moments"]
     spread = demonstrated_spread(skill)
     if spread is None:
         mean, sigma = learned_spread(targets(skill), skill)
@@ -281,7 +282,7 @@ def moments(skill) -> list[Moment]:
                 found.append(Moment(r, m, "end" if m == T - 1 else "via-point", mean[m, r].copy(), float(sigma[m, r]),
                                     window, None if cov is None else cov[m, r]))
         out += sorted(found, key=lambda moment: moment.step)
-    skill.__dict__["_moments"] = out
+    derived_of(skill)["_moments"] = out
     return out
 
 
@@ -296,7 +297,7 @@ def agreed_targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
     """The controller's targets: :func:`pbdqp.control.metric.targets` with the weights of every
     moment's relation over its window taken from the demonstrations (module docstring); the same
     object as ``targets(skill)`` when nothing changes. Cached on the skill."""
-    cache = skill.__dict__.setdefault("_agreed_targets", {})
+    cache = derived_of(skill).setdefault("_agreed_targets", {})
     if max_precision in cache:
         return cache[max_precision]
     tg = targets(skill, max_precision)

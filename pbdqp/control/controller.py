@@ -30,6 +30,7 @@ from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constrai
 from .outcome import describe, extrapolation, judge
 from .phase import MAX_DURATION, max_steps, new_wait
 from .plan import rollout_plan
+from ..util.derived import derived_of
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -138,7 +139,7 @@ class Controller:
         """The Python engine of a pose: the step's problem from the tasks and the constraints."""
         tasks = (controller_tasks(decision) if self.tasks is None else self.tasks) + self.extra_tasks
         # the targets of whole steps, made once per pose, decision space and tasks and kept with the targets
-        store = tc.__dict__.setdefault("_controller_steps", {})
+        store = derived_of(tc).setdefault("_controller_steps", {})
         cache = store.setdefault((decision.name, decision.damping, decision.homing, own), [None] * self.skill.T)
         return PythonStep(self.robot, tg, tc, decision, weights, StepProblem(tasks, self.constraints), self.runner,
                           self.solver, self.constraints, self.slack, cache)

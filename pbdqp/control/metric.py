@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike
 from ..util.checks import finite_array
 from ..learning.frames import rotate_hands
 from ..learning.latent import environment_matrix
+from ..util.derived import derived_of
 
 if TYPE_CHECKING:
     from ..learning.model import Skill
@@ -149,7 +150,7 @@ def block_diagonal(blocks) -> np.ndarray:
 def targets(skill: Skill, max_precision: float = MAX_PRECISION) -> Targets:
     """The :class:`Targets` of a skill (cached on the skill per ``max_precision``), in the frames
     as learned (unposed; see :meth:`Targets.posed`)."""
-    cache = skill.__dict__.setdefault("_targets", {})
+    cache = derived_of(skill).setdefault("_targets", {})
     if max_precision not in cache:
         xi_hat, W, A, mean = {}, {}, {}, {}
         for name in ("theta", "x"):

@@ -43,6 +43,7 @@ from ..util.on_read import OnRead
 from .agreement import SIGMAS, learned_spread, moments, placements, relation_rows
 from .kernels import judging
 from .metric import targets
+from ..util.derived import derived_of
 
 #: Metres: a relation is met at the end within this, plus 3 standard deviations.
 REACH_TOLERANCE = 0.01
@@ -143,17 +144,17 @@ def demonstrated_boxes(skill) -> dict | None:
     demos = skill.demos
     if demos is None:
         return None
-    if "_demonstrated_boxes" not in skill.__dict__:
+    if "_demonstrated_boxes" not in derived_of(skill):
         objects = np.asarray(demos.objects, float)
         n_hands = objects.shape[1] // 3
         points = [objects[:, 3 * k:3 * k + 3] for k in range(n_hands)]
         starts = np.asarray(demos.theta, float)[:, 0]
-        skill.__dict__["_demonstrated_boxes"] = {
+        derived_of(skill)["_demonstrated_boxes"] = {
             "one point": all(np.array_equal(p, points[0]) for p in points),
             "object": _box(objects),
             "frames": {name: _box(T[:, :3, 3]) for name, T in demos.frames.items()},
             "starts": (starts.min(axis=0), starts.max(axis=0))}
-    return skill.__dict__["_demonstrated_boxes"]
+    return derived_of(skill)["_demonstrated_boxes"]
 
 
 def extrapolation(skill, o, frames=None, theta0=None, joint_names=None, hand_names=None):
@@ -256,7 +257,7 @@ class Judgement:
 
 def judgement(skill, hand_names, max_precision) -> Judgement:
     """The :class:`Judgement` of a skill (kept with the skill per hand names and max_precision)."""
-    cache = skill.__dict__.setdefault("_judgements", {})
+    cache = derived_of(skill).setdefault("_judgements", {})
     key = (tuple(hand_names), float(max_precision))
     if key not in cache:
         tg = targets(skill, max_precision)

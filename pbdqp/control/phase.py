@@ -53,6 +53,7 @@ from .agreement import learned_spread, moments
 from . import kernels
 from .kernels import phase as compiled
 from .outcome import judgement, tolerance
+from ..util.derived import derived_of
 
 #: The rate's gain beyond the tolerances: rate = 1 / (1 + PHASE_GAIN (e − 1)²).
 PHASE_GAIN = 4.0
@@ -69,7 +70,7 @@ def pace(skill, tc, hand_names, max_precision, gain: float = PHASE_GAIN) -> tupl
     clock (a rate of 1 at every step). Kept with the targets."""
     if gain is None:
         return CLOCK
-    cache = tc.__dict__.setdefault("_pace", {})
+    cache = derived_of(tc).setdefault("_pace", {})
     key = (tuple(hand_names), float(max_precision), float(gain))
     if key not in cache:
         aims, sigma = learned_spread(tc, skill)

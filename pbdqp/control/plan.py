@@ -30,6 +30,7 @@ from .metric import targets
 from .outcome import Judgement, judgement
 from .phase import PHASE_GAIN, max_steps, pace
 from .prepared import start_posture
+from ..util.derived import derived_of
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,13 +71,13 @@ def rollout_plan(skill, robot, rotations, space: str, damping: float, max_precis
     ``homing``: :func:`pbdqp.qp.space.homing_of` the constraints)."""
     key = (id(robot), space, float(damping), float(max_precision), bool(phase), max_duration if phase else None, float(homing))
     tc = None
-    if skill.frames is None:  # the paper's skill: its one frame never turns, one plan per options
-        plans = skill.__dict__.setdefault("_rollout_plans", {})
-    else:
+    if skill.frames is not None:  # a task-parameterized skill: one plan per posed targets too
         tc = agreed_targets(skill, max_precision).posed(rotations)
-        plans = tc.__dict__.setdefault("_rollout_plans", {})
+        key += (id(tc),)
+    # kept beside the skill (a plan refers to its targets and robot, never to the skill: the entry goes with it)
+    plans = derived_of(skill).setdefault("_rollout_plans", {})
     plan = plans.get(key)
-    if plan is None or plan.robot is not robot:
+    if plan is None or plan.robot is not robot or (tc is not None and plan.tc is not tc):
         tc = agreed_targets(skill, max_precision).posed(rotations) if tc is None else tc
         tg = targets(skill, max_precision).posed(rotations)
         decision = decision_space(tc, space, damping, homing)
@@ -96,7 +97,7 @@ def rows_state(plan: RolloutPlan, skill, rows: tuple) -> tuple:
     :func:`pbdqp.control.outcome.limited_steps` has nothing to find). Kept with the plan for the
     rows object (the rows of the robot's own limits are one object per robot; a user's, one per set
     of values: the last eight are kept)."""
-    states = plan.__dict__.setdefault("_rows_states", {})
+    states = derived_of(plan).setdefault("_rows_states", {})
     kept = states.get(id(rows))
     if kept is None or kept[0] is not rows:
         if len(states) >= 8:

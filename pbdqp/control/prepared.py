@@ -17,6 +17,7 @@ from ..util.checks import finite_array
 from . import kernels
 from .kernels.rows import constraint_parts
 from .metric import targets
+from ..util.derived import derived_of
 
 
 #: The default decision space of every controller (reproduce, reproduce_batch, optimize_trajectory,
@@ -40,7 +41,7 @@ def start_posture(skill, robot, theta0, constraints=(), bounds=None):
     if theta0 is None:
         if bounds is not None:
             return np.minimum(np.maximum(generalised_start(skill), bounds[0]), bounds[1])
-        return kept(skill.__dict__.setdefault("_learned_starts", {}), robot, constraints, (id(robot),),
+        return kept(derived_of(skill).setdefault("_learned_starts", {}), robot, constraints, (id(robot),),
                     lambda: learned_start(skill, robot, constraints)).copy()
     return given_start(robot, theta0).copy()
 
@@ -60,10 +61,10 @@ def given_start(robot, theta0):
 def generalised_start(skill) -> np.ndarray:
     """The generalised θ̂_0 = A^θ ξ̂^θ_0 + θ̄ (n,) radians, made once per skill and kept with it (not
     to be written into)."""
-    if "_generalised_start" not in skill.__dict__:
+    if "_generalised_start" not in derived_of(skill):
         tg = targets(skill)
-        skill.__dict__["_generalised_start"] = tg.A["theta"] @ tg.xi_hat["theta"][0] + tg.mean["theta"]
-    return skill.__dict__["_generalised_start"]
+        derived_of(skill)["_generalised_start"] = tg.A["theta"] @ tg.xi_hat["theta"][0] + tg.mean["theta"]
+    return derived_of(skill)["_generalised_start"]
 
 
 def learned_start(skill, robot, constraints=()) -> np.ndarray:

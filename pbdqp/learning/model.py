@@ -12,6 +12,7 @@ from .demos import DemoSet, check_same_robot
 from .latent import PCA
 from .mixture import GMM, TimedBMM, select_by_bic
 from ..util.npzio import load_npz, save_npz
+from ..util.derived import derived_of
 
 FORMAT_VERSION = 1
 VARIABLES = ("theta", "x", "y")
@@ -195,10 +196,10 @@ class Skill:
         identity; for a skill without one, its joint and hand counts). The robot object last accepted
         is remembered (a robot's identity is fixed when it is made), so a loop of reproductions
         checks it once."""
-        if self.__dict__.get("_accepted_robot") is robot:
+        if derived_of(self).get("accepted_robot") is robot:
             return
         check_same_robot("the skill was", self.robot, self.models["theta"].d, self.n_hands, robot, self.n_x)
-        self.__dict__["_accepted_robot"] = robot
+        derived_of(self)["accepted_robot"] = robot
 
     def reference(self, name: str) -> Reference:
         """The generalised trajectory of ``name`` ("theta", "x" or "y") at the skill's T steps (cached)."""

@@ -6,6 +6,7 @@ import numpy as np
 
 from ..learning.latent import latent_jacobian
 from .collisions import Collisions
+from ..util.derived import derived_of
 
 SPACES = ("latent", "joint")
 
@@ -73,7 +74,7 @@ class DecisionSpace:
 def decision_space(tg, name: str, damping: float = 0.0, homing: float = HOMING) -> DecisionSpace:
     """The :class:`DecisionSpace` of a skill's targets ``tg`` (made once per name, damping and
     homing, kept with the targets)."""
-    cache = tg.__dict__.setdefault("_decision_spaces", {})
+    cache = derived_of(tg).setdefault("_decision_spaces", {})
     key = (name, float(damping), float(homing))
     if key not in cache:
         cache[key] = DecisionSpace(name, tg.A["theta"], damping, homing)

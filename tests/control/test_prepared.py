@@ -197,3 +197,35 @@ def test_a_users_posture_bounds_clip_the_learned_start():
         np.testing.assert_array_equal(rep.theta[0], expected)
     given = robot.clip(start + 0.01)
     np.testing.assert_array_equal(reproduce(skill, robot, o, constraints=boxes, limits=False, theta0=given).theta[0], given)
+
+
+@pytest.mark.parametrize("name", ["chess", "chess_goal"])  # the paper's skill, and a task-parameterized one (posed targets)
+def test_nothing_derived_is_written_into_the_users_skill_and_all_of_it_goes_with_the_skill(name):
+    """What reproduce() derives from a skill (targets, moments, plans, the kernel's arrays) is kept
+    beside it (pbdqp.util.derived), not in it: the skill's attributes are what it was made with, before
+    and after calls of every path; and when the user lets go of the skill and the robot, nothing
+    derived keeps either alive."""
+    import gc
+    import weakref
+
+    from pbdqp import Controller, learn, reproduce
+    from pbdqp.scenes import load
+    from pbdqp.scenes.folders import grasp_points, nominal_frames, task_parameterized
+    from pbdqp.util.derived import derived_of
+
+    task = load(name)
+    skill, robot = learn(task.demos), task.robot
+    made_with = set(vars(skill))
+    centre = np.array(task.scene["object"]["position"], float)
+    frames = nominal_frames(task.scene, centre) if task_parameterized(task.scene) else None
+    o = grasp_points(task.scene, centre, robot)
+    reproduce(skill, robot, o, frames=frames)
+    reproduce(skill, robot, o, frames=frames, engine="python")
+    controller = Controller(skill, robot)
+    controller.step(controller.reset(o, frames=frames))
+    assert set(vars(skill)) == made_with, set(vars(skill)) - made_with
+    assert derived_of(skill)  # it was derived, and kept beside the skill
+    refs = [weakref.ref(skill), weakref.ref(robot)]
+    del skill, robot, controller, task
+    gc.collect()
+    assert [r() for r in refs] == [None, None]  # the table keeps neither alive

@@ -26,6 +26,7 @@ from ...qp.solvers.active_set import NOT_PD, STATUS
 from .cache_lock import compiling
 from .phase import new_wait
 from .rows import no_constraints
+from ...util.derived import derived_of
 
 if compiled.available():
     from .metric import posture_metric
@@ -171,7 +172,7 @@ def skill_arrays(tg, weights):
     weights', :class:`pbdqp.qp.lagrange.StepWeights`); last, the weights' ``homing`` w Nᵀ (n_u, n), or
     (0, n) in the latent space. Made once per targets and weights, kept with
     the weights."""
-    cache = weights.__dict__.setdefault("_kernel_arrays", {})
+    cache = derived_of(weights).setdefault("_kernel_arrays", {})
     if id(tg) not in cache or cache[id(tg)][0] is not tg:
         arrays = (tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
                   weights.P_const, weights.WM_theta, weights.RA_hand, weights.AzW_y, weights.W_x,
