@@ -26,7 +26,7 @@ from ..learning.frames import OBJECT
 from .context import Contexts, context, frame_velocity, frame_views, object_vector
 from .engines import CompiledTick, PythonStep
 from .metric import MAX_PRECISION, targets
-from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
+from .prepared import DEFAULT_SPACE, compiled_rows, given_start, instances, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge
 from .phase import MAX_DURATION, max_steps, new_wait
 from .plan import rollout_plan
@@ -97,7 +97,7 @@ class Controller:
         self.space, self.damping = space, damping
         self.homing = homing_of(self.constraints, homing)
         self.tasks = None if tasks is None else list(tasks)
-        self.extra_tasks = list(extra_tasks)
+        self.extra_tasks = instances("extra_tasks", extra_tasks)
         replaced(tasks, space, damping)
         self.runner = Solver(self.solver, fallback=fallback, settings=settings)
         self.slack = slack

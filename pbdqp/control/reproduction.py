@@ -152,7 +152,9 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         (:func:`pbdqp.qp.robot_limits`); False is the paper's unconstrained controller (only
         ``constraints``)
     theta0 : (n_joints,) start posture, where the arm is (default: the generalised θ̂ at t_0,
-        clipped into the joint limits); used as it is in both spaces and joined within the limits
+        clipped into the joint limits); used as it is in both spaces and joined within the limits (a
+        start farther outside them than the first step can join raises an InfeasibleStepError naming
+        the joint)
     tasks : list of tasks replacing the controller's own (eq. 13's three and, in the joint space, the
         damping: a UserWarning says so)
     extra_tasks : list of tasks added to the controller's own (:class:`pbdqp.qp.Task`: your residual
@@ -210,6 +212,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
     theta0 = given_start(robot, theta0)  # its shape said before anything is computed from it
+    start_note = start_outside(robot, theta0, constraints)
     outside = extrapolation(skill, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
     outside = None if outside is None else outside[0]
     if outside:
@@ -247,9 +250,14 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)  # warned above
         theta, phases = [controller.reset(object_position, theta0=theta0, object_velocity=object_velocity, frames=frames)], [0.0]
-    while not controller.done:
-        theta.append(controller.step(theta[-1]))
-        phases.append(controller.j)
+    try:
+        while not controller.done:
+            theta.append(controller.step(theta[-1]))
+            phases.append(controller.j)
+    except InfeasibleStepError as exc:
+        if start_note is None or len(theta) > 2:
+            raise
+        raise InfeasibleStepError(f"{exc}; {start_note}") from None
     theta, phases = np.array(theta), np.array(phases)
     X = robot.hands(theta)
     Y = frame_views(X, ctx)
@@ -261,6 +269,31 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         stats["compiled"] = f"the compiled step failed ({compiled_failure}); these are the Python step's"
     return finish(paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
                   skill, robot, max_precision, constraints)
+
+
+def start_outside(robot, theta0, constraints) -> str | None:
+    """Why a start posture may be infeasible: the sentence naming ``theta0``'s joint farthest outside
+    the posture bounds of ``constraints`` (radians), or None (no theta0, or within them). A start a
+    step or so outside is joined within the limits; one farther away cannot be, at the speeds the
+    limits allow, and the first step's error says which joint it is."""
+    if theta0 is None:
+        return None
+    worst = None
+    for c in constraints:
+        bounds = c.posture_bounds(robot)
+        if bounds is None:
+            continue
+        lo, hi = (np.asarray(b, float) for b in bounds)
+        gap = np.maximum(theta0 - hi, lo - theta0)
+        k = int(np.argmax(gap))
+        if gap[k] > 1e-9 and (worst is None or gap[k] > worst[0]):
+            worst = (float(gap[k]), k, float(hi[k] if theta0[k] > hi[k] else lo[k]), theta0[k] > hi[k])
+    if worst is None:
+        return None
+    gap, k, limit, above = worst
+    return (f"theta0 lies outside the joint limits: joint {robot.joint_names[k]!r} at {theta0[k]:.4f} rad is {gap:.4f} rad "
+            f"{'above its upper' if above else 'below its lower'} limit {limit:.4f} rad, farther than the first step can "
+            "bring it back; start within the limits (robot.clip(theta0)) or pass limits=False")
 
 
 def paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, frames, outside) -> Reproduction:

@@ -115,3 +115,32 @@ def test_misspelled_keywords_and_settings_are_refused(chess, hoap2):
     rep = reproduce(skill, hoap2, o, solver="daqp", space="joint", constraints=[JointLimits(hoap2)],
                     settings={"primal_tol": 1e-7}, limits=False)  # a real setting is taken
     assert np.all(rep.theta >= hoap2.lower - 1e-6)
+
+
+@pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: the start outside the demonstrated ones
+def test_a_start_beyond_what_the_first_step_can_join_names_the_joint_and_theta0():
+    """theta0 0.05 rad above a joint's upper limit (farther than one step at the limits' speeds): the
+    error names theta0, the joint and the gap; 2 mrad above it is joined within the limits."""
+    from pbdqp import InfeasibleStepError
+
+    task, skill = learned("chess")
+    robot, o = task.robot, task.demos.objects[0]
+    theta0 = skill.demos.theta[0, 0].copy()
+    theta0[2] = robot.upper[2] + 0.05
+    with pytest.raises(InfeasibleStepError, match=rf"theta0 lies outside the joint limits: joint '{robot.joint_names[2]}' at "
+                                                  r"[-0-9.]+ rad is 0\.0500 rad above its upper limit"):
+        reproduce(skill, robot, o, theta0=theta0)
+    theta0[2] = robot.upper[2] + 0.002
+    rep = reproduce(skill, robot, o, theta0=theta0)
+    assert np.all(rep.theta[1:, 2] <= robot.upper[2] + 1e-9)  # joined within the limits from the next posture on
+
+
+@pytest.mark.parametrize("kw, said", [({"constraints": "JointLimits"}, r"constraints\[0\] is the class JointLimits, not an instance"),
+                                      ({"extra_tasks": "JointTask"}, r"extra_tasks\[0\] is the class JointTask, not an instance")])
+def test_a_class_given_for_an_instance_is_named(kw, said):
+    from pbdqp import qp
+
+    task, skill = learned("chess")
+    (key, name), = kw.items()
+    with pytest.raises(TypeError, match=said):
+        reproduce(skill, task.robot, task.demos.objects[0], **{key: [getattr(qp, name)]})
