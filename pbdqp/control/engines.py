@@ -183,7 +183,13 @@ class PythonStep:
         if slacked:
             qp = with_slack(qp, self.slack)
         n_u = S.shape[1]
-        sol = self._solve(qp, j, T)
+        try:
+            sol = self._solve(qp, j, T)
+        except InfeasibleStepError as exc:
+            note = self.step_problem.weight_note(state) if self.weights is None else None
+            if note is None:
+                raise
+            raise InfeasibleStepError(f"{exc}; {note}") from None
         if plain.G is not None:
             sol = self._pushed_and_corrected(plain, sol, th, S, j, T, slacked)
         violation = float(np.max(sol.u[n_u:], initial=0.0)) if slacked else 0.0

@@ -67,6 +67,21 @@ class StepProblem:
             out.append((M, c, W))
         return out
 
+    def weight_note(self, state) -> str | None:
+        """Why the step's P may not be positive definite: the tasks whose weight W is not symmetric
+        positive semidefinite at ``state`` (a negative weight rewards the residual instead of
+        penalising it), named with W's smallest eigenvalue; None when every W is."""
+        bad = []
+        for task, (_, _, W) in zip(self.tasks, self.residuals(state)):
+            if not W.size:
+                continue
+            scale = max(float(np.abs(W).max()), 1e-300)
+            low = float(np.linalg.eigvalsh(0.5 * (W + W.T)).min())
+            if not np.allclose(W, W.T, rtol=1e-9, atol=1e-12 * scale) or low < -1e-12 * scale:
+                bad.append(f"task {getattr(task, 'name', type(task).__name__)!r} ({type(task).__name__}): its weight W is not "
+                           f"symmetric positive semidefinite (smallest eigenvalue of its symmetric part {low:.3g})")
+        return "; ".join(bad) or None
+
     def cost(self, state):
         """(P, q) of ½ uᵀPu + qᵀu."""
         n = state.n_u

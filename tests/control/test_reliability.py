@@ -144,3 +144,21 @@ def test_a_class_given_for_an_instance_is_named(kw, said):
     (key, name), = kw.items()
     with pytest.raises(TypeError, match=said):
         reproduce(skill, task.robot, task.demos.objects[0], **{key: [getattr(qp, name)]})
+
+
+def test_a_task_whose_weight_is_not_positive_semidefinite_is_named():
+    """An extra task with W = −10⁶ I makes P indefinite: the step's error names the task and W's
+    smallest eigenvalue (was "P is not positive definite" alone)."""
+    from pbdqp import InfeasibleStepError
+    from pbdqp.qp import Task
+
+    class Rewarding(Task):
+        name = "my posture"
+
+        def residual(self, state):
+            return np.eye(state.n_u), np.zeros(state.n_u), -1e6 * np.eye(state.n_u)
+
+    task, skill = learned("chess")
+    with pytest.raises(InfeasibleStepError, match=r"task 'my posture' \(Rewarding\): its weight W is not symmetric positive "
+                                                  r"semidefinite \(smallest eigenvalue of its symmetric part -1e\+06\)"):
+        reproduce(skill, task.robot, task.demos.objects[0], extra_tasks=[Rewarding()])
