@@ -134,9 +134,12 @@ def constraint_rows(constraints, robot, n_u: int, t):
     its assembly into the kernel's arrays is kept, under those very values (the last
     :data:`KEPT_ROWS` sets; not for a distance model, whose state is its own)."""
     key = [n_u, np.asarray(t, float).tobytes()]
-    if own_limits(robot, constraints):
-        return kept_own(robot.__dict__.setdefault("_constraint_rows", {}), robot, constraints, tuple(key),
-                        lambda: kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
+    if own_limits(robot, constraints):  # kept beside the robot: the arrays and the limits refer to no robot
+        store = derived_of(robot).setdefault("constraint_rows", {})
+        key = tuple(key) + tuple(map(id, constraints))
+        if key not in store:
+            store[key] = (list(constraints), kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
+        return store[key][1]
     parts = constraint_parts(constraints, robot, n_u)
     if parts is None:
         return None
@@ -149,7 +152,7 @@ def constraint_rows(constraints, robot, n_u: int, t):
         else:
             key.append(np.asarray(value, float).tobytes())
     key = tuple(key)
-    store = robot.__dict__.setdefault("_user_rows", {})
+    store = derived_of(robot).setdefault("user_rows", {})
     rows = store.get(key)
     if rows is None:
         if len(store) >= KEPT_ROWS:
@@ -182,4 +185,4 @@ def kept_own(store: dict, robot, constraints, key: tuple, make):
 def own_limits(robot, constraints) -> bool:
     """Whether ``constraints`` are all among the robot's own limits (:func:`pbdqp.qp.robot_limits`, made once per robot,
     which keeps their identities with the robot)."""
-    return robot.__dict__.get("_robot_limit_ids", frozenset()).issuperset(map(id, constraints))
+    return derived_of(robot).get("robot_limit_ids", frozenset()).issuperset(map(id, constraints))

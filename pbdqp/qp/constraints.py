@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..util.checks import finite_array
+from ..util.derived import derived_of
 
 
 #: rad/s: the speed bounds of :class:`AccelerationLimits` are widened by this, so that a posture a
@@ -226,12 +227,15 @@ def robot_limits(robot, acceleration_time: float = 0.2) -> list:
     URDF's velocity limits, and an acceleration bound reaching those speeds from rest in
     ``acceleration_time`` seconds (:class:`JointLimits`, :meth:`VelocityLimits.from_robot`,
     :meth:`AccelerationLimits.from_robot`). Made once per robot and time, and kept with the robot."""
-    cache = robot.__dict__.setdefault("_robot_limits", {})
+    kept = derived_of(robot)
+    cache = kept.setdefault("robot_limits", {})
     key = float(acceleration_time)
     if key not in cache:
-        cache[key] = (JointLimits(robot), VelocityLimits.from_robot(robot), AccelerationLimits.from_robot(robot, key))
+        # JointLimits() takes the limits of the robot it controls, this one: kept beside the robot, the
+        # limits refer to no robot (a reference back would keep the robot alive for ever)
+        cache[key] = (JointLimits(), VelocityLimits.from_robot(robot), AccelerationLimits.from_robot(robot, key))
         # the identities of every limit made here (kept alive by the cache: no other object takes one)
-        robot.__dict__["_robot_limit_ids"] = frozenset(id(c) for made in cache.values() for c in made)
+        kept["robot_limit_ids"] = frozenset(id(c) for made in cache.values() for c in made)
     return list(cache[key])
 
 
