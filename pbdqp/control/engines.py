@@ -24,11 +24,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import qpsolvers
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from ..kinematics.clearance import CORRECTIONS
-from ..qp.lagrange import cholesky_solve, normal_equations
+from ..qp.lagrange import cholesky_solve, normal_equations, step_qp
 from ..qp.slack import with_slack
 from ..qp.state import StepState
 from ..util.checks import finite_array
@@ -161,7 +160,7 @@ class PythonStep:
             if self.constraints:
                 G, h, rows = self.step_problem.inequalities(state, owners)
                 Aeq, beq, eq_rows = self.step_problem.equalities(state)
-            qp = qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, Aeq, beq)
+            qp = step_qp(P, b, G, h, Aeq, beq)
             qp.constraint_rows, qp.constraint_owners, qp.equality_rows = rows, owners, eq_rows
         else:
             if abs(tau - j) >= 1e-12:
@@ -214,7 +213,7 @@ class PythonStep:
         h = plain.h.copy()
 
         def again():
-            problem = qpsolvers.Problem(2.0 * P, -2.0 * b, plain.G, h, plain.A, plain.b)
+            problem = step_qp(P, b, plain.G, h, plain.A, plain.b)
             problem.constraint_rows, problem.equality_rows = plain.constraint_rows, plain.equality_rows
             try:
                 found = self._solve(with_slack(problem, self.slack) if slacked else problem, j, T)

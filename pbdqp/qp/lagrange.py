@@ -19,6 +19,7 @@ equal) builds its step from it.
 from __future__ import annotations
 
 import numpy as np
+import qpsolvers
 from scipy.linalg import lapack
 
 from ..errors import NotPositiveDefiniteError
@@ -48,6 +49,13 @@ def normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, homi
     if homing is not None:
         b = b + offset @ homing.T
     return P, b
+
+
+def step_qp(P, b, G=None, h=None, A=None, beq=None) -> qpsolvers.Problem:
+    """The step's QP of the normal equations P u = b (:func:`normal_equations`): min ½uᵀ(2P)u − (2b)ᵀu
+    subject to G u ≤ h and A u = beq — the form every backend is given (the one home of that
+    factor 2: the cost of eq. 13 is the sum of squares whose gradient is 2(Pu − b))."""
+    return qpsolvers.Problem(2.0 * P, -2.0 * b, G, h, A, beq)
 
 
 def hand_factor(W_hand, A_x):

@@ -215,7 +215,7 @@ def test_nothing_derived_is_written_into_the_users_skill_and_all_of_it_goes_with
 
     task = load(name)
     skill, robot = learn(task.demos), task.robot
-    made_with = set(vars(skill))
+    made_with, robot_had = set(vars(skill)), set(vars(robot))
     centre = np.array(task.scene["object"]["position"], float)
     frames = nominal_frames(task.scene, centre) if task_parameterized(task.scene) else None
     o = grasp_points(task.scene, centre, robot)
@@ -224,6 +224,7 @@ def test_nothing_derived_is_written_into_the_users_skill_and_all_of_it_goes_with
     controller = Controller(skill, robot)
     controller.step(controller.reset(o, frames=frames))
     assert set(vars(skill)) == made_with, set(vars(skill)) - made_with
+    assert set(vars(robot)) - robot_had <= {"_collision", "_reach_floats"}  # only the Robot's own lazy attributes
     assert derived_of(skill)  # it was derived, and kept beside the skill
     refs = [weakref.ref(skill), weakref.ref(robot)]
     del skill, robot, controller, task
