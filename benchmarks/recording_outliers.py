@@ -66,16 +66,15 @@ def trimming_rows(task: str, recordings, result) -> list:
 
 def near_miss(result, name: str) -> str:
     """How close a recording not flagged came: its end and path ratios and timing z-scores."""
-    from pbdqp.recordings.outliers import end_distances, path_distances, robust_z
-    from pbdqp.recordings.importer import PATH_SAMPLES
+    from pbdqp.recordings.importer import hand_paths
+    from pbdqp.recordings.outliers import end_distances, path_distances, peak_speeds, robust_z
 
     recs = result.recordings
     k = [r.name for r in recs].index(name)
-    s = np.linspace(0, 1, PATH_SAMPLES)
-    paths = np.array([np.column_stack([np.interp(s, r.t / r.t[-1], r.x[:, c]) for c in range(3)]) for r in recs])[:, :, None]
+    paths = hand_paths(recs, 1)
     end, path = end_distances(paths[:, -1]), path_distances(paths)
     durations = np.array([r.t[-1] for r in recs])
-    peak = np.linalg.norm(np.diff(paths, axis=1), axis=-1).max(axis=(1, 2)) * (PATH_SAMPLES - 1) / durations
+    peak = peak_speeds(paths, durations)
     return (f"end {end[k] / np.median(end):.1f}×, path {path[k] / np.median(path):.2f}×, duration z "
             f"{robust_z(np.log(durations))[k]:.1f}, peak speed z {robust_z(np.log(peak))[k]:.1f}")
 

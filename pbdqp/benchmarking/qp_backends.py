@@ -60,7 +60,8 @@ FAMILIES = {"+horizon": "whole-horizon QPs", "+half-space": "steps with a half-s
 
 def percent(fraction: float) -> str:
     """A share as a percentage with one decimal that never rounds a failure away: 3334 of 3348 is
-    "99.5 %" (floored where rounding would say 100 %), 1 of 10⁴ "0.1 %"; exactly all "100 %", none "0 %"."""
+    "99.6 %", 9996 of 10⁴ "99.9 %" (not the 100.0 % rounding gives), 1 of 10⁴ "0.1 %"; exactly all
+    "100 %", none "0 %"."""
     if fraction != fraction:
         return "-"
     if fraction >= 1.0:
@@ -201,7 +202,7 @@ class Comparison:
                               "max": float(t.max()) if t.size else float("nan")}
                 row[start]["over"] = sum(not (r["runtime"] <= DEADLINE) for r in rs)  # not found: a miss too
                 if start == "cold":
-                    row["solved"] = sum(r["found"] and r["error"] <= self.tolerance for r in rs) / max(len(rs), 1)
+                    row["solved"] = sum(map(self.solved, rs)) / max(len(rs), 1)
                     row["valid"] = float("nan") if tol is None else sum(
                         r["found"] and all(r[k] < t for k, t in zip(("primal_residual", "dual_residual", "duality_gap"), tol))
                         for r in rs) / max(len(rs), 1)

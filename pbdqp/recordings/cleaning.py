@@ -69,11 +69,10 @@ def noise(values, groups: int = 1) -> float:
 
 
 def _rest_distance(values, ref_n: int, scale: float, groups: int = 1):
-    """(distance (L,), rest, noise): each sample's distance from the resting value (the median of the
-    first ref_n samples) in units of ``scale`` — the largest per coordinate (groups = 1) or per group
-    of 3 coordinates (a hand's position, groups = number of hands) —, how still it rests (the robust
-    spread of those distances over the ref_n samples) and the recording's noise (:func:`noise`), in
-    the same units."""
+    """(distance (L,), rest): each sample's distance from the resting value (the median of the first
+    ref_n samples) in units of ``scale`` — the largest per coordinate (groups = 1) or per group of 3
+    coordinates (a hand's position, groups = number of hands) — and how still it rests (the robust
+    spread of those distances over the ref_n samples), in the same units."""
     ref = np.median(values[:ref_n], axis=0)
     gap = values - ref
     if groups == 1:
@@ -83,16 +82,25 @@ def _rest_distance(values, ref_n: int, scale: float, groups: int = 1):
         per = np.linalg.norm(gap.reshape(len(values), groups, 3), axis=2)
         d = per.max(axis=1)
         rest = 1.4826 * np.median(per[:ref_n], axis=0).max()
-    return d / scale, rest / scale, noise(values, groups) / scale
+    return d / scale, rest / scale
 
 
-def _onset(t, theta, h, still_distance: float, reference_time: float, x=None, hand_still: float = HAND_STILL) -> int | None:
-    """Index of the first sample of motion from the start (None: the arm never moves)."""
+def _noise_units(theta, x, still_distance: float, hand_still: float) -> float:
+    """The recording's noise (:func:`noise`) in units of the thresholds: the larger of the joints'
+    over ``still_distance`` and the hands' over ``hand_still`` (the same read forwards or backwards)."""
+    sigma = noise(theta) / still_distance
+    return sigma if x is None else max(sigma, noise(x, x.shape[1] // 3) / hand_still)
+
+
+def _onset(t, theta, h, still_distance: float, reference_time: float, x=None, hand_still: float = HAND_STILL,
+           sigma: float = 0.0) -> int | None:
+    """Index of the first sample of motion from the start (None: the arm never moves); ``sigma`` the
+    recording's noise in units of the thresholds (:func:`_noise_units`)."""
     ref_n = max(1, int(np.searchsorted(t, t[0] + reference_time)))
-    d, rest, sigma = _rest_distance(theta, ref_n, still_distance)
+    d, rest = _rest_distance(theta, ref_n, still_distance)
     if x is not None:
-        dx, rest_x, sigma_x = _rest_distance(x, ref_n, hand_still, x.shape[1] // 3)
-        d, rest, sigma = np.maximum(d, dx), max(rest, rest_x), max(sigma, sigma_x)
+        dx, rest_x = _rest_distance(x, ref_n, hand_still, x.shape[1] // 3)
+        d, rest = np.maximum(d, dx), max(rest, rest_x)
     leave = max(1.0, NOISE_FACTOR * sigma)  # the threshold, in units of the floors: never within the sensor's noise
     leaving = np.flatnonzero(d > leave)
     changing = np.flatnonzero(np.any(h != h[0], axis=1)) if h.size else np.zeros(0, int)
@@ -126,13 +134,14 @@ def find_motion(t, theta, h, where: str, still_distance: float = STILL_DISTANCE,
     """
     if still_distance <= 0 or margin < 0:
         raise ValueError(f"still_distance must be > 0 and margin ≥ 0, got {still_distance} and {margin}")
-    begin = _onset(t, theta, h, still_distance, reference_time, x, hand_still)
+    sigma = _noise_units(theta, x, still_distance, hand_still)
+    begin = _onset(t, theta, h, still_distance, reference_time, x, hand_still, sigma)
     if begin is None:
         raise RecordingError(f"{where}: no motion (every joint stays within {still_distance:g} of its start posture "
                              f"for all {t[-1] - t[0]:.1f} s)")
     rt = t[-1] - t[::-1]
     end = len(t) - 1 - _onset(rt, theta[::-1], h[::-1], still_distance, reference_time,
-                              None if x is None else x[::-1], hand_still)
+                              None if x is None else x[::-1], hand_still, sigma)
     start = int(np.searchsorted(t, t[begin] - margin, side="left"))
     stop = int(np.searchsorted(t, t[end] + margin, side="right")) - 1
     start, stop = min(start, begin), max(stop, end)

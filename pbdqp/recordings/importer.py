@@ -262,6 +262,14 @@ def _read_all(files, topic, grippers, specs, workers: int, progress, name) -> li
             bar.close()
 
 
+def hand_paths(imported, n_hands: int) -> np.ndarray:
+    """(n, PATH_SAMPLES, n_hands, 3) metres: each imported recording's hand positions resampled at
+    :data:`PATH_SAMPLES` equally spaced fractions of its duration (what the outlier flags compare)."""
+    s = np.linspace(0, 1, PATH_SAMPLES)
+    return np.array([np.column_stack([np.interp(s, r.t / r.t[-1], r.x[:, c]) for c in range(3 * n_hands)])
+                     for r in imported]).reshape(len(imported), PATH_SAMPLES, n_hands, 3)
+
+
 def import_recordings(name: str, paths, robot, *, topic=None, objects=END, grippers=(), renames=(), drop=(),
                       tasks=None, T: int = 100, still_distance: float = cleaning.STILL_DISTANCE,
                       margin: float = cleaning.MARGIN, trim: bool = True, robot_table: dict | None = None,
@@ -337,11 +345,8 @@ def import_recordings(name: str, paths, robot, *, topic=None, objects=END, gripp
     read = _read_all(files, topic, grippers, specs, int(workers), progress, name)
     imported = [clean(rec, joint_topic, robot, specs=specs, grippers=grippers, renames=renames,
                       still_distance=still_distance, margin=margin, trim=trim) for rec, joint_topic in read]
-    s = np.linspace(0, 1, PATH_SAMPLES)
-    paths_x = np.array([np.column_stack([np.interp(s, r.t / r.t[-1], r.x[:, c]) for c in range(3 * robot.n_hands)])
-                        for r in imported]).reshape(len(imported), PATH_SAMPLES, robot.n_hands, 3)
-    ends = paths_x[:, -1]
-    flags = outliers(names, [r.t[-1] for r in imported], ends, paths_x)
+    paths_x = hand_paths(imported, robot.n_hands)
+    flags = outliers(names, [r.t[-1] for r in imported], paths_x[:, -1], paths_x)
     kept = [r for r in imported if r.name not in set(drop)]
     if len(kept) < 2:
         raise RecordingError(f"fewer than two usable recordings ({len(kept)} of {len(imported)} after --drop): "

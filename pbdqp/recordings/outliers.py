@@ -80,6 +80,13 @@ def path_distances(paths: np.ndarray) -> np.ndarray:
     return np.array([np.median(np.delete(D[k], k)) for k in range(n)])
 
 
+def peak_speeds(paths: np.ndarray, durations: np.ndarray) -> np.ndarray:
+    """(n,) m/s: each recording's fastest hand's peak speed along its path (paths (n, S, n_hands, 3)
+    at S equally spaced fractions of its duration, durations (n,) seconds)."""
+    steps = np.linalg.norm(np.diff(paths, axis=1), axis=-1).max(axis=-1)  # (n, S − 1) metres, the fastest hand
+    return steps.max(axis=1) * (paths.shape[1] - 1) / np.asarray(durations, float)
+
+
 def robust_z(values: np.ndarray) -> np.ndarray:
     """(n,) each value against the median of the others, in robust standard deviations of the others
     (1.4826 MAD, at least :data:`DURATION_SCALE_FLOOR`)."""
@@ -103,8 +110,8 @@ def outliers(names, durations, ends, paths) -> dict:
 
     Returns
     -------
-    dict name → list of str (the reasons, e.g. "ends 478 mm from the median end of the others
-    (typically 24 mm: 20×)")
+    dict name → list of str (the reasons, each led by its evidence, e.g. "end: 478 mm from the median
+    end of the others (typically 24 mm: 19.9×, beyond 6×)")
     """
     n = len(names)
     flags: dict = {}
@@ -118,8 +125,7 @@ def outliers(names, durations, ends, paths) -> dict:
             f"end: {1e3 * end_d[k]:.0f} mm from the median end of the others (typically {1e3 * typical:.0f} mm: "
             f"{end_d[k] / max(typical, 1e-12):.1f}×, beyond {END_FACTOR:g}×)")
     paths = np.asarray(paths, float)
-    steps = np.linalg.norm(np.diff(paths, axis=1), axis=-1).max(axis=-1)  # (n, S − 1) metres, the fastest hand
-    peak = steps.max(axis=1) * (paths.shape[1] - 1) / durations  # m/s
+    peak = peak_speeds(paths, durations)
     z_dur, z_peak = robust_z(np.log(durations)), robust_z(np.log(np.maximum(peak, 1e-9)))
     for k in range(n):
         said = []

@@ -43,9 +43,14 @@ def constraint_lines(ratios: dict, skill) -> list[str]:
     return out
 
 
+def cell(value) -> str:
+    """A table cell: a float with four significant digits, anything else as it prints."""
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
 def format_table(rows, headers) -> str:
     """A plain-text table."""
-    cells = [[str(h) for h in headers]] + [[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r] for r in rows]
+    cells = [[str(h) for h in headers]] + [[cell(v) for v in r] for r in rows]
     widths = [max(len(c[i]) for c in cells) for i in range(len(headers))]
     lines = ["  ".join(c[i].rjust(widths[i]) for i in range(len(headers))) for c in cells]
     lines.insert(1, "  ".join("-" * w for w in widths))
@@ -54,7 +59,7 @@ def format_table(rows, headers) -> str:
 
 def markdown_table(rows, headers) -> str:
     """A Markdown table (cells as :func:`format_table` writes them)."""
-    cells = [[f"{v:.4g}" if isinstance(v, float) else str(v) for v in r] for r in rows]
+    cells = [[cell(v) for v in r] for r in rows]
     lines = ["| " + " | ".join(map(str, headers)) + " |", "|" + "---|" * len(headers)]
     return "\n".join(lines + ["| " + " | ".join(c) + " |" for c in cells])
 
