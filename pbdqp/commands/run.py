@@ -160,7 +160,6 @@ def _run(args, task, robot, contexts, out, t_start):
             print(f"not reached ({where}): {r['missed']}")
         if r["diverged"]:
             print(f"flagged ({where}): {r['diverged']}")
-    written = []
     drawn = [("hand_paths.png", figures.hand_paths(skill, robot, reps, view=view_of(robot))),
              ("latent_y.png", figures.latent_trajectories(skill, "y")),
              ("pca.png", figures.pca_eigenvalues(skill)), ("bic.png", figures.bic_curves(skill))]
@@ -169,9 +168,9 @@ def _run(args, task, robot, contexts, out, t_start):
     for name, fig in drawn:
         save_figure(fig, out / name)
         figures.plt.close(fig)
-        written.append(name)
+    figures_made = [name for name, _ in drawn]
     skill.save(out / "skill.npz")
-    written.append("skill.npz")
+    written = figures_made + ["skill.npz"]
     playback = None
     try:
         from ..viz.playback import Playback
@@ -190,10 +189,9 @@ def _run(args, task, robot, contexts, out, t_start):
                "obstacles": [o.to_dict() for o in task.obstacles],
                "obstacles_avoided": bool(args.obstacles) if task.obstacles else None,  # null: no obstacle to avoid
                "sliding": bool(getattr(args, "slide", False)) if task.obstacles else None,
-               "table2": [dict(zip(("variable", "n", "T", "d-1", "D-1", "K"), r)) for r in table2_rows(skill)],
-               "constraint_ratios": ratios, "results": results, "figures": [f for f in written if f.endswith(".png")],
+               "table2": [dict(zip(TABLE2_HEADERS, r)) for r in table2_rows(skill)],
+               "constraint_ratios": ratios, "results": results, "figures": figures_made,
                "playback": None if playback is None else playback.name}
     write_text(out / "results.json", json.dumps(payload, indent=2))
-    figures_written = [f for f in written if f.endswith(".png")]
-    write_text(out / "report.md", markdown(args.task, skill, results, ratios, figures_written))
+    write_text(out / "report.md", markdown(args.task, skill, results, ratios, figures_made))
     print(f"\nwrote into {out}: results.json, report.md, {', '.join(written)} in {time.perf_counter() - t_start:.1f} s")
