@@ -41,7 +41,7 @@ def start_posture(skill, robot, theta0, constraints=(), bounds=None):
     if theta0 is None:
         if bounds is not None:
             return np.minimum(np.maximum(generalised_start(skill), bounds[0]), bounds[1])
-        return kept(derived_of(skill).setdefault("_learned_starts", {}), robot, constraints, (id(robot),),
+        return kept(derived_of(skill).setdefault("_learned_starts", {}), robot, constraints,
                     lambda: learned_start(skill, robot, constraints)).copy()
     return given_start(robot, theta0).copy()
 
@@ -135,11 +135,8 @@ def constraint_rows(constraints, robot, n_u: int, t):
     :data:`KEPT_ROWS` sets; not for a distance model, whose state is its own)."""
     key = [n_u, np.asarray(t, float).tobytes()]
     if own_limits(robot, constraints):  # kept beside the robot: the arrays and the limits refer to no robot
-        store = derived_of(robot).setdefault("constraint_rows", {})
-        key = tuple(key) + tuple(map(id, constraints))
-        if key not in store:
-            store[key] = (list(constraints), kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
-        return store[key][1]
+        return kept_pinned(derived_of(robot).setdefault("constraint_rows", {}), tuple(key), list(constraints),
+                           lambda: kernels.constraint_arrays(constraints, robot, n_u, np.diff(t)))
     parts = constraint_parts(constraints, robot, n_u)
     if parts is None:
         return None
@@ -165,21 +162,23 @@ def constraint_rows(constraints, robot, n_u: int, t):
 KEPT_ROWS = 8
 
 
-def kept(store: dict, robot, constraints, key: tuple, make):
-    """``make()``, kept in ``store`` under ``key`` and the constraints' identities when the
-    constraints are all the robot's own limits (:func:`own_limits`; the objects are kept with the
-    value, so their ids cannot be taken by others), made anew at every call otherwise."""
+def kept(store: dict, robot, constraints, make):
+    """``make()``, kept in ``store`` under the robot's and the constraints' identities when the
+    constraints are all the robot's own limits (:func:`own_limits`), made anew at every call otherwise."""
     if not own_limits(robot, constraints):
         return make()
-    return kept_own(store, robot, constraints, key, make)
+    return kept_pinned(store, (), [robot, *constraints], make)
 
 
-def kept_own(store: dict, robot, constraints, key: tuple, make):
-    """:func:`kept` for constraints already known to be the robot's own limits."""
-    key = key + tuple(map(id, constraints))
+def kept_pinned(store: dict, key: tuple, pinned: list, make):
+    """``make()``, kept in ``store`` under ``key`` and the identities of ``pinned``, which are kept
+    with the value (so that their ids cannot be taken by other objects). A store kept beside an
+    object (:func:`pbdqp.util.derived.derived_of`) must not pin that object: the entry would keep
+    it alive."""
+    key = key + tuple(map(id, pinned))
     if key not in store:
-        store[key] = (robot, list(constraints), make())
-    return store[key][2]
+        store[key] = (list(pinned), make())
+    return store[key][1]
 
 
 def own_limits(robot, constraints) -> bool:

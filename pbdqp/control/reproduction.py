@@ -212,7 +212,6 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
     theta0 = given_start(robot, theta0)  # its shape said before anything is computed from it
-    start_note = start_outside(robot, theta0, constraints)
     outside = extrapolation(skill, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
     outside = None if outside is None else outside[0]
     if outside:
@@ -254,10 +253,11 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         while not controller.done:
             theta.append(controller.step(theta[-1]))
             phases.append(controller.j)
-    except InfeasibleStepError as exc:
-        if start_note is None or len(theta) > 2:
+    except InfeasibleStepError as exc:  # at the first step: was it the start? (asked only when a step fails)
+        note = start_outside(robot, theta0, constraints) if len(theta) == 1 else None
+        if note is None:
             raise
-        raise InfeasibleStepError(f"{exc}; {start_note}") from None
+        raise InfeasibleStepError(f"{exc}; {note}") from None
     theta, phases = np.array(theta), np.array(phases)
     X = robot.hands(theta)
     Y = frame_views(X, ctx)
