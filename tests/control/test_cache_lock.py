@@ -10,14 +10,16 @@ from pbdqp.control.kernels import cache_lock
 pytestmark = pytest.mark.skipif(cache_lock.lock_path() is None, reason="no compile lock here (no fcntl, or numba's cache folder unknown)")
 
 
-def test_a_second_holder_waits_until_the_first_has_finished():
+def test_a_second_holder_waits_until_the_first_has_finished(tmp_path):
     """Two holders open the lock file separately, as two processes do (flock locks an open file, so
     two opens in one process exclude each other like two processes): while the first holds it the
-    lock is busy, and the second's block starts only after the first's has ended."""
+    lock is busy, and the second's block starts only after the first's has ended. The lock is a
+    file of the test's own: the shared one may be held by another test worker compiling."""
+    path = tmp_path / cache_lock.LOCK_NAME
     events, held, release = [], threading.Event(), threading.Event()
 
     def first():
-        with cache_lock.compiling() as got:
+        with cache_lock.compiling(path=path) as got:
             assert got
             events.append("first in")
             held.set()
@@ -27,11 +29,11 @@ def test_a_second_holder_waits_until_the_first_has_finished():
     thread = threading.Thread(target=first)
     thread.start()
     assert held.wait(10)
-    assert cache_lock.busy()
-    with cache_lock.compiling(wait=False) as got:
+    assert cache_lock.busy(path)
+    with cache_lock.compiling(wait=False, path=path) as got:
         assert not got  # not waiting: told it is taken
     def second():
-        with cache_lock.compiling():
+        with cache_lock.compiling(path=path):
             events.append("second in")
 
     waiter = threading.Thread(target=second)
@@ -42,4 +44,4 @@ def test_a_second_holder_waits_until_the_first_has_finished():
     thread.join(10)
     waiter.join(10)
     assert events == ["first in", "first out", "second in"]
-    assert not cache_lock.busy()  # released: nothing left held
+    assert not cache_lock.busy(path)  # released: nothing left held

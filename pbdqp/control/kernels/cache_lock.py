@@ -42,11 +42,12 @@ def lock_path() -> Path | None:
 
 
 @contextlib.contextmanager
-def compiling(wait: bool = True):
+def compiling(wait: bool = True, path: Path | None = None):
     """Hold the compile lock for the block: yields True when held, False when another process holds
     it and ``wait`` is False (or there is no lock: True, nothing held). With ``wait`` the block
-    starts once the process holding it has ended its compile (its cache then on disk)."""
-    path = lock_path()
+    starts once the process holding it has ended its compile (its cache then on disk). ``path``:
+    the lock file (default :func:`lock_path`)."""
+    path = lock_path() if path is None else Path(path)
     if path is None:
         yield True
         return
@@ -68,9 +69,10 @@ def compiling(wait: bool = True):
         os.close(fd)  # closing the file drops the lock
 
 
-def busy() -> bool:
-    """Whether another process holds the compile lock now (is compiling the kernel)."""
-    with compiling(wait=False) as held:
+def busy(path: Path | None = None) -> bool:
+    """Whether another process holds the compile lock at ``path`` (default :func:`lock_path`) now
+    (is compiling the kernel)."""
+    with compiling(wait=False, path=path) as held:
         return not held
 
 
