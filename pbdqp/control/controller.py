@@ -21,12 +21,12 @@ from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
 from ..qp.space import decision_space, homing_of
 from ..qp.tasks import controller_tasks, replaced
-from ..util.checks import finite_array
+from ..util.checks import finite_array, instances
 from ..learning.frames import OBJECT
 from .context import Contexts, context, frame_velocity, frame_views, object_vector
 from .engines import CompiledTick, PythonStep
 from .metric import MAX_PRECISION, targets
-from .prepared import DEFAULT_SPACE, compiled_rows, given_start, instances, motion_constraints, resolve_solver, start_posture
+from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge
 from .phase import MAX_DURATION, max_steps, new_wait
 from .plan import rollout_plan

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..qp.constraints import robot_limits
-from ..util.checks import finite_array
+from ..util.checks import finite_array, instances
 from . import kernels
 from .kernels.rows import constraint_parts
 from .metric import targets
@@ -83,18 +83,6 @@ def motion_constraints(robot, constraints, limits) -> list:
     if not isinstance(limits, bool):
         raise TypeError(f"limits must be True or False, got {limits!r}")
     return (robot_limits(robot) if limits else []) + instances("constraints", constraints)
-
-
-def instances(what: str, items) -> list:
-    """``items`` as a list, with a TypeError naming ``what`` and the item where one is a class
-    instead of an instance (``[JointLimits]`` for ``[JointLimits()]``)."""
-    if isinstance(items, type) or not hasattr(items, "__iter__"):
-        raise TypeError(f"{what} must be a list of instances, got {getattr(items, '__name__', type(items).__name__)}")
-    out = list(items)
-    for k, item in enumerate(out):
-        if isinstance(item, type):
-            raise TypeError(f"{what}[{k}] is the class {item.__name__}, not an instance of it: pass {item.__name__}(...)")
-    return out
 
 
 def resolve_solver(solver: str, constraints) -> str:

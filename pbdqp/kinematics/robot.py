@@ -383,6 +383,31 @@ class Robot:
                           for k in range(1, model.njoints)]).reshape(-1, 6, self.n_joints)
         return R, p, J
 
+    def frame_id(self, frame: str) -> int:
+        """pinocchio's id of the URDF frame ``frame`` (a link or a joint's frame), refused with the
+        names of a few frames the robot has when it has none of that name."""
+        if not isinstance(frame, str) or not self.model.existFrame(frame):
+            names = [f.name for f in self.model.frames if f.name != "universe"]
+            raise ValueError(f"the robot {self.urdf_path.name} has no frame {frame!r}; its frames include "
+                             f"{', '.join(map(repr, names[-8:]))} ({len(names)} in all)")
+        return self.model.getFrameId(frame)
+
+    def frame_kinematics(self, theta: np.ndarray, frame_ids, jacobian: bool = True):
+        """The placements of frames ``frame_ids`` (:meth:`frame_id`) at one finite θ (n_joints,)
+        through one pinocchio pass, and their Jacobians in the frame's own axes (pinocchio's LOCAL:
+        the body twist (v, ω) per unit θ̇), as pink reads them.
+
+        Returns
+        -------
+        placements : list of pinocchio.SE3 (world ← frame; copies), metres
+        jacobians : list of (6, n_joints) arrays (linear rows first), or None unless ``jacobian``
+        """
+        model, data = self._update(theta, jacobian)
+        placements = [data.oMf[f].copy() for f in frame_ids]
+        if not jacobian:
+            return placements, None
+        return placements, [pin.getFrameJacobian(model, data, f, pin.LOCAL)[:, self._q_index] for f in frame_ids]
+
     @property
     def collision(self):
         """The robot's collision model (:class:`pbdqp.kinematics.collision.CollisionModel`): the

@@ -18,7 +18,9 @@ from .slack import with_slack
 from .solvers import DEFAULT_SETTINGS, Solver, StepSolution, available_solvers, solve
 from .space import SPACES, DecisionSpace
 from .state import StepState
-from .tasks import DampingTask, HandObjectTask, HandTask, JointTask, Task, controller_tasks, imitation_tasks
+from .task_step import TaskStep, task_problem, task_state, task_step
+from .tasks import (DampingTask, FrameTask, HandObjectTask, HandTask, JointCouplingTask, JointTask, PostureTask,
+                    RelativeFrameTask, Task, VelocityDampingTask, WeightedTask, controller_tasks, imitation_tasks)
 
 __all__ = [
     "AccelerationLimits", "Collisions", "Constraint", "HalfSpace", "JointLimits", "LinearInequality", "VelocityLimits", "robot_limits",
@@ -27,4 +29,6 @@ __all__ = [
     "DEFAULT_SETTINGS", "InfeasibleStepError", "NotPositiveDefiniteError", "Solver", "SolverError", "StepSolution",
     "available_solvers", "solve", "SPACES", "DecisionSpace", "StepState", "DampingTask", "HandObjectTask",
     "HandTask", "JointTask", "Task", "imitation_tasks", "controller_tasks",
+    "FrameTask", "RelativeFrameTask", "PostureTask", "VelocityDampingTask", "JointCouplingTask", "WeightedTask",
+    "TaskStep", "task_problem", "task_state", "task_step",
 ]

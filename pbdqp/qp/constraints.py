@@ -132,7 +132,7 @@ class JointLimits(Constraint):
 
     def inequalities(self, state):
         lower, upper = self.bounds(state.robot)
-        return np.vstack([state.S, -state.S]), np.concatenate([upper - state.theta, state.theta - lower])
+        return state.space.two_sided, np.concatenate([upper - state.theta, state.theta - lower])
 
 
 class VelocityLimits(Constraint):
@@ -166,12 +166,15 @@ class VelocityLimits(Constraint):
         return limits
 
     def step_bounds(self, robot):
-        """max_velocity for every joint, rad/s."""
-        return per_joint(self.name, self.max_velocity, robot)
+        """max_velocity for every joint, rad/s (a new array)."""
+        kept = self.__dict__.setdefault("_per_joint", {})
+        if robot.n_joints not in kept:
+            kept[robot.n_joints] = per_joint(self.name, self.max_velocity, robot)
+        return kept[robot.n_joints].copy()
 
     def inequalities(self, state):
         bound = self.step_bounds(state.robot) * state.dt
-        return np.vstack([state.S, -state.S]), np.concatenate([bound - state.lag, bound + state.lag])
+        return state.space.two_sided, np.concatenate([bound - state.lag, bound + state.lag])
 
 
 class AccelerationLimits(Constraint):
@@ -219,7 +222,7 @@ class AccelerationLimits(Constraint):
 
     def inequalities(self, state):
         lower, upper = self.speed_interval(state.robot, state.velocity, state.dt)
-        return np.vstack([state.S, -state.S]), np.concatenate([upper * state.dt - state.lag, -lower * state.dt + state.lag])
+        return state.space.two_sided, np.concatenate([upper * state.dt - state.lag, -lower * state.dt + state.lag])
 
 
 def robot_limits(robot, acceleration_time: float = 0.2) -> list:
@@ -242,21 +245,31 @@ def robot_limits(robot, acceleration_time: float = 0.2) -> list:
 class HalfSpace(Constraint):
     """normalᵀ x_hand(θ_j) ≥ offset, linearised at θ_{j−1}: e.g. a hand stays above the table.
 
+    With a barrier ``gain`` γ < 1 it is a discrete control barrier instead of the hard row: with
+    b(θ) = normalᵀ x_hand(θ) − offset, a step may take only γ of the margin that is left,
+    b(θ_j) ≥ (1 − γ) b(θ_{j−1}) (linearised), so the hand slows down as it nears the plane and
+    approaches it geometrically (γ = 1: the hard row, which a step may reach in one go). A barrier
+    runs on the Python path (the compiled rows are the hard ones).
+
     Parameters
     ----------
     hand : int or str, the hand (index or frame name)
     normal : (3,) direction, pointing into the allowed side
     offset : float, metres
+    gain : float in (0, 1], the barrier gain γ (default 1: the hard row)
     """
 
-    def __init__(self, hand, normal, offset: float):
+    def __init__(self, hand, normal, offset: float, gain: float = 1.0):
         self.hand = hand
         normal = finite_array("normal", normal, ndim=1)
         if normal.shape != (3,) or not np.linalg.norm(normal) > 0:
             raise ValueError(f"normal must be a non-zero 3-vector, got {normal}")
         self.normal = normal
         self.offset = float(offset)
-        self.name = f"HalfSpace({hand})"
+        self.gain = float(gain)
+        if not 0 < self.gain <= 1:
+            raise ValueError(f"HalfSpace: the barrier gain must lie in (0, 1], got {gain}")
+        self.name = f"HalfSpace({hand})" if self.gain == 1 else f"HalfSpace({hand}, barrier gain {self.gain:g})"
 
     def hand_index(self, robot) -> int:
         """The index of the constrained hand among the robot's hands."""
@@ -268,16 +281,20 @@ class HalfSpace(Constraint):
             raise ValueError(f"hand index {self.hand} out of range 0..{robot.n_hands - 1}")
         return int(self.hand)
 
-    def hand_rows(self, robot):
+    def plane_rows(self, robot):
         """C x ≤ d with C = −normalᵀ on the hand's rows, d = −offset."""
         k = self.hand_index(robot)
         C = np.zeros((1, robot.n_x))
         C[0, 3 * k: 3 * k + 3] = -self.normal
         return C, np.array([-self.offset])
 
+    def hand_rows(self, robot):
+        """:meth:`plane_rows` for the hard row (gain 1); None for a barrier (it bounds the step, not x)."""
+        return self.plane_rows(robot) if self.gain == 1 else None
+
     def inequalities(self, state):
-        C, d = self.hand_rows(state.robot)  # linearised at θ_{j−1}: C (x + J̃ S u) ≤ d
-        return C @ state.JS, d - C @ state.x
+        C, d = self.plane_rows(state.robot)  # linearised at θ_{j−1}: C J̃ S u ≤ γ (d − C x)
+        return C @ state.JS, self.gain * (d - C @ state.x)
 
 
 class LinearInequality(Constraint):

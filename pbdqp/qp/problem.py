@@ -55,6 +55,9 @@ class StepProblem:
         names the task, the expected and the given shapes)."""
         out = []
         for task in self.tasks:
+            if getattr(task, "well_formed", False):  # the library's kinds: shapes and finiteness by construction
+                out.append(task.residual(state))
+                continue
             M, c, W = (np.asarray(v, float) for v in task.residual(state))
             k = M.shape[0] if M.ndim == 2 else -1
             name = getattr(task, "name", type(task).__name__)
@@ -91,7 +94,7 @@ class StepProblem:
             MW = M.T @ W
             P += MW @ M
             q -= MW @ c
-        return 2.0 * (P + P.T) / 2.0, 2.0 * q
+        return P + P.T, 2.0 * q  # 2 P symmetrised: 2.0 * (P + P.T) / 2.0 to the bit
 
     def inequalities(self, state, owners: list | None = None):
         """(G, h, rows): stacked G u ≤ h and which rows belong to which constraint (name, start, stop);

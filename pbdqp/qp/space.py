@@ -39,6 +39,8 @@ class DecisionSpace:
     S : (n_joints, n_u) input map
     null_projector : (n_joints, n_u) (I − A^θA^θᵀ) S, the part of θ̇ outside the demonstrated subspace
     damping : float, 0 in the latent space
+    identity : bool, S = I (the joint space)
+    two_sided : (2 n_joints, n_u) [S; −S], read-only
     homing : float, 0 in the latent space and without a damping
     """
 
@@ -54,6 +56,11 @@ class DecisionSpace:
         n = self.A_theta.shape[0]
         self.S = self.A_theta if name == "latent" else np.eye(n)
         self.null_projector = (np.eye(n) - self.A_theta @ self.A_theta.T) @ self.S
+        #: whether S is the identity (u = θ̇: the joint space)
+        self.identity = name == "joint"
+        #: (2 n_joints, n_u) [S; −S], the rows of a two-sided bound on θ (read-only, made once)
+        self.two_sided = np.vstack([self.S, -self.S])
+        self.two_sided.setflags(write=False)
         self.damping = float(damping) if name == "joint" else 0.0
         self.homing = float(homing) if self.damping > 0 else 0.0
 

@@ -69,6 +69,16 @@ class StepState:
             self._cache["JS"] = self.J_tilde @ self.S
         return self._cache["JS"]
 
+    def frame(self, frame: str):
+        """(placement (pinocchio.SE3, world ← frame), Jacobian (6, n_joints) in the frame's own axes)
+        of the URDF frame ``frame`` at θ_{j−1} (:meth:`pbdqp.Robot.frame_kinematics`), made once per
+        state and frame."""
+        key = ("frame", frame)
+        if key not in self._cache:
+            placements, jacobians = self.robot.frame_kinematics(self.theta, [self.robot.frame_id(frame)])
+            self._cache[key] = placements[0], jacobians[0]
+        return self._cache[key]
+
     @property
     def hand_map(self) -> np.ndarray:
         """A^xᵀ J̃ S: latent hand velocity ξ̇^x per unit u (= J of eq. 6 in the latent space)."""

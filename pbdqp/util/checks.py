@@ -35,3 +35,15 @@ def check_last_dim(name: str, arr: np.ndarray, size: int) -> None:
     """Raise a ValueError unless ``arr.shape[-1] == size``."""
     if arr.shape[-1:] != (size,):
         raise ValueError(f"{name} must end with a dimension of {size}, got shape {arr.shape}")
+
+
+def instances(what: str, items) -> list:
+    """``items`` as a list, with a TypeError naming ``what`` and the item where one is a class
+    instead of an instance (``[JointLimits]`` for ``[JointLimits()]``)."""
+    if isinstance(items, type) or not hasattr(items, "__iter__"):
+        raise TypeError(f"{what} must be a list of instances, got {getattr(items, '__name__', type(items).__name__)}")
+    out = list(items)
+    for k, item in enumerate(out):
+        if isinstance(item, type):
+            raise TypeError(f"{what}[{k}] is the class {item.__name__}, not an instance of it: pass {item.__name__}(...)")
+    return out

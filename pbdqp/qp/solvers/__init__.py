@@ -43,12 +43,9 @@ def active_constraints(problem, u, tol=1e-7) -> list[str]:
     """Names of the constraints (``problem.constraint_rows``) with a row active at u."""
     if problem.G is None:
         return []
-    slack = problem.h - problem.G @ u
-    names = []
-    for name, start, stop in getattr(problem, "constraint_rows", [("G", 0, len(problem.h))]):
-        if np.any(slack[start:stop] <= tol * (1 + np.abs(problem.h[start:stop]))):
-            names.append(name)
-    return names
+    h = problem.h
+    active = (h - problem.G @ u <= tol * (1 + np.abs(h))).tolist()
+    return [name for name, start, stop in getattr(problem, "constraint_rows", [("G", 0, len(h))]) if any(active[start:stop])]
 
 
 def scaled_cost(problem: qpsolvers.Problem) -> tuple:

@@ -19,7 +19,10 @@ class StepSolution:
     solve_time : float, seconds (wall time of the backend call)
     active : list of str, names of the constraints with an active row (abs(G u − h) ≤ tol)
     z : (n_in,) inequality multipliers, when the backend gives them
-    primal_residual, dual_residual, duality_gap : float (nan when not computed)
+    primal_residual, dual_residual, duality_gap : float (nan when not computed); a qpsolvers
+        backend's are measured on its ``qpsolvers.Solution`` (``qp_solution``) when first read, not
+        at every step (17 µs a step that a controller never reads)
+    qp_solution : qpsolvers.Solution of a qpsolvers backend, or None
     """
 
     u: np.ndarray
@@ -33,6 +36,20 @@ class StepSolution:
     dual_residual: float = float("nan")
     duality_gap: float = float("nan")
     solver: str = ""
+    qp_solution: object = field(default=None, repr=False)
+
+    def __getattribute__(self, name):
+        if name in RESIDUALS:
+            kept = object.__getattribute__(self, "qp_solution")
+            if kept is not None:  # measured once, on the first read
+                object.__setattr__(self, "qp_solution", None)
+                for key in RESIDUALS:
+                    object.__setattr__(self, key, float(getattr(kept, key)()))
+        return object.__getattribute__(self, name)
+
+
+#: the residuals :class:`StepSolution` measures when first read
+RESIDUALS = ("primal_residual", "dual_residual", "duality_gap")
 
 
 def dense_problem(problem):

@@ -95,9 +95,5 @@ class QpsolversBackend(Backend):
             if info is not None and hasattr(info, key):
                 iters = int(getattr(info, key))
         status = ("solved" if found else "not found") + ("" if not notes else " (" + "; ".join(notes) + ")")
-        out = StepSolution(u, status, found, iterations=iters, z=None if sol.z is None else np.asarray(sol.z))
-        if found:
-            out.primal_residual = float(sol.primal_residual())
-            out.dual_residual = float(sol.dual_residual())
-            out.duality_gap = float(sol.duality_gap())
-        return out
+        return StepSolution(u, status, found, iterations=iters, z=None if sol.z is None else np.asarray(sol.z),
+                            qp_solution=sol if found else None)

@@ -1,22 +1,11 @@
-"""Tasks: each gives (M, c, W) for the current state, with cost (M u − c)ᵀ W (M u − c).
-
-The three tasks of eq. 13 (the paper's imitation metric) and a damping task. A new task is a
-class with a ``name`` and a ``residual(state)`` method returning (M (m, n_u), c (m,), W (m, m)).
-"""
+"""The learned tasks: the three of eq. 13 (the paper's imitation metric, weights W = Σ̂⁻¹ of the
+skill at step j) and the joint space's damping of the directions the demonstrations never used."""
 
 from __future__ import annotations
 
 import numpy as np
 
-
-class Task:
-    """Base class: subclasses implement :meth:`residual`."""
-
-    name = "task"
-
-    def residual(self, state):
-        """Return (M, c, W): the residual M u − c and its symmetric positive semidefinite weight."""
-        raise NotImplementedError
+from .base import Task
 
 
 class JointTask(Task):

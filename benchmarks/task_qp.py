@@ -1,0 +1,120 @@
+"""pbdqp's task QP beside pink's solve_ik on pink's own problems: one step from any posture.
+
+Run: python benchmarks/task_qp.py   (pink from the bench extra: pip install ".[bench]")
+
+Each row is a rollout of 50 steps of the same problem on both sides: an arm (UR5, Panda, from
+example-robot-data; the Panda's fingers locked) tracks a moving target pose of its tool frame with
+a frame task (position cost 1, orientation cost 0.5, gain 0.8, Levenberg–Marquardt 1e-3) and a
+posture task (cost 1e-2 towards the rest posture), within the joint limits and the URDF's velocity
+limits (pink's ConfigurationLimit with its gain 1, its VelocityLimit), dt = 10 ms, daqp on both
+sides, Tikhonov damping 1e-12. A step is pink's ``solve_ik`` and ``Configuration.update``, or pbdqp's
+``task_step`` (its kinematics inside). The rollouts are timed in alternating rounds (ten of each per
+round, the first a warm-up) so the ratios share the machine's state; times are per step.
+
+"one's own" is the same frame task written as a user would (a class with a ``residual(state)``
+returning M, c, W), on the checked Python path.
+"""
+
+import numpy as np
+import pinocchio as pin
+
+from _common import machine, paired_times, table
+from pbdqp import Robot
+from pbdqp.qp import FrameTask, JointLimits, PostureTask, Solver, Task, VelocityLimits, task_step
+from pbdqp.scenes.generator import ROBOTS
+
+STEPS = 50
+DT = 0.01
+ARMS = ("ur5", "panda")
+
+
+def arm(name):
+    """(pbdqp Robot, pinocchio model of exactly its joints (the others locked at their neutral), tool frame)."""
+    spec = ROBOTS[name].robot
+    robot = Robot.from_urdf(spec["urdf"], joints=spec["joints"], hands=spec["hands"], rest=spec["rest"])
+    model = robot.model
+    locked = [model.getJointId(n) for n in model.names[1:] if n not in robot.joint_names]
+    reduced = pin.buildReducedModel(model, locked, robot.configuration(robot.rest)) if locked else model
+    return robot, reduced, spec["hands"][0]
+
+
+def targets(start: pin.SE3, steps=STEPS):
+    """The moving target poses: a Lissajous drift of 10–15 cm and a turning wrist."""
+    out = []
+    for k in range(steps):
+        T = start.copy()
+        T.translation = start.translation + np.array([0.1 * np.sin(0.05 * k), 0.15 * np.sin(0.03 * k), 0.05])
+        T.rotation = start.rotation @ pin.exp3(np.array([0.3 * np.sin(0.02 * k), 0.0, 0.2]))
+        out.append(T)
+    return out
+
+
+class OwnFrameTask(Task):
+    """The frame task as a user writes one: the residual from the state's frame kinematics."""
+
+    name = "own frame"
+
+    def __init__(self, frame, cost):
+        self.frame, self.W, self.target = frame, np.diag(np.asarray(cost, float) ** 2), None
+
+    def residual(self, state):
+        T, J = state.frame(self.frame)
+        E = self.target.actInv(T)
+        return pin.Jlog6(E) @ J, -0.8 * pin.log6(E).vector, self.W
+
+
+def rollouts(name):
+    import pink
+    from pink.limits import ConfigurationLimit, VelocityLimit
+    from pink.tasks import FrameTask as PinkFrame, PostureTask as PinkPosture
+
+    robot, model, frame = arm(name)
+    rest = np.array(robot.rest)
+    start = robot.frame_kinematics(rest, [robot.frame_id(frame)], jacobian=False)[0][0]
+    poses = targets(start)
+    pink_tasks = [PinkFrame(frame, position_cost=1.0, orientation_cost=0.5, lm_damping=1e-3, gain=0.8), PinkPosture(cost=1e-2)]
+    pink_tasks[1].set_target(rest)
+    pink_limits = [ConfigurationLimit(model, config_limit_gain=1.0), VelocityLimit(model)]
+    ours = [FrameTask(frame, 1.0, 0.5, gain=0.8, lm_damping=1e-3), PostureTask(1e-2, target=rest)]
+    own = [OwnFrameTask(frame, [1.0] * 3 + [0.5] * 3), PostureTask(1e-2, target=rest)]
+    limits = [JointLimits(), VelocityLimits.from_robot(robot)]
+    solver = Solver("daqp")
+    final = {}
+
+    def pink_run():
+        configuration = pink.Configuration(model, model.createData(), rest)
+        for T in poses:
+            pink_tasks[0].set_target(T)
+            v = pink.solve_ik(configuration, pink_tasks, DT, solver="daqp", limits=pink_limits)
+            configuration.update(pin.integrate(model, configuration.q, v * DT))
+        final["pink"] = configuration.q
+
+    def run(tasks, key):
+        def go():
+            theta = rest
+            for T in poses:
+                tasks[0].target = T
+                theta = task_step(robot, theta, tasks, DT, solver=solver, constraints=limits).theta
+            final[key] = theta
+        return go
+
+    timed = paired_times({"pink": pink_run, "pbdqp": run(ours, "pbdqp"), "one's own": run(own, "own")})
+    agree = max(float(np.abs(final["pink"] - final[k]).max()) for k in ("pbdqp", "own"))
+    return timed, agree
+
+
+def main():
+    rows = []
+    for name in ARMS:
+        timed, agree = rollouts(name)
+        pink_median = timed["pink"][0]
+        for key in ("pink", "pbdqp", "one's own"):
+            median, p90 = (v / STEPS * 1e6 for v in timed[key])
+            rows.append((name, key, f"{median:.0f}", f"{p90:.0f}", f"{timed[key][0] / pink_median:.2f}",
+                         f"{agree:.1e}" if key != "pink" else "-"))
+    print(table(("arm", "step", "median µs", "p90 µs", "× pink", "max |θ − θ_pink| rad"), rows))
+    print(f"\n{machine()}\nrerun: python benchmarks/task_qp.py")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,132 @@
+"""One task-QP step from any posture, no skill needed: the robot, its posture, tasks, constraints,
+dt and a solver in; the step, its QP and the solver's answer out.
+
+The unknown is the step's joint motion u = Δθ = θ_j − θ_{j−1} (radians; the velocity is u / dt).
+The QP is the step problem every controller of the project solves (:class:`pbdqp.qp.StepProblem`:
+P = 2 Σ MᵀWM, q = −2 Σ MᵀWc over the tasks, the constraints' rows G u ≤ h, A u = b), here with
+no learned target: the field's task kinds (:mod:`pbdqp.qp.tasks`), a task of one's own, and the
+library's constraints (joint, velocity and acceleration limits, half-spaces, distances). With a
+frame task and a posture task, joint and velocity limits, it is pink's ``solve_ik`` step (its cost,
+gain, Levenberg–Marquardt and Tikhonov conventions; tested equal step for step).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import qpsolvers
+
+from ..util.checks import finite_array, instances
+from .problem import StepProblem
+from .solvers import Solver, StepSolution
+from .space import DecisionSpace
+from .state import StepState
+from .tasks import VelocityDampingTask
+
+#: the Tikhonov damping of :func:`task_step` (pink's default): damping · ‖Δθ‖² in pink's ½-scaled cost
+DAMPING = 1e-12
+
+_SPACES: dict = {}
+_DAMPING: dict = {}
+
+
+def joint_space(n_joints: int) -> DecisionSpace:
+    """The decision space u = Δθ of ``n_joints`` joints (S = I, nothing learned; made once per size)."""
+    if n_joints not in _SPACES:
+        _SPACES[n_joints] = DecisionSpace("joint", np.zeros((n_joints, 0)))
+    return _SPACES[n_joints]
+
+
+@dataclass
+class TaskStep:
+    """One step of :func:`task_step`.
+
+    Attributes
+    ----------
+    theta : (n_joints,) θ_j = θ_{j−1} + delta, radians
+    delta : (n_joints,) the step's joint motion Δθ, radians
+    velocity : (n_joints,) delta / dt, rad/s (pink's ``solve_ik`` returns this)
+    problem : qpsolvers.Problem, the step's QP (its rows named in ``problem.constraint_rows``)
+    solution : StepSolution, the solver's answer (status, iterations, active constraints, time)
+    state : StepState, what the tasks and constraints were evaluated at
+    """
+
+    theta: np.ndarray
+    delta: np.ndarray
+    velocity: np.ndarray
+    problem: qpsolvers.Problem
+    solution: StepSolution
+    state: StepState
+
+
+def task_state(robot, theta, dt: float, velocity=None) -> StepState:
+    """The :class:`StepState` of a step from posture θ (n_joints,) radians, without a skill: its hands'
+    coordinates and Jacobian, the joint space u = Δθ, no targets; ``velocity`` (n_joints,) rad/s
+    the last command's (for acceleration limits; default at rest)."""
+    theta = finite_array("theta", theta, ndim=1)
+    if theta.shape != (robot.n_joints,):
+        raise ValueError(f"theta must have {robot.n_joints} joint values ({', '.join(robot.joint_names)}), got {theta.shape}")
+    dt = float(dt)
+    if not dt > 0 or not np.isfinite(dt):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt}")
+    if velocity is not None:
+        velocity = finite_array("velocity", velocity, ndim=1)
+        if velocity.shape != theta.shape:
+            raise ValueError(f"velocity must have {robot.n_joints} values, got {velocity.shape}")
+    x, J = robot.hands_and_jacobian_unchecked(theta)
+    return StepState(j=1, theta=theta, x=x, J_tilde=J, space=joint_space(robot.n_joints), xi={}, targets=None,
+                     robot=robot, dt=dt, object_velocity=np.zeros(3 * robot.n_hands), velocity=velocity)
+
+
+def task_problem(robot, theta, tasks, dt: float, constraints=(), damping: float = DAMPING, velocity=None):
+    """(qpsolvers.Problem, StepState) of one step from θ: min Σ tasks + damping ‖Δθ‖² (pink's scale)
+    subject to the constraints (module docstring); the arguments as :func:`task_step`'s."""
+    tasks = instances("tasks", tasks)
+    constraints = instances("constraints", constraints)
+    if not tasks:
+        raise ValueError("a task step needs at least one task")
+    damping = float(damping)
+    if not damping >= 0:
+        raise ValueError(f"damping must be ≥ 0, got {damping}")
+    state = task_state(robot, theta, dt, velocity)
+    if damping > 0:
+        if damping not in _DAMPING:
+            _DAMPING[damping] = VelocityDampingTask(np.sqrt(damping))
+        tasks = tasks + [_DAMPING[damping]]
+    return StepProblem(tasks, constraints).qp(state), state
+
+
+def task_step(robot, theta, tasks, dt: float, solver="daqp", constraints=(), damping: float = DAMPING,
+              velocity=None, settings=None) -> TaskStep:
+    """One task-QP step from posture θ: the motion Δθ that meets ``tasks`` at (weighted) best within
+    ``constraints`` (module docstring).
+
+    Parameters
+    ----------
+    robot : Robot
+    theta : (n_joints,) θ_{j−1}, radians
+    tasks : list of Task (:mod:`pbdqp.qp.tasks`: FrameTask, PostureTask, …, or one's own)
+    dt : float, seconds per step
+    solver : str (a backend of :func:`pbdqp.qp.available_solvers`) or a :class:`~pbdqp.qp.Solver`
+        kept across steps (a warm start)
+    constraints : list of Constraint (JointLimits, VelocityLimits, HalfSpace, Collisions, …)
+    damping : float ≥ 0, pink's Tikhonov weight: ½ damping ‖Δθ‖² in its ½-scaled cost
+    velocity : (n_joints,) rad/s, the last command's (acceleration limits), default at rest
+    settings : the backend's settings, with a solver's name
+
+    Returns
+    -------
+    TaskStep
+
+    Raises
+    ------
+    pbdqp.SolverError
+        The solver found no solution (an infeasible set of constraints among the causes).
+    """
+    problem, state = task_problem(robot, theta, tasks, dt, constraints, damping, velocity)
+    solver = solver if isinstance(solver, Solver) else Solver(solver, settings=settings)
+    solution = solver.solve(problem)
+    delta = np.asarray(solution.u, float).copy()
+    return TaskStep(theta=state.theta + delta, delta=delta, velocity=delta / state.dt, problem=problem,
+                    solution=solution, state=state)

@@ -1,0 +1,111 @@
+"""What a task is: (M, c, W) at the step's state, its cost (M u − c)ᵀ W (M u − c).
+
+:class:`Task` is the protocol every task follows (the learned ones of eq. 13 and a user's own):
+a ``name`` and ``residual(state)``. :class:`WeightedTask` is the field's form (pink's tasks): an
+error e(θ) and its Jacobian ∂e/∂θ, driven to zero at a rate ``gain`` per step, the residual
+J S u + gain · e weighted by ``cost``:
+
+    M = J S,  c = −gain · e,  W = Cᵀ C,
+
+with C = cost · I (a scalar), diag(cost) (a vector) or the matrix ``cost`` itself, and a
+Levenberg–Marquardt term μ ‖S u‖², μ = lm_damping · ‖C gain e‖², that slows the task only while
+its error is large. A step is ½ uᵀ P u + qᵀ u with P = 2 Σ MᵀWM (:class:`pbdqp.qp.StepProblem`):
+twice pink's objective ½ Σ ‖C (J Δq + gain e)‖², so both have one minimiser.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...util.checks import finite_array
+
+
+class Task:
+    """Base class: subclasses implement :meth:`residual`."""
+
+    name = "task"
+
+    def residual(self, state):
+        """Return (M, c, W): the residual M u − c and its symmetric positive semidefinite weight."""
+        raise NotImplementedError
+
+
+def cost_factor(cost, size: int, name: str) -> np.ndarray:
+    """The factor C (size, size) of a task's weight W = CᵀC from its ``cost``: a scalar (C = cost · I),
+    a vector of ``size`` (diag) or a (size, size) matrix; refused, naming the task, when negative,
+    not finite or of another size."""
+    C = finite_array(f"{name} cost", cost, ndim=(0, 1, 2))
+    if C.ndim < 2 and np.any(C < 0):
+        raise ValueError(f"{name}: a cost must be ≥ 0, got {cost!r}")
+    if C.ndim == 0:
+        return float(C) * np.eye(size)
+    if C.ndim == 1:
+        if C.shape != (size,):
+            raise ValueError(f"{name}: a cost vector must have {size} entries (one per error coordinate), got {C.shape[0]}")
+        return np.diag(C)
+    if C.shape != (size, size):
+        raise ValueError(f"{name}: a cost matrix must be ({size}, {size}), got {C.shape}")
+    return C
+
+
+class WeightedTask(Task):
+    """A task of the field: an error e(θ) (k,) and its Jacobian ∂e/∂θ (k, n_joints), the step made
+    to satisfy J S u = −gain · e at weight W = CᵀC (module docstring).
+
+    Subclasses implement :meth:`error_and_jacobian`.
+
+    Parameters
+    ----------
+    cost : float, (k,) or (k, k): C, in the units of 1/[error] (module docstring)
+    gain : float in (0, 1], the share of the error a step takes away (1: dead-beat)
+    lm_damping : float ≥ 0, unitless: the Levenberg–Marquardt scale μ = lm_damping · ‖C gain e‖²
+    """
+
+    name = "weighted"
+
+    def __init__(self, cost=1.0, gain: float = 1.0, lm_damping: float = 0.0):
+        gain, lm_damping = float(gain), float(lm_damping)
+        if not 0 < gain <= 1:
+            raise ValueError(f"{type(self).__name__}: gain must lie in (0, 1], got {gain}")
+        if not lm_damping >= 0:
+            raise ValueError(f"{type(self).__name__}: lm_damping must be ≥ 0, got {lm_damping}")
+        self.cost, self.gain, self.lm_damping = cost, gain, lm_damping
+        self._factor = {}
+
+    #: the residual's shapes and finiteness hold by construction (:meth:`pbdqp.qp.StepProblem.residuals`
+    #: checks a task of one's own): M (k, n_u) from a finite Jacobian, W from a checked cost
+    well_formed = True
+
+    def factor(self, size: int) -> np.ndarray:
+        """C (size, size) of :func:`cost_factor` (made once per size)."""
+        if size not in self._factor:
+            C = cost_factor(self.cost, size, type(self).__name__)
+            self._factor[size] = C, C.T @ C
+        return self._factor[size][0]
+
+    def weight(self, size: int) -> np.ndarray:
+        """W = CᵀC (size, size) (made once per size)."""
+        self.factor(size)
+        return self._factor[size][1]
+
+    def error_and_jacobian(self, state):
+        """(e (k,), ∂e/∂θ (k, n_joints)) at ``state.theta``."""
+        raise NotImplementedError
+
+    def residual(self, state):
+        e, J = self.error_and_jacobian(state)
+        k = len(e)
+        W = self.weight(k)
+        M = J if state.space.identity else J @ state.S
+        c = -self.gain * e
+        if self.lm_damping > 0:  # μ ‖S u‖², the joints' motion Δθ = S u
+            Ce = self.factor(k) @ c
+            mu = self.lm_damping * float(Ce @ Ce)
+            n = state.S.shape[0]
+            M = np.concatenate([M, state.S])
+            c = np.concatenate([c, np.zeros(n)])
+            Wl = np.zeros((k + n, k + n))
+            Wl[:k, :k] = W
+            Wl.reshape(-1)[k * (k + n) + k::k + n + 1] = mu  # the diagonal of the lower block
+            W = Wl
+        return M, c, W

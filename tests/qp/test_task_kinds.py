@@ -1,0 +1,182 @@
+"""The field's task kinds and the skill-free step (pbdqp.qp.tasks, pbdqp.qp.task_step): each task's
+Jacobian against finite differences of its own error on robots with unusual joints, hand-worked
+small cases, and pink's solve_ik step for step (where pink is installed: the bench extra)."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pbdqp import Robot
+from pbdqp.qp import (FrameTask, HalfSpace, JointCouplingTask, JointLimits, PostureTask, RelativeFrameTask, Solver,
+                      StepProblem, VelocityLimits, task_state, task_step)
+from pbdqp.scenes.generator import ROBOTS
+from urdfs import write
+
+
+def finite_difference(task, robot, theta, h=1e-6):
+    """∂e/∂θ of ``task``'s error by central differences, column by column."""
+    cols = []
+    for i in range(robot.n_joints):
+        d = np.zeros(robot.n_joints)
+        d[i] = h
+        plus = task.error_and_jacobian(task_state(robot, theta + d, 0.01))[0]
+        minus = task.error_and_jacobian(task_state(robot, theta - d, 0.01))[0]
+        cols.append((plus - minus) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+@pytest.mark.parametrize("name", ["negative_axes", "unaligned_rpy", "prismatic", "locked_joint", "two_hands"])
+def test_a_frame_task_jacobian_is_the_derivative_of_its_error(name, tmp_path, rng):
+    path, joints, hands = write(name, tmp_path)
+    robot = Robot.from_urdf(path, joints=joints, hands=hands)
+    theta = rng.uniform(0.3 * robot.lower, 0.3 * robot.upper)
+    task = FrameTask(hands[0])
+    task.set_target_from(robot, theta + rng.normal(0, 0.2, robot.n_joints))  # a pose away from θ's
+    e, J = task.error_and_jacobian(task_state(robot, theta, 0.01))
+    assert np.linalg.norm(e) > 1e-2
+    np.testing.assert_allclose(J, finite_difference(task, robot, theta), atol=1e-6)
+    if len(hands) == 2:  # hand to hand
+        rel = RelativeFrameTask(hands[0], hands[1])
+        rel.set_target_from(robot, theta + rng.normal(0, 0.2, robot.n_joints))
+        e, J = rel.error_and_jacobian(task_state(robot, theta, 0.01))
+        assert np.linalg.norm(e) > 1e-2
+        np.testing.assert_allclose(J, finite_difference(rel, robot, theta), atol=1e-6)
+
+
+def test_a_frame_task_brings_its_frame_to_the_target_from_any_posture(hoap2):
+    """Dead-beat frame task, no limits: the pose error halves at every step at least (Gauss–Newton)
+    and ends below a micrometre; the posture task keeps the redundant directions bounded."""
+    theta = hoap2.rest + 0.2
+    target_theta = hoap2.rest - 0.15
+    task = FrameTask("r_hand", position_cost=1.0, orientation_cost=0.0)
+    task.set_target_from(hoap2, target_theta)
+    errors = []
+    for _ in range(8):
+        errors.append(np.linalg.norm(task.error_and_jacobian(task_state(hoap2, theta, 0.01))[0][:3]))
+        theta = task_step(hoap2, theta, [task, PostureTask(1e-6, target=hoap2.rest)], 0.01).theta
+    final = hoap2.hands(theta)[:3]
+    target = hoap2.hands(target_theta)[:3]
+    assert np.linalg.norm(final - target) < 1e-6
+    assert all(b < 0.5 * a for a, b in zip(errors[:4], errors[1:5]))
+
+
+def test_cost_forms_scalar_vector_matrix_are_one_weight(hoap2):
+    theta = hoap2.rest + 0.1
+    state = task_state(hoap2, theta, 0.01)
+    Ps = []
+    for cost in (2.0, np.full(9, 2.0), 2.0 * np.eye(9)):
+        task = PostureTask(cost, target=hoap2.rest)
+        Ps.append(StepProblem([task]).cost(state))
+    for P, q in Ps[1:]:
+        np.testing.assert_allclose(P, Ps[0][0], rtol=0, atol=0)
+        np.testing.assert_allclose(q, Ps[0][1], rtol=0, atol=0)
+    np.testing.assert_allclose(Ps[0][0], 2 * 4.0 * np.eye(9))  # P = 2 MᵀWM, W = CᵀC = 4 I
+    with pytest.raises(ValueError, match="PostureTask: a cost vector must have 9 entries"):
+        StepProblem([PostureTask(np.ones(3), target=hoap2.rest)]).cost(state)
+    with pytest.raises(ValueError, match="cost must be ≥ 0"):
+        PostureTask(-1.0, target=hoap2.rest).residual(state)
+
+
+def test_joint_coupling_by_hand(hoap2):
+    """Coupling r_shoulder_pitch = l_shoulder_pitch (ratios 1, −1) alone, dead-beat: the least-norm
+    step is Δθ = −e Aᵀ / (A Aᵀ) (closed form), the two joints meet half-way."""
+    theta = hoap2.rest.copy()
+    i, k = hoap2.joint_names.index("r_shoulder_pitch"), hoap2.joint_names.index("l_shoulder_pitch")
+    theta[i], theta[k] = 0.4, -0.2
+    task = JointCouplingTask(["r_shoulder_pitch", "l_shoulder_pitch"], [1.0, -1.0])
+    step = task_step(hoap2, theta, [task], 0.01, damping=1e-10)
+    expected = np.zeros(9)
+    expected[i], expected[k] = -0.3, 0.3
+    np.testing.assert_allclose(step.delta, expected, atol=1e-8)
+    np.testing.assert_allclose(step.theta[i], step.theta[k], atol=1e-8)
+    with pytest.raises(ValueError, match=r"\['nope'\] are not joints of θ"):
+        task_step(hoap2, theta, [JointCouplingTask(["nope"], [1.0])], 0.01)
+
+
+def test_a_barrier_takes_only_its_share_of_the_margin(hoap2):
+    """A half-space barrier with gain γ: a frame task pulls the hand 5 cm through the plane; each
+    step keeps (1 − γ) of the margin left (to first order: three steps, before the linearisation's
+    error of the larger steps near the plane shows), the hard row (γ = 1) lets the first step reach
+    the plane."""
+    theta = hoap2.rest.copy()
+    theta[1], theta[4] = 0.8, -1.0  # shoulder and elbow bent: away from the straight arm's singularity
+    z0 = hoap2.hands(theta)[2]
+    task = FrameTask("r_hand", 1.0, 0.0)
+    task.set_target_from(hoap2, theta)
+    task.target.translation = task.target.translation - [0, 0, 0.05]  # 5 cm down, the orientation kept
+    plane = z0 - 0.01
+    margins = []
+    for gain in (0.5, 1.0):
+        th = theta.copy()
+        row = HalfSpace("r_hand", [0, 0, 1], plane, gain=gain)
+        m = []
+        for _ in range(3):
+            th = task_step(hoap2, th, [task, PostureTask(1e-2, target=theta)], 0.01, constraints=[row]).theta
+            m.append(hoap2.hands(th)[2] - plane)
+        margins.append(m)
+    barrier, hard = margins
+    np.testing.assert_allclose(barrier[0], 0.5 * 0.01, atol=5e-4)  # half the 10 mm margin left after one step
+    assert 0.3 < barrier[1] / barrier[0] < 0.7 and 0.3 < barrier[2] / barrier[1] < 0.7 and min(barrier[:3]) > 0
+    assert abs(hard[0]) < 1e-3  # the hard row: on the plane in one step (to the linearisation's error)
+
+
+def test_named_mistakes(hoap2):
+    theta = hoap2.rest
+    with pytest.raises(TypeError, match=r"tasks\[0\] is the class PostureTask, not an instance"):
+        task_step(hoap2, theta, [PostureTask], 0.01)
+    with pytest.raises(ValueError, match="has no frame 'r_hnad'"):
+        task_step(hoap2, theta, [FrameTask("r_hnad", target=np.zeros(3))], 0.01)
+    with pytest.raises(ValueError, match=r"FrameTask\('r_hand'\) has no target"):
+        task_step(hoap2, theta, [FrameTask("r_hand")], 0.01)
+    with pytest.raises(ValueError, match="theta must have 9 joint values"):
+        task_step(hoap2, theta[:3], [PostureTask(target=theta)], 0.01)
+    with pytest.raises(ValueError, match="dt must be a positive number"):
+        task_step(hoap2, theta, [PostureTask(target=theta)], 0.0)
+    with pytest.raises(ValueError, match="unknown or uninstalled solver 'dapq'"):
+        task_step(hoap2, theta, [PostureTask(target=theta)], 0.01, solver="dapq")
+
+
+def pink_arm(name):
+    """(Robot, pinocchio model of exactly its joints (the others locked at their neutral), tool frame)."""
+    spec = ROBOTS[name].robot
+    robot = Robot.from_urdf(spec["urdf"], joints=spec["joints"], hands=spec["hands"], rest=spec["rest"])
+    locked = [robot.model.getJointId(n) for n in robot.model.names[1:] if n not in robot.joint_names]
+    model = pin.buildReducedModel(robot.model, locked, robot.configuration(robot.rest)) if locked else robot.model
+    assert list(model.names[1:]) == robot.joint_names
+    return robot, model, spec["hands"][0]
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_equal_to_pink_step_for_step(name):
+    """pink's FrameTask + PostureTask with its ConfigurationLimit (gain 1) and VelocityLimit, daqp on
+    both sides, a moving target over 200 steps: pbdqp's task_step equals solve_ik × dt to 1e-8 rad at
+    every step, with the velocity limits active at some of them. Skipped where pink is not
+    installed (it is in the bench extra, not in the test extra CI installs)."""
+    pink = pytest.importorskip("pink")
+    from pink.limits import ConfigurationLimit, VelocityLimit
+    from pink.tasks import FrameTask as PinkFrame, PostureTask as PinkPosture
+
+    robot, model, frame = pink_arm(name)
+    rest, dt = np.array(robot.rest), 0.01
+    theirs = [PinkFrame(frame, position_cost=1.0, orientation_cost=0.5, lm_damping=1e-3, gain=0.8), PinkPosture(cost=1e-2)]
+    theirs[1].set_target(rest)
+    ours = [FrameTask(frame, 1.0, 0.5, gain=0.8, lm_damping=1e-3), PostureTask(1e-2, target=rest)]
+    limits = [ConfigurationLimit(model, config_limit_gain=1.0), VelocityLimit(model)]
+    configuration = pink.Configuration(model, model.createData(), rest)
+    start = configuration.get_transform_frame_to_world(frame).copy()
+    theta, solver, worst, limited = rest.copy(), Solver("daqp"), 0.0, 0
+    for k in range(200):
+        T = start.copy()
+        T.translation = start.translation + np.array([0.1 * np.sin(0.05 * k), 0.15 * np.sin(0.03 * k), 0.1 * (k > 100)])
+        T.rotation = start.rotation @ pin.exp3(np.array([0.3 * np.sin(0.02 * k), 0.0, 0.2]))
+        theirs[0].set_target(T)
+        ours[0].set_target(T)
+        v = pink.solve_ik(configuration, theirs, dt, solver="daqp", limits=limits)
+        configuration.update(pin.integrate(model, configuration.q, v * dt))
+        step = task_step(robot, theta, ours, dt, solver=solver, constraints=[JointLimits(), VelocityLimits.from_robot(robot)])
+        np.testing.assert_allclose(step.velocity, v, atol=1e-8 / dt)
+        theta = step.theta
+        worst = max(worst, float(np.abs(theta - configuration.q).max()))
+        limited += any(a.startswith("VelocityLimits") for a in step.solution.active)
+    assert worst < 1e-8
+    assert limited > 0
