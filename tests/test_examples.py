@@ -29,6 +29,8 @@ CASES = {
     "task_frames.py": ([], r"the piece ends (\d+\.\d) mm from it", 10.0),
     "orientation.py": ([], r"grasp (\d+\.\d) mm from the cube, gripper (\d+\.\d+)° from pointing down", 10.0),
     "cost_map.py": (["--grid", "8"], r"boundary at y = ([+-]\d+\.\d) mm", 30.0),
+    "task_qp.py": (["--robot", "panda", "--seconds", "2"], r"median (\d+\.\d) mm, worst (\d+\.\d) mm from the moving target; "
+                   r"fastest joint at (\d\.\d\d) of its velocity limit", 3.0),
     "mujoco_chess.py": (["--positions", "1"], r"\|\s+(\d+\.\d) / (\d+\.\d)\s+\|\s+(\d+\.\d) \|", 10.0),
 }
 

@@ -6,6 +6,10 @@ a :class:`DecisionSpace` (:mod:`.space`), which any backend solves (:mod:`.solve
 the paper's Lagrange closed form :func:`lagrange_step`; ``"proxsuite"``, a warm-started dense QP
 kept across steps; or any of ``qpsolvers.available_solvers``). The step's normal equations are
 written once in :mod:`.lagrange`.
+
+Without a learned skill, :func:`task_step` makes one step from any posture with the field's task
+kinds (:class:`FrameTask`, :class:`RelativeFrameTask`, :class:`PostureTask`,
+:class:`VelocityDampingTask`, :class:`JointCouplingTask`: pink's conventions) or one's own.
 """
 
 from ..errors import InfeasibleStepError, NotPositiveDefiniteError, SolverError
