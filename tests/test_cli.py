@@ -136,8 +136,8 @@ def test_millimetres_typed_for_metres_are_refused_and_nothing_is_written(tmp_pat
     the reach and the unit; no output folder is left behind."""
     proc = run_cli("run", "chess", "--object", "130", "-70", "-50", "--out", str(tmp_path / "out"))
     assert proc.returncode == 2
-    assert re.search(r"the object at \(130, -70, -50\) is 15\d\.\d m from the base of the chain of hand 'r_hand', "
-                     r"4\d\d× its reach of 0\.359 m", proc.stderr), proc.stderr
+    assert re.search(r"the object at \(130, -70, -50\): the point \([-\d., ]+\) for hand 'r_hand' is 15\d\.\d m from the base "
+                     r"of its chain, 4\d\d× its reach of 0\.359 m", proc.stderr), proc.stderr
     assert "positions are in metres (millimetres typed?)" in proc.stderr
     assert not (tmp_path / "out" / "chess").exists()
 

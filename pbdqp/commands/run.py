@@ -62,23 +62,14 @@ def _contexts(task, args) -> list:
     return [(p, frames)]
 
 
-#: an object farther than this many times a hand's reach from its chain's base is refused (a unit mistake)
-FAR_FACTOR = 10.0
-
-
 def _refuse_far(robot, task, contexts) -> None:
-    """A CLIError for an object farther than FAR_FACTOR × a hand's reach: positions are metres,
-    and such a number is usually millimetres typed for metres."""
+    """A CLIError for a grasp point far beyond a hand's reach (:meth:`pbdqp.Robot.unit_mistake`)."""
     from ..scenes.runs import grasp_point
 
     for p, frames in contexts:
-        distance, reach = robot.reach_distances(grasp_point(task, robot, p, frames))
-        far = np.flatnonzero(distance > FAR_FACTOR * reach)
-        if far.size:
-            h = int(far[0])
-            raise CLIError(f"the object at ({', '.join(f'{v:g}' for v in p)}) is {distance[h]:.1f} m from the base of the "
-                           f"chain of hand {robot.hand_names[h]!r}, {distance[h] / reach[h]:.0f}× its reach of {reach[h]:.3f} m: "
-                           f"positions are in metres (millimetres typed?)")
+        mistake = robot.unit_mistake(grasp_point(task, robot, p, frames))
+        if mistake:
+            raise CLIError(f"the object at ({', '.join(f'{v:g}' for v in p)}): {mistake}")
 
 
 def _reproduce_all(skill, robot, task, contexts, args):

@@ -146,6 +146,10 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
         raise ValueError("the numba engine runs the analytic and active_set solvers with the built-in constraints "
                          "(JointLimits, VelocityLimits, HalfSpace, LinearInequality), and needs numba installed")
     ctx = contexts(skill, robot.n_hands, object_positions, frames)
+    for k, o in enumerate(ctx.o):
+        mistake = robot.unit_mistake(o)
+        if mistake:
+            raise ValueError(f"object_positions[{k}]: {mistake}")
     theta0 = given_start(robot, theta0)  # its shape said before anything is computed from it
     outside = extrapolation(skill, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
     if outside and any(outside):

@@ -209,6 +209,9 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     homing = homing_of(constraints, homing)
     plan = rollout_plan(skill, robot, ctx.rotations[0], space, damping, max_precision, phase, max_duration, homing)
     decision = plan.decision  # the controller's targets' (plan.tc: the weights), H's are plan.tg
+    mistake = robot.unit_mistake(o)
+    if mistake:
+        raise ValueError(f"object_position: {mistake}")
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
     theta0 = given_start(robot, theta0)  # its shape said before anything is computed from it

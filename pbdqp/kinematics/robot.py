@@ -45,6 +45,10 @@ def _urdf_movable_joints(path: Path) -> list[str]:
     return [j.get("name") for j in root.iter("joint") if j.get("type") in ("revolute", "prismatic")]
 
 
+#: A hand's point farther than this many times its chain's reach from the chain's base is refused as
+#: a unit mistake (:meth:`Robot.unit_mistake`): metres, where millimetres were probably typed.
+FAR_FACTOR = 10.0
+
 #: Degrees: how far apart two records' reference orientations may be and still be one robot's. Log
 #: near a half turn reads the angle through arccos, whose round-off there is ~1e-8 rad (6e-7°): a
 #: record of a hand that points down at rest (Panda, iCub) came back 1.2e-6° from itself.
@@ -449,6 +453,18 @@ class Robot:
         return [f"the point for hand {name!r} is {distance[h]:.3f} m from the base of its chain, "
                 f"beyond its reach of {reach[h]:.3f} m"
                 for h, name in enumerate(self.hand_names) if distance[h] > reach[h]]
+
+    def unit_mistake(self, points) -> str | None:
+        """A sentence when a hand's point in ``points`` (3 n_hands,) lies more than :data:`FAR_FACTOR`
+        times its chain's reach from the chain's base — no task puts an object there, and such a number
+        is usually millimetres typed for metres — else None."""
+        distance, reach = self._reach_lists(points)
+        for h, name in enumerate(self.hand_names):
+            if distance[h] > FAR_FACTOR * reach[h]:
+                coords = ", ".join(f"{v:g}" for v in np.asarray(points, float).reshape(-1, 3)[h])
+                return (f"the point ({coords}) for hand {name!r} is {distance[h]:.1f} m from the base of its chain, "
+                        f"{distance[h] / reach[h]:.0f}× its reach of {reach[h]:.3f} m: positions are in metres (millimetres typed?)")
+        return None
 
     def configuration(self, theta) -> np.ndarray:
         """pinocchio's configuration vector q (model.nq,) for θ (n_joints,): the joints outside θ

@@ -36,6 +36,21 @@ def test_unreachable_object_is_reported_not_crashed(chess, hoap2):
     assert outcome(clock, task.scene, hoap2)["grasp_distance"]["r_hand"] > 0.1  # on the clock it closes far from it
 
 
+def test_millimetres_typed_for_metres_are_refused_in_the_api(chess, hoap2):
+    """As the command line refuses it: an object 150 m away, named with its hand, distance, reach and
+    the unit, by reproduce() and by reproduce_batch() (naming the context)."""
+    from pbdqp import reproduce_batch
+
+    task, skill = chess
+    far = grasp_points(task.scene, [130.0, -70.0, -50.0], hoap2)
+    with pytest.raises(ValueError, match=r"object_position: the point .* for hand 'r_hand' is 15\d\.\d m from the base of its "
+                                         r"chain, 4\d\d× its reach of 0\.359 m: positions are in metres \(millimetres typed\?\)"):
+        reproduce(skill, hoap2, far)
+    near = grasp_points(task.scene, task.scene["object"]["position"], hoap2)
+    with pytest.raises(ValueError, match=r"object_positions\[1\]: the point .* positions are in metres"):
+        reproduce_batch(skill, hoap2, np.stack([near, far]))
+
+
 @pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_start_posture_at_the_limits(chess, hoap2):
     task, skill = chess
