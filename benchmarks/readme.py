@@ -21,6 +21,7 @@ README = HERE.parent / "README.md"
 PAGE = HERE.parent / "docs" / "benchmarks.md"
 SCRIPTS = [
     ("One controller step, beside pink and placo (same robot, same constraints)", "peers.py"),
+    ("A task QP without a skill, beside pink's solve_ik on its own problems", "task_qp.py"),
     ("Cost maps: 2500 contexts × 100 steps", "maps.py"),
     ("The whole command", "cli.py"),
     ("Learning", "learning.py"),

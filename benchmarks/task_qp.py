@@ -12,7 +12,8 @@ sides, Tikhonov damping 1e-12. A step is pink's ``solve_ik`` and ``Configuration
 round, the first a warm-up) so the ratios share the machine's state; times are per step.
 
 "one's own" is the same frame task written as a user would (a class with a ``residual(state)``
-returning M, c, W), on the checked Python path.
+returning M, c, W), on the checked Python path, without the Levenberg–Marquardt term (so its
+motion is not pink's: no agreement column).
 """
 
 import numpy as np
@@ -99,7 +100,7 @@ def rollouts(name):
         return go
 
     timed = paired_times({"pink": pink_run, "pbdqp": run(ours, "pbdqp"), "one's own": run(own, "own")})
-    agree = max(float(np.abs(final["pink"] - final[k]).max()) for k in ("pbdqp", "own"))
+    agree = float(np.abs(final["pink"] - final["pbdqp"]).max())
     return timed, agree
 
 
@@ -111,9 +112,9 @@ def main():
         for key in ("pink", "pbdqp", "one's own"):
             median, p90 = (v / STEPS * 1e6 for v in timed[key])
             rows.append((name, key, f"{median:.0f}", f"{p90:.0f}", f"{timed[key][0] / pink_median:.2f}",
-                         f"{agree:.1e}" if key != "pink" else "-"))
-    print(table(("arm", "step", "median µs", "p90 µs", "× pink", "max |θ − θ_pink| rad"), rows))
-    print(f"\n{machine()}\nrerun: python benchmarks/task_qp.py")
+                         f"{agree:.1e}" if key == "pbdqp" else "-"))
+    print(table(("arm", "step", "median µs", "p90 µs", "× pink", "max abs(θ − θ_pink), rad"), rows))
+    print(f"\n{machine()}\nRerun: python benchmarks/task_qp.py")
 
 
 if __name__ == "__main__":

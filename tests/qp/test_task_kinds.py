@@ -35,6 +35,10 @@ def test_a_frame_task_jacobian_is_the_derivative_of_its_error(name, tmp_path, rn
     e, J = task.error_and_jacobian(task_state(robot, theta, 0.01))
     assert np.linalg.norm(e) > 1e-2
     np.testing.assert_allclose(J, finite_difference(task, robot, theta), atol=1e-6)
+    point = FrameTask(hands[0], target=robot.hands(theta + 0.1)[:3])  # a position alone: a position task
+    e, J = point.error_and_jacobian(task_state(robot, theta, 0.01))
+    np.testing.assert_allclose(e, robot.hands(theta)[:3] - robot.hands(theta + 0.1)[:3], atol=1e-12)
+    np.testing.assert_allclose(J, finite_difference(point, robot, theta), atol=1e-6)
     if len(hands) == 2:  # hand to hand
         rel = RelativeFrameTask(hands[0], hands[1])
         rel.set_target_from(robot, theta + rng.normal(0, 0.2, robot.n_joints))

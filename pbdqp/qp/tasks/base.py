@@ -79,9 +79,14 @@ class WeightedTask(Task):
     def factor(self, size: int) -> np.ndarray:
         """C (size, size) of :func:`cost_factor` (made once per size)."""
         if size not in self._factor:
-            C = cost_factor(self.cost, size, type(self).__name__)
+            C = cost_factor(self.cost_of(size), size, type(self).__name__)
             self._factor[size] = C, C.T @ C
         return self._factor[size][0]
+
+    def cost_of(self, size: int):
+        """The ``cost`` for an error of ``size`` coordinates (the task's own; a frame task's position
+        part for a position error)."""
+        return self.cost
 
     def weight(self, size: int) -> np.ndarray:
         """W = CᵀC (size, size) (made once per size)."""

@@ -43,6 +43,11 @@ class FrameTask(WeightedTask):
     the target, linear coordinates first, in the frame's own axes (pink's FrameTask: its error is
     −e and its Jacobian −∂e/∂θ, one cost).
 
+    A target given as a position alone (3,) is a position task: e = p(θ) − p_t in world axes, its
+    Jacobian the frame's linear rows in world axes, weighted by ``position_cost`` (log₆'s linear part
+    depends on the rotation error too: a pose target with ``orientation_cost=0`` is pink's, and pulls
+    the frame along a screw motion).
+
     Parameters
     ----------
     frame : str, a frame of the URDF (a link, a joint's frame)
@@ -59,21 +64,30 @@ class FrameTask(WeightedTask):
         super().__init__(cost, gain, lm_damping)
         self.frame = frame
         self.name = f"frame {frame}"
-        self.target = None if target is None else se3_target(target, self.name)
+        self.target, self.position_only = None, False
+        if target is not None:
+            self.set_target(target)
 
     def set_target(self, target) -> None:
-        """The pose the frame is brought to (:func:`se3_target`), world ← target, metres."""
+        """The pose the frame is brought to (:func:`se3_target`), world ← target, metres; a position
+        (3,) alone makes it a position task (class docstring)."""
+        self.position_only = not isinstance(target, (pin.SE3, tuple)) and np.shape(target) == (3,)
         self.target = se3_target(target, self.name)
 
     def set_target_from(self, robot, theta) -> None:
         """The frame's own pose at posture θ (n_joints,) as the target."""
         placements, _ = robot.frame_kinematics(np.asarray(theta, float), [robot.frame_id(self.frame)], jacobian=False)
-        self.target = placements[0]
+        self.target, self.position_only = placements[0], False
+
+    def cost_of(self, size: int):
+        return self.cost[:3] if size == 3 else self.cost
 
     def error_and_jacobian(self, state):
         if self.target is None:
             raise ValueError(f"{type(self).__name__}({self.frame!r}) has no target: call set_target() first")
         T, J = state.frame(self.frame)
+        if self.position_only:
+            return T.translation - self.target.translation, T.rotation @ J[:3]
         return pose_error(self.target.actInv(T), J)
 
     def __repr__(self):
