@@ -11,6 +11,9 @@ sides, Tikhonov damping 1e-12. A step is pink's ``solve_ik`` and ``Configuration
 ``task_step`` (its kinematics inside). The rollouts are timed in alternating rounds (ten of each per
 round, the first a warm-up) so the ratios share the machine's state; times are per step.
 
+Then one reproduce() of a learned skill (HOAP-2's chess) alone, with a posture task added (a task
+of constant form: in the compiled rollout) and with a frame task added (the Python step).
+
 "one's own" is the same frame task written as a user would (a class with a ``residual(state)``
 returning M, c, W), on the checked Python path, without the Levenberg–Marquardt term (so its
 motion is not pink's: no agreement column).
@@ -104,6 +107,25 @@ def rollouts(name):
     return timed, agree
 
 
+def with_a_skill():
+    """reproduce() on HOAP-2's chess alone, with a posture task (compiled, constant form) and with a
+    frame task (the Python step), timed in alternating rounds: ms per call and × alone."""
+    from pbdqp import learn, reproduce
+    from pbdqp.scenes import grasp_points, load
+
+    task = load("chess")
+    robot, skill = task.robot, learn(task.demos)
+    o = grasp_points(task.scene, task.scene["test"]["positions"][1], robot)
+    hand = FrameTask("r_hand", position_cost=1.0, orientation_cost=0.0)
+    hand.set_target_from(robot, robot.rest)
+    calls = {"the skill alone": lambda: reproduce(skill, robot, o),
+             "+ a posture task": lambda: reproduce(skill, robot, o, extra_tasks=[PostureTask(1e-2, target=robot.rest)]),
+             "+ a frame task": lambda: reproduce(skill, robot, o, extra_tasks=[FrameTask("r_hand", 1e-3, 0.0, target=hand.target)])}
+    timed = paired_times(calls, rounds=5, calls=6)
+    alone = timed["the skill alone"][0]
+    return [(name, f"{m * 1e3:.2f}", f"{p * 1e3:.2f}", f"{m / alone:.2f}") for name, (m, p) in timed.items()]
+
+
 def main():
     rows = []
     for name in ARMS:
@@ -114,6 +136,8 @@ def main():
             rows.append((name, key, f"{median:.0f}", f"{p90:.0f}", f"{timed[key][0] / pink_median:.2f}",
                          f"{agree:.1e}" if key == "pbdqp" else "-"))
     print(table(("arm", "step", "median µs", "p90 µs", "× pink", "max abs(θ − θ_pink), rad"), rows))
+    print("\nOne reproduce() of HOAP-2's chess (99 steps) with a task added (extra_tasks=):\n")
+    print(table(("reproduce()", "median ms", "p90 ms", "× alone"), with_a_skill()))
     print(f"\n{machine()}\nRerun: python benchmarks/task_qp.py")
 
 

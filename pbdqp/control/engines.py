@@ -67,13 +67,14 @@ class CompiledTick:
     ----------
     tg : the skill's posed targets (for H); weights : the controller's StepWeights; tree : the
     robot's KinematicTree; rows : the constraints' kernel arrays (:func:`kernels.constraint_arrays`);
-    constraints : the constraints themselves (for messages)
+    constraints : the constraints themselves (for messages); terms : the constant extra tasks'
+    (:func:`pbdqp.qp.lagrange.constant_terms`), or None
     """
 
     name = "numba"
 
-    def __init__(self, tg, weights, tree, rows, constraints):
-        self.kernel = kernels.CompiledStep(tg, weights, tree, rows)
+    def __init__(self, tg, weights, tree, rows, constraints, terms=None):
+        self.kernel = kernels.CompiledStep(tg, weights, tree, rows, terms)
         self.posture = self.kernel.th
         self.constraints = constraints
 

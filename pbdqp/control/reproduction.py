@@ -10,7 +10,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError
+from ..qp.lagrange import constant_terms
 from ..qp.space import homing_of
+from ..util.checks import instances
 from ..util.on_read import ComputedOnRead, OnRead
 from . import blocking, kernels
 from .context import context, frame_velocity, frame_views
@@ -219,16 +221,21 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     outside = None if outside is None else outside[0]
     if outside:
         warnings.warn(f"extrapolating: {describe(outside)}", ExtrapolationWarning, stacklevel=2)
-    rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings, extra_tasks)
+    extra_tasks = instances("extra_tasks", extra_tasks)
+    # extra tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled rollout
+    terms = constant_terms(extra_tasks, robot, decision) if extra_tasks else None
+    rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings,
+                         () if terms is not None else extra_tasks)
     compiled_failure = None
     if rows is not None:  # the tasks of eq. 13 (the hoisted normal equations of plan.weights) in the compiled rollout
         start, bounded = rows_state(plan, skill, rows)
         start = start if theta0 is None else theta0
+        arrays = plan.kernel_arrays if terms is None else kernels.with_constant_tasks(plan.kernel_arrays, terms)
         try:
             theta, X, Y, _, n_active, iters, phases, lengths = kernels.rollout_contexts(
                 plan.tg, plan.weights, robot.tree, start, origins[None], constraints=rows,
                 Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
-                pace=plan.pace, n_steps=plan.n_steps, arrays=plan.kernel_arrays, metric=False)
+                pace=plan.pace, n_steps=plan.n_steps, arrays=arrays, metric=False)
         except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
             # the compiled step works on the factored normal equations: where they are ill-conditioned
             # (an object metres out of reach) its active set can call a feasible step infeasible; the

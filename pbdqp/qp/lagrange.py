@@ -143,6 +143,26 @@ def step_weights(tg, space: DecisionSpace) -> StepWeights:
     return cache[key]
 
 
+def constant_terms(tasks, robot, space: DecisionSpace):
+    """(P (n_u, n_u), k (n_u,), K (n_u, n_joints)) of tasks whose residuals are M u − (c0 − C θ) with
+    constant M, c0, C, W (:meth:`pbdqp.qp.Task.constant_form`): their part of a step's normal
+    equations P u = b is P += Σ MᵀWM, b += k − K θ with k = Σ MᵀW c0, K = Σ MᵀW C — what the compiled
+    rollout adds to the learned tasks' (:func:`normal_equations`); None when one of them has no
+    constant form (the Python step then builds it from its residual)."""
+    n_u, n = space.n_u, robot.n_joints
+    P, k, K = np.zeros((n_u, n_u)), np.zeros(n_u), np.zeros((n_u, n))
+    for task in tasks:
+        form = task.constant_form(robot, space)
+        if form is None:
+            return None
+        M, c0, C, W = form
+        MW = M.T @ W
+        P += MW @ M
+        k += MW @ c0
+        K += MW @ C
+    return 0.5 * (P + P.T), k, K
+
+
 def cholesky_solve(P: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve P u = b for symmetric positive definite P (..., n, n), b (..., n) by Cholesky.
 

@@ -14,10 +14,11 @@ over contexts and steps), :mod:`.launch` (the rollout called from Python, one co
 over the cores), :mod:`.tick` (one step from a measured posture).
 """
 
-from .launch import CLOCK, available, cached_on_disk, compiled_yet, failure, postures_metric, rollout_contexts, skill_arrays
+from .launch import (CLOCK, available, cached_on_disk, compiled_yet, failure, postures_metric, rollout_contexts, skill_arrays,
+                     with_constant_tasks)
 from .rollout import MAX_ITER
 from .rows import constraint_arrays, no_constraints
 from .tick import CompiledStep
 
 __all__ = ["CLOCK", "MAX_ITER", "available", "cached_on_disk", "compiled_yet", "failure", "postures_metric", "rollout_contexts",
-           "skill_arrays", "constraint_arrays", "no_constraints", "CompiledStep"]
+           "skill_arrays", "with_constant_tasks", "constraint_arrays", "no_constraints", "CompiledStep"]

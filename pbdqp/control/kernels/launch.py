@@ -183,6 +183,28 @@ def skill_arrays(tg, weights):
     return cache[id(tg)][1]
 
 
+#: where θ̄ (the kernel's m_th), the step weights' P_const and the homing sit in :func:`skill_arrays`
+MEAN_AT, P_CONST_AT, HOMING_AT = 1, 13, 21
+
+
+def with_constant_tasks(arrays: tuple, terms, offset: int = 1) -> tuple:
+    """The rollout's kernel arrays ``arrays`` (:attr:`pbdqp.control.plan.RolloutPlan.kernel_arrays`)
+    with the constant tasks' terms (P, k, K) of :func:`pbdqp.qp.lagrange.constant_terms` added to the
+    learned ones: P_const + P at every step, and b + k − K θ folded into the homing's
+    b + H (θ̄ − θ) as b + (H + K)(θ̄ − θ) + (k − K θ̄), its constant the homing's last column
+    ((n_u, n + 1); in the latent space, where there is no homing, H = 0). ``offset``: where the
+    skill's arrays start in ``arrays`` (1: after the tree's; 0: :func:`skill_arrays` itself). New
+    arrays; ``arrays`` is left as it is."""
+    P, k, K = terms
+    homing, mean = arrays[offset + HOMING_AT], arrays[offset + MEAN_AT]
+    n_u, n = K.shape
+    H = homing if homing.shape[0] else np.zeros((n_u, n))
+    out = list(arrays)
+    out[offset + P_CONST_AT] = kernel_array(arrays[offset + P_CONST_AT] + P[None], float)
+    out[offset + HOMING_AT] = kernel_array(np.hstack([H + K, (k - K @ mean)[:, None]]), float)
+    return tuple(out)
+
+
 def failure(where: str, code: int) -> Exception:
     """The error of a failed compiled step ``code`` at ``where``."""
     if code == NOT_PD:

@@ -65,7 +65,9 @@ if compiled.available():
         :func:`pbdqp.control.kernels.phase.waited_rate`, its state wait[b] (4,) kept across calls), the normal
         equations towards the targets at s' (with
         ``homing`` w Nᵀ (n_u, n), b + w Nᵀ(θ̄ − θ): the undemonstrated directions held at the mean
-        posture m_th, :func:`pbdqp.qp.lagrange.normal_equations`; (0, n): none), the
+        posture m_th, :func:`pbdqp.qp.lagrange.normal_equations`; (0, n): none; (n_u, n + 1): its last
+        column a constant k' added to b, the constant tasks' :func:`pbdqp.qp.lagrange.constant_terms`
+        folded in by :func:`pbdqp.control.kernels.launch.with_constant_tasks`), the
         analytic solve or the QP, the integration θ + S u. Targets between whole steps are
         interpolated linearly (ξ̂ and W, and the step weights, linear in W). A context whose step
         fails gets its step in ``failed``, its code in ``codes`` and NaN after it; the next context
@@ -181,8 +183,8 @@ if compiled.available():
                     stack_factors(RA_hand, k, ak, bRA)  # W_hand blended as its two factors stacked
                     blend_blocks(AzW_y, k, ak, bAzW)
                     step_normal_equations(bP, bWM, bWx, bAzW, A_x, bRA, JSb, c1, c2, c4, g, Ag, K, P, q)
-                for a2 in range(homing.shape[0]):  # b + w Nᵀ(θ̄ − θ) (joint space)
-                    s = 0.0
+                for a2 in range(homing.shape[0]):  # b + w Nᵀ(θ̄ − θ) (joint space), + a constant column's k'
+                    s = homing[a2, n] if homing.shape[1] > n else 0.0
                     for i in range(n):
                         s += homing[a2, i] * (m_th[i] - th[i])
                     q[a2] += s

@@ -7,7 +7,7 @@ import numpy as np
 
 from ...kinematics import compiled
 from ...kinematics.compiled import kernel_array
-from .launch import CLOCK, failure, skill_arrays
+from .launch import CLOCK, failure, skill_arrays, with_constant_tasks
 from .phase import new_wait
 from .rows import no_constraints
 
@@ -80,13 +80,14 @@ class CompiledStep:
     ----------
     tg, weights, tree : as :func:`rollout_contexts`
     constraints : arrays of :func:`constraint_arrays` (None: none); their dt is set per call
+    terms : the constant extra tasks' :func:`pbdqp.qp.lagrange.constant_terms`, or None
     """
 
-    def __init__(self, tg, weights, tree, constraints=None):
+    def __init__(self, tg, weights, tree, constraints=None, terms=None):
         n, nh3, ny, T = weights.S.shape[0], tg.A["x"].shape[0], tg.A["y"].shape[0], tg.T
         self.T = T
         self.tree = tree.arrays()
-        self.skill = skill_arrays(tg, weights)
+        self.skill = skill_arrays(tg, weights) if terms is None else with_constant_tasks(skill_arrays(tg, weights), terms, offset=0)
         arrays = no_constraints(n, nh3, weights.S.shape[1], T - 1) if constraints is None else constraints
         self.dts = np.zeros(max(T - 1, 1))
         self.cons = arrays[:4] + (self.dts,) + tuple(arrays[5:])

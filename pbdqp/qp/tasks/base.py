@@ -29,6 +29,13 @@ class Task:
         """Return (M, c, W): the residual M u − c and its symmetric positive semidefinite weight."""
         raise NotImplementedError
 
+    def constant_form(self, robot, space):
+        """(M (k, n_u), c0 (k,), C (k, n_joints), W (k, k)) when the residual is M u − (c0 − C θ) with
+        M, c0, C and W that depend on neither the state nor the step (a posture task, a joint coupling,
+        a velocity damping): such a task runs in the compiled rollout beside the learned ones
+        (:func:`pbdqp.qp.lagrange.constant_terms`); None (the default): the Python step."""
+        return None
+
 
 def cost_factor(cost, size: int, name: str) -> np.ndarray:
     """The factor C (size, size) of a task's weight W = CᵀC from its ``cost``: a scalar (C = cost · I),
@@ -96,6 +103,20 @@ class WeightedTask(Task):
     def error_and_jacobian(self, state):
         """(e (k,), ∂e/∂θ (k, n_joints)) at ``state.theta``."""
         raise NotImplementedError
+
+    def affine_error(self, robot):
+        """(J (k, n_joints), A (k, n_joints), e0 (k,)) when the error is e(θ) = A θ − e0 with the constant
+        Jacobian J (J = A for an error of the posture; a velocity task's e is 0 with J = I), else None."""
+        return None
+
+    def constant_form(self, robot, space):
+        """:meth:`Task.constant_form` from :meth:`affine_error`: M = J S, c0 = gain · e0, C = gain · A
+        (the residual J S u + gain (A θ − e0)); None with a Levenberg–Marquardt term (it moves with e)."""
+        affine = None if self.lm_damping > 0 else self.affine_error(robot)
+        if affine is None:
+            return None
+        J, A, e0 = affine
+        return J @ space.S, self.gain * e0, self.gain * A, self.weight(len(e0))
 
     def residual(self, state):
         e, J = self.error_and_jacobian(state)

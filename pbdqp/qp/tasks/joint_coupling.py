@@ -52,5 +52,11 @@ class JointCouplingTask(WeightedTask):
         offset = state.theta if self.reference is None else state.theta - self.reference
         return A @ offset - self.b, A
 
+    def affine_error(self, robot):
+        """e = A θ − (A θ⁰ + b)."""
+        A = self.row(robot)
+        e0 = np.array([self.b]) if self.reference is None else A @ self.reference + self.b
+        return A, A, e0
+
     def __repr__(self):
         return f"JointCouplingTask({self.joints}, ratios={self.ratios.tolist()}, cost={self.cost}, b={self.b:g})"

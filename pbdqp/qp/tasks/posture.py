@@ -29,12 +29,22 @@ class PostureTask(WeightedTask):
         """θ* (n_joints,), radians (a copy)."""
         self.target = finite_array("target", theta, ndim=1)
 
-    def error_and_jacobian(self, state):
+    def checked_target(self, n_joints: int) -> np.ndarray:
+        """θ* (n_joints,), refused when not set or of another size."""
         if self.target is None:
             raise ValueError("PostureTask has no target: call set_target() first")
-        if self.target.shape != state.theta.shape:
-            raise ValueError(f"PostureTask: the target has {self.target.size} joints; the robot has {state.theta.size}")
-        return state.theta - self.target, np.eye(state.theta.size)
+        if self.target.shape != (n_joints,):
+            raise ValueError(f"PostureTask: the target has {self.target.size} joints; the robot has {n_joints}")
+        return self.target
+
+    def error_and_jacobian(self, state):
+        target = self.checked_target(state.theta.size)
+        return state.theta - target, np.eye(state.theta.size)
+
+    def affine_error(self, robot):
+        """e = I θ − θ*."""
+        eye = np.eye(robot.n_joints)
+        return eye, eye, self.checked_target(robot.n_joints).copy()
 
     def __repr__(self):
         return f"PostureTask(cost={self.cost}, gain={self.gain:g}, lm_damping={self.lm_damping:g})"

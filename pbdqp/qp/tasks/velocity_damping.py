@@ -26,5 +26,10 @@ class VelocityDampingTask(WeightedTask):
         n = state.theta.size
         return np.zeros(n), np.eye(n)
 
+    def affine_error(self, robot):
+        """e = 0 (A = 0, e0 = 0) with J = I."""
+        n = robot.n_joints
+        return np.eye(n), np.zeros((n, n)), np.zeros(n)
+
     def __repr__(self):
         return f"VelocityDampingTask(cost={self.cost})"
