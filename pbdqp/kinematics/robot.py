@@ -396,6 +396,16 @@ class Robot:
                              f"{', '.join(map(repr, names[-8:]))} ({len(names)} in all)")
         return self.model.getFrameId(frame)
 
+    def frame_tree(self, frame_ids) -> KinematicTree:
+        """The :class:`KinematicTree` of this robot's joints with the frames ``frame_ids`` (:meth:`frame_id`)
+        as its "hands", for the compiled frame kinematics (:mod:`pbdqp.kinematics.frames`); made once
+        per tuple of frames and kept with the robot."""
+        kept = self.__dict__.setdefault("_frame_trees", {})
+        key = tuple(int(f) for f in frame_ids)
+        if key not in kept:
+            kept[key] = KinematicTree.from_pinocchio(self.model, self._q_index, list(key), self._q_full)
+        return kept[key]
+
     def frame_kinematics(self, theta: np.ndarray, frame_ids, jacobian: bool = True):
         """The placements of frames ``frame_ids`` (:meth:`frame_id`) at one finite θ (n_joints,)
         through one pinocchio pass, and their Jacobians in the frame's own axes (pinocchio's LOCAL:

@@ -144,13 +144,17 @@ def test_table2_dimensions(papers_pca):
 @pytest.mark.filterwarnings("ignore::pbdqp.DivergenceWarning")  # expected: a hand held off its learned relation
 @pytest.mark.filterwarnings("ignore::pbdqp.ExtrapolationWarning")  # expected: contexts or starts outside the demonstrations
 def test_a_far_object_stays_put_and_is_reported(skills, hoap2):
+    """An object 1.7 m away (4.8 × the arm's reach) is reproduced towards, said unreachable and left
+    where it is; one 17 m away (48 ×) is refused as millimetres typed for metres."""
     task, skill = skills["chess"]
-    o = grasp_points(task.scene, [10.0, 10.0, 10.0], hoap2)
-    with pytest.warns(UserWarning, match=r"unreachable object: .*17\.321 m .* reach of 0\.359 m"):
+    o = grasp_points(task.scene, [1.0, 1.0, 1.0], hoap2)
+    with pytest.warns(UserWarning, match=r"unreachable object: .*1\.7\d\d m .* reach of 0\.359 m"):
         rep = reproduce(skill, hoap2, o)
     res = outcome(rep, task.scene, hoap2)
     assert res["reachable"] is False and res["object_moved"] == {"r_hand": False} and not res["grasp_reached"]
-    np.testing.assert_array_equal(res["object_final"]["r_hand"], [10.0, 10.0, 10.0])
+    np.testing.assert_array_equal(res["object_final"]["r_hand"], [1.0, 1.0, 1.0])
+    with pytest.raises(ValueError, match=r"4\d× its reach of 0\.359 m: positions are in metres"):
+        reproduce(skill, hoap2, grasp_points(task.scene, [10.0, 10.0, 10.0], hoap2))
 
 
 def test_limits_ok_covers_the_velocity_limits(skills, hoap2):
