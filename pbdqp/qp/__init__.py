@@ -22,6 +22,7 @@ from .slack import with_slack
 from .solvers import DEFAULT_SETTINGS, Solver, StepSolution, available_solvers, solve
 from .space import SPACES, DecisionSpace
 from .state import StepState
+from .task_qp import TaskQP
 from .task_step import TaskStep, task_problem, task_state, task_step
 from .tasks import (DampingTask, FrameTask, HandObjectTask, HandTask, JointCouplingTask, JointTask, PostureTask,
                     RelativeFrameTask, Task, VelocityDampingTask, WeightedTask, controller_tasks, imitation_tasks)
@@ -34,5 +35,5 @@ __all__ = [
     "available_solvers", "solve", "SPACES", "DecisionSpace", "StepState", "DampingTask", "HandObjectTask",
     "HandTask", "JointTask", "Task", "imitation_tasks", "controller_tasks",
     "FrameTask", "RelativeFrameTask", "PostureTask", "VelocityDampingTask", "JointCouplingTask", "WeightedTask",
-    "TaskStep", "task_problem", "task_state", "task_step",
+    "TaskQP", "TaskStep", "task_problem", "task_state", "task_step",
 ]

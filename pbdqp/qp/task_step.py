@@ -18,6 +18,7 @@ import numpy as np
 import qpsolvers
 
 from ..util.checks import finite_array, instances
+from ..util.on_read import ComputedOnRead
 from .problem import StepProblem
 from .solvers import Solver, StepSolution
 from .space import DecisionSpace
@@ -38,9 +39,9 @@ def joint_space(n_joints: int) -> DecisionSpace:
     return _SPACES[n_joints]
 
 
-@dataclass
+@dataclass(eq=False)
 class TaskStep:
-    """One step of :func:`task_step`.
+    """One step of :func:`task_step` (or :meth:`pbdqp.qp.TaskQP.step`).
 
     Attributes
     ----------
@@ -50,23 +51,30 @@ class TaskStep:
     problem : qpsolvers.Problem, the step's QP (its rows named in ``problem.constraint_rows``)
     solution : StepSolution, the solver's answer (status, iterations, active constraints, time)
     state : StepState, what the tasks and constraints were evaluated at
+    (A compiled step builds ``problem``, ``state`` and the solution's ``active`` names when first read.)
     """
 
     theta: np.ndarray
     delta: np.ndarray
     velocity: np.ndarray
-    problem: qpsolvers.Problem
-    solution: StepSolution
-    state: StepState
+    problem: qpsolvers.Problem = ComputedOnRead()
+    solution: StepSolution = ComputedOnRead()
+    state: StepState = ComputedOnRead()
+
+
+def checked_theta(robot, theta) -> np.ndarray:
+    """θ as a finite float array (n_joints,) (a copy), refused naming its shape otherwise."""
+    theta = finite_array("theta", theta, ndim=1)
+    if theta.shape != (robot.n_joints,):
+        raise ValueError(f"theta must have {robot.n_joints} joint values ({', '.join(robot.joint_names)}), got {theta.shape}")
+    return theta
 
 
 def task_state(robot, theta, dt: float, velocity=None) -> StepState:
     """The :class:`StepState` of a step from posture θ (n_joints,) radians, without a skill: its hands'
     coordinates and Jacobian, the joint space u = Δθ, no targets; ``velocity`` (n_joints,) rad/s
     the last command's (for acceleration limits; default at rest)."""
-    theta = finite_array("theta", theta, ndim=1)
-    if theta.shape != (robot.n_joints,):
-        raise ValueError(f"theta must have {robot.n_joints} joint values ({', '.join(robot.joint_names)}), got {theta.shape}")
+    theta = checked_theta(robot, theta)
     dt = float(dt)
     if not dt > 0 or not np.isfinite(dt):
         raise ValueError(f"dt must be a positive number of seconds, got {dt}")
