@@ -8,7 +8,9 @@ a frame task (position cost 1, orientation cost 0.5, gain 0.8, Levenberg–Marqu
 posture task (cost 1e-2 towards the rest posture), within the joint limits and the URDF's velocity
 limits (pink's ConfigurationLimit with its gain 1, its VelocityLimit), dt = 10 ms, daqp on both
 sides, Tikhonov damping 1e-12. A step is pink's ``solve_ik`` and ``Configuration.update``, or pbdqp's
-``task_step`` (its kinematics inside). The rollouts are timed in alternating rounds (ten of each per
+``task_step`` (its kinematics inside), or a :class:`pbdqp.qp.TaskQP` made once, ``solve(θ)`` per step
+(the compiled step: its frame kinematics, the QP and the dual active set in one numba call). The
+rollouts are timed in alternating rounds (ten of each per
 round, the first a warm-up) so the ratios share the machine's state; times are per step.
 
 Then one reproduce() of a learned skill (HOAP-2's chess) alone, with a posture task added (a task
@@ -24,7 +26,7 @@ import pinocchio as pin
 
 from _common import machine, paired_times, table
 from pbdqp import Robot
-from pbdqp.qp import FrameTask, JointLimits, PostureTask, Solver, Task, VelocityLimits, task_step
+from pbdqp.qp import FrameTask, JointLimits, PostureTask, Solver, Task, TaskQP, VelocityLimits, task_step
 from pbdqp.scenes.generator import ROBOTS
 
 STEPS = 50
@@ -102,8 +104,19 @@ def rollouts(name):
             final[key] = theta
         return go
 
-    timed = paired_times({"pink": pink_run, "pbdqp": run(ours, "pbdqp"), "one's own": run(own, "own")})
-    agree = float(np.abs(final["pink"] - final["pbdqp"]).max())
+    compiled = TaskQP(robot, ours, DT, limits)
+    assert compiled.engine == "numba"
+
+    def compiled_run():
+        theta = rest
+        for T in poses:
+            ours[0].target = T
+            theta = theta + compiled.solve(theta) * DT
+        final["compiled"] = theta
+
+    timed = paired_times({"pink": pink_run, "pbdqp": run(ours, "pbdqp"), "TaskQP (compiled)": compiled_run,
+                          "one's own": run(own, "own")})
+    agree = {k: float(np.abs(final["pink"] - final[k]).max()) for k in ("pbdqp", "compiled")}
     return timed, agree
 
 
@@ -131,10 +144,10 @@ def main():
     for name in ARMS:
         timed, agree = rollouts(name)
         pink_median = timed["pink"][0]
-        for key in ("pink", "pbdqp", "one's own"):
+        for key, of in (("pink", None), ("pbdqp", "pbdqp"), ("TaskQP (compiled)", "compiled"), ("one's own", None)):
             median, p90 = (v / STEPS * 1e6 for v in timed[key])
-            rows.append((name, key, f"{median:.0f}", f"{p90:.0f}", f"{timed[key][0] / pink_median:.2f}",
-                         f"{agree:.1e}" if key == "pbdqp" else "-"))
+            rows.append((name, key, f"{median:.1f}", f"{p90:.1f}", f"{timed[key][0] / pink_median:.3f}",
+                         f"{agree[of]:.1e}" if of else "-"))
     print(table(("arm", "step", "median µs", "p90 µs", "× pink", "max abs(θ − θ_pink), rad"), rows))
     print("\nOne reproduce() of HOAP-2's chess (99 steps) with a task added (extra_tasks=):\n")
     print(table(("reproduce()", "median ms", "p90 ms", "× alone"), with_a_skill()))

@@ -17,6 +17,7 @@ from ..errors import InfeasibleStepError, NotPositiveDefiniteError
 from ..kinematics import compiled
 from ..util.checks import instances
 from ..util.on_read import OnRead
+from . import compiled_step
 from .constraints import JointLimits, VelocityLimits
 from .lagrange import constant_terms
 from .solvers import Solver, StepSolution, active_constraints
@@ -70,13 +71,16 @@ class TaskQP:
 
     def _prepare(self, space) -> None:
         robot, n, k = self.robot, self.robot.n_joints, len(self.frames)
-        from ..kinematics.frames import frame_work
-        from .compiled_step import step_work
-
         tree = robot.frame_tree([robot.frame_id(f.frame) for f in self.frames])
-        self._tree, self._frame_work, self._work = tree.arrays(), frame_work(tree, n), step_work(n)
-        self._R_t, self._p_t, self._W = np.zeros((k, 3, 3)), np.zeros((k, 3)), np.zeros((k, 6, 6))
-        self._gain, self._lm, self._position = np.zeros(k), np.zeros(k), np.zeros(k, dtype=np.bool_)
+        self._tree = tree.arrays()
+        self._spec, self._terms = np.zeros((k, 51)), np.zeros((n, 2 * n + 4))
+        # views into the spec's rows: the targets' rotations and positions, the weights (6, 6)
+        self._R_t, self._p_t = self._spec[:, :9].reshape(k, 3, 3), self._spec[:, 9:12]
+        self._W = self._spec[:, 12:48].reshape(k, 6, 6)
+        assert self._R_t.base is not None and self._W.base is not None  # views, not copies
+        self._weights = [None] * k  # the weight each row holds
+        self._buffer = np.zeros(compiled_step.buffer_size(n, len(tree.parent), k))
+        self._idx, self._active = np.zeros(n, dtype=np.int64), np.zeros(2 * n, dtype=np.bool_)
         lo, hi, vmax = np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf)
         for c in self.constraints:
             bounds = c.posture_bounds(robot)
@@ -85,19 +89,52 @@ class TaskQP:
             speed = c.step_bounds(robot)
             if speed is not None:
                 vmax = np.minimum(vmax, speed)
-        self._bounds = (lo, hi, vmax)
-        self._space, self._terms, self._signature = space, None, None
+        self._terms[:, 2 * n + 1], self._terms[:, 2 * n + 2], self._terms[:, 2 * n + 3] = lo, hi, vmax
+        self._space, self._signature = space, None
 
-    def _constant(self):
-        """(P0, k0, K0) of the constant tasks, made again when one of their targets, costs or gains changed."""
-        signature = tuple((id(t), np.asarray(getattr(t, "target", None), float).tobytes(), np.asarray(getattr(t, "cost", 0.0), float).tobytes(),
-                           getattr(t, "gain", 1.0), getattr(t, "b", 0.0)) for t in self.constant)
+    def _pack(self) -> None:
+        """The frame tasks' targets, weights, gains into the kernel's spec, and the constant tasks'
+        terms (P0, K0, k0) into its terms when one of their targets, costs or gains changed."""
+        spec = self._spec
+        for f, task in enumerate(self.frames):
+            target = task.target
+            if target is None:
+                raise ValueError(f"FrameTask({task.frame!r}) has no target: call set_target() first")
+            self._R_t[f] = target.rotation
+            self._p_t[f] = target.translation
+            size = 3 if task.position_only else 6
+            W = task.weight(size)
+            if W is not self._weights[f]:  # a task's weights are made once per cost
+                self._W[f] = 0.0
+                self._W[f, :size, :size] = W
+                self._weights[f] = W
+            spec[f, 48], spec[f, 49], spec[f, 50] = task.gain, task.lm_damping, float(task.position_only)
+        signature = tuple((id(t), signature_of(getattr(t, "target", None)), signature_of(getattr(t, "cost", None)),
+                           getattr(t, "gain", None), getattr(t, "b", None)) for t in self.constant)
         if signature != self._signature:
             n = self.robot.n_joints
-            terms = constant_terms(self.constant, self.robot, self._space) if self.constant else \
-                (np.zeros((n, n)), np.zeros(n), np.zeros((n, n)))
-            self._terms, self._signature = terms, signature
-        return self._terms
+            if self.constant:
+                P0, k0, K0 = constant_terms(self.constant, self.robot, self._space)
+                self._terms[:, :n], self._terms[:, n:2 * n], self._terms[:, 2 * n] = P0, K0, k0
+            self._signature = signature
+
+    def solve(self, theta) -> np.ndarray:
+        """The step's joint velocity Δθ / dt (n_joints,) rad/s from posture θ (pink's ``solve_ik``
+        returns this); a new array."""
+        if self.engine == "python":
+            return self.step(theta).velocity
+        theta = theta if type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (self.robot.n_joints,) \
+            else checked_theta(self.robot, theta)
+        self._pack()
+        status, self.iterations = compiled_step.task_step_kernel(theta, *self._tree, self._spec, self._terms, self.dt, self._buffer, self._idx,
+                                                   self._active, TOL, MAX_ITER)
+        if status != SOLVED:
+            if status == compiled_step.NOT_FINITE:
+                checked_theta(self.robot, theta)  # names the value
+            error = NotPositiveDefiniteError if status == NOT_PD else InfeasibleStepError
+            raise error(f"the task step from this posture failed: {STATUS[status]} (constraints: "
+                        f"{', '.join(c.name for c in self.constraints) or 'none'})")
+        return self._buffer[:self.robot.n_joints] / self.dt
 
     def step(self, theta, velocity=None) -> TaskStep:
         """One step from posture θ (n_joints,) radians: the :class:`TaskStep` (its ``problem``,
@@ -107,31 +144,21 @@ class TaskQP:
             solution = self.solver.solve(problem)
             delta = np.asarray(solution.u, float).copy()
             return TaskStep(state.theta + delta, delta, delta / self.dt, problem=problem, solution=solution, state=state)
-        from .compiled_step import task_step_kernel
-
         theta = checked_theta(self.robot, theta)
-        for f, task in enumerate(self.frames):
-            if task.target is None:
-                raise ValueError(f"FrameTask({task.frame!r}) has no target: call set_target() first")
-            self._R_t[f] = task.target.rotation
-            self._p_t[f] = task.target.translation
-            size = 3 if task.position_only else 6
-            self._W[f, :size, :size] = task.weight(size)
-            self._gain[f], self._lm[f], self._position[f] = task.gain, task.lm_damping, task.position_only
-        P0, k0, K0 = self._constant()
-        lo, hi, vmax = self._bounds
-        work = self._work
-        status, iterations, rows = task_step_kernel(theta, *self._tree, *self._frame_work, self._R_t, self._p_t, self._W, self._gain,
-                                                    self._lm, self._position, P0, k0, K0, lo, hi, vmax, self.dt, *work, TOL, MAX_ITER)
-        if status != SOLVED:
-            error = NotPositiveDefiniteError if status == NOT_PD else InfeasibleStepError
-            raise error(f"the task step from this posture failed: {STATUS[status]}")
-        delta = work[11].copy()
+        rate = self.solve(theta)
+        delta = rate * self.dt
         problem = OnRead(problem_of, (self.robot, theta, self.tasks, self.dt, self.constraints, self.damping, velocity))
-        step = TaskStep(theta + delta, delta, delta / self.dt, problem=problem, solution=None,
+        step = TaskStep(theta + delta, delta, rate, problem=problem, solution=None,
                         state=OnRead(task_state, (self.robot, theta, self.dt, velocity)))
-        step.solution = OnRead(compiled_solution, (step, delta, int(iterations)))  # its active rows named from step.problem
+        step.solution = OnRead(compiled_solution, (step, delta, int(self.iterations)))  # its active rows named from step.problem
         return step
+
+
+def signature_of(value):
+    """A value's bytes (an array, a scalar) for the constant terms' cache, or the value itself."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    return np.asarray(value, float).tobytes()
 
 
 def problem_of(*arguments):

@@ -8,7 +8,7 @@ import pytest
 
 from pbdqp import Robot
 from pbdqp.qp import (FrameTask, HalfSpace, JointCouplingTask, JointLimits, PostureTask, RelativeFrameTask, Solver,
-                      StepProblem, VelocityLimits, task_state, task_step)
+                      StepProblem, Task, TaskQP, VelocityLimits, task_state, task_step)
 from pbdqp.scenes.generator import ROBOTS
 from urdfs import write
 
@@ -184,3 +184,60 @@ def test_equal_to_pink_step_for_step(name):
         limited += any(a.startswith("VelocityLimits") for a in step.solution.active)
     assert worst < 1e-8
     assert limited > 0
+
+
+@pytest.mark.parametrize("name", ["negative_axes", "unaligned_rpy", "prismatic", "locked_joint", "two_hands"])
+def test_the_compiled_task_qp_is_the_python_step(name, tmp_path, rng):
+    """TaskQP's compiled step (frame kinematics, log₆ and Jlog₆, the box of joint and velocity limits,
+    the dual active set) against task_step with daqp on the same tasks, over a rollout of 40 steps
+    towards a moving target with the limits active: equal to 1e-9 rad at every step. A pose and a
+    position target, a posture task, a joint coupling and the Tikhonov damping."""
+    path, joints, hands = write(name, tmp_path)
+    robot = Robot.from_urdf(path, joints=joints, hands=hands)
+    theta = 0.5 * (robot.lower + robot.upper) + rng.uniform(-0.2, 0.2, robot.n_joints)
+    pose = FrameTask(hands[0], 1.0, 0.3, gain=0.7, lm_damping=1e-2)
+    pose.set_target_from(robot, theta + rng.normal(0, 0.3, robot.n_joints))
+    tasks = [pose, PostureTask(1e-2, target=theta), JointCouplingTask(robot.joint_names[:2], [1.0, 0.5], cost=0.1)]
+    if len(hands) == 2:
+        tasks.append(FrameTask(hands[1], 2.0, target=robot.hands(theta)[3:6] + 0.02))  # a position
+    limits = [JointLimits(margin=0.01), VelocityLimits(0.8)]
+    compiled = TaskQP(robot, tasks, 0.02, limits)
+    assert compiled.engine == "numba"
+    solver, a, b, limited = Solver("daqp"), theta.copy(), theta.copy(), 0
+    start = pose.target.copy()
+    for k in range(40):
+        moved = start.copy()
+        moved.translation = start.translation + 0.05 * np.array([np.sin(0.2 * k), np.cos(0.3 * k), 0.0])
+        pose.set_target(moved)
+        fast = compiled.step(a)
+        slow = task_step(robot, b, tasks, 0.02, solver=solver, constraints=limits)
+        np.testing.assert_allclose(fast.theta, slow.theta, atol=1e-9)
+        a, b = fast.theta, slow.theta
+        limited += bool(slow.solution.active)
+        assert fast.solution.active == slow.solution.active
+    assert limited > 0
+
+
+def test_task_qp_falls_back_to_the_python_step_and_names_mistakes(hoap2):
+    class Own(Task):
+        name = "own"
+
+        def residual(self, state):
+            return np.eye(state.n_u), np.zeros(state.n_u), np.eye(state.n_u)
+
+    assert TaskQP(hoap2, [Own()], 0.04).engine == "python"  # a task of one's own
+    assert TaskQP(hoap2, [PostureTask(target=hoap2.rest)], 0.04, [HalfSpace("r_hand", [0, 0, 1], -1.0)]).engine == "python"
+    assert TaskQP(hoap2, [PostureTask(target=hoap2.rest)], 0.04, solver="daqp").engine == "python"
+    qp = TaskQP(hoap2, [FrameTask("r_hand")], 0.04, [JointLimits()])
+    assert qp.engine == "numba"
+    with pytest.raises(ValueError, match=r"FrameTask\('r_hand'\) has no target"):
+        qp.solve(hoap2.rest)
+    qp.tasks[0].set_target(hoap2.hands(hoap2.rest)[:3])
+    bad = hoap2.rest.copy()
+    bad[2] = np.nan
+    with pytest.raises(ValueError, match="theta"):
+        qp.solve(bad)
+    with pytest.raises(ValueError, match="theta must have 9 joint values"):
+        qp.solve(hoap2.rest[:4])
+    with pytest.raises(TypeError, match=r"tasks\[0\] is the class FrameTask"):
+        TaskQP(hoap2, [FrameTask], 0.04)

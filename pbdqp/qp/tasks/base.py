@@ -76,8 +76,18 @@ class WeightedTask(Task):
             raise ValueError(f"{type(self).__name__}: gain must lie in (0, 1], got {gain}")
         if not lm_damping >= 0:
             raise ValueError(f"{type(self).__name__}: lm_damping must be ≥ 0, got {lm_damping}")
-        self.cost, self.gain, self.lm_damping = cost, gain, lm_damping
         self._factor = {}
+        self.cost, self.gain, self.lm_damping = cost, gain, lm_damping
+
+    @property
+    def cost(self):
+        """C of the weight W = CᵀC (a scalar, a vector or a matrix); set anew, the weights follow."""
+        return self._cost
+
+    @cost.setter
+    def cost(self, value):
+        self._cost = value
+        self._factor = {}  # the factors and weights of the old cost
 
     #: the residual's shapes and finiteness hold by construction (:meth:`pbdqp.qp.StepProblem.residuals`
     #: checks a task of one's own): M (k, n_u) from a finite Jacobian, W from a checked cost
