@@ -52,7 +52,7 @@ CLAIMS = [
     ('method="qp")', lambda ns, out: ns["best"].stats["H_total"] <= ns["best"].stats["H_greedy"] * (1 + 1e-9)),
     ("controller.step_problem(", lambda ns, out: type(ns["state"]).__name__ == "StepState"
      and type(ns["problem"]).__name__ == "Problem" and ns["state"].j == 1),
-    ("dt=0.04)   # .delta", lambda ns, out: np.linalg.norm(ns["robot"].hands(ns["step"].theta)[:3] - ns["hand"].target.translation)
+    ("dt=0.04)   # .delta;", lambda ns, out: np.linalg.norm(ns["robot"].hands(ns["step"].theta)[:3] - ns["hand"].target.translation)
      < 1e-3 and type(ns["step"].problem).__name__ == "Problem"),  # one Gauss–Newton step: within a millimetre
     ('save_html("playback.html")', lambda ns, out: Path("playback.html").stat().st_size > 100_000),
     ("col.clearances(", lambda ns, out: 0.0 <= ns["_"] < 0.1),
