@@ -29,86 +29,48 @@ if compiled.available():
     from .solvers.active_set import solve as active_set_solve
 
     @njit(**IN_PLACE)
-    def task_step_kernel(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
-                         hand_rotation, held, reference, length, shortcut, spec, terms, dt, buffer, idx, active, tol, max_iter):
-        """The step u (n,) from θ (module docstring), written into ``buffer[:n]``. The frame tree's
-        arrays; ``spec`` (k, 51), each frame task's target rotation (9) and position (3), weight W
-        (36: the position block for a position task), gain, lm and kind (1: a position);
-        ``terms`` (n, 2n + 4): P0, K0, k0, then the joint bounds lo, hi (radians) and speeds (rad/s;
-        ±inf: none) over ``dt`` seconds; ``buffer`` (:func:`buffer_size`), ``idx`` (n,) int and
-        ``active`` (2n,) bool work arrays. Returns (status, iterations); NOT_FINITE when θ is not
-        finite. (Few arrays: a compiled call costs ~60 ns per array argument.)"""
-        n, k, nt = theta.shape[0], spec.shape[0], parent.shape[0]
-        for a in range(n):
-            if not np.isfinite(theta[a]):
-                return NOT_FINITE, 0
+    def frame_terms(theta, frames, spec, S, identity, P, b, work):
+        """Add the frame tasks' terms to a step's normal equations P u = b (n_u unknowns, θ̇ = S u):
+        P += Σ (JₑS)ᵀW(JₑS) + μ SᵀS, b += Σ (JₑS)ᵀW(−gain · e) at posture θ (module docstring).
+        ``frames``: the frame tree's arrays (:meth:`pbdqp.Robot.frame_tree`, its "hands" the tasks'
+        frames); ``spec`` (k, 51) each task's target rotation (9) and position (3), weight W (36:
+        the position block for a position), gain, lm and kind (1: a position); ``identity``: S = I;
+        ``work``: :func:`frame_work_size` floats."""
+        (parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held,
+         reference, length, shortcut) = frames
+        n, nu, k, nt = theta.shape[0], P.shape[0], spec.shape[0], parent.shape[0]
         o = 0
-        u = buffer[o:o + n]
-        o += n
-        R = buffer[o:o + 9 * nt].reshape((nt, 3, 3))
+        R = work[o:o + 9 * nt].reshape((nt, 3, 3))
         o += 9 * nt
-        p = buffer[o:o + 3 * nt].reshape((nt, 3))
+        p = work[o:o + 3 * nt].reshape((nt, 3))
         o += 3 * nt
-        x = buffer[o:o + 3 * k]
+        x = work[o:o + 3 * k]
         o += 3 * k
-        J = buffer[o:o + 3 * k * n].reshape((3 * k, n))
+        J = work[o:o + 3 * k * n].reshape((3 * k, n))
         o += 3 * k * n
-        M = buffer[o:o + 9].reshape((3, 3))
+        M = work[o:o + 9].reshape((3, 3))
         o += 9
-        Rj = buffer[o:o + 9].reshape((3, 3))
+        Rj = work[o:o + 9].reshape((3, 3))
         o += 9
-        Rf = buffer[o:o + 9 * k].reshape((k, 3, 3))
+        Rf = work[o:o + 9 * k].reshape((k, 3, 3))
         o += 9 * k
-        Jl = buffer[o:o + 6 * k * n].reshape((k, 6, n))
+        Jl = work[o:o + 6 * k * n].reshape((k, 6, n))
         o += 6 * k * n
-        P = buffer[o:o + n * n].reshape((n, n))
-        o += n * n
-        b = buffer[o:o + n]
-        o += n
-        negb = buffer[o:o + n]
-        o += n
-        Je = buffer[o:o + 6 * n].reshape((6, n))
+        Je = work[o:o + 6 * n].reshape((6, n))
         o += 6 * n
-        RE = buffer[o:o + 9].reshape((3, 3))
+        JeS = work[o:o + 6 * nu].reshape((6, nu))
+        o += 6 * nu
+        RE = work[o:o + 9].reshape((3, 3))
         o += 9
-        pE = buffer[o:o + 3]
+        pE = work[o:o + 3]
         o += 3
-        e = buffer[o:o + 6]
+        e = work[o:o + 6]
         o += 6
-        JL = buffer[o:o + 36].reshape((6, 6))
+        JL = work[o:o + 36].reshape((6, 6))
         o += 36
-        C = buffer[o:o + 9].reshape((3, 3))
-        o += 9
-        G = buffer[o:o + 2 * n * n].reshape((2 * n, n))
-        o += 2 * n * n
-        h = buffer[o:o + 2 * n]
-        o += 2 * n
-        lam = buffer[o:o + 2 * n]
-        o += 2 * n
-        L = buffer[o:o + n * n].reshape((n, n))
-        o += n * n
-        Y = buffer[o:o + n * n].reshape((n, n))
-        o += n * n
-        S = buffer[o:o + n * n].reshape((n, n))
-        o += n * n
-        Ls = buffer[o:o + n * n].reshape((n, n))
-        o += n * n
-        d = buffer[o:o + n]
-        o += n
-        r = buffer[o:o + n]
-        o += n
-        w = buffer[o:o + n]
-        o += n
-        tmp = buffer[o:o + n]
-        o += n
+        C = work[o:o + 9].reshape((3, 3))
         frame_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
                          hand_rotation, held, reference, length, shortcut, R, p, x, J, M, Rj, Rf, Jl)
-        for a in range(n):  # P0, b = k0 − K0 θ
-            s = terms[a, 2 * n]
-            for c in range(n):
-                P[a, c] = terms[a, c]
-                s -= terms[a, n + c] * theta[c]
-            b[a] = s
         for f in range(k):
             if spec[f, 50] > 0.5:  # a position: e = p − p_t, its world rows
                 m = 3
@@ -135,28 +97,96 @@ if compiled.available():
                         for q in range(6):
                             s += JL[a, q] * Jl[f, q, c]
                         Je[a, c] = s
+            if identity:
+                for a in range(m):
+                    for c in range(nu):
+                        JeS[a, c] = Je[a, c]
+            else:
+                for a in range(m):
+                    for c in range(nu):
+                        s = 0.0
+                        for q in range(n):
+                            s += Je[a, q] * S[q, c]
+                        JeS[a, c] = s
             g = spec[f, 48]
             mu = 0.0
-            for a in range(m):  # c = −g e; μ = lm cᵀWc; P += JₑᵀWJₑ, b += JₑᵀWc
+            for a in range(m):  # c = −g e; μ = lm cᵀWc; b += (JₑS)ᵀWc
                 s = 0.0
                 for q in range(m):
                     s += spec[f, 12 + 6 * a + q] * e[q]
                 mu += e[a] * s
-                for c in range(n):
-                    b[c] -= g * Je[a, c] * s
+                for c in range(nu):
+                    b[c] -= g * JeS[a, c] * s
             mu *= spec[f, 49] * g * g
-            for c in range(n):
-                for c2 in range(c, n):
+            for c in range(nu):  # P += (JₑS)ᵀW(JₑS) + μ SᵀS
+                for c2 in range(c, nu):
                     s = 0.0
                     for a in range(m):
                         t = 0.0
                         for q in range(m):
-                            t += spec[f, 12 + 6 * a + q] * Je[q, c2]
-                        s += Je[a, c] * t
+                            t += spec[f, 12 + 6 * a + q] * JeS[q, c2]
+                        s += JeS[a, c] * t
+                    if mu != 0.0:
+                        if identity:
+                            s += mu if c == c2 else 0.0
+                        else:
+                            for q in range(n):
+                                s += mu * S[q, c] * S[q, c2]
                     P[c, c2] += s
                     if c2 != c:
                         P[c2, c] += s
-                P[c, c] += mu
+
+    @njit(**IN_PLACE)
+    def task_step_kernel(theta, frames, spec, terms, dt, buffer, idx, active, tol, max_iter):
+        """The step u (n,) from θ (module docstring), written into ``buffer[:n]``: the frame tasks'
+        terms (:func:`frame_terms`, ``frames`` and ``spec``), ``terms`` (n, 2n + 4): P0, K0, k0 of
+        the constant tasks, then the joint bounds lo, hi (radians) and speeds (rad/s; ±inf: none)
+        over ``dt`` seconds; ``buffer`` (:func:`buffer_size`), ``idx`` (n,) int and ``active``
+        (2n,) bool work arrays. Returns (status, iterations); NOT_FINITE when θ is not finite.
+        (Few arrays: a compiled call costs ~60 ns per array argument.)"""
+        n = theta.shape[0]
+        for a in range(n):
+            if not np.isfinite(theta[a]):
+                return NOT_FINITE, 0
+        o = 0
+        u = buffer[o:o + n]
+        o += n
+        P = buffer[o:o + n * n].reshape((n, n))
+        o += n * n
+        b = buffer[o:o + n]
+        o += n
+        negb = buffer[o:o + n]
+        o += n
+        G = buffer[o:o + 2 * n * n].reshape((2 * n, n))
+        o += 2 * n * n
+        h = buffer[o:o + 2 * n]
+        o += 2 * n
+        lam = buffer[o:o + 2 * n]
+        o += 2 * n
+        L = buffer[o:o + n * n].reshape((n, n))
+        o += n * n
+        Y = buffer[o:o + n * n].reshape((n, n))
+        o += n * n
+        S = buffer[o:o + n * n].reshape((n, n))
+        o += n * n
+        Ls = buffer[o:o + n * n].reshape((n, n))
+        o += n * n
+        d = buffer[o:o + n]
+        o += n
+        r = buffer[o:o + n]
+        o += n
+        w = buffer[o:o + n]
+        o += n
+        tmp = buffer[o:o + n]
+        o += n
+        for a in range(n):  # P0, b = k0 − K0 θ
+            s = terms[a, 2 * n]
+            for c in range(n):
+                P[a, c] = terms[a, c]
+                s -= terms[a, n + c] * theta[c]
+            b[a] = s
+        if spec.shape[0] > 0:
+            frame_terms(theta, frames, spec, S, True, P, b, buffer[o:])  # S unused (the identity), a work array here
         rows = 0
         for a in range(n):  # the box: max(lo − θ, −v dt) ≤ u ≤ min(hi − θ, v dt)
             speed = terms[a, 2 * n + 3] * dt
@@ -180,7 +210,18 @@ if compiled.available():
                                 max_iter, False)
 
 
+def frame_work_size(n: int, n_u: int, n_tree: int, k: int) -> int:
+    """Floats in :func:`frame_terms`'s work array: n joints, n_u unknowns, a frame tree of n_tree joints, k frames."""
+    return 12 * n_tree + 3 * k + 3 * k * n + 18 + 9 * k + 6 * k * n + 6 * n + 6 * n_u + 63
+
+
 def buffer_size(n: int, n_tree: int, k: int) -> int:
     """Floats in :func:`task_step_kernel`'s work buffer for n joints, a tree of n_tree joints and k frames."""
-    return n + 12 * n_tree + 3 * k + 3 * k * n + 18 + 9 * k + 6 * k * n + n * n + 2 * n + 6 * n + 63 + 2 * n * n + 4 * n \
-        + 4 * n * n + 4 * n
+    return 7 * n * n + 11 * n + frame_work_size(n, n, n_tree, k)  # u, P, b, −b, G, h, λ, the active set's
+
+
+#: the frame tree and spec of no frame task (the compiled rollout's default: :func:`frame_terms` not called)
+NO_FRAMES = ((np.zeros(0, dtype=np.int64), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.bool_),
+              np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 3)),
+              np.zeros((0, 1), dtype=np.int64), np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64), np.zeros((0, 3, 3)), np.zeros(1),
+              np.zeros((0, 3), dtype=np.int64)), np.zeros((0, 51)))

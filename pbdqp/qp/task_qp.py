@@ -126,8 +126,8 @@ class TaskQP:
         theta = theta if type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (self.robot.n_joints,) \
             else checked_theta(self.robot, theta)
         self._pack()
-        status, self.iterations = compiled_step.task_step_kernel(theta, *self._tree, self._spec, self._terms, self.dt, self._buffer, self._idx,
-                                                   self._active, TOL, MAX_ITER)
+        status, self.iterations = compiled_step.task_step_kernel(theta, self._tree, self._spec, self._terms, self.dt, self._buffer,
+                                                                 self._idx, self._active, TOL, MAX_ITER)
         if status != SOLVED:
             if status == compiled_step.NOT_FINITE:
                 checked_theta(self.robot, theta)  # names the value
