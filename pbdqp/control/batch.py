@@ -18,7 +18,8 @@ from numpy.typing import ArrayLike
 from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError, SolverError
 from ..kinematics import batch as batch_kinematics
 from ..qp.collisions import Collisions
-from ..qp.lagrange import cholesky_solve, constant_terms
+from ..qp.compiled_step import compiled_extras
+from ..qp.lagrange import cholesky_solve
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
 from ..qp.space import decision_space, homing_of
@@ -116,11 +117,12 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     frames : dict name → (B, 4, 4), the task frames' poses per context (see :func:`reproduce`).
         Contexts whose frames turn alike run together; each distinct set of rotations poses the
         targets once.
-    extra_tasks : tasks added to the controller's own, as in :func:`reproduce`: those of constant form
+    extra_tasks : tasks added to the controller's own, as in :func:`reproduce`: frame tasks
+        (:class:`pbdqp.qp.FrameTask`, their targets read at the call) and those of constant form
         (:meth:`pbdqp.qp.Task.constant_form`: a posture task, a joint coupling, a velocity damping)
-        run in the compiled rollout with eq. 13's; with any other (a frame task, one's own) the
-        contexts run one after the other on the Python step of a :class:`pbdqp.Controller` (a
-        UserWarning says so)
+        run in the compiled rollout with eq. 13's (:func:`pbdqp.qp.compiled_step.compiled_extras`);
+        with any other (a relative frame task, one's own) the contexts run one after the other on
+        the Python step of a :class:`pbdqp.Controller` (a UserWarning says so)
     phase, max_duration : as :func:`reproduce`, per context (the compiled kernel paces every context
         itself; the numpy engine rolls out on the clock and runs again, on a :class:`pbdqp.Controller`,
         each context whose hands lagged beyond their tolerances: the others are their paced rollout)
@@ -137,18 +139,18 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     qp_solver = Solver(solver, settings=settings)  # also checks the settings when no constraint needs it
     unposed = targets(skill, max_precision)
     extra_tasks = instances("extra_tasks", extra_tasks)
-    # extra tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled rollout
-    terms = constant_terms(extra_tasks, robot, decision_space(unposed, space, damping)) if extra_tasks else None
+    # extra frame tasks and tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled rollout
+    extras = compiled_extras(extra_tasks, robot, decision_space(unposed, space, damping)) if extra_tasks else None
     compiled_rows = None
     if solver in ("analytic", "active_set") and not settings and kernels.available() and engine in ("auto", "numba") \
-            and (not extra_tasks or terms is not None):
+            and (not extra_tasks or extras is not None):
         compiled_rows = constraint_rows(constraints, robot, decision_space(unposed, space, damping).n_u, skill.t)
     if extra_tasks and compiled_rows is None:
         if engine == "numba":
-            raise ValueError("the numba engine holds eq. 13's tasks and extra tasks of constant form (posture, coupling, "
-                             "velocity damping) only: these extra_tasks run on the Python step (engine='auto')")
+            raise ValueError("the numba engine holds eq. 13's tasks and extra frame tasks and tasks of constant form (posture, "
+                             "coupling, velocity damping) only: these extra_tasks run on the Python step (engine='auto')")
         warnings.warn("extra_tasks: the contexts run one after the other on the Python step (the compiled rollout holds "
-                      "eq. 13's tasks and extra tasks of constant form: posture, coupling, velocity damping)", UserWarning, stacklevel=2)
+                      "eq. 13's tasks and extra frame tasks and tasks of constant form)", UserWarning, stacklevel=2)
     if engine == "numba" and compiled_rows is None:
         raise ValueError("the numba engine runs the analytic and active_set solvers with the built-in constraints "
                          "(JointLimits, VelocityLimits, HalfSpace, LinearInequality), and needs numba installed")
@@ -182,7 +184,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
             try:
                 th, x, _, cost, n_active, _, phases, lengths = kernels.rollout_contexts(
                     tg, weights, robot.tree, start, O, constraints=compiled_rows, index=group, pace=paced, n_steps=n_steps,
-                    arrays=plan.kernel_arrays if terms is None else kernels.with_constant_tasks(plan.kernel_arrays, terms))
+                    arrays=plan.kernel_arrays if extras is None else kernels.with_extra_tasks(plan.kernel_arrays, extras))
             except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
                 raise InfeasibleStepError(f"{exc}; constraints: {names}") from None
             n_constrained += (n_active > 0).sum(axis=0)

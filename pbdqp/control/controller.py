@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ExtrapolationWarning
-from ..qp.lagrange import constant_terms
+from ..qp.compiled_step import compiled_extras
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
 from ..qp.space import decision_space, homing_of
@@ -104,10 +104,10 @@ class Controller:
         self.slack = slack
         self._unposed = targets(skill, max_precision)  # the metric H (eq. 12)
         unposed_space = decision_space(self._unposed, space, damping)
-        # extra tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled tick
-        self._terms = constant_terms(self.extra_tasks, robot, unposed_space) if self.extra_tasks and self.tasks is None else None
+        # extra frame tasks and tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled tick
+        self._extras = compiled_extras(self.extra_tasks, robot, unposed_space) if self.extra_tasks and self.tasks is None else None
         self._rows = compiled_rows(skill, robot, self.solver, self.constraints, unposed_space.n_u, self.tasks, engine, slack, fallback,
-                                   settings, () if self._terms is not None else self.extra_tasks)
+                                   settings, () if self._extras is not None else self.extra_tasks)
         self.engine = CompiledTick.name if self._rows is not None else PythonStep.name
         self._poses = {}
         self._pose(self._unposed.rotations)
@@ -135,7 +135,7 @@ class Controller:
             own = self.tasks is None and not self.extra_tasks  # eq. 13's tasks: the hoisted normal equations
             weights = plan.weights if own else None
             python = self._python_step(tg, tc, decision, weights, own)
-            engine = CompiledTick(tg, plan.weights, self.robot.tree, self._rows, self.constraints, self._terms) \
+            engine = CompiledTick(tg, plan.weights, self.robot.tree, self._rows, self.constraints, self._extras) \
                 if self._rows is not None else python
             self._poses[key] = (tg, decision, engine, python, plan.pace)
         self.tg, self.decision, self._engine, self._python, self._pace = self._poses[key]

@@ -67,14 +67,14 @@ class CompiledTick:
     ----------
     tg : the skill's posed targets (for H); weights : the controller's StepWeights; tree : the
     robot's KinematicTree; rows : the constraints' kernel arrays (:func:`kernels.constraint_arrays`);
-    constraints : the constraints themselves (for messages); terms : the constant extra tasks'
-    (:func:`pbdqp.qp.lagrange.constant_terms`), or None
+    constraints : the constraints themselves (for messages); extras : the extra tasks'
+    (terms, frames) of :func:`pbdqp.qp.compiled_step.compiled_extras`, or None
     """
 
     name = "numba"
 
-    def __init__(self, tg, weights, tree, rows, constraints, terms=None):
-        self.kernel = kernels.CompiledStep(tg, weights, tree, rows, terms)
+    def __init__(self, tg, weights, tree, rows, constraints, extras=None):
+        self.kernel = kernels.CompiledStep(tg, weights, tree, rows, extras)
         self.posture = self.kernel.th
         self.constraints = constraints
 

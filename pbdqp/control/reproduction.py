@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError
-from ..qp.lagrange import constant_terms
+from ..qp.compiled_step import compiled_extras
 from ..qp.space import homing_of
 from ..util.checks import instances
 from ..util.on_read import ComputedOnRead, OnRead
@@ -222,15 +222,15 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     if outside:
         warnings.warn(f"extrapolating: {describe(outside)}", ExtrapolationWarning, stacklevel=2)
     extra_tasks = instances("extra_tasks", extra_tasks)
-    # extra tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled rollout
-    terms = constant_terms(extra_tasks, robot, decision) if extra_tasks else None
+    # extra frame tasks and tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled rollout
+    extras = compiled_extras(extra_tasks, robot, decision) if extra_tasks else None
     rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings,
-                         () if terms is not None else extra_tasks)
+                         () if extras is not None else extra_tasks)
     compiled_failure = None
     if rows is not None:  # the tasks of eq. 13 (the hoisted normal equations of plan.weights) in the compiled rollout
         start, bounded = rows_state(plan, skill, rows)
         start = start if theta0 is None else theta0
-        arrays = plan.kernel_arrays if terms is None else kernels.with_constant_tasks(plan.kernel_arrays, terms)
+        arrays = plan.kernel_arrays if extras is None else kernels.with_extra_tasks(plan.kernel_arrays, extras)
         try:
             theta, X, Y, _, n_active, iters, phases, lengths = kernels.rollout_contexts(
                 plan.tg, plan.weights, robot.tree, start, origins[None], constraints=rows,

@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics import compiled
+from .lagrange import constant_terms
+from .tasks import FrameTask
 
 #: the kernel's status for a posture that is not finite (after the active set's codes)
 NOT_FINITE = 4
@@ -215,6 +217,10 @@ def frame_work_size(n: int, n_u: int, n_tree: int, k: int) -> int:
     return 12 * n_tree + 3 * k + 3 * k * n + 18 + 9 * k + 6 * k * n + 6 * n + 6 * n_u + 63
 
 
+if compiled.available():  # the rollout sizes its frames' work array inside the kernel
+    frame_work_size = njit(cache=True)(frame_work_size)
+
+
 def buffer_size(n: int, n_tree: int, k: int) -> int:
     """Floats in :func:`task_step_kernel`'s work buffer for n joints, a tree of n_tree joints and k frames."""
     return 7 * n * n + 11 * n + frame_work_size(n, n, n_tree, k)  # u, P, b, −b, G, h, λ, the active set's
@@ -225,3 +231,50 @@ NO_FRAMES = ((np.zeros(0, dtype=np.int64), np.zeros((0, 3, 3)), np.zeros((0, 3))
               np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 3)),
               np.zeros((0, 1), dtype=np.int64), np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64), np.zeros((0, 3, 3)), np.zeros(1),
               np.zeros((0, 3), dtype=np.int64)), np.zeros((0, 51)))
+
+
+def pack_frames(tasks, spec, R_t, p_t, W_rows, seen) -> None:
+    """Write frame tasks' targets, weights, gains, lm and kinds into the rows of ``spec`` (k, 51)
+    (R_t, p_t, W_rows: its views (k, 3, 3), (k, 3), (k, 6, 6)); ``seen`` (k,) the weight each row
+    holds (a task's weights are made once per cost: rewritten only when another)."""
+    for f, task in enumerate(tasks):
+        target = task.target
+        if target is None:
+            raise ValueError(f"FrameTask({task.frame!r}) has no target: call set_target() first")
+        R_t[f] = target.rotation
+        p_t[f] = target.translation
+        size = 3 if task.position_only else 6
+        W = task.weight(size)
+        if W is not seen[f]:
+            W_rows[f] = 0.0
+            W_rows[f, :size, :size] = W
+            seen[f] = W
+        spec[f, 48], spec[f, 49], spec[f, 50] = task.gain, task.lm_damping, float(task.position_only)
+
+
+def spec_views(spec) -> tuple:
+    """(R_t (k, 3, 3), p_t (k, 3), W (k, 6, 6)): views of a frame spec's columns."""
+    k = spec.shape[0]
+    return spec[:, :9].reshape(k, 3, 3), spec[:, 9:12], spec[:, 12:48].reshape(k, 6, 6)
+
+
+def frame_arrays(robot, tasks) -> tuple:
+    """(the frame tree's arrays, spec (k, 51)) of frame tasks ``tasks`` on ``robot``, their targets
+    read now (:func:`frame_terms`)."""
+    tree = robot.frame_tree([robot.frame_id(t.frame) for t in tasks])
+    spec = np.zeros((len(tasks), 51))
+    pack_frames(tasks, spec, *spec_views(spec), [None] * len(tasks))
+    return tree.arrays(), spec
+
+
+def compiled_extras(tasks, robot, space):
+    """(terms, frames) of extra tasks that the compiled rollout runs beside the learned ones: the
+    constant-form tasks' :func:`~pbdqp.qp.lagrange.constant_terms` (or None without any), and the
+    frame tasks' :func:`frame_arrays` (or None without any); None when one task is neither (a
+    relative frame task, a task of one's own: the Python step)."""
+    frames = [t for t in tasks if type(t) is FrameTask]
+    others = [t for t in tasks if type(t) is not FrameTask]
+    terms = constant_terms(others, robot, space) if others else None
+    if others and terms is None:
+        return None
+    return terms, (frame_arrays(robot, frames) if frames else None)

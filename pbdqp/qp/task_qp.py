@@ -74,10 +74,7 @@ class TaskQP:
         tree = robot.frame_tree([robot.frame_id(f.frame) for f in self.frames])
         self._tree = tree.arrays()
         self._spec, self._terms = np.zeros((k, 51)), np.zeros((n, 2 * n + 4))
-        # views into the spec's rows: the targets' rotations and positions, the weights (6, 6)
-        self._R_t, self._p_t = self._spec[:, :9].reshape(k, 3, 3), self._spec[:, 9:12]
-        self._W = self._spec[:, 12:48].reshape(k, 6, 6)
-        assert self._R_t.base is not None and self._W.base is not None  # views, not copies
+        self._R_t, self._p_t, self._W = compiled_step.spec_views(self._spec)  # views into the spec's rows
         self._weights = [None] * k  # the weight each row holds
         self._buffer = np.zeros(compiled_step.buffer_size(n, len(tree.parent), k))
         self._idx, self._active = np.zeros(n, dtype=np.int64), np.zeros(2 * n, dtype=np.bool_)
@@ -95,20 +92,7 @@ class TaskQP:
     def _pack(self) -> None:
         """The frame tasks' targets, weights, gains into the kernel's spec, and the constant tasks'
         terms (P0, K0, k0) into its terms when one of their targets, costs or gains changed."""
-        spec = self._spec
-        for f, task in enumerate(self.frames):
-            target = task.target
-            if target is None:
-                raise ValueError(f"FrameTask({task.frame!r}) has no target: call set_target() first")
-            self._R_t[f] = target.rotation
-            self._p_t[f] = target.translation
-            size = 3 if task.position_only else 6
-            W = task.weight(size)
-            if W is not self._weights[f]:  # a task's weights are made once per cost
-                self._W[f] = 0.0
-                self._W[f, :size, :size] = W
-                self._weights[f] = W
-            spec[f, 48], spec[f, 49], spec[f, 50] = task.gain, task.lm_damping, float(task.position_only)
+        compiled_step.pack_frames(self.frames, self._spec, self._R_t, self._p_t, self._W, self._weights)
         signature = tuple((id(t), signature_of(getattr(t, "target", None)), signature_of(getattr(t, "cost", None)),
                            getattr(t, "gain", None), getattr(t, "b", None)) for t in self.constant)
         if signature != self._signature:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from learned import learned
-from pbdqp import Controller, reproduce
+from pbdqp import Controller, DivergenceWarning, reproduce
 from pbdqp.qp import Task, imitation_tasks
 
 
@@ -116,34 +116,42 @@ def test_the_batch_takes_extra_tasks_context_by_context_and_says_so():
         np.testing.assert_allclose(batch.theta[b, n:], np.broadcast_to(one.theta[-1], batch.theta[b, n:].shape), atol=1e-12)
         np.testing.assert_allclose(batch.H[b, : len(one.H)], one.H, rtol=1e-9, atol=1e-12)
         assert batch.reached[b] == one.reached
-    with pytest.raises(ValueError, match="the numba engine holds eq. 13's tasks and extra tasks of constant form"):
+    with pytest.raises(ValueError, match="the numba engine holds eq. 13's tasks and extra frame tasks"):
         reproduce_batch(skill, robot, O, extra_tasks=[HoldJoint(1.0)], engine="numba")
 
 
 @pytest.mark.parametrize("space", ["joint", "latent"])
 def test_extra_tasks_of_constant_form_run_compiled_and_equal_the_python_step(space):
-    """A posture task, and a joint coupling with a velocity damping, added to the learned skill: the
+    """A posture task, a joint coupling with a velocity damping, a frame task (a pose, with the
+    Levenberg–Marquardt term) and a position task with a posture task, added to the learned skill: the
     compiled rollout (reproduce, reproduce_batch, the Controller's tick) runs them and equals the
     Python step (daqp on the step's own QP) to 1e-9 rad; the motion is another than without them."""
     from pbdqp import reproduce_batch
-    from pbdqp.qp import JointCouplingTask, PostureTask, VelocityDampingTask
+    from pbdqp.qp import FrameTask, JointCouplingTask, PostureTask, VelocityDampingTask
 
     task, skill = learned("chess")
     robot = task.robot
     O = task.demos.objects[:2]
-    base = reproduce(skill, robot, O[0], space=space)
-    for extra in ([PostureTask(1.0, target=robot.rest)],
-                  [JointCouplingTask(["r_shoulder_pitch", "torso_pitch"], [1.0, -1.0], cost=3.0), VelocityDampingTask(2.0)]):
-        fast = reproduce(skill, robot, O[0], space=space, extra_tasks=extra)
-        slow = reproduce(skill, robot, O[0], space=space, extra_tasks=extra, engine="python", solver="daqp")
+    base = reproduce(skill, robot, O[0], space=space, phase=False)
+    pose = FrameTask("r_hand", position_cost=100.0, orientation_cost=10.0, lm_damping=1e-3)
+    pose.set_target_from(robot, robot.rest)
+    # the frame tasks pull the hands off the skill's motion: the phase then waits, and a wait's length
+    # turns on thresholds that round-off can tip; their steps are compared on the clock
+    for extra, paced in (([PostureTask(1.0, target=robot.rest)], True),
+                         ([JointCouplingTask(["r_shoulder_pitch", "torso_pitch"], [1.0, -1.0], cost=3.0), VelocityDampingTask(2.0)], True),
+                         ([pose], False),
+                         ([FrameTask("l_hand", 10.0, target=robot.hands(robot.rest)[3:6]), PostureTask(0.5, target=robot.rest)], False)):
+        fast = reproduce(skill, robot, O[0], space=space, extra_tasks=extra, phase=paced)
+        slow = reproduce(skill, robot, O[0], space=space, extra_tasks=extra, engine="python", solver="daqp", phase=paced)
         assert fast.stats.get("engine") == "numba" and len(fast.theta) == len(slow.theta)
         np.testing.assert_allclose(fast.theta, slow.theta, atol=1e-9)
         assert np.abs(fast.theta[: len(base.theta)] - base.theta[: len(fast.theta)]).max() > 1e-3
         with warnings.catch_warnings():
-            warnings.simplefilter("error", UserWarning)  # no "one after the other" warning: compiled
-            batch = reproduce_batch(skill, robot, O, space=space, extra_tasks=extra)
+            warnings.filterwarnings("error", message="extra_tasks", category=UserWarning)  # no "one after the other": compiled
+            warnings.simplefilter("ignore", DivergenceWarning)  # expected: a hand pulled off its learned relation
+            batch = reproduce_batch(skill, robot, O, space=space, extra_tasks=extra, phase=paced)
         np.testing.assert_allclose(batch.theta[0, : len(fast.theta)], fast.theta, atol=1e-12)
-        controller = Controller(skill, robot, space=space, extra_tasks=extra)
+        controller = Controller(skill, robot, space=space, extra_tasks=extra, phase=paced)
         assert controller.engine == "numba"
         theta = [controller.reset(O[0])]
         while not controller.done:

@@ -15,10 +15,10 @@ over the cores), :mod:`.tick` (one step from a measured posture).
 """
 
 from .launch import (CLOCK, available, cached_on_disk, compiled_yet, failure, postures_metric, rollout_contexts, skill_arrays,
-                     with_constant_tasks)
+                     with_extra_tasks)
 from .rollout import MAX_ITER
 from .rows import constraint_arrays, no_constraints
 from .tick import CompiledStep
 
 __all__ = ["CLOCK", "MAX_ITER", "available", "cached_on_disk", "compiled_yet", "failure", "postures_metric", "rollout_contexts",
-           "skill_arrays", "with_constant_tasks", "constraint_arrays", "no_constraints", "CompiledStep"]
+           "skill_arrays", "with_extra_tasks", "constraint_arrays", "no_constraints", "CompiledStep"]

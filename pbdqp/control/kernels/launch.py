@@ -26,6 +26,7 @@ from ...qp.solvers.active_set import NOT_PD, STATUS
 from .cache_lock import compiling
 from .phase import new_wait
 from .rows import no_constraints
+from ...qp.compiled_step import NO_FRAMES
 from ...util.derived import derived_of
 
 if compiled.available():
@@ -169,9 +170,10 @@ def skill_arrays(tg, weights):
     """The kernel's arguments from the skill: latent bases and means, S, ξ̂ and W per step (of the
     metric H), and the step weights (P_const, WM_θ, R_hand A^xᵀ, A^zᵀW^y, W^x: the controller's, which
     may differ from H's, :mod:`pbdqp.control.agreement`); then the ξ̂ the step tracks (the
-    weights', :class:`pbdqp.qp.lagrange.StepWeights`); last, the weights' ``homing`` w Nᵀ (n_u, n), or
-    (0, n) in the latent space. Made once per targets and weights, kept with
-    the weights."""
+    weights', :class:`pbdqp.qp.lagrange.StepWeights`); then the weights' ``homing`` w Nᵀ (n_u, n), or
+    (0, n) in the latent space; last, the extra frame tasks' (tree, spec), none
+    (:data:`pbdqp.qp.compiled_step.NO_FRAMES`: :func:`with_extra_tasks` adds them). Made once per
+    targets and weights, kept with the weights."""
     cache = derived_of(weights).setdefault("_kernel_arrays", {})
     if id(tg) not in cache or cache[id(tg)][0] is not tg:
         arrays = (tg.xi_hat["theta"], tg.xi_hat["x"], tg.xi_hat["y"], tg.W["theta"], tg.W["x"], tg.W["y"],
@@ -179,29 +181,35 @@ def skill_arrays(tg, weights):
                   weights.xi_hat["theta"], weights.xi_hat["x"], weights.xi_hat["y"],
                   np.zeros((0, len(tg.mean["theta"]))) if weights.homing is None else weights.homing)
         cache[id(tg)] = (tg, tuple(kernel_array(a, float) for a in (tg.A["theta"], tg.mean["theta"], tg.A["x"], tg.mean["x"], tg.A["y"],
-                                                                     tg.mean["y"], weights.S, *arrays)))
+                                                                     tg.mean["y"], weights.S, *arrays)) + (NO_FRAMES,))
     return cache[id(tg)][1]
 
 
-#: where θ̄ (the kernel's m_th), the step weights' P_const and the homing sit in :func:`skill_arrays`
-MEAN_AT, P_CONST_AT, HOMING_AT = 1, 13, 21
+#: where θ̄ (the kernel's m_th), the step weights' P_const, the homing and the frames sit in :func:`skill_arrays`
+MEAN_AT, P_CONST_AT, HOMING_AT, FRAMES_AT = 1, 13, 21, 22
 
 
-def with_constant_tasks(arrays: tuple, terms, offset: int = 1) -> tuple:
+def with_extra_tasks(arrays: tuple, extras, offset: int = 1) -> tuple:
     """The rollout's kernel arrays ``arrays`` (:attr:`pbdqp.control.plan.RolloutPlan.kernel_arrays`)
-    with the constant tasks' terms (P, k, K) of :func:`pbdqp.qp.lagrange.constant_terms` added to the
-    learned ones: P_const + P at every step, and b + k − K θ folded into the homing's
-    b + H (θ̄ − θ) as b + (H + K)(θ̄ − θ) + (k − K θ̄), its constant the homing's last column
-    ((n_u, n + 1); in the latent space, where there is no homing, H = 0). ``offset``: where the
-    skill's arrays start in ``arrays`` (1: after the tree's; 0: :func:`skill_arrays` itself). New
-    arrays; ``arrays`` is left as it is."""
-    P, k, K = terms
-    homing, mean = arrays[offset + HOMING_AT], arrays[offset + MEAN_AT]
-    n_u, n = K.shape
-    H = homing if homing.shape[0] else np.zeros((n_u, n))
+    with extra tasks beside the learned ones, ``extras`` = (terms, frames) of
+    :func:`pbdqp.qp.compiled_step.compiled_extras`: the constant tasks' terms (P, k, K) of
+    :func:`pbdqp.qp.lagrange.constant_terms` added — P_const + P at every step, and b + k − K θ
+    folded into the homing's b + H (θ̄ − θ) as b + (H + K)(θ̄ − θ) + (k − K θ̄), its constant the
+    homing's last column ((n_u, n + 1); in the latent space, where there is no homing, H = 0) — and
+    the frame tasks' (tree, spec) in the frames' place. ``offset``: where the skill's arrays start
+    in ``arrays`` (1: after the tree's; 0: :func:`skill_arrays` itself). New arrays; ``arrays`` is
+    left as it is."""
+    terms, frames = extras
     out = list(arrays)
-    out[offset + P_CONST_AT] = kernel_array(arrays[offset + P_CONST_AT] + P[None], float)
-    out[offset + HOMING_AT] = kernel_array(np.hstack([H + K, (k - K @ mean)[:, None]]), float)
+    if terms is not None:
+        P, k, K = terms
+        homing, mean = arrays[offset + HOMING_AT], arrays[offset + MEAN_AT]
+        n_u, n = K.shape
+        H = homing if homing.shape[0] else np.zeros((n_u, n))
+        out[offset + P_CONST_AT] = kernel_array(arrays[offset + P_CONST_AT] + P[None], float)
+        out[offset + HOMING_AT] = kernel_array(np.hstack([H + K, (k - K @ mean)[:, None]]), float)
+    if frames is not None:
+        out[offset + FRAMES_AT] = frames
     return tuple(out)
 
 

@@ -21,6 +21,7 @@ if compiled.available():
     from numba import njit
 
     from ...kinematics.compiled import hand_kinematics
+    from ...qp.compiled_step import frame_terms, frame_work_size
     from ...qp.solvers.active_set import solve as active_set_solve
     from .algebra import cholesky_solve, matmul, project, step_normal_equations
     from .metric import step_metric
@@ -45,8 +46,8 @@ if compiled.available():
 
     @njit(cache=True, error_model="numpy", nogil=True)
     def rollout_serial(s0, advance, n_steps, end_state, metric, theta0, prior, O, Odot, tree, A_th, m_th, A_x, m_x, A_y, m_y, S, xi_hat_th,
-                       xi_hat_x, xi_hat_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, homing, cons,
-                       pace, wait, theta, X, Y, H, phases, lengths, failed, codes, n_active, iters):
+                       xi_hat_x, xi_hat_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, homing, frames,
+                       cons, pace, wait, theta, X, Y, H, phases, lengths, failed, codes, n_active, iters):
         """Every context b of O, one after the other on the calling thread, from theta0 at the
         phase s0 (a skill step, fractional between whole steps) for at most ``n_steps`` steps, or
         until the phase reaches the skill's last step T − 1: θ, x, y (the hands seen from each frame's
@@ -63,11 +64,12 @@ if compiled.available():
         rate from how far the hands lag their aims at s, ``pace`` = (gain, aims (T, R, 3), tolerances (T, R), columns
         (3R,)); gain < 0: the clock, rate 1; the rate 1 again once the wait stops making progress,
         :func:`pbdqp.control.kernels.phase.waited_rate`, its state wait[b] (4,) kept across calls), the normal
-        equations towards the targets at s' (with
+        equations towards the targets at s' (with the extra frame tasks' terms, ``frames`` = (frame
+        tree, spec) of :func:`pbdqp.qp.compiled_step.frame_terms`, no rows in spec: none; and
         ``homing`` w Nᵀ (n_u, n), b + w Nᵀ(θ̄ − θ): the undemonstrated directions held at the mean
         posture m_th, :func:`pbdqp.qp.lagrange.normal_equations`; (0, n): none; (n_u, n + 1): its last
         column a constant k' added to b, the constant tasks' :func:`pbdqp.qp.lagrange.constant_terms`
-        folded in by :func:`pbdqp.control.kernels.launch.with_constant_tasks`), the
+        folded in by :func:`pbdqp.control.kernels.launch.with_extra_tasks`), the
         analytic solve or the QP, the integration θ + S u. Targets between whole steps are
         interpolated linearly (ξ̂ and W, and the step weights, linear in W). A context whose step
         fails gets its step in ``failed``, its code in ``codes`` and NaN after it; the next context
@@ -106,6 +108,8 @@ if compiled.available():
         b_aim_th, b_aim_x, b_aim_y = np.empty(Dt), np.empty(Dx), np.empty(Dy)
         bP, bWM = np.empty_like(P_const[0]), np.empty_like(WM_theta[0])
         bRA, bAzW, bWx = np.empty((2 * RA_hand.shape[1], RA_hand.shape[2])), np.empty_like(AzW_y[0]), np.empty_like(Wx_step[0])
+        frame_tree, frame_spec = frames
+        frame_work = np.empty(frame_work_size(n, nu, frame_tree[0].shape[0], frame_spec.shape[0]))
         for b in range(O.shape[0]):
             identity = nu == n  # the joint space: S = I, so J̃ S = J̃
             if identity:
@@ -188,6 +192,8 @@ if compiled.available():
                     for i in range(n):
                         s += homing[a2, i] * (m_th[i] - th[i])
                     q[a2] += s
+                if frame_spec.shape[0] > 0:  # extra frame tasks (pbdqp.qp.FrameTask): their terms at θ
+                    frame_terms(th, frame_tree, frame_spec, S, identity, P, q, frame_work)
                 dt = dts[min(j, dts.shape[0] - 1)]  # the step's period, seconds
                 if m == 0:
                     code = 0 if cholesky_solve(P, q, L, z, u) else NOT_PD

@@ -7,7 +7,7 @@ import numpy as np
 
 from ...kinematics import compiled
 from ...kinematics.compiled import kernel_array
-from .launch import CLOCK, failure, skill_arrays, with_constant_tasks
+from .launch import CLOCK, failure, skill_arrays, with_extra_tasks
 from .phase import new_wait
 from .rows import no_constraints
 
@@ -61,9 +61,9 @@ if compiled.available():
         dts[min(int(phase), dts.shape[0] - 1)] = dt
         args.failed[0] = -1
         A_th, m_th, A_x, m_x, A_y, m_y, S, xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, \
-            aim_th, aim_x, aim_y, homing = args.skill
+            aim_th, aim_x, aim_y, homing, frames = args.skill
         rollout_serial(phase, advance, 1, False, True, args.th, args.prior, args.O, args.Odot, args.tree, A_th, m_th, A_x, m_x, A_y, m_y, S,
-                       xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, homing, cons,
+                       xi_th, xi_x, xi_y, W_th, W_x, W_y, P_const, WM_theta, RA_hand, AzW_y, Wx_step, aim_th, aim_x, aim_y, homing, frames, cons,
                        pace, args.wait, args.theta, args.X, args.Y, args.H, args.phases, args.lengths, args.failed, args.codes,
                        args.n_active, args.iters)
         for i in range(wait.shape[0]):
@@ -80,14 +80,14 @@ class CompiledStep:
     ----------
     tg, weights, tree : as :func:`rollout_contexts`
     constraints : arrays of :func:`constraint_arrays` (None: none); their dt is set per call
-    terms : the constant extra tasks' :func:`pbdqp.qp.lagrange.constant_terms`, or None
+    extras : the extra tasks' (terms, frames) of :func:`pbdqp.qp.compiled_step.compiled_extras`, or None
     """
 
-    def __init__(self, tg, weights, tree, constraints=None, terms=None):
+    def __init__(self, tg, weights, tree, constraints=None, extras=None):
         n, nh3, ny, T = weights.S.shape[0], tg.A["x"].shape[0], tg.A["y"].shape[0], tg.T
         self.T = T
         self.tree = tree.arrays()
-        self.skill = skill_arrays(tg, weights) if terms is None else with_constant_tasks(skill_arrays(tg, weights), terms, offset=0)
+        self.skill = skill_arrays(tg, weights) if extras is None else with_extra_tasks(skill_arrays(tg, weights), extras, offset=0)
         arrays = no_constraints(n, nh3, weights.S.shape[1], T - 1) if constraints is None else constraints
         self.dts = np.zeros(max(T - 1, 1))
         self.cons = arrays[:4] + (self.dts,) + tuple(arrays[5:])
