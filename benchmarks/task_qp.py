@@ -13,8 +13,8 @@ sides, Tikhonov damping 1e-12. A step is pink's ``solve_ik`` and ``Configuration
 rollouts are timed in alternating rounds (ten of each per
 round, the first a warm-up) so the ratios share the machine's state; times are per step.
 
-Then one reproduce() of a learned skill (HOAP-2's chess) alone, with a posture task added (a task
-of constant form: in the compiled rollout) and with a frame task added (the Python step).
+Then one reproduce() of a learned skill (HOAP-2's chess) alone, with a posture task or a frame task
+added (both in the compiled rollout) and with the frame task written as one's own (the Python step).
 
 "one's own" is the same frame task written as a user would (a class with a ``residual(state)``
 returning M, c, W), on the checked Python path, without the Levenberg–Marquardt term (so its
@@ -121,8 +121,8 @@ def rollouts(name):
 
 
 def with_a_skill():
-    """reproduce() on HOAP-2's chess alone, with a posture task (compiled, constant form) and with a
-    frame task (the Python step), timed in alternating rounds: ms per call and × alone."""
+    """reproduce() on HOAP-2's chess alone, with a posture task and with a frame task (both compiled)
+    and with a task of one's own (the Python step), timed in alternating rounds: ms per call and × alone."""
     from pbdqp import learn, reproduce
     from pbdqp.scenes import grasp_points, load
 
@@ -131,9 +131,12 @@ def with_a_skill():
     o = grasp_points(task.scene, task.scene["test"]["positions"][1], robot)
     hand = FrameTask("r_hand", position_cost=1.0, orientation_cost=0.0)
     hand.set_target_from(robot, robot.rest)
+    own = OwnFrameTask("r_hand", [1e-3] * 3 + [1e-6] * 3)
+    own.target = hand.target
     calls = {"the skill alone": lambda: reproduce(skill, robot, o),
              "+ a posture task": lambda: reproduce(skill, robot, o, extra_tasks=[PostureTask(1e-2, target=robot.rest)]),
-             "+ a frame task": lambda: reproduce(skill, robot, o, extra_tasks=[FrameTask("r_hand", 1e-3, 0.0, target=hand.target)])}
+             "+ a frame task": lambda: reproduce(skill, robot, o, extra_tasks=[FrameTask("r_hand", 1e-3, 0.0, target=hand.target)]),
+             "+ a task of one's own": lambda: reproduce(skill, robot, o, extra_tasks=[own])}
     timed = paired_times(calls, rounds=5, calls=6)
     alone = timed["the skill alone"][0]
     return [(name, f"{m * 1e3:.2f}", f"{p * 1e3:.2f}", f"{m / alone:.2f}") for name, (m, p) in timed.items()]
