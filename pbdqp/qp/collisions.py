@@ -50,6 +50,10 @@ class Collisions(Constraint):
         (:mod:`pbdqp.kinematics.sliding`; the rows, so the margin, unchanged). Local: a concave
         trap or two obstacles pushing against each other still stop the arm (``blocked``). The
         fitted balls only (``geometry="spheres"``); the whole-horizon optimiser ignores it
+    gain : float in (0, 1], a control-barrier gain γ (default 1: the hard rows): with γ < 1 a step
+        may take only γ of the distance left above the margin, d(θ_j) − margin ≥ (1 − γ)(d(θ_{j−1})
+        − margin) (linearised), so the arm slows as it nears an obstacle; a barrier runs on the
+        Python path (the compiled rows are the hard ones)
 
     Raises
     ------
@@ -60,7 +64,8 @@ class Collisions(Constraint):
     """
 
     def __init__(self, robot, obstacles=(), margin: float = 0.01, self_collision: bool = False, geometry: str = "spheres",
-                 activation: float = 0.1, ignore=(), srdf=None, postures=None, allowance: float = 0.001, slide: bool = False):
+                 activation: float = 0.1, ignore=(), srdf=None, postures=None, allowance: float = 0.001, slide: bool = False,
+                 gain: float = 1.0):
         obstacles = list(obstacles or ())
         bad = [o for o in obstacles if not isinstance(o, Obstacle)]
         if bad:
@@ -84,6 +89,9 @@ class Collisions(Constraint):
             raise ValueError("slide=True needs geometry='spheres' (the sliding step is compiled on the fitted balls)")
         if slide and not obstacles:
             raise ValueError("slide=True needs obstacles to slide along")
+        self.gain = float(gain)
+        if not 0 < self.gain <= 1:
+            raise ValueError(f"Collisions: the barrier gain must lie in (0, 1], got {gain}")
         self.slide = bool(slide)
         self.robot, self.obstacles, self.margin, self.activation, self.allowance = robot, obstacles, margin, activation, allowance
         self.geometry, self.self_collision = geometry, bool(self_collision)
@@ -175,7 +183,7 @@ class Collisions(Constraint):
         12 arrays of the balls and pairs of :meth:`distance_model`, as the compiled passes take them
         (made once; the model's entries are named by their place in :meth:`distance_model`)."""
         if "_kernel" not in self.__dict__:
-            self.__dict__["_kernel"] = (self.robot.tree.arrays(), tuple(kernel_array(a) for a in self.distance_model(self.robot)))
+            self.__dict__["_kernel"] = (self.robot.tree.arrays(), tuple(kernel_array(a) for a in self.ball_arrays(self.robot)))
         return self.__dict__["_kernel"]
 
     def rows(self, theta, compiled: bool = True):
@@ -207,9 +215,14 @@ class Collisions(Constraint):
 
     def distance_model(self, robot):
         """The arrays of the compiled distance rows (:func:`pbdqp.kinematics.clearance.distance_rows`)
-        with the fitted balls, or None with ``geometry="meshes"`` (Python path)."""
-        if self.geometry != "spheres":
+        with the fitted balls (:meth:`ball_arrays`), or None with ``geometry="meshes"`` or a barrier
+        gain below 1 (Python path)."""
+        if self.geometry != "spheres" or self.gain != 1:
             return None
+        return self.ball_arrays(robot)
+
+    def ball_arrays(self, robot):
+        """The arrays of :func:`pbdqp.kinematics.clearance.distance_rows` for the fitted balls."""
         if robot is not self.robot and robot.identity() != self.robot.identity():
             raise ValueError(f"{self.name} was made for {self.robot!r}, not {robot!r}")
         m = self.model
@@ -232,7 +245,8 @@ class Collisions(Constraint):
         return sliding.pushes_at(theta, *tree, *model, kernel_array(S, float), kernel_array(u_star, float), kernel_array(u, float), P, q)
 
     def inequalities(self, state):
-        """−(∂d/∂θ) S u ≤ d − margin − allowance for each distance under ``activation`` at θ_{j−1}.
+        """−(∂d/∂θ) S u ≤ γ (d − margin − allowance) for each distance under ``activation`` at θ_{j−1}
+        (γ the barrier gain, 1 by default).
 
         In a controller step (``state.hold``) the bound is max(d − margin − allowance,
         (∂d/∂θ)·lag): a posture already within the margin (a start there, a measured posture that
@@ -241,7 +255,7 @@ class Collisions(Constraint):
         g, d = self.rows(state.theta)
         if not len(d):
             return None
-        h = d - self.margin - self.allowance
+        h = self.gain * (d - self.margin - self.allowance)
         if state.hold:
             h = np.maximum(h, g @ state.lag)
         return -g @ state.S, h

@@ -241,3 +241,36 @@ def test_task_qp_falls_back_to_the_python_step_and_names_mistakes(hoap2):
         qp.solve(hoap2.rest[:4])
     with pytest.raises(TypeError, match=r"tasks\[0\] is the class FrameTask"):
         TaskQP(hoap2, [FrameTask], 0.04)
+
+
+def test_a_distance_barrier_slows_the_arm_near_an_obstacle():
+    """Collisions(gain=γ): a frame task pulls the Panda's hand 10 cm down towards a table-top box
+    whose top is 4 cm below it, at half the URDF's speeds; the hard rows (γ = 1) let the arm close
+    the gap to the margin and allowance (11 mm) in two steps, the barrier takes a share of what is
+    left each step: the distance shrinks step by step, the margin is never crossed, and the
+    barrier's first step keeps more of it than the hard rows'."""
+    from pbdqp.geometry import Box
+    from pbdqp.qp import Collisions
+
+    robot, _, frame = pink_arm("panda")
+    theta = np.array(robot.rest)
+    hand = FrameTask(frame, 1.0, 0.0)
+    hand.set_target_from(robot, theta)
+    below = hand.target.translation[2]
+    hand.target.translation = hand.target.translation - [0, 0, 0.10]
+    table = Box([hand.target.translation[0], hand.target.translation[1], below - 0.04 - 0.05], [0.3, 0.3, 0.1])
+    gaps = {}
+    for gain in (1.0, 0.3):
+        wall = Collisions(robot, [table], margin=0.01, gain=gain)
+        assert (wall.distance_model(robot) is None) == (gain < 1)
+        th, g = theta.copy(), []
+        for _ in range(12):
+            th = task_step(robot, th, [hand, PostureTask(1e-3, target=theta)], 0.01,
+                           constraints=[wall, JointLimits(), VelocityLimits.from_robot(robot, 0.5)]).theta
+            g.append(float(wall.clearances(th[None]).min()))
+        gaps[gain] = np.array(g)
+    assert gaps[0.3].min() >= 0.01 - 1e-3 and gaps[1.0].min() >= 0.01 - 1e-3
+    assert gaps[0.3][0] > gaps[1.0][0] + 1e-3
+    above = gaps[0.3] - 0.011
+    assert np.all(np.diff(gaps[0.3]) <= 1e-9) and above[-1] < 0.1 * above[0]
+    assert abs(gaps[1.0][1] - 0.011) < 5e-4
