@@ -93,8 +93,8 @@ class TaskQP:
         """The frame tasks' targets, weights, gains into the kernel's spec, and the constant tasks'
         terms (P0, K0, k0) into its terms when one of their targets, costs or gains changed."""
         compiled_step.pack_frames(self.frames, self._spec, self._R_t, self._p_t, self._W, self._weights)
-        signature = tuple((id(t), signature_of(getattr(t, "target", None)), signature_of(getattr(t, "cost", None)),
-                           getattr(t, "gain", None), getattr(t, "b", None)) for t in self.constant)
+        # the library's tasks count their changes (WeightedTask.version); a task without a count: made every step
+        signature = tuple(t.version if hasattr(t, "version") else object() for t in self.constant)
         if signature != self._signature:
             n = self.robot.n_joints
             if self.constant:
@@ -136,13 +136,6 @@ class TaskQP:
                         state=OnRead(task_state, (self.robot, theta, self.dt, velocity)))
         step.solution = OnRead(compiled_solution, (step, delta, int(self.iterations)))  # its active rows named from step.problem
         return step
-
-
-def signature_of(value):
-    """A value's bytes (an array, a scalar) for the constant terms' cache, or the value itself."""
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    return np.asarray(value, float).tobytes()
 
 
 def problem_of(*arguments):

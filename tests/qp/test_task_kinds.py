@@ -274,3 +274,23 @@ def test_a_distance_barrier_slows_the_arm_near_an_obstacle():
     above = gaps[0.3] - 0.011
     assert np.all(np.diff(gaps[0.3]) <= 1e-9) and above[-1] < 0.1 * above[0]
     assert abs(gaps[1.0][1] - 0.011) < 5e-4
+
+
+def test_task_qp_reads_changed_targets_and_costs(hoap2):
+    """A posture target or cost set anew between two compiled steps is the next step's (the compiled
+    step equals task_step after each change); a task's arrays are read-only copies, so an in-place
+    change is an error, not a change the compiled step would miss; the array given stays writeable."""
+    given = hoap2.rest + 0.1
+    posture = PostureTask(1.0, target=given)
+    assert given.flags.writeable and not posture.target.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        posture.target[0] = 1.0
+    qp = TaskQP(hoap2, [posture], 0.04, [JointLimits()])
+    assert qp.engine == "numba"
+    theta = hoap2.rest.copy()
+    for change in (lambda: None, lambda: posture.set_target(hoap2.rest - 0.1), lambda: setattr(posture, "cost", 5.0),
+                   lambda: setattr(posture, "gain", 0.3)):
+        change()
+        fast = qp.step(theta).theta
+        slow = task_step(hoap2, theta, [posture], 0.04, constraints=[JointLimits()]).theta
+        np.testing.assert_allclose(fast, slow, atol=1e-10)

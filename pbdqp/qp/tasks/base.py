@@ -66,6 +66,10 @@ class WeightedTask(Task):
     cost : float, (k,) or (k, k): C, in the units of 1/[error] (module docstring)
     gain : float in (0, 1], the share of the error a step takes away (1: dead-beat)
     lm_damping : float ≥ 0, unitless: the Levenberg–Marquardt scale μ = lm_damping · ‖C gain e‖²
+
+    Attributes
+    ----------
+    version : int, how many times an attribute was set (its arrays are read-only: set them anew)
     """
 
     name = "weighted"
@@ -78,6 +82,16 @@ class WeightedTask(Task):
             raise ValueError(f"{type(self).__name__}: lm_damping must be ≥ 0, got {lm_damping}")
         self._factor = {}
         self.cost, self.gain, self.lm_damping = cost, gain, lm_damping
+
+    def __setattr__(self, name, value):
+        """Every attribute set counts in :attr:`version` (a compiled step remakes what it derived from
+        the task when it changes); an array is kept as a read-only copy, so that it changes only by
+        being set anew (the array given is left as it is)."""
+        if isinstance(value, np.ndarray):
+            value = value.copy()
+            value.setflags(write=False)
+        object.__setattr__(self, name, value)
+        object.__setattr__(self, "version", self.__dict__.get("version", 0) + 1)
 
     @property
     def cost(self):
