@@ -118,10 +118,10 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
         Contexts whose frames turn alike run together; each distinct set of rotations poses the
         targets once.
     extra_tasks : tasks added to the controller's own, as in :func:`reproduce`: frame tasks
-        (:class:`pbdqp.qp.FrameTask`, their targets read at the call) and those of constant form
+        (:class:`pbdqp.qp.FrameTask`, :class:`pbdqp.qp.RelativeFrameTask`: their targets read at the call) and those of constant form
         (:meth:`pbdqp.qp.Task.constant_form`: a posture task, a joint coupling, a velocity damping)
         run in the compiled rollout with eq. 13's (:func:`pbdqp.qp.compiled_step.compiled_extras`);
-        with any other (a relative frame task, one's own) the contexts run one after the other on
+        with any other (a task of one's own) the contexts run one after the other on
         the Python step of a :class:`pbdqp.Controller` (a UserWarning says so)
     phase, max_duration : as :func:`reproduce`, per context (the compiled kernel paces every context
         itself; the numpy engine rolls out on the clock and runs again, on a :class:`pbdqp.Controller`,

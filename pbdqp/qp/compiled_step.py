@@ -18,7 +18,7 @@ import numpy as np
 
 from ..kinematics import compiled
 from .lagrange import constant_terms
-from .tasks import FrameTask
+from .tasks import FrameTask, RelativeFrameTask
 
 #: the kernel's status for a posture that is not finite (after the active set's codes)
 NOT_FINITE = 4
@@ -35,29 +35,30 @@ if compiled.available():
         """Add the frame tasks' terms to a step's normal equations P u = b (n_u unknowns, θ̇ = S u):
         P += Σ (JₑS)ᵀW(JₑS) + μ SᵀS, b += Σ (JₑS)ᵀW(−gain · e) at posture θ (module docstring).
         ``frames``: the frame tree's arrays (:meth:`pbdqp.Robot.frame_tree`, its "hands" the tasks'
-        frames); ``spec`` (k, 51) each task's target rotation (9) and position (3), weight W (36:
-        the position block for a position), gain, lm and kind (1: a position); ``identity``: S = I;
+        frames, then the relative tasks' roots); ``spec`` (k, 52) each task's target rotation (9) and
+        position (3), weight W (36: the position block for a position), gain, lm, kind (0: a pose,
+        1: a position, 2: a pose relative to a root frame) and the root's row; ``identity``: S = I;
         ``work``: :func:`frame_work_size` floats."""
         (parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held,
          reference, length, shortcut) = frames
-        n, nu, k, nt = theta.shape[0], P.shape[0], spec.shape[0], parent.shape[0]
+        n, nu, k, nt, kt = theta.shape[0], P.shape[0], spec.shape[0], parent.shape[0], hand_joint.shape[0]  # kt ≥ k: the roots
         o = 0
         R = work[o:o + 9 * nt].reshape((nt, 3, 3))
         o += 9 * nt
         p = work[o:o + 3 * nt].reshape((nt, 3))
         o += 3 * nt
-        x = work[o:o + 3 * k]
-        o += 3 * k
-        J = work[o:o + 3 * k * n].reshape((3 * k, n))
-        o += 3 * k * n
+        x = work[o:o + 3 * kt]
+        o += 3 * kt
+        J = work[o:o + 3 * kt * n].reshape((3 * kt, n))
+        o += 3 * kt * n
         M = work[o:o + 9].reshape((3, 3))
         o += 9
         Rj = work[o:o + 9].reshape((3, 3))
         o += 9
-        Rf = work[o:o + 9 * k].reshape((k, 3, 3))
-        o += 9 * k
-        Jl = work[o:o + 6 * k * n].reshape((k, 6, n))
-        o += 6 * k * n
+        Rf = work[o:o + 9 * kt].reshape((kt, 3, 3))
+        o += 9 * kt
+        Jl = work[o:o + 6 * kt * n].reshape((kt, 6, n))
+        o += 6 * kt * n
         Je = work[o:o + 6 * n].reshape((6, n))
         o += 6 * n
         JeS = work[o:o + 6 * nu].reshape((6, nu))
@@ -71,10 +72,19 @@ if compiled.available():
         JL = work[o:o + 36].reshape((6, 6))
         o += 36
         C = work[o:o + 9].reshape((3, 3))
+        o += 9
+        Rc = work[o:o + 9].reshape((3, 3))
+        o += 9
+        pc = work[o:o + 3]
+        o += 3
+        Jc = work[o:o + 6 * n].reshape((6, n))
+        o += 6 * n
+        Ad = work[o:o + 36].reshape((6, 6))
         frame_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
                          hand_rotation, held, reference, length, shortcut, R, p, x, J, M, Rj, Rf, Jl)
         for f in range(k):
-            if spec[f, 50] > 0.5:  # a position: e = p − p_t, its world rows
+            kind = spec[f, 50]
+            if 0.5 < kind < 1.5:  # a position: e = p − p_t, its world rows
                 m = 3
                 for a in range(3):
                     e[a] = x[3 * f + a] - spec[f, 9 + a]
@@ -82,13 +92,53 @@ if compiled.available():
                         Je[a, c] = J[3 * f + a, c]
             else:  # a pose: E = T_t⁻¹ T = (R_tᵀ R, R_tᵀ (p − p_t)), e = log₆ E, Jₑ = Jlog₆(E) J_local
                 m = 6
+                if kind > 1.5:  # a relative pose: T = T_r⁻¹ T_f, J_local = J_f − Ad(T⁻¹) J_r
+                    r = int(spec[f, 51])
+                    for a in range(3):
+                        s = 0.0
+                        for c in range(3):
+                            s += Rf[r, c, a] * (x[3 * f + c] - x[3 * r + c])
+                            t = 0.0
+                            for q in range(3):
+                                t += Rf[r, q, a] * Rf[f, q, c]
+                            Rc[a, c] = t
+                        pc[a] = s
+                    # Ad(T⁻¹) = [[Rᵀ, [−Rᵀp]ₓ Rᵀ], [0, Rᵀ]] of T = (Rc, pc)
+                    q0 = -(Rc[0, 0] * pc[0] + Rc[1, 0] * pc[1] + Rc[2, 0] * pc[2])
+                    q1 = -(Rc[0, 1] * pc[0] + Rc[1, 1] * pc[1] + Rc[2, 1] * pc[2])
+                    q2 = -(Rc[0, 2] * pc[0] + Rc[1, 2] * pc[1] + Rc[2, 2] * pc[2])
+                    for a in range(6):
+                        for c in range(6):
+                            Ad[a, c] = 0.0
+                    for a in range(3):
+                        for c in range(3):
+                            Ad[a, c] = Rc[c, a]
+                            Ad[3 + a, 3 + c] = Rc[c, a]
+                    for c in range(3):  # [q]ₓ Rᵀ: row a of [q]ₓ times column c of Rᵀ
+                        Ad[0, 3 + c] = -q2 * Rc[c, 1] + q1 * Rc[c, 2]
+                        Ad[1, 3 + c] = q2 * Rc[c, 0] - q0 * Rc[c, 2]
+                        Ad[2, 3 + c] = -q1 * Rc[c, 0] + q0 * Rc[c, 1]
+                    for a in range(6):
+                        for c in range(n):
+                            s = Jl[f, a, c]
+                            for q in range(6):
+                                s -= Ad[a, q] * Jl[r, q, c]
+                            Jc[a, c] = s
+                else:
+                    for a in range(3):
+                        pc[a] = x[3 * f + a]
+                        for c in range(3):
+                            Rc[a, c] = Rf[f, a, c]
+                    for a in range(6):
+                        for c in range(n):
+                            Jc[a, c] = Jl[f, a, c]
                 for a in range(3):
                     s = 0.0
                     for c in range(3):
-                        s += spec[f, 3 * c + a] * (x[3 * f + c] - spec[f, 9 + c])
+                        s += spec[f, 3 * c + a] * (pc[c] - spec[f, 9 + c])
                         t = 0.0
                         for q in range(3):
-                            t += spec[f, 3 * q + a] * Rf[f, q, c]
+                            t += spec[f, 3 * q + a] * Rc[q, c]
                         RE[a, c] = t
                     pE[a] = s
                 log6(RE, pE, e)
@@ -97,7 +147,7 @@ if compiled.available():
                     for c in range(n):
                         s = 0.0
                         for q in range(6):
-                            s += JL[a, q] * Jl[f, q, c]
+                            s += JL[a, q] * Jc[q, c]
                         Je[a, c] = s
             if identity:
                 for a in range(m):
@@ -213,8 +263,9 @@ if compiled.available():
 
 
 def frame_work_size(n: int, n_u: int, n_tree: int, k: int) -> int:
-    """Floats in :func:`frame_terms`'s work array: n joints, n_u unknowns, a frame tree of n_tree joints, k frames."""
-    return 12 * n_tree + 3 * k + 3 * k * n + 18 + 9 * k + 6 * k * n + 6 * n + 6 * n_u + 63
+    """Floats in :func:`frame_terms`'s work array: n joints, n_u unknowns, a frame tree of n_tree joints
+    and k frames (its "hands": the tasks' frames and the relative tasks' roots)."""
+    return 12 * n_tree + 3 * k + 3 * k * n + 18 + 9 * k + 6 * k * n + 6 * n + 6 * n_u + 63 + 48 + 6 * n
 
 
 if compiled.available():  # the rollout sizes its frames' work array inside the kernel
@@ -230,26 +281,38 @@ def buffer_size(n: int, n_tree: int, k: int) -> int:
 NO_FRAMES = ((np.zeros(0, dtype=np.int64), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.bool_),
               np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 3)),
               np.zeros((0, 1), dtype=np.int64), np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64), np.zeros((0, 3, 3)), np.zeros(1),
-              np.zeros((0, 3), dtype=np.int64)), np.zeros((0, 51)))
+              np.zeros((0, 3), dtype=np.int64)), np.zeros((0, 52)))
 
 
 def pack_frames(tasks, spec, R_t, p_t, W_rows, seen) -> None:
-    """Write frame tasks' targets, weights, gains, lm and kinds into the rows of ``spec`` (k, 51)
-    (R_t, p_t, W_rows: its views (k, 3, 3), (k, 3), (k, 6, 6)); ``seen`` (k,) the weight each row
-    holds (a task's weights are made once per cost: rewritten only when another)."""
+    """Write frame tasks' (:class:`~pbdqp.qp.tasks.FrameTask`, :class:`~pbdqp.qp.tasks.RelativeFrameTask`)
+    targets, weights, gains, lm, kinds and roots into the rows of ``spec`` (k, 52) (R_t, p_t, W_rows:
+    its views (k, 3, 3), (k, 3), (k, 6, 6)); ``seen`` (k,) the weight each row holds (a task's
+    weights are made once per cost: rewritten only when another). The relative tasks' roots are the
+    frame tree's rows after the tasks' own (:func:`tree_frames`)."""
+    roots = len(tasks)
     for f, task in enumerate(tasks):
         target = task.target
         if target is None:
-            raise ValueError(f"FrameTask({task.frame!r}) has no target: call set_target() first")
+            raise ValueError(f"{type(task).__name__}({task.frame!r}) has no target: call set_target() first")
         R_t[f] = target.rotation
         p_t[f] = target.translation
-        size = 3 if task.position_only else 6
+        position = getattr(task, "position_only", False)
+        size = 3 if position else 6
         W = task.weight(size)
         if W is not seen[f]:
             W_rows[f] = 0.0
             W_rows[f, :size, :size] = W
             seen[f] = W
-        spec[f, 48], spec[f, 49], spec[f, 50] = task.gain, task.lm_damping, float(task.position_only)
+        relative = type(task) is RelativeFrameTask
+        spec[f, 48], spec[f, 49] = task.gain, task.lm_damping
+        spec[f, 50], spec[f, 51] = (2.0, float(roots)) if relative else (float(position), 0.0)
+        roots += relative
+
+
+def tree_frames(robot, tasks) -> list:
+    """The frame ids of a frame tree for ``tasks``: each task's frame, then each relative task's root."""
+    return [robot.frame_id(t.frame) for t in tasks] + [robot.frame_id(t.root) for t in tasks if type(t) is RelativeFrameTask]
 
 
 def spec_views(spec) -> tuple:
@@ -259,21 +322,25 @@ def spec_views(spec) -> tuple:
 
 
 def frame_arrays(robot, tasks) -> tuple:
-    """(the frame tree's arrays, spec (k, 51)) of frame tasks ``tasks`` on ``robot``, their targets
+    """(the frame tree's arrays, spec (k, 52)) of frame tasks ``tasks`` on ``robot``, their targets
     read now (:func:`frame_terms`)."""
-    tree = robot.frame_tree([robot.frame_id(t.frame) for t in tasks])
-    spec = np.zeros((len(tasks), 51))
+    tree = robot.frame_tree(tree_frames(robot, tasks))
+    spec = np.zeros((len(tasks), 52))
     pack_frames(tasks, spec, *spec_views(spec), [None] * len(tasks))
     return tree.arrays(), spec
+
+
+#: the frame tasks the compiled steps hold
+FRAME_KINDS = (FrameTask, RelativeFrameTask)
 
 
 def compiled_extras(tasks, robot, space):
     """(terms, frames) of extra tasks that the compiled rollout runs beside the learned ones: the
     constant-form tasks' :func:`~pbdqp.qp.lagrange.constant_terms` (or None without any), and the
-    frame tasks' :func:`frame_arrays` (or None without any); None when one task is neither (a
-    relative frame task, a task of one's own: the Python step)."""
-    frames = [t for t in tasks if type(t) is FrameTask]
-    others = [t for t in tasks if type(t) is not FrameTask]
+    frame tasks' :func:`frame_arrays` (a pose, a position, a relative pose; or None without any);
+    None when one task is none of these (a task of one's own: the Python step)."""
+    frames = [t for t in tasks if type(t) in FRAME_KINDS]
+    others = [t for t in tasks if type(t) not in FRAME_KINDS]
     terms = constant_terms(others, robot, space) if others else None
     if others and terms is None:
         return None

@@ -1,7 +1,7 @@
 """A task QP kept across steps: the robot, tasks, constraints and dt given once, one call per tick.
 
 :class:`TaskQP` is :func:`pbdqp.qp.task_step` for a control loop. Where every task is a frame task
-(:class:`~pbdqp.qp.tasks.FrameTask`) or of constant form (a posture task, a joint coupling, a
+(:class:`~pbdqp.qp.tasks.FrameTask`, :class:`~pbdqp.qp.tasks.RelativeFrameTask`) or of constant form (a posture task, a joint coupling, a
 velocity damping: :meth:`pbdqp.qp.Task.constant_form`) and every constraint is a
 :class:`~pbdqp.qp.JointLimits` or :class:`~pbdqp.qp.VelocityLimits`, with the solver "auto" or
 "active_set" and numba installed, a step runs compiled (:mod:`pbdqp.qp.compiled_step`: the same
@@ -23,7 +23,7 @@ from .lagrange import constant_terms
 from .solvers import Solver, StepSolution, active_constraints
 from .solvers.active_set import NOT_PD, SOLVED, STATUS, TOL
 from .task_step import DAMPING, TaskStep, checked_theta, joint_space, task_problem, task_state
-from .tasks import FrameTask, VelocityDampingTask
+from .tasks import VelocityDampingTask
 
 #: the compiled dual active set's iteration limit (its backend's default; its tolerance: active_set.TOL)
 MAX_ITER = 1000
@@ -56,8 +56,8 @@ class TaskQP:
         self.damping = float(damping)
         if not self.damping >= 0:
             raise ValueError(f"damping must be ≥ 0, got {damping}")
-        self.frames = [t for t in self.tasks if type(t) is FrameTask]
-        self.constant = [t for t in self.tasks if type(t) is not FrameTask]
+        self.frames = [t for t in self.tasks if type(t) in compiled_step.FRAME_KINDS]
+        self.constant = [t for t in self.tasks if type(t) not in compiled_step.FRAME_KINDS]
         if self.damping > 0:
             self.constant.append(VelocityDampingTask(np.sqrt(self.damping)))
         space = joint_space(robot.n_joints)
@@ -71,12 +71,12 @@ class TaskQP:
 
     def _prepare(self, space) -> None:
         robot, n, k = self.robot, self.robot.n_joints, len(self.frames)
-        tree = robot.frame_tree([robot.frame_id(f.frame) for f in self.frames])
+        tree = robot.frame_tree(compiled_step.tree_frames(robot, self.frames))
         self._tree = tree.arrays()
-        self._spec, self._terms = np.zeros((k, 51)), np.zeros((n, 2 * n + 4))
+        self._spec, self._terms = np.zeros((k, 52)), np.zeros((n, 2 * n + 4))
         self._R_t, self._p_t, self._W = compiled_step.spec_views(self._spec)  # views into the spec's rows
         self._weights = [None] * k  # the weight each row holds
-        self._buffer = np.zeros(compiled_step.buffer_size(n, len(tree.parent), k))
+        self._buffer = np.zeros(compiled_step.buffer_size(n, len(tree.parent), tree.n_hands))
         self._idx, self._active = np.zeros(n, dtype=np.int64), np.zeros(2 * n, dtype=np.bool_)
         lo, hi, vmax = np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf)
         for c in self.constraints:

@@ -123,11 +123,12 @@ def test_the_batch_takes_extra_tasks_context_by_context_and_says_so():
 @pytest.mark.parametrize("space", ["joint", "latent"])
 def test_extra_tasks_of_constant_form_run_compiled_and_equal_the_python_step(space):
     """A posture task, a joint coupling with a velocity damping, a frame task (a pose, with the
-    Levenberg–Marquardt term) and a position task with a posture task, added to the learned skill: the
+    Levenberg–Marquardt term), a position task with a posture task and the left hand held in the right
+    hand's frame (a relative pose), added to the learned skill: the
     compiled rollout (reproduce, reproduce_batch, the Controller's tick) runs them and equals the
     Python step (daqp on the step's own QP) to 1e-9 rad; the motion is another than without them."""
     from pbdqp import reproduce_batch
-    from pbdqp.qp import FrameTask, JointCouplingTask, PostureTask, VelocityDampingTask
+    from pbdqp.qp import FrameTask, JointCouplingTask, PostureTask, RelativeFrameTask, VelocityDampingTask
 
     task, skill = learned("chess")
     robot = task.robot
@@ -135,12 +136,15 @@ def test_extra_tasks_of_constant_form_run_compiled_and_equal_the_python_step(spa
     base = reproduce(skill, robot, O[0], space=space, phase=False)
     pose = FrameTask("r_hand", position_cost=100.0, orientation_cost=10.0, lm_damping=1e-3)
     pose.set_target_from(robot, robot.rest)
+    apart = RelativeFrameTask("l_hand", "r_hand", position_cost=30.0, orientation_cost=1.0)
+    apart.set_target_from(robot, robot.rest)
     # the frame tasks pull the hands off the skill's motion: the phase then waits, and a wait's length
     # turns on thresholds that round-off can tip; their steps are compared on the clock
     for extra, paced in (([PostureTask(1.0, target=robot.rest)], True),
                          ([JointCouplingTask(["r_shoulder_pitch", "torso_pitch"], [1.0, -1.0], cost=3.0), VelocityDampingTask(2.0)], True),
                          ([pose], False),
-                         ([FrameTask("l_hand", 10.0, target=robot.hands(robot.rest)[3:6]), PostureTask(0.5, target=robot.rest)], False)):
+                         ([FrameTask("l_hand", 10.0, target=robot.hands(robot.rest)[3:6]), PostureTask(0.5, target=robot.rest)], False),
+                         ([apart], False)):
         fast = reproduce(skill, robot, O[0], space=space, extra_tasks=extra, phase=paced)
         slow = reproduce(skill, robot, O[0], space=space, extra_tasks=extra, engine="python", solver="daqp", phase=paced)
         assert fast.stats.get("engine") == "numba" and len(fast.theta) == len(slow.theta)

@@ -191,7 +191,7 @@ def test_the_compiled_task_qp_is_the_python_step(name, tmp_path, rng):
     """TaskQP's compiled step (frame kinematics, log₆ and Jlog₆, the box of joint and velocity limits,
     the dual active set) against task_step with daqp on the same tasks, over a rollout of 40 steps
     towards a moving target with the limits active: equal to 1e-9 rad at every step. A pose and a
-    position target, a posture task, a joint coupling and the Tikhonov damping."""
+    position target, a relative pose (two hands), a posture task, a joint coupling and the Tikhonov damping."""
     path, joints, hands = write(name, tmp_path)
     robot = Robot.from_urdf(path, joints=joints, hands=hands)
     theta = 0.5 * (robot.lower + robot.upper) + rng.uniform(-0.2, 0.2, robot.n_joints)
@@ -200,6 +200,9 @@ def test_the_compiled_task_qp_is_the_python_step(name, tmp_path, rng):
     tasks = [pose, PostureTask(1e-2, target=theta), JointCouplingTask(robot.joint_names[:2], [1.0, 0.5], cost=0.1)]
     if len(hands) == 2:
         tasks.append(FrameTask(hands[1], 2.0, target=robot.hands(theta)[3:6] + 0.02))  # a position
+        apart = RelativeFrameTask(hands[0], hands[1], 0.5, 0.2)  # hand to hand
+        apart.set_target_from(robot, theta + rng.normal(0, 0.2, robot.n_joints))
+        tasks.append(apart)
     limits = [JointLimits(margin=0.01), VelocityLimits(0.8)]
     compiled = TaskQP(robot, tasks, 0.02, limits)
     assert compiled.engine == "numba"

@@ -109,7 +109,7 @@ if compiled.available():
         bP, bWM = np.empty_like(P_const[0]), np.empty_like(WM_theta[0])
         bRA, bAzW, bWx = np.empty((2 * RA_hand.shape[1], RA_hand.shape[2])), np.empty_like(AzW_y[0]), np.empty_like(Wx_step[0])
         frame_tree, frame_spec = frames
-        frame_work = np.empty(frame_work_size(n, nu, frame_tree[0].shape[0], frame_spec.shape[0]))
+        frame_work = np.empty(frame_work_size(n, nu, frame_tree[0].shape[0], frame_tree[7].shape[0]))
         for b in range(O.shape[0]):
             identity = nu == n  # the joint space: S = I, so J̃ S = J̃
             if identity:
