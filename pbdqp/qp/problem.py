@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import qpsolvers
 
+from .constraints import Constraint
 from .tasks import imitation_tasks
 
 
@@ -87,13 +88,14 @@ class StepProblem:
 
     def cost(self, state):
         """(P, q) of ½ uᵀPu + qᵀu."""
-        n = state.n_u
-        P = np.zeros((n, n))
-        q = np.zeros(n)
+        P = q = None
         for M, c, W in self.residuals(state):
             MW = M.T @ W
-            P += MW @ M
-            q -= MW @ c
+            if P is None:  # the first task's terms themselves: 0 + x and 0 − y to the bit, without the zeros
+                P, q = MW @ M, -(MW @ c)
+            else:
+                P += MW @ M
+                q -= MW @ c
         return P + P.T, 2.0 * q  # 2 P symmetrised: 2.0 * (P + P.T) / 2.0 to the bit
 
     def inequalities(self, state, owners: list | None = None):
@@ -102,7 +104,9 @@ class StepProblem:
         return stack_constraints(self.constraints, state, "inequalities", owners)
 
     def equalities(self, state):
-        """(A, b, rows): stacked A u = b."""
+        """(A, b, rows): stacked A u = b ((None, None, []) at once when no constraint has any)."""
+        if all(type(c).equalities is Constraint.equalities for c in self.constraints):
+            return None, None, []
         return stack_constraints(self.constraints, state, "equalities")
 
     def qp(self, state, explicit: bool = False) -> qpsolvers.Problem:

@@ -62,6 +62,34 @@ class TaskStep:
     state: StepState = ComputedOnRead()
 
 
+class TaskState(StepState):
+    """The :class:`StepState` of a step without a skill: its hands' coordinates x and Jacobian J̃
+    computed when first read (a frame task reads its frames instead; a half-space or a distance
+    constraint reads the hands)."""
+
+    @property
+    def x(self) -> np.ndarray:
+        """(3 n_hands,) the hands' positions at θ_{j−1}, metres (computed when first read)."""
+        if self.__dict__.get("_x") is None:
+            self.__dict__["_x"], self.__dict__["_J"] = self.robot.hands_and_jacobian_unchecked(self.theta)
+        return self.__dict__["_x"]
+
+    @x.setter
+    def x(self, value):
+        self.__dict__["_x"] = value
+
+    @property
+    def J_tilde(self) -> np.ndarray:
+        """(3 n_hands, n_joints) the hands' Jacobian at θ_{j−1} (computed when first read)."""
+        if self.__dict__.get("_J") is None:
+            self.x
+        return self.__dict__["_J"]
+
+    @J_tilde.setter
+    def J_tilde(self, value):
+        self.__dict__["_J"] = value
+
+
 def checked_theta(robot, theta) -> np.ndarray:
     """θ as a finite float array (n_joints,) (a copy), refused naming its shape otherwise."""
     theta = finite_array("theta", theta, ndim=1)
@@ -82,8 +110,7 @@ def task_state(robot, theta, dt: float, velocity=None) -> StepState:
         velocity = finite_array("velocity", velocity, ndim=1)
         if velocity.shape != theta.shape:
             raise ValueError(f"velocity must have {robot.n_joints} values, got {velocity.shape}")
-    x, J = robot.hands_and_jacobian_unchecked(theta)
-    return StepState(j=1, theta=theta, x=x, J_tilde=J, space=joint_space(robot.n_joints), xi={}, targets=None,
+    return TaskState(j=1, theta=theta, x=None, J_tilde=None, space=joint_space(robot.n_joints), xi={}, targets=None,
                      robot=robot, dt=dt, object_velocity=np.zeros(3 * robot.n_hands), velocity=velocity)
 
 

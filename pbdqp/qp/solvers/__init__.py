@@ -16,7 +16,7 @@ import qpsolvers
 from ...errors import InfeasibleStepError, SolverError
 from ...kinematics import compiled
 from .analytic import AnalyticBackend
-from .base import Backend, StepSolution
+from .base import Backend, StepSolution, active_constraints
 from .proxsuite_ import ProxsuiteBackend
 from .qpsolvers_ import QpsolversBackend
 
@@ -37,15 +37,6 @@ def available_solvers() -> list[str]:
     """"analytic", "proxsuite", "active_set" (compiled, with numba) and every name in
     ``qpsolvers.available_solvers``."""
     return list(REGISTRY)
-
-
-def active_constraints(problem, u, tol=1e-7) -> list[str]:
-    """Names of the constraints (``problem.constraint_rows``) with a row active at u."""
-    if problem.G is None:
-        return []
-    h = problem.h
-    active = (h - problem.G @ u <= tol * (1 + np.abs(h))).tolist()
-    return [name for name, start, stop in getattr(problem, "constraint_rows", [("G", 0, len(h))]) if any(active[start:stop])]
 
 
 def scaled_cost(problem: qpsolvers.Problem) -> tuple:
@@ -107,7 +98,7 @@ class Solver:
                 alt.status = f"{self.name} failed ({sol.status}); fallback {alt.solver}: {alt.status}"
                 return alt
             raise SolverError(f"solver {self.name!r} found no solution (status: {sol.status})")
-        sol.active = active_constraints(problem, sol.u)
+        sol.pending = problem  # its active constraints named when first read
         return sol
 
 

@@ -23,6 +23,8 @@ class StepSolution:
         backend's are measured on its ``qpsolvers.Solution`` (``qp_solution``) when first read, not
         at every step (17 µs a step that a controller never reads)
     qp_solution : qpsolvers.Solution of a qpsolvers backend, or None
+    (``active`` is named from the step's problem when first read: :class:`pbdqp.qp.Solver` leaves
+    the problem in ``pending``.)
     """
 
     u: np.ndarray
@@ -37,9 +39,15 @@ class StepSolution:
     duality_gap: float = float("nan")
     solver: str = ""
     qp_solution: object = field(default=None, repr=False)
+    pending: object = field(default=None, repr=False)
 
     def __getattribute__(self, name):
-        if name in RESIDUALS:
+        if name == "active":
+            pending = object.__getattribute__(self, "pending")
+            if pending is not None:  # named on the first read
+                object.__setattr__(self, "pending", None)
+                object.__setattr__(self, "active", active_constraints(pending, object.__getattribute__(self, "u")))
+        elif name in RESIDUALS:
             kept = object.__getattribute__(self, "qp_solution")
             if kept is not None:  # measured once, on the first read
                 object.__setattr__(self, "qp_solution", None)
@@ -50,6 +58,15 @@ class StepSolution:
 
 #: the residuals :class:`StepSolution` measures when first read
 RESIDUALS = ("primal_residual", "dual_residual", "duality_gap")
+
+
+def active_constraints(problem, u, tol=1e-7) -> list[str]:
+    """Names of the constraints (``problem.constraint_rows``) with a row active at u."""
+    if problem.G is None:
+        return []
+    h = problem.h
+    active = (h - problem.G @ u <= tol * (1 + np.abs(h))).tolist()
+    return [name for name, start, stop in getattr(problem, "constraint_rows", [("G", 0, len(h))]) if any(active[start:stop])]
 
 
 def dense_problem(problem):
