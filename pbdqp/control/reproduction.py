@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import DivergenceWarning, ExtrapolationWarning, InfeasibleStepError, NotPositiveDefiniteError
 from ..qp.compiled_step import compiled_extras
+from ..qp.constraints import outside_sentence
 from ..qp.space import homing_of
 from ..util.checks import instances
 from ..util.on_read import ComputedOnRead, OnRead
@@ -283,27 +284,12 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
 
 def start_outside(robot, theta0, constraints) -> str | None:
     """Why a start posture may be infeasible: the sentence naming ``theta0``'s joint farthest outside
-    the posture bounds of ``constraints`` (radians), or None (no theta0, or within them). A start a
-    step or so outside is joined within the limits; one farther away cannot be, at the speeds the
-    limits allow, and the first step's error says which joint it is."""
-    if theta0 is None:
-        return None
-    worst = None
-    for c in constraints:
-        bounds = c.posture_bounds(robot)
-        if bounds is None:
-            continue
-        lo, hi = (np.asarray(b, float) for b in bounds)
-        gap = np.maximum(theta0 - hi, lo - theta0)
-        k = int(np.argmax(gap))
-        if gap[k] > 1e-9 and (worst is None or gap[k] > worst[0]):
-            worst = (float(gap[k]), k, float(hi[k] if theta0[k] > hi[k] else lo[k]), theta0[k] > hi[k])
-    if worst is None:
-        return None
-    gap, k, limit, above = worst
-    return (f"theta0 lies outside the joint limits: joint {robot.joint_names[k]!r} at {theta0[k]:.4f} rad is {gap:.4f} rad "
-            f"{'above its upper' if above else 'below its lower'} limit {limit:.4f} rad, farther than the first step can "
-            "bring it back; start within the limits (robot.clip(theta0)) or pass limits=False")
+    the posture bounds of ``constraints`` (radians; :func:`pbdqp.qp.constraints.outside_sentence`),
+    or None (no theta0, or within them). A start a step or so outside is joined within the limits;
+    one farther away cannot be, at the speeds the limits allow, and the first step's error says
+    which joint it is."""
+    sentence = None if theta0 is None else outside_sentence(robot, theta0, constraints, "theta0")
+    return None if sentence is None else sentence + "; start within the limits (robot.clip(theta0)) or pass limits=False"
 
 
 def paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, frames, outside) -> Reproduction:

@@ -242,6 +242,33 @@ def robot_limits(robot, acceleration_time: float = 0.2) -> list:
     return list(cache[key])
 
 
+def farthest_outside(robot, theta, constraints):
+    """(gap, joint k, limit, above) of the joint of θ (n_joints,) radians farthest outside the posture
+    bounds of ``constraints`` (:meth:`Constraint.posture_bounds`), or None when θ is within them all:
+    why a step from θ can be infeasible (a posture farther outside than a step may move)."""
+    worst = None
+    for c in constraints:
+        bounds = c.posture_bounds(robot)
+        if bounds is None:
+            continue
+        lo, hi = (np.asarray(b, float) for b in bounds)
+        gap = np.maximum(theta - hi, lo - theta)
+        k = int(np.argmax(gap))
+        if gap[k] > 1e-9 and (worst is None or gap[k] > worst[0]):
+            worst = (float(gap[k]), k, float(hi[k] if theta[k] > hi[k] else lo[k]), bool(theta[k] > hi[k]))
+    return worst
+
+
+def outside_sentence(robot, theta, constraints, name: str = "theta") -> str | None:
+    """A sentence naming :func:`farthest_outside`'s joint of ``name`` (θ), or None within the bounds."""
+    worst = farthest_outside(robot, theta, constraints)
+    if worst is None:
+        return None
+    gap, k, limit, above = worst
+    return (f"{name} lies outside the joint limits: joint {robot.joint_names[k]!r} at {theta[k]:.4f} rad is {gap:.4f} rad "
+            f"{'above its upper' if above else 'below its lower'} limit {limit:.4f} rad, farther than one step can bring it back")
+
+
 class HalfSpace(Constraint):
     """normalᵀ x_hand(θ_j) ≥ offset, linearised at θ_{j−1}: e.g. a hand stays above the table.
 

@@ -18,11 +18,11 @@ from ..kinematics import compiled
 from ..util.checks import instances
 from ..util.on_read import OnRead
 from . import compiled_step
-from .constraints import JointLimits, VelocityLimits
+from .constraints import JointLimits, VelocityLimits, outside_sentence
 from .lagrange import constant_terms
 from .solvers import Solver, StepSolution, active_constraints
 from .solvers.active_set import NOT_PD, SOLVED, STATUS, TOL
-from .task_step import DAMPING, TaskStep, checked_theta, joint_space, task_problem, task_state
+from .task_step import DAMPING, TaskStep, checked_theta, joint_space, solved, task_problem, task_state
 from .tasks import VelocityDampingTask
 
 #: the compiled dual active set's iteration limit (its backend's default; its tolerance: active_set.TOL)
@@ -116,8 +116,9 @@ class TaskQP:
             if status == compiled_step.NOT_FINITE:
                 checked_theta(self.robot, theta)  # names the value
             error = NotPositiveDefiniteError if status == NOT_PD else InfeasibleStepError
+            outside = outside_sentence(self.robot, theta, self.constraints)
             raise error(f"the task step from this posture failed: {STATUS[status]} (constraints: "
-                        f"{', '.join(c.name for c in self.constraints) or 'none'})")
+                        f"{', '.join(c.name for c in self.constraints) or 'none'})" + (f": {outside}" if outside else ""))
         return self._buffer[:self.robot.n_joints] / self.dt
 
     def step(self, theta, velocity=None) -> TaskStep:
@@ -125,7 +126,7 @@ class TaskQP:
         ``state`` and the solution's ``active`` made when first read on the compiled engine)."""
         if self.engine == "python":
             problem, state = task_problem(self.robot, theta, self.tasks, self.dt, self.constraints, self.damping, velocity)
-            solution = self.solver.solve(problem)
+            solution = solved(self.solver, problem, self.robot, state.theta, self.constraints)
             delta = np.asarray(solution.u, float).copy()
             return TaskStep(state.theta + delta, delta, delta / self.dt, problem=problem, solution=solution, state=state)
         theta = checked_theta(self.robot, theta)

@@ -17,8 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 import qpsolvers
 
+from ..errors import SolverError
 from ..util.checks import finite_array, instances
 from ..util.on_read import ComputedOnRead
+from .constraints import outside_sentence
 from .problem import StepProblem
 from .solvers import Solver, StepSolution
 from .space import DecisionSpace
@@ -132,6 +134,18 @@ def task_problem(robot, theta, tasks, dt: float, constraints=(), damping: float 
     return StepProblem(tasks, constraints).qp(state), state
 
 
+def solved(solver, problem, robot, theta, constraints) -> StepSolution:
+    """``solver.solve(problem)``; a failure from a posture outside the constraints' joint bounds says
+    which joint and by how much (:func:`pbdqp.qp.constraints.outside_sentence`)."""
+    try:
+        return solver.solve(problem)
+    except SolverError as exc:
+        sentence = outside_sentence(robot, theta, constraints)
+        if sentence is None:
+            raise
+        raise SolverError(f"{exc}: {sentence}") from None
+
+
 def task_step(robot, theta, tasks, dt: float, solver="daqp", constraints=(), damping: float = DAMPING,
               velocity=None, settings=None) -> TaskStep:
     """One task-QP step from posture θ: the motion Δθ that meets ``tasks`` at (weighted) best within
@@ -161,7 +175,7 @@ def task_step(robot, theta, tasks, dt: float, solver="daqp", constraints=(), dam
     """
     problem, state = task_problem(robot, theta, tasks, dt, constraints, damping, velocity)
     solver = solver if isinstance(solver, Solver) else Solver(solver, settings=settings)
-    solution = solver.solve(problem)
+    solution = solved(solver, problem, robot, state.theta, constraints)
     delta = np.asarray(solution.u, float).copy()
     return TaskStep(theta=state.theta + delta, delta=delta, velocity=delta / state.dt, problem=problem,
                     solution=solution, state=state)

@@ -297,3 +297,22 @@ def test_task_qp_reads_changed_targets_and_costs(hoap2):
         fast = qp.step(theta).theta
         slow = task_step(hoap2, theta, [posture], 0.04, constraints=[JointLimits()]).theta
         np.testing.assert_allclose(fast, slow, atol=1e-10)
+
+
+def test_a_posture_beyond_a_limit_by_more_than_a_step_is_named(hoap2):
+    """From a posture 0.3 rad above a joint's upper limit with speeds of 1 rad/s over 0.04 s steps no
+    step gets back within the limits: task_step and TaskQP (compiled and Python) name the joint and
+    the amount; 0.02 rad above, one step brings it back."""
+    theta = hoap2.rest.copy()
+    k = 1
+    theta[k] = hoap2.upper[k] + 0.3
+    limits = [JointLimits(), VelocityLimits(1.0)]
+    said = rf"theta lies outside the joint limits: joint '{hoap2.joint_names[k]}' at [-0-9.]+ rad is 0\.3000 rad above its upper limit"
+    task = PostureTask(target=hoap2.rest)
+    with pytest.raises(Exception, match=said):
+        task_step(hoap2, theta, [task], 0.04, constraints=limits)
+    for solver in ("auto", "daqp"):
+        with pytest.raises(Exception, match=said):
+            TaskQP(hoap2, [task], 0.04, limits, solver=solver).step(theta)
+    theta[k] = hoap2.upper[k] + 0.02
+    assert TaskQP(hoap2, [task], 0.04, limits).step(theta).theta[k] <= hoap2.upper[k] + 1e-9
