@@ -208,7 +208,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
     solver = resolve_solver(solver, constraints)
     ctx = context(skill, robot.n_hands, object_position, frames)
-    o, origins = ctx.o[0], ctx.origins[0]
+    o = ctx.o[0]
     homing = homing_of(constraints, homing)
     plan = rollout_plan(skill, robot, ctx.rotations[0], space, damping, max_precision, phase, max_duration, homing)
     decision = plan.decision  # the controller's targets' (plan.tc: the weights), H's are plan.tg
@@ -229,36 +229,56 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
                          () if extras is not None else extra_tasks)
     compiled_failure = None
     if rows is not None:  # the tasks of eq. 13 (the hoisted normal equations of plan.weights) in the compiled rollout
-        start, bounded = rows_state(plan, skill, rows)
-        start = start if theta0 is None else theta0
-        arrays = plan.kernel_arrays if extras is None else kernels.with_extra_tasks(plan.kernel_arrays, extras)
-        try:
-            theta, X, Y, _, n_active, iters, phases, lengths = kernels.rollout_contexts(
-                plan.tg, plan.weights, robot.tree, start, origins[None], constraints=rows,
-                Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
-                pace=plan.pace, n_steps=plan.n_steps, arrays=arrays, metric=False)
-        except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
-            # the compiled step works on the factored normal equations: where they are ill-conditioned
-            # (an object metres out of reach) its active set can call a feasible step infeasible; the
-            # Python step (the same solver on P itself) decides, and raises if it fails too
-            compiled_failure = str(exc).removeprefix("context 0, ")
-    if rows is not None and compiled_failure is None:
-        N = int(lengths[0])  # context 0's postures
-        theta, X, phases = theta[0, :N], X[0, :N], phases[0, :N]
-        # the rollout's y = x − o is the paper's y (eq. 1); the task frames' are seen in their own axes
-        Y = Y[0, :N] if not ctx.frames else frame_views(X, ctx)
-        # eq. 12 at the first read of H, of these postures as they are now (copies: the caller may change the fields)
-        H = OnRead(kernels.postures_metric, (plan.kernel_arrays, theta.copy(), X.copy(), origins.copy(), phases.copy()))
-        stats = {"iterations": iters[0, :N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[0, :N - 1],
-                 "status": ["solved"] * (N - 1), "active": [()] * (N - 1), "engine": "numba"}
-        return finish(paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
-                      skill, robot, max_precision, constraints, bounds=rows[2:4] if bounded else ())
+        rep, compiled_failure = compiled_reproduction(skill, robot, plan, ctx, rows, extras, theta0, object_velocity, solver, space,
+                                                      max_precision, constraints, outside)
+        if rep is not None:
+            return rep
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
                             damping=damping, homing=homing, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
                             engine="python" if compiled_failure else engine, limits=False, phase=phase,
                             max_duration=max_duration)  # the limits: in constraints
+    return controller_reproduction(controller, skill, robot, ctx, object_position, theta0, object_velocity, frames, solver, space,
+                                   max_precision, constraints, slack, outside, compiled_failure)
+
+
+def compiled_reproduction(skill, robot, plan, ctx, rows, extras, theta0, object_velocity, solver, space, max_precision, constraints,
+                          outside) -> tuple:
+    """(the Reproduction of the compiled rollout, None), or (None, why it failed): the rollout kernel
+    over the plan's targets, pace and step weights (and the extra tasks' ``extras``), the rows
+    ``rows`` of the constraints, from theta0 or the learned start within the rows' bounds."""
+    start, bounded = rows_state(plan, skill, rows)
+    start = start if theta0 is None else theta0
+    arrays = plan.kernel_arrays if extras is None else kernels.with_extra_tasks(plan.kernel_arrays, extras)
+    o, origins = ctx.o[0], ctx.origins[0]
+    try:
+        theta, X, Y, _, n_active, iters, phases, lengths = kernels.rollout_contexts(
+            plan.tg, plan.weights, robot.tree, start, origins[None], constraints=rows,
+            Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
+            pace=plan.pace, n_steps=plan.n_steps, arrays=arrays, metric=False)
+    except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
+        # the compiled step works on the factored normal equations: where they are ill-conditioned
+        # (an object metres out of reach) its active set can call a feasible step infeasible; the
+        # Python step (the same solver on P itself) decides, and raises if it fails too
+        return None, str(exc).removeprefix("context 0, ")
+    N = int(lengths[0])  # context 0's postures
+    theta, X, phases = theta[0, :N], X[0, :N], phases[0, :N]
+    # the rollout's y = x − o is the paper's y (eq. 1); the task frames' are seen in their own axes
+    Y = Y[0, :N] if not ctx.frames else frame_views(X, ctx)
+    # eq. 12 at the first read of H, of these postures as they are now (copies: the caller may change the fields)
+    H = OnRead(kernels.postures_metric, (plan.kernel_arrays, theta.copy(), X.copy(), origins.copy(), phases.copy()))
+    stats = {"iterations": iters[0, :N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[0, :N - 1],
+             "status": ["solved"] * (N - 1), "active": [()] * (N - 1), "engine": "numba"}
+    return finish(paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
+                  skill, robot, max_precision, constraints, bounds=rows[2:4] if bounded else ()), None
+
+
+def controller_reproduction(controller, skill, robot, ctx, object_position, theta0, object_velocity, frames, solver, space,
+                            max_precision, constraints, slack, outside, compiled_failure) -> Reproduction:
+    """The Reproduction of a :class:`Controller` (the Python step) fed its own commands from theta0
+    (or the learned start) until the skill is done; ``compiled_failure``: why the compiled rollout
+    failed before (said in the stats), or None."""
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ExtrapolationWarning)  # warned above
+        warnings.simplefilter("ignore", ExtrapolationWarning)  # warned by reproduce()
         theta, phases = [controller.reset(object_position, theta0=theta0, object_velocity=object_velocity, frames=frames)], [0.0]
     try:
         while not controller.done:
@@ -278,7 +298,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         stats.pop("violation")
     if compiled_failure:  # the compiled step failed where the Python step did not
         stats["compiled"] = f"the compiled step failed ({compiled_failure}); these are the Python step's"
-    return finish(paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
+    return finish(paced_reproduction(skill, theta, X, Y, H, phases, ctx.o[0], solver, space, stats, ctx.one(), outside),
                   skill, robot, max_precision, constraints)
 
 
