@@ -22,6 +22,9 @@ from .tasks import FrameTask, RelativeFrameTask
 
 #: the kernel's status for a posture that is not finite (after the active set's codes)
 NOT_FINITE = 4
+#: the columns of a frame task's row in the spec: its target's homogeneous matrix (16), its weight
+#: (36), gain, lm, kind and root (:func:`frame_terms`)
+SPEC = 56
 
 if compiled.available():
     from numba import njit
@@ -35,9 +38,10 @@ if compiled.available():
         """Add the frame tasks' terms to a step's normal equations P u = b (n_u unknowns, θ̇ = S u):
         P += Σ (JₑS)ᵀW(JₑS) + μ SᵀS, b += Σ (JₑS)ᵀW(−gain · e) at posture θ (module docstring).
         ``frames``: the frame tree's arrays (:meth:`pbdqp.Robot.frame_tree`, its "hands" the tasks'
-        frames, then the relative tasks' roots); ``spec`` (k, 52) each task's target rotation (9) and
-        position (3), weight W (36: the position block for a position), gain, lm, kind (0: a pose,
-        1: a position, 2: a pose relative to a root frame) and the root's row; ``identity``: S = I;
+        frames, then the relative tasks' roots); ``spec`` (k, 56) each task's target pose (its 4 × 4
+        homogeneous matrix, row by row), weight W (36: the position block for a position), gain, lm,
+        kind (0: a pose, 1: a position, 2: a pose relative to a root frame) and the root's row;
+        ``identity``: S = I;
         ``work``: :func:`frame_work_size` floats."""
         (parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held,
          reference, length, shortcut) = frames
@@ -63,6 +67,8 @@ if compiled.available():
         o += 6 * n
         JeS = work[o:o + 6 * nu].reshape((6, nu))
         o += 6 * nu
+        WJ = work[o:o + 6 * nu].reshape((6, nu))
+        o += 6 * nu
         RE = work[o:o + 9].reshape((3, 3))
         o += 9
         pE = work[o:o + 3]
@@ -83,17 +89,17 @@ if compiled.available():
         frame_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
                          hand_rotation, held, reference, length, shortcut, R, p, x, J, M, Rj, Rf, Jl)
         for f in range(k):
-            kind = spec[f, 50]
+            kind = spec[f, 54]
             if 0.5 < kind < 1.5:  # a position: e = p − p_t, its world rows
                 m = 3
                 for a in range(3):
-                    e[a] = x[3 * f + a] - spec[f, 9 + a]
+                    e[a] = x[3 * f + a] - spec[f, 4 * a + 3]
                     for c in range(n):
                         Je[a, c] = J[3 * f + a, c]
             else:  # a pose: E = T_t⁻¹ T = (R_tᵀ R, R_tᵀ (p − p_t)), e = log₆ E, Jₑ = Jlog₆(E) J_local
                 m = 6
                 if kind > 1.5:  # a relative pose: T = T_r⁻¹ T_f, J_local = J_f − Ad(T⁻¹) J_r
-                    r = int(spec[f, 51])
+                    r = int(spec[f, 55])
                     for a in range(3):
                         s = 0.0
                         for c in range(3):
@@ -135,10 +141,10 @@ if compiled.available():
                 for a in range(3):
                     s = 0.0
                     for c in range(3):
-                        s += spec[f, 3 * c + a] * (pc[c] - spec[f, 9 + c])
+                        s += spec[f, 4 * c + a] * (pc[c] - spec[f, 4 * c + 3])
                         t = 0.0
                         for q in range(3):
-                            t += spec[f, 3 * q + a] * Rc[q, c]
+                            t += spec[f, 4 * q + a] * Rc[q, c]
                         RE[a, c] = t
                     pE[a] = s
                 log6(RE, pE, e)
@@ -160,24 +166,27 @@ if compiled.available():
                         for q in range(n):
                             s += Je[a, q] * S[q, c]
                         JeS[a, c] = s
-            g = spec[f, 48]
+            g = spec[f, 52]
             mu = 0.0
             for a in range(m):  # c = −g e; μ = lm cᵀWc; b += (JₑS)ᵀWc
                 s = 0.0
                 for q in range(m):
-                    s += spec[f, 12 + 6 * a + q] * e[q]
+                    s += spec[f, 16 + 6 * a + q] * e[q]
                 mu += e[a] * s
                 for c in range(nu):
                     b[c] -= g * JeS[a, c] * s
-            mu *= spec[f, 49] * g * g
+            mu *= spec[f, 53] * g * g
+            for a in range(m):  # W (JₑS), once
+                for c in range(nu):
+                    t = 0.0
+                    for q in range(m):
+                        t += spec[f, 16 + 6 * a + q] * JeS[q, c]
+                    WJ[a, c] = t
             for c in range(nu):  # P += (JₑS)ᵀW(JₑS) + μ SᵀS
                 for c2 in range(c, nu):
                     s = 0.0
                     for a in range(m):
-                        t = 0.0
-                        for q in range(m):
-                            t += spec[f, 12 + 6 * a + q] * JeS[q, c2]
-                        s += JeS[a, c] * t
+                        s += JeS[a, c] * WJ[a, c2]
                     if mu != 0.0:
                         if identity:
                             s += mu if c == c2 else 0.0
@@ -265,7 +274,7 @@ if compiled.available():
 def frame_work_size(n: int, n_u: int, n_tree: int, k: int) -> int:
     """Floats in :func:`frame_terms`'s work array: n joints, n_u unknowns, a frame tree of n_tree joints
     and k frames (its "hands": the tasks' frames and the relative tasks' roots)."""
-    return 12 * n_tree + 3 * k + 3 * k * n + 18 + 9 * k + 6 * k * n + 6 * n + 6 * n_u + 63 + 48 + 6 * n
+    return 12 * n_tree + 3 * k + 3 * k * n + 18 + 9 * k + 6 * k * n + 6 * n + 12 * n_u + 63 + 48 + 6 * n
 
 
 if compiled.available():  # the rollout sizes its frames' work array inside the kernel
@@ -281,13 +290,13 @@ def buffer_size(n: int, n_tree: int, k: int) -> int:
 NO_FRAMES = ((np.zeros(0, dtype=np.int64), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.bool_),
               np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 3)),
               np.zeros((0, 1), dtype=np.int64), np.zeros((0, 3, 3)), np.zeros(0, dtype=np.int64), np.zeros((0, 3, 3)), np.zeros(1),
-              np.zeros((0, 3), dtype=np.int64)), np.zeros((0, 52)))
+              np.zeros((0, 3), dtype=np.int64)), np.zeros((0, SPEC)))
 
 
-def pack_frames(tasks, spec, R_t, p_t, W_rows, seen) -> None:
+def pack_frames(tasks, spec, poses, W_rows, seen) -> None:
     """Write frame tasks' (:class:`~pbdqp.qp.tasks.FrameTask`, :class:`~pbdqp.qp.tasks.RelativeFrameTask`)
-    targets, weights, gains, lm, kinds and roots into the rows of ``spec`` (k, 52) (R_t, p_t, W_rows:
-    its views (k, 3, 3), (k, 3), (k, 6, 6)); ``seen`` (k,) the weight each row holds (a task's
+    targets, weights, gains, lm, kinds and roots into the rows of ``spec`` (k, :data:`SPEC`) (poses,
+    W_rows: its views (k, 4, 4), (k, 6, 6)); ``seen`` (k,) the weight each row holds (a task's
     weights are made once per cost: rewritten only when another). The relative tasks' roots are the
     frame tree's rows after the tasks' own (:func:`tree_frames`)."""
     roots = len(tasks)
@@ -295,8 +304,7 @@ def pack_frames(tasks, spec, R_t, p_t, W_rows, seen) -> None:
         target = task.target
         if target is None:
             raise ValueError(f"{type(task).__name__}({task.frame!r}) has no target: call set_target() first")
-        R_t[f] = target.rotation
-        p_t[f] = target.translation
+        poses[f] = target.homogeneous  # one read and one write (the rotation and the position apart: twice each)
         position = getattr(task, "position_only", False)
         size = 3 if position else 6
         W = task.weight(size)
@@ -305,8 +313,8 @@ def pack_frames(tasks, spec, R_t, p_t, W_rows, seen) -> None:
             W_rows[f, :size, :size] = W
             seen[f] = W
         relative = type(task) is RelativeFrameTask
-        spec[f, 48], spec[f, 49] = task.gain, task.lm_damping
-        spec[f, 50], spec[f, 51] = (2.0, float(roots)) if relative else (float(position), 0.0)
+        spec[f, 52], spec[f, 53] = task.gain, task.lm_damping
+        spec[f, 54], spec[f, 55] = (2.0, float(roots)) if relative else (float(position), 0.0)
         roots += relative
 
 
@@ -316,16 +324,16 @@ def tree_frames(robot, tasks) -> list:
 
 
 def spec_views(spec) -> tuple:
-    """(R_t (k, 3, 3), p_t (k, 3), W (k, 6, 6)): views of a frame spec's columns."""
+    """(poses (k, 4, 4), W (k, 6, 6)): views of a frame spec's columns."""
     k = spec.shape[0]
-    return spec[:, :9].reshape(k, 3, 3), spec[:, 9:12], spec[:, 12:48].reshape(k, 6, 6)
+    return spec[:, :16].reshape(k, 4, 4), spec[:, 16:52].reshape(k, 6, 6)
 
 
 def frame_arrays(robot, tasks) -> tuple:
-    """(the frame tree's arrays, spec (k, 52)) of frame tasks ``tasks`` on ``robot``, their targets
+    """(the frame tree's arrays, spec (k, :data:`SPEC`)) of frame tasks ``tasks`` on ``robot``, their targets
     read now (:func:`frame_terms`)."""
     tree = robot.frame_tree(tree_frames(robot, tasks))
-    spec = np.zeros((len(tasks), 52))
+    spec = np.zeros((len(tasks), SPEC))
     pack_frames(tasks, spec, *spec_views(spec), [None] * len(tasks))
     return tree.arrays(), spec
 

@@ -73,8 +73,8 @@ class TaskQP:
         robot, n, k = self.robot, self.robot.n_joints, len(self.frames)
         tree = robot.frame_tree(compiled_step.tree_frames(robot, self.frames))
         self._tree = tree.arrays()
-        self._spec, self._terms = np.zeros((k, 52)), np.zeros((n, 2 * n + 4))
-        self._R_t, self._p_t, self._W = compiled_step.spec_views(self._spec)  # views into the spec's rows
+        self._spec, self._terms = np.zeros((k, compiled_step.SPEC)), np.zeros((n, 2 * n + 4))
+        self._poses, self._W = compiled_step.spec_views(self._spec)  # views into the spec's rows
         self._weights = [None] * k  # the weight each row holds
         self._buffer = np.zeros(compiled_step.buffer_size(n, len(tree.parent), tree.n_hands))
         self._idx, self._active = np.zeros(n, dtype=np.int64), np.zeros(2 * n, dtype=np.bool_)
@@ -92,7 +92,7 @@ class TaskQP:
     def _pack(self) -> None:
         """The frame tasks' targets, weights, gains into the kernel's spec, and the constant tasks'
         terms (P0, K0, k0) into its terms when one of their targets, costs or gains changed."""
-        compiled_step.pack_frames(self.frames, self._spec, self._R_t, self._p_t, self._W, self._weights)
+        compiled_step.pack_frames(self.frames, self._spec, self._poses, self._W, self._weights)
         # the library's tasks count their changes (WeightedTask.version); a task without a count: made every step
         signature = tuple(t.version if hasattr(t, "version") else object() for t in self.constant)
         if signature != self._signature:
