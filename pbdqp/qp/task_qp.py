@@ -38,7 +38,8 @@ class TaskQP:
     tasks : list of Task
     dt : float, seconds per step
     constraints : list of Constraint
-    solver : "auto" (compiled when the tasks and constraints allow, else daqp), or any backend name
+    solver : "auto" (compiled when the tasks and constraints allow, else daqp), any backend name, or
+        a :class:`~pbdqp.qp.Solver` (the Python step with it)
     damping : float ≥ 0, pink's Tikhonov weight (:func:`task_step`)
 
     Attributes
@@ -61,11 +62,11 @@ class TaskQP:
         if self.damping > 0:
             self.constant.append(VelocityDampingTask(np.sqrt(self.damping)))
         space = joint_space(robot.n_joints)
-        compiles = (solver in ("auto", "active_set") and compiled.available()
+        compiles = (isinstance(solver, str) and solver in ("auto", "active_set") and compiled.available()
                     and all(type(c) in (JointLimits, VelocityLimits) for c in self.constraints)
                     and (not self.constant or constant_terms(self.constant, robot, space) is not None))
         self.engine = "numba" if compiles else "python"
-        self.solver = Solver("daqp" if solver == "auto" else solver) if not compiles else None
+        self.solver = None if compiles else solver if isinstance(solver, Solver) else Solver("daqp" if solver == "auto" else solver)
         if compiles:
             self._prepare(space)
 
