@@ -8,7 +8,7 @@ a frame task (position cost 1, orientation cost 0.5, gain 0.8, Levenberg–Marqu
 posture task (cost 1e-2 towards the rest posture), within the joint limits and the URDF's velocity
 limits (pink's ConfigurationLimit with its gain 1, its VelocityLimit), dt = 10 ms, daqp on both
 sides, Tikhonov damping 1e-12. A step is pink's ``solve_ik`` and ``Configuration.update``, or pbdqp's
-``task_step`` (its kinematics inside), or a :class:`pbdqp.qp.TaskQP` made once, ``solve(θ)`` per step
+``task_step`` (its kinematics inside), or a :class:`pbdqp.qp.TaskQP` made once, ``posture(θ)`` per step
 (the compiled step: its frame kinematics, the QP and the dual active set in one numba call). The
 rollouts are timed in alternating rounds (ten of each per
 round, the first a warm-up) so the ratios share the machine's state; times are per step.
@@ -111,7 +111,7 @@ def rollouts(name):
         theta = rest
         for T in poses:
             ours[0].target = T
-            theta = theta + compiled.solve(theta) * DT
+            theta = compiled.posture(theta)
         final["compiled"] = theta
 
     timed = paired_times({"pink": pink_run, "pbdqp": run(ours, "pbdqp"), "TaskQP (compiled)": compiled_run,

@@ -106,8 +106,19 @@ class TaskQP:
     def solve(self, theta) -> np.ndarray:
         """The step's joint velocity Δθ / dt (n_joints,) rad/s from posture θ (pink's ``solve_ik``
         returns this); a new array."""
+        return self._delta(theta) / self.dt
+
+    def posture(self, theta) -> np.ndarray:
+        """The next posture θ + Δθ (n_joints,) radians from posture θ: the command of a position-
+        controlled robot; a new array."""
+        theta = theta if type(theta) is np.ndarray and theta.dtype == np.float64 else checked_theta(self.robot, theta)
+        return theta + self._delta(theta)
+
+    def _delta(self, theta) -> np.ndarray:
+        """The step Δθ from θ: the compiled kernel's buffer (a view, valid until the next step), or the
+        Python step's."""
         if self.engine == "python":
-            return self.step(theta).velocity
+            return self.step(theta).delta
         theta = theta if type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (self.robot.n_joints,) \
             else checked_theta(self.robot, theta)
         self._pack()
@@ -120,7 +131,7 @@ class TaskQP:
             outside = outside_sentence(self.robot, theta, self.constraints)
             raise error(f"the task step from this posture failed: {STATUS[status]} (constraints: "
                         f"{', '.join(c.name for c in self.constraints) or 'none'})" + (f": {outside}" if outside else ""))
-        return self._buffer[:self.robot.n_joints] / self.dt
+        return self._buffer[:self.robot.n_joints]
 
     def step(self, theta, velocity=None) -> TaskStep:
         """One step from posture θ (n_joints,) radians: the :class:`TaskStep` (its ``problem``,
@@ -131,8 +142,8 @@ class TaskQP:
             delta = np.asarray(solution.u, float).copy()
             return TaskStep(state.theta + delta, delta, delta / self.dt, problem=problem, solution=solution, state=state)
         theta = checked_theta(self.robot, theta)
-        rate = self.solve(theta)
-        delta = rate * self.dt
+        delta = self._delta(theta).copy()
+        rate = delta / self.dt
         problem = OnRead(problem_of, (self.robot, theta, self.tasks, self.dt, self.constraints, self.damping, velocity))
         step = TaskStep(theta + delta, delta, rate, problem=problem, solution=None,
                         state=OnRead(task_state, (self.robot, theta, self.dt, velocity)))

@@ -215,6 +215,8 @@ def test_the_compiled_task_qp_is_the_python_step(name, tmp_path, rng):
         fast = compiled.step(a)
         slow = task_step(robot, b, tasks, 0.02, solver=solver, constraints=limits)
         np.testing.assert_allclose(fast.theta, slow.theta, atol=1e-9)
+        np.testing.assert_array_equal(compiled.posture(a), fast.theta)  # the same step, its posture alone
+        np.testing.assert_allclose(compiled.solve(a), fast.velocity, rtol=0, atol=1e-12)
         a, b = fast.theta, slow.theta
         limited += bool(slow.solution.active)
         assert fast.solution.active == slow.solution.active
