@@ -121,6 +121,15 @@ if compiled.available():
         n = J.shape[1]
         for h in range(hand_joint.shape[0]):
             j = hand_joint[h]
+            if j < 0:  # a frame fixed to the world (the base link's): its placement, no motion
+                for a in range(3):
+                    x[3 * h + a] = hand_offset[h, a]
+                    for b in range(3):
+                        Rf[h, a, b] = hand_rotation[h, a, b]
+                for a in range(6):
+                    for c in range(n):
+                        Jl[h, a, c] = 0.0
+                continue
             for a in range(3):
                 for b in range(3):
                     Rf[h, a, b] = R[j, a, 0] * hand_rotation[h, 0, b] + R[j, a, 1] * hand_rotation[h, 1, b] \

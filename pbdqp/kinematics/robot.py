@@ -91,6 +91,9 @@ class Robot:
         self._q_full = pin.neutral(model)
         self._q_buffer = self._q_full.copy()
         self._frame_ids = [model.getFrameId(h) for h in hands]
+        fixed = [h for h, f in zip(hands, self._frame_ids) if model.frames[f].parentJoint == 0]
+        if fixed:  # the hands' evaluators hang every hand on a joint
+            raise ValueError(f"hand frames {fixed} are fixed to the world: no joint moves them; name frames on the arms")
         self.lower = model.lowerPositionLimit[self._q_index].copy()
         self.upper = model.upperPositionLimit[self._q_index].copy()
         self.max_velocity = model.velocityLimit[[model.joints[model.getJointId(j)].idx_v for j in joints]].copy()

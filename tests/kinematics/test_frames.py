@@ -7,7 +7,7 @@ import pytest
 
 from pbdqp import Robot
 from pbdqp.kinematics import compiled
-from urdfs import write
+import urdfs
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba not installed")
 
@@ -44,13 +44,20 @@ def test_jlog6_is_the_derivative_of_log6_at_small_angles(rng):
         np.testing.assert_allclose(J, fd, atol=5e-9)
 
 
-@pytest.mark.parametrize("name", ["negative_axes", "unaligned_rpy", "prismatic", "locked_joint", "two_hands"])
+@pytest.mark.parametrize("name", list(urdfs.ROBOTS) + ["hoap2"])
 def test_frame_kinematics_are_pinocchios(name, tmp_path, rng):
+    """Any frame, not only the hands: every link of the kinematics tests' robots (their unusual joints
+    and HOAP-2), poses and local Jacobians, equal to pinocchio's to 1e-12."""
     from pbdqp.kinematics.frames import frame_kinematics, frame_work
 
-    path, joints, hands = write(name, tmp_path)
-    robot = Robot.from_urdf(path, joints=joints, hands=hands)
-    frames = [robot.frame_id(h) for h in hands]
+    if name == "hoap2":
+        robot = Robot.hoap2()
+    else:
+        path, joints, hands = urdfs.write(name, tmp_path)
+        robot = Robot.from_urdf(path, joints=joints, hands=hands)
+    names = [f.name for f in robot.model.frames if f.type == pin.FrameType.BODY]
+    frames = [robot.frame_id(f) for f in names]
+    assert len(frames) > robot.n_hands
     tree = robot.frame_tree(frames)
     work = frame_work(tree, robot.n_joints)
     for _ in range(10):
@@ -61,3 +68,11 @@ def test_frame_kinematics_are_pinocchios(name, tmp_path, rng):
             np.testing.assert_allclose(work[6][h], T.rotation, atol=1e-12)
             np.testing.assert_allclose(work[2][3 * h:3 * h + 3], T.translation, atol=1e-12)
             np.testing.assert_allclose(work[7][h], J, atol=1e-12)
+
+
+def test_a_hand_fixed_to_the_world_is_refused(tmp_path):
+    """A hand no joint moves (the base link) is refused by name (the hands' evaluators hang every
+    hand on a joint); as a frame task's frame it is its placement, with a zero Jacobian."""
+    path, _, _ = urdfs.write("two_hands", tmp_path)
+    with pytest.raises(ValueError, match=r"hand frames \['base'\] are fixed to the world"):
+        Robot.from_urdf(path, hands=["base"])
