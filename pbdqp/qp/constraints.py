@@ -121,17 +121,25 @@ class JointLimits(Constraint):
         return self.bounds(robot)
 
     def bounds(self, robot):
+        """(lower + margin, upper − margin) (n_joints,) radians, new arrays."""
+        lower, upper = self.kept_bounds(robot)
+        if self.margin == 0.0:  # new arrays as with a margin, without numpy's ~0.6 µs per Python scalar of lower + 0.0
+            return lower.copy(), upper.copy()
+        return lower + self.margin, upper - self.margin
+
+    def kept_bounds(self, robot):
+        """(lower, upper) as kept (the robot's or the given ones, before the margin; not copies: read only)."""
         robot = self.robot or robot
         lower = robot.lower if self.lower is None else self.lower
         upper = robot.upper if self.upper is None else self.upper
         if lower.shape != (robot.n_joints,) or upper.shape != (robot.n_joints,):
             raise ValueError(f"joint limits must have {robot.n_joints} values, got {lower.shape} and {upper.shape}")
-        if self.margin == 0.0:  # new arrays as with a margin, without numpy's ~0.6 µs per Python scalar of lower + 0.0
-            return lower.copy(), upper.copy()
-        return lower + self.margin, upper - self.margin
+        return lower, upper
 
     def inequalities(self, state):
-        lower, upper = self.bounds(state.robot)
+        lower, upper = self.kept_bounds(state.robot)
+        if self.margin != 0.0:
+            lower, upper = lower + self.margin, upper - self.margin
         return state.space.two_sided, np.concatenate([upper - state.theta, state.theta - lower])
 
 
@@ -167,13 +175,17 @@ class VelocityLimits(Constraint):
 
     def step_bounds(self, robot):
         """max_velocity for every joint, rad/s (a new array)."""
+        return self.kept_step_bounds(robot).copy()
+
+    def kept_step_bounds(self, robot):
+        """:meth:`step_bounds` as kept (made once per number of joints; read only)."""
         kept = self.__dict__.setdefault("_per_joint", {})
         if robot.n_joints not in kept:
             kept[robot.n_joints] = per_joint(self.name, self.max_velocity, robot)
-        return kept[robot.n_joints].copy()
+        return kept[robot.n_joints]
 
     def inequalities(self, state):
-        bound = self.step_bounds(state.robot) * state.dt
+        bound = self.kept_step_bounds(state.robot) * state.dt
         return state.space.two_sided, np.concatenate([bound - state.lag, bound + state.lag])
 
 

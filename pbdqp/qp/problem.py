@@ -43,13 +43,26 @@ class StepProblem:
     ----------
     tasks : sequence of Task (default: the three tasks of eq. 13)
     constraints : sequence of Constraint
+    damping : float ≥ 0, a Tikhonov term damping · ‖S u‖² added to the tasks' (pink's ``damping``,
+        ½ damping ‖Δθ‖² in its ½-scaled cost; default 0)
     """
 
-    def __init__(self, tasks=None, constraints=()):
+    def __init__(self, tasks=None, constraints=(), damping: float = 0.0):
         self.tasks = list(imitation_tasks() if tasks is None else tasks)
         self.constraints = list(constraints)
+        self.damping = float(damping)
         if not self.tasks:
             raise ValueError("a step problem needs at least one task")
+        if not self.damping >= 0:
+            raise ValueError(f"damping must be ≥ 0, got {damping}")
+
+    def tikhonov(self, P, state) -> None:
+        """Add 2 · damping · SᵀS to the step's P (n_u, n_u) in place (the damping's part of 2 Σ MᵀWM)."""
+        if self.damping > 0:
+            if state.space.identity:
+                P.flat[::P.shape[0] + 1] += 2.0 * self.damping
+            else:
+                P += 2.0 * self.damping * (state.S.T @ state.S)
 
     def residuals(self, state):
         """[(M, c, W)] of every task, each checked: M (k, n_u), c (k,), W (k, k) finite (a ValueError
@@ -96,7 +109,9 @@ class StepProblem:
             else:
                 P += MW @ M
                 q -= MW @ c
-        return P + P.T, 2.0 * q  # 2 P symmetrised: 2.0 * (P + P.T) / 2.0 to the bit
+        P = P + P.T  # 2 P symmetrised: 2.0 * (P + P.T) / 2.0 to the bit
+        self.tikhonov(P, state)
+        return P, 2.0 * q
 
     def inequalities(self, state, owners: list | None = None):
         """(G, h, rows): stacked G u ≤ h and which rows belong to which constraint (name, start, stop);
@@ -137,6 +152,7 @@ class StepProblem:
             q = np.zeros(N)
             M0, c0, W0 = first
             P[:n, :n] = 2.0 * M0.T @ W0 @ M0
+            self.tikhonov(P[:n, :n], state)
             q[:n] = -2.0 * M0.T @ W0 @ c0
             A_rows, b_rows = [], []
             off = n

@@ -25,13 +25,11 @@ from .problem import StepProblem
 from .solvers import Solver, StepSolution
 from .space import DecisionSpace
 from .state import StepState
-from .tasks import VelocityDampingTask
 
 #: the Tikhonov damping of :func:`task_step` (pink's default): damping · ‖Δθ‖² in pink's ½-scaled cost
 DAMPING = 1e-12
 
 _SPACES: dict = {}
-_DAMPING: dict = {}
 
 
 def joint_space(n_joints: int) -> DecisionSpace:
@@ -127,11 +125,7 @@ def task_problem(robot, theta, tasks, dt: float, constraints=(), damping: float 
     if not damping >= 0:
         raise ValueError(f"damping must be ≥ 0, got {damping}")
     state = task_state(robot, theta, dt, velocity)
-    if damping > 0:
-        if damping not in _DAMPING:
-            _DAMPING[damping] = VelocityDampingTask(np.sqrt(damping))
-        tasks = tasks + [_DAMPING[damping]]
-    return StepProblem(tasks, constraints).qp(state), state
+    return StepProblem(tasks, constraints, damping).qp(state), state
 
 
 def solved(solver, problem, robot, theta, constraints) -> StepSolution:
