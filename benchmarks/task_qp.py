@@ -17,8 +17,7 @@ Then one reproduce() of a learned skill (HOAP-2's chess) alone, with a posture t
 added (both in the compiled rollout) and with the frame task written as one's own (the Python step).
 
 "one's own" is the same frame task written as a user would (a class with a ``residual(state)``
-returning M, c, W), on the checked Python path, without the Levenberg–Marquardt term (so its
-motion is not pink's: no agreement column).
+returning M, c, W, pink's Levenberg–Marquardt term included), on the checked Python path.
 """
 
 import numpy as np
@@ -56,17 +55,24 @@ def targets(start: pin.SE3, steps=STEPS):
 
 
 class OwnFrameTask(Task):
-    """The frame task as a user writes one: the residual from the state's frame kinematics."""
+    """The frame task as a user writes one: the residual from the state's frame kinematics, pink's
+    gain (0.8) and Levenberg–Marquardt term (μ ‖Δθ‖², μ = lm ‖C gain e‖²) included: the same work."""
 
     name = "own frame"
 
-    def __init__(self, frame, cost):
-        self.frame, self.W, self.target = frame, np.diag(np.asarray(cost, float) ** 2), None
+    def __init__(self, frame, cost, lm=1e-3):
+        self.frame, self.C, self.lm, self.target = frame, np.diag(np.asarray(cost, float)), lm, None
 
     def residual(self, state):
         T, J = state.frame(self.frame)
         E = self.target.actInv(T)
-        return pin.Jlog6(E) @ J, -0.8 * pin.log6(E).vector, self.W
+        c = -0.8 * pin.log6(E).vector
+        Cc = self.C @ c
+        n = J.shape[1]
+        W = np.zeros((6 + n, 6 + n))
+        W[:6, :6] = self.C.T @ self.C
+        W[6:, 6:] = self.lm * float(Cc @ Cc) * np.eye(n)
+        return np.vstack([pin.Jlog6(E) @ J, np.eye(n)]), np.concatenate([c, np.zeros(n)]), W
 
 
 def rollouts(name):
@@ -116,7 +122,7 @@ def rollouts(name):
 
     timed = paired_times({"pink": pink_run, "pbdqp": run(ours, "pbdqp"), "TaskQP (compiled)": compiled_run,
                           "one's own": run(own, "own")})
-    agree = {k: float(np.abs(final["pink"] - final[k]).max()) for k in ("pbdqp", "compiled")}
+    agree = {k: float(np.abs(final["pink"] - final[k]).max()) for k in ("pbdqp", "compiled", "own")}
     return timed, agree
 
 
@@ -131,7 +137,7 @@ def with_a_skill():
     o = grasp_points(task.scene, task.scene["test"]["positions"][1], robot)
     hand = FrameTask("r_hand", position_cost=1.0, orientation_cost=0.0)
     hand.set_target_from(robot, robot.rest)
-    own = OwnFrameTask("r_hand", [1e-3] * 3 + [1e-6] * 3)
+    own = OwnFrameTask("r_hand", [1e-3] * 3 + [1e-6] * 3, lm=0.0)
     own.target = hand.target
     calls = {"the skill alone": lambda: reproduce(skill, robot, o),
              "+ a posture task": lambda: reproduce(skill, robot, o, extra_tasks=[PostureTask(1e-2, target=robot.rest)]),
@@ -147,7 +153,7 @@ def main():
     for name in ARMS:
         timed, agree = rollouts(name)
         pink_median = timed["pink"][0]
-        for key, of in (("pink", None), ("pbdqp", "pbdqp"), ("TaskQP (compiled)", "compiled"), ("one's own", None)):
+        for key, of in (("pink", None), ("pbdqp", "pbdqp"), ("TaskQP (compiled)", "compiled"), ("one's own", "own")):
             median, p90 = (v / STEPS * 1e6 for v in timed[key])
             rows.append((name, key, f"{median:.1f}", f"{p90:.1f}", f"{timed[key][0] / pink_median:.3f}",
                          f"{agree[of]:.1e}" if of else "-"))
