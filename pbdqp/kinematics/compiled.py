@@ -113,6 +113,13 @@ if numba is not None:
                 for c in range(Jw.shape[2]):
                     J[3 * i + a, c] = T[a, 0] * Jw[i, 0, c] + T[a, 1] * Jw[i, 1, c] + T[a, 2] * Jw[i, 2, c]
 
+    @njit(**IN_PLACE)
+    def joint_axis(R, axis, k):
+        """Joint k's axis in world axes, R[k] axis[k], as three floats (R (n_tree, 3, 3) the joints' rotations)."""
+        return (R[k, 0, 0] * axis[k, 0] + R[k, 0, 1] * axis[k, 1] + R[k, 0, 2] * axis[k, 2],
+                R[k, 1, 0] * axis[k, 0] + R[k, 1, 1] * axis[k, 1] + R[k, 1, 2] * axis[k, 2],
+                R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2])
+
     @njit(**IN_PLACE, fastmath=False)
     def hand_kinematics(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset,
                         ancestors, hand_rotation, held, reference, length, shortcut, R, p, x, J, M, Rj):
@@ -189,6 +196,10 @@ if numba is not None:
         J[:, :] = 0.0
         for h in range(nh):
             j = hand_joint[h]
+            if j < 0:  # a frame fixed to the world (joint −1, as points_on_joints reads it): its placement
+                for a in range(3):
+                    x[3 * h + a] = hand_offset[h, a]
+                continue  # no ancestor: its rows stay 0
             for a in range(3):
                 s = p[j, a]
                 for b in range(3):
@@ -203,9 +214,7 @@ if numba is not None:
                     sg = float(shortcut[k, 2])
                     w0, w1, w2 = sg * R[k, 0, ax], sg * R[k, 1, ax], sg * R[k, 2, ax]
                 else:
-                    w0 = R[k, 0, 0] * axis[k, 0] + R[k, 0, 1] * axis[k, 1] + R[k, 0, 2] * axis[k, 2]
-                    w1 = R[k, 1, 0] * axis[k, 0] + R[k, 1, 1] * axis[k, 1] + R[k, 1, 2] * axis[k, 2]
-                    w2 = R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2]
+                    w0, w1, w2 = joint_axis(R, axis, k)
                 col = column[k]
                 if revolute[k]:
                     r0 = x[3 * h] - p[k, 0]
@@ -230,9 +239,7 @@ if numba is not None:
                 k = ancestors[h, c]
                 if k < 0 or column[k] < 0 or not revolute[k]:
                     continue
-                w0 = R[k, 0, 0] * axis[k, 0] + R[k, 0, 1] * axis[k, 1] + R[k, 0, 2] * axis[k, 2]
-                w1 = R[k, 1, 0] * axis[k, 0] + R[k, 1, 1] * axis[k, 1] + R[k, 1, 2] * axis[k, 2]
-                w2 = R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2]
+                w0, w1, w2 = joint_axis(R, axis, k)
                 for a in range(3):
                     J[row + a, column[k]] = M[a, 0] * w0 + M[a, 1] * w1 + M[a, 2] * w2
 
@@ -256,9 +263,7 @@ if numba is not None:
         while k >= 0:
             col = column[k]
             if col >= 0:
-                w0 = R[k, 0, 0] * axis[k, 0] + R[k, 0, 1] * axis[k, 1] + R[k, 0, 2] * axis[k, 2]
-                w1 = R[k, 1, 0] * axis[k, 0] + R[k, 1, 1] * axis[k, 1] + R[k, 1, 2] * axis[k, 2]
-                w2 = R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2]
+                w0, w1, w2 = joint_axis(R, axis, k)
                 if revolute[k]:
                     r0, r1, r2 = c[0] - p[k, 0], c[1] - p[k, 1], c[2] - p[k, 2]
                     g[col] += scale * (nrm[0] * (w1 * r2 - w2 * r1) + nrm[1] * (w2 * r0 - w0 * r2) + nrm[2] * (w0 * r1 - w1 * r0))

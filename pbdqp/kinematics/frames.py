@@ -34,7 +34,7 @@ SERIES = 1e-2
 if compiled.available():
     from numba import njit
 
-    from .compiled import IN_PLACE, hand_kinematics, log
+    from .compiled import IN_PLACE, hand_kinematics, joint_axis, log
 
     @njit(**IN_PLACE)
     def coefficients(theta):
@@ -121,19 +121,10 @@ if compiled.available():
         n = J.shape[1]
         for h in range(hand_joint.shape[0]):
             j = hand_joint[h]
-            if j < 0:  # a frame fixed to the world (the base link's): its placement, no motion
-                for a in range(3):
-                    x[3 * h + a] = hand_offset[h, a]
-                    for b in range(3):
-                        Rf[h, a, b] = hand_rotation[h, a, b]
-                for a in range(6):
-                    for c in range(n):
-                        Jl[h, a, c] = 0.0
-                continue
             for a in range(3):
-                for b in range(3):
-                    Rf[h, a, b] = R[j, a, 0] * hand_rotation[h, 0, b] + R[j, a, 1] * hand_rotation[h, 1, b] \
-                        + R[j, a, 2] * hand_rotation[h, 2, b]
+                for b in range(3):  # joint −1, the world (a frame fixed to it, the base link's): its placement
+                    Rf[h, a, b] = hand_rotation[h, a, b] if j < 0 else R[j, a, 0] * hand_rotation[h, 0, b] \
+                        + R[j, a, 1] * hand_rotation[h, 1, b] + R[j, a, 2] * hand_rotation[h, 2, b]
             for a in range(6):
                 for c in range(n):
                     Jl[h, a, c] = 0.0
@@ -144,9 +135,7 @@ if compiled.available():
                 k = ancestors[h, i]
                 if k < 0 or column[k] < 0 or not revolute[k]:
                     continue
-                w0 = R[k, 0, 0] * axis[k, 0] + R[k, 0, 1] * axis[k, 1] + R[k, 0, 2] * axis[k, 2]
-                w1 = R[k, 1, 0] * axis[k, 0] + R[k, 1, 1] * axis[k, 1] + R[k, 1, 2] * axis[k, 2]
-                w2 = R[k, 2, 0] * axis[k, 0] + R[k, 2, 1] * axis[k, 1] + R[k, 2, 2] * axis[k, 2]
+                w0, w1, w2 = joint_axis(R, axis, k)
                 col = column[k]
                 for a in range(3):
                     Jl[h, 3 + a, col] += Rf[h, 0, a] * w0 + Rf[h, 1, a] * w1 + Rf[h, 2, a] * w2

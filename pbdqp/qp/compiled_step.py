@@ -342,13 +342,17 @@ def frame_arrays(robot, tasks) -> tuple:
 FRAME_KINDS = (FrameTask, RelativeFrameTask)
 
 
+def split_frames(tasks) -> tuple:
+    """(the frame tasks of :data:`FRAME_KINDS`, the others), each in the order given."""
+    return [t for t in tasks if type(t) in FRAME_KINDS], [t for t in tasks if type(t) not in FRAME_KINDS]
+
+
 def compiled_extras(tasks, robot, space):
     """(terms, frames) of extra tasks that the compiled rollout runs beside the learned ones: the
     constant-form tasks' :func:`~pbdqp.qp.lagrange.constant_terms` (or None without any), and the
     frame tasks' :func:`frame_arrays` (a pose, a position, a relative pose; or None without any);
     None when one task is none of these (a task of one's own: the Python step)."""
-    frames = [t for t in tasks if type(t) in FRAME_KINDS]
-    others = [t for t in tasks if type(t) not in FRAME_KINDS]
+    frames, others = split_frames(tasks)
     terms = constant_terms(others, robot, space) if others else None
     if others and terms is None:
         return None

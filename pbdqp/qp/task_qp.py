@@ -22,7 +22,7 @@ from .constraints import JointLimits, VelocityLimits, outside_sentence
 from .lagrange import constant_terms
 from .solvers import Solver, StepSolution, active_constraints
 from .solvers.active_set import NOT_PD, SOLVED, STATUS, TOL
-from .task_step import DAMPING, TaskStep, checked_theta, joint_space, solved, task_problem, task_state
+from .task_step import DAMPING, TaskStep, checked_theta, joint_space, task_problem, task_state, task_step
 from .tasks import VelocityDampingTask
 
 #: the compiled dual active set's iteration limit (its backend's default; its tolerance: active_set.TOL)
@@ -57,8 +57,7 @@ class TaskQP:
         self.damping = float(damping)
         if not self.damping >= 0:
             raise ValueError(f"damping must be ≥ 0, got {damping}")
-        self.frames = [t for t in self.tasks if type(t) in compiled_step.FRAME_KINDS]
-        self.constant = [t for t in self.tasks if type(t) not in compiled_step.FRAME_KINDS]
+        self.frames, self.constant = compiled_step.split_frames(self.tasks)
         if self.damping > 0:
             self.constant.append(VelocityDampingTask(np.sqrt(self.damping)))
         space = joint_space(robot.n_joints)
@@ -106,21 +105,26 @@ class TaskQP:
     def solve(self, theta) -> np.ndarray:
         """The step's joint velocity Δθ / dt (n_joints,) rad/s from posture θ (pink's ``solve_ik``
         returns this); a new array."""
-        return self._delta(theta) / self.dt
+        return self._delta(self._theta(theta)) / self.dt
 
     def posture(self, theta) -> np.ndarray:
         """The next posture θ + Δθ (n_joints,) radians from posture θ: the command of a position-
         controlled robot; a new array."""
-        theta = theta if type(theta) is np.ndarray and theta.dtype == np.float64 else checked_theta(self.robot, theta)
+        theta = self._theta(theta)
         return theta + self._delta(theta)
 
+    def _theta(self, theta) -> np.ndarray:
+        """θ as it is when a float array of the robot's joints (the kernel checks it is finite), else
+        :func:`checked_theta`'s."""
+        if type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (self.robot.n_joints,):
+            return theta
+        return checked_theta(self.robot, theta)
+
     def _delta(self, theta) -> np.ndarray:
-        """The step Δθ from θ: the compiled kernel's buffer (a view, valid until the next step), or the
-        Python step's."""
+        """The step Δθ from θ (:meth:`_theta`'s): the compiled kernel's buffer (a view, valid until the
+        next step), or the Python step's."""
         if self.engine == "python":
             return self.step(theta).delta
-        theta = theta if type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (self.robot.n_joints,) \
-            else checked_theta(self.robot, theta)
         self._pack()
         status, self.iterations = compiled_step.task_step_kernel(theta, self._tree, self._spec, self._terms, self.dt, self._buffer,
                                                                  self._idx, self._active, TOL, MAX_ITER)
@@ -137,10 +141,7 @@ class TaskQP:
         """One step from posture θ (n_joints,) radians: the :class:`TaskStep` (its ``problem``,
         ``state`` and the solution's ``active`` made when first read on the compiled engine)."""
         if self.engine == "python":
-            problem, state = task_problem(self.robot, theta, self.tasks, self.dt, self.constraints, self.damping, velocity)
-            solution = solved(self.solver, problem, self.robot, state.theta, self.constraints)
-            delta = np.asarray(solution.u, float).copy()
-            return TaskStep(state.theta + delta, delta, delta / self.dt, problem=problem, solution=solution, state=state)
+            return task_step(self.robot, theta, self.tasks, self.dt, self.solver, self.constraints, self.damping, velocity)
         theta = checked_theta(self.robot, theta)
         delta = self._delta(theta).copy()
         rate = delta / self.dt
