@@ -7,17 +7,20 @@ example-robot-data; the Panda's fingers locked) tracks a moving target pose of i
 a frame task (position cost 1, orientation cost 0.5, gain 0.8, Levenberg–Marquardt 1e-3) and a
 posture task (cost 1e-2 towards the rest posture), within the joint limits and the URDF's velocity
 limits (pink's ConfigurationLimit with its gain 1, its VelocityLimit), dt = 10 ms, daqp on both
-sides, Tikhonov damping 1e-12. A step is pink's ``solve_ik`` and ``Configuration.update``, or pbdqp's
-``task_step`` (its kinematics inside), or a :class:`pbdqp.qp.TaskQP` made once, ``posture(θ)`` per step
-(the compiled step: its frame kinematics, the QP and the dual active set in one numba call). The
-rollouts are timed in alternating rounds (ten of each per
-round, the first a warm-up) so the ratios share the machine's state; times are per step.
+sides, Tikhonov damping 1e-12, the target set with ``set_target`` (a copy) on both sides. A step is
+pink's ``solve_ik`` and ``Configuration.update``, or pbdqp's ``task_step`` (the Python step: its
+kinematics, the QP through qpsolvers), or a :class:`pbdqp.qp.TaskQP` made once, ``posture(θ)`` per
+step (compiled: its frame kinematics, the QP and the dual active set in one numba call). The
+rollouts are timed in alternating rounds (ten of each per round, the first a warm-up) so the
+ratios share the machine's state; times are per step.
 
 Then one reproduce() of a learned skill (HOAP-2's chess) alone, with a posture task or a frame task
 added (both in the compiled rollout) and with the frame task written as one's own (the Python step).
 
 "one's own" is the same frame task written as a user would (a class with a ``residual(state)``
-returning M, c, W, pink's Levenberg–Marquardt term included), on the checked Python path.
+returning M, c, W from pinocchio's log6 and Jlog6, pink's Levenberg–Marquardt term included): with
+``TaskQP`` its residual is evaluated in Python at every step (its shapes and values checked) and its
+terms handed to the compiled step with the posture task's; with ``task_step`` all of the step is Python.
 """
 
 import numpy as np
@@ -63,6 +66,9 @@ class OwnFrameTask(Task):
     def __init__(self, frame, cost, lm=1e-3):
         self.frame, self.C, self.lm, self.target = frame, np.diag(np.asarray(cost, float)), lm, None
 
+    def set_target(self, T):
+        self.target = T.copy()
+
     def residual(self, state):
         T, J = state.frame(self.frame)
         E = self.target.actInv(T)
@@ -105,24 +111,26 @@ def rollouts(name):
         def go():
             theta = rest
             for T in poses:
-                tasks[0].target = T
+                tasks[0].set_target(T)  # a copy, as pink's
                 theta = task_step(robot, theta, tasks, DT, solver=solver, constraints=limits).theta
             final[key] = theta
         return go
 
-    compiled = TaskQP(robot, ours, DT, limits)
-    assert compiled.engine == "numba"
+    def loop(tasks, key):
+        qp = TaskQP(robot, tasks, DT, limits)
+        assert qp.engine == "numba"
 
-    def compiled_run():
-        theta = rest
-        for T in poses:
-            ours[0].target = T
-            theta = compiled.posture(theta)
-        final["compiled"] = theta
+        def go():
+            theta = rest
+            for T in poses:
+                tasks[0].set_target(T)
+                theta = qp.posture(theta)
+            final[key] = theta
+        return go
 
-    timed = paired_times({"pink": pink_run, "pbdqp": run(ours, "pbdqp"), "TaskQP (compiled)": compiled_run,
-                          "one's own": run(own, "own")})
-    agree = {k: float(np.abs(final["pink"] - final[k]).max()) for k in ("pbdqp", "compiled", "own")}
+    timed = paired_times({"pink": pink_run, "task_step": run(ours, "task_step"), "TaskQP": loop(ours, "TaskQP"),
+                          "one's own, TaskQP": loop(own, "one's own, TaskQP"), "one's own, task_step": run(own, "one's own, task_step")})
+    agree = {k: float(np.abs(final["pink"] - final[k]).max()) for k in final}
     return timed, agree
 
 
@@ -153,10 +161,10 @@ def main():
     for name in ARMS:
         timed, agree = rollouts(name)
         pink_median = timed["pink"][0]
-        for key, of in (("pink", None), ("pbdqp", "pbdqp"), ("TaskQP (compiled)", "compiled"), ("one's own", "own")):
+        for key in timed:
             median, p90 = (v / STEPS * 1e6 for v in timed[key])
             rows.append((name, key, f"{median:.1f}", f"{p90:.1f}", f"{timed[key][0] / pink_median:.3f}",
-                         f"{agree[of]:.1e}" if of else "-"))
+                         f"{agree[key]:.1e}" if key != "pink" else "-"))
     print(table(("arm", "step", "median µs", "p90 µs", "× pink", "max abs(θ − θ_pink), rad"), rows))
     print("\nOne reproduce() of HOAP-2's chess (99 steps) with a task added (extra_tasks=):\n")
     print(table(("reproduce()", "median ms", "p90 ms", "× alone"), with_a_skill()))

@@ -25,6 +25,10 @@ NOT_FINITE = 4
 #: the columns of a frame task's row in the spec: its target's homogeneous matrix (16), its weight
 #: (36), gain, lm, kind and root (:func:`frame_terms`)
 SPEC = 56
+#: the length of a :class:`StepArrays` header: n, k, whether outside terms are added, the tree's nt, kt,
+#: m, h, then the offsets of the spec, the terms, the outside terms and the buffer in ``data``, and of
+#: the work indices in ``ints``
+HEADER = 12
 
 if compiled.available():
     from numba import njit
@@ -198,17 +202,62 @@ if compiled.available():
                         P[c2, c] += s
 
     @njit(**IN_PLACE)
-    def task_step_kernel(theta, frames, spec, terms, dt, buffer, idx, active, tol, max_iter):
-        """The step u (n,) from θ (module docstring), written into ``buffer[:n]``: the frame tasks'
-        terms (:func:`frame_terms`, ``frames`` and ``spec``), ``terms`` (n, 2n + 4): P0, K0, k0 of
-        the constant tasks, then the joint bounds lo, hi (radians) and speeds (rad/s; ±inf: none)
-        over ``dt`` seconds; ``buffer`` (:func:`buffer_size`), ``idx`` (n,) int and ``active``
-        (2n,) bool work arrays. Returns (status, iterations); NOT_FINITE when θ is not finite.
-        (Few arrays: a compiled call costs ~60 ns per array argument.)"""
+    def tree_views(floats, ints, revolute, nt, kt, m, h):
+        """The frame tree's 15 arrays (:meth:`pbdqp.kinematics.KinematicTree.arrays`) as views of the
+        flat ``floats`` and ``ints`` of :func:`flat_tree` (a tree of nt joints, kt frames with
+        ancestors (kt, m), h frames held in orientation) and its ``revolute`` (nt,) bool."""
+        o = 0
+        R_place = floats[o:o + 9 * nt].reshape((nt, 3, 3))
+        o += 9 * nt
+        t_place = floats[o:o + 3 * nt].reshape((nt, 3))
+        o += 3 * nt
+        axis = floats[o:o + 3 * nt].reshape((nt, 3))
+        o += 3 * nt
+        fixed = floats[o:o + nt]
+        o += nt
+        hand_offset = floats[o:o + 3 * kt].reshape((kt, 3))
+        o += 3 * kt
+        hand_rotation = floats[o:o + 9 * kt].reshape((kt, 3, 3))
+        o += 9 * kt
+        reference = floats[o:o + 9 * h].reshape((h, 3, 3))
+        o += 9 * h
+        length = floats[o:o + 1]
+        i = 0
+        parent = ints[i:i + nt]
+        i += nt
+        column = ints[i:i + nt]
+        i += nt
+        hand_joint = ints[i:i + kt]
+        i += kt
+        ancestors = ints[i:i + kt * m].reshape((kt, m))
+        i += kt * m
+        held = ints[i:i + h]
+        i += h
+        shortcut = ints[i:i + 3 * nt].reshape((nt, 3))
+        return (parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held,
+                reference, length, shortcut)
+
+    @njit(**IN_PLACE)
+    def task_step_kernel(theta, data, ints, bools, dt, tol, max_iter):
+        """The step u (n,) from θ (module docstring), written into the start of the buffer: the frame
+        tasks' terms (:func:`frame_terms`), the constant tasks' P0, K0, k0, and (when the header says
+        so) the terms of tasks evaluated outside, within the joint bounds and speeds over ``dt``
+        seconds. ``data`` and ``ints``: a :class:`StepArrays`' (the tree, the spec, the terms, the
+        buffer, and the header of their offsets; ``bools``: the active set's flags (2n), then the tree's
+        ``revolute``; few arguments: a compiled call costs ~60 ns for each array it is given). Returns (status, iterations); NOT_FINITE
+        when θ is not finite."""
         n = theta.shape[0]
         for a in range(n):
             if not np.isfinite(theta[a]):
                 return NOT_FINITE, 0
+        k, outside = ints[1], ints[2]
+        active = bools[:2 * n]
+        frames = tree_views(data, ints[HEADER:], bools[2 * n:], ints[3], ints[4], ints[5], ints[6])
+        spec = data[ints[7]:ints[7] + k * SPEC].reshape((k, SPEC))
+        terms = data[ints[8]:ints[8] + n * (2 * n + 4)].reshape((n, 2 * n + 4))
+        extra = data[ints[9]:ints[9] + n * (n + 1)].reshape((n, n + 1))
+        buffer = data[ints[10]:]
+        idx = ints[ints[11]:ints[11] + n]
         o = 0
         u = buffer[o:o + n]
         o += n
@@ -240,13 +289,17 @@ if compiled.available():
         o += n
         tmp = buffer[o:o + n]
         o += n
-        for a in range(n):  # P0, b = k0 − K0 θ
+        for a in range(n):  # P0 (+ the outside tasks' P), b = k0 − K0 θ (+ theirs)
             s = terms[a, 2 * n]
             for c in range(n):
                 P[a, c] = terms[a, c]
                 s -= terms[a, n + c] * theta[c]
             b[a] = s
-        if spec.shape[0] > 0:
+            if outside:
+                for c in range(n):
+                    P[a, c] += extra[a, c]
+                b[a] += extra[a, n]
+        if k > 0:
             frame_terms(theta, frames, spec, S, True, P, b, buffer[o:])  # S unused (the identity), a work array here
         rows = 0
         for a in range(n):  # the box: max(lo − θ, −v dt) ≤ u ≤ min(hi − θ, v dt)
@@ -286,6 +339,48 @@ def buffer_size(n: int, n_tree: int, k: int) -> int:
     return 7 * n * n + 11 * n + frame_work_size(n, n, n_tree, k)  # u, P, b, −b, G, h, λ, the active set's
 
 
+def flat_tree(arrays) -> tuple:
+    """(floats, ints, revolute, (nt, kt, m, h)): the frame tree's arrays (:meth:`pbdqp.kinematics.KinematicTree.arrays`)
+    laid end to end in the order :func:`tree_views` reads them back."""
+    (parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors, hand_rotation, held,
+     reference, length, shortcut) = arrays
+    floats = np.concatenate([R_place.ravel(), t_place.ravel(), axis.ravel(), fixed, hand_offset.ravel(), hand_rotation.ravel(),
+                             reference.ravel(), length])
+    ints = np.concatenate([parent, column, hand_joint, ancestors.ravel(), held, shortcut.ravel()])
+    return floats, ints.astype(np.int64), revolute, (len(parent), len(hand_joint), ancestors.shape[1], len(held))
+
+
+class StepArrays:
+    """Everything :func:`task_step_kernel` reads and writes, in two flat arrays: ``data`` (floats: the
+    frame tree, ``spec`` (k, :data:`SPEC`), ``terms`` (n, 2n + 4), ``outside`` (n, n + 1), the work
+    buffer), ``ints`` (the header, the tree's integers, the work indices) and ``bools`` (the active
+    set's flags, the tree's revolute joints); ``spec``, ``terms``,
+    ``outside`` and ``u`` are views into ``data``.
+
+    ``terms``: P0 (n columns), K0 (n), k0, then the joint bounds lo, hi (radians) and speeds
+    (rad/s; ±inf: none). ``outside``: the normal equations' terms (P, b) of tasks evaluated outside
+    the kernel, added to the step when :meth:`add_outside` is on.
+    """
+
+    def __init__(self, tree_arrays, n: int, k: int):
+        floats, tree_ints, revolute, (nt, kt, m, h) = flat_tree(tree_arrays)
+        sizes = [len(floats), k * SPEC, n * (2 * n + 4), n * (n + 1), buffer_size(n, nt, kt)]
+        offsets = np.cumsum([0] + sizes)
+        self.data = np.zeros(offsets[-1])
+        self.data[:len(floats)] = floats
+        header = [n, k, 0, nt, kt, m, h, *offsets[1:5], HEADER + len(tree_ints)]
+        self.ints = np.concatenate([np.array(header, dtype=np.int64), tree_ints, np.zeros(n, dtype=np.int64)])
+        self.spec = self.data[offsets[1]:offsets[2]].reshape(k, SPEC)
+        self.terms = self.data[offsets[2]:offsets[3]].reshape(n, 2 * n + 4)
+        self.outside = self.data[offsets[3]:offsets[4]].reshape(n, n + 1)
+        self.u = self.data[offsets[4]:offsets[4] + n]
+        self.bools = np.concatenate([np.zeros(2 * n, dtype=np.bool_), revolute])
+
+    def add_outside(self, on: bool) -> None:
+        """Whether the step adds :attr:`outside`'s terms."""
+        self.ints[2] = int(on)
+
+
 #: the frame tree and spec of no frame task (the compiled rollout's default: :func:`frame_terms` not called)
 NO_FRAMES = ((np.zeros(0, dtype=np.int64), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.bool_),
               np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 3)),
@@ -293,28 +388,27 @@ NO_FRAMES = ((np.zeros(0, dtype=np.int64), np.zeros((0, 3, 3)), np.zeros((0, 3))
               np.zeros((0, 3), dtype=np.int64)), np.zeros((0, SPEC)))
 
 
-def pack_frames(tasks, spec, poses, W_rows, seen) -> None:
+def pack_frames(tasks, spec, poses, W_rows, versions) -> None:
     """Write frame tasks' (:class:`~pbdqp.qp.tasks.FrameTask`, :class:`~pbdqp.qp.tasks.RelativeFrameTask`)
     targets, weights, gains, lm, kinds and roots into the rows of ``spec`` (k, :data:`SPEC`) (poses,
-    W_rows: its views (k, 4, 4), (k, 6, 6)); ``seen`` (k,) the weight each row holds (a task's
-    weights are made once per cost: rewritten only when another). The relative tasks' roots are the
-    frame tree's rows after the tasks' own (:func:`tree_frames`)."""
+    W_rows: lists of its rows' views (4, 4), (6, 6): :func:`spec_views`). The targets are read every time (a pose may have been
+    changed in place); the rest when a task's ``version`` is not the one in ``versions`` (k,), a list
+    updated here (-1: never written). The relative tasks' roots are the frame tree's rows after the
+    tasks' own (:func:`tree_frames`)."""
     roots = len(tasks)
     for f, task in enumerate(tasks):
         target = task.target
         if target is None:
             raise ValueError(f"{type(task).__name__}({task.frame!r}) has no target: call set_target() first")
-        poses[f] = target.homogeneous  # one read and one write (the rotation and the position apart: twice each)
-        position = getattr(task, "position_only", False)
-        size = 3 if position else 6
-        W = task.weight(size)
-        if W is not seen[f]:
-            W_rows[f] = 0.0
-            W_rows[f, :size, :size] = W
-            seen[f] = W
+        poses[f][...] = target.homogeneous  # one read and one write (the rotation and the position apart: twice each)
         relative = type(task) is RelativeFrameTask
-        spec[f, 52], spec[f, 53] = task.gain, task.lm_damping
-        spec[f, 54], spec[f, 55] = (2.0, float(roots)) if relative else (float(position), 0.0)
+        if task.version != versions[f]:
+            versions[f] = task.version
+            position = getattr(task, "position_only", False)
+            size = 3 if position else 6
+            W_rows[f][...] = 0.0
+            W_rows[f][:size, :size] = task.weight(size)
+            spec[f, 52:56] = (task.gain, task.lm_damping) + ((2.0, float(roots)) if relative else (float(position), 0.0))
         roots += relative
 
 
@@ -324,9 +418,8 @@ def tree_frames(robot, tasks) -> list:
 
 
 def spec_views(spec) -> tuple:
-    """(poses (k, 4, 4), W (k, 6, 6)): views of a frame spec's columns."""
-    k = spec.shape[0]
-    return spec[:, :16].reshape(k, 4, 4), spec[:, 16:52].reshape(k, 6, 6)
+    """(poses, W): lists of each row's views (4, 4) and (6, 6) of a frame spec's columns."""
+    return [row[:16].reshape(4, 4) for row in spec], [row[16:52].reshape(6, 6) for row in spec]
 
 
 def frame_arrays(robot, tasks) -> tuple:
@@ -334,7 +427,7 @@ def frame_arrays(robot, tasks) -> tuple:
     read now (:func:`frame_terms`)."""
     tree = robot.frame_tree(tree_frames(robot, tasks))
     spec = np.zeros((len(tasks), SPEC))
-    pack_frames(tasks, spec, *spec_views(spec), [None] * len(tasks))
+    pack_frames(tasks, spec, *spec_views(spec), [-1] * len(tasks))
     return tree.arrays(), spec
 
 

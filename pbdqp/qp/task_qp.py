@@ -1,12 +1,15 @@
 """A task QP kept across steps: the robot, tasks, constraints and dt given once, one call per tick.
 
-:class:`TaskQP` is :func:`pbdqp.qp.task_step` for a control loop. Where every task is a frame task
-(:class:`~pbdqp.qp.tasks.FrameTask`, :class:`~pbdqp.qp.tasks.RelativeFrameTask`) or of constant form (a posture task, a joint coupling, a
-velocity damping: :meth:`pbdqp.qp.Task.constant_form`) and every constraint is a
+:class:`TaskQP` is :func:`pbdqp.qp.task_step` for a control loop. Where every constraint is a
 :class:`~pbdqp.qp.JointLimits` or :class:`~pbdqp.qp.VelocityLimits`, with the solver "auto" or
 "active_set" and numba installed, a step runs compiled (:mod:`pbdqp.qp.compiled_step`: the same
-QP, tested equal); otherwise it is :func:`task_step` with one :class:`~pbdqp.qp.Solver` kept.
-Targets are read at every step (``set_target`` between ticks takes effect at the next).
+QP, tested equal): the frame tasks (:class:`~pbdqp.qp.tasks.FrameTask`,
+:class:`~pbdqp.qp.tasks.RelativeFrameTask`) and the tasks of constant form (a posture task, a joint
+coupling, a velocity damping: :meth:`pbdqp.qp.Task.constant_form`) inside the kernel; a task of
+one's own (its Python ``residual``) evaluated in Python at every step and its terms of the normal
+equations handed to the kernel (``python_tasks``). Otherwise a step is :func:`task_step` with one
+:class:`~pbdqp.qp.Solver` kept. Targets are read at every step (``set_target`` between ticks takes
+effect at the next).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from .constraints import JointLimits, VelocityLimits, outside_sentence
 from .lagrange import constant_terms
 from .solvers import Solver, StepSolution, active_constraints
 from .solvers.active_set import NOT_PD, SOLVED, STATUS, TOL
+from .problem import StepProblem
 from .task_step import DAMPING, TaskStep, checked_theta, joint_space, task_problem, task_state, task_step
 from .tasks import VelocityDampingTask
 
@@ -45,10 +49,11 @@ class TaskQP:
     Attributes
     ----------
     engine : "numba" (the compiled step) or "python"
+    python_tasks : list of the tasks whose residuals the compiled step evaluates in Python (one's own)
     """
 
     def __init__(self, robot, tasks, dt: float, constraints=(), solver: str = "auto", damping: float = DAMPING):
-        self.robot, self.dt = robot, float(dt)
+        self.robot, self.dt, self._shape = robot, float(dt), (robot.n_joints,)
         self.tasks, self.constraints = instances("tasks", tasks), instances("constraints", constraints)
         if not self.tasks:
             raise ValueError("a task QP needs at least one task")
@@ -57,13 +62,14 @@ class TaskQP:
         self.damping = float(damping)
         if not self.damping >= 0:
             raise ValueError(f"damping must be ≥ 0, got {damping}")
-        self.frames, self.constant = compiled_step.split_frames(self.tasks)
+        space = joint_space(robot.n_joints)
+        self.frames, others = compiled_step.split_frames(self.tasks)
+        self.constant = [t for t in others if t.constant_form(robot, space) is not None]
+        self.python_tasks = [t for t in others if not any(t is c for c in self.constant)]
         if self.damping > 0:
             self.constant.append(VelocityDampingTask(np.sqrt(self.damping)))
-        space = joint_space(robot.n_joints)
         compiles = (isinstance(solver, str) and solver in ("auto", "active_set") and compiled.available()
-                    and all(type(c) in (JointLimits, VelocityLimits) for c in self.constraints)
-                    and (not self.constant or constant_terms(self.constant, robot, space) is not None))
+                    and all(type(c) in (JointLimits, VelocityLimits) for c in self.constraints))
         self.engine = "numba" if compiles else "python"
         self.solver = None if compiles else solver if isinstance(solver, Solver) else Solver("daqp" if solver == "auto" else solver)
         if compiles:
@@ -72,12 +78,9 @@ class TaskQP:
     def _prepare(self, space) -> None:
         robot, n, k = self.robot, self.robot.n_joints, len(self.frames)
         tree = robot.frame_tree(compiled_step.tree_frames(robot, self.frames))
-        self._tree = tree.arrays()
-        self._spec, self._terms = np.zeros((k, compiled_step.SPEC)), np.zeros((n, 2 * n + 4))
-        self._poses, self._W = compiled_step.spec_views(self._spec)  # views into the spec's rows
-        self._weights = [None] * k  # the weight each row holds
-        self._buffer = np.zeros(compiled_step.buffer_size(n, len(tree.parent), tree.n_hands))
-        self._idx, self._active = np.zeros(n, dtype=np.int64), np.zeros(2 * n, dtype=np.bool_)
+        self._arrays = arrays = compiled_step.StepArrays(tree.arrays(), n, k)
+        self._poses, self._W = compiled_step.spec_views(arrays.spec)  # views into the spec's rows
+        self._versions = [-1] * k  # the task version each row holds
         lo, hi, vmax = np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf)
         for c in self.constraints:
             bounds = c.posture_bounds(robot)
@@ -86,48 +89,57 @@ class TaskQP:
             speed = c.step_bounds(robot)
             if speed is not None:
                 vmax = np.minimum(vmax, speed)
-        self._terms[:, 2 * n + 1], self._terms[:, 2 * n + 2], self._terms[:, 2 * n + 3] = lo, hi, vmax
+        arrays.terms[:, 2 * n + 1], arrays.terms[:, 2 * n + 2], arrays.terms[:, 2 * n + 3] = lo, hi, vmax
+        arrays.add_outside(bool(self.python_tasks))
         self._space, self._signature = space, None
+        # the library's tasks count their changes (WeightedTask.version); without a count: made every step
+        self._counted = all(hasattr(t, "version") for t in self.constant)
+        self._outside = StepProblem(self.python_tasks) if self.python_tasks else None
 
     def _pack(self) -> None:
         """The frame tasks' targets, weights, gains into the kernel's spec, and the constant tasks'
         terms (P0, K0, k0) into its terms when one of their targets, costs or gains changed."""
-        compiled_step.pack_frames(self.frames, self._spec, self._poses, self._W, self._weights)
-        # the library's tasks count their changes (WeightedTask.version); a task without a count: made every step
-        signature = tuple(t.version if hasattr(t, "version") else object() for t in self.constant)
-        if signature != self._signature:
-            n = self.robot.n_joints
-            if self.constant:
-                P0, k0, K0 = constant_terms(self.constant, self.robot, self._space)
-                self._terms[:, :n], self._terms[:, n:2 * n], self._terms[:, 2 * n] = P0, K0, k0
+        compiled_step.pack_frames(self.frames, self._arrays.spec, self._poses, self._W, self._versions)
+        if not self.constant:
+            return
+        signature = [t.version for t in self.constant] if self._counted else None
+        if signature is None or signature != self._signature:
+            n, terms = self.robot.n_joints, self._arrays.terms
+            made = constant_terms(self.constant, self.robot, self._space)
+            if made is None:
+                raise ValueError("a task of this TaskQP no longer has a constant form (a Levenberg–Marquardt term set "
+                                 "since?): make a new TaskQP for it")
+            terms[:, :n], terms[:, 2 * n], terms[:, n:2 * n] = made
             self._signature = signature
 
     def solve(self, theta) -> np.ndarray:
         """The step's joint velocity Δθ / dt (n_joints,) rad/s from posture θ (pink's ``solve_ik``
         returns this); a new array."""
-        return self._delta(self._theta(theta)) / self.dt
+        if type(theta) is not np.ndarray or theta.dtype != np.float64 or theta.shape != self._shape:
+            theta = checked_theta(self.robot, theta)  # as it is when a float array of the robot's joints (the kernel checks it is finite)
+        return self._delta(theta) / self.dt
 
     def posture(self, theta) -> np.ndarray:
         """The next posture θ + Δθ (n_joints,) radians from posture θ: the command of a position-
         controlled robot; a new array."""
-        theta = self._theta(theta)
+        if type(theta) is not np.ndarray or theta.dtype != np.float64 or theta.shape != self._shape:
+            theta = checked_theta(self.robot, theta)
         return theta + self._delta(theta)
 
-    def _theta(self, theta) -> np.ndarray:
-        """θ as it is when a float array of the robot's joints (the kernel checks it is finite), else
-        :func:`checked_theta`'s."""
-        if type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (self.robot.n_joints,):
-            return theta
-        return checked_theta(self.robot, theta)
-
     def _delta(self, theta) -> np.ndarray:
-        """The step Δθ from θ (:meth:`_theta`'s): the compiled kernel's buffer (a view, valid until the
+        """The step Δθ from θ (a float array of the robot's joints): the compiled kernel's buffer (a view, valid until the
         next step), or the Python step's."""
         if self.engine == "python":
             return self.step(theta).delta
         self._pack()
-        status, self.iterations = compiled_step.task_step_kernel(theta, self._tree, self._spec, self._terms, self.dt, self._buffer,
-                                                                 self._idx, self._active, TOL, MAX_ITER)
+        arrays = self._arrays
+        if self._outside is not None:  # the tasks of one's own: their residuals here, their terms added in the kernel
+            n = self.robot.n_joints
+            P, q = self._outside.cost(task_state(self.robot, theta, self.dt))
+            np.multiply(P, 0.5, out=arrays.outside[:, :n])  # P u = b of ½uᵀPu + qᵀu: ½P, −½q
+            np.multiply(q, -0.5, out=arrays.outside[:, n])
+        status, self.iterations = compiled_step.task_step_kernel(theta, arrays.data, arrays.ints, arrays.bools, self.dt, TOL,
+                                                                 MAX_ITER)
         if status != SOLVED:
             if status == compiled_step.NOT_FINITE:
                 checked_theta(self.robot, theta)  # names the value
@@ -135,7 +147,7 @@ class TaskQP:
             outside = outside_sentence(self.robot, theta, self.constraints)
             raise error(f"the task step from this posture failed: {STATUS[status]} (constraints: "
                         f"{', '.join(c.name for c in self.constraints) or 'none'})" + (f": {outside}" if outside else ""))
-        return self._buffer[:self.robot.n_joints]
+        return arrays.u
 
     def step(self, theta, velocity=None) -> TaskStep:
         """One step from posture θ (n_joints,) radians: the :class:`TaskStep` (its ``problem``,

@@ -186,12 +186,27 @@ def test_equal_to_pink_step_for_step(name):
     assert limited > 0
 
 
+class OwnHeight(Task):
+    """A task of one's own: a frame's height brought to z (m) at weight 0.5, gain 0.5, from the state's
+    frame kinematics (world rows of its linear Jacobian)."""
+
+    name = "own height"
+
+    def __init__(self, frame, z):
+        self.frame, self.z = frame, z
+
+    def residual(self, state):
+        T, J = state.frame(self.frame)
+        return (T.rotation @ J[:3])[2:], np.array([-0.5 * (T.translation[2] - self.z)]), np.array([[0.5]])
+
+
 @pytest.mark.parametrize("name", ["negative_axes", "unaligned_rpy", "prismatic", "locked_joint", "two_hands"])
 def test_the_compiled_task_qp_is_the_python_step(name, tmp_path, rng):
     """TaskQP's compiled step (frame kinematics, log₆ and Jlog₆, the box of joint and velocity limits,
     the dual active set) against task_step with daqp on the same tasks, over a rollout of 40 steps
     towards a moving target with the limits active: equal to 1e-9 rad at every step. A pose and a
-    position target, a relative pose (two hands), a posture task, a joint coupling and the Tikhonov damping."""
+    position target, a relative pose (two hands), a posture task, a joint coupling, a task of one's own
+    (its residual in Python, its terms in the kernel) and the Tikhonov damping."""
     path, joints, hands = write(name, tmp_path)
     robot = Robot.from_urdf(path, joints=joints, hands=hands)
     theta = 0.5 * (robot.lower + robot.upper) + rng.uniform(-0.2, 0.2, robot.n_joints)
@@ -203,9 +218,10 @@ def test_the_compiled_task_qp_is_the_python_step(name, tmp_path, rng):
         apart = RelativeFrameTask(hands[0], hands[1], 0.5, 0.2)  # hand to hand
         apart.set_target_from(robot, theta + rng.normal(0, 0.2, robot.n_joints))
         tasks.append(apart)
+    tasks.append(OwnHeight(hands[-1], robot.hands(theta)[-1] - 0.03))  # one's own: its residual in Python
     limits = [JointLimits(margin=0.01), VelocityLimits(0.8)]
     compiled = TaskQP(robot, tasks, 0.02, limits)
-    assert compiled.engine == "numba"
+    assert compiled.engine == "numba" and compiled.python_tasks == [tasks[-1]]
     solver, a, b, limited = Solver("daqp"), theta.copy(), theta.copy(), 0
     start = pose.target.copy()
     for k in range(40):
@@ -230,7 +246,16 @@ def test_task_qp_falls_back_to_the_python_step_and_names_mistakes(hoap2):
         def residual(self, state):
             return np.eye(state.n_u), np.zeros(state.n_u), np.eye(state.n_u)
 
-    assert TaskQP(hoap2, [Own()], 0.04).engine == "python"  # a task of one's own
+    own = TaskQP(hoap2, [Own()], 0.04)  # a task of one's own: compiled, its residual evaluated in Python
+    assert own.engine == "numba" and len(own.python_tasks) == 1
+    np.testing.assert_allclose(own.posture(hoap2.rest), hoap2.rest, atol=1e-12)  # M = I, c = 0: no motion
+
+    class Wrong(Own):
+        def residual(self, state):
+            return np.eye(3), np.zeros(3), np.eye(3)
+
+    with pytest.raises(ValueError, match=r"task 'own' \(Wrong\): residual\(state\) must return M \(k, 9\)"):
+        TaskQP(hoap2, [Wrong()], 0.04).posture(hoap2.rest)
     assert TaskQP(hoap2, [PostureTask(target=hoap2.rest)], 0.04, [HalfSpace("r_hand", [0, 0, 1], -1.0)]).engine == "python"
     assert TaskQP(hoap2, [PostureTask(target=hoap2.rest)], 0.04, solver="daqp").engine == "python"
     qp = TaskQP(hoap2, [FrameTask("r_hand")], 0.04, [JointLimits()])

@@ -15,6 +15,7 @@ import qpsolvers
 
 from ...errors import InfeasibleStepError, SolverError
 from ...kinematics import compiled
+from ...util.on_read import OnRead
 from .analytic import AnalyticBackend
 from .base import Backend, StepSolution, active_constraints
 from .proxsuite_ import ProxsuiteBackend
@@ -88,17 +89,18 @@ class Solver:
         start = time.perf_counter()
         scaled, scale = scaled_cost(problem) if self.backend.scaled else (problem, 1.0)
         sol = self.backend.solve(scaled, self.settings)
-        if sol.z is not None:
+        if scale != 1.0 and sol.z is not None:
             sol.z = sol.z * scale
         sol.solve_time = time.perf_counter() - start
         sol.solver = self.name
-        if not sol.found or not np.isfinite(sol.u).all():
+        u = sol.u
+        if not sol.found or not np.isfinite(u).all():
             if self.fallback is not None:
                 alt = self.fallback.solve(problem)
                 alt.status = f"{self.name} failed ({sol.status}); fallback {alt.solver}: {alt.status}"
                 return alt
             raise SolverError(f"solver {self.name!r} found no solution (status: {sol.status})")
-        sol.pending = problem  # its active constraints named when first read
+        sol.active = OnRead(active_constraints, (problem, u))  # named when first read
         return sol
 
 

@@ -8,8 +8,30 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
+from ...util.on_read import ComputedOnRead, OnRead
 
-@dataclass
+
+class Measured:
+    """A residual of a :class:`StepSolution` measured on its kept ``qpsolvers.Solution``
+    (``qp_solution``) at the first read (nan without one), or the value a backend gave."""
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:  # the dataclass's default: not given, measured when read
+            return None
+        value = obj.__dict__[self.name]
+        if value is None:
+            kept = obj.__dict__.get("qp_solution")
+            value = obj.__dict__[self.name] = float("nan") if kept is None else float(getattr(kept, self.name)())
+        return value
+
+    def __set__(self, obj, value):
+        obj.__dict__[self.name] = None if value is None else float(value)
+
+
+@dataclass(eq=False)
 class StepSolution:
     """What a backend returns for one step.
 
@@ -23,8 +45,8 @@ class StepSolution:
         backend's are measured on its ``qpsolvers.Solution`` (``qp_solution``) when first read, not
         at every step (17 µs a step that a controller never reads)
     qp_solution : qpsolvers.Solution of a qpsolvers backend, or None
-    (``active`` is named from the step's problem when first read: :class:`pbdqp.qp.Solver` leaves
-    the problem in ``pending``.)
+    (:class:`pbdqp.qp.Solver` sets ``active`` to an :class:`~pbdqp.util.on_read.OnRead`: the
+    constraints are named from the step's problem when first read.)
     """
 
     u: np.ndarray
@@ -32,32 +54,13 @@ class StepSolution:
     found: bool
     iterations: int = 0
     solve_time: float = 0.0
-    active: list = field(default_factory=list)
+    active: list = ComputedOnRead(OnRead(list))
     z: np.ndarray | None = None
-    primal_residual: float = float("nan")
-    dual_residual: float = float("nan")
-    duality_gap: float = float("nan")
+    primal_residual: float = Measured()
+    dual_residual: float = Measured()
+    duality_gap: float = Measured()
     solver: str = ""
     qp_solution: object = field(default=None, repr=False)
-    pending: object = field(default=None, repr=False)
-
-    def __getattribute__(self, name):
-        if name == "active":
-            pending = object.__getattribute__(self, "pending")
-            if pending is not None:  # named on the first read
-                object.__setattr__(self, "pending", None)
-                object.__setattr__(self, "active", active_constraints(pending, object.__getattribute__(self, "u")))
-        elif name in RESIDUALS:
-            kept = object.__getattribute__(self, "qp_solution")
-            if kept is not None:  # measured once, on the first read
-                object.__setattr__(self, "qp_solution", None)
-                for key in RESIDUALS:
-                    object.__setattr__(self, key, float(getattr(kept, key)()))
-        return object.__getattribute__(self, name)
-
-
-#: the residuals :class:`StepSolution` measures when first read
-RESIDUALS = ("primal_residual", "dual_residual", "duality_gap")
 
 
 def active_constraints(problem, u, tol=1e-7) -> list[str]:

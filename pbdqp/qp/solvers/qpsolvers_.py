@@ -86,14 +86,15 @@ class QpsolversBackend(Backend):
                 sol = qpsolvers.solve_problem(problem, solver=self.name, **settings)
         except qpsolvers.QPError as exc:
             return not_found(len(problem.q), f"{type(exc).__name__}: {exc}")
-        notes = sorted({str(w.message) for w in caught if not issubclass(w.category, (SparseConversionWarning, PendingDeprecationWarning))})
-        found = bool(sol.found) and sol.x is not None
-        u = np.asarray(sol.x, dtype=float) if sol.x is not None else np.full(len(problem.q), np.nan)
+        notes = sorted({str(w.message) for w in caught if not issubclass(w.category, (SparseConversionWarning, PendingDeprecationWarning))}) if caught else ()
+        x = sol.x
+        found = x is not None and bool(sol.found)
         iters = 0
-        info = (sol.extras or {}).get("info")
-        for key in ("iter", "iterations", "iter_count"):
-            if info is not None and hasattr(info, key):
-                iters = int(getattr(info, key))
+        info = sol.extras.get("info") if sol.extras else None
+        if info is not None:
+            for key in ("iter", "iterations", "iter_count"):
+                if hasattr(info, key):
+                    iters = int(getattr(info, key))
         status = ("solved" if found else "not found") + ("" if not notes else " (" + "; ".join(notes) + ")")
-        return StepSolution(u, status, found, iterations=iters, z=None if sol.z is None else np.asarray(sol.z),
-                            qp_solution=sol if found else None)
+        return StepSolution(np.asarray(x, dtype=float) if found else np.full(len(problem.q), np.nan), status, found, iters,
+                            z=None if sol.z is None else np.asarray(sol.z), qp_solution=sol if found else None)

@@ -69,7 +69,8 @@ class WeightedTask(Task):
 
     Attributes
     ----------
-    version : int, how many times an attribute was set (its arrays are read-only: set them anew)
+    version : int, how many times an attribute was set (its arrays are read-only: set them anew), but
+        those of ``read_every_step``
     """
 
     name = "weighted"
@@ -83,15 +84,20 @@ class WeightedTask(Task):
         self._factor = {}
         self.cost, self.gain, self.lm_damping = cost, gain, lm_damping
 
+    #: attributes a compiled step reads at every step, whose sets do not count in :attr:`version`
+    #: (a frame task's target pose)
+    read_every_step: tuple = ()
+
     def __setattr__(self, name, value):
         """Every attribute set counts in :attr:`version` (a compiled step remakes what it derived from
-        the task when it changes); an array is kept as a read-only copy, so that it changes only by
-        being set anew (the array given is left as it is)."""
+        the task when it changes), but those of :attr:`read_every_step`; an array is kept as a
+        read-only copy, so that it changes only by being set anew (the array given is left as it is)."""
         if isinstance(value, np.ndarray):
             value = value.copy()
             value.setflags(write=False)
         object.__setattr__(self, name, value)
-        object.__setattr__(self, "version", self.__dict__.get("version", 0) + 1)
+        if name not in self.read_every_step:
+            object.__setattr__(self, "version", self.__dict__.get("version", 0) + 1)
 
     @property
     def cost(self):

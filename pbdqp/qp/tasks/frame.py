@@ -68,16 +68,22 @@ class FrameTask(WeightedTask):
         if target is not None:
             self.set_target(target)
 
+    read_every_step = ("target",)
+
     def set_target(self, target) -> None:
         """The pose the frame is brought to (:func:`se3_target`), world ← target, metres; a position
         (3,) alone makes it a position task (class docstring)."""
-        self.position_only = not isinstance(target, (pin.SE3, tuple)) and np.shape(target) == (3,)
+        position = not isinstance(target, (pin.SE3, tuple)) and np.shape(target) == (3,)
         self.target = se3_target(target, self.name)
+        if position != self.position_only:  # a change of kind counts in the version
+            self.position_only = position
 
     def set_target_from(self, robot, theta) -> None:
         """The frame's own pose at posture θ (n_joints,) as the target."""
         placements, _ = robot.frame_kinematics(np.asarray(theta, float), [robot.frame_id(self.frame)], jacobian=False)
-        self.target, self.position_only = placements[0], False
+        self.target = placements[0]
+        if self.position_only:
+            self.position_only = False
 
     def cost_of(self, size: int):
         return self.cost[:3] if size == 3 else self.cost

@@ -30,6 +30,8 @@ class RelativeFrameTask(WeightedTask):
         self.name = f"frame {frame} in {root}"
         self.target = None if target is None else se3_target(target, self.name)
 
+    read_every_step = ("target",)
+
     def set_target(self, target) -> None:
         """The pose of ``frame`` in ``root`` to bring it to (root ← target), metres."""
         self.target = se3_target(target, self.name)
