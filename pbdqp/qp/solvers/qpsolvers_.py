@@ -86,7 +86,8 @@ class QpsolversBackend(Backend):
                 sol = qpsolvers.solve_problem(problem, solver=self.name, **settings)
         except qpsolvers.QPError as exc:
             return not_found(len(problem.q), f"{type(exc).__name__}: {exc}")
-        notes = sorted({str(w.message) for w in caught if not issubclass(w.category, (SparseConversionWarning, PendingDeprecationWarning))}) if caught else ()
+        quiet = (SparseConversionWarning, PendingDeprecationWarning)
+        notes = sorted({str(w.message) for w in caught if not issubclass(w.category, quiet)}) if caught else ()
         x = sol.x
         found = x is not None and bool(sol.found)
         iters = 0
