@@ -21,8 +21,10 @@ def stack_constraints(constraints, state, kind: str, owners: list | None = None)
         if out is None:
             continue
         G, h = out
-        G = np.atleast_2d(np.asarray(G, dtype=float))
-        h = np.atleast_1d(np.asarray(h, dtype=float))
+        if type(G) is not np.ndarray or G.ndim != 2 or G.dtype != np.float64:  # the library's rows are already so
+            G = np.atleast_2d(np.asarray(G, dtype=float))
+        if type(h) is not np.ndarray or h.ndim != 1 or h.dtype != np.float64:
+            h = np.atleast_1d(np.asarray(h, dtype=float))
         blocks.append(G)
         rhs.append(h)
         rows.append((con.name, start, start + len(h)))
@@ -31,7 +33,7 @@ def stack_constraints(constraints, state, kind: str, owners: list | None = None)
         start += len(h)
     if not blocks:
         return None, None, []
-    return np.vstack(blocks), np.concatenate(rhs), rows
+    return np.concatenate(blocks), np.concatenate(rhs), rows
 
 
 class StepProblem:
@@ -64,22 +66,24 @@ class StepProblem:
             else:
                 P += 2.0 * self.damping * (state.S.T @ state.S)
 
-    def residuals(self, state):
-        """[(M, c, W)] of every task, each checked: M (k, n_u), c (k,), W (k, k) finite (a ValueError
-        names the task, the expected and the given shapes)."""
+    def residuals(self, state, check_finite: bool = True):
+        """[(M, c, W)] of every task, each checked: M (k, n_u), c (k,), W (k, k), finite (a ValueError
+        names the task, the expected and the given shapes; ``check_finite=False`` leaves the values
+        to the caller: :meth:`cost` checks its P and q, which hold every NaN and infinity of them)."""
         out = []
         for task in self.tasks:
             if getattr(task, "well_formed", False):  # the library's kinds: shapes and finiteness by construction
                 out.append(task.residual(state))
                 continue
-            M, c, W = (np.asarray(v, float) for v in task.residual(state))
+            M, c, W = (v if type(v) is np.ndarray and v.dtype == np.float64 else np.asarray(v, float) for v in task.residual(state))
             k = M.shape[0] if M.ndim == 2 else -1
-            name = getattr(task, "name", type(task).__name__)
             if M.ndim != 2 or M.shape[1] != state.n_u or c.shape != (k,) or W.shape != (k, k):
+                name = getattr(task, "name", type(task).__name__)
                 raise ValueError(f"task {name!r} ({type(task).__name__}): residual(state) must return M (k, {state.n_u}) "
                                  f"for the step's {state.n_u} unknowns, c (k,) and W (k, k); got M {M.shape}, c {c.shape}, "
                                  f"W {W.shape}")
-            if not (np.isfinite(M).all() and np.isfinite(c).all() and np.isfinite(W).all()):
+            if check_finite and not (np.isfinite(M).all() and np.isfinite(c).all() and np.isfinite(W).all()):
+                name = getattr(task, "name", type(task).__name__)
                 raise ValueError(f"task {name!r} ({type(task).__name__}): its residual holds NaN or infinite values")
             out.append((M, c, W))
         return out
@@ -100,9 +104,9 @@ class StepProblem:
         return "; ".join(bad) or None
 
     def cost(self, state):
-        """(P, q) of ½ uᵀPu + qᵀu."""
+        """(P, q) of ½ uᵀPu + qᵀu; a ValueError names the task whose residual is not finite."""
         P = q = None
-        for M, c, W in self.residuals(state):
+        for M, c, W in self.residuals(state, check_finite=False):
             MW = M.T @ W
             if P is None:  # the first task's terms themselves: 0 + x and 0 − y to the bit, without the zeros
                 P, q = MW @ M, -(MW @ c)
@@ -111,6 +115,9 @@ class StepProblem:
                 q -= MW @ c
         P = P + P.T  # 2 P symmetrised: 2.0 * (P + P.T) / 2.0 to the bit
         self.tikhonov(P, state)
+        if not (np.isfinite(P).all() and np.isfinite(q).all()):  # a NaN or an infinity of any M, c, W is here
+            self.residuals(state)  # names the task
+            raise ValueError("the step's cost is not finite: the tasks' terms overflow (weights too large?)")
         return P, 2.0 * q
 
     def inequalities(self, state, owners: list | None = None):

@@ -30,6 +30,15 @@ from .state import StepState
 DAMPING = 1e-12
 
 _SPACES: dict = {}
+_ZEROS: dict = {}
+
+
+def zeros(n: int) -> np.ndarray:
+    """(n,) zeros, read-only (made once per size): a state's rest velocity, lag and object motion."""
+    if n not in _ZEROS:
+        _ZEROS[n] = np.zeros(n)
+        _ZEROS[n].setflags(write=False)
+    return _ZEROS[n]
 
 
 def joint_space(n_joints: int) -> DecisionSpace:
@@ -110,8 +119,10 @@ def task_state(robot, theta, dt: float, velocity=None) -> StepState:
         velocity = finite_array("velocity", velocity, ndim=1)
         if velocity.shape != theta.shape:
             raise ValueError(f"velocity must have {robot.n_joints} values, got {velocity.shape}")
-    return TaskState(j=1, theta=theta, x=None, J_tilde=None, space=joint_space(robot.n_joints), xi={}, targets=None,
-                     robot=robot, dt=dt, object_velocity=np.zeros(3 * robot.n_hands), velocity=velocity)
+    n = robot.n_joints
+    return TaskState(j=1, theta=theta, x=None, J_tilde=None, space=joint_space(n), xi={}, targets=None, robot=robot, dt=dt,
+                     object_velocity=zeros(3 * robot.n_hands), velocity=zeros(n) if velocity is None else velocity,
+                     lag=zeros(n))
 
 
 def task_problem(robot, theta, tasks, dt: float, constraints=(), damping: float = DAMPING, velocity=None):

@@ -8,6 +8,18 @@ from ...util.checks import finite_array
 from .base import WeightedTask
 
 
+_IDENTITIES: dict = {}
+
+
+def identity(n: int) -> np.ndarray:
+    """I (n, n), read-only (made once per size)."""
+    if n not in _IDENTITIES:
+        eye = np.eye(n)
+        eye.setflags(write=False)
+        _IDENTITIES[n] = eye
+    return _IDENTITIES[n]
+
+
 class PostureTask(WeightedTask):
     """e = θ − θ*, ∂e/∂θ = I: the joints drawn to the posture θ* (commonly a small cost beside a
     frame task, to settle the redundant directions).
@@ -39,7 +51,7 @@ class PostureTask(WeightedTask):
 
     def error_and_jacobian(self, state):
         target = self.checked_target(state.theta.size)
-        return state.theta - target, np.eye(state.theta.size)
+        return state.theta - target, identity(state.theta.size)
 
     def affine_error(self, robot):
         """e = I θ − θ*."""
