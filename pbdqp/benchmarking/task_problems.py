@@ -34,7 +34,7 @@ def task_problem_sets(tasks: dict, robot_of, away: float = 0.3, space: str = DEF
         skill = learn(task.demos)
         centre = np.array(task.scene["object"]["position"], float)
         frames = nominal_frames(task.scene, centre) if task_parameterized(task.scene) else {}  # the scene's poses
-        o, theta0, obstacles = grasp_point(task, robot, centre, frames), away_start(skill, robot, away), obstacle_rows(task, robot)
+        o, theta0, obstacles = grasp_point(task, robot, centre, frames), away_start(skill, robot, away), obstacle_rows(task, robot, skill=skill)
         sets[name] = step_problems(skill, robot, o, theta0=theta0, frames=frames or None, constraints=obstacles, space=space)
         hand = robot.hand_names.index(task.scene.get("active_hands", robot.hand_names)[0])
         plane = crossing_half_space(skill, robot, o, theta0, frames or None, hand)

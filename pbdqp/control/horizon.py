@@ -90,6 +90,7 @@ class _Horizon:
         tg = targets(skill, max_precision).posed(ctx.rotations[0])
         paced = not on_clock(phases, skill.T)
         self.tg = tg = tg.at(phases) if paced else tg
+        self.phases = np.arange(tg.T, dtype=float) if phases is None else np.asarray(phases, float)  # each step's skill step
         self.o = ctx.origins[0]  # the frames' origins per hand: y = E x − o in the posed targets
         self.robot, self.space, self.T, self.t = robot, space, tg.T, skill.t if t is None else np.asarray(t, float)
         self.decision = DecisionSpace(space, tg.A["theta"], damping, homing)
@@ -131,7 +132,8 @@ class _Horizon:
         """The StepState of step j built at posture k of θ_0..θ_{T−1} (T, n_joints), with their hands
         (T, 3 n_hands) and Jacobians (T, 3 n_hands, n_joints): k = j − 1 is the greedy step's own."""
         return StepState(j, theta_all[k], x_all[k], J_all[k], self.decision, self.tg.latent(theta_all[k], x_all[k], self.o),
-                         self.tg, self.robot, float(self.t[j] - self.t[j - 1]), np.zeros(len(self.o)), hold=hold)
+                         self.tg, self.robot, float(self.t[j] - self.t[j - 1]), np.zeros(len(self.o)), hold=hold,
+                         phase=float(self.phases[j]))
 
     def extra_residuals(self, z):
         """Per step j = 1..T−1 the extra tasks' [(M, c, W)] at θ_{j−1} of z, and the decision steps
@@ -267,10 +269,17 @@ def _keeps_clear(hz, z, constraints):
     constraints: every posture keeps each one's margin (the fitted balls' compiled distances), when
     the start ``z`` does (a start within a margin is not held to it); None otherwise."""
     collisions = [c for c in constraints if isinstance(c, Collisions)]
+    steps = np.rint(hz.phases[1:]).astype(int)  # θ_1..θ_{T−1}'s skill steps: a held object's clearance where it is held
 
     def clear(z):
         theta = hz.theta(z)
-        return all(float(c.clearances(theta).min(initial=np.inf)) >= c.margin for c in collisions)
+        for c in collisions:
+            if float(c.clearances(theta).min(initial=np.inf)) < c.margin:
+                return False
+            on = [c.held.held_at(k) for k in steps] if c.held is not None else []
+            if any(on) and float(c.held_clearances(theta[np.array(on)], "spheres").min(initial=np.inf)) < c.margin:
+                return False
+        return True
 
     return clear if collisions and clear(z) else None
 

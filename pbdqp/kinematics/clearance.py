@@ -64,7 +64,7 @@ if compiled.available():
     @njit(**compiled.IN_PLACE)
     def distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
                       body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, hold, centres, bounds, grad,
-                      nrm, G, h, which, dist, m):
+                      nrm, G, h, which, dist, m, skip=-1):
         """The distance rows −(∂d/∂θ) S u ≤ d − margin from row m on, one per distance closer than the
         activation distance (limits = (margin, activation)): each ball of a body against an obstacle
         (:func:`pbdqp.geometry.distance.ball_to_obstacle`) and each pair of balls of two bodies,
@@ -76,7 +76,8 @@ if compiled.available():
         :meth:`pbdqp.qp.Collisions.inequalities`); centres (B, 3),
         grad (n,), nrm (3,), bounds (n_bodies, 3) work arrays; which (≥ rows, 2) int ← each row's pair
         (a ball and −1 − the obstacle, or two balls) and dist ← its distance d, metres (what
-        :func:`arc_corrections` reads). Returns the row count."""
+        :func:`arc_corrections` reads); the obstacle pairs of body ``skip`` give none (a held
+        object not held at this step; −1: none skipped). Returns the row count."""
         if ball_joint.shape[0] == 0:
             return m
         points_on_joints(R, p, ball_joint, ball_centre, centres)
@@ -84,6 +85,8 @@ if compiled.available():
         margin, activation = limits[0], limits[1]
         for q in range(obstacle_pairs.shape[0]):
             body, ob = obstacle_pairs[q, 0], obstacle_pairs[q, 1]
+            if body == skip:
+                continue
             if ball_to_obstacle(bounds[body, 0], bounds[body, 1], bounds[body, 2], body_radius[body], kinds[ob], params[ob], nrm) > activation:
                 continue
             for b in range(body_start[body], body_start[body + 1]):

@@ -111,6 +111,29 @@ class CollisionModel:
                                centres, radii, columns_of[int(g.parentJoint)]))
         return cls(robot, bodies)
 
+    def with_held(self, held) -> "CollisionModel":
+        """This model with a held object (:class:`pbdqp.geometry.held.HeldObject`) as one more body,
+        the last, on its hand's joint: its solid at its placement in the hand's frame and the balls
+        fitted to it."""
+        tree = self.robot.tree
+        h = self.robot.hand_names.index(held.hand) if held.hand in self.robot.hand_names else -1
+        if h < 0:
+            raise ValueError(f"the held object's hand {held.hand!r} is not one of the robot's hands {self.robot.hand_names}")
+        joint = int(tree.hand_joint[h])
+        hand = np.eye(4)
+        hand[:3, :3] = tree.hand_rotation[h] if tree.hand_rotation is not None else np.eye(3)
+        hand[:3, 3] = tree.hand_offset[h]
+        placement = hand @ held.placement()  # joint ← hand ← object
+        shape = held.coal()
+        centres, radii = spheres.fit(shape, placement)
+        columns, k = set(), joint
+        while k >= 0:  # the θ entries that move the hand's joint
+            if tree.column[k] >= 0:
+                columns.add(int(tree.column[k]))
+            k = int(tree.parent[k])
+        body = Body(held.name, held.hand, joint, placement, shape, centres, radii, frozenset(columns))
+        return CollisionModel(self.robot, self.bodies + [body])
+
     # ------------------------------------------------------------------ pairs
     def index(self, name: str) -> list[int]:
         """The bodies of a link (by link name) or the body of a geometry name."""

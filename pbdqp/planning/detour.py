@@ -146,7 +146,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     if pace is not None:
         speed = pace * np.maximum(np.abs(np.diff(free.theta, axis=0)).max(axis=0) / dt, MIN_SPEED)
         constraints = constraints + [VelocityLimits(speed)]
-    clear = _clear(free.theta, collisions, 0.0)
+    clear = _clear(free.theta, collisions, 0.0, steps=np.arange(len(free.theta)))
     if not clear[0]:
         said["why"] = "the start posture is within the margin of an obstacle: there is no clear posture to plan from"
         greedy.stats["detour"] = said
@@ -156,7 +156,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     through = {int(m["step"]): None for m in free.moments}
     stretches = _stretches(clear, skill.T, [k for k in through if k < skill.T - 1])
     for k in {k for stretch in stretches for k in stretch}:
-        through[k] = free.theta[k] if clear[k] else _clear_posture(robot, free.theta[k], collisions, bounds)
+        through[k] = free.theta[k] if clear[k] else _clear_posture(robot, free.theta[k], collisions, bounds, held=_held(collisions, [k]))
     if stretches and through[stretches[-1][1]] is None:  # near an obstacle to the end, and no clear posture with the learned last hand pose
         said["why"] = "the learned motion ends within the margin of an obstacle and no posture with its hand pose keeps clear"
         greedy.stats["detour"] = said
@@ -171,7 +171,8 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         postures, phases, cursor = [], [], 0  # the seed, and the skill step each of its postures is aimed at
         for first, last in stretches:
             t0 = time.perf_counter()
-            path = _plan(robot, at(first), at(last), collisions, bounds, planner, plan_time)
+            path = _plan(robot, at(first), at(last), collisions, bounds, planner, plan_time,
+                         held=_held(collisions, range(first, last + 1)))
             said["plan_time"] += time.perf_counter() - t0
             if path is None:
                 said["why"] = f"{planner} found no path around within {plan_time:g} s (steps {first}–{last})"
@@ -230,12 +231,27 @@ def _steps(path, learned, step) -> int:
     return n
 
 
-def _clear(theta, collisions, extra: float) -> np.ndarray:
-    """(N,) whether each posture keeps every Collisions' margin + allowance + extra."""
+def _clear(theta, collisions, extra: float, steps=None, held: bool = False) -> np.ndarray:
+    """(N,) whether each posture keeps every Collisions' margin + allowance + extra, a held object's
+    too (:class:`pbdqp.geometry.held.HeldObject`) at the skill steps ``steps`` (N,) it is held at,
+    or at every posture with ``held``."""
     ok = np.ones(len(theta), bool)
     for c in collisions:
-        ok &= c.clearances(theta).min(axis=1, initial=np.inf) >= c.margin + c.allowance + extra
+        if c.held is not None and (held or steps is not None):
+            on = np.ones(len(theta), bool) if held else np.array([c.held.held_at(k) for k in steps], bool)
+            clear = c.clearances(theta, held=True)
+            a, n = len(c.obstacle_pairs), len(c.held_pairs)
+            clear[~on, a:a + n] = np.inf  # off the hand: not its clearance
+        else:
+            clear = c.clearances(theta)
+        ok &= clear.min(axis=1, initial=np.inf) >= c.margin + c.allowance + extra
     return ok
+
+
+def _held(collisions, steps) -> bool:
+    """Whether a held object of ``collisions`` is on its hand at one of the skill ``steps``: a
+    planned stretch through them keeps its margin all along."""
+    return any(c.held is not None and any(c.held.held_at(k) for k in steps) for c in collisions)
 
 
 def _stretches(clear, T, moments=()):
@@ -274,20 +290,20 @@ def _joined(stretches, through):
     return out
 
 
-def _clear_posture(robot, theta, collisions, bounds, iterations: int = 50):
+def _clear_posture(robot, theta, collisions, bounds, iterations: int = 50, held: bool = False):
     """A posture near θ with the same hand coordinates (to 0.1 mm) that keeps :data:`BUFFER` beyond
-    every Collisions' margin + allowance, within ``bounds``, or None: Gauss–Newton steps
+    every Collisions' margin + allowance (a held object's with ``held``), within ``bounds``, or None: Gauss–Newton steps
     min ‖J Δ − (x* − x)‖² + 10⁻⁴ ‖Δ‖² under the distance rows linearised at each iterate (daqp)."""
     target = robot.hands(theta)
     lower, upper = bounds
     theta = np.array(theta, float)
     for _ in range(iterations):
         x, J = robot.hands_and_jacobian(theta)
-        if np.abs(x - target).max() <= 1e-4 and _clear(theta[None], collisions, BUFFER)[0]:
+        if np.abs(x - target).max() <= 1e-4 and _clear(theta[None], collisions, BUFFER, held=held)[0]:
             return theta
         G, h = [], []
         for c in collisions:
-            g, d = c.rows(theta)
+            g, d = c.rows(theta, held=held)
             G.append(-g)
             h.append(d - c.margin - c.allowance - 1.5 * BUFFER)
         P = J.T @ J + 1e-4 * np.eye(len(theta))
@@ -336,10 +352,11 @@ def seed_planners(seed: int) -> None:
         ou.setLogLevel(ou.LogLevel.LOG_WARN)
 
 
-def _plan(robot, start, goal, collisions, bounds, planner, plan_time):
+def _plan(robot, start, goal, collisions, bounds, planner, plan_time, held: bool = False):
     """A joint-space path (m, n_joints) from ``start`` to ``goal`` whose states and edges keep
-    :data:`BUFFER` beyond every Collisions' margin + allowance, within ``bounds``; None if the
-    planner finds none in ``plan_time`` s."""
+    :data:`BUFFER` beyond every Collisions' margin + allowance (a held object's too with ``held``:
+    it is carried along the path), within ``bounds``; None if the planner finds none in
+    ``plan_time`` s."""
     ob, og, _ = ompl_modules()
     n = robot.n_joints
     lower, upper = bounds
@@ -353,7 +370,7 @@ def _plan(robot, start, goal, collisions, bounds, planner, plan_time):
 
     def valid(state) -> bool:
         theta = np.array([state[i] for i in range(n)])
-        return bool(_clear(theta[None], collisions, BUFFER)[0])
+        return bool(_clear(theta[None], collisions, BUFFER, held=held)[0])
 
     setup.setStateValidityChecker(valid)
     info = setup.getSpaceInformation()

@@ -29,6 +29,8 @@ class StepState:
     hold : bool, whether a posture already within a distance margin may hold (go no deeper) rather
         than leave it in this step (True: a controller step, which must stay feasible; the
         whole-horizon optimiser sets False: its rows are strict)
+    phase : the skill step the step aims at, when it is not ``j`` (the whole horizon's steps on a
+        paced grid); None: j
     """
 
     j: int
@@ -44,6 +46,7 @@ class StepState:
     velocity: np.ndarray | None = None
     lag: np.ndarray | None = None
     hold: bool = True
+    phase: float | None = None
     _cache: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -51,6 +54,11 @@ class StepState:
             self.velocity = np.zeros(len(self.theta))
         if self.lag is None:
             self.lag = np.zeros(len(self.theta))
+
+    @property
+    def skill_step(self) -> int:
+        """The skill step this step aims at (``phase`` rounded, else ``j``)."""
+        return self.j if self.phase is None else int(np.rint(self.phase))
 
     @property
     def S(self) -> np.ndarray:

@@ -26,13 +26,31 @@ def grasp_point(task, robot, position, frames) -> np.ndarray:
     return grasp_points(task.scene, position, robot, yaw=yaw_of(frames["object"]) if frames else 0.0)
 
 
-def obstacle_rows(task, robot, slide: bool = False) -> list:
+def obstacle_rows(task, robot, slide: bool = False, skill=None) -> list:
     """The constraint that keeps the robot clear of the scene's obstacles and of itself
     (:class:`pbdqp.qp.Collisions`; with ``slide``, the greedy step slides along an obstacle that
-    holds it back), or [] for a scene without obstacles."""
+    holds it back), or [] for a scene without obstacles. Where the scene's ``[object]`` has a
+    ``shape`` and a ``size``, the object is part of the robot while ``skill``'s gripper holds it
+    (:func:`held_object`)."""
     from ..qp import Collisions
 
-    return [Collisions(robot, task.obstacles, slide=slide)] if task.obstacles else []
+    held = held_object(task, robot, skill) if task.obstacles else None
+    return [Collisions(robot, task.obstacles, slide=slide, held=held)] if task.obstacles else []
+
+
+def held_object(task, robot, skill):
+    """The scene's object as a :class:`pbdqp.geometry.held.HeldObject` held while ``skill``'s
+    gripper command for its hand is closed (:func:`pbdqp.geometry.held.grasp_window`), or None: a
+    scene whose ``[object]`` has no shape, no skill, or a hand that never closes."""
+    from ..geometry.held import HeldObject, grasp_window
+
+    held = HeldObject.from_scene(task.scene)
+    if held is None or skill is None:
+        return None
+    if held.hand not in robot.hand_names:
+        raise ValueError(f"scene {task.scene.get('name')!r}: the object's hand {held.hand!r} is not one of {robot.hand_names}")
+    window = grasp_window(skill.hand_commands(), robot.hand_names.index(held.hand))
+    return None if window is None else held.during(window)
 
 
 def _quiet(text: str) -> None:
@@ -56,7 +74,8 @@ def run_contexts(skill, robot, task, contexts, *, solver: str = "auto", space: s
     Returns
     -------
     (results, reproductions): per context the dict of :func:`pbdqp.scenes.evaluate.outcome` with
-    ``object_position`` (metres), ``clearance`` (metres) where the scene has obstacles, ``detour``
+    ``object_position`` (metres), ``clearance`` (metres) where the scene has obstacles (and
+    ``held_clearance``, the held object's, where its ``[object]`` has a shape), ``detour``
     where one was tried, ``object_yaw`` and ``frames`` for a task-parameterized scene; and the
     :class:`pbdqp.Reproduction` of each.
     """
@@ -66,8 +85,9 @@ def run_contexts(skill, robot, task, contexts, *, solver: str = "auto", space: s
     from ..qp import Collisions
 
     results, reps = [], []
-    collisions = obstacle_rows(task, robot, slide) if obstacles else []
-    judge = (collisions[0] if collisions else Collisions(robot, task.obstacles)) if task.obstacles else None
+    collisions = obstacle_rows(task, robot, slide, skill) if obstacles else []
+    judge = (collisions[0] if collisions else Collisions(robot, task.obstacles, held=held_object(task, robot, skill))) \
+        if task.obstacles else None
     for p, frames in contexts:
         yaw = yaw_of(frames["object"]) if frames else 0.0
         o = grasp_point(task, robot, p, frames)
@@ -94,6 +114,12 @@ def run_contexts(skill, robot, task, contexts, *, solver: str = "auto", space: s
             res["clearance"] = float(clear[worst])
             res["clearance_pair"] = judge.pair_names()[worst[1]]
             res["obstacles_avoided"] = bool(collisions)
+            if judge.held is not None:  # and the held object's, on its own shape, at the steps it is held
+                on = np.array([judge.held.held_at(k) for k in np.rint(rep.phase).astype(int)], bool)
+                carried = judge.held_clearances(rep.theta[on]) if on.any() else np.full((1, len(judge.obstacles)), np.inf)
+                worst = np.unravel_index(np.argmin(carried), carried.shape)
+                res["held_clearance"] = float(carried[worst])
+                res["held_clearance_pair"] = f"{judge.held.name} – {judge.obstacles[worst[1]].name}"
         res["object_position"] = [float(v) for v in p]
         if frames:
             res["object_yaw"] = yaw

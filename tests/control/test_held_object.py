@@ -1,0 +1,140 @@
+"""A held object is part of the robot while its hand holds it (pbdqp.geometry.held, Collisions(held=)):
+measured with coal on the object's own shape carried rigidly in the hand's frame, independently of
+the fitted balls the rows use."""
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pbdqp import reproduce
+from pbdqp.geometry import HeldObject, grasp_window
+from pbdqp.kinematics.collision import distance
+from pbdqp.qp import Collisions, task_state
+from pbdqp.scenes import grasp_points
+from pbdqp.scenes.runs import run_contexts
+from learned import learned
+
+MARGIN = 0.01
+
+
+@pytest.fixture(scope="module")
+def wall():
+    task, skill = learned("panda_wall")
+    window = grasp_window(skill.hand_commands(), 0)
+    cube = HeldObject("box", [0.06] * 3, "panda_hand_tcp", window=window)  # a 6 cm cube, its centre at the grasp point
+    o = np.array(task.scene["test"]["positions"][0], float)
+    return task, skill, cube, o
+
+
+def carried_clearance(robot, rep, cube, obstacles) -> float:
+    """The cube's least coal distance to the obstacles over the steps it is held: its own box, at the
+    hand's pose (pinocchio) times its placement in the hand's frame."""
+    frame = robot.frame_id(cube.hand)
+    steps = np.rint(rep.phase).astype(int)
+    worst = np.inf
+    for theta, k in zip(rep.theta, steps):
+        if not cube.held_at(k):
+            continue
+        T = robot.frame_kinematics(theta, [frame], jacobian=False)[0][0] * pin.SE3(cube.placement())
+        box = (coal.Box(*cube.size), coal.Transform3s(T.rotation, T.translation))
+        worst = min(worst, min(distance(box, ob.coal())[0] for ob in obstacles))
+    return worst
+
+
+@pytest.mark.filterwarnings("ignore::pbdqp.errors.DivergenceWarning")  # over the wall with the cube: a long way round
+def test_without_the_attachment_the_cube_passes_through_the_wall_and_with_it_keeps_the_margin(wall):
+    """Teeth: the arm keeps its margin from panda_wall's wall while the 6 cm cube it carries cuts
+    through the wall (coal, the cube's box: clearance < 0); with the cube attached the same task is
+    done (every agreed moment met) and arm and cube keep the margin less 1 mm; the compiled rollout
+    is the Python step's."""
+    task, skill, cube, position = wall
+    robot = task.robot
+    o = grasp_points(task.scene, position, robot)
+    plain = reproduce(skill, robot, o, constraints=[Collisions(robot, task.obstacles, margin=MARGIN)])
+    arm = Collisions(robot, task.obstacles, margin=MARGIN)
+    assert plain.reached and arm.clearances(plain.theta, geometry="meshes").min() >= MARGIN - 1e-3
+    assert carried_clearance(robot, plain, cube, task.obstacles) < 0.0  # through the wall
+
+    attached = Collisions(robot, task.obstacles, margin=MARGIN, held=cube)
+    rep = reproduce(skill, robot, o, constraints=[attached])
+    assert rep.stats["engine"] == "numba" and rep.reached
+    assert arm.clearances(rep.theta, geometry="meshes").min() >= MARGIN - 1e-3
+    assert carried_clearance(robot, rep, cube, task.obstacles) >= MARGIN - 1e-3
+    slow = reproduce(skill, robot, o, constraints=[attached], engine="python", solver="active_set")
+    assert len(slow.theta) == len(rep.theta)
+    np.testing.assert_allclose(slow.theta, rep.theta, atol=1e-9)
+
+
+@pytest.mark.filterwarnings("ignore::pbdqp.errors.DivergenceWarning")
+def test_the_held_objects_rows_join_only_while_it_is_held(wall):
+    """At a posture beside the wall, the held cube's rows are among the step's rows at a skill step
+    inside its window and not outside it; its fitted balls contain its box (every corner and
+    face centre of the box, placed by pinocchio, lies in a ball)."""
+    task, skill, cube, position = wall
+    robot = task.robot
+    attached = Collisions(robot, task.obstacles, margin=MARGIN, held=cube)
+    first, stop = cube.window
+    plain = reproduce(skill, robot, grasp_points(task.scene, position, robot), constraints=[attached])
+    near = plain.theta[int(np.argmin(attached.held_clearances(plain.theta, "spheres").min(axis=1)))]
+    counts = {}
+    for step in (first - 1, first, stop - 1, stop):
+        state = task_state(robot, near, 0.04)
+        state.phase = float(step)
+        G, h = attached.inequalities(state) or (np.zeros((0, robot.n_joints)), np.zeros(0))
+        counts[step] = len(h)
+    assert counts[first] == counts[stop - 1] > counts[first - 1] == counts[stop]
+    assert len(attached.rows(near, held=True)[1]) == counts[first] and len(attached.rows(near)[1]) == counts[stop]
+
+    model = attached.model
+    R, p, _ = robot.joint_frames(near)
+    centres = model.ball_centres(R, p)[model.body_start[-2]:model.body_start[-1]]
+    radii = model.bodies[-1].radii
+    T = robot.frame_kinematics(near, [robot.frame_id(cube.hand)], jacobian=False)[0][0]
+    half = cube.size / 2
+    local = [s * half for s in np.array(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1])).reshape(3, -1).T
+             if np.abs(s).max() == 1]  # the box's surface points: corners, edge and face centres
+    for point in local:
+        world = T.act(point + cube.offset)
+        assert np.min(np.linalg.norm(centres - world, axis=1) - radii) <= 1e-9
+
+
+def test_a_scene_object_with_a_shape_is_held_in_the_runs(wall):
+    """A scene whose [object] has a shape and a size: the run's Collisions carries it over the
+    skill's grasp window and its results say the held object's clearance (coal, its box)."""
+    task, skill, cube, position = wall
+    scene = dict(task.scene, object=dict(task.scene["object"], shape="box", size=[0.06] * 3))
+    shaped = type("Task", (), {"scene": scene, "obstacles": task.obstacles, "robot": task.robot})()
+    results, reps = run_contexts(skill, task.robot, shaped, [(position, {})], detour=False)
+    assert results[0]["held_clearance"] >= MARGIN - 1e-3 and results[0]["held_clearance_pair"] == "held box – wall"
+    assert abs(results[0]["held_clearance"] - carried_clearance(task.robot, reps[0], cube, task.obstacles)) < 1e-9
+    assert HeldObject.from_scene(task.scene) is None  # no shape: only the arm
+
+
+def test_grasp_windows_by_hand():
+    commands = np.array([[0, 1], [0, 1], [1, 1], [1, 0], [1, 0], [0, 0], [0, 1]])
+    assert grasp_window(commands, 0) == (2, 5)
+    assert grasp_window(commands, 1) == (0, 3)  # closed from the start
+    assert grasp_window(np.zeros((4, 1)), 0) is None
+    assert grasp_window(np.array([[0], [1], [1]]), 0) == (1, 3)  # never opens: to the end
+
+
+def test_held_object_mistakes_are_named(wall, hoap2):
+    task = wall[0]
+    with pytest.raises(ValueError, match="shape is one of box, cylinder, sphere"):
+        HeldObject("cone", [0.1], "panda_hand_tcp")
+    with pytest.raises(ValueError, match=r"a held cylinder's size is \(radius, height\)"):
+        HeldObject("cylinder", [0.1], "panda_hand_tcp")
+    with pytest.raises(ValueError, match="positive metres"):
+        HeldObject("sphere", [-0.1], "panda_hand_tcp")
+    with pytest.raises(ValueError, match=r"offset is its centre \(3,\)"):
+        HeldObject("sphere", [0.1], "panda_hand_tcp", offset=[0, 0])
+    with pytest.raises(ValueError, match="window is"):
+        HeldObject("sphere", [0.1], "panda_hand_tcp", window=(5, 5))
+    with pytest.raises(ValueError, match="not one of the robot's hands"):
+        Collisions(task.robot, task.obstacles, held=HeldObject("sphere", [0.02], "r_hand"))
+    with pytest.raises(ValueError, match="give some"):
+        Collisions(hoap2, [], self_collision=True, held=HeldObject("sphere", [0.02], "r_hand"))
+    with pytest.raises(ValueError, match="has a shape .* but no size"):
+        HeldObject.from_scene({"name": "s", "object": {"shape": "box"}, "active_hands": ["h"]})
+    assert HeldObject.from_scene({"object": {"shape": "sphere", "size": 0.03}, "robot": {"hands": ["h"]}}).hand == "h"
