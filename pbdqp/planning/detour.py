@@ -140,7 +140,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     others = [c for c in constraints if not isinstance(c, Collisions)]
     free = reproduce(skill, robot, object_position, constraints=others, limits=False, frames=frames,
                      max_precision=max_precision, phase=False, homing=homing_of(constraints))  # the collisions' controller's
-    bounds = _bounds(robot, constraints)
+    bounds = joint_bounds(robot, constraints)
     dt = float(skill.t[1] - skill.t[0])
     speed = np.full(robot.n_joints, np.inf)  # rad/s, each joint's cap in the detour
     if pace is not None:
@@ -171,7 +171,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         postures, phases, cursor = [], [], 0  # the seed, and the skill step each of its postures is aimed at
         for first, last in stretches:
             t0 = time.perf_counter()
-            path = _plan(robot, at(first), at(last), collisions, bounds, planner, plan_time,
+            path = plan_path(robot, at(first), at(last), collisions, bounds, planner, plan_time,
                          held=_held(collisions, range(first, last + 1)))
             said["plan_time"] += time.perf_counter() - t0
             if path is None:
@@ -317,7 +317,7 @@ def _clear_posture(robot, theta, collisions, bounds, iterations: int = 50, held:
     return None
 
 
-def _bounds(robot, constraints):
+def joint_bounds(robot, constraints):
     """(lower, upper) radians the planned postures keep: the robot's own, narrowed by the posture
     bounds of every constraint that has them (:meth:`pbdqp.qp.Constraint.posture_bounds`)."""
     lower, upper = robot.lower.copy(), robot.upper.copy()
@@ -352,7 +352,7 @@ def seed_planners(seed: int) -> None:
         ou.setLogLevel(ou.LogLevel.LOG_WARN)
 
 
-def _plan(robot, start, goal, collisions, bounds, planner, plan_time, held: bool = False):
+def plan_path(robot, start, goal, collisions, bounds, planner: str = "RRTConnect", plan_time: float = 1.0, held: bool = False):
     """A joint-space path (m, n_joints) from ``start`` to ``goal`` whose states and edges keep
     :data:`BUFFER` beyond every Collisions' margin + allowance (a held object's too with ``held``:
     it is carried along the path), within ``bounds``; None if the planner finds none in

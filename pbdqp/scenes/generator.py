@@ -34,6 +34,10 @@ from .folders import draw_contexts, scene_robot
 #: The task kinds :func:`generate` draws from.
 KINDS = ("pick_place", "lift", "reach")
 
+#: The horizontal distance from a pick and place's (or a lift's) object to its goal, in the robot's
+#: length scale (:attr:`RobotKind.scale`): drawn uniformly in this range.
+TRANSPORT = (0.6, 1.1)
+
 #: The task-frame variants: none (the paper's y = x − o), the object turned about the vertical
 #: (``[object] yaw_spread``), a goal frame placed anew in every demonstration (``[frames.goal]``).
 FRAME_KINDS = ("none", "yaw", "goal")
@@ -177,7 +181,8 @@ def _posture_table(robot, centre_posture, spread, joints) -> dict:
 
 
 def generate(seed: int, robot: str | None = None, kind: str | None = None, frames: str | None = None,
-             orientation: bool | None = None, posture_spread: float | None = None) -> GeneratedScene:
+             orientation: bool | None = None, posture_spread: float | None = None,
+             transport: tuple[float, float] = TRANSPORT) -> GeneratedScene:
     """Draw one scene of the distribution (deterministic for ``seed``).
 
     Parameters
@@ -190,6 +195,9 @@ def generate(seed: int, robot: str | None = None, kind: str | None = None, frame
         None to draw it
     posture_spread : radians, the width of the teacher's preferred postures (default: drawn
         log-uniformly in [0.05, 0.5])
+    transport : (low, high), the horizontal distance from the object to the goal of a pick and
+        place or a lift, in the robot's length scale (default :data:`TRANSPORT`; the obstacle
+        distribution of :mod:`pbdqp.scenes.placements` asks for a longer one)
 
     Returns
     -------
@@ -294,7 +302,7 @@ def generate(seed: int, robot: str | None = None, kind: str | None = None, frame
         scene["goal"] = {"frame": "object", "position": [0.0, 0.0, 0.0], "of": "hand", "tolerance": 0.01}
     else:
         lift = kind == "lift"
-        move = s * rng.uniform(0.6, 1.1) * _horizontal(rng) + np.array([0.0, 0.0, s * rng.uniform(0.3, 0.8 if not lift else 1.0)])
+        move = s * rng.uniform(*transport) * _horizontal(rng) + np.array([0.0, 0.0, s * rng.uniform(0.3, 0.8 if not lift else 1.0)])
         goal = centre + move
         for hand in active:
             off = np.array(offsets.get(hand, [0.0, 0.0, 0.0]))
