@@ -170,9 +170,14 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     for attempt in range(1, attempts + 1):  # a new plan where the refined one misses a moment
         postures, phases, cursor = [], [], 0  # the seed, and the skill step each of its postures is aimed at
         for first, last in stretches:
+            held = _held(collisions, range(first, last + 1))
+            ends = _clear(np.array([at(first), at(last)]), collisions, BUFFER, held=held)
+            if held and not ends.all():  # the object is picked up or put down there, within an obstacle's margin
+                said["why"] = (f"the held object keeps less than the margin from an obstacle at step {(first, last)[int(ends[0])]}, "
+                               "where it is picked up or put down: no path carrying it can keep the margin")
+                break
             t0 = time.perf_counter()
-            path = plan_path(robot, at(first), at(last), collisions, bounds, planner, plan_time,
-                         held=_held(collisions, range(first, last + 1)))
+            path = plan_path(robot, at(first), at(last), collisions, bounds, planner, plan_time, held=held)
             said["plan_time"] += time.perf_counter() - t0
             if path is None:
                 said["why"] = f"{planner} found no path around within {plan_time:g} s (steps {first}–{last})"

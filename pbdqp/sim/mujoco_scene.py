@@ -62,7 +62,7 @@ HOLD_TIMECONST = 0.1
 OBSTACLE_WATCH = 0.0
 
 #: contact bits: the robot's collision geometry touches only obstacles (not the table, the object
-#: or itself)
+#: or itself); the object touches the table and the obstacles
 ROBOT_BIT, OBSTACLE_BIT = 2, 2
 
 
@@ -126,9 +126,10 @@ class Simulation:
     release_distance : {hand: metres}, the object's grasp point when the hand opens to the goal
         (a task that lets go above the table: the object falls from there)
     obstacle_distance : metres, the smallest distance MuJoCo found between the robot's collision
-        geometry and an obstacle when within :data:`OBSTACLE_WATCH` of one (negative: overlap; inf:
-        never that close; None: no obstacle); obstacle_contacts : int, the ticks at which they
-        touched or overlapped
+        geometry or the object and an obstacle when within :data:`OBSTACLE_WATCH` of one (negative:
+        overlap; inf: never that close; None: no obstacle); obstacle_contacts : int, the ticks at
+        which they touched or overlapped; object_obstacle_distance : the same for the object alone
+        (it collides with the obstacles and the table, not with the robot that holds it)
     tracking : {"max_rad", "rms_rad", "max_hand_m", "rms_hand_m"}: simulated joints against the
         command of the tick before, and the hand positions those give (pinocchio) against the ones
         the commands give; for a robot holding hands in orientation also "max_turn_deg", the largest
@@ -149,6 +150,7 @@ class Simulation:
     tracking: dict = field(default_factory=dict)
     obstacle_distance: float | None = None
     obstacle_contacts: int = 0
+    object_obstacle_distance: float | None = None
 
     def summary(self) -> str:
         """One line per active hand and one for the tracking error, in millimetres."""
@@ -251,6 +253,7 @@ class MujocoScene:
         body = spec.worldbody.add_body(name="object", pos=centre.tolist())
         body.add_freejoint(name="object_free")
         box = body.add_geom(name="object_box", type=mujoco.mjtGeom.mjGEOM_BOX, size=(size / 2).tolist(), mass=float(object_mass))
+        box.contype = 1 | OBSTACLE_BIT  # the table and the obstacles (not the robot, which holds it)
         box.friction = [float(object_friction), 0.005, 0.0001]  # MuJoCo uses the larger of two geoms' frictions
         table.friction = [float(object_friction), 0.005, 0.0001]
         for h in robot.hand_names:
@@ -267,6 +270,7 @@ class MujocoScene:
         self._object_qpos = m.jnt_qposadr[m.joint("object_free").id]
         self._weld = np.array([m.equality(f"hold_{h}").id for h in robot.hand_names])
         self._obstacle_geoms = {m.geom(f"obstacle_{i}").id for i in range(len(self.obstacles))}
+        self._object_geom = m.geom("object_box").id
         R0 = self.frames["object"][:3, :3]
         self._offsets = (self.o.reshape(-1, 3) - centre) @ R0  # grasp points in the object's frame
         self.set_posture(robot.rest)
@@ -383,7 +387,7 @@ class MujocoScene:
         held, taken = np.zeros(robot.n_hands, dtype=bool), False
         o_given = self.o.copy()
         bar = tqdm(total=n_ticks, desc="MuJoCo", disable=not (n_ticks > 2000 if progress is None else progress))
-        self._closest, self._touched, contacts = np.inf, False, 0
+        self._closest, self._object_closest, self._touched, contacts = np.inf, np.inf, False, 0
         held_at = None
         while not controller.done:
             theta = self.measured()
@@ -435,6 +439,7 @@ class MujocoScene:
         sim = self._summarise(out, skill)
         if self.obstacles:
             sim.obstacle_distance, sim.obstacle_contacts = float(self._closest), contacts
+            sim.object_obstacle_distance = float(self._object_closest)
         return sim
 
     def _watch_obstacles(self) -> None:
@@ -444,6 +449,8 @@ class MujocoScene:
             if (c.geom1 in self._obstacle_geoms) != (c.geom2 in self._obstacle_geoms):
                 self._closest = min(self._closest, float(c.dist))
                 self._touched |= c.dist <= 0.0
+                if self._object_geom in (c.geom1, c.geom2):
+                    self._object_closest = min(self._object_closest, float(c.dist))
 
     def _summarise(self, rows, skill) -> Simulation:
         robot, scene = self.robot, self.scene

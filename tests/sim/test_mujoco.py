@@ -187,19 +187,23 @@ def test_a_held_panda_waits_then_places_the_cube():
 
 
 def test_a_planned_detour_in_closed_loop_makes_no_contact():
-    """The Panda cube task with a short wall across its transport, its top 3 cm over the free hand
-    (tests/transport.py): the greedy controller is blocked; the detour (a 3 cm margin, as above:
-    the servos lag their commands), replayed tick by tick (pbdqp.Replay), touches nothing in
-    MuJoCo, and grasps and places the cube within 1 cm."""
+    """The Panda cube task with a short wall across its transport (at 0.4 of it, its top 3 cm over
+    the free hand: tests/transport.py): the greedy controller is blocked; the detour (a 3 cm margin, as above:
+    the servos lag their commands; the simulation's 2 × 2 × 4 cm box held from the closing to the
+    opening in the collision model), replayed tick by tick (pbdqp.Replay), touches nothing in
+    MuJoCo — neither the arm nor the box it carries, which collides with the wall there — and
+    grasps and places the box within 1 cm."""
     import warnings
 
     from pbdqp import Replay, detour
+    from pbdqp.geometry import HeldObject, grasp_window
     from pbdqp.qp import Collisions
     from transport import transport, wall
 
     task, skill, robot, o, free, _ = transport()
-    obstacle = wall(0.5, 0.03, 0.12)
-    walls = Collisions(robot, [obstacle], margin=0.03)
+    obstacle = wall(0.4, 0.03, 0.12)
+    box = HeldObject("box", [0.02, 0.02, 0.04], robot.hand_names[0], window=grasp_window(skill.hand_commands(), 0))
+    walls = Collisions(robot, [obstacle], margin=0.03, held=box)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         rep = detour(skill, robot, o, [walls])
@@ -207,4 +211,5 @@ def test_a_planned_detour_in_closed_loop_makes_no_contact():
     run = MujocoScene(robot, task.scene, task.scene["object"]["position"], obstacles=[obstacle]).run(Replay(rep, skill, robot))
     hand, tol = robot.hand_names[0], task.scene["goal"]["tolerance"]
     assert run.obstacle_contacts == 0, run.obstacle_distance
+    assert run.object_obstacle_distance == np.inf  # the box never came within MuJoCo's contact distance of the wall
     assert run.grasp_distance[hand] <= tol and run.release_distance[hand] <= tol, run.summary()
