@@ -155,8 +155,9 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     # with the learned hand pose (the ends of the stretches, and the moments inside them)
     through = {int(m["step"]): None for m in free.moments}
     stretches = _stretches(clear, skill.T, [k for k in through if k < skill.T - 1])
+    roomy = _clear(free.theta, collisions, BUFFER, steps=np.arange(len(free.theta)))  # a planner's valid state as it is
     for k in {k for stretch in stretches for k in stretch}:
-        through[k] = free.theta[k] if clear[k] else _clear_posture(robot, free.theta[k], collisions, bounds, held=_held(collisions, [k]))
+        through[k] = free.theta[k] if roomy[k] else _clear_posture(robot, free.theta[k], collisions, bounds, held=_held(collisions, [k]))
     if stretches and through[stretches[-1][1]] is None:  # near an obstacle to the end, and no clear posture with the learned last hand pose
         said["why"] = "the learned motion ends within the margin of an obstacle and no posture with its hand pose keeps clear"
         greedy.stats["detour"] = said
@@ -170,7 +171,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     for attempt in range(1, attempts + 1):  # a new plan where the refined one misses a moment
         postures, phases, cursor = [], [], 0  # the seed, and the skill step each of its postures is aimed at
         for first, last in stretches:
-            held = _held(collisions, range(first, last + 1))
+            held = _held(collisions, range(first, last))  # carried from the stretch's first step on (not if picked up at its last)
             ends = _clear(np.array([at(first), at(last)]), collisions, BUFFER, held=held)
             if held and not ends.all():  # the object is picked up or put down there, within an obstacle's margin
                 said["why"] = (f"the held object keeps less than the margin from an obstacle at step {(first, last)[int(ends[0])]}, "
