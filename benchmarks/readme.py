@@ -27,6 +27,7 @@ SCRIPTS = [
     ("Learning", "learning.py"),
     ("Kinematics", "kinematics.py"),
     ("A detour around an obstacle that blocks the learned motion", "detour.py"),
+    ("Obstacles across generated transports, the held object in the model", "obstacle_placements.py"),
     ("Sliding along an obstacle, beside the held step", "sliding.py"),
     ("Whole-horizon optimisation", "horizon.py"),
     ("The PCA rule on small and large robots", "pca_rule.py"),

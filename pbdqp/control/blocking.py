@@ -5,8 +5,9 @@ A :class:`pbdqp.qp.Collisions` constraint keeps every posture ``margin`` clear o
 into an obstacle, the step's distance row holds the arm at the margin and the moments after it
 are missed (with the phase, the skill waits there until it gives up). Such a reproduction is
 *blocked*: its first missed moment comes while a body of the robot is held at an obstacle, i.e.
-one of the constraint's pairs lies within ``margin + allowance +`` :data:`SLACK` at some posture of
-the :data:`WINDOW` of the skill before that moment. :func:`blocked` names the obstacle, the pair,
+one of the constraint's pairs (a held object's among them, where it is held) lies within
+``margin + allowance +`` :data:`SLACK` at some posture of the :data:`WINDOW` of the skill before that
+moment. :func:`blocked` names the obstacle, the pair,
 and when the contact began (the start of the run of postures held at it, up to the moment), so
 that ``Reproduction.missed`` says *what* stopped the arm instead of only that a moment was missed.
 """
@@ -60,26 +61,32 @@ def blocked(moments, theta, t, phase, constraints, T: int) -> dict | None:
     start = int(np.flatnonzero(phase >= phase[at] - WINDOW * (T - 1))[0])
     best = None
     for c in collisions:
-        clear = c.clearances(theta[:at + 1])  # (at + 1, pairs), the geometry the rows kept
+        carried = c.held is not None  # a held object's pairs too, at the postures it is held at
+        clear = c.clearances(theta[:at + 1], held=carried)  # (at + 1, pairs), the geometry the rows kept
+        pairs = c.obstacle_pairs + (c.held_pairs if carried else [])
+        if carried:
+            off = np.array([not c.held.held_at(int(np.rint(p))) for p in phase[:at + 1]], bool)
+            clear[off, len(c.obstacle_pairs):len(pairs)] = np.inf
         held = clear <= c.margin + c.allowance + SLACK
         window = held[start:]
         if not window.any():
             continue
         last = start + int(np.flatnonzero(window.any(axis=1))[-1])  # the held posture nearest the moment
         k = int(np.argmin(np.where(held[last], clear[last], np.inf)))
-        n_obstacle = len(c.obstacle_pairs)
+        n_obstacle = len(pairs)
         if k < n_obstacle:  # held at this obstacle by any body: when the obstacle began to hold the arm
-            obstacle = c.obstacles[c.obstacle_pairs[k][1]].name
-            same = [i for i, (_, o) in enumerate(c.obstacle_pairs) if o == c.obstacle_pairs[k][1]]
+            obstacle = c.obstacles[pairs[k][1]].name
+            same = [i for i, (_, o) in enumerate(pairs) if o == pairs[k][1]]
         else:
             obstacle, same = "the robot itself", list(range(n_obstacle, clear.shape[1]))
         touching = (clear[:, same] <= c.margin + c.allowance + NEAR).any(axis=1)
         run = last
         while run > 0 and touching[run - 1]:
             run -= 1
-        name = c.pair_names()[k]
+        name = c.pair_names(held=carried)[k]
         found = {"obstacle": obstacle, "pair": name, "posture": run, "time": float(t[run] - t[0]),
-                 "clearance": float(clear[at, k]), "margin": c.margin, "moment": first["kind"]}
+                 "clearance": float(clear[at, k] if np.isfinite(clear[at, k]) else clear[last, k]),  # a held object: its last held posture's
+                 "margin": c.margin, "moment": first["kind"]}
         if best is None or found["clearance"] < best["clearance"]:
             best = found
     return best

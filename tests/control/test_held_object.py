@@ -138,3 +138,17 @@ def test_held_object_mistakes_are_named(wall, hoap2):
     with pytest.raises(ValueError, match="has a shape .* but no size"):
         HeldObject.from_scene({"name": "s", "object": {"shape": "box"}, "active_hands": ["h"]})
     assert HeldObject.from_scene({"object": {"shape": "sphere", "size": 0.03}, "robot": {"hands": ["h"]}}).hand == "h"
+
+
+@pytest.mark.filterwarnings("ignore::pbdqp.errors.DivergenceWarning")  # held back at the wall, then diverging
+def test_a_reproduction_blocked_by_the_held_object_says_so(wall):
+    """A 12 cm cube cannot pass over panda_wall's wall within the margin where the arm alone could:
+    the reproduction is blocked, by the held object's pair, held at the margin."""
+    task, skill, _, position = wall
+    robot = task.robot
+    big = HeldObject("box", [0.12] * 3, "panda_hand_tcp", window=grasp_window(skill.hand_commands(), 0))
+    rep = reproduce(skill, robot, grasp_points(task.scene, position, robot),
+                    constraints=[Collisions(robot, task.obstacles, margin=MARGIN, held=big)])
+    assert not rep.reached and rep.blocked["pair"] == "held box – wall"
+    assert MARGIN <= rep.blocked["clearance"] <= MARGIN + 0.003 and "held box – wall held at" in rep.missed
+
