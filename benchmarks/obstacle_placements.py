@@ -1,14 +1,16 @@
 """Obstacles across the transport of generated pick-and-place tasks, the held object in the model.
 
-Run: python benchmarks/obstacle_placements.py            (28 scenes per robot, ~15 min on 2 cores)
-     python benchmarks/obstacle_placements.py --seeds 4  (a quick look)
+Run: python benchmarks/obstacle_placements.py                 (26 placements per robot, ~17 min on 2 cores)
+     python benchmarks/obstacle_placements.py --placements 2  (a quick look)
 
 For the Panda and the UR5: a generated pick and place (:func:`pbdqp.scenes.generator.teach_scene`,
 no task frames, its place spot 25–40 cm from the object), learned; a 4 cm cube held from the
 gripper's closing to its opening (:class:`pbdqp.geometry.HeldObject`); one obstacle across the
 transport (:func:`pbdqp.scenes.placements.across_transport`: a wall, a box or a post, 0.25–0.75
 along the held hand's path, its top 1–8 cm above it, 4–40 cm wide, standing on the table), the
-scene's centre and three positions drawn inside the demonstrated spread. At each position: the
+scene's centre and three positions drawn inside the demonstrated spread. Seeds 0, 1, … are taken
+in turn until a robot has its placements (a seed whose transport leaves no placement with the
+task's ends clear is passed over, and counted). At each position: the
 greedy reproduction with Collisions (margin 1 cm, the cube attached), and where it is blocked the
 detour (:func:`pbdqp.detour`). Each (placement, position) is labelled passable when OMPL finds a
 joint-space path from the free motion's grasp posture to its release posture keeping the margin
@@ -87,16 +89,20 @@ def scene_runs(robot_kind: str, seed: int, timing: bool = False):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=28, help="generated scenes per robot")
+    parser.add_argument("--placements", type=int, default=26, help="placements per robot")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
-    rows, timings = [], []
+    rows, timings, passed = [], [], {}
     for robot_kind in ROBOTS:
-        for seed in range(args.seeds):
-            found, timed = scene_runs(robot_kind, seed, timing=seed == 0)
+        seed, placed = 0, 0
+        while placed < args.placements:
+            found, timed = scene_runs(robot_kind, seed, timing=not timings or timings[-1][0] != robot_kind)
             rows += [dict(r, seed=seed) for r in found]
+            placed += bool(found)
+            passed[robot_kind] = passed.get(robot_kind, 0) + (not found)
             if timed:
                 timings.append((robot_kind, timed))
+            seed += 1
     out = []
     for robot_kind in ROBOTS + ("all",):
         mine = [r for r in rows if robot_kind in ("all", r["robot"])]
@@ -110,7 +116,8 @@ def main():
                     f"{sum(r['said'] and not r['reached'] for r in shut)} of {len(shut)}"))
     print(table(("robot", "placements", "passable placements", "passable (placement, position)", "done", "detours",
                  "detour s, median / max", "impassable said blocked"), out))
-    print("\nBy obstacle kind (passable pairs): " + ", ".join(
+    print(f"\nSeeds passed over (no placement keeps the task's ends clear): {', '.join(f'{k} {v}' for k, v in passed.items())}")
+    print("By obstacle kind (passable pairs): " + ", ".join(
         f"{k} {sum(r['done'] for r in rows if r['passable'] and r['kind'] == k)}/{sum(r['passable'] and r['kind'] == k for r in rows)}"
         for k in ("wall", "box", "post")))
     worst = min((r for r in rows if r["passable"]), key=lambda r: min(r["arm"], r["held"]), default=None)
