@@ -104,7 +104,9 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     "stretches" (the first and last step of each planned stretch; none when the learned motion
     itself keeps clear, which is then refined under the rows), "attempts" (plans refined),
     "plan_time" and "refine_time" (s, all attempts), "states" (of the simplified paths), "blocked"
-    (the greedy reproduction's :attr:`Reproduction.blocked`).
+    (the greedy reproduction's :attr:`Reproduction.blocked`), "refined" False when the refine
+    missed a moment and the planned motion itself (clear by construction) meets them all: that
+    one is returned, never a blocked one when a clear one was planned.
     When no plan is found the greedy reproduction is returned, blocked, with the reason.
 
     Raises
@@ -200,6 +202,13 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
                                       start=np.array(postures), start_phase=np.array(phases, float), verbose=verbose)
             said["refine_time"] += time.perf_counter() - t0
             said["attempts"] = attempt
+            if not rep.reached:  # the refine missed a moment: the planned motion as it is, clear by construction, if it meets them
+                seed = optimize_trajectory(skill, robot, object_position, constraints, space="joint", limits=False, solver=solver,
+                                           iterations=0, frames=frames, max_precision=max_precision, start=np.array(postures),
+                                           start_phase=np.array(phases, float))
+                if seed.reached:
+                    rep = seed
+                    said["refined"] = False
             if best is None or (rep.reached, -rep.stats["H_total"]) > (best.reached, -best.stats["H_total"]):
                 best = rep
             if rep.reached:
