@@ -174,13 +174,15 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         postures, phases, cursor = [], [], 0  # the seed, and the skill step each of its postures is aimed at
         for first, last in stretches:
             held = _held(collisions, range(first, last))  # carried from the stretch's first step on (not if picked up at its last)
-            ends = _clear(np.array([at(first), at(last)]), collisions, BUFFER, held=held)
-            if held and not ends.all():  # the object is picked up or put down there, within an obstacle's margin
-                said["why"] = (f"the held object keeps less than the margin from an obstacle at step {(first, last)[int(ends[0])]}, "
+            room = _room(np.array([at(first), at(last)]), collisions, held=held)
+            if held and room.min() < 0.0:  # the object is picked up or put down there, within an obstacle's margin
+                said["why"] = (f"the held object keeps less than the margin from an obstacle at step {(first, last)[int(room[0] >= 0)]}, "
                                "where it is picked up or put down: no path carrying it can keep the margin")
                 break
             t0 = time.perf_counter()
-            path = plan_path(robot, at(first), at(last), collisions, bounds, planner, plan_time, held=held)
+            # the buffer where both ends have it, else what they keep (a planner's ends must be valid states)
+            path = plan_path(robot, at(first), at(last), collisions, bounds, planner, plan_time, held=held,
+                             buffer=float(np.clip(room.min(), 0.0, BUFFER)))
             said["plan_time"] += time.perf_counter() - t0
             if path is None:
                 said["why"] = f"{planner} found no path around within {plan_time:g} s (steps {first}–{last})"
@@ -250,7 +252,13 @@ def _clear(theta, collisions, extra: float, steps=None, held: bool = False) -> n
     """(N,) whether each posture keeps every Collisions' margin + allowance + extra, a held object's
     too (:class:`pbdqp.geometry.held.HeldObject`) at the skill steps ``steps`` (N,) it is held at,
     or at every posture with ``held``."""
-    ok = np.ones(len(theta), bool)
+    return _room(theta, collisions, steps, held) >= extra
+
+
+def _room(theta, collisions, steps=None, held: bool = False) -> np.ndarray:
+    """(N,) metres each posture keeps beyond every Collisions' margin + allowance (the least over
+    them; a held object's as in :func:`_clear`)."""
+    room = np.full(len(theta), np.inf)
     for c in collisions:
         if c.held is not None and (held or steps is not None):
             on = np.ones(len(theta), bool) if held else np.array([c.held.held_at(k) for k in steps], bool)
@@ -259,8 +267,8 @@ def _clear(theta, collisions, extra: float, steps=None, held: bool = False) -> n
             clear[~on, a:a + n] = np.inf  # off the hand: not its clearance
         else:
             clear = c.clearances(theta)
-        ok &= clear.min(axis=1, initial=np.inf) >= c.margin + c.allowance + extra
-    return ok
+        room = np.minimum(room, clear.min(axis=1, initial=np.inf) - c.margin - c.allowance)
+    return room
 
 
 def _held(collisions, steps) -> bool:
@@ -367,11 +375,12 @@ def seed_planners(seed: int) -> None:
         ou.setLogLevel(ou.LogLevel.LOG_WARN)
 
 
-def plan_path(robot, start, goal, collisions, bounds, planner: str = "RRTConnect", plan_time: float = 1.0, held: bool = False):
+def plan_path(robot, start, goal, collisions, bounds, planner: str = "RRTConnect", plan_time: float = 1.0, held: bool = False,
+              buffer: float = BUFFER):
     """A joint-space path (m, n_joints) from ``start`` to ``goal`` whose states and edges keep
-    :data:`BUFFER` beyond every Collisions' margin + allowance (a held object's too with ``held``:
-    it is carried along the path), within ``bounds``; None if the planner finds none in
-    ``plan_time`` s."""
+    ``buffer`` metres (default :data:`BUFFER`) beyond every Collisions' margin + allowance (a held
+    object's too with ``held``: it is carried along the path), within ``bounds``; None if the
+    planner finds none in ``plan_time`` s."""
     ob, og, _ = ompl_modules()
     n = robot.n_joints
     lower, upper = bounds
@@ -385,7 +394,7 @@ def plan_path(robot, start, goal, collisions, bounds, planner: str = "RRTConnect
 
     def valid(state) -> bool:
         theta = np.array([state[i] for i in range(n)])
-        return bool(_clear(theta[None], collisions, BUFFER, held=held)[0])
+        return bool(_clear(theta[None], collisions, buffer, held=held)[0])
 
     setup.setStateValidityChecker(valid)
     info = setup.getSpaceInformation()
