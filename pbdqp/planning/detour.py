@@ -176,7 +176,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
             held = _held(collisions, range(first, last))  # carried from the stretch's first step on (not if picked up at its last)
             room = _room(np.array([at(first), at(last)]), collisions, held=held)
             if held and room.min() < 0.0:  # the object is picked up or put down there, within an obstacle's margin
-                said["why"] = (f"the held object keeps less than the margin from an obstacle at step {(first, last)[int(room[0] >= 0)]}, "
+                said["why"] = (f"the held object keeps less than the margin from an obstacle at an end of steps {first}–{last}, "
                                "where it is picked up or put down: no path carrying it can keep the margin")
                 break
             t0 = time.perf_counter()
