@@ -72,7 +72,7 @@ def scene_runs(robot_kind: str, seed: int, timing: bool = False):
         seconds = time.perf_counter() - t0
         label = passable(robot, lf.theta[window[0]], lf.theta[window[1] - 1], [attached], joint_bounds(robot, []), LABEL_TIME)
         arm = float(attached.clearances(rep.theta, geometry="meshes").min())
-        on = np.array([cube.held_at(k) for k in np.rint(rep.phase).astype(int)])
+        on = cube.held_along(rep.phase)
         held = float(attached.held_clearances(rep.theta[on]).min()) if on.any() else np.inf
         met = generator.succeeded(outcome(rep, gen.scene, robot), gen.scene)
         rows.append(dict(robot=robot_kind, kind=placement.kind, passable=label, detoured=detoured, seconds=seconds, why=why,

@@ -62,11 +62,8 @@ def blocked(moments, theta, t, phase, constraints, T: int) -> dict | None:
     best = None
     for c in collisions:
         carried = c.held is not None  # a held object's pairs too, at the postures it is held at
-        clear = c.clearances(theta[:at + 1], held=carried)  # (at + 1, pairs), the geometry the rows kept
+        clear = c.clearances_along(theta[:at + 1], phase[:at + 1])  # (at + 1, pairs), the geometry the rows kept
         pairs = c.obstacle_pairs + (c.held_pairs if carried else [])
-        if carried:
-            off = np.array([not c.held.held_at(int(np.rint(p))) for p in phase[:at + 1]], bool)
-            clear[off, len(c.obstacle_pairs):len(pairs)] = np.inf
         held = clear <= c.margin + c.allowance + SLACK
         window = held[start:]
         if not window.any():

@@ -269,15 +269,15 @@ def _keeps_clear(hz, z, constraints):
     constraints: every posture keeps each one's margin (the fitted balls' compiled distances), when
     the start ``z`` does (a start within a margin is not held to it); None otherwise."""
     collisions = [c for c in constraints if isinstance(c, Collisions)]
-    steps = np.rint(hz.phases[1:]).astype(int)  # θ_1..θ_{T−1}'s skill steps: a held object's clearance where it is held
+    # θ_1..θ_{T−1}'s postures a held object is on its hand at (made once: the phases stay)
+    on = [c.held.held_along(hz.phases[1:]) if c.held is not None else None for c in collisions]
 
     def clear(z):
         theta = hz.theta(z)
-        for c in collisions:
+        for c, held in zip(collisions, on):
             if float(c.clearances(theta).min(initial=np.inf)) < c.margin:
                 return False
-            on = [c.held.held_at(k) for k in steps] if c.held is not None else []
-            if any(on) and float(c.held_clearances(theta[np.array(on)], "spheres").min(initial=np.inf)) < c.margin:
+            if held is not None and held.any() and float(c.held_clearances(theta[held], "spheres").min(initial=np.inf)) < c.margin:
                 return False
         return True
 

@@ -72,9 +72,19 @@ class HeldObject:
         M[:3, 3] = self.offset
         return M
 
-    def held_at(self, step) -> bool:
-        """Whether the hand holds it at skill step ``step`` (its window; always without one)."""
-        return self.window is None or self.window[0] <= step < self.window[1]
+    def held_at(self, step):
+        """Whether the hand holds it at skill step ``step`` (its window; always without one): a bool
+        for one step, a bool array for an array of them."""
+        step = np.asarray(step)
+        if self.window is None:
+            return np.ones(step.shape, bool) if step.ndim else True
+        return (self.window[0] <= step) & (step < self.window[1])
+
+    def held_along(self, phase) -> np.ndarray:
+        """(N,) bool: whether it is held at each posture of a motion aimed at the phases ``phase`` (N,)
+        (skill steps, fractional): each phase rounded to its step, as the compiled rollout and the
+        Python step read it (:attr:`pbdqp.qp.state.StepState.skill_step`)."""
+        return np.asarray(self.held_at(np.rint(np.asarray(phase, float))), bool).reshape(-1)
 
     def during(self, window) -> "HeldObject":
         """This object held during ``window`` (first, stop) skill steps (a new HeldObject)."""

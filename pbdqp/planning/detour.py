@@ -148,7 +148,8 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     if pace is not None:
         speed = pace * np.maximum(np.abs(np.diff(free.theta, axis=0)).max(axis=0) / dt, MIN_SPEED)
         constraints = constraints + [VelocityLimits(speed)]
-    clear = _clear(free.theta, collisions, 0.0, steps=np.arange(len(free.theta)))
+    room = _room(free.theta, collisions, steps=np.arange(len(free.theta)))
+    clear = room >= 0.0
     if not clear[0]:
         said["why"] = "the start posture is within the margin of an obstacle: there is no clear posture to plan from"
         greedy.stats["detour"] = said
@@ -157,7 +158,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     # with the learned hand pose (the ends of the stretches, and the moments inside them)
     through = {int(m["step"]): None for m in free.moments}
     stretches = _stretches(clear, skill.T, [k for k in through if k < skill.T - 1])
-    roomy = _clear(free.theta, collisions, BUFFER, steps=np.arange(len(free.theta)))  # a planner's valid state as it is
+    roomy = room >= BUFFER  # a planner's valid state as it is
     for k in {k for stretch in stretches for k in stretch}:
         through[k] = free.theta[k] if roomy[k] else _clear_posture(robot, free.theta[k], collisions, bounds, held=_held(collisions, [k]))
     if stretches and through[stretches[-1][1]] is None:  # near an obstacle to the end, and no clear posture with the learned last hand pose
@@ -248,25 +249,20 @@ def _steps(path, learned, step) -> int:
     return n
 
 
-def _clear(theta, collisions, extra: float, steps=None, held: bool = False) -> np.ndarray:
-    """(N,) whether each posture keeps every Collisions' margin + allowance + extra, a held object's
-    too (:class:`pbdqp.geometry.held.HeldObject`) at the skill steps ``steps`` (N,) it is held at,
-    or at every posture with ``held``."""
-    return _room(theta, collisions, steps, held) >= extra
+def _clear(theta, collisions, extra: float, held: bool = False) -> np.ndarray:
+    """(N,) whether each posture keeps every Collisions' margin + allowance + extra (a held object's
+    too with ``held``: :func:`_room`)."""
+    return _room(theta, collisions, held=held) >= extra
 
 
 def _room(theta, collisions, steps=None, held: bool = False) -> np.ndarray:
     """(N,) metres each posture keeps beyond every Collisions' margin + allowance (the least over
-    them; a held object's as in :func:`_clear`)."""
+    them), a held object's (:class:`pbdqp.geometry.held.HeldObject`) too at the skill steps
+    ``steps`` (N,) it is held at, or at every posture with ``held``."""
     room = np.full(len(theta), np.inf)
     for c in collisions:
-        if c.held is not None and (held or steps is not None):
-            on = np.ones(len(theta), bool) if held else np.array([c.held.held_at(k) for k in steps], bool)
-            clear = c.clearances(theta, held=True)
-            a, n = len(c.obstacle_pairs), len(c.held_pairs)
-            clear[~on, a:a + n] = np.inf  # off the hand: not its clearance
-        else:
-            clear = c.clearances(theta)
+        clear = c.clearances(theta, held=True) if held else c.clearances_along(theta, steps) if steps is not None else \
+            c.clearances(theta)
         room = np.minimum(room, clear.min(axis=1, initial=np.inf) - c.margin - c.allowance)
     return room
 
@@ -274,7 +270,7 @@ def _room(theta, collisions, steps=None, held: bool = False) -> np.ndarray:
 def _held(collisions, steps) -> bool:
     """Whether a held object of ``collisions`` is on its hand at one of the skill ``steps``: a
     planned stretch through them keeps its margin all along."""
-    return any(c.held is not None and any(c.held.held_at(k) for k in steps) for c in collisions)
+    return any(c.held is not None and bool(np.any(c.held.held_at(np.asarray(steps)))) for c in collisions)
 
 
 def _stretches(clear, T, moments=()):

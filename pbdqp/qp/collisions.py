@@ -196,6 +196,17 @@ class Collisions(Constraint):
             return np.array([self.clearances(t, geometry, compiled, held) for t in theta]).reshape(len(theta), -1)
         return np.array([min(w[0] for w in pair) for pair in self.witnesses(theta, geometry, held=held)[0]])
 
+    def clearances_along(self, theta, phase) -> np.ndarray:
+        """(N, n_pairs) :meth:`clearances` of postures θ (N, n_joints) of a motion aimed at the phases
+        ``phase`` (N,) (skill steps): with a held object, its pairs too (:meth:`pair_names`
+        ``(held=True)``), inf at the postures it is not held at (:meth:`HeldObject.held_along`)."""
+        if self.held is None:
+            return self.clearances(theta)
+        clear = self.clearances(theta, held=True)
+        a = len(self.obstacle_pairs)
+        clear[~self.held.held_along(phase), a:a + len(self.held_pairs)] = np.inf  # off the hand: not its clearance
+        return clear
+
     def held_clearances(self, theta, geometry: str = "meshes") -> np.ndarray:
         """(n_obstacles,) or (N, n_obstacles) the held object's distance to each obstacle, metres, at
         θ (n_joints,) or (N, n_joints), were it on the hand (pick the held steps: its ``window``), by
@@ -271,7 +282,7 @@ class Collisions(Constraint):
         """[the held object's body, its first held step, its stop step] (floats; −1 and ±inf without
         a window: held at every step): what the compiled rollout reads after the four limits of
         :meth:`ball_arrays` to leave its rows out at the steps it is not held (the aimed step
-        rounded, as :meth:`inequalities` reads ``state.j``)."""
+        rounded, as :meth:`inequalities` reads ``state.skill_step``)."""
         first, stop = self.held.window if self.held.window is not None else (-np.inf, np.inf)
         return [float(self.held_pairs[0][0]), float(first), float(stop)]
 

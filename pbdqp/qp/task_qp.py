@@ -64,8 +64,9 @@ class TaskQP:
             raise ValueError(f"damping must be ≥ 0, got {damping}")
         space = joint_space(robot.n_joints)
         self.frames, others = compiled_step.split_frames(self.tasks)
-        self.constant = [t for t in others if t.constant_form(robot, space) is not None]
-        self.python_tasks = [t for t in others if not any(t is c for c in self.constant)]
+        self.constant, self.python_tasks = [], []
+        for task in others:  # of constant form (in the kernel), or one's own (its residual in Python)
+            (self.python_tasks if task.constant_form(robot, space) is None else self.constant).append(task)
         if self.damping > 0:
             self.constant.append(VelocityDampingTask(np.sqrt(self.damping)))
         compiles = (isinstance(solver, str) and solver in ("auto", "active_set") and compiled.available()

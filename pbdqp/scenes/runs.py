@@ -115,7 +115,7 @@ def run_contexts(skill, robot, task, contexts, *, solver: str = "auto", space: s
             res["clearance_pair"] = judge.pair_names()[worst[1]]
             res["obstacles_avoided"] = bool(collisions)
             if judge.held is not None:  # and the held object's, on its own shape, at the steps it is held
-                on = np.array([judge.held.held_at(k) for k in np.rint(rep.phase).astype(int)], bool)
+                on = judge.held.held_along(rep.phase)
                 carried = judge.held_clearances(rep.theta[on]) if on.any() else np.full((1, len(judge.obstacles)), np.inf)
                 worst = np.unravel_index(np.argmin(carried), carried.shape)
                 res["held_clearance"] = float(carried[worst])

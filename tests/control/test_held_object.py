@@ -117,6 +117,9 @@ def test_grasp_windows_by_hand():
     assert grasp_window(commands, 1) == (0, 3)  # closed from the start
     assert grasp_window(np.zeros((4, 1)), 0) is None
     assert grasp_window(np.array([[0], [1], [1]]), 0) == (1, 3)  # never opens: to the end
+    cube = HeldObject("box", [0.04] * 3, "h", window=(2, 5))
+    np.testing.assert_array_equal(cube.held_along([1.4, 1.6, 4.4, 4.6]), [False, True, True, False])  # phases rounded
+    assert cube.held_at(2) and not cube.held_at(5) and HeldObject("sphere", [0.02], "h").held_along([0.0, 9.0]).all()
 
 
 def test_held_object_mistakes_are_named(wall, hoap2):
