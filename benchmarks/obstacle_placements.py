@@ -1,6 +1,6 @@
 """Obstacles across the transport of generated pick-and-place tasks, the held object in the model.
 
-Run: python benchmarks/obstacle_placements.py                 (26 placements per robot, ~17 min on 2 cores)
+Run: python benchmarks/obstacle_placements.py                 (26 + 26 placements per robot, ~25 min on 2 cores)
      python benchmarks/obstacle_placements.py --placements 2  (a quick look)
 
 For the Panda and the UR5: a generated pick and place (:func:`pbdqp.scenes.generator.teach_scene`,
@@ -14,7 +14,10 @@ task's ends clear is passed over, and counted). At each position: the
 greedy reproduction with Collisions (margin 1 cm, the cube attached), and where it is blocked the
 detour (:func:`pbdqp.detour`). Each (placement, position) is labelled passable when OMPL finds a
 joint-space path from the free motion's grasp posture to its release posture keeping the margin
-for the arm and the cube (RRTConnect, 60 s, the detour's validity checker).
+for the arm and the cube (RRTConnect, 60 s, the detour's validity checker). Beside each, its
+impassable counterpart (:func:`pbdqp.scenes.placements.over_put_down`): the same kinds of obstacle
+over the put-down end of the transport (0.9–1.0 along it), kept where the cube put down at one of the
+positions would keep less than the margin from it; its pairs are labelled by the same search.
 
 "done": grasp and goal within 1 cm (the scene's evaluation) and the clearance at least the margin
 less 1 mm for the arm (coal, the URDF's collision meshes, every posture) and for the cube (coal,
@@ -34,29 +37,15 @@ from pbdqp.geometry import HeldObject, grasp_window
 from pbdqp.planning.detour import joint_bounds
 from pbdqp.qp import Collisions
 from pbdqp.scenes import generator, grasp_points, outcome
-from pbdqp.scenes.placements import across_transport, passable
+from pbdqp.scenes.placements import across_transport, over_put_down, passable
 
 MARGIN, CUBE, LABEL_TIME = 0.01, 0.04, 60.0
 ROBOTS = ("panda", "ur5")
 
 
-def scene_runs(robot_kind: str, seed: int, timing: bool = False):
-    """The rows of one generated scene and its placement (one per position), and the paired timing
-    of reproduce() with and without the cube's rows when ``timing``."""
-    gen, robot, demos = generator.teach_scene(seed, robot=robot_kind, kind="pick_place", frames="none", transport=(2.5, 4.0))
-    skill = pbdqp.learn(demos)
-    hand = gen.scene["active_hands"][0]
-    window = grasp_window(skill.hand_commands(), robot.hand_names.index(hand))
-    cube = HeldObject("box", [CUBE] * 3, hand, window=window)
-    centre = np.array(gen.scene["object"]["position"], float)
-    positions = [centre] + [p for p, _ in generator.draw_positions(gen, np.random.default_rng([seed, 8]), 3)]
-    points = [grasp_points(gen.scene, p, robot) for p in positions]
-    free = [pbdqp.reproduce(skill, robot, o) for o in points]
-    try:
-        placement, attached = across_transport(skill, robot, gen.scene, cube, free, np.random.default_rng([seed, 7]), MARGIN,
-                                               seed=seed)
-    except ValueError:
-        return [], None
+def placement_rows(robot_kind, skill, robot, gen, cube, points, free, placement, attached) -> list:
+    """A row per position of one placement: reproduced (and detoured where blocked), labelled, judged."""
+    window = cube.window
     rows = []
     for o, lf in zip(points, free):
         t0 = time.perf_counter()
@@ -78,6 +67,32 @@ def scene_runs(robot_kind: str, seed: int, timing: bool = False):
         rows.append(dict(robot=robot_kind, kind=placement.kind, passable=label, detoured=detoured, seconds=seconds, why=why,
                          done=bool(met and arm >= MARGIN - 1e-3 and held >= MARGIN - 1e-3), reached=bool(rep.reached),
                          said=rep.blocked is not None or rep.missed is not None, arm=arm, held=held))
+    return rows
+
+
+def scene_runs(robot_kind: str, seed: int, timing: bool = False):
+    """The rows of one generated scene and its placement (one per position), and the paired timing
+    of reproduce() with and without the cube's rows when ``timing``."""
+    gen, robot, demos = generator.teach_scene(seed, robot=robot_kind, kind="pick_place", frames="none", transport=(2.5, 4.0))
+    skill = pbdqp.learn(demos)
+    hand = gen.scene["active_hands"][0]
+    window = grasp_window(skill.hand_commands(), robot.hand_names.index(hand))
+    cube = HeldObject("box", [CUBE] * 3, hand, window=window)
+    centre = np.array(gen.scene["object"]["position"], float)
+    positions = [centre] + [p for p, _ in generator.draw_positions(gen, np.random.default_rng([seed, 8]), 3)]
+    points = [grasp_points(gen.scene, p, robot) for p in positions]
+    free = [pbdqp.reproduce(skill, robot, o) for o in points]
+    try:
+        placement, attached = across_transport(skill, robot, gen.scene, cube, free, np.random.default_rng([seed, 7]), MARGIN,
+                                               seed=seed)
+    except ValueError:
+        return [], None
+    rows = [dict(r, where="across") for r in placement_rows(robot_kind, skill, robot, gen, cube, points, free, placement, attached)]
+    try:  # the impassable counterpart: the same obstacles over the put-down spot
+        shut, closed = over_put_down(skill, robot, gen.scene, cube, free, np.random.default_rng([seed, 9]), MARGIN, seed=seed)
+        rows += [dict(r, where="put-down") for r in placement_rows(robot_kind, skill, robot, gen, cube, points, free, shut, closed)]
+    except ValueError:
+        pass
     timed = None
     if timing:
         plain = Collisions(robot, [placement.obstacle], margin=MARGIN)
@@ -106,8 +121,8 @@ def main():
     out = []
     for robot_kind in ROBOTS + ("all",):
         mine = [r for r in rows if robot_kind in ("all", r["robot"])]
-        places = len({(r["robot"], r["seed"]) for r in mine})
-        passable_places = len({(r["robot"], r["seed"]) for r in mine if r["passable"]})
+        places = len({(r["robot"], r["seed"], r["where"]) for r in mine})
+        passable_places = len({(r["robot"], r["seed"], r["where"]) for r in mine if r["passable"]})
         ok = [r for r in mine if r["passable"]]
         shut = [r for r in mine if not r["passable"]]
         det = np.array([r["seconds"] for r in mine if r["detoured"]])
@@ -121,6 +136,10 @@ def main():
     print("By obstacle kind (passable pairs): " + ", ".join(
         f"{k} {sum(r['done'] for r in rows if r['passable'] and r['kind'] == k)}/{sum(r['passable'] and r['kind'] == k for r in rows)}"
         for k in ("wall", "box", "post")))
+    for where in ("across", "put-down"):
+        mine = [r for r in rows if r["where"] == where]
+        print(f"Placed {where}: {len({(r['robot'], r['seed']) for r in mine})} placements, {sum(r['passable'] for r in mine)} of "
+              f"{len(mine)} (placement, position) passable; impassable ones reached: {sum(r['reached'] for r in mine if not r['passable'])}")
     worst = min((r for r in rows if r["passable"]), key=lambda r: min(r["arm"], r["held"]), default=None)
     if worst:
         print(f"Least clearance of a passable pair: arm {1000 * worst['arm']:.1f} mm, cube {1000 * worst['held']:.1f} mm "

@@ -12,8 +12,13 @@ is crossed by an obstacle standing on the table, drawn from a seed:
   height) up.
 
 A placement whose obstacle keeps less than the margin from the learned grasp or release postures
-(arm or held object) is drawn again: the task must stay possible in principle. Whether a way round
-exists is then decided by a long search (:func:`passable`: OMPL, the detour's own validity checker).
+(arm or held object) is drawn again (:func:`across_transport`): the task must stay possible in
+principle. Whether a way round exists is then decided by a long search (:func:`passable`: OMPL, the
+detour's own validity checker).
+
+Their counterpart, :func:`over_put_down`: the same obstacles drawn over the put-down end of the
+transport (0.9–1.0 along it) and kept only where the object, put down, would keep less than the
+margin from it: a task that cannot be done at this margin, which a reproduction must say is blocked.
 """
 
 from __future__ import annotations
@@ -52,9 +57,16 @@ def transport(hands: np.ndarray, commands: np.ndarray, hand: int = 0) -> np.ndar
     return hands[window[0]:window[1], 3 * hand:3 * hand + 3]
 
 
-def place(path: np.ndarray, table: float, rng: np.random.Generator, kind: str | None = None, seed: int = 0) -> Placement:
+#: where along the transport (fractions of its length) :func:`across_transport` places obstacles
+ACROSS = (0.25, 0.75)
+#: where :func:`over_put_down` places them: over the end where the object is put down
+PUT_DOWN = (0.9, 1.0)
+
+
+def place(path: np.ndarray, table: float, rng: np.random.Generator, kind: str | None = None, seed: int = 0,
+          along: tuple = ACROSS) -> Placement:
     """An obstacle across the transport ``path`` (k, 3) standing on the table at height ``table``
-    (metres; module docstring), drawn with ``rng``."""
+    (metres; module docstring), drawn with ``rng`` at a fraction ``along`` (lo, hi) of the path's length."""
     kind = KINDS[int(rng.integers(len(KINDS)))] if kind is None else kind
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
@@ -62,7 +74,7 @@ def place(path: np.ndarray, table: float, rng: np.random.Generator, kind: str | 
     arc = np.concatenate([[0.0], np.cumsum(steps)])
     if arc[-1] <= 0:
         raise ValueError("the transport does not move: there is no path to place an obstacle across")
-    fraction = float(rng.uniform(0.25, 0.75))
+    fraction = float(rng.uniform(*along))
     k = int(np.clip(np.searchsorted(arc, fraction * arc[-1]), 1, len(path) - 1))
     centre = path[k]
     along = path[min(k + 1, len(path) - 1)] - path[k - 1]
@@ -113,18 +125,55 @@ def across_transport(skill, robot, scene: dict, held, free: list, rng: np.random
         No such placement in :data:`DRAWS` draws.
     """
     from ..planning.detour import BUFFER
-    from ..qp import Collisions
 
-    h = robot.hand_names.index(held.hand)
-    path = transport(free[0].x, free[0].h, h)
     first, stop = held.window
-    table = float(path[0, 2] - held.size[-1] / 2)  # the object rests on the table at its grasp
-    for _ in range(DRAWS):
-        placement = place(path, table, rng, kind, seed)
-        collisions = Collisions(robot, [placement.obstacle], margin=margin, held=held)
+
+    def ends_clear(collisions):
         need = margin + collisions.allowance + BUFFER
         ends = np.array([rep.theta[[0, first, stop - 1, -1]] for rep in free]).reshape(-1, robot.n_joints)
         grip = np.array([rep.theta[[first, stop - 1]] for rep in free]).reshape(-1, robot.n_joints)
-        if collisions.clearances(ends).min() >= need and collisions.held_clearances(grip, "spheres").min() >= need:
+        return collisions.clearances(ends).min() >= need and collisions.held_clearances(grip, "spheres").min() >= need
+
+    found = _drawn(robot, held, free, rng, margin, kind, seed, ACROSS, ends_clear)
+    if found is None:
+        raise ValueError(f"no placement across the transport keeps the task's ends clear in {DRAWS} draws")
+    return found
+
+
+def over_put_down(skill, robot, scene: dict, held, free: list, rng: np.random.Generator, margin: float = 0.01,
+                  kind: str | None = None, seed: int = 0):
+    """(Placement, Collisions): an obstacle drawn as :func:`across_transport` draws them but over the
+    put-down end of the transport (:data:`PUT_DOWN` along it), kept only when the held object at the
+    release posture of one of ``free`` keeps less than ``margin`` from it (its own shape, coal): the
+    object cannot be put down there keeping the margin, the task cannot be done. Drawn again at
+    most :data:`DRAWS` times.
+
+    Raises
+    ------
+    ValueError
+        No such placement in :data:`DRAWS` draws.
+    """
+    release = np.array([rep.theta[held.window[1] - 1] for rep in free])
+
+    def put_down_blocked(collisions):
+        return collisions.held_clearances(release).min() < margin
+
+    found = _drawn(robot, held, free, rng, margin, kind, seed, PUT_DOWN, put_down_blocked)
+    if found is None:
+        raise ValueError(f"no placement over the put-down spot blocks it in {DRAWS} draws")
+    return found
+
+
+def _drawn(robot, held, free, rng, margin, kind, seed, along, keep):
+    """The first of at most :data:`DRAWS` placements along the transport of ``free[0]`` whose
+    Collisions (margin, ``held``) ``keep`` accepts, with them; None when none is."""
+    from ..qp import Collisions
+
+    path = transport(free[0].x, free[0].h, robot.hand_names.index(held.hand))
+    table = float(path[0, 2] - held.size[-1] / 2)  # the object rests on the table at its grasp
+    for _ in range(DRAWS):
+        placement = place(path, table, rng, kind, seed, along)
+        collisions = Collisions(robot, [placement.obstacle], margin=margin, held=held)
+        if keep(collisions):
             return placement, collisions
-    raise ValueError(f"no placement across the transport keeps the task's ends clear in {DRAWS} draws")
+    return None

@@ -155,3 +155,25 @@ def test_a_reproduction_blocked_by_the_held_object_says_so(wall):
     assert not rep.reached and rep.blocked["pair"] == "held box – wall"
     assert MARGIN <= rep.blocked["clearance"] <= MARGIN + 0.003 and "held box – wall held at" in rep.missed
 
+
+
+def test_an_obstacle_over_the_put_down_spot_is_said_blocked_never_reached(wall):
+    """The distribution's impassable counterpart (placements.over_put_down): an obstacle drawn over
+    the put-down end is kept only where the cube, put down, is within the margin of it (checked
+    here with coal on the cube's own box at the release posture); the reproduction with it says
+    what blocked it and is not reached."""
+    from pbdqp.scenes.placements import PUT_DOWN, over_put_down
+
+    task, skill, cube, position = wall
+    robot = task.robot
+    o = grasp_points(task.scene, position, robot)
+    free = [reproduce(skill, robot, o)]
+    placement, shut = over_put_down(skill, robot, task.scene, cube, free, np.random.default_rng(3), MARGIN)
+    assert PUT_DOWN[0] <= placement.fraction <= PUT_DOWN[1]
+    release = free[0].theta[cube.window[1] - 1]
+    frame = robot.frame_id(cube.hand)
+    T = robot.frame_kinematics(release, [frame], jacobian=False)[0][0] * pin.SE3(cube.placement())
+    box = (coal.Box(*cube.size), coal.Transform3s(T.rotation, T.translation))
+    assert distance(box, placement.obstacle.coal())[0] < MARGIN
+    rep = reproduce(skill, robot, o, constraints=[shut])
+    assert not rep.reached and (rep.blocked is not None or rep.missed is not None)
