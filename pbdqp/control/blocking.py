@@ -63,7 +63,7 @@ def blocked(moments, theta, t, phase, constraints, T: int) -> dict | None:
     for c in collisions:
         carried = c.held is not None  # a held object's pairs too, at the postures it is held at
         clear = c.clearances_along(theta[:at + 1], phase[:at + 1])  # (at + 1, pairs), the geometry the rows kept
-        pairs = c.obstacle_pairs + (c.held_pairs if carried else [])
+        pairs = c.pairs(held=carried)
         held = clear <= c.margin + c.allowance + SLACK
         window = held[start:]
         if not window.any():
@@ -72,7 +72,7 @@ def blocked(moments, theta, t, phase, constraints, T: int) -> dict | None:
         k = int(np.argmin(np.where(held[last], clear[last], np.inf)))
         n_obstacle = len(pairs)
         if k < n_obstacle:  # held at this obstacle by any body: when the obstacle began to hold the arm
-            obstacle = c.obstacles[pairs[k][1]].name
+            obstacle = c.solids[pairs[k][1]].name
             same = [i for i, (_, o) in enumerate(pairs) if o == pairs[k][1]]
         else:
             obstacle, same = "the robot itself", list(range(n_obstacle, clear.shape[1]))

@@ -269,15 +269,16 @@ def _keeps_clear(hz, z, constraints):
     constraints: every posture keeps each one's margin (the fitted balls' compiled distances), when
     the start ``z`` does (a start within a margin is not held to it); None otherwise."""
     collisions = [c for c in constraints if isinstance(c, Collisions)]
-    # θ_1..θ_{T−1}'s postures a held object is on its hand at (made once: the phases stay)
-    on = [c.held.held_along(hz.phases[1:]) if c.held is not None else None for c in collisions]
+    # which pairs of a held (or put-down) object give rows at θ_1..θ_{T−1} (made once: the phases stay)
+    on = [c.active_pairs(hz.phases[1:]) if c.held is not None else None for c in collisions]
 
     def clear(z):
         theta = hz.theta(z)
-        for c, held in zip(collisions, on):
-            if float(c.clearances(theta).min(initial=np.inf)) < c.margin:
-                return False
-            if held is not None and held.any() and float(c.held_clearances(theta[held], "spheres").min(initial=np.inf)) < c.margin:
+        for c, active in zip(collisions, on):
+            near = c.clearances(theta, held=active is not None)
+            if active is not None:
+                near[:, :active.shape[1]][~active] = np.inf
+            if float(near.min(initial=np.inf)) < c.margin:
                 return False
         return True
 

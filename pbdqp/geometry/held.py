@@ -17,6 +17,7 @@ import coal
 import numpy as np
 
 from ..util.checks import finite_array
+from .shapes import Box, Capsule, Sphere
 
 SHAPES = {"box": 3, "cylinder": 2, "sphere": 1}  # shape → the number of sizes it takes
 
@@ -32,6 +33,9 @@ class HeldObject:
     offset : (3,) its centre in the hand's frame, metres (default 0: the grasp point is its centre)
     window : (first, stop): it is held at skill steps first ≤ j < stop (:func:`grasp_window` reads
         them from a skill's gripper commands); None: held at every step
+    rests : bool (default False), where it is put down it stays, an obstacle the arm keeps clear
+        of after its release (:meth:`pbdqp.qp.Collisions.put_down`; a scene's ``[object]``
+        ``rests = true``)
 
     Raises
     ------
@@ -39,7 +43,7 @@ class HeldObject:
         An unknown shape, a size of the wrong length or not positive, an offset not (3,).
     """
 
-    def __init__(self, shape: str, size, hand: str, offset=(0.0, 0.0, 0.0), window=None):
+    def __init__(self, shape: str, size, hand: str, offset=(0.0, 0.0, 0.0), window=None, rests: bool = False):
         if shape not in SHAPES:
             raise ValueError(f"a held object's shape is one of {', '.join(SHAPES)}, got {shape!r}")
         size = finite_array("size", np.atleast_1d(np.asarray(size, float)), ndim=1)
@@ -54,7 +58,10 @@ class HeldObject:
             if not 0 <= first < stop:
                 raise ValueError(f"a held object's window is (first, stop) skill steps with 0 ≤ first < stop, got {window}")
             window = (first, stop)
+        if not isinstance(rests, (bool, np.bool_)):
+            raise ValueError(f"a held object's rests is true or false, got {rests!r}")
         self.shape, self.size, self.hand, self.offset, self.window = shape, size, str(hand), offset, window
+        self.rests = bool(rests)
         self.name = f"held {shape}"
 
     def coal(self):
@@ -72,6 +79,22 @@ class HeldObject:
         M[:3, 3] = self.offset
         return M
 
+    def put_down_at(self, hand_pose):
+        """The object as an obstacle where the hand at ``hand_pose`` (4, 4), world ← hand, lets go of
+        it: a box turned as the hand held it, a sphere, or a cylinder as the capsule around it (its
+        ends rounded by its radius), named "put-down <shape>"."""
+        T = finite_array("hand_pose", hand_pose, ndim=2)
+        if T.shape != (4, 4):
+            raise ValueError(f"hand_pose must be a (4, 4) pose world ← hand, got shape {T.shape}")
+        T = T @ self.placement()
+        R, p, name = T[:3, :3], T[:3, 3], f"put-down {self.shape}"
+        if self.shape == "box":
+            return Box(p, self.size, name=name, rotation=R)
+        if self.shape == "sphere":
+            return Sphere(p, float(self.size[0]), name=name)
+        half = R[:, 2] * float(self.size[1]) / 2
+        return Capsule(p - half, p + half, float(self.size[0]), name=name)
+
     def held_at(self, step):
         """Whether the hand holds it at skill step ``step`` (its window; always without one): a bool
         for one step, a bool array for an array of them."""
@@ -88,12 +111,12 @@ class HeldObject:
 
     def during(self, window) -> "HeldObject":
         """This object held during ``window`` (first, stop) skill steps (a new HeldObject)."""
-        return HeldObject(self.shape, self.size, self.hand, self.offset, window)
+        return HeldObject(self.shape, self.size, self.hand, self.offset, window, self.rests)
 
     @classmethod
     def from_scene(cls, scene: dict, hand: str | None = None) -> "HeldObject | None":
         """The held object a scene's ``[object]`` describes with ``shape`` and ``size`` (and
-        ``offset``), held by ``hand`` (default: the scene's first active hand, else its robot's
+        ``offset``, ``rests``), held by ``hand`` (default: the scene's first active hand, else its robot's
         first hand); None when the object has no shape (the default: only the arm is modelled)."""
         entry = scene.get("object", {}) or {}
         if "shape" not in entry:
@@ -104,11 +127,11 @@ class HeldObject:
         hand = hand if hand is not None else (hands[0] if hands else None)
         if hand is None:
             raise ValueError(f"scene {scene.get('name')!r}: which hand holds the object? name it in active_hands")
-        return cls(entry["shape"], entry["size"], hand, entry.get("offset", (0.0, 0.0, 0.0)))
+        return cls(entry["shape"], entry["size"], hand, entry.get("offset", (0.0, 0.0, 0.0)), rests=entry.get("rests", False))
 
     def __repr__(self):
         return (f"HeldObject({self.shape!r}, size={self.size.tolist()}, hand={self.hand!r}, offset={self.offset.tolist()}, "
-                f"window={self.window})")
+                f"window={self.window}, rests={self.rests})")
 
 
 def grasp_window(commands, hand: int) -> tuple[int, int] | None:

@@ -86,16 +86,24 @@ class Obstacle:
 
 
 class Box(Obstacle):
-    """A box of full extents ``size`` (3,) centred at ``position``, turned by ``yaw`` about z (radians)."""
+    """A box of full extents ``size`` (3,) centred at ``position``, turned by ``yaw`` about z
+    (radians), or by ``rotation`` (3, 3) world ← box when given (a box set down tilted)."""
 
     kind, shape = BOX, "box"
 
-    def __init__(self, position, size, yaw: float = 0.0, name: str | None = None):
+    def __init__(self, position, size, yaw: float = 0.0, name: str | None = None, rotation=None):
         self.size = _vector("size", size)
         if np.any(self.size <= 0):
             raise ValueError(f"a box's size must be three positive extents in metres, got {self.size.tolist()}")
         self.yaw = float(yaw)
-        super().__init__(position, yaw_rotation(self.yaw), name)
+        if rotation is not None:
+            if self.yaw != 0.0:
+                raise ValueError("a box is turned by yaw or by rotation, not both")
+            rotation = _vector("rotation", rotation, (3, 3))
+            if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6) or np.linalg.det(rotation) < 0:
+                raise ValueError("a box's rotation must be a rotation matrix (orthonormal, determinant 1)")
+        self.turned = rotation is not None
+        super().__init__(position, yaw_rotation(self.yaw) if rotation is None else rotation, name)
 
     def sizes(self):
         return tuple(self.size / 2.0)
@@ -104,7 +112,8 @@ class Box(Obstacle):
         return coal.Box(*self.size), coal.Transform3s(self.rotation, self.position)
 
     def to_dict(self):
-        return {"shape": "box", "name": self.name, "position": self.position.tolist(), "size": self.size.tolist(), "yaw": self.yaw}
+        out = {"shape": "box", "name": self.name, "position": self.position.tolist(), "size": self.size.tolist()}
+        return {**out, "rotation": self.rotation.tolist()} if self.turned else {**out, "yaw": self.yaw}
 
 
 class Sphere(Obstacle):
@@ -173,7 +182,7 @@ class Plane(Obstacle):
         return {"shape": "plane", "name": self.name, "position": self.position.tolist(), "normal": self.normal.tolist()}
 
 
-SHAPES = {"box": (Box, {"position", "size"}, {"yaw", "name"}),
+SHAPES = {"box": (Box, {"position", "size"}, {"yaw", "name", "rotation"}),
           "sphere": (Sphere, {"position", "radius"}, {"name"}),
           "capsule": (Capsule, {"start", "end", "radius"}, {"name"}),
           "plane": (Plane, {"position"}, {"normal", "name"})}

@@ -26,8 +26,35 @@ CORRECTIONS = 2
 #: (the largest shortfall measured, a pushed step of the Panda at its speed limits: 2.8 mm)
 ARC_BAND = 0.005
 
+#: the entries of a distance model's limits after its four (margin, activation, sliding weight,
+#: allowance) when it carries a held object (:meth:`pbdqp.qp.Collisions.limits`): where its
+#: pairs start among the obstacle pairs, how many, its first and stop steps, how many pairs of the
+#: object where it was put down follow
+HELD_LIMITS = 5
+
+
+def skipped_pairs_py(limits, step):
+    """(from, to): the obstacle pairs ``from`` ≤ q < ``to`` that give no row at skill step ``step``
+    (the aimed step, rounded) of a distance model whose limits (:data:`HELD_LIMITS` after the four)
+    carry a held object: its pairs while it is not on the hand, those of the object where it was put
+    down before its release (first ≤ step < stop: held; step ≥ stop: put down). (0, 0) without one.
+    Plain Python; :func:`skipped_pairs` is its compiled form."""
+    if limits.shape[0] < 4 + HELD_LIMITS:
+        return 0, 0
+    start, n_held, first, stop, n_rest = int(limits[4]), int(limits[5]), limits[6], limits[7], int(limits[8])
+    if first <= step < stop:  # on the hand: the put-down object's pairs are not yet
+        return start + n_held, start + n_held + n_rest
+    if step >= stop:  # put down: the hand no longer holds it
+        return start, start + n_held
+    return start, start + n_held + n_rest  # not yet picked up
+
+
+skipped_pairs = skipped_pairs_py
+
 if compiled.available():
     from numba import njit
+
+    skipped_pairs = njit(cache=True)(skipped_pairs_py)
 
     from .compiled import add_point_gradient, hand_kinematics, points_on_joints
 
@@ -64,7 +91,7 @@ if compiled.available():
     @njit(**compiled.IN_PLACE)
     def distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start, body_joint,
                       body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag, hold, centres, bounds, grad,
-                      nrm, G, h, which, dist, m, skip=-1):
+                      nrm, G, h, which, dist, m, skip_from=0, skip_to=0):
         """The distance rows −(∂d/∂θ) S u ≤ d − margin from row m on, one per distance closer than the
         activation distance (limits = (margin, activation)): each ball of a body against an obstacle
         (:func:`pbdqp.geometry.distance.ball_to_obstacle`) and each pair of balls of two bodies,
@@ -76,17 +103,17 @@ if compiled.available():
         :meth:`pbdqp.qp.Collisions.inequalities`); centres (B, 3),
         grad (n,), nrm (3,), bounds (n_bodies, 3) work arrays; which (≥ rows, 2) int ← each row's pair
         (a ball and −1 − the obstacle, or two balls) and dist ← its distance d, metres (what
-        :func:`arc_corrections` reads); the obstacle pairs of body ``skip`` give none (a held
-        object not held at this step; −1: none skipped). Returns the row count."""
+        :func:`arc_corrections` reads); the obstacle pairs skip_from ≤ q < skip_to give none (a held
+        object's off the hand at this step, :func:`skipped_pairs`). Returns the row count."""
         if ball_joint.shape[0] == 0:
             return m
         points_on_joints(R, p, ball_joint, ball_centre, centres)
         points_on_joints(R, p, body_joint, body_centre, bounds)
         margin, activation = limits[0], limits[1]
         for q in range(obstacle_pairs.shape[0]):
-            body, ob = obstacle_pairs[q, 0], obstacle_pairs[q, 1]
-            if body == skip:
+            if skip_from <= q < skip_to:
                 continue
+            body, ob = obstacle_pairs[q, 0], obstacle_pairs[q, 1]
             if ball_to_obstacle(bounds[body, 0], bounds[body, 1], bounds[body, 2], body_radius[body], kinds[ob], params[ob], nrm) > activation:
                 continue
             for b in range(body_start[body], body_start[body + 1]):
@@ -157,11 +184,13 @@ if compiled.available():
     @njit(cache=True, error_model="numpy")
     def distance_gradients(theta, parent, R_place, t_place, axis, revolute, column, fixed, hand_joint, hand_offset, ancestors,
                            hand_rotation, held, reference, length, shortcut, ball_joint, ball_centre, ball_radius, body_start, body_joint,
-                           body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, activation, g, d, which):
+                           body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, activation, g, d, which,
+                           skip_from=0, skip_to=0):
         """g (m, n_joints) ← ∂d/∂θ and d (m,) ← d, metres, of every distance closer than
         ``activation`` at one θ (n_joints,): :func:`distance_rows` with S = I, no hold and no
         margin, in the order of :meth:`pbdqp.qp.Collisions.rows`; g and d hold at least
-        :func:`distance_count` rows, which (≥ m, 2) int ← their pairs (:func:`distance_rows`). Returns m."""
+        :func:`distance_count` rows, which (≥ m, 2) int ← their pairs (:func:`distance_rows`); the obstacle
+        pairs skip_from ≤ q < skip_to give none. Returns m."""
         n, n_tree = theta.shape[0], parent.shape[0]
         nx = 3 * hand_joint.shape[0] + 3 * held.shape[0]
         R, p = np.empty((n_tree, 3, 3)), np.empty((n_tree, 3))
@@ -172,7 +201,7 @@ if compiled.available():
         m = distance_rows(R, p, parent, axis, revolute, column, np.eye(n), ball_joint, ball_centre, ball_radius, body_start,
                           body_joint, body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, np.zeros(n),
                           False, np.empty((ball_joint.shape[0], 3)), np.empty((body_joint.shape[0], 3)), np.empty(n),
-                          np.empty(3), g, d, which, np.empty(d.shape[0]), 0)
+                          np.empty(3), g, d, which, np.empty(d.shape[0]), 0, skip_from, skip_to)
         for r in range(m):  # the rows are −(∂d/∂θ) u ≤ d
             for i in range(n):
                 g[r, i] = -g[r, i]

@@ -160,7 +160,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     stretches = _stretches(clear, skill.T, [k for k in through if k < skill.T - 1])
     roomy = room >= BUFFER  # a planner's valid state as it is
     for k in {k for stretch in stretches for k in stretch}:
-        through[k] = free.theta[k] if roomy[k] else _clear_posture(robot, free.theta[k], collisions, bounds, held=_held(collisions, [k]))
+        through[k] = free.theta[k] if roomy[k] else _clear_posture(robot, free.theta[k], collisions, bounds, step=k)
     if stretches and through[stretches[-1][1]] is None:  # near an obstacle to the end, and no clear posture with the learned last hand pose
         said["why"] = "the learned motion ends within the margin of an obstacle and no posture with its hand pose keeps clear"
         greedy.stats["detour"] = said
@@ -175,14 +175,15 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
         postures, phases, cursor = [], [], 0  # the seed, and the skill step each of its postures is aimed at
         for first, last in stretches:
             held = _held(collisions, range(first, last))  # carried from the stretch's first step on (not if picked up at its last)
-            room = _room(np.array([at(first), at(last)]), collisions, held=held)
+            step = _stretch_step(collisions, first, last)
+            room = _room(np.array([at(first), at(last)]), collisions, step=step)
             if held and room.min() < 0.0:  # the object is picked up or put down there, within an obstacle's margin
                 said["why"] = (f"the held object keeps less than the margin from an obstacle at an end of steps {first}–{last}, "
                                "where it is picked up or put down: no path carrying it can keep the margin")
                 break
             t0 = time.perf_counter()
             # the buffer where both ends have it, else what they keep (a planner's ends must be valid states)
-            path = plan_path(robot, at(first), at(last), collisions, bounds, planner, plan_time, held=held,
+            path = plan_path(robot, at(first), at(last), collisions, bounds, planner, plan_time, step=step,
                              buffer=float(np.clip(room.min(), 0.0, BUFFER)))
             said["plan_time"] += time.perf_counter() - t0
             if path is None:
@@ -249,22 +250,37 @@ def _steps(path, learned, step) -> int:
     return n
 
 
-def _clear(theta, collisions, extra: float, held: bool = False) -> np.ndarray:
-    """(N,) whether each posture keeps every Collisions' margin + allowance + extra (a held object's
-    too with ``held``: :func:`_room`)."""
-    return _room(theta, collisions, held=held) >= extra
+def _clear(theta, collisions, extra: float, step=None) -> np.ndarray:
+    """(N,) whether each posture keeps every Collisions' margin + allowance + extra (at skill step
+    ``step``, a held or put-down object's too: :func:`_room`)."""
+    return _room(theta, collisions, step=step) >= extra
 
 
-def _room(theta, collisions, steps=None, held: bool = False) -> np.ndarray:
+def _room(theta, collisions, steps=None, step=None) -> np.ndarray:
     """(N,) metres each posture keeps beyond every Collisions' margin + allowance (the least over
     them), a held object's (:class:`pbdqp.geometry.held.HeldObject`) too at the skill steps
-    ``steps`` (N,) it is held at, or at every posture with ``held``."""
+    ``steps`` (N,) it is held at, the object where it was put down at those after its release
+    (:meth:`pbdqp.qp.Collisions.clearances_along`); every posture taken at skill step ``step``
+    when given."""
+    if step is not None:
+        steps = np.full(len(theta), float(step))
     room = np.full(len(theta), np.inf)
     for c in collisions:
-        clear = c.clearances(theta, held=True) if held else c.clearances_along(theta, steps) if steps is not None else \
-            c.clearances(theta)
+        clear = c.clearances_along(theta, steps) if steps is not None else c.clearances(theta)
         room = np.minimum(room, clear.min(axis=1, initial=np.inf) - c.margin - c.allowance)
     return room
+
+
+def _stretch_step(collisions, first: int, last: int) -> int:
+    """The skill step whose obstacle pairs a path planned over steps first … last keeps: the first
+    of them a held object is on its hand at (it is carried from there on), else ``first`` (before
+    its grasp: the arm's; after its release: with the object where it was put down)."""
+    for c in collisions:
+        if c.held is not None:
+            on = np.flatnonzero(c.held.held_at(np.arange(first, last)))
+            if on.size:
+                return int(first + on[0])
+    return int(first)
 
 
 def _held(collisions, steps) -> bool:
@@ -309,30 +325,31 @@ def _joined(stretches, through):
     return out
 
 
-def _clear_posture(robot, theta, collisions, bounds, iterations: int = 50, held: bool = False):
+def _clear_posture(robot, theta, collisions, bounds, iterations: int = 50, step=None):
     """A posture near θ with the same hand coordinates (to 0.1 mm) that keeps :data:`BUFFER` beyond
-    every Collisions' margin + allowance (a held object's with ``held``), within ``bounds``, or None: Gauss–Newton steps
+    every Collisions' margin + allowance (at skill step ``step``, a held or put-down object's too),
+    within ``bounds``, or None: Gauss–Newton steps
     min ‖J Δ − (x* − x)‖² + 10⁻⁴ ‖Δ‖² under the distance rows linearised at each iterate (daqp)."""
     target = robot.hands(theta)
     lower, upper = bounds
     theta = np.array(theta, float)
     for _ in range(iterations):
         x, J = robot.hands_and_jacobian(theta)
-        if np.abs(x - target).max() <= 1e-4 and _clear(theta[None], collisions, BUFFER, held=held)[0]:
+        if np.abs(x - target).max() <= 1e-4 and _clear(theta[None], collisions, BUFFER, step=step)[0]:
             return theta
         G, h = [], []
         for c in collisions:
-            g, d = c.rows(theta, held=held)
+            g, d = c.rows(theta, step=step)
             G.append(-g)
             h.append(d - c.margin - c.allowance - 1.5 * BUFFER)
         P = J.T @ J + 1e-4 * np.eye(len(theta))
         q = -J.T @ (target - x)
         G, h = np.vstack(G), np.concatenate(h)
-        step = qpsolvers.solve_qp(P, q, G if len(h) else None, h if len(h) else None, lb=np.maximum(lower - theta, -0.1),
+        delta = qpsolvers.solve_qp(P, q, G if len(h) else None, h if len(h) else None, lb=np.maximum(lower - theta, -0.1),
                                   ub=np.minimum(upper - theta, 0.1), solver="daqp")
-        if step is None:
+        if delta is None:
             return None
-        theta = theta + step
+        theta = theta + delta
     return None
 
 
@@ -371,12 +388,13 @@ def seed_planners(seed: int) -> None:
         ou.setLogLevel(ou.LogLevel.LOG_WARN)
 
 
-def plan_path(robot, start, goal, collisions, bounds, planner: str = "RRTConnect", plan_time: float = 1.0, held: bool = False,
+def plan_path(robot, start, goal, collisions, bounds, planner: str = "RRTConnect", plan_time: float = 1.0, step=None,
               buffer: float = BUFFER):
     """A joint-space path (m, n_joints) from ``start`` to ``goal`` whose states and edges keep
-    ``buffer`` metres (default :data:`BUFFER`) beyond every Collisions' margin + allowance (a held
-    object's too with ``held``: it is carried along the path), within ``bounds``; None if the
-    planner finds none in ``plan_time`` s."""
+    ``buffer`` metres (default :data:`BUFFER`) beyond every Collisions' margin + allowance, at skill
+    step ``step`` those of a held object too (carried along the path when it is held there, put
+    down where it was after its release: :meth:`pbdqp.qp.Collisions.skipped`; None: the arm's),
+    within ``bounds``; None if the planner finds none in ``plan_time`` s."""
     ob, og, _ = ompl_modules()
     n = robot.n_joints
     lower, upper = bounds
@@ -390,7 +408,7 @@ def plan_path(robot, start, goal, collisions, bounds, planner: str = "RRTConnect
 
     def valid(state) -> bool:
         theta = np.array([state[i] for i in range(n)])
-        return bool(_clear(theta[None], collisions, buffer, held=held)[0])
+        return bool(_clear(theta[None], collisions, buffer, step=step)[0])
 
     setup.setStateValidityChecker(valid)
     info = setup.getSpaceInformation()

@@ -10,6 +10,8 @@ collision meshes themselves (``"meshes"``: exact, Python path only).
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from ..geometry.held import HeldObject
@@ -17,6 +19,7 @@ from ..geometry.shapes import Obstacle
 from ..kinematics import clearance, sliding
 from ..kinematics.collision import distance
 from ..kinematics.compiled import kernel_array
+from ..util.checks import finite_array
 from .constraints import Constraint
 
 GEOMETRIES = ("spheres", "meshes")
@@ -60,6 +63,10 @@ class Collisions(Constraint):
         keep the margin from the obstacles as the arm's do (not from the arm: the hand holds it).
         Its rows run compiled (the rollout leaves them out off its window) and on the Python path;
         :meth:`held_clearances` measures it
+    put_down : an obstacle (:meth:`HeldObject.put_down_at`: the held object where its hand let go of
+        it; :meth:`put_down` makes it from a motion), or None: from the held object's ``window``'s
+        stop on (its release) the arm keeps the margin from it, all but the bodies of the hand that
+        held it (they touched it there: MoveIt's touch links); needs ``held`` with a window
 
     Raises
     ------
@@ -71,7 +78,7 @@ class Collisions(Constraint):
 
     def __init__(self, robot, obstacles=(), margin: float = 0.01, self_collision: bool = False, geometry: str = "spheres",
                  activation: float = 0.1, ignore=(), srdf=None, postures=None, allowance: float = 0.001, slide: bool = False,
-                 gain: float = 1.0, held=None):
+                 gain: float = 1.0, held=None, put_down=None):
         obstacles = list(obstacles or ())
         bad = [o for o in obstacles if not isinstance(o, Obstacle)]
         if bad:
@@ -105,13 +112,19 @@ class Collisions(Constraint):
             raise ValueError(f"held must be a pbdqp.geometry.HeldObject, got {held!r}")
         if held is not None and not obstacles:
             raise ValueError("a held object keeps its margin from obstacles: give some")
-        self.held = held
+        if put_down is not None and (held is None or held.window is None or not isinstance(put_down, Obstacle)):
+            raise ValueError("put_down is an obstacle (HeldObject.put_down_at) where a held object with a window was let go of: "
+                             f"give held=HeldObject(..., window=...); got held={held!r}, put_down={put_down!r}")
+        self.held, self.put_down_obstacle = held, put_down
         model = robot.collision if held is None else robot.collision.with_held(held)
         self.model = model
         arm = len(robot.collision.bodies)  # the robot's own bodies; a held object's body after them
-        moving = [i for i, b in enumerate(model.bodies[:arm]) if b.columns]
+        self.moving = moving = [i for i, b in enumerate(model.bodies[:arm]) if b.columns]  # the arm's bodies that move
         self.obstacle_pairs = [(i, k) for i in moving for k in range(len(obstacles))]
         self.held_pairs = [(arm, k) for k in range(len(obstacles))] if held is not None else []
+        #: the solids the pairs name: the obstacles, then the object where it was put down
+        self.solids = obstacles + ([put_down] if put_down is not None else [])
+        self.put_down_pairs = self._put_down_pairs() if put_down is not None else []
         self.self_pairs = []
         if self.self_collision:
             left_out = set()
@@ -132,9 +145,14 @@ class Collisions(Constraint):
             self.left_out = sorted(left_out | touching)
         else:
             self.left_out = []
-        parts = ([f"{len(obstacles)} obstacle(s)"] if obstacles else []) + (["self"] if self.self_collision else []) + \
-            (["sliding"] if self.slide else []) + ([held.name] if held is not None else [])
-        self.name = f"Collisions({', '.join(parts)}, margin {margin:g} m, {geometry})"
+        self.name = self._named()
+
+    def _named(self) -> str:
+        """"Collisions(2 obstacle(s), self, held box, margin 0.01 m, spheres)": what it keeps clear."""
+        parts = ([f"{len(self.obstacles)} obstacle(s)"] if self.obstacles else []) + (["self"] if self.self_collision else []) + \
+            (["sliding"] if self.slide else []) + ([self.held.name] if self.held is not None else []) + \
+            ([self.put_down_obstacle.name] if self.put_down_obstacle is not None else [])
+        return f"Collisions({', '.join(parts)}, margin {self.margin:g} m, {self.geometry})"
 
     def ball_distance(self, centres, a: int, b: int) -> float:
         """The smallest distance between the balls of bodies a and b (centres (B, 3) in the world)."""
@@ -143,16 +161,43 @@ class Collisions(Constraint):
         cb, rb = centres[m.body_start[b]:m.body_start[b + 1]], m.ball_radius[m.body_start[b]:m.body_start[b + 1]]
         return float((np.sqrt(((ca[:, None] - cb[None]) ** 2).sum(axis=2)) - ra[:, None] - rb[None]).min())
 
+    def _on_hand(self, body: int) -> bool:
+        """Whether robot body ``body`` moves with the held object's hand (on its joint or below it)."""
+        tree = self.robot.tree
+        hand = int(tree.hand_joint[self.robot.hand_names.index(self.held.hand)])
+        k = self.model.bodies[body].joint
+        while k >= 0 and k != hand:
+            k = int(tree.parent[k])
+        return k == hand
+
+    def pairs(self, held: bool = False) -> list:
+        """The obstacle pairs (body, solid): the arm's, with ``held`` then the held object's and those
+        of the object where it was put down (:attr:`solids`)."""
+        return self.obstacle_pairs + (self.held_pairs + self.put_down_pairs if held else [])
+
+    def skipped(self, step=None, held: bool = False) -> tuple[int, int]:
+        """(from, to): the obstacle pairs of :meth:`pairs` ``(held=True)`` that give no row at skill
+        step ``step`` (:func:`pbdqp.kinematics.clearance.skipped_pairs`, the compiled rollout's
+        rule); without a step: the put-down object's with ``held`` (carried, not yet put down), every
+        pair of the object without."""
+        a, nh, nr = len(self.obstacle_pairs), len(self.held_pairs), len(self.put_down_pairs)
+        if self.held is None:
+            return 0, 0
+        if step is not None:
+            return clearance.skipped_pairs_py(np.array(self.limits(held=True)), float(step))
+        return (a + nh, a + nh + nr) if held else (a, a + nh + nr)
+
     def pair_names(self, held: bool = False) -> list[str]:
-        """A name per pair, obstacle pairs first (with ``held``, the held object's after the arm's),
-        then self pairs (the order of :meth:`clearances`)."""
+        """A name per pair, obstacle pairs first (with ``held``, the held object's after the arm's,
+        then those of the object where it was put down), then self pairs (the order of :meth:`clearances`)."""
         bodies = self.model.bodies
-        return ([f"{bodies[i].name} – {self.obstacles[k].name}" for i, k in self.obstacle_pairs + (self.held_pairs if held else [])] +
+        return ([f"{bodies[i].name} – {self.solids[k].name}" for i, k in self.pairs(held)] +
                 [f"{bodies[a].name} – {bodies[b].name}" for a, b in self.self_pairs])
 
-    def witnesses(self, theta, geometry: str | None = None, jacobian: bool = False, held: bool = False):
+    def witnesses(self, theta, geometry: str | None = None, jacobian: bool = False, held: bool = False, skip=(0, 0)):
         """The distances at θ (n_joints,) by coal, per pair (:meth:`pair_names`; with ``held`` the
-        held object's obstacle pairs after the arm's) a list of (d, w_a, w_b, n)
+        held object's obstacle pairs after the arm's; the obstacle pairs ``skip`` (from, to) left
+        out) a list of (d, w_a, w_b, n)
         (:func:`pbdqp.kinematics.collision.distance`): with ``"spheres"`` one per
         ball (against an obstacle) or per pair of balls (two bodies), with ``"meshes"`` one (the held
         object: its own shape); and the joint frames (R, p, J)."""
@@ -168,8 +213,9 @@ class Collisions(Constraint):
                 shapes[body] = self.model.shapes(R, p, body, centres)
             return shapes[body]
 
-        placed = [o.coal() for o in self.obstacles]
-        out = [[distance(s, placed[k]) for s in of(i)] for i, k in self.obstacle_pairs + (self.held_pairs if held else [])]
+        placed = [o.coal() for o in self.solids]
+        pairs = self.pairs(held)
+        out = [[distance(s, placed[k]) for s in of(i)] for i, k in pairs[:skip[0]] + pairs[skip[1]:]]
         out += [[distance(s, t) for s in of(a) for t in of(b)] for a, b in self.self_pairs]
         return out, (R, p, J)
 
@@ -179,8 +225,9 @@ class Collisions(Constraint):
         the URDF's exact shapes by coal (a held object's own shape). The fitted balls' distances
         are the compiled closed forms (:func:`pbdqp.kinematics.clearance.ball_clearances`, ~10 µs a
         posture) unless ``compiled=False``, which asks coal for the same balls (~4 ms a posture).
-        With ``held`` the held object's pairs too, as if it were on the hand at every θ
-        (:meth:`pair_names` ``(held=True)``: pick the steps it is held)."""
+        With ``held`` the held object's pairs too, as if it were on the hand at every θ, and the
+        put-down object's, as if it were put down (:meth:`pair_names` ``(held=True)``; pick the
+        steps: :meth:`clearances_along`)."""
         held = held and self.held is not None
         geometry = self.geometry if geometry is None else geometry
         if geometry not in GEOMETRIES:
@@ -189,7 +236,7 @@ class Collisions(Constraint):
         if geometry == "spheres" and compiled and clearance.compiled.available():
             thetas = kernel_array(theta.reshape(-1, self.robot.n_joints))
             tree, model = self._kernel_arrays(held)  # model: ball_joint, ball_centre, ball_radius, body_start, …
-            out = np.empty((len(thetas), len(model[7]) + len(self.self_pairs)))
+            out = np.empty((len(thetas), len(model[7]) + len(self.self_pairs)))  # model[7]: the obstacle pairs
             clearance.ball_clearances(thetas, *tree, *model[:4], *model[7:11], out)
             return out if theta.ndim == 2 else out[0]
         if theta.ndim == 2:
@@ -199,13 +246,25 @@ class Collisions(Constraint):
     def clearances_along(self, theta, phase) -> np.ndarray:
         """(N, n_pairs) :meth:`clearances` of postures θ (N, n_joints) of a motion aimed at the phases
         ``phase`` (N,) (skill steps): with a held object, its pairs too (:meth:`pair_names`
-        ``(held=True)``), inf at the postures it is not held at (:meth:`HeldObject.held_along`)."""
+        ``(held=True)``), inf where they give no row (:meth:`active_pairs`: it is not held, not yet
+        put down)."""
         if self.held is None:
             return self.clearances(theta)
         clear = self.clearances(theta, held=True)
-        a = len(self.obstacle_pairs)
-        clear[~self.held.held_along(phase), a:a + len(self.held_pairs)] = np.inf  # off the hand: not its clearance
+        on = self.active_pairs(phase)
+        clear[:, :on.shape[1]][~on] = np.inf  # off the hand, or not yet put down: not its clearance
         return clear
+
+    def active_pairs(self, phase) -> np.ndarray:
+        """(N, n_obstacle_pairs) bool: which obstacle pairs of :meth:`pairs` ``(held=True)`` give rows
+        at the postures of a motion aimed at ``phase`` (N,) (skill steps, each rounded as
+        :attr:`pbdqp.qp.state.StepState.skill_step` is: :meth:`skipped`)."""
+        steps = np.rint(np.asarray(phase, float)).reshape(-1)
+        on = np.ones((len(steps), len(self.pairs(held=True))), bool)
+        for step in np.unique(steps):
+            lo, hi = self.skipped(step)
+            on[steps == step, lo:hi] = False
+        return on
 
     def held_clearances(self, theta, geometry: str = "meshes") -> np.ndarray:
         """(n_obstacles,) or (N, n_obstacles) the held object's distance to each obstacle, metres, at
@@ -217,6 +276,45 @@ class Collisions(Constraint):
         out = self.clearances(theta, geometry, held=True)
         return out[..., a:a + len(self.held_pairs)]
 
+    def put_down(self, motion) -> "Collisions":
+        """These Collisions with the held object put down where ``motion`` lets go of it: a
+        Reproduction (its last posture aimed at a held step, :meth:`HeldObject.held_along`) or a
+        posture θ (n_joints,) at the release; the object's solid there
+        (:meth:`HeldObject.put_down_at`) kept clear by the arm from the window's stop on."""
+        if self.held is None or self.held.window is None:
+            raise ValueError(f"{self.name} holds no object with a window: nothing is put down")
+        if hasattr(motion, "theta") and hasattr(motion, "phase"):
+            on = np.flatnonzero(self.held.held_along(motion.phase))
+            if not on.size:
+                raise ValueError(f"the motion never holds the {self.held.shape}: nothing is put down")
+            theta = motion.theta[on[-1]]
+        else:
+            theta = finite_array("theta", motion, ndim=1)
+            if theta.shape != (self.robot.n_joints,):
+                raise ValueError(f"a release posture has {self.robot.n_joints} joints, got shape {theta.shape}")
+        pose = self.robot.frame_kinematics(theta, [self.robot.frame_id(self.held.hand)], jacobian=False)[0][0]
+        rest = self.held.put_down_at(pose.homogeneous)
+        out = copy.copy(self)
+        for key in ("_kernel", "_kernel_held"):
+            out.__dict__.pop(key, None)
+        out.put_down_obstacle, out.solids = rest, self.obstacles + [rest]
+        out.put_down_pairs = out._put_down_pairs()
+        out.name = out._named()
+        return out
+
+    def _put_down_pairs(self) -> list:
+        """The put-down object's pairs: each moving body of the arm but the hand's that held it."""
+        return [(i, len(self.obstacles)) for i in self.moving if not self._on_hand(i)]
+
+    def put_down_clearances(self, theta, geometry: str = "meshes") -> np.ndarray:
+        """(N,) or () the put-down object's least distance to the arm (all but the hand that held it),
+        metres, at θ (N, n_joints) or (n_joints,) (pick the steps after its release), by coal:
+        its own shape and the URDF's meshes (``"meshes"``) or the fitted balls (``"spheres"``)."""
+        if self.put_down_obstacle is None:
+            raise ValueError(f"{self.name} has put nothing down")
+        a = len(self.obstacle_pairs) + len(self.held_pairs)
+        return self.clearances(theta, geometry, held=True)[..., a:a + len(self.put_down_pairs)].min(axis=-1)
+
     def _kernel_arrays(self, held: bool = False) -> tuple:
         """(tree, model): the robot's tree (:meth:`pbdqp.kinematics.tree.KinematicTree.arrays`) and the
         12 arrays of the balls and pairs of :meth:`distance_model` (with ``held``, the held object's
@@ -227,23 +325,28 @@ class Collisions(Constraint):
             self.__dict__[key] = (self.robot.tree.arrays(), tuple(kernel_array(a) for a in self.ball_arrays(self.robot, held)))
         return self.__dict__[key]
 
-    def rows(self, theta, compiled: bool = True, held: bool = False):
+    def rows(self, theta, compiled: bool = True, held: bool = False, step=None):
         """(g (m, n_joints), d (m,)): ∂d/∂θ and d of every distance closer than ``activation`` at θ
-        (each ball, or each pair of balls, with ``"spheres"``; each pair of bodies with ``"meshes"``;
-        with ``held``, the held object's too). The fitted balls' rows are the compiled closed forms
+        (each ball, or each pair of balls, with ``"spheres"``; each pair of bodies with ``"meshes"``):
+        the arm's, with ``held`` the held object's too, at skill step ``step`` those its rule gives
+        then (:meth:`skipped`: the held object's while it is held, the put-down object's after).
+        The fitted balls' rows are the compiled closed forms
         (:func:`pbdqp.kinematics.clearance.distance_gradients`) unless ``compiled=False``, which
         asks coal for the witness points of the same balls."""
-        held = held and self.held is not None
+        held = (held or step is not None) and self.held is not None
+        skip = self.skipped(step, held) if held else (0, 0)
         if self.geometry == "spheres" and compiled and clearance.compiled.available():
             tree, model = self._kernel_arrays(held)
             theta = kernel_array(np.asarray(theta, float).reshape(self.robot.n_joints))
             m_max = clearance.distance_count(model[3], model[7], model[10])  # body_start, obstacle_pairs, self_pairs
             g, d = np.empty((m_max, self.robot.n_joints)), np.empty(m_max)
-            m = clearance.distance_gradients(theta, *tree, *model[:11], self.activation, g, d, np.empty((m_max, 2), dtype=np.int64))
+            m = clearance.distance_gradients(theta, *tree, *model[:11], self.activation, g, d, np.empty((m_max, 2), dtype=np.int64),
+                                             *skip)
             return g[:m], d[:m]
-        found, (R, p, J) = self.witnesses(theta, jacobian=True, held=held)
+        found, (R, p, J) = self.witnesses(theta, jacobian=True, held=held, skip=skip)
         bodies = self.model.bodies
-        pairs = self.obstacle_pairs + (self.held_pairs if held else [])
+        pairs = self.pairs(held)
+        pairs = pairs[:skip[0]] + pairs[skip[1]:]
         joints = [(bodies[i].joint, None) for i, _ in pairs] + [(bodies[a].joint, bodies[b].joint) for a, b in self.self_pairs]
         g, d = [], []
         for pair, (ja, jb) in zip(found, joints):
@@ -266,25 +369,29 @@ class Collisions(Constraint):
 
     def ball_arrays(self, robot, held: bool = False):
         """The arrays of :func:`pbdqp.kinematics.clearance.distance_rows` for the fitted balls (with
-        ``held``, the held object's obstacle pairs after the arm's)."""
+        ``held``, the held object's obstacle pairs after the arm's, then the put-down object's:
+        :meth:`pairs`, and :meth:`limits` saying when they give rows)."""
         if robot is not self.robot and robot.identity() != self.robot.identity():
             raise ValueError(f"{self.name} was made for {self.robot!r}, not {robot!r}")
         m = self.model
-        kinds = np.array([o.kind for o in self.obstacles], dtype=np.int64)
-        params = np.array([o.params for o in self.obstacles], dtype=float).reshape(-1, 15)
+        kinds = np.array([o.kind for o in self.solids], dtype=np.int64)
+        params = np.array([o.params for o in self.solids], dtype=float).reshape(-1, 15)
         return (m.ball_joint, m.ball_centre, m.ball_radius, m.body_start, m.body_joint, m.body_centre, m.body_radius,
-                np.array(self.obstacle_pairs + (self.held_pairs if held else []), dtype=np.int64).reshape(-1, 2), kinds, params,
-                np.array(self.self_pairs, dtype=np.int64).reshape(-1, 2),
-                np.array([self.margin + self.allowance, self.activation, sliding.WEIGHT if self.slide else 0.0, self.allowance] +
-                         (self.held_limits() if held else [])))
+                np.array(self.pairs(held), dtype=np.int64).reshape(-1, 2), kinds, params,
+                np.array(self.self_pairs, dtype=np.int64).reshape(-1, 2), np.array(self.limits(held)))
 
-    def held_limits(self) -> list:
-        """[the held object's body, its first held step, its stop step] (floats; −1 and ±inf without
-        a window: held at every step): what the compiled rollout reads after the four limits of
-        :meth:`ball_arrays` to leave its rows out at the steps it is not held (the aimed step
-        rounded, as :meth:`inequalities` reads ``state.skill_step``)."""
+    def limits(self, held: bool = False) -> list:
+        """The distance model's limits: [margin + allowance, activation, sliding weight, allowance],
+        with ``held`` (and a held object) then [where its pairs start, how many, its first held
+        step, its stop step, how many put-down pairs follow] (floats; ±inf without a window: held at
+        every step): what :func:`pbdqp.kinematics.clearance.skipped_pairs` reads, in the compiled
+        rollout and here (:meth:`skipped`), at the aimed step rounded (``state.skill_step``)."""
+        out = [self.margin + self.allowance, self.activation, sliding.WEIGHT if self.slide else 0.0, self.allowance]
+        if not held or self.held is None:
+            return out
         first, stop = self.held.window if self.held.window is not None else (-np.inf, np.inf)
-        return [float(self.held_pairs[0][0]), float(first), float(stop)]
+        return out + [float(len(self.obstacle_pairs)), float(len(self.held_pairs)), float(first), float(stop),
+                      float(len(self.put_down_pairs))]
 
     def pushes(self, theta, S, u_star, u, P, q) -> int:
         """The sliding step's pushes (:func:`pbdqp.kinematics.sliding.add_pushes`, the compiled
@@ -305,8 +412,8 @@ class Collisions(Constraint):
         (∂d/∂θ)·lag): a posture already within the margin (a start there, a measured posture that
         lagged its command into it) may hold the last command and may not go deeper, so the step
         stays feasible; the whole-horizon optimiser asks for the strict rows. A held object's rows
-        join at the steps it is held (``held.held_at(state.skill_step)``)."""
-        g, d = self.rows(state.theta, held=self.held is not None and self.held.held_at(state.skill_step))
+        join at the steps it is held, the put-down object's after (:meth:`skipped` at ``state.skill_step``)."""
+        g, d = self.rows(state.theta, step=state.skill_step if self.held is not None else None)
         if not len(d):
             return None
         h = self.gain * (d - self.margin - self.allowance)
@@ -323,11 +430,13 @@ class Collisions(Constraint):
             return 0
         n = self.robot.n_joints
         theta = kernel_array(np.asarray(theta, float).reshape(n))
-        for held in ((False, True) if self.held is not None else (False,)):  # the rows given: with the held object's or not
-            tree, model = self._kernel_arrays(held)
+        a, nh, nr = len(self.obstacle_pairs), len(self.held_pairs), len(self.put_down_pairs)
+        given = [(a, a + nh + nr), (a + nh, a + nh + nr), (a, a + nh)] if self.held is not None else [(0, 0)]
+        for skip in given:  # the rows given: the arm's; with the held object's; with the put-down object's
+            tree, model = self._kernel_arrays(self.held is not None)
             m_max = clearance.distance_count(model[3], model[7], model[10])  # body_start, obstacle_pairs, self_pairs
             g, d, which = np.empty((m_max, n)), np.empty(m_max), np.empty((m_max, 2), dtype=np.int64)
-            m = clearance.distance_gradients(theta, *tree, *model[:11], self.activation, g, d, which)
+            m = clearance.distance_gradients(theta, *tree, *model[:11], self.activation, g, d, which, *skip)
             if m == len(h):
                 break
         if m != len(h):

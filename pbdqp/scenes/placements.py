@@ -98,11 +98,12 @@ def place(path: np.ndarray, table: float, rng: np.random.Generator, kind: str | 
 def passable(robot, grasp, release, collisions, bounds, plan_time: float = 60.0, planner: str = "RRTConnect") -> bool:
     """Whether OMPL finds, in a long search of ``plan_time`` seconds, a joint-space path from the
     posture ``grasp`` to ``release`` (n_joints,) that keeps every Collisions' margin for the arm and
-    the object it holds (:func:`pbdqp.planning.detour.plan_path`, the detour's validity checker):
-    the label of a placement (a way round exists)."""
+    the object it holds (:func:`pbdqp.planning.detour.plan_path` at the held object's first step,
+    the detour's validity checker): the label of a placement (a way round exists)."""
     from ..planning.detour import plan_path
 
-    return plan_path(robot, grasp, release, collisions, bounds, planner, plan_time, held=True) is not None
+    held = [c.held.window[0] for c in collisions if c.held is not None and c.held.window is not None]
+    return plan_path(robot, grasp, release, collisions, bounds, planner, plan_time, step=held[0] if held else None) is not None
 
 
 #: draws of a placement at most before :func:`across_transport` gives up

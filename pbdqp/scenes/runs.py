@@ -75,7 +75,9 @@ def run_contexts(skill, robot, task, contexts, *, solver: str = "auto", space: s
     -------
     (results, reproductions): per context the dict of :func:`pbdqp.scenes.evaluate.outcome` with
     ``object_position`` (metres), ``clearance`` (metres) where the scene has obstacles (and
-    ``held_clearance``, the held object's, where its ``[object]`` has a shape), ``detour``
+    ``held_clearance``, the held object's, where its ``[object]`` has a shape, and
+    ``put_down_clearance``, the arm's from it after its release where it ``rests``: reproduced
+    once more clear of it where it was put down), ``detour``
     where one was tried, ``object_yaw`` and ``frames`` for a task-parameterized scene; and the
     :class:`pbdqp.Reproduction` of each.
     """
@@ -98,13 +100,23 @@ def run_contexts(skill, robot, task, contexts, *, solver: str = "auto", space: s
             warnings.filterwarnings("ignore", message="unreachable object", category=UserWarning)  # said above, once
             warnings.filterwarnings("ignore", category=ExtrapolationWarning)  # the results' "extrapolation"
             warnings.filterwarnings("ignore", category=DivergenceWarning)  # the results' "reached" and "diverged"
-            rep = reproduce(skill, robot, o, solver=solver, space=space, limits=limits, frames=frames or None,
-                            constraints=collisions, phase=phase, engine=engine)
-            went = None
-            if rep.blocked is not None and detour:
-                went = planned_detour(skill, robot, o, collisions, rep, limits=limits, frames=frames, space=space,
-                                      where=", ".join(f"{v:g}" for v in p), say=say)
-                rep = went if went.stats["detour"]["planned"] else rep
+            where = ", ".join(f"{v:g}" for v in p)
+
+            def reproduced(constraints):
+                rep = reproduce(skill, robot, o, solver=solver, space=space, limits=limits, frames=frames or None,
+                                constraints=constraints, phase=phase, engine=engine)
+                went = None
+                if rep.blocked is not None and detour:
+                    went = planned_detour(skill, robot, o, constraints, rep, limits=limits, frames=frames, space=space,
+                                          where=where, say=say)
+                    rep = went if went.stats["detour"]["planned"] else rep
+                return rep, went
+
+            rep, went = reproduced(collisions)
+            put = [c.put_down(rep) if c.held is not None and c.held.rests and c.held.held_along(rep.phase).any() else c
+                   for c in collisions]
+            if any(c.put_down_obstacle is not None for c in put):  # the object stays where it was put down: again, clear of it
+                rep, went = reproduced(put)
         res = outcome(rep, task.scene, robot)
         if went is not None:
             res["detour"] = detour_summary(went.stats["detour"])
@@ -120,6 +132,10 @@ def run_contexts(skill, robot, task, contexts, *, solver: str = "auto", space: s
                 worst = np.unravel_index(np.argmin(carried), carried.shape)
                 res["held_clearance"] = float(carried[worst])
                 res["held_clearance_pair"] = f"{judge.held.name} – {judge.obstacles[worst[1]].name}"
+        for c in put:
+            if c.put_down_obstacle is not None:  # and the arm's from where the object was put down, after its release
+                after = c.active_pairs(rep.phase)[:, len(c.obstacle_pairs) + len(c.held_pairs):].any(axis=1)
+                res["put_down_clearance"] = float(c.put_down_clearances(rep.theta[after]).min(initial=np.inf))
         res["object_position"] = [float(v) for v in p]
         if frames:
             res["object_yaw"] = yaw

@@ -109,6 +109,16 @@ def test_a_scene_object_with_a_shape_is_held_in_the_runs(wall):
     assert results[0]["held_clearance"] >= MARGIN - 1e-3 and results[0]["held_clearance_pair"] == "held box – wall"
     assert abs(results[0]["held_clearance"] - carried_clearance(task.robot, reps[0], cube, task.obstacles)) < 1e-9
     assert HeldObject.from_scene(task.scene) is None  # no shape: only the arm
+    assert "put_down_clearance" not in results[0]
+    # rests = true: reproduced once more clear of the cube where it was put down, the same motion up to the release
+    resting = dict(scene, object=dict(scene["object"], rests=True))
+    rested = type("Task", (), {"scene": resting, "obstacles": task.obstacles, "robot": task.robot})()
+    again, reps_again = run_contexts(skill, task.robot, rested, [(position, {})], detour=False)
+    release = int(np.flatnonzero(np.rint(reps[0].phase) >= cube.window[1])[0])
+    np.testing.assert_array_equal(reps_again[0].theta[:release], reps[0].theta[:release])
+    assert again[0]["put_down_clearance"] >= MARGIN - 1e-3
+    with pytest.raises(ValueError, match="rests is true or false"):
+        HeldObject.from_scene(dict(resting, object=dict(resting["object"], rests="yes")))
 
 
 def test_grasp_windows_by_hand():
@@ -177,3 +187,46 @@ def test_an_obstacle_over_the_put_down_spot_is_said_blocked_never_reached(wall):
     assert distance(box, placement.obstacle.coal())[0] < MARGIN
     rep = reproduce(skill, robot, o, constraints=[shut])
     assert not rep.reached and (rep.blocked is not None or rep.missed is not None)
+
+
+@pytest.mark.filterwarnings("ignore::pbdqp.errors.DivergenceWarning")
+def test_an_object_put_down_is_kept_clear_after_its_release_only(wall):
+    """Collisions.put_down: the object's solid where the hand let go of it (pinocchio: the cube's box
+    at the last held posture) joins the rows from the window's stop on, against the arm but the
+    hand that held it. Teeth: let go of halfway along the transport, with a 1 cm ball left where
+    panda_link5 passes 12 steps later, the free motion cuts into the ball (coal, < 0) while with
+    it the arm keeps the margin less 1 mm; the motion up to the release is the same bit for bit,
+    and the compiled rollout is the Python step's."""
+    from pbdqp.geometry import Box, Sphere
+
+    task, skill, cube, position = wall
+    robot = task.robot
+    o = grasp_points(task.scene, position, robot)
+    attached = Collisions(robot, task.obstacles, margin=MARGIN, held=cube)
+    rep = reproduce(skill, robot, o, constraints=[attached])
+    put = attached.put_down(rep)
+    last = int(np.flatnonzero(cube.held_along(rep.phase))[-1])
+    T = robot.frame_kinematics(rep.theta[last], [robot.frame_id(cube.hand)], jacobian=False)[0][0] * pin.SE3(cube.placement())
+    rest = put.put_down_obstacle
+    assert isinstance(rest, Box) and np.allclose(rest.position, T.translation) and np.allclose(rest.rotation, T.rotation)
+    hand = {b.link for i, b in enumerate(put.model.bodies) if i in put.moving and (i, len(task.obstacles)) not in put.put_down_pairs}
+    assert "panda_hand" in hand and "panda_link1" not in hand
+
+    first, stop = cube.window
+    early = cube.during((first, (first + stop) // 2))  # let go of halfway
+    held = Collisions(robot, task.obstacles, margin=MARGIN, held=early)
+    free = reproduce(skill, robot, o, constraints=[held])
+    release = int(np.flatnonzero(np.rint(free.phase) >= early.window[1])[0])
+    link5 = robot.frame_kinematics(free.theta[release + 12], [robot.frame_id("panda_link5")], jacobian=False)[0][0].translation
+    ball = Sphere(link5, 0.01, name="left there")
+    left = Collisions(robot, task.obstacles, margin=MARGIN, held=early, put_down=ball)
+    assert left.put_down_clearances(free.theta[release:]).min() < 0.0  # the free motion goes through it
+    rep = reproduce(skill, robot, o, constraints=[left])
+    np.testing.assert_array_equal(rep.theta[:release], free.theta[:release])
+    after = np.rint(rep.phase) >= early.window[1]
+    assert rep.reached and left.put_down_clearances(rep.theta[after]).min() >= MARGIN - 1e-3
+    slow = reproduce(skill, robot, o, constraints=[left], engine="python", solver="active_set")
+    assert len(slow.theta) == len(rep.theta)
+    np.testing.assert_allclose(slow.theta, rep.theta, atol=1e-9)
+    with pytest.raises(ValueError, match="put_down is an obstacle"):
+        Collisions(robot, task.obstacles, put_down=ball)

@@ -26,7 +26,7 @@ if compiled.available():
     from .algebra import cholesky_solve, matmul, project, step_normal_equations
     from .metric import step_metric
     from .phase import advanced, blend_blocks, blend_rows, lag_ratio, rate, split, stack_factors, waited_rate
-    from ...kinematics.clearance import arc_corrections, distance_count, distance_rows
+    from ...kinematics.clearance import arc_corrections, distance_count, distance_rows, skipped_pairs
     from ...kinematics.sliding import add_pushes
     from .rows import fill_rows, row_count, within_joint_bounds
 
@@ -206,12 +206,10 @@ if compiled.available():
                     else:  # the QP min ½uᵀPu − qᵀu s.t. G u ≤ h (its unconstrained minimiser is the step above)
                         mm = fill_rows(th, x, S, JSb, lo, hi, vel, acc, vp, lag, dt, C, dh, Gf, hf, G, h)
                         m0 = mm  # the distance rows from here on
-                        skip = -1  # a held object (limits[4:7]: its body, its first and stop steps) off the hand at the aimed step
-                        if limits.shape[0] > 4 and limits[4] >= 0.0 and not (limits[5] <= np.rint(nxt) < limits[6]):
-                            skip = int(limits[4])
+                        skip_from, skip_to = skipped_pairs(limits, np.rint(nxt))  # a held object's pairs off the hand at the aimed step
                         mm = distance_rows(R, p, parent, axis, revolute, column, S, ball_joint, ball_centre, ball_radius, body_start,
                                            body_joint, body_centre, body_radius, obstacle_pairs, kinds, params, self_pairs, limits, lag,
-                                           True, centres, bounds, grad, nrm, G, h, which, dist, mm, skip)
+                                           True, centres, bounds, grad, nrm, G, h, which, dist, mm, skip_from, skip_to)
                         for a2 in range(nu):
                             negq[a2] = -q[a2]
                         code, its = active_set_solve(P, negq, G[:mm], h[:mm], u, lam[:mm], act[:mm], L, Yq, Sm, Ls, d, r, w, tmp, idx, TOL,
