@@ -394,7 +394,11 @@ def plan_path(robot, start, goal, collisions, bounds, planner: str = "RRTConnect
     ``buffer`` metres (default :data:`BUFFER`) beyond every Collisions' margin + allowance, at skill
     step ``step`` those of a held object too (carried along the path when it is held there, put
     down where it was after its release: :meth:`pbdqp.qp.Collisions.skipped`; None: the arm's),
-    within ``bounds``; None if the planner finds none in ``plan_time`` s."""
+    within ``bounds``; None if the planner finds none in ``plan_time`` s, and at once when
+    ``start`` or ``goal`` itself is not such a state (OMPL would wait out ``plan_time`` sampling
+    for a valid goal)."""
+    if not _clear(np.clip(np.array([start, goal], float), *bounds), collisions, buffer, step=step).all():
+        return None
     ob, og, _ = ompl_modules()
     n = robot.n_joints
     lower, upper = bounds
