@@ -127,7 +127,7 @@ def main():
         shut = [r for r in mine if not r["passable"]]
         det = np.array([r["seconds"] for r in mine if r["detoured"]])
         share = np.floor(1000 * np.mean([r["done"] for r in ok])) / 10 if ok else 0.0  # rounded down: 207 of 208 is not 100 %
-        out.append((robot_kind, places, passable_places, len(ok), f"{sum(r['done'] for r in ok)} ({share:g} %)" if ok else "-",
+        out.append((robot_kind, places, passable_places, len(ok), f"{sum(r['done'] for r in ok)} of {len(ok)} ({share:g} %)" if ok else "-",
                     sum(r["detoured"] for r in ok), f"{np.median(det):.2f} / {det.max():.2f}" if det.size else "-",
                     f"{sum(r['said'] and not r['reached'] for r in shut)} of {len(shut)}"))
     print(table(("robot", "placements", "passable placements", "passable (placement, position)", "done", "detours",

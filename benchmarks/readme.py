@@ -7,9 +7,13 @@ Run: python benchmarks/readme.py   (several minutes; the bench extra gives the p
 docs/benchmarks.md and README.md hold a section between the lines ``<!-- benchmarks:begin -->``
 and ``<!-- benchmarks:end -->``; this script replaces the page's with every script's own output
 (its tables and the line saying how to rerun it), one ``## title`` part per script, and README's
-with the head of README_SCRIPT's (generalisation.py: its summary table, up to its first "Rerun:"
-line). So no number in either is typed by hand. Scripts named on the command line are rerun
-alone: their parts are replaced and the others kept as they are.
+with one table: the first table of README_TABLE's first script (generalisation.py, a row per robot)
+with columns of the first tables of the others joined by robot (obstacle_placements.py: the
+passable pairs done, the impassable said blocked), then the first script's lines after its table
+up to its first "Rerun:", and the others' machine and "Rerun:" lines. So no number in either is
+typed by hand. Scripts named on the command line are rerun alone: their parts are replaced and
+the others kept as they are (README's table from the page's parts where a script of it was not
+rerun).
 """
 
 import subprocess
@@ -41,8 +45,11 @@ SCRIPTS = [
     ("Obstacles and self-collision: the compiled step, and beside placo", "collisions.py"),
     ("Generalisation on generated scenes", "generalisation.py"),
 ]
-#: The script whose output's head is README's one table.
-README_SCRIPT = "generalisation.py"
+#: README's one table: the first script's first table, and columns of the others' first tables
+#: (header → the header README gives it) joined by their first column (the robot).
+README_TABLE = [("generalisation.py", {}),
+                ("obstacle_placements.py", {"done": "obstacles: passable pairs done",
+                                            "impassable said blocked": "obstacles: impassable said blocked"})]
 BEGIN, END = "<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"
 
 
@@ -61,6 +68,42 @@ def head(output: str) -> str:
 
 def part(title: str, script: str, output: str) -> str:
     return "\n".join([f"## {title}", "", f"`python benchmarks/{script}`:", "", output, ""])
+
+
+def output_of(part_text: str) -> str:
+    """A script's output as :func:`part` wrote it into the page."""
+    return "\n".join(part_text.strip("\n").splitlines()[4:])
+
+
+def first_table(output: str) -> tuple[list, list, list]:
+    """(headers, rows of cells, the lines after the table up to the first "Rerun:" line inclusive)
+    of a script's output whose first lines hold a markdown table."""
+    lines = head(output).splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("|"))
+    stop = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
+
+    def cells(line):
+        return [c.strip() for c in line.strip().strip("|").split("|")]
+
+    return cells(lines[start]), [cells(line) for line in lines[start + 2:stop]], [line for line in lines[stop:] if line.strip()]
+
+
+def joined_table(outputs: dict) -> str:
+    """README's one table (:data:`README_TABLE`) from the scripts' outputs, and their footers."""
+    headers, rows, notes = first_table(outputs[README_TABLE[0][0]])
+    for script, columns in README_TABLE[1:]:
+        theirs, their_rows, _ = first_table(outputs[script])
+        their_notes = head(outputs[script]).splitlines()[-2:]  # its machine line and its Rerun line
+        index = [theirs.index(h) for h in columns]
+        by_key = {r[0]: r for r in their_rows}
+        headers = headers + list(columns.values())
+        rows = [r + [by_key[r[0]][i] if r[0] in by_key else "–" for i in index] for r in rows]
+        notes = notes + their_notes
+    w = [max(len(c[i]) for c in [headers] + rows) for i in range(len(headers))]
+    lines = ["| " + " | ".join(c[i].ljust(w[i]) for i in range(len(headers))) + " |" for c in [headers] + rows]
+    lines.insert(1, "|" + "|".join("-" * (x + 2) for x in w) + "|")
+    scripts = " and ".join(f"`python benchmarks/{script}`" for script, _ in README_TABLE)
+    return "\n".join([f"{scripts}:", "", *lines, "", *notes])
 
 
 def kept_parts() -> dict:
@@ -94,9 +137,9 @@ def main(only=()):
         parts.append(part(title, script, outputs[script]))
     parts.append(END)
     replace_section(PAGE, "\n".join(parts))
-    if README_SCRIPT in outputs:
-        body = ["", f"`python benchmarks/{README_SCRIPT}`:", "", head(outputs[README_SCRIPT]), ""]
-        replace_section(README, "\n".join([BEGIN, *body, END]))
+    if any(script in outputs for script, _ in README_TABLE):
+        have = {script: outputs[script] if script in outputs else output_of(kept[script]) for script, _ in README_TABLE}
+        replace_section(README, "\n".join([BEGIN, "", joined_table(have), "", END]))
     print(f"wrote the benchmark sections of {PAGE} and {README}", file=sys.stderr)
 
 
