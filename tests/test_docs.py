@@ -140,22 +140,24 @@ def test_version_comes_from_the_package_metadata():
 
 
 def test_readme_benchmarks_are_the_scripts_output():
-    """README's benchmark section holds the head of a script's output (its summary, up to its rerun
-    line) as benchmarks/readme.py wrote it into the documentation's benchmark page (so a
-    hand-edited number in either breaks the equality), with the machine and date line and the
-    rerun line its script prints."""
-    readme, page = README.read_text(), (README.parent / "docs" / "benchmarks.md").read_text()
+    """README's benchmark section is its one table as benchmarks/readme.py joins it from the
+    scripts' outputs on the documentation's benchmark page (so a hand-edited number in either
+    breaks the equality), with each script's machine and date line and rerun line."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("readme_script", README.parent / "benchmarks" / "readme.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    readme = README.read_text()
+    section = readme[readme.index(module.BEGIN) + len(module.BEGIN):readme.index(module.END)].strip()
+    kept = module.kept_parts()
+    outputs = {script: module.output_of(kept[script]) for script, _ in module.README_TABLE}
+    assert section == module.joined_table(outputs)
     machine_line = re.compile(r"(?m)^(machine: )?.+, \d+ cores, Python \d+\.\d+\.\d+, \d{4}-\d{2}-\d{2}")
-    found = 0
-    for begin, end in (("<!-- benchmarks:begin -->", "<!-- benchmarks:end -->"),):
-        section = readme[readme.index(begin) + len(begin):readme.index(end)]
-        for script, output in re.findall(r"`python benchmarks/(\w+\.py)`:\n\n(.*?)(?=\n`python benchmarks/|\Z)", section, re.S):
-            output = output.strip()
-            assert machine_line.search(output), script
-            assert f"Rerun: python benchmarks/{script}" in output, script
-            assert f"`python benchmarks/{script}`:\n\n{output}\n" in page, f"{script}: README differs from docs/benchmarks.md"
-            found += 1
-    assert found == 1
+    assert len(machine_line.findall(section)) == len(module.README_TABLE)
+    for script, _ in module.README_TABLE:
+        assert f"Rerun: python benchmarks/{script}" in section, script
+    assert section.count("\n|--") == 1  # one table
 
 
 def test_every_part_of_the_benchmark_page_is_a_script_readme_py_reruns():

@@ -74,16 +74,16 @@ def relation_rows(skill) -> list[tuple[str, int, int]]:
 
 def demonstrated_values(skill) -> dict | None:
     """The demonstrations' x (n, T, n_x) and y (n, T, n_x · P, the frames' views stacked in the
-    skill's frame order), or None when the skill kept no demonstrations."""
+    skill's frame order), or None when the skill kept no demonstrations (:attr:`Agreement.values`)."""
+    return agreement(skill).values
+
+
+def _demonstrated_values(skill) -> dict | None:
     demos = skill.demos
     if demos is None:
         return None
-    cache = derived_of(skill)
-    if "_demonstrated_values" not in cache:  # made once per skill: every reproduction's outcome asks
-        views = demos.frame_views()
-        cache["_demonstrated_values"] = {"x": np.asarray(demos.x, float),
-                                         "y": np.concatenate([views[name] for name in skill.frame_models], axis=-1)}
-    return cache["_demonstrated_values"]
+    views = demos.frame_views()
+    return {"x": np.asarray(demos.x, float), "y": np.concatenate([views[name] for name in skill.frame_models], axis=-1)}
 
 
 def largest_sigma(cov) -> np.ndarray:
@@ -93,36 +93,31 @@ def largest_sigma(cov) -> np.ndarray:
 
 def demonstrated_spread(skill):
     """(mean (T, R, 3), covariances (T, R, 3, 3), sigma (T, R)) of the demonstrations' values of
-    every relation (:func:`relation_rows`) at every step, or None without demonstrations (made once
-    per skill and kept with it)."""
-    if "_demonstrated_spread" in derived_of(skill):
-        return derived_of(skill)["_demonstrated_spread"]
-    values = demonstrated_values(skill)
+    every relation (:func:`relation_rows`) at every step, or None without demonstrations
+    (:attr:`Agreement.spread`)."""
+    return agreement(skill).spread
+
+
+def _demonstrated_spread(values, rows):
     if values is None:
         return None
-    rows = relation_rows(skill)
     v = np.stack([values[var][:, :, start:start + 3] for var, start, _ in rows], axis=2)  # (n, T, R, 3)
     mean = v.mean(axis=0)
     d = v - mean
     cov = np.einsum("ntrc,ntrd->trcd", d, d) / max(len(v) - 1, 1)
-    spread = (mean, cov, largest_sigma(cov))
-    derived_of(skill)["_demonstrated_spread"] = spread  # made once per skill
-    return spread
+    return mean, cov, largest_sigma(cov)
 
 
-def learned_spread(tg: Targets, skill):
-    """(mean (T, R, 3), sigma (T, R)) of every relation as learned: r̂ = A ξ̂ + v̄ (GMR) and the
-    largest standard deviation of A Σ̂ Aᵀ at every step (cached on the targets)."""
-    if "_learned_spread" not in derived_of(tg):
-        rows = relation_rows(skill)
-        mean, sigma = np.empty((tg.T, len(rows), 3)), np.empty((tg.T, len(rows)))
-        covariances = {v: np.linalg.inv(tg.W[v]) if tg.W[v].shape[-1] else tg.W[v] for v in ("x", "y")}
-        for r, (var, start, _) in enumerate(rows):
-            A = tg.A[var][start:start + 3]
-            mean[:, r] = tg.xi_hat[var] @ A.T + tg.mean[var][start:start + 3]
-            sigma[:, r] = largest_sigma(A @ covariances[var] @ A.T)
-        derived_of(tg)["_learned_spread"] = (mean, sigma)
-    return derived_of(tg)["_learned_spread"]
+def learned_spread(tg: Targets, rows):
+    """(mean (T, R, 3), sigma (T, R)) of every relation ``rows`` (:func:`relation_rows`) as learned:
+    r̂ = A ξ̂ + v̄ (GMR) and the largest standard deviation of A Σ̂ Aᵀ at every step."""
+    mean, sigma = np.empty((tg.T, len(rows), 3)), np.empty((tg.T, len(rows)))
+    covariances = {v: np.linalg.inv(tg.W[v]) if tg.W[v].shape[-1] else tg.W[v] for v in ("x", "y")}
+    for r, (var, start, _) in enumerate(rows):
+        A = tg.A[var][start:start + 3]
+        mean[:, r] = tg.xi_hat[var] @ A.T + tg.mean[var][start:start + 3]
+        sigma[:, r] = largest_sigma(A @ covariances[var] @ A.T)
+    return mean, sigma
 
 
 @dataclass(frozen=True)
@@ -161,11 +156,11 @@ def switches(commands: np.ndarray) -> list[tuple[int, str]]:
     return [(int(j), "grasp" if commands[j] > 0.5 else "release") for j in np.flatnonzero(np.diff(commands) != 0) + 1]
 
 
-def own_switches(skill, hand: int, c: int, kind: str, M: int) -> np.ndarray | None:
-    """(n,) each demonstration's own switch of ``kind`` ("grasp" or "release") of ``hand`` nearest
-    to step c (within 2 M steps), or None when some demonstration has none there."""
+def own_switches(demos, hand: int, c: int, kind: str, M: int) -> np.ndarray | None:
+    """(n,) each demonstration's (of ``demos``) own switch of ``kind`` ("grasp" or "release") of
+    ``hand`` nearest to step c (within 2 M steps), or None when some demonstration has none there."""
     at = []
-    for own in np.asarray(skill.demos.h, float)[:, :, hand] > 0.5:
+    for own in np.asarray(demos.h, float)[:, :, hand] > 0.5:
         near = [j for j, k in switches(own.astype(float)) if k == kind and abs(j - c) <= 2 * M]
         if not near:
             return None
@@ -173,13 +168,15 @@ def own_switches(skill, hand: int, c: int, kind: str, M: int) -> np.ndarray | No
     return np.array(at, int)
 
 
-def gripper_moments(skill, r: int, hand: int, values, M: int) -> list[Moment]:
+def gripper_moments(demos, commands, r: int, hand: int, values, M: int) -> list[Moment]:
     """The grasp and release moments of relation r (of ``hand``): at every switch c of the learned
-    command, each demonstration's value of the relation (n, T, 3) ``values`` at its own switch of
-    that kind nearest to c (within 2 M steps); a moment at c where they agree (3 σ ≤ AGREEMENT)."""
+    command (``commands`` (T, n_hands), :meth:`Skill.hand_commands`), each demonstration's value of
+    the relation (n, T, 3) ``values`` at its own switch of that kind nearest to c (within 2 M steps);
+    a moment at c where they agree (3 σ ≤ AGREEMENT)."""
     out = []
-    for c, kind in switches(skill.hand_commands()[:, hand]):
-        at = own_switches(skill, hand, c, kind, M)
+    T = len(commands)
+    for c, kind in switches(commands[:, hand]):
+        at = own_switches(demos, hand, c, kind, M)
         if at is None:
             continue  # not every demonstration switched there
         v = values[np.arange(len(at)), at]  # (n, 3)
@@ -187,7 +184,7 @@ def gripper_moments(skill, r: int, hand: int, values, M: int) -> list[Moment]:
         cov = d.T @ d / max(len(v) - 1, 1)
         sigma = float(largest_sigma(cov))
         if SIGMAS * sigma <= AGREEMENT:
-            window = tuple(range(max(0, c - M + 1), min(skill.T, c + M)))
+            window = tuple(range(max(0, c - M + 1), min(T, c + M)))
             out.append(Moment(r, c, kind, v.mean(axis=0), sigma, window, cov))
     return out
 
@@ -223,13 +220,15 @@ def placements(skill) -> list[Placement]:
     grasp a few millimetres off and a release a few millimetres off can each be met while the
     object lands beyond both (the scene's evaluation moves the object with the hand in the same way,
     :func:`pbdqp.scenes.evaluate.object_path`)."""
-    if "_placements" in derived_of(skill):
-        return derived_of(skill)["_placements"]
-    values, demos, out = demonstrated_values(skill), skill.demos, []
+    return agreement(skill).placements
+
+
+def _placements(skill, rows, values, commands) -> list[Placement]:
+    demos, out = skill.demos, []
     if values is not None and demos.h is not None:
         M, T = moment_steps(skill.T), skill.T
-        commands, frames, n_x = skill.hand_commands(), skill.frames or [OBJECT], skill.n_x
-        for r, (var, start, hand) in enumerate(relation_rows(skill)):
+        frames, n_x = skill.frames or [OBJECT], skill.n_x
+        for r, (var, start, hand) in enumerate(rows):
             world = var == "x"
             if not world and frames[start // n_x] != OBJECT:
                 continue
@@ -240,10 +239,10 @@ def placements(skill) -> list[Placement]:
                     continue
                 if i + 1 < len(found):  # carried to the next release
                     c_end = found[i + 1][0]
-                    releases = own_switches(skill, hand, c_end, "release", M)
+                    releases = own_switches(demos, hand, c_end, "release", M)
                 else:  # held to the end
                     c_end, releases = T - 1, np.full(demos.n, T - 1)
-                grasps = own_switches(skill, hand, c, "grasp", M)
+                grasps = own_switches(demos, hand, c, "grasp", M)
                 if grasps is None or releases is None:
                     continue
                 v = own[n, releases] - own[n, grasps]
@@ -253,37 +252,68 @@ def placements(skill) -> list[Placement]:
                 sigma = float(largest_sigma(d.T @ d / max(len(v) - 1, 1)))
                 if SIGMAS * sigma <= AGREEMENT:
                     out.append(Placement(r, hand, c, c_end, v.mean(axis=0), sigma, world))
-    derived_of(skill)["_placements"] = out
     return out
 
 
 def moments(skill) -> list[Moment]:
     """The moments of agreement of a skill (module docstring), relation by relation, in time order
-    within each; made once per skill."""
-    if "_moments" in derived_of(skill):
-        return derived_of(skill)["_moments"]
-    spread = demonstrated_spread(skill)
+    within each (:attr:`Agreement.moments`)."""
+    return agreement(skill).moments
+
+
+def _moments(skill, rows, values, spread, commands) -> list[Moment]:
     if spread is None:
-        mean, sigma = learned_spread(targets(skill), skill)
+        mean, sigma = learned_spread(targets(skill), rows)
         cov = None
     else:
         mean, cov, sigma = spread
-    values = demonstrated_values(skill)
     T, M = skill.T, moment_steps(skill.T)
     agreed = SIGMAS * sigma <= AGREEMENT
     out = []
-    for r, (var, start, hand) in enumerate(relation_rows(skill)):
+    for r, (var, start, hand) in enumerate(rows):
         found = []
         if values is not None and skill.demos.h is not None:
-            found += gripper_moments(skill, r, hand, values[var][:, :, start:start + 3], M)
+            found += gripper_moments(skill.demos, commands, r, hand, values[var][:, :, start:start + 3], M)
         for m in narrowest(sigma[:, r], M):
             if agreed[m, r]:
                 window = tuple(j for j in range(max(0, m - M + 1), min(T, m + M)) if agreed[j, r])
                 found.append(Moment(r, m, "end" if m == T - 1 else "via-point", mean[m, r].copy(), float(sigma[m, r]),
                                     window, None if cov is None else cov[m, r]))
         out += sorted(found, key=lambda moment: moment.step)
-    derived_of(skill)["_moments"] = out
     return out
+
+
+@dataclass(frozen=True, eq=False)
+class Agreement:
+    """What the demonstrations of a skill agree on, derived once per skill (:func:`agreement`).
+
+    Attributes
+    ----------
+    rows : list of (variable, start row, hand), the relations (:func:`relation_rows`)
+    values : dict "x" (n, T, n_x), "y" (n, T, n_x · P) of the demonstrations, or None without them
+    spread : (mean (T, R, 3), covariances (T, R, 3, 3), sigma (T, R)) of their values, or None
+    moments : list of :class:`Moment`; placements : list of :class:`Placement`
+    commands : (T, n_hands) the skill's learned gripper commands (:meth:`Skill.hand_commands`)
+    """
+
+    rows: list
+    values: dict | None
+    spread: tuple | None
+    moments: list
+    placements: list
+    commands: np.ndarray
+
+
+def agreement(skill) -> Agreement:
+    """The :class:`Agreement` of a skill, made at the first call and kept beside it (one entry of
+    :func:`pbdqp.util.derived.derived_of`)."""
+    store = derived_of(skill)
+    if "agreement" not in store:
+        rows, values, commands = relation_rows(skill), _demonstrated_values(skill), skill.hand_commands()
+        spread = _demonstrated_spread(values, rows)
+        store["agreement"] = Agreement(rows, values, spread, _moments(skill, rows, values, spread, commands),
+                                       _placements(skill, rows, values, commands), commands)
+    return store["agreement"]
 
 
 def agreed_at_end(skill) -> np.ndarray | None:
@@ -295,20 +325,22 @@ def agreed_at_end(skill) -> np.ndarray | None:
 
 def agreed_targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
     """The controller's targets: :func:`pbdqp.control.metric.targets` with the weights of every
-    moment's relation over its window taken from the demonstrations (module docstring); the same
-    object as ``targets(skill)`` when nothing changes. Cached on the skill."""
-    cache = derived_of(skill).setdefault("_agreed_targets", {})
-    if max_precision in cache:
-        return cache[max_precision]
-    tg = targets(skill, max_precision)
-    spread = demonstrated_spread(skill)
+    moment's relation over its window taken from the demonstrations (module docstring,
+    :func:`agreed`); the same object as ``targets(skill)`` when nothing changes."""
+    return agreed(targets(skill, max_precision), agreement(skill))
+
+
+def agreed(tg: Targets, ag: Agreement) -> Targets:
+    """The targets ``tg`` (:func:`pbdqp.control.metric.targets`) with the weights of every moment of
+    ``ag`` over its window taken from the demonstrations (module docstring); ``tg`` itself when
+    nothing changes."""
+    spread = ag.spread
     if spread is None:
-        cache[max_precision] = tg
         return tg
     mean, own = spread[0], spread[1]
-    rows = relation_rows(skill)
+    rows = ag.rows
     at = {}  # step → relation → (mean, covariance) of the demonstrations there (the tightest of its moments')
-    for moment in moments(skill):
+    for moment in ag.moments:
         for j in moment.window:
             if moment.kind in ("via-point", "end"):
                 aim = (mean[j, moment.relation], own[j, moment.relation])
@@ -334,9 +366,7 @@ def agreed_targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
                 full[:, block] = 0.0
                 full[block, block] = at[j][r][1] + FLOOR ** 2 * np.eye(3)
                 value[block] = at[j][r][0]
-            W[var][j] = precision(A.T @ full @ A, max_precision)
+            W[var][j] = precision(A.T @ full @ A, tg.max_precision)
             xi_hat[var][j] = A.T @ (value - tg.mean[var])
             changed = True
-    out = tg if not changed else Targets(xi_hat, W, tg.A, tg.mean, tg.Az, tg.max_precision, tg.n_frames, tg.rotations)
-    cache[max_precision] = out
-    return out
+    return tg if not changed else Targets(xi_hat, W, tg.A, tg.mean, tg.Az, tg.max_precision, tg.n_frames, tg.rotations)

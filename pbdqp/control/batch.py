@@ -30,13 +30,13 @@ from tqdm.auto import tqdm
 
 from . import blocking, kernels
 from .context import contexts, frame_views
-from .metric import MAX_PRECISION, step_costs, targets
+from .metric import MAX_PRECISION, step_costs
 from .outcome import describe, extrapolation, judge
 from .prepared import DEFAULT_SPACE, constraint_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .controller import Controller
 from .kernels.phase import lag_ratio
 from .phase import MAX_DURATION, at_phases, clock_times, max_steps, on_clock, summary
-from .plan import rollout_plan
+from .plan import planned, skill_plan
 from .reproduction import Motion
 
 if TYPE_CHECKING:
@@ -137,7 +137,8 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     if engine not in ("auto", "numba", "numpy"):
         raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
     qp_solver = Solver(solver, settings=settings)  # also checks the settings when no constraint needs it
-    unposed = targets(skill, max_precision)
+    sp = skill_plan(skill, robot.hand_names, max_precision)  # what is derived from the skill, once
+    unposed = sp.tg
     extra_tasks = instances("extra_tasks", extra_tasks)
     # extra frame tasks and tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled rollout
     extras = compiled_extras(extra_tasks, robot, decision_space(unposed, space, damping)) if extra_tasks else None
@@ -160,13 +161,13 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
         if mistake:
             raise ValueError(f"object_positions[{k}]: {mistake}")
     theta0 = given_start(robot, theta0)  # its shape said before anything is computed from it
-    outside = extrapolation(skill, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
+    outside = extrapolation(sp.boxes, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
     if outside and any(outside):
         worst = max(range(ctx.B), key=lambda b: max((e["times"] for e in outside[b].values()), default=0.0))
         warnings.warn(f"extrapolating: {sum(map(bool, outside))} of {ctx.B} contexts lie outside the demonstrated ones; "
                       f"the farthest, context {worst}: {describe(outside[worst])}", ExtrapolationWarning, stacklevel=2)
     B, T = ctx.B, skill.T
-    start = start_posture(skill, robot, theta0, constraints)
+    start = start_posture(sp.start, robot, theta0, constraints)
     homing = homing_of(constraints, homing)
     n_steps = max_steps(T, max_duration if phase else None)
     runs = [None] * B  # per context: (θ (N_b, n), x, H, phase (N_b,))
@@ -176,7 +177,7 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     keys = [R.tobytes() for R in ctx.rotations]
     for key in dict.fromkeys(keys):  # the contexts whose frames turn alike, in order of appearance
         group = np.array([b for b, k in enumerate(keys) if k == key])
-        plan = rollout_plan(skill, robot, ctx.rotations[group[0]], space, damping, max_precision, phase, max_duration, homing)
+        plan = planned(sp, robot, ctx.rotations[group[0]], space, damping, phase, max_duration, homing)
         tg, tc, decision, weights, paced = plan.tg, plan.tc, plan.decision, plan.weights, plan.pace  # H's targets, the controller's
         O = ctx.origins[group]
         if compiled_rows is not None:
@@ -210,22 +211,22 @@ def reproduce_batch(skill: Skill, robot: Robot, object_positions: ArrayLike | No
     Y = frame_views(X, ctx)
     clock = all(on_clock(r[3], T) for r in runs)
     if clock:
-        reached, final, found, diverged = judge(skill, robot.hand_names, X, Y, ctx.o, max_precision)
+        reached, final, found, diverged = judge(sp.judgement, X, Y, ctx.o)
     else:  # each context at its own phases
-        reached, final, found, diverged = _judge_each(skill, robot.hand_names, X, Y, ctx.o, max_precision, runs)
+        reached, final, found, diverged = _judge_each(sp, X, Y, ctx.o, runs)
     if any(diverged):
         first = next(b for b, d in enumerate(diverged) if d)
         warnings.warn(f"diverged: {sum(map(bool, diverged))} of {B} contexts; context {first}: {diverged[first]}",
                       DivergenceWarning, stacklevel=2)
-    t = skill.t.copy() if clock else clock_times(skill.t, max((r[3] for r in runs), key=len))
-    done = [summary(clock_times(skill.t, r[3]), r[3], T, skill.t) for r in runs]
-    return BatchReproduction(t, theta, X, Y, at_phases(skill.hand_commands(), phases), at_phases(skill.hands(), phases), H, ctx.o,
+    t = sp.t.copy() if clock else clock_times(sp.t, max((r[3] for r in runs), key=len))
+    done = [summary(clock_times(sp.t, r[3]), r[3], T, sp.t) for r in runs]
+    return BatchReproduction(t, theta, X, Y, at_phases(sp.commands, phases), at_phases(sp.hands, phases), H, ctx.o,
                              solver, space, n_constrained[:N - 1], ctx.frames, outside, reached, final, diverged, found,
                              phase=phases, finished=np.array([d["finished"] for d in done]),
-                             delay=np.array([d["delay"] for d in done]), blocked=_blocked_each(runs, found, reached, constraints, skill))
+                             delay=np.array([d["delay"] for d in done]), blocked=_blocked_each(runs, found, reached, constraints, sp))
 
 
-def _blocked_each(runs, found, reached, constraints, skill) -> list:
+def _blocked_each(runs, found, reached, constraints, sp) -> list:
     """(B,) :func:`pbdqp.control.blocking.blocked` of each context that missed a moment (None for
     the others), from its own run: its postures, phases and moments."""
     out = [None] * len(runs)
@@ -235,7 +236,7 @@ def _blocked_each(runs, found, reached, constraints, skill) -> list:
         th, _, _, ph = runs[b]
         moments = [{"met": bool(found["met"][b, k]), "step": int(found["steps"][k]), "kind": found["kinds"][k]}
                    for k in range(len(found["kinds"]))]
-        out[b] = blocking.blocked(moments, th, clock_times(skill.t, ph), ph, constraints, skill.T)
+        out[b] = blocking.blocked(moments, th, clock_times(sp.t, ph), ph, constraints, sp.T)
     return out
 
 
@@ -258,16 +259,16 @@ def _lags(paced, x, y, T: int) -> bool:
     return any(lag_ratio(x[j], y[j], aims, tolerances, columns, j, 0.0) > 1.0 for j in range(T - 1))
 
 
-def _judge_each(skill, hand_names, X, Y, O, max_precision, runs):
-    """judge's batch outputs from each context judged at its own phases: those on the clock in one
-    call (their steps are the clock's), each other one alone."""
-    B, T = len(runs), skill.T
+def _judge_each(sp, X, Y, O, runs):
+    """judge's batch outputs from each context judged at its own phases (against the skill plan
+    ``sp``'s judgement): those on the clock in one call (their steps are the clock's), each other one alone."""
+    B, T = len(runs), sp.T
     clock = [b for b, r in enumerate(runs) if on_clock(r[3], T)]
     on = set(clock)
     reached, reasons = np.zeros(B, bool), [None] * B
     final = found = None
     if clock:
-        ok, final, found, why = judge(skill, hand_names, X[clock, :T], Y[clock, :T], O[clock], max_precision)
+        ok, final, found, why = judge(sp.judgement, X[clock, :T], Y[clock, :T], O[clock])
         final_error, moment_error, met = (np.empty((B,) + a.shape[1:], a.dtype) for a in (final["error"], found["error"], found["met"]))
         final_error[clock], moment_error[clock], met[clock], reached[clock] = final["error"], found["error"], found["met"], ok
         for b, reason in zip(clock, why):
@@ -275,8 +276,7 @@ def _judge_each(skill, hand_names, X, Y, O, max_precision, runs):
     for b, r in enumerate(runs):
         if b in on:
             continue
-        ok, last, moments, reason = judge(skill, hand_names, X[b, :len(r[3])], Y[b, :len(r[3])], O[b], max_precision,
-                                          steps=np.rint(r[3]).astype(int))
+        ok, last, moments, reason = judge(sp.judgement, X[b, :len(r[3])], Y[b, :len(r[3])], O[b], steps=np.rint(r[3]).astype(int))
         if final is None:  # the relations and moments, from the first context judged
             names = list(last)
             final = {"relations": names, "tolerance": np.array([last[k]["tolerance"] for k in names])}

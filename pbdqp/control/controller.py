@@ -26,12 +26,11 @@ from ..util.checks import finite_array, instances
 from ..learning.frames import OBJECT
 from .context import Contexts, context, frame_velocity, frame_views, object_vector
 from .engines import CompiledTick, PythonStep
-from .metric import MAX_PRECISION, targets
+from .metric import MAX_PRECISION
 from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge
 from .phase import MAX_DURATION, max_steps, new_wait
-from .plan import rollout_plan
-from ..util.derived import derived_of
+from .plan import planned, skill_plan
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -102,11 +101,12 @@ class Controller:
         replaced(tasks, space, damping)
         self.runner = Solver(self.solver, fallback=fallback, settings=settings)
         self.slack = slack
-        self._unposed = targets(skill, max_precision)  # the metric H (eq. 12)
+        self.plan = skill_plan(skill, robot.hand_names, max_precision)  # what is derived from the skill, once
+        self._unposed = self.plan.tg  # the metric H (eq. 12)
         unposed_space = decision_space(self._unposed, space, damping)
         # extra frame tasks and tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled tick
         self._extras = compiled_extras(self.extra_tasks, robot, unposed_space) if self.extra_tasks and self.tasks is None else None
-        self._rows = compiled_rows(skill, robot, self.solver, self.constraints, unposed_space.n_u, self.tasks, engine, slack, fallback,
+        self._rows = compiled_rows(skill.t, robot, self.solver, self.constraints, unposed_space.n_u, self.tasks, engine, slack, fallback,
                                    settings, () if self._extras is not None else self.extra_tasks)
         self.engine = CompiledTick.name if self._rows is not None else PythonStep.name
         self._poses = {}
@@ -129,24 +129,24 @@ class Controller:
         the controller's (:func:`pbdqp.control.agreement.agreed_targets`)."""
         key = np.asarray(rotations, float).tobytes()
         if key not in self._poses:
-            plan = rollout_plan(self.skill, self.robot, rotations, self.space, self.damping, self._unposed.max_precision, self.phase,
-                                self.max_duration, self.homing)  # the posed targets, decision space, step weights and pace
-            tg, tc, decision = plan.tg, plan.tc, plan.decision
+            plan = planned(self.plan, self.robot, rotations, self.space, self.damping, self.phase, self.max_duration,
+                           self.homing)  # the posed targets, decision space, step weights and pace
+            tg, decision = plan.tg, plan.decision
             own = self.tasks is None and not self.extra_tasks  # eq. 13's tasks: the hoisted normal equations
             weights = plan.weights if own else None
-            python = self._python_step(tg, tc, decision, weights, own)
+            python = self._python_step(plan, weights, own)
             engine = CompiledTick(tg, plan.weights, self.robot.tree, self._rows, self.constraints, self._extras) \
                 if self._rows is not None else python
             self._poses[key] = (tg, decision, engine, python, plan.pace)
         self.tg, self.decision, self._engine, self._python, self._pace = self._poses[key]
 
-    def _python_step(self, tg, tc, decision, weights, own) -> PythonStep:
-        """The Python engine of a pose: the step's problem from the tasks and the constraints."""
+    def _python_step(self, plan, weights, own) -> PythonStep:
+        """The Python engine of a pose's rollout plan: the step's problem from the tasks and the constraints."""
+        decision = plan.decision
         tasks = (controller_tasks(decision) if self.tasks is None else self.tasks) + self.extra_tasks
-        # the targets of whole steps, made once per pose, decision space and tasks and kept with the targets
-        store = derived_of(tc).setdefault("_controller_steps", {})
-        cache = store.setdefault((decision.name, decision.damping, decision.homing, own), [None] * self.skill.T)
-        return PythonStep(self.robot, tg, tc, decision, weights, StepProblem(tasks, self.constraints), self.runner,
+        # the targets of whole steps, made once per pose and tasks (eq. 13's or not) and kept in the plan
+        cache = plan.step_targets.setdefault(own, [None] * self.skill.T)
+        return PythonStep(self.robot, plan.tg, plan.tc, decision, weights, StepProblem(tasks, self.constraints), self.runner,
                           self.solver, self.constraints, self.slack, cache)
 
     def step_problem(self, theta_measured: ArrayLike, dt: float | None = None) -> tuple:
@@ -232,11 +232,11 @@ class Controller:
         self.velocity = np.zeros(self.robot.n_joints)  # at rest: the acceleration bound ramps up from here
         self.status = "reset"
         theta0 = given_start(self.robot, theta0)  # its shape said before anything is computed from it
-        outside = extrapolation(self.skill, ctx.o, ctx.frames, theta0, self.robot.joint_names, self.robot.hand_names)
+        outside = extrapolation(self.plan.boxes, ctx.o, ctx.frames, theta0, self.robot.joint_names, self.robot.hand_names)
         self.extrapolation = None if outside is None else outside[0]
         if self.extrapolation:
             warnings.warn(f"extrapolating: {describe(self.extrapolation)}", ExtrapolationWarning, stacklevel=2)
-        self.command = start_posture(self.skill, self.robot, theta0, self.constraints)
+        self.command = start_posture(self.plan.start, self.robot, theta0, self.constraints)
         return self.command.copy()
 
     def step(self, theta_measured: ArrayLike, object_position: ArrayLike | None = None, dt: float | None = None,
@@ -322,7 +322,7 @@ class Controller:
         if not records:
             return None, {}, [], None
         steps, x, o = np.array([r[0] for r in records]), np.array([r[1] for r in records]), np.array([r[2] for r in records])
-        return judge(self.skill, self.robot.hand_names, x, np.array(views), o, self._unposed.max_precision, steps=steps)
+        return judge(self.plan.judgement, x, np.array(views), o, steps=steps)
 
     @staticmethod
     def _view(record) -> np.ndarray:

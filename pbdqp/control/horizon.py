@@ -57,6 +57,7 @@ from .outcome import extrapolation
 from .metric import MAX_PRECISION, step_costs, targets
 from .prepared import DEFAULT_SPACE, motion_constraints
 from .phase import MAX_DURATION, on_clock
+from .plan import skill_plan
 from .reproduction import Reproduction, finish, paced_reproduction, reproduce
 
 if TYPE_CHECKING:
@@ -244,7 +245,8 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
         hz = _Horizon(skill, robot, ctx, space, damping if space == "joint" else 0.0, start[0], max_precision, extra_tasks, phases,
                       skill.t[0] + dt * np.arange(len(phases)), homing_of(constraints))
         z = hz.z_of(start)
-        outside = extrapolation(skill, ctx.o, ctx.frames, start[0], robot.joint_names, robot.hand_names)
+        outside = extrapolation(skill_plan(skill, robot.hand_names, max_precision).boxes, ctx.o, ctx.frames, start[0],
+                                robot.joint_names, robot.hand_names)
         outside, begun = (None if outside is None else outside[0]), "start"
     o = ctx.o[0]
     H0, D0 = hz.objective(z)
@@ -256,12 +258,13 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     theta = np.vstack([hz.theta0, hz.theta(z)])
     x = robot.hands(theta)
     y = frame_views(x, ctx)
-    H = step_costs(targets(skill, max_precision).at(phases), theta, x, y)
+    sp = skill_plan(skill, robot.hand_names, max_precision)
+    H = step_costs(sp.tg.at(phases), theta, x, y)
     H_total, D_total = hz.objective(z)
     stats = {"method": method, "status": status, f"H_{begun}": H0, f"objective_{begun}": H0 + D0, "H_total": H_total,
              "objective": H_total + D_total, "history": history}
-    rep = paced_reproduction(skill, theta, x, y, H, phases, o, f"horizon-{method}", space, stats, ctx.one(), outside)
-    return finish(rep, skill, robot, max_precision, constraints)
+    rep = paced_reproduction(sp, theta, x, y, H, phases, o, f"horizon-{method}", space, stats, ctx.one(), outside)
+    return finish(rep, sp, robot, constraints)
 
 
 def _keeps_clear(hz, z, constraints):

@@ -40,10 +40,8 @@ import numpy as np
 from ..kinematics.compiled import kernel_array
 from ..learning.frames import OBJECT
 from ..util.on_read import OnRead
-from .agreement import SIGMAS, learned_spread, moments, placements, relation_rows
+from .agreement import SIGMAS, learned_spread
 from .kernels import judging
-from .metric import targets
-from ..util.derived import derived_of
 
 #: Metres: a relation is met at the end within this, plus 3 standard deviations.
 REACH_TOLERANCE = 0.01
@@ -69,22 +67,22 @@ class Relation:
         return slice(self.start, self.start + 3)
 
 
-def relations(skill, hand_names) -> list[Relation]:
-    """The hand relations of a skill (:func:`pbdqp.control.agreement.relation_rows`): every hand's
-    position in the world (x), then seen from every frame (y: the object, then the skill's other
-    task frames); orientation coordinates are not relations (they have no metres)."""
+def relations(skill, hand_names, rows) -> list[Relation]:
+    """The hand relations ``rows`` of a skill (:func:`pbdqp.control.agreement.relation_rows`): every
+    hand's position in the world (x), then seen from every frame (y: the object, then the skill's
+    other task frames); orientation coordinates are not relations (they have no metres)."""
     frames, n_x = skill.frames or [OBJECT], skill.n_x
     return [Relation(f"hand {hand_names[k]} " + ("in the world" if var == "x" else f"from the {frames[start // n_x]}"),
-                     var, start) for var, start, k in relation_rows(skill)]
+                     var, start) for var, start, k in rows]
 
 
-def judged(skill):
+def judged(found, T: int):
     """(indices, targets, tolerances) of the relations the demonstrations agree on at the skill's
-    end (its "end" :func:`pbdqp.control.agreement.moments`): their index in
-    :func:`pbdqp.control.agreement.relation_rows`, the demonstrations' mean at the last step (K, 3)
-    and their tolerance there (K,) metres,
+    end (its "end" moments among ``found``, :attr:`pbdqp.control.agreement.Agreement.moments`, of a
+    skill of T steps): their index in :func:`pbdqp.control.agreement.relation_rows`, the
+    demonstrations' mean at the last step (K, 3) and their tolerance there (K,) metres,
     :func:`tolerance` of their σ (the demonstrations'; without them, the learned one)."""
-    end = [m for m in moments(skill) if m.step == skill.T - 1]
+    end = [m for m in found if m.step == T - 1]
     return (np.array([m.relation for m in end], int), np.array([m.target for m in end]).reshape(-1, 3),
             np.array([tolerance(m.sigma) for m in end]))
 
@@ -136,41 +134,37 @@ def _say_outside(out: list, outside, spread: float, name: str) -> None:
 
 
 def demonstrated_boxes(skill) -> dict | None:
-    """The boxes a context is compared with, made once per skill from its demonstrations (None
-    without them): "one point" (the demonstrations gave one object point for every hand), "object"
-    the boxes of every hand's demonstrated object points (lo (n_hands, 3), hi (n_hands, 3), spreads
-    (n_hands,): :func:`_box`), "frames" name → the box of the frame's demonstrated origins (K = 1),
-    "starts" (lo (n,), hi (n,)) of the demonstrated start postures."""
+    """The boxes a context is compared with, from a skill's demonstrations (None without them):
+    "one point" (the demonstrations gave one object point for every hand), "object" the boxes of
+    every hand's demonstrated object points (lo (n_hands, 3), hi (n_hands, 3), spreads (n_hands,):
+    :func:`_box`), "frames" name → the box of the frame's demonstrated origins (K = 1), "starts"
+    (lo (n,), hi (n,)) of the demonstrated start postures (kept in the skill's plan:
+    :attr:`pbdqp.control.plan.SkillPlan.boxes`)."""
     demos = skill.demos
     if demos is None:
         return None
-    if "_demonstrated_boxes" not in derived_of(skill):
-        objects = np.asarray(demos.objects, float)
-        n_hands = objects.shape[1] // 3
-        points = [objects[:, 3 * k:3 * k + 3] for k in range(n_hands)]
-        starts = np.asarray(demos.theta, float)[:, 0]
-        derived_of(skill)["_demonstrated_boxes"] = {
-            "one point": all(np.array_equal(p, points[0]) for p in points),
-            "object": _box(objects),
+    objects = np.asarray(demos.objects, float)
+    n_hands = objects.shape[1] // 3
+    points = [objects[:, 3 * k:3 * k + 3] for k in range(n_hands)]
+    starts = np.asarray(demos.theta, float)[:, 0]
+    return {"one point": all(np.array_equal(p, points[0]) for p in points), "object": _box(objects),
             "frames": {name: _box(T[:, :3, 3]) for name, T in demos.frames.items()},
             "starts": (starts.min(axis=0), starts.max(axis=0))}
-    return derived_of(skill)["_demonstrated_boxes"]
 
 
-def extrapolation(skill, o, frames=None, theta0=None, joint_names=None, hand_names=None):
+def extrapolation(boxes, o, frames=None, theta0=None, joint_names=None, hand_names=None):
     """What of B contexts lies outside the demonstrated ones, per context: a list (B,) of dicts
     name → {"outside": distance (m; rad for the start posture), "spread": the demonstrated extent,
     "times": outside / spread, ...} ({} inside), or None when the skill kept no demonstrations.
 
     Parameters
     ----------
-    skill : Skill
+    boxes : the demonstrated boxes (:func:`demonstrated_boxes`, :attr:`pbdqp.control.plan.SkillPlan.boxes`)
     o : (B, 3 n_hands) the object's point for each hand, metres
     frames : dict name → (B, 4, 4), the task frames' poses ({} or None for the paper's skill)
     theta0 : (n_joints,) a given start posture, radians, or None (the learned one)
     joint_names, hand_names : the robot's, for the messages
     """
-    boxes = demonstrated_boxes(skill)
     if boxes is None:
         return None
     o = np.asarray(o, float)
@@ -255,39 +249,37 @@ class Judgement:
     moment_tolerance_list: tuple
 
 
-def judgement(skill, hand_names, max_precision) -> Judgement:
-    """The :class:`Judgement` of a skill (kept with the skill per hand names and max_precision)."""
-    cache = derived_of(skill).setdefault("_judgements", {})
-    key = (tuple(hand_names), float(max_precision))
-    if key not in cache:
-        tg = targets(skill, max_precision)
-        rels = relations(skill, hand_names)
-        keep, end, final_tolerance = judged(skill)
-        mean, sigma = learned_spread(tg, skill)
-        columns = np.array([rel.start + (0 if rel.variable == "x" else skill.n_x) + c for rel in rels for c in range(3)], int)
-        found, placed = moments(skill), placements(skill)
-        moment_relations = np.array([m.relation for m in found], np.int64)
-        steps = np.array([m.step for m in found] + [p.release for p in placed], np.int64)
-        times = np.asarray(skill.t, float)[steps]
-        tolerances = np.array([tolerance(m.sigma) for m in found] + [tolerance(p.sigma) for p in placed], float)
-        kinds = [m.kind for m in found] + ["placement"] * len(placed)
-        names = tuple(rels[r].name for r in moment_relations) + tuple(f"the object hand {hand_names[p.hand]} carried"
-                                                                     + ("" if p.world else ", from its start") for p in placed)
-        entries = tuple({"relation": name, "kind": kind, "step": step, "time": time, "error": None, "tolerance": tol, "met": None}
-                        for name, kind, step, time, tol in zip(names, kinds, steps.tolist(), times.tolist(), tolerances.tolist()))
-        checks = np.array([(m.relation, m.step, -1, -1, 0) for m in found]
-                          + [(p.relation, p.release, p.grasp, p.hand, int(p.world)) for p in placed], np.int64).reshape(-1, 5)
-        check_targets = np.array([m.target for m in found] + [p.target for p in placed], float).reshape(-1, 3)
-        cache[key] = Judgement(rels, kernel_array(columns, np.int64), kernel_array(mean, float),
-                               kernel_array(REACH_TOLERANCE + SIGMAS * sigma, float), kernel_array(keep, np.int64),
-                               kernel_array(end, float), final_tolerance, checks, check_targets, steps, times, tolerances, kinds,
-                               divergence_steps(skill.T), tuple(rels[r].name for r in keep), names,
-                               np.arange(skill.T, dtype=np.int64), entries, tuple(np.asarray(final_tolerance, float).tolist()),
-                               tuple(tolerances.tolist()))
-    return cache[key]
+def judgement_of(skill, tg, ag, hand_names) -> Judgement:
+    """The :class:`Judgement` of a skill against its targets ``tg`` (the metric's,
+    :func:`pbdqp.control.metric.targets`) and what its demonstrations agree on ``ag``
+    (:class:`pbdqp.control.agreement.Agreement`), for a robot with hands ``hand_names`` (made once,
+    in the skill's plan: :attr:`pbdqp.control.plan.SkillPlan.judgement`)."""
+    rels = relations(skill, hand_names, ag.rows)
+    keep, end, final_tolerance = judged(ag.moments, skill.T)
+    mean, sigma = learned_spread(tg, ag.rows)
+    columns = np.array([rel.start + (0 if rel.variable == "x" else skill.n_x) + c for rel in rels for c in range(3)], int)
+    found, placed = ag.moments, ag.placements
+    moment_relations = np.array([m.relation for m in found], np.int64)
+    steps = np.array([m.step for m in found] + [p.release for p in placed], np.int64)
+    times = np.asarray(skill.t, float)[steps]
+    tolerances = np.array([tolerance(m.sigma) for m in found] + [tolerance(p.sigma) for p in placed], float)
+    kinds = [m.kind for m in found] + ["placement"] * len(placed)
+    names = tuple(rels[r].name for r in moment_relations) + tuple(f"the object hand {hand_names[p.hand]} carried"
+                                                                 + ("" if p.world else ", from its start") for p in placed)
+    entries = tuple({"relation": name, "kind": kind, "step": step, "time": time, "error": None, "tolerance": tol, "met": None}
+                    for name, kind, step, time, tol in zip(names, kinds, steps.tolist(), times.tolist(), tolerances.tolist()))
+    checks = np.array([(m.relation, m.step, -1, -1, 0) for m in found]
+                      + [(p.relation, p.release, p.grasp, p.hand, int(p.world)) for p in placed], np.int64).reshape(-1, 5)
+    check_targets = np.array([m.target for m in found] + [p.target for p in placed], float).reshape(-1, 3)
+    return Judgement(rels, kernel_array(columns, np.int64), kernel_array(mean, float),
+                     kernel_array(REACH_TOLERANCE + SIGMAS * sigma, float), kernel_array(keep, np.int64),
+                     kernel_array(end, float), final_tolerance, checks, check_targets, steps, times, tolerances, kinds,
+                     divergence_steps(skill.T), tuple(rels[r].name for r in keep), names,
+                     np.arange(skill.T, dtype=np.int64), entries, tuple(np.asarray(final_tolerance, float).tolist()),
+                     tuple(tolerances.tolist()))
 
 
-def judge(skill, hand_names, x, y, objects, max_precision, steps=None, on_read: bool = False) -> tuple:
+def judge(J: Judgement, x, y, objects, steps=None, on_read: bool = False) -> tuple:
     """(reached, final errors, moments, divergence) of reproductions x (..., T', n_x), y (..., T',
     n_x · P) (y in the frames' axes, as :attr:`Reproduction.y`) at the skill's ``steps`` (T',)
     (default 0 … T' − 1), with the object's point per hand ``objects`` (..., 3 n_hands), or per
@@ -307,13 +299,13 @@ def judge(skill, hand_names, x, y, objects, max_precision, steps=None, on_read: 
       "error": (B, M), "tolerance": (M,), "met": (B, M)});
     - the divergence reason (one context: str or None; a batch: a list).
 
-    What depends on the skill alone is its :func:`judgement`, made once; every error, the moments'
-    postures and the runs of growing error are found in one compiled pass
+    What depends on the skill alone is its :class:`Judgement` ``J`` (:func:`judgement_of`, the
+    skill plan's), made once; every error, the moments' postures and the runs of growing error are
+    found in one compiled pass
     (:func:`pbdqp.control.kernels.judging.judge`). With ``on_read``, one context's final errors and
     moments are :class:`pbdqp.util.on_read.OnRead` of :func:`final_errors` and :func:`moment_entries`
     (for fields computed at their first read: a loop of reproductions that reads only ``reached``
     does not build their dicts); reached and the divergence are computed as always."""
-    J = judgement(skill, hand_names, max_precision)
     x, y = np.asarray(x, float), np.asarray(y, float)
     batch = x.shape[:-2]
     T = x.shape[-2]

@@ -49,11 +49,10 @@ import math
 import numpy as np
 
 from ..kinematics.compiled import kernel_array
-from .agreement import learned_spread, moments
+from .agreement import learned_spread
 from . import kernels
 from .kernels import phase as compiled
-from .outcome import judgement, tolerance
-from ..util.derived import derived_of
+from .outcome import tolerance
 
 #: The rate's gain beyond the tolerances: rate = 1 / (1 + PHASE_GAIN (e − 1)²).
 PHASE_GAIN = 4.0
@@ -64,26 +63,24 @@ MOMENT_GATE = 0.5
 MAX_DURATION = 3.0
 
 
-def pace(skill, tc, hand_names, max_precision, gain: float = PHASE_GAIN) -> tuple:
-    """The kernel's pace arguments of the controller's (posed) targets ``tc``: (gain, aims (T, R, 3)
+def pace(tc, ag, J, gain: float = PHASE_GAIN) -> tuple:
+    """The kernel's pace arguments of the controller's (posed) targets ``tc``, the moments of ``ag``
+    (:class:`pbdqp.control.agreement.Agreement`) and the judgement ``J``
+    (:class:`pbdqp.control.outcome.Judgement`: the relations' columns): (gain, aims (T, R, 3)
     metres, tolerances (T, R) metres, columns (3R,) of each relation in [x, y]); ``gain`` None: the
-    clock (a rate of 1 at every step). Kept with the targets."""
+    clock (a rate of 1 at every step). Made once per rollout plan
+    (:attr:`pbdqp.control.plan.RolloutPlan.pace`)."""
     if gain is None:
         return CLOCK
-    cache = derived_of(tc).setdefault("_pace", {})
-    key = (tuple(hand_names), float(max_precision), float(gain))
-    if key not in cache:
-        aims, sigma = learned_spread(tc, skill)
-        columns = judgement(skill, hand_names, max_precision).columns
-        within = np.array(tolerance(sigma), float)
-        tolerances = np.full_like(within, np.inf)  # a relation no moment holds does not pace the skill
-        for m in moments(skill):  # over its window; its step passed only within MOMENT_GATE of its tolerance
-            steps = list(m.window)
-            tolerances[steps, m.relation] = np.minimum(tolerances[steps, m.relation], within[steps, m.relation])
-        for m in moments(skill):
-            tolerances[m.step, m.relation] = MOMENT_GATE * within[m.step, m.relation]
-        cache[key] = (float(gain), kernel_array(aims, float), kernel_array(tolerances, float), kernel_array(columns, np.int64))
-    return cache[key]
+    aims, sigma = learned_spread(tc, ag.rows)
+    within = np.array(tolerance(sigma), float)
+    tolerances = np.full_like(within, np.inf)  # a relation no moment holds does not pace the skill
+    for m in ag.moments:  # over its window; its step passed only within MOMENT_GATE of its tolerance
+        steps = list(m.window)
+        tolerances[steps, m.relation] = np.minimum(tolerances[steps, m.relation], within[steps, m.relation])
+    for m in ag.moments:
+        tolerances[m.step, m.relation] = MOMENT_GATE * within[m.step, m.relation]
+    return float(gain), kernel_array(aims, float), kernel_array(tolerances, float), kernel_array(J.columns, np.int64)
 
 
 #: The clock's pace: no lag is looked at, the rate is 1.

@@ -16,7 +16,6 @@ from ..qp.constraints import robot_limits
 from ..util.checks import finite_array, instances
 from . import kernels
 from .kernels.rows import constraint_parts
-from .metric import targets
 from ..util.derived import derived_of
 
 
@@ -29,21 +28,28 @@ from ..util.derived import derived_of
 DEFAULT_SPACE = "joint"
 
 
-def start_posture(skill, robot, theta0, constraints=(), bounds=None):
-    """θ at t_0: the generalised θ̂_0 by default (clipped into any JointLimits among ``constraints``,
-    since the generalised posture may sit just outside a limit the demonstrations touched); a given
-    θ0 — where the arm is — is used as it is, in both spaces (the latent controller's steps
-    θ̇ = A^θ u keep its part off the latent subspace). ``bounds`` (lower (n,), upper (n,)) radians,
-    when given, are the posture bounds of ``constraints`` already intersected (the compiled rows'
-    lo and hi, ±inf where none): θ̂_0 is clipped into them without asking the constraints again,
-    the same numbers (clipping into each box in turn is clipping into their intersection when it is
-    not empty; when it is, the first step is infeasible either way)."""
-    if theta0 is None:
-        if bounds is not None:
-            return np.minimum(np.maximum(generalised_start(skill), bounds[0]), bounds[1])
-        return kept(derived_of(skill).setdefault("_learned_starts", {}), robot, constraints,
-                    lambda: learned_start(skill, robot, constraints)).copy()
-    return given_start(robot, theta0).copy()
+def start_posture(start, robot, theta0, constraints=()):
+    """θ at t_0 (a new array): the generalised θ̂_0 ``start`` (n,) radians
+    (:attr:`pbdqp.control.plan.SkillPlan.start`) by default, clipped into the posture bounds among
+    ``constraints`` (the generalised posture may sit just outside a limit the demonstrations
+    touched); a given θ0 — where the arm is — is used as it is, in both spaces (the latent
+    controller's steps θ̇ = A^θ u keep its part off the latent subspace)."""
+    if theta0 is not None:
+        return given_start(robot, theta0).copy()
+    theta = np.array(start, float)
+    for c in constraints:
+        box = c.posture_bounds(robot)
+        if box is not None:
+            theta = np.minimum(np.maximum(theta, box[0]), box[1])  # np.clip's numbers, without its Python wrapper
+    return theta
+
+
+def clipped_start(start, bounds) -> np.ndarray:
+    """The generalised θ̂_0 ``start`` (n,) clipped into ``bounds`` (lower (n,), upper (n,)) radians, the
+    posture bounds of some constraints already intersected (the compiled rows' lo and hi, ±inf where
+    none): the numbers of :func:`start_posture` (clipping into each box in turn is clipping into their
+    intersection when it is not empty; when it is, the first step is infeasible either way)."""
+    return np.minimum(np.maximum(start, bounds[0]), bounds[1])
 
 
 def given_start(robot, theta0):
@@ -56,25 +62,6 @@ def given_start(robot, theta0):
         raise ValueError(f"theta0 must have shape ({robot.n_joints},), one angle per joint of the robot "
                          f"({', '.join(robot.joint_names)}), got {theta0.shape}")
     return theta0
-
-
-def generalised_start(skill) -> np.ndarray:
-    """The generalised θ̂_0 = A^θ ξ̂^θ_0 + θ̄ (n,) radians, made once per skill and kept with it (not
-    to be written into)."""
-    if "_generalised_start" not in derived_of(skill):
-        tg = targets(skill)
-        derived_of(skill)["_generalised_start"] = tg.A["theta"] @ tg.xi_hat["theta"][0] + tg.mean["theta"]
-    return derived_of(skill)["_generalised_start"]
-
-
-def learned_start(skill, robot, constraints=()) -> np.ndarray:
-    """The :func:`generalised_start` clipped into the posture bounds among ``constraints`` (a new array)."""
-    theta = generalised_start(skill).copy()
-    for c in constraints:
-        box = c.posture_bounds(robot)
-        if box is not None:
-            theta = np.minimum(np.maximum(theta, box[0]), box[1])  # np.clip's numbers, without its Python wrapper
-    return theta
 
 
 def motion_constraints(robot, constraints, limits) -> list:
@@ -101,15 +88,15 @@ def resolve_solver(solver: str, constraints) -> str:
     return solver
 
 
-def compiled_rows(skill, robot, solver, constraints, n_u, tasks=None, engine="auto", slack=None, fallback=None,
+def compiled_rows(t, robot, solver, constraints, n_u, tasks=None, engine="auto", slack=None, fallback=None,
                   settings=None, extra_tasks=()):
-    """The constraints as the compiled kernel's arrays (:func:`constraint_rows`) when a step can
-    run compiled — the "analytic" or "active_set" solver, the tasks of eq. 13 (no ``tasks``, no
+    """The constraints as the compiled kernel's arrays (:func:`constraint_rows`, for steps at the
+    skill's times ``t`` (T,) seconds) when a step can run compiled — the "analytic" or "active_set" solver, the tasks of eq. 13 (no ``tasks``, no
     ``extra_tasks``), engine "auto", no slack, fallback or settings, numba importable, constraints
     that compile — else None."""
     if tasks is None and not extra_tasks and solver in ("analytic", "active_set") and engine == "auto" and slack is None \
             and fallback is None and not settings and kernels.available():
-        return constraint_rows(constraints, robot, n_u, skill.t)
+        return constraint_rows(constraints, robot, n_u, t)
     return None
 
 
@@ -148,14 +135,6 @@ def constraint_rows(constraints, robot, n_u: int, t):
 
 #: How many assemblies of a user's own constraints are kept per robot (the most recent).
 KEPT_ROWS = 8
-
-
-def kept(store: dict, robot, constraints, make):
-    """``make()``, kept in ``store`` under the robot's and the constraints' identities when the
-    constraints are all the robot's own limits (:func:`own_limits`), made anew at every call otherwise."""
-    if not own_limits(robot, constraints):
-        return make()
-    return kept_pinned(store, (), [robot, *constraints], make)
 
 
 def kept_pinned(store: dict, key: tuple, pinned: list, make):

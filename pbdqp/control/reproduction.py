@@ -18,7 +18,7 @@ from ..util.on_read import ComputedOnRead, OnRead
 from . import blocking, kernels
 from .context import context, frame_velocity, frame_views
 from .controller import Controller
-from .metric import MAX_PRECISION, step_costs, targets
+from .metric import MAX_PRECISION, step_costs
 from .plan import rollout_plan, rows_state
 from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver
 from .outcome import describe, extrapolation, judge, limited_steps, missed
@@ -218,35 +218,34 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     for sentence in robot.unreachable(o):
         warnings.warn(f"unreachable object: {sentence}; the reproduction will not get there", UserWarning, stacklevel=2)
     theta0 = given_start(robot, theta0)  # its shape said before anything is computed from it
-    outside = extrapolation(skill, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
+    outside = extrapolation(plan.skill.boxes, ctx.o, ctx.frames, theta0, robot.joint_names, robot.hand_names)
     outside = None if outside is None else outside[0]
     if outside:
         warnings.warn(f"extrapolating: {describe(outside)}", ExtrapolationWarning, stacklevel=2)
     extra_tasks = instances("extra_tasks", extra_tasks)
     # extra frame tasks and tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled rollout
     extras = compiled_extras(extra_tasks, robot, decision) if extra_tasks else None
-    rows = compiled_rows(skill, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings,
+    rows = compiled_rows(plan.skill.t, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings,
                          () if extras is not None else extra_tasks)
     compiled_failure = None
     if rows is not None:  # the tasks of eq. 13 (the hoisted normal equations of plan.weights) in the compiled rollout
-        rep, compiled_failure = compiled_reproduction(skill, robot, plan, ctx, rows, extras, theta0, object_velocity, solver, space,
-                                                      max_precision, constraints, outside)
+        rep, compiled_failure = compiled_reproduction(plan, robot, ctx, rows, extras, theta0, object_velocity, solver, space,
+                                                      constraints, outside)
         if rep is not None:
             return rep
     controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
                             damping=damping, homing=homing, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
                             engine="python" if compiled_failure else engine, limits=False, phase=phase,
                             max_duration=max_duration)  # the limits: in constraints
-    return controller_reproduction(controller, skill, robot, ctx, object_position, theta0, object_velocity, frames, solver, space,
-                                   max_precision, constraints, slack, outside, compiled_failure)
+    return controller_reproduction(controller, robot, ctx, object_position, theta0, object_velocity, frames, solver, space,
+                                   constraints, slack, outside, compiled_failure)
 
 
-def compiled_reproduction(skill, robot, plan, ctx, rows, extras, theta0, object_velocity, solver, space, max_precision, constraints,
-                          outside) -> tuple:
+def compiled_reproduction(plan, robot, ctx, rows, extras, theta0, object_velocity, solver, space, constraints, outside) -> tuple:
     """(the Reproduction of the compiled rollout, None), or (None, why it failed): the rollout kernel
     over the plan's targets, pace and step weights (and the extra tasks' ``extras``), the rows
     ``rows`` of the constraints, from theta0 or the learned start within the rows' bounds."""
-    start, bounded = rows_state(plan, skill, rows)
+    start, bounded = rows_state(plan, rows)
     start = start if theta0 is None else theta0
     arrays = plan.kernel_arrays if extras is None else kernels.with_extra_tasks(plan.kernel_arrays, extras)
     o, origins = ctx.o[0], ctx.origins[0]
@@ -268,12 +267,12 @@ def compiled_reproduction(skill, robot, plan, ctx, rows, extras, theta0, object_
     H = OnRead(kernels.postures_metric, (plan.kernel_arrays, theta.copy(), X.copy(), origins.copy(), phases.copy()))
     stats = {"iterations": iters[0, :N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[0, :N - 1],
              "status": ["solved"] * (N - 1), "active": [()] * (N - 1), "engine": "numba"}
-    return finish(paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
-                  skill, robot, max_precision, constraints, bounds=rows[2:4] if bounded else ()), None
+    return finish(paced_reproduction(plan.skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
+                  plan.skill, robot, constraints, bounds=rows[2:4] if bounded else ()), None
 
 
-def controller_reproduction(controller, skill, robot, ctx, object_position, theta0, object_velocity, frames, solver, space,
-                            max_precision, constraints, slack, outside, compiled_failure) -> Reproduction:
+def controller_reproduction(controller, robot, ctx, object_position, theta0, object_velocity, frames, solver, space,
+                            constraints, slack, outside, compiled_failure) -> Reproduction:
     """The Reproduction of a :class:`Controller` (the Python step) fed its own commands from theta0
     (or the learned start) until the skill is done; ``compiled_failure``: why the compiled rollout
     failed before (said in the stats), or None."""
@@ -292,14 +291,14 @@ def controller_reproduction(controller, skill, robot, ctx, object_position, thet
     theta, phases = np.array(theta), np.array(phases)
     X = robot.hands(theta)
     Y = frame_views(X, ctx)
-    H = step_costs(targets(skill, max_precision).at(phases), theta, X, Y)  # eq. 12 against the targets at each phase
+    H = step_costs(controller.plan.tg.at(phases), theta, X, Y)  # eq. 12 against the targets at each phase
     stats = controller.stats()
     if slack is None:
         stats.pop("violation")
     if compiled_failure:  # the compiled step failed where the Python step did not
         stats["compiled"] = f"the compiled step failed ({compiled_failure}); these are the Python step's"
-    return finish(paced_reproduction(skill, theta, X, Y, H, phases, ctx.o[0], solver, space, stats, ctx.one(), outside),
-                  skill, robot, max_precision, constraints)
+    return finish(paced_reproduction(controller.plan, theta, X, Y, H, phases, ctx.o[0], solver, space, stats, ctx.one(), outside),
+                  controller.plan, robot, constraints)
 
 
 def start_outside(robot, theta0, constraints) -> str | None:
@@ -312,31 +311,32 @@ def start_outside(robot, theta0, constraints) -> str | None:
     return None if sentence is None else sentence + "; start within the limits (robot.clip(theta0)) or pass limits=False"
 
 
-def paced_reproduction(skill, theta, X, Y, H, phases, o, solver, space, stats, frames, outside) -> Reproduction:
-    """A Reproduction of postures θ (N, n) aimed at the phases (N,): its clock times, the gripper's
-    commands and the hands' probabilities at each phase, and what the phase did."""
-    if on_clock(phases, skill.T):  # nothing held the skill back: the clock's times and commands
-        return Reproduction(skill.t.copy(), theta, X, Y, skill.hand_commands(), skill.hands(), H, o, solver, space, stats,
+def paced_reproduction(sp, theta, X, Y, H, phases, o, solver, space, stats, frames, outside) -> Reproduction:
+    """A Reproduction of postures θ (N, n) aimed at the phases (N,) of a skill (its plan ``sp``,
+    :class:`pbdqp.control.plan.SkillPlan`): its clock times, the gripper's commands and the hands'
+    probabilities at each phase, and what the phase did."""
+    if on_clock(phases, sp.T):  # nothing held the skill back: the clock's times and commands
+        return Reproduction(sp.t.copy(), theta, X, Y, sp.commands.copy(), sp.hands.copy(), H, o, solver, space, stats,
                             frames, outside, phase=np.asarray(phases, float), finished=True, delay=0.0)
-    t = clock_times(skill.t, phases)
-    paced = summary(t, phases, skill.T, skill.t)
-    return Reproduction(t, theta, X, Y, at_phases(skill.hand_commands(), phases), at_phases(skill.hands(), phases), H, o,
+    t = clock_times(sp.t, phases)
+    paced = summary(t, phases, sp.T, sp.t)
+    return Reproduction(t, theta, X, Y, at_phases(sp.commands, phases), at_phases(sp.hands, phases), H, o,
                         solver, space, stats, frames, outside, phase=paced["phase"], finished=paced["finished"],
                         delay=paced["delay"])
 
 
-def finish(rep: Reproduction, skill, robot, max_precision, constraints=(), bounds=None) -> Reproduction:
-    """The reproduction with its outcome judged (reached, final errors, divergence: :func:`judge`)
+def finish(rep: Reproduction, sp, robot, constraints=(), bounds=None) -> Reproduction:
+    """The reproduction with its outcome judged (reached, final errors, divergence: :func:`judge`
+    against the skill plan ``sp``'s judgement)
     and the time the limits among ``constraints`` shaped (``stats["limited_time"]``, seconds:
     :func:`pbdqp.control.outcome.limited_steps`; ``bounds``, their speed and speed-up bounds when
     already known, e.g. the compiled kernel's, or () when they are known to bound neither: no time
     is limited); a divergence is warned about."""
-    steps = None if on_clock(rep.phase, skill.T) else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
-    rep.reached, rep.final_error, rep.moments, rep.diverged = judge(skill, robot.hand_names, rep.x, rep.y, rep.object_position, max_precision,
-                                                                    steps=steps,
+    steps = None if on_clock(rep.phase, sp.T) else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
+    rep.reached, rep.final_error, rep.moments, rep.diverged = judge(sp.judgement, rep.x, rep.y, rep.object_position, steps=steps,
                                                                     on_read=True)
     rep.stats["limited_time"] = 0.0 if bounds == () else float(limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)[1])
-    rep.blocked = None if rep.reached else blocking.blocked(rep.moments, rep.theta, rep.t, rep.phase, constraints, skill.T)
+    rep.blocked = None if rep.reached else blocking.blocked(rep.moments, rep.theta, rep.t, rep.phase, constraints, sp.T)
     if rep.diverged:
         warnings.warn(f"diverged: {rep.diverged}", DivergenceWarning, stacklevel=3)
     return rep

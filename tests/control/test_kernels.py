@@ -79,6 +79,7 @@ def test_kernel_refuses_an_indefinite_step_like_the_python_path(bucket, hoap2, r
 def test_serial_and_parallel_kernels_agree(bucket, hoap2, rng, draw_contexts):
     from pbdqp.control import kernels
     from pbdqp.control.metric import targets
+    from pbdqp.control.plan import skill_plan
     from pbdqp.control.prepared import start_posture
     from pbdqp.qp import DecisionSpace, StepWeights
 
@@ -86,7 +87,7 @@ def test_serial_and_parallel_kernels_agree(bucket, hoap2, rng, draw_contexts):
     tg = targets(skill)
     weights = StepWeights(tg, DecisionSpace("joint", tg.A["theta"], 1e4))
     O = draw_contexts(task, hoap2, 4, rng)
-    start = start_posture(skill, hoap2, None)
+    start = start_posture(skill_plan(skill, hoap2.hand_names, tg.max_precision).start, hoap2, None)
     serial = kernels.rollout_contexts(tg, weights, hoap2.tree, start, O, parallel=False)
     parallel = kernels.rollout_contexts(tg, weights, hoap2.tree, start, O, parallel=True)
     for a, b in zip(serial, parallel):

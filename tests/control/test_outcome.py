@@ -172,6 +172,7 @@ def test_a_grasp_and_a_release_each_met_can_still_put_the_object_down_beyond_its
     evaluation (the box moved with the hand) finds it 12 mm from the goal too."""
     from pbdqp.control.agreement import demonstrated_values, placements
     from pbdqp.control.outcome import judge
+    from pbdqp.control.plan import skill_plan
     from pbdqp.learning.frames import with_orientation_rows
 
     task, skill = learned("sugar_right")
@@ -182,7 +183,7 @@ def test_a_grasp_and_a_release_each_met_can_still_put_the_object_down_beyond_its
     values = demonstrated_values(skill)
     x, y, o = values["x"][0].copy(), values["y"][0].copy(), skill.demos.objects[0].copy()
     np.testing.assert_allclose(y, x - with_orientation_rows(o, x.shape[1]))  # one frame, the object's: y = x − o
-    ok, _, found, _ = judge(skill, robot.hand_names, x, y, o, 1e6)
+    ok, _, found, _ = judge(skill_plan(skill, robot.hand_names, 1e6).judgement, x, y, o)
     assert ok and found[-1]["kind"] == "placement" and found[-1]["error"] < 0.002
     h = 3 * placed.hand
     o[h] += 0.006
@@ -190,7 +191,7 @@ def test_a_grasp_and_a_release_each_met_can_still_put_the_object_down_beyond_its
     assert not [m for m in found if later <= m["step"] < placed.release]  # no moment where the hand moved alone
     x[later:, h] += 0.006
     y = x - with_orientation_rows(o, x.shape[1])
-    ok, _, found, _ = judge(skill, robot.hand_names, x, y, o, 1e6)
+    ok, _, found, _ = judge(skill_plan(skill, robot.hand_names, 1e6).judgement, x, y, o)
     moments, (placement,) = found[:-1], found[-1:]
     assert all(m["met"] for m in moments) and not ok
     assert placement["error"] == pytest.approx(0.012, abs=0.002) and not placement["met"]

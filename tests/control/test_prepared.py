@@ -11,7 +11,7 @@ import pytest
 
 from learned import learned
 from pbdqp import Skill, reproduce, reproduce_batch
-from pbdqp.control.agreement import demonstrated_values, moments, placements
+from pbdqp.control.agreement import demonstrated_values, moments, placements, relation_rows
 from pbdqp.control.metric import targets
 from pbdqp.control.outcome import OUTSIDE_MARGIN, START_MARGIN, divergence_steps, relations
 from pbdqp.qp import robot_limits
@@ -41,7 +41,7 @@ def plain_judge(skill, robot, x, y, o):
     (then placement by placement: the object o carried by the hand from grasp to release) and step
     by step, from the demonstrations' raw arrays."""
     tg = targets(skill)
-    rels = relations(skill, robot.hand_names)
+    rels = relations(skill, robot.hand_names, relation_rows(skill))
     values = demonstrated_values(skill)
     final, ok, reason, errors_at = {}, True, None, []
 
