@@ -125,13 +125,13 @@ def main():
         passable_places = len({(r["robot"], r["seed"], r["where"]) for r in mine if r["passable"]})
         ok = [r for r in mine if r["passable"]]
         shut = [r for r in mine if not r["passable"]]
-        det = np.array([r["seconds"] for r in mine if r["detoured"]])
+        det = np.array([r["seconds"] for r in ok if r["detoured"]])
         share = np.floor(1000 * np.mean([r["done"] for r in ok])) / 10 if ok else 0.0  # rounded down: 207 of 208 is not 100 %
         out.append((robot_kind, places, passable_places, len(ok), f"{sum(r['done'] for r in ok)} of {len(ok)} ({share:g} %)" if ok else "-",
                     sum(r["detoured"] for r in ok), f"{np.median(det):.2f} / {det.max():.2f}" if det.size else "-",
                     f"{sum(r['said'] and not r['reached'] for r in shut)} of {len(shut)}"))
     print(table(("robot", "placements", "passable placements", "passable (placement, position)", "done", "detours",
-                 "detour s, median / max", "impassable said blocked"), out))
+                 "passable: detour s, median / max", "impassable said blocked"), out))
     print(f"\nSeeds passed over (no placement keeps the task's ends clear): {', '.join(f'{k} {v}' for k, v in passed.items())}")
     print("By obstacle kind (passable pairs): " + ", ".join(
         f"{k} {sum(r['done'] for r in rows if r['passable'] and r['kind'] == k)}/{sum(r['passable'] and r['kind'] == k for r in rows)}"
@@ -139,7 +139,9 @@ def main():
     for where in ("across", "put-down"):
         mine = [r for r in rows if r["where"] == where]
         print(f"Placed {where}: {len({(r['robot'], r['seed']) for r in mine})} placements, {sum(r['passable'] for r in mine)} of "
-              f"{len(mine)} (placement, position) passable; impassable ones reached: {sum(r['reached'] for r in mine if not r['passable'])}")
+              f"{len(mine)} (placement, position) passable; impassable ones reached: {sum(r['reached'] for r in mine if not r['passable'])}"
+              + (f"; their detours {max(r['seconds'] for r in mine if not r['passable'] and r['detoured']):.2f} s at most"
+                 if any(not r["passable"] and r["detoured"] for r in mine) else ""))
     worst = min((r for r in rows if r["passable"]), key=lambda r: min(r["arm"], r["held"]), default=None)
     if worst:
         print(f"Least clearance of a passable pair: arm {1000 * worst['arm']:.1f} mm, cube {1000 * worst['held']:.1f} mm "

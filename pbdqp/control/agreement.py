@@ -47,7 +47,6 @@ import numpy as np
 
 from ..learning.frames import OBJECT
 from .metric import MAX_PRECISION, Targets, precision, targets
-from ..util.derived import derived_of
 
 #: Metres: a relation whose demonstrations' 3 σ at a step is at most this is one they agree on there.
 AGREEMENT = 0.02
@@ -305,15 +304,12 @@ class Agreement:
 
 
 def agreement(skill) -> Agreement:
-    """The :class:`Agreement` of a skill, made at the first call and kept beside it (one entry of
-    :func:`pbdqp.util.derived.derived_of`)."""
-    store = derived_of(skill)
-    if "agreement" not in store:
-        rows, values, commands = relation_rows(skill), _demonstrated_values(skill), skill.hand_commands()
-        spread = _demonstrated_spread(values, rows)
-        store["agreement"] = Agreement(rows, values, spread, _moments(skill, rows, values, spread, commands),
-                                       _placements(skill, rows, values, commands), commands)
-    return store["agreement"]
+    """The :class:`Agreement` of a skill (made anew: a skill's plan keeps it,
+    :attr:`pbdqp.control.plan.SkillPlan.agreement`)."""
+    rows, values, commands = relation_rows(skill), _demonstrated_values(skill), skill.hand_commands()
+    spread = _demonstrated_spread(values, rows)
+    return Agreement(rows, values, spread, _moments(skill, rows, values, spread, commands), _placements(skill, rows, values, commands),
+                     commands)
 
 
 def agreed_at_end(skill) -> np.ndarray | None:

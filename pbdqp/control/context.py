@@ -148,8 +148,6 @@ def context(skill, n_hands: int, object_position, frames=None) -> Contexts:
     """The :class:`Contexts` (B = 1) of one object position (3,) or (3 n_hands,) (or None, see
     :func:`contexts`) and frame poses name → (4, 4)."""
     positions = None if object_position is None else object_vector(object_position, n_hands)[None]
-    if skill.frames is None and frames is None and positions is not None:  # the paper's skill: o is the context
-        return Contexts(positions, with_orientation_rows(positions, skill.n_x), unturned(1), {})
     batch = None if frames is None else {name: np.asarray(T, float)[None] if np.ndim(T) == 2 else T for name, T in frames.items()}
     if batch:
         for name, T in batch.items():

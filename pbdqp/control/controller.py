@@ -20,7 +20,7 @@ from ..errors import ExtrapolationWarning
 from ..qp.compiled_step import compiled_extras
 from ..qp.problem import StepProblem
 from ..qp.solvers import Solver
-from ..qp.space import decision_space, homing_of
+from ..qp.space import homing_of
 from ..qp.tasks import controller_tasks, replaced
 from ..util.checks import finite_array, instances
 from ..learning.frames import OBJECT
@@ -29,7 +29,7 @@ from .engines import CompiledTick, PythonStep
 from .metric import MAX_PRECISION
 from .prepared import DEFAULT_SPACE, compiled_rows, given_start, motion_constraints, resolve_solver, start_posture
 from .outcome import describe, extrapolation, judge
-from .phase import MAX_DURATION, max_steps, new_wait
+from .phase import MAX_DURATION, new_wait
 from .plan import planned, skill_plan
 
 if TYPE_CHECKING:
@@ -103,18 +103,18 @@ class Controller:
         self.slack = slack
         self.plan = skill_plan(skill, robot.hand_names, max_precision)  # what is derived from the skill, once
         self._unposed = self.plan.tg  # the metric H (eq. 12)
-        unposed_space = decision_space(self._unposed, space, damping)
+        first = planned(self.plan, robot, self._unposed.rotations, space, damping, self.phase, self.max_duration, self.homing)
         # extra frame tasks and tasks of constant form (posture, coupling, velocity damping) join eq. 13's in the compiled tick
-        self._extras = compiled_extras(self.extra_tasks, robot, unposed_space) if self.extra_tasks and self.tasks is None else None
-        self._rows = compiled_rows(skill.t, robot, self.solver, self.constraints, unposed_space.n_u, self.tasks, engine, slack, fallback,
-                                   settings, () if self._extras is not None else self.extra_tasks)
+        self._extras = compiled_extras(self.extra_tasks, robot, first.decision) if self.extra_tasks and self.tasks is None else None
+        self._rows = compiled_rows(self.plan.t, robot, self.solver, self.constraints, first.decision.n_u, self.tasks, engine, slack,
+                                   fallback, settings, () if self._extras is not None else self.extra_tasks)
         self.engine = CompiledTick.name if self._rows is not None else PythonStep.name
         self._poses = {}
-        self._pose(self._unposed.rotations)
+        self._pose(self._unposed.rotations, first)
         self.j, self.o, self.origins, self.odot, self.frames = 0.0, None, None, None, {}
         self.wait = new_wait()  # the phase's wait (pbdqp.control.phase.next_phase), reset by reset()
-        self._last, self._step_dt = skill.T - 1, float(skill.t[1] - skill.t[0])
-        self._deadline = max_steps(skill.T, self.max_duration if self.phase else None) * self._step_dt  # seconds
+        self._last, self._step_dt = self.plan.T - 1, float(self.plan.t[1] - self.plan.t[0])
+        self._deadline = first.n_steps * self._step_dt  # seconds
         self.elapsed = 0.0
         self.H, self.status = float("nan"), "not started"
         self._log = {k: [] for k in ("iterations", "solve_time", "n_active", "status", "active", "violation", "H")}
@@ -123,14 +123,15 @@ class Controller:
         self.command, self.velocity = None, None
         self.extrapolation = None
 
-    def _pose(self, rotations) -> None:
+    def _pose(self, rotations, plan=None) -> None:
         """Pose the targets in the frames' rotations (P, 3, 3) and make the engine of a step from
         them (:mod:`pbdqp.control.engines`), once per rotations: ``tg`` the skill's (for H), ``tc``
-        the controller's (:func:`pbdqp.control.agreement.agreed_targets`)."""
+        the controller's (:func:`pbdqp.control.agreement.agreed`); ``plan``: their rollout plan
+        when already made."""
         key = np.asarray(rotations, float).tobytes()
         if key not in self._poses:
-            plan = planned(self.plan, self.robot, rotations, self.space, self.damping, self.phase, self.max_duration,
-                           self.homing)  # the posed targets, decision space, step weights and pace
+            plan = plan or planned(self.plan, self.robot, rotations, self.space, self.damping, self.phase, self.max_duration,
+                                   self.homing)  # the posed targets, decision space, step weights and pace
             tg, decision = plan.tg, plan.decision
             own = self.tasks is None and not self.extra_tasks  # eq. 13's tasks: the hoisted normal equations
             weights = plan.weights if own else None

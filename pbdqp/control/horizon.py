@@ -58,7 +58,7 @@ from .metric import MAX_PRECISION, step_costs, targets
 from .prepared import DEFAULT_SPACE, motion_constraints
 from .phase import MAX_DURATION, on_clock
 from .plan import skill_plan
-from .reproduction import Reproduction, finish, paced_reproduction, reproduce
+from .reproduction import Reproduction, judged_reproduction, reproduce
 
 if TYPE_CHECKING:
     from ..kinematics.robot import Robot
@@ -263,8 +263,7 @@ def optimize_trajectory(skill: Skill, robot: Robot, object_position: ArrayLike |
     H_total, D_total = hz.objective(z)
     stats = {"method": method, "status": status, f"H_{begun}": H0, f"objective_{begun}": H0 + D0, "H_total": H_total,
              "objective": H_total + D_total, "history": history}
-    rep = paced_reproduction(sp, theta, x, y, H, phases, o, f"horizon-{method}", space, stats, ctx.one(), outside)
-    return finish(rep, sp, robot, constraints)
+    return judged_reproduction(sp, robot, constraints, theta, x, y, H, phases, o, f"horizon-{method}", space, stats, ctx.one(), outside)
 
 
 def _keeps_clear(hz, z, constraints):

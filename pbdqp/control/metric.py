@@ -112,8 +112,8 @@ class Targets:
                 own = self.__dict__["_rotations_key"] = np.ascontiguousarray(self.rotations, float).tobytes()
             if key == own or np.array_equal(R, self.rotations):
                 return self
-        base = derived_of(self).get("unposed", self)
-        cache = derived_of(base).setdefault("posed", {})
+        base = self.__dict__.get("_unposed", self)
+        cache = base.__dict__.setdefault("_posed", {})
         if key not in cache:
             d = base.A["y"].shape[0] // self.n_frames
             A_y, mean_y = base.A["y"].copy(), base.mean["y"].copy()
@@ -124,7 +124,7 @@ class Targets:
             A, mean = dict(base.A, y=A_y), dict(base.mean, y=mean_y)
             posed = Targets(base.xi_hat, base.W, A, mean, environment_matrix(A_y, stack_frames(A["x"], self.n_frames)),
                             base.max_precision, self.n_frames, R)
-            derived_of(posed)["unposed"] = base
+            posed.__dict__["_unposed"] = base
             cache[key] = posed
         return cache[key]
 

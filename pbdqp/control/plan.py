@@ -34,7 +34,6 @@ from .agreement import Agreement, agreed, agreement
 from .metric import targets
 from .outcome import Judgement, demonstrated_boxes, judgement_of
 from .phase import PHASE_GAIN, max_steps, pace
-from .prepared import clipped_start
 from ..util.derived import derived_of
 
 
@@ -84,12 +83,13 @@ def skill_plan(skill, hand_names, max_precision: float) -> SkillPlan:
     if plan is None:
         tg = targets(skill, max_precision)
         ag = agreement(skill)
+        tc = agreed(tg, ag)
+        boxes, judged = demonstrated_boxes(skill), judgement_of(skill, tg, ag, hand_names)
         start = tg.A["theta"] @ tg.xi_hat["theta"][0] + tg.mean["theta"]
         t, commands, hands = np.array(skill.t, float), skill.hand_commands(), skill.hands()
         for a in (start, t, commands, hands):
             a.setflags(write=False)  # shared by every reproduction: copied where handed out
-        plan = store[key] = SkillPlan(tg, agreed(tg, ag), ag, judgement_of(skill, tg, ag, hand_names), demonstrated_boxes(skill),
-                                      start, t, commands, hands, float(max_precision), tuple(hand_names))
+        plan = store[key] = SkillPlan(tg, tc, ag, judged, boxes, start, t, commands, hands, float(max_precision), tuple(hand_names))
     return plan
 
 
@@ -161,8 +161,9 @@ def planned(sp: SkillPlan, robot, rotations, space: str, damping: float, phase: 
 def rows_state(plan: RolloutPlan, rows: tuple) -> tuple:
     """(θ̂_0, bounded) of the compiled constraint rows ``rows``
     (:func:`pbdqp.control.kernels.constraint_arrays`): the learned start clipped into their posture
-    bounds lo, hi (:func:`pbdqp.control.prepared.clipped_start`), and whether they bound some
-    joint's speed or speed-up (else no step can be at such a bound:
+    bounds lo, hi (the numbers of :func:`pbdqp.control.prepared.start_posture`: clipping into each
+    box in turn is clipping into their intersection when it is not empty; when it is, the first step
+    is infeasible either way), and whether they bound some joint's speed or speed-up (else no step can be at such a bound:
     :func:`pbdqp.control.outcome.limited_steps` has nothing to find). Kept with the plan for the
     rows object (the rows of the robot's own limits are one object per robot; a user's, one per set
     of values: the last eight are kept)."""
@@ -172,5 +173,6 @@ def rows_state(plan: RolloutPlan, rows: tuple) -> tuple:
         if len(states) >= 8:
             states.pop(next(iter(states)))
         lo, hi, vel, acc = rows[:4]
-        kept = states[id(rows)] = (rows, clipped_start(plan.skill.start, (lo, hi)), bool(np.isfinite(vel).any() or np.isfinite(acc).any()))
+        kept = states[id(rows)] = (rows, np.minimum(np.maximum(plan.skill.start, lo), hi),
+                                   bool(np.isfinite(vel).any() or np.isfinite(acc).any()))
     return kept[1], kept[2]

@@ -44,14 +44,6 @@ def start_posture(start, robot, theta0, constraints=()):
     return theta
 
 
-def clipped_start(start, bounds) -> np.ndarray:
-    """The generalised θ̂_0 ``start`` (n,) clipped into ``bounds`` (lower (n,), upper (n,)) radians, the
-    posture bounds of some constraints already intersected (the compiled rows' lo and hi, ±inf where
-    none): the numbers of :func:`start_posture` (clipping into each box in turn is clipping into their
-    intersection when it is not empty; when it is, the first step is infeasible either way)."""
-    return np.minimum(np.maximum(start, bounds[0]), bounds[1])
-
-
 def given_start(robot, theta0):
     """A given start posture checked: (n_joints,) finite radians (a ValueError names theta0, the
     expected and the given shapes); None stays None."""

@@ -263,12 +263,13 @@ def compiled_reproduction(plan, robot, ctx, rows, extras, theta0, object_velocit
     theta, X, phases = theta[0, :N], X[0, :N], phases[0, :N]
     # the rollout's y = x − o is the paper's y (eq. 1); the task frames' are seen in their own axes
     Y = Y[0, :N] if not ctx.frames else frame_views(X, ctx)
+    frames = ctx.one()
     # eq. 12 at the first read of H, of these postures as they are now (copies: the caller may change the fields)
     H = OnRead(kernels.postures_metric, (plan.kernel_arrays, theta.copy(), X.copy(), origins.copy(), phases.copy()))
     stats = {"iterations": iters[0, :N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[0, :N - 1],
              "status": ["solved"] * (N - 1), "active": [()] * (N - 1), "engine": "numba"}
-    return finish(paced_reproduction(plan.skill, theta, X, Y, H, phases, o, solver, space, stats, ctx.one(), outside),
-                  plan.skill, robot, constraints, bounds=rows[2:4] if bounded else ()), None
+    return judged_reproduction(plan.skill, robot, constraints, theta, X, Y, H, phases, o, solver, space, stats, frames, outside,
+                               bounds=rows[2:4] if bounded else ()), None
 
 
 def controller_reproduction(controller, robot, ctx, object_position, theta0, object_velocity, frames, solver, space,
@@ -290,15 +291,15 @@ def controller_reproduction(controller, robot, ctx, object_position, theta0, obj
         raise InfeasibleStepError(f"{exc}; {note}") from None
     theta, phases = np.array(theta), np.array(phases)
     X = robot.hands(theta)
-    Y = frame_views(X, ctx)
+    Y, frames = frame_views(X, ctx), ctx.one()
     H = step_costs(controller.plan.tg.at(phases), theta, X, Y)  # eq. 12 against the targets at each phase
     stats = controller.stats()
     if slack is None:
         stats.pop("violation")
     if compiled_failure:  # the compiled step failed where the Python step did not
         stats["compiled"] = f"the compiled step failed ({compiled_failure}); these are the Python step's"
-    return finish(paced_reproduction(controller.plan, theta, X, Y, H, phases, ctx.o[0], solver, space, stats, ctx.one(), outside),
-                  controller.plan, robot, constraints)
+    return judged_reproduction(controller.plan, robot, constraints, theta, X, Y, H, phases, ctx.o[0], solver, space, stats, frames,
+                               outside)
 
 
 def start_outside(robot, theta0, constraints) -> str | None:
@@ -311,28 +312,27 @@ def start_outside(robot, theta0, constraints) -> str | None:
     return None if sentence is None else sentence + "; start within the limits (robot.clip(theta0)) or pass limits=False"
 
 
-def paced_reproduction(sp, theta, X, Y, H, phases, o, solver, space, stats, frames, outside) -> Reproduction:
-    """A Reproduction of postures θ (N, n) aimed at the phases (N,) of a skill (its plan ``sp``,
+def judged_reproduction(sp, robot, constraints, theta, X, Y, H, phases, o, solver, space, stats, frames, outside,
+                        bounds=None) -> Reproduction:
+    """The Reproduction of postures θ (N, n) aimed at the phases (N,) of a skill (its plan ``sp``,
     :class:`pbdqp.control.plan.SkillPlan`): its clock times, the gripper's commands and the hands'
-    probabilities at each phase, and what the phase did."""
-    if on_clock(phases, sp.T):  # nothing held the skill back: the clock's times and commands
-        return Reproduction(sp.t.copy(), theta, X, Y, sp.commands.copy(), sp.hands.copy(), H, o, solver, space, stats,
-                            frames, outside, phase=np.asarray(phases, float), finished=True, delay=0.0)
-    t = clock_times(sp.t, phases)
-    paced = summary(t, phases, sp.T, sp.t)
-    return Reproduction(t, theta, X, Y, at_phases(sp.commands, phases), at_phases(sp.hands, phases), H, o,
-                        solver, space, stats, frames, outside, phase=paced["phase"], finished=paced["finished"],
-                        delay=paced["delay"])
-
-
-def finish(rep: Reproduction, sp, robot, constraints=(), bounds=None) -> Reproduction:
-    """The reproduction with its outcome judged (reached, final errors, divergence: :func:`judge`
-    against the skill plan ``sp``'s judgement)
-    and the time the limits among ``constraints`` shaped (``stats["limited_time"]``, seconds:
+    probabilities at each phase, what the phase did, and its outcome judged (reached, final errors,
+    divergence: :func:`pbdqp.control.outcome.judge` against the plan's judgement), the time the
+    limits among ``constraints`` shaped (``stats["limited_time"]``, seconds:
     :func:`pbdqp.control.outcome.limited_steps`; ``bounds``, their speed and speed-up bounds when
     already known, e.g. the compiled kernel's, or () when they are known to bound neither: no time
-    is limited); a divergence is warned about."""
-    steps = None if on_clock(rep.phase, sp.T) else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
+    is limited) and what blocked it; a divergence is warned about."""
+    clock = on_clock(phases, sp.T)
+    if clock:  # nothing held the skill back: the clock's times and commands
+        rep = Reproduction(sp.t.copy(), theta, X, Y, sp.commands.copy(), sp.hands.copy(), H, o, solver, space, stats,
+                           frames, outside, phase=np.asarray(phases, float), finished=True, delay=0.0)
+    else:
+        t = clock_times(sp.t, phases)
+        paced = summary(t, phases, sp.T, sp.t)
+        rep = Reproduction(t, theta, X, Y, at_phases(sp.commands, phases), at_phases(sp.hands, phases), H, o,
+                           solver, space, stats, frames, outside, phase=paced["phase"], finished=paced["finished"],
+                           delay=paced["delay"])
+    steps = None if clock else np.rint(rep.phase).astype(int)  # paced: each posture at its phase's step
     rep.reached, rep.final_error, rep.moments, rep.diverged = judge(sp.judgement, rep.x, rep.y, rep.object_position, steps=steps,
                                                                     on_read=True)
     rep.stats["limited_time"] = 0.0 if bounds == () else float(limited_steps(rep.theta, rep.t, constraints, robot, bounds=bounds)[1])

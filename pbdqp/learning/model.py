@@ -12,7 +12,6 @@ from .demos import DemoSet, check_same_robot
 from .latent import PCA
 from .mixture import GMM, TimedBMM, select_by_bic
 from ..util.npzio import load_npz, save_npz
-from ..util.derived import derived_of
 
 FORMAT_VERSION = 1
 VARIABLES = ("theta", "x", "y")
@@ -157,6 +156,7 @@ class Skill:
         self._robot = robot if robot is not None else (demos.meta.get("robot") if demos is not None else None)
         self._references = {}
         self._hand_proba = None
+        self._accepted_robot = None  # the robot object check_robot last accepted
         self.frames = None if frames is None else [str(f) for f in frames]
         n_hands = self.n_hands
         self.object_offsets = np.zeros((n_hands, 3)) if object_offsets is None else np.asarray(object_offsets, float).reshape(n_hands, 3)
@@ -196,10 +196,10 @@ class Skill:
         identity; for a skill without one, its joint and hand counts). The robot object last accepted
         is remembered (a robot's identity is fixed when it is made), so a loop of reproductions
         checks it once."""
-        if derived_of(self).get("accepted_robot") is robot:
+        if self._accepted_robot is robot:
             return
         check_same_robot("the skill was", self.robot, self.models["theta"].d, self.n_hands, robot, self.n_x)
-        derived_of(self)["accepted_robot"] = robot
+        self._accepted_robot = robot
 
     def reference(self, name: str) -> Reference:
         """The generalised trajectory of ``name`` ("theta", "x" or "y") at the skill's T steps (cached)."""

@@ -258,12 +258,16 @@ class Collisions(Constraint):
     def active_pairs(self, phase) -> np.ndarray:
         """(N, n_obstacle_pairs) bool: which obstacle pairs of :meth:`pairs` ``(held=True)`` give rows
         at the postures of a motion aimed at ``phase`` (N,) (skill steps, each rounded as
-        :attr:`pbdqp.qp.state.StepState.skill_step` is: :meth:`skipped`)."""
+        :attr:`pbdqp.qp.state.StepState.skill_step` is: :meth:`skipped`, whose ranges change only at
+        the held object's first and stop steps: it is asked once per stretch between them)."""
         steps = np.rint(np.asarray(phase, float)).reshape(-1)
         on = np.ones((len(steps), len(self.pairs(held=True))), bool)
-        for step in np.unique(steps):
-            lo, hi = self.skipped(step)
-            on[steps == step, lo:hi] = False
+        first, stop = self.held.window if self.held.window is not None else (-np.inf, np.inf)
+        stretch = (steps >= first).astype(int) + (steps >= stop)  # 0 before the grasp, 1 held, 2 put down
+        for k in np.unique(stretch):
+            at = stretch == k
+            lo, hi = self.skipped(steps[np.argmax(at)])
+            on[at, lo:hi] = False
         return on
 
     def held_clearances(self, theta, geometry: str = "meshes") -> np.ndarray:

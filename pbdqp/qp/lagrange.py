@@ -24,7 +24,6 @@ from scipy.linalg import lapack
 
 from ..errors import NotPositiveDefiniteError
 from .space import DecisionSpace
-from ..util.derived import derived_of
 
 
 def normal_equations(P_const, WM_theta, W_x, W_hand, AzW_y, Mx, c1, c2, c4, homing=None, offset=None):
@@ -134,13 +133,9 @@ class StepWeights:
 
 
 def step_weights(tg, space: DecisionSpace) -> StepWeights:
-    """The :class:`StepWeights` of targets ``tg`` in ``space``, computed once per (space, damping, homing)
-    and kept with the targets (they depend on the skill only)."""
-    cache = derived_of(tg).setdefault("_step_weights", {})
-    key = (space.name, space.damping, space.homing)
-    if key not in cache:
-        cache[key] = StepWeights(tg, space)
-    return cache[key]
+    """The :class:`StepWeights` of targets ``tg`` in ``space`` (they depend on the skill only: a
+    rollout plan keeps them, :attr:`pbdqp.control.plan.RolloutPlan.weights`)."""
+    return StepWeights(tg, space)
 
 
 def constant_terms(tasks, robot, space: DecisionSpace):

@@ -6,7 +6,6 @@ import numpy as np
 
 from ..learning.latent import latent_jacobian
 from .collisions import Collisions
-from ..util.derived import derived_of
 
 SPACES = ("latent", "joint")
 
@@ -79,13 +78,9 @@ class DecisionSpace:
 
 
 def decision_space(tg, name: str, damping: float = 0.0, homing: float = HOMING) -> DecisionSpace:
-    """The :class:`DecisionSpace` of a skill's targets ``tg`` (made once per name, damping and
-    homing, kept with the targets)."""
-    cache = derived_of(tg).setdefault("_decision_spaces", {})
-    key = (name, float(damping), float(homing))
-    if key not in cache:
-        cache[key] = DecisionSpace(name, tg.A["theta"], damping, homing)
-    return cache[key]
+    """The :class:`DecisionSpace` of a skill's targets ``tg`` (a rollout plan keeps it:
+    :attr:`pbdqp.control.plan.RolloutPlan.decision`)."""
+    return DecisionSpace(name, tg.A["theta"], damping, homing)
 
 
 def homing_of(constraints, homing: float | None = None) -> float:
