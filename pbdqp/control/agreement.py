@@ -74,7 +74,7 @@ def relation_rows(skill) -> list[tuple[str, int, int]]:
 def demonstrated_values(skill) -> dict | None:
     """The demonstrations' x (n, T, n_x) and y (n, T, n_x · P, the frames' views stacked in the
     skill's frame order), or None when the skill kept no demonstrations (:attr:`Agreement.values`)."""
-    return agreement(skill).values
+    return agreement(skill, targets(skill)).values
 
 
 def _demonstrated_values(skill) -> dict | None:
@@ -94,7 +94,7 @@ def demonstrated_spread(skill):
     """(mean (T, R, 3), covariances (T, R, 3, 3), sigma (T, R)) of the demonstrations' values of
     every relation (:func:`relation_rows`) at every step, or None without demonstrations
     (:attr:`Agreement.spread`)."""
-    return agreement(skill).spread
+    return agreement(skill, targets(skill)).spread
 
 
 def _demonstrated_spread(values, rows):
@@ -219,7 +219,7 @@ def placements(skill) -> list[Placement]:
     grasp a few millimetres off and a release a few millimetres off can each be met while the
     object lands beyond both (the scene's evaluation moves the object with the hand in the same way,
     :func:`pbdqp.scenes.evaluate.object_path`)."""
-    return agreement(skill).placements
+    return agreement(skill, targets(skill)).placements
 
 
 def _placements(skill, rows, values, commands) -> list[Placement]:
@@ -257,12 +257,12 @@ def _placements(skill, rows, values, commands) -> list[Placement]:
 def moments(skill) -> list[Moment]:
     """The moments of agreement of a skill (module docstring), relation by relation, in time order
     within each (:attr:`Agreement.moments`)."""
-    return agreement(skill).moments
+    return agreement(skill, targets(skill)).moments
 
 
-def _moments(skill, rows, values, spread, commands) -> list[Moment]:
+def _moments(skill, rows, values, spread, commands, learned) -> list[Moment]:
     if spread is None:
-        mean, sigma = learned_spread(targets(skill), rows)
+        mean, sigma = learned_spread(learned, rows)
         cov = None
     else:
         mean, cov, sigma = spread
@@ -303,13 +303,15 @@ class Agreement:
     commands: np.ndarray
 
 
-def agreement(skill) -> Agreement:
+def agreement(skill, learned: Targets) -> Agreement:
     """The :class:`Agreement` of a skill (made anew: a skill's plan keeps it,
-    :attr:`pbdqp.control.plan.SkillPlan.agreement`)."""
+    :attr:`pbdqp.control.plan.SkillPlan.agreement`); ``learned``: the skill's targets at the default
+    weights (:func:`pbdqp.control.metric.targets`), whose learned spread a skill without
+    demonstrations finds its moments in."""
     rows, values, commands = relation_rows(skill), _demonstrated_values(skill), skill.hand_commands()
     spread = _demonstrated_spread(values, rows)
-    return Agreement(rows, values, spread, _moments(skill, rows, values, spread, commands), _placements(skill, rows, values, commands),
-                     commands)
+    return Agreement(rows, values, spread, _moments(skill, rows, values, spread, commands, learned),
+                     _placements(skill, rows, values, commands), commands)
 
 
 def agreed_at_end(skill) -> np.ndarray | None:
@@ -323,7 +325,7 @@ def agreed_targets(skill, max_precision: float = MAX_PRECISION) -> Targets:
     """The controller's targets: :func:`pbdqp.control.metric.targets` with the weights of every
     moment's relation over its window taken from the demonstrations (module docstring,
     :func:`agreed`); the same object as ``targets(skill)`` when nothing changes."""
-    return agreed(targets(skill, max_precision), agreement(skill))
+    return agreed(targets(skill, max_precision), agreement(skill, targets(skill)))
 
 
 def agreed(tg: Targets, ag: Agreement) -> Targets:

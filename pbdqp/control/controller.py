@@ -109,8 +109,8 @@ class Controller:
         self._rows = compiled_rows(self.plan.t, robot, self.solver, self.constraints, first.decision.n_u, self.tasks, engine, slack,
                                    fallback, settings, () if self._extras is not None else self.extra_tasks)
         self.engine = CompiledTick.name if self._rows is not None else PythonStep.name
-        self._poses = {}
-        self._pose(self._unposed.rotations, first)
+        self._poses = {np.asarray(self._unposed.rotations, float).tobytes(): self._engines(first)}
+        self.tg, self.decision, self._engine, self._python, self._pace = next(iter(self._poses.values()))
         self.j, self.o, self.origins, self.odot, self.frames = 0.0, None, None, None, {}
         self.wait = new_wait()  # the phase's wait (pbdqp.control.phase.next_phase), reset by reset()
         self._last, self._step_dt = self.plan.T - 1, float(self.plan.t[1] - self.plan.t[0])
@@ -123,23 +123,24 @@ class Controller:
         self.command, self.velocity = None, None
         self.extrapolation = None
 
-    def _pose(self, rotations, plan=None) -> None:
+    def _pose(self, rotations) -> None:
         """Pose the targets in the frames' rotations (P, 3, 3) and make the engine of a step from
-        them (:mod:`pbdqp.control.engines`), once per rotations: ``tg`` the skill's (for H), ``tc``
-        the controller's (:func:`pbdqp.control.agreement.agreed`); ``plan``: their rollout plan
-        when already made."""
+        them (:meth:`_engines`), once per rotations."""
         key = np.asarray(rotations, float).tobytes()
         if key not in self._poses:
-            plan = plan or planned(self.plan, self.robot, rotations, self.space, self.damping, self.phase, self.max_duration,
-                                   self.homing)  # the posed targets, decision space, step weights and pace
-            tg, decision = plan.tg, plan.decision
-            own = self.tasks is None and not self.extra_tasks  # eq. 13's tasks: the hoisted normal equations
-            weights = plan.weights if own else None
-            python = self._python_step(plan, weights, own)
-            engine = CompiledTick(tg, plan.weights, self.robot.tree, self._rows, self.constraints, self._extras) \
-                if self._rows is not None else python
-            self._poses[key] = (tg, decision, engine, python, plan.pace)
+            self._poses[key] = self._engines(planned(self.plan, self.robot, rotations, self.space, self.damping, self.phase,
+                                                     self.max_duration, self.homing))
         self.tg, self.decision, self._engine, self._python, self._pace = self._poses[key]
+
+    def _engines(self, plan) -> tuple:
+        """(tg, decision, engine, Python engine, pace) of a pose's rollout plan: the engine of a step
+        (:mod:`pbdqp.control.engines`) from its posed targets, ``tg`` the skill's (for H), ``tc`` the
+        controller's (:func:`pbdqp.control.agreement.agreed`), its decision space, step weights and pace."""
+        own = self.tasks is None and not self.extra_tasks  # eq. 13's tasks: the hoisted normal equations
+        python = self._python_step(plan, plan.weights if own else None, own)
+        engine = CompiledTick(plan.tg, plan.weights, self.robot.tree, self._rows, self.constraints, self._extras) \
+            if self._rows is not None else python
+        return plan.tg, plan.decision, engine, python, plan.pace
 
     def _python_step(self, plan, weights, own) -> PythonStep:
         """The Python engine of a pose's rollout plan: the step's problem from the tasks and the constraints."""

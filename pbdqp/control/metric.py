@@ -148,31 +148,36 @@ def block_diagonal(blocks) -> np.ndarray:
 
 
 def targets(skill: Skill, max_precision: float = MAX_PRECISION) -> Targets:
-    """The :class:`Targets` of a skill (cached on the skill per ``max_precision``), in the frames
-    as learned (unposed; see :meth:`Targets.posed`)."""
+    """The :class:`Targets` of a skill (cached beside the skill per ``max_precision``), in the
+    frames as learned (unposed; see :meth:`Targets.posed`): :func:`targets_of` its references."""
     cache = derived_of(skill).setdefault("_targets", {})
     if max_precision not in cache:
-        xi_hat, W, A, mean = {}, {}, {}, {}
-        for name in ("theta", "x"):
-            ref = skill.reference(name)
-            xi_hat[name] = ref.latent_mean
-            W[name] = precision(ref.latent_cov, max_precision)
-            A[name] = skill.models[name].pca.A
-            mean[name] = skill.models[name].pca.mean
-        frames = skill.frame_models  # y: the hands seen from each frame, one block per frame
-        refs = [skill.reference(name) for name in frames]
-        pcas = [skill.models[name].pca for name in frames]
-        xi_hat["y"] = np.concatenate([r.latent_mean for r in refs], axis=1)
-        W["y"] = block_diagonal([precision(r.latent_cov, max_precision) for r in refs])
-        d, widths = pcas[0].A.shape[0], [p.A.shape[1] for p in pcas]
-        A["y"] = np.zeros((d * len(frames), sum(widths)))
-        for f, (p, start) in enumerate(zip(pcas, np.cumsum([0] + widths[:-1]))):
-            A["y"][f * d:(f + 1) * d, start:start + p.A.shape[1]] = p.A
-        mean["y"] = np.concatenate([p.mean for p in pcas])
-        P = len(frames)
-        cache[max_precision] = Targets(xi_hat, W, A, mean, environment_matrix(A["y"], stack_frames(A["x"], P)),
-                                       max_precision, P, np.tile(np.eye(3), (P, 1, 1)))
+        cache[max_precision] = targets_of(skill.references(), skill.frame_models, max_precision)
     return cache[max_precision]
+
+
+def targets_of(references: dict, frames, max_precision: float = MAX_PRECISION) -> Targets:
+    """The :class:`Targets` of a skill's references (:meth:`pbdqp.Skill.references`; ``frames`` its
+    frames' names in order), weights W = Σ̂⁻¹ of at most ``max_precision`` (:func:`precision`)."""
+    xi_hat, W, A, mean = {}, {}, {}, {}
+    for name in ("theta", "x"):
+        ref, pca = references[name]
+        xi_hat[name] = ref.latent_mean
+        W[name] = precision(ref.latent_cov, max_precision)
+        A[name] = pca.A
+        mean[name] = pca.mean
+    refs = [references[name][0] for name in frames]  # y: the hands seen from each frame, one block per frame
+    pcas = [references[name][1] for name in frames]
+    xi_hat["y"] = np.concatenate([r.latent_mean for r in refs], axis=1)
+    W["y"] = block_diagonal([precision(r.latent_cov, max_precision) for r in refs])
+    d, widths = pcas[0].A.shape[0], [p.A.shape[1] for p in pcas]
+    A["y"] = np.zeros((d * len(frames), sum(widths)))
+    for f, (p, start) in enumerate(zip(pcas, np.cumsum([0] + widths[:-1]))):
+        A["y"][f * d:(f + 1) * d, start:start + p.A.shape[1]] = p.A
+    mean["y"] = np.concatenate([p.mean for p in pcas])
+    P = len(frames)
+    return Targets(xi_hat, W, A, mean, environment_matrix(A["y"], stack_frames(A["x"], P)), max_precision, P,
+                   np.tile(np.eye(3), (P, 1, 1)))
 
 
 def quadratic_cost(residuals, weights) -> np.ndarray:

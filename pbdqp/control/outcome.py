@@ -40,7 +40,7 @@ import numpy as np
 from ..kinematics.compiled import kernel_array
 from ..learning.frames import OBJECT
 from ..util.on_read import OnRead
-from .agreement import SIGMAS, learned_spread
+from .agreement import SIGMAS
 from .kernels import judging
 
 #: Metres: a relation is met at the end within this, plus 3 standard deviations.
@@ -249,14 +249,15 @@ class Judgement:
     moment_tolerance_list: tuple
 
 
-def judgement_of(skill, tg, ag, hand_names) -> Judgement:
-    """The :class:`Judgement` of a skill against its targets ``tg`` (the metric's,
-    :func:`pbdqp.control.metric.targets`) and what its demonstrations agree on ``ag``
+def judgement_of(skill, learned, ag, hand_names) -> Judgement:
+    """The :class:`Judgement` of a skill against the learned spread of its targets ``learned``
+    (:func:`pbdqp.control.agreement.learned_spread` of the metric's, :func:`pbdqp.control.metric.targets`:
+    mean (T, R, 3), sigma (T, R)) and what its demonstrations agree on ``ag``
     (:class:`pbdqp.control.agreement.Agreement`), for a robot with hands ``hand_names`` (made once,
     in the skill's plan: :attr:`pbdqp.control.plan.SkillPlan.judgement`)."""
     rels = relations(skill, hand_names, ag.rows)
     keep, end, final_tolerance = judged(ag.moments, skill.T)
-    mean, sigma = learned_spread(tg, ag.rows)
+    mean, sigma = learned
     columns = np.array([rel.start + (0 if rel.variable == "x" else skill.n_x) + c for rel in rels for c in range(3)], int)
     found, placed = ag.moments, ag.placements
     moment_relations = np.array([m.relation for m in found], np.int64)

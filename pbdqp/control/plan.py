@@ -30,8 +30,8 @@ import numpy as np
 from ..qp.lagrange import step_weights
 from ..qp.space import HOMING, decision_space
 from . import kernels
-from .agreement import Agreement, agreed, agreement
-from .metric import targets
+from .agreement import Agreement, agreed, agreement, learned_spread
+from .metric import MAX_PRECISION, targets_of
 from .outcome import Judgement, demonstrated_boxes, judgement_of
 from .phase import PHASE_GAIN, max_steps, pace
 from ..util.derived import derived_of
@@ -81,10 +81,12 @@ def skill_plan(skill, hand_names, max_precision: float) -> SkillPlan:
     store = derived_of(skill).setdefault("plans", {})
     plan = store.get(key)
     if plan is None:
-        tg = targets(skill, max_precision)
-        ag = agreement(skill)
-        tc = agreed(tg, ag)
-        boxes, judged = demonstrated_boxes(skill), judgement_of(skill, tg, ag, hand_names)
+        references = skill.references()
+        tg = targets_of(references, skill.frame_models, max_precision)
+        default = tg if max_precision == MAX_PRECISION else targets_of(references, skill.frame_models)
+        ag = agreement(skill, default)
+        learned, tc = learned_spread(tg, ag.rows), agreed(tg, ag)
+        boxes, judged = demonstrated_boxes(skill), judgement_of(skill, learned, ag, hand_names)
         start = tg.A["theta"] @ tg.xi_hat["theta"][0] + tg.mean["theta"]
         t, commands, hands = np.array(skill.t, float), skill.hand_commands(), skill.hands()
         for a in (start, t, commands, hands):
@@ -151,10 +153,9 @@ def planned(sp: SkillPlan, robot, rotations, space: str, damping: float, phase: 
         tg = sp.tg.posed(rotations)
         decision = decision_space(tc, space, damping, homing)
         weights = step_weights(tc, decision)
-        paced = pace(tc, sp.agreement, sp.judgement, PHASE_GAIN if phase else None)
+        n_steps, paced = max_steps(sp.T, max_duration if phase else None), pace(tc, sp.agreement, sp.judgement, PHASE_GAIN if phase else None)
         arrays = (robot.tree.arrays(), *kernels.skill_arrays(tg, weights)) if kernels.available() else ()
-        plan = sp.rollouts[key] = RolloutPlan(sp, tg, tc, decision, weights, paced, max_steps(sp.T, max_duration if phase else None),
-                                              arrays, robot)
+        plan = sp.rollouts[key] = RolloutPlan(sp, tg, tc, decision, weights, paced, n_steps, arrays, robot)
     return plan
 
 

@@ -208,6 +208,7 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
         raise ValueError(f"engine must be 'auto' or 'python', got {engine!r}")
     solver = resolve_solver(solver, constraints)
     ctx = context(skill, robot.n_hands, object_position, frames)
+    odot = None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)  # the frames' origins' ȯ
     o = ctx.o[0]
     homing = homing_of(constraints, homing)
     plan = rollout_plan(skill, robot, ctx.rotations[0], space, damping, max_precision, phase, max_duration, homing)
@@ -227,32 +228,40 @@ def reproduce(skill: Skill, robot: Robot, object_position: ArrayLike | None, sol
     extras = compiled_extras(extra_tasks, robot, decision) if extra_tasks else None
     rows = compiled_rows(plan.skill.t, robot, solver, constraints, decision.n_u, tasks, engine, slack, fallback, settings,
                          () if extras is not None else extra_tasks)
-    compiled_failure = None
+    run, compiled_failure = None, None
     if rows is not None:  # the tasks of eq. 13 (the hoisted normal equations of plan.weights) in the compiled rollout
-        rep, compiled_failure = compiled_reproduction(plan, robot, ctx, rows, extras, theta0, object_velocity, solver, space,
-                                                      constraints, outside)
-        if rep is not None:
-            return rep
-    controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks, extra_tasks=extra_tasks,
-                            damping=damping, homing=homing, fallback=fallback, max_precision=max_precision, slack=slack, settings=settings,
-                            engine="python" if compiled_failure else engine, limits=False, phase=phase,
-                            max_duration=max_duration)  # the limits: in constraints
-    return controller_reproduction(controller, robot, ctx, object_position, theta0, object_velocity, frames, solver, space,
-                                   constraints, slack, outside, compiled_failure)
+        run, compiled_failure = compiled_rollout(plan, robot, ctx, rows, extras, theta0, odot)
+    if run is None:
+        controller = Controller(skill, robot, solver=solver, space=space, constraints=constraints, tasks=tasks,
+                                extra_tasks=extra_tasks, damping=damping, homing=homing, fallback=fallback, max_precision=max_precision,
+                                slack=slack, settings=settings, engine="python" if compiled_failure else engine, limits=False,
+                                phase=phase, max_duration=max_duration)  # the limits: in constraints
+        run = controller_rollout(controller, robot, object_position, theta0, object_velocity, frames, constraints, slack,
+                                 compiled_failure)
+    theta, X, Y, H, phases, stats, bounds = run
+    # the rollout's y = x − o is the paper's y (eq. 1); the task frames' are seen in their own axes
+    frames_now, Y = ctx.one(), frame_views(X, ctx) if Y is None else Y
+    if H is None:  # eq. 12 against the targets at each phase
+        H = step_costs(plan.skill.tg.at(phases), theta, X, Y)
+    return judged_reproduction(plan.skill, robot, constraints, theta, X, Y, H, phases, o, solver, space, stats, frames_now, outside,
+                               bounds)
 
 
-def compiled_reproduction(plan, robot, ctx, rows, extras, theta0, object_velocity, solver, space, constraints, outside) -> tuple:
-    """(the Reproduction of the compiled rollout, None), or (None, why it failed): the rollout kernel
-    over the plan's targets, pace and step weights (and the extra tasks' ``extras``), the rows
-    ``rows`` of the constraints, from theta0 or the learned start within the rows' bounds."""
+def compiled_rollout(plan, robot, ctx, rows, extras, theta0, odot) -> tuple:
+    """((θ, x, y or None, H, phases, stats, bounds), None) of the compiled rollout, or (None, why it
+    failed): the rollout kernel over the plan's targets, pace and step weights (and the extra tasks'
+    ``extras``), the rows ``rows`` of the constraints, from theta0 or the learned start within the
+    rows' bounds, the frames' origins moving at ``odot`` (3 n_hands · P,) metres per step (None:
+    still); y the kernel's x − o for the paper's skill (None with task frames), H eq. 12 at its
+    first read, bounds the rows' speed and speed-up bounds (() where they bound neither)."""
     start, bounded = rows_state(plan, rows)
     start = start if theta0 is None else theta0
     arrays = plan.kernel_arrays if extras is None else kernels.with_extra_tasks(plan.kernel_arrays, extras)
-    o, origins = ctx.o[0], ctx.origins[0]
+    origins = ctx.origins[0]
     try:
         theta, X, Y, _, n_active, iters, phases, lengths = kernels.rollout_contexts(
             plan.tg, plan.weights, robot.tree, start, origins[None], constraints=rows,
-            Odot=None if object_velocity is None else frame_velocity(object_velocity, ctx, robot.n_hands)[None],
+            Odot=None if odot is None else odot[None],
             pace=plan.pace, n_steps=plan.n_steps, arrays=arrays, metric=False)
     except (NotPositiveDefiniteError, InfeasibleStepError) as exc:
         # the compiled step works on the factored normal equations: where they are ill-conditioned
@@ -261,22 +270,18 @@ def compiled_reproduction(plan, robot, ctx, rows, extras, theta0, object_velocit
         return None, str(exc).removeprefix("context 0, ")
     N = int(lengths[0])  # context 0's postures
     theta, X, phases = theta[0, :N], X[0, :N], phases[0, :N]
-    # the rollout's y = x − o is the paper's y (eq. 1); the task frames' are seen in their own axes
-    Y = Y[0, :N] if not ctx.frames else frame_views(X, ctx)
-    frames = ctx.one()
     # eq. 12 at the first read of H, of these postures as they are now (copies: the caller may change the fields)
     H = OnRead(kernels.postures_metric, (plan.kernel_arrays, theta.copy(), X.copy(), origins.copy(), phases.copy()))
     stats = {"iterations": iters[0, :N - 1], "solve_time": np.zeros(N - 1), "n_active": n_active[0, :N - 1],
              "status": ["solved"] * (N - 1), "active": [()] * (N - 1), "engine": "numba"}
-    return judged_reproduction(plan.skill, robot, constraints, theta, X, Y, H, phases, o, solver, space, stats, frames, outside,
-                               bounds=rows[2:4] if bounded else ()), None
+    return (theta, X, None if ctx.frames else Y[0, :N], H, phases, stats, rows[2:4] if bounded else ()), None
 
 
-def controller_reproduction(controller, robot, ctx, object_position, theta0, object_velocity, frames, solver, space,
-                            constraints, slack, outside, compiled_failure) -> Reproduction:
-    """The Reproduction of a :class:`Controller` (the Python step) fed its own commands from theta0
-    (or the learned start) until the skill is done; ``compiled_failure``: why the compiled rollout
-    failed before (said in the stats), or None."""
+def controller_rollout(controller, robot, object_position, theta0, object_velocity, frames, constraints, slack,
+                       compiled_failure) -> tuple:
+    """(θ, x, None, None, phases, stats, None) of a :class:`Controller` (the Python step) fed its own
+    commands from theta0 (or the learned start) until the skill is done; ``compiled_failure``: why
+    the compiled rollout failed before (said in the stats), or None."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)  # warned by reproduce()
         theta, phases = [controller.reset(object_position, theta0=theta0, object_velocity=object_velocity, frames=frames)], [0.0]
@@ -290,16 +295,12 @@ def controller_reproduction(controller, robot, ctx, object_position, theta0, obj
             raise
         raise InfeasibleStepError(f"{exc}; {note}") from None
     theta, phases = np.array(theta), np.array(phases)
-    X = robot.hands(theta)
-    Y, frames = frame_views(X, ctx), ctx.one()
-    H = step_costs(controller.plan.tg.at(phases), theta, X, Y)  # eq. 12 against the targets at each phase
     stats = controller.stats()
     if slack is None:
         stats.pop("violation")
     if compiled_failure:  # the compiled step failed where the Python step did not
         stats["compiled"] = f"the compiled step failed ({compiled_failure}); these are the Python step's"
-    return judged_reproduction(controller.plan, robot, constraints, theta, X, Y, H, phases, ctx.o[0], solver, space, stats, frames,
-                               outside)
+    return theta, robot.hands(theta), None, None, phases, stats, None
 
 
 def start_outside(robot, theta0, constraints) -> str | None:

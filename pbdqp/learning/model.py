@@ -207,6 +207,12 @@ class Skill:
             self._references[name] = self.models[name].reference(self.t, covariance=self.settings.get("covariance", "total"))
         return self._references[name]
 
+    def references(self) -> dict:
+        """name → (:meth:`reference`, the variable's PCA) of θ, x and the hands seen from every frame
+        (:attr:`frame_models`): what the controller's targets are made of
+        (:func:`pbdqp.control.metric.targets_of`)."""
+        return {name: (self.reference(name), self.models[name].pca) for name in ["theta", "x", *self.frame_models]}
+
     def hands(self, t=None) -> np.ndarray:
         """P(h = 1 | t) per hand, (T, n_hands) (at the skill's own times: computed once)."""
         if t is None:
