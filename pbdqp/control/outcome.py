@@ -212,7 +212,7 @@ def describe(extrapolated: dict) -> str:
 @dataclass(frozen=True, eq=False)
 class Judgement:
     """What every reproduction of a skill is judged against, made once per skill, hand names and
-    ``max_precision`` (:func:`judgement`): the relations, their columns in [x, y] (3 R,), their
+    ``max_precision`` (:func:`judgement_of`, in the skill's plan): the relations, their columns in [x, y] (3 R,), their
     learned means (T, R, 3) (:func:`pbdqp.control.agreement.learned_spread`) and divergence
     tolerances REACH_TOLERANCE + SIGMAS σ (T, R) at every step; the relations agreed at the end
     ``keep`` (K,) with their demonstrated end (K, 3) and final tolerances (K,) (:func:`judged`);
