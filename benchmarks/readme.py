@@ -21,6 +21,8 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))  # _common, also when this file is loaded from elsewhere (tests/test_docs.py)
+from _common import table  # noqa: E402
 README = HERE.parent / "README.md"
 PAGE = HERE.parent / "docs" / "benchmarks.md"
 SCRIPTS = [
@@ -99,11 +101,8 @@ def joined_table(outputs: dict) -> str:
         headers = headers + list(columns.values())
         rows = [r + [by_key[r[0]][i] if r[0] in by_key else "–" for i in index] for r in rows]
         notes = notes + their_notes
-    w = [max(len(c[i]) for c in [headers] + rows) for i in range(len(headers))]
-    lines = ["| " + " | ".join(c[i].ljust(w[i]) for i in range(len(headers))) + " |" for c in [headers] + rows]
-    lines.insert(1, "|" + "|".join("-" * (x + 2) for x in w) + "|")
     scripts = " and ".join(f"`python benchmarks/{script}`" for script, _ in README_TABLE)
-    return "\n".join([f"{scripts}:", "", *lines, "", *notes])
+    return "\n".join([f"{scripts}:", "", table(headers, rows), "", *notes])
 
 
 def kept_parts() -> dict:

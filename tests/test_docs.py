@@ -139,15 +139,21 @@ def test_version_comes_from_the_package_metadata():
     assert pbdqp.__version__ == importlib.metadata.version("pbdqp")
 
 
-def test_readme_benchmarks_are_the_scripts_output():
-    """README's benchmark section is its one table as benchmarks/readme.py joins it from the
-    scripts' outputs on the documentation's benchmark page (so a hand-edited number in either
-    breaks the equality), with each script's machine and date line and rerun line."""
+def readme_script():
+    """benchmarks/readme.py as a module (it is a script, not part of the package)."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("readme_script", README.parent / "benchmarks" / "readme.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    return module
+
+
+def test_readme_benchmarks_are_the_scripts_output():
+    """README's benchmark section is its one table as benchmarks/readme.py joins it from the
+    scripts' outputs on the documentation's benchmark page (so a hand-edited number in either
+    breaks the equality), with each script's machine and date line and rerun line."""
+    module = readme_script()
     readme = README.read_text()
     section = readme[readme.index(module.BEGIN) + len(module.BEGIN):readme.index(module.END)].strip()
     kept = module.kept_parts()
@@ -163,11 +169,7 @@ def test_readme_benchmarks_are_the_scripts_output():
 def test_every_part_of_the_benchmark_page_is_a_script_readme_py_reruns():
     """The benchmark page's parts are exactly benchmarks/readme.py's scripts, in its order (a part
     the script does not know of would be dropped by a partial rerun: the detour's was, once)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("readme_script", README.parent / "benchmarks" / "readme.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = readme_script()
     page = (README.parent / "docs" / "benchmarks.md").read_text()
     body = page[page.index(module.BEGIN):page.index(module.END)]
     titles = [chunk.split("\n", 1)[0] for chunk in body.split("\n## ")[1:]]

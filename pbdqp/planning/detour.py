@@ -174,8 +174,7 @@ def detour(skill: Skill, robot: Robot, object_position: ArrayLike | None, constr
     for attempt in range(1, attempts + 1):  # a new plan where the refined one misses a moment
         postures, phases, cursor = [], [], 0  # the seed, and the skill step each of its postures is aimed at
         for first, last in stretches:
-            held = _held(collisions, range(first, last))  # carried from the stretch's first step on (not if picked up at its last)
-            step = _stretch_step(collisions, first, last)
+            step, held = _stretch_step(collisions, first, last)  # carried from the stretch's first step on (not if picked up at its last)
             room = _room(np.array([at(first), at(last)]), collisions, step=step)
             if held and room.min() < 0.0:  # the object is picked up or put down there, within an obstacle's margin
                 said["why"] = (f"the held object keeps less than the margin from an obstacle at an end of steps {first}–{last}, "
@@ -271,22 +270,17 @@ def _room(theta, collisions, steps=None, step=None) -> np.ndarray:
     return room
 
 
-def _stretch_step(collisions, first: int, last: int) -> int:
-    """The skill step whose obstacle pairs a path planned over steps first … last keeps: the first
-    of them a held object is on its hand at (it is carried from there on), else ``first`` (before
-    its grasp: the arm's; after its release: with the object where it was put down)."""
+def _stretch_step(collisions, first: int, last: int) -> tuple[int, bool]:
+    """(step, carried): the skill step whose obstacle pairs a path planned over steps first … last
+    keeps — the first of first … last − 1 a held object is on its hand at (carried: it is carried
+    from there on, the planned stretch keeps its margin all along), else ``first`` (before its grasp:
+    the arm's; after its release: with the object where it was put down)."""
     for c in collisions:
         if c.held is not None:
             on = np.flatnonzero(c.held.held_at(np.arange(first, last)))
             if on.size:
-                return int(first + on[0])
-    return int(first)
-
-
-def _held(collisions, steps) -> bool:
-    """Whether a held object of ``collisions`` is on its hand at one of the skill ``steps``: a
-    planned stretch through them keeps its margin all along."""
-    return any(c.held is not None and bool(np.any(c.held.held_at(np.asarray(steps)))) for c in collisions)
+                return int(first + on[0]), True
+    return int(first), False
 
 
 def _stretches(clear, T, moments=()):

@@ -115,16 +115,14 @@ class Collisions(Constraint):
         if put_down is not None and (held is None or held.window is None or not isinstance(put_down, Obstacle)):
             raise ValueError("put_down is an obstacle (HeldObject.put_down_at) where a held object with a window was let go of: "
                              f"give held=HeldObject(..., window=...); got held={held!r}, put_down={put_down!r}")
-        self.held, self.put_down_obstacle = held, put_down
+        self.held = held
         model = robot.collision if held is None else robot.collision.with_held(held)
         self.model = model
         arm = len(robot.collision.bodies)  # the robot's own bodies; a held object's body after them
         self.moving = moving = [i for i, b in enumerate(model.bodies[:arm]) if b.columns]  # the arm's bodies that move
         self.obstacle_pairs = [(i, k) for i in moving for k in range(len(obstacles))]
         self.held_pairs = [(arm, k) for k in range(len(obstacles))] if held is not None else []
-        #: the solids the pairs name: the obstacles, then the object where it was put down
-        self.solids = obstacles + ([put_down] if put_down is not None else [])
-        self.put_down_pairs = self._put_down_pairs() if put_down is not None else []
+        self._put(put_down)
         self.self_pairs = []
         if self.self_collision:
             left_out = set()
@@ -301,14 +299,17 @@ class Collisions(Constraint):
         out = copy.copy(self)
         for key in ("_kernel", "_kernel_held"):
             out.__dict__.pop(key, None)
-        out.put_down_obstacle, out.solids = rest, self.obstacles + [rest]
-        out.put_down_pairs = out._put_down_pairs()
+        out._put(rest)
         out.name = out._named()
         return out
 
-    def _put_down_pairs(self) -> list:
-        """The put-down object's pairs: each moving body of the arm but the hand's that held it."""
-        return [(i, len(self.obstacles)) for i in self.moving if not self._on_hand(i)]
+    def _put(self, put_down) -> None:
+        """Set the object put down (an obstacle, or None): :attr:`solids`, the solids the pairs name
+        (the obstacles, then it), and its pairs, each moving body of the arm but the hand's that held it."""
+        self.put_down_obstacle = put_down
+        self.solids = self.obstacles + ([put_down] if put_down is not None else [])
+        self.put_down_pairs = [] if put_down is None else \
+            [(i, len(self.obstacles)) for i in self.moving if not self._on_hand(i)]
 
     def put_down_clearances(self, theta, geometry: str = "meshes") -> np.ndarray:
         """(N,) or () the put-down object's least distance to the arm (all but the hand that held it),
